@@ -181,3 +181,131 @@ def serialize(msg):
     """Serialize any ROS message object with rclpy (needs a ROS 2 Python install)."""
     from rclpy.serialization import serialize_message
     return serialize_message(msg)
+
+
+_ALIGN = {"i4": 4, "u4": 4, "f4": 4, "f8": 8, "u1": 1}
+_FORMAT = {"i4": "<i", "u4": "<I", "f4": "<f", "f8": "<d", "u1": "<B"}
+
+
+class FixedLayout:
+    """CDR body of a message whose strings and sequence lengths never change.
+
+    Built once field by field (with CDR alignment relative to the end of the
+    encapsulation header). :meth:`encode` stamps the per-message values into
+    copies of the template for a whole series at once; :meth:`encode_one`
+    makes one message (the plant node's speed-loop topics). Padding is zero.
+    """
+
+    def __init__(self):
+        self._body = bytearray()
+        self.slots = {}  # name -> (offset in message incl. header, numpy dtype)
+        self._one = None
+
+    def _align(self, n):
+        self._body += b"\x00" * ((-len(self._body)) % n)
+
+    def value(self, kind, default=0, name=None):
+        """Append one primitive (``kind``: i4 u4 f4 f8 u1); a ``name`` makes it a
+        per-message slot, else ``default`` is the same in every message."""
+        self._align(_ALIGN[kind])
+        if name is not None:
+            self.slots[name] = (_HDR + len(self._body), np.dtype("<" + kind))
+        self._body += struct.pack(_FORMAT[kind], default)
+
+    def string(self, text):
+        raw = text.encode("utf-8") + b"\x00"
+        self.value("u4", len(raw))
+        self._body += raw
+
+    def sequence(self, kind, names):
+        """A sequence of ``len(names)`` primitives, each a named slot."""
+        self.value("u4", len(names))
+        # Fast-CDR aligns the element array even when it is empty.
+        self._align(_ALIGN[kind])
+        for name in names:
+            self.value(kind, 0, name)
+
+    def string_sequence(self, texts):
+        self.value("u4", len(texts))
+        for text in texts:
+            self.string(text)
+
+    @property
+    def template(self):
+        return ENCAPSULATION + bytes(self._body)
+
+    def encode(self, n, values):
+        """``(n, size)`` uint8 rows; ``values`` maps slot name to an ``(n,)`` array."""
+        template = np.frombuffer(self.template, dtype=np.uint8)
+        out = np.empty((n, template.size), dtype=np.uint8)
+        out[:] = template
+        for name, column in values.items():
+            offset, dtype = self.slots[name]
+            col = np.ascontiguousarray(np.asarray(column, dtype=dtype).reshape(n))
+            out[:, offset:offset + dtype.itemsize] = col.view(np.uint8).reshape(n, dtype.itemsize)
+        return out
+
+    def encode_one(self, *values):
+        """One serialized message: ``values`` fill every slot, in the order the slots were added."""
+        if self._one is None:
+            self._one = (self.template, [(struct.Struct("<" + dtype.char), offset)
+                                         for offset, dtype in self.slots.values()])
+        template, slots = self._one
+        if len(values) != len(slots):
+            raise ValueError(f"expected {len(slots)} slot values ({', '.join(self.slots)}), got {len(values)}")
+        buf = bytearray(template)
+        for (st, offset), value in zip(slots, values):
+            st.pack_into(buf, offset, value)
+        return bytes(buf)
+
+
+def header_fields(layout, frame_id=""):
+    """A ``std_msgs/Header``: slots ``stamp.sec`` and ``stamp.nanosec``, a fixed frame id."""
+    layout.value("i4", 0, "stamp.sec")
+    layout.value("u4", 0, "stamp.nanosec")
+    layout.string(frame_id)
+
+
+@functools.lru_cache(maxsize=16)
+def _joint_state_layout(names, with_position):
+    layout = FixedLayout()
+    header_fields(layout)
+    layout.string_sequence(list(names))
+    for field in ("position", "velocity", "effort"):
+        slots = [f"{field}[{i}]" for i in range(len(names))] if with_position or field != "position" else []
+        layout.sequence("f8", slots)
+    return layout
+
+
+def joint_state_layout(names, with_position=True):
+    """``sensor_msgs/msg/JointState`` with the fixed joint ``names``: slots ``stamp.*``,
+    ``position[i]`` (unless ``with_position`` is false: an empty array), ``velocity[i]``,
+    ``effort[i]``."""
+    return _joint_state_layout(tuple(names), bool(with_position))
+
+
+@functools.lru_cache(maxsize=2)
+def battery_state_layout(present=True):
+    """``sensor_msgs/msg/BatteryState`` of a DC bus: slots ``stamp.*``, ``voltage``, ``current``.
+
+    Temperature, charge, capacities and percentage are not modelled: NaN, as
+    the message definition asks for unmeasured values. Status, health and
+    technology are UNKNOWN (0); cell arrays, location and serial number empty.
+    """
+    layout = FixedLayout()
+    header_fields(layout)
+    nan = float("nan")
+    layout.value("f4", 0.0, "voltage")
+    layout.value("f4", nan)           # temperature
+    layout.value("f4", 0.0, "current")
+    for _ in range(4):                # charge, capacity, design_capacity, percentage
+        layout.value("f4", nan)
+    layout.value("u1", 0)             # power_supply_status
+    layout.value("u1", 0)             # power_supply_health
+    layout.value("u1", 0)             # power_supply_technology
+    layout.value("u1", 1 if present else 0)
+    layout.sequence("f4", [])         # cell_voltage
+    layout.sequence("f4", [])         # cell_temperature
+    layout.string("")                 # location
+    layout.string("")                 # serial_number
+    return layout

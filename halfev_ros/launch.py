@@ -29,7 +29,7 @@ import time
 import yaml
 
 from .rosenv import apply_safe_defaults
-from .params import ConfigError, load_config, resolve_config_file
+from .params import ConfigError, load_config
 from .scenario import Scenario
 from .sim import initial_conditions, parse_set
 

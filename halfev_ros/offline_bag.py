@@ -61,8 +61,8 @@ time, namespace and log-time rule like the recorder, and for sample logs
 ``halfev.full_rate_windows`` (``t0:t1, ...`` in s) and
 ``halfev.speed_decimation`` (N).
 
-Writing uses the vectorised encoders of :mod:`halfev_ros.cdr` (plus fixed-layout
-encoders for JointState and BatteryState here) and
+Writing uses the vectorised encoders of :mod:`halfev_ros.cdr` (including the fixed-layout
+JointState and BatteryState encoders) and
 :meth:`halfev_ros.bag.BagWriter.write_batch`, interleaving all topics in short
 blocks of sim time so that every MCAP chunk covers a short span of log time.
 
@@ -75,7 +75,6 @@ Command line (no ROS middleware needed)::
 import argparse
 import math
 import os
-import struct
 import sys
 import time
 
@@ -95,69 +94,6 @@ DEFAULT_NAMESPACE = "/"
 # stay close to time order, long enough that per-call overhead is negligible.
 _BLOCK_S = 0.05
 
-_ALIGN = {"i4": 4, "u4": 4, "f4": 4, "f8": 8, "u1": 1}
-
-
-class _FixedLayout:
-    """CDR body of a message whose strings and sequence lengths never change.
-
-    Built once field by field (with CDR alignment relative to the end of the
-    encapsulation header); :meth:`encode` then stamps the per-message values
-    into a copy of the template for a whole series at once. Padding is zero.
-    """
-
-    def __init__(self):
-        self._body = bytearray()
-        self.slots = {}  # name -> (offset in message incl. header, numpy dtype)
-
-    def _align(self, n):
-        self._body += b"\x00" * ((-len(self._body)) % n)
-
-    def value(self, kind, default=0, name=None):
-        """Append one primitive (``kind``: i4 u4 f4 f8 u1); a ``name`` makes it a
-        per-message slot, else ``default`` is the same in every message."""
-        self._align(_ALIGN[kind])
-        if name is not None:
-            self.slots[name] = (len(cdr.ENCAPSULATION) + len(self._body), np.dtype("<" + kind))
-        fmt = {"i4": "<i", "u4": "<I", "f4": "<f", "f8": "<d", "u1": "<B"}[kind]
-        self._body += struct.pack(fmt, default)
-
-    def string(self, text):
-        raw = text.encode("utf-8") + b"\x00"
-        self.value("u4", len(raw))
-        self._body += raw
-
-    def sequence(self, kind, names):
-        """A sequence of ``len(names)`` primitives, each a named slot."""
-        self.value("u4", len(names))
-        # Fast-CDR aligns the element array even when it is empty.
-        self._align(_ALIGN[kind])
-        for name in names:
-            self.value(kind, 0, name)
-
-    def string_sequence(self, texts):
-        self.value("u4", len(texts))
-        for text in texts:
-            self.string(text)
-
-    def encode(self, n, values):
-        """``(n, size)`` uint8 rows; ``values`` maps slot name to an ``(n,)`` array."""
-        template = np.frombuffer(cdr.ENCAPSULATION + bytes(self._body), dtype=np.uint8)
-        out = np.empty((n, template.size), dtype=np.uint8)
-        out[:] = template
-        for name, column in values.items():
-            offset, dtype = self.slots[name]
-            col = np.ascontiguousarray(np.asarray(column, dtype=dtype).reshape(n))
-            out[:, offset:offset + dtype.itemsize] = col.view(np.uint8).reshape(n, dtype.itemsize)
-        return out
-
-
-def _header(layout, frame_id=""):
-    layout.value("i4", 0, "stamp.sec")
-    layout.value("u4", 0, "stamp.nanosec")
-    layout.string(frame_id)
-
-
 def _stamp_values(time_ns):
     t = np.asarray(time_ns, dtype=np.int64)
     return {"stamp.sec": t // 1_000_000_000, "stamp.nanosec": t % 1_000_000_000}
@@ -174,47 +110,24 @@ def joint_state(time_ns, names, position, velocity, effort):
     :returns: ``(n, size)`` uint8 array, one serialized message per row.
     """
     n = len(time_ns)
-    layout = _FixedLayout()
-    _header(layout)
-    layout.string_sequence(list(names))
+    layout = cdr.joint_state_layout(names, with_position=position is not None)
     values = _stamp_values(time_ns)
     for field, data in (("position", position), ("velocity", velocity), ("effort", effort)):
-        slots = [] if data is None else [f"{field}[{i}]" for i in range(len(names))]
-        layout.sequence("f8", slots)
         if data is not None:
             data = np.asarray(data, dtype=np.float64).reshape(n, len(names))
-            values.update({s: data[:, i] for i, s in enumerate(slots)})
+            values.update({f"{field}[{i}]": data[:, i] for i in range(len(names))})
     return layout.encode(n, values)
 
 
 def battery_state(time_ns, voltage, current, present=True):
-    """Encode ``sensor_msgs/msg/BatteryState`` messages of the DC bus.
+    """Encode ``sensor_msgs/msg/BatteryState`` messages of the DC bus (:func:`halfev_ros.cdr.battery_state_layout`).
 
     :param time_ns: ``(n,)`` header stamps, integer ns.
     :param voltage: bus voltage, V (scalar or ``(n,)``); stored as float32.
     :param current: ``(n,)`` DC-link current, A, positive when drawing from the bus; float32.
-
-    Temperature, charge, capacities and percentage are not modelled: NaN, as
-    the message definition asks for unmeasured values. Status, health and
-    technology are UNKNOWN (0); cell arrays, location and serial number empty.
     """
     n = len(time_ns)
-    layout = _FixedLayout()
-    _header(layout)
-    nan = float("nan")
-    layout.value("f4", 0.0, "voltage")
-    layout.value("f4", nan)           # temperature
-    layout.value("f4", 0.0, "current")
-    for _ in range(4):                # charge, capacity, design_capacity, percentage
-        layout.value("f4", nan)
-    layout.value("u1", 0)             # power_supply_status
-    layout.value("u1", 0)             # power_supply_health
-    layout.value("u1", 0)             # power_supply_technology
-    layout.value("u1", 1 if present else 0)
-    layout.sequence("f4", [])         # cell_voltage
-    layout.sequence("f4", [])         # cell_temperature
-    layout.string("")                 # location
-    layout.string("")                 # serial_number
+    layout = cdr.battery_state_layout(present)
     values = _stamp_values(time_ns)
     values["voltage"] = np.broadcast_to(np.asarray(voltage, dtype=np.float32), (n,))
     values["current"] = current

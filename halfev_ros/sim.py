@@ -25,8 +25,8 @@ from .faults import DivergenceError, FaultSchedule, check_state
 from .params import ConfigError, load_config, loop_ratio
 from .scenario import Scenario
 from .model import plant as K
-from .model.commutation import decode_gates, pair_current
-from .model.control import current_controller, pi_step, speed_controller
+from .model.commutation import decode_gates
+from .model.control import current_controller, current_pi_sample, speed_controller
 from .model.offline import run_current_ticks
 from .model.system import Plant, steady_state
 
@@ -187,7 +187,7 @@ def _faulted_current_ticks(plant, cpi, sensor, i_ref, k0, n, period_ns, hall, cu
         k = k0 + jj
         code = sensor.code(K.sensor_hall(y, p))
         ia, ib, ic = sensor.currents(y[0], y[1], y[2])
-        u = pi_step(cpi.state, cpi.p, i_ref - pair_current(code, ia, ib, ic))
+        u = current_pi_sample(cpi.state, cpi.p, code, ia, ib, ic, i_ref)
         decode_gates(code, u, g)
         if rec:
             hall[k] = code

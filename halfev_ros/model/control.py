@@ -15,6 +15,8 @@ execute the same machine code and agree bit for bit.
 import numpy as np
 from numba import njit
 
+from .commutation import pair_current
+
 ANTI_WINDUP = {"clamping": 0, "back_calculation": 1}
 
 # Layout of the PI parameter vector.
@@ -36,6 +38,13 @@ def pi_step(state, p, error):
     else:
         state[0] += p[P_DT] * (p[P_KI] * error + p[P_KB] * (u - v))
     return u
+
+
+@njit(cache=True, error_model="numpy")
+def current_pi_sample(state, p, code, ia, ib, ic, i_ref):
+    """One current-loop sample: the command u for the reference ``i_ref`` [A] and the pair
+    current of the sector of Hall ``code`` from the phase currents ``ia, ib, ic`` [A]."""
+    return pi_step(state, p, i_ref - pair_current(code, ia, ib, ic))
 
 
 class PIController:

@@ -1,7 +1,7 @@
 """Compiled inner loop of the offline runner: current PI + commutation + plant per tick.
 
 The ROS nodes run the same compiled functions (``sensor_hall``,
-``pair_current``, ``pi_step``, ``decode_gates``, ``advance``) on the values
+``current_pi_sample``, ``decode_gates``, ``advance``) on the values
 they receive, in the same order, so the graph in lockstep reproduces this
 loop bit for bit.
 """
@@ -9,8 +9,8 @@ loop bit for bit.
 from numba import njit
 import numpy as np
 
-from .commutation import decode_gates, pair_current
-from .control import pi_step
+from .commutation import decode_gates
+from .control import current_pi_sample
 from .plant import advance, sensor_hall
 
 
@@ -28,8 +28,7 @@ def run_current_ticks(y, p, env, pi_state, pi_p, current_ref, k0, n, period_ns,
     for j in range(n):
         k = k0 + j
         code = sensor_hall(y, p)
-        ip = pair_current(code, y[0], y[1], y[2])
-        u = pi_step(pi_state, pi_p, current_ref - ip)
+        u = current_pi_sample(pi_state, pi_p, code, y[0], y[1], y[2], current_ref)
         decode_gates(code, u, gates)
         if record:
             m = rec_offset + j

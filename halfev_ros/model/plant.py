@@ -599,6 +599,29 @@ def advance(y, p, env, gates, t0, duration):
 
 
 @njit(cache=True, error_model="numpy")
+def advance_checked(y, p, env, gates, t0, duration, s1, s2, s3, s1n, s2n, s3n):
+    """:func:`advance` under the six duties [S1, S2, S3, S1', S2', S3'] if they are safe, then the
+    Hall code the sensors see at the new state (one call per tick for the plant node).
+
+    Returns -1 if a duty is outside [0, 1] or not finite and -2 for shoot-through (upper +
+    lower duty > 1 on a leg); then ``y`` is unchanged. ``gates`` (6 values) receives the duties.
+    """
+    if not (0.0 <= s1 <= 1.0 and 0.0 <= s2 <= 1.0 and 0.0 <= s3 <= 1.0
+            and 0.0 <= s1n <= 1.0 and 0.0 <= s2n <= 1.0 and 0.0 <= s3n <= 1.0):
+        return -1
+    if s1 + s1n > 1.0 + 1e-12 or s2 + s2n > 1.0 + 1e-12 or s3 + s3n > 1.0 + 1e-12:
+        return -2
+    gates[0] = s1
+    gates[1] = s2
+    gates[2] = s3
+    gates[3] = s1n
+    gates[4] = s2n
+    gates[5] = s3n
+    advance(y, p, env, gates, t0, duration)
+    return sensor_hall(y, p)
+
+
+@njit(cache=True, error_model="numpy")
 def evaluate(y, p, env, aux):
     """Fill ``aux`` (contract.PLANT_STATE order, NAUX values) from the state ``y``.
 

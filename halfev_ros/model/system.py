@@ -260,6 +260,7 @@ class Plant:
         self.three_wheeler = vals["vehicle_layout"] == "three_wheeler"
         self.aux = np.zeros(K.NAUX_3W if self.three_wheeler else K.NAUX)
         self._hall = np.zeros(3, dtype=np.int64)
+        self._gates = np.zeros(6)
         self._e_dc_mark = 0.0
         self._t_mark_ns = 0
 
@@ -319,6 +320,18 @@ class Plant:
         """Advance one current-loop tick under the six switch duties ``gates``."""
         K.advance(self.y, self.p, self.env, gates, self.time_ns / 1e9, self.dt)
         self.tick_index += 1
+
+    def tick_duties(self, duties):
+        """Advance one tick under the six duties (a sequence) if they are safe (:func:`.plant.advance_checked`).
+
+        :returns: the Hall code after the tick, or -1 (a duty outside [0, 1] or not finite) or -2
+            (shoot-through) with the state and time unchanged.
+        """
+        code = K.advance_checked(self.y, self.p, self.env, self._gates, (self.tick_index * self.period_ns) / 1e9,
+                                 self.dt, *duties)
+        if code >= 0:
+            self.tick_index += 1
+        return code
 
     def state_values(self):
         """plant_state values (contract.PLANT_STATE order) at the current time.

@@ -155,37 +155,40 @@ def timeout_spec():
 
 
 class TickQueues:
-    """Per-topic FIFOs that pair the n-th messages of several topics (the lockstep rule)."""
+    """Per-topic FIFOs that pair the n-th messages of several topics (the lockstep rule).
+
+    The deques are attributes named after their topics (``queues.hall``), so a
+    node's per-message path appends and pops without a lookup.
+    """
 
     def __init__(self, *names):
-        self.q = {name: deque() for name in names}
-
-    def push(self, name, value):
-        self.q[name].append(value)
+        self.names = names
+        for name in names:
+            setattr(self, name, deque())
 
     def ready(self, *names):
-        q = self.q
         for n in names:
-            if not q[n]:
+            if not getattr(self, n):
                 return False
         return True
 
-    def pop(self, name):
-        return self.q[name].popleft()
+    def lengths(self):
+        return tuple(len(getattr(self, n)) for n in self.names)
 
     def pending(self):
-        return {n: len(v) for n, v in self.q.items() if v}
+        return {n: len(getattr(self, n)) for n in self.names if getattr(self, n)}
 
 
 def warm_up_compiled():
     """Compile (or load from the cache) the controllers' kernels before any message arrives,
     so no first-call compile stalls a lockstep tick."""
     import numpy as np
-    from ..model.commutation import decode_gates, pair_current
-    from ..model.control import pi_step
-    pair_current(4, 0.0, 0.0, 0.0)
+    from ..model.commutation import decode_gates
+    from ..model.control import current_pi_sample, pi_step
+    p = np.array([1.0, 1.0, -1.0, 1.0, 0.0, 1.0, 1.0])
+    current_pi_sample(np.zeros(1), p, 4, 0.0, 0.0, 0.0, 0.0)
     decode_gates(4, 0.0, np.zeros(6))
-    pi_step(np.zeros(1), np.array([1.0, 1.0, -1.0, 1.0, 0.0, 1.0, 1.0]), 0.0)
+    pi_step(np.zeros(1), p, 0.0)
 
 
 def spin_node(node, executor=None, poll=0.2):

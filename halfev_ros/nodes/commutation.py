@@ -15,6 +15,9 @@ from .common import HalfevNode, TickQueues, TICK_QOS, main_for, mode_spec, timeo
 from .ready import ReadyAnnouncer, ready_spec
 from .guard import InputGuard
 from . import wire
+from .wire import ENCAPSULATION, HALL_CODE, float64_fast
+
+_pack_gates = wire.FLOAT64_ARRAY[6].pack
 
 
 class CommutationNode(HalfevNode):
@@ -26,6 +29,7 @@ class CommutationNode(HalfevNode):
                                          "extra_subscribers": ready_spec()}, **kwargs)
         self.lockstep = self.values["mode"] == "lockstep"
         self.queues = TickQueues("hall", "duty")
+        self.halls, self.duties = self.queues.hall, self.queues.duty
         self.guard = InputGuard(self)
         self.code = 0
         self.u = 0.0
@@ -43,33 +47,38 @@ class CommutationNode(HalfevNode):
         return ("duty", "current_pi") if self.queues.ready("hall") else ("hall", "plant")
 
     def on_hall(self, data):
-        code = self.guard.hall_code(wire.uint8_values(data))
+        code = HALL_CODE.get(data)
+        if code is None:
+            code = self.guard.hall_code(wire.uint8_values(data))
         if self.lockstep:
-            self.queues.push("hall", code)
-            self.guard.progress()
-            self.process()
+            self.halls.append(code)
+            if self.duties:
+                self.process()
         else:
             self.code = code
             self.step(code, self.u)
 
     def on_duty(self, data):
-        u = self.guard.scalar(wire.float64_value(data), "duty", 0.0, -1.0, 1.0)
+        u = float64_fast(data)
+        if u is None or not -1.0 <= u <= 1.0:   # (NaN fails the comparison too)
+            u = self.guard.scalar(wire.float64_value(data), "duty", 0.0, -1.0, 1.0)
         if self.lockstep:
-            self.queues.push("duty", u)
-            self.guard.progress()
-            self.process()
+            self.duties.append(u)
+            if self.halls:
+                self.process()
         else:
             self.u = u
 
     def process(self):
-        q = self.queues
-        while q.ready("hall", "duty"):
-            self.step(q.pop("hall"), q.pop("duty"))
-            self.tick += 1  # (activity is noted as each input arrives)
+        halls, duties = self.halls, self.duties
+        while halls and duties:
+            self.step(halls.popleft(), duties.popleft())
+            self.tick += 1
 
     def step(self, code, u):
-        decode_gates(code, u, self.gates)
-        self._publish(wire.float64_array_bytes(self.gates.tolist()))
+        gates = self.gates
+        decode_gates(code, u, gates)
+        self._publish(_pack_gates(ENCAPSULATION, 0, 0, 6, 0, *gates.tolist()))
 
 
 def main(args=None):

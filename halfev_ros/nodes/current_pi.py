@@ -8,17 +8,18 @@ rate) also takes the next ``current_ref``. In paced mode it acts on the latest
 values at every ``phase_currents`` message.
 """
 
-import math
 
 from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
 
-from ..model.commutation import pair_current
-from ..model.control import current_controller
+from ..model.control import current_controller, current_pi_sample
 from ..params import loop_ratio, tick_period_ns
 from .common import HalfevNode, TickQueues, TICK_QOS, main_for, mode_spec, timeout_spec
 from .ready import ReadyAnnouncer, ready_spec
 from .guard import InputGuard
 from . import wire
+from .wire import ENCAPSULATION, HALL_CODE, float64_triple
+
+_DUTY = wire.FLOAT64
 
 
 class CurrentPINode(HalfevNode):
@@ -34,6 +35,8 @@ class CurrentPINode(HalfevNode):
         self.pi.reset(v["initial_integral"])
         self.lockstep = v["mode"] == "lockstep"
         self.queues = TickQueues("hall", "phase_currents", "current_ref")
+        self.halls, self.currents, self.refs = self.queues.hall, self.queues.phase_currents, self.queues.current_ref
+        self._pi_state, self._pi_p = self.pi.state, self.pi.p   # updated in place by set_gains
         self.guard = InputGuard(self)
         self.code = 0
         self.i_ref = 0.0
@@ -57,46 +60,53 @@ class CurrentPINode(HalfevNode):
             return "phase_currents", "plant"
         return "hall", "plant"
 
+    # The per-message path stays flat: a valid message is decoded by one lookup or unpack; anything
+    # else goes through the guard, which applies the safe value and counts the rejection.
     def on_hall(self, data):
-        code = self.guard.hall_code(wire.uint8_values(data))
+        code = HALL_CODE.get(data)
+        if code is None:
+            code = self.guard.hall_code(wire.uint8_values(data))
         if self.lockstep:
-            self.queues.push("hall", code)
-            self.guard.progress()
-            self.process()
+            self.halls.append(code)
+            if self.currents:
+                self.process()
         else:
             self.code = code
 
     def on_currents(self, data):
-        currents = self.guard.vector(wire.float64_array_values(data, 3), "phase_currents", 3, (0.0, 0.0, 0.0))
+        currents = float64_triple(data)
+        if currents is None or (currents[0] + currents[1] + currents[2]) * 0.0 != 0.0:
+            currents = self.guard.vector(wire.float64_array_values(data, 3), "phase_currents", 3,
+                                         (0.0, 0.0, 0.0))
         if self.lockstep:
-            self.queues.push("phase_currents", currents)
-            self.guard.progress()
-            self.process()
+            self.currents.append(currents)
+            if self.halls:
+                self.process()
         else:
             self.step(self.code, currents)
 
     def on_current_ref(self, data):
         value = self.guard.scalar(wire.float64_value(data), "current_ref", 0.0)
         if self.lockstep:
-            self.queues.push("current_ref", value)
-            self.guard.progress()
+            self.refs.append(value)
             self.process()
         else:
             self.i_ref = value
 
     def process(self):
-        q = self.queues
-        while q.ready("hall", "phase_currents"):
+        halls, currents, refs = self.halls, self.currents, self.refs
+        while halls and currents:
             if self.tick % self.ratio == 0:
-                if not q.ready("current_ref"):
+                if not refs:
                     return
-                self.i_ref = q.pop("current_ref")
-            self.step(q.pop("hall"), q.pop("phase_currents"))
-            self.tick += 1  # (activity is noted as each input arrives)
+                self.i_ref = refs.popleft()
+            self.step(halls.popleft(), currents.popleft())
+            self.tick += 1
 
     def step(self, code, currents):
-        ip = pair_current(code, currents[0], currents[1], currents[2])
-        self._publish(wire.float64_bytes(self.pi.update(self.i_ref - ip)))
+        ia, ib, ic = currents
+        u = current_pi_sample(self._pi_state, self._pi_p, code, ia, ib, ic, self.i_ref)
+        self._publish(_DUTY.pack(ENCAPSULATION, u))
 
 
 def main(args=None):

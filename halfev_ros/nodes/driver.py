@@ -41,7 +41,8 @@ class DriverNode(HalfevNode):
         self.guard = InputGuard(self)
         self.pub = self.create_publisher(Float64, "speed_ref", TICK_QOS)
         self.ready = ReadyAnnouncer(self, {"speed_ref": self.pub}, self.values["extra_subscribers"])
-        self.create_subscription(JointState, "wheel_state", self.on_wheel_state, TICK_QOS)
+        self._publish = wire.raw_publish(self.pub)
+        self.create_subscription(JointState, "wheel_state", self.on_wheel_state, TICK_QOS, raw=True)
 
     def _load_reference(self):
         from .. import bag
@@ -63,17 +64,16 @@ class DriverNode(HalfevNode):
         self.get_logger().info(f"replaying {len(values)} recorded references from {path} ({topic})")
         return values
 
-    def on_wheel_state(self, msg):
+    def on_wheel_state(self, data):
         if self.recorded is not None:
             if self.tick >= len(self.recorded):
                 self.fail(f"reference_bag: the recording ends after {len(self.recorded)} references")
                 return
             value = float(self.recorded[self.tick])
         else:
-            t_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-            value = self.scenario.speed_ref(t_ns / 1e9)
+            value = self.scenario.speed_ref(wire.header_stamp_ns(data, JointState) / 1e9)
         self.tick += 1
-        self.pub.publish(wire.float64_bytes(value))
+        self._publish(wire.float64_bytes(value))
 
 
 def main(args=None):

@@ -29,7 +29,6 @@ class InputGuard:
         self.node = node
         self.rejected = {}
         self.faults = []
-        self._last_progress = None
         self._dirty = False
         self.extra = None   # optional callable -> dict of node fields for every diagnostics message
         self.periodic = False  # publish every second even when nothing changed (paced plant: latency)
@@ -81,26 +80,36 @@ class InputGuard:
         return x
 
     # ---- lockstep watchdog ---------------------------------------------------------------
+    WATCH_PERIOD = 0.25  # s
+
     def watch(self, queues, missing, timeout):
-        """Stop the node if inputs wait longer than ``timeout`` [s] for their partner."""
+        """Stop the node if inputs wait longer than ``timeout`` [s] for their partner.
+
+        Nothing is noted per message: every input either lengthens a queue or
+        completes a tick, so the watchdog compares the tick count and queue
+        lengths between its checks. A check that comes late (this executor
+        was busy elsewhere, e.g. a first-call compile) restarts the wait.
+        """
         self._queues = queues
         self._missing = missing
         self._timeout = timeout
-        self.node.create_timer(0.25, self._check, clock=self.node.steady_clock)
-
-    def progress(self):
-        """Note activity: a tick completed or an input arrived (a long callback elsewhere in the
-        executor, e.g. a first-call compile, then does not count as a missing input)."""
-        self._last_progress = self.node.now_steady()
+        self._seen = None
+        self._since = None
+        self._checked = None
+        self.node.create_timer(self.WATCH_PERIOD, self._check, clock=self.node.steady_clock)
 
     def _check(self):
         if self.node.finished:
             return
         now = self.node.now_steady()
-        if not self._queues.pending() or self._last_progress is None:
-            self._last_progress = now
+        seen = (getattr(self.node, "tick", 0), self._queues.lengths())
+        late = self._checked is not None and now - self._checked > 4 * self.WATCH_PERIOD
+        self._checked = now
+        if seen != self._seen or late or not self._queues.pending():
+            self._seen = seen
+            self._since = now
             return
-        if now - self._last_progress > self._timeout:
+        if now - self._since > self._timeout:
             topic, producer = self._missing()
             tick = getattr(self.node, "tick", "?")
             self.node.fail(f"lockstep: no '{topic}' message from node '{producer}' for tick {tick} "

@@ -35,14 +35,12 @@ instead of being published.
 """
 
 import json
-import math
 import time
 
 import numpy as np
-from builtin_interfaces.msg import Time
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import BatteryState, JointState
-from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String, UInt8MultiArray
+from std_msgs.msg import Float64, Float64MultiArray, String, UInt8MultiArray
 
 from .. import contract
 from ..faults import PHASES, FaultSchedule, check_state
@@ -62,6 +60,7 @@ LATCHED_READY_QOS = QoSProfile(depth=16, history=HistoryPolicy.KEEP_LAST, reliab
                                durability=DurabilityPolicy.TRANSIENT_LOCAL)
 from .guard import InputGuard
 from . import wire
+from .. import cdr
 
 PLANT_NODE_PARAMS = {
     "mode": mode_spec(),
@@ -93,12 +92,6 @@ PLANT_NODE_PARAMS = {
                        "none: the scenario's", choices=("none",) + tuple(ROADS)),
 }
 FAULT_PARAMS = tuple(k for k in PLANT_NODE_PARAMS if k.startswith("fault_"))
-
-
-def _stamp(t_ns, out):
-    out.sec = t_ns // 1_000_000_000
-    out.nanosec = t_ns % 1_000_000_000
-    return out
 
 
 class PlantNode(HalfevNode):
@@ -175,28 +168,25 @@ class PlantNode(HalfevNode):
             "dc_bus": self.create_publisher(BatteryState, "dc_bus", q),
             "plant_state": self.create_publisher(Float64MultiArray, "plant_state", q),
         }
-        self._pub_hall = wire.raw_publish(self.pub["hall"])
-        self._pub_currents = wire.raw_publish(self.pub["phase_currents"])
         if self.values["publish_clock"]:
             self.pub["/clock"] = self.create_publisher(Clock, "/clock", q)
         self.pub_faults = self.create_publisher(String, "faults", q)
-        self.m_clock = Clock()
-        self.m_joint = JointState()
-        self.m_joint.name = list(self.plant.wheel_names)
-        self.m_bus = BatteryState()
-        nan = float("nan")
-        self.m_bus.temperature = nan
-        self.m_bus.charge = nan
-        self.m_bus.capacity = nan
-        self.m_bus.design_capacity = nan
-        self.m_bus.percentage = nan
-        self.m_bus.present = True
-        self.m_state = Float64MultiArray()
-        self.m_state.layout.dim = [MultiArrayDimension(label=label, size=1, stride=1)
-                                   for label in self.plant.state_labels]
+        # every per-tick message goes out as bytes of a fixed layout, through the handle
+        self.raw = {name: wire.raw_publish(pub) for name, pub in self.pub.items()}
+        self._pub_hall = self.raw["hall"]
+        self._pub_currents = self.raw["phase_currents"]
+        self._joint_layout = cdr.joint_state_layout(self.plant.wheel_names)
+        self._bus_layout = cdr.battery_state_layout()
+        labels = self.plant.state_labels
+        if len(labels) != len(self.plant.aux):
+            raise RuntimeError(f"plant_state: {len(labels)} labels for {len(self.plant.aux)} values")
+        self._state_prefix = cdr.MultiArrayLayout.labelled(labels).prefix(len(labels), 8)
 
-    def publish_tick(self):
-        """Publish the sensors of the current tick (and the speed-loop topics on its ticks)."""
+    def publish_tick(self, code=None):
+        """Publish the sensors of the current tick (and the speed-loop topics on its ticks).
+
+        ``code`` is the Hall code at the current state when the caller has it already.
+        """
         p = self.plant
         k = self.tick
         if k % self.ratio == 0:
@@ -222,25 +212,18 @@ class PlantNode(HalfevNode):
                 self._probe_tick = k
                 self._probe_wall = time.monotonic()
             t_ns = p.time_ns
-            if "/clock" in self.pub:
-                _stamp(t_ns, self.m_clock.clock)
-                self.pub["/clock"].publish(self.m_clock)
-            self.pub["wheel_speed"].publish(wire.float64_bytes(p.y[K.Y_W]))
-            self.pub["vehicle_speed"].publish(wire.float64_bytes(p.y[K.Y_V]))
-            _stamp(t_ns, self.m_joint.header.stamp)
+            sec, nanosec = divmod(t_ns, 1_000_000_000)
+            raw = self.raw
+            if "/clock" in raw:
+                raw["/clock"](cdr.clock_bytes(t_ns))
+            raw["wheel_speed"](cdr.float64_bytes(p.y[K.Y_W]))
+            raw["vehicle_speed"](cdr.float64_bytes(p.y[K.Y_V]))
             pos, vel, eff = p.wheel_joint_state()
-            self.m_joint.position = pos
-            self.m_joint.velocity = vel
-            self.m_joint.effort = eff
-            self.pub["wheel_state"].publish(self.m_joint)
-            _stamp(t_ns, self.m_bus.header.stamp)
-            self.m_bus.voltage = float(p.env[K.ENV_VDC])
-            self.m_bus.current = float(values[17])
-            self.pub["dc_bus"].publish(self.m_bus)
-            self.m_state.data = values.tolist()
-            self.pub["plant_state"].publish(self.m_state)
+            raw["wheel_state"](self._joint_layout.encode_one(sec, nanosec, *pos, *vel, *eff))
+            raw["dc_bus"](self._bus_layout.encode_one(sec, nanosec, float(p.env[K.ENV_VDC]), float(values[17])))
+            raw["plant_state"](self._state_prefix + values.tobytes())
         if self.sensor is None:
-            self._pub_hall(wire.HALL_BYTES[p.hall_code()])
+            self._pub_hall(wire.HALL_BYTES[p.hall_code() if code is None else code])
             ia, ib, ic = p.y[0:3].tolist()
             self._pub_currents(wire.float64_triple_bytes(ia, ib, ic))
         else:
@@ -398,6 +381,8 @@ class PlantNode(HalfevNode):
                                f"{self.scenario.name}")
         if self.lockstep:
             self._last_gates_wall = now
+            self._watch_checked = now
+            self._watch_tick = self.tick
             self._watch = self.create_timer(0.25, self._watch_commands, clock=self.steady_clock)
             self.publish_tick()
         else:
@@ -406,21 +391,26 @@ class PlantNode(HalfevNode):
 
     # ---- lockstep -----------------------------------------------------------------------
     def on_gates(self, data):
-        gates = self._checked_gates(data)
         if self.lockstep:
             if self.finished:
                 return  # the run ended or was halted: late commands are ignored
             if not self.started:
                 self.guard.reject("gates", "received outside a lockstep run")
                 return
-            self.plant.tick(gates)
+            # one compiled call checks the duties, advances and reads the Hall sensors; unsafe or
+            # differently laid out messages take the checked path (rejected: all switches open)
+            duties = wire.float64_six(data)
+            code = -3 if duties is None else self.plant.tick_duties(duties)
+            if code < 0:
+                self.plant.tick(self._checked_gates(data))
+                code = None
             self.tick += 1
             if self.tick >= self.n_ticks:
                 self._finish()
                 return
-            self.publish_tick()
-            self._last_gates_wall = self.now_steady()
+            self.publish_tick(code)
         else:
+            gates = self._checked_gates(data)
             self.gates[:] = gates
             self.gates_tick = self.tick
             n = self.gates_count
@@ -457,7 +447,16 @@ class PlantNode(HalfevNode):
     def _watch_commands(self):
         if self.finished:
             return
-        if self.now_steady() - self._last_gates_wall > self.values["command_timeout"]:
+        # no per-tick clock reading: a changed tick count since the last check is progress, and a
+        # late check (the executor was busy elsewhere) restarts the wait
+        now = self.now_steady()
+        late = now - self._watch_checked > 1.0
+        self._watch_checked = now
+        if self.tick != self._watch_tick or late:
+            self._watch_tick = self.tick
+            self._last_gates_wall = now
+            return
+        if now - self._last_gates_wall > self.values["command_timeout"]:
             self.fail(f"lockstep: no 'gates' message from node 'commutation' for tick {self.tick} within "
                       f"{self.values['command_timeout']:g} s (upstream: duty from current_pi, "
                       "current_ref from speed_pi, speed_ref from driver)")

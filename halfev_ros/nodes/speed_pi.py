@@ -35,6 +35,7 @@ class SpeedPINode(HalfevNode):
         self.v_ref = 0.0
         self.tick = 0
         self.pub = self.create_publisher(Float64, "current_ref", TICK_QOS)
+        self._publish = wire.raw_publish(self.pub)
         self.ready = ReadyAnnouncer(self, {"current_ref": self.pub}, v["extra_subscribers"])
         self.create_subscription(Float64, "wheel_speed", self.on_wheel_speed, TICK_QOS, raw=True)
         self.create_subscription(Float64, "speed_ref", self.on_speed_ref, TICK_QOS, raw=True)
@@ -52,8 +53,7 @@ class SpeedPINode(HalfevNode):
     def on_wheel_speed(self, data):
         w = self.guard.scalar(wire.float64_value(data), "wheel_speed", 0.0)
         if self.lockstep:
-            self.queues.push("wheel_speed", w)
-            self.guard.progress()
+            self.queues.wheel_speed.append(w)
             self.process()
         else:
             self.step(w, self.v_ref)
@@ -61,20 +61,19 @@ class SpeedPINode(HalfevNode):
     def on_speed_ref(self, data):
         v = self.guard.scalar(wire.float64_value(data), "speed_ref", 0.0)
         if self.lockstep:
-            self.queues.push("speed_ref", v)
-            self.guard.progress()
+            self.queues.speed_ref.append(v)
             self.process()
         else:
             self.v_ref = v
 
     def process(self):
-        q = self.queues
-        while q.ready("wheel_speed", "speed_ref"):
-            self.step(q.pop("wheel_speed"), q.pop("speed_ref"))
-            self.tick += 1  # (activity is noted as each input arrives)
+        speeds, refs = self.queues.wheel_speed, self.queues.speed_ref
+        while speeds and refs:
+            self.step(speeds.popleft(), refs.popleft())
+            self.tick += 1
 
     def step(self, w, v_ref):
-        self.pub.publish(wire.float64_bytes(self.pi.update(v_ref / self.radius - w)))
+        self._publish(wire.float64_bytes(self.pi.update(v_ref / self.radius - w)))
 
 
 def main(args=None):

@@ -18,7 +18,9 @@ ENCAPSULATION = b"\x00\x01\x00\x00"   # CDR little endian
 # empty layout: dim length 0, data_offset 0, then the data length
 _U8_HEAD = struct.Struct("<4sIII")
 _F64 = struct.Struct("<4sd")
+FLOAT64 = _F64   # pack(ENCAPSULATION, value) is a serialized Float64
 _F64N = {n: struct.Struct(f"<4sIIII{n}d") for n in (3, 6)}
+FLOAT64_ARRAY = _F64N   # [n].pack(ENCAPSULATION, 0, 0, n, 0, *values): a Float64MultiArray, empty layout
 
 
 def float64_bytes(value):
@@ -40,6 +42,10 @@ def uint8_triple_bytes(a, b, c):
 HALL_BYTES = tuple(uint8_triple_bytes((c >> 2) & 1, (c >> 1) & 1, c & 1) for c in range(8))
 
 
+# the six valid [HA, HB, HC] messages -> packed code (000, 111 and other layouts take the checked path)
+HALL_CODE = {HALL_BYTES[c]: c for c in range(1, 7)}
+
+
 def uint8_values(data):
     """Data of a serialized UInt8MultiArray as a bytes-like sequence of ints."""
     if len(data) == 19 and data[:16] == b"\x00\x01\x00\x00\x00\x00\x00\x00\x00\x00\x00\x00\x03\x00\x00\x00":
@@ -58,6 +64,54 @@ _PACK3 = _F64N[3].pack
 def float64_triple_bytes(a, b, c):
     """A serialized Float64MultiArray [a, b, c] (empty layout)."""
     return _PACK3(ENCAPSULATION, 0, 0, 3, 0, a, b, c)
+
+
+# header, empty layout and data length; the 4 alignment bytes before the data are skipped (Fast-CDR
+# leaves them uninitialised)
+_TRIPLE = struct.Struct("<16s4x3d")
+_TRIPLE_HEAD = _F64N[3].pack(ENCAPSULATION, 0, 0, 3, 0, 0.0, 0.0, 0.0)[:16]
+_SIX = struct.Struct("<16s4x6d")
+_SIX_HEAD = _F64N[6].pack(ENCAPSULATION, 0, 0, 6, 0, *([0.0] * 6))[:16]
+
+
+def float64_triple(data):
+    """(a, b, c) of a serialized Float64MultiArray of three values with an empty layout, else None."""
+    try:
+        head, a, b, c = _TRIPLE.unpack(data)
+    except struct.error:
+        return None
+    return (a, b, c) if head == _TRIPLE_HEAD else None
+
+
+def float64_six(data):
+    """The six values of a serialized Float64MultiArray with an empty layout, else None."""
+    try:
+        fields = _SIX.unpack(data)
+    except struct.error:
+        return None
+    return fields[1:] if fields[0] == _SIX_HEAD else None
+
+
+def float64_fast(data):
+    """Value of a serialized little-endian Float64, else None (then use :func:`float64_value`)."""
+    try:
+        head, value = _F64.unpack(data)
+    except struct.error:
+        return None
+    return value if head == ENCAPSULATION else None
+
+
+_STAMP = struct.Struct("<4siI")
+
+
+def header_stamp_ns(data, msg_type):
+    """Header stamp [ns] of a serialized message that starts with a std_msgs/Header."""
+    if len(data) >= 12 and data[:4] == ENCAPSULATION:
+        _, sec, nanosec = _STAMP.unpack_from(data)
+    else:
+        stamp = deserialize_message(data, msg_type).header.stamp
+        sec, nanosec = stamp.sec, stamp.nanosec
+    return sec * 1_000_000_000 + nanosec
 
 
 def float64_array_values(data, n):

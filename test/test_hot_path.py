@@ -1,0 +1,157 @@
+"""The per-tick fast paths of the nodes equal the general ones they stand in for.
+
+Each node decodes its hot topics with one lookup or unpack and one compiled
+call per tick; anything unusual falls back to rclpy's deserializer and the
+guard. These tests compare every fast path with the general computation
+(rclpy serialization, the separate compiled functions), exactly.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import BatteryState, JointState
+from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, UInt8MultiArray
+
+from halfev_ros import cdr
+from halfev_ros.model import plant as K
+from halfev_ros.model.commutation import pair_current
+from halfev_ros.model.control import current_pi_sample, pi_step
+from halfev_ros.model.system import Plant
+from halfev_ros.nodes import wire
+from halfev_ros.params import load_config
+from halfev_ros.scenario import Scenario
+from halfev_ros.sim import initial_conditions
+
+
+def test_fast_decoders_read_rclpy_messages_and_refuse_other_layouts():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        v = rng.normal(0.0, 50.0, 6).tolist()
+        assert wire.float64_triple(serialize_message(Float64MultiArray(data=v[:3]))) == tuple(v[:3])
+        assert wire.float64_six(serialize_message(Float64MultiArray(data=v))) == tuple(v)
+        assert wire.float64_fast(serialize_message(Float64(data=v[0]))) == v[0]
+    # the fast paths return None (the caller then takes the general path) for anything else
+    labelled = Float64MultiArray(data=[1.0, 2.0, 3.0])
+    labelled.layout.dim = [MultiArrayDimension(label="phase", size=3, stride=3)]
+    assert wire.float64_triple(serialize_message(labelled)) is None
+    assert wire.float64_array_values(serialize_message(labelled), 3) == (1.0, 2.0, 3.0)
+    assert wire.float64_triple(serialize_message(Float64MultiArray(data=[1.0, 2.0]))) is None
+    assert wire.float64_six(serialize_message(Float64MultiArray(data=[0.5] * 5))) is None
+    big_endian = b"\x00\x00\x00\x00" + serialize_message(Float64(data=1.0))[4:]
+    assert wire.float64_fast(big_endian) is None
+    assert wire.float64_fast(b"\x00\x01") is None
+
+
+def test_hall_lookup_holds_exactly_the_six_valid_codes():
+    for code in range(8):
+        bits = [(code >> 2) & 1, (code >> 1) & 1, code & 1]
+        data = serialize_message(UInt8MultiArray(data=bits))
+        assert wire.HALL_CODE.get(data) == (code if 1 <= code <= 6 else None)
+    assert wire.HALL_CODE.get(serialize_message(UInt8MultiArray(data=[1, 0, 0, 1]))) is None
+
+
+def test_header_stamp_from_bytes():
+    msg = JointState(name=["front_wheel"], position=[1.0], velocity=[2.0], effort=[3.0])
+    msg.header.stamp.sec = 12
+    msg.header.stamp.nanosec = 345_678_901
+    assert wire.header_stamp_ns(serialize_message(msg), JointState) == 12_345_678_901
+
+
+@pytest.mark.parametrize("names", [("front_wheel",), ("front_wheel", "rear_left_wheel", "rear_right_wheel")])
+def test_one_message_encoders_equal_rclpy_and_the_series_encoder(names):
+    layout = cdr.joint_state_layout(names)
+    n = len(names)
+    pos, vel, eff = [0.5 + i for i in range(n)], [-2.0 * i for i in range(n)], [10.0 / (i + 1) for i in range(n)]
+    one = layout.encode_one(3, 250_000_000, *pos, *vel, *eff)
+    got = deserialize_message(one, JointState)
+    assert (list(got.name), list(got.position), list(got.velocity), list(got.effort)) == (list(names), pos, vel, eff)
+    assert (got.header.stamp.sec, got.header.stamp.nanosec) == (3, 250_000_000)
+    values = {"stamp.sec": [3], "stamp.nanosec": [250_000_000]}
+    for field, data in (("position", pos), ("velocity", vel), ("effort", eff)):
+        values.update({f"{field}[{i}]": [x] for i, x in enumerate(data)})
+    assert bytes(layout.encode(1, values)[0]) == one
+    with pytest.raises(ValueError, match="slot values"):
+        layout.encode_one(1, 2)
+
+    bus = cdr.battery_state_layout().encode_one(1, 5, 296.5, -12.25)
+    got = deserialize_message(bus, BatteryState)
+    assert (got.header.stamp.sec, got.header.stamp.nanosec, got.voltage, got.current, got.present) == \
+        (1, 5, 296.5, -12.25, True)
+    assert math.isnan(got.temperature) and math.isnan(got.percentage)
+
+
+def test_current_pi_sample_is_the_pair_current_then_the_pi_step():
+    rng = np.random.default_rng(5)
+    p = np.array([0.02, 40.0, -0.95, 0.95, 0.0, 0.0, 1e-4])
+    for mode in (0.0, 1.0):
+        p[4] = mode
+        p[5] = 3.0 * mode
+        a, b = np.array([0.1]), np.array([0.1])
+        for _ in range(500):
+            code = int(rng.integers(0, 8))
+            ia, ib, ic = rng.normal(0.0, 30.0, 3)
+            ref = float(rng.normal(0.0, 40.0))
+            u = current_pi_sample(a, p, code, ia, ib, ic, ref)
+            assert u == pi_step(b, p, ref - pair_current(code, ia, ib, ic))
+            assert a[0] == b[0]
+
+
+@pytest.fixture(scope="module")
+def plant():
+    cfg = load_config("half_ev")
+    pl = Plant(cfg["plant"])
+    pl.y[:] = initial_conditions(cfg["plant"], Scenario.load("short_test"))[0]
+    return pl
+
+
+def test_checked_tick_equals_advance_then_the_sensor(plant):
+    y, p, env = plant.y.copy(), plant.p, plant.env
+    duties = (0.8, 0.0, 0.0, 0.0, 0.8, 0.0)   # sector 1 at u = 0.6: A high, B low
+    ref = y.copy()
+    for k in range(50):
+        K.advance(ref, p, env, np.array(duties), k * 1e-4, 1e-4)
+        code = K.advance_checked(y, p, env, np.zeros(6), k * 1e-4, 1e-4, *duties)
+        assert code == K.sensor_hall(ref, p)
+        assert np.array_equal(y, ref)
+
+
+@pytest.mark.parametrize("duties, status", [
+    ((float("nan"), 0, 0, 0, 0, 0), -1), ((1.5, 0, 0, 0, 0, 0), -1), ((0, 0, 0, -0.1, 0, 0), -1),
+    ((0, 0, float("inf"), 0, 0, 0), -1), ((0.7, 0, 0, 0.7, 0, 0), -2), ((0, 0, 0.6, 0, 0, 0.5), -2)])
+def test_checked_tick_refuses_unsafe_duties_and_leaves_the_state(plant, duties, status):
+    y = plant.y.copy()
+    gates = np.full(6, 7.0)
+    assert K.advance_checked(y, plant.p, plant.env, gates, 0.0, 1e-4, *duties) == status
+    assert np.array_equal(y, plant.y) and np.all(gates == 7.0)
+
+
+def test_lockstep_plant_node_applies_safe_gates_and_opens_the_switches_otherwise(rclpy_context):
+    """The plant node's per-tick path, without middleware: gates bytes in, state out."""
+    from rclpy.parameter import Parameter
+    from halfev_ros.nodes.plant import PlantNode
+    node = PlantNode(context=rclpy_context, namespace="/hot_plant", parameter_overrides=[
+        Parameter("scenario", value="short_test"), Parameter("duration", value=0.01)])
+    try:
+        ref = Plant(node.values)
+        ref.y[:] = node.plant.y
+        node.started = True          # what the start handshake does once the graph is connected
+        sent = []
+        node._pub_hall = sent.append
+        node._pub_currents = sent.append
+        good = wire.float64_array_bytes([0.8, 0.0, 0.0, 0.0, 0.8, 0.0])
+        labelled = Float64MultiArray(data=[0.8, 0.0, 0.0, 0.0, 0.8, 0.0])
+        labelled.layout.dim = [MultiArrayDimension(label="switch", size=6, stride=6)]
+        for data, gates in ((good, (0.8, 0, 0, 0, 0.8, 0)),
+                            (wire.float64_array_bytes([float("nan")] + [0.0] * 5), (0.0,) * 6),
+                            (wire.float64_array_bytes([0.7, 0, 0, 0.7, 0, 0]), (0.0,) * 6),
+                            (serialize_message(labelled), (0.8, 0, 0, 0, 0.8, 0))):
+            node.on_gates(data)
+            ref.tick(np.array(gates, dtype=float))
+            assert np.array_equal(node.plant.y, ref.y)
+            assert sent[-2] == wire.HALL_BYTES[ref.hall_code()]
+            assert sent[-1] == wire.float64_triple_bytes(*ref.y[0:3].tolist())
+        assert node.tick == 4 and node.guard.rejected == {"gates": 2}
+    finally:
+        node.destroy_node()
