@@ -49,6 +49,9 @@ def test_hall_lookup_holds_exactly_the_six_valid_codes():
         bits = [(code >> 2) & 1, (code >> 1) & 1, code & 1]
         data = serialize_message(UInt8MultiArray(data=bits))
         assert wire.HALL_CODE.get(data) == (code if 1 <= code <= 6 else None)
+        # between processes the message arrives padded to a multiple of 4 bytes
+        assert wire.HALL_CODE.get(data + b"\x00") == (code if 1 <= code <= 6 else None)
+        assert list(wire.uint8_values(data + b"\x00")) == bits
     assert wire.HALL_CODE.get(serialize_message(UInt8MultiArray(data=[1, 0, 0, 1]))) is None
 
 

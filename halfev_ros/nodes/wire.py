@@ -42,13 +42,14 @@ def uint8_triple_bytes(a, b, c):
 HALL_BYTES = tuple(uint8_triple_bytes((c >> 2) & 1, (c >> 1) & 1, c & 1) for c in range(8))
 
 
-# the six valid [HA, HB, HC] messages -> packed code (000, 111 and other layouts take the checked path)
-HALL_CODE = {HALL_BYTES[c]: c for c in range(1, 7)}
+# the six valid [HA, HB, HC] messages -> packed code (000, 111 and other layouts take the checked path);
+# between processes the 19-byte message arrives padded with a zero byte to a multiple of 4
+HALL_CODE = {msg: c for c in range(1, 7) for msg in (HALL_BYTES[c], HALL_BYTES[c] + b"\x00")}
 
 
 def uint8_values(data):
     """Data of a serialized UInt8MultiArray as a bytes-like sequence of ints."""
-    if len(data) == 19 and data[:16] == b"\x00\x01\x00\x00\x00\x00\x00\x00\x00\x00\x00\x00\x03\x00\x00\x00":
+    if len(data) in (19, 20) and data[:16] == b"\x00\x01\x00\x00\x00\x00\x00\x00\x00\x00\x00\x00\x03\x00\x00\x00":
         return data[16:19]
     return bytes(deserialize_message(data, UInt8MultiArray).data)
 
