@@ -27,7 +27,7 @@ from .scenario import Scenario
 from .model import plant as K
 from .model.commutation import decode_gates
 from .model.control import current_controller, current_pi_sample, speed_controller
-from .model.offline import run_current_ticks
+from .model.offline import run_current_ticks, run_speed_ticks
 from .model.system import Plant, steady_state
 
 KMH = 3.6
@@ -131,9 +131,12 @@ def run(config, scenario, duration=None, record_current=True, progress=None):
     vdc = None
     wall0 = time.perf_counter()
     every = max(n_speed // 10, 1)
-    for j in range(n_speed):
+    j = 0
+    while j < n_speed:
         k0 = j * n_ratio
         t_s = (k0 * period_ns) / 1e9
+        if progress is not None and j % every == 0:
+            progress(t_s, j)
         road, slope, wind, load = scenario.environment(t_s)
         if not faults.idle:
             faults.update(t_s, plant.y[K.Y_X], plant.hall_code)
@@ -141,26 +144,45 @@ def run(config, scenario, duration=None, record_current=True, progress=None):
             vdc = faults.vdc
             sensor = faults.sensor
         plant.set_environment(road, slope, wind, load, vdc)
-        state[j] = plant.state_values()
-        v_ref = scenario.speed_ref(t_s)
-        vref[j] = v_ref
-        i_ref = spi.update(v_ref / r - plant.y[K.Y_W])
-        iref[j] = i_ref
-        if sensor is None:
-            run_current_ticks(plant.y, plant.p, plant.env, cpi.state, cpi.p, i_ref, k0, n_ratio,
-                              period_ns, hall, cur, duty, gates, k0 if rec else 0, rec)
+        if faults.idle:
+            # no faults: the speed ticks up to the next segment (or progress report) in one compiled
+            # call; the references are the driver's, one scenario call per speed tick
+            segment = scenario.segment_index(t_s)
+            j1 = min(n_speed, (j // every + 1) * every)
+            jj = j
+            while jj < j1:
+                t_j = (jj * n_ratio * period_ns) / 1e9
+                if jj > j and scenario.segment_index(t_j) != segment:
+                    break
+                vref[jj] = scenario.speed_ref(t_j)
+                jj += 1
+            bad_at = run_speed_ticks(plant.y, plant.p, plant.env, plant.aux, plant.dc_mark_ns, plant.dc_mark_energy,
+                                     spi.state, spi.p, cpi.state, cpi.p, vref, r, j, jj, n_ratio, period_ns,
+                                     state, iref, hall, cur, duty, gates, rec, max_i, max_v)
+            if bad_at >= 0:
+                jj = bad_at + 1
+            plant.tick_index = jj * n_ratio
+            j = jj
         else:
-            _faulted_current_ticks(plant, cpi, sensor, i_ref, k0, n_ratio, period_ns, hall, cur, duty,
-                                   gates, rec)
-        plant.tick_index = k0 + n_ratio
+            state[j] = plant.state_values()
+            v_ref = scenario.speed_ref(t_s)
+            vref[j] = v_ref
+            i_ref = spi.update(v_ref / r - plant.y[K.Y_W])
+            iref[j] = i_ref
+            if sensor is None:
+                run_current_ticks(plant.y, plant.p, plant.env, cpi.state, cpi.p, i_ref, k0, n_ratio,
+                                  period_ns, hall, cur, duty, gates, k0 if rec else 0, rec)
+            else:
+                _faulted_current_ticks(plant, cpi, sensor, i_ref, k0, n_ratio, period_ns, hall, cur, duty,
+                                       gates, rec)
+            j += 1
+            plant.tick_index = j * n_ratio
         bad = check_state(plant.y, r, max_i, max_v)
         if bad is not None:
-            k = k0 + n_ratio
+            k = plant.tick_index
             raise DivergenceError(f"plant state diverged at tick {k} (t = {k * period_ns / 1e9:.6f} s, "
                                   f"integration_step {vals['integration_step']:g} s): {bad}; "
                                   f"state [ia, ib, ic, theta, w, V, x] = {plant.y[:7].tolist()}")
-        if progress is not None and j % every == 0:
-            progress(t_s, j)
     wall = time.perf_counter() - wall0
     energy = {name: float(plant.y[K.E_DC + i]) for i, name in enumerate(K.ENERGY_NAMES)}
     res = Result(scenario, config, t, state, vref, iref, energy, plant.y.copy(), wall_time=wall,

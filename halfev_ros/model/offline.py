@@ -1,17 +1,19 @@
-"""Compiled inner loop of the offline runner: current PI + commutation + plant per tick.
+"""Compiled inner loops of the offline runner: the cascade per tick, and per speed-loop tick.
 
 The ROS nodes run the same compiled functions (``sensor_hall``,
-``current_pi_sample``, ``decode_gates``, ``advance``) on the values
-they receive, in the same order, so the graph in lockstep reproduces this
-loop bit for bit.
+``current_pi_sample``, ``decode_gates``, ``advance``, ``pi_step``,
+``speed_tick_values``) on the values they receive, in the same order, so the
+graph in lockstep reproduces these loops bit for bit.
 """
+
+import math
 
 from numba import njit
 import numpy as np
 
 from .commutation import decode_gates
-from .control import current_pi_sample
-from .plant import advance, sensor_hall
+from .control import current_pi_sample, pi_step
+from .plant import E_DC, ENV_VDC, NWORK, Y_W, advance_work, evaluate, sensor_hall
 
 
 @njit(cache=True, error_model="numpy")
@@ -24,6 +26,17 @@ def run_current_ticks(y, p, env, pi_state, pi_p, current_ref, k0, n, period_ns,
     ``rec_offset + j``.
     """
     gates = np.empty(6)
+    up = np.empty(3)
+    lo = np.empty(3)
+    ws = np.empty((7, NWORK))
+    conn = np.zeros(3, dtype=np.bool_)
+    _current_ticks(y, p, env, pi_state, pi_p, current_ref, k0, n, period_ns, rec_hall, rec_currents,
+                   rec_duty, rec_gates, rec_offset, record, gates, up, lo, ws, conn)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _current_ticks(y, p, env, pi_state, pi_p, current_ref, k0, n, period_ns, rec_hall, rec_currents,
+                   rec_duty, rec_gates, rec_offset, record, gates, up, lo, ws, conn):
     dt = period_ns / 1e9
     for j in range(n):
         k = k0 + j
@@ -39,4 +52,66 @@ def run_current_ticks(y, p, env, pi_state, pi_p, current_ref, k0, n, period_ns,
             rec_duty[m] = u
             for i in range(6):
                 rec_gates[m, i] = gates[i]
-        advance(y, p, env, gates, (k * period_ns) / 1e9, dt)
+        advance_work(y, p, env, gates, (k * period_ns) / 1e9, dt, up, lo, ws, conn)
+
+
+@njit(cache=True, error_model="numpy")
+def speed_tick_values(y, p, env, aux, t_ns, mark_t, mark_e):
+    """plant_state values at sim time ``t_ns`` [ns] into ``aux`` (see ``system.Plant.state_values``).
+
+    dc_current and dc_power are averages since the previous call, from the
+    integrated DC energy; ``mark_t[0]`` [ns] and ``mark_e[0]`` [J] hold the
+    previous call's time and energy and are advanced here.
+    """
+    evaluate(y, p, env, aux)
+    span = (t_ns - mark_t[0]) / 1e9
+    e_dc = y[E_DC]
+    if span > 0:
+        p_dc = (e_dc - mark_e[0]) / span
+        aux[18] = p_dc
+        aux[17] = p_dc / env[ENV_VDC]
+    mark_e[0] = e_dc
+    mark_t[0] = t_ns
+
+
+@njit(cache=True, error_model="numpy")
+def state_in_bounds(y, radius, max_current, max_speed):
+    """The test of ``faults.check_state``: finite state, currents and speeds within bounds."""
+    for k in range(7):
+        v = y[k]
+        if not -math.inf < v < math.inf:
+            return False
+    for k in range(3):
+        if abs(y[k]) > max_current:
+            return False
+    return not (abs(y[Y_W]) * radius > max_speed or abs(y[5]) > max_speed)
+
+
+@njit(cache=True, error_model="numpy")
+def run_speed_ticks(y, p, env, aux, mark_t, mark_e, spi_state, spi_p, cpi_state, cpi_p, v_ref, radius,
+                    j0, j1, ratio, period_ns, state, iref, rec_hall, rec_currents, rec_duty, rec_gates,
+                    record, max_current, max_speed):
+    """Speed-loop ticks ``j0`` .. ``j1 - 1`` in one environment: per speed tick the plant_state
+    row ``state[j]``, the speed PI on ``v_ref[j]`` [m/s] (current reference into ``iref[j]``)
+    and ``ratio`` current-loop ticks.
+
+    :returns: -1, or the first speed tick after whose current ticks the state left its bounds
+        (:func:`state_in_bounds`; the caller reports it).
+    """
+    gates = np.empty(6)
+    up = np.empty(3)
+    lo = np.empty(3)
+    ws = np.empty((7, NWORK))
+    conn = np.zeros(3, dtype=np.bool_)
+    for j in range(j0, j1):
+        k0 = j * ratio
+        speed_tick_values(y, p, env, aux, k0 * period_ns, mark_t, mark_e)
+        for i in range(aux.shape[0]):
+            state[j, i] = aux[i]
+        i_ref = pi_step(spi_state, spi_p, v_ref[j] / radius - y[Y_W])
+        iref[j] = i_ref
+        _current_ticks(y, p, env, cpi_state, cpi_p, i_ref, k0, ratio, period_ns, rec_hall, rec_currents,
+                       rec_duty, rec_gates, k0 if record else 0, record, gates, up, lo, ws, conn)
+        if not state_in_bounds(y, radius, max_current, max_speed):
+            return j
+    return -1

@@ -539,10 +539,14 @@ def advance(y, p, env, gates, t0, duration):
     inverter a centre-aligned carrier at ``pwm_frequency`` turns them into
     on/off switch states and the step is split at every switching instant.
     """
-    up = np.empty(3)
-    lo = np.empty(3)
-    ws = np.empty((7, NWORK))
-    conn = np.zeros(3, dtype=np.bool_)
+    advance_work(y, p, env, gates, t0, duration, np.empty(3), np.empty(3), np.empty((7, NWORK)),
+                 np.zeros(3, dtype=np.bool_))
+
+
+@njit(cache=True, error_model="numpy")
+def advance_work(y, p, env, gates, t0, duration, up, lo, ws, conn):
+    """:func:`advance` with its work arrays given (loops allocate them once): ``up``, ``lo``
+    (3 values), ``ws`` (7 x NWORK) and ``conn`` (3 booleans); their contents do not matter."""
     h_max = p[P_STEP]
     if p[P_INVERTER] == INVERTER_AVERAGED:
         for k in range(3):

@@ -14,6 +14,7 @@ from scipy.optimize import brentq
 from . import plant as K
 from .commutation import HIGH_PHASE, LOW_PHASE, hall_bits
 from .drivetrain import carrier_referred
+from .offline import speed_tick_values
 from .tire import TIRE_MODELS, tire_coefficients, tire_force, peak
 
 
@@ -261,8 +262,8 @@ class Plant:
         self.aux = np.zeros(K.NAUX_3W if self.three_wheeler else K.NAUX)
         self._hall = np.zeros(3, dtype=np.int64)
         self._gates = np.zeros(6)
-        self._e_dc_mark = 0.0
-        self._t_mark_ns = 0
+        self.dc_mark_ns = np.zeros(1, dtype=np.int64)   # time [ns] and DC energy [J] of the last state_values
+        self.dc_mark_energy = np.zeros(1)
 
     @property
     def time_ns(self):
@@ -337,16 +338,8 @@ class Plant:
         """plant_state values (contract.PLANT_STATE order) at the current time.
 
         dc_current and dc_power are averages since the previous call (one
-        speed-loop period in the graph), from the integrated DC energy.
+        speed-loop period in the graph), from the integrated DC energy
+        (:func:`.offline.speed_tick_values`).
         """
-        K.evaluate(self.y, self.p, self.env, self.aux)
-        t_ns = self.time_ns
-        span = (t_ns - self._t_mark_ns) / 1e9
-        e_dc = self.y[K.E_DC]
-        if span > 0:
-            p_dc = (e_dc - self._e_dc_mark) / span
-            self.aux[18] = p_dc
-            self.aux[17] = p_dc / self.env[K.ENV_VDC]
-        self._e_dc_mark = e_dc
-        self._t_mark_ns = t_ns
+        speed_tick_values(self.y, self.p, self.env, self.aux, self.time_ns, self.dc_mark_ns, self.dc_mark_energy)
         return self.aux
