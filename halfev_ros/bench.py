@@ -1017,10 +1017,10 @@ def settings(args):
     quick = args.quick
     s = {
         "repeats": args.repeats if args.repeats is not None else (1 if quick else 3),
-        "sim_time": args.sim_time if args.sim_time is not None else (0.2 if quick else 1.0),
+        "sim_time": args.sim_time if args.sim_time is not None else (0.2 if quick else 2.0),
         "process_time": args.process_time if args.process_time is not None else (0.4 if quick else 1.5),
         "process_method": args.process_method or ("single" if quick else "diff"),
-        "bare_ticks": args.bare_ticks if args.bare_ticks is not None else (3000 if quick else 20000),
+        "bare_ticks": args.bare_ticks if args.bare_ticks is not None else (3000 if quick else 30000),
         "offline_time": args.offline_time if args.offline_time is not None else (5.0 if quick else None),
         "rates": args.rates or ([5000.0, 10000.0] if quick else [2000.0, 5000.0, 10000.0, 20000.0]),
         "vehicles": args.vehicles or ([1, 2] if quick else [1, 2, 4]),
@@ -1318,14 +1318,14 @@ def main(argv=None):
     ap.add_argument("--scenario", default="paper_2022", help="scenario of the graph and offline runs")
     ap.add_argument("--vehicle", default=None, help="vehicle name or YAML path (default: the scenario's)")
     ap.add_argument("--sim-time", type=_positive(float), default=None,
-                    help="sim seconds per in-process graph run (default 1.0, --quick 0.2)")
+                    help="sim seconds per in-process graph run (default 2.0, --quick 0.2)")
     ap.add_argument("--process-time", type=_positive(float), default=None,
                     help="sim seconds of a multi-process run (default 1.5, --quick 0.4)")
     ap.add_argument("--process-method", choices=("single", "diff"), default=None,
                     help="multi-process timing: one run's plant wall time, or a long minus a short run "
                          "(default diff, --quick single)")
     ap.add_argument("--bare-ticks", type=_positive(int), default=None,
-                    help="ticks per bare in-process run (default 20000, --quick 3000)")
+                    help="ticks per bare in-process run (default 30000, --quick 3000; half of it per process)")
     ap.add_argument("--offline-time", type=_positive(float), default=None,
                     help="sim seconds per offline run (default: the whole scenario, --quick 5)")
     ap.add_argument("--rates", type=_positive(float), nargs="+", default=None, metavar="HZ",

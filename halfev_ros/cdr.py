@@ -13,8 +13,11 @@ to the end of the encapsulation header. Padding bytes are written as zeros;
 Fast-CDR leaves them uninitialised, which is the only difference from
 ``serialize_message`` (readers ignore padding).
 
-No ROS import is needed here. :func:`serialize` wraps rclpy's serializer for
-the other message types (JointState, BatteryState) where rclpy is available.
+:class:`FixedLayout` covers messages with fixed strings and sequence
+lengths (:func:`joint_state_layout`, :func:`battery_state_layout`): a whole
+series at once for the offline bags, or one message at a time for the plant
+node's speed-loop topics. No ROS import is needed here; :func:`serialize`
+wraps rclpy's serializer for any other message where rclpy is available.
 """
 
 import functools

@@ -3,10 +3,14 @@
 The graph's own publishers send ``hall``, ``phase_currents``, ``duty``,
 ``gates`` and the Float64 loop topics as raw CDR bytes with an empty
 ``MultiArrayLayout``; subscribers take raw bytes and decode the fixed layout
-with :mod:`struct`. Anything else (another layout, big-endian data from
-another machine) is decoded by rclpy's deserializer, so third-party
-publishers of the same standard messages still work. The values carried are
-the exact doubles, so lockstep results are unchanged bit for bit.
+with one :mod:`struct` unpack or, for ``hall``, one dictionary lookup
+(:data:`HALL_CODE`). Between processes Fast DDS pads a payload to a multiple
+of 4 bytes, so the 19-byte ``hall`` message arrives as 20 bytes there; both
+forms are known. Anything else (another layout, big-endian data from another
+machine) returns None from the fast decoders and is decoded by rclpy's
+deserializer, so third-party publishers of the same standard messages still
+work. The values carried are the exact doubles, so lockstep results are
+unchanged bit for bit.
 """
 
 import struct
