@@ -50,6 +50,7 @@ Run-time faults (parameters) act on top of the scheduled ones.
 from dataclasses import dataclass, field
 import math
 
+from .model.offline import state_in_bounds
 from .params import ConfigError
 
 _T_EPS = 1e-9   # s, tolerance of the time windows (tick times are whole nanoseconds)
@@ -339,9 +340,11 @@ def check_state(y, radius, max_current, max_speed):
 
     ``y`` is the kernel state (currents [A] at 0..2, wheel speed [rad/s] at 4,
     vehicle speed [m/s] at 5); ``radius`` [m] turns the wheel speed into a
-    circumferential speed. Pure Python on seven values: called once per
-    speed-loop tick.
+    circumferential speed. The decision is the compiled one the offline
+    runner makes (:func:`.model.offline.state_in_bounds`); this adds the words.
     """
+    if state_in_bounds(y, radius, max_current, max_speed):
+        return None
     for k in range(7):
         v = y[k]
         if not -math.inf < v < math.inf:
@@ -352,9 +355,7 @@ def check_state(y, radius, max_current, max_speed):
                     f"({max_current:g} A)")
     if abs(y[4]) * radius > max_speed:
         return f"wheel speed {y[4]:.6g} rad/s ({y[4] * radius:.6g} m/s) beyond divergence_speed ({max_speed:g} m/s)"
-    if abs(y[5]) > max_speed:
-        return f"vehicle speed {y[5]:.6g} m/s beyond divergence_speed ({max_speed:g} m/s)"
-    return None
+    return f"vehicle speed {y[5]:.6g} m/s beyond divergence_speed ({max_speed:g} m/s)"
 
 
 class DivergenceError(FloatingPointError):
