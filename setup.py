@@ -44,14 +44,15 @@ NODES = (
 
 # Command-line tools (not ROS nodes), installed as console scripts.
 TOOLS = (
-    ('halfev-sim', 'halfev_ros.sim:main'),
-    ('halfev-launch', 'halfev_ros.launch:main'),
-    ('halfev-bag', 'halfev_ros.bag_cli:main'),
-    ('halfev-replay', 'halfev_ros.nodes.replay:cli'),
-    ('halfev-report', 'halfev_ros.report:main'),
-    ('halfev-statics', 'halfev_ros.statics:main'),
-    ('halfev-bench', 'halfev_ros.bench:main'),
-    ('halfev-soak', 'halfev_ros.soak:main'),
+    ('halfev-sim', 'halfev_ros.tools.sim:main'),
+    ('halfev-launch', 'halfev_ros.tools.launch:main'),
+    ('halfev-bag', 'halfev_ros.tools.bag:main'),
+    ('halfev-replay', 'halfev_ros.tools.replay:main'),
+    ('halfev-report', 'halfev_ros.tools.report:main'),
+    ('halfev-statics', 'halfev_ros.tools.statics:main'),
+    ('halfev-bench', 'halfev_ros.tools.bench:main'),
+    ('halfev-soak', 'halfev_ros.tools.soak:main'),
+    ('halfev-sweep', 'halfev_ros.tools.sweep:main'),
 )
 
 # Directories under bags/ whose name contains this are outputs of local runs

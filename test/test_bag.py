@@ -1,4 +1,4 @@
-"""Tests of halfev_ros.bag (MCAP bags) and halfev_ros.cdr (fast CDR encoders)."""
+"""Tests of halfev_ros.io.bag (MCAP bags) and halfev_ros.io.cdr (fast CDR encoders)."""
 
 import os
 import re
@@ -12,7 +12,9 @@ import pytest
 import yaml
 
 
-from halfev_ros import bag, cdr, contract  # noqa: E402
+from halfev_ros.io import bag, cdr
+from halfev_ros import contract
+  # noqa: E402
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
@@ -325,7 +327,7 @@ def test_cli_info_recover_export(tmp_path):
     env = dict(os.environ)
 
     def run(*args):
-        return subprocess.run([sys.executable, "-m", "halfev_ros.bag_cli", *map(str, args)],
+        return subprocess.run([sys.executable, "-m", "halfev_ros.tools.bag", *map(str, args)],
                               capture_output=True, text=True, env=env, timeout=60)
 
     r = run("info", path)

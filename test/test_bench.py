@@ -51,7 +51,7 @@ def messages(ticks, ratio):
 def test_quick_tiny_run_prints_every_figure(ros_env):
     env = dict(ros_env)
     env["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
-    proc = subprocess.run([sys.executable, "-m", "halfev_ros.bench"] + ARGS, cwd=ROOT, env=env,
+    proc = subprocess.run([sys.executable, "-m", "halfev_ros.tools.bench"] + ARGS, cwd=ROOT, env=env,
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     out = proc.stdout

@@ -10,9 +10,9 @@ starting torque, constant torque after about 1.5 s).
 import numpy as np
 import pytest
 
-from halfev_ros.params import load_config
-from halfev_ros.scenario import Scenario
-from halfev_ros.sim import run
+from halfev_ros.config.params import load_config
+from halfev_ros.config.scenario import Scenario
+from halfev_ros.sim.runner import run
 
 KB_LINE = 0.5128      # V s/rad, paper 2 Table 1 (line-to-line, see the vehicle file)
 

@@ -11,11 +11,11 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from halfev_ros.model import chassis as CH
-from halfev_ros.model import plant as K
-from halfev_ros.model import tire as T
-from halfev_ros.model.system import Plant, steady_state
-from halfev_ros.params import load_config
+from halfev_ros.model.plant import chassis as CH
+from halfev_ros.model.plant import kernel as K
+from halfev_ros.model.plant import tire as T
+from halfev_ros.model.plant.system import Plant, steady_state
+from halfev_ros.config.params import load_config
 
 # Reference car, MODEL.md sec. 6
 M, G, LF, LR, H = 600.0, 9.81, 1.0, 1.2, 0.55

@@ -1,7 +1,7 @@
 """Discrete PI controllers: limits, clamping and back-calculation anti-windup.
 
 Every expected sequence is stepped by hand from the law in
-:mod:`halfev_ros.model.control`'s docstring (forward-Euler integrator, output
+:mod:`halfev_ros.model.control.pi`'s docstring (forward-Euler integrator, output
 uses the integral of the previous samples). Values are exact binary-friendly
 numbers where possible, so the tolerance only covers float rounding.
 """
@@ -9,8 +9,8 @@ numbers where possible, so the tolerance only covers float rounding.
 import numpy as np
 import pytest
 
-from halfev_ros.model.control import PIController, current_controller, speed_controller
-from halfev_ros.params import load_config
+from halfev_ros.model.control.pi import PIController, current_controller, speed_controller
+from halfev_ros.config.params import load_config
 
 ROUND = 1e-12  # a handful of float additions of O(1) numbers
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from halfev_ros.model import cycles
+from halfev_ros.config import cycles
 
 MPH = 0.44704          # m/s per mile per hour (exact)
 KMH = 1.0 / 3.6        # m/s per km/h

@@ -6,15 +6,18 @@ no-load speed ``Vdc / (2 Ke)`` and the tire presets' peak friction.
 """
 
 import json
-import math
 
 import numpy as np
 import pytest
 
-from halfev_ros import bag, contract, faults, launch, sim
-from halfev_ros.model.commutation import HIGH_PHASE, LOW_PHASE, pair_current
-from halfev_ros.params import ConfigError, load_config
-from halfev_ros.scenario import Scenario
+from halfev_ros.io import bag
+from halfev_ros import contract
+from halfev_ros.config import faults
+from halfev_ros.tools import launch
+from halfev_ros.sim import runner as sim
+from halfev_ros.model.control.commutation import HIGH_PHASE, LOW_PHASE, pair_current
+from halfev_ros.config.params import ConfigError, load_config
+from halfev_ros.config.scenario import Scenario
 
 ROADS = ("dry", "wet", "snow", "ice")
 COL = {name: i for i, name in enumerate(contract.PLANT_STATE_LABELS)}

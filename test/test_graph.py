@@ -12,9 +12,12 @@ import sys
 import numpy as np
 import pytest
 
-from halfev_ros import bag, contract, launch, sim
-from halfev_ros.params import load_config
-from halfev_ros.scenario import Scenario
+from halfev_ros.io import bag
+from halfev_ros import contract
+from halfev_ros.tools import launch
+from halfev_ros.sim import runner as sim
+from halfev_ros.config.params import load_config
+from halfev_ros.config.scenario import Scenario
 
 
 def _run_graph(tmp_path, rclpy_context, scenario="short_test", duration=0.2, namespaces=("/",),
@@ -155,7 +158,7 @@ def test_missing_node_stops_lockstep_start_with_its_name(rclpy_context):
 
 
 def _launch(args, env, timeout=240):
-    return subprocess.run([sys.executable, "-m", "halfev_ros.launch", *args], env=env, capture_output=True,
+    return subprocess.run([sys.executable, "-m", "halfev_ros.tools.launch", *args], env=env, capture_output=True,
                           text=True, timeout=timeout)
 
 
@@ -196,7 +199,7 @@ def _ros2_run_path(node):
 
 def test_ros2_run_executables_start_with_params(ros_env, rclpy_context):
     import time
-    from halfev_ros.params import config_dir
+    from halfev_ros.resources import config_dir
     params_file = os.path.join(config_dir(), "half_ev.yaml")
     exe = _ros2_run_path("current_pi")
     proc = subprocess.Popen([exe, "--ros-args", "-r", "__ns:=/runcheck", "-p", "kp:=0.02",

@@ -14,15 +14,15 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import BatteryState, JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, UInt8MultiArray
 
-from halfev_ros import cdr
-from halfev_ros.model import plant as K
-from halfev_ros.model.commutation import pair_current
-from halfev_ros.model.control import current_pi_sample, pi_step
-from halfev_ros.model.system import Plant
+from halfev_ros.io import cdr
+from halfev_ros.model.plant import kernel as K
+from halfev_ros.model.control.commutation import pair_current
+from halfev_ros.model.control.pi import current_pi_sample, pi_step
+from halfev_ros.model.plant.system import Plant
 from halfev_ros.nodes import wire
-from halfev_ros.params import load_config
-from halfev_ros.scenario import Scenario
-from halfev_ros.sim import initial_conditions
+from halfev_ros.config.params import load_config
+from halfev_ros.config.scenario import Scenario
+from halfev_ros.sim.runner import initial_conditions
 
 
 def test_fast_decoders_read_rclpy_messages_and_refuse_other_layouts():

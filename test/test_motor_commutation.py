@@ -11,11 +11,11 @@ import math
 import numpy as np
 import pytest
 
-from halfev_ros.model import commutation as C
-from halfev_ros.model import motor as M
-from halfev_ros.model import plant as K
-from halfev_ros.model.system import Plant
-from halfev_ros.params import load_config
+from halfev_ros.model.control import commutation as C
+from halfev_ros.model.plant import motor as M
+from halfev_ros.model.plant import kernel as K
+from halfev_ros.model.plant.system import Plant
+from halfev_ros.config.params import load_config
 
 TWO_PI = 2.0 * math.pi
 DEG = math.pi / 180.0

@@ -1,4 +1,4 @@
-"""Tests of halfev_ros.offline_bag: the offline runner's trajectory as a bag.
+"""Tests of halfev_ros.sim.bag: the offline runner's trajectory as a bag.
 
 The bag is read back with two readers that share no code with the writer
 (rosbags' AnyReader and mcap_ros2's decoder) and compared with the Result
@@ -16,7 +16,10 @@ import yaml
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-from halfev_ros import bag, contract, offline_bag  # noqa: E402
+from halfev_ros.io import bag
+from halfev_ros import contract
+from halfev_ros.sim import bag as offline_bag
+  # noqa: E402
 
 CURRENT_TOPICS = ("hall", "phase_currents", "duty", "gates")
 SPEED_TOPICS = ("/clock", "wheel_speed", "vehicle_speed", "wheel_state", "dc_bus", "plant_state",
@@ -30,9 +33,9 @@ def _full(name):
 
 @pytest.fixture(scope="module")
 def result():
-    from halfev_ros import sim
-    from halfev_ros.params import load_config
-    from halfev_ros.scenario import Scenario
+    from halfev_ros.sim import runner as sim
+    from halfev_ros.config.params import load_config
+    from halfev_ros.config.scenario import Scenario
     scenario = Scenario.load("short_test")
     return sim.run(load_config(scenario.vehicle), scenario, duration=0.2)
 
@@ -254,9 +257,9 @@ def test_bad_options(result, tmp_path):
 
 
 def test_without_current_signals(tmp_path):
-    from halfev_ros import sim
-    from halfev_ros.params import load_config
-    from halfev_ros.scenario import Scenario
+    from halfev_ros.sim import runner as sim
+    from halfev_ros.config.params import load_config
+    from halfev_ros.config.scenario import Scenario
     scenario = Scenario.load("short_test")
     res = sim.run(load_config(scenario.vehicle), scenario, duration=0.05, record_current=False)
     counts = offline_bag.write_bag(res, tmp_path / "slow", namespace="/")
@@ -264,7 +267,7 @@ def test_without_current_signals(tmp_path):
 
 
 def test_default_sample_windows():
-    from halfev_ros.scenario import Scenario
+    from halfev_ros.config.scenario import Scenario
     assert offline_bag.default_sample_windows(Scenario.load("paper_2022")) == [
         (0.0, 0.5), (11.75, 12.25)]
     assert offline_bag.default_sample_windows(Scenario.load("short_test")) == [(0.0, 0.5)]
@@ -273,15 +276,15 @@ def test_default_sample_windows():
 def test_command_line(tmp_path):
     env = dict(os.environ)
     out = tmp_path / "cli"
-    r = subprocess.run([sys.executable, "-m", "halfev_ros.offline_bag", "--sample", str(out),
+    r = subprocess.run([sys.executable, "-m", "halfev_ros.sim.bag", "--sample", str(out),
                         "--scenario", "short_test", "--duration", "0.1", "--window", "0:0.01"],
                        capture_output=True, text=True, env=env, timeout=120)
     assert r.returncode == 0, r.stderr
     assert bag.info(out)["topics"] and "/duty: 101" in r.stdout
-    r = subprocess.run([sys.executable, "-m", "halfev_ros.offline_bag", "--out", str(out)],
+    r = subprocess.run([sys.executable, "-m", "halfev_ros.sim.bag", "--out", str(out)],
                        capture_output=True, text=True, env=env, timeout=120)
     assert r.returncode == 2 and "already exists" in r.stderr and "Traceback" not in r.stderr
-    r = subprocess.run([sys.executable, "-m", "halfev_ros.offline_bag", "--out",
+    r = subprocess.run([sys.executable, "-m", "halfev_ros.sim.bag", "--out",
                         str(tmp_path / "x"), "--scenario", "no_such_scenario"],
                        capture_output=True, text=True, env=env, timeout=120)
     assert r.returncode == 2 and "no_such_scenario" in r.stderr and "Traceback" not in r.stderr

@@ -26,14 +26,15 @@ PACKAGE = 'halfev_ros'
 EXPECTED_NODES = ('plant', 'commutation', 'current_pi', 'speed_pi', 'driver',
                   'recorder', 'replay')
 EXPECTED_TOOLS = {
-    'halfev-sim': 'halfev_ros.sim:main',
-    'halfev-launch': 'halfev_ros.launch:main',
-    'halfev-bag': 'halfev_ros.bag_cli:main',
-    'halfev-replay': 'halfev_ros.nodes.replay:cli',
-    'halfev-report': 'halfev_ros.report:main',
-    'halfev-statics': 'halfev_ros.statics:main',
-    'halfev-bench': 'halfev_ros.bench:main',
-    'halfev-soak': 'halfev_ros.soak:main',
+    'halfev-sim': 'halfev_ros.tools.sim:main',
+    'halfev-launch': 'halfev_ros.tools.launch:main',
+    'halfev-bag': 'halfev_ros.tools.bag:main',
+    'halfev-replay': 'halfev_ros.tools.replay:main',
+    'halfev-report': 'halfev_ros.tools.report:main',
+    'halfev-statics': 'halfev_ros.tools.statics:main',
+    'halfev-bench': 'halfev_ros.tools.bench:main',
+    'halfev-soak': 'halfev_ros.tools.soak:main',
+    'halfev-sweep': 'halfev_ros.tools.sweep:main',
 }
 REQUIRED_EXEC_DEPENDS = {
     'rclpy', 'std_msgs', 'sensor_msgs', 'rosgraph_msgs', 'ament_index_python',

@@ -13,10 +13,10 @@ import math
 import numpy as np
 import pytest
 
-from halfev_ros import sim
-from halfev_ros.model import plant as K
-from halfev_ros.params import load_config
-from halfev_ros.scenario import Scenario
+from halfev_ros.sim import runner as sim
+from halfev_ros.model.plant import kernel as K
+from halfev_ros.config.params import load_config
+from halfev_ros.config.scenario import Scenario
 
 M, G, J, LC, R = 600.0, 9.81, 1.5, 0.3e-3, 0.28
 RHO, CX, S, MU_RR = 1.225, 0.35, 1.8, 0.012

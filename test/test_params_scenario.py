@@ -12,9 +12,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from halfev_ros import sim
-from halfev_ros.params import ConfigError, load_config
-from halfev_ros.scenario import Scenario
+from halfev_ros.tools import sim as sim_tool
+from halfev_ros.config.params import ConfigError, load_config
+from halfev_ros.config.scenario import Scenario
 
 REPO = Path(__file__).resolve().parents[1]
 VEHICLE = yaml.safe_load((REPO / "config" / "half_ev.yaml").read_text(encoding="utf-8"))
@@ -254,9 +254,9 @@ def test_malformed_scenario_yaml(tmp_path):
 
 def test_cli_reports_user_errors_without_traceback(tmp_path, capsys):
     path = scenario_file(tmp_path, segment_change=lambda s: s.update(road="gravel"))
-    assert sim.main(["--scenario", path]) == 2
+    assert sim_tool.main(["--scenario", path]) == 2
     err = capsys.readouterr().err
     assert "road must be one of" in err and path in err
     assert "Traceback" not in err
-    assert sim.main(["--scenario", "short_test", "--set", "plant.mass=-3"]) == 2
+    assert sim_tool.main(["--scenario", "short_test", "--set", "plant.mass=-3"]) == 2
     assert "mass must be > 0" in capsys.readouterr().err

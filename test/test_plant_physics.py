@@ -18,14 +18,14 @@ import math
 import numpy as np
 import pytest
 
-from halfev_ros import sim
-from halfev_ros.model import plant as K
-from halfev_ros.model.commutation import decode_gates
-from halfev_ros.model.control import current_controller
+from halfev_ros.sim import runner as sim
+from halfev_ros.model.plant import kernel as K
+from halfev_ros.model.control.commutation import decode_gates
+from halfev_ros.model.control.pi import current_controller
 from halfev_ros.model.offline import run_current_ticks
-from halfev_ros.model.system import Plant
-from halfev_ros.params import load_config
-from halfev_ros.scenario import Scenario
+from halfev_ros.model.plant.system import Plant
+from halfev_ros.config.params import load_config
+from halfev_ros.config.scenario import Scenario
 
 # Reference car and motor, MODEL.md sec. 6
 M, G, LF, LR, H = 600.0, 9.81, 1.0, 1.2, 0.55

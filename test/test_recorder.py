@@ -19,8 +19,11 @@ from rclpy.experimental import EventsExecutor  # noqa: E402
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
-from halfev_ros import bag, cdr, contract  # noqa: E402
-from halfev_ros.nodes.recorder import LOCKSTEP_QOS, Recorder  # noqa: E402
+from halfev_ros.io import bag, cdr
+from halfev_ros import contract
+  # noqa: E402
+from halfev_ros.nodes.recorder import LOCKSTEP_QOS, Recorder
+  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -16,9 +16,12 @@ import rclpy  # noqa: E402
 from rclpy.experimental import EventsExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
-from halfev_ros import bag, cdr  # noqa: E402
-from halfev_ros.nodes import replay  # noqa: E402
-from halfev_ros.nodes.recorder import LOCKSTEP_QOS  # noqa: E402
+from halfev_ros.io import bag, cdr
+  # noqa: E402
+from halfev_ros.nodes import replay
+  # noqa: E402
+from halfev_ros.nodes.recorder import LOCKSTEP_QOS
+  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -132,7 +135,7 @@ def test_replay_publishes_in_order_with_clock(ros, tmp_path):
 
 def test_cli_errors_without_traceback(tmp_path):
     env = dict(os.environ)
-    code = "import sys; from halfev_ros.nodes.replay import cli; sys.exit(cli(sys.argv[1:]))"
+    code = "import sys; from halfev_ros.tools.replay import main; sys.exit(main(sys.argv[1:]))"
     r = subprocess.run([sys.executable, "-c", code, str(tmp_path / "missing")], env=env,
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "does not exist" in r.stderr and "Traceback" not in r.stderr

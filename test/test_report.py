@@ -1,4 +1,4 @@
-"""Tests of halfev-report (halfev_ros.report) on the shipped sample log and small bags.
+"""Tests of halfev-report (halfev_ros.tools.report) on the shipped sample log and small bags.
 
 Summary figures are checked against computations written here from the raw
 arrays and the scenario file, not through the report's own helpers.
@@ -19,7 +19,10 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-from halfev_ros import bag, cdr, contract, report  # noqa: E402
+from halfev_ros.io import bag, cdr
+from halfev_ros import contract
+from halfev_ros.tools import report
+  # noqa: E402
 
 SAMPLE = ROOT / "bags" / "paper_2022_sample"
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -253,7 +256,7 @@ def test_corrupt_chunk_is_a_clear_error(capsys, tmp_path):
 def test_command_line_has_no_traceback(tmp_path):
     cut = _truncated_copy(tmp_path)
     env = dict(os.environ)
-    r = subprocess.run([sys.executable, "-m", "halfev_ros.report", str(cut), "--out",
+    r = subprocess.run([sys.executable, "-m", "halfev_ros.tools.report", str(cut), "--out",
                         str(tmp_path / "o")], capture_output=True, text=True, env=env, timeout=120)
     assert r.returncode == 2
     assert "Traceback" not in r.stderr and "halfev-bag recover" in r.stderr
@@ -289,9 +292,9 @@ def test_minimal_bag_without_scenario(capsys, tmp_path):
 
 def test_offline_run_energy_agrees_with_simulation(capsys, tmp_path):
     """The report's trapezoid energy of a 1 kHz log is close to the plant's own integral."""
-    from halfev_ros import offline_bag, sim
-    from halfev_ros.params import load_config
-    from halfev_ros.scenario import Scenario
+    from halfev_ros.sim import bag as offline_bag, runner as sim
+    from halfev_ros.config.params import load_config
+    from halfev_ros.config.scenario import Scenario
     scenario = Scenario.load("short_test")
     res = sim.run(load_config(scenario.vehicle), scenario, duration=0.2)
     offline_bag.write_bag(res, tmp_path / "b", namespace="/car")

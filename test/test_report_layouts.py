@@ -18,9 +18,14 @@ import pytest
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-from halfev_ros import bag, offline_bag, report, sim  # noqa: E402
-from halfev_ros.params import load_config  # noqa: E402
-from halfev_ros.scenario import Scenario  # noqa: E402
+from halfev_ros.io import bag
+from halfev_ros.sim import bag as offline_bag, runner as sim
+from halfev_ros.tools import report
+  # noqa: E402
+from halfev_ros.config.params import load_config
+  # noqa: E402
+from halfev_ros.config.scenario import Scenario
+  # noqa: E402
 
 PNG = b"\x89PNG\r\n\x1a\n"
 WHEELS = ("front", "rear_left", "rear_right")

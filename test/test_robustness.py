@@ -17,10 +17,13 @@ import time
 import numpy as np
 import pytest
 
-from halfev_ros import bag, bag_cli, launch, report, sim
-from halfev_ros.faults import DivergenceError
-from halfev_ros.params import load_config
-from halfev_ros.scenario import Scenario
+from halfev_ros.io import bag
+from halfev_ros.tools import bag as bag_cli, launch, report
+from halfev_ros.sim import runner as sim
+from halfev_ros.tools import sim as sim_tool
+from halfev_ros.config.faults import DivergenceError
+from halfev_ros.config.params import load_config
+from halfev_ros.config.scenario import Scenario
 
 GOOD_SCENARIO = """scenario:
   name: t
@@ -64,7 +67,7 @@ SCENARIO_CASES = [
 @pytest.mark.parametrize("name, text, words", SCENARIO_CASES, ids=[c[0] for c in SCENARIO_CASES])
 def test_bad_scenario_files_are_refused_by_the_offline_runner(tmp_path, capsys, name, text, words):
     path = _file(tmp_path, name, text)
-    code = sim.main(["--scenario", path, "--duration", "0.01"])
+    code = sim_tool.main(["--scenario", path, "--duration", "0.01"])
     err = capsys.readouterr().err
     assert code == 2 and path in err, err
     for w in words:
@@ -75,7 +78,7 @@ def test_bad_scenario_files_are_refused_by_the_offline_runner(tmp_path, capsys, 
 def test_bad_drive_cycle_csv_names_file_and_line(tmp_path, capsys):
     csv = _file(tmp_path, "c.csv", "time_s,speed_mps\n0,1\n1,fast\n")
     path = _file(tmp_path, "s.yaml", f"scenario:\n  segments: [{{cycle: {csv}}}]\n")
-    assert sim.main(["--scenario", path]) == 2
+    assert sim_tool.main(["--scenario", path]) == 2
     err = capsys.readouterr().err
     assert "c.csv:3" in err and "fast" in err
     _no_traceback(err)
@@ -99,7 +102,7 @@ PARAM_CASES = [
 
 @pytest.mark.parametrize("item, words", PARAM_CASES, ids=[c[0] for c in PARAM_CASES])
 def test_bad_parameters_are_refused_by_the_offline_runner(capsys, item, words):
-    code = sim.main(["--scenario", "short_test", "--duration", "0.01", "--set", item])
+    code = sim_tool.main(["--scenario", "short_test", "--duration", "0.01", "--set", item])
     err = capsys.readouterr().err
     assert code == 2
     for w in words:
@@ -113,13 +116,13 @@ def test_params_file_errors_name_the_file(tmp_path, capsys):
                         ("car:\n  ros__parameters: {mass: 3.0}\n", ["unknown section", "car"]),
                         ("- 1\n- 2\n", ["mapping of node sections"])):
         path = _file(tmp_path, "p.yaml", text)
-        assert sim.main(["--scenario", "short_test", "--params", path]) == 2
+        assert sim_tool.main(["--scenario", "short_test", "--params", path]) == 2
         err = capsys.readouterr().err
         assert path in err
         for w in words:
             assert w in err, err
         _no_traceback(err)
-    assert sim.main(["--scenario", "short_test", "--params", str(tmp_path / "none.yaml")]) == 2
+    assert sim_tool.main(["--scenario", "short_test", "--params", str(tmp_path / "none.yaml")]) == 2
     assert "no such file" in capsys.readouterr().err
 
 
@@ -395,7 +398,7 @@ def test_runtime_parameter_changes_to_invalid_values_are_refused(rclpy_context):
 def test_paced_plant_opens_the_switches_when_commands_stop(rclpy_context):
     """A commutation that stops answering: within two current-loop periods every switch opens."""
     from std_msgs.msg import Float64MultiArray, UInt8MultiArray
-    from halfev_ros.model.commutation import decode_gates
+    from halfev_ros.model.control.commutation import decode_gates
     from halfev_ros.nodes.common import TICK_QOS
     node = _paced_plant(rclpy_context, "/rb_failsafe", duration=0.1, rate=0.02, publish_clock=False)
     probe, ex = _probe(rclpy_context, "/rb_failsafe", "fake_commutation")
@@ -439,7 +442,7 @@ def test_divergence_stops_the_offline_run_with_a_diagnostic(capsys):
     with pytest.raises(DivergenceError) as err:
         sim.run(cfg, sc, duration=0.05)
     assert "tick 10" in str(err.value) and "phase current" in str(err.value)
-    assert sim.main(["--scenario", "short_test", "--duration", "0.05", "--set", "plant.phase_inductance=0.000001",
+    assert sim_tool.main(["--scenario", "short_test", "--duration", "0.05", "--set", "plant.phase_inductance=0.000001",
                      "--set", "plant.integration_step=0.0001"]) == 1
     out = capsys.readouterr()
     assert "diverged" in out.err and "integration_step" in out.err
@@ -486,7 +489,7 @@ def _environ(pid):
 def test_killed_controller_is_named_and_the_bag_stays_readable(tmp_path, ros_env):
     import threading
     out = tmp_path / "bag"
-    proc = subprocess.Popen([sys.executable, "-m", "halfev_ros.launch", "--scenario", "short_test", "--duration",
+    proc = subprocess.Popen([sys.executable, "-m", "halfev_ros.tools.launch", "--scenario", "short_test", "--duration",
                              "3.0", "--processes", "--record", str(out), "--wall-limit", "200"],
                             env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     lines = []
@@ -606,7 +609,7 @@ def test_node_process_opens_only_dds_udp_sockets(tmp_path, ros_env):
 def test_scenario_path_is_never_run_by_a_shell(tmp_path, capsys):
     target = tmp_path / "pwned"
     for path in (f"x; touch {target}", f"$(touch {target}).yaml", f"`touch {target}`/a.yaml"):
-        assert sim.main(["--scenario", path]) == 2
+        assert sim_tool.main(["--scenario", path]) == 2
         err = capsys.readouterr().err
         assert "no such file" in err and path in err
         assert launch.main(["--scenario", path]) == 2

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from halfev_ros import statics as cli
+from halfev_ros.tools import statics as cli
 from halfev_ros.model import statics
 
 # Paper 2 (Sateesh et al. 2017) vehicle.
@@ -372,12 +372,12 @@ def test_cli_process_exit_code_and_no_traceback(tmp_path):
     env = dict(os.environ, PYTHONPATH=str(REPO), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                ROS_HOME=str(tmp_path / "ros_home"))
     bad = _write(tmp_path / "bad.yaml", "plant: {ros__parameters: {mass: 1}}\n")
-    proc = subprocess.run([sys.executable, "-m", "halfev_ros.statics", "--vehicle", str(bad)],
+    proc = subprocess.run([sys.executable, "-m", "halfev_ros.tools.statics", "--vehicle", str(bad)],
                           capture_output=True, text=True, env=env, timeout=60)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert "plant.ros__parameters.cog_to_front" in proc.stderr
-    ok = subprocess.run([sys.executable, "-m", "halfev_ros.statics", "--json"],
+    ok = subprocess.run([sys.executable, "-m", "halfev_ros.tools.statics", "--json"],
                         capture_output=True, text=True, env=env, timeout=60)
     assert ok.returncode == 0, ok.stderr
     assert json.loads(ok.stdout)["gradeability"]["friction"] == 0.02

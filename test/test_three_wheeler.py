@@ -13,13 +13,13 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from halfev_ros.contract import PLANT_STATE_LABELS
-from halfev_ros.model import plant as K
-from halfev_ros.model.control import current_controller, speed_controller
+from halfev_ros.model.plant import kernel as K
+from halfev_ros.model.control.pi import current_controller, speed_controller
 from halfev_ros.model.offline import run_current_ticks
 from halfev_ros.model.statics import normal_reactions
-from halfev_ros.model.system import Plant, steady_state
-from halfev_ros.params import load_config, loop_ratio
-from halfev_ros.scenario import Scenario
+from halfev_ros.model.plant.system import Plant, steady_state
+from halfev_ros.config.params import load_config, loop_ratio
+from halfev_ros.config.scenario import Scenario
 
 KMH = 1.0 / 3.6
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from halfev_ros.model import tire as T
+from halfev_ros.model.plant import tire as T
 
 # MODEL.md sec. 3, published '89 dry set and the road presets, written out again.
 B89 = (1.65, -21.3, 1144.0, 49.6, 226.0, 0.069, -0.006, 0.056, 0.486)

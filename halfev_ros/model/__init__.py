@@ -3,7 +3,7 @@
 The compiled (numba) functions are cached on disk. Numba keys a cached
 function on its own source file only, so a change in a function it calls in
 another module would reuse stale machine code; the cache directory is
-therefore keyed on a hash of every module in this package.
+therefore keyed on a hash of every module in this package and its subpackages.
 """
 
 import hashlib
@@ -15,11 +15,14 @@ import numba
 def _cache_dir():
     here = os.path.dirname(os.path.abspath(__file__))
     digest = hashlib.sha256()
-    for name in sorted(os.listdir(here)):
-        if name.endswith(".py"):
-            digest.update(name.encode())
-            with open(os.path.join(here, name), "rb") as fh:
-                digest.update(fh.read())
+    for folder, dirs, files in sorted(os.walk(here)):
+        dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+        for name in sorted(files):
+            if name.endswith(".py"):
+                path = os.path.join(folder, name)
+                digest.update(os.path.relpath(path, here).encode())
+                with open(path, "rb") as fh:
+                    digest.update(fh.read())
     tag = "numba-" + digest.hexdigest()[:16]
     base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(here, "__pycache__")
     path = os.path.join(base, tag)

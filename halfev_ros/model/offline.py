@@ -11,9 +11,9 @@ import math
 from numba import njit
 import numpy as np
 
-from .commutation import decode_gates
-from .control import current_pi_sample, pi_step
-from .plant import E_DC, ENV_VDC, NWORK, Y_W, advance_work, evaluate, sensor_hall
+from halfev_ros.model.control.commutation import decode_gates
+from halfev_ros.model.control.pi import current_pi_sample, pi_step
+from halfev_ros.model.plant.kernel import E_DC, ENV_VDC, NWORK, Y_W, advance_work, evaluate, sensor_hall
 
 
 @njit(cache=True, error_model="numpy")

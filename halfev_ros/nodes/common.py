@@ -1,6 +1,6 @@
 """Shared pieces of the rclpy adapters: QoS, parameters from the schema, lockstep queues, main().
 
-Nodes declare their parameters from :mod:`halfev_ros.params` (one schema for
+Nodes declare their parameters from :mod:`halfev_ros.config.params` (one schema for
 files, nodes and the offline runner), with descriptors carrying unit,
 description and range. Run-time changes are validated against the same
 schema; structural parameters are read-only.
@@ -29,8 +29,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .. import params as P
-from ..rosenv import apply_safe_defaults
+from halfev_ros.config import params as P
+from halfev_ros.rosenv import apply_safe_defaults
 
 # Lockstep pairs messages by order: every tick topic is reliable and keeps all samples.
 TICK_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
@@ -183,8 +183,8 @@ def warm_up_compiled():
     """Compile (or load from the cache) the controllers' kernels before any message arrives,
     so no first-call compile stalls a lockstep tick."""
     import numpy as np
-    from ..model.commutation import decode_gates
-    from ..model.control import current_pi_sample, pi_step
+    from halfev_ros.model.control.commutation import decode_gates
+    from halfev_ros.model.control.pi import current_pi_sample, pi_step
     p = np.array([1.0, 1.0, -1.0, 1.0, 0.0, 1.0, 1.0])
     current_pi_sample(np.zeros(1), p, 4, 0.0, 0.0, 0.0, 0.0)
     decode_gates(4, 0.0, np.zeros(6))

@@ -1,6 +1,6 @@
 """Commutation node: (Hall code, duty) -> the six switch commands on ``gates``.
 
-Six-step decode table of :mod:`halfev_ros.model.commutation`: the high phase's
+Six-step decode table of :mod:`halfev_ros.model.control.commutation`: the high phase's
 upper switch at duty (1+u)/2 and lower at (1-u)/2, the reverse on the low
 phase, the third leg off; invalid Hall codes (000, 111) open all switches.
 In lockstep the n-th ``hall`` and n-th ``duty`` form tick n; in paced mode
@@ -10,12 +10,12 @@ each ``hall`` message is answered with the latest duty.
 import numpy as np
 from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
 
-from ..model.commutation import decode_gates
-from .common import HalfevNode, TickQueues, TICK_QOS, main_for, mode_spec, timeout_spec
-from .ready import ReadyAnnouncer, ready_spec
-from .guard import InputGuard
-from . import wire
-from .wire import ENCAPSULATION, HALL_CODE, float64_fast
+from halfev_ros.model.control.commutation import decode_gates
+from halfev_ros.nodes.common import HalfevNode, TickQueues, TICK_QOS, main_for, mode_spec, timeout_spec
+from halfev_ros.nodes.ready import ReadyAnnouncer, ready_spec
+from halfev_ros.nodes.guard import InputGuard
+from halfev_ros.nodes import wire
+from halfev_ros.nodes.wire import ENCAPSULATION, HALL_CODE, float64_fast
 
 _pack_gates = wire.FLOAT64_ARRAY[6].pack
 

@@ -11,13 +11,13 @@ values at every ``phase_currents`` message.
 
 from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
 
-from ..model.control import current_controller, current_pi_sample
-from ..params import loop_ratio, tick_period_ns
-from .common import HalfevNode, TickQueues, TICK_QOS, main_for, mode_spec, timeout_spec
-from .ready import ReadyAnnouncer, ready_spec
-from .guard import InputGuard
-from . import wire
-from .wire import ENCAPSULATION, HALL_CODE, float64_triple
+from halfev_ros.model.control.pi import current_controller, current_pi_sample
+from halfev_ros.config.params import loop_ratio, tick_period_ns
+from halfev_ros.nodes.common import HalfevNode, TickQueues, TICK_QOS, main_for, mode_spec, timeout_spec
+from halfev_ros.nodes.ready import ReadyAnnouncer, ready_spec
+from halfev_ros.nodes.guard import InputGuard
+from halfev_ros.nodes import wire
+from halfev_ros.nodes.wire import ENCAPSULATION, HALL_CODE, float64_triple
 
 _DUTY = wire.FLOAT64
 

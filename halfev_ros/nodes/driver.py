@@ -10,12 +10,12 @@ drive cycle). Using the plant's own stamped message, rather than the global
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from ..params import Spec
-from ..scenario import Scenario
-from .common import HalfevNode, TICK_QOS, main_for
-from .ready import ReadyAnnouncer, ready_spec
-from .guard import InputGuard
-from . import wire
+from halfev_ros.config.params import Spec
+from halfev_ros.config.scenario import Scenario
+from halfev_ros.nodes.common import HalfevNode, TICK_QOS, main_for
+from halfev_ros.nodes.ready import ReadyAnnouncer, ready_spec
+from halfev_ros.nodes.guard import InputGuard
+from halfev_ros.nodes import wire
 
 DRIVER_PARAMS = {
     "scenario": Spec(str, "paper_2022", "", "Scenario name in config/scenarios or a YAML path",
@@ -45,8 +45,8 @@ class DriverNode(HalfevNode):
         self.create_subscription(JointState, "wheel_state", self.on_wheel_state, TICK_QOS, raw=True)
 
     def _load_reference(self):
-        from .. import bag
-        from ..params import ConfigError
+        from halfev_ros.io import bag
+        from halfev_ros.config.params import ConfigError
         path = self.values["reference_bag"]
         try:
             types = bag.topic_types(path)

@@ -21,7 +21,7 @@ import math
 
 from std_msgs.msg import String
 
-from .common import LATCHED_QOS
+from halfev_ros.nodes.common import LATCHED_QOS
 
 
 class InputGuard:

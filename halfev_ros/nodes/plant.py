@@ -23,7 +23,7 @@ n-th gates message answers the n-th hall) and reports it on ``diagnostics``
 halls that were never answered, e.g. sent before the commutation's
 subscription matched, are estimated as the fewest ever outstanding and skipped).
 
-Faults (:mod:`halfev_ros.faults`): the scenario's ``events`` and the run-time
+Faults (:mod:`halfev_ros.config.faults`): the scenario's ``events`` and the run-time
 parameters ``fault_hall``, ``fault_current_*``, ``fault_dc_voltage`` and
 ``fault_road`` (``ros2 param set /plant fault_road ice``) change the sensors,
 the DC bus or the road from the next speed-loop tick on; every start and end
@@ -42,25 +42,25 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import BatteryState, JointState
 from std_msgs.msg import Float64, Float64MultiArray, String, UInt8MultiArray
 
-from .. import contract
-from ..faults import PHASES, FaultSchedule, check_state
-from ..model.tire import ROADS
-from ..model import plant as K
-from ..model.system import Plant
-from ..params import Spec, loop_ratio
-from ..scenario import Scenario
-from ..sim import initial_conditions
+from halfev_ros import contract
+from halfev_ros.config.faults import PHASES, FaultSchedule, check_state
+from halfev_ros.model.plant.tire import ROADS
+from halfev_ros.model.plant import kernel as K
+from halfev_ros.model.plant.system import Plant
+from halfev_ros.config.params import Spec, loop_ratio
+from halfev_ros.config.scenario import Scenario
+from halfev_ros.sim.runner import initial_conditions
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .common import HalfevNode, TICK_QOS, main_for, mode_spec
+from halfev_ros.nodes.common import HalfevNode, TICK_QOS, main_for, mode_spec
 
 # every controller's latched graph_ready sample must fit
 LATCHED_READY_QOS = QoSProfile(depth=16, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                                durability=DurabilityPolicy.TRANSIENT_LOCAL)
-from .guard import InputGuard
-from . import wire
-from .. import cdr
+from halfev_ros.nodes.guard import InputGuard
+from halfev_ros.nodes import wire
+from halfev_ros.io import cdr
 
 PLANT_NODE_PARAMS = {
     "mode": mode_spec(),
@@ -78,7 +78,7 @@ PLANT_NODE_PARAMS = {
     "command_timeout": Spec(float, 10.0, "s", "Lockstep: longest wall-time wait for a tick's gates",
                             positive=True),
     "publish_clock": Spec(bool, True, "", "Publish /clock (one plant per graph should)", read_only=True),
-    # run-time fault injection (halfev_ros.faults); each takes effect at the next speed-loop tick
+    # run-time fault injection (halfev_ros.config.faults); each takes effect at the next speed-loop tick
     "fault_hall": Spec(str, "none", "", "Hall sensor fault: none, stuck (code frozen when set) or invalid "
                        "(reports 000: the commutation opens the switches)", choices=("none", "stuck", "invalid")),
     "fault_current_phase": Spec(str, "a", "", "Phase of the current-sensor fault", choices=tuple(PHASES)),

@@ -13,8 +13,8 @@ parameter have reported.
 
 from std_msgs.msg import String
 
-from .. import contract
-from .common import LATCHED_QOS
+from halfev_ros import contract
+from halfev_ros.nodes.common import LATCHED_QOS
 
 
 def expected_readers(topic, extra):
@@ -50,7 +50,7 @@ class ReadyAnnouncer:
 
 
 def ready_spec():
-    from ..params import Spec
+    from halfev_ros.config.params import Spec
     return Spec(int, 0, "", "Readers expected on each output beyond the graph's own consumers "
                 "(1 with a recorder); the node reports graph_ready when they are matched",
                 min=0, max=16, read_only=True)

@@ -35,8 +35,9 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from halfev_ros import bag, contract
-from halfev_ros.cdr import clock_time_ns
+from halfev_ros.io import bag
+from halfev_ros import contract
+from halfev_ros.io.cdr import clock_time_ns
 
 # The contract's lockstep QoS: nothing may be dropped between producer and recorder.
 LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,

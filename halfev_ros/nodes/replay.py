@@ -13,11 +13,10 @@ replay publish a synthesized ``/clock`` at that rate of log time.
 
 ``inputs_only`` replays only the graph's input topics (``speed_ref``, the
 driver's output in the contract), to drive a live graph with a recorded
-reference; :func:`halfev_ros.bag.read_scenario` gives the scenario stored in
+reference; :func:`halfev_ros.io.bag.read_scenario` gives the scenario stored in
 the bag.
 """
 
-import argparse
 import os
 import sys
 import tempfile
@@ -28,10 +27,10 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from halfev_ros import bag, cdr, contract
+from halfev_ros.io import bag, cdr
+from halfev_ros import contract
 
 INPUT_TOPICS = tuple(t.name for t in contract.TOPICS if t.source == "driver")
 
@@ -225,7 +224,8 @@ class Replay(Node):
         return self.published
 
 
-def _run(param_overrides=None, args=None):
+def run_replay(param_overrides=None, args=None):
+    """Run the replay node until its log is played; returns the exit status."""
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("ROS_HOME", os.path.join(tempfile.gettempdir(), "halfev_ros_home"))
     rclpy.init(args=args)
@@ -249,52 +249,7 @@ def _run(param_overrides=None, args=None):
 
 def main(args=None):
     """``ros2 run halfev_ros replay --ros-args -p bag:=DIR ...``"""
-    return _run(args=args)
-
-
-def cli(argv=None):
-    """``halfev-replay BAG [--rate R] [--loop] ...``: the same as ROS parameters."""
-    parser = argparse.ArgumentParser(prog="halfev-replay", description=__doc__.split("\n")[0])
-    parser.add_argument("bag", help="bag directory")
-    parser.add_argument("--rate", type=float, default=1.0, help="speed factor (default 1)")
-    parser.add_argument("--loop", action="store_true", help="replay again at the end")
-    parser.add_argument("--start-offset", type=float, default=0.0, metavar="SEC",
-                        help="skip this much log time at the start, s")
-    parser.add_argument("--topics", default="", help="comma-separated topics to replay")
-    parser.add_argument("--exclude", default="", help="comma-separated topics to skip")
-    parser.add_argument("--remap", action="append", default=[], metavar="OLD:=NEW",
-                        help="rename a recorded topic (repeatable)")
-    parser.add_argument("--inputs-only", action="store_true",
-                        help=f"replay only the graph inputs ({', '.join(INPUT_TOPICS)})")
-    parser.add_argument("--clock-rate", type=float, default=0.0, metavar="HZ",
-                        help="synthesize /clock when the bag has none (0: off)")
-    parser.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="SEC",
-                        help="wait for subscribers before starting, s")
-    ns, ros_args = parser.parse_known_args(argv)
-    if ns.rate <= 0:
-        parser.error("--rate must be > 0")
-    if ns.start_offset < 0:
-        parser.error("--start-offset must be >= 0")
-    try:
-        parse_remaps(ns.remap)
-    except ValueError as exc:
-        parser.error(str(exc))
-    if not os.path.isdir(ns.bag):
-        parser.error(f"bag directory {ns.bag!r} does not exist")
-
-    def names(text):
-        return [t for t in (s.strip() for s in text.split(",")) if t] or [""]
-
-    overrides = [
-        Parameter("bag", value=ns.bag), Parameter("rate", value=ns.rate),
-        Parameter("loop", value=ns.loop), Parameter("start_offset", value=ns.start_offset),
-        Parameter("topics", value=names(ns.topics)), Parameter("exclude", value=names(ns.exclude)),
-        Parameter("remap", value=ns.remap or [""]),
-        Parameter("inputs_only", value=ns.inputs_only),
-        Parameter("clock_rate", value=ns.clock_rate),
-        Parameter("wait_for_subscribers", value=ns.wait_for_subscribers),
-    ]
-    return _run(overrides, args=[sys.argv[0]] + ros_args)
+    return run_replay(args=args)
 
 
 if __name__ == "__main__":

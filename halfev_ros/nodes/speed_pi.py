@@ -10,12 +10,12 @@ reference.
 
 from std_msgs.msg import Float64
 
-from ..model.control import speed_controller
-from ..params import loop_ratio, tick_period_ns
-from .common import HalfevNode, TickQueues, TICK_QOS, main_for, mode_spec, timeout_spec
-from .ready import ReadyAnnouncer, ready_spec
-from .guard import InputGuard
-from . import wire
+from halfev_ros.model.control.pi import speed_controller
+from halfev_ros.config.params import loop_ratio, tick_period_ns
+from halfev_ros.nodes.common import HalfevNode, TickQueues, TICK_QOS, main_for, mode_spec, timeout_spec
+from halfev_ros.nodes.ready import ReadyAnnouncer, ready_spec
+from halfev_ros.nodes.guard import InputGuard
+from halfev_ros.nodes import wire
 
 
 class SpeedPINode(HalfevNode):

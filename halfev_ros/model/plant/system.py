@@ -11,11 +11,11 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
-from . import plant as K
-from .commutation import HIGH_PHASE, LOW_PHASE, hall_bits
-from .drivetrain import carrier_referred
-from .offline import speed_tick_values
-from .tire import TIRE_MODELS, tire_coefficients, tire_force, peak
+from halfev_ros.model.plant import kernel as K
+from halfev_ros.model.control.commutation import HIGH_PHASE, LOW_PHASE, hall_bits
+from halfev_ros.model.plant.drivetrain import carrier_referred
+from halfev_ros.model.offline import speed_tick_values
+from halfev_ros.model.plant.tire import TIRE_MODELS, tire_coefficients, tire_force, peak
 
 
 def pack_params(vals):
@@ -129,7 +129,7 @@ def steady_state(vals, speed, road="dry", slope=0.0, wind=0.0, load_torque=0.0, 
     elif vals["vehicle_layout"] == "three_wheeler":
         w, te = _three_wheeler_steady(vals, p, y, speed, road, slope, wind)
     else:
-        from .chassis import aero_forces
+        from halfev_ros.model.plant.chassis import aero_forces
         mass, g = p[K.P_MASS], p[K.P_G]
         lf, lr, h = p[K.P_LF], p[K.P_LR], p[K.P_H]
         l = lf + lr
@@ -195,7 +195,7 @@ def _three_wheeler_steady(vals, p, y, speed, road, slope, wind):
     explicitly (:mod:`.drivetrain`). The free front wheel's tire force
     balances its rolling torque, ``r*Fxf = -Mrf``; the rear wheels share the rest.
     """
-    from .chassis import aero_forces
+    from halfev_ros.model.plant.chassis import aero_forces
     r = p[K.P_R]
     mass, g = p[K.P_MASS], p[K.P_G]
     wheelbase = p[K.P_LF] + p[K.P_LR]
@@ -238,7 +238,7 @@ THREE_WHEELER_WHEELS = ("front_wheel", "rear_left_wheel", "rear_right_wheel")
 class Plant:
     """Inverter + motor + wheel + chassis, advanced one current-loop tick at a time.
 
-    :param vals: validated ``plant`` parameters (see :mod:`halfev_ros.params`)
+    :param vals: validated ``plant`` parameters (see :mod:`halfev_ros.config.params`)
     :param y0: initial state vector (default: at rest)
 
     Outputs per layout: :attr:`wheel_names` (the joints of ``wheel_state``),
@@ -295,7 +295,7 @@ class Plant:
     @property
     def state_labels(self):
         """Labels of :meth:`state_values` (tuple of str)."""
-        from ..contract import PLANT_STATE_LABELS
+        from halfev_ros.contract import PLANT_STATE_LABELS
         if self.three_wheeler:
             return PLANT_STATE_LABELS + tuple(name for name, _ in THREE_WHEELER_STATE)
         return PLANT_STATE_LABELS

@@ -23,7 +23,7 @@ import math
 
 from numba import njit
 
-from .tire import tire_force
+from halfev_ros.model.plant.tire import tire_force
 
 
 @njit(cache=True, error_model="numpy")

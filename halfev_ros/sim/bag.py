@@ -61,15 +61,15 @@ time, namespace and log-time rule like the recorder, and for sample logs
 ``halfev.full_rate_windows`` (``t0:t1, ...`` in s) and
 ``halfev.speed_decimation`` (N).
 
-Writing uses the vectorised encoders of :mod:`halfev_ros.cdr` (including the fixed-layout
+Writing uses the vectorised encoders of :mod:`halfev_ros.io.cdr` (including the fixed-layout
 JointState and BatteryState encoders) and
-:meth:`halfev_ros.bag.BagWriter.write_batch`, interleaving all topics in short
+:meth:`halfev_ros.io.bag.BagWriter.write_batch`, interleaving all topics in short
 blocks of sim time so that every MCAP chunk covers a short span of log time.
 
 Command line (no ROS middleware needed)::
 
-    python -m halfev_ros.offline_bag --sample bags/paper_2022_sample
-    python -m halfev_ros.offline_bag --out run1 --scenario short_test --duration 1
+    python -m halfev_ros.sim.bag --sample bags/paper_2022_sample
+    python -m halfev_ros.sim.bag --out run1 --scenario short_test --duration 1
 """
 
 import argparse
@@ -81,7 +81,8 @@ import time
 import numpy as np
 import yaml
 
-from halfev_ros import bag, cdr, contract
+from halfev_ros.io import bag, cdr
+from halfev_ros import contract
 
 SOURCE = "halfev-sim"
 PARAMS_KEY = "halfev.params_yaml"
@@ -120,7 +121,7 @@ def joint_state(time_ns, names, position, velocity, effort):
 
 
 def battery_state(time_ns, voltage, current, present=True):
-    """Encode ``sensor_msgs/msg/BatteryState`` messages of the DC bus (:func:`halfev_ros.cdr.battery_state_layout`).
+    """Encode ``sensor_msgs/msg/BatteryState`` messages of the DC bus (:func:`halfev_ros.io.cdr.battery_state_layout`).
 
     :param time_ns: ``(n,)`` header stamps, integer ns.
     :param voltage: bus voltage, V (scalar or ``(n,)``); stored as float32.
@@ -147,7 +148,7 @@ def wheel_angle(result):
     theta = getattr(result, "theta", None)
     if theta is not None:
         return np.asarray(theta, dtype=np.float64)
-    from halfev_ros.model import plant as K
+    from halfev_ros.model.plant import kernel as K
     w = result.column("wheel_speed")
     theta0 = float(result.meta["y0"][K.Y_THETA]) if "y0" in result.meta else 0.0
     dt = np.diff(result.t)
@@ -362,9 +363,9 @@ def _parse_window(text):
 
 
 def main(argv=None):
-    """``python -m halfev_ros.offline_bag``: run the offline simulation and write a bag."""
+    """``python -m halfev_ros.sim.bag``: run the offline simulation and write a bag."""
     ap = argparse.ArgumentParser(
-        prog="python -m halfev_ros.offline_bag",
+        prog="python -m halfev_ros.sim.bag",
         description="Run the offline simulation and write its trajectory as a rosbag2 MCAP bag.")
     dest = ap.add_mutually_exclusive_group(required=True)
     dest.add_argument("--out", help="bag directory to create with every message of the run")
@@ -388,9 +389,9 @@ def main(argv=None):
                     help="MCAP chunk compression for --out (default zstd)")
     ap.add_argument("--namespace", default=DEFAULT_NAMESPACE, help="topic namespace (default /, as halfev-launch)")
     args = ap.parse_args(argv)
-    from halfev_ros import sim
-    from halfev_ros.params import ConfigError, load_config
-    from halfev_ros.scenario import Scenario
+    from halfev_ros.sim import runner as sim
+    from halfev_ros.config.params import ConfigError, load_config
+    from halfev_ros.config.scenario import Scenario
     target = args.out or args.sample
     try:
         # Refuse an existing output before spending time on the simulation.

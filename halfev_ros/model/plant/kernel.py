@@ -77,11 +77,11 @@ import math
 import numpy as np
 from numba import njit
 
-from .chassis import aero_forces, front_load_and_force, smooth_sign
-from .commutation import hall_code, pair_current
-from .drivetrain import axle_loads_and_forces
-from .motor import phase_shapes
-from .tire import slip_ratio
+from halfev_ros.model.plant.chassis import aero_forces, front_load_and_force, smooth_sign
+from halfev_ros.model.control.commutation import hall_code, pair_current
+from halfev_ros.model.plant.drivetrain import axle_loads_and_forces
+from halfev_ros.model.plant.motor import phase_shapes
+from halfev_ros.model.plant.tire import slip_ratio
 
 # ---- parameter vector layout ------------------------------------------------
 (P_RS, P_LC, P_KE, P_KT, P_POLES, P_J, P_B, P_R, P_MASS, P_G, P_LF, P_LR, P_H,

@@ -44,8 +44,9 @@ import tempfile
 import threading
 import time
 
-from . import contract
-from .rosenv import apply_safe_defaults
+from halfev_ros.errors import UserError
+from halfev_ros import contract
+from halfev_ros.rosenv import apply_safe_defaults
 
 PROG = "halfev-bench"
 # Current-loop rate [Hz] of the multi-process runs and the bare pattern's recorder stamps.
@@ -79,7 +80,7 @@ TARGETS = (
 )
 
 
-class BenchError(RuntimeError):
+class BenchError(UserError, RuntimeError):
     """A measurement could not be taken; the message says which and why."""
 
 
@@ -244,14 +245,14 @@ def expected_messages(n_ticks, ratio, publish_clock=True):
 
 def rate_overrides(current_rate, speed_rate):
     """Overrides setting both loop rates for every node (each node reads its own keys)."""
-    from .params import NODE_SPECS
+    from halfev_ros.config.params import NODE_SPECS
     return {node: {"current_loop_rate": float(current_rate), "speed_loop_rate": float(speed_rate)}
             for node in NODE_SPECS}
 
 
 def load_inputs(scenario_name, vehicle, current_rate=10000.0, speed_rate=1000.0):
-    from .params import load_config
-    from .scenario import Scenario
+    from halfev_ros.config.params import load_config
+    from halfev_ros.config.scenario import Scenario
     scenario = Scenario.load(scenario_name)
     config = load_config(vehicle or scenario.vehicle, rate_overrides(current_rate, speed_rate))
     return config, scenario
@@ -273,7 +274,7 @@ def standin_classes():
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import BatteryState, JointState
     from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, UInt8MultiArray
-    from .nodes.common import TICK_QOS
+    from halfev_ros.nodes.common import TICK_QOS
 
     class BarePlant(Node):
         """Publishes tick k's sensors, waits for tick k's gates, repeats (the plant's lockstep).
@@ -538,7 +539,7 @@ def run_bare_in_process(ns, ticks, warmup, ratio, record, wall_limit):
                                       namespace=ns, context=context))
         plant = nodes[-1]
         if record:
-            from .nodes.recorder import Recorder
+            from halfev_ros.nodes.recorder import Recorder
             recorder = Recorder(namespace=ns, context=context, parameter_overrides=recorder_overrides(
                 os.path.join(tmp, "bag"), GRAPH_RATE, GRAPH_RATE / ratio))
             nodes.append(recorder)
@@ -612,7 +613,7 @@ def stop_processes(procs, grace=10.0):
 
 
 def bench_command(*args):
-    return [sys.executable, "-m", "halfev_ros.bench"] + [str(a) for a in args]
+    return [sys.executable, "-m", "halfev_ros.tools.bench"] + [str(a) for a in args]
 
 
 def run_bare_processes(ns, ticks, warmup, ratio, wall_limit):
@@ -662,7 +663,7 @@ def run_graph_in_process(scenario_name, vehicle, current_rate, speed_rate, vehic
     Returns a dict: ticks/s per vehicle, real-time factor, published and recorded message counts.
     Wall time runs from the earliest plant start (graph connected) to the last plant's finish.
     """
-    from .launch import InProcessGraph, node_parameters, recorder_parameters
+    from halfev_ros.tools.launch import InProcessGraph, node_parameters, recorder_parameters
     config, scenario = load_inputs(scenario_name, vehicle, current_rate, speed_rate)
     tmp = tempfile.mkdtemp(prefix="halfev_bench_graph_")
     names = [bench_ns(f"car{i + 1}") for i in range(vehicles)]
@@ -791,7 +792,7 @@ def run_inproc_child(cases, rounds, wall_limit, check_domain=False):
 def run_graph_processes(scenario_name, vehicle, duration, record, wall_limit):
     """One ``launch.run_processes`` run. Returns (sim s, wall s from the plant's log, published,
     recorded, summed peak RSS MB of the children, a note on missing recorded messages)."""
-    from .launch import node_parameters, recorder_parameters, run_processes
+    from halfev_ros.tools.launch import node_parameters, recorder_parameters, run_processes
     config, scenario = load_inputs(scenario_name, vehicle)
     tmp = tempfile.mkdtemp(prefix="halfev_bench_proc_")
     ns = bench_ns("car1")
@@ -812,7 +813,7 @@ def run_graph_processes(scenario_name, vehicle, duration, record, wall_limit):
         published = recorded = None
         note = ""
         if record:
-            from .bag import read_metadata
+            from halfev_ros.io.bag import read_metadata
             meta = read_metadata(out_dir)
             if not meta:
                 raise BenchError(f"recorder of the --processes run left no metadata.yaml in {out_dir}")
@@ -862,11 +863,11 @@ def role_controllers(args, ros_args):
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
     from rclpy.task import Future
-    from .nodes.commutation import CommutationNode
-    from .nodes.current_pi import CurrentPINode
-    from .nodes.driver import DriverNode
-    from .nodes.speed_pi import SpeedPINode
-    from .params import ConfigError
+    from halfev_ros.nodes.commutation import CommutationNode
+    from halfev_ros.nodes.current_pi import CurrentPINode
+    from halfev_ros.nodes.driver import DriverNode
+    from halfev_ros.nodes.speed_pi import SpeedPINode
+    from halfev_ros.config.params import ConfigError
     rclpy.init(args=[sys.argv[0]] + ros_args)
     nodes = []
     try:
@@ -899,7 +900,7 @@ def run_two_process_split(scenario_name, vehicle, duration, wall_limit):
 
     Returns (sim s, wall s from the plant's log, summed peak RSS MB).
     """
-    from .launch import executable, node_parameters, write_params_file
+    from halfev_ros.tools.launch import executable, node_parameters, write_params_file
     config, scenario = load_inputs(scenario_name, vehicle)
     tmp = tempfile.mkdtemp(prefix="halfev_bench_split_")
     ns = bench_ns("car1")
@@ -1136,7 +1137,7 @@ def bench(args):
     progress("offline runner")
     offline = {}
     try:
-        from . import sim
+        from halfev_ros.sim import runner as sim
         config, _ = load_inputs(scen, veh)
         sim.run(config, scenario, 0.01, record_current=True)  # load compiled code; not timed
         for _ in range(R):
@@ -1281,7 +1282,7 @@ def bench(args):
 
 def write_params(args):
     """``--write-params FILE``: the params file of one vehicle's graph, for node-by-node starts."""
-    from .launch import node_parameters, write_params_file
+    from halfev_ros.tools.launch import node_parameters, write_params_file
     config, scenario = load_inputs(args.scenario, args.vehicle)
     ns = "/" + args.namespace.strip("/") if args.namespace.strip("/") else "/"
     params = node_parameters(config, scenario, "lockstep", args.duration or 0.0, record=args.record,
@@ -1367,7 +1368,7 @@ def main(argv=None):
         return role_standin(args)
     if args.role == "controllers":
         return role_controllers(args, ros_args)
-    from .params import ConfigError
+    from halfev_ros.config.params import ConfigError
     try:
         if args.write_params:
             return write_params(args)

@@ -1,36 +1,28 @@
 """Offline runner: the plant and the cascade closed in one process, no middleware.
 
-``halfev-sim --scenario paper_2022 [--vehicle half_ev] --out DIR`` runs the same
-model and controllers at the same rates as the node graph (current loop
-10 kHz, speed loop 1 kHz, RK4 plant step 20 us by default) and writes the
-trajectory plus a one-screen summary. It is the fast path for sweeps and the
-reference the graph is checked against: per speed-loop tick it samples the
+The same model and controllers at the same rates as the node graph (current
+loop 10 kHz, speed loop 1 kHz by default): per speed-loop tick it samples the
 scenario's environment, evaluates the plant outputs, the driver's speed
-reference and the speed PI, then runs the current-loop ticks in compiled
-code (see :mod:`halfev_ros.model.offline`).
+reference and the speed PI, then runs the current-loop ticks in compiled code
+(see :mod:`halfev_ros.model.offline`). ``halfev-sim`` (:mod:`halfev_ros.tools.sim`)
+is its command line; the node graph is checked against it.
 """
 
-import argparse
 from dataclasses import dataclass, field
-import json
-import math
-import os
-import sys
 import time
 
 import numpy as np
 
-from .contract import PLANT_STATE_LABELS
-from .faults import DivergenceError, FaultSchedule, check_state
-from .params import ConfigError, load_config, loop_ratio
-from .scenario import Scenario
-from .model import plant as K
-from .model.commutation import decode_gates
-from .model.control import current_controller, current_pi_sample, speed_controller
-from .model.offline import run_current_ticks, run_speed_ticks
-from .model.system import Plant, steady_state
+from halfev_ros.contract import PLANT_STATE_LABELS
+from halfev_ros.config.faults import DivergenceError, FaultSchedule, check_state
+from halfev_ros.config.params import loop_ratio
+from halfev_ros.config.scenario import Scenario
+from halfev_ros.model.plant import kernel as K
+from halfev_ros.model.control.commutation import decode_gates
+from halfev_ros.model.control.pi import current_controller, current_pi_sample, speed_controller
+from halfev_ros.model.offline import run_current_ticks, run_speed_ticks
+from halfev_ros.model.plant.system import Plant, steady_state
 
-KMH = 3.6
 COL = {name: i for i, name in enumerate(PLANT_STATE_LABELS)}
 
 
@@ -221,87 +213,6 @@ def _faulted_current_ticks(plant, cpi, sensor, i_ref, k0, n, period_ns, hall, cu
         K.advance(y, p, env, g, (k * period_ns) / 1e9, dt)
 
 
-def segment_metrics(res, settle=1.0):
-    """Per-segment tracking figures (km/h) and peaks."""
-    out = []
-    r = res.config["plant"]["wheel_radius"]
-    v = res.column("vehicle_speed")
-    vw = res.column("wheel_speed") * r
-    slip = res.column("slip")
-    for seg in res.scenario.segments:
-        m = (res.t >= seg.start) & (res.t < seg.start + seg.duration)
-        if not m.any():
-            continue
-        settled_from = seg.start + (seg.ramp_time if seg.kind == "ramp" else 0.0) + settle
-        ms = m & (res.t >= settled_from)
-        err_v = (v[m] - res.speed_ref[m]) * KMH
-        err_w = (vw - res.speed_ref) * KMH
-        final = seg.v1
-        if seg.kind == "ramp" and seg.v1 > seg.v0:
-            overshoot = max(0.0, float(np.max(v[m] - final)) * KMH)
-        elif seg.kind == "ramp" and seg.v1 < seg.v0:
-            overshoot = max(0.0, float(np.max(final - v[m])) * KMH)
-        else:
-            overshoot = 0.0
-        out.append({
-            "name": seg.name,
-            "start_s": seg.start,
-            "road": seg.road,
-            "slope_deg": math.degrees(seg.slope),
-            "mean_abs_speed_error_kmh": float(np.mean(np.abs(err_v))),
-            "max_abs_speed_error_kmh": float(np.max(np.abs(err_v))),
-            "settled_max_wheel_speed_error_kmh": float(np.max(np.abs(err_w[ms]))) if ms.any() else float("nan"),
-            "overshoot_kmh": overshoot,
-            "peak_slip": float(np.max(np.abs(slip[m]))),
-        })
-    return out
-
-
-def summary(res):
-    """One-run figures: tracking per segment, peaks, energy."""
-    e = res.energy
-    dist = float(res.y_final[K.Y_X] - res.meta["y0"][K.Y_X])
-    net_wh = e["dc"] / 3600.0
-    out = {
-        "scenario": res.scenario.name,
-        "duration_s": float(res.duration),
-        "distance_m": dist,
-        "segments": segment_metrics(res),
-        "peak_slip": float(np.max(np.abs(res.column("slip")))),
-        "peak_pair_current_A": float(np.max(np.abs(res.column("pair_current")))),
-        "peak_motor_torque_Nm": float(np.max(np.abs(res.column("motor_torque")))),
-        "energy_drawn_Wh": e["drawn"] / 3600.0,
-        "energy_regenerated_Wh": e["regenerated"] / 3600.0,
-        "energy_net_Wh": net_wh,
-        "Wh_per_km": net_wh / (dist / 1000.0) if dist > 0 else float("nan"),
-        "wall_time_s": res.wall_time,
-        "real_time_factor": res.duration / res.wall_time if res.wall_time > 0 else float("nan"),
-    }
-    if res.currents is not None:
-        out["peak_phase_current_A"] = float(np.max(np.abs(res.currents)))
-    return out
-
-
-def format_summary(s):
-    lines = [f"scenario {s['scenario']}: {s['duration_s']:.1f} s, {s['distance_m'] / 1000:.3f} km, "
-             f"real-time factor {s['real_time_factor']:.1f}x"]
-    lines.append(f"{'segment':<18} {'road':<5} {'slope':>5} {'mean|e|':>8} {'max|e|':>8} "
-                 f"{'settled':>8} {'oversh':>7} {'slip':>7}")
-    for g in s["segments"]:
-        lines.append(f"{g['name'][:18]:<18} {g['road']:<5} {g['slope_deg']:5.1f} "
-                     f"{g['mean_abs_speed_error_kmh']:8.3f} {g['max_abs_speed_error_kmh']:8.3f} "
-                     f"{g['settled_max_wheel_speed_error_kmh']:8.3f} {g['overshoot_kmh']:7.3f} "
-                     f"{g['peak_slip']:7.4f}")
-    lines.append("(speed errors in km/h; 'settled' = wheel speed error 1 s after the ramp)")
-    peak_phase = s.get("peak_phase_current_A")
-    lines.append(f"peak slip {s['peak_slip']:.4f}, peak pair current {s['peak_pair_current_A']:.1f} A"
-                 + (f", peak phase current {peak_phase:.1f} A" if peak_phase is not None else "")
-                 + f", peak torque {s['peak_motor_torque_Nm']:.1f} N m")
-    lines.append(f"DC energy drawn {s['energy_drawn_Wh']:.2f} Wh, regenerated {s['energy_regenerated_Wh']:.2f} Wh, "
-                 f"net {s['energy_net_Wh']:.2f} Wh, {s['Wh_per_km']:.1f} Wh/km")
-    return "\n".join(lines)
-
-
 def write_npz(res, path):
     arrays = {"t": res.t, "plant_state": res.state, "speed_ref": res.speed_ref,
               "current_ref": res.current_ref, "plant_state_labels": np.array(res.labels)}
@@ -309,72 +220,3 @@ def write_npz(res, path):
         arrays.update(current_t=res.current_t, hall=res.hall.astype(np.uint8), phase_currents=res.currents,
                       duty=res.duty, gates=res.gates)
     np.savez_compressed(path, **arrays)
-
-
-def parse_set(items):
-    """``node.key=value`` overrides -> {node: {key: value}} (values parsed as YAML scalars)."""
-    import yaml
-    out = {}
-    for item in items or ():
-        if "=" not in item or "." not in item.split("=", 1)[0]:
-            raise ConfigError(f"--set {item!r}: expected node.key=value, e.g. speed_pi.kp=50")
-        lhs, rhs = item.split("=", 1)
-        node, key = lhs.split(".", 1)
-        value = yaml.safe_load(rhs)
-        if isinstance(value, str):
-            try:  # YAML 1.1 reads 1e-5 (no dot) as a string
-                value = float(value)
-            except ValueError:
-                pass
-        out.setdefault(node, {})[key] = value
-    return out
-
-
-def load_run_inputs(args):
-    scenario = Scenario.load(args.scenario)
-    vehicle = args.vehicle or scenario.vehicle
-    config = load_config(vehicle, parse_set(args.set), args.params or ())
-    return config, scenario
-
-
-def main(argv=None):
-    ap = argparse.ArgumentParser(prog="halfev-sim", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--scenario", default="paper_2022", help="scenario name in config/scenarios or a YAML path")
-    ap.add_argument("--vehicle", default=None, help="vehicle name in config/ or a YAML path (default: the scenario's)")
-    ap.add_argument("--params", action="append", help="extra params file(s) in params-file shape")
-    ap.add_argument("--set", action="append", metavar="NODE.KEY=VALUE", help="override one parameter")
-    ap.add_argument("--duration", type=float, default=None, help="sim time [s] (default: the scenario's)")
-    ap.add_argument("--out", default=None, help="output directory (trajectory.npz, summary.json, bag)")
-    ap.add_argument("--format", choices=("npz", "mcap", "both"), default="both",
-                    help="trajectory format (mcap: a rosbag2 MCAP bag in OUT/bag)")
-    ap.add_argument("--no-current-signals", action="store_true",
-                    help="do not keep the current-loop signals (less memory, faster)")
-    ap.add_argument("--json", action="store_true", help="print the summary as JSON")
-    args = ap.parse_args(argv)
-    try:
-        config, scenario = load_run_inputs(args)
-        if args.duration is not None and not args.duration > 0:
-            raise ConfigError(f"--duration must be > 0 s, got {args.duration}")
-        res = run(config, scenario, args.duration, record_current=not args.no_current_signals)
-    except ConfigError as exc:
-        print(f"halfev-sim: {exc}", file=sys.stderr)
-        return 2
-    except DivergenceError as exc:
-        print(f"halfev-sim: {exc} (try a smaller integration_step)", file=sys.stderr)
-        return 1
-    s = summary(res)
-    if args.out:
-        os.makedirs(args.out, exist_ok=True)
-        if args.format in ("npz", "both"):
-            write_npz(res, os.path.join(args.out, "trajectory.npz"))
-        if args.format in ("mcap", "both"):
-            from .offline_bag import write_bag
-            write_bag(res, os.path.join(args.out, "bag"))
-        with open(os.path.join(args.out, "summary.json"), "w", encoding="utf-8") as fh:
-            json.dump(s, fh, indent=2)
-    print(json.dumps(s, indent=2) if args.json else format_summary(s))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

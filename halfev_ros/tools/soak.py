@@ -32,7 +32,7 @@ import sys
 import tempfile
 import time
 
-from .rosenv import apply_safe_defaults
+from halfev_ros.rosenv import apply_safe_defaults
 
 
 def rss_kib(pid):
@@ -55,7 +55,7 @@ class _DiagnosticsMonitor:
         from rclpy.context import Context
         from rclpy.experimental import EventsExecutor
         from std_msgs.msg import String
-        from .nodes.common import LATCHED_QOS
+        from halfev_ros.nodes.common import LATCHED_QOS
         self.rclpy = rclpy
         self.context = Context()
         rclpy.init(args=[], context=self.context)
@@ -85,7 +85,8 @@ class _DiagnosticsMonitor:
 
 def bag_completeness(path, namespace, n_ticks, ratio):
     """Read every message of the bag back; returns ({tick topic: (in the bag, expected)}, all match)."""
-    from . import bag, contract
+    from halfev_ros.io import bag
+    from halfev_ros import contract
     ns = namespace.rstrip("/")
     names = {}
     for t in contract.TOPICS:
@@ -112,9 +113,9 @@ def main(argv=None):
     # a private DDS domain unless the user chose one: another graph on this host in the same
     # domain would mix its messages into this run's topics
     os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
-    from . import launch
-    from .params import ConfigError, load_config, loop_ratio
-    from .scenario import Scenario
+    from halfev_ros.tools import launch
+    from halfev_ros.config.params import ConfigError, load_config, loop_ratio
+    from halfev_ros.config.scenario import Scenario
     try:
         for key in ("duration", "rate", "sample"):
             v = getattr(args, key)
@@ -139,7 +140,7 @@ def main(argv=None):
                                     record=True, start_delay=1.0)
     params["plant"]["start_timeout"] = 60.0
     rec = launch.recorder_parameters(config, scenario, out)
-    from . import contract
+    from halfev_ros import contract
     rec["topics"] = [t.name for t in contract.TOPICS] + ["diagnostics", "faults"]
     rec["rescan_period"] = 0.2
     procs = []

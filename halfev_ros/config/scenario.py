@@ -21,7 +21,7 @@ Units: plain keys are SI (m/s, rad, s); ``_kmh`` and ``_deg`` suffixes convert.
 The head wind ``wind``/``wind_kmh`` is positive against the motion. A motor
 bench segment may set ``load_torque`` [N m]. An optional top-level ``events:``
 list schedules faults (sensor faults, DC-bus sags, low-friction road patches;
-shape in :mod:`halfev_ros.faults`). No ROS imports here.
+shape in :mod:`halfev_ros.config.faults`). No ROS imports here.
 """
 
 import bisect
@@ -32,9 +32,9 @@ import os
 import numpy as np
 import yaml
 
-from .faults import parse_events
-from .params import ConfigError, read_yaml, resolve_config_file
-from .model.tire import ROADS
+from halfev_ros.config.faults import parse_events
+from halfev_ros.config.params import ConfigError, read_yaml, resolve_config_file
+from halfev_ros.model.plant.tire import ROADS
 
 KMH = 1.0 / 3.6
 
@@ -159,7 +159,7 @@ class Scenario:
                 if s.ramp_time is None:
                     raise ConfigError(f"{sw}: ramp needs ramp_time or duration [s]")
             else:
-                from .model.cycles import load_cycle
+                from halfev_ros.config.cycles import load_cycle
                 try:
                     s.cycle_t, s.cycle_v = load_cycle(str(seg["cycle"]))
                 except (ValueError, OSError) as exc:

@@ -11,27 +11,22 @@ import csv
 import math
 from pathlib import Path
 
+from halfev_ros.errors import UserError
+from halfev_ros.resources import config_dir
+
 import numpy as np
 
-PACKAGE = "halfev_ros"
 TIME_COLUMN = "time_s"
 SPEED_COLUMN = "speed_mps"
 
 
-class CycleError(ValueError):
+class CycleError(UserError, ValueError):
     """A drive cycle file is missing or malformed; the message names file and line."""
 
 
 def cycle_dirs():
-    """Candidate cycle directories: the installed share dir, then the source tree."""
-    dirs = []
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        dirs.append(Path(get_package_share_directory(PACKAGE)) / "config" / "cycles")
-    except Exception:  # not installed or no ament index: use the source tree
-        pass
-    dirs.append(Path(__file__).resolve().parents[2] / "config" / "cycles")
-    return dirs
+    """The directory of the shipped drive cycles (``config/cycles``)."""
+    return [Path(config_dir("cycles"))]
 
 
 def available_cycles():

@@ -28,10 +28,11 @@ import time
 
 import yaml
 
-from .rosenv import apply_safe_defaults
-from .params import ConfigError, load_config
-from .scenario import Scenario
-from .sim import initial_conditions, parse_set
+from halfev_ros.rosenv import apply_safe_defaults
+from halfev_ros.config.params import ConfigError, load_config
+from halfev_ros.config.scenario import Scenario
+from halfev_ros.sim.runner import initial_conditions
+from halfev_ros.config.params import parse_set
 
 GRAPH_NODES = ("plant", "driver", "speed_pi", "current_pi", "commutation")
 
@@ -86,11 +87,11 @@ class InProcessGraph:
         import rclpy
         from rclpy.context import Context
         from rclpy.experimental import EventsExecutor
-        from .nodes.commutation import CommutationNode
-        from .nodes.current_pi import CurrentPINode
-        from .nodes.driver import DriverNode
-        from .nodes.plant import PlantNode
-        from .nodes.speed_pi import SpeedPINode
+        from halfev_ros.nodes.commutation import CommutationNode
+        from halfev_ros.nodes.current_pi import CurrentPINode
+        from halfev_ros.nodes.driver import DriverNode
+        from halfev_ros.nodes.plant import PlantNode
+        from halfev_ros.nodes.speed_pi import SpeedPINode
         classes = {"plant": PlantNode, "driver": DriverNode, "speed_pi": SpeedPINode,
                    "current_pi": CurrentPINode, "commutation": CommutationNode}
         self.rclpy = rclpy
@@ -120,7 +121,7 @@ class InProcessGraph:
                         self.plants.append(node)
                     self.executor.add_node(node)
             for ns, rp in (record_params or ()):
-                from .nodes.recorder import Recorder
+                from halfev_ros.nodes.recorder import Recorder
                 rec = Recorder(namespace=ns, context=context, parameter_overrides=_overrides(rp))
                 self.recorders.append(rec)
                 self.executor.add_node(rec)
@@ -308,8 +309,8 @@ def run_processes(vehicles, record_params, tty, wall_limit=None):
 def inputs_from_bag(path, overrides, extra_files):
     """(config, scenario) recorded in a bag: the scenario file and the merged parameters
     stored in its metadata, then ``extra_files`` and ``overrides`` on top (e.g. other gains)."""
-    from . import bag
-    from .params import ConfigError as _CE
+    from halfev_ros.io import bag
+    from halfev_ros.config.params import ConfigError as _CE
     try:
         custom = bag.custom_data(path)
     except Exception as exc:  # noqa: BLE001 - not a bag / unreadable

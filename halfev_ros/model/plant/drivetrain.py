@@ -55,7 +55,7 @@ t)/(2 L)``. The tire forces depend on the loads, so the loads are implicit:
 
 from numba import njit
 
-from .tire import tire_force
+from halfev_ros.model.plant.tire import tire_force
 
 
 def carrier_referred(gear_ratio, emf_constant, torque_constant, pole_pairs, motor_inertia,

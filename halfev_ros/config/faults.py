@@ -50,8 +50,8 @@ Run-time faults (parameters) act on top of the scheduled ones.
 from dataclasses import dataclass, field
 import math
 
-from .model.offline import state_in_bounds
-from .params import ConfigError
+from halfev_ros.model.offline import state_in_bounds
+from halfev_ros.config.params import ConfigError
 
 _T_EPS = 1e-9   # s, tolerance of the time windows (tick times are whole nanoseconds)
 KINDS = ("hall_stuck", "hall_invalid", "current_sensor", "dc_sag", "road")

@@ -15,7 +15,7 @@ execute the same machine code and agree bit for bit.
 import numpy as np
 from numba import njit
 
-from .commutation import pair_current
+from halfev_ros.model.control.commutation import pair_current
 
 ANTI_WINDUP = {"clamping": 0, "back_calculation": 1}
 

@@ -19,8 +19,11 @@ import os
 
 import yaml
 
+from halfev_ros.errors import UserError
+from halfev_ros.resources import config_dir, known_names
 
-class ConfigError(ValueError):
+
+class ConfigError(UserError, ValueError):
     """A user error in a parameter or scenario file: the message names file, key and expectation."""
 
 
@@ -154,34 +157,16 @@ NODE_SPECS = {
 ROS_OWN = {"use_sim_time", "qos_overrides", "start_type_description_service"}
 
 
-def package_share():
-    """The installed share directory of halfev_ros, or the source tree when run from a checkout."""
-    here = os.path.dirname(os.path.abspath(__file__))
-    src = os.path.join(os.path.dirname(here), "config")
-    if os.path.isdir(src):
-        return os.path.dirname(here)
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        return get_package_share_directory("halfev_ros")
-    except Exception:  # noqa: BLE001 - ament index missing or package not registered
-        return os.path.dirname(here)
-
-
-def config_dir():
-    return os.path.join(package_share(), "config")
-
-
 def resolve_config_file(name_or_path, kind="vehicle"):
     """Path of a vehicle (config/<name>.yaml) or scenario (config/scenarios/<name>.yaml)."""
     if os.path.sep in name_or_path or name_or_path.endswith((".yaml", ".yml")):
         if not os.path.isfile(name_or_path):
             raise ConfigError(f"{kind} file {name_or_path!r}: no such file")
         return name_or_path
-    sub = "" if kind == "vehicle" else "scenarios"
-    folder = os.path.join(config_dir(), sub)
+    folder = config_dir() if kind == "vehicle" else config_dir("scenarios")
     path = os.path.join(folder, name_or_path + ".yaml")
     if not os.path.isfile(path):
-        known = sorted(f[:-5] for f in os.listdir(folder) if f.endswith(".yaml")) if os.path.isdir(folder) else []
+        known = known_names(folder, ".yaml")
         raise ConfigError(f"{kind} {name_or_path!r}: unknown, expected one of {known} or a path to a YAML file")
     return path
 
@@ -367,3 +352,21 @@ def loop_ratio(vals):
 def tick_period_ns(vals):
     """Current-loop period in integer nanoseconds (the sim-time quantum)."""
     return int(round(1e9 / vals["current_loop_rate"]))
+
+
+def parse_set(items):
+    """``node.key=value`` overrides -> {node: {key: value}} (values parsed as YAML scalars)."""
+    out = {}
+    for item in items or ():
+        if "=" not in item or "." not in item.split("=", 1)[0]:
+            raise ConfigError(f"--set {item!r}: expected node.key=value, e.g. speed_pi.kp=50")
+        lhs, rhs = item.split("=", 1)
+        node, key = lhs.split(".", 1)
+        value = yaml.safe_load(rhs)
+        if isinstance(value, str):
+            try:  # YAML 1.1 reads 1e-5 (no dot) as a string
+                value = float(value)
+            except ValueError:
+                pass
+        out.setdefault(node, {})[key] = value
+    return out

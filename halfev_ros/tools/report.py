@@ -6,8 +6,8 @@ Usage::
                       [--namespace NS] [--no-figures] [--layout LAYOUT]
 
 ``BAG`` is a bag written by the recorder node or by the offline runner
-(``halfev-sim --out DIR``, :mod:`halfev_ros.offline_bag`); both have the same
-topics. The report reads the numeric topics with :func:`halfev_ros.bag.read_arrays`
+(``halfev-sim --out DIR``, :mod:`halfev_ros.sim.bag`); both have the same
+topics. The report reads the numeric topics with :func:`halfev_ros.io.bag.read_arrays`
 (no ROS installation needed) and writes into ``DIR`` (default ``report``):
 
 * PNG figures in the style of the panels of Fig. 4 of Ammari, El Majdoub and
@@ -111,11 +111,12 @@ import sys
 import numpy as np
 import yaml
 
-from halfev_ros import bag
+from halfev_ros.errors import UserError
+from halfev_ros.io import bag
 
 KMH = 3.6
 DEFAULT_OUT = "report"
-PARAMS_KEY = "halfev.params_yaml"   # written by halfev_ros.offline_bag
+PARAMS_KEY = "halfev.params_yaml"   # written by halfev_ros.sim.bag
 SETTLE_S = 1.0                      # s after a ramp before the settled error counts
 MAX_POINTS = 6000                   # points per drawn line before drawing the envelope
 FIGURES = ("speed", "slip", "torque", "currents", "emf", "duty", "energy")
@@ -129,7 +130,7 @@ STEADY_S = 0.5                      # motor bench: steady-state window, last s o
 TORQUE_MEAN_S = 0.02                # motor bench: running-mean window of the drawn torque, s
 
 
-class ReportError(Exception):
+class ReportError(UserError):
     """A user error (bad bag, bad option); the message says what and how to fix it."""
 
 
@@ -299,8 +300,8 @@ class Log:
         text = self.custom.get(bag.SCENARIO_TEXT_KEY, "")
         if not text:
             return None
-        from halfev_ros.params import ConfigError
-        from halfev_ros.scenario import Scenario
+        from halfev_ros.config.params import ConfigError
+        from halfev_ros.config.scenario import Scenario
         try:
             data = yaml.safe_load(text)
             return Scenario(data, source=f"{self.path}: custom_data {bag.SCENARIO_TEXT_KEY}",
@@ -327,7 +328,7 @@ class Log:
                 r = values.get("wheel_radius") if isinstance(values, dict) else None
                 if isinstance(r, (int, float)) and not isinstance(r, bool) and r > 0:
                     return float(r)
-        from halfev_ros.params import SHARED
+        from halfev_ros.config.params import SHARED
         r = SHARED["wheel_radius"].default
         self.warnings.append(f"the bag stores no wheel_radius; using the default {r} m for r*w")
         return r
@@ -379,7 +380,7 @@ class Log:
             missing = [x for x in wheel_labels if x not in self.state]
             raise ReportError(f"{where} is three_wheeler but plant_state has no "
                               f"{', '.join(missing)} label(s); expected the per-wheel labels of "
-                              "halfev_ros.model.system.THREE_WHEELER_STATE")
+                              "halfev_ros.model.plant.system.THREE_WHEELER_STATE")
         return layout
 
     def load_torque(self):

@@ -44,6 +44,7 @@ try:
 except ImportError:  # pragma: no cover - depends on the machine
     _lz4 = None
 
+from halfev_ros.errors import UserError
 from halfev_ros import __version__
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -80,7 +81,7 @@ DEFAULT_CHUNK_INTERVAL = 0.2
 _INFINITE = {"sec": 9223372036, "nsec": 854775807}
 
 
-class BagError(Exception):
+class BagError(UserError):
     """A bag cannot be written, read or recovered; the message says which file and why."""
 
 
@@ -649,7 +650,7 @@ class BagWriter:
         """Write many messages of one topic at once.
 
         :param log_times_ns: ``(n,)`` int ns, non-decreasing.
-        :param payloads: ``(n, size)`` uint8 array from :mod:`halfev_ros.cdr`.
+        :param payloads: ``(n, size)`` uint8 array from :mod:`halfev_ros.io.cdr`.
         """
         self._mcap.write_batch(self._cid(topic), log_times_ns, payloads)
 

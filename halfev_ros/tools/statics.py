@@ -30,7 +30,9 @@ import sys
 
 import yaml
 
+from halfev_ros.errors import UserError
 from halfev_ros.model import statics
+from halfev_ros.resources import config_dir
 
 PACKAGE = "halfev_ros"
 PROG = "halfev-statics"
@@ -48,20 +50,13 @@ VEHICLE_KEYS = (
 )
 
 
-class InputError(Exception):
+class InputError(UserError):
     """A user error reported as one line on stderr with exit code 2."""
 
 
 def config_dirs():
-    """Candidate ``config`` directories: installed share dir, then source tree."""
-    dirs = []
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        dirs.append(Path(get_package_share_directory(PACKAGE)) / "config")
-    except Exception:  # not installed or no ament index: use the source tree
-        pass
-    dirs.append(Path(__file__).resolve().parent.parent / "config")
-    return dirs
+    """The directory of the vehicle params files (``config/``)."""
+    return [Path(config_dir())]
 
 
 def available_vehicles():

@@ -12,7 +12,7 @@ import argparse
 import json
 import sys
 
-from halfev_ros import bag
+from halfev_ros.io import bag
 
 
 def _info(ns):

@@ -1,0 +1,12 @@
+"""The one base class of the errors a user's input can cause.
+
+Every tool catches :class:`UserError` at its top level, prints the message as
+one line on stderr (``<prog>: <message>``) and exits with status 2. The
+message names the file, key, topic or argument and says what was expected.
+"""
+
+
+class UserError(Exception):
+    """Bad input (file, parameter, argument, log): one line for the user, exit status 2."""
+
+    exit_code = 2

@@ -1,0 +1,62 @@
+"""``halfev-replay BAG``: play a recorded bag back, like ``ros2 bag play``.
+
+Options mirror the replay node's ROS parameters (``ros2 run halfev_ros replay
+--ros-args -p bag:=DIR ...``); ROS arguments after them are passed on.
+"""
+
+import argparse
+import os
+import sys
+
+from rclpy.parameter import Parameter
+
+from halfev_ros.nodes.replay import INPUT_TOPICS, parse_remaps, run_replay
+
+
+def main(argv=None):
+    """``halfev-replay BAG [--rate R] [--loop] ...``: the same as ROS parameters."""
+    parser = argparse.ArgumentParser(prog="halfev-replay", description=__doc__.split("\n\n")[0])
+    parser.add_argument("bag", help="bag directory")
+    parser.add_argument("--rate", type=float, default=1.0, help="speed factor (default 1)")
+    parser.add_argument("--loop", action="store_true", help="replay again at the end")
+    parser.add_argument("--start-offset", type=float, default=0.0, metavar="SEC",
+                        help="skip this much log time at the start, s")
+    parser.add_argument("--topics", default="", help="comma-separated topics to replay")
+    parser.add_argument("--exclude", default="", help="comma-separated topics to skip")
+    parser.add_argument("--remap", action="append", default=[], metavar="OLD:=NEW",
+                        help="rename a recorded topic (repeatable)")
+    parser.add_argument("--inputs-only", action="store_true",
+                        help=f"replay only the graph inputs ({', '.join(INPUT_TOPICS)})")
+    parser.add_argument("--clock-rate", type=float, default=0.0, metavar="HZ",
+                        help="synthesize /clock when the bag has none (0: off)")
+    parser.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="SEC",
+                        help="wait for subscribers before starting, s")
+    ns, ros_args = parser.parse_known_args(argv)
+    if ns.rate <= 0:
+        parser.error("--rate must be > 0")
+    if ns.start_offset < 0:
+        parser.error("--start-offset must be >= 0")
+    try:
+        parse_remaps(ns.remap)
+    except ValueError as exc:
+        parser.error(str(exc))
+    if not os.path.isdir(ns.bag):
+        parser.error(f"bag directory {ns.bag!r} does not exist")
+
+    def names(text):
+        return [t for t in (s.strip() for s in text.split(",")) if t] or [""]
+
+    overrides = [
+        Parameter("bag", value=ns.bag), Parameter("rate", value=ns.rate),
+        Parameter("loop", value=ns.loop), Parameter("start_offset", value=ns.start_offset),
+        Parameter("topics", value=names(ns.topics)), Parameter("exclude", value=names(ns.exclude)),
+        Parameter("remap", value=ns.remap or [""]),
+        Parameter("inputs_only", value=ns.inputs_only),
+        Parameter("clock_rate", value=ns.clock_rate),
+        Parameter("wait_for_subscribers", value=ns.wait_for_subscribers),
+    ]
+    return run_replay(overrides, args=[sys.argv[0]] + ros_args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
