@@ -30,7 +30,7 @@ except ImportError:  # older setuptools: the 'wheel' distribution provides it
 PACKAGE_NAME = 'halfev_ros'
 HERE = os.path.dirname(os.path.abspath(__file__))
 
-# ROS nodes: each name is a module halfev_ros/nodes/<name>.py with a main().
+# ROS nodes: each name is a module (or package) halfev_ros/nodes/<name> with a main().
 # This is the only list of nodes; adding a node is one line here.
 NODES = (
     'plant',

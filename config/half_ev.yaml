@@ -1,4 +1,4 @@
-# Reference half vehicle of MODEL.md sec. 6 (paper 1's Table 3 is missing from the
+# Reference half vehicle of docs/model.md sec. 6 (paper 1's Table 3 is missing from the
 # source; these values were checked by a prototype on the paper-1 scenario).
 # ROS 2 params-file shape: usable as `--ros-args --params-file config/half_ev.yaml`.
 /**:

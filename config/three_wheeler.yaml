@@ -1,5 +1,5 @@
 # Three-wheeler of Sateesh et al., "Development of three wheeler electric vehicle
-# with BLDC motor", IJPAM 114(7) 2017 (MODEL.md sec. 7): one free front wheel, two
+# with BLDC motor", IJPAM 114(7) 2017 (docs/model.md sec. 7): one free front wheel, two
 # rear wheels driven by one BLDC motor through a reduction gear and an open
 # differential (layout three_wheeler, equations in halfev_ros/model/drivetrain.py;
 # choices explained in docs/three_wheeler.md).

@@ -14,6 +14,8 @@ topic (the n-th ``hall`` belongs with the n-th ``phase_currents``).
 from dataclasses import dataclass
 import importlib
 
+from halfev_ros.model.plant.layout import PLANT_STATE, PLANT_STATE_LABELS  # noqa: F401
+
 
 @dataclass(frozen=True)
 class Topic:
@@ -59,32 +61,8 @@ def msg_class(type_name):
     return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
-# Labels of ``plant_state`` (layout.dim[i].label, data[i]) with their units.
-PLANT_STATE = (
-    ("slip", "1"),                 # longitudinal slip ratio of the driven wheel
-    ("tire_force", "N"),           # longitudinal tire force Ftx of the driven wheel
-    ("normal_load_front", "N"),
-    ("normal_load_rear", "N"),
-    ("emf_a", "V"),
-    ("emf_b", "V"),
-    ("emf_c", "V"),
-    ("emf_ab", "V"),               # line back-EMF ea - eb
-    ("drag_force", "N"),
-    ("lift_force", "N"),
-    ("rolling_force_rear", "N"),
-    ("slope", "rad"),
-    ("motor_torque", "N m"),
-    ("pair_current", "A"),
-    ("wheel_speed", "rad/s"),
-    ("vehicle_speed", "m/s"),
-    ("position", "m"),
-    ("dc_current", "A"),
-    ("dc_power", "W"),
-    ("wind_speed", "m/s"),         # head wind, positive against the motion
-    ("road_peak_mu", "1"),         # peak friction coefficient of the road under the driven wheel
-    ("acceleration", "m/s^2"),
-)
-PLANT_STATE_LABELS = tuple(name for name, _ in PLANT_STATE)
+# Labels of ``plant_state`` (layout.dim[i].label, data[i]) with their units, PLANT_STATE and
+# PLANT_STATE_LABELS, are imported above from the model: the plant kernel fills them in that order.
 
 # Loop of each tick topic: "current" topics carry one message per current-loop
 # tick, "speed" topics one per speed-loop tick (lockstep and paced alike).

@@ -20,7 +20,7 @@ import halfev_ros
 PACKAGE_DIR = Path(halfev_ros.__file__).resolve().parent
 LAYERS = {
     "model": 0,
-    "contract": 1, "errors": 1, "resources": 1, "rosenv": 1, "__init__": 1,
+    "contract": 1, "errors": 1, "resources": 1, "rosenv": 1, "units": 1, "__init__": 1,
     "config": 2, "io": 3, "sim": 4, "nodes": 5, "graph": 6, "tools": 7,
 }
 ROS_MODULES = ("rclpy", "ament_index_python", "rosidl_runtime_py", "std_msgs", "sensor_msgs",

@@ -14,7 +14,6 @@ import yaml
 
 from halfev_ros.io import bag, cdr
 from halfev_ros import contract
-  # noqa: E402
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
@@ -25,7 +24,8 @@ def _rosbags_read(path):
     from rosbags.typesys import Stores, get_typestore
     with AnyReader([Path(path)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
         conns = {c.topic: (c.msgtype, c.msgcount) for c in reader.connections}
-        msgs = [(c.topic, t, reader.deserialize(raw, c.msgtype)) for c, t, raw in reader.messages()]
+        msgs = [(c.topic, t, reader.deserialize(raw, c.msgtype))
+                for c, t, raw in reader.messages()]
     return conns, msgs
 
 
@@ -142,6 +142,21 @@ def test_message_definition_has_dependencies_like_rosbag2():
         bag.message_definition("nonexistent_msgs/msg/Nothing")
 
 
+def test_definitions_and_hashes_equal_the_sample_bag():
+    """The schemas and type hashes written now are those in the committed sample."""
+    from mcap.reader import make_reader
+    sample = Path(__file__).resolve().parents[1] / "bags" / "paper_2022_sample"
+    meta = bag.read_metadata(sample)
+    hashes = {e["topic_metadata"]["type"]: e["topic_metadata"]["type_description_hash"]
+              for e in meta["topics_with_message_count"]}
+    with open(bag.mcap_path(sample), "rb") as f:
+        schemas = make_reader(f).get_summary().schemas.values()
+    assert len(schemas) == len(hashes) > 3
+    for schema in schemas:
+        assert bag.message_definition(schema.name) == schema.data.decode()
+        assert bag.type_description_hash(schema.name) == hashes[schema.name]
+
+
 # -- writing and reading -----------------------------------------------------------------
 
 @pytest.mark.parametrize("compression", ["zstd", "lz4", "none"])
@@ -182,7 +197,7 @@ def test_round_trip_both_readers(tmp_path, compression):
     assert info["message_count"] == 2 * n + 3 * m
     assert info["compression"] == [compression]
     assert info["chunk_count"] > 1
-    assert bag.read_scenario(path) == bag.Scenario("hill", "road:\n  slope: 0.05\n")
+    assert bag.read_scenario(path) == bag.RecordedScenario("hill", "road:\n  slope: 0.05\n")
 
 
 def test_metadata_yaml_is_rosbag2_v9(tmp_path):
@@ -247,6 +262,29 @@ def test_read_arrays_sorts_overlapping_chunks(tmp_path):
     np.testing.assert_array_equal(a.data, np.arange(200.0))
 
 
+def _chunk_spans(path):
+    from mcap.reader import make_reader
+    with open(bag.mcap_path(path), "rb") as f:
+        summary = make_reader(f).get_summary()
+    return [(ci.message_start_time, ci.message_end_time) for ci in summary.chunk_indexes]
+
+
+@pytest.mark.parametrize("batch", [False, True])
+def test_chunks_span_at_most_the_chunk_interval(tmp_path, batch):
+    t = np.arange(2000, dtype=np.int64) * 1_000_000  # 2 s of log time at 1 kHz
+    with bag.BagWriter(tmp_path / "b", chunk_size=1 << 30, chunk_interval=0.25) as w:
+        w.add_topic("/a", "std_msgs/msg/Float64")
+        if batch:
+            w.write_batch("/a", t, cdr.float64(t * 1e-9))
+        else:
+            for ti in t:
+                w.write("/a", int(ti), cdr.float64_bytes(ti * 1e-9))
+    spans = _chunk_spans(tmp_path / "b")
+    assert len(spans) >= 8
+    assert all(end - start <= 250_000_000 for start, end in spans)
+    np.testing.assert_array_equal(bag.read_arrays(tmp_path / "b", "/a").time_ns, t)
+
+
 def test_export_csv_sample_and_hold(tmp_path):
     with bag.BagWriter(tmp_path / "b") as w:
         w.add_topic("/fast", "std_msgs/msg/Float64")
@@ -307,6 +345,26 @@ def test_recover_truncated_file(tmp_path, fraction):
     assert meta["custom_data"][bag.SCENARIO_NAME_KEY] == "hill"
     # Recovering again is a no-op, and never overwrites the kept original.
     assert not bag.recover(bad).recovered
+
+
+def test_unclosed_writer_loses_at_most_the_open_chunk(tmp_path):
+    """A copy of the file of a writer still running (as a SIGKILL leaves it) recovers
+    every message older than one chunk interval."""
+    w = bag.BagWriter(tmp_path / "live", chunk_interval=0.1, metadata={"k": "v"})
+    w.add_topic("/a", "std_msgs/msg/Float64")
+    t = np.arange(1000, dtype=np.int64) * 1_000_000
+    for ti in t:
+        w.write("/a", int(ti), cdr.float64_bytes(float(ti)))
+    cut = tmp_path / "cut"
+    shutil.copytree(tmp_path / "live", cut)
+    w.close()
+    result = bag.recover(cut)
+    assert result.recovered
+    got = bag.read_arrays(cut, "/a")
+    kept = int(np.count_nonzero(t < t[-1] - 100_000_000))
+    assert kept <= len(got.time_ns) < len(t)
+    np.testing.assert_array_equal(got.data, t[:len(got.time_ns)].astype(float))
+    assert bag.custom_data(cut)["k"] == "v"
 
 
 def test_recover_without_metadata_yaml_uses_mcap_copy(tmp_path):

@@ -13,9 +13,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 # Tiny sizes: one round, a few hundred ticks per run, two scale points.
-ARGS = ["--quick", "--repeats", "1", "--sim-time", "0.02", "--bare-ticks", "300", "--process-time", "0.05",
-        "--process-method", "single", "--offline-time", "0.1", "--rates", "10000", "--vehicles", "2",
-        "--scale-ticks", "200"]
+ARGS = ["--quick", "--repeats", "1", "--sim-time", "0.02", "--bare-ticks", "300",
+        "--process-time", "0.05", "--process-method", "single", "--offline-time", "0.1",
+        "--rates", "10000", "--vehicles", "2", "--scale-ticks", "200"]
 
 FIGURES = [
     "bare_one_process_ticks_per_s", "bare_with_recorder_ticks_per_s", "bare_processes_ticks_per_s",
@@ -50,13 +50,15 @@ def messages(ticks, ratio):
 
 def test_quick_tiny_run_prints_every_figure(ros_env):
     env = dict(ros_env)
-    env["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
-    proc = subprocess.run([sys.executable, "-m", "halfev_ros.tools.bench"] + ARGS, cwd=ROOT, env=env,
-                          capture_output=True, text=True, timeout=300)
+    paths = [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p]
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + paths)
+    proc = subprocess.run([sys.executable, "-m", "halfev_ros.tools.bench"] + ARGS, cwd=ROOT,
+                          env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     out = proc.stdout
-    for title in ("1. bare middleware limit", "2. full graph", "3. full graph", "two-process split",
-                  "4. offline runner", "5. peak memory", "6. scaling", "targets", "figures"):
+    for title in ("1. bare middleware limit", "2. full graph", "3. full graph",
+                  "two-process split", "4. offline runner", "5. peak memory", "6. scaling",
+                  "targets", "figures"):
         assert f"== {title}" in out, title
     figures_part = out.split("== figures ==", 1)[1]
     figures = {}
@@ -69,19 +71,21 @@ def test_quick_tiny_run_prints_every_figure(ros_env):
     for name in FIGURES:
         assert math.isfinite(figures[name]), f"{name} = {figures[name]}"
     # one PASS/MISS line per target, and the count of misses agrees with them
-    marks = [line.split()[0] for line in out.split("== targets", 1)[1].split("==", 2)[1].splitlines()
-             if line.strip()]
+    targets = out.split("== targets", 1)[1].split("==", 2)[1]
+    marks = [line.split()[0] for line in targets.splitlines() if line.strip()]
     assert len(marks) == 8 and set(marks) <= {"PASS", "MISS"}, marks
     assert figures["targets_missed"] == marks.count("MISS")
     # recorder counts against independent expectations from the run sizes (1 round)
-    assert figures["graph_lockstep_recorder_on_published"] == messages(200, 10)       # 0.02 s at 10 kHz
-    assert figures["graph_lockstep_5k_recorder_on_published"] == messages(100, 5)     # 0.02 s at 5 kHz
-    assert figures["bare_with_recorder_published"] == messages(300 + 30, 10)          # + 30 warm-up ticks
-    assert figures["graph_processes_recorder_on_published"] == messages(500, 10)      # 0.05 s at 10 kHz
+    # 0.02 s at 10 kHz and at 5 kHz; 300 bare ticks + 30 warm-up ticks; 0.05 s at 10 kHz
+    assert figures["graph_lockstep_recorder_on_published"] == messages(200, 10)
+    assert figures["graph_lockstep_5k_recorder_on_published"] == messages(100, 5)
+    assert figures["bare_with_recorder_published"] == messages(300 + 30, 10)
+    assert figures["graph_processes_recorder_on_published"] == messages(500, 10)
     assert figures["recorder_published"] == sum(figures[f"{k}_published"] for k in (
         "bare_with_recorder", "graph_lockstep_recorder_on", "graph_lockstep_5k_recorder_on",
         "graph_processes_recorder_on"))
-    assert figures["recorder_dropped"] == figures["recorder_published"] - figures["recorder_recorded"]
+    assert (figures["recorder_dropped"]
+            == figures["recorder_published"] - figures["recorder_recorded"])
     assert figures["recorder_dropped"] == 0
     # a graph of two vehicles runs both: the total is twice the per-vehicle rate
     assert math.isclose(figures["scale_vehicles_2_total_ticks_per_s"],

@@ -13,11 +13,12 @@ from scipy.optimize import brentq
 
 from halfev_ros.model.plant import chassis as CH
 from halfev_ros.model.plant import kernel as K
+from halfev_ros.model.plant import layout
 from halfev_ros.model.plant import tire as T
 from halfev_ros.model.plant.system import Plant, steady_state
 from halfev_ros.config.params import load_config
 
-# Reference car, MODEL.md sec. 6
+# Reference car, docs/model.md sec. 6
 M, G, LF, LR, H = 600.0, 9.81, 1.0, 1.2, 0.55
 L = LF + LR
 RHO, CX, CZ, S = 1.225, 0.35, 0.10, 1.8
@@ -32,10 +33,12 @@ def test_static_axle_loads_by_hand():
     assert fvf == pytest.approx(3210.545454545, rel=1e-10)
     assert fvr == pytest.approx(2675.454545455, rel=1e-10)
     assert CH.static_front_load(M, G, 0.0, LF, LR, 0.0) == pytest.approx(3210.545454545, rel=1e-10)
-    # 3 deg slope and 50 N lift: (5886*cos(3 deg) - 50)*1.2/2.2 = (5877.933 - 50)*0.545455 = 3178.873 N
+    # 3 deg slope and 50 N lift:
+    # (5886*cos(3 deg) - 50)*1.2/2.2 = (5877.933 - 50)*0.545455 = 3178.873 N
     expected = (M * G * 0.9986295347545738 - 50.0) * 1.2 / 2.2
     assert expected == pytest.approx(3178.873, abs=1e-3)
-    assert CH.static_front_load(M, G, math.radians(3.0), LF, LR, 50.0) == pytest.approx(expected, rel=1e-12)
+    assert (CH.static_front_load(M, G, math.radians(3.0), LF, LR, 50.0)
+            == pytest.approx(expected, rel=1e-12))
 
 
 def test_load_transfer_term_by_hand():
@@ -49,7 +52,8 @@ def test_load_transfer_term_by_hand():
 
 
 def test_aero_forces_by_hand():
-    # Vv = 80 km/h = 22.222 m/s, head wind 10 km/h = 2.778 m/s: relative 25 m/s, q*S = 0.5*1.225*625*1.8
+    # Vv = 80 km/h = 22.222 m/s, head wind 10 km/h = 2.778 m/s: relative 25 m/s,
+    # q*S = 0.5*1.225*625*1.8
     # = 689.0625 N; drag = 0.35*689.0625 = 241.172 N; lift = 0.10*689.0625 = 68.906 N
     drag, lift = CH.aero_forces(RHO, CX, CZ, S, 80 * KMH, 10 * KMH)
     assert drag == pytest.approx(241.171875, rel=1e-12)
@@ -61,7 +65,7 @@ def test_aero_forces_by_hand():
 
 
 def front_load_residual(fvf, model, coeffs, slip, slope, lift, c_rr):
-    """MODEL.md sec. 4 with Mv*dV/dt + Faex + Mv*g*sin = Ftx - Frr_rear substituted."""
+    """docs/model.md sec. 4 with Mv*dV/dt + Faex + Mv*g*sin = Ftx - Frr_rear substituted."""
     n = M * G * math.cos(slope) - lift
     ftx = T.tire_force(model, slip, fvf, coeffs)
     frr_rear = c_rr * (n - fvf)
@@ -77,14 +81,16 @@ def front_load_residual(fvf, model, coeffs, slip, slope, lift, c_rr):
     (-0.05, -4.0, 20.0, MU_RR),    # braking downhill: load moves to the front
     (0.6, 10.0, 0.0, -MU_RR),      # far past the peak, reversing rolling sign
 ])
-def test_front_normal_load_solves_the_implicit_equation(model_name, road, slip, slope_deg, lift, c_rr):
+def test_front_normal_load_solves_the_implicit_equation(model_name, road, slip, slope_deg, lift,
+                                                        c_rr):
     model = T.TIRE_MODELS[model_name]
     coeffs = T.tire_coefficients(model_name, road)
     slope = math.radians(slope_deg)
     n = M * G * math.cos(slope) - lift
     args = (model, coeffs, slip, slope, lift, c_rr)
     for guess in (0.0, 1000.0, 5000.0):   # the answer must not depend on the start value
-        fvf = CH.front_normal_load(model, coeffs, slip, M, G, math.cos(slope), LF, LR, H, lift, c_rr, guess)
+        fvf = CH.front_normal_load(model, coeffs, slip, M, G, math.cos(slope), LF, LR, H, lift,
+                                   c_rr, guess)
         # The solver stops at a relative step of 1e-12 of N; the residual has slope ~1 in Fvf.
         assert abs(front_load_residual(fvf, *args)) < 1e-9 * n
         independent = brentq(lambda f: front_load_residual(f, *args), 1.0, n, xtol=1e-10)
@@ -96,23 +102,26 @@ def test_front_normal_load_solves_the_implicit_equation(model_name, road, slip, 
 
 
 def test_plant_outputs_satisfy_the_load_transfer_formula():
-    """evaluate(): Fvf from MODEL.md sec. 4 with the plant's own acceleration output."""
+    """evaluate(): Fvf from docs/model.md sec. 4 with the plant's own acceleration output."""
     cfg = load_config("half_ev")
     plant = Plant(cfg["plant"])
     slope = math.radians(3.0)
     plant.set_environment("wet", slope, 10 * KMH)
-    plant.y[K.Y_V] = 20.0
-    plant.y[K.Y_W] = 20.0 * 1.03 / R              # 3 % wheel overspeed: traction slip 0.029
+    plant.y[layout.Y_V] = 20.0
+    plant.y[layout.Y_W] = 20.0 * 1.03 / R              # 3 % wheel overspeed: traction slip 0.029
     aux = plant.state_values()
-    col = dict(zip(("slip", "tire_force", "fvf", "fvr", "drag", "lift", "acc"),
-                   aux[[0, 1, 2, 3, 8, 9, 21]]))
+    slots = (layout.AUX_SLIP, layout.AUX_TIRE_FORCE, layout.AUX_FZ_FRONT, layout.AUX_FZ_REAR,
+             layout.AUX_DRAG, layout.AUX_LIFT, layout.AUX_ACCELERATION)
+    col = dict(zip(("slip", "tire_force", "fvf", "fvr", "drag", "lift", "acc"), aux[list(slots)]))
     assert col["slip"] == pytest.approx(0.03 / 1.03, rel=1e-12)
-    fvf_model = ((M * G * math.cos(slope) * LR - H * (M * col["acc"] + col["drag"] + M * G * math.sin(slope))) / L
-                 - col["lift"] * LR / L)
+    ground = M * col["acc"] + col["drag"] + M * G * math.sin(slope)
+    fvf_model = (M * G * math.cos(slope) * LR - H * ground) / L - col["lift"] * LR / L
     assert col["fvf"] == pytest.approx(fvf_model, rel=1e-9)
-    assert col["fvr"] == pytest.approx(M * G * math.cos(slope) - col["lift"] - col["fvf"], rel=1e-12)
+    assert col["fvr"] == pytest.approx(M * G * math.cos(slope) - col["lift"] - col["fvf"],
+                                       rel=1e-12)
     drag, lift = CH.aero_forces(RHO, CX, CZ, S, 20.0, 10 * KMH)
-    assert col["drag"] == pytest.approx(drag, rel=1e-12) and col["lift"] == pytest.approx(lift, rel=1e-12)
+    assert col["drag"] == pytest.approx(drag, rel=1e-12)
+    assert col["lift"] == pytest.approx(lift, rel=1e-12)
 
 
 # --- coast-down ------------------------------------------------------------------------
@@ -129,7 +138,7 @@ def coast():
     vals = cfg["plant"]
     y0, i_pair, _ = steady_state(vals, V0, "dry", 0.0, WIND)
     assert i_pair > 20.0                              # the currents have something to decay from
-    y0[K.Y_W] = V0 / R                                # start without slip: no spin-down energy
+    y0[layout.Y_W] = V0 / R                         # start without slip: no spin-down energy
     plant = Plant(vals, y0)
     plant.set_environment("dry", 0.0, WIND)
     gates = np.zeros(6)
@@ -137,13 +146,13 @@ def coast():
     for _ in range(20):                               # 2 ms tick by tick
         plant.tick(gates)
         first.append(plant.y[0:3].copy())
-    t, v = [plant.time], [plant.y[K.Y_V]]
+    t, v = [plant.time], [plant.y[layout.Y_V]]
     sums = [abs(plant.y[0:3].sum())]
     # the rest in 0.1 s pieces (the gates do not change, so one call integrates many ticks)
     for target in np.arange(1, int(round(COAST / 0.1)) + 1) * 0.1:
         K.advance(plant.y, plant.p, plant.env, gates, t[-1], target - t[-1])
         t.append(target)
-        v.append(plant.y[K.Y_V])
+        v.append(plant.y[layout.Y_V])
         sums.append(abs(plant.y[0:3].sum()))
     return {"y0": y0, "first": np.array(first), "t": np.array(t), "v": np.array(v),
             "sums": np.array(sums), "y": plant.y.copy()}
@@ -181,12 +190,13 @@ def test_coast_down_matches_independent_integration(coast):
 
 def test_coast_down_energy_goes_to_the_road_losses(coast):
     y, y0 = coast["y"], coast["y0"]
-    ke0 = 0.5 * M * y0[K.Y_V] ** 2 + 0.5 * J * y0[K.Y_W] ** 2
-    ke1 = 0.5 * M * y[K.Y_V] ** 2 + 0.5 * J * y[K.Y_W] ** 2
+    ke0 = 0.5 * M * y0[layout.Y_V] ** 2 + 0.5 * J * y0[layout.Y_W] ** 2
+    ke1 = 0.5 * M * y[layout.Y_V] ** 2 + 0.5 * J * y[layout.Y_W] ** 2
     mag0 = 0.5 * 0.3e-3 * np.sum(y0[0:3] ** 2)
-    losses = sum(y[i] for i in (K.E_COPPER, K.E_VISCOUS, K.E_AERO, K.E_ROLL_FRONT, K.E_ROLL_REAR,
-                                K.E_SLIP, K.E_POTENTIAL))
+    losses = sum(y[i] for i in (layout.E_COPPER, layout.E_VISCOUS, layout.E_AERO,
+                                layout.E_ROLL_FRONT, layout.E_ROLL_REAR, layout.E_SLIP,
+                                layout.E_POTENTIAL))
     # Kinetic + magnetic energy lost = losses - DC energy (the decaying current feeds the bus).
     # Both sides are integrals of one RK4 solution: 1e-6 relative is far above its error.
-    assert (ke0 + mag0) - ke1 == pytest.approx(losses - y[K.E_DC], rel=1e-6)
-    assert y[K.E_DC] < 0.0                              # the freewheel current charged the bus
+    assert (ke0 + mag0) - ke1 == pytest.approx(losses - y[layout.E_DC], rel=1e-6)
+    assert y[layout.E_DC] < 0.0                     # the freewheel current charged the bus

@@ -1,9 +1,14 @@
-"""Discrete PI controllers: limits, clamping and back-calculation anti-windup.
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
+"""Discrete PI controllers: limits, clamping and back-calculation anti-windup; lockstep pairing.
 
 Every expected sequence is stepped by hand from the law in
 :mod:`halfev_ros.model.control.pi`'s docstring (forward-Euler integrator, output
 uses the integral of the previous samples). Values are exact binary-friendly
-numbers where possible, so the tolerance only covers float rounding.
+numbers where possible, so the tolerance only covers float rounding. The
+controller nodes' pairing of their inputs into ticks
+(:mod:`halfev_ros.nodes.lockstep`) is checked against the contract's rule,
+the n-th message of every input topic forms tick n, for any order of arrival.
 """
 
 import numpy as np
@@ -11,6 +16,7 @@ import pytest
 
 from halfev_ros.model.control.pi import PIController, current_controller, speed_controller
 from halfev_ros.config.params import load_config
+from halfev_ros.nodes.lockstep import Lockstep
 
 ROUND = 1e-12  # a handful of float additions of O(1) numbers
 
@@ -140,3 +146,78 @@ def test_cascade_controllers_take_their_limits_from_the_config():
     fresh = speed_controller(cfg["speed_pi"], 1e-3)
     assert fresh.update(0.5) == pytest.approx(30.0, abs=ROUND)
     assert fresh.integral == pytest.approx(400.0 * 1e-3 * 0.5, abs=ROUND)
+
+
+def _arrivals(rng, topics):
+    """The messages of ``topics`` ({name: values}) in a random order that keeps each topic's."""
+    order = [name for name, values in topics.items() for _ in values]
+    rng.shuffle(order)
+    nth = dict.fromkeys(topics, 0)
+    for name in order:
+        yield name, topics[name][nth[name]]
+        nth[name] += 1
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_lockstep_pairs_the_nth_messages_whatever_the_order_of_arrival(seed):
+    rng = np.random.default_rng(seed)
+    hall, duty = list(range(100, 160)), [k / 64 for k in range(60)]
+    ticks = []
+    pairing = Lockstep(lambda code, u: ticks.append((code, u)), ("hall", "duty"))
+    put = {name: pairing.input(name) for name in ("hall", "duty")}
+    n_hall = n_duty = 0
+    for name, value in _arrivals(rng, {"hall": hall, "duty": duty}):
+        put[name](value)
+        n_hall += name == "hall"
+        n_duty += name == "duty"
+        # a tick runs as soon as both of its messages are there, and only then
+        assert pairing.tick == len(ticks) == min(n_hall, n_duty)
+        assert pairing.lengths() == (n_hall - len(ticks), n_duty - len(ticks))
+    assert ticks == list(zip(hall, duty))
+    assert pairing.pending() == {}
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_lockstep_takes_the_slower_topic_before_every_ratio_th_tick(seed):
+    rng = np.random.default_rng(seed)
+    ratio, n = 4, 40
+    hall, currents = list(range(n)), [(float(k), -float(k), 0.0) for k in range(n)]
+    refs = [1000.0 + m for m in range(n // ratio)]
+    state = {"ref": None}
+    ticks = []
+    pairing = Lockstep(lambda code, i: ticks.append((code, i, state["ref"])),
+                       ("hall", "phase_currents"),
+                       held=("current_ref", ratio, lambda ref: state.update(ref=ref)))
+    put = {name: pairing.input(name) for name in ("hall", "phase_currents", "current_ref")}
+    for name, value in _arrivals(rng, {"hall": hall, "phase_currents": currents,
+                                       "current_ref": refs}):
+        put[name](value)
+        assert pairing.tick == len(ticks)
+    assert ticks == [(hall[k], currents[k], refs[k // ratio]) for k in range(n)]
+
+
+def test_lockstep_tick_waits_for_its_slower_input():
+    ticks = []
+    pairing = Lockstep(lambda a, b: ticks.append((a, b)), ("hall", "phase_currents"),
+                       held=("current_ref", 2, lambda ref: ticks.append(("ref", ref))))
+    hall, currents, ref = (pairing.input(n) for n in ("hall", "phase_currents", "current_ref"))
+    hall(1)
+    currents(10)
+    assert ticks == [] and pairing.ready("hall", "phase_currents")   # tick 0 needs a current_ref
+    ref(5.0)
+    hall(2)
+    currents(20)
+    hall(3)
+    currents(30)
+    assert ticks == [("ref", 5.0), (1, 10), (2, 20)] and pairing.pending() == {"hall": 1,
+                                                                              "phase_currents": 1}
+    ref(6.0)
+    assert ticks[-2:] == [("ref", 6.0), (3, 30)] and pairing.tick == 3
+
+
+def test_lockstep_refuses_unknown_topics():
+    pairing = Lockstep(lambda a, b: None, ("wheel_speed", "speed_ref"))
+    with pytest.raises(KeyError, match="duty"):
+        pairing.input("duty")
+    with pytest.raises(ValueError, match="two distinct"):
+        Lockstep(lambda a, b: None, ("hall", "hall"))

@@ -13,7 +13,8 @@ import pytest
 from halfev_ros.io import bag
 from halfev_ros import contract
 from halfev_ros.config import faults
-from halfev_ros.tools import launch
+from halfev_ros.graph.inprocess import InProcessGraph
+from halfev_ros.graph.params import node_parameters, recorder_parameters
 from halfev_ros.sim import runner as sim
 from halfev_ros.model.control.commutation import HIGH_PHASE, LOW_PHASE, pair_current
 from halfev_ros.config.params import ConfigError, load_config
@@ -255,13 +256,13 @@ NS = "/fault_graph"
 
 def _run_graph(tmp_path, context, scenario, duration, extra_topics=("faults",)):
     cfg = load_config(scenario.vehicle)
-    params = launch.node_parameters(cfg, scenario, duration=duration, record=True, start_delay=0.5)
+    params = node_parameters(cfg, scenario, duration=duration, record=True, start_delay=0.5)
     # an in-memory scenario: the nodes load it from a file like any user scenario
     out = str(tmp_path / "bag")
-    rec = launch.recorder_parameters(cfg, scenario, out)
+    rec = recorder_parameters(cfg, scenario, out)
     rec["topics"] = [t.name for t in contract.TOPICS] + list(extra_topics)
     rec["rescan_period"] = 0.05
-    graph = launch.InProcessGraph([(NS, params)], [(NS, rec)], context=context)
+    graph = InProcessGraph([(NS, params)], [(NS, rec)], context=context)
     try:
         failed = graph.spin(wall_limit=120)
         assert not failed, [n.failure for n in failed]
@@ -313,8 +314,8 @@ def test_fault_injected_through_the_parameter_service(tmp_path, rclpy_context):
     from halfev_ros.nodes.common import TICK_QOS
     sc = _write_scenario(tmp_path, [], 0.3)
     cfg = load_config("half_ev")
-    params = launch.node_parameters(cfg, sc, duration=0.3)
-    graph = launch.InProcessGraph([("/param_graph", params)], [], context=rclpy_context)
+    params = node_parameters(cfg, sc, duration=0.3)
+    graph = InProcessGraph([("/param_graph", params)], [], context=rclpy_context)
     probe = rclpy.create_node("param_probe", namespace="/param_graph", context=rclpy_context)
     graph.executor.add_node(probe)
     try:

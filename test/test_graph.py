@@ -6,6 +6,7 @@ values in the same order) bit for bit.
 """
 
 import os
+import signal
 import subprocess
 import sys
 
@@ -14,7 +15,9 @@ import pytest
 
 from halfev_ros.io import bag
 from halfev_ros import contract
-from halfev_ros.tools import launch
+from halfev_ros.graph.inprocess import InProcessGraph
+from halfev_ros.graph.inputs import inputs_from_bag
+from halfev_ros.graph.params import node_parameters, recorder_parameters
 from halfev_ros.sim import runner as sim
 from halfev_ros.config.params import load_config
 from halfev_ros.config.scenario import Scenario
@@ -24,11 +27,12 @@ def _run_graph(tmp_path, rclpy_context, scenario="short_test", duration=0.2, nam
                overrides=None, name="bag"):
     sc = Scenario.load(scenario)
     cfg = load_config(sc.vehicle, overrides)
-    vehicles = [(ns, launch.node_parameters(cfg, sc, duration=duration, record=True, publish_clock=(i == 0)))
+    vehicles = [(ns, node_parameters(cfg, sc, duration=duration, record=True,
+                                     publish_clock=(i == 0)))
                 for i, ns in enumerate(namespaces)]
     outs = [str(tmp_path / f"{name}_{i}") for i in range(len(namespaces))]
-    recs = [(ns, launch.recorder_parameters(cfg, sc, out)) for ns, out in zip(namespaces, outs)]
-    graph = launch.InProcessGraph(vehicles, recs, context=rclpy_context)
+    recs = [(ns, recorder_parameters(cfg, sc, out)) for ns, out in zip(namespaces, outs)]
+    graph = InProcessGraph(vehicles, recs, context=rclpy_context)
     try:
         failed = graph.spin(wall_limit=240)
         assert not failed, [n.failure for n in failed]
@@ -51,7 +55,8 @@ def _topic(ns, name):
 
 def _assert_equal_to_offline(out, ns, res):
     pairs = (("phase_currents", res.currents), ("duty", res.duty), ("gates", res.gates),
-             ("plant_state", res.state), ("current_ref", res.current_ref), ("speed_ref", res.speed_ref))
+             ("plant_state", res.state), ("current_ref", res.current_ref),
+             ("speed_ref", res.speed_ref))
     for name, ref in pairs:
         got = bag.read_arrays(out, _topic(ns, name)).data
         assert got.shape == ref.shape, name
@@ -94,20 +99,24 @@ def test_graph_contract_tracking_and_equivalence(tmp_path, rclpy_context, offlin
     _assert_equal_to_offline(out, "/", res)
     # JointState and BatteryState carry the sim time and the documented fields
     msgs = list(bag.read_messages(out, topics=["/wheel_state", "/dc_bus"]))
-    js = [m for m in msgs if m[0] == "/wheel_state"]
+    js = [(t_ns, m) for topic, _, t_ns, m in msgs if topic == "/wheel_state"]
     assert len(js) == n_speed
-    _, _, t_ns, m = js[5]
+    column = contract.PLANT_STATE_LABELS.index
+    k = 5   # speed-loop tick 5: 5 ms of sim time
+    t_ns, m = js[k]
     assert m.header.stamp.sec * 10**9 + m.header.stamp.nanosec == t_ns == 5_000_000
     assert list(m.name) == ["front_wheel"]
-    assert m.velocity[0] == pytest.approx(state.data[5, contract.PLANT_STATE_LABELS.index("wheel_speed")], abs=0)
-    assert m.effort[0] == state.data[5, contract.PLANT_STATE_LABELS.index("motor_torque")]
-    bus = [m for m in msgs if m[0] == "/dc_bus"][10][3]
+    assert m.velocity[0] == pytest.approx(state.data[k, column("wheel_speed")], abs=0)
+    assert m.effort[0] == state.data[k, column("motor_torque")]
+    k = 10  # speed-loop tick 10
+    bus = [m for topic, _, _, m in msgs if topic == "/dc_bus"][k]
     assert bus.voltage == 300.0
     # BatteryState fields are float32
-    assert bus.current == np.float32(state.data[10, contract.PLANT_STATE_LABELS.index("dc_current")])
+    assert bus.current == np.float32(state.data[k, column("dc_current")])
 
 
-def test_two_runs_identical_and_two_vehicles_do_not_cross_talk(tmp_path, rclpy_context, offline_short):
+def test_two_runs_identical_and_two_vehicles_do_not_cross_talk(tmp_path, rclpy_context,
+                                                               offline_short):
     # two vehicles in one graph: if any message leaked between namespaces the
     # pairing by order would break and the data would differ from the offline run
     _, _, outs, _ = _run_graph(tmp_path, rclpy_context, namespaces=("/car1", "/car2"))
@@ -158,14 +167,14 @@ def test_missing_node_stops_lockstep_start_with_its_name(rclpy_context):
 
 
 def _launch(args, env, timeout=240):
-    return subprocess.run([sys.executable, "-m", "halfev_ros.tools.launch", *args], env=env, capture_output=True,
-                          text=True, timeout=timeout)
+    return subprocess.run([sys.executable, "-m", "halfev_ros.tools.launch", *args], env=env,
+                          capture_output=True, text=True, timeout=timeout)
 
 
 def test_processes_mode_with_namespace_end_to_end(tmp_path, ros_env):
     out = tmp_path / "bag"
-    r = _launch(["--scenario", "short_test", "--duration", "0.05", "--processes", "--namespace", "car7",
-                 "--record", str(out), "--wall-limit", "200"], ros_env)
+    r = _launch(["--scenario", "short_test", "--duration", "0.05", "--processes",
+                 "--namespace", "car7", "--record", str(out), "--wall-limit", "200"], ros_env)
     assert r.returncode == 0, r.stderr[-3000:]
     hall = bag.read_arrays(str(out), "/car7/hall")
     assert hall.data.shape == (500, 3)
@@ -173,8 +182,8 @@ def test_processes_mode_with_namespace_end_to_end(tmp_path, ros_env):
 
 
 def test_paced_mode_runs_and_reports(tmp_path, ros_env):
-    r = _launch(["--scenario", "short_test", "--duration", "0.02", "--mode", "paced", "--rate", "0.05",
-                 "--wall-limit", "120"], ros_env)
+    r = _launch(["--scenario", "short_test", "--duration", "0.02", "--mode", "paced",
+                 "--rate", "0.05", "--wall-limit", "120"], ros_env)
     assert r.returncode == 0, r.stderr[-3000:]
     assert "overrun ticks" in r.stdout + r.stderr
 
@@ -228,11 +237,11 @@ def test_ros2_run_executables_start_with_params(ros_env, rclpy_context):
         ex.remove_node(probe)
         probe.destroy_node()
     finally:
-        proc.send_signal(2)
+        proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=30)
     assert proc.returncode == 0, err[-2000:]
-    bad = subprocess.run([exe, "--ros-args", "-p", "duty_limit:=1.5"], env=ros_env, capture_output=True,
-                         text=True, timeout=60)
+    bad = subprocess.run([exe, "--ros-args", "-p", "duty_limit:=1.5"], env=ros_env,
+                         capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "duty_limit" in bad.stderr and "Traceback" not in bad.stderr
 
 
@@ -240,10 +249,10 @@ def test_input_replay_reproduces_a_lockstep_log_and_tries_other_gains(tmp_path, 
     _, _, (first,), _ = _run_graph(tmp_path, rclpy_context, duration=0.1, name="first")
 
     def rerun(overrides, name):
-        cfg, sc = launch.inputs_from_bag(first, overrides, ())
+        cfg, sc = inputs_from_bag(first, overrides, ())
         out = str(tmp_path / name)
-        veh = [("/", launch.node_parameters(cfg, sc, duration=0.1, record=True, reference_bag=first))]
-        graph = launch.InProcessGraph(veh, [("/", launch.recorder_parameters(cfg, sc, out))],
+        veh = [("/", node_parameters(cfg, sc, duration=0.1, record=True, reference_bag=first))]
+        graph = InProcessGraph(veh, [("/", recorder_parameters(cfg, sc, out))],
                                       context=rclpy_context)
         try:
             assert not graph.spin(wall_limit=120)
@@ -252,9 +261,13 @@ def test_input_replay_reproduces_a_lockstep_log_and_tries_other_gains(tmp_path, 
         return out
 
     same = rerun(None, "same")
-    for topic in ("/phase_currents", "/duty", "/gates", "/plant_state", "/speed_ref", "/current_ref"):
-        assert np.array_equal(bag.read_arrays(first, topic).data, bag.read_arrays(same, topic).data), topic
+    def data(path, topic):
+        return bag.read_arrays(path, topic).data
+
+    for topic in ("/phase_currents", "/duty", "/gates", "/plant_state", "/speed_ref",
+                  "/current_ref"):
+        assert np.array_equal(data(first, topic), data(same, topic)), topic
     other = rerun({"speed_pi": {"kp": 30.0}}, "other")
-    assert np.array_equal(bag.read_arrays(first, "/speed_ref").data, bag.read_arrays(other, "/speed_ref").data)
+    assert np.array_equal(data(first, "/speed_ref"), data(other, "/speed_ref"))
     assert not np.array_equal(bag.read_arrays(first, "/current_ref").data,
                               bag.read_arrays(other, "/current_ref").data)

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """The per-tick fast paths of the nodes equal the general ones they stand in for.
 
 Each node decodes its hot topics with one lookup or unpack and one compiled
@@ -7,6 +9,7 @@ guard. These tests compare every fast path with the general computation
 """
 
 import math
+import struct
 
 import numpy as np
 import pytest
@@ -19,7 +22,10 @@ from halfev_ros.model.plant import kernel as K
 from halfev_ros.model.control.commutation import pair_current
 from halfev_ros.model.control.pi import current_pi_sample, pi_step
 from halfev_ros.model.plant.system import Plant
-from halfev_ros.nodes import wire
+from halfev_ros.io.cdr import topics as T
+from halfev_ros.io.cdr.message import (float64_from_bytes, float64_six_from_bytes,
+                                       float64_triple_from_bytes)
+from halfev_ros.nodes import decode
 from halfev_ros.config.params import load_config
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.sim.runner import initial_conditions
@@ -29,47 +35,79 @@ def test_fast_decoders_read_rclpy_messages_and_refuse_other_layouts():
     rng = np.random.default_rng(3)
     for _ in range(20):
         v = rng.normal(0.0, 50.0, 6).tolist()
-        assert wire.float64_triple(serialize_message(Float64MultiArray(data=v[:3]))) == tuple(v[:3])
-        assert wire.float64_six(serialize_message(Float64MultiArray(data=v))) == tuple(v)
-        assert wire.float64_fast(serialize_message(Float64(data=v[0]))) == v[0]
+        triple = serialize_message(Float64MultiArray(data=v[:3]))
+        assert float64_triple_from_bytes(triple) == tuple(v[:3])
+        assert float64_six_from_bytes(serialize_message(Float64MultiArray(data=v))) == tuple(v)
+        assert float64_from_bytes(serialize_message(Float64(data=v[0]))) == v[0]
     # the fast paths return None (the caller then takes the general path) for anything else
     labelled = Float64MultiArray(data=[1.0, 2.0, 3.0])
     labelled.layout.dim = [MultiArrayDimension(label="phase", size=3, stride=3)]
-    assert wire.float64_triple(serialize_message(labelled)) is None
-    assert wire.float64_array_values(serialize_message(labelled), 3) == (1.0, 2.0, 3.0)
-    assert wire.float64_triple(serialize_message(Float64MultiArray(data=[1.0, 2.0]))) is None
-    assert wire.float64_six(serialize_message(Float64MultiArray(data=[0.5] * 5))) is None
+    assert float64_triple_from_bytes(serialize_message(labelled)) is None
+    assert decode.float64_array_data(serialize_message(labelled), 3) == (1.0, 2.0, 3.0)
+    assert float64_triple_from_bytes(serialize_message(Float64MultiArray(data=[1.0, 2.0]))) \
+        is None
+    assert float64_six_from_bytes(serialize_message(Float64MultiArray(data=[0.5] * 5))) is None
     big_endian = b"\x00\x00\x00\x00" + serialize_message(Float64(data=1.0))[4:]
-    assert wire.float64_fast(big_endian) is None
-    assert wire.float64_fast(b"\x00\x01") is None
+    assert float64_from_bytes(big_endian) is None
+    assert float64_from_bytes(b"\x00\x01") is None
 
 
 def test_hall_lookup_holds_exactly_the_six_valid_codes():
     for code in range(8):
         bits = [(code >> 2) & 1, (code >> 1) & 1, code & 1]
         data = serialize_message(UInt8MultiArray(data=bits))
-        assert wire.HALL_CODE.get(data) == (code if 1 <= code <= 6 else None)
+        assert T.hall_code_from_bytes(data) == (code if 1 <= code <= 6 else None)
         # between processes the message arrives padded to a multiple of 4 bytes
-        assert wire.HALL_CODE.get(data + b"\x00") == (code if 1 <= code <= 6 else None)
-        assert list(wire.uint8_values(data + b"\x00")) == bits
-    assert wire.HALL_CODE.get(serialize_message(UInt8MultiArray(data=[1, 0, 0, 1]))) is None
+        assert T.hall_code_from_bytes(data + b"\x00") == (code if 1 <= code <= 6 else None)
+        assert list(decode.uint8_data(data + b"\x00")) == bits
+    assert T.hall_code_from_bytes(serialize_message(UInt8MultiArray(data=[1, 0, 0, 1]))) is None
+
+
+def test_named_encoders_are_the_rclpy_messages_and_decode_back():
+    for code in range(8):
+        bits = [(code >> 2) & 1, (code >> 1) & 1, code & 1]
+        assert T.hall_bytes(code) == serialize_message(UInt8MultiArray(data=bits))
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        v = rng.normal(0.0, 50.0, 6).tolist()
+        currents = T.phase_currents_bytes(*v[:3])
+        assert list(deserialize_message(currents, Float64MultiArray).data) == v[:3]
+        assert T.phase_currents_from_bytes(currents) == tuple(v[:3])
+        gates = T.gates_bytes(*v)
+        assert list(deserialize_message(gates, Float64MultiArray).data) == v
+        assert T.gates_from_bytes(gates) == tuple(v)
+        assert T.duty_bytes(v[0]) == serialize_message(Float64(data=v[0]))
+        assert T.duty_from_bytes(T.duty_bytes(v[0])) == v[0]
+    # the general decoders read what the fast ones refuse, as rclpy does
+    big_endian = b"\x00\x00\x00\x00" + struct.pack(">d", 2.5)   # CDR_BE from another machine
+    assert T.duty_from_bytes(big_endian) is None and decode.float64_data(big_endian) == 2.5
+    labelled = Float64MultiArray(data=[0.5, 0.0, 0.0, 0.0, 0.5, 0.0])
+    labelled.layout.dim = [MultiArrayDimension(label="switch", size=6, stride=6)]
+    assert T.gates_from_bytes(serialize_message(labelled)) is None
+    assert decode.float64_array_data(serialize_message(labelled), 6) == tuple(labelled.data)
+    longer = serialize_message(UInt8MultiArray(data=[1, 0, 0, 1]))
+    assert T.hall_code_from_bytes(longer) is None
+    assert list(decode.uint8_data(longer)) == [1, 0, 0, 1]
 
 
 def test_header_stamp_from_bytes():
     msg = JointState(name=["front_wheel"], position=[1.0], velocity=[2.0], effort=[3.0])
     msg.header.stamp.sec = 12
     msg.header.stamp.nanosec = 345_678_901
-    assert wire.header_stamp_ns(serialize_message(msg), JointState) == 12_345_678_901
+    assert decode.header_stamp_ns(serialize_message(msg), JointState) == 12_345_678_901
 
 
-@pytest.mark.parametrize("names", [("front_wheel",), ("front_wheel", "rear_left_wheel", "rear_right_wheel")])
+@pytest.mark.parametrize("names", [("front_wheel",),
+                                   ("front_wheel", "rear_left_wheel", "rear_right_wheel")])
 def test_one_message_encoders_equal_rclpy_and_the_series_encoder(names):
     layout = cdr.joint_state_layout(names)
     n = len(names)
-    pos, vel, eff = [0.5 + i for i in range(n)], [-2.0 * i for i in range(n)], [10.0 / (i + 1) for i in range(n)]
+    pos, vel = [0.5 + i for i in range(n)], [-2.0 * i for i in range(n)]
+    eff = [10.0 / (i + 1) for i in range(n)]
     one = layout.encode_one(3, 250_000_000, *pos, *vel, *eff)
     got = deserialize_message(one, JointState)
-    assert (list(got.name), list(got.position), list(got.velocity), list(got.effort)) == (list(names), pos, vel, eff)
+    assert (list(got.name), list(got.position), list(got.velocity), list(got.effort)) == \
+        (list(names), pos, vel, eff)
     assert (got.header.stamp.sec, got.header.stamp.nanosec) == (3, 250_000_000)
     values = {"stamp.sec": [3], "stamp.nanosec": [250_000_000]}
     for field, data in (("position", pos), ("velocity", vel), ("effort", eff)):
@@ -80,7 +118,8 @@ def test_one_message_encoders_equal_rclpy_and_the_series_encoder(names):
 
     bus = cdr.battery_state_layout().encode_one(1, 5, 296.5, -12.25)
     got = deserialize_message(bus, BatteryState)
-    assert (got.header.stamp.sec, got.header.stamp.nanosec, got.voltage, got.current, got.present) == \
+    stamp = got.header.stamp
+    assert (stamp.sec, stamp.nanosec, got.voltage, got.current, got.present) == \
         (1, 5, 296.5, -12.25, True)
     assert math.isnan(got.temperature) and math.isnan(got.percentage)
 
@@ -122,7 +161,8 @@ def test_checked_tick_equals_advance_then_the_sensor(plant):
 
 @pytest.mark.parametrize("duties, status", [
     ((float("nan"), 0, 0, 0, 0, 0), -1), ((1.5, 0, 0, 0, 0, 0), -1), ((0, 0, 0, -0.1, 0, 0), -1),
-    ((0, 0, float("inf"), 0, 0, 0), -1), ((0.7, 0, 0, 0.7, 0, 0), -2), ((0, 0, 0.6, 0, 0, 0.5), -2)])
+    ((0, 0, float("inf"), 0, 0, 0), -1), ((0.7, 0, 0, 0.7, 0, 0), -2),
+    ((0, 0, 0.6, 0, 0, 0.5), -2)])
 def test_checked_tick_refuses_unsafe_duties_and_leaves_the_state(plant, duties, status):
     y = plant.y.copy()
     gates = np.full(6, 7.0)
@@ -141,20 +181,20 @@ def test_lockstep_plant_node_applies_safe_gates_and_opens_the_switches_otherwise
         ref.y[:] = node.plant.y
         node.started = True          # what the start handshake does once the graph is connected
         sent = []
-        node._pub_hall = sent.append
-        node._pub_currents = sent.append
-        good = wire.float64_array_bytes([0.8, 0.0, 0.0, 0.0, 0.8, 0.0])
+        node.sensors.hall = sent.append
+        node.sensors.phase_currents = sent.append
+        good = T.gates_bytes(0.8, 0.0, 0.0, 0.0, 0.8, 0.0)
         labelled = Float64MultiArray(data=[0.8, 0.0, 0.0, 0.0, 0.8, 0.0])
         labelled.layout.dim = [MultiArrayDimension(label="switch", size=6, stride=6)]
         for data, gates in ((good, (0.8, 0, 0, 0, 0.8, 0)),
-                            (wire.float64_array_bytes([float("nan")] + [0.0] * 5), (0.0,) * 6),
-                            (wire.float64_array_bytes([0.7, 0, 0, 0.7, 0, 0]), (0.0,) * 6),
+                            (T.gates_bytes(float("nan"), 0, 0, 0, 0, 0), (0.0,) * 6),
+                            (T.gates_bytes(0.7, 0, 0, 0.7, 0, 0), (0.0,) * 6),
                             (serialize_message(labelled), (0.8, 0, 0, 0, 0.8, 0))):
             node.on_gates(data)
             ref.tick(np.array(gates, dtype=float))
             assert np.array_equal(node.plant.y, ref.y)
-            assert sent[-2] == wire.HALL_BYTES[ref.hall_code()]
-            assert sent[-1] == wire.float64_triple_bytes(*ref.y[0:3].tolist())
+            assert sent[-2] == T.HALL_BYTES[ref.hall_code()]
+            assert sent[-1] == T.phase_currents_bytes(*ref.y[0:3].tolist())
         assert node.tick == 4 and node.guard.rejected == {"gates": 2}
     finally:
         node.destroy_node()

@@ -1,6 +1,6 @@
-"""Back-EMF shape F, Hall sensors and the six-step commutation law (MODEL.md sec. 1-2).
+"""Back-EMF shape F, Hall sensors and the six-step commutation law (docs/model.md sec. 1-2).
 
-Expectations are written out here from MODEL.md: the trapezoid as a
+Expectations are written out here from docs/model.md: the trapezoid as a
 piecewise-linear interpolation through its corners, the Hall/commutation
 table as literal rows, and the torque of each sector from the currents that
 the decoded line voltage drives.
@@ -13,14 +13,14 @@ import pytest
 
 from halfev_ros.model.control import commutation as C
 from halfev_ros.model.plant import motor as M
-from halfev_ros.model.plant import kernel as K
+from halfev_ros.model.plant import layout as L
 from halfev_ros.model.plant.system import Plant
 from halfev_ros.config.params import load_config
 
 TWO_PI = 2.0 * math.pi
 DEG = math.pi / 180.0
 
-# MODEL.md sec. 2 table: sector -> (Hall code, high phase, low phase); phases a=0, b=1, c=2.
+# docs/model.md sec. 2 table: sector -> (Hall code, high phase, low phase); phases a=0, b=1, c=2.
 TABLE = {
     1: (0b100, 0, 1),
     2: (0b110, 0, 2),
@@ -36,7 +36,7 @@ EDGE_EPS = 1e-9
 
 
 def f_expected(theta):
-    """The unit trapezoid of MODEL.md sec. 1 through its corners (independent of the code)."""
+    """The unit trapezoid of docs/model.md sec. 1 through its corners (independent of the code)."""
     x = np.mod(theta, TWO_PI)
     return np.interp(x, [0.0, 2 * math.pi / 3, math.pi, 5 * math.pi / 3, TWO_PI],
                      [1.0, 1.0, -1.0, -1.0, 1.0])
@@ -99,7 +99,8 @@ def test_trapezoid_flat_tops_are_120_degrees():
 
 def test_motor_back_emf_and_torque_at_standstill():
     motor = M.BLDCMotor(0.1, 0.3e-3, 1.3, 12)
-    theta_m = (30 * DEG) / 12           # theta_e = 30 deg: Fa = 1, Fb = -1, Fc = F(-210) = F(150) = 0
+    # theta_e = 30 deg: Fa = 1, Fb = -1, Fc = F(-210) = F(150) = 0
+    theta_m = (30 * DEG) / 12
     np.testing.assert_allclose(motor.back_emf(theta_m, 10.0), [13.0, -13.0, 0.0], atol=1e-12)
     # Te = Kt*(1*20 + (-1)*(-20) + 0*0) = 1.3*40 = 52 N m, finite at w = 0
     assert motor.torque(theta_m, [20.0, -20.0, 0.0]) == pytest.approx(52.0, rel=1e-12)
@@ -226,7 +227,8 @@ def test_decoded_voltage_gives_torque_of_the_command_sign_in_every_sector(u):
         i = np.zeros(3)
         i[k1], i[k2] = i_pair, -i_pair
         theta = np.linspace(60 * (sector - 1), 60 * sector, 121)[1:-1] * DEG
-        te = [kt * sum(f_expected(t - k * 2 * math.pi / 3) * i[k] for k in range(3)) for t in theta]
+        te = [kt * sum(f_expected(t - k * 2 * math.pi / 3) * i[k] for k in range(3))
+              for t in theta]
         mean_te = float(np.mean(te))
         # Flat tops: |Te| = 2*Kt*|I| = 2*1.3*|u|*300/0.2 exactly
         assert mean_te == pytest.approx(2 * kt * u * vdc / (2 * rs), rel=1e-9), f"sector {sector}"
@@ -235,7 +237,8 @@ def test_decoded_voltage_gives_torque_of_the_command_sign_in_every_sector(u):
 @pytest.fixture(scope="module")
 def bench():
     """Motor on a bench with a huge inertia: the speed stays put while the current builds."""
-    cfg = load_config("half_ev", {"plant": {"vehicle_layout": "motor_bench", "wheel_inertia": 1e6}})
+    cfg = load_config("half_ev",
+                      {"plant": {"vehicle_layout": "motor_bench", "wheel_inertia": 1e6}})
     return cfg["plant"]
 
 
@@ -245,8 +248,8 @@ def test_plant_mean_torque_sign_in_every_sector_at_low_speed(bench, u):
     # electrical, so starting 10 deg into a sector it stays on the sector's table row.
     for sector, (code, high, low) in TABLE.items():
         plant = Plant(bench)
-        plant.y[K.Y_THETA] = ((60 * (sector - 1) + 10) * DEG) / bench["pole_pairs"]
-        plant.y[K.Y_W] = 2.0
+        plant.y[L.Y_THETA] = ((60 * (sector - 1) + 10) * DEG) / bench["pole_pairs"]
+        plant.y[L.Y_W] = 2.0
         assert plant.hall_code() == code
         gates = np.zeros(6)
         torques = []
@@ -254,8 +257,9 @@ def test_plant_mean_torque_sign_in_every_sector_at_low_speed(bench, u):
             C.decode_gates(plant.hall_code(), u, gates)
             plant.tick(gates)
             y = plant.y
-            th = bench["pole_pairs"] * y[K.Y_THETA]
-            torques.append(1.3 * sum(f_expected(th - k * 2 * math.pi / 3) * y[k] for k in range(3)))
+            th = bench["pole_pairs"] * y[L.Y_THETA]
+            torques.append(1.3 * sum(f_expected(th - k * 2 * math.pi / 3) * y[k]
+                                     for k in range(3)))
         assert plant.hall_code() == code, "rotor left the sector; test set-up wrong"
         assert np.sign(np.mean(torques)) == np.sign(u), f"sector {sector}"
         assert abs(y[0] + y[1] + y[2]) < 1e-9
@@ -264,10 +268,10 @@ def test_plant_mean_torque_sign_in_every_sector_at_low_speed(bench, u):
 @pytest.mark.parametrize("code", [0b000, 0b111])
 def test_invalid_code_gives_zero_current_and_torque_in_the_plant(bench, code):
     plant = Plant(bench)
-    plant.y[K.Y_W] = 20.0     # line EMF 52 V < Vdc: no diode conducts
+    plant.y[L.Y_W] = 20.0     # line EMF 52 V < Vdc: no diode conducts
     gates = np.zeros(6)
     for _ in range(50):
         C.decode_gates(code, 0.9, gates)
         plant.tick(gates)
     np.testing.assert_array_equal(plant.y[0:3], np.zeros(3))
-    assert plant.y[K.E_DC] == 0.0
+    assert plant.y[L.E_DC] == 0.0

@@ -19,7 +19,6 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 from halfev_ros.io import bag
 from halfev_ros import contract
 from halfev_ros.sim import bag as offline_bag
-  # noqa: E402
 
 CURRENT_TOPICS = ("hall", "phase_currents", "duty", "gates")
 SPEED_TOPICS = ("/clock", "wheel_speed", "vehicle_speed", "wheel_state", "dc_bus", "plant_state",
@@ -276,15 +275,15 @@ def test_default_sample_windows():
 def test_command_line(tmp_path):
     env = dict(os.environ)
     out = tmp_path / "cli"
-    r = subprocess.run([sys.executable, "-m", "halfev_ros.sim.bag", "--sample", str(out),
+    r = subprocess.run([sys.executable, "-m", "halfev_ros.tools.sample_bag", "--sample", str(out),
                         "--scenario", "short_test", "--duration", "0.1", "--window", "0:0.01"],
                        capture_output=True, text=True, env=env, timeout=120)
     assert r.returncode == 0, r.stderr
     assert bag.info(out)["topics"] and "/duty: 101" in r.stdout
-    r = subprocess.run([sys.executable, "-m", "halfev_ros.sim.bag", "--out", str(out)],
+    r = subprocess.run([sys.executable, "-m", "halfev_ros.tools.sample_bag", "--out", str(out)],
                        capture_output=True, text=True, env=env, timeout=120)
     assert r.returncode == 2 and "already exists" in r.stderr and "Traceback" not in r.stderr
-    r = subprocess.run([sys.executable, "-m", "halfev_ros.sim.bag", "--out",
+    r = subprocess.run([sys.executable, "-m", "halfev_ros.tools.sample_bag", "--out",
                         str(tmp_path / "x"), "--scenario", "no_such_scenario"],
                        capture_output=True, text=True, env=env, timeout=120)
     assert r.returncode == 2 and "no_such_scenario" in r.stderr and "Traceback" not in r.stderr

@@ -227,7 +227,8 @@ def test_shim_reports_a_missing_interpreter(prefix, ros_env, tmp_path):
 
 def test_existing_node_modules_have_main():
     present = [n for n in EXPECTED_NODES
-               if (REPO / 'halfev_ros' / 'nodes' / f'{n}.py').is_file()]
+               if (REPO / 'halfev_ros' / 'nodes' / f'{n}.py').is_file()
+               or (REPO / 'halfev_ros' / 'nodes' / n / '__init__.py').is_file()]
     if not present:
         pytest.skip('no node module (halfev_ros/nodes/<node>.py) exists yet')
     import importlib

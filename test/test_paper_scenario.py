@@ -2,7 +2,7 @@
 paper's claims and against conservation laws.
 
 The run is shared by the whole module (about 5 s). Claims of Ammari et al.
-(2022) sec. 3 as read in MODEL.md sec. 4: no overshoot in acceleration,
+(2022) sec. 3 as read in docs/model.md sec. 4: no overshoot in acceleration,
 zero steady-state speed error, slip inside a safety zone, regenerative torque
 when decelerating. Conservation: the DC energy is accounted for by the stored
 energies and the losses, and ia + ib + ic stays zero over ~60000 commutations.
@@ -17,10 +17,10 @@ from halfev_ros.sim import runner as sim
 from halfev_ros.model.plant import kernel as K
 from halfev_ros.config.params import load_config
 from halfev_ros.config.scenario import Scenario
+from halfev_ros.units import KMH_PER_MPS
 
 M, G, J, LC, R = 600.0, 9.81, 1.5, 0.3e-3, 0.28
 RHO, CX, S, MU_RR = 1.225, 0.35, 1.8, 0.012
-KMH = 3.6
 SETTLE = 2.0   # s after the end of a ramp (or a step of the slope) before "settled"
 
 
@@ -46,7 +46,8 @@ def window(run, start, end):
 
 def test_scenario_is_the_paper_timeline(run):
     assert run.duration == pytest.approx(72.0)
-    kinds = [(s.kind, s.road, round(s.v0 * KMH), round(s.v1 * KMH)) for s in run.scenario.segments]
+    kinds = [(s.kind, s.road, round(s.v0 * KMH_PER_MPS), round(s.v1 * KMH_PER_MPS))
+             for s in run.scenario.segments]
     assert kinds == [("ramp", "dry", 60, 80), ("ramp", "dry", 80, 60), ("ramp", "wet", 60, 80),
                      ("ramp", "wet", 80, 60), ("ramp", "wet", 60, 80), ("hold", "wet", 80, 80)]
 
@@ -55,25 +56,28 @@ def test_no_overshoot_in_the_accelerations(run):
     v = run.column("vehicle_speed")
     for seg in segments(run, "ramp", rising=True):
         m = window(run, seg.start, seg.start + seg.duration)
-        overshoot_kmh = (v[m].max() - seg.v1) * KMH
-        assert overshoot_kmh < 0.5, f"{seg.name}: {overshoot_kmh:.3f} km/h above {seg.v1 * KMH:.0f} km/h"
-        assert v[m].max() > seg.v1 - 0.5 / KMH, f"{seg.name}: never reached the target"
+        overshoot_kmh = (v[m].max() - seg.v1) * KMH_PER_MPS
+        assert overshoot_kmh < 0.5, (f"{seg.name}: {overshoot_kmh:.3f} km/h above "
+                                     f"{seg.v1 * KMH_PER_MPS:.0f} km/h")
+        assert v[m].max() > seg.v1 - 0.5 / KMH_PER_MPS, f"{seg.name}: never reached the target"
 
 
 def test_wheel_speed_error_after_settling(run):
-    # The loop controls the wheel speed (reference V*/r_eff), MODEL.md sec. 5.
+    # The loop controls the wheel speed (reference V*/r_eff), docs/model.md sec. 5.
     vw = run.column("wheel_speed") * R
     for seg in run.scenario.segments:
         settled = seg.start + (seg.ramp_time if seg.kind == "ramp" else 0.0) + SETTLE
         m = window(run, settled, seg.start + seg.duration)
         assert m.sum() >= 1000, f"{seg.name}: settled window too short"
-        err_kmh = np.abs(vw[m] - run.speed_ref[m]) * KMH
+        err_kmh = np.abs(vw[m] - run.speed_ref[m]) * KMH_PER_MPS
         assert err_kmh.max() < 0.5, f"{seg.name}: wheel speed error {err_kmh.max():.3f} km/h"
 
 
 def mf89_force(slip, fz, ratio):
-    """MODEL.md '89 formula (dry set, b1 and b2 scaled by the road ratio), vectorised in slip."""
-    b0, b1, b2, b3, b4, b5, b6, b7, b8 = 1.65, -21.3, 1144.0, 49.6, 226.0, 0.069, -0.006, 0.056, 0.486
+    """The '89 formula of docs/model.md (dry set, b1 and b2 scaled by the road ratio),
+    vectorised in slip."""
+    b0, b1, b2, b3, b4, b5, b6, b7, b8 = (1.65, -21.3, 1144.0, 49.6, 226.0, 0.069, -0.006, 0.056,
+                                          0.486)
     f = fz / 1000.0
     d = ratio * (b1 * f + b2) * f
     bb = (b3 * f * f + b4 * f) * math.exp(-b5 * f) / (b0 * d)
@@ -95,7 +99,8 @@ def test_slip_stays_below_the_peak_slip(run):
         # The peak slip depends on the load; take the smallest over the loads seen on this road.
         peak = min(peak_slip_89(f, ratio) for f in np.linspace(fz[m].min(), fz[m].max(), 5))
         assert 0.05 < peak < 0.15
-        assert np.abs(slip[m]).max() < peak, f"{road}: slip {np.abs(slip[m]).max():.4f} >= peak {peak:.4f}"
+        assert np.abs(slip[m]).max() < peak, (f"{road}: slip {np.abs(slip[m]).max():.4f} >= "
+                                              f"peak {peak:.4f}")
 
 
 def test_regenerative_torque_while_decelerating(run):
@@ -133,9 +138,10 @@ def test_energy_balance_over_the_scenario(run):
         magnetic = 0.5 * LC * float(np.sum(y[0:3] ** 2))
         return kinetic + magnetic
 
-    losses = ("copper", "viscous", "aero", "rolling_front", "rolling_rear", "tire_slip", "potential")
+    losses = ("copper", "viscous", "aero", "rolling_front", "rolling_rear", "tire_slip",
+              "potential")
     accounted = stored(y1) - stored(y0) + sum(e[name] for name in losses)
-    # MODEL.md asks for 1 %; the terms are integrals of one RK4 solution, so they balance far
+    # docs/model.md asks for 1 %; the terms are integrals of one RK4 solution, so they balance far
     # better (measured 1e-8). 1e-4 of the DC energy is below the smallest loss term (tire slip,
     # 0.6 %), so leaving any one term out fails.
     assert e["dc"] == pytest.approx(accounted, rel=1e-4)
@@ -160,4 +166,5 @@ def test_energy_integrals_match_the_sampled_forces(run):
     on_slope = slope > 0
     x = run.column("position")
     distance = x[on_slope][-1] + v[on_slope][-1] * dt - x[on_slope][0]
-    assert run.energy["potential"] == pytest.approx(M * G * math.sin(math.radians(3.0)) * distance, rel=1e-3)
+    assert run.energy["potential"] == pytest.approx(
+        M * G * math.sin(math.radians(3.0)) * distance, rel=1e-3)

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from halfev_ros.sim import runner as sim
-from halfev_ros.model.plant import kernel as K
+from halfev_ros.model.plant import layout as L
 from halfev_ros.model.control.commutation import decode_gates
 from halfev_ros.model.control.pi import current_controller
 from halfev_ros.model.offline import run_current_ticks
@@ -27,7 +27,7 @@ from halfev_ros.model.plant.system import Plant
 from halfev_ros.config.params import load_config
 from halfev_ros.config.scenario import Scenario
 
-# Reference car and motor, MODEL.md sec. 6
+# Reference car and motor, docs/model.md sec. 6
 M, G, LF, LR, H = 600.0, 9.81, 1.0, 1.2, 0.55
 RHO, CX, CZ, S = 1.225, 0.35, 0.10, 1.8
 MU_RR, R, B = 0.012, 0.28, 0.01
@@ -43,8 +43,8 @@ def magnetic_energy(y):
 # --- steady state: motor torque = road load ------------------------------------------------
 
 def hold_scenario(speed_kmh, road, slope_deg, wind_kmh, duration):
-    return Scenario({"scenario": {"name": "hold", "initial": {"speed_kmh": speed_kmh}, "road": road,
-                                  "slope_deg": slope_deg, "wind_kmh": wind_kmh,
+    return Scenario({"scenario": {"name": "hold", "initial": {"speed_kmh": speed_kmh},
+                                  "road": road, "slope_deg": slope_deg, "wind_kmh": wind_kmh,
                                   "segments": [{"duration": duration, "hold_kmh": speed_kmh}]}})
 
 
@@ -65,18 +65,18 @@ def test_steady_state_mean_torque_equals_road_load(speed_kmh, road, slope_deg, w
     y0 = first.y_final
     # Window: a whole number of electrical periods (rounded to the 1 ms speed tick; the
     # 0.5 ms remainder weighs at most 0.5e-3*ripple/T < 1e-4 of the mean).
-    f_el = P * y0[K.Y_W] / (2 * math.pi)
+    f_el = P * y0[L.Y_W] / (2 * math.pi)
     n_periods = int(f_el * 1.0)
     window = round(n_periods / f_el, 3)
     y1 = sim.run(cfg, sc, duration=SETTLE + window, record_current=False).y_final
     d = lambda i: y1[i] - y0[i]  # noqa: E731 - a short difference helper
-    mech_energy = d(K.E_DC) - d(K.E_COPPER) - (magnetic_energy(y1) - magnetic_energy(y0))
-    torque = mech_energy / d(K.Y_THETA)
-    # Road load torque at the mean speeds, written out from MODEL.md sec. 3-4: the front
+    mech_energy = d(L.E_DC) - d(L.E_COPPER) - (magnetic_energy(y1) - magnetic_energy(y0))
+    torque = mech_energy / d(L.Y_THETA)
+    # Road load torque at the mean speeds, written out from docs/model.md sec. 3-4: the front
     # rolling torque mu_rr*Fvf*r and the rear rolling force mu_rr*Fvr add up to
     # r*mu_rr*(M g cos - lift) whatever the load transfer.
-    v = d(K.Y_X) / window
-    w = d(K.Y_THETA) / window
+    v = d(L.Y_X) / window
+    w = d(L.Y_THETA) / window
     vr = v + wind_kmh * KMH
     drag = 0.5 * RHO * CX * S * vr * vr
     lift = 0.5 * RHO * CZ * S * vr * vr
@@ -85,7 +85,7 @@ def test_steady_state_mean_torque_equals_road_load(speed_kmh, road, slope_deg, w
                  + B * w)
     # Settled: the inertial torque over the window is below 0.1 % of the load (measured 2e-4),
     # small against the 0.5 % tolerance of the balance.
-    assert abs(R * M * d(K.Y_V) / window) < 1e-3 * road_load
+    assert abs(R * M * d(L.Y_V) / window) < 1e-3 * road_load
     assert torque == pytest.approx(road_load, rel=0.005)
     # The mean vehicle speed is the reference less the slip (the loop holds the wheel speed).
     assert v == pytest.approx(speed_kmh * KMH, rel=0.01)
@@ -97,8 +97,8 @@ J_BENCH = 1e6  # kg m^2: the speed changes by < 1e-5 rad/s over the windows belo
 
 
 def bench(mode):
-    cfg = load_config("half_ev", {"plant": {"vehicle_layout": "motor_bench", "wheel_inertia": J_BENCH,
-                                            "inverter_mode": mode}})
+    cfg = load_config("half_ev", {"plant": {"vehicle_layout": "motor_bench",
+                                            "wheel_inertia": J_BENCH, "inverter_mode": mode}})
     return cfg
 
 
@@ -106,26 +106,29 @@ def electrical_ticks(plant, w):
     """Current-loop ticks in one electrical period at ``w`` (chosen to be a whole number)."""
     period = 2 * math.pi / (P * w)
     n = int(round(period / plant.dt))
-    assert abs(n * plant.dt - period) < 1e-12 * period, "pick w with a whole number of ticks per period"
+    assert abs(n * plant.dt - period) < 1e-12 * period, \
+        "pick w with a whole number of ticks per period"
     return n
 
 
 def bench_mean_torque(y0, y1, duration):
-    return (J_BENCH * (y1[K.Y_W] - y0[K.Y_W]) + B * (y1[K.Y_THETA] - y0[K.Y_THETA])) / duration
+    return (J_BENCH * (y1[L.Y_W] - y0[L.Y_W]) + B * (y1[L.Y_THETA] - y0[L.Y_THETA])) / duration
 
 
 def bench_energy_residual(y0, y1):
-    """DC energy minus (stored rotor and magnetic energy + copper + viscous) over the window [J]."""
+    """DC energy minus (stored rotor and magnetic energy + copper + viscous) over the window
+    [J]."""
     d = lambda i: y1[i] - y0[i]  # noqa: E731
-    stored = 0.5 * J_BENCH * (y1[K.Y_W] ** 2 - y0[K.Y_W] ** 2) + magnetic_energy(y1) - magnetic_energy(y0)
-    return d(K.E_DC) - stored - d(K.E_COPPER) - d(K.E_VISCOUS)
+    stored = (0.5 * J_BENCH * (y1[L.Y_W] ** 2 - y0[L.Y_W] ** 2)
+              + magnetic_energy(y1) - magnetic_energy(y0))
+    return d(L.E_DC) - stored - d(L.E_COPPER) - d(L.E_VISCOUS)
 
 
 def run_closed_current_loop(mode, w, i_ref, settle_periods=3, periods=2):
     """Bench at speed ``w`` with the current PI holding ``i_ref``; returns (mean Te, y0, y1)."""
     cfg = bench(mode)
     plant = Plant(cfg["plant"])
-    plant.y[K.Y_W] = w
+    plant.y[L.Y_W] = w
     n = electrical_ticks(plant, w)
     cpi = current_controller(cfg["current_pi"], plant.dt)
     cpi.reset((2 * RS * i_ref + 2 * KE * w) / VDC)   # start near the steady command
@@ -142,7 +145,7 @@ def run_closed_current_loop(mode, w, i_ref, settle_periods=3, periods=2):
 def run_fixed_command(mode, w, u, settle_periods=2, periods=2):
     """Bench at speed ``w`` with a fixed command ``u`` decoded from the Hall sensors."""
     plant = Plant(bench(mode)["plant"])
-    plant.y[K.Y_W] = w
+    plant.y[L.Y_W] = w
     n = electrical_ticks(plant, w)
     gates = np.zeros(6)
     for _ in range(settle_periods * n):
@@ -170,11 +173,11 @@ def test_switching_inverter_mean_torque_matches_averaged_in_closed_current_loop(
     te_sw, y0s, y1s = run_closed_current_loop("switching", w, i_ref)
     # Independent order of magnitude: on the flat tops Te = 2*Kt*I (commutation dips aside).
     assert te_avg == pytest.approx(2 * KE * i_ref, rel=0.1)
-    # MODEL.md: the switching inverter must agree with the averaged one in the mean (2 %).
+    # docs/model.md: the switching inverter must agree with the averaged one in the mean (2 %).
     assert te_sw == pytest.approx(te_avg, rel=0.02)
     # Energy is conserved by both inverters: residual below 1e-5 of the DC energy (RK4 error).
     for y0, y1 in ((y0a, y1a), (y0s, y1s)):
-        assert abs(bench_energy_residual(y0, y1)) < 1e-5 * abs(y1[K.E_DC] - y0[K.E_DC])
+        assert abs(bench_energy_residual(y0, y1)) < 1e-5 * abs(y1[L.E_DC] - y0[L.E_DC])
 
 
 def test_switching_inverter_mean_torque_matches_averaged_at_fixed_command_low_speed():
@@ -191,10 +194,11 @@ def test_switching_inverter_mean_torque_matches_averaged_at_fixed_command_low_sp
     assert te_sw == pytest.approx(te_avg, rel=0.02)
 
 
-@pytest.mark.xfail(strict=True, reason="at a fixed command near the back-EMF the switching inverter "
-                   "gives 3.8 % less torque than the averaged one: during the zero vectors (both "
-                   "conducting legs at the same rail) the floating phase's terminal leaves the rails "
-                   "and its diode conducts, which the averaged leg voltages never produce")
+@pytest.mark.xfail(strict=True, reason="at a fixed command near the back-EMF the switching "
+                   "inverter gives 3.8 % less torque than the averaged one: during the zero "
+                   "vectors (both conducting legs at the same rail) the floating phase's terminal "
+                   "leaves the rails and its diode conducts, which the averaged leg voltages "
+                   "never produce")
 def test_switching_inverter_mean_torque_matches_averaged_at_fixed_command_cruise_speed():
     # 52 rad/s, u chosen for a net 10 V over the pair (about 50 A): a realistic cruise point.
     w = w_for_period(0.010)
@@ -209,23 +213,23 @@ def test_switching_inverter_mean_torque_matches_averaged_at_fixed_command_cruise
 def test_all_switches_off_above_the_bus_voltage_rectifies_into_the_bus():
     plant = Plant(bench("averaged")["plant"])
     w = 150.0                     # line EMF peak 2*Ke*w = 390 V > Vdc = 300 V
-    plant.y[K.Y_W] = w
+    plant.y[L.Y_W] = w
     gates = np.zeros(6)
     for _ in range(100):          # 10 ms, 3.4 electrical periods
         plant.tick(gates)
     # Through the six diodes the 90 V excess drives current into the bus, braking the rotor.
-    assert plant.y[K.E_DC] < -1.0
-    assert plant.y[K.Y_W] < w
+    assert plant.y[L.E_DC] < -1.0
+    assert plant.y[L.Y_W] < w
 
 
 def test_all_switches_off_below_the_bus_voltage_carries_no_current():
     plant = Plant(bench("averaged")["plant"])
-    plant.y[K.Y_W] = 100.0        # line EMF peak 260 V < 300 V: the diodes stay blocked
+    plant.y[L.Y_W] = 100.0        # line EMF peak 260 V < 300 V: the diodes stay blocked
     gates = np.zeros(6)
     for _ in range(100):
         plant.tick(gates)
     np.testing.assert_array_equal(plant.y[0:3], np.zeros(3))
-    assert plant.y[K.E_DC] == 0.0
+    assert plant.y[L.E_DC] == 0.0
 
 
 # --- determinism ----------------------------------------------------------------------------
@@ -235,9 +239,10 @@ def test_two_runs_are_bit_identical():
     sc = Scenario.load("short_test")
     a = sim.run(cfg, sc)
     b = sim.run(cfg, sc)
-    for name in ("t", "state", "speed_ref", "current_ref", "y_final", "hall", "currents", "duty", "gates"):
+    for name in ("t", "state", "speed_ref", "current_ref", "y_final", "hall", "currents", "duty",
+                 "gates"):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
     assert a.energy == b.energy
     # not trivially equal: the run moved and commutated
     assert len(np.unique(a.hall)) == 6
-    assert a.y_final[K.Y_X] > 20.0
+    assert a.y_final[L.Y_X] > 20.0

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Tests of the recorder node: in-process round trip, signals, SIGKILL + recover."""
 
 import os
@@ -38,7 +40,8 @@ def _rosbags_read(path):
     from rosbags.typesys import Stores, get_typestore
     with AnyReader([Path(path)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
         conns = {c.topic: (c.msgtype, c.msgcount) for c in reader.connections}
-        msgs = [(c.topic, t, reader.deserialize(raw, c.msgtype)) for c, t, raw in reader.messages()]
+        msgs = [(c.topic, t, reader.deserialize(raw, c.msgtype))
+                for c, t, raw in reader.messages()]
     return conns, msgs
 
 
@@ -165,7 +168,7 @@ def test_round_trip_in_process(ros, tmp_path):
     np.testing.assert_array_equal(hall.data[:, 0], np.arange(n_fast) % 2)
     state = bag.read_arrays(out, f"{ns}/plant_state")
     assert state.labels == contract.PLANT_STATE_LABELS
-    assert bag.read_scenario(out) == bag.Scenario("flat", "a: 1\n")
+    assert bag.read_scenario(out) == bag.RecordedScenario("flat", "a: 1\n")
     assert bag.info(out)["compression"] == ["lz4"]
 
 

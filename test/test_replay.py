@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Tests of the replay node and its schedule."""
 
 import os
@@ -91,7 +93,7 @@ def test_replay_node_schedule_from_bag(ros, tmp_path):
     assert {topic for _, topic, _, _ in sched} == {"/clock", f"{ns}/speed_ref"}
     # 39 ms of log time after the offset, at rate 2: due 19.5 ms after the start.
     assert sched[-1][0] == pytest.approx(0.0195)
-    assert bag.read_scenario(tmp_path / "b") == bag.Scenario("ramp", "v: 3\n")
+    assert bag.read_scenario(tmp_path / "b") == bag.RecordedScenario("ramp", "v: 3\n")
 
 
 def test_replay_publishes_in_order_with_clock(ros, tmp_path):

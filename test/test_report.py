@@ -19,10 +19,9 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-from halfev_ros.io import bag, cdr
-from halfev_ros import contract
-from halfev_ros.tools import report
-  # noqa: E402
+from halfev_ros.io import bag, cdr  # noqa: E402
+from halfev_ros import contract  # noqa: E402
+from halfev_ros.tools.report import cli, common, draw, source  # noqa: E402
 
 SAMPLE = ROOT / "bags" / "paper_2022_sample"
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -30,7 +29,7 @@ FIGURES = ("speed", "slip", "torque", "currents", "emf", "duty", "energy", "over
 
 
 def _run(capsys, *argv):
-    code = report.main([str(a) for a in argv])
+    code = cli.main([str(a) for a in argv])
     out, err = capsys.readouterr()
     return code, out, err
 
@@ -38,8 +37,8 @@ def _run(capsys, *argv):
 @pytest.fixture(scope="module")
 def full_report(tmp_path_factory):
     out = tmp_path_factory.mktemp("report")
-    code = report.main([str(SAMPLE), "--out", str(out),
-                        "--csv", "phase_currents,duty,wheel_state,dc_bus"])
+    code = cli.main([str(SAMPLE), "--out", str(out),
+                     "--csv", "phase_currents,duty,wheel_state,dc_bus"])
     assert code == 0
     return out
 
@@ -195,15 +194,15 @@ def test_drawable_window_gaps_and_envelope():
     t = np.arange(200_000) * 1e-4
     y = np.sin(2 * np.pi * 150 * t) * (1 + t)
     y[123_457] = 50.0  # one spike must survive the envelope
-    tt, yy = report.drawable(t, y, (1.0, 1.01))
+    tt, yy = draw.drawable(t, y, (1.0, 1.01))
     assert tt.min() >= 1.0 - 1e-4 - 1e-12 and tt.max() <= 1.01 + 1e-4 + 1e-12
     assert tt.size == 103 and np.array_equal(yy, y[9999:10102])
-    tt, yy = report.drawable(t, y)
-    assert tt.size <= report.MAX_POINTS + 2
+    tt, yy = draw.drawable(t, y)
+    assert tt.size <= draw.MAX_POINTS + 2
     assert np.nanmax(yy) == 50.0 and np.nanmin(yy) == y.min()
     # two sample windows far apart: one NaN between them, no line across the gap
     t2 = np.r_[np.arange(100) * 1e-4, 5.0 + np.arange(100) * 1e-4]
-    tt, yy = report.drawable(t2, np.ones_like(t2))
+    tt, yy = draw.drawable(t2, np.ones_like(t2))
     assert np.isnan(yy).sum() == 1 and tt.size == 201
 
 
@@ -309,27 +308,27 @@ def test_offline_run_energy_agrees_with_simulation(capsys, tmp_path):
 
 
 def test_topic_lookup():
-    topics = report.Topics({"/a/plant_state": "x", "/b/plant_state": "x", "/clock": "c",
+    topics = source.Topics({"/a/plant_state": "x", "/b/plant_state": "x", "/clock": "c",
                             "/a/duty": "d"})
     assert topics.find("duty") == "/a/duty"
     assert topics.find("/clock") == "/clock" and topics.find("clock") == "/clock"
     assert topics.find("gates") is None
-    with pytest.raises(report.ReportError, match="several namespaces"):
+    with pytest.raises(common.ReportError, match="several namespaces"):
         topics.find("plant_state")
-    assert report.Topics(topics.types, "/b/").find("plant_state") == "/b/plant_state"
-    with pytest.raises(report.ReportError, match="no 'hall' topic"):
+    assert source.Topics(topics.types, "/b/").find("plant_state") == "/b/plant_state"
+    with pytest.raises(common.ReportError, match="no 'hall' topic"):
         topics.find("hall", required=True)
 
 
 def test_progress_bar_on_a_terminal():
     stream = io.StringIO()
-    bar = report.Progress(2, stream=stream, enabled=True)
+    bar = common.Progress(2, stream=stream, enabled=True)
     bar.step("one")
     bar.step("two")
     bar.close()
     assert " 50% one" in stream.getvalue() and "100% two" in stream.getvalue()
     quiet = io.StringIO()
-    report.Progress(2, stream=quiet, enabled=False).step("x")
+    common.Progress(2, stream=quiet, enabled=False).step("x")
     assert quiet.getvalue() == ""
 
 

@@ -18,14 +18,14 @@ import pytest
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-from halfev_ros.io import bag
-from halfev_ros.sim import bag as offline_bag, runner as sim
-from halfev_ros.tools import report
-  # noqa: E402
-from halfev_ros.config.params import load_config
-  # noqa: E402
-from halfev_ros.config.scenario import Scenario
-  # noqa: E402
+from halfev_ros.io import bag  # noqa: E402
+from halfev_ros.sim import bag as offline_bag, runner as sim  # noqa: E402
+from halfev_ros.tools.report import cli, common, figures, motor_bench, three_wheeler  # noqa: E402
+from halfev_ros.tools.report.log import open_log  # noqa: E402
+from halfev_ros.config.params import load_config  # noqa: E402
+from halfev_ros.config.scenario import Scenario  # noqa: E402
+from halfev_ros.sim.summary import summary  # noqa: E402
+from halfev_ros.tools.report.summary import summarize  # noqa: E402
 
 PNG = b"\x89PNG\r\n\x1a\n"
 WHEELS = ("front", "rear_left", "rear_right")
@@ -70,7 +70,7 @@ def bag_bench(tmp_path_factory):
 
 
 def _report(bag_path, out, *options):
-    code = report.main([str(bag_path), "--out", str(out), *options])
+    code = cli.main([str(bag_path), "--out", str(out), *options])
     assert code == 0
     return json.loads((Path(out) / "summary.json").read_text())
 
@@ -158,10 +158,10 @@ def test_three_wheeler_loads_are_the_normal_loads(report_3w, bag_3w):
 
 def test_three_wheeler_shading_marks_the_slope(bag_3w):
     from matplotlib.figure import Figure
-    log = report.open_log(bag_3w)
+    log = open_log(bag_3w)
     assert log.layout == "three_wheeler"
     ax = Figure().subplots()
-    report.PANELS_3W["tire_forces"][0](ax, log, None)
+    three_wheeler.PANELS_3W["tire_forces"][0](ax, log, None)
     spans = [p.get_x() for p in ax.patches], [p.get_width() for p in ax.patches]
     assert spans == ([2.5], [pytest.approx(1.5)])       # the slope segment only
     top = [c for c in ax.child_axes if c.get_xticks().size]
@@ -180,9 +180,9 @@ def test_three_wheeler_window_and_layout_override(bag_3w, report_3w, tmp_path):
     # forcing the half_ev layout gives the paper-1 summary and figure set, no per-wheel ones
     s = _report(bag_3w, tmp_path / "he", "--layout", "half_ev", "--no-figures")
     assert "layout" not in s and "wheels" not in s["segments"][0]
-    assert report.open_log(bag_3w, layout="half_ev").layout == "half_ev"
-    single, pages = report.figure_plan("half_ev")
-    assert [k for k, _ in single] == list(report.FIGURES) and [p[0] for p in pages] == ["overview"]
+    assert open_log(bag_3w, layout="half_ev").layout == "half_ev"
+    single, pages = figures.figure_plan("half_ev")
+    assert [k for k, _ in single] == list(common.FIGURES) and [p[0] for p in pages] == ["overview"]
 
 
 # ---------------------------------------------------------------- motor bench
@@ -240,33 +240,62 @@ def test_bench_summary_matches_own_scan(report_bench, bag_bench):
 
 
 def test_bench_load_torque_from_the_scenario(bag_bench):
-    log = report.open_log(bag_bench)
+    log = open_log(bag_bench)
     assert log.layout == "motor_bench" and log.viscous_friction == B_BENCH
     load = log.load_torque()
     np.testing.assert_array_equal(load, np.where(log.t < 1.5, 1.0, 3.0))
 
 
 def test_bench_table_and_json(capsys, bag_bench, tmp_path):
-    assert report.main([str(bag_bench), "--out", str(tmp_path), "--no-figures"]) == 0
+    assert cli.main([str(bag_bench), "--out", str(tmp_path), "--no-figures"]) == 0
     out = capsys.readouterr().out
     assert "layout motor_bench" in out and "speed step" in out and "settle" in out
-    assert report.main([str(bag_bench), "--out", str(tmp_path), "--no-figures", "--json"]) == 0
+    assert cli.main([str(bag_bench), "--out", str(tmp_path), "--no-figures", "--json"]) == 0
     assert json.loads(capsys.readouterr().out) == json.loads(
         (tmp_path / "summary.json").read_text())
 
 
 def test_wrong_layout_is_a_clear_error(capsys, bag_bench, tmp_path):
-    code = report.main([str(bag_bench), "--out", str(tmp_path), "--layout", "three_wheeler"])
+    code = cli.main([str(bag_bench), "--out", str(tmp_path), "--layout", "three_wheeler"])
     err = capsys.readouterr().err
     assert code == 2 and "normal_load_rear_left" in err and err.count("\n") == 1, err
 
 
 def test_settling_time_edges():
     t = np.arange(6) * 0.1
-    assert report.settling_time(t, [0, 0, 0, 0, 0, 0], 0.0, 0.1, 0.0) == 0.0
-    assert report.settling_time(t, [5, 3, 0.05, 2, 0, 0], 0.0, 0.1, 0.0) == pytest.approx(0.4)
-    assert report.settling_time(t, [0, 0, 0, 0, 0, 1], 0.0, 0.1, 0.0) is None
+    assert motor_bench.settling_time(t, [0, 0, 0, 0, 0, 0], 0.0, 0.1, 0.0) == 0.0
+    assert motor_bench.settling_time(t, [5, 3, 0.05, 2, 0, 0], 0.0, 0.1, 0.0) == pytest.approx(0.4)
+    assert motor_bench.settling_time(t, [0, 0, 0, 0, 0, 1], 0.0, 0.1, 0.0) is None
     for w in ([5, 3, 0.05, 2, 0, 0], [1, 0, 0, 0, 0, 0]):
-        assert report.settling_time(t, w, 0.0, 0.1, 0.0) == pytest.approx(
+        assert motor_bench.settling_time(t, w, 0.0, 0.1, 0.0) == pytest.approx(
             _settling_scan(t, w, 0.0, 0.1, 0.0))
-    assert math.isclose(report.running_mean(t, np.ones(6), 0.2)[3], 1.0)
+    assert math.isclose(motor_bench.running_mean(t, np.ones(6), 0.2)[3], 1.0)
+
+
+# half_ev: a hold, a rising and a falling ramp, each settled for 0.2 s at its end
+SCENARIO_HALF_EV = {"scenario": {
+    "name": "he_summary_test", "vehicle": "half_ev", "initial": {"speed_kmh": 60.0},
+    "segments": [
+        {"name": "hold", "duration": 1.2, "hold_kmh": 60.0},
+        {"name": "up", "duration": 1.5, "ramp_kmh": [60.0, 61.0], "ramp_time": 0.3},
+        {"name": "down", "duration": 1.5, "ramp_kmh": [61.0, 60.0], "ramp_time": 0.3}]}}
+TRACKING = ("mean_abs_speed_error_kmh", "max_abs_speed_error_kmh",
+            "settled_max_wheel_speed_error_kmh", "peak_slip")
+
+
+def test_report_and_offline_summary_agree_on_one_run(tmp_path):
+    """halfev-report on a run's bag gives the tracking figures halfev-sim prints for it."""
+    res = sim.run(load_config("half_ev"), Scenario(SCENARIO_HALF_EV, source="<he test>"),
+                  record_current=False)
+    offline_bag.write_bag(res, tmp_path / "bag")
+    offline = summary(res)["segments"]
+    reported = summarize(open_log(tmp_path / "bag"))["segments"]
+    assert [g["name"] for g in reported] == [g["name"] for g in offline] == ["hold", "up", "down"]
+    for a, b in zip(offline, reported):
+        assert a["start_s"] == b["start_s"] and a["road"] == b["road"]
+        for key in TRACKING:
+            assert math.isfinite(a[key]) and b[key] == pytest.approx(a[key], rel=1e-12, abs=1e-15)
+    # past the ramps' final speed: the same; a hold has no overshoot (0.0 offline, null reported)
+    assert offline[0]["overshoot_kmh"] == 0.0 and reported[0]["overshoot_kmh"] is None
+    for a, b in zip(offline[1:], reported[1:]):
+        assert b["overshoot_kmh"] == pytest.approx(a["overshoot_kmh"], rel=1e-12, abs=1e-15)

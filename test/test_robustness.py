@@ -18,6 +18,8 @@ import numpy as np
 import pytest
 
 from halfev_ros.io import bag
+from halfev_ros.graph.inprocess import InProcessGraph
+from halfev_ros.graph.params import node_parameters
 from halfev_ros.tools import bag as bag_cli, launch, report
 from halfev_ros.sim import runner as sim
 from halfev_ros.tools import sim as sim_tool
@@ -450,16 +452,18 @@ def test_divergence_stops_the_offline_run_with_a_diagnostic(capsys):
 
 
 def test_divergence_stops_the_graph_at_the_same_tick(rclpy_context):
-    """The plant checks the state before publishing a speed-loop tick: nothing diverged goes out."""
+    """The plant checks the state before publishing a speed-loop tick: nothing diverged goes
+    out."""
     sc = Scenario.load("short_test")
     cfg = load_config("half_ev", UNSTABLE)
-    params = launch.node_parameters(cfg, sc, duration=0.05)
-    graph = launch.InProcessGraph([("/rb_diverge", params)], [], context=rclpy_context)
+    params = node_parameters(cfg, sc, duration=0.05)
+    graph = InProcessGraph([("/rb_diverge", params)], [], context=rclpy_context)
     try:
         failed = graph.spin(wall_limit=60)
         plant = graph.plants[0]
         assert failed == [plant]
-        assert "numerical divergence at tick 10" in plant.failure and "phase current" in plant.failure
+        assert "numerical divergence at tick 10" in plant.failure
+        assert "phase current" in plant.failure
         assert plant.tick == 10
     finally:
         graph.shutdown()
@@ -489,8 +493,9 @@ def _environ(pid):
 def test_killed_controller_is_named_and_the_bag_stays_readable(tmp_path, ros_env):
     import threading
     out = tmp_path / "bag"
-    proc = subprocess.Popen([sys.executable, "-m", "halfev_ros.tools.launch", "--scenario", "short_test", "--duration",
-                             "3.0", "--processes", "--record", str(out), "--wall-limit", "200"],
+    proc = subprocess.Popen([sys.executable, "-m", "halfev_ros.tools.launch", "--scenario",
+                             "short_test", "--duration", "3.0", "--processes", "--record",
+                             str(out), "--wall-limit", "200"],
                             env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     lines = []
     reader = threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True)

@@ -372,8 +372,8 @@ def test_cli_process_exit_code_and_no_traceback(tmp_path):
     env = dict(os.environ, PYTHONPATH=str(REPO), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                ROS_HOME=str(tmp_path / "ros_home"))
     bad = _write(tmp_path / "bad.yaml", "plant: {ros__parameters: {mass: 1}}\n")
-    proc = subprocess.run([sys.executable, "-m", "halfev_ros.tools.statics", "--vehicle", str(bad)],
-                          capture_output=True, text=True, env=env, timeout=60)
+    proc = subprocess.run([sys.executable, "-m", "halfev_ros.tools.statics", "--vehicle",
+                           str(bad)], capture_output=True, text=True, env=env, timeout=60)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert "plant.ros__parameters.cog_to_front" in proc.stderr

@@ -14,6 +14,7 @@ from scipy.optimize import brentq
 
 from halfev_ros.contract import PLANT_STATE_LABELS
 from halfev_ros.model.plant import kernel as K
+from halfev_ros.model.plant import layout as L
 from halfev_ros.model.control.pi import current_controller, speed_controller
 from halfev_ros.model.offline import run_current_ticks
 from halfev_ros.model.statics import normal_reactions
@@ -62,7 +63,7 @@ def closed_loop(config, scenario, duration=None, y0=None):
         road, slope, wind, load = scenario.environment(t[j])
         plant.set_environment(road, slope, wind, load)
         rows[j] = plant.state_values()
-        i_ref = spi.update(scenario.speed_ref(t[j]) / r - plant.y[K.Y_W])
+        i_ref = spi.update(scenario.speed_ref(t[j]) / r - plant.y[L.Y_W])
         run_current_ticks(plant.y, plant.p, plant.env, cpi.state, cpi.p, i_ref, k0, n_ratio,
                           plant.period_ns, dummy_i, dummy_c, dummy_d, dummy_g, 0, False)
         plant.tick_index = k0 + n_ratio
@@ -76,7 +77,8 @@ def col(rows, labels, name):
 
 def test_config_holds_paper_2_vehicle(vals):
     assert vals["vehicle_layout"] == "three_wheeler"
-    assert (vals["mass"], vals["drag_coefficient"], vals["frontal_area"], vals["air_density"]) == (300.0, 0.3, 2.43, 1.225)
+    assert ((vals["mass"], vals["drag_coefficient"], vals["frontal_area"], vals["air_density"])
+            == (300.0, 0.3, 2.43, 1.225))
     assert vals["cog_to_front"] + vals["cog_to_rear"] == pytest.approx(2.6)
     assert (vals["cog_to_front"], vals["cog_height"], vals["wheel_inertia"]) == (1.6, 0.8, 0.3)
     assert (vals["wheel_radius"], vals["rolling_resistance"]) == (0.25, 0.02)
@@ -92,13 +94,13 @@ def test_plant_api_labels_values_and_joints(vals):
             assert f"{q}_{wheel}" in labels
     assert "normal_load_rear_left" in labels and "normal_load_rear_right" in labels
     assert plant.wheel_names == ("front_wheel", "rear_left_wheel", "rear_right_wheel")
-    plant.y[K.Y_V] = 10.0
-    plant.y[K.Y_W] = 41.0
-    plant.y[K.Y_WD] = 1.0
-    plant.y[K.Y_WF] = 39.0
-    plant.y[K.Y_IA] = 20.0
-    plant.y[K.Y_IB] = -20.0
-    plant.y[K.Y_THETA] = 0.1 / vals["gear_ratio"]   # sector 1: A high, B low
+    plant.y[L.Y_V] = 10.0
+    plant.y[L.Y_W] = 41.0
+    plant.y[L.Y_WD] = 1.0
+    plant.y[L.Y_WF] = 39.0
+    plant.y[L.Y_IA] = 20.0
+    plant.y[L.Y_IB] = -20.0
+    plant.y[L.Y_THETA] = 0.1 / vals["gear_ratio"]   # sector 1: A high, B low
     values = plant.state_values()
     assert len(values) == len(labels)
     get = dict(zip(labels, values))
@@ -110,8 +112,10 @@ def test_plant_api_labels_values_and_joints(vals):
     # pair torque of the flat tops: Kb*I = 2*Ke*I at the motor shaft, G times that at the carrier
     assert get["motor_shaft_torque"] == pytest.approx(2.0 * vals["emf_constant"] * 20.0)
     assert get["motor_torque"] == pytest.approx(vals["gear_ratio"] * get["motor_shaft_torque"])
-    assert get["tire_force"] == pytest.approx(get["tire_force_rear_left"] + get["tire_force_rear_right"])
-    assert get["normal_load_rear"] == pytest.approx(get["normal_load_rear_left"] + get["normal_load_rear_right"])
+    assert get["tire_force"] == pytest.approx(get["tire_force_rear_left"]
+                                              + get["tire_force_rear_right"])
+    assert get["normal_load_rear"] == pytest.approx(get["normal_load_rear_left"]
+                                                    + get["normal_load_rear_right"])
     pos, vel, eff = plant.wheel_joint_state()
     assert vel == pytest.approx([39.0, 40.0, 42.0])
     assert eff == pytest.approx([0.0, 0.5 * get["motor_torque"], 0.5 * get["motor_torque"]])
@@ -134,7 +138,7 @@ def test_loads_held_at_rest_on_a_slope_match_statics(vals, slope_deg):
     labels = plant.state_labels
 
     def accel(w_carrier):
-        plant.y[K.Y_W] = w_carrier
+        plant.y[L.Y_W] = w_carrier
         return plant.state_values()[labels.index("acceleration")]
 
     # the rear-wheel creep speed at which the tire forces hold the vehicle (V = 0, dV/dt = 0)
@@ -145,12 +149,13 @@ def test_loads_held_at_rest_on_a_slope_match_statics(vals, slope_deg):
     accel(w_hold)
     get = dict(zip(labels, plant.state_values()))
     assert abs(get["acceleration"]) < 1e-9
-    expect = normal_reactions(vals["mass"], vals["cog_to_front"] + vals["cog_to_rear"], vals["cog_to_front"],
-                              vals["cog_height"], slope, vals["gravity"])
+    expect = normal_reactions(vals["mass"], vals["cog_to_front"] + vals["cog_to_rear"],
+                              vals["cog_to_front"], vals["cog_height"], slope, vals["gravity"])
     assert get["normal_load_front"] == pytest.approx(expect.front, rel=1e-9)
     assert get["normal_load_rear_left"] == pytest.approx(expect.rear, rel=1e-9)
     assert get["normal_load_rear_right"] == pytest.approx(expect.rear, rel=1e-9)
-    assert get["tire_force"] == pytest.approx(vals["mass"] * vals["gravity"] * math.sin(slope), abs=1e-6)
+    assert get["tire_force"] == pytest.approx(vals["mass"] * vals["gravity"] * math.sin(slope),
+                                              abs=1e-6)
     assert get["tire_force_front"] == 0.0
 
 
@@ -159,16 +164,18 @@ def test_zero_speed_hold_on_a_slope_settles_to_static_loads(config):
     holds the vehicle and the per-wheel loads settle to the static reactions."""
     vals = config["plant"]
     slope = math.radians(6.0)
-    sc = Scenario({"scenario": {"name": "hold", "segments": [{"duration": 1.5, "hold": 0.0, "slope": slope}]}})
+    sc = Scenario({"scenario": {"name": "hold", "segments": [
+        {"duration": 1.5, "hold": 0.0, "slope": slope}]}})
     t, rows, labels, _ = closed_loop(config, sc)
-    expect = normal_reactions(vals["mass"], vals["cog_to_front"] + vals["cog_to_rear"], vals["cog_to_front"],
-                              vals["cog_height"], slope, vals["gravity"])
+    expect = normal_reactions(vals["mass"], vals["cog_to_front"] + vals["cog_to_rear"],
+                              vals["cog_to_front"], vals["cog_height"], slope, vals["gravity"])
     end = t >= 1.2
     assert np.max(np.abs(col(rows, labels, "vehicle_speed")[end])) < 0.01          # m/s: held
     assert np.max(np.abs(col(rows, labels, "acceleration")[end])) < 0.02          # m/s^2
-    np.testing.assert_allclose(col(rows, labels, "normal_load_front")[end], expect.front, rtol=2e-3)
-    np.testing.assert_allclose(col(rows, labels, "normal_load_rear_left")[end], expect.rear, rtol=2e-3)
-    np.testing.assert_allclose(col(rows, labels, "normal_load_rear_right")[end], expect.rear, rtol=2e-3)
+    for name, value in (("normal_load_front", expect.front),
+                        ("normal_load_rear_left", expect.rear),
+                        ("normal_load_rear_right", expect.rear)):
+        np.testing.assert_allclose(col(rows, labels, name)[end], value, rtol=2e-3)
 
 
 def test_straight_run_rear_wheels_equal_and_differential_recentres(config):
@@ -177,10 +184,12 @@ def test_straight_run_rear_wheels_equal_and_differential_recentres(config):
     sc = Scenario({"scenario": {"name": "run", "segments": [
         {"duration": 1.5, "ramp_kmh": [0.0, 10.0], "ramp_time": 1.5}]}})
     t, rows, labels, plant = closed_loop(config, sc)
-    left, right = col(rows, labels, "wheel_speed_rear_left"), col(rows, labels, "wheel_speed_rear_right")
+    left = col(rows, labels, "wheel_speed_rear_left")
+    right = col(rows, labels, "wheel_speed_rear_right")
     assert np.max(left) > 5.0                                             # rad/s: it did drive
     np.testing.assert_array_equal(left, right)
-    np.testing.assert_array_equal(col(rows, labels, "tire_force_rear_left"), col(rows, labels, "tire_force_rear_right"))
+    np.testing.assert_array_equal(col(rows, labels, "tire_force_rear_left"),
+                                  col(rows, labels, "tire_force_rear_right"))
     np.testing.assert_allclose(col(rows, labels, "wheel_speed"), 0.5 * (left + right), rtol=1e-12)
     # the free front wheel rolls with the vehicle: tiny braking slip from its rolling resistance
     v = col(rows, labels, "vehicle_speed")
@@ -189,7 +198,7 @@ def test_straight_run_rear_wheels_equal_and_differential_recentres(config):
     np.testing.assert_allclose(wf[late] * config["plant"]["wheel_radius"], v[late], rtol=5e-3)
 
     y0 = steady_state(config["plant"], 5.0)[0]
-    y0[K.Y_WD] = 2.0                                                      # right wheel 4 rad/s faster
+    y0[L.Y_WD] = 2.0                                  # right wheel 4 rad/s faster
     sc = Scenario({"scenario": {"name": "cruise", "initial": {"speed": 5.0},
                                 "segments": [{"duration": 0.3, "hold": 5.0}]}})
     t, rows, labels, plant = closed_loop(config, sc, y0=y0)
@@ -206,19 +215,21 @@ def test_coast_down_matches_drag_and_rolling(vals):
     (M + J/r^2) dV/dt = -0.5 rho Cd A V^2 - f_r (m g - lift) - B_carrier V / r^2."""
     v0 = 40.0 * KMH
     plant = Plant(vals, steady_state(vals, v0)[0])
-    plant.y[K.Y_IA:K.Y_IC + 1] = 0.0                    # currents off: the motor floats
+    plant.y[L.Y_IA:L.Y_IC + 1] = 0.0                    # currents off: the motor floats
     plant.set_environment("dry", 0.0, 0.0)
     gates = np.zeros(6)
     times = np.arange(0.0, 10.01, 0.5)
-    speeds = [plant.y[K.Y_V]]
+    speeds = [plant.y[L.Y_V]]
     for a, b in zip(times[:-1], times[1:]):
         K.advance(plant.y, plant.p, plant.env, gates, a, b - a)
-        speeds.append(plant.y[K.Y_V])
-    assert np.all(plant.y[K.Y_IA:K.Y_IC + 1] == 0.0)     # the back-EMF stays below the bus: no current
+        speeds.append(plant.y[L.Y_V])
+    # the back-EMF stays below the bus: no current
+    assert np.all(plant.y[L.Y_IA:L.Y_IC + 1] == 0.0)
 
     g_r = vals["gear_ratio"]
     r = vals["wheel_radius"]
-    inertia = g_r ** 2 * vals["motor_inertia"] + vals["driveshaft_inertia"] + 3.0 * vals["wheel_inertia"]
+    inertia = (g_r ** 2 * vals["motor_inertia"] + vals["driveshaft_inertia"]
+               + 3.0 * vals["wheel_inertia"])
     m_eff = vals["mass"] + inertia / r ** 2
     friction = g_r ** 2 * vals["viscous_friction"] / r ** 2
     q = 0.5 * vals["air_density"] * vals["frontal_area"]
@@ -255,7 +266,8 @@ def test_drive_scenario_tracks_from_rest(config):
     # climbing moves load to the rear and needs more rear force
     assert np.mean(col(rows, labels, "normal_load_rear_left")[on_slope]) > np.mean(
         col(rows, labels, "normal_load_rear_left")[level])
-    assert np.mean(col(rows, labels, "tire_force")[on_slope]) > 2.0 * np.mean(col(rows, labels, "tire_force")[level])
+    force = col(rows, labels, "tire_force")
+    assert np.mean(force[on_slope]) > 2.0 * np.mean(force[level])
     assert np.max(np.abs(col(rows, labels, "slip"))) < 0.05
-    assert plant.y[K.E_REGEN] > 0.0                     # the deceleration regenerates
+    assert plant.y[L.E_REGEN] > 0.0                     # the deceleration regenerates
     assert abs(v[-1]) < 0.05

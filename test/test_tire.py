@@ -1,4 +1,4 @@
-"""Slip ratio and Magic Formula tire force (MODEL.md sec. 3).
+"""Slip ratio and Magic Formula tire force (docs/model.md sec. 3).
 
 Force values are worked out by hand below (intermediate coefficients in the
 comments); the peak of every road preset is found by a golden-section search
@@ -15,11 +15,11 @@ from scipy.optimize import brentq
 
 from halfev_ros.model.plant import tire as T
 
-# MODEL.md sec. 3, published '89 dry set and the road presets, written out again.
+# docs/model.md sec. 3, published '89 dry set and the road presets, written out again.
 B89 = (1.65, -21.3, 1144.0, 49.6, 226.0, 0.069, -0.006, 0.056, 0.486)
 PRESETS = {"dry": (10.0, 1.9, 1.0, 0.97), "wet": (12.0, 2.3, 0.82, 1.0),
            "snow": (5.0, 2.0, 0.3, 1.0), "ice": (4.0, 2.0, 0.1, 1.0)}
-WET_RATIO = 0.82  # MODEL.md: the wet '89 set scales b1, b2 by the wet/dry peak ratio
+WET_RATIO = 0.82  # docs/model.md: the wet '89 set scales b1, b2 by the wet/dry peak ratio
 ROAD_RATIO = {road: c[2] / 1.0 for road, c in PRESETS.items()}
 FZ_FRONT = 600.0 * 9.81 * 1.2 / 2.2   # static front load of the reference car, 3210.5 N
 
@@ -163,7 +163,7 @@ def test_peak_of_pacejka89_presets(road, fz):
     assert mu == pytest.approx(mu_closed, rel=1e-10)
     assert s == pytest.approx(s_closed, abs=1e-6)
     if road == "dry" and fz == 2000.0:
-        # MODEL.md: peak mu about 1.1 at 2 kN, near 10-12 % slip
+        # docs/model.md: peak mu about 1.1 at 2 kN, near 10-12 % slip
         assert 1.05 < mu < 1.15 and 0.09 < s < 0.13
 
 
@@ -177,12 +177,14 @@ def test_pacejka89_peak_slip_scales_with_the_road_ratio():
 @pytest.mark.parametrize("road", ["dry", "wet", "snow", "ice"])
 def test_peak_of_bcde_presets(road):
     b, c, d, e = PRESETS[road]
-    # peak where x - E*(x - atan x) = tan(pi/(2C)) with x = B*slip; E = 1 gives x = tan(tan(pi/(2C)))
+    # peak where x - E*(x - atan x) = tan(pi/(2C)) with x = B*slip;
+    # E = 1 gives x = tan(tan(pi/(2C)))
     target = math.tan(math.pi / (2 * c))
     if e == 1.0:
         s_closed = math.tan(target) / b
     else:
-        s_closed = brentq(lambda x: x - e * (x - math.atan(x)) - target, 0.0, 100.0, xtol=1e-14) / b
+        s_closed = brentq(lambda x: x - e * (x - math.atan(x)) - target, 0.0, 100.0,
+                          xtol=1e-14) / b
     fz = 3000.0
     s_num, f_num = coarse_then_golden(lambda s: mf_bcde(s, fz, road))
     assert f_num / fz == pytest.approx(d, rel=1e-12)

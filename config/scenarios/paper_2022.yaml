@@ -1,7 +1,7 @@
 # The driving conditions of Ammari, El Majdoub, Giri (IFAC PapersOnLine 55-12,
 # 2022, sec. 3): head wind 10 km/h throughout, starting in steady motion at
 # 60 km/h. The paper gives no times; 12 s segments with an 8 s ramp and a
-# 3 degree slope in the last segment (MODEL.md sec. 4).
+# 3 degree slope in the last segment (docs/model.md sec. 4).
 scenario:
   name: paper_2022
   description: Paper-1 scenario, six driving conditions on dry and wet roads

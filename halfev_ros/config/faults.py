@@ -9,7 +9,7 @@ offline runner bit for bit. No ROS imports here.
 Event shape (one mapping per fault)::
 
     events:
-      - {fault: hall_stuck, at: 0.30, duration: 0.05}           # code frozen at its value at 0.30 s
+      - {fault: hall_stuck, at: 0.30, duration: 0.05}   # code frozen at its value at 0.30 s
       - {fault: hall_invalid, at: 0.50, duration: 0.02, code: 7}
       - {fault: current_sensor, at: 0.70, duration: 0.2, phase: a, offset: 10.0, gain: 1.0}
       - {fault: dc_sag, at: 1.00, duration: 0.3, voltage: 150.0}
@@ -51,6 +51,7 @@ from dataclasses import dataclass, field
 import math
 
 from halfev_ros.model.offline import state_in_bounds
+from halfev_ros.model.plant.layout import N_PHASES, N_PHYSICAL, Y_IA, Y_V, Y_W
 from halfev_ros.config.params import ConfigError
 
 _T_EPS = 1e-9   # s, tolerance of the time windows (tick times are whole nanoseconds)
@@ -100,8 +101,10 @@ class Event:
 
     def describe(self):
         """JSON-ready description (the ``faults`` topic payload)."""
-        when = {k: getattr(self, k) for k in ("at", "at_x", "duration", "length") if getattr(self, k) is not None}
-        return {"name": self.name, "kind": self.kind, "source": self.source, **when, **self.settings}
+        when = {k: getattr(self, k) for k in ("at", "at_x", "duration", "length")
+                if getattr(self, k) is not None}
+        return {"name": self.name, "kind": self.kind, "source": self.source, **when,
+                **self.settings}
 
 
 def parse_event(ev, where, roads):
@@ -110,14 +113,15 @@ def parse_event(ev, where, roads):
     :param roads: the road surface names accepted by the ``road`` kind
     """
     if not isinstance(ev, dict):
-        raise FaultError(f"{where}: must be a mapping like {{fault: dc_sag, at: 1.0, voltage: 150}}, got {ev!r}")
+        raise FaultError(f"{where}: must be a mapping like "
+                         f"{{fault: dc_sag, at: 1.0, voltage: 150}}, got {ev!r}")
     kind = ev.get("fault")
     if kind not in KINDS:
         raise FaultError(f"{where}: fault must be one of {list(KINDS)}, got {kind!r}")
     unknown = set(ev) - _TIMING_KEYS - _KIND_KEYS[kind]
     if unknown:
-        raise FaultError(f"{where}: unknown key(s) {sorted(unknown)} for fault {kind}, expected some of "
-                         f"{sorted(_TIMING_KEYS | _KIND_KEYS[kind])}")
+        raise FaultError(f"{where}: unknown key(s) {sorted(unknown)} for fault {kind}, "
+                         f"expected some of {sorted(_TIMING_KEYS | _KIND_KEYS[kind])}")
     e = Event(kind, str(ev.get("name", kind)))
     e.at = _num(ev, "at", where, lo=0.0)
     e.at_x = _num(ev, "at_x", where)
@@ -144,7 +148,8 @@ def parse_event(ev, where, roads):
         s["gain"] = _num(ev, "gain", where, default=1.0, lo=0.0, hi=10.0)
     elif kind == "dc_sag":
         if ("voltage" in ev) == ("fraction" in ev):
-            raise FaultError(f"{where}: dc_sag needs exactly one of voltage [V] or fraction (of the nominal bus)")
+            raise FaultError(f"{where}: dc_sag needs exactly one of voltage [V] or fraction "
+                             "(of the nominal bus)")
         if "voltage" in ev:
             s["voltage"] = _num(ev, "voltage", where, positive=True, hi=2000.0)
         else:
@@ -255,7 +260,8 @@ class FaultSchedule:
             if old is not None:
                 changes.append(self._transition(old, "end", t, x))
             if settings is not None:
-                ev = Event(kind, f"{kind} (parameter)", at=t, settings=dict(settings), source="parameter")
+                ev = Event(kind, f"{kind} (parameter)", at=t, settings=dict(settings),
+                           source="parameter")
                 lv = _Live(ev)
                 self.manual[kind] = lv
                 self._start(lv, t, hall_now)
@@ -338,24 +344,27 @@ class FaultSchedule:
 def check_state(y, radius, max_current, max_speed):
     """None if the physical state is sane, else a description of what diverged.
 
-    ``y`` is the kernel state (currents [A] at 0..2, wheel speed [rad/s] at 4,
-    vehicle speed [m/s] at 5); ``radius`` [m] turns the wheel speed into a
-    circumferential speed. The decision is the compiled one the offline
+    ``y`` is the kernel state (phase currents [A] from ``Y_IA``, wheel speed
+    [rad/s] at ``Y_W``, vehicle speed [m/s] at ``Y_V``); ``radius`` [m] turns the
+    wheel speed into a circumferential speed. The decision is the compiled one the offline
     runner makes (:func:`.model.offline.state_in_bounds`); this adds the words.
     """
     if state_in_bounds(y, radius, max_current, max_speed):
         return None
-    for k in range(7):
+    for k in range(N_PHYSICAL):
         v = y[k]
         if not -math.inf < v < math.inf:
             return f"non-finite state value y[{k}] = {v}"
-    for k in range(3):
-        if abs(y[k]) > max_current:
-            return (f"phase current {'abc'[k]} = {y[k]:.6g} A beyond divergence_current "
+    for k in range(N_PHASES):
+        i = y[Y_IA + k]
+        if abs(i) > max_current:
+            return (f"phase current {'abc'[k]} = {i:.6g} A beyond divergence_current "
                     f"({max_current:g} A)")
-    if abs(y[4]) * radius > max_speed:
-        return f"wheel speed {y[4]:.6g} rad/s ({y[4] * radius:.6g} m/s) beyond divergence_speed ({max_speed:g} m/s)"
-    return f"vehicle speed {y[5]:.6g} m/s beyond divergence_speed ({max_speed:g} m/s)"
+    w = y[Y_W]
+    if abs(w) * radius > max_speed:
+        return (f"wheel speed {w:.6g} rad/s ({w * radius:.6g} m/s) beyond divergence_speed "
+                f"({max_speed:g} m/s)")
+    return f"vehicle speed {y[Y_V]:.6g} m/s beyond divergence_speed ({max_speed:g} m/s)"
 
 
 class DivergenceError(FloatingPointError):

@@ -24,7 +24,8 @@ from halfev_ros.resources import config_dir, known_names
 
 
 class ConfigError(UserError, ValueError):
-    """A user error in a parameter or scenario file: the message names file, key and expectation."""
+    """A user error in a parameter or scenario file: the message names file, key and
+    expectation."""
 
 
 @dataclass(frozen=True)
@@ -50,8 +51,8 @@ SHARED = {
                             max=1e6, read_only=True),
     "speed_loop_rate": _f(1000.0, "Hz", "Speed loop rate; must divide the current loop rate",
                           positive=True, max=1e5, read_only=True),
-    "wheel_radius": _f(0.28, "m", "Effective rolling radius r_eff of the driven wheel", positive=True,
-                       max=5.0, read_only=True),
+    "wheel_radius": _f(0.28, "m", "Effective rolling radius r_eff of the driven wheel",
+                       positive=True, max=5.0, read_only=True),
 }
 
 PLANT = {
@@ -70,42 +71,48 @@ PLANT = {
     "gravity": _f(9.81, "m/s^2", "Gravitational acceleration g", positive=True, read_only=True),
     "wheel_inertia": _f(1.5, "kg m^2", "Wheel + rotor inertia J", positive=True, read_only=True),
     "phase_resistance": _f(0.1, "ohm", "Phase resistance Rs", positive=True, read_only=True),
-    "phase_inductance": _f(0.3e-3, "H", "Phase inductance Lc = L - M", positive=True, read_only=True),
-    "emf_constant": _f(1.3, "V s/rad", "Back-EMF constant Ke per phase", positive=True, read_only=True),
+    "phase_inductance": _f(0.3e-3, "H", "Phase inductance Lc = L - M", positive=True,
+                           read_only=True),
+    "emf_constant": _f(1.3, "V s/rad", "Back-EMF constant Ke per phase", positive=True,
+                       read_only=True),
     "torque_constant": _f(0.0, "N m/A", "Torque constant Kt per phase; 0 means Kt = Ke", min=0.0,
                           read_only=True),
     "pole_pairs": Spec(int, 12, "", "Pole pairs p", min=1, max=200, read_only=True),
     "viscous_friction": _f(0.01, "N m s/rad", "Viscous friction B", min=0.0, read_only=True),
-    "dc_voltage": _f(300.0, "V", "DC bus voltage Vdc", positive=True, max=2000.0, read_only=True),
+    "dc_voltage": _f(300.0, "V", "DC bus voltage Vdc", positive=True, max=2000.0,
+                     read_only=True),
     "hall_offset": _f(0.0, "rad", "Hall sensor offset, electrical", min=-math.pi, max=math.pi,
                       read_only=True),
-    "inverter_mode": Spec(str, "averaged", "", "Inverter fidelity: averaged leg voltages or switching PWM",
+    "inverter_mode": Spec(str, "averaged", "",
+                          "Inverter fidelity: averaged leg voltages or switching PWM",
                           choices=("averaged", "switching"), read_only=True),
     "pwm_frequency": _f(10000.0, "Hz", "PWM carrier frequency (switching inverter)", positive=True,
                         max=1e6, read_only=True),
     "tire_model": Spec(str, "pacejka89", "", "Magic Formula form", choices=("pacejka89", "bcde"),
                        read_only=True),
-    "slip_velocity_eps": _f(0.5, "m/s", "Slip-ratio denominator floor near standstill", positive=True,
-                            read_only=True),
-    "rolling_velocity_eps": _f(0.05, "m/s", "Speed over which rolling resistance builds up from rest",
+    "slip_velocity_eps": _f(0.5, "m/s", "Slip-ratio denominator floor near standstill",
+                            positive=True, read_only=True),
+    "rolling_velocity_eps": _f(0.05, "m/s",
+                               "Speed over which rolling resistance builds up from rest",
                                positive=True, read_only=True),
     "integration_step": _f(25e-6, "s", "Largest plant integration step (RK4)", positive=True,
                            max=1e-3, read_only=True),
     "integration_scheme": Spec(str, "rk4_step_forces", "",
                                "rk4: every RK4 stage evaluates all forces; rk4_step_forces: tire, "
-                               "load-transfer, aero and rolling forces once per step, held over its stages",
+                               "load-transfer, aero and rolling forces once per step, held over "
+                               "its stages",
                                choices=("rk4", "rk4_step_forces"), read_only=True),
     "load_torque": _f(0.0, "N m", "Load torque of the motor_bench layout (scenario may override)",
                       read_only=True),
     # ---- three_wheeler drivetrain: motor -> reduction gear -> open differential -> rear wheels.
     # Unused by the other layouts; there wheel_inertia is the wheel + rotor inertia, in
     # three_wheeler it is the inertia of EACH wheel and the motor's own inertia is separate.
-    "gear_ratio": _f(1.0, "", "Motor speed / differential-carrier speed (three_wheeler)", positive=True,
-                     max=100.0, read_only=True),
-    "motor_inertia": _f(0.0, "kg m^2", "Rotor inertia on the motor shaft (three_wheeler)", min=0.0,
-                        read_only=True),
-    "driveshaft_inertia": _f(0.0, "kg m^2", "Drive shaft + differential carrier inertia, at carrier "
-                             "speed (three_wheeler)", min=0.0, read_only=True),
+    "gear_ratio": _f(1.0, "", "Motor speed / differential-carrier speed (three_wheeler)",
+                     positive=True, max=100.0, read_only=True),
+    "motor_inertia": _f(0.0, "kg m^2", "Rotor inertia on the motor shaft (three_wheeler)",
+                        min=0.0, read_only=True),
+    "driveshaft_inertia": _f(0.0, "kg m^2", "Drive shaft + differential carrier inertia, at "
+                             "carrier speed (three_wheeler)", min=0.0, read_only=True),
     # ---- end of three_wheeler block
 }
 
@@ -114,10 +121,11 @@ PLANT = {
 # publishing a diverged state). Defaults: 50x the default 120 A current limit, and a speed no
 # road vehicle reaches.
 PLANT.update({
-    "divergence_current": _f(6000.0, "A", "Phase current beyond which the plant state counts as diverged",
+    "divergence_current": _f(6000.0, "A",
+                             "Phase current beyond which the plant state counts as diverged",
                              positive=True, read_only=True),
-    "divergence_speed": _f(150.0, "m/s", "Vehicle or wheel circumferential speed beyond which the plant "
-                           "state counts as diverged", positive=True, read_only=True),
+    "divergence_speed": _f(150.0, "m/s", "Vehicle or wheel circumferential speed beyond which "
+                           "the plant state counts as diverged", positive=True, read_only=True),
 })
 # ---- end of robustness block
 
@@ -167,7 +175,8 @@ def resolve_config_file(name_or_path, kind="vehicle"):
     path = os.path.join(folder, name_or_path + ".yaml")
     if not os.path.isfile(path):
         known = known_names(folder, ".yaml")
-        raise ConfigError(f"{kind} {name_or_path!r}: unknown, expected one of {known} or a path to a YAML file")
+        raise ConfigError(f"{kind} {name_or_path!r}: unknown, expected one of {known} or a path "
+                          "to a YAML file")
     return path
 
 
@@ -291,13 +300,15 @@ def validate_nodes(raw, path):
             if key not in schema:
                 if key in wildcard and any(key in NODE_SPECS[n] for n in NODE_SPECS):
                     continue  # a wildcard key meant for another node
-                raise ConfigError(f"{path}: {node}.{key}: unknown parameter, expected one of {sorted(schema)}")
+                raise ConfigError(f"{path}: {node}.{key}: unknown parameter, expected one of "
+                                  f"{sorted(schema)}")
             out[key] = check_value(key, schema[key], value, f"{path}: {node}")
         nodes[node] = out
     check_rates(nodes["plant"], path)
     plant = nodes["plant"]
     if plant["slip_velocity_eps"] > 5.0:
-        raise ConfigError(f"{path}: plant.slip_velocity_eps must be <= 5 m/s, got {plant['slip_velocity_eps']}")
+        raise ConfigError(f"{path}: plant.slip_velocity_eps must be <= 5 m/s, "
+                          f"got {plant['slip_velocity_eps']}")
     return nodes
 
 
@@ -338,7 +349,8 @@ def load_config(vehicle="half_ev", overrides=None, extra_files=()):
         sources.append(extra)
     for node, vals in (overrides or {}).items():
         if node not in NODE_SPECS:
-            raise ConfigError(f"override: unknown node {node!r}, expected one of {sorted(NODE_SPECS)}")
+            raise ConfigError(f"override: unknown node {node!r}, expected one of "
+                              f"{sorted(NODE_SPECS)}")
         raw[node].update(vals)
     where = " + ".join(sources)
     return Config(where, validate_nodes(raw, where))

@@ -35,8 +35,9 @@ import yaml
 from halfev_ros.config.faults import parse_events
 from halfev_ros.config.params import ConfigError, read_yaml, resolve_config_file
 from halfev_ros.model.plant.tire import ROADS
+from halfev_ros.units import MPS_PER_KMH
 
-KMH = 1.0 / 3.6
+DEG = math.pi / 180.0     # rad per degree
 
 _SEGMENT_KEYS = {"name", "duration", "hold", "hold_kmh", "ramp", "ramp_kmh", "ramp_time", "cycle",
                  "road", "slope", "slope_deg", "wind", "wind_kmh", "load_torque"}
@@ -73,7 +74,7 @@ class Segment:
 
 
 def _number(seg, key, where, unit_scale=1.0, default=None, positive=False, nonneg=False):
-    for k, scale in ((key, 1.0), (key + "_kmh", KMH), (key + "_deg", math.pi / 180.0)):
+    for k, scale in ((key, 1.0), (key + "_kmh", MPS_PER_KMH), (key + "_deg", DEG)):
         if k in seg:
             v = seg[k]
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
@@ -88,16 +89,78 @@ def _number(seg, key, where, unit_scale=1.0, default=None, positive=False, nonne
 
 
 def _pair(seg, key, where):
-    for k, scale in ((key, 1.0), (key + "_kmh", KMH)):
+    for k, scale in ((key, 1.0), (key + "_kmh", MPS_PER_KMH)):
         if k in seg:
             v = seg[k]
             if (not isinstance(v, (list, tuple)) or len(v) != 2
-                    or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)):
-                raise ConfigError(f"{where}: {k} must be a list [from, to] of two numbers, got {v!r}")
+                    or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                               and math.isfinite(x) for x in v)):
+                raise ConfigError(f"{where}: {k} must be a list [from, to] of two numbers, "
+                                  f"got {v!r}")
             if min(v) < 0:
                 raise ConfigError(f"{where}: {k} speeds must be >= 0, got {v!r}")
             return float(v[0]) * scale, float(v[1]) * scale
     return None
+
+
+def _speed_form(s, seg, sw, duration):
+    """Fill the speed reference of segment ``s`` from its mapping ``seg``; returns the
+    duration [s] (a cycle's own when ``duration`` is None)."""
+    if s.kind == "hold":
+        s.v0 = s.v1 = _number(seg, "hold", sw, nonneg=True)
+    elif s.kind == "ramp":
+        s.v0, s.v1 = _pair(seg, "ramp", sw)
+        s.ramp_time = _number(seg, "ramp_time", sw, default=duration, positive=True)
+        if s.ramp_time is None:
+            raise ConfigError(f"{sw}: ramp needs ramp_time or duration [s]")
+    else:
+        from halfev_ros.config.cycles import load_cycle
+        try:
+            s.cycle_t, s.cycle_v = load_cycle(str(seg["cycle"]))
+        except (ValueError, OSError) as exc:
+            raise ConfigError(f"{sw}: cycle {seg['cycle']!r}: {exc}") from None
+        s.cycle_t = s.cycle_t - s.cycle_t[0]
+        s.v0, s.v1 = float(s.cycle_v[0]), float(s.cycle_v[-1])
+        if duration is None:
+            duration = float(s.cycle_t[-1])
+    return duration
+
+
+def _segment(seg, where, i, start, defaults):
+    """The :class:`Segment` of mapping ``seg``, number ``i`` (from 0), starting at ``start`` [s].
+
+    :param defaults: the scenario's ``(road, slope, wind, load_torque)``
+    """
+    sw = f"{where}: segment {i + 1}"
+    if not isinstance(seg, dict):
+        raise ConfigError(f"{sw}: must be a mapping, got {seg!r}")
+    unknown = set(seg) - _SEGMENT_KEYS
+    if unknown:
+        raise ConfigError(f"{sw}: unknown key(s) {sorted(unknown)}, expected some of "
+                          f"{sorted(_SEGMENT_KEYS)}")
+    d_road, d_slope, d_wind, d_load = defaults
+    road = seg.get("road", d_road)
+    if road not in ROADS:
+        raise ConfigError(f"{sw}: road must be one of {list(ROADS)}, got {road!r}")
+    slope = _number(seg, "slope", sw, default=d_slope)
+    if abs(slope) >= math.pi / 4:
+        raise ConfigError(f"{sw}: slope must be within +-45 degrees, "
+                          f"got {math.degrees(slope):.1f}")
+    wind = _number(seg, "wind", sw, default=d_wind)
+    load = _number(seg, "load_torque", sw, default=d_load)
+    duration = _number(seg, "duration", sw, positive=True)
+    forms = [k for k in ("hold", "ramp", "cycle")
+             if any(x.startswith(k) and x != "ramp_time" for x in seg)]
+    if len(forms) != 1:
+        raise ConfigError(f"{sw}: give exactly one speed form of hold/hold_kmh, ramp/ramp_kmh "
+                          f"or cycle, got {forms or 'none'}")
+    s = Segment(str(seg.get("name", f"segment {i + 1}")), start, 0.0, road, slope, wind, load,
+                forms[0])
+    duration = _speed_form(s, seg, sw, duration)
+    if duration is None:
+        raise ConfigError(f"{sw}: duration [s] is required")
+    s.duration = duration
+    return s
 
 
 class Scenario:
@@ -110,7 +173,8 @@ class Scenario:
         sc = data["scenario"]
         unknown = set(sc) - _TOP_KEYS
         if unknown:
-            raise ConfigError(f"{where}: scenario: unknown key(s) {sorted(unknown)}, expected some of {sorted(_TOP_KEYS)}")
+            raise ConfigError(f"{where}: scenario: unknown key(s) {sorted(unknown)}, "
+                              f"expected some of {sorted(_TOP_KEYS)}")
         self.source = source
         self.text = text if text is not None else yaml.safe_dump(data, sort_keys=False)
         self.name = str(sc.get("name", os.path.splitext(os.path.basename(source))[0]))
@@ -118,63 +182,23 @@ class Scenario:
         self.vehicle = str(sc.get("vehicle", "half_ev"))
         init = sc.get("initial", {}) or {}
         if not isinstance(init, dict):
-            raise ConfigError(f"{where}: scenario.initial must be a mapping, e.g. {{speed_kmh: 60}}")
-        self.initial_speed = _number(init, "speed", f"{where}: scenario.initial", default=0.0, nonneg=True)
-        d_road = sc.get("road", "dry")
-        d_slope = _number(sc, "slope", f"{where}: scenario", default=0.0)
-        d_wind = _number(sc, "wind", f"{where}: scenario", default=0.0)
-        d_load = _number(sc, "load_torque", f"{where}: scenario", default=0.0)
+            raise ConfigError(f"{where}: scenario.initial must be a mapping, "
+                              "e.g. {speed_kmh: 60}")
+        self.initial_speed = _number(init, "speed", f"{where}: scenario.initial", default=0.0,
+                                     nonneg=True)
+        defaults = (sc.get("road", "dry"),
+                    _number(sc, "slope", f"{where}: scenario", default=0.0),
+                    _number(sc, "wind", f"{where}: scenario", default=0.0),
+                    _number(sc, "load_torque", f"{where}: scenario", default=0.0))
         segs = sc.get("segments")
         if not isinstance(segs, list) or not segs:
             raise ConfigError(f"{where}: scenario.segments must be a non-empty list")
         self.segments = []
         t = 0.0
-        v_prev = self.initial_speed
         for i, seg in enumerate(segs):
-            sw = f"{where}: segment {i + 1}"
-            if not isinstance(seg, dict):
-                raise ConfigError(f"{sw}: must be a mapping, got {seg!r}")
-            unknown = set(seg) - _SEGMENT_KEYS
-            if unknown:
-                raise ConfigError(f"{sw}: unknown key(s) {sorted(unknown)}, expected some of {sorted(_SEGMENT_KEYS)}")
-            road = seg.get("road", d_road)
-            if road not in ROADS:
-                raise ConfigError(f"{sw}: road must be one of {list(ROADS)}, got {road!r}")
-            slope = _number(seg, "slope", sw, default=d_slope)
-            if abs(slope) >= math.pi / 4:
-                raise ConfigError(f"{sw}: slope must be within +-45 degrees, got {math.degrees(slope):.1f}")
-            wind = _number(seg, "wind", sw, default=d_wind)
-            load = _number(seg, "load_torque", sw, default=d_load)
-            duration = _number(seg, "duration", sw, positive=True)
-            forms = [k for k in ("hold", "ramp", "cycle") if any(x.startswith(k) and x != "ramp_time" for x in seg)]
-            if len(forms) != 1:
-                raise ConfigError(f"{sw}: give exactly one speed form of hold/hold_kmh, ramp/ramp_kmh or cycle, got {forms or 'none'}")
-            kind = forms[0]
-            s = Segment(str(seg.get("name", f"segment {i + 1}")), t, 0.0, road, slope, wind, load, kind)
-            if kind == "hold":
-                s.v0 = s.v1 = _number(seg, "hold", sw, nonneg=True)
-            elif kind == "ramp":
-                s.v0, s.v1 = _pair(seg, "ramp", sw)
-                s.ramp_time = _number(seg, "ramp_time", sw, default=duration, positive=True)
-                if s.ramp_time is None:
-                    raise ConfigError(f"{sw}: ramp needs ramp_time or duration [s]")
-            else:
-                from halfev_ros.config.cycles import load_cycle
-                try:
-                    s.cycle_t, s.cycle_v = load_cycle(str(seg["cycle"]))
-                except (ValueError, OSError) as exc:
-                    raise ConfigError(f"{sw}: cycle {seg['cycle']!r}: {exc}") from None
-                s.cycle_t = s.cycle_t - s.cycle_t[0]
-                s.v0, s.v1 = float(s.cycle_v[0]), float(s.cycle_v[-1])
-                if duration is None:
-                    duration = float(s.cycle_t[-1])
-            if duration is None:
-                raise ConfigError(f"{sw}: duration [s] is required")
-            s.duration = duration
+            s = _segment(seg, where, i, t, defaults)
             self.segments.append(s)
-            t += duration
-            v_prev = s.v1
-        del v_prev
+            t += s.duration
         self.duration = t
         # scheduled faults (FaultError is a ConfigError naming the event and key)
         self.events = parse_events(sc.get("events"), f"{where}: scenario", ROADS)
@@ -192,7 +216,8 @@ class Scenario:
             with open(path, encoding="utf-8") as fh:
                 text = fh.read()
         except UnicodeDecodeError:
-            raise ConfigError(f"scenario file {path}: not a UTF-8 text file (expected YAML)") from None
+            raise ConfigError(f"scenario file {path}: not a UTF-8 text file "
+                              "(expected YAML)") from None
         except OSError as exc:
             raise ConfigError(f"scenario file {path}: cannot read file ({exc.strerror})") from None
         data = read_yaml(path)

@@ -1,5 +1,9 @@
 """Compiled inner loops of the offline runner: the cascade per tick, and per speed-loop tick.
 
+The cascade of docs/model.md sec. 5: per speed-loop tick the plant_state row and the
+speed PI, per current-loop tick the Hall code, the current PI, the commutation decoder
+and one plant integration over the tick (sec. 2, 8).
+
 The ROS nodes run the same compiled functions (``sensor_hall``,
 ``current_pi_sample``, ``decode_gates``, ``advance``, ``pi_step``,
 ``speed_tick_values``) on the values they receive, in the same order, so the
@@ -13,7 +17,12 @@ import numpy as np
 
 from halfev_ros.model.control.commutation import decode_gates
 from halfev_ros.model.control.pi import current_pi_sample, pi_step
-from halfev_ros.model.plant.kernel import E_DC, ENV_VDC, NWORK, Y_W, advance_work, evaluate, sensor_hall
+from halfev_ros.model.plant.kernel import advance_work, evaluate, sensor_hall
+from halfev_ros.model.plant.layout import (
+    AUX_DC_CURRENT, AUX_DC_POWER, E_DC, ENV_VDC, N_PHASES, N_PHYSICAL, N_WS_ROWS, NWORK, Y_IA,
+    Y_IB, Y_IC, Y_V, Y_W)
+
+N_GATES = 2 * N_PHASES
 
 
 @njit(cache=True, error_model="numpy")
@@ -25,39 +34,39 @@ def run_current_ticks(y, p, env, pi_state, pi_p, current_ref, k0, n, period_ns,
     of each tick, the command u and the gates are written at
     ``rec_offset + j``.
     """
-    gates = np.empty(6)
-    up = np.empty(3)
-    lo = np.empty(3)
-    ws = np.empty((7, NWORK))
-    conn = np.zeros(3, dtype=np.bool_)
-    _current_ticks(y, p, env, pi_state, pi_p, current_ref, k0, n, period_ns, rec_hall, rec_currents,
-                   rec_duty, rec_gates, rec_offset, record, gates, up, lo, ws, conn)
+    gates = np.empty(N_GATES)
+    up = np.empty(N_PHASES)
+    lo = np.empty(N_PHASES)
+    ws = np.empty((N_WS_ROWS, NWORK))
+    conn = np.zeros(N_PHASES, dtype=np.bool_)
+    _current_ticks(y, p, env, pi_state, pi_p, current_ref, k0, n, period_ns, rec_hall,
+                   rec_currents, rec_duty, rec_gates, rec_offset, record, gates, up, lo, ws, conn)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _current_ticks(y, p, env, pi_state, pi_p, current_ref, k0, n, period_ns, rec_hall, rec_currents,
-                   rec_duty, rec_gates, rec_offset, record, gates, up, lo, ws, conn):
+def _current_ticks(y, p, env, pi_state, pi_p, current_ref, k0, n, period_ns, rec_hall,
+                   rec_currents, rec_duty, rec_gates, rec_offset, record, gates, up, lo, ws, conn):
     dt = period_ns / 1e9
     for j in range(n):
         k = k0 + j
         code = sensor_hall(y, p)
-        u = current_pi_sample(pi_state, pi_p, code, y[0], y[1], y[2], current_ref)
+        u = current_pi_sample(pi_state, pi_p, code, y[Y_IA], y[Y_IB], y[Y_IC], current_ref)
         decode_gates(code, u, gates)
         if record:
             m = rec_offset + j
             rec_hall[m] = code
-            rec_currents[m, 0] = y[0]
-            rec_currents[m, 1] = y[1]
-            rec_currents[m, 2] = y[2]
+            for i in range(N_PHASES):
+                rec_currents[m, i] = y[Y_IA + i]
             rec_duty[m] = u
-            for i in range(6):
+            for i in range(N_GATES):
                 rec_gates[m, i] = gates[i]
         advance_work(y, p, env, gates, (k * period_ns) / 1e9, dt, up, lo, ws, conn)
 
 
 @njit(cache=True, error_model="numpy")
 def speed_tick_values(y, p, env, aux, t_ns, mark_t, mark_e):
-    """plant_state values at sim time ``t_ns`` [ns] into ``aux`` (see ``system.Plant.state_values``).
+    """plant_state values at sim time ``t_ns`` [ns] into ``aux`` (see
+    ``system.Plant.state_values``).
 
     dc_current and dc_power are averages since the previous call, from the
     integrated DC energy; ``mark_t[0]`` [ns] and ``mark_e[0]`` [J] hold the
@@ -68,8 +77,8 @@ def speed_tick_values(y, p, env, aux, t_ns, mark_t, mark_e):
     e_dc = y[E_DC]
     if span > 0:
         p_dc = (e_dc - mark_e[0]) / span
-        aux[18] = p_dc
-        aux[17] = p_dc / env[ENV_VDC]
+        aux[AUX_DC_POWER] = p_dc
+        aux[AUX_DC_CURRENT] = p_dc / env[ENV_VDC]
     mark_e[0] = e_dc
     mark_t[0] = t_ns
 
@@ -77,20 +86,20 @@ def speed_tick_values(y, p, env, aux, t_ns, mark_t, mark_e):
 @njit(cache=True, error_model="numpy")
 def state_in_bounds(y, radius, max_current, max_speed):
     """The test of ``faults.check_state``: finite state, currents and speeds within bounds."""
-    for k in range(7):
+    for k in range(N_PHYSICAL):
         v = y[k]
         if not -math.inf < v < math.inf:
             return False
-    for k in range(3):
-        if abs(y[k]) > max_current:
+    for k in range(N_PHASES):
+        if abs(y[Y_IA + k]) > max_current:
             return False
-    return not (abs(y[Y_W]) * radius > max_speed or abs(y[5]) > max_speed)
+    return not (abs(y[Y_W]) * radius > max_speed or abs(y[Y_V]) > max_speed)
 
 
 @njit(cache=True, error_model="numpy")
-def run_speed_ticks(y, p, env, aux, mark_t, mark_e, spi_state, spi_p, cpi_state, cpi_p, v_ref, radius,
-                    j0, j1, ratio, period_ns, state, iref, rec_hall, rec_currents, rec_duty, rec_gates,
-                    record, max_current, max_speed):
+def run_speed_ticks(y, p, env, aux, mark_t, mark_e, spi_state, spi_p, cpi_state, cpi_p, v_ref,
+                    radius, j0, j1, ratio, period_ns, state, iref, rec_hall, rec_currents,
+                    rec_duty, rec_gates, record, max_current, max_speed):
     """Speed-loop ticks ``j0`` .. ``j1 - 1`` in one environment: per speed tick the plant_state
     row ``state[j]``, the speed PI on ``v_ref[j]`` [m/s] (current reference into ``iref[j]``)
     and ``ratio`` current-loop ticks.
@@ -98,11 +107,11 @@ def run_speed_ticks(y, p, env, aux, mark_t, mark_e, spi_state, spi_p, cpi_state,
     :returns: -1, or the first speed tick after whose current ticks the state left its bounds
         (:func:`state_in_bounds`; the caller reports it).
     """
-    gates = np.empty(6)
-    up = np.empty(3)
-    lo = np.empty(3)
-    ws = np.empty((7, NWORK))
-    conn = np.zeros(3, dtype=np.bool_)
+    gates = np.empty(N_GATES)
+    up = np.empty(N_PHASES)
+    lo = np.empty(N_PHASES)
+    ws = np.empty((N_WS_ROWS, NWORK))
+    conn = np.zeros(N_PHASES, dtype=np.bool_)
     for j in range(j0, j1):
         k0 = j * ratio
         speed_tick_values(y, p, env, aux, k0 * period_ns, mark_t, mark_e)
@@ -110,8 +119,9 @@ def run_speed_ticks(y, p, env, aux, mark_t, mark_e, spi_state, spi_p, cpi_state,
             state[j, i] = aux[i]
         i_ref = pi_step(spi_state, spi_p, v_ref[j] / radius - y[Y_W])
         iref[j] = i_ref
-        _current_ticks(y, p, env, cpi_state, cpi_p, i_ref, k0, ratio, period_ns, rec_hall, rec_currents,
-                       rec_duty, rec_gates, k0 if record else 0, record, gates, up, lo, ws, conn)
+        _current_ticks(y, p, env, cpi_state, cpi_p, i_ref, k0, ratio, period_ns, rec_hall,
+                       rec_currents, rec_duty, rec_gates, k0 if record else 0, record, gates, up,
+                       lo, ws, conn)
         if not state_in_bounds(y, radius, max_current, max_speed):
             return j
     return -1

@@ -1,6 +1,6 @@
 """Statics of the parked three-wheeler: normal reactions and gradeability.
 
-The vehicle of paper 2 (Sateesh et al. 2017, MODEL.md sec. 7) has one front
+The vehicle of paper 2 (Sateesh et al. 2017, docs/model.md sec. 7) has one front
 wheel and two rear wheels side by side. Seen from the side it is a planar
 rigid body on two contact lines, so its normal reactions follow from statics
 alone. Symbols and units used throughout:
@@ -30,7 +30,7 @@ hence
     Wf = m g (l2 cos t - h sin t) / L
     Wr = m g (l1 cos t + h sin t) / (2 L)
 
-and Wf + 2 Wr = m g cos t. These are MODEL.md's incline formulas; at t = 0
+and Wf + 2 Wr = m g cos t. These are docs/model.md's incline formulas; at t = 0
 they reduce to its level ones, Wf = m g l2 / L and Wr = m g l1 / (2 L). The
 normal reactions do not depend on which wheels brake, because the brake
 forces lie in the road plane and the moment is taken about a point on it.
@@ -44,7 +44,7 @@ reaction; unbraked wheels carry no tangential force. Facing uphill:
                  tan t (L + f h) <= f l2   ->  tan t = f l2 / (L + f h)
     all three:   m g sin t <= f m g cos t  ->  tan t = f
 
-These agree with MODEL.md sec. 7. Facing downhill the weight pulls the vehicle
+These agree with docs/model.md sec. 7. Facing downhill the weight pulls the vehicle
 forwards and the load moves onto the front wheel; the same balance with the
 slope magnitude gives the formulas above with h replaced by -h.
 
@@ -104,26 +104,26 @@ class RoadFriction:
 # Peak (static) coefficients, since a parked braked wheel does not slide.
 # "Wong" is J. Y. Wong, Theory of Ground Vehicles, Wiley, 3rd ed. 2001,
 # Table 1.3 (average peak and sliding coefficients of road adhesion);
-# "MODEL.md presets" are the constant-coefficient Magic Formula road presets of
-# MODEL.md sec. 3, whose D is the peak friction coefficient.
+# "docs/model.md presets" are the constant-coefficient Magic Formula road presets of
+# docs/model.md sec. 3, whose D is the peak friction coefficient.
 ROAD_FRICTION = (
-    # Wong: asphalt and concrete, dry, peak 0.8-0.9; MODEL.md dry preset D = 1.0.
+    # Wong: asphalt and concrete, dry, peak 0.8-0.9; docs/model.md dry preset D = 1.0.
     RoadFriction("dry_asphalt", "dry asphalt", 0.9, 0.8, 1.0,
-                 "Wong Table 1.3 (peak 0.8-0.9); MODEL.md dry preset D 1.0"),
-    # Wong: asphalt, wet, peak 0.5-0.7; MODEL.md wet preset D = 0.82 (good asphalt).
+                 "Wong Table 1.3 (peak 0.8-0.9); docs/model.md dry preset D 1.0"),
+    # Wong: asphalt, wet, peak 0.5-0.7; docs/model.md wet preset D = 0.82 (good asphalt).
     RoadFriction("wet_asphalt", "wet asphalt", 0.6, 0.5, 0.7,
-                 "Wong Table 1.3 (peak 0.5-0.7); MODEL.md wet preset D 0.82"),
+                 "Wong Table 1.3 (peak 0.5-0.7); docs/model.md wet preset D 0.82"),
     # Wong: gravel, peak 0.6 (sliding 0.55); loose gravel and dirt lower, about
     # 0.35 (R. K. Noon, Engineering Analysis of Vehicular Accidents, CRC 1994).
     # Representative 0.5 lies between loose and compacted gravel.
     RoadFriction("gravel", "gravel", 0.5, 0.35, 0.6,
                  "Wong Table 1.3 (peak 0.6); Noon 1994 (gravel and dirt 0.35)"),
-    # Wong: snow, hard packed, peak 0.2; MODEL.md snow preset D = 0.3.
+    # Wong: snow, hard packed, peak 0.2; docs/model.md snow preset D = 0.3.
     RoadFriction("snow", "packed snow", 0.25, 0.2, 0.3,
-                 "Wong Table 1.3 (peak 0.2); MODEL.md snow preset D 0.3"),
-    # Wong: ice, peak 0.1 (sliding 0.07); MODEL.md ice preset D = 0.1.
+                 "Wong Table 1.3 (peak 0.2); docs/model.md snow preset D 0.3"),
+    # Wong: ice, peak 0.1 (sliding 0.07); docs/model.md ice preset D = 0.1.
     RoadFriction("ice", "ice", 0.1, 0.07, 0.1,
-                 "Wong Table 1.3 (peak 0.1, sliding 0.07); MODEL.md ice preset D 0.1"),
+                 "Wong Table 1.3 (peak 0.1, sliding 0.07); docs/model.md ice preset D 0.1"),
     # Paper 2's rolling-resistance coefficient used as friction, kept to
     # reproduce the paper (not a tire-road adhesion value).
     RoadFriction("paper", "paper 2 default (f_r)", PAPER_FRICTION, PAPER_FRICTION,

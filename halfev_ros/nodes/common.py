@@ -1,4 +1,7 @@
-"""Shared pieces of the rclpy adapters: QoS, parameters from the schema, lockstep queues, main().
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
+"""Shared pieces of the rclpy adapters: QoS, parameters from the schema, raw publishing,
+main().
 
 Nodes declare their parameters from :mod:`halfev_ros.config.params` (one schema for
 files, nodes and the offline runner), with descriptors carrying unit,
@@ -14,7 +17,6 @@ time ROS itself refuses a value of the wrong type (``ros2 param set`` with an
 integer for a double parameter): give a decimal point.
 """
 
-from collections import deque
 import math
 import os
 import sys
@@ -22,7 +24,8 @@ import time
 
 import rclpy
 import rclpy.task
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -33,10 +36,12 @@ from halfev_ros.config import params as P
 from halfev_ros.rosenv import apply_safe_defaults
 
 # Lockstep pairs messages by order: every tick topic is reliable and keeps all samples.
-TICK_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+TICK_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_ALL,
+                      reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 # Latched status topics (e.g. the recorder's readiness).
-LATCHED_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+LATCHED_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                         reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 MODES = ("lockstep", "paced")
@@ -45,13 +50,15 @@ STEADY = ClockType.STEADY_TIME
 
 def _descriptor(name, spec):
     unit = f" [{spec.unit}]" if spec.unit else ""
-    d = ParameterDescriptor(name=name, description=spec.description + unit, read_only=spec.read_only)
+    d = ParameterDescriptor(name=name, description=spec.description + unit,
+                            read_only=spec.read_only)
     if spec.choices:
         d.additional_constraints = "one of: " + ", ".join(spec.choices)
     if spec.type is float and (spec.min is not None or spec.max is not None or spec.positive):
         lo = spec.min if spec.min is not None else (0.0 if spec.positive else -sys.float_info.max)
         hi = spec.max if spec.max is not None else sys.float_info.max
-        d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+        d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi),
+                                                     step=0.0)]
         if spec.positive:
             d.additional_constraints = "strictly positive"
     elif spec.type is int and (spec.min is not None or spec.max is not None):
@@ -89,7 +96,8 @@ class HalfevNode(Node):
         warm_up_compiled()
 
     def _check_overrides(self, where):
-        """Validate the start-up values against the schema; integers become doubles where needed."""
+        """Validate the start-up values against the schema; integers become doubles where
+        needed."""
         overrides = getattr(self, "_parameter_overrides", None)
         if not isinstance(overrides, dict):
             return  # another rclpy layout: rclpy's own type and range checks apply
@@ -145,38 +153,27 @@ class HalfevNode(Node):
 
 
 def mode_spec():
-    return P.Spec(str, "lockstep", "", "Synchronisation: lockstep (deterministic) or paced (wall clock)",
+    return P.Spec(str, "lockstep", "", "Synchronisation: lockstep (deterministic) or paced "
+                  "(wall clock)",
                   choices=MODES, read_only=True)
 
 
 def timeout_spec():
-    return P.Spec(float, 10.0, "s", "Lockstep: wall time without the expected input before the run stops",
+    return P.Spec(float, 10.0, "s", "Lockstep: wall time without the expected input before the "
+                  "run stops",
                   positive=True)
 
 
-class TickQueues:
-    """Per-topic FIFOs that pair the n-th messages of several topics (the lockstep rule).
+def raw_publish(publisher):
+    """A function publishing serialized bytes on ``publisher`` with the least Python overhead.
 
-    The deques are attributes named after their topics (``queues.hall``), so a
-    node's per-message path appends and pops without a lookup.
+    ``Publisher.publish`` type-checks every call; the graph's hot path only
+    sends bytes, so it calls the handle's ``publish_raw`` directly where this
+    rclpy has it (nodes are destroyed only after spinning has stopped).
     """
-
-    def __init__(self, *names):
-        self.names = names
-        for name in names:
-            setattr(self, name, deque())
-
-    def ready(self, *names):
-        for n in names:
-            if not getattr(self, n):
-                return False
-        return True
-
-    def lengths(self):
-        return tuple(len(getattr(self, n)) for n in self.names)
-
-    def pending(self):
-        return {n: len(getattr(self, n)) for n in self.names if getattr(self, n)}
+    handle = getattr(publisher, "handle", None)
+    fast = getattr(handle, "publish_raw", None)
+    return fast if callable(fast) else publisher.publish
 
 
 def warm_up_compiled():
@@ -184,15 +181,16 @@ def warm_up_compiled():
     so no first-call compile stalls a lockstep tick."""
     import numpy as np
     from halfev_ros.model.control.commutation import decode_gates
-    from halfev_ros.model.control.pi import current_pi_sample, pi_step
-    p = np.array([1.0, 1.0, -1.0, 1.0, 0.0, 1.0, 1.0])
+    from halfev_ros.model.control.pi import PIController, current_pi_sample, pi_step
+    p = PIController(1.0, 1.0, -1.0, 1.0, 1.0, kb=1.0).p
     current_pi_sample(np.zeros(1), p, 4, 0.0, 0.0, 0.0, 0.0)
     decode_gates(4, 0.0, np.zeros(6))
     pi_step(np.zeros(1), p, 0.0)
 
 
 def spin_node(node, executor=None, poll=0.2):
-    """Spin ``node`` until it finishes or rclpy shuts down (EventsExecutor, always with a timeout)."""
+    """Spin ``node`` until it finishes or rclpy shuts down (EventsExecutor, always with a
+    timeout)."""
     from rclpy.experimental import EventsExecutor
     ex = executor or EventsExecutor(context=node.context)
     ex.add_node(node)
@@ -215,9 +213,11 @@ def check_params_files(argv):
             try:
                 data = P.read_yaml(path)
             except UnicodeDecodeError:
-                raise P.ConfigError(f"--params-file {path!r}: not a UTF-8 text file (expected YAML)") from None
+                raise P.ConfigError(f"--params-file {path!r}: not a UTF-8 text file "
+                                    "(expected YAML)") from None
             if not isinstance(data, dict):
-                raise P.ConfigError(f"--params-file {path!r}: expected a mapping of node sections, e.g. "
+                raise P.ConfigError(f"--params-file {path!r}: expected a mapping of node "
+                                    "sections, e.g. "
                                     "{plant: {ros__parameters: {mass: 600.0}}}")
 
 
@@ -231,7 +231,8 @@ def main_for(node_cls, args=None):
         print(f"{node_cls.node_name}: {exc}", file=sys.stderr)
         return 2
     except RuntimeError as exc:  # rcl refused the arguments (RCLError derives from RuntimeError)
-        what = "unknown ROS arguments" if type(exc).__name__ == "UnknownROSArgsError" else "bad command-line arguments"
+        unknown = type(exc).__name__ == "UnknownROSArgsError"
+        what = "unknown ROS arguments" if unknown else "bad command-line arguments"
         print(f"{node_cls.node_name}: {what}: {str(exc).splitlines()[0]}", file=sys.stderr)
         return 2
     node = None

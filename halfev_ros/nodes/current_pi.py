@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Current PI node: pair current from the phase currents and the Hall code -> ``duty``.
 
 Subscribes ``hall`` and ``phase_currents`` (current-loop rate) and
@@ -8,18 +10,17 @@ rate) also takes the next ``current_ref``. In paced mode it acts on the latest
 values at every ``phase_currents`` message.
 """
 
-
 from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
 
-from halfev_ros.model.control.pi import current_controller, current_pi_sample
 from halfev_ros.config.params import loop_ratio, tick_period_ns
-from halfev_ros.nodes.common import HalfevNode, TickQueues, TICK_QOS, main_for, mode_spec, timeout_spec
-from halfev_ros.nodes.ready import ReadyAnnouncer, ready_spec
+from halfev_ros.io.cdr.topics import duty_bytes, hall_code_from_bytes, phase_currents_from_bytes
+from halfev_ros.model.control.pi import current_controller, current_pi_sample
+from halfev_ros.nodes.common import (HalfevNode, TICK_QOS, main_for, mode_spec, raw_publish,
+                                     timeout_spec)
+from halfev_ros.nodes.decode import float64_array_data, float64_data, uint8_data
 from halfev_ros.nodes.guard import InputGuard
-from halfev_ros.nodes import wire
-from halfev_ros.nodes.wire import ENCAPSULATION, HALL_CODE, float64_triple
-
-_DUTY = wire.FLOAT64
+from halfev_ros.nodes.lockstep import Lockstep
+from halfev_ros.nodes.ready import ReadyAnnouncer, ready_spec
 
 
 class CurrentPINode(HalfevNode):
@@ -34,79 +35,77 @@ class CurrentPINode(HalfevNode):
         self.pi = current_controller(v, tick_period_ns(v) / 1e9)
         self.pi.reset(v["initial_integral"])
         self.lockstep = v["mode"] == "lockstep"
-        self.queues = TickQueues("hall", "phase_currents", "current_ref")
-        self.halls, self.currents, self.refs = self.queues.hall, self.queues.phase_currents, self.queues.current_ref
+        # tick n: the n-th hall and phase_currents; every ratio-th tick also the next current_ref
+        self.ticks = Lockstep(self.step, ("hall", "phase_currents"),
+                              held=("current_ref", self.ratio, self._take_current_ref))
+        self.put_hall = self.ticks.input("hall")
+        self.put_currents = self.ticks.input("phase_currents")
+        self.put_current_ref = self.ticks.input("current_ref")
         self._pi_state, self._pi_p = self.pi.state, self.pi.p   # updated in place by set_gains
         self.guard = InputGuard(self)
         self.code = 0
         self.i_ref = 0.0
-        self.tick = 0
         self.pub = self.create_publisher(Float64, "duty", TICK_QOS)
-        self._publish = wire.raw_publish(self.pub)
+        self._publish = raw_publish(self.pub)
         self.ready = ReadyAnnouncer(self, {"duty": self.pub}, v["extra_subscribers"])
         self.create_subscription(UInt8MultiArray, "hall", self.on_hall, TICK_QOS, raw=True)
-        self.create_subscription(Float64MultiArray, "phase_currents", self.on_currents, TICK_QOS, raw=True)
+        self.create_subscription(Float64MultiArray, "phase_currents", self.on_currents, TICK_QOS,
+                                 raw=True)
         self.create_subscription(Float64, "current_ref", self.on_current_ref, TICK_QOS, raw=True)
         if self.lockstep:
-            self.guard.watch(self.queues, self._missing, v["input_timeout"])
+            self.guard.watch(self.ticks, self._missing, v["input_timeout"])
+
+    @property
+    def tick(self):
+        """Lockstep ticks answered so far."""
+        return self.ticks.tick
 
     def on_values_changed(self, v):
         self.pi.set_gains(v["kp"], v["ki"], v["back_calculation_gain"])
 
     def _missing(self):
-        if self.queues.ready("hall", "phase_currents"):
+        if self.ticks.ready("hall", "phase_currents"):
             return "current_ref", "speed_pi"
-        if self.queues.ready("hall"):
+        if self.ticks.ready("hall"):
             return "phase_currents", "plant"
         return "hall", "plant"
 
-    # The per-message path stays flat: a valid message is decoded by one lookup or unpack; anything
-    # else goes through the guard, which applies the safe value and counts the rejection.
+    # receive -> decode (one lookup or unpack; anything else through the guard, which applies
+    # the safe value and counts the rejection) -> the tick's pairing, or the latest value (paced)
     def on_hall(self, data):
-        code = HALL_CODE.get(data)
+        code = hall_code_from_bytes(data)
         if code is None:
-            code = self.guard.hall_code(wire.uint8_values(data))
+            code = self.guard.hall_code(uint8_data(data))
         if self.lockstep:
-            self.halls.append(code)
-            if self.currents:
-                self.process()
+            self.put_hall(code)
         else:
             self.code = code
 
     def on_currents(self, data):
-        currents = float64_triple(data)
+        currents = phase_currents_from_bytes(data)
         if currents is None or (currents[0] + currents[1] + currents[2]) * 0.0 != 0.0:
-            currents = self.guard.vector(wire.float64_array_values(data, 3), "phase_currents", 3,
+            currents = self.guard.vector(float64_array_data(data, 3), "phase_currents", 3,
                                          (0.0, 0.0, 0.0))
         if self.lockstep:
-            self.currents.append(currents)
-            if self.halls:
-                self.process()
+            self.put_currents(currents)
         else:
             self.step(self.code, currents)
 
     def on_current_ref(self, data):
-        value = self.guard.scalar(wire.float64_value(data), "current_ref", 0.0)
+        value = self.guard.scalar(float64_data(data), "current_ref", 0.0)
         if self.lockstep:
-            self.refs.append(value)
-            self.process()
+            self.put_current_ref(value)
         else:
             self.i_ref = value
 
-    def process(self):
-        halls, currents, refs = self.halls, self.currents, self.refs
-        while halls and currents:
-            if self.tick % self.ratio == 0:
-                if not refs:
-                    return
-                self.i_ref = refs.popleft()
-            self.step(halls.popleft(), currents.popleft())
-            self.tick += 1
+    def _take_current_ref(self, value):
+        self.i_ref = value
 
     def step(self, code, currents):
+        """One tick: the duty of the pair current under (Hall code, phase currents [A])."""
         ia, ib, ic = currents
         u = current_pi_sample(self._pi_state, self._pi_p, code, ia, ib, ic, self.i_ref)
-        self._publish(_DUTY.pack(ENCAPSULATION, u))
+        self._publish(duty_bytes(u))
 
 
 def main(args=None):

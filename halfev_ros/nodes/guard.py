@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Input checks, rejection counting and the lockstep watchdog shared by the nodes.
 
 A rejected message is replaced by a documented safe value (so lockstep keeps
@@ -30,8 +32,8 @@ class InputGuard:
         self.rejected = {}
         self.faults = []
         self._dirty = False
-        self.extra = None   # optional callable -> dict of node fields for every diagnostics message
-        self.periodic = False  # publish every second even when nothing changed (paced plant: latency)
+        self.extra = None      # optional callable -> dict of node fields for every diagnostics
+        self.periodic = False  # publish every second even when nothing changed (paced plant)
         self.diag_pub = node.create_publisher(String, "diagnostics", LATCHED_QOS)
         self.diag_timer = node.create_timer(1.0, self.publish_diagnostics, clock=node.steady_clock)
 
@@ -39,8 +41,9 @@ class InputGuard:
     def reject(self, topic, reason):
         self.rejected[topic] = self.rejected.get(topic, 0) + 1
         self._dirty = True
-        self.node.get_logger().warning(f"rejected a '{topic}' message: {reason} (safe value applied; "
-                                       f"{self.rejected[topic]} so far)", throttle_duration_sec=2.0)
+        self.node.get_logger().warning(f"rejected a '{topic}' message: {reason} (safe value "
+                                       f"applied; {self.rejected[topic]} so far)",
+                                       throttle_duration_sec=2.0)
 
     def mark(self):
         """Something worth a fresh diagnostics message happened (e.g. a fault cleared)."""
@@ -58,7 +61,8 @@ class InputGuard:
             return 0
         code = 4 * d[0] + 2 * d[1] + d[2]   # the packing of model.commutation.hall_from_bits
         if code == 0 or code == 7:
-            self.reject("hall", f"invalid Hall code {d[0]}{d[1]}{d[2]} (a sensor fault): all switches off")
+            self.reject("hall", f"invalid Hall code {d[0]}{d[1]}{d[2]} (a sensor fault): all "
+                        "switches off")
         return code
 
     def vector(self, d, topic, n, safe):
@@ -112,8 +116,9 @@ class InputGuard:
         if now - self._since > self._timeout:
             topic, producer = self._missing()
             tick = getattr(self.node, "tick", "?")
-            self.node.fail(f"lockstep: no '{topic}' message from node '{producer}' for tick {tick} "
-                           f"within {self._timeout:g} s (waiting inputs: {self._queues.pending()})")
+            self.node.fail(f"lockstep: no '{topic}' message from node '{producer}' for tick "
+                           f"{tick} within {self._timeout:g} s (waiting inputs: "
+                           f"{self._queues.pending()})")
 
     def diagnostics(self):
         """The diagnostics payload now (a dict)."""

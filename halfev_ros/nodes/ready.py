@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Start-up handshake: a node says it is ready once its publishers reach their readers.
 
 The graph view (``count_subscribers``) of one participant does not prove that

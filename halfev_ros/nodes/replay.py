@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Replay node: publishes a recorded bag's messages with their recorded timing.
 
 ``ros2 run halfev_ros replay --ros-args -p bag:=run1 -p rate:=2.0`` or
@@ -29,7 +31,8 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from halfev_ros.io import bag, cdr
+from halfev_ros.io import bag
+from halfev_ros.io.cdr.message import clock_bytes
 from halfev_ros import contract
 
 INPUT_TOPICS = tuple(t.name for t in contract.TOPICS if t.source == "driver")
@@ -91,7 +94,7 @@ def plan(messages, rate=1.0, start_offset=0.0, first_ns=None, clock_rate=0.0):
                 next_clock = base
             while next_clock <= t:
                 yield (next_clock - base) / rate / _NS_PER_S, "/clock", next_clock, \
-                    cdr.clock_bytes(next_clock)
+                    clock_bytes(next_clock)
                 next_clock += clock_period
         yield (t - base) / rate / _NS_PER_S, topic, t, data
 

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Speed PI node: wheel speed vs reference -> ``current_ref``.
 
 The reference is the driver's vehicle speed ``speed_ref`` [m/s], tracked as
@@ -10,12 +12,15 @@ reference.
 
 from std_msgs.msg import Float64
 
-from halfev_ros.model.control.pi import speed_controller
 from halfev_ros.config.params import loop_ratio, tick_period_ns
-from halfev_ros.nodes.common import HalfevNode, TickQueues, TICK_QOS, main_for, mode_spec, timeout_spec
-from halfev_ros.nodes.ready import ReadyAnnouncer, ready_spec
+from halfev_ros.io.cdr.message import float64_bytes, float64_from_bytes
+from halfev_ros.model.control.pi import P_MAX, P_MIN, speed_controller
+from halfev_ros.nodes.common import (HalfevNode, TICK_QOS, main_for, mode_spec, raw_publish,
+                                     timeout_spec)
+from halfev_ros.nodes.decode import float64_data
 from halfev_ros.nodes.guard import InputGuard
-from halfev_ros.nodes import wire
+from halfev_ros.nodes.lockstep import Lockstep
+from halfev_ros.nodes.ready import ReadyAnnouncer, ready_spec
 
 
 class SpeedPINode(HalfevNode):
@@ -30,50 +35,54 @@ class SpeedPINode(HalfevNode):
         self.pi.reset(v["initial_integral"])
         self.radius = v["wheel_radius"]
         self.lockstep = v["mode"] == "lockstep"
-        self.queues = TickQueues("wheel_speed", "speed_ref")
+        self.ticks = Lockstep(self.step, ("wheel_speed", "speed_ref"))
+        self.put_wheel_speed = self.ticks.input("wheel_speed")
+        self.put_speed_ref = self.ticks.input("speed_ref")
         self.guard = InputGuard(self)
         self.v_ref = 0.0
-        self.tick = 0
         self.pub = self.create_publisher(Float64, "current_ref", TICK_QOS)
-        self._publish = wire.raw_publish(self.pub)
+        self._publish = raw_publish(self.pub)
         self.ready = ReadyAnnouncer(self, {"current_ref": self.pub}, v["extra_subscribers"])
         self.create_subscription(Float64, "wheel_speed", self.on_wheel_speed, TICK_QOS, raw=True)
         self.create_subscription(Float64, "speed_ref", self.on_speed_ref, TICK_QOS, raw=True)
         if self.lockstep:
-            self.guard.watch(self.queues, self._missing, v["input_timeout"])
+            self.guard.watch(self.ticks, self._missing, v["input_timeout"])
+
+    @property
+    def tick(self):
+        """Lockstep ticks answered so far."""
+        return self.ticks.tick
 
     def on_values_changed(self, v):
         self.pi.set_gains(v["kp"], v["ki"], v["back_calculation_gain"])
-        self.pi.p[3] = v["current_limit"]
-        self.pi.p[2] = -v["current_limit"]
+        self.pi.p[P_MIN], self.pi.p[P_MAX] = -v["current_limit"], v["current_limit"]
 
     def _missing(self):
-        return ("speed_ref", "driver") if self.queues.ready("wheel_speed") else ("wheel_speed", "plant")
+        if self.ticks.ready("wheel_speed"):
+            return "speed_ref", "driver"
+        return "wheel_speed", "plant"
 
+    # receive -> decode -> check (non-finite: the guard's safe value 0, counted) -> the tick's
+    # pairing, or the latest value (paced)
     def on_wheel_speed(self, data):
-        w = self.guard.scalar(wire.float64_value(data), "wheel_speed", 0.0)
+        w = float64_from_bytes(data)
+        w = self.guard.scalar(float64_data(data) if w is None else w, "wheel_speed", 0.0)
         if self.lockstep:
-            self.queues.wheel_speed.append(w)
-            self.process()
+            self.put_wheel_speed(w)
         else:
             self.step(w, self.v_ref)
 
     def on_speed_ref(self, data):
-        v = self.guard.scalar(wire.float64_value(data), "speed_ref", 0.0)
+        v = float64_from_bytes(data)
+        v = self.guard.scalar(float64_data(data) if v is None else v, "speed_ref", 0.0)
         if self.lockstep:
-            self.queues.speed_ref.append(v)
-            self.process()
+            self.put_speed_ref(v)
         else:
             self.v_ref = v
 
-    def process(self):
-        speeds, refs = self.queues.wheel_speed, self.queues.speed_ref
-        while speeds and refs:
-            self.step(speeds.popleft(), refs.popleft())
-            self.tick += 1
-
     def step(self, w, v_ref):
-        self._publish(wire.float64_bytes(self.pi.update(v_ref / self.radius - w)))
+        """One speed-loop tick: wheel speed w [rad/s], vehicle speed reference v_ref [m/s]."""
+        self._publish(float64_bytes(self.pi.update(v_ref / self.radius - w)))
 
 
 def main(args=None):

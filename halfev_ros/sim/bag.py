@@ -6,7 +6,8 @@ topic contract), the same log-time rule, the same ``custom_data`` keys. One
 reader (``halfev-report``, ``halfev-replay``, ``halfev-bag``, ``ros2 bag``)
 therefore serves both.
 
-Topics, under ``namespace`` (the root namespace by default, as halfev-launch; ``/clock`` stays global):
+Topics, under ``namespace`` (the root namespace by default, as halfev-launch;
+``/clock`` stays global):
 
 ==================  ============================  ==============================================
 topic               type                          content
@@ -66,17 +67,11 @@ JointState and BatteryState encoders) and
 :meth:`halfev_ros.io.bag.BagWriter.write_batch`, interleaving all topics in short
 blocks of sim time so that every MCAP chunk covers a short span of log time.
 
-Command line (no ROS middleware needed)::
-
-    python -m halfev_ros.sim.bag --sample bags/paper_2022_sample
-    python -m halfev_ros.sim.bag --out run1 --scenario short_test --duration 1
+The command line that runs a scenario and writes its bag (the sample logs in
+``bags/``) is :mod:`halfev_ros.tools.sample_bag`.
 """
 
-import argparse
 import math
-import os
-import sys
-import time
 
 import numpy as np
 import yaml
@@ -121,7 +116,9 @@ def joint_state(time_ns, names, position, velocity, effort):
 
 
 def battery_state(time_ns, voltage, current, present=True):
-    """Encode ``sensor_msgs/msg/BatteryState`` messages of the DC bus (:func:`halfev_ros.io.cdr.battery_state_layout`).
+    """Encode ``sensor_msgs/msg/BatteryState`` messages of the DC bus.
+
+    The layout is :func:`halfev_ros.io.cdr.battery_state_layout`.
 
     :param time_ns: ``(n,)`` header stamps, integer ns.
     :param voltage: bus voltage, V (scalar or ``(n,)``); stored as float32.
@@ -272,7 +269,7 @@ def encode_result(result, namespace=DEFAULT_NAMESPACE, windows=None, speed_decim
 
 
 def write_bag(result, bag_dir, compression="zstd", namespace=DEFAULT_NAMESPACE, windows=None,
-              speed_decimation=1, compression_level=None, chunk_size=bag.DEFAULT_CHUNK_SIZE,
+              speed_decimation=1, chunk_size=bag.DEFAULT_CHUNK_SIZE,
               chunk_interval=bag.DEFAULT_CHUNK_INTERVAL, progress=None):
     """Write ``result`` (a :class:`halfev_ros.sim.Result`) as a bag directory ``bag_dir``.
 
@@ -283,7 +280,6 @@ def write_bag(result, bag_dir, compression="zstd", namespace=DEFAULT_NAMESPACE, 
         are dropped.
     :param speed_decimation: keep every N-th speed-loop tick outside ``windows``
         (default 1: every tick, the recorder's format).
-    :param compression_level: zstd level (default: the writer's fast level).
     :param chunk_size: MCAP chunk size limit, bytes (larger chunks compress better).
     :param chunk_interval: MCAP chunk log-time span limit, s.
     :param progress: optional callable ``(fraction)`` called while writing.
@@ -291,15 +287,15 @@ def write_bag(result, bag_dir, compression="zstd", namespace=DEFAULT_NAMESPACE, 
 
     With the defaults every tick of the run is written. Measured on the
     2-core development machine: the 72 s ``paper_2022`` run at 10 kHz
-    (3.46 M messages, 112 MB with zstd level 1) takes about 2.5 s.
+    (3.46 M messages, 115 MB with zstd) takes about 2 s of CPU time
+    (docs/performance.md, "Bag writing").
     """
     messages = encode_result(result, namespace, windows, speed_decimation)
     custom = _custom_data(result, namespace, windows, speed_decimation)
     block_ns = int(_BLOCK_S * 1e9)
     end_ns = max((int(t[-1]) for _, t, _ in messages.values() if len(t)), default=0)
     with bag.BagWriter(bag_dir, compression=compression, metadata=custom, chunk_size=chunk_size,
-                       chunk_interval=chunk_interval,
-                       compression_level=compression_level) as writer:
+                       chunk_interval=chunk_interval) as writer:
         # Topics in the contract's order, /clock first, as the recorder adds them.
         for topic, (type_name, _, _) in messages.items():
             writer.add_topic(topic, type_name)
@@ -332,7 +328,6 @@ def default_sample_windows(scenario, span=0.5):
 
 SAMPLE_DECIMATION = 10
 SAMPLE_CHUNK_SIZE = 4 * 2**20
-SAMPLE_ZSTD_LEVEL = 19
 SAMPLE_CHUNK_INTERVAL = 30.0
 
 
@@ -342,91 +337,10 @@ def write_sample_bag(result, bag_dir, windows=None, speed_decimation=SAMPLE_DECI
     Inside ``windows`` (default :func:`default_sample_windows`) every topic is
     at full rate; outside them the current-loop topics are dropped and the
     speed-loop topics keep every ``speed_decimation``-th tick (100 Hz at the
-    default 1 kHz speed loop). zstd level 19 in chunks of up to 4 MiB and 30 s.
+    default 1 kHz speed loop). zstd in chunks of up to 4 MiB and 30 s.
     Returns ``{topic: message count}``.
     """
     if windows is None:
         windows = default_sample_windows(result.scenario)
     return write_bag(result, bag_dir, "zstd", windows=windows, speed_decimation=speed_decimation,
-                     compression_level=SAMPLE_ZSTD_LEVEL, chunk_size=SAMPLE_CHUNK_SIZE,
-                     chunk_interval=SAMPLE_CHUNK_INTERVAL)
-
-
-def _parse_window(text):
-    try:
-        a, b = (float(x) for x in text.split(":"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--window {text!r}: expected T0:T1 in s, e.g. 0:0.5")
-    if not (math.isfinite(a) and math.isfinite(b)) or b <= a:
-        raise argparse.ArgumentTypeError(f"--window {text!r}: expected T0 < T1 (s)")
-    return a, b
-
-
-def main(argv=None):
-    """``python -m halfev_ros.sim.bag``: run the offline simulation and write a bag."""
-    ap = argparse.ArgumentParser(
-        prog="python -m halfev_ros.sim.bag",
-        description="Run the offline simulation and write its trajectory as a rosbag2 MCAP bag.")
-    dest = ap.add_mutually_exclusive_group(required=True)
-    dest.add_argument("--out", help="bag directory to create with every message of the run")
-    dest.add_argument("--sample", help="bag directory to create as a sample log: every topic "
-                                       "at full rate inside the windows, outside them "
-                                       "speed-loop topics decimated and no current-loop topics")
-    ap.add_argument("--scenario", default="paper_2022",
-                    help="scenario name in config/scenarios or a YAML path (default paper_2022)")
-    ap.add_argument("--vehicle", default=None,
-                    help="vehicle name or YAML path (default: the scenario's)")
-    ap.add_argument("--duration", type=float, default=None,
-                    help="sim time, s (default: the scenario's)")
-    ap.add_argument("--window", action="append", type=_parse_window, metavar="T0:T1",
-                    help="with --sample: keep every topic at full rate in this window, s "
-                         "(repeatable; default: 0:0.5 and 0.5 s around the first deceleration "
-                         "start)")
-    ap.add_argument("--decimation", type=int, default=SAMPLE_DECIMATION,
-                    help=f"with --sample: keep every N-th speed-loop tick outside the windows "
-                         f"(default {SAMPLE_DECIMATION})")
-    ap.add_argument("--compression", choices=bag.COMPRESSIONS, default="zstd",
-                    help="MCAP chunk compression for --out (default zstd)")
-    ap.add_argument("--namespace", default=DEFAULT_NAMESPACE, help="topic namespace (default /, as halfev-launch)")
-    args = ap.parse_args(argv)
-    from halfev_ros.sim import runner as sim
-    from halfev_ros.config.params import ConfigError, load_config
-    from halfev_ros.config.scenario import Scenario
-    target = args.out or args.sample
-    try:
-        # Refuse an existing output before spending time on the simulation.
-        if os.path.exists(target) and (not os.path.isdir(target) or os.listdir(target)):
-            raise bag.BagError(f"bag output {target!r} already exists and is not an empty "
-                               "directory; choose a new path")
-        scenario = Scenario.load(args.scenario)
-        config = load_config(args.vehicle or scenario.vehicle)
-        if args.duration is not None and not args.duration > 0:
-            raise ConfigError(f"--duration must be > 0 s, got {args.duration}")
-        t0 = time.perf_counter()
-        result = sim.run(config, scenario, args.duration)
-        t1 = time.perf_counter()
-        if args.sample:
-            if args.decimation < 1:
-                raise ValueError(f"--decimation must be >= 1, got {args.decimation}")
-            counts = write_bag(result, target, "zstd", args.namespace,
-                               windows=args.window or default_sample_windows(scenario),
-                               speed_decimation=args.decimation,
-                               compression_level=SAMPLE_ZSTD_LEVEL, chunk_size=SAMPLE_CHUNK_SIZE,
-                               chunk_interval=SAMPLE_CHUNK_INTERVAL)
-        else:
-            counts = write_bag(result, target, args.compression, args.namespace)
-        t2 = time.perf_counter()
-    except (ConfigError, bag.BagError, ValueError, OSError) as exc:
-        print(f"offline_bag: {exc}", file=sys.stderr)
-        return 2
-    size = os.path.getsize(bag.mcap_path(target))
-    total = sum(counts.values())
-    print(f"{target}: {total} messages, {size / 2**20:.1f} MiB; simulated in {t1 - t0:.1f} s, "
-          f"written in {t2 - t1:.1f} s ({total / max(t2 - t1, 1e-9) / 1e6:.2f} M messages/s)")
-    for topic, count in counts.items():
-        print(f"  {topic}: {count}")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+                     chunk_size=SAMPLE_CHUNK_SIZE, chunk_interval=SAMPLE_CHUNK_INTERVAL)

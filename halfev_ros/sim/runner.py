@@ -20,7 +20,8 @@ from halfev_ros.config.scenario import Scenario
 from halfev_ros.model.plant import kernel as K
 from halfev_ros.model.control.commutation import decode_gates
 from halfev_ros.model.control.pi import current_controller, current_pi_sample, speed_controller
-from halfev_ros.model.offline import run_current_ticks, run_speed_ticks
+from halfev_ros.model.offline import N_GATES, run_current_ticks, run_speed_ticks
+from halfev_ros.model.plant.layout import N_PHASES
 from halfev_ros.model.plant.system import Plant, steady_state
 
 COL = {name: i for i, name in enumerate(PLANT_STATE_LABELS)}
@@ -83,6 +84,117 @@ def initial_conditions(plant, scenario):
     return y0, i0, u0
 
 
+class _Recording:
+    """The arrays a run fills: one row per speed tick, and per current tick when ``record``."""
+
+    def __init__(self, n_speed, n_ratio, n_labels, record):
+        n_cur = n_speed * n_ratio if record else 1
+        self.record = record
+        self.state = np.zeros((n_speed, n_labels))
+        self.speed_ref = np.zeros(n_speed)
+        self.current_ref = np.zeros(n_speed)
+        self.hall = np.zeros(n_cur, dtype=np.int64)
+        self.currents = np.zeros((n_cur, N_PHASES))
+        self.duty = np.zeros(n_cur)
+        self.gates = np.zeros((n_cur, N_GATES))
+
+
+class _Loop:
+    """The plant and the cascade of one run, advanced speed tick by speed tick."""
+
+    def __init__(self, config, scenario):
+        vals = config["plant"]
+        self.config, self.vals = config, vals
+        self.scenario = scenario
+        self.n_ratio = loop_ratio(vals)
+        self.plant = Plant(vals)
+        self.period_ns = self.plant.period_ns
+        self.speed_dt = self.n_ratio * self.period_ns / 1e9
+        self.y0, self.i0, self.u0 = initial_conditions(vals, scenario)
+        self.plant.y[:] = self.y0
+        self.spi = speed_controller(config["speed_pi"], self.speed_dt)
+        self.cpi = current_controller(config["current_pi"], self.period_ns / 1e9)
+        # the integrators start at the steady state of the scenario's start (as halfev-launch
+        # sets them)
+        self.spi.reset(self.i0)
+        self.cpi.reset(self.u0)
+        self.radius = vals["wheel_radius"]
+        # scheduled faults (scenario events), sampled per speed tick exactly as the plant node
+        self.faults = FaultSchedule(scenario.events, vals["dc_voltage"])
+        self.max_current, self.max_speed = vals["divergence_current"], vals["divergence_speed"]
+        self.sensor = None
+        self.vdc = None
+
+    def tick_time(self, j):
+        """Sim time [s] of speed tick ``j``."""
+        return (j * self.n_ratio * self.period_ns) / 1e9
+
+    def set_environment(self, t_s):
+        """The scenario's environment at ``t_s`` [s], with the faults active then."""
+        plant, faults = self.plant, self.faults
+        road, slope, wind, load = self.scenario.environment(t_s)
+        if not faults.idle:
+            faults.update(t_s, plant.y[K.Y_X], plant.hall_code)
+            road = faults.road or road
+            self.vdc = faults.vdc
+            self.sensor = faults.sensor
+        plant.set_environment(road, slope, wind, load, self.vdc)
+
+    def run_compiled(self, j, j_end, rec):
+        """No faults: the speed ticks from ``j`` up to the next segment start (or ``j_end``)
+        in one compiled call, the driver's references one scenario call per speed tick;
+        returns the next speed tick."""
+        plant, spi, cpi, scenario = self.plant, self.spi, self.cpi, self.scenario
+        segment = scenario.segment_index(self.tick_time(j))
+        jj = j
+        while jj < j_end:
+            t_j = self.tick_time(jj)
+            if jj > j and scenario.segment_index(t_j) != segment:
+                break
+            rec.speed_ref[jj] = scenario.speed_ref(t_j)
+            jj += 1
+        bad_at = run_speed_ticks(plant.y, plant.p, plant.env, plant.aux, plant.dc_mark_ns,
+                                 plant.dc_mark_energy, spi.state, spi.p, cpi.state, cpi.p,
+                                 rec.speed_ref, self.radius, j, jj, self.n_ratio, self.period_ns,
+                                 rec.state, rec.current_ref, rec.hall, rec.currents, rec.duty,
+                                 rec.gates, rec.record, self.max_current, self.max_speed)
+        if bad_at >= 0:
+            jj = bad_at + 1
+        plant.tick_index = jj * self.n_ratio
+        return jj
+
+    def run_tick(self, j, rec):
+        """One speed tick from Python (faults scheduled); returns the next speed tick."""
+        plant, n = self.plant, self.n_ratio
+        k0 = j * n
+        t_s = self.tick_time(j)
+        rec.state[j] = plant.state_values()
+        v_ref = self.scenario.speed_ref(t_s)
+        rec.speed_ref[j] = v_ref
+        i_ref = self.spi.update(v_ref / self.radius - plant.y[K.Y_W])
+        rec.current_ref[j] = i_ref
+        if self.sensor is None:
+            run_current_ticks(plant.y, plant.p, plant.env, self.cpi.state, self.cpi.p, i_ref, k0,
+                              n, self.period_ns, rec.hall, rec.currents, rec.duty, rec.gates,
+                              k0 if rec.record else 0, rec.record)
+        else:
+            _faulted_current_ticks(plant, self.cpi, self.sensor, i_ref, k0, n, self.period_ns,
+                                   rec.hall, rec.currents, rec.duty, rec.gates, rec.record)
+        plant.tick_index = (j + 1) * n
+        return j + 1
+
+    def check_bounds(self):
+        """:class:`DivergenceError` when the plant state left its physical bounds."""
+        y = self.plant.y
+        bad = check_state(y, self.radius, self.max_current, self.max_speed)
+        if bad is not None:
+            k = self.plant.tick_index
+            raise DivergenceError(
+                f"plant state diverged at tick {k} (t = {k * self.period_ns / 1e9:.6f} s, "
+                f"integration_step {self.vals['integration_step']:g} s): {bad}; "
+                f"state [ia, ib, ic, theta, w, V, x] = {y[K.Y_IA:K.Y_X + 1].tolist()}")
+
+
 def run(config, scenario, duration=None, record_current=True, progress=None):
     """Simulate ``scenario`` with ``config``; returns a :class:`Result`.
 
@@ -90,103 +202,45 @@ def run(config, scenario, duration=None, record_current=True, progress=None):
     :param record_current: keep the current-loop signals (hall, currents, duty, gates)
     :param progress: optional callable(t, result_so_far_index) called about 10 times
     """
-    vals = config["plant"]
-    n_ratio = loop_ratio(vals)
-    plant = Plant(vals)
-    period_ns = plant.period_ns
-    speed_dt = n_ratio * period_ns / 1e9
-    y0, i0, u0 = initial_conditions(vals, scenario)
-    plant.y[:] = y0
-    spi = speed_controller(config["speed_pi"], speed_dt)
-    cpi = current_controller(config["current_pi"], period_ns / 1e9)
-    # the integrators start at the steady state of the scenario's start (as halfev-launch sets them)
-    spi.reset(i0)
-    cpi.reset(u0)
+    loop = _Loop(config, scenario)
     total = scenario.duration if duration is None else duration
-    n_speed = int(round(total / speed_dt))
-    n_cur = n_speed * n_ratio
-    t = np.arange(n_speed) * (n_ratio * period_ns) / 1e9
-    labels = plant.state_labels
-    state = np.zeros((n_speed, len(labels)))
-    vref = np.zeros(n_speed)
-    iref = np.zeros(n_speed)
-    rec = record_current
-    hall = np.zeros(n_cur if rec else 1, dtype=np.int64)
-    cur = np.zeros((n_cur if rec else 1, 3))
-    duty = np.zeros(n_cur if rec else 1)
-    gates = np.zeros((n_cur if rec else 1, 6))
-    r = vals["wheel_radius"]
-    # scheduled faults (scenario events), sampled per speed tick exactly as the plant node does
-    faults = FaultSchedule(scenario.events, vals["dc_voltage"])
-    max_i, max_v = vals["divergence_current"], vals["divergence_speed"]
-    sensor = None
-    vdc = None
+    n_speed = int(round(total / loop.speed_dt))
+    labels = loop.plant.state_labels
+    rec = _Recording(n_speed, loop.n_ratio, len(labels), record_current)
     wall0 = time.perf_counter()
     every = max(n_speed // 10, 1)
     j = 0
     while j < n_speed:
-        k0 = j * n_ratio
-        t_s = (k0 * period_ns) / 1e9
+        t_s = loop.tick_time(j)
         if progress is not None and j % every == 0:
             progress(t_s, j)
-        road, slope, wind, load = scenario.environment(t_s)
-        if not faults.idle:
-            faults.update(t_s, plant.y[K.Y_X], plant.hall_code)
-            road = faults.road or road
-            vdc = faults.vdc
-            sensor = faults.sensor
-        plant.set_environment(road, slope, wind, load, vdc)
-        if faults.idle:
-            # no faults: the speed ticks up to the next segment (or progress report) in one compiled
-            # call; the references are the driver's, one scenario call per speed tick
-            segment = scenario.segment_index(t_s)
-            j1 = min(n_speed, (j // every + 1) * every)
-            jj = j
-            while jj < j1:
-                t_j = (jj * n_ratio * period_ns) / 1e9
-                if jj > j and scenario.segment_index(t_j) != segment:
-                    break
-                vref[jj] = scenario.speed_ref(t_j)
-                jj += 1
-            bad_at = run_speed_ticks(plant.y, plant.p, plant.env, plant.aux, plant.dc_mark_ns, plant.dc_mark_energy,
-                                     spi.state, spi.p, cpi.state, cpi.p, vref, r, j, jj, n_ratio, period_ns,
-                                     state, iref, hall, cur, duty, gates, rec, max_i, max_v)
-            if bad_at >= 0:
-                jj = bad_at + 1
-            plant.tick_index = jj * n_ratio
-            j = jj
+        loop.set_environment(t_s)
+        if loop.faults.idle:
+            j = loop.run_compiled(j, min(n_speed, (j // every + 1) * every), rec)
         else:
-            state[j] = plant.state_values()
-            v_ref = scenario.speed_ref(t_s)
-            vref[j] = v_ref
-            i_ref = spi.update(v_ref / r - plant.y[K.Y_W])
-            iref[j] = i_ref
-            if sensor is None:
-                run_current_ticks(plant.y, plant.p, plant.env, cpi.state, cpi.p, i_ref, k0, n_ratio,
-                                  period_ns, hall, cur, duty, gates, k0 if rec else 0, rec)
-            else:
-                _faulted_current_ticks(plant, cpi, sensor, i_ref, k0, n_ratio, period_ns, hall, cur, duty,
-                                       gates, rec)
-            j += 1
-            plant.tick_index = j * n_ratio
-        bad = check_state(plant.y, r, max_i, max_v)
-        if bad is not None:
-            k = plant.tick_index
-            raise DivergenceError(f"plant state diverged at tick {k} (t = {k * period_ns / 1e9:.6f} s, "
-                                  f"integration_step {vals['integration_step']:g} s): {bad}; "
-                                  f"state [ia, ib, ic, theta, w, V, x] = {plant.y[:7].tolist()}")
+            j = loop.run_tick(j, rec)
+        loop.check_bounds()
     wall = time.perf_counter() - wall0
-    energy = {name: float(plant.y[K.E_DC + i]) for i, name in enumerate(K.ENERGY_NAMES)}
-    res = Result(scenario, config, t, state, vref, iref, energy, plant.y.copy(), wall_time=wall,
-                 labels=labels)
-    if rec:
-        res.current_t = np.arange(n_cur) * period_ns / 1e9
-        res.hall, res.currents, res.duty, res.gates = hall, cur, duty, gates
-    res.meta = {"y0": y0, "speed_integral0": i0, "current_integral0": u0, "faults": faults.log}
+    return _result(loop, rec, n_speed, labels, wall)
+
+
+def _result(loop, rec, n_speed, labels, wall):
+    """The :class:`Result` of a finished run."""
+    y, period_ns = loop.plant.y, loop.period_ns
+    t = np.arange(n_speed) * (loop.n_ratio * period_ns) / 1e9
+    energy = {name: float(y[K.E_DC + i]) for i, name in enumerate(K.ENERGY_NAMES)}
+    res = Result(loop.scenario, loop.config, t, rec.state, rec.speed_ref, rec.current_ref, energy,
+                 y.copy(), wall_time=wall, labels=labels)
+    if rec.record:
+        res.current_t = np.arange(n_speed * loop.n_ratio) * period_ns / 1e9
+        res.hall, res.currents, res.duty, res.gates = rec.hall, rec.currents, rec.duty, rec.gates
+    res.meta = {"y0": loop.y0, "speed_integral0": loop.i0, "current_integral0": loop.u0,
+                "faults": loop.faults.log}
     return res
 
 
-def _faulted_current_ticks(plant, cpi, sensor, i_ref, k0, n, period_ns, hall, cur, duty, gates, rec):
+def _faulted_current_ticks(plant, cpi, sensor, i_ref, k0, n, period_ns, hall, cur, duty, gates,
+                           rec):
     """The current-loop ticks of one speed tick while a sensor fault is active.
 
     The same compiled functions as :func:`run_current_ticks`, called from
@@ -195,12 +249,12 @@ def _faulted_current_ticks(plant, cpi, sensor, i_ref, k0, n, period_ns, hall, cu
     Recorded Hall codes and currents are the reported ones.
     """
     y, p, env = plant.y, plant.p, plant.env
-    g = np.empty(6)
+    g = np.empty(N_GATES)
     dt = period_ns / 1e9
     for jj in range(n):
         k = k0 + jj
         code = sensor.code(K.sensor_hall(y, p))
-        ia, ib, ic = sensor.currents(y[0], y[1], y[2])
+        ia, ib, ic = sensor.currents(y[K.Y_IA], y[K.Y_IB], y[K.Y_IC])
         u = current_pi_sample(cpi.state, cpi.p, code, ia, ib, ic, i_ref)
         decode_gates(code, u, g)
         if rec:
@@ -217,6 +271,6 @@ def write_npz(res, path):
     arrays = {"t": res.t, "plant_state": res.state, "speed_ref": res.speed_ref,
               "current_ref": res.current_ref, "plant_state_labels": np.array(res.labels)}
     if res.currents is not None:
-        arrays.update(current_t=res.current_t, hall=res.hall.astype(np.uint8), phase_currents=res.currents,
-                      duty=res.duty, gates=res.gates)
+        arrays.update(current_t=res.current_t, hall=res.hall.astype(np.uint8),
+                      phase_currents=res.currents, duty=res.duty, gates=res.gates)
     np.savez_compressed(path, **arrays)

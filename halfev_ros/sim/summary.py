@@ -1,55 +1,124 @@
-"""Figures of one run: per-segment tracking, peaks, energy (:func:`summary`)."""
+"""Figures of one run: per-segment tracking, peaks, energy (:func:`summary`).
+
+:func:`tracking_metrics` computes the per-segment tracking figures from plain
+arrays; the offline summary here and ``halfev-report`` (from a bag) both use it.
+"""
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from halfev_ros.model.plant import kernel as K
+from halfev_ros.units import KMH_PER_MPS
 
-KMH_PER_MPS = 3.6
+SETTLE_S = 1.0      # s after the end of a ramp before the settled wheel speed error counts
+J_PER_WH = 3600.0
 
 
-def segment_metrics(res, settle=1.0):
-    """Per-segment tracking figures (km/h) and peaks."""
+class Span(NamedTuple):
+    """One stretch of a run the tracking figures are computed over (a scenario segment)."""
+    name: str
+    start: float        # s
+    end: float          # s, excluded
+    kind: str           # 'hold', 'ramp', 'cycle' (or 'log': a whole log without a scenario)
+    v0: float           # m/s, speed reference at the start (ramp)
+    v1: float           # m/s, final speed reference (ramp)
+    ramp_time: float    # s, 0 unless a ramp
+    road: str
+    slope_deg: float    # degrees, uphill positive
+
+
+def scenario_spans(scenario):
+    """The :class:`Span` of every segment of ``scenario``."""
+    return [Span(s.name, s.start, s.start + s.duration, s.kind, s.v0, s.v1,
+                 s.ramp_time if s.kind == "ramp" else 0.0, s.road, math.degrees(s.slope))
+            for s in scenario.segments]
+
+
+def integrate(y, t):
+    """Trapezoidal integral of samples ``y`` at times ``t`` (any spacing)."""
+    y = np.asarray(y, dtype=np.float64)
+    t = np.asarray(t, dtype=np.float64)
+    if y.size < 2:
+        return 0.0
+    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
+
+
+def _overshoot(span, v):
+    """km/h past a ramp's final speed in the ramp's direction, None unless a ramp."""
+    if span.kind == "ramp" and span.v1 > span.v0:
+        return max(0.0, float(np.max(v - span.v1)) * KMH_PER_MPS)
+    if span.kind == "ramp" and span.v1 < span.v0:
+        return max(0.0, float(np.max(span.v1 - v)) * KMH_PER_MPS)
+    return None
+
+
+def tracking_metrics(t, speed, wheel_speed, speed_ref, slip, spans, settle=SETTLE_S,
+                     dc_power=None, missing=math.nan, no_overshoot=0.0, span_fields=False):
+    """Tracking figures per span: a list of dicts (speeds errors in km/h).
+
+    Per span with samples (``start <= t < end``): ``mean_abs_speed_error_kmh`` and
+    ``max_abs_speed_error_kmh`` of ``speed - speed_ref`` (NaN references, before the
+    first one was logged, left out); ``settled_max_wheel_speed_error_kmh``, the
+    largest ``|wheel_speed - speed_ref|`` from ``settle`` s after the end of the ramp;
+    ``overshoot_kmh`` past a ramp's final speed; ``peak_slip``; with ``dc_power`` [W],
+    ``energy_net_Wh`` (trapezoidal over the span's samples).
+
+    :param t: s, sample times (sorted)
+    :param speed: m/s, vehicle speed at ``t``
+    :param wheel_speed: m/s, wheel circumferential speed ``r*w`` at ``t``
+    :param speed_ref: m/s, speed reference at ``t``; None leaves the error figures out
+    :param slip: slip ratio at ``t``
+    :param spans: :class:`Span` items
+    :param missing: the value of a figure without a value (no settled sample, NaN
+        statistics, an undefined slope): NaN, or None (JSON null; then every such
+        figure is None, infinite values included)
+    :param no_overshoot: ``overshoot_kmh`` of a span that is not a ramp
+    :param span_fields: add ``end_s`` and ``kind`` after ``start_s``
+    """
+    def value(x):
+        return missing if missing is None and not math.isfinite(x) else float(x)
+
     out = []
-    r = res.config["plant"]["wheel_radius"]
-    v = res.column("vehicle_speed")
-    vw = res.column("wheel_speed") * r
-    slip = res.column("slip")
-    for seg in res.scenario.segments:
-        m = (res.t >= seg.start) & (res.t < seg.start + seg.duration)
+    for sp in spans:
+        m = (t >= sp.start) & (t < sp.end)
         if not m.any():
             continue
-        settled_from = seg.start + (seg.ramp_time if seg.kind == "ramp" else 0.0) + settle
-        ms = m & (res.t >= settled_from)
-        err_v = (v[m] - res.speed_ref[m]) * KMH_PER_MPS
-        err_w = (vw - res.speed_ref) * KMH_PER_MPS
-        final = seg.v1
-        if seg.kind == "ramp" and seg.v1 > seg.v0:
-            overshoot = max(0.0, float(np.max(v[m] - final)) * KMH_PER_MPS)
-        elif seg.kind == "ramp" and seg.v1 < seg.v0:
-            overshoot = max(0.0, float(np.max(final - v[m])) * KMH_PER_MPS)
-        else:
-            overshoot = 0.0
-        out.append({
-            "name": seg.name,
-            "start_s": seg.start,
-            "road": seg.road,
-            "slope_deg": math.degrees(seg.slope),
-            "mean_abs_speed_error_kmh": float(np.mean(np.abs(err_v))),
-            "max_abs_speed_error_kmh": float(np.max(np.abs(err_v))),
-            "settled_max_wheel_speed_error_kmh": float(np.max(np.abs(err_w[ms]))) if ms.any() else float("nan"),
-            "overshoot_kmh": overshoot,
-            "peak_slip": float(np.max(np.abs(slip[m]))),
-        })
+        item = {"name": sp.name, "start_s": sp.start}
+        if span_fields:
+            item.update(end_s=sp.end, kind=sp.kind)
+        item.update(road=sp.road, slope_deg=value(sp.slope_deg))
+        if speed_ref is not None:
+            err_v = (speed[m] - speed_ref[m]) * KMH_PER_MPS
+            ms = m & (t >= sp.start + sp.ramp_time + settle)
+            err_w = (wheel_speed[ms] - speed_ref[ms]) * KMH_PER_MPS
+            item["mean_abs_speed_error_kmh"] = value(np.nanmean(np.abs(err_v)))
+            item["max_abs_speed_error_kmh"] = value(np.nanmax(np.abs(err_v)))
+            item["settled_max_wheel_speed_error_kmh"] = (
+                value(np.nanmax(np.abs(err_w))) if err_w.size else missing)
+        overshoot = _overshoot(sp, speed[m])
+        item["overshoot_kmh"] = no_overshoot if overshoot is None else overshoot
+        item["peak_slip"] = float(np.max(np.abs(slip[m])))
+        if dc_power is not None:
+            item["energy_net_Wh"] = integrate(dc_power[m], t[m]) / J_PER_WH
+        out.append(item)
     return out
+
+
+def segment_metrics(res, settle=SETTLE_S):
+    """Per-segment tracking figures (km/h) and peaks of an offline :class:`.runner.Result`."""
+    r = res.config["plant"]["wheel_radius"]
+    return tracking_metrics(res.t, res.column("vehicle_speed"), res.column("wheel_speed") * r,
+                            res.speed_ref, res.column("slip"), scenario_spans(res.scenario),
+                            settle)
 
 
 def summary(res):
     """One-run figures: tracking per segment, peaks, energy."""
     e = res.energy
     dist = float(res.y_final[K.Y_X] - res.meta["y0"][K.Y_X])
-    net_wh = e["dc"] / 3600.0
+    net_wh = e["dc"] / J_PER_WH
     out = {
         "scenario": res.scenario.name,
         "duration_s": float(res.duration),
@@ -58,8 +127,8 @@ def summary(res):
         "peak_slip": float(np.max(np.abs(res.column("slip")))),
         "peak_pair_current_A": float(np.max(np.abs(res.column("pair_current")))),
         "peak_motor_torque_Nm": float(np.max(np.abs(res.column("motor_torque")))),
-        "energy_drawn_Wh": e["drawn"] / 3600.0,
-        "energy_regenerated_Wh": e["regenerated"] / 3600.0,
+        "energy_drawn_Wh": e["drawn"] / J_PER_WH,
+        "energy_regenerated_Wh": e["regenerated"] / J_PER_WH,
         "energy_net_Wh": net_wh,
         "Wh_per_km": net_wh / (dist / 1000.0) if dist > 0 else float("nan"),
         "wall_time_s": res.wall_time,
@@ -71,8 +140,9 @@ def summary(res):
 
 
 def format_summary(s):
-    lines = [f"scenario {s['scenario']}: {s['duration_s']:.1f} s, {s['distance_m'] / 1000:.3f} km, "
-             f"real-time factor {s['real_time_factor']:.1f}x"]
+    """The offline summary dict as a text table."""
+    lines = [f"scenario {s['scenario']}: {s['duration_s']:.1f} s, "
+             f"{s['distance_m'] / 1000:.3f} km, real-time factor {s['real_time_factor']:.1f}x"]
     lines.append(f"{'segment':<18} {'road':<5} {'slope':>5} {'mean|e|':>8} {'max|e|':>8} "
                  f"{'settled':>8} {'oversh':>7} {'slip':>7}")
     for g in s["segments"]:
@@ -82,9 +152,11 @@ def format_summary(s):
                      f"{g['peak_slip']:7.4f}")
     lines.append("(speed errors in km/h; 'settled' = wheel speed error 1 s after the ramp)")
     peak_phase = s.get("peak_phase_current_A")
-    lines.append(f"peak slip {s['peak_slip']:.4f}, peak pair current {s['peak_pair_current_A']:.1f} A"
+    lines.append(f"peak slip {s['peak_slip']:.4f}, "
+                 f"peak pair current {s['peak_pair_current_A']:.1f} A"
                  + (f", peak phase current {peak_phase:.1f} A" if peak_phase is not None else "")
                  + f", peak torque {s['peak_motor_torque_Nm']:.1f} N m")
-    lines.append(f"DC energy drawn {s['energy_drawn_Wh']:.2f} Wh, regenerated {s['energy_regenerated_Wh']:.2f} Wh, "
+    lines.append(f"DC energy drawn {s['energy_drawn_Wh']:.2f} Wh, "
+                 f"regenerated {s['energy_regenerated_Wh']:.2f} Wh, "
                  f"net {s['energy_net_Wh']:.2f} Wh, {s['Wh_per_km']:.1f} Wh/km")
     return "\n".join(lines)

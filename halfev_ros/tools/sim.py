@@ -25,19 +25,29 @@ def load_run_inputs(args):
     return config, scenario
 
 
-def main(argv=None):
+def _parser():
     ap = argparse.ArgumentParser(prog="halfev-sim", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--scenario", default="paper_2022", help="scenario name in config/scenarios or a YAML path")
-    ap.add_argument("--vehicle", default=None, help="vehicle name in config/ or a YAML path (default: the scenario's)")
+    ap.add_argument("--scenario", default="paper_2022",
+                    help="scenario name in config/scenarios or a YAML path")
+    ap.add_argument("--vehicle", default=None,
+                    help="vehicle name in config/ or a YAML path (default: the scenario's)")
     ap.add_argument("--params", action="append", help="extra params file(s) in params-file shape")
-    ap.add_argument("--set", action="append", metavar="NODE.KEY=VALUE", help="override one parameter")
-    ap.add_argument("--duration", type=float, default=None, help="sim time [s] (default: the scenario's)")
-    ap.add_argument("--out", default=None, help="output directory (trajectory.npz, summary.json, bag)")
+    ap.add_argument("--set", action="append", metavar="NODE.KEY=VALUE",
+                    help="override one parameter")
+    ap.add_argument("--duration", type=float, default=None,
+                    help="sim time [s] (default: the scenario's)")
+    ap.add_argument("--out", default=None,
+                    help="output directory (trajectory.npz, summary.json, bag)")
     ap.add_argument("--format", choices=("npz", "mcap", "both"), default="both",
                     help="trajectory format (mcap: a rosbag2 MCAP bag in OUT/bag)")
     ap.add_argument("--no-current-signals", action="store_true",
                     help="do not keep the current-loop signals (less memory, faster)")
     ap.add_argument("--json", action="store_true", help="print the summary as JSON")
+    return ap
+
+
+def main(argv=None):
+    ap = _parser()
     args = ap.parse_args(argv)
     try:
         config, scenario = load_run_inputs(args)

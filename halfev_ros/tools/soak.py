@@ -26,13 +26,35 @@ import json
 import math
 import os
 import shutil
-import signal
-import subprocess
 import sys
 import tempfile
 import time
 
+from halfev_ros import contract
+from halfev_ros.config.params import ConfigError, load_config, loop_ratio
+from halfev_ros.config.scenario import Scenario
+from halfev_ros.graph.params import node_parameters, recorder_parameters
+from halfev_ros.graph.processes import PROCESS_START_DELAY, start_graph, stop_processes
 from halfev_ros.rosenv import apply_safe_defaults
+
+PROG = "halfev-soak"
+NAMESPACE = "/"
+PLANT_FQN = "/plant"
+# The plant may wait this long for the graph to connect [s]: the processes start and
+# compile concurrently on a possibly loaded machine.
+PLANT_START_TIMEOUT = 60.0
+# Longest wait for the plant's first ticking diagnostics (the start figures) [s].
+START_WAIT = 120.0
+START_POLL = 0.5
+# Wall time the run may take beyond --duration before the soak gives up on it [s].
+FINISH_MARGIN = 120.0
+# The recorder's graph scan period [s]: diagnostics and faults appear late.
+RECORDER_RESCAN = 0.2
+# Time a node process gets to shut down cleanly at the end [s].
+STOP_GRACE = 30.0
+KIB_PER_MIB = 1024
+# A private DDS domain id is picked from this many, from the process id.
+DOMAIN_IDS = 100
 
 
 def rss_kib(pid):
@@ -84,9 +106,11 @@ class _DiagnosticsMonitor:
 
 
 def bag_completeness(path, namespace, n_ticks, ratio):
-    """Read every message of the bag back; returns ({tick topic: (in the bag, expected)}, all match)."""
+    """Read every message of the bag back.
+
+    Returns ({tick topic: (messages in the bag, expected)}, whether all match).
+    """
     from halfev_ros.io import bag
-    from halfev_ros import contract
     ns = namespace.rstrip("/")
     names = {}
     for t in contract.TOPICS:
@@ -99,133 +123,168 @@ def bag_completeness(path, namespace, n_ticks, ratio):
     return counts, all(g == e for g, e in counts.values())
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(prog="halfev-soak", description=__doc__.split("\n\n")[0])
+def parse_args(argv):
+    ap = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
     ap.add_argument("--duration", type=float, default=600.0, help="wall time of the run [s]")
-    ap.add_argument("--rate", type=float, default=0.1, help="sim seconds per wall second (paced)")
+    ap.add_argument("--rate", type=float, default=0.1,
+                    help="sim seconds per wall second (paced)")
     ap.add_argument("--scenario", default="paper_2022")
     ap.add_argument("--vehicle", default=None)
-    ap.add_argument("--out", default=None, help="bag directory (default: a temporary one, removed)")
+    ap.add_argument("--out", default=None,
+                    help="bag directory (default: a temporary one, removed)")
     ap.add_argument("--sample", type=float, default=30.0, help="report period [s]")
     ap.add_argument("--keep", action="store_true", help="keep the temporary bag")
-    args = ap.parse_args(argv)
-    apply_safe_defaults()
-    # a private DDS domain unless the user chose one: another graph on this host in the same
-    # domain would mix its messages into this run's topics
-    os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
-    from halfev_ros.tools import launch
-    from halfev_ros.config.params import ConfigError, load_config, loop_ratio
-    from halfev_ros.config.scenario import Scenario
-    try:
-        for key in ("duration", "rate", "sample"):
-            v = getattr(args, key)
-            if not (v > 0 and math.isfinite(v)):
-                raise ConfigError(f"--{key} must be a positive number, got {v}")
-        scenario = Scenario.load(args.scenario)
-        config = load_config(args.vehicle or scenario.vehicle)
-        if args.out and os.path.exists(args.out) and os.listdir(args.out):
-            raise ConfigError(f"--out {args.out!r}: exists and is not empty; choose a new directory")
-    except ConfigError as exc:
-        print(f"halfev-soak: {exc}", file=sys.stderr)
-        return 2
-    ratio = loop_ratio(config["plant"])
-    speed_dt = ratio / config["plant"]["current_loop_rate"]
-    n_speed = int(round(args.rate * args.duration / speed_dt))
-    sim_s = n_speed * speed_dt
-    n_ticks = n_speed * ratio
-    tmp = tempfile.mkdtemp(prefix="halfev_soak_")
-    out = args.out or os.path.join(tmp, "bag")
-    ns = "/"
-    params = launch.node_parameters(config, scenario, mode="paced", duration=sim_s, rate=args.rate,
-                                    record=True, start_delay=1.0)
-    params["plant"]["start_timeout"] = 60.0
-    rec = launch.recorder_parameters(config, scenario, out)
-    from halfev_ros import contract
+    return ap.parse_args(argv)
+
+
+def load_inputs(args):
+    """(config, scenario) of the soak; ConfigError for bad options."""
+    for key in ("duration", "rate", "sample"):
+        v = getattr(args, key)
+        if not (v > 0 and math.isfinite(v)):
+            raise ConfigError(f"--{key} must be a positive number, got {v}")
+    scenario = Scenario.load(args.scenario)
+    config = load_config(args.vehicle or scenario.vehicle)
+    if args.out and os.path.exists(args.out) and os.listdir(args.out):
+        raise ConfigError(f"--out {args.out!r}: exists and is not empty; choose a new directory")
+    return config, scenario
+
+
+class Plan:
+    """The run's length: whole speed-loop ticks that fit ``rate * duration`` of sim time."""
+
+    def __init__(self, plant, rate, duration):
+        self.ratio = loop_ratio(plant)
+        self.current_rate = plant["current_loop_rate"]             # [Hz]
+        speed_dt = self.ratio / self.current_rate                  # [s]
+        n_speed = int(round(rate * duration / speed_dt))
+        self.sim_s = n_speed * speed_dt
+        self.n_ticks = n_speed * self.ratio                        # current-loop ticks
+
+
+def graph_parameters(config, scenario, plan, rate, out):
+    """(node parameters, recorder parameters) of the paced, recorded run."""
+    params = node_parameters(config, scenario, mode="paced", duration=plan.sim_s, rate=rate,
+                             record=True, start_delay=PROCESS_START_DELAY)
+    params["plant"]["start_timeout"] = PLANT_START_TIMEOUT
+    rec = recorder_parameters(config, scenario, out)
     rec["topics"] = [t.name for t in contract.TOPICS] + ["diagnostics", "faults"]
-    rec["rescan_period"] = 0.2
-    procs = []
-    code = 1
-    monitor = None
+    rec["rescan_period"] = RECORDER_RESCAN
+    return params, rec
+
+
+def wait_for_start(monitor, plant):
+    """Spin until the plant ticks (connected, compiled, first diagnostics out)."""
+    wait_end = time.monotonic() + START_WAIT
+    while plant.poll() is None and time.monotonic() < wait_end and \
+            monitor.latest.get(PLANT_FQN, {}).get("tick", 0) == 0:
+        monitor.spin(START_POLL)
+
+
+def _row(wall, d, current_rate, rss, names):
+    lat = d.get("latency_ms", {})
+    nan = float("nan")
+    sim_t = d.get("tick", 0) / current_rate
+    return (f"{wall:7.0f} {sim_t:8.2f} {lat.get('mean', nan):9.3f} {lat.get('p99', nan):7.2f} "
+            f"{lat.get('max', nan):7.2f} {d.get('overrun_ticks', 0):8d} "
+            f"{d.get('failsafe_ticks', 0):8d}  "
+            + " ".join(f"{rss[n] / KIB_PER_MIB:.1f}" for n in names))
+
+
+def sample(monitor, procs, plan, args, rss):
+    """Print one row per ``--sample`` period until the plant exits; ``rss`` is updated."""
+    names = [n for n, _ in procs]
+    plant = dict(procs)["plant"]
+    print(f"{'wall s':>7} {'sim s':>8} {'lat mean':>9} {'p99':>7} {'max':>7} {'overrun':>8} "
+          f"{'failsafe':>8}  RSS MiB " + " ".join(names), flush=True)
+    t0 = time.monotonic()
+    deadline = t0 + args.duration + FINISH_MARGIN
+    while plant.poll() is None and time.monotonic() < deadline:
+        monitor.spin(args.sample)
+        dead = [(n, p.returncode) for n, p in procs if n != "plant" and p.poll() is not None]
+        if dead:
+            print(f"{PROG}: node(s) died: {dead}", file=sys.stderr)
+            break
+        for n, p in procs:
+            r = rss_kib(p.pid)
+            if r is not None:
+                rss[n] = r
+        d = monitor.latest.get(PLANT_FQN, {})
+        print(_row(time.monotonic() - t0, d, plan.current_rate, rss, names), flush=True)
+    return plant.poll() == 0
+
+
+def run_graph(tmp, params, rec, plan, args):
+    """Run and watch the graph. Returns (plant completed, last plant diagnostics,
+    {node: RSS at the start [KiB]}, {node: RSS at the end [KiB]})."""
+    procs, monitor = [], None
+    start_rss, last_rss = {}, {}
     try:
-        f = os.path.join(tmp, "recorder.yaml")
-        launch._write_params(f, ns, {"recorder": rec})
-        procs.append(("recorder", subprocess.Popen(launch.executable("recorder") + ["--ros-args", "--params-file", f])))
-        f = os.path.join(tmp, "vehicle.yaml")
-        launch._write_params(f, ns, params)
-        for node in launch.GRAPH_NODES[::-1]:
-            procs.append((node, subprocess.Popen(launch.executable(node) + ["--ros-args", "--params-file", f])))
-        monitor = _DiagnosticsMonitor(ns)
-        print(f"halfev-soak: {args.duration:g} s wall at rate {args.rate:g} = {sim_s:g} s sim "
-              f"({n_ticks} current-loop ticks), scenario {scenario.name}, ROS_DOMAIN_ID "
-              f"{os.environ['ROS_DOMAIN_ID']}, bag {out}", flush=True)
-        plant = dict(procs)["plant"]
-        # the start figures: once the plant runs (connected, compiled, first diagnostics out)
-        wait_end = time.monotonic() + 120.0
-        while plant.poll() is None and time.monotonic() < wait_end and \
-                monitor.latest.get("/plant", {}).get("tick", 0) == 0:
-            monitor.spin(0.5)
+        procs = [(label.rsplit("/", 1)[-1], p)
+                 for label, p in start_graph(tmp, [(NAMESPACE, params)], [(NAMESPACE, rec)])]
+        monitor = _DiagnosticsMonitor(NAMESPACE)
+        print(f"{PROG}: {args.duration:g} s wall at rate {args.rate:g} = {plan.sim_s:g} s sim "
+              f"({plan.n_ticks} current-loop ticks), scenario {rec['scenario_name']}, "
+              f"ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}, bag {rec['output']}", flush=True)
+        wait_for_start(monitor, dict(procs)["plant"])
         start_rss = {name: rss_kib(p.pid) for name, p in procs}
         last_rss = dict(start_rss)
-        t0 = time.monotonic()
-        print(f"{'wall s':>7} {'sim s':>8} {'lat mean':>9} {'p99':>7} {'max':>7} {'overrun':>8} "
-              f"{'failsafe':>8}  RSS MiB " + " ".join(n for n, _ in procs), flush=True)
-        deadline = t0 + args.duration + 120.0
-        while plant.poll() is None and time.monotonic() < deadline:
-            monitor.spin(args.sample)
-            dead = [(n, p.returncode) for n, p in procs if n != "plant" and p.poll() is not None]
-            if dead:
-                print(f"halfev-soak: node(s) died: {dead}", file=sys.stderr)
-                break
-            for n, p in procs:
-                r = rss_kib(p.pid)
-                if r is not None:
-                    last_rss[n] = r
-            d = monitor.latest.get("/plant", {})
-            lat = d.get("latency_ms", {})
-            sim_t = d.get("tick", 0) / config["plant"]["current_loop_rate"]
-            print(f"{time.monotonic() - t0:7.0f} {sim_t:8.2f} {lat.get('mean', float('nan')):9.3f} "
-                  f"{lat.get('p99', float('nan')):7.2f} {lat.get('max', float('nan')):7.2f} "
-                  f"{d.get('overrun_ticks', 0):8d} {d.get('failsafe_ticks', 0):8d}  "
-                  + " ".join(f"{last_rss[n] / 1024:.1f}" for n, _ in procs), flush=True)
-        plant_ok = plant.poll() == 0
-        final = monitor.latest.get("/plant", {})
+        plant_ok = sample(monitor, procs, plan, args, last_rss)
+        final = monitor.latest.get(PLANT_FQN, {})
     except KeyboardInterrupt:
-        print("halfev-soak: interrupted", file=sys.stderr)
+        print(f"{PROG}: interrupted", file=sys.stderr)
         plant_ok, final = False, {}
     finally:
         if monitor is not None:
             monitor.close()
-        for _, p in procs:
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
-        for _, p in procs:
-            try:
-                p.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+        stop_processes([p for _, p in procs], grace=STOP_GRACE)
+    return plant_ok, final, start_rss, last_rss
+
+
+def report(out, plan, plant_ok, final, start_rss, last_rss):
+    """Print the RSS growth, the latency and the bag's completeness; returns the exit status."""
+    print("RSS (KiB) start -> end:")
+    for n, s in start_rss.items():
+        e = last_rss.get(n)
+        if s is not None and e is not None:
+            print(f"  {n:<12} {s:8d} -> {e:8d}  ({e - s:+d} KiB)")
+    lat = final.get("latency_ms", {})
+    print(f"plant: run max latency {lat.get('run_max', float('nan')):.2f} ms over "
+          f"{lat.get('run_n', 0)} samples, {final.get('overrun_ticks', '?')} overrun ticks, "
+          f"{final.get('failsafe_ticks', '?')} fail-safe ticks")
+    counts, complete = bag_completeness(out, NAMESPACE, plan.n_ticks, plan.ratio)
+    for name, (got, expected) in counts.items():
+        print(f"  {name:<16} {got:9d} / {expected:9d}{'' if got == expected else '  INCOMPLETE'}")
+    print(f"bag {'complete' if complete else 'INCOMPLETE'}; "
+          f"plant {'completed' if plant_ok else 'did not complete'}")
+    return 0 if complete and plant_ok else 1
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    apply_safe_defaults()
+    # a private DDS domain unless the user chose one: another graph on this host in the same
+    # domain would mix its messages into this run's topics
+    os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % DOMAIN_IDS))
     try:
-        print("RSS (KiB) start -> end:")
-        for n, _ in procs:
-            s, e = start_rss.get(n), last_rss.get(n)
-            if s is not None and e is not None:
-                print(f"  {n:<12} {s:8d} -> {e:8d}  ({e - s:+d} KiB)")
-        lat = final.get("latency_ms", {})
-        print(f"plant: run max latency {lat.get('run_max', float('nan')):.2f} ms over {lat.get('run_n', 0)} "
-              f"samples, {final.get('overrun_ticks', '?')} overrun ticks, {final.get('failsafe_ticks', '?')} "
-              "fail-safe ticks")
-        counts, complete = bag_completeness(out, ns, n_ticks, ratio)
-        for name, (got, expected) in counts.items():
-            print(f"  {name:<16} {got:9d} / {expected:9d}{'' if got == expected else '  INCOMPLETE'}")
-        print(f"bag {'complete' if complete else 'INCOMPLETE'}; plant {'completed' if plant_ok else 'did not complete'}")
-        code = 0 if complete and plant_ok else 1
-    except Exception as exc:  # noqa: BLE001 - an unreadable bag is a soak failure, reported as such
-        print(f"halfev-soak: cannot read the bag back: {exc}", file=sys.stderr)
-        code = 1
+        config, scenario = load_inputs(args)
+    except ConfigError as exc:
+        print(f"{PROG}: {exc}", file=sys.stderr)
+        return ConfigError.exit_code
+    plan = Plan(config["plant"], args.rate, args.duration)
+    tmp = tempfile.mkdtemp(prefix="halfev_soak_")
+    out = args.out or os.path.join(tmp, "bag")
+    params, rec = graph_parameters(config, scenario, plan, args.rate, out)
+    try:
+        outcome = run_graph(tmp, params, rec, plan, args)
+        try:
+            return report(out, plan, *outcome)
+        except Exception as exc:  # noqa: BLE001 - an unreadable bag is a soak failure
+            print(f"{PROG}: cannot read the bag back: {exc}", file=sys.stderr)
+            return 1
     finally:
         if not args.out and not args.keep:
             shutil.rmtree(tmp, ignore_errors=True)
-    return code
 
 
 if __name__ == "__main__":

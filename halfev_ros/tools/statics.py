@@ -32,12 +32,12 @@ import yaml
 
 from halfev_ros.errors import UserError
 from halfev_ros.model import statics
-from halfev_ros.resources import config_dir
+from halfev_ros.resources import config_dir, known_names
 
-PACKAGE = "halfev_ros"
 PROG = "halfev-statics"
 LAYOUT = "three_wheeler"
 DEFAULT_SLOPE_DEG = 5.0   # an 8.7 % grade, a steep but common street
+RIGHT_ANGLE_DEG = 90.0    # a slope's magnitude stays below it
 
 # Keys read under plant: ros__parameters:, with their units and lower bounds.
 VEHICLE_KEYS = (
@@ -54,18 +54,9 @@ class InputError(UserError):
     """A user error reported as one line on stderr with exit code 2."""
 
 
-def config_dirs():
-    """The directory of the vehicle params files (``config/``)."""
-    return [Path(config_dir())]
-
-
 def available_vehicles():
-    """Names of the vehicle params files (``<name>.yaml``) in the config dirs."""
-    names = set()
-    for d in config_dirs():
-        if d.is_dir():
-            names.update(p.stem for p in d.glob("*.yaml"))
-    return sorted(names)
+    """Names of the vehicle params files (``config/<name>.yaml``)."""
+    return known_names(config_dir(), ".yaml")
 
 
 def resolve_vehicle(vehicle):
@@ -75,10 +66,9 @@ def resolve_vehicle(vehicle):
         if not path.is_file():
             raise InputError(f"vehicle file {vehicle} does not exist")
         return path
-    for d in config_dirs():
-        candidate = d / f"{vehicle}.yaml"
-        if candidate.is_file():
-            return candidate
+    candidate = Path(config_dir()) / f"{vehicle}.yaml"
+    if candidate.is_file():
+        return candidate
     known = ", ".join(available_vehicles()) or "none found"
     raise InputError(
         f"unknown vehicle {vehicle!r}: expected a name from the config directory "
@@ -263,7 +253,7 @@ def _slope_deg(text):
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number of degrees, got {text!r}") from None
-    if not math.isfinite(value) or abs(value) >= 90.0:
+    if not math.isfinite(value) or abs(value) >= RIGHT_ANGLE_DEG:
         raise argparse.ArgumentTypeError(f"expected degrees in (-90, 90), got {text!r}")
     return value
 
@@ -301,7 +291,7 @@ def main(argv=None):
         res = compute(Path(path).stem, path, veh, args.slope, args.friction)
     except InputError as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
-        return 2
+        return InputError.exit_code
     print(json.dumps(res, indent=2) if args.json else format_text(res))
     return 0
 

@@ -3,7 +3,7 @@
 Hall code ``HA HB HC`` through sectors 1..6 (theta_e in 0-60, ..., 300-360 deg)
 is 100, 110, 010, 011, 001, 101; 000 and 111 are invalid. In each sector the
 phase on its +1 flat top of ``F`` is driven high and the phase on its -1 flat
-top low (MODEL.md sec. 2):
+top low (docs/model.md sec. 2):
 
     sector  Hall  high  low
     1       100   A     B
@@ -25,6 +25,10 @@ import math
 
 import numpy as np
 from numba import njit
+
+N_LEGS = 3
+LOWER = N_LEGS   # gates[k]: upper switch of leg k, gates[LOWER + k]: its lower switch
+N_GATES = 2 * N_LEGS
 
 SECTOR_CODES = np.array([0b100, 0b110, 0b010, 0b011, 0b001, 0b101], dtype=np.int64)
 
@@ -73,7 +77,7 @@ def decode_gates(code, u, gates):
     Upper a b c then lower a b c. Invalid codes (000, 111) give all switches
     off. ``u`` is clipped to [-1, 1].
     """
-    for i in range(6):
+    for i in range(N_GATES):
         gates[i] = 0.0
     if code < 0 or code > 7:
         return
@@ -86,9 +90,9 @@ def decode_gates(code, u, gates):
     elif u < -1.0:
         u = -1.0
     gates[high] = 0.5 * (1.0 + u)
-    gates[3 + high] = 0.5 * (1.0 - u)
+    gates[LOWER + high] = 0.5 * (1.0 - u)
     gates[low] = 0.5 * (1.0 - u)
-    gates[3 + low] = 0.5 * (1.0 + u)
+    gates[LOWER + low] = 0.5 * (1.0 + u)
 
 
 @njit(cache=True, error_model="numpy")

@@ -1,7 +1,7 @@
 """Discrete-time cascade controllers: speed PI -> current reference, current PI -> u.
 
-PI law at sample k with period ``dt`` [s] (forward-Euler integrator, the
-output uses the integral of the previous samples)::
+The cascade of docs/model.md sec. 5. PI law at sample k with period ``dt`` [s]
+(forward-Euler integrator, the output uses the integral of the previous samples)::
 
     v_k = Kp*e_k + I_k ;  u_k = clip(v_k, u_min, u_max)
     clamping:          I_{k+1} = I_k + Ki*dt*e_k, skipped while v_k is beyond a
@@ -19,24 +19,30 @@ from halfev_ros.model.control.commutation import pair_current
 
 ANTI_WINDUP = {"clamping": 0, "back_calculation": 1}
 
-# Layout of the PI parameter vector.
+# Layout of the PI parameter vector: gains Kp, Ki, output limits, anti-windup mode
+# (ANTI_WINDUP value), back-calculation gain Kb [1/s], sample period dt [s].
 P_KP, P_KI, P_MIN, P_MAX, P_MODE, P_KB, P_DT = range(7)
+N_PI_PARAMS = 7
+MODE_CLAMPING = ANTI_WINDUP["clamping"]
+# Layout of the PI state vector: the integral I_k [output unit].
+S_INTEGRAL = 0
+N_PI_STATE = 1
 
 
 @njit(cache=True, error_model="numpy")
 def pi_step(state, p, error):
-    """One PI sample: returns the limited output and advances ``state[0]`` (the integral)."""
-    v = p[P_KP] * error + state[0]
+    """One PI sample: returns the limited output and advances ``state[S_INTEGRAL]``."""
+    v = p[P_KP] * error + state[S_INTEGRAL]
     u = v
     if u > p[P_MAX]:
         u = p[P_MAX]
     elif u < p[P_MIN]:
         u = p[P_MIN]
-    if p[P_MODE] == 0.0:
+    if p[P_MODE] == MODE_CLAMPING:
         if not ((v > p[P_MAX] and error > 0.0) or (v < p[P_MIN] and error < 0.0)):
-            state[0] += p[P_KI] * p[P_DT] * error
+            state[S_INTEGRAL] += p[P_KI] * p[P_DT] * error
     else:
-        state[0] += p[P_DT] * (p[P_KI] * error + p[P_KB] * (u - v))
+        state[S_INTEGRAL] += p[P_DT] * (p[P_KI] * error + p[P_KB] * (u - v))
     return u
 
 
@@ -60,11 +66,13 @@ class PIController:
 
     def __init__(self, kp, ki, out_min, out_max, dt, anti_windup="clamping", kb=None):
         if anti_windup not in ANTI_WINDUP:
-            raise ValueError(f"anti_windup: expected one of {sorted(ANTI_WINDUP)}, got {anti_windup!r}")
+            raise ValueError(f"anti_windup: expected one of {sorted(ANTI_WINDUP)}, "
+                             f"got {anti_windup!r}")
         if not out_min < out_max:
-            raise ValueError(f"output limits: expected out_min < out_max, got {out_min}, {out_max}")
-        self.p = np.zeros(7)
-        self.state = np.zeros(1)
+            raise ValueError(f"output limits: expected out_min < out_max, "
+                             f"got {out_min}, {out_max}")
+        self.p = np.zeros(N_PI_PARAMS)
+        self.state = np.zeros(N_PI_STATE)
         self.p[P_MIN] = out_min
         self.p[P_MAX] = out_max
         self.p[P_DT] = dt
@@ -78,11 +86,11 @@ class PIController:
         self.p[P_KB] = (ki / kp if kp > 0 else 0.0) if kb is None or kb <= 0 else kb
 
     def reset(self, integral=0.0):
-        self.state[0] = integral
+        self.state[S_INTEGRAL] = integral
 
     @property
     def integral(self):
-        return float(self.state[0])
+        return float(self.state[S_INTEGRAL])
 
     def update(self, error):
         """One sample with ``error`` = reference - measurement; returns the output."""
@@ -90,7 +98,8 @@ class PIController:
 
 
 def speed_controller(params, dt):
-    """Speed PI on the wheel speed [rad/s] -> pair-current reference [A], from the speed_pi parameters."""
+    """Speed PI on the wheel speed [rad/s] -> pair-current reference [A], from the speed_pi
+    parameters."""
     limit = params["current_limit"]
     return PIController(params["kp"], params["ki"], -limit, limit, dt,
                         params["anti_windup"], params["back_calculation_gain"])

@@ -1,6 +1,6 @@
 """Half-vehicle (bicycle) chassis: aerodynamics, rolling resistance, slope, load transfer.
 
-Longitudinal motion (MODEL.md sec. 4; paper 1 sec. 2.2-3)::
+Longitudinal motion (docs/model.md sec. 4; paper 1 sec. 2.2-3)::
 
     Mv*dVv/dt = Ftx - Faex - Frr_rear - Mv*g*sin(slope)
     Faex = 0.5*rho*Cx*S*(Vv + Va)*|Vv + Va|        drag, Va head wind [m/s]
@@ -23,12 +23,17 @@ import math
 
 from numba import njit
 
-from halfev_ros.model.plant.tire import tire_force
+from halfev_ros.model.plant.layout import (
+    ENV_COS_SLOPE, ENV_SIN_SLOPE, ENV_TIRE, ENV_WIND, M_DRAG, M_DV, M_DW, M_FRR, M_FTX, M_FZF,
+    M_FZR, M_LIFT, M_MRR, M_SLIP, N_ENV_TIRE, P_AREA, P_B, P_CX, P_CZ, P_G, P_H, P_J, P_LF,
+    P_LR, P_MASS, P_MURR, P_R, P_RHO, P_TIRE, P_VEPS, P_VRR, Y_FZ_MEMO, Y_V, Y_W)
+from halfev_ros.model.plant.tire import slip_ratio, tire_force
 
 
 @njit(cache=True, error_model="numpy")
 def smooth_sign(v, v0):
-    """tanh(v/v0): the sign of ``v`` made smooth over ``v0`` [m/s] so resistances vanish at rest."""
+    """tanh(v/v0): the sign of ``v`` made smooth over ``v0`` [m/s] so resistances vanish at
+    rest."""
     return math.tanh(v / v0)
 
 
@@ -47,7 +52,8 @@ def static_front_load(mass, g, slope, lf, lr, lift):
 
 
 @njit(cache=True, error_model="numpy")
-def front_load_and_force(tire_model, coeffs, slip, mass, g, cos_slope, lf, lr, h, lift, c_rr, guess):
+def front_load_and_force(tire_model, coeffs, slip, mass, g, cos_slope, lf, lr, h, lift, c_rr,
+                         guess):
     """(Fvf [N], Ftx [N]): front normal load with load transfer solved for the current slip,
     and the front tire force at that load.
 
@@ -56,16 +62,16 @@ def front_load_and_force(tire_model, coeffs, slip, mass, g, cos_slope, lf, lr, h
     ``guess`` [N] starts the iteration (the previous solution; <= 0: the static load);
     the result does not depend on it beyond the 1e-12 relative tolerance.
     """
-    l = lf + lr
+    wheelbase = lf + lr
     n_total = mass * g * cos_slope - lift
     if n_total <= 0.0:
         return 0.0, 0.0
-    k = h / l
+    k = h / wheelbase
     # g(F) = F*(1 + k*c_rr) + k*Ftx(F) - (N*lr/l + k*c_rr*N) = 0; the first update uses
     # dFtx/dF ~ Ftx/F (exact for a load-proportional tire), then secant steps.
-    rhs0 = n_total * lr / l + k * c_rr * n_total
+    rhs0 = n_total * lr / wheelbase + k * c_rr * n_total
     tol = 1e-12 * n_total
-    f0 = guess if guess > 0.0 and guess <= n_total else n_total * lr / l
+    f0 = guess if guess > 0.0 and guess <= n_total else n_total * lr / wheelbase
     t0 = tire_force(tire_model, slip, f0, coeffs)
     g0 = f0 * (1.0 + k * c_rr) + k * t0 - rhs0
     f1 = f0 - g0 / (1.0 + k * c_rr + k * t0 / f0)
@@ -92,7 +98,59 @@ def front_load_and_force(tire_model, coeffs, slip, mass, g, cos_slope, lf, lr, h
 @njit(cache=True, error_model="numpy")
 def front_normal_load(tire_model, coeffs, slip, mass, g, cos_slope, lf, lr, h, lift, c_rr, guess):
     """Front normal load Fvf [N] with load transfer solved (see :func:`front_load_and_force`)."""
-    return front_load_and_force(tire_model, coeffs, slip, mass, g, cos_slope, lf, lr, h, lift, c_rr, guess)[0]
+    return front_load_and_force(tire_model, coeffs, slip, mass, g, cos_slope, lf, lr, h, lift,
+                                c_rr, guess)[0]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def half_ev_mechanics(y, p, env, te, out):
+    """Wheel and chassis derivatives and road forces of layout ``half_ev`` into ``out``.
+
+    ``te`` is the motor torque [N m]. Fills the first N_MECH_HALF_EV ``M_*`` entries:
+    dw/dt [rad/s^2], dVv/dt [m/s^2], slip, Ftx, Fvf, Fvr, drag, lift [N], the rear rolling
+    force Frr_rear [N] and the front rolling torque M_rr [N m] (docs/model.md sec. 3-4)::
+
+        J*dw/dt   = Te - r*Ftx - mu_rr*Fvf*r*sgn(Vw) - B*w
+        Mv*dVv/dt = Ftx - Faex - mu_rr*Fvr*sgn(Vv) - Mv*g*sin(slope)
+    """
+    w = y[Y_W]
+    r = p[P_R]
+    v = y[Y_V]
+    vw = r * w
+    cos_slope = env[ENV_COS_SLOPE]
+    tire = env[ENV_TIRE:ENV_TIRE + N_ENV_TIRE]
+    model = int(p[P_TIRE])
+    lam = slip_ratio(vw, v, p[P_VEPS])
+    drag, lift = aero_forces(p[P_RHO], p[P_CX], p[P_CZ], p[P_AREA], v, env[ENV_WIND])
+    c_rr = p[P_MURR] * smooth_sign(v, p[P_VRR])
+    mass = p[P_MASS]
+    g = p[P_G]
+    fvf, ftx = front_load_and_force(model, tire, lam, mass, g, cos_slope, p[P_LF], p[P_LR],
+                                    p[P_H], lift, c_rr, y[Y_FZ_MEMO])
+    fvr = mass * g * cos_slope - lift - fvf
+    frr = c_rr * fvr
+    mrr = p[P_MURR] * fvf * r * smooth_sign(vw, p[P_VRR])
+    out[M_DW] = (te - r * ftx - mrr - p[P_B] * w) / p[P_J]
+    out[M_DV] = (ftx - drag - frr - mass * g * env[ENV_SIN_SLOPE]) / mass
+    out[M_SLIP] = lam
+    out[M_FTX] = ftx
+    out[M_FZF] = fvf
+    out[M_FZR] = fvr
+    out[M_DRAG] = drag
+    out[M_LIFT] = lift
+    out[M_FRR] = frr
+    out[M_MRR] = mrr
+
+
+@njit(cache=True, error_model="numpy")
+def half_ev_held_rates(y, p, env, te, mech, dy):
+    """dw/dt and dVv/dt into ``dy`` with the road forces held in ``mech`` (the step's first
+    stage, scheme ``rk4_step_forces``): only the motor torque ``te`` [N m] and the viscous
+    friction move within the step."""
+    w = y[Y_W]
+    dy[Y_W] = (te - p[P_R] * mech[M_FTX] - mech[M_MRR] - p[P_B] * w) / p[P_J]
+    dy[Y_V] = ((mech[M_FTX] - mech[M_DRAG] - mech[M_FRR]
+                - p[P_MASS] * p[P_G] * env[ENV_SIN_SLOPE]) / p[P_MASS])
 
 
 class HalfVehicleChassis:
@@ -122,7 +180,7 @@ class HalfVehicleChassis:
 
     def axle_loads(self, slope=0.0, lift=0.0, ground_force=0.0):
         """(Fvf, Fvr) [N] for a net ground force ``Ftx - Frr_rear`` [N] (explicit form)."""
-        l = self.lf + self.lr
+        wheelbase = self.lf + self.lr
         n_total = self.mass * self.g * math.cos(slope) - lift
-        fvf = n_total * self.lr / l - self.h * ground_force / l
+        fvf = n_total * self.lr / wheelbase - self.h * ground_force / wheelbase
         return fvf, n_total - fvf

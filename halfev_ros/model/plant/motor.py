@@ -1,6 +1,6 @@
 """BLDC motor with trapezoidal back-EMF (star connection, no saturation).
 
-Phase equations (MODEL.md sec. 1; paper 1 eq. 1-3, 10), k = a, b, c::
+Phase equations (docs/model.md sec. 1; paper 1 eq. 1-3, 10), k = a, b, c::
 
     v_k = Rs*i_k + Lc*di_k/dt + e_k + v_n
     e_k = Ke * w_m * F(theta_e - k*2*pi/3)
@@ -96,7 +96,7 @@ class BLDCMotor:
         """Electromagnetic torque [N m] for phase currents [ia, ib, ic] in A."""
         f = np.empty(3)
         shape_functions(self.p * theta_m, f)
-        return electromagnetic_torque(self.ke, f[0], f[1], f[2], currents[0], currents[1], currents[2])
+        return electromagnetic_torque(self.ke, f[0], f[1], f[2], *currents[:3])
 
     def rhs(self, currents, terminal_voltages, theta_m, w_m):
         """di/dt [A/s] with all three phases connected to the given terminal voltages [V].

@@ -1,5 +1,7 @@
 """Plant assembly: parameter packing, environment vectors, steady state and the Plant object.
 
+The equations are in docs/model.md (sec. 1-4 and 7; the state and outputs in sec. 8).
+
 Sim time is counted in whole current-loop ticks; tick ``k`` starts at
 ``k*period_ns`` nanoseconds and the plant integrates over exactly one tick per
 :meth:`Plant.tick`. The environment (road, slope, wind, DC voltage, load
@@ -11,11 +13,14 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
-from halfev_ros.model.plant import kernel as K
 from halfev_ros.model.control.commutation import HIGH_PHASE, LOW_PHASE, hall_bits
-from halfev_ros.model.plant.drivetrain import carrier_referred
 from halfev_ros.model.offline import speed_tick_values
-from halfev_ros.model.plant.tire import TIRE_MODELS, tire_coefficients, tire_force, peak
+from halfev_ros.model.plant import kernel as K
+from halfev_ros.model.plant import layout as L
+from halfev_ros.model.plant.chassis import aero_forces
+from halfev_ros.model.plant.drivetrain import carrier_referred
+from halfev_ros.model.plant.layout import PLANT_STATE_LABELS, THREE_WHEELER_STATE
+from halfev_ros.model.plant.tire import TIRE_MODELS, peak, tire_coefficients, tire_force
 
 
 def pack_params(vals):
@@ -25,50 +30,52 @@ def pack_params(vals):
     referred to the differential carrier (:func:`.drivetrain.carrier_referred`),
     ``P_JW`` is the inertia of each wheel and ``P_GEAR`` the gear ratio.
     """
-    p = np.zeros(K.NP)
-    p[K.P_RS] = vals["phase_resistance"]
-    p[K.P_LC] = vals["phase_inductance"]
-    p[K.P_KE] = vals["emf_constant"]
-    p[K.P_KT] = vals["torque_constant"] or vals["emf_constant"]
-    p[K.P_POLES] = vals["pole_pairs"]
-    p[K.P_J] = vals["wheel_inertia"]
-    p[K.P_B] = vals["viscous_friction"]
-    p[K.P_R] = vals["wheel_radius"]
-    p[K.P_MASS] = vals["mass"]
-    p[K.P_G] = vals["gravity"]
-    p[K.P_LF] = vals["cog_to_front"]
-    p[K.P_LR] = vals["cog_to_rear"]
-    p[K.P_H] = vals["cog_height"]
-    p[K.P_CX] = vals["drag_coefficient"]
-    p[K.P_CZ] = vals["lift_coefficient"]
-    p[K.P_AREA] = vals["frontal_area"]
-    p[K.P_RHO] = vals["air_density"]
-    p[K.P_MURR] = vals["rolling_resistance"]
-    p[K.P_VEPS] = vals["slip_velocity_eps"]
-    p[K.P_VRR] = vals["rolling_velocity_eps"]
-    p[K.P_TIRE] = TIRE_MODELS[vals["tire_model"]]
-    p[K.P_HALL_OFFSET] = vals["hall_offset"]
-    p[K.P_INVERTER] = K.INVERTER_MODES[vals["inverter_mode"]]
-    p[K.P_FPWM] = vals["pwm_frequency"]
-    p[K.P_STEP] = vals["integration_step"]
-    p[K.P_LAYOUT] = K.LAYOUTS[vals["vehicle_layout"]]
-    p[K.P_SCHEME] = K.SCHEMES[vals["integration_scheme"]]
-    p[K.P_GEAR] = 1.0
+    p = np.zeros(L.NP)
+    p[L.P_RS] = vals["phase_resistance"]
+    p[L.P_LC] = vals["phase_inductance"]
+    p[L.P_KE] = vals["emf_constant"]
+    p[L.P_KT] = vals["torque_constant"] or vals["emf_constant"]
+    p[L.P_POLES] = vals["pole_pairs"]
+    p[L.P_J] = vals["wheel_inertia"]
+    p[L.P_B] = vals["viscous_friction"]
+    p[L.P_R] = vals["wheel_radius"]
+    p[L.P_MASS] = vals["mass"]
+    p[L.P_G] = vals["gravity"]
+    p[L.P_LF] = vals["cog_to_front"]
+    p[L.P_LR] = vals["cog_to_rear"]
+    p[L.P_H] = vals["cog_height"]
+    p[L.P_CX] = vals["drag_coefficient"]
+    p[L.P_CZ] = vals["lift_coefficient"]
+    p[L.P_AREA] = vals["frontal_area"]
+    p[L.P_RHO] = vals["air_density"]
+    p[L.P_MURR] = vals["rolling_resistance"]
+    p[L.P_VEPS] = vals["slip_velocity_eps"]
+    p[L.P_VRR] = vals["rolling_velocity_eps"]
+    p[L.P_TIRE] = TIRE_MODELS[vals["tire_model"]]
+    p[L.P_HALL_OFFSET] = vals["hall_offset"]
+    p[L.P_INVERTER] = L.INVERTER_MODES[vals["inverter_mode"]]
+    p[L.P_FPWM] = vals["pwm_frequency"]
+    p[L.P_STEP] = vals["integration_step"]
+    p[L.P_LAYOUT] = L.LAYOUTS[vals["vehicle_layout"]]
+    p[L.P_SCHEME] = L.SCHEMES[vals["integration_scheme"]]
+    p[L.P_GEAR] = 1.0
     if vals["vehicle_layout"] == "three_wheeler":
-        c = carrier_referred(vals["gear_ratio"], p[K.P_KE], p[K.P_KT], p[K.P_POLES], vals["motor_inertia"],
-                             vals["driveshaft_inertia"], vals["viscous_friction"])
-        p[K.P_KE] = c["ke"]
-        p[K.P_KT] = c["kt"]
-        p[K.P_POLES] = c["poles"]
-        p[K.P_J] = c["inertia"]
-        p[K.P_B] = c["friction"]
-        p[K.P_GEAR] = vals["gear_ratio"]
-        p[K.P_JW] = vals["wheel_inertia"]
+        c = carrier_referred(vals["gear_ratio"], p[L.P_KE], p[L.P_KT], p[L.P_POLES],
+                             vals["motor_inertia"], vals["driveshaft_inertia"],
+                             vals["viscous_friction"])
+        p[L.P_KE] = c["ke"]
+        p[L.P_KT] = c["kt"]
+        p[L.P_POLES] = c["poles"]
+        p[L.P_J] = c["inertia"]
+        p[L.P_B] = c["friction"]
+        p[L.P_GEAR] = vals["gear_ratio"]
+        p[L.P_JW] = vals["wheel_inertia"]
     return p
 
 
 class EnvironmentCache:
-    """Environment vectors per (road, slope, wind, vdc, load) so repeated samples allocate nothing."""
+    """Environment vectors per (road, slope, wind, vdc, load) so repeated samples allocate
+    nothing."""
 
     def __init__(self, vals):
         self.model = vals["tire_model"]
@@ -77,8 +84,10 @@ class EnvironmentCache:
         self._peak = {}
         self._cache = {}
         # static load of the driven wheel: the front one, or each rear one of the three-wheeler
-        arm = vals["cog_to_front"] / 2.0 if vals["vehicle_layout"] == "three_wheeler" else vals["cog_to_rear"]
-        self.fz_ref = vals["mass"] * vals["gravity"] * arm / (vals["cog_to_front"] + vals["cog_to_rear"])
+        three_wheeler = vals["vehicle_layout"] == "three_wheeler"
+        arm = vals["cog_to_front"] / 2.0 if three_wheeler else vals["cog_to_rear"]
+        wheelbase = vals["cog_to_front"] + vals["cog_to_rear"]
+        self.fz_ref = vals["mass"] * vals["gravity"] * arm / wheelbase
 
     def peak(self, road):
         if road not in self._peak:
@@ -90,82 +99,93 @@ class EnvironmentCache:
         key = (road, slope, wind, load_torque, vdc)
         env = self._cache.get(key)
         if env is None:
-            env = np.zeros(K.NENV)
-            env[K.ENV_SLOPE] = slope
-            env[K.ENV_COS_SLOPE] = math.cos(slope)
-            env[K.ENV_SIN_SLOPE] = math.sin(slope)
-            env[K.ENV_WIND] = wind
-            env[K.ENV_VDC] = vdc
-            env[K.ENV_LOAD_TORQUE] = load_torque
-            env[K.ENV_PEAK_MU] = self.peak(road)[0]
-            env[K.ENV_TIRE:K.ENV_TIRE + 9] = tire_coefficients(self.model, road)
+            env = np.zeros(L.NENV)
+            env[L.ENV_SLOPE] = slope
+            env[L.ENV_COS_SLOPE] = math.cos(slope)
+            env[L.ENV_SIN_SLOPE] = math.sin(slope)
+            env[L.ENV_WIND] = wind
+            env[L.ENV_VDC] = vdc
+            env[L.ENV_LOAD_TORQUE] = load_torque
+            env[L.ENV_PEAK_MU] = self.peak(road)[0]
+            env[L.ENV_TIRE:L.ENV_TIRE + L.N_ENV_TIRE] = tire_coefficients(self.model, road)
             if len(self._cache) > 4096:
                 self._cache.clear()
             self._cache[key] = env
         return env
 
 
-def steady_state(vals, speed, road="dry", slope=0.0, wind=0.0, load_torque=0.0, theta_e=math.pi / 6):
+def steady_state(vals, speed, road="dry", slope=0.0, wind=0.0, load_torque=0.0,
+                 theta_e=math.pi / 6):
     """Equilibrium at constant vehicle speed ``speed`` [m/s].
 
     Returns (state vector, pair current [A], command u). The tire force
     balances drag + rear rolling + grade; the slip follows from inverting the
     Magic Formula at the transferred front load; the pair current gives the
     wheel torque ``Te = 2*Kt*I`` on the flat tops of F, and
-    ``u*Vdc = 2*Rs*I + 2*Ke*w`` across the conducting pair. The electrical
-    angle starts mid-sector (``theta_e``, default 30 deg) so no commutation is
-    pending. Layout three_wheeler: the same with the carrier-referred motor
-    constants (``w`` the carrier speed, ``Te`` = G*Te at the carrier).
+    ``u*Vdc = 2*Rs*I + 2*Ke*w`` across the conducting pair (docs/model.md sec. 1-4).
+    The electrical angle starts mid-sector (``theta_e``, default 30 deg) so no
+    commutation is pending. Layout three_wheeler: the same with the carrier-referred
+    motor constants (``w`` the carrier speed, ``Te`` = G*Te at the carrier).
     """
     p = pack_params(vals)
-    y = np.zeros(K.NY)
-    ke = p[K.P_KE]
-    kt = p[K.P_KT]
-    r = p[K.P_R]
-    y[K.Y_THETA] = theta_e / p[K.P_POLES]
+    y = np.zeros(L.NY)
+    ke = p[L.P_KE]
+    kt = p[L.P_KT]
+    r = p[L.P_R]
+    y[L.Y_THETA] = theta_e / p[L.P_POLES]
     if vals["vehicle_layout"] == "motor_bench":
         w = speed / r
-        te = load_torque + p[K.P_B] * w
+        te = load_torque + p[L.P_B] * w
     elif vals["vehicle_layout"] == "three_wheeler":
         w, te = _three_wheeler_steady(vals, p, y, speed, road, slope, wind)
     else:
-        from halfev_ros.model.plant.chassis import aero_forces
-        mass, g = p[K.P_MASS], p[K.P_G]
-        lf, lr, h = p[K.P_LF], p[K.P_LR], p[K.P_H]
-        l = lf + lr
-        drag, lift = aero_forces(p[K.P_RHO], p[K.P_CX], p[K.P_CZ], p[K.P_AREA], speed, wind)
-        c_rr = p[K.P_MURR] * math.tanh(speed / p[K.P_VRR])
-        n_total = mass * g * math.cos(slope) - lift
-        grade = mass * g * math.sin(slope)
-        # unknowns (Ftx, Fvf) at dV/dt = 0:  Ftx = drag + c_rr*(N - Fvf) + grade,
-        # Fvf = N*lr/l - (h/l)*(Ftx - c_rr*(N - Fvf))
-        a = np.array([[1.0, c_rr], [h / l, 1.0 + (h / l) * c_rr]])
-        b = np.array([drag + c_rr * n_total + grade, n_total * lr / l + (h / l) * c_rr * n_total])
-        ftx, fvf = np.linalg.solve(a, b)
-        coeffs = tire_coefficients(vals["tire_model"], road)
-        model = TIRE_MODELS[vals["tire_model"]]
-        mu_peak, slip_peak = peak(vals["tire_model"], road, fvf)
-        if ftx > mu_peak * fvf:
-            raise ValueError(f"no steady state at {speed:.2f} m/s: the road cannot carry {ftx:.0f} N")
-        if abs(ftx) < 1e-9:
-            lam = 0.0
-        elif ftx > 0:
-            lam = brentq(lambda s: tire_force(model, s, fvf, coeffs) - ftx, 0.0, slip_peak, xtol=1e-15)
-        else:
-            lam = brentq(lambda s: tire_force(model, s, fvf, coeffs) - ftx, -slip_peak, 0.0, xtol=1e-15)
-        # lambda = (Vw - V)/max(Vw, V): traction Vw = V/(1 - lambda), braking Vw = V*(1 + lambda)
-        vw = speed / (1.0 - lam) if lam >= 0 else speed * (1.0 + lam)
-        w = vw / r
-        mrr = p[K.P_MURR] * fvf * r * math.tanh(vw / p[K.P_VRR])
-        te = r * ftx + mrr + p[K.P_B] * w
-        y[K.Y_V] = speed
-    y[K.Y_W] = w
+        w, te = _half_ev_steady(vals, p, y, speed, road, slope, wind)
+    y[L.Y_W] = w
     i_pair = te / (2.0 * kt)
     code = K.sensor_hall(y, p)
-    y[K.Y_IA + HIGH_PHASE[code]] = i_pair
-    y[K.Y_IA + LOW_PHASE[code]] = -i_pair
-    u = (2.0 * p[K.P_RS] * i_pair + 2.0 * ke * w) / vals["dc_voltage"]
+    y[L.Y_IA + HIGH_PHASE[code]] = i_pair
+    y[L.Y_IA + LOW_PHASE[code]] = -i_pair
+    u = (2.0 * p[L.P_RS] * i_pair + 2.0 * ke * w) / vals["dc_voltage"]
     return y, i_pair, u
+
+
+def _half_ev_steady(vals, p, y, speed, road, slope, wind):
+    """Fill ``y`` with the half vehicle's steady motion at ``speed`` [m/s]; returns
+    (wheel speed [rad/s], motor torque [N m]). The load transfer is linear in the tire
+    force at dV/dt = 0, so (Ftx, Fvf) solve a 2 x 2 system."""
+    r = p[L.P_R]
+    mass, g = p[L.P_MASS], p[L.P_G]
+    lf, lr, h = p[L.P_LF], p[L.P_LR], p[L.P_H]
+    wheelbase = lf + lr
+    drag, lift = aero_forces(p[L.P_RHO], p[L.P_CX], p[L.P_CZ], p[L.P_AREA], speed, wind)
+    c_rr = p[L.P_MURR] * math.tanh(speed / p[L.P_VRR])
+    n_total = mass * g * math.cos(slope) - lift
+    grade = mass * g * math.sin(slope)
+    # unknowns (Ftx, Fvf) at dV/dt = 0:  Ftx = drag + c_rr*(N - Fvf) + grade,
+    # Fvf = N*lr/l - (h/l)*(Ftx - c_rr*(N - Fvf))
+    a = np.array([[1.0, c_rr], [h / wheelbase, 1.0 + (h / wheelbase) * c_rr]])
+    b = np.array([drag + c_rr * n_total + grade,
+                  n_total * lr / wheelbase + (h / wheelbase) * c_rr * n_total])
+    ftx, fvf = np.linalg.solve(a, b)
+    coeffs = tire_coefficients(vals["tire_model"], road)
+    model = TIRE_MODELS[vals["tire_model"]]
+    mu_peak, slip_peak = peak(vals["tire_model"], road, fvf)
+    if ftx > mu_peak * fvf:
+        raise ValueError(f"no steady state at {speed:.2f} m/s: the road cannot carry {ftx:.0f} N")
+    if abs(ftx) < 1e-9:
+        lam = 0.0
+    elif ftx > 0:
+        lam = brentq(lambda s: tire_force(model, s, fvf, coeffs) - ftx, 0.0, slip_peak,
+                     xtol=1e-15)
+    else:
+        lam = brentq(lambda s: tire_force(model, s, fvf, coeffs) - ftx, -slip_peak, 0.0,
+                     xtol=1e-15)
+    vw = _wheel_speed_for_slip(speed, lam)
+    w = vw / r
+    mrr = p[L.P_MURR] * fvf * r * math.tanh(vw / p[L.P_VRR])
+    te = r * ftx + mrr + p[L.P_B] * w
+    y[L.Y_V] = speed
+    return w, te
 
 
 def _slip_for_force(vals, road, fz, force):
@@ -174,7 +194,8 @@ def _slip_for_force(vals, road, fz, force):
     model = TIRE_MODELS[vals["tire_model"]]
     mu_peak, slip_peak = peak(vals["tire_model"], road, fz)
     if abs(force) > mu_peak * fz:
-        raise ValueError(f"no steady state: the road ({road}) cannot carry {force:.0f} N at a load of {fz:.0f} N")
+        raise ValueError(f"no steady state: the road ({road}) cannot carry {force:.0f} N "
+                         f"at a load of {fz:.0f} N")
     if abs(force) < 1e-9:
         return 0.0
     lo, hi = (0.0, slip_peak) if force > 0 else (-slip_peak, 0.0)
@@ -195,16 +216,15 @@ def _three_wheeler_steady(vals, p, y, speed, road, slope, wind):
     explicitly (:mod:`.drivetrain`). The free front wheel's tire force
     balances its rolling torque, ``r*Fxf = -Mrf``; the rear wheels share the rest.
     """
-    from halfev_ros.model.plant.chassis import aero_forces
-    r = p[K.P_R]
-    mass, g = p[K.P_MASS], p[K.P_G]
-    wheelbase = p[K.P_LF] + p[K.P_LR]
-    drag, lift = aero_forces(p[K.P_RHO], p[K.P_CX], p[K.P_CZ], p[K.P_AREA], speed, wind)
+    r = p[L.P_R]
+    mass, g = p[L.P_MASS], p[L.P_G]
+    wheelbase = p[L.P_LF] + p[L.P_LR]
+    drag, lift = aero_forces(p[L.P_RHO], p[L.P_CX], p[L.P_CZ], p[L.P_AREA], speed, wind)
     n_total = mass * g * math.cos(slope) - lift
     ground = drag + mass * g * math.sin(slope)
-    fzf = n_total * p[K.P_LR] / wheelbase - p[K.P_H] / wheelbase * ground
+    fzf = n_total * p[L.P_LR] / wheelbase - p[L.P_H] / wheelbase * ground
     fzr = 0.5 * (n_total - fzf)
-    mu, vrr = p[K.P_MURR], p[K.P_VRR]
+    mu, vrr = p[L.P_MURR], p[L.P_VRR]
     # the front force depends on the front wheel speed through tanh: iterate to a fixed point
     fxf = -mu * fzf * math.tanh(speed / vrr)
     for _ in range(50):
@@ -217,21 +237,14 @@ def _three_wheeler_steady(vals, p, y, speed, road, slope, wind):
     vr = _wheel_speed_for_slip(speed, _slip_for_force(vals, road, fzr, fxr))
     w = vr / r
     mrr = mu * fzr * r * math.tanh(vr / vrr)
-    te = 2.0 * (r * fxr + mrr) + p[K.P_B] * w
-    y[K.Y_V] = speed
-    y[K.Y_WF] = vf / r
-    y[K.Y_WD] = 0.0
-    y[K.Y_FZ_MEMO] = fzf
+    te = 2.0 * (r * fxr + mrr) + p[L.P_B] * w
+    y[L.Y_V] = speed
+    y[L.Y_WF] = vf / r
+    y[L.Y_WD] = 0.0
+    y[L.Y_FZ_MEMO] = fzf
     return w, te
 
 
-# Units of the three_wheeler's extra plant_state values (kernel order: plant.THREE_WHEELER_AUX).
-_AUX_UNITS_3W = {"motor_speed": "rad/s", "motor_shaft_torque": "N m", "normal_load": "N",
-                 "tire_force": "N", "slip": "1", "wheel_speed": "rad/s", "wheel_rpm": "rpm",
-                 "rolling_force": "N"}
-THREE_WHEELER_STATE = tuple(
-    (name, next(unit for q, unit in _AUX_UNITS_3W.items() if name == q or name.startswith(q + "_")))
-    for name in K.THREE_WHEELER_AUX)
 THREE_WHEELER_WHEELS = ("front_wheel", "rear_left_wheel", "rear_right_wheel")
 
 
@@ -242,7 +255,7 @@ class Plant:
     :param y0: initial state vector (default: at rest)
 
     Outputs per layout: :attr:`wheel_names` (the joints of ``wheel_state``),
-    :attr:`state_labels` (``plant_state`` labels: contract.PLANT_STATE_LABELS,
+    :attr:`state_labels` (``plant_state`` labels: layout.PLANT_STATE_LABELS,
     for three_wheeler followed by :data:`THREE_WHEELER_STATE`),
     :meth:`state_values` in that order and :meth:`wheel_joint_state`.
     """
@@ -250,19 +263,21 @@ class Plant:
     def __init__(self, vals, y0=None):
         self.vals = vals
         self.p = pack_params(vals)
-        self.y = np.zeros(K.NY) if y0 is None else np.array(y0, dtype=float)
-        if self.y.shape != (K.NY,):
-            raise ValueError(f"y0: expected a state vector of {K.NY} values, got shape {self.y.shape}")
+        self.y = np.zeros(L.NY) if y0 is None else np.array(y0, dtype=float)
+        if self.y.shape != (L.NY,):
+            raise ValueError(f"y0: expected a state vector of {L.NY} values, "
+                             f"got shape {self.y.shape}")
         self.period_ns = int(round(1e9 / vals["current_loop_rate"]))
         self.dt = self.period_ns / 1e9
         self.tick_index = 0
         self.envs = EnvironmentCache(vals)
         self.env = self.envs.get("dry", 0.0, 0.0)
         self.three_wheeler = vals["vehicle_layout"] == "three_wheeler"
-        self.aux = np.zeros(K.NAUX_3W if self.three_wheeler else K.NAUX)
+        self.aux = np.zeros(L.NAUX_3W if self.three_wheeler else L.NAUX)
         self._hall = np.zeros(3, dtype=np.int64)
         self._gates = np.zeros(6)
-        self.dc_mark_ns = np.zeros(1, dtype=np.int64)   # time [ns] and DC energy [J] of the last state_values
+        # time [ns] and DC energy [J] of the last state_values
+        self.dc_mark_ns = np.zeros(1, dtype=np.int64)
         self.dc_mark_energy = np.zeros(1)
 
     @property
@@ -285,7 +300,7 @@ class Plant:
         return self._hall
 
     def currents(self):
-        return self.y[0:3]
+        return self.y[L.Y_IA:L.Y_IA + L.N_PHASES]
 
     @property
     def wheel_names(self):
@@ -295,7 +310,6 @@ class Plant:
     @property
     def state_labels(self):
         """Labels of :meth:`state_values` (tuple of str)."""
-        from halfev_ros.contract import PLANT_STATE_LABELS
         if self.three_wheeler:
             return PLANT_STATE_LABELS + tuple(name for name, _ in THREE_WHEELER_STATE)
         return PLANT_STATE_LABELS
@@ -310,12 +324,12 @@ class Plant:
         """
         y = self.y
         if self.three_wheeler:
-            half = 0.5 * float(self.aux[12])
-            return ([float(y[K.Y_THETA_F]), float(y[K.Y_THETA] - y[K.Y_THETA_D]),
-                     float(y[K.Y_THETA] + y[K.Y_THETA_D])],
-                    [float(y[K.Y_WF]), float(y[K.Y_W] - y[K.Y_WD]), float(y[K.Y_W] + y[K.Y_WD])],
+            half = 0.5 * float(self.aux[L.AUX_MOTOR_TORQUE])
+            return ([float(y[L.Y_THETA_F]), float(y[L.Y_THETA] - y[L.Y_THETA_D]),
+                     float(y[L.Y_THETA] + y[L.Y_THETA_D])],
+                    [float(y[L.Y_WF]), float(y[L.Y_W] - y[L.Y_WD]), float(y[L.Y_W] + y[L.Y_WD])],
                     [0.0, half, half])
-        return ([float(y[K.Y_THETA])], [float(y[K.Y_W])], [float(self.aux[12])])
+        return ([float(y[L.Y_THETA])], [float(y[L.Y_W])], [float(self.aux[L.AUX_MOTOR_TORQUE])])
 
     def tick(self, gates):
         """Advance one current-loop tick under the six switch duties ``gates``."""
@@ -323,23 +337,25 @@ class Plant:
         self.tick_index += 1
 
     def tick_duties(self, duties):
-        """Advance one tick under the six duties (a sequence) if they are safe (:func:`.plant.advance_checked`).
+        """Advance one tick under the six duties (a sequence) if they are safe
+        (:func:`.kernel.advance_checked`).
 
         :returns: the Hall code after the tick, or -1 (a duty outside [0, 1] or not finite) or -2
             (shoot-through) with the state and time unchanged.
         """
-        code = K.advance_checked(self.y, self.p, self.env, self._gates, (self.tick_index * self.period_ns) / 1e9,
-                                 self.dt, *duties)
+        code = K.advance_checked(self.y, self.p, self.env, self._gates,
+                                 (self.tick_index * self.period_ns) / 1e9, self.dt, *duties)
         if code >= 0:
             self.tick_index += 1
         return code
 
     def state_values(self):
-        """plant_state values (contract.PLANT_STATE order) at the current time.
+        """plant_state values (layout.PLANT_STATE order) at the current time.
 
         dc_current and dc_power are averages since the previous call (one
         speed-loop period in the graph), from the integrated DC energy
         (:func:`.offline.speed_tick_values`).
         """
-        speed_tick_values(self.y, self.p, self.env, self.aux, self.time_ns, self.dc_mark_ns, self.dc_mark_energy)
+        speed_tick_values(self.y, self.p, self.env, self.aux, self.time_ns, self.dc_mark_ns,
+                          self.dc_mark_energy)
         return self.aux

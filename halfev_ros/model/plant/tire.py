@@ -1,4 +1,4 @@
-"""Longitudinal tire force: slip ratio and Pacejka's Magic Formula.
+"""Longitudinal tire force: slip ratio and Pacejka's Magic Formula (docs/model.md sec. 3).
 
 Slip ratio (paper 1, eq. 22-23), ``Vw = r_eff*w`` wheel circumferential speed,
 ``Vv`` vehicle speed [m/s]::
@@ -13,7 +13,7 @@ the textbook definition divides by zero: below ``v_eps`` the slip grows
 linearly with the speed difference instead of jumping to +-1, which keeps the
 wheel equation integrable from rest. It changes nothing above ``v_eps``.
 
-Two Magic Formula forms are supported (MODEL.md sec. 3):
+Two Magic Formula forms are supported (docs/model.md sec. 3):
 
 * Pacejka '89 (``pacejka89``), ``Fz`` in kN, slip in percent ``k = 100*lambda``::
 
@@ -32,10 +32,11 @@ TIRE_PACEJKA89 = 0
 TIRE_BCDE = 1
 TIRE_MODELS = {"pacejka89": TIRE_PACEJKA89, "bcde": TIRE_BCDE}
 
-# Pacejka '89 passenger tyre, dry road: b0..b8 (MODEL.md sec. 3, from the published '89 set).
+# Pacejka '89 passenger tyre, dry road: b0..b8 (docs/model.md sec. 3, from the published '89 set).
 PACEJKA89_DRY = (1.65, -21.3, 1144.0, 49.6, 226.0, 0.069, -0.006, 0.056, 0.486)
 
-# Constant-coefficient road presets (B, C, D, E), the widely used set quoted in MODEL.md sec. 3.
+# Constant-coefficient road presets (B, C, D, E), the widely used set quoted in
+# docs/model.md sec. 3.
 BCDE_PRESETS = {
     "dry": (10.0, 1.9, 1.0, 0.97),
     "wet": (12.0, 2.3, 0.82, 1.0),
@@ -43,9 +44,15 @@ BCDE_PRESETS = {
     "ice": (4.0, 2.0, 0.1, 1.0),
 }
 
+# Slots of the constant-coefficient vector; the '89 vector holds b0..b8 at indices 0..8.
+BCDE_B, BCDE_C, BCDE_D, BCDE_E = range(4)
+N_BCDE = 4
+PACEJKA89_B1, PACEJKA89_B2 = 1, 2     # b1, b2: the peak force D = (b1*Fz + b2)*Fz
+
 # No '89 sets are published for other surfaces: b1 and b2 (hence D, the peak
 # force) are scaled by the peak-friction ratio of the BCDE presets to dry.
-ROAD_PEAK_RATIO = {name: c[2] / BCDE_PRESETS["dry"][2] for name, c in BCDE_PRESETS.items()}
+ROAD_PEAK_RATIO = {name: c[BCDE_D] / BCDE_PRESETS["dry"][BCDE_D]
+                   for name, c in BCDE_PRESETS.items()}
 ROADS = tuple(BCDE_PRESETS)
 
 N_TIRE_COEFFS = 9
@@ -57,29 +64,32 @@ def tire_coefficients(model, road):
     For 'bcde' the first four entries are B, C, D, E and the rest zero.
     """
     if model not in TIRE_MODELS:
-        raise ValueError(f"tire_model: unknown model {model!r}, expected one of {sorted(TIRE_MODELS)}")
+        raise ValueError(f"tire_model: unknown model {model!r}, "
+                         f"expected one of {sorted(TIRE_MODELS)}")
     if road not in BCDE_PRESETS:
         raise ValueError(f"road: unknown road surface {road!r}, expected one of {list(ROADS)}")
     out = np.zeros(N_TIRE_COEFFS)
     if model == "bcde":
-        out[:4] = BCDE_PRESETS[road]
+        out[:N_BCDE] = BCDE_PRESETS[road]
     else:
         out[:] = PACEJKA89_DRY
-        out[1] *= ROAD_PEAK_RATIO[road]
-        out[2] *= ROAD_PEAK_RATIO[road]
+        out[PACEJKA89_B1] *= ROAD_PEAK_RATIO[road]
+        out[PACEJKA89_B2] *= ROAD_PEAK_RATIO[road]
     return out
 
 
 @njit(cache=True, error_model="numpy")
 def slip_ratio(wheel_circumferential_speed, vehicle_speed, v_eps):
-    """Longitudinal slip ratio lambda (dimensionless), regularised by ``v_eps`` [m/s]."""
+    """Longitudinal slip ratio ``lambda = (Vw - Vv)/max(|Vw|, |Vv|, v_eps)`` (dimensionless)
+    from the wheel circumferential and the vehicle speed [m/s], ``v_eps`` [m/s]."""
     den = max(abs(wheel_circumferential_speed), abs(vehicle_speed), v_eps)
     return (wheel_circumferential_speed - vehicle_speed) / den
 
 
 @njit(cache=True, error_model="numpy")
 def pacejka89(slip, fz, b):
-    """Pacejka '89 longitudinal force [N] at slip ratio ``slip`` and normal load ``fz`` [N]."""
+    """Pacejka '89 longitudinal force [N] at slip ratio ``slip`` and normal load ``fz`` [N];
+    ``b`` = b0..b8 (module docstring, docs/model.md sec. 3). No force without load."""
     if fz <= 0.0:
         return 0.0
     fz_kn = 1e-3 * fz
@@ -94,11 +104,13 @@ def pacejka89(slip, fz, b):
 
 @njit(cache=True, error_model="numpy")
 def magic_bcde(slip, fz, coeffs):
-    """Constant-coefficient Magic Formula force [N]: ``Fz*D*sin(C*atan(B*l - E*(B*l - atan(B*l))))``."""
+    """Constant-coefficient Magic Formula force [N]:
+    ``Fz*D*sin(C*atan(B*l - E*(B*l - atan(B*l))))``."""
     if fz <= 0.0:
         return 0.0
-    bl = coeffs[0] * slip
-    return fz * coeffs[2] * math.sin(coeffs[1] * math.atan(bl - coeffs[3] * (bl - math.atan(bl))))
+    bl = coeffs[BCDE_B] * slip
+    return fz * coeffs[BCDE_D] * math.sin(
+        coeffs[BCDE_C] * math.atan(bl - coeffs[BCDE_E] * (bl - math.atan(bl))))
 
 
 @njit(cache=True, error_model="numpy")
@@ -110,7 +122,8 @@ def tire_force(model, slip, fz, coeffs):
 
 
 def peak(model, road, fz):
-    """(peak friction coefficient, slip ratio at the peak) of ``model`` on ``road`` at load ``fz`` [N].
+    """(peak friction coefficient, slip ratio at the peak) of ``model`` on ``road`` at load
+    ``fz`` [N].
 
     Found numerically on the traction side (slip in (0, 1]).
     """

@@ -1,11 +1,6 @@
-"""Fast, vectorised CDR encoders for the headerless messages of the topic contract.
-
-The offline runner writes tens of thousands of messages per second of sim time,
-far more than ``rclpy.serialization.serialize_message`` can produce from Python
-objects. The messages on the fast topics have a fixed layout, so a whole series
-of them can be encoded at once with numpy: every encoder here takes a series of
-values (one row per message) and returns a ``(n, size)`` ``uint8`` array whose
-rows are the serialized messages, or ``bytes`` for the single-message helpers.
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
+"""Fixed message layouts: the bytes that never change between messages of a topic.
 
 Encoding is plain CDR, little endian, with the 4-byte encapsulation header
 ``00 01 00 00`` that rmw_fastrtps writes (XCDR1, CDR_LE). Alignment is relative
@@ -13,11 +8,12 @@ to the end of the encapsulation header. Padding bytes are written as zeros;
 Fast-CDR leaves them uninitialised, which is the only difference from
 ``serialize_message`` (readers ignore padding).
 
-:class:`FixedLayout` covers messages with fixed strings and sequence
-lengths (:func:`joint_state_layout`, :func:`battery_state_layout`): a whole
-series at once for the offline bags, or one message at a time for the plant
-node's speed-loop topics. No ROS import is needed here; :func:`serialize`
-wraps rclpy's serializer for any other message where rclpy is available.
+:class:`MultiArrayLayout` is the ``layout`` of a ``std_msgs`` multi-array
+(encoded once, every message of a topic starts with it). :class:`FixedLayout`
+covers messages with fixed strings and sequence lengths
+(:func:`joint_state_layout`, :func:`battery_state_layout`): a whole series at
+once for the offline bags, or one message at a time for the plant node's
+speed-loop topics. No ROS import is needed here.
 """
 
 import functools
@@ -77,113 +73,6 @@ class MultiArrayLayout:
 
 
 EMPTY_LAYOUT = MultiArrayLayout()
-
-
-def _rows(values, dtype):
-    arr = np.asarray(values, dtype=dtype)
-    if arr.ndim == 1:
-        arr = arr[:, None]
-    if arr.ndim != 2:
-        raise ValueError(f"expected a (messages, elements) array, got shape {arr.shape}")
-    return np.ascontiguousarray(arr)
-
-
-def _with_prefix(prefix, payload):
-    n = payload.shape[0]
-    out = np.empty((n, len(prefix) + payload.shape[1]), dtype=np.uint8)
-    out[:, :len(prefix)] = np.frombuffer(prefix, dtype=np.uint8)
-    out[:, len(prefix):] = payload
-    return out
-
-
-def float64(values):
-    """Encode ``std_msgs/msg/Float64`` messages.
-
-    :param values: 1-D array of ``data`` values, one per message (any unit).
-    :returns: ``(n, 12)`` uint8 array, one serialized message per row.
-    """
-    data = np.ascontiguousarray(np.asarray(values, dtype="<f8").reshape(-1))
-    body = data.view(np.uint8).reshape(-1, 8)
-    return _with_prefix(ENCAPSULATION, body)
-
-
-def float64_multiarray(values, layout=EMPTY_LAYOUT):
-    """Encode ``std_msgs/msg/Float64MultiArray`` messages with a fixed layout.
-
-    :param values: ``(n, k)`` array, row i is ``data`` of message i (1-D means k = 1).
-    :param layout: :class:`MultiArrayLayout` shared by all messages (default: empty).
-    :returns: ``(n, size)`` uint8 array, one serialized message per row.
-    """
-    data = _rows(values, "<f8")
-    body = data.view(np.uint8).reshape(data.shape[0], -1)
-    return _with_prefix(layout.prefix(data.shape[1], 8), body)
-
-
-def uint8_multiarray(values, layout=EMPTY_LAYOUT):
-    """Encode ``std_msgs/msg/UInt8MultiArray`` messages with a fixed layout.
-
-    :param values: ``(n, k)`` array of integers 0..255, row i is ``data`` of message i.
-    :param layout: :class:`MultiArrayLayout` shared by all messages (default: empty).
-    :returns: ``(n, size)`` uint8 array, one serialized message per row.
-    """
-    arr = np.asarray(values)
-    if arr.size and (arr.min() < 0 or arr.max() > 255):
-        raise ValueError("UInt8MultiArray data must be integers in 0..255")
-    data = _rows(arr, np.uint8)
-    return _with_prefix(layout.prefix(data.shape[1], 1), data)
-
-
-def clock(time_ns):
-    """Encode ``rosgraph_msgs/msg/Clock`` messages.
-
-    :param time_ns: 1-D array of sim times in integer nanoseconds (>= 0).
-    :returns: ``(n, 12)`` uint8 array, one serialized message per row.
-    """
-    t = np.asarray(time_ns, dtype=np.int64).reshape(-1)
-    body = np.empty(t.shape[0], dtype=[("sec", "<i4"), ("nanosec", "<u4")])
-    body["sec"] = t // 1_000_000_000
-    body["nanosec"] = t % 1_000_000_000
-    return _with_prefix(ENCAPSULATION, body.view(np.uint8).reshape(-1, 8))
-
-
-_F64 = struct.Struct("<4sd")
-_CLOCK = struct.Struct("<4siI")
-
-
-def float64_bytes(value):
-    """One serialized ``std_msgs/msg/Float64`` as bytes."""
-    return _F64.pack(ENCAPSULATION, value)
-
-
-def float64_multiarray_bytes(values, layout=EMPTY_LAYOUT):
-    """One serialized ``std_msgs/msg/Float64MultiArray`` as bytes (``values`` is its data)."""
-    values = [float(v) for v in values]
-    return layout.prefix(len(values), 8) + struct.pack(f"<{len(values)}d", *values)
-
-
-def uint8_multiarray_bytes(values, layout=EMPTY_LAYOUT):
-    """One serialized ``std_msgs/msg/UInt8MultiArray`` as bytes (``values`` is its data)."""
-    return layout.prefix(len(values), 1) + bytes(int(v) for v in values)
-
-
-def clock_bytes(time_ns):
-    """One serialized ``rosgraph_msgs/msg/Clock`` for a sim time in integer nanoseconds."""
-    sec, nanosec = divmod(int(time_ns), 1_000_000_000)
-    return _CLOCK.pack(ENCAPSULATION, sec, nanosec)
-
-
-def clock_time_ns(data):
-    """Sim time in nanoseconds carried by one serialized ``rosgraph_msgs/msg/Clock``."""
-    order = "little" if data[1] & 1 else "big"
-    sec = int.from_bytes(data[4:8], order, signed=True)
-    nanosec = int.from_bytes(data[8:12], order)
-    return sec * 1_000_000_000 + nanosec
-
-
-def serialize(msg):
-    """Serialize any ROS message object with rclpy (needs a ROS 2 Python install)."""
-    from rclpy.serialization import serialize_message
-    return serialize_message(msg)
 
 
 _ALIGN = {"i4": 4, "u4": 4, "f4": 4, "f8": 8, "u1": 1}
@@ -249,13 +138,15 @@ class FixedLayout:
         return out
 
     def encode_one(self, *values):
-        """One serialized message: ``values`` fill every slot, in the order the slots were added."""
+        """One serialized message: ``values`` fill every slot, in the order the slots were
+        added."""
         if self._one is None:
             self._one = (self.template, [(struct.Struct("<" + dtype.char), offset)
                                          for offset, dtype in self.slots.values()])
         template, slots = self._one
         if len(values) != len(slots):
-            raise ValueError(f"expected {len(slots)} slot values ({', '.join(self.slots)}), got {len(values)}")
+            raise ValueError(f"expected {len(slots)} slot values ({', '.join(self.slots)}), "
+                             f"got {len(values)}")
         buf = bytearray(template)
         for (st, offset), value in zip(slots, values):
             st.pack_into(buf, offset, value)
@@ -275,7 +166,8 @@ def _joint_state_layout(names, with_position):
     header_fields(layout)
     layout.string_sequence(list(names))
     for field in ("position", "velocity", "effort"):
-        slots = [f"{field}[{i}]" for i in range(len(names))] if with_position or field != "position" else []
+        kept = with_position or field != "position"
+        slots = [f"{field}[{i}]" for i in range(len(names))] if kept else []
         layout.sequence("f8", slots)
     return layout
 

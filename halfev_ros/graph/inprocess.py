@@ -1,0 +1,182 @@
+"""All nodes of all vehicles in one rclpy context on one EventsExecutor.
+
+The fastest way to run the graph (``halfev-launch`` without ``--processes``);
+the benchmark and the tests use it too. rclpy is imported inside the methods so
+that importing this module does not load ROS.
+"""
+
+import time
+
+from halfev_ros.graph.params import GRAPH_NODES
+
+
+# How often the spin checks for completion, prints progress and enforces the wall limit [s].
+POLL_PERIOD = 0.5
+# drain: the recorders are done once their counts hold still this long [s], or after LIMIT.
+DRAIN_QUIET = 0.1
+DRAIN_LIMIT = 5.0
+# Time the executor gets to shut down [s].
+EXECUTOR_SHUTDOWN = 1.0
+
+
+def _overrides(values):
+    from rclpy.parameter import Parameter
+    return [Parameter(k, value=v) for k, v in values.items()]
+
+
+def _node_classes():
+    from halfev_ros.nodes.commutation import CommutationNode
+    from halfev_ros.nodes.current_pi import CurrentPINode
+    from halfev_ros.nodes.driver import DriverNode
+    from halfev_ros.nodes.plant import PlantNode
+    from halfev_ros.nodes.speed_pi import SpeedPINode
+    return {"plant": PlantNode, "driver": DriverNode, "speed_pi": SpeedPINode,
+            "current_pi": CurrentPINode, "commutation": CommutationNode}
+
+
+class InProcessGraph:
+    """All nodes of all vehicles in one rclpy context and one EventsExecutor.
+
+    ``vehicles``: [(namespace, graph.params.node_parameters)], ``record_params``:
+    [(namespace, graph.params.recorder_parameters)]. Without a ``context`` the graph
+    makes its own and installs no signal handlers: its owner handles SIGINT/SIGTERM
+    (``halfev-launch`` only sets a flag, :meth:`request_stop`, so no callback such as
+    the recorder's bag write is interrupted half-way).
+    """
+
+    def __init__(self, vehicles, record_params=None, context=None):
+        import rclpy
+        from rclpy.experimental import EventsExecutor
+        from rclpy.task import Future
+        self.rclpy = rclpy
+        self.own_context = context is None
+        self.stop_requested = False
+        self.context = self._own_context() if context is None else context
+        self.executor = EventsExecutor(context=self.context)
+        self.wake = Future()
+        self.nodes = []
+        self.plants = []
+        self.recorders = []
+        try:
+            self._add_vehicles(vehicles)
+            self._add_recorders(record_params or ())
+        except Exception:
+            self.shutdown()
+            raise
+
+    def _own_context(self):
+        from rclpy.context import Context
+        from rclpy.signals import SignalHandlerOptions
+        context = Context()
+        self.rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
+        return context
+
+    def _add_vehicles(self, vehicles):
+        classes = _node_classes()
+        for ns, params in vehicles:
+            for name in GRAPH_NODES:
+                node = classes[name](namespace=ns, context=self.context,
+                                     parameter_overrides=_overrides(params[name]))
+                self.nodes.append(node)
+                node.done.add_done_callback(self._node_done)
+                if name == "plant":
+                    self.plants.append(node)
+                self.executor.add_node(node)
+
+    def _add_recorders(self, record_params):
+        if not record_params:
+            return
+        from halfev_ros.nodes.recorder import Recorder
+        for ns, rp in record_params:
+            rec = Recorder(namespace=ns, context=self.context, parameter_overrides=_overrides(rp))
+            self.recorders.append(rec)
+            self.executor.add_node(rec)
+
+    def failed(self):
+        return [n for n in self.nodes if n.exit_code]
+
+    def _node_done(self, _future):
+        if (all(p.finished for p in self.plants) or self.failed()) and not self.wake.done():
+            self.wake.set_result("done")
+
+    def request_stop(self):
+        """Stop the run soon (safe from a signal handler: only sets a flag and wakes the spin)."""
+        self.stop_requested = True
+        for plant in self.plants:
+            plant.stop(0)  # no further tick: the event stream ends and the spin returns
+        if not self.wake.done():
+            self.wake.set_result("stop")
+
+    def spin(self, progress=None, wall_limit=None, poll=POLL_PERIOD):
+        """Run until every plant finished, a node failed or a stop was requested.
+
+        Returns the failed nodes. The EventsExecutor only returns from a spin when
+        its future completes (under a steady stream of events the timeout is not
+        reached), so every reason to stop completes ``self.wake``: any node's
+        ``done``, a signal (:meth:`request_stop`) or the monitor timer below, which
+        also prints the progress line and enforces ``wall_limit``.
+        """
+        import rclpy
+        from rclpy.clock import Clock, ClockType
+        t0 = time.monotonic()
+        timeout = []
+
+        def check():
+            if all(p.finished for p in self.plants) or self.failed() or self.stop_requested:
+                if not self.wake.done():
+                    self.wake.set_result("done")
+                return
+            now = time.monotonic()
+            if progress is not None:
+                progress(self.plants, now - t0)
+            if wall_limit is not None and now - t0 > wall_limit:
+                timeout.append(now - t0)
+                self.request_stop()
+
+        monitor = rclpy.create_node("halfev_launch_monitor", context=self.context,
+                                    start_parameter_services=False)
+        monitor.create_timer(poll, check, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.executor.add_node(monitor)
+        try:
+            while self.context.ok() and not self.wake.done():
+                self.executor.spin_until_future_complete(self.wake, timeout_sec=poll)
+                check()
+        finally:
+            self.executor.remove_node(monitor)
+            monitor.destroy_node()
+        if timeout:
+            raise TimeoutError(f"graph did not finish within {wall_limit} s of wall time")
+        self.drain()
+        return self.failed()
+
+    def drain(self, quiet=DRAIN_QUIET, limit=DRAIN_LIMIT):
+        """Keep spinning until the recorders have taken every message in flight."""
+        if not self.recorders:
+            return
+        from rclpy.task import Future
+        t_end = time.monotonic() + limit
+        last = None
+        while time.monotonic() < t_end and self.context.ok():
+            self.executor.spin_until_future_complete(Future(), timeout_sec=quiet)
+            counts = [sum(s["received"] for s in r.stats().values()) for r in self.recorders]
+            if counts == last:
+                return
+            last = counts
+
+    def shutdown(self):
+        for rec in self.recorders:
+            rec.close()
+        for node in getattr(self, "nodes", []) + getattr(self, "recorders", []):
+            try:
+                if self.executor is not None:
+                    self.executor.remove_node(node)
+            except Exception:  # noqa: BLE001 - already removed
+                pass
+            node.destroy_node()
+        self.nodes = []
+        self.recorders = []
+        if getattr(self, "executor", None) is not None:
+            self.executor.shutdown(timeout_sec=EXECUTOR_SHUTDOWN)
+            self.executor = None
+        if self.own_context:
+            self.rclpy.try_shutdown(context=self.context)

@@ -1,0 +1,81 @@
+"""The parameters of a graph run: one vehicle's node sections and the recorder's.
+
+Shared by ``halfev-launch``, ``halfev-bench`` and ``halfev-soak``: the
+in-process graph passes them as parameter overrides, node processes read them
+from a params file (:func:`write_params_file`).
+"""
+
+import os
+
+import yaml
+
+from halfev_ros.sim.bag import PARAMS_KEY, SOURCE_KEY
+from halfev_ros.sim.runner import initial_conditions
+
+# The nodes of one vehicle, in start order of the in-process graph.
+GRAPH_NODES = ("plant", "driver", "speed_pi", "current_pi", "commutation")
+# What a graph's bag names as its source.
+SOURCE = "halfev-launch"
+
+
+def _scenario_reference(scenario):
+    """How a node finds the scenario again: its file's absolute path, else its name."""
+    if os.path.isfile(scenario.source):
+        return os.path.abspath(scenario.source)
+    return scenario.name
+
+
+def node_parameters(config, scenario, mode="lockstep", duration=0.0, rate=1.0, record=False,
+                    publish_clock=True, start_delay=0.0, command_timeout=10.0, reference_bag="",
+                    reference_topic=""):
+    """{node: {param: value}} for one vehicle of the graph.
+
+    ``duration`` [s] of sim time (0: the scenario's), ``rate`` sim seconds per
+    wall second in paced mode, ``start_delay`` and ``command_timeout`` [s].
+    ``record``: a recorder subscribes too (each publisher waits for one more
+    subscriber). ``reference_bag``: the driver replays that bag's recorded
+    ``speed_ref`` (``reference_topic``, default the namespace's own) instead
+    of the scenario's.
+    """
+    _, i0, u0 = initial_conditions(config["plant"], scenario)
+    scen_path = _scenario_reference(scenario)
+    extra = 1 if record else 0
+    out = {node: dict(config[node]) for node in GRAPH_NODES}
+    out["plant"].update(mode=mode, scenario=scen_path, duration=float(duration or 0.0),
+                        rate=float(rate), extra_subscribers=extra,
+                        publish_clock=bool(publish_clock), start_delay=float(start_delay),
+                        command_timeout=float(command_timeout))
+    out["driver"].update(scenario=scen_path, reference_bag=reference_bag,
+                         reference_topic=reference_topic, extra_subscribers=extra)
+    out["speed_pi"].update(mode=mode, initial_integral=float(i0), extra_subscribers=extra)
+    out["current_pi"].update(mode=mode, initial_integral=float(u0), extra_subscribers=extra)
+    out["commutation"].update(mode=mode, extra_subscribers=extra)
+    return out
+
+
+def recorder_parameters(config, scenario, output, compression="zstd"):
+    """The recorder's parameters: bag ``output`` directory, loop rates [Hz] and the
+    metadata that lets a later run start from the bag (``graph.inputs``)."""
+    plant = config["plant"]
+    params_yaml = yaml.safe_dump(config.params_file_dict(), sort_keys=False)
+    return {
+        "output": output,
+        "compression": compression,
+        "current_loop_rate": float(plant["current_loop_rate"]),
+        "speed_loop_rate": float(plant["speed_loop_rate"]),
+        "scenario_name": scenario.name,
+        "scenario_text": scenario.text,
+        "custom_data": [f"{PARAMS_KEY}={params_yaml}", f"{SOURCE_KEY}={SOURCE}"],
+    }
+
+
+def node_fqn(ns, node):
+    """Fully qualified name of ``node`` in namespace ``ns`` ("" or "/" for the root)."""
+    return f"{ns.rstrip('/')}/{node}" if ns not in ("", "/") else f"/{node}"
+
+
+def write_params_file(path, ns, params):
+    """Params file (``--params-file``) with the node sections of one vehicle under ``ns``."""
+    data = {node_fqn(ns, node): {"ros__parameters": vals} for node, vals in params.items()}
+    with open(path, "w", encoding="utf-8") as fh:
+        yaml.safe_dump(data, fh, sort_keys=False)

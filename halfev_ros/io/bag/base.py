@@ -1,0 +1,22 @@
+"""What every part of the bag package shares: the error type and the file constants."""
+
+from halfev_ros import __version__
+from halfev_ros.errors import UserError
+
+MAGIC = b"\x89MCAP0\r\n"
+PROFILE = "ros2"
+LIBRARY = f"halfev_ros/{__version__}"
+
+COMPRESSIONS = ("zstd", "lz4", "none")
+
+DEFAULT_CHUNK_SIZE = 256 * 1024
+DEFAULT_CHUNK_INTERVAL = 0.2
+
+# Message record: opcode u8, length u64, channel u16, sequence u32, log u64, publish u64.
+MESSAGE_HEAD_SIZE = 31
+# Record content before the payload (the length field counts from here): 22 bytes.
+MESSAGE_FIXED_SIZE = MESSAGE_HEAD_SIZE - 9
+
+
+class BagError(UserError):
+    """A bag cannot be written, read or recovered; the message says which file and why."""

@@ -1,0 +1,133 @@
+"""rosbag2's ``metadata.yaml`` (format version 9), offered QoS profiles and custom_data keys."""
+
+import os
+from typing import NamedTuple
+
+import yaml
+
+from halfev_ros.io.bag.base import BagError
+
+# custom_data keys written by the recorder and the offline runner.
+SCENARIO_NAME_KEY = "halfev.scenario"
+SCENARIO_TEXT_KEY = "halfev.scenario_yaml"
+# Name of the MCAP metadata record that mirrors custom_data inside the log, so
+# that a bag whose metadata.yaml is lost can still be recovered with it.
+MCAP_METADATA_NAME = "halfev"
+
+METADATA_FILE = "metadata.yaml"
+_INFINITE = {"sec": 9223372036, "nsec": 854775807}
+
+
+def qos_profile(reliability="reliable", history="keep_all", depth=0, durability="volatile"):
+    """One offered QoS profile as rosbag2 (metadata version 9) stores it."""
+    return {
+        "history": history,
+        "depth": int(depth),
+        "reliability": reliability,
+        "durability": durability,
+        "deadline": dict(_INFINITE),
+        "lifespan": dict(_INFINITE),
+        "liveliness": "automatic",
+        "liveliness_lease_duration": dict(_INFINITE),
+        "avoid_ros_namespace_conventions": False,
+    }
+
+
+# The contract's lockstep rule: reliable, KEEP_ALL.
+DEFAULT_QOS = (qos_profile(),)
+
+
+class Topic(NamedTuple):
+    """One topic of a bag as metadata.yaml describes it."""
+    name: str
+    type: str
+    qos: tuple
+    type_hash: str
+
+
+def metadata_dict(file_name, topics, counts, start, end, custom_data):
+    """``metadata.yaml`` content (rosbag2 version 9) for one storage file.
+
+    :param topics: :class:`Topic` entries; ``counts`` maps their names to message counts.
+    :param start: first log time, ns; ``end`` the last one, ns.
+    """
+    start = start or 0
+    duration = max(0, (end or 0) - start)
+    total = int(sum(counts.get(t.name, 0) for t in topics))
+    info = {
+        "version": 9,
+        "storage_identifier": "mcap",
+        "duration": {"nanoseconds": duration},
+        "starting_time": {"nanoseconds_since_epoch": start},
+        "message_count": total,
+        "topics_with_message_count": [
+            {"topic_metadata": {"name": t.name, "type": t.type, "serialization_format": "cdr",
+                                "offered_qos_profiles": [dict(q) for q in t.qos],
+                                "type_description_hash": t.type_hash},
+             "message_count": int(counts.get(t.name, 0))}
+            for t in topics],
+        # MCAP chunk compression is internal to the storage file; these fields
+        # describe rosbag2's own file/message compression, which is not used.
+        "compression_format": "",
+        "compression_mode": "",
+        "relative_file_paths": [file_name],
+        "files": [{"path": file_name, "starting_time": {"nanoseconds_since_epoch": start},
+                   "duration": {"nanoseconds": duration}, "message_count": total}],
+        "custom_data": {str(k): str(v) for k, v in (custom_data or {}).items()},
+        "ros_distro": os.environ.get("ROS_DISTRO", ""),
+    }
+    return {"rosbag2_bagfile_information": info}
+
+
+class _PlainDumper(yaml.SafeDumper):
+    """SafeDumper without anchors/aliases: rosbag2's yaml-cpp expects plain repeated maps."""
+
+    def ignore_aliases(self, data):
+        return True
+
+
+def dump_yaml(data):
+    """YAML text as rosbag2 reads it: block style, keys in order, no aliases."""
+    return yaml.dump(data, Dumper=_PlainDumper, sort_keys=False, default_flow_style=False,
+                     allow_unicode=True, width=1 << 20)
+
+
+def qos_yaml(qos):
+    """The ``offered_qos_profiles`` channel metadata string of a list of QoS profiles."""
+    return dump_yaml([dict(q) for q in qos])
+
+
+def metadata_path(bag_dir):
+    return os.path.join(bag_dir, METADATA_FILE)
+
+
+def write_metadata(bag_dir, data):
+    """Replace ``metadata.yaml`` atomically: a reader never sees half a file."""
+    path = metadata_path(bag_dir)
+    tmp = path + ".tmp"
+    with open(tmp, "w", encoding="utf-8") as f:
+        f.write(dump_yaml(data))
+    os.replace(tmp, path)
+
+
+def read_metadata(bag_dir):
+    """The ``rosbag2_bagfile_information`` map of ``metadata.yaml`` (``{}`` if missing)."""
+    path = metadata_path(os.fspath(bag_dir))
+    if not os.path.isfile(path):
+        return {}
+    try:
+        with open(path, encoding="utf-8") as f:
+            data = yaml.safe_load(f) or {}
+    except yaml.YAMLError as exc:
+        raise BagError(f"{path}: not valid YAML ({exc})") from None
+    return data.get("rosbag2_bagfile_information", {}) or {}
+
+
+def offered_qos(meta):
+    """``{topic: offered_qos_profiles}`` of a metadata map, for the topics that list any."""
+    out = {}
+    for entry in meta.get("topics_with_message_count") or []:
+        tm = entry.get("topic_metadata", {})
+        if tm.get("offered_qos_profiles"):
+            out[tm.get("name")] = tm["offered_qos_profiles"]
+    return out

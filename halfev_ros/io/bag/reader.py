@@ -1,0 +1,245 @@
+"""Reading bags: storage file, summary, messages (raw or decoded), scenario, info, scan.
+
+Reading needs no ROS installation: ``mcap`` reads the file and ``mcap_ros2``
+decodes CDR messages from the ``ros2msg`` schemas stored in the bag.
+"""
+
+import os
+import struct
+from typing import NamedTuple
+
+from halfev_ros.io.bag.base import MAGIC, BagError
+from halfev_ros.io.bag.metadata import (
+    MCAP_METADATA_NAME, SCENARIO_NAME_KEY, SCENARIO_TEXT_KEY, read_metadata)
+
+
+def mcap_path(bag):
+    """The MCAP file of a bag directory (or ``bag`` itself if it is an ``.mcap`` file)."""
+    bag = os.fspath(bag)
+    if os.path.isfile(bag):
+        return bag
+    if not os.path.isdir(bag):
+        raise BagError(f"bag {bag!r} does not exist")
+    files = read_metadata(bag).get("relative_file_paths") or []
+    files = [os.path.join(bag, f) for f in files if f.endswith(".mcap")]
+    if not files:
+        files = sorted(os.path.join(bag, f) for f in os.listdir(bag) if f.endswith(".mcap"))
+    if not files:
+        raise BagError(f"bag {bag!r} has no .mcap file")
+    if len(files) > 1:
+        raise BagError(f"bag {bag!r} has {len(files)} storage files; only single-file bags "
+                       "are supported")
+    if not os.path.isfile(files[0]):
+        raise BagError(f"bag {bag!r}: storage file {files[0]!r} listed in metadata.yaml "
+                       "is missing")
+    return files[0]
+
+
+def open_reader(bag, decode=False):
+    """``(mcap reader, open file)`` of a bag; ``decode`` adds the mcap_ros2 decoder."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+    path = mcap_path(bag)
+    f = open(path, "rb")
+    factories = []
+    if decode:
+        from mcap_ros2.decoder import DecoderFactory
+        factories = [DecoderFactory()]
+    try:
+        return make_reader(f, decoder_factories=factories), f
+    except (McapError, struct.error, EOFError, ValueError) as exc:
+        f.close()
+        raise BagError(f"{path}: not an MCAP file ({exc.__class__.__name__}: {exc})") from None
+
+
+def read_summary(bag):
+    """``(summary, open file)`` of a complete bag; a clear error names ``recover`` otherwise."""
+    from mcap.exceptions import McapError
+    reader, f = open_reader(bag)
+    try:
+        summary = reader.get_summary()
+    except (McapError, struct.error, EOFError, ValueError) as exc:
+        f.close()
+        raise BagError(f"{mcap_path(bag)}: cannot read the MCAP summary ({exc}); "
+                       f"if the recorder was killed, run: halfev-bag recover {bag}") from None
+    if summary is None:
+        f.close()
+        raise BagError(f"{mcap_path(bag)} has no summary (the writer did not finish); "
+                       f"run: halfev-bag recover {bag}")
+    return summary, f
+
+
+def is_complete(path):
+    """Whether the MCAP file at ``path`` has its summary and closing magic."""
+    try:
+        summary, f = read_summary(path)
+        f.close()
+    except BagError:
+        return False
+    with open(path, "rb") as f:
+        f.seek(-len(MAGIC), os.SEEK_END)
+        return f.read() == MAGIC and summary is not None
+
+
+def custom_data(bag_dir):
+    """The bag's ``custom_data`` map (from metadata.yaml, else the MCAP metadata record)."""
+    data = read_metadata(bag_dir).get("custom_data") or {}
+    if data:
+        return {str(k): str(v) for k, v in data.items()}
+    try:
+        reader, f = open_reader(bag_dir)
+        with f:
+            for rec in reader.iter_metadata():
+                if rec.name == MCAP_METADATA_NAME:
+                    return dict(rec.metadata)
+    except BagError:
+        pass
+    return {}
+
+
+class RecordedScenario(NamedTuple):
+    """Scenario stored in a bag: its name and the scenario+params YAML text."""
+    name: str
+    text: str
+
+
+def read_scenario(bag_dir):
+    """The :class:`RecordedScenario` in the bag's custom_data (empty strings if none)."""
+    data = custom_data(bag_dir)
+    return RecordedScenario(data.get(SCENARIO_NAME_KEY, ""), data.get(SCENARIO_TEXT_KEY, ""))
+
+
+def topic_types(bag):
+    """``{topic: type}`` of the bag's channels."""
+    summary, f = read_summary(bag)
+    f.close()
+    return {ch.topic: summary.schemas[ch.schema_id].name for ch in summary.channels.values()}
+
+
+def read_raw(bag, topics=None, start_ns=None, end_ns=None):
+    """Yield ``(topic, type, log_time_ns, cdr_bytes)`` in log-time order."""
+    from mcap.reader import make_reader
+    _, f = read_summary(bag)
+    with f:
+        reader = make_reader(f)
+        for schema, channel, message in reader.iter_messages(
+                topics=list(topics) if topics is not None else None,
+                start_time=start_ns, end_time=end_ns, log_time_order=True):
+            yield channel.topic, schema.name, message.log_time, message.data
+
+
+def read_messages(bag_dir, topics=None):
+    """Yield ``(topic, type, log_time_ns, msg)`` in log-time order, decoded by mcap_ros2.
+
+    ``msg`` is a dynamic object with the ROS field names (``msg.data``,
+    ``msg.clock.sec`` ...). No ROS installation is needed.
+    """
+    read_summary(bag_dir)[1].close()  # clear error for incomplete bags
+    reader, f = open_reader(bag_dir, decode=True)
+    with f:
+        for schema, channel, message, decoded in reader.iter_decoded_messages(
+                topics=list(topics) if topics is not None else None, log_time_order=True):
+            yield channel.topic, schema.name, message.log_time, decoded
+
+
+def info(bag):
+    """Summary of a complete bag as a dict (topics with type and count, times in ns)."""
+    summary, f = read_summary(bag)
+    f.close()
+    meta = read_metadata(bag) if os.path.isdir(os.fspath(bag)) else {}
+    qos = {}
+    for entry in meta.get("topics_with_message_count") or []:
+        tm = entry.get("topic_metadata", {})
+        qos[tm.get("name")] = tm.get("offered_qos_profiles")
+    stats = summary.statistics
+    counts = dict(stats.channel_message_counts) if stats else {}
+    topics = []
+    for ch in sorted(summary.channels.values(), key=lambda c: c.topic):
+        topics.append({"name": ch.topic, "type": summary.schemas[ch.schema_id].name,
+                       "count": int(counts.get(ch.id, 0)),
+                       "serialization_format": ch.message_encoding,
+                       "offered_qos_profiles": qos.get(ch.topic)})
+    path = mcap_path(bag)
+    start = stats.message_start_time if stats else 0
+    end = stats.message_end_time if stats else 0
+    return {
+        "path": os.fspath(bag),
+        "files": [os.path.basename(path)],
+        "size": os.path.getsize(path),
+        "storage_identifier": "mcap",
+        "ros_distro": meta.get("ros_distro", ""),
+        "start_ns": start,
+        "end_ns": end,
+        "duration_ns": end - start,
+        "message_count": int(stats.message_count) if stats else 0,
+        "chunk_count": int(stats.chunk_count) if stats else 0,
+        "compression": sorted({c.compression or "none" for c in summary.chunk_indexes}),
+        "topics": topics,
+        "custom_data": meta.get("custom_data") or {},
+    }
+
+
+def _size_text(n):
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if n < 1024 or unit == "GiB":
+            return f"{n:.1f} {unit}" if unit != "B" else f"{n} B"
+        n /= 1024.0
+
+
+def format_info(data):
+    """``ros2 bag info``-style text for the dict returned by :func:`info`."""
+    lines = [
+        f"Files:             {', '.join(data['files'])}",
+        f"Bag size:          {_size_text(data['size'])}",
+        f"Storage id:        {data['storage_identifier']}",
+        f"ROS Distro:        {data['ros_distro'] or 'unknown'}",
+        f"Duration:          {data['duration_ns'] / 1e9:.9f}s",
+        f"Start:             {data['start_ns'] / 1e9:.9f} s (log time)",
+        f"End:               {data['end_ns'] / 1e9:.9f} s (log time)",
+        f"Messages:          {data['message_count']}",
+        f"Chunks:            {data['chunk_count']} ({', '.join(data['compression']) or 'none'})",
+    ]
+    width = max((len(t["name"]) for t in data["topics"]), default=0)
+    type_width = max((len(t["type"]) for t in data["topics"]), default=0)
+    for i, t in enumerate(data["topics"]):
+        head = "Topic information: " if i == 0 else " " * 19
+        lines.append(f"{head}Topic: {t['name']:<{width}} | Type: {t['type']:<{type_width}} | "
+                     f"Count: {t['count']} | Serialization Format: {t['serialization_format']}")
+    if not data["topics"]:
+        lines.append("Topic information: (none)")
+    custom = data.get("custom_data") or {}
+    if custom:
+        lines.append("Custom data:       " + ", ".join(
+            f"{k} ({len(str(v))} chars)" if "\n" in str(v) or len(str(v)) > 60 else f"{k}: {v}"
+            for k, v in custom.items()))
+    return "\n".join(lines)
+
+
+def scan(bag):
+    """Count the messages readable front to back, without indexes (works on killed recordings).
+
+    :returns: ``(counts, complete, stopped)``: messages per topic, whether the
+        file is a complete MCAP, and why reading stopped.
+    """
+    from mcap.records import Channel, DataEnd, Footer, Message
+    from mcap.stream_reader import StreamReader
+    path = mcap_path(bag)
+    names, counts = {}, {}
+    stopped = "end of file"
+    with open(path, "rb") as f:
+        try:
+            for rec in StreamReader(f).records:
+                if isinstance(rec, Message):
+                    name = names.get(rec.channel_id)
+                    if name is not None:
+                        counts[name] += 1
+                elif isinstance(rec, Channel):
+                    names[rec.id] = rec.topic
+                    counts.setdefault(rec.topic, 0)
+                elif isinstance(rec, (DataEnd, Footer)):
+                    stopped = "data section complete"
+                    break
+        except Exception as exc:  # noqa: BLE001 - any decoding failure marks the cut
+            stopped = f"stopped at byte {f.tell()} of {os.path.getsize(path)}: " \
+                      f"{type(exc).__name__} {exc}".strip()
+    return counts, is_complete(path), stopped

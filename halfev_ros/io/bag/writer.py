@@ -1,0 +1,406 @@
+"""Writing bags: one rosbag2 MCAP file through ``mcap.writer.Writer``, plus metadata.yaml.
+
+mcap's Writer lays out the file: header, schemas and channels, metadata
+records and their index, chunk compression and CRCs, chunk and message
+indexes, statistics, the summary section and the footer. Two things are added
+here:
+
+* Chunks bounded in time as well as size. MCAP keeps the open chunk in memory,
+  so a killed writer loses it; a chunk is closed (``Writer.flush()``) when it
+  holds ``chunk_size`` bytes, spans ``chunk_interval`` s of log time or has been
+  open ``chunk_interval`` s of wall time, and a SIGKILL then loses at most about
+  ``chunk_interval`` of the log. ``recover`` turns what is left into a bag.
+* A fast way into the open chunk. ``Writer.add_message`` costs about 5 us per
+  message in Python, too slow for the 10 kHz graph's recorder and for the
+  offline bags (millions of messages). :class:`McapWriter` packs message records
+  straight into the chunk buffer (one ``struct.pack``, or one numpy array per
+  batch) and hands the Writer a chunk with the same interface as its own chunk
+  builder; the Writer compresses, indexes and writes it. docs/performance.md
+  ("Bag writing") has the timings.
+
+Compression is mcap's: zstd at the zstandard library's default level (3), lz4,
+or none. All times are integer nanoseconds.
+"""
+
+import importlib.util
+import os
+import struct
+import time
+
+import mcap.writer as mcap
+import numpy as np
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.writer import CompressionType, Writer
+
+from halfev_ros.io.bag.base import (
+    COMPRESSIONS, DEFAULT_CHUNK_INTERVAL, DEFAULT_CHUNK_SIZE, LIBRARY, MESSAGE_FIXED_SIZE,
+    PROFILE, BagError)
+from halfev_ros.io.bag.metadata import (
+    DEFAULT_QOS, MCAP_METADATA_NAME, Topic, metadata_dict, qos_yaml, write_metadata)
+from halfev_ros.io.bag.msgdefs import message_definition, type_description_hash
+
+# Message record head: opcode, length, channel, sequence, log time, publish time.
+_MSG_HEAD = struct.Struct("<BQHIQQ")
+_OP_MESSAGE = int(Opcode.MESSAGE)
+_SEQUENCE_MASK = 0xFFFFFFFF
+_WRITER_PRIVATE = ("_Writer__chunk_builder", "_Writer__statistics")
+
+_COMPRESSION = {"zstd": (CompressionType.ZSTD, "zstandard"),
+                "lz4": (CompressionType.LZ4, "lz4"),
+                "none": (CompressionType.NONE, None)}
+
+
+def compression_type(compression):
+    """mcap's :class:`CompressionType` for ``"zstd"``, ``"lz4"`` or ``"none"``."""
+    key = "none" if compression in ("", None) else compression
+    if key not in _COMPRESSION:
+        raise BagError(f"unknown compression {compression!r}; "
+                       f"expected one of {', '.join(COMPRESSIONS)}")
+    ctype, module = _COMPRESSION[key]
+    if module is not None and importlib.util.find_spec(module) is None:
+        raise BagError(f"compression {key!r} needs the {module!r} Python package")
+    return ctype
+
+
+class _MessageIndex:
+    """Message index of one channel in the open chunk: log times and record offsets."""
+
+    __slots__ = ("channel_id", "times", "offsets")
+
+    def __init__(self, channel_id):
+        self.channel_id = channel_id
+        self.times = []
+        self.offsets = []
+
+    def write(self, stream):
+        """The MESSAGE_INDEX record, as ``mcap.records.MessageIndex.write`` but in one array."""
+        pairs = np.empty((len(self.times), 2), dtype="<u8")
+        pairs[:, 0] = self.times
+        pairs[:, 1] = self.offsets
+        body = pairs.tobytes()
+        stream.start_record(Opcode.MESSAGE_INDEX)
+        stream.write2(self.channel_id)
+        stream.write4(len(body))
+        stream.write(body)
+        stream.finish_record()
+
+
+class _Chunk:
+    """The open chunk, with the interface mcap 1.6's Writer uses of its ChunkBuilder."""
+
+    def __init__(self):
+        self.reset()
+
+    def reset(self):
+        self.buf = bytearray()
+        self.message_indices = {}   # channel id -> _MessageIndex
+        self.message_start_time = 0
+        self.message_end_time = 0
+        self.wall_start = None      # time.monotonic() of the first message, None if empty
+
+    @property
+    def count(self):
+        return len(self.buf)
+
+    @property
+    def num_messages(self):
+        return sum(len(i.times) for i in self.message_indices.values())
+
+    def end(self):
+        return bytes(self.buf)
+
+    def _add_record(self, record):
+        builder = RecordBuilder()
+        record.write(builder)
+        self.buf += builder.end()
+
+    add_schema = _add_record
+    add_channel = _add_record
+
+    def index(self, channel_id):
+        idx = self.message_indices.get(channel_id)
+        if idx is None:
+            idx = self.message_indices[channel_id] = _MessageIndex(channel_id)
+        return idx
+
+
+def _batch_dtype(size):
+    return np.dtype([("op", "u1"), ("len", "<u8"), ("ch", "<u2"), ("seq", "<u4"),
+                     ("log", "<u8"), ("pub", "<u8"), ("data", "u1", (size,))])
+
+
+class McapWriter:
+    """One MCAP file (``ros2`` profile) with time-bounded chunks; see the module docstring."""
+
+    def __init__(self, path, compression="zstd", chunk_size=DEFAULT_CHUNK_SIZE,
+                 chunk_interval=DEFAULT_CHUNK_INTERVAL):
+        self.path = path
+        self.chunk_size = int(chunk_size)
+        self._span_ns = int(chunk_interval * 1e9)
+        self._wall_span = float(chunk_interval)
+        self._writer = Writer(path, chunk_size=self.chunk_size,
+                              compression=compression_type(compression))
+        # mcap 1.6 keeps its chunk builder and statistics private; the fast path
+        # fills the chunk and the counts are handed over at close.
+        if not all(hasattr(self._writer, a) for a in _WRITER_PRIVATE):
+            self._writer.finish()
+            raise BagError(f"mcap {mcap.__version__}: its Writer lacks {_WRITER_PRIVATE}; "
+                           "install the mcap version of requirements.txt")
+        self._chunk = self._writer._Writer__chunk_builder = _Chunk()
+        self._schema_ids = {}    # (name, encoding, data) -> id
+        self._seq = {}           # channel id -> next sequence number
+        self.counts = {}         # channel id -> messages written
+        self.message_count = 0
+        self.start_time = None
+        self.end_time = None
+        self._writer.start(PROFILE, LIBRARY)
+        self._writer.flush()
+
+    def add_schema(self, name, encoding, data):
+        key = (name, encoding, data)
+        if key not in self._schema_ids:
+            self._schema_ids[key] = self._writer.register_schema(name, encoding, data)
+        return self._schema_ids[key]
+
+    def add_channel(self, topic, schema_id, message_encoding="cdr", metadata=None):
+        cid = self._writer.register_channel(topic, message_encoding, schema_id,
+                                            dict(metadata or {}))
+        self._seq[cid] = 0
+        self.counts[cid] = 0
+        return cid
+
+    def add_metadata(self, name, mapping):
+        """A metadata record, between chunks and handed to the OS at once."""
+        self._writer.flush()
+        self._writer.add_metadata(name, dict(mapping))
+        self._writer.flush()
+
+    def write(self, cid, log_time, data, publish_time=None):
+        """Append one message; close the chunk if it is full or old enough."""
+        seq = self._seq[cid]
+        self._seq[cid] = seq + 1
+        chunk = self._chunk
+        buf = chunk.buf
+        idx = chunk.message_indices.get(cid) or chunk.index(cid)
+        idx.times.append(log_time)
+        idx.offsets.append(len(buf))
+        buf += _MSG_HEAD.pack(_OP_MESSAGE, MESSAGE_FIXED_SIZE + len(data), cid,
+                              seq & _SEQUENCE_MASK, log_time,
+                              log_time if publish_time is None else publish_time)
+        buf += data
+        self.counts[cid] += 1
+        self.message_count += 1
+        # Inline time bookkeeping: this is the recorder's per-message hot path.
+        if chunk.wall_start is None:
+            chunk.message_start_time = chunk.message_end_time = log_time
+            chunk.wall_start = time.monotonic()
+            if self.start_time is None:
+                self.start_time = self.end_time = log_time
+        elif log_time < chunk.message_start_time:
+            chunk.message_start_time = log_time
+        elif log_time > chunk.message_end_time:
+            chunk.message_end_time = log_time
+        if log_time < self.start_time:
+            self.start_time = log_time
+        elif log_time > self.end_time:
+            self.end_time = log_time
+        if (len(buf) >= self.chunk_size or log_time - chunk.message_start_time >= self._span_ns
+                or time.monotonic() - chunk.wall_start >= self._wall_span):
+            self._writer.flush()
+
+    def _note_times(self, lo, hi):
+        chunk = self._chunk
+        chunk.message_start_time = min(chunk.message_start_time, lo)
+        chunk.message_end_time = max(chunk.message_end_time, hi)
+        self.start_time = lo if self.start_time is None else min(self.start_time, lo)
+        self.end_time = hi if self.end_time is None else max(self.end_time, hi)
+
+    def _batch_records(self, cid, times, payloads, dtype):
+        recs = np.empty(len(times), dtype=dtype)
+        recs["op"] = _OP_MESSAGE
+        recs["len"] = MESSAGE_FIXED_SIZE + payloads.shape[1]
+        recs["ch"] = cid
+        seq0 = self._seq[cid]
+        recs["seq"] = np.arange(seq0, seq0 + len(times), dtype=np.uint64) & _SEQUENCE_MASK
+        recs["log"] = times
+        recs["pub"] = times
+        recs["data"] = payloads
+        self._seq[cid] = seq0 + len(times)
+        return recs.tobytes()
+
+    def write_batch(self, cid, log_times, payloads):
+        """Append many messages of one channel: ``payloads`` is an ``(n, size)`` uint8 array."""
+        log_times = np.ascontiguousarray(log_times, dtype=np.uint64).reshape(-1)
+        payloads = np.ascontiguousarray(payloads, dtype=np.uint8)
+        n = log_times.shape[0]
+        if payloads.ndim != 2 or payloads.shape[0] != n:
+            raise BagError(f"write_batch: payloads must be ({n}, size) uint8, "
+                           f"got {payloads.shape}")
+        dtype = _batch_dtype(payloads.shape[1])
+        rec_size = dtype.itemsize
+        done = 0
+        while done < n:
+            chunk = self._chunk
+            if chunk.wall_start is None:
+                chunk.message_start_time = chunk.message_end_time = int(log_times[done])
+                chunk.wall_start = time.monotonic()
+            room = max(1, (self.chunk_size - len(chunk.buf)) // rec_size)
+            # Messages still inside the chunk's log-time span.
+            limit = chunk.message_start_time + self._span_ns
+            in_span = int(np.searchsorted(log_times[done:], limit, side="left"))
+            k = max(1, min(n - done, room, in_span))
+            t = log_times[done:done + k]
+            base = len(chunk.buf)
+            chunk.buf += self._batch_records(cid, t, payloads[done:done + k], dtype)
+            idx = chunk.index(cid)
+            idx.times.extend(t.tolist())
+            idx.offsets.extend(range(base, base + rec_size * k, rec_size))
+            self.counts[cid] += k
+            self.message_count += k
+            self._note_times(int(t.min()), int(t.max()))
+            done += k
+            if (len(chunk.buf) + rec_size > self.chunk_size
+                    or int(t[-1]) + 1 - chunk.message_start_time >= self._span_ns
+                    or time.monotonic() - chunk.wall_start >= self._wall_span):
+                self._writer.flush()
+
+    def flush_if_due(self):
+        """Close the open chunk if it has been open longer than the chunk interval (wall time)."""
+        wall = self._chunk.wall_start
+        if wall is not None and time.monotonic() - wall >= self._wall_span:
+            self._writer.flush()
+
+    def close(self):
+        """Last chunk, summary (statistics with the fast path's counts), footer."""
+        if self._writer is None:
+            return
+        stats = self._writer._Writer__statistics
+        stats.message_count = self.message_count
+        stats.channel_message_counts.update(self.counts)
+        stats.message_start_time = self.start_time or 0
+        stats.message_end_time = self.end_time or 0
+        self._writer.finish()
+        self._writer = None
+
+
+class BagWriter:
+    """Write a rosbag2 bag directory with one MCAP file.
+
+    :param path_dir: bag directory to create; it must not exist or be empty.
+    :param compression: MCAP chunk compression, ``"zstd"``, ``"lz4"`` or ``"none"``.
+    :param chunk_size: close a chunk once it holds this many bytes (uncompressed).
+    :param chunk_interval: also close a chunk once it spans this much log time or
+        has been open this long in wall time, s. Bounds what a SIGKILL can lose.
+    :param metadata: ``custom_data`` map for ``metadata.yaml`` (string values),
+        e.g. ``SCENARIO_NAME_KEY`` and ``SCENARIO_TEXT_KEY``.
+
+    Use :meth:`add_topic` then :meth:`write` (or :meth:`write_batch`), and
+    :meth:`close` (or a ``with`` block). ``metadata.yaml`` is written at open,
+    after each new topic and at close.
+    """
+
+    def __init__(self, path_dir, compression="zstd", chunk_size=DEFAULT_CHUNK_SIZE,
+                 chunk_interval=DEFAULT_CHUNK_INTERVAL, metadata=None):
+        path_dir = os.path.abspath(os.fspath(path_dir))
+        if os.path.exists(path_dir) and (not os.path.isdir(path_dir) or os.listdir(path_dir)):
+            raise BagError(f"bag output {path_dir!r} already exists and is not an empty "
+                           "directory; choose a new path")
+        if chunk_size <= 0 or chunk_interval <= 0:
+            raise BagError(f"chunk_size ({chunk_size}) and chunk_interval ({chunk_interval}) "
+                           "must be positive")
+        compression_type(compression)  # fail before creating anything
+        os.makedirs(path_dir, exist_ok=True)
+        self.path = path_dir
+        self.file_name = os.path.basename(path_dir.rstrip(os.sep)) + "_0.mcap"
+        self.custom_data = {str(k): str(v) for k, v in (metadata or {}).items()}
+        self._topics = {}   # name -> Topic
+        self._cids = {}     # name -> channel id
+        self._names = {}    # channel id -> name
+        self._mcap = McapWriter(os.path.join(path_dir, self.file_name), compression,
+                                chunk_size, chunk_interval)
+        if self.custom_data:
+            self._mcap.add_metadata(MCAP_METADATA_NAME, self.custom_data)
+        self._write_metadata()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    @property
+    def topics(self):
+        """Names of the topics added so far."""
+        return list(self._topics)
+
+    def add_topic(self, name, type_name, qos=None, definition=None):
+        """Declare a topic; returns its channel id (also accepted by :meth:`write`).
+
+        :param name: absolute topic name, e.g. ``/ev/hall``.
+        :param type_name: ``pkg/msg/Name``.
+        :param qos: offered QoS profiles: a list of rosbag2 QoS dicts (see
+            ``qos_profile``); default reliable KEEP_ALL.
+        :param definition: full ``ros2msg`` text; looked up from the ``.msg`` files if omitted.
+        """
+        if name in self._topics:
+            raise BagError(f"topic {name!r} added twice to bag {self.path!r}")
+        qos = tuple(DEFAULT_QOS if qos is None else qos)
+        text = message_definition(type_name) if definition is None else definition
+        type_hash = type_description_hash(type_name)
+        sid = self._mcap.add_schema(type_name, "ros2msg", text.encode("utf-8"))
+        meta = {"offered_qos_profiles": qos_yaml(qos)}
+        if type_hash:
+            meta["topic_type_hash"] = type_hash
+        cid = self._mcap.add_channel(name, sid, "cdr", meta)
+        self._topics[name] = Topic(name, type_name, qos, type_hash)
+        self._cids[name] = cid
+        self._names[cid] = name
+        self._write_metadata()
+        return cid
+
+    def _cid(self, topic):
+        try:
+            return topic if isinstance(topic, int) else self._cids[topic]
+        except KeyError:
+            raise BagError(f"topic {topic!r} was not added to bag {self.path!r}; "
+                           "call add_topic first") from None
+
+    def write(self, topic, log_time_ns, cdr_bytes, publish_time_ns=None):
+        """Write one serialized message (``bytes``) at ``log_time_ns`` (int ns)."""
+        self._mcap.write(self._cid(topic), int(log_time_ns), cdr_bytes, publish_time_ns)
+
+    def write_batch(self, topic, log_times_ns, payloads):
+        """Write many messages of one topic at once.
+
+        :param log_times_ns: ``(n,)`` int ns, non-decreasing.
+        :param payloads: ``(n, size)`` uint8 array from :mod:`halfev_ros.io.cdr`.
+        """
+        self._mcap.write_batch(self._cid(topic), log_times_ns, payloads)
+
+    def flush_if_due(self):
+        """Close the open chunk if it is older than ``chunk_interval`` (call when idle)."""
+        self._mcap.flush_if_due()
+
+    def fast_writer(self):
+        """The unchecked per-message write ``f(channel_id, log_time_ns: int, data: bytes)``
+        for hot loops; ``channel_id`` is what :meth:`add_topic` returned."""
+        return self._mcap.write
+
+    def counts(self):
+        """Messages written so far, per topic name."""
+        return {self._names[c]: n for c, n in self._mcap.counts.items()}
+
+    def _write_metadata(self):
+        m = self._mcap
+        write_metadata(self.path, metadata_dict(
+            self.file_name, list(self._topics.values()), self.counts(), m.start_time,
+            m.end_time, self.custom_data))
+
+    def close(self):
+        """Finish the MCAP file (summary, indexes, footer) and write the final metadata.yaml."""
+        if self._mcap is None:
+            return
+        self._mcap.close()
+        self._write_metadata()
+        self._mcap = None

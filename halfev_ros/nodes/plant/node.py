@@ -1,0 +1,262 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
+"""The plant node: the model plant, the sim time, the lockstep or paced run (see the package).
+
+Per lockstep tick the node receives the ``gates`` of tick k, advances the
+plant to k+1 in one compiled call and publishes the sensors of k+1; the
+speed-loop ticks also check the state, update the faults and the
+environment and publish the speed-loop topics.
+"""
+
+import numpy as np
+from std_msgs.msg import Float64MultiArray
+
+from halfev_ros.config.faults import FaultSchedule, check_state
+from halfev_ros.config.params import Spec, loop_ratio
+from halfev_ros.config.scenario import Scenario
+from halfev_ros.io.cdr.topics import gates_from_bytes
+from halfev_ros.model.plant import kernel as K
+from halfev_ros.model.plant.system import Plant
+from halfev_ros.nodes.common import HalfevNode, TICK_QOS, main_for, mode_spec
+from halfev_ros.nodes.decode import float64_array_data
+from halfev_ros.nodes.guard import InputGuard
+from halfev_ros.nodes.plant.faults import FAULT_PARAMS, FaultParameters
+from halfev_ros.nodes.plant.paced import PacedLoop
+from halfev_ros.nodes.plant.publishing import SensorPublishers
+from halfev_ros.nodes.plant.start import StartHandshake
+from halfev_ros.sim.runner import initial_conditions
+
+PLANT_NODE_PARAMS = {
+    "mode": mode_spec(),
+    "scenario": Spec(str, "paper_2022", "", "Scenario name in config/scenarios or a YAML path "
+                     "(road, slope, wind, initial state)", read_only=True),
+    "duration": Spec(float, 0.0, "s", "Sim time to run; 0 means the scenario's duration",
+                     min=0.0, read_only=True),
+    "rate": Spec(float, 1.0, "", "Paced mode: sim seconds per wall second", positive=True,
+                 max=1000.0),
+    "extra_subscribers": Spec(int, 0, "", "Lockstep start: subscribers expected on every topic "
+                              "beyond the graph's own (1 with a recorder)", min=0, max=16,
+                              read_only=True),
+    "start_timeout": Spec(float, 60.0, "s", "Longest wait for the graph to connect (lockstep: "
+                          "then fail; paced: then start anyway, fail-safe until commands "
+                          "arrive)", positive=True),
+    "start_delay": Spec(float, 0.0, "s", "Settle time after the graph is connected", min=0.0,
+                        max=60.0),
+    "command_timeout": Spec(float, 10.0, "s", "Lockstep: longest wall-time wait for a tick's "
+                            "gates", positive=True),
+    "publish_clock": Spec(bool, True, "", "Publish /clock (one plant per graph should)",
+                          read_only=True),
+    # run-time fault injection; each takes effect at the next speed-loop tick
+    **FAULT_PARAMS,
+}
+LEGS = ((0, 3), (1, 4), (2, 5))   # (upper, lower) switch of phases a, b, c in ``gates``
+N_SWITCHES = 2 * len(LEGS)
+SHOOT_THROUGH_TOLERANCE = 1e-12   # upper + lower duty of a leg may exceed 1 by rounding only
+WATCH_PERIOD = 0.25               # s, lockstep command watchdog
+WATCH_LATE = 1.0                  # s, a watchdog check later than this restarts the wait
+
+
+class PlantNode(HalfevNode):
+    node_name = "plant"
+    schema_name = "plant"
+
+    def __init__(self, **kwargs):
+        super().__init__("plant", PLANT_NODE_PARAMS, **kwargs)
+        v = self.values
+        self.scenario = Scenario.load(v["scenario"])
+        self.plant = Plant(v)
+        y0, _, _ = initial_conditions(v, self.scenario)
+        self.plant.y[:] = y0
+        self.ratio = loop_ratio(v)
+        duration = v["duration"] or self.scenario.duration
+        self.n_ticks = int(round(duration / (self.ratio * self.plant.dt))) * self.ratio
+        self.lockstep = v["mode"] == "lockstep"
+        self.guard = InputGuard(self)
+        self.guard.extra = self._diagnostics_extra
+        self.guard.periodic = not self.lockstep
+        self.faults = FaultSchedule(self.scenario.events, v["dc_voltage"])
+        self.sensor = None            # faults.SensorFault while a sensor fault is active
+        self.sensors = SensorPublishers(self, self.plant, v["publish_clock"])
+        self.pub = self.sensors.pub
+        self.fault_params = FaultParameters(self, self.faults)
+        self.fault_params.apply(v)
+        self.limits = (v["wheel_radius"], v["divergence_current"], v["divergence_speed"])
+        self.tick = 0
+        self.gates_in = np.zeros(N_SWITCHES)
+        self.open_gates = np.zeros(N_SWITCHES)
+        self.paced = None if self.lockstep else PacedLoop(self)
+        self.started = False
+        self.wall_start = None
+        self._warm_up()
+        self.create_subscription(Float64MultiArray, "gates", self.on_gates, TICK_QOS, raw=True)
+        self.start = StartHandshake(self, self._begin)
+
+    def _warm_up(self):
+        """Compile (or load) the kernel before the run, on a copy of the state."""
+        p = self.plant
+        K.advance(p.y.copy(), p.p, p.env, self.open_gates, 0.0, p.dt)
+        K.evaluate(p.y.copy(), p.p, p.env, np.zeros_like(p.aux))
+        p.hall()
+
+    @property
+    def gates(self):
+        """Paced: the latest accepted six switch duties (applied from the next tick on)."""
+        return self.paced.gates if self.paced is not None else self.open_gates
+
+    @property
+    def gates_tick(self):
+        """Paced: the tick of the latest gates (-1: none yet)."""
+        return self.paced.gates_tick if self.paced is not None else -1
+
+    @property
+    def failsafe_ticks(self):
+        """Paced: ticks run with all switches open for want of gates."""
+        return self.paced.failsafe_ticks if self.paced is not None else 0
+
+    @property
+    def sim_time(self):
+        return self.plant.time
+
+    # ---- one tick's sensors ------------------------------------------------------------
+    def publish_tick(self, code=None):
+        """Publish the sensors of the current tick (and the speed-loop topics on its ticks);
+        False if the state diverged (the run is stopped, nothing published).
+
+        ``code`` is the Hall code at the current state when the caller has it already.
+        """
+        if self.tick % self.ratio == 0 and not self._speed_loop_tick():
+            return False
+        if self.sensor is None:
+            self.sensors.current_loop(self.plant.hall_code() if code is None else code)
+        else:
+            self.sensors.faulted_current_loop(self.sensor)
+        return True
+
+    def _speed_loop_tick(self):
+        """Check the state, update faults and environment, publish the speed-loop topics."""
+        p, k = self.plant, self.tick
+        t = p.time_ns / 1e9
+        bad = check_state(p.y, *self.limits)
+        if bad is not None:
+            self.fail(f"numerical divergence at tick {k} (t = {t:.6f} s, integration_step "
+                      f"{self.values['integration_step']:g} s): {bad}; state [ia, ib, ic, theta, "
+                      f"w, V, x] = {p.y[:K.Y_X + 1].tolist()}; nothing published for this tick "
+                      "(try a smaller integration_step)")
+            return False
+        road, slope, wind, load = self.scenario.environment(t)
+        vdc = None
+        if not self.faults.idle:
+            changes = self.faults.update(t, p.y[K.Y_X], p.hall_code)
+            if changes:
+                self.guard.mark()   # the active faults go out on diagnostics too
+                self.fault_params.announce(changes)
+            road = self.faults.road or road
+            vdc = self.faults.vdc
+            self.sensor = self.faults.sensor
+        p.set_environment(road, slope, wind, load, vdc)
+        values = p.state_values()
+        if self.paced is not None:
+            self.paced.round_trip.probe(k)
+        self.sensors.speed_loop(values)
+        return True
+
+    # ---- parameters and diagnostics -----------------------------------------------------
+    def on_values_changed(self, values):
+        if self.paced is not None:
+            self.paced.set_rate(values["rate"], self.started)
+        self.fault_params.apply(values)
+
+    def _diagnostics_extra(self):
+        """Plant fields of ``diagnostics``: active faults, paced round-trip latency, overruns."""
+        out = {"tick": self.tick, "active_faults": [lv.event.name for lv in self.faults.active()]}
+        if self.paced is not None and self.started:
+            out.update(self.paced.diagnostics())
+        return out
+
+    # ---- the run ------------------------------------------------------------------------
+    def _begin(self, now):
+        """The graph is connected: start the run (lockstep: publish tick 0)."""
+        self.started = True
+        self.wall_start = now
+        self.get_logger().info(f"starting {self.values['mode']} run: {self.n_ticks} ticks "
+                               f"({self.n_ticks * self.plant.dt:.3f} s of sim time), scenario "
+                               f"{self.scenario.name}")
+        if self.lockstep:
+            self._watch_tick, self._watch_checked, self._last_gates_wall = self.tick, now, now
+            self.create_timer(WATCH_PERIOD, self._watch_commands, clock=self.steady_clock)
+            self.publish_tick()
+        else:
+            self.paced.start(now)
+
+    def on_gates(self, data):
+        if not self.lockstep:
+            self.paced.on_gates(self._checked_gates(data))
+            return
+        if self.finished:
+            return  # the run ended or was halted: late commands are ignored
+        if not self.started:
+            self.guard.reject("gates", "received outside a lockstep run")
+            return
+        # one compiled call checks the duties, advances and reads the Hall sensors; unsafe or
+        # differently laid out messages take the checked path (rejected: all switches open)
+        duties = gates_from_bytes(data)
+        code = -3 if duties is None else self.plant.tick_duties(duties)
+        if code < 0:
+            self.plant.tick(self._checked_gates(data))
+            code = None
+        self.tick += 1
+        if self.tick >= self.n_ticks:
+            self.finish()
+            return
+        self.publish_tick(code)
+
+    def _checked_gates(self, data):
+        """The tick's six duties, or all switches open (counted, reported) if they are unsafe."""
+        d = float64_array_data(data, N_SWITCHES)
+        reason = None
+        if len(d) != N_SWITCHES:
+            reason = f"expected {N_SWITCHES} duties, got {len(d)}"
+        elif sum(d) * 0.0 != 0.0 or min(d) < 0.0 or max(d) > 1.0:  # NaN/inf: a non-finite sum
+            reason = f"duties must be finite and in [0, 1], got {list(d)}"
+        elif max(d[upper] + d[lower] for upper, lower in LEGS) > 1.0 + SHOOT_THROUGH_TOLERANCE:
+            reason = f"shoot-through (upper + lower duty > 1 on a leg) in {list(d)}"
+        if reason is not None:
+            self.guard.reject("gates", reason + ": all switches opened")
+            return self.open_gates
+        g = self.gates_in
+        g[:] = d
+        return g
+
+    def _watch_commands(self):
+        if self.finished:
+            return
+        # no per-tick clock reading: a changed tick count since the last check is progress, and a
+        # late check (the executor was busy elsewhere) restarts the wait
+        now = self.now_steady()
+        late = now - self._watch_checked > WATCH_LATE
+        self._watch_checked = now
+        if self.tick != self._watch_tick or late:
+            self._watch_tick = self.tick
+            self._last_gates_wall = now
+            return
+        if now - self._last_gates_wall > self.values["command_timeout"]:
+            self.fail(f"lockstep: no 'gates' message from node 'commutation' for tick {self.tick} "
+                      f"within {self.values['command_timeout']:g} s (upstream: duty from "
+                      "current_pi, current_ref from speed_pi, speed_ref from driver)")
+
+    def finish(self):
+        """The last tick ran: log the run's figures and stop."""
+        wall = self.now_steady() - self.wall_start
+        sim = self.tick * self.plant.dt
+        extra = ""
+        if self.paced is not None:
+            extra = (f", {self.paced.overruns} overrun ticks, {self.paced.failsafe_ticks} "
+                     "fail-safe ticks")
+        rtf = sim / wall if wall > 0 else float("inf")
+        self.get_logger().info(f"run complete: {sim:.3f} s of sim time in {wall:.2f} s wall "
+                               f"(real-time factor {rtf:.3f}){extra}")
+        self.stop(0)
+
+
+def main(args=None):
+    return main_for(PlantNode, args)

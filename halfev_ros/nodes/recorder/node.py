@@ -1,0 +1,223 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
+"""The recorder node: subscriptions, graph scans, the bag's summary (see the package)."""
+
+import os
+import re
+import sys
+import tempfile
+import threading
+import time
+
+import rclpy
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from halfev_ros import contract
+from halfev_ros.io import bag
+import halfev_ros.nodes.recorder.params as recorder_params
+from halfev_ros.nodes.recorder.stamping import (NS_PER_S, SimClock, TopicStats, clock_callback,
+                                                latest_clock_callback, tick_callback)
+from halfev_ros.nodes.recorder.writing import BagSink
+
+# The contract's lockstep QoS: nothing may be dropped between producer and recorder.
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+
+
+def _contract_type(base_name):
+    topic = contract.TOPIC_BY_NAME.get(base_name)
+    return topic.type if topic else None
+
+
+class Recorder(Node):
+    """Record topics to ``output`` (a new bag directory); see the package docstring."""
+
+    def __init__(self, **kwargs):
+        super().__init__("recorder", **kwargs)
+        recorder_params.declare(self)
+        p = recorder_params.read(self)
+        self._start_ns = int(round(p["start_time"] * NS_PER_S))
+        self._rates = {"current": p["current_loop_rate"], "speed": p["speed_loop_rate"]}
+        custom = recorder_params.custom_data(p, self.get_namespace())
+        self._regex = re.compile(p["regex"]) if p["regex"] else None
+        self._writer = bag.BagWriter(p["output"], compression=p["compression"],
+                                     chunk_size=p["chunk_size"],
+                                     chunk_interval=p["chunk_interval"], metadata=custom)
+        self._sim_clock = SimClock(self._start_ns)
+        self._topics = {}        # resolved name -> TopicStats
+        self._subs = []
+        self._pending = []       # requested names whose type is not known yet
+        self.closed = False
+        self._final_counts = {}
+        self._lock = threading.Lock()
+        self._sink = BagSink(self._writer, p["writer_thread"], p["backlog_warning"],
+                             self.get_logger())
+        requested = (list(p["topics"]) if p["topics"]
+                     else [t.name for t in contract.TOPICS + contract.EVENT_TOPICS])
+        for name in requested:
+            self._subscribe(name, None)
+        self._timer = self.create_timer(min(0.1, p["chunk_interval"] / 2), self._on_timer)
+        self._rescan_period = p["rescan_period"]
+        self._last_scan = 0.0
+        if self._regex or self._pending:
+            self._scan_graph()
+        self.get_logger().info(
+            f"recording {len(self._topics)} topics to {self._writer.path} "
+            f"({p['compression']}, "
+            f"{'writer thread' if self._sink.thread else 'in node thread'})"
+            + (f", regex {p['regex']!r}" if self._regex else ""))
+
+    # -- subscriptions --------------------------------------------------------
+    def _base_name(self, resolved):
+        ns = self.get_namespace().rstrip("/")
+        if resolved == "/clock":
+            return "/clock"
+        if ns and resolved.startswith(ns + "/"):
+            return resolved[len(ns) + 1:]
+        if not ns:
+            return resolved.lstrip("/")
+        return None
+
+    def _callback(self, base, stats):
+        """The subscription callback of a topic: its log-time rule (see the package)."""
+        write = self._sink.write_function()
+        if base == "/clock":
+            return clock_callback(self, stats, write, self._sim_clock)
+        if base in contract.TICK_LOOP:
+            rate = self._rates[contract.TICK_LOOP[base]]
+            return tick_callback(self, stats, write, self._start_ns, rate)
+        return latest_clock_callback(self, stats, write, self._sim_clock)
+
+    def _subscribe(self, name, type_name):
+        resolved = self.resolve_topic_name(name)
+        if resolved in self._topics:
+            return
+        base = self._base_name(resolved)
+        type_name = type_name or (_contract_type(base) if base else None)
+        if type_name is None:
+            if name not in self._pending:
+                self._pending.append(name)
+            return
+        try:
+            msg_type = contract.msg_class(type_name)
+        except (ImportError, AttributeError, ValueError):
+            self.get_logger().error(f"topic {resolved}: message type {type_name} is not "
+                                    "installed; not recording it")
+            return
+        stats = TopicStats(resolved, type_name, self._writer.add_topic(resolved, type_name))
+        self._topics[resolved] = stats
+
+        def on_lost(info, stats=stats):
+            stats.lost += info.total_count_change
+            self.get_logger().warning(
+                f"{stats.name}: middleware reports {info.total_count_change} lost messages "
+                f"({stats.lost} in total)")
+
+        events = SubscriptionEventCallbacks(message_lost=on_lost)
+        self._subs.append(self.create_subscription(
+            msg_type, resolved, self._callback(base, stats), LOCKSTEP_QOS, raw=True,
+            event_callbacks=events))
+
+    def _scan_graph(self):
+        self._last_scan = time.monotonic()
+        graph = dict(self.get_topic_names_and_types())
+        for name in list(self._pending):
+            resolved = self.resolve_topic_name(name)
+            types = graph.get(resolved)
+            if types:
+                self._pending.remove(name)
+                self._subscribe(name, types[0])
+        if self._regex:
+            for resolved, types in sorted(graph.items()):
+                if resolved not in self._topics and self._regex.search(resolved) and types:
+                    self._subscribe(resolved, types[0])
+                    self.get_logger().info(f"recording discovered topic {resolved} ({types[0]})")
+
+    def _on_timer(self):
+        if self.closed:
+            return
+        self._sink.service()
+        if (self._regex or self._pending) and \
+                time.monotonic() - self._last_scan >= self._rescan_period:
+            self._scan_graph()
+
+    # -- results ----------------------------------------------------------------
+    @property
+    def bag_path(self):
+        """The bag directory being written."""
+        return self._writer.path
+
+    def stats(self):
+        """``{topic: {"received", "written", "lost", "type"}}`` so far."""
+        written = self._final_counts if self.closed else self._writer.counts()
+        return {name: {"type": s.type, "received": s.received, "written": written.get(name, 0),
+                       "lost": s.lost} for name, s in self._topics.items()}
+
+    def close(self):
+        """Stop recording, finish the bag (summary and metadata) and log the counts."""
+        with self._lock:
+            if self.closed:
+                return
+            self.closed = True
+        self._sink.stop()
+        self._final_counts = self._writer.counts()
+        self._writer.close()
+        # After a signal the context is gone and rosout cannot publish: log to the
+        # console under a name that is not routed to rosout.
+        log = self.get_logger() if self.context.ok() else \
+            rclpy.logging.get_logger(self.get_logger().name + "_summary")
+        self._log_counts(log)
+
+    def _log_counts(self, log):
+        total_r = total_w = 0
+        for name, s in sorted(self.stats().items()):
+            total_r += s["received"]
+            total_w += s["written"]
+            line = f"{name}: received {s['received']}, written {s['written']}"
+            if s["lost"]:
+                line += f", lost in middleware {s['lost']}"
+            # rclpy allows one severity per call site: separate calls for the two cases
+            if s["received"] != s["written"] or s["lost"]:
+                log.warning(line)
+            else:
+                log.info(line)
+        log.info(f"bag {self._writer.path} closed: {total_w} of {total_r} received messages "
+                 "written")
+        if self._pending:
+            log.warning("never recorded (type unknown, topic not seen): "
+                        + ", ".join(self._pending))
+
+
+def main(args=None):
+    # Keep DDS traffic on this machine and ROS logs out of the home directory unless told.
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.environ.setdefault("ROS_HOME", os.path.join(tempfile.gettempdir(), "halfev_ros_home"))
+    rclpy.init(args=args)
+    try:
+        node = Recorder()
+    except (ValueError, OSError, bag.BagError) as exc:
+        # User errors (bad parameters, existing output): a message, not a traceback.
+        rclpy.logging.get_logger("recorder").error(str(exc))
+        rclpy.try_shutdown()
+        return 1
+    from rclpy.experimental import EventsExecutor
+    executor = EventsExecutor()
+    executor.add_node(node)
+    try:
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.close()
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

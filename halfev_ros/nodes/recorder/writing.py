@@ -1,0 +1,70 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
+"""Where the recorder's messages go: straight into the bag, or through a writer thread.
+
+In the node thread every callback writes into the file at once. With a
+writer thread the callbacks only append to an in-memory queue (nothing is
+dropped) and the thread writes; a growing backlog is warned about.
+"""
+
+import collections
+import threading
+import time
+
+BACKLOG_WARNING_PERIOD = 5.0   # s between two backlog warnings at most
+IDLE_SLEEP = 0.0005            # s, writer thread poll when the queue is empty
+
+
+class BagSink:
+    """The per-message write path into ``writer`` (a :class:`halfev_ros.io.bag.BagWriter`)."""
+
+    def __init__(self, writer, threaded, backlog_limit, logger):
+        self.writer = writer
+        self.logger = logger
+        self.queue = collections.deque()
+        self._backlog_limit = int(backlog_limit)
+        self._last_warning = 0.0
+        self._stop = threading.Event()
+        self.thread = None
+        if threaded:
+            self.thread = threading.Thread(target=self._run, name="bag_writer", daemon=True)
+            self.thread.start()
+
+    def write_function(self):
+        """``f(cid, t, data)``: write one message (or queue it for the thread)."""
+        if self.thread is None:
+            return self.writer.fast_writer()
+        append = self.queue.append
+        return lambda cid, t, data: append((cid, t, data))
+
+    def _run(self):
+        q = self.queue
+        write = self.writer.fast_writer()
+        while True:
+            try:
+                cid, t, data = q.popleft()
+            except IndexError:
+                if self._stop.is_set():
+                    return
+                self.writer.flush_if_due()
+                time.sleep(IDLE_SLEEP)
+                continue
+            write(cid, t, data)
+
+    def service(self):
+        """Periodic upkeep: close due chunks (node thread) or warn about a backlog."""
+        if self.thread is None:
+            self.writer.flush_if_due()
+            return
+        backlog = len(self.queue)
+        now = time.monotonic()
+        if backlog > self._backlog_limit and now - self._last_warning > BACKLOG_WARNING_PERIOD:
+            self._last_warning = now
+            self.logger.warning(f"bag writer is {backlog} messages behind; "
+                                "they are queued in memory, not dropped")
+
+    def stop(self):
+        """Write what is queued and stop the thread."""
+        if self.thread is not None:
+            self._stop.set()
+            self.thread.join()

@@ -1,0 +1,115 @@
+"""Sweep throughput: points per second with 1 and 2 Dask workers, and the per-point overhead.
+
+:func:`throughput` runs the same ``points``-point grid (speed PI gain values)
+on a local cluster of each size, after every worker has run one short warm-up
+point (so numba's compile or cache load is not counted), and as a bare
+reference calls the point function in this process one point after another.
+The overhead is what a 1-worker sweep spends per point beyond the bare call:
+task dispatch, result transfer and writing the row; ``dispatch_overhead_pct``
+compares the sweep's wall time with the points' own time on the worker.
+"""
+
+import os
+import tempfile
+import time
+
+from halfev_ros.sim.sweep.executor import dask_client, execute, prepare
+from halfev_ros.sim.sweep.point import PointTask, run_point
+from halfev_ros.sim.sweep.spec import parse_spec
+
+# sim time [s] of the warm-up point each worker runs before the clock starts
+WARMUP_DURATION = 0.01
+
+
+def bench_spec(scenario="short_test", points=16, duration=None):
+    """A grid of ``points`` distinct speed-PI gains on ``scenario``."""
+    kp = [40.0 + 40.0 * i / max(points - 1, 1) for i in range(points)]
+    base = {"scenario": scenario}
+    if duration is not None:
+        base["duration"] = duration
+    return parse_spec({"base": base, "grid": {"speed_pi.kp": kp}}, f"bench ({scenario})")
+
+
+def _warm_up(task, scenario):
+    run_point(task, scenario)
+    return os.getpid()
+
+
+def _bare(plan, repeat):
+    """Seconds per point of the point function called in this process, warm (best of
+    ``repeat`` passes)."""
+    tasks = [PointTask(p.hash, p.config, plan.spec.duration, tuple(plan.metrics),
+                       plan.spec.settling_band_kmh) for p in plan.points]
+    scenario = plan.spec.scenario
+    run_point(PointTask(tasks[0].hash, tasks[0].config, WARMUP_DURATION, (), 0.5), scenario)
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for task in tasks:
+            run_point(task, scenario)
+        best = min(best, (time.perf_counter() - t0) / len(tasks))
+    return best
+
+
+def _on_cluster(spec, n_workers, out_dir, repeat):
+    """The fastest of ``repeat`` runs of the whole sweep on one warm ``n_workers`` cluster
+    (each into a fresh folder, so nothing is skipped)."""
+    with dask_client(n_workers) as client:
+        client.wait_for_workers(n_workers)
+        best = None
+        for k in range(repeat):
+            plan = prepare(spec, os.path.join(out_dir, str(k)))
+            if best is None:
+                first = plan.points[0]
+                warm = PointTask(first.hash, first.config, WARMUP_DURATION, (), 0.5)
+                client.run(_warm_up, warm, spec.scenario)
+            outcome = execute(plan, client)
+            if best is None or outcome.wall_time < best.wall_time:
+                best = outcome
+        return best
+
+
+def throughput(scenario="short_test", points=16, workers=(1, 2), duration=None, repeat=2):
+    """Sweep throughput figures (a dict; see the module docstring).
+
+    :param points: points per sweep (the same grid for every worker count)
+    :param workers: the local cluster sizes to measure
+    :param duration: sim time [s] of a point, default the scenario's
+    :param repeat: passes of every measurement; the fastest counts (load on a shared
+        machine only ever slows a pass down)
+    """
+    spec = bench_spec(scenario, points, duration)
+    out = {"scenario": scenario, "points": points, "repeat": repeat, "workers": {}}
+    with tempfile.TemporaryDirectory(prefix="halfev_sweep_bench_") as tmp:
+        out["bare_point_s"] = _bare(prepare(spec, os.path.join(tmp, "bare")), repeat)
+        for n in workers:
+            o = _on_cluster(spec, n, os.path.join(tmp, f"w{n}"), repeat)
+            in_points = sum(r["wall_time_s"] for r in o.rows)
+            out["workers"][n] = {"wall_s": o.wall_time, "points_per_s": points / o.wall_time,
+                                 "point_time_s": in_points, "failed": o.failed}
+    w = out["workers"]
+    if 1 in w:
+        per_point = w[1]["wall_s"] / points
+        out["overhead_pct"] = 100.0 * (per_point - out["bare_point_s"]) / out["bare_point_s"]
+        # the same against the points' own time on the worker: immune to a load change
+        # between the bare and the cluster measurement
+        in_points = w[1]["point_time_s"]
+        out["dispatch_overhead_pct"] = 100.0 * (w[1]["wall_s"] - in_points) / in_points
+    if 1 in w and 2 in w:
+        out["speedup_2_vs_1"] = w[2]["points_per_s"] / w[1]["points_per_s"]
+    return out
+
+
+def format_throughput(fig):
+    lines = [f"sweep throughput, {fig['points']} points of {fig['scenario']}: bare point "
+             f"{fig['bare_point_s'] * 1e3:.1f} ms"]
+    for n, w in fig["workers"].items():
+        lines.append(f"  {n} worker(s): {w['points_per_s']:.2f} points/s "
+                     f"({w['wall_s']:.2f} s, {w['failed']} failed)")
+    if "overhead_pct" in fig:
+        lines.append(f"  per-point overhead (1 worker vs bare): {fig['overhead_pct']:.1f} %; "
+                     f"wall vs the points' time on the worker: "
+                     f"{fig['dispatch_overhead_pct']:.1f} %")
+    if "speedup_2_vs_1" in fig:
+        lines.append(f"  2 workers vs 1: {fig['speedup_2_vs_1']:.2f}x")
+    return "\n".join(lines)

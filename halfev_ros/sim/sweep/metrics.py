@@ -1,0 +1,109 @@
+"""The metric columns of a sweep row, from one offline run.
+
+Most come from :func:`halfev_ros.sim.summary.summary` (the figures
+``halfev-sim`` prints); the rest are computed here from the run's arrays:
+per-segment settling time, the saturation share of the duty and of the
+current reference, the peak current reference and whole-run tracking errors.
+Segment metrics are named ``seg.<segment name>.<metric>``.
+"""
+
+import fnmatch
+import re
+
+import numpy as np
+
+from halfev_ros.sim.summary import summary
+from halfev_ros.sim.sweep.spec import SpecError
+
+from halfev_ros.units import KMH_PER_MPS
+
+# per-segment figures of summary()["segments"]
+SUMMARY_SEGMENT_KEYS = ("mean_abs_speed_error_kmh", "max_abs_speed_error_kmh",
+                        "settled_max_wheel_speed_error_kmh", "overshoot_kmh", "peak_slip")
+SEGMENT_KEYS = SUMMARY_SEGMENT_KEYS + ("settling_time_s",)
+# whole-run figures of summary()
+SUMMARY_KEYS = ("distance_m", "peak_slip", "peak_pair_current_A", "peak_phase_current_A",
+                "peak_motor_torque_Nm", "energy_drawn_Wh", "energy_regenerated_Wh",
+                "energy_net_Wh", "Wh_per_km")
+# whole-run figures computed here
+RUN_KEYS = ("mean_abs_speed_error_kmh", "max_abs_speed_error_kmh", "peak_current_ref_A",
+            "duty_saturation_share", "current_ref_saturation_share")
+# a value within this relative distance of its limit counts as saturated
+SATURATION_TOLERANCE = 1e-9
+
+
+def segment_names(scenario):
+    """Column-safe segment names (runs of other characters than letters, digits, '-' and '_'
+    become '_'), made unique with their 1-based position when repeated."""
+    names = [re.sub(r"[^0-9A-Za-z_-]+", "_", s.name) for s in scenario.segments]
+    return [n if names.count(n) == 1 else f"{n}_{i + 1}" for i, n in enumerate(names)]
+
+
+def metric_names(scenario):
+    """Every metric column a run of ``scenario`` yields, in table order."""
+    out = [f"seg.{name}.{key}" for name in segment_names(scenario) for key in SEGMENT_KEYS]
+    return out + list(SUMMARY_KEYS) + list(RUN_KEYS)
+
+
+def select_metrics(patterns, scenario, where):
+    """The metric columns matched by ``patterns`` (``fnmatch`` globs; none: all)."""
+    names = metric_names(scenario)
+    if not patterns:
+        return names
+    keep = set()
+    for pat in patterns:
+        hit = fnmatch.filter(names, pat)
+        if not hit:
+            raise SpecError(f"{where}: metrics: {pat!r} matches no metric, expected some of "
+                            f"{names}")
+        keep.update(hit)
+    return [n for n in names if n in keep]
+
+
+def settling_time(t, error_kmh, start, end, band_kmh):
+    """Time [s] from ``start`` after which ``|error_kmh|`` stays within ``band_kmh`` up to
+    ``end``; 0 if it never leaves the band, NaN if it is outside at the end."""
+    m = (t >= start) & (t < end)
+    if not m.any():
+        return float("nan")
+    outside = np.abs(error_kmh[m]) > band_kmh
+    if not outside.any():
+        return 0.0
+    last = np.flatnonzero(outside)[-1]
+    if last == outside.size - 1:
+        return float("nan")
+    return float(t[m][last + 1] - start)
+
+
+def _share_at_limit(values, limit):
+    if values is None or values.size == 0:
+        return float("nan")
+    return float(np.mean(np.abs(values) >= limit * (1.0 - SATURATION_TOLERANCE)))
+
+
+def run_metrics(res, band_kmh):
+    """{metric name: value} of one :class:`~halfev_ros.sim.runner.Result` (every metric)."""
+    s = summary(res)
+    out = {}
+    r = res.config["plant"]["wheel_radius"]
+    # the speed loop holds the wheel's circumferential speed on the reference
+    wheel_error = (res.column("wheel_speed") * r - res.speed_ref) * KMH_PER_MPS
+    # summary() leaves out segments the run did not reach: pair them by start time
+    by_start = {g["start_s"]: g for g in s["segments"]}
+    for seg, name in zip(res.scenario.segments, segment_names(res.scenario)):
+        g = by_start.get(seg.start, {})
+        for key in SUMMARY_SEGMENT_KEYS:
+            out[f"seg.{name}.{key}"] = float(g.get(key, float("nan")))
+        out[f"seg.{name}.settling_time_s"] = settling_time(
+            res.t, wheel_error, seg.start, seg.start + seg.duration, band_kmh)
+    for key in SUMMARY_KEYS:
+        out[key] = float(s.get(key, float("nan")))
+    speed_error = np.abs(res.column("vehicle_speed") - res.speed_ref) * KMH_PER_MPS
+    out["mean_abs_speed_error_kmh"] = float(np.mean(speed_error))
+    out["max_abs_speed_error_kmh"] = float(np.max(speed_error))
+    out["peak_current_ref_A"] = float(np.max(np.abs(res.current_ref)))
+    out["duty_saturation_share"] = _share_at_limit(
+        res.duty, res.config["current_pi"]["duty_limit"])
+    out["current_ref_saturation_share"] = _share_at_limit(
+        res.current_ref, res.config["speed_pi"]["current_limit"])
+    return out

@@ -1,0 +1,57 @@
+"""One sweep point on a worker: the offline run, its metrics, optionally its bag.
+
+Runs where the executor puts it (a Dask worker process, or this process for
+the benchmark's bare reference). Everything it needs travels with the task,
+so a worker needs only the package installed. It never raises: a diverged or
+failed run is a row with its reason.
+"""
+
+from dataclasses import dataclass
+import os
+import shutil
+import time
+
+from halfev_ros.config.faults import DivergenceError
+from halfev_ros.sim.runner import run
+from halfev_ros.sim.sweep.metrics import run_metrics
+
+OK, DIVERGED, FAILED = "ok", "diverged", "failed"
+
+
+@dataclass
+class PointTask:
+    """What a worker needs for one point (the scenario travels separately, once per worker)."""
+    hash: str
+    config: object            # halfev_ros.config.params.Config
+    duration: float           # s of sim time, None: the scenario's
+    metrics: tuple            # metric columns to keep
+    settling_band_kmh: float
+    bag_dir: str = None       # write the run's bag there (a path the worker can write)
+
+
+def _one_line(exc):
+    text = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def run_point(task, scenario):
+    """The row part a run yields: status, error, metrics, wall_time_s [s], bag."""
+    wall0 = time.perf_counter()
+    row = {"status": OK, "error": "", "bag": ""}
+    try:
+        res = run(task.config, scenario, task.duration, record_current=True)
+        values = run_metrics(res, task.settling_band_kmh)
+        row.update({k: values[k] for k in task.metrics})
+        if task.bag_dir:
+            from halfev_ros.sim.bag import write_bag
+            # a bag left by an interrupted earlier run of this very point
+            shutil.rmtree(task.bag_dir, ignore_errors=True)
+            os.makedirs(os.path.dirname(task.bag_dir), exist_ok=True)
+            write_bag(res, task.bag_dir)
+            row["bag"] = task.bag_dir
+    except DivergenceError as exc:
+        row.update(status=DIVERGED, error=_one_line(exc))
+    except Exception as exc:  # noqa: BLE001 - any failure of a point is its row, not the sweep's
+        row.update(status=FAILED, error=_one_line(exc))
+    row["wall_time_s"] = time.perf_counter() - wall0
+    return row

@@ -1,0 +1,9 @@
+"""``halfev-bench``: throughput of the node graph against the bare middleware limit.
+
+The command line and its documentation are in :mod:`halfev_ros.tools.bench.cli`;
+``docs/performance.md`` explains every figure.
+"""
+
+from halfev_ros.tools.bench.cli import main
+
+__all__ = ["main"]

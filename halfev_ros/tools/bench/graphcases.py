@@ -1,0 +1,209 @@
+"""Sections 1, 2 and 6 of ``halfev-bench`` in one process: the cases and their child process.
+
+In-process cases run in a fresh child (``--role inproc``), all cases of a section
+interleaved over the rounds; the child prints one result line per case.
+"""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+
+from halfev_ros.tools.bench.bare import recorded_count, run_bare_in_process
+from halfev_ros.tools.bench.common import (
+    BARE_RATIO, GRAPH_RATE, PROG, RESULT_TAG, SPEED_RATE, BenchError, bench_command, bench_ns,
+    expected_messages, foreign_nodes, load_inputs, spin_until_done, tail, vm_hwm_mb)
+
+# Warm-up runs (untimed) load compiled code and DDS once per kind of case.
+WARM_BARE_SPEED_TICKS = 10           # speed-loop ticks of the bare warm-up
+WARM_GRAPH_DURATION = 0.02           # sim seconds of the graph warm-up
+WARM_BARE_LIMIT, WARM_GRAPH_LIMIT = 60.0, 120.0   # their wall limits [s]
+# The child may take this many wall limits beyond one per timed run, plus a margin [s].
+CHILD_SPARE_LIMITS = 2
+CHILD_MARGIN = 60.0
+
+
+def graph_case(label, scen, veh, current_rate, record, duration, limit, vehicles=1):
+    """An in-process case of the full graph: ``current_rate`` [Hz] with a 1 kHz speed loop,
+    ``duration`` [s] of sim time, ``limit`` [s] of wall time."""
+    return dict(label=label, kind="graph", scenario=scen, vehicle=veh,
+                current_rate=float(current_rate), speed_rate=SPEED_RATE, vehicles=vehicles,
+                duration=duration, record=record, wall_limit=limit)
+
+
+def bare_case(label, ticks, warmup, record, limit):
+    """An in-process case of the bare stand-ins."""
+    return dict(label=label, kind="bare", ticks=ticks, warmup=warmup, ratio=BARE_RATIO,
+                record=record, wall_limit=limit)
+
+
+def _graph_failures(graph):
+    """The failed nodes of ``graph`` as one line, or None."""
+    bad = graph.failed()
+    if not bad:
+        return None
+    return "; ".join(f"{n.get_fully_qualified_name()}: {n.failure}" for n in bad)
+
+
+def run_graph_in_process(scenario_name, vehicle, current_rate, speed_rate, vehicles, duration,
+                         record, wall_limit):
+    """One lockstep run of the real graph (``graph.inprocess.InProcessGraph``).
+
+    Returns a dict: ticks/s per vehicle, real-time factor, published and recorded message
+    counts. Wall time runs from the earliest plant start (graph connected) to the first
+    vehicle's finish.
+    """
+    from halfev_ros.graph.inprocess import InProcessGraph
+    from halfev_ros.graph.params import node_parameters, recorder_parameters
+    config, scenario = load_inputs(scenario_name, vehicle, current_rate, speed_rate)
+    tmp = tempfile.mkdtemp(prefix="halfev_bench_graph_")
+    names = [bench_ns(f"car{i + 1}") for i in range(vehicles)]
+    plan = [(ns, node_parameters(config, scenario, "lockstep", duration, record=record,
+                                 publish_clock=(i == 0))) for i, ns in enumerate(names)]
+    recs = [(ns, recorder_parameters(config, scenario, os.path.join(tmp, ns.strip("/"))))
+            for ns in names] if record else []
+    graph = InProcessGraph(plan, recs)
+    recorders = list(graph.recorders)
+    try:
+        spin_until_done(graph.executor, [p.done for p in graph.plants], wall_limit,
+                        lambda: _graph_failures(graph))
+        problem = _graph_failures(graph)
+        if problem:
+            raise BenchError(problem)
+        t_end = graph.plants[0].now_steady()
+        t_start = min(p.wall_start for p in graph.plants)
+        graph.drain()
+        wall = t_end - t_start
+        plant = graph.plants[0]
+        out = {"ticks_per_s": plant.tick / wall, "rtf": plant.tick * plant.plant.dt / wall}
+    finally:
+        graph.shutdown()   # closes the recorders: their counts are final afterwards
+        shutil.rmtree(tmp, ignore_errors=True)
+    if record:
+        first = graph.plants[0]   # the first vehicle's recorder, the first vehicle's messages
+        out["published"] = expected_messages(first.tick, first.ratio, publish_clock=True)
+        out["recorded"] = recorded_count(recorders[0].stats())
+    return out
+
+
+def run_case_once(case):
+    """One run of an in-process case: {"ticks_per_s", "rtf", "published", "recorded"}."""
+    if case["kind"] == "bare":
+        tps, pub, rec = run_bare_in_process(bench_ns("bare"), case["ticks"], case["warmup"],
+                                            case["ratio"], case["record"], case["wall_limit"])
+        return {"ticks_per_s": tps, "rtf": None, "published": pub, "recorded": rec}
+    return run_graph_in_process(case["scenario"], case["vehicle"], case["current_rate"],
+                                case["speed_rate"], case["vehicles"], case["duration"],
+                                case["record"], case["wall_limit"])
+
+
+def _report_foreign_nodes():
+    """Print the nodes of other programs in this domain as a result line labelled ``_domain``."""
+    import rclpy
+    from rclpy.context import Context
+    context = Context()
+    rclpy.init(args=[], context=context)
+    try:
+        print(RESULT_TAG + json.dumps({"label": "_domain", "foreign": foreign_nodes(context)}),
+              flush=True)
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+def _warm_up(cases):
+    """Load compiled code and warm DDS once per kind of case, untimed."""
+    warm = {
+        "bare": lambda c: run_bare_in_process(bench_ns("bare"), WARM_BARE_SPEED_TICKS * c["ratio"],
+                                              0, c["ratio"], False, WARM_BARE_LIMIT),
+        "graph": lambda c: run_graph_in_process(c["scenario"], c["vehicle"], GRAPH_RATE,
+                                                SPEED_RATE, 1, WARM_GRAPH_DURATION, False,
+                                                WARM_GRAPH_LIMIT),
+    }
+    for kind in sorted({c["kind"] for c in cases}):
+        first = next(c for c in cases if c["kind"] == kind)
+        try:
+            warm[kind](first)
+        except Exception as exc:  # noqa: BLE001 - the timed runs report it per case
+            print(f"{PROG}: warm-up of the {kind} runs failed: {exc}", file=sys.stderr)
+
+
+def _run_rounds(cases, rounds):
+    """{label: result} of ``rounds`` rounds over ``cases``; a failed case stops with its error."""
+    results = {c["label"]: {"label": c["label"], "ticks_per_s": [], "rtf": [], "published": 0,
+                            "recorded": 0} for c in cases}
+    for _ in range(rounds):
+        for case in cases:
+            res = results[case["label"]]
+            if "error" in res:
+                continue
+            try:
+                r = run_case_once(case)
+            except Exception as exc:  # noqa: BLE001 - reported to the parent, which prints it
+                res["error"] = (str(exc) if isinstance(exc, BenchError)
+                                else f"{type(exc).__name__}: {exc}")
+                continue
+            res["ticks_per_s"].append(r["ticks_per_s"])
+            res["rtf"].append(r["rtf"])
+            if case["record"]:
+                res["published"] += r["published"]
+                res["recorded"] += r["recorded"]
+    return results
+
+
+def role_inproc(args):
+    """Run the in-process cases of ``--spec`` (JSON ``{"rounds", "cases", "check_domain"}``).
+
+    One run of every case per round, so that slow drifts of the machine's load hit all
+    cases alike; prints one result line per case.
+    """
+    spec = json.loads(args.spec)
+    cases = spec["cases"]
+    if spec.get("check_domain"):
+        _report_foreign_nodes()
+    _warm_up(cases)
+    results = _run_rounds(cases, spec["rounds"])
+    hwm = vm_hwm_mb()
+    for case in cases:
+        results[case["label"]]["vmhwm_mb"] = hwm
+        print(RESULT_TAG + json.dumps(results[case["label"]]), flush=True)
+    return 0
+
+
+def run_inproc_child(cases, rounds, wall_limit, check_domain=False):
+    """Run in-process cases in a fresh child process, ``rounds`` interleaved rounds.
+
+    A child of its own keeps the measured process free of earlier runs: its peak RSS is that of
+    the graph (and the stand-ins) alone, and every child starts DDS afresh.
+    """
+    with tempfile.NamedTemporaryFile("w+", prefix="halfev_bench_child_", suffix=".log",
+                                     delete=False) as err:
+        path = err.name
+    try:
+        with open(path, "w", encoding="utf-8") as err:
+            try:
+                spec = json.dumps({"rounds": rounds, "cases": cases,
+                                   "check_domain": check_domain})
+                child_limit = (wall_limit * (CHILD_SPARE_LIMITS + rounds * len(cases))
+                               + CHILD_MARGIN)
+                proc = subprocess.run(bench_command("--role", "inproc", "--spec", spec),
+                                      stdout=subprocess.PIPE, stderr=err, text=True,
+                                      timeout=child_limit)
+            except subprocess.TimeoutExpired:
+                raise BenchError(f"in-process benchmark child did not finish: "
+                                 f"{tail(path)}") from None
+        results = {}
+        for line in proc.stdout.splitlines():
+            if line.startswith(RESULT_TAG):
+                r = json.loads(line[len(RESULT_TAG):])
+                results[r["label"]] = r
+        missing = [c["label"] for c in cases if c["label"] not in results]
+        if missing:
+            raise BenchError(f"in-process benchmark child (status {proc.returncode}) gave no "
+                             f"result for "
+                             f"{', '.join(missing)}: {tail(path)}")
+        return results
+    finally:
+        os.unlink(path)
+

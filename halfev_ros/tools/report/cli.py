@@ -1,0 +1,110 @@
+"""``halfev-report`` command line: parse, read the bag, summarize, draw, print.
+
+Usage and the meaning of every figure and summary key: docs/report.md.
+Exit status: 0 on success, 2 for a bad command line or a bag that is missing,
+not a bag, truncated (run ``halfev-bag recover BAG``), lacks ``plant_state`` or
+lacks the ``plant_state`` labels of its layout.
+"""
+
+import argparse
+import json
+import math
+import os
+import sys
+
+from halfev_ros.io import bag
+from halfev_ros.tools.report.common import DEFAULT_OUT, FIGURES, LAYOUTS, Progress, ReportError
+from halfev_ros.tools.report.figures import figure_plan, write_figures
+from halfev_ros.tools.report.format import format_summary
+from halfev_ros.tools.report.log import open_log
+from halfev_ros.tools.report.summary import summarize
+from halfev_ros.tools.report.tables import write_csv
+
+
+def parse_window(text):
+    """``"T0:T1"`` -> ``(T0, T1)`` in s; raises :class:`ReportError`."""
+    parts = text.split(":")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        t0, t1 = float(parts[0]), float(parts[1])
+    except ValueError:
+        raise ReportError(f"--window {text!r}: expected T0:T1 in seconds, e.g. 0:0.05") from None
+    if not (math.isfinite(t0) and math.isfinite(t1)) or t1 <= t0:
+        raise ReportError(f"--window {text!r}: expected T0 < T1 (s)")
+    return t0, t1
+
+
+def _parser():
+    ap = argparse.ArgumentParser(
+        prog="halfev-report",
+        description="Figures (paper Fig. 4 panels), a summary table and CSV files from a "
+                    "halfev bag.")
+    ap.add_argument("bag", help="bag directory (or .mcap file) from the recorder or halfev-sim")
+    ap.add_argument("--out", default=DEFAULT_OUT, help=f"output directory (default {DEFAULT_OUT})")
+    ap.add_argument("--window", metavar="T0:T1",
+                    help="zoom every time axis (and the CSV files) to T0..T1 s, e.g. 0:0.05")
+    ap.add_argument("--csv", metavar="TOPICS",
+                    help="comma-separated topics to export, e.g. phase_currents,duty")
+    ap.add_argument("--json", action="store_true", help="print the summary as JSON")
+    ap.add_argument("--namespace", default=None,
+                    help="namespace of the contract topics (default: the one stored in the bag)")
+    ap.add_argument("--no-figures", action="store_true", help="summary (and CSV) only")
+    ap.add_argument("--layout", choices=LAYOUTS, default=None,
+                    help="vehicle layout of the figures and summary (default: the "
+                         "plant.vehicle_layout stored in the bag)")
+    return ap
+
+
+def main(argv=None):
+    """Run ``halfev-report``; returns the exit code (0 ok, 2 user error)."""
+    args = _parser().parse_args(argv)
+    progress = None
+    try:
+        window = parse_window(args.window) if args.window else None
+        csv_topics = [x.strip() for x in (args.csv or "").split(",") if x.strip()]
+        if args.csv is not None and not csv_topics:
+            raise ReportError("--csv: expected comma-separated topic names, "
+                              "e.g. phase_currents,duty")
+        total = 5 + (0 if args.no_figures else len(FIGURES) + 1) + len(csv_topics)
+        progress = Progress(total)
+        log = open_log(args.bag, args.namespace, progress, args.layout)
+        if not args.no_figures:
+            single, pages = figure_plan(log.layout)
+            progress.total += len(single) + len(pages) - len(FIGURES) - 1
+        summary = summarize(log)
+        progress.step("summary")
+        if os.path.exists(args.out) and not os.path.isdir(args.out):
+            raise ReportError(f"--out {args.out!r} exists and is not a directory")
+        os.makedirs(args.out, exist_ok=True)
+        with open(os.path.join(args.out, "summary.json"), "w", encoding="utf-8") as f:
+            json.dump(summary, f, indent=2)
+        figures = [] if args.no_figures else write_figures(log, args.out, window, progress)
+        tables = write_csv(log, csv_topics, args.out, window, progress)
+    except (ReportError, bag.BagError) as exc:
+        if progress:
+            progress.close()
+        print(f"halfev-report: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        if progress:
+            progress.close()
+        print(f"halfev-report: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    progress.close()
+    for warning in log.warnings:
+        print(f"halfev-report: warning: {warning}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(format_summary(summary))
+        for path in figures:
+            print(f"wrote {path}")
+        print(f"wrote {os.path.join(args.out, 'summary.json')}")
+        for path, rows in tables:
+            print(f"wrote {path} ({rows} rows)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,98 @@
+"""What the parts of ``halfev-report`` share: the error type, names, progress, statistics."""
+
+import math
+import sys
+
+import numpy as np
+
+from halfev_ros.errors import UserError
+from halfev_ros.sim.summary import J_PER_WH, integrate
+
+DEFAULT_OUT = "report"
+FIGURES = ("speed", "slip", "torque", "currents", "emf", "duty", "energy")
+LAYOUTS = ("half_ev", "three_wheeler", "motor_bench")
+# three_wheeler: plant_state label suffix and legend name of each wheel
+WHEELS_3W = (("front", "front wheel"), ("rear_left", "rear left wheel"),
+             ("rear_right", "rear right wheel"))
+SETTLE_BAND = 0.02                  # motor bench: settling band, fraction of the speed step
+STEADY_S = 0.5                      # motor bench: steady-state window, last s of a segment
+
+
+class ReportError(UserError):
+    """A user error (bad bag, bad option); the message says what and how to fix it."""
+
+
+class Progress:
+    """A one-line progress bar on stderr, drawn only when stderr is a terminal."""
+
+    def __init__(self, total, stream=None, enabled=None):
+        self.stream = stream or sys.stderr
+        self.enabled = (self.stream.isatty() if enabled is None else enabled)
+        self.total = max(int(total), 1)
+        self.done = 0
+
+    def step(self, text):
+        """Count one step done and show ``text`` as the current stage."""
+        self.done = min(self.done + 1, self.total)
+        if self.enabled:
+            width = 24
+            filled = int(width * self.done / self.total)
+            self.stream.write(f"\rhalfev-report [{'#' * filled}{'.' * (width - filled)}] "
+                              f"{100 * self.done // self.total:3d}% {text[:40]:<40}")
+            self.stream.flush()
+
+    def close(self):
+        if self.enabled:
+            self.stream.write("\r" + " " * 90 + "\r")
+            self.stream.flush()
+
+
+def step_of(progress):
+    """The ``step(text)`` callable of ``progress``, or one doing nothing."""
+    return progress.step if progress else (lambda text: None)
+
+
+def max_abs(x):
+    """Largest ``|x|``, ``None`` without samples."""
+    x = np.asarray(x)
+    return float(np.max(np.abs(x))) if x.size else None
+
+
+def finite(x):
+    """JSON-safe float: ``None`` for NaN/inf."""
+    return float(x) if x is not None and math.isfinite(x) else None
+
+
+def coverage(t):
+    """Sim time covered by samples ``t`` [s]: sum of the sample steps, gaps left out."""
+    if t.size < 2:
+        return 0.0
+    dt = np.diff(t)
+    step = float(np.median(dt))
+    return float(np.sum(dt[dt <= 1.5 * step]) + step)
+
+
+def energy_figures(t, p_dc, p_mech):
+    """DC energy [Wh] drawn, regenerated and net, and the traction and regeneration
+    efficiencies (``None`` without such samples), from the DC power ``p_dc`` [W] and the
+    mechanical power ``p_mech = Te*w`` [W] at times ``t`` [s]."""
+    traction = (p_dc > 0) & (p_mech > 0)
+    braking = (p_dc < 0) & (p_mech < 0)
+    e_trac_dc = integrate(np.where(traction, p_dc, 0.0), t)
+    e_trac_mech = integrate(np.where(traction, p_mech, 0.0), t)
+    e_brake_dc = integrate(np.where(braking, -p_dc, 0.0), t)
+    e_brake_mech = integrate(np.where(braking, -p_mech, 0.0), t)
+    return (integrate(np.maximum(p_dc, 0.0), t) / J_PER_WH,
+            integrate(np.maximum(-p_dc, 0.0), t) / J_PER_WH,
+            integrate(p_dc, t) / J_PER_WH,
+            e_trac_mech / e_trac_dc if e_trac_dc > 0 else None,
+            e_brake_dc / e_brake_mech if e_brake_mech > 0 else None)
+
+
+def add_current_loop_figures(log, out):
+    """The peak phase current and the current-loop coverage of ``log`` into ``out``."""
+    if "phase_currents" in log.fast:
+        tc, ic = log.fast["phase_currents"]
+        out["peak_phase_current_A"] = max_abs(ic)
+        out["current_loop_samples"] = int(tc.size)
+        out["current_loop_coverage_s"] = coverage(tc)

@@ -1,0 +1,95 @@
+"""Drawing long series on a time axis: window slices, gaps, min/max envelopes, marks."""
+
+import numpy as np
+
+from halfev_ros.tools.report.common import coverage
+
+MAX_POINTS = 6000                   # points per drawn line before drawing the envelope
+
+
+def _window_slice(t, window):
+    """Index slice of sorted ``t`` covering ``window`` plus one sample either side."""
+    if window is None:
+        return slice(0, t.size)
+    i0 = max(int(np.searchsorted(t, window[0], side="left")) - 1, 0)
+    i1 = min(int(np.searchsorted(t, window[1], side="right")) + 1, t.size)
+    return slice(i0, i1)
+
+
+def _pieces(t):
+    """Slices of ``t`` split at gaps longer than ten typical steps (e.g. between the
+    full-rate windows of a sample log)."""
+    if t.size < 3:
+        return [slice(0, t.size)]
+    dt = np.diff(t)
+    cut = np.flatnonzero(dt > 10.0 * np.median(dt)) + 1
+    edges = [0, *cut.tolist(), t.size]
+    return [slice(a, b) for a, b in zip(edges[:-1], edges[1:])]
+
+
+def _envelope(t, y, points):
+    """Min/max of ``y`` per time bin (``points // 2`` bins), as a drawable zig-zag."""
+    nb = max(points // 2, 1)
+    span = t[-1] - t[0]
+    if span <= 0 or t.size <= points:
+        return t, y
+    idx = np.minimum(((t - t[0]) / span * nb).astype(np.int64), nb - 1)
+    starts = np.flatnonzero(np.r_[True, idx[1:] != idx[:-1]])
+    lo = np.minimum.reduceat(y, starts)
+    hi = np.maximum.reduceat(y, starts)
+    tb = t[starts]
+    return np.repeat(tb, 2), np.column_stack([lo, hi]).reshape(-1)
+
+
+def drawable(t, y, window=None, points=MAX_POINTS):
+    """``(t, y)`` to draw for ``window``: sliced, NaN between sample windows, and the
+    min/max envelope when there are more than ``points`` samples."""
+    t = np.asarray(t, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    sl = _window_slice(t, window)
+    t, y = t[sl], y[sl]
+    if not t.size:
+        return t, y
+    parts = _pieces(t)
+    share = max(points // max(len(parts), 1), 64)
+    ts, ys = [], []
+    for p in parts:
+        a, b = _envelope(t[p], y[p], share)
+        ts += [a, [np.nan]]
+        ys += [b, [np.nan]]
+    return np.concatenate(ts[:-1]), np.concatenate(ys[:-1])
+
+
+def plot(ax, t, y, window, label, **kw):
+    tt, yy = drawable(t, y, window)
+    if tt.size:
+        ax.plot(tt, yy, label=label, linewidth=kw.pop("linewidth", 1.0), **kw)
+    return tt.size
+
+
+def no_data(ax, text):
+    ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", color="0.4")
+
+
+def partial(log, name, window):
+    """True when the current-loop series ``name`` covers under half of the shown time span."""
+    t = log.fast[name][0]
+    lo, hi = window if window is not None else (log.t[0], log.t[-1])
+    inside = t[(t >= lo) & (t <= hi)]
+    return inside.size > 1 and coverage(inside) < 0.5 * (hi - lo)
+
+
+def partial_note(ax):
+    ax.text(0.99, 0.98, "current-loop data in parts of this span only;\nzoom with --window T0:T1",
+            transform=ax.transAxes, fontsize=7, color="0.35", ha="right", va="top")
+
+
+def segment_marks(ax, log, window, names=False):
+    for name, start, *_ in log.segments():
+        if window is not None and not (window[0] <= start <= window[1]):
+            continue
+        if start > log.t[0]:
+            ax.axvline(start, color="0.75", linewidth=0.8, zorder=0)
+        if names:
+            ax.text(start, 1.0, " " + name, transform=ax.get_xaxis_transform(), fontsize=7,
+                    va="top", ha="left", color="0.35", rotation=0)

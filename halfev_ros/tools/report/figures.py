@@ -1,0 +1,88 @@
+"""The PNG figures of ``halfev-report``: which panels go into which file per layout
+(:func:`figure_plan`) and drawing them (:func:`write_figures`)."""
+
+import os
+
+from halfev_ros.tools.report.common import FIGURES, step_of
+from halfev_ros.tools.report.motor_bench import PANELS_BENCH, panel_pair_current
+from halfev_ros.tools.report.panels import PANELS
+from halfev_ros.tools.report.three_wheeler import PANELS_3W
+
+
+def figure_plan(layout):
+    """The figures of a layout: ``(single, pages)``, ``single`` a list of ``(file stem,
+    panels)`` drawn one below the other, ``pages`` a list of ``(file stem, title, panels,
+    figure size in inches)`` drawn two per row."""
+    if layout == "three_wheeler":
+        single = list(PANELS_3W.items())
+        paper = [PANELS_3W[k][0] for k in ("tire_forces", "normal_loads", "velocity",
+                                            "wheel_rpm")]
+        flat = paper[:2] + [PANELS_3W["speed"][0], paper[3], PANELS_3W["torque"][0],
+                            PANELS_3W["currents"][0]] + PANELS_3W["energy"]
+        return single, [("paper2", "tire forces, normal loads, velocity and wheel speed",
+                         paper, (15, 9)), ("overview", "overview", flat, (15, 14))]
+    if layout == "motor_bench":
+        single = list(PANELS_BENCH.items())
+        paper = [PANELS_BENCH[k][0] for k in ("speed", "torque", "currents", "emf")]
+        flat = paper[:2] + [panel_pair_current] + paper[2:] + PANELS_BENCH["duty"] \
+            + PANELS_BENCH["energy"]
+        return single, [("paper2", "BLDC drive speed, torque, phase currents and back-EMF",
+                         paper, (15, 9)), ("overview", "overview", flat, (15, 14))]
+    flat = [p for key in FIGURES for p in PANELS[key]]
+    return [(key, PANELS[key]) for key in FIGURES], [("overview", "overview", flat, (15, 14))]
+
+
+def _finish(ax, window, log):
+    ax.grid(True, alpha=0.3)
+    if window is not None:
+        ax.set_xlim(*window)
+    else:
+        # the whole log on every panel, also those with current-loop samples in parts only
+        pad = 0.02 * (log.t[-1] - log.t[0])
+        ax.set_xlim(log.t[0] - pad, log.t[-1] + pad)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="best", fontsize=8)
+
+
+def write_figures(log, out_dir, window=None, progress=None):
+    """Write the PNG figures into ``out_dir``; returns their paths."""
+    import matplotlib
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    step = step_of(progress)
+    name = log.scenario_name or os.path.basename(os.path.normpath(log.path))
+    span = f", t = {window[0]:g} to {window[1]:g} s" if window is not None else ""
+    paths = []
+
+    def save(fig, file_name):
+        path = os.path.join(out_dir, file_name)
+        fig.savefig(path, dpi=110)
+        paths.append(path)
+        step(f"wrote {file_name}")
+
+    single, pages = figure_plan(log.layout)
+    for key, panels in single:
+        fig = Figure(figsize=(10, 3.6 * len(panels) + 0.4), layout="constrained")
+        axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
+        for ax, panel in zip(axes, panels):
+            panel(ax, log, window)
+            _finish(ax, window, log)
+        axes[-1].set_xlabel("time [s]")
+        fig.suptitle(f"{name}{span}", fontsize=10)
+        save(fig, f"{key}.png")
+
+    for key, title, panels, size in pages:
+        fig = Figure(figsize=size, layout="constrained")
+        axes = fig.subplots((len(panels) + 1) // 2, 2, sharex=True).reshape(-1)
+        for ax, panel in zip(axes, panels):
+            panel(ax, log, window)
+            _finish(ax, window, log)
+        if len(panels) % 2:
+            axes[-1].set_visible(False)
+            axes[-2].xaxis.set_tick_params(labelbottom=True)
+        for ax in axes[len(panels) - 2:len(panels)]:
+            ax.set_xlabel("time [s]")
+        fig.suptitle(f"{name}: {title}{span}", fontsize=12)
+        save(fig, f"{key}.png")
+    return paths

@@ -1,0 +1,129 @@
+"""The report's view of a bag (:class:`Log`): plant state, references, current-loop series."""
+
+import math
+import os
+
+import numpy as np
+
+from halfev_ros.io import bag
+from halfev_ros.sim.summary import Span, scenario_spans
+from halfev_ros.tools.report import stored
+from halfev_ros.tools.report.common import ReportError, step_of
+from halfev_ros.tools.report.source import Topics, check_bag
+
+REQUIRED_LABELS = ("vehicle_speed", "wheel_speed", "dc_power")
+FAST_TOPICS = ("phase_currents", "duty")     # current-loop series, when the bag has them
+
+
+class Log:
+    """The report's view of a bag: plant state, references and current-loop series.
+
+    Times are s (log time = sim time). ``state[label]`` are the ``plant_state``
+    columns at times ``t``; ``speed_ref`` and ``current_ref`` are sampled at
+    ``t`` (latest value at or before). ``fast`` maps ``phase_currents`` and
+    ``duty`` to ``(time, values)`` when the bag has them.
+    """
+
+    def __init__(self, path, namespace=None, progress=None, layout=None):
+        self.path = os.fspath(path)
+        step = step_of(progress)
+        check_bag(self.path)
+        self.custom = bag.custom_data(self.path)
+        ns = namespace if namespace is not None else self.custom.get("halfev.namespace")
+        self.topics = Topics(bag.topic_types(self.path), ns)
+        self.t, self.state = self._plant_state(step)
+        self.speed_ref = self._at_state_times("speed_ref", step)
+        self.current_ref = self._at_state_times("current_ref", step)
+        self.fast = {}
+        for name in FAST_TOPICS:
+            topic = self.topics.find(name)
+            if topic is None:
+                continue
+            step(f"reading {topic}")
+            arr = bag.read_arrays(self.path, topic)
+            if len(arr.time_ns):
+                self.fast[name] = (arr.time, arr.data)
+        self.scenario_name = self.custom.get(bag.SCENARIO_NAME_KEY, "")
+        self.warnings = []
+        self._sections = stored.param_sections(self.custom)
+        self.scenario = stored.stored_scenario(self.custom, self.path, self.warnings)
+        self.wheel_radius = stored.wheel_radius(self._sections, self.warnings)
+        self.layout = stored.vehicle_layout(self.state, layout, self._sections, self.warnings)
+        self.viscous_friction = None
+        if self.layout == "motor_bench":
+            self.viscous_friction = stored.bench_friction(self._sections, self.scenario,
+                                                          self.warnings)
+
+    def _plant_state(self, step):
+        """``(t, {label: column})`` of the ``plant_state`` topic."""
+        ps = self.topics.find("plant_state", required=True)
+        step(f"reading {ps}")
+        a = bag.read_arrays(self.path, ps)
+        if not len(a.time_ns):
+            raise ReportError(f"topic {ps!r} holds no messages; nothing to report")
+        labels = a.labels if len(a.labels) == a.data.shape[1] else ()
+        missing = [x for x in REQUIRED_LABELS if x not in labels]
+        if missing:
+            raise ReportError(f"{ps!r} has no {', '.join(missing)} label(s); expected the "
+                              f"labels of contract.PLANT_STATE_LABELS, got {list(labels)}")
+        return a.time, {label: a.data[:, i] for i, label in enumerate(labels)}
+
+    def _at_state_times(self, name, step):
+        """Scalar topic ``name`` sampled at ``t`` (NaN before its first message), or None."""
+        topic = self.topics.find(name)
+        if topic is None:
+            return None
+        step(f"reading {topic}")
+        arr = bag.read_arrays(self.path, topic)
+        if not len(arr.time_ns):
+            return None
+        idx = np.searchsorted(arr.time_ns, np.round(self.t * 1e9).astype(np.int64), side="right")
+        out = np.full(self.t.shape, np.nan)
+        ok = idx > 0
+        out[ok] = np.asarray(arr.data, dtype=np.float64).reshape(-1)[idx[ok] - 1]
+        return out
+
+    def plant_param(self, name):
+        """A plant parameter stored in the bag (``plant`` or ``/**`` section), or ``None``."""
+        return stored.plant_param(self._sections, name)
+
+    def load_torque(self):
+        """Load torque [N m] of the scenario segment at each ``t`` (motor bench), or ``None``
+        without a stored scenario."""
+        if self.scenario is None:
+            return None
+        segs = self.scenario.segments
+        starts = np.array([s.start for s in segs])
+        idx = np.clip(np.searchsorted(starts, self.t, side="right") - 1, 0, len(segs) - 1)
+        return np.array([s.load_torque for s in segs])[idx]
+
+    def column(self, label):
+        """A ``plant_state`` column by label; :class:`ReportError` if the bag lacks it."""
+        try:
+            return self.state[label]
+        except KeyError:
+            raise ReportError(f"plant_state has no {label!r} label; labels: "
+                              f"{', '.join(self.state)}") from None
+
+    def segments(self):
+        """The :class:`~halfev_ros.sim.summary.Span` of every scenario segment, or one span
+        of the whole log when the bag stores no scenario."""
+        if self.scenario is None:
+            return [Span("whole log", float(self.t[0]), float(self.t[-1]) + 1e-9, "log",
+                         math.nan, math.nan, 0.0, "", math.nan)]
+        return scenario_spans(self.scenario)
+
+
+def open_log(path, namespace=None, progress=None, layout=None):
+    """:class:`Log` of ``path``; any failure to decode it becomes a :class:`ReportError`.
+
+    ``layout`` (half_ev, three_wheeler, motor_bench) overrides the layout stored in the bag.
+    """
+    try:
+        return Log(path, namespace, progress, layout)
+    except (ReportError, bag.BagError):
+        raise
+    except Exception as exc:  # noqa: BLE001 - corrupt data can fail in any decoder
+        raise ReportError(f"bag {os.fspath(path)!r} cannot be read ({type(exc).__name__}: "
+                          f"{exc}); if it comes from a killed recording, try: "
+                          f"halfev-bag recover {os.fspath(path)}") from None

@@ -1,0 +1,123 @@
+"""The half_ev panels of ``halfev-report`` (the panels of Fig. 4 of paper 1); the
+three_wheeler and motor_bench layouts reuse the current, EMF, duty and energy panels.
+
+A panel is ``panel(ax, log, window)``: it draws on matplotlib axes ``ax`` the
+series of :class:`~halfev_ros.tools.report.log.Log` ``log``, zoomed to ``window``
+(``(T0, T1)`` s, or None for the whole log).
+"""
+
+import numpy as np
+
+from halfev_ros.sim.summary import J_PER_WH
+from halfev_ros.tools.report.draw import no_data, partial, partial_note, plot, segment_marks
+from halfev_ros.units import KMH_PER_MPS
+
+
+def panel_speed(ax, log, window):
+    t = log.t
+    plot(ax, t, log.column("vehicle_speed") * KMH_PER_MPS, window, "vehicle speed v")
+    plot(ax, t, log.column("wheel_speed") * log.wheel_radius * KMH_PER_MPS, window,
+          f"wheel speed r·ω (r = {log.wheel_radius:g} m)", linestyle="--")
+    if log.speed_ref is not None:
+        plot(ax, t, log.speed_ref * KMH_PER_MPS, window, "reference", color="k", linestyle=":",
+              linewidth=1.2)
+    segment_marks(ax, log, window, names=window is None)
+    ax.set_ylabel("speed [km/h]")
+    ax.set_title("Vehicle and wheel speed")
+
+
+def panel_slip(ax, log, window):
+    plot(ax, log.t, log.column("slip"), window, "slip ratio λ")
+    segment_marks(ax, log, window)
+    ax.set_ylabel("slip ratio [-]")
+    ax.set_title("Longitudinal slip of the driven wheel")
+
+
+def panel_torque(ax, log, window):
+    plot(ax, log.t, log.column("motor_torque"), window, "motor torque Te")
+    if "tire_force" in log.state:
+        plot(ax, log.t, log.column("tire_force") * log.wheel_radius, window,
+              "tire torque Ftx·r", linestyle="--")
+    segment_marks(ax, log, window)
+    ax.set_ylabel("torque [N m]")
+    ax.set_title("Motor torque")
+
+
+def panel_currents(ax, log, window):
+    shown = 0
+    if "phase_currents" in log.fast:
+        tc, ic = log.fast["phase_currents"]
+        for i, name in enumerate(("ia", "ib", "ic")):
+            shown += plot(ax, tc, ic[:, i], window, name, linewidth=0.8, alpha=0.8)
+    if not shown:
+        no_data(ax, "no phase_currents samples in this time range")
+    elif partial(log, "phase_currents", window):
+        partial_note(ax)
+    plot(ax, log.t, log.column("dc_current"), window, "DC-link current i_dc", color="k",
+          linewidth=1.2)
+    ax.set_ylabel("current [A]")
+    ax.set_title("Phase currents (current loop) and DC-link current (speed loop)")
+
+
+def panel_emf(ax, log, window):
+    marker = "." if window is not None else None
+    # the line EMF first: it is twice as large and would hide ea
+    plot(ax, log.t, log.column("emf_ab"), window, "Eab = ea - eb", marker=marker, markersize=3,
+          color="tab:orange")
+    plot(ax, log.t, log.column("emf_a"), window, "ea", marker=marker, markersize=3,
+          color="tab:blue")
+    ax.set_ylabel("EMF [V]")
+    ax.set_title("Back-EMF (sampled at the speed loop)")
+
+
+def panel_duty(ax, log, window):
+    shown = 0
+    if "duty" in log.fast:
+        td, u = log.fast["duty"]
+        shown = plot(ax, td, u.reshape(-1), window, "duty u", linewidth=0.8)
+    if not shown:
+        no_data(ax, "no duty samples in this time range")
+    elif partial(log, "duty", window):
+        partial_note(ax)
+    ax.set_ylabel("duty u [-]")
+    ax.set_title("Current-PI command (duty)")
+
+
+def _energy_series(log):
+    t = log.t
+    p = log.column("dc_power")
+
+    def cumulative(y):
+        return np.concatenate(([0.0], np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))) / J_PER_WH
+
+    return t, p, cumulative(p), cumulative(np.maximum(p, 0.0)), cumulative(np.maximum(-p, 0.0))
+
+
+def panel_power(ax, log, window):
+    t, p, *_ = _energy_series(log)
+    plot(ax, t, p / 1000.0, window, "DC power P = Vdc·i_dc")
+    ax.axhline(0.0, color="0.6", linewidth=0.6)
+    segment_marks(ax, log, window)
+    ax.set_ylabel("DC power [kW]")
+    ax.set_title("DC-bus power (positive: drawn from the bus)")
+
+
+def panel_energy(ax, log, window):
+    t, _, net, drawn, regen = _energy_series(log)
+    plot(ax, t, net, window, "net")
+    plot(ax, t, drawn, window, "drawn", linestyle="--")
+    plot(ax, t, regen, window, "regenerated", linestyle="-.")
+    segment_marks(ax, log, window)
+    ax.set_ylabel("energy [Wh]")
+    ax.set_title("Cumulative DC energy")
+
+
+PANELS = {
+    "speed": [panel_speed],
+    "slip": [panel_slip],
+    "torque": [panel_torque],
+    "currents": [panel_currents],
+    "emf": [panel_emf],
+    "duty": [panel_duty],
+    "energy": [panel_power, panel_energy],
+}

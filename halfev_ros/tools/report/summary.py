@@ -1,0 +1,61 @@
+"""The report's summary of a log (:func:`summarize`); its figures are defined in
+docs/report.md ("Summary"); the per-segment tracking figures are those of the
+offline summary (:func:`halfev_ros.sim.summary.tracking_metrics`)."""
+
+from halfev_ros.sim.summary import SETTLE_S, tracking_metrics
+from halfev_ros.tools.report.common import add_current_loop_figures, energy_figures, max_abs
+from halfev_ros.tools.report.motor_bench import summarize_bench
+from halfev_ros.tools.report.three_wheeler import add_three_wheeler
+
+
+def summarize(log):
+    """The summary dict of ``log``; its keys depend on ``log.layout``."""
+    if log.layout == "motor_bench":
+        return summarize_bench(log)
+    out = summarize_vehicle(log)
+    if log.layout == "three_wheeler":
+        add_three_wheeler(log, out)
+    return out
+
+
+def summarize_vehicle(log):
+    """Summary of a vehicle log (half_ev, and the common part of three_wheeler)."""
+    t = log.t
+    slip = log.column("slip")
+    p_dc = log.column("dc_power")
+    te = log.column("motor_torque")
+    # missing figures are JSON null; a segment that is not a ramp has no overshoot
+    segments = tracking_metrics(t, log.column("vehicle_speed"),
+                                log.column("wheel_speed") * log.wheel_radius, log.speed_ref,
+                                slip, log.segments(), SETTLE_S, dc_power=p_dc, missing=None,
+                                no_overshoot=None, span_fields=True)
+    position = log.state.get("position")
+    distance = float(position[-1] - position[0]) if position is not None else None
+    drawn, regen, net, traction, regeneration = energy_figures(
+        t, p_dc, te * log.column("wheel_speed"))
+    out = {
+        "bag": log.path,
+        "scenario": log.scenario_name or None,
+        "source": log.custom.get("halfev.source") or None,
+        "start_s": float(t[0]),
+        "end_s": float(t[-1]),
+        "speed_loop_samples": int(t.size),
+        "wheel_radius_m": log.wheel_radius,
+        "distance_m": distance,
+        "segments": segments,
+        "peak_slip": max_abs(slip),
+        "peak_pair_current_A": max_abs(log.column("pair_current")),
+        "peak_dc_current_A": max_abs(log.column("dc_current")),
+        "peak_motor_torque_Nm": max_abs(te),
+        "peak_phase_current_A": None,
+        "current_loop_samples": 0,
+        "current_loop_coverage_s": 0.0,
+        "energy_drawn_Wh": drawn,
+        "energy_regenerated_Wh": regen,
+        "energy_net_Wh": net,
+        "Wh_per_km": net / (distance / 1000.0) if distance and distance > 0 else None,
+        "traction_efficiency": traction,
+        "regeneration_efficiency": regeneration,
+    }
+    add_current_loop_figures(log, out)
+    return out

@@ -1,0 +1,74 @@
+"""CSV export of bag topics for ``halfev-report --csv`` (:func:`write_csv`)."""
+
+import math
+import os
+
+import numpy as np
+
+from halfev_ros.io import bag
+from halfev_ros.tools.report.common import ReportError, step_of
+
+
+def _decoded_table(path, topic, type_name):
+    """``(time_ns, header, values)`` of a JointState or BatteryState topic."""
+    times, rows, header = [], [], None
+    for _, _, t, msg in bag.read_messages(path, [topic]):
+        if type_name == "sensor_msgs/msg/JointState":
+            names = list(msg.name)
+            cols = [f"{topic}.{field}.{joint}" for field in ("position", "velocity", "effort")
+                    for joint in names]
+            values = []
+            for field in ("position", "velocity", "effort"):
+                data = list(getattr(msg, field))
+                values += data if len(data) == len(names) else [math.nan] * len(names)
+        else:
+            cols = [f"{topic}.voltage", f"{topic}.current"]
+            values = [msg.voltage, msg.current]
+        if header is None:
+            header = cols
+        elif cols != header:
+            raise ReportError(f"--csv {topic}: messages have different joints; cannot tabulate")
+        times.append(t)
+        rows.append(values)
+    return (np.asarray(times, dtype=np.int64), header or [],
+            np.asarray(rows, dtype=np.float64).reshape(len(times), len(header or [])))
+
+
+def csv_file_name(topic, namespace):
+    """``phase_currents.csv`` for ``/car1/phase_currents`` (namespace dropped), ``clock.csv``."""
+    base = topic
+    if namespace and topic.startswith(namespace.rstrip("/") + "/"):
+        base = topic[len(namespace.rstrip("/")) + 1:]
+    return base.strip("/").replace("/", "_") + ".csv"
+
+
+def write_csv(log, names, out_dir, window=None, progress=None):
+    """Write one CSV per topic of ``names``; returns ``[(path, rows)]``."""
+    step = step_of(progress)
+    written = []
+    for name in names:
+        topic = log.topics.find(name)
+        if topic is None:
+            raise ReportError(f"--csv: topic {name!r} is not in the bag; its topics: "
+                              f"{', '.join(sorted(log.topics.types))}")
+        type_name = log.topics.types[topic]
+        if type_name in bag.ARRAY_TYPES:
+            a = bag.read_arrays(log.path, topic)
+            t_ns, header = a.time_ns, bag.csv_columns(topic, a)
+            values = np.asarray(a.data, dtype=np.float64).reshape(t_ns.size, -1)
+        elif type_name in ("sensor_msgs/msg/JointState", "sensor_msgs/msg/BatteryState"):
+            t_ns, header, values = _decoded_table(log.path, topic, type_name)
+        else:
+            raise ReportError(f"--csv: topic {topic!r} has type {type_name}; supported: "
+                              f"{', '.join(bag.ARRAY_TYPES)}, JointState, BatteryState")
+        if window is not None:
+            m = (t_ns >= round(window[0] * 1e9)) & (t_ns <= round(window[1] * 1e9))
+            t_ns, values = t_ns[m], values[m]
+        path = os.path.join(out_dir, csv_file_name(topic, log.topics.namespace))
+        table = (np.column_stack([t_ns / 1e9, values]) if t_ns.size
+                 else np.zeros((0, 1 + len(header))))
+        np.savetxt(path, table, delimiter=",", header=",".join(["time"] + header), comments="",
+                   fmt=["%.9f"] + ["%.17g"] * len(header))
+        written.append((path, int(t_ns.size)))
+        step(f"wrote {os.path.basename(path)}")
+    return written

@@ -1,0 +1,175 @@
+"""The three_wheeler layout of ``halfev-report`` (paper 2's car, Sateesh et al. 2017):
+per-wheel summary figures and panels, and the shading of the inclined segments.
+
+Figures defined in docs/report.md ("three_wheeler").
+"""
+
+import numpy as np
+
+from halfev_ros.tools.report.common import WHEELS_3W, max_abs
+from halfev_ros.tools.report.draw import plot, segment_marks
+from halfev_ros.tools.report.panels import (panel_currents, panel_duty, panel_emf,
+                                            panel_energy, panel_power)
+from halfev_ros.units import KMH_PER_MPS, RPM_PER_RAD_S
+
+
+def add_three_wheeler(log, out):
+    """Per-wheel figures of a three_wheeler log, added to the vehicle summary ``out``."""
+    t = log.t
+    by_name = {g["name"]: g for g in out["segments"]}
+    for name, start, end, *_ in log.segments():
+        g = by_name.get(name)
+        m = (t >= start) & (t < end)
+        if g is None or not m.any():
+            continue
+        g["wheels"] = {
+            w: {"mean_normal_load_N": float(np.mean(_normal_load(log, w)[m])),
+                "min_normal_load_N": float(np.min(_normal_load(log, w)[m])),
+                "mean_tire_force_N": float(np.mean(log.column(f"tire_force_{w}")[m])),
+                "peak_abs_tire_force_N": max_abs(log.column(f"tire_force_{w}")[m]),
+                "peak_abs_slip": max_abs(log.column(f"slip_{w}")[m]),
+                "max_wheel_rpm": float(np.max(log.column(f"wheel_rpm_{w}")[m]))}
+            for w, _ in WHEELS_3W}
+    out["layout"] = "three_wheeler"
+    out["peak_wheel_rpm"] = {w: max_abs(log.column(f"wheel_rpm_{w}")) for w, _ in WHEELS_3W}
+    out["peak_abs_tire_force_N"] = {w: max_abs(log.column(f"tire_force_{w}"))
+                                    for w, _ in WHEELS_3W}
+    out["min_normal_load_N"] = {w: float(np.min(_normal_load(log, w))) for w, _ in WHEELS_3W}
+    if "motor_speed" in log.state:
+        out["peak_motor_speed_rpm"] = max_abs(log.column("motor_speed")) * RPM_PER_RAD_S
+    if "motor_shaft_torque" in log.state:
+        out["peak_motor_shaft_torque_Nm"] = max_abs(log.column("motor_shaft_torque"))
+
+
+def _normal_load(log, wheel):
+    """Normal load [N] of one three_wheeler wheel (the front one is ``normal_load_front``)."""
+    return log.column("normal_load_front" if wheel == "front" else f"normal_load_{wheel}")
+
+
+def _segment_shading(ax, log, window):
+    """Shade the inclined segments and name every segment, with its road and slope, on a
+    time axis along the top of the panel (clear of the data and the legend)."""
+    if log.scenario is None:
+        return
+    lo, hi = window if window is not None else (log.t[0], log.t[-1])
+    labelled = False
+    ticks, names = [], []
+    for name, start, end, _, _, _, _, road, slope_deg in log.segments():
+        a, b = max(start, lo), min(end, hi)
+        if b <= a:
+            continue
+        if abs(slope_deg) > 1e-9:
+            ax.axvspan(a, b, color="tab:orange" if slope_deg > 0 else "tab:cyan", alpha=0.13,
+                       linewidth=0, zorder=0, label=None if labelled else "inclined road")
+            labelled = True
+            what = f"{abs(slope_deg):.1f}° {'uphill' if slope_deg > 0 else 'downhill'}"
+        else:
+            what = "level"
+        ticks.append(0.5 * (a + b))
+        names.append(f"{name}\n{road}, {what}")
+    top = ax.secondary_xaxis("top")
+    top.set_xticks(ticks, names, fontsize=7, color="0.3")
+    top.tick_params(length=0, pad=2)
+
+
+def _shaded(panel):
+    """``panel`` followed by the segment shading (three_wheeler figures)."""
+    def draw(ax, log, window):
+        panel(ax, log, window)
+        _segment_shading(ax, log, window)
+    draw.__name__ = panel.__name__
+    return draw
+
+
+def _per_wheel(ax, log, window, quantity, scale=1.0):
+    """One line per wheel of plant_state ``<quantity>_<wheel>``; the rear right dashed, as
+    it lies on the rear left on a straight road."""
+    styles = {"front": {}, "rear_left": {}, "rear_right": {"linestyle": "--"}}
+    for w, text in WHEELS_3W:
+        y = _normal_load(log, w) if quantity == "normal_load" else log.column(f"{quantity}_{w}")
+        plot(ax, log.t, y * scale, window, text, **styles[w])
+
+
+def panel_speed_3w(ax, log, window):
+    t, r = log.t, log.wheel_radius
+    plot(ax, t, log.column("vehicle_speed") * KMH_PER_MPS, window, "vehicle speed v")
+    plot(ax, t, log.column("wheel_speed") * r * KMH_PER_MPS, window,
+          f"rear wheels r·ω_c (carrier, controlled; r = {r:g} m)", linestyle="--")
+    plot(ax, t, log.column("wheel_speed_front") * r * KMH_PER_MPS, window, "front wheel r·ω_f",
+          linestyle="-.")
+    if log.speed_ref is not None:
+        plot(ax, t, log.speed_ref * KMH_PER_MPS, window, "reference", color="k", linestyle=":",
+              linewidth=1.2)
+    segment_marks(ax, log, window)
+    ax.set_ylabel("speed [km/h]")
+    ax.set_title("Vehicle and wheel speed")
+
+
+def panel_slip_3w(ax, log, window):
+    _per_wheel(ax, log, window, "slip")
+    segment_marks(ax, log, window)
+    ax.set_ylabel("slip ratio [-]")
+    ax.set_title("Longitudinal slip per wheel")
+
+
+def panel_torque_3w(ax, log, window):
+    t, r = log.t, log.wheel_radius
+    plot(ax, t, log.column("motor_torque"), window, "motor torque at the carrier G·Te")
+    plot(ax, t, log.column("tire_force") * r, window, "rear tire torque (Fx,rl + Fx,rr)·r",
+          linestyle="--")
+    if "motor_shaft_torque" in log.state:
+        plot(ax, t, log.column("motor_shaft_torque"), window, "motor shaft torque Te",
+              linestyle=":")
+    segment_marks(ax, log, window)
+    ax.set_ylabel("torque [N m]")
+    ax.set_title("Motor torque (through the gear and the differential)")
+
+
+def panel_tire_forces(ax, log, window):
+    _per_wheel(ax, log, window, "tire_force")
+    ax.axhline(0.0, color="0.6", linewidth=0.6)
+    segment_marks(ax, log, window)
+    ax.set_ylabel("longitudinal force Fx [N]")
+    ax.set_title("Horizontal (longitudinal) tire forces")
+
+
+def panel_normal_loads(ax, log, window):
+    _per_wheel(ax, log, window, "normal_load")
+    segment_marks(ax, log, window)
+    ax.set_ylabel("normal load Fz [N]")
+    ax.set_title("Vertical tire forces (normal loads)")
+
+
+def panel_velocity(ax, log, window):
+    plot(ax, log.t, log.column("vehicle_speed"), window, "vehicle velocity V")
+    if log.speed_ref is not None:
+        plot(ax, log.t, log.speed_ref, window, "reference", color="k", linestyle=":",
+              linewidth=1.2)
+    segment_marks(ax, log, window)
+    ax.set_ylabel("velocity [m/s]")
+    kmh = ax.secondary_yaxis("right", functions=(lambda x: x * KMH_PER_MPS,
+                                                 lambda x: x / KMH_PER_MPS))
+    kmh.set_ylabel("velocity [km/h]")
+    ax.set_title("Vehicle velocity")
+
+
+def panel_wheel_rpm(ax, log, window):
+    _per_wheel(ax, log, window, "wheel_rpm")
+    segment_marks(ax, log, window)
+    ax.set_ylabel("wheel speed [rpm]")
+    ax.set_title("Wheel speed per wheel")
+
+
+PANELS_3W = {
+    "speed": [_shaded(panel_speed_3w)],
+    "slip": [_shaded(panel_slip_3w)],
+    "torque": [_shaded(panel_torque_3w)],
+    "currents": [_shaded(panel_currents)],
+    "emf": [_shaded(panel_emf)],
+    "duty": [_shaded(panel_duty)],
+    "energy": [_shaded(panel_power), _shaded(panel_energy)],
+    "tire_forces": [_shaded(panel_tire_forces)],
+    "normal_loads": [_shaded(panel_normal_loads)],
+    "velocity": [_shaded(panel_velocity)],
+    "wheel_rpm": [_shaded(panel_wheel_rpm)],
+}

@@ -1,0 +1,84 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
+"""Repository hygiene: ruff finds nothing, every Python file carries the licence header.
+
+ruff reads its settings from the top-level ruff.toml (line length 99 like
+ament_flake8, pycodestyle and pyflakes rules). The header is the two lines of
+``HEADER``, first in the file or right after a shebang line.
+"""
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import conftest
+
+REPO = Path(__file__).resolve().parents[1]
+HEADER = (
+    "# Copyright 2026 halfev_ros contributors",
+    "# SPDX-License-Identifier: Apache-2.0",
+)
+# Python sources of the repository: the package, its tests, its setup script.
+SOURCE_DIRS = ("halfev_ros", "test")
+SOURCE_FILES = ("setup.py",)
+
+
+def _ruff(*args):
+    # --no-cache: a test run leaves nothing behind in the source tree.
+    return subprocess.run([sys.executable, "-m", "ruff", *args, "--no-cache", str(REPO)],
+                          cwd=REPO, capture_output=True, text=True, timeout=120)
+
+
+def _python_sources():
+    files = [REPO / name for name in SOURCE_FILES]
+    for top in SOURCE_DIRS:
+        files += (p for p in (REPO / top).rglob("*.py") if "__pycache__" not in p.parts)
+    return sorted(files)
+
+
+def test_ruff_checks_the_sources_and_reports_nothing():
+    listed = _ruff("check", "--show-files")
+    assert listed.returncode == 0, listed.stdout + listed.stderr
+    checked = {Path(line).resolve() for line in listed.stdout.splitlines() if line.strip()}
+    # The settings reach the sources (a wrong exclude would quietly check nothing) ...
+    assert set(_python_sources()) <= checked
+    # ... and leave out the venv and build trees.
+    assert not [p for p in checked if {".venv", "build"} & set(p.relative_to(REPO).parts)]
+    result = _ruff("check", "--output-format", "concise")
+    assert result.returncode == 0, f"ruff found problems:\n{result.stdout}{result.stderr}"
+
+
+def _has_header(path):
+    lines = path.read_text(encoding="utf-8").splitlines()
+    if lines and lines[0].startswith("#!"):
+        lines = lines[1:]
+    return tuple(lines[:len(HEADER)]) == HEADER
+
+
+def test_copyright_headers():
+    sources = _python_sources()
+    assert REPO / "setup.py" in sources and REPO / "halfev_ros" / "__init__.py" in sources
+    missing = [str(p.relative_to(REPO)) for p in sources if not _has_header(p)]
+    assert not missing, (
+        f"{len(missing)} of {len(sources)} Python files do not start with the header\n"
+        + "\n".join(HEADER) + "\n(after a shebang line if any):\n  " + "\n  ".join(missing))
+
+
+def _test_functions(module_path):
+    tree = ast.parse(module_path.read_text(encoding="utf-8"))
+    return {node.name for node in ast.walk(tree)
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))
+            and node.name.startswith("test")}
+
+
+def test_graph_marker_list_names_existing_tests():
+    # A renamed test would silently lose its `graph` marker and slow down `-m "not graph"`.
+    stale = []
+    for module, names in conftest.GRAPH_TESTS.items():
+        path = REPO / "test" / module
+        if not path.is_file():
+            stale.append(module)
+        elif names is not None:
+            stale += [f"{module}::{name}" for name in sorted(names - _test_functions(path))]
+    assert not stale, "conftest.GRAPH_TESTS names tests that do not exist: " + ", ".join(stale)
