@@ -1,6 +1,7 @@
 # halfev_ros: set-up, run, test and benchmark in a local Python venv.
 #
 #   make run     simulate the paper_2022 scenario over ROS 2, record and report
+#                (replaces the log RUN_BAG=bags/<scenario>_run of the previous run)
 #   make test    run the test suite against the current source tree
 #   make bench   run the benchmarks
 #   make venv    only create/update .venv (done by the targets above)
@@ -72,7 +73,9 @@ $(PKG_STAMP): $(REQ_STAMP) $(PKG_SOURCES)
 venv: $(PKG_STAMP)
 
 run: $(PKG_STAMP)
-	rm -rf $(RUN_BAG)   # a run's log is regenerated, never appended to
+	@# a run's log is regenerated, never appended to: say so before deleting the old one
+	@if [ -e "$(RUN_BAG)" ]; then echo "make run: deleting the previous log $(RUN_BAG) (set RUN_BAG=DIR to keep it)"; fi
+	rm -rf $(RUN_BAG)
 	halfev-launch --scenario $(SCENARIO) --record $(RUN_BAG)
 	halfev-report $(RUN_BAG) --out $(REPORT_DIR)/
 

@@ -7,13 +7,16 @@ install prefix (``share/halfev_ros/...``, ``lib/halfev_ros/<node>``), so that
 * colcon (``colcon build``): it runs ``setup.py install`` or ``develop`` and
   setup.cfg sends the console scripts to ``<prefix>/lib/halfev_ros``;
 * pip (``pip install .``): pip ignores setup.cfg's script directory and puts
-  the console scripts in ``<prefix>/bin``, so the wheel also carries a small
-  shell launcher per node in ``lib/halfev_ros``. Those launchers are added only
-  when a wheel is built, because under colcon the real console scripts already
-  occupy ``lib/halfev_ros``.
+  console scripts in ``<prefix>/bin``, on PATH. Node names (``plant``,
+  ``driver``, ``replay``...) are too generic for PATH, so a wheel has console
+  scripts for the ``halfev-*`` tools only and carries a small shell launcher
+  per node in ``lib/halfev_ros`` instead. Those launchers are added only when a
+  wheel is built, because under colcon the real console scripts already occupy
+  ``lib/halfev_ros``.
 """
 
 import os
+import sys
 import xml.etree.ElementTree as ET
 
 from setuptools import find_packages
@@ -110,7 +113,7 @@ def data_files():
     result = [
         ('share/ament_index/resource_index/packages',
          [os.path.join('resource', PACKAGE_NAME)]),
-        (share, ['package.xml']),
+        (share, ['package.xml', 'LICENSE']),
     ]
     # config/ keeps its subfolders: config/scenarios/*.yaml, config/cycles/*.csv
     for directory, files in relative_files('config'):
@@ -122,10 +125,18 @@ def data_files():
     return result
 
 
-def console_scripts():
-    """Entry points: one per node, plus the command-line tools."""
-    nodes = [f'{node} = {PACKAGE_NAME}.nodes.{node}:main' for node in NODES]
+# The setup.py commands colcon runs; their console scripts go to lib/halfev_ros (setup.cfg).
+COLCON_COMMANDS = ('develop', 'install')
+
+
+def console_scripts(argv=None):
+    """Entry points: the command-line tools, plus one per node when colcon installs (setup.cfg
+    puts them in lib/halfev_ros); a wheel's would land on PATH, so it has none for nodes."""
+    args = sys.argv[1:] if argv is None else argv
     tools = [f'{name} = {target}' for name, target in TOOLS]
+    if not any(cmd in args for cmd in COLCON_COMMANDS):
+        return tools
+    nodes = [f'{node} = {PACKAGE_NAME}.nodes.{node}:main' for node in NODES]
     return nodes + tools
 
 

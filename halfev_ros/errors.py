@@ -10,3 +10,7 @@ class UserError(Exception):
     """Bad input (file, parameter, argument, log): one line for the user, exit status 2."""
 
     exit_code = 2
+
+
+# Exit status of a run stopped by Ctrl-C or SIGTERM (128 + SIGINT, as a shell reports it).
+EXIT_INTERRUPTED = 130

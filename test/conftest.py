@@ -100,6 +100,8 @@ GRAPH_FIXTURES = frozenset({'ros_env', 'rclpy_context'})
 # test/test_lint.py checks that every name here is still a test of that module.
 GRAPH_TESTS = {
     'test_bag.py': {'test_cli_info_recover_export'},
+    'test_docs.py': {'test_documented_commands_run'},  # every command of the docs, as a process
+    'test_user_mistakes.py': None,  # every tool as its console script
     'test_offline_bag.py': {'test_command_line'},
     'test_recorder.py': None,  # its module fixture `ros` calls rclpy.init()
     'test_replay.py': {

@@ -26,6 +26,8 @@ LAYERS = {
 ROS_MODULES = ("rclpy", "ament_index_python", "rosidl_runtime_py", "std_msgs", "sensor_msgs",
                "rosgraph_msgs", "rcl_interfaces", "builtin_interfaces", "diagnostic_msgs",
                "nav_msgs", "lifecycle_msgs")
+# helpers shared by the tools, not tools themselves
+SHARED_TOOL_MODULES = ("halfev_ros.tools.output", "halfev_ros.tools.runargs")
 MAX_FUNCTION_LINES = 80
 MAX_MODULE_LINES = 600
 
@@ -82,7 +84,8 @@ def test_imports_run_one_way():
     for src, dst in _internal_edges():
         if _layer(dst) > _layer(src):
             wrong.append(f"{src} imports {dst}")
-        if dst.startswith("halfev_ros.tools.") and src.split(".")[:3] != dst.split(".")[:3]:
+        if (dst.startswith("halfev_ros.tools.") and dst not in SHARED_TOOL_MODULES
+                and src.split(".")[:3] != dst.split(".")[:3]):
             wrong.append(f"{src} imports the tool {dst}")
     assert not wrong, "\n".join(wrong)
 

@@ -393,11 +393,11 @@ def test_cli_info_recover_export(tmp_path):
     r = run("export", path, "--topics", "/ev/wheel_speed", "--out", tmp_path / "w.csv")
     assert r.returncode == 0 and (tmp_path / "w.csv").read_text().startswith("time,/ev/wheel")
     r = run("info", tmp_path / "missing")
-    assert r.returncode == 1 and "does not exist" in r.stderr and "Traceback" not in r.stderr
+    assert r.returncode == 2 and "does not exist" in r.stderr and "Traceback" not in r.stderr
     data = (path / "run_0.mcap").read_bytes()
     (path / "run_0.mcap").write_bytes(data[:len(data) // 2])
     r = run("info", path)
-    assert r.returncode == 1 and "halfev-bag recover" in r.stderr
+    assert r.returncode == 2 and "halfev-bag recover" in r.stderr
     r = run("recover", path)
     assert r.returncode == 0 and "recovered" in r.stdout
     assert run("info", path).returncode == 0

@@ -30,7 +30,8 @@ def result(config):
 def test_vehicle_file_holds_table_1(config):
     p = config["plant"]
     assert p["vehicle_layout"] == "motor_bench"
-    assert (p["dc_voltage"], p["inverter_mode"], p["pwm_frequency"]) == (220.0, "switching", 10000.0)
+    assert ((p["dc_voltage"], p["inverter_mode"], p["pwm_frequency"])
+            == (220.0, "switching", 10000.0))
     assert (p["phase_resistance"], p["phase_inductance"]) == (0.2, 8.5e-3)
     assert (p["wheel_inertia"], p["viscous_friction"]) == (0.089, 0.005)
     assert 2.0 * p["emf_constant"] == pytest.approx(KB_LINE)

@@ -8,6 +8,10 @@ entry in ``CASES`` fails here, and so does an entry whose script went away.
 Each case is one short invocation (a fraction of a second of sim time, or the
 sample bag); ``--help`` only where nothing shorter exercises the tool.
 
+The node executables are not console scripts on PATH (their names are too
+generic): they are run as ``ros2 run`` runs them, ``<prefix>/lib/halfev_ros/<node>``
+(an editable install has none: those cases are skipped).
+
 The lockstep nodes cannot run alone: they start together as one vehicle's
 graph from the params file ``halfev-bench --write-params`` writes (the way
 ``ros2 run`` starts them), with the recorder. The plant ends the run after its
@@ -94,17 +98,36 @@ def _installed_scripts():
     return {ep.name for ep in eps}
 
 
-INSTALLED = _installed_scripts()
+def _is_tool(name):
+    return name.startswith("halfev-")
+
+
+INSTALLED = {name for name in _installed_scripts() if _is_tool(name)}
 GRAPH_NODES = sorted(name for name, case in CASES.items() if case.graph)
 ALONE = sorted((INSTALLED | set(CASES)) - set(GRAPH_NODES))
 
 
 def _check_known(name):
     assert name in CASES, f"console script {name!r} has no invocation in CASES"
-    assert name in INSTALLED, f"CASES names {name!r}, which is no installed console script"
+    if _is_tool(name):
+        assert name in INSTALLED, f"CASES names {name!r}, which is no installed console script"
+
+
+def _node_executable(name):
+    """``ros2 run halfev_ros <name>``'s executable; skips where the install has none."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+    try:
+        path = Path(get_package_prefix("halfev_ros")) / "lib" / "halfev_ros" / name
+    except PackageNotFoundError:
+        pytest.skip("halfev_ros is not in the ament index (an editable install)")
+    if not path.is_file():
+        pytest.skip(f"{path} is missing (an editable install has no node launchers)")
+    return str(path)
 
 
 def _executable(name, env):
+    if not _is_tool(name):
+        return _node_executable(name)
     path = shutil.which(name, path=env["PATH"])
     assert path, f"console script {name!r} not found on PATH={env['PATH']!r}"
     return path
@@ -148,6 +171,13 @@ def _start(name, env, tmp, params):
     return proc, out, err
 
 
+def _wait(proc, timeout):
+    try:
+        proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        pass  # the caller kills it
+
+
 def _output(files):
     texts = []
     for f in files:
@@ -171,26 +201,38 @@ def test_node_scripts_run_together_as_one_vehicle_graph(ros_env, tmp_path):
             running[name] = _start(name, ros_env, tmp_path, params)
         for name, (proc, _, _) in running.items():
             if not CASES[name].until_sigint:
-                proc.wait(timeout=RUN_TIMEOUT)
+                _wait(proc, RUN_TIMEOUT)
         serving = [proc for name, (proc, _, _) in running.items() if CASES[name].until_sigint]
         for proc in serving:
             proc.send_signal(signal.SIGINT)
         for proc in serving:
-            proc.wait(timeout=60)
+            _wait(proc, 60)
     finally:
         for proc, _, _ in running.values():
-            if proc.poll() is None:
+            if proc.poll() is None:  # hung: killed, and reported below with its output
                 proc.kill()
                 proc.wait()
-    results = {name: (proc.returncode, *_output(files))
-               for name, (proc, *files) in running.items()}
+        results = {name: (proc.returncode, *_output(files))
+                   for name, (proc, *files) in running.items()}
     for name in order:
         _check_result(name, *results[name], tmp_path)
 
 
 def test_cases_and_installed_scripts_agree():
     # Also covered by the tests above; this one names every difference at once.
-    assert set(CASES) == INSTALLED, (
-        f"without a case: {sorted(INSTALLED - set(CASES))}; "
-        f"not installed: {sorted(set(CASES) - INSTALLED)}")
+    tools = {name for name in CASES if _is_tool(name)}
+    assert tools == INSTALLED, (
+        f"without a case: {sorted(INSTALLED - tools)}; "
+        f"not installed: {sorted(tools - INSTALLED)}")
+    nodes = {name for name in CASES if not _is_tool(name)}
+    assert nodes == set(_installed_node_names()), "CASES and setup.py NODES differ"
+
+
+def _installed_node_names():
+    import ast
+    tree = ast.parse((REPO / "setup.py").read_text(encoding="utf-8"))
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and getattr(node.targets[0], "id", "") == "NODES":
+            return ast.literal_eval(node.value)
+    raise AssertionError("setup.py has no NODES")
 

@@ -249,7 +249,7 @@ def test_input_replay_reproduces_a_lockstep_log_and_tries_other_gains(tmp_path, 
     _, _, (first,), _ = _run_graph(tmp_path, rclpy_context, duration=0.1, name="first")
 
     def rerun(overrides, name):
-        cfg, sc = inputs_from_bag(first, overrides, ())
+        cfg, sc, _ = inputs_from_bag(first, overrides, ())
         out = str(tmp_path / name)
         veh = [("/", node_parameters(cfg, sc, duration=0.1, record=True, reference_bag=first))]
         graph = InProcessGraph(veh, [("/", recorder_parameters(cfg, sc, out))],

@@ -12,8 +12,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import conftest
-
 REPO = Path(__file__).resolve().parents[1]
 HEADER = (
     "# Copyright 2026 halfev_ros contributors",
@@ -72,10 +70,20 @@ def _test_functions(module_path):
             and node.name.startswith("test")}
 
 
+def _graph_tests():
+    """conftest.GRAPH_TESTS, read from the file (a literal), whatever pytest's import mode."""
+    tree = ast.parse((REPO / "test" / "conftest.py").read_text(encoding="utf-8"))
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and [getattr(t, "id", "") for t in node.targets] == [
+                "GRAPH_TESTS"]:
+            return ast.literal_eval(node.value)
+    raise AssertionError("test/conftest.py has no literal GRAPH_TESTS = {...}")
+
+
 def test_graph_marker_list_names_existing_tests():
     # A renamed test would silently lose its `graph` marker and slow down `-m "not graph"`.
     stale = []
-    for module, names in conftest.GRAPH_TESTS.items():
+    for module, names in _graph_tests().items():
         path = REPO / "test" / module
         if not path.is_file():
             stale.append(module)

@@ -240,17 +240,24 @@ def test_existing_node_modules_have_main():
 # --- console scripts and packaging metadata -------------------------------------
 
 def test_console_scripts_match_the_nodes_and_tools(prefix):
+    """colcon: node console scripts in lib/halfev_ros (setup.cfg) and the tools; pip: the
+    halfev-* tools alone on PATH, the nodes only as lib/halfev_ros launchers."""
     dist = importlib.metadata.distribution(PACKAGE)
     scripts = {ep.name: ep.value for ep in dist.entry_points
                if ep.group == 'console_scripts'}
-    expected = {n: f'halfev_ros.nodes.{n}:main' for n in EXPECTED_NODES}
-    expected.update(EXPECTED_TOOLS)
+    plant = _node_executable(prefix, 'plant')
+    colcon = plant.is_file() and not _is_shim(plant)
+    expected = dict(EXPECTED_TOOLS)
+    if colcon:
+        expected.update({n: f'halfev_ros.nodes.{n}:main' for n in EXPECTED_NODES})
     assert scripts == expected
-    if _is_shim(_node_executable(prefix, 'plant')):
-        # pip install: console scripts land in the environment's bin/
+    if not colcon:
+        # pip install: console scripts land in the environment's bin/, on PATH
         bindir = Path(sys.prefix) / 'bin'
-        missing = [name for name in expected if not (bindir / name).is_file()]
+        missing = [name for name in EXPECTED_TOOLS if not (bindir / name).is_file()]
         assert not missing, f'console scripts missing from {bindir}: {missing}'
+        on_path = [name for name in EXPECTED_NODES if (bindir / name).exists()]
+        assert not on_path, f'node launchers must not be on PATH ({bindir}): {on_path}'
 
 
 def test_setup_py_node_list_matches_the_ros_nodes():

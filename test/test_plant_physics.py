@@ -1,5 +1,6 @@
 """Plant kernel physics: steady-state torque balance, averaged vs switching
-inverter, the motor switched off at speed, and determinism.
+inverter, the motor switched off at speed, the inverter's conduction rules and
+DC-link current, the plant_state labels, and determinism.
 
 Mean torques are computed from exact integrals rather than from samples:
 the samples of the offline runner fall on the current-loop grid, where the
@@ -18,8 +19,11 @@ import math
 import numpy as np
 import pytest
 
+from halfev_ros import contract
 from halfev_ros.sim import runner as sim
+from halfev_ros.model.plant import kernel as K
 from halfev_ros.model.plant import layout as L
+from halfev_ros.model.plant.inverter import conduction
 from halfev_ros.model.control.commutation import decode_gates
 from halfev_ros.model.control.pi import current_controller
 from halfev_ros.model.offline import run_current_ticks
@@ -230,6 +234,67 @@ def test_all_switches_off_below_the_bus_voltage_carries_no_current():
         plant.tick(gates)
     np.testing.assert_array_equal(plant.y[0:3], np.zeros(3))
     assert plant.y[L.E_DC] == 0.0
+
+
+def test_dc_link_current_counts_the_current_freewheeling_through_an_upper_diode():
+    """i_dc = sum_k a_k*i_k (docs/model.md sec. 2): a negative phase current in a leg whose
+    switches are off part of the period returns to the bus through the upper diode."""
+    plant = Plant(bench("averaged")["plant"])
+    plant.y[L.Y_IA] = -10.0       # leg a: upper switch 30 %, then its upper diode conducts
+    plant.y[L.Y_IB] = 10.0        # leg b: lower switch 50 %, then its lower diode conducts
+    s_a, s_b_low = 0.3, 0.5       # at standstill (no back-EMF) phase c floats at 150 V
+    gates = np.array([s_a, 0.0, 0.0, 0.0, s_b_low, 0.0])
+    dt = 1e-8                     # currents move by about 5 mA: the rate is the initial one
+    K.advance(plant.y, plant.p, plant.env, gates, 0.0, dt)
+    upper_switch_only = VDC * s_a * -10.0                  # -900 W
+    with_upper_diode = VDC * (s_a + (1.0 - s_a)) * -10.0   # -3000 W
+    assert plant.y[L.E_DC] / dt == pytest.approx(with_upper_diode, rel=1e-3)
+    assert abs(plant.y[L.E_DC] / dt - upper_switch_only) > 2000.0
+    assert plant.y[L.Y_IC] == 0.0
+
+
+@pytest.mark.parametrize("up, lo, current, expected_a, connected", [
+    (0.6, 0.4, 5.0, 0.6, True),       # fully switched leg: the upper switch's duty
+    (0.3, 0.2, 5.0, 0.3, True),       # off half the time, i > 0: the lower diode, 0 V
+    (0.3, 0.2, -5.0, 0.8, True),      # off half the time, i < 0: the upper diode, Vdc
+    (0.3, 0.2, 0.0, 0.6, True),       # no current, switching: the switches share the time
+    (0.0, 0.0, 0.0, 0.0, False),      # open and no current: the phase floats
+    (0.7, 0.5, 5.0, 0.0, True),       # shoot-through refused: opened, the lower diode carries i
+])
+def test_leg_upper_conduction_fraction(up, lo, current, expected_a, connected):
+    """a_k of docs/model.md sec. 2 on leg a, with legs b and c fully switched (so the
+    diode-onset rules for floating phases do not apply)."""
+    p = Plant(bench("averaged")["plant"]).p
+    y = np.zeros(L.NY)
+    y[L.Y_IA] = current
+    ups = np.array([up, 1.0, 0.0])
+    los = np.array([lo, 0.0, 1.0])
+    a = np.empty(3)
+    conn = np.zeros(3, dtype=np.bool_)
+    n = conduction(y, p, ups, los, VDC, 0.0, 0.0, a, conn)
+    assert bool(conn[0]) is connected and n == 2 + connected
+    assert a[0] == pytest.approx(expected_a, abs=1e-15)
+    assert (a[1], a[2]) == (1.0, 0.0)
+
+
+def test_plant_state_labels_name_the_values_evaluate_fills():
+    """The label list lives in the model (layout.PLANT_STATE, re-exported by the contract) and
+    names what ``evaluate`` writes: checked on values that can be told apart."""
+    assert contract.PLANT_STATE is L.PLANT_STATE
+    cfg = load_config("half_ev")
+    plant = Plant(cfg["plant"])
+    plant.set_environment("wet", math.radians(2.0), 3.0)
+    plant.y[L.Y_THETA] = 0.01
+    plant.y[L.Y_W] = 70.0
+    plant.y[L.Y_V] = 19.0
+    plant.y[L.Y_X] = 123.0
+    get = dict(zip(plant.state_labels, plant.state_values()))
+    assert (get["wheel_speed"], get["vehicle_speed"], get["position"]) == (70.0, 19.0, 123.0)
+    assert (get["slope"], get["wind_speed"]) == (math.radians(2.0), 3.0)
+    assert get["emf_ab"] == get["emf_a"] - get["emf_b"]
+    assert get["slip"] == pytest.approx((70.0 * R - 19.0) / (70.0 * R), rel=1e-12)
+    assert get["road_peak_mu"] == pytest.approx(0.88, abs=0.01)
+    assert get["drag_force"] == pytest.approx(0.5 * RHO * CX * S * 22.0 ** 2, rel=1e-12)
 
 
 # --- determinism ----------------------------------------------------------------------------

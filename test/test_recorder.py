@@ -188,7 +188,7 @@ def test_refuses_existing_output_and_missing_param(tmp_path):
     (old / "keep.txt").write_text("data")
     proc = _recorder_proc(old, _namespace())
     text, _ = proc.communicate(timeout=60)
-    assert proc.returncode == 1
+    assert proc.returncode == 2   # a bag (user) error
     assert "already exists" in text and "Traceback" not in text
     assert (old / "keep.txt").read_text() == "data"
     env = dict(os.environ)

@@ -144,5 +144,5 @@ def test_cli_errors_without_traceback(tmp_path):
     _make_bag(tmp_path / "b", "/ev", n=5)
     r = subprocess.run([sys.executable, "-c", code, str(tmp_path / "b"), "--topics", "/nope"],
                        env=env, capture_output=True, text=True, timeout=60)
-    assert r.returncode == 1 and "not in the bag" in r.stdout + r.stderr
+    assert r.returncode == 2 and "not in the bag" in r.stdout + r.stderr
     assert "Traceback" not in r.stdout + r.stderr

@@ -140,7 +140,7 @@ def test_launch_refuses_bad_input_before_starting(tmp_path, capsys):
     busy.mkdir()
     (busy / "x").write_text("x")
     for argv, words in ((["--params", bad], ["malformed YAML", bad]),
-                        (["--rate", "-1"], ["--rate", "positive"]),
+                        (["--mode", "paced", "--rate", "-1"], ["--rate", "positive"]),
                         (["--duration", "0"], ["--duration"]),
                         (["--vehicle", "rocket"], ["vehicle 'rocket'"]),
                         (["--record", str(busy)], ["not empty"]),
@@ -242,7 +242,7 @@ def test_commutation_rejects_bad_hall_and_duty_and_keeps_running(rclpy_context):
     from halfev_ros.nodes.commutation import CommutationNode
     from halfev_ros.nodes.common import TICK_QOS
     node = CommutationNode(context=rclpy_context, namespace="/rb_com", parameter_overrides=[
-        Parameter("mode", value="paced")])
+        Parameter("mode", value="paced"), Parameter("input_validity", value=1e6)])
     probe, ex = _probe(rclpy_context, "/rb_com")
     ex.add_node(node)
     try:
@@ -307,7 +307,7 @@ def test_current_pi_rejects_bad_currents_and_reference(rclpy_context):
     from halfev_ros.nodes.current_pi import CurrentPINode
     from halfev_ros.nodes.common import TICK_QOS
     node = CurrentPINode(context=rclpy_context, namespace="/rb_cpi", parameter_overrides=[
-        Parameter("mode", value="paced")])
+        Parameter("mode", value="paced"), Parameter("input_validity", value=1e6)])
     probe, ex = _probe(rclpy_context, "/rb_cpi")
     ex.add_node(node)
     try:
@@ -384,7 +384,7 @@ def test_runtime_parameter_changes_to_invalid_values_are_refused(rclpy_context):
                 (plant, "rate", 2, ["Wrong parameter type"]),    # an integer for a double at run time (rclpy)
                 (cpi, "duty_limit", 2.0, ["duty_limit", "out of range"]),
                 (cpi, "kp", float("nan"), ["kp", "nan"]),
-                (com, "input_timeout", 0.0, ["input_timeout", "> 0"])):
+                (com, "input_timeout", 0.0, ["input_timeout", "out of range"])):
             res = node.set_parameters([Parameter(name, value=value)])[0]
             assert not res.successful, (name, value)
             for w in words:

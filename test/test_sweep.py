@@ -35,6 +35,8 @@ def _write(path, data):
 
 
 def _same(a, b):
+    """Equal, or both without a value (NaN in the table, null in halfev-sim's JSON)."""
+    b = math.nan if b is None else b
     return a == b or (math.isnan(a) and math.isnan(b))
 
 
@@ -65,11 +67,13 @@ def test_grid_rows_equal_halfev_sim_runs(grid_sweep, tmp_path, capsys):
         assert rc == 0
         s = json.loads((sim_out / "summary.json").read_text())
         for key in ("peak_slip", "peak_pair_current_A", "peak_phase_current_A",
-                    "energy_net_Wh", "energy_drawn_Wh", "Wh_per_km", "distance_m"):
-            assert table[key][i] == s[key], key
+                    "energy_net_Wh", "energy_drawn_Wh", "Wh_per_km", "distance_m",
+                    "duty_saturation_share"):
+            assert _same(table[key][i], s[key]), key
         for seg in s["segments"]:
             for key in ("mean_abs_speed_error_kmh", "max_abs_speed_error_kmh", "overshoot_kmh",
-                        "peak_slip", "settled_max_wheel_speed_error_kmh"):
+                        "peak_slip", "settled_max_wheel_speed_error_kmh",
+                        "duty_saturation_share"):
                 assert _same(table[f"seg.{seg['name']}.{key}"][i], seg[key]), (seg["name"], key)
     # the CSV holds the same rows as the Parquet file
     with open(os.path.join(out, "results.csv"), encoding="utf-8") as fh:
@@ -257,6 +261,21 @@ def test_report_figures_best_points_and_verify_graph(grid_sweep, tmp_path, capfd
     spec = load_spec(os.path.join(out, "spec.yaml"))
     assert verify_rows(spec, [{"point": 9, "hash": "0" * 64}]) == 1
     assert "hash unknown" in capfd.readouterr().out
+
+
+def test_short_points_share_a_task_long_points_do_not():
+    from halfev_ros.sim.sweep.executor import Plan, chunk_size
+
+    def plan(n, duration):
+        spec = parse_spec({"base": {"scenario": "short_test", "duration": duration},
+                           "grid": {"speed_pi.kp": list(range(1, n + 1))}}, "c")
+        pts = build_points(spec)
+        return Plan(spec, "unused", pts, [], None, pts, 0)
+    # 0.25 s of sim time = 2500 ticks: 24 points fill one task, but each worker keeps 4 tasks
+    assert chunk_size(plan(100, 0.25), 1) == 24
+    assert chunk_size(plan(100, 0.25), 2) == 12
+    assert chunk_size(plan(100, 10.0), 2) == 1     # 100000 ticks: a task of its own
+    assert chunk_size(plan(3, 0.25), 2) == 1
 
 
 def test_progress_line():

@@ -130,26 +130,51 @@ PLANT.update({
 # ---- end of robustness block
 
 
-_PI_COMMON = {
-    "anti_windup": Spec(str, "clamping", "", "Anti-windup scheme",
-                        choices=("clamping", "back_calculation")),
-    "back_calculation_gain": _f(0.0, "1/s", "Back-calculation gain Kb; 0 means Ki/Kp", min=0.0),
-    "initial_integral": _f(0.0, "", "Integrator value at start (steady-state start)"),
-}
+# ---- physical ranges of gains and timeouts: a value outside them cannot be a tuning (the
+# loop saturates on the smallest error, or the integrator overflows) and is refused at start
+# and at run time. The upper gain bounds are about 100x the half_ev defaults.
+SPEED_KP_MAX = 1e4           # A s/rad: 120 A for a 0.012 rad/s (0.01 km/h) speed error
+SPEED_KI_MAX = 1e5           # A/rad
+CURRENT_KP_MAX = 10.0        # 1/A: full duty for a 0.1 A current error
+CURRENT_KI_MAX = 1e5         # 1/(A s)
+BACK_CALCULATION_MAX = 1e6   # 1/s: 100 corrections per current-loop tick at 10 kHz
+CURRENT_LIMIT_MAX = 5000.0   # A, below the default divergence_current of 6000 A
+TIMEOUT_MIN = 1e-3           # s: one speed-loop tick at 1 kHz; a shorter wait can only fail
+TIMEOUT_MAX = 86400.0        # s: one day
+
+
+def timeout_spec(default, description, **kw):
+    """A wall-time timeout [s] within ``TIMEOUT_MIN`` .. ``TIMEOUT_MAX``."""
+    return Spec(float, default, "s", description, min=TIMEOUT_MIN, max=TIMEOUT_MAX,
+                positive=True, **kw)
+
+
+def _pi_common(integral_unit, integral_max):
+    return {
+        "anti_windup": Spec(str, "clamping", "", "Anti-windup scheme",
+                            choices=("clamping", "back_calculation")),
+        "back_calculation_gain": _f(0.0, "1/s", "Back-calculation gain Kb; 0 means Ki/Kp",
+                                    min=0.0, max=BACK_CALCULATION_MAX),
+        "initial_integral": _f(0.0, integral_unit, "Integrator value at start (steady-state "
+                               "start)", min=-integral_max, max=integral_max),
+    }
+
 
 SPEED_PI = {
-    "kp": _f(60.0, "A s/rad", "Speed PI proportional gain", min=0.0),
-    "ki": _f(400.0, "A/rad", "Speed PI integral gain", min=0.0),
-    "current_limit": _f(120.0, "A", "Pair-current reference limit", positive=True),
-    **_PI_COMMON,
+    "kp": _f(60.0, "A s/rad", "Speed PI proportional gain", min=0.0, max=SPEED_KP_MAX),
+    "ki": _f(400.0, "A/rad", "Speed PI integral gain", min=0.0, max=SPEED_KI_MAX),
+    "current_limit": _f(120.0, "A", "Pair-current reference limit", positive=True,
+                        max=CURRENT_LIMIT_MAX),
+    **_pi_common("A", CURRENT_LIMIT_MAX),
 }
 
 CURRENT_PI = {
-    "kp": _f(0.01, "1/A", "Current PI proportional gain", min=0.0),
-    "ki": _f(8.0, "1/(A s)", "Current PI integral gain", min=0.0),
+    "kp": _f(0.01, "1/A", "Current PI proportional gain", min=0.0, max=CURRENT_KP_MAX),
+    "ki": _f(8.0, "1/(A s)", "Current PI integral gain", min=0.0, max=CURRENT_KI_MAX),
     "duty_limit": _f(1.0, "", "Limit of |u|", positive=True, max=1.0),
-    **_PI_COMMON,
+    **_pi_common("", 10.0),   # duty; the limit clamps the output, not the start value
 }
+# ---- end of ranges block
 
 COMMUTATION = {}
 DRIVER = {}

@@ -93,11 +93,32 @@ class InProcessGraph:
             self.executor.add_node(rec)
 
     def failed(self):
-        return [n for n in self.nodes if n.exit_code]
+        return [n for n in self.nodes + self.recorders if n.exit_code]
 
     def _node_done(self, _future):
         if (all(p.finished for p in self.plants) or self.failed()) and not self.wake.done():
             self.wake.set_result("done")
+
+    def notes(self):
+        """Lines for the end of the run: messages dropped before a node (foreign publishers,
+        losses, stale inputs, held-back outputs) and the fail-safe ticks of paced plants."""
+        from halfev_ros.nodes.guard import KINDS
+        lines = []
+        for node in self.nodes:
+            guard = node.guard
+            foreign = guard.pins.foreign if guard.pins is not None else {}
+            for kind, per_topic in sorted(guard.dropped.items()):
+                for topic, n in sorted(per_topic.items()):
+                    who = sorted(set(foreign.get(topic, {}).values())) if kind == "foreign" else []
+                    lines.append(f"{node.get_fully_qualified_name()}: {n} '{topic}' message(s) "
+                                 f"{KINDS.get(kind, kind)}" + (f" ({', '.join(who)})" if who
+                                                               else ""))
+        for plant in self.plants:
+            if plant.paced is not None and plant.started:
+                level, text = plant.paced.failsafe_verdict(plant.tick)
+                if level:
+                    lines.append(f"{plant.get_fully_qualified_name()}: {text}")
+        return lines
 
     def request_stop(self):
         """Stop the run soon (safe from a signal handler: only sets a flag and wakes the spin)."""
@@ -146,6 +167,9 @@ class InProcessGraph:
             monitor.destroy_node()
         if timeout:
             raise TimeoutError(f"graph did not finish within {wall_limit} s of wall time")
+        if self.failed():
+            for plant in self.plants:  # no further tick: e.g. a recorder that cannot write
+                plant.stop(plant.exit_code)
         self.drain()
         return self.failed()
 

@@ -10,12 +10,41 @@ from halfev_ros.config.scenario import Scenario
 from halfev_ros.io import bag
 from halfev_ros.sim.bag import PARAMS_KEY
 
+# The recorded input a re-run replays (the driver's output).
+REFERENCE_TOPIC = "speed_ref"
+NS_PER_S = 1e9
+# Relative slack of the log time span over the references' sim time (stamping jitter).
+SPAN_TOLERANCE = 0.01
+
+
+def recorded_duration(path, data, rate):
+    """Sim time [s] the recorded ``speed_ref`` covers: its message count at the speed-loop
+    ``rate`` [Hz] (the shortest when the bag holds several vehicles). Refuses a bag with
+    fewer references than its log time spans (a sample bag, decimated or windowed): the
+    driver replays one recorded reference per tick."""
+    counts = [t["count"] for t in data["topics"]
+              if t["name"].rsplit("/", 1)[-1] == REFERENCE_TOPIC]
+    if not counts:
+        raise ConfigError(f"--inputs-from {path!r}: the bag holds no {REFERENCE_TOPIC} "
+                          "messages to replay")
+    duration = min(counts) / rate
+    span = data["duration_ns"] / NS_PER_S
+    if span > duration * (1.0 + SPAN_TOLERANCE) + 1.0 / rate:
+        raise ConfigError(f"--inputs-from {path!r}: {min(counts)} {REFERENCE_TOPIC} messages "
+                          f"over {span:.3f} s of log time is not one per speed-loop tick "
+                          f"({rate:g} Hz; a sample bag?): re-run a full recording")
+    return duration
+
 
 def inputs_from_bag(path, overrides, extra_files):
-    """(config, scenario) recorded in a bag: the scenario file and the merged parameters
-    stored in its metadata, then ``extra_files`` and ``overrides`` on top (e.g. other gains)."""
+    """(config, scenario, recorded duration [s]) of a bag: the scenario file and the merged
+    parameters stored in its metadata, then ``extra_files`` and ``overrides`` on top (e.g.
+    other gains)."""
+    if not os.path.exists(path):
+        raise ConfigError(f"--inputs-from {path!r}: does not exist")
     try:
         custom = bag.custom_data(path)
+        data = bag.info(path)
     except Exception as exc:  # noqa: BLE001 - not a bag / unreadable
         raise ConfigError(f"--inputs-from {path!r}: not a readable bag ({exc})") from None
     text = custom.get(bag.SCENARIO_TEXT_KEY, "")
@@ -29,7 +58,9 @@ def inputs_from_bag(path, overrides, extra_files):
     try:
         tmp.write(params)
         tmp.close()
+        recorded = load_config(tmp.name)
         config = load_config(tmp.name, overrides, extra_files)
     finally:
         os.unlink(tmp.name)
-    return config, scenario
+    duration = recorded_duration(path, data, float(recorded["plant"]["speed_loop_rate"]))
+    return config, scenario, duration

@@ -47,15 +47,19 @@ def node_parameters(config, scenario, mode="lockstep", duration=0.0, rate=1.0, r
                         command_timeout=float(command_timeout))
     out["driver"].update(scenario=scen_path, reference_bag=reference_bag,
                          reference_topic=reference_topic, extra_subscribers=extra)
-    out["speed_pi"].update(mode=mode, initial_integral=float(i0), extra_subscribers=extra)
-    out["current_pi"].update(mode=mode, initial_integral=float(u0), extra_subscribers=extra)
-    out["commutation"].update(mode=mode, extra_subscribers=extra)
+    out["speed_pi"].update(initial_integral=float(i0))
+    out["current_pi"].update(initial_integral=float(u0))
+    for node in ("driver", "speed_pi", "current_pi", "commutation"):
+        # paced: every node knows the pace, so a tick input's validity is in wall time
+        out[node].update(mode=mode, rate=float(rate), extra_subscribers=extra)
     return out
 
 
-def recorder_parameters(config, scenario, output, compression="zstd"):
+def recorder_parameters(config, scenario, output, compression="zstd", mode="lockstep",
+                        rate=1.0):
     """The recorder's parameters: bag ``output`` directory, loop rates [Hz] and the
-    metadata that lets a later run start from the bag (``graph.inputs``)."""
+    metadata that lets a later run start from the bag (``graph.inputs``). A paced run
+    (``mode``, ``rate`` sim seconds per wall second) is stamped by arrival."""
     plant = config["plant"]
     params_yaml = yaml.safe_dump(config.params_file_dict(), sort_keys=False)
     return {
@@ -66,6 +70,8 @@ def recorder_parameters(config, scenario, output, compression="zstd"):
         "scenario_name": scenario.name,
         "scenario_text": scenario.text,
         "custom_data": [f"{PARAMS_KEY}={params_yaml}", f"{SOURCE_KEY}={SOURCE}"],
+        "log_time": "arrival" if mode == "paced" else "count",
+        "rate": float(rate),
     }
 
 

@@ -2,7 +2,14 @@
 
 ``halfev-launch --processes`` runs :func:`run_processes`; ``halfev-soak`` and
 ``halfev-bench`` start the same processes (:func:`start_graph`) and stop them
-with the one teardown, :func:`stop_processes`.
+with the one teardown, :func:`stop_graph` (:func:`stop_processes`).
+
+Interrupts: under :class:`StopOnSignal` a SIGINT or SIGTERM only sets a flag,
+also where the shell ignores SIGINT (a background job of a script), and the
+run loop then stops the graph: the nodes first, the recorders last, so every
+bag is closed with what was published. The node processes run in their own
+process group, so a Ctrl-C on the terminal reaches the launcher alone and not
+every node at once in the middle of a tick.
 """
 
 import os
@@ -11,8 +18,10 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 
+from halfev_ros.errors import EXIT_INTERRUPTED  # noqa: F401 - importers' name for it
 from halfev_ros.graph.params import GRAPH_NODES, node_fqn, write_params_file
 
 # Plant settle time [s] after its graph is connected: other processes' writers may match
@@ -24,8 +33,6 @@ POLL_PERIOD = 0.2
 RECORDER_DRAIN = 1.0
 # Time a node process gets to shut down cleanly after SIGINT before it is killed [s].
 STOP_GRACE = 10.0
-# Exit status of a run stopped by Ctrl-C (128 + SIGINT, as a shell reports it).
-EXIT_INTERRUPTED = 130
 
 
 def executable(node):
@@ -41,9 +48,48 @@ def executable(node):
     return [sys.executable, "-m", f"halfev_ros.nodes.{node}"]
 
 
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+def raise_interrupt():
+    """An ``on_signal`` of :class:`StopOnSignal`: SIGTERM (or an ignored SIGINT) interrupts
+    like Ctrl-C does."""
+    raise KeyboardInterrupt
+
+
+class StopOnSignal:
+    """Context manager: SIGINT and SIGTERM set :attr:`requested` (the signal number) instead
+    of interrupting whatever runs (a bag write, a node starting). ``on_signal()`` is called
+    in the handler too (it may raise, e.g. KeyboardInterrupt before a graph exists).
+    Outside the main thread (where Python cannot take signals) it does nothing."""
+
+    def __init__(self, on_signal=None):
+        self.requested = None
+        self.on_signal = on_signal
+        self._previous = {}
+
+    def _handle(self, signum, frame):
+        self.requested = signum
+        if self.on_signal is not None:
+            self.on_signal()
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for sig in STOP_SIGNALS:
+                self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *exc):
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        return False
+
+
 def start_node(node, ns, params_file, **popen_kwargs):
-    """Start ``node`` in namespace ``ns`` with its parameters from ``params_file``."""
+    """Start ``node`` in namespace ``ns`` with its parameters from ``params_file``, in a
+    process group of its own (the launcher alone takes the terminal's Ctrl-C)."""
     args = ["--ros-args", "-r", f"__ns:={ns}", "--params-file", params_file]
+    popen_kwargs.setdefault("process_group", 0)
     return subprocess.Popen(executable(node) + args, **popen_kwargs)
 
 
@@ -67,9 +113,20 @@ def start_graph(tmp, vehicles, record_params=()):
             for node in GRAPH_NODES[::-1]:  # plant last: its subscribers are up first
                 procs.append((node_fqn(ns, node), start_node(node, ns, path)))
     except BaseException:
-        stop_processes([p for _, p in procs])
+        stop_graph(procs)
         raise
     return procs
+
+
+def _is_recorder(label):
+    return label.rsplit("/", 1)[-1] == "recorder"
+
+
+def stop_graph(procs, grace=STOP_GRACE):
+    """The one teardown of a graph ``[(label, Popen)]``: every node but the recorders, then
+    the recorders, so each bag is closed after the last message reached it."""
+    stop_processes([p for label, p in procs if not _is_recorder(label)], grace)
+    stop_processes([p for label, p in procs if _is_recorder(label)], grace)
 
 
 def stop_processes(procs, grace=STOP_GRACE):
@@ -96,7 +153,8 @@ def _check(procs, record):
     dead = [(label, p.returncode) for label, p in procs
             if p.poll() is not None and not _is_plant(label)]
     if dead:
-        return 1, "node(s) died: " + ", ".join(f"{lb} (exit {c})" for lb, c in dead)
+        code = max(2 if c == 2 else 1 for _, c in dead)  # 2: a user error such as storage
+        return code, "node(s) died: " + ", ".join(f"{lb} (exit {c})" for lb, c in dead)
     plants = [(label, p) for label, p in procs if _is_plant(label)]
     bad = [(label, p.returncode) for label, p in plants if p.poll() not in (None, 0)]
     if bad:
@@ -108,28 +166,39 @@ def _check(procs, record):
     return None
 
 
-def run_processes(vehicles, record_params, tty, wall_limit=None):
-    """One process per node until every plant completed. Returns (exit status, message).
+def run_processes(vehicles, record_params, tty, wall_limit=None, progress=None):
+    """One process per node until every plant completed or a signal asks to stop.
+    Returns (exit status, message); 130 (:data:`EXIT_INTERRUPTED`) when interrupted.
 
-    ``tty``: write a progress line to stderr; ``wall_limit`` [s] of wall time.
+    ``tty``: write a progress line to stderr, ``progress()`` -> text to show in it (e.g.
+    the sim time); ``wall_limit`` [s] of wall time.
     """
     tmp = tempfile.mkdtemp(prefix="halfev_launch_")
     procs = []
-    try:
-        procs = start_graph(tmp, vehicles, record_params)
-        t0 = time.monotonic()
-        while True:
-            time.sleep(POLL_PERIOD)
-            outcome = _check(procs, bool(record_params))
-            if outcome is not None:
-                return outcome
-            if wall_limit is not None and time.monotonic() - t0 > wall_limit:
-                return 1, f"no completion within {wall_limit} s of wall time"
-            if tty:
-                sys.stderr.write(f"\rrunning {time.monotonic() - t0:6.1f} s wall ")
-                sys.stderr.flush()
-    except KeyboardInterrupt:
-        return EXIT_INTERRUPTED, "interrupted"
-    finally:
-        stop_processes([p for _, p in procs])
-        shutil.rmtree(tmp, ignore_errors=True)
+    with StopOnSignal() as stop:
+        try:
+            procs = start_graph(tmp, vehicles, record_params)
+            t0 = time.monotonic()
+            while stop.requested is None:
+                time.sleep(POLL_PERIOD)
+                outcome = _check(procs, bool(record_params))
+                if outcome is not None:
+                    return outcome
+                if wall_limit is not None and time.monotonic() - t0 > wall_limit:
+                    return 1, f"no completion within {wall_limit} s of wall time"
+                if tty:
+                    extra = progress() if progress is not None else ""
+                    sys.stderr.write(f"\r{extra}{time.monotonic() - t0:7.1f} s wall ")
+                    sys.stderr.flush()
+            return EXIT_INTERRUPTED, _interrupted_message(stop.requested, record_params)
+        except KeyboardInterrupt:  # a signal handler of the caller's
+            return EXIT_INTERRUPTED, _interrupted_message(signal.SIGINT, record_params)
+        finally:
+            stop_graph(procs)
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _interrupted_message(signum, record):
+    name = signal.Signals(signum).name
+    return (f"interrupted ({name}): the graph is stopped"
+            + (", the bag is closed" if record else ""))

@@ -12,11 +12,11 @@ graph in lockstep reproduces these loops bit for bit.
 
 import math
 
-from numba import njit
 import numpy as np
 
 from halfev_ros.model.control.commutation import decode_gates
 from halfev_ros.model.control.pi import current_pi_sample, pi_step
+from halfev_ros.model.jit import njit
 from halfev_ros.model.plant.kernel import advance_work, evaluate, sensor_hall
 from halfev_ros.model.plant.layout import (
     AUX_DC_CURRENT, AUX_DC_POWER, E_DC, ENV_VDC, N_PHASES, N_PHYSICAL, N_WS_ROWS, NWORK, Y_IA,

@@ -14,11 +14,16 @@ refused with the schema's message (key, unit, expected range). An integer
 given for a floating-point parameter (``mass: 600`` in a params file) is
 accepted and converted to a double; the parameter stays typed double. At run
 time ROS itself refuses a value of the wrong type (``ros2 param set`` with an
-integer for a double parameter): give a decimal point.
+integer for a double parameter): give a decimal point. An empty list (``-p
+wait_for_ready:=[]``, which rcl gives no type) is taken as an empty list of names.
+A node started alone (:func:`main_for`) refuses a start-up parameter it does not
+declare, so a misspelt name (``-p kpp:=1``) is not silently ignored.
 """
 
+import difflib
 import math
 import os
+import signal
 import sys
 import time
 
@@ -31,6 +36,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 from halfev_ros.config import params as P
 from halfev_ros.rosenv import apply_safe_defaults
@@ -46,6 +52,55 @@ LATCHED_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
 
 MODES = ("lockstep", "paced")
 STEADY = ClockType.STEADY_TIME
+
+
+# Parameters rclpy itself may be given at start-up without a node declaring them.
+ROS_OWN_PREFIXES = ("qos_overrides.",)
+
+
+def fit_override(node, name, default):
+    """Make the start-up value of ``name`` fit the type of its ``default`` where the meaning is
+    plain: an integer for a double (``-p rate:=2``), an empty list for a list (rcl gives
+    ``[]`` no type). Other mismatches are left to rclpy's type check."""
+    overrides = getattr(node, "_parameter_overrides", None)
+    if not isinstance(overrides, dict) or name not in overrides:
+        return
+    given = overrides[name]
+    if isinstance(default, float) and given.type_ == Parameter.Type.INTEGER:
+        overrides[name] = Parameter(name, value=float(given.value))
+    elif _is_string_list(default) and _is_empty(given):
+        # rclpy re-types an empty list as bytes: [""] is this package's empty string list
+        overrides[name] = Parameter(name, value=[""])
+
+
+def _is_string_list(value):
+    return isinstance(value, (list, tuple)) and bool(value) and all(isinstance(v, str)
+                                                                    for v in value)
+
+
+def _is_empty(parameter):
+    """True for a start-up value that is an empty list, whatever element type rcl gave it."""
+    if parameter.type_ == Parameter.Type.NOT_SET:
+        return True
+    value = parameter.value
+    return not isinstance(value, str) and hasattr(value, "__len__") and len(value) == 0
+
+
+def check_unknown_parameters(node):
+    """Refuse start-up parameters that ``node`` did not declare (a misspelt ``-p`` or params
+    file key would otherwise be ignored); raises ConfigError naming the first one."""
+    overrides = getattr(node, "_parameter_overrides", None)
+    if not isinstance(overrides, dict):
+        return
+    unknown = sorted(n for n in overrides
+                     if not node.has_parameter(n) and not n.startswith(ROS_OWN_PREFIXES))
+    if not unknown:
+        return
+    known = sorted(node._parameters)
+    close = difflib.get_close_matches(unknown[0], known, n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    raise P.ConfigError(f"node {node.get_fully_qualified_name()}: unknown parameter(s) "
+                        f"{', '.join(repr(n) for n in unknown)}{hint}")
 
 
 def _descriptor(name, spec):
@@ -94,6 +149,10 @@ class HalfevNode(Node):
         self.done = rclpy.task.Future()
         self.failure = None
         warm_up_compiled()
+
+    def declare_parameter(self, name, value=None, descriptor=None, ignore_override=False):
+        fit_override(self, name, value)
+        return super().declare_parameter(name, value, descriptor, ignore_override)
 
     def _check_overrides(self, where):
         """Validate the start-up values against the schema; integers become doubles where
@@ -159,9 +218,8 @@ def mode_spec():
 
 
 def timeout_spec():
-    return P.Spec(float, 10.0, "s", "Lockstep: wall time without the expected input before the "
-                  "run stops",
-                  positive=True)
+    return P.timeout_spec(10.0, "Lockstep: wall time without the expected input before the "
+                          "run stops")
 
 
 def raw_publish(publisher):
@@ -221,12 +279,43 @@ def check_params_files(argv):
                                     "{plant: {ros__parameters: {mass: 600.0}}}")
 
 
+class _StopBetweenCallbacks:
+    """SIGINT/SIGTERM handling of a node process: once the node exists a signal only ends its
+    run (``node.stop()``), so spinning returns between two callbacks and the node is
+    destroyed cleanly; rclpy's own handler would shut the context down under a callback
+    that is publishing. Before the node exists a signal interrupts its start-up."""
+
+    def __init__(self):
+        self.node = None
+        self._previous = {}
+
+    def _handle(self, signum, frame):
+        if self.node is None:
+            raise KeyboardInterrupt
+        self.node.stop(self.node.exit_code)
+
+    def __enter__(self):
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *exc):
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        return False
+
+
 def main_for(node_cls, args=None):
     """The ``main()`` of one node: init, run, clean shutdown, exit code (2 for bad parameters)."""
+    with _StopBetweenCallbacks() as stopper:
+        return _main_for(node_cls, args, stopper)
+
+
+def _main_for(node_cls, args, stopper):
     apply_safe_defaults()
     try:
         check_params_files(args)
-        rclpy.init(args=args)
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except P.ConfigError as exc:
         print(f"{node_cls.node_name}: {exc}", file=sys.stderr)
         return 2
@@ -239,6 +328,8 @@ def main_for(node_cls, args=None):
     code = 0
     try:
         node = node_cls()
+        check_unknown_parameters(node)
+        stopper.node = node
         spin_node(node)
         code = node.exit_code
     except P.ConfigError as exc:
@@ -252,8 +343,10 @@ def main_for(node_cls, args=None):
             print(f"{node_cls.node_name}: {exc}", file=sys.stderr)
             code = 2
         elif not rclpy.ok():
-            # SIGINT/SIGTERM while the node was starting: rclpy shut the context down under it
-            print(f"{node_cls.node_name}: interrupted while starting", file=sys.stderr)
+            # SIGINT/SIGTERM: rclpy shut the context down under the node (a clean stop once
+            # it runs; before, a start that did not finish)
+            if node is None:
+                print(f"{node_cls.node_name}: interrupted while starting", file=sys.stderr)
             code = 0
         else:
             raise

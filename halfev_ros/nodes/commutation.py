@@ -14,11 +14,13 @@ from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
 
 from halfev_ros.io.cdr.topics import duty_from_bytes, gates_bytes, hall_code_from_bytes
 from halfev_ros.model.control.commutation import decode_gates
-from halfev_ros.nodes.common import (HalfevNode, TICK_QOS, main_for, mode_spec, raw_publish,
+from halfev_ros.nodes.common import (HalfevNode, TICK_QOS, main_for, mode_spec,
                                      timeout_spec)
 from halfev_ros.nodes.decode import float64_data, uint8_data
 from halfev_ros.nodes.guard import InputGuard
 from halfev_ros.nodes.lockstep import Lockstep
+from halfev_ros.nodes.backpressure import held_publish
+from halfev_ros.nodes.pinning import ProducerPins, tick_io_schema
 from halfev_ros.nodes.ready import ReadyAnnouncer, ready_spec
 
 
@@ -28,7 +30,8 @@ class CommutationNode(HalfevNode):
 
     def __init__(self, **kwargs):
         super().__init__("commutation", {"mode": mode_spec(), "input_timeout": timeout_spec(),
-                                         "extra_subscribers": ready_spec()}, **kwargs)
+                                         "extra_subscribers": ready_spec(), **tick_io_schema()},
+                         **kwargs)
         self.lockstep = self.values["mode"] == "lockstep"
         self.ticks = Lockstep(self.step, ("hall", "duty"))
         self.put_hall, self.put_duty = self.ticks.input("hall"), self.ticks.input("duty")
@@ -37,12 +40,16 @@ class CommutationNode(HalfevNode):
         self.u = 0.0
         self.gates = np.zeros(6)
         self.pub = self.create_publisher(Float64MultiArray, "gates", TICK_QOS)
-        self._publish = raw_publish(self.pub)
+        self._publish = held_publish(self, self.pub, "gates")
         self.ready = ReadyAnnouncer(self, {"gates": self.pub}, self.values["extra_subscribers"])
-        self.create_subscription(UInt8MultiArray, "hall", self.on_hall, TICK_QOS, raw=True)
-        self.create_subscription(Float64, "duty", self.on_duty, TICK_QOS, raw=True)
+        self.pins = ProducerPins(self, self.lockstep)
+        self.pins.subscribe(UInt8MultiArray, "hall", self.on_hall)
+        self.pins.subscribe(Float64, "duty", self.on_duty)
         if self.lockstep:
             self.guard.watch(self.ticks, self._missing, self.values["input_timeout"])
+
+    def on_values_changed(self, values):
+        self.pins.update_validity()
 
     @property
     def tick(self):

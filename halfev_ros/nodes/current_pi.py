@@ -15,11 +15,13 @@ from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
 from halfev_ros.config.params import loop_ratio, tick_period_ns
 from halfev_ros.io.cdr.topics import duty_bytes, hall_code_from_bytes, phase_currents_from_bytes
 from halfev_ros.model.control.pi import current_controller, current_pi_sample
-from halfev_ros.nodes.common import (HalfevNode, TICK_QOS, main_for, mode_spec, raw_publish,
+from halfev_ros.nodes.common import (HalfevNode, TICK_QOS, main_for, mode_spec,
                                      timeout_spec)
 from halfev_ros.nodes.decode import float64_array_data, float64_data, uint8_data
 from halfev_ros.nodes.guard import InputGuard
 from halfev_ros.nodes.lockstep import Lockstep
+from halfev_ros.nodes.backpressure import held_publish
+from halfev_ros.nodes.pinning import ProducerPins, tick_io_schema
 from halfev_ros.nodes.ready import ReadyAnnouncer, ready_spec
 
 
@@ -29,7 +31,8 @@ class CurrentPINode(HalfevNode):
 
     def __init__(self, **kwargs):
         super().__init__("current_pi", {"mode": mode_spec(), "input_timeout": timeout_spec(),
-                                        "extra_subscribers": ready_spec()}, **kwargs)
+                                        "extra_subscribers": ready_spec(), **tick_io_schema()},
+                         **kwargs)
         v = self.values
         self.ratio = loop_ratio(v)
         self.pi = current_controller(v, tick_period_ns(v) / 1e9)
@@ -46,12 +49,12 @@ class CurrentPINode(HalfevNode):
         self.code = 0
         self.i_ref = 0.0
         self.pub = self.create_publisher(Float64, "duty", TICK_QOS)
-        self._publish = raw_publish(self.pub)
+        self._publish = held_publish(self, self.pub, "duty")
         self.ready = ReadyAnnouncer(self, {"duty": self.pub}, v["extra_subscribers"])
-        self.create_subscription(UInt8MultiArray, "hall", self.on_hall, TICK_QOS, raw=True)
-        self.create_subscription(Float64MultiArray, "phase_currents", self.on_currents, TICK_QOS,
-                                 raw=True)
-        self.create_subscription(Float64, "current_ref", self.on_current_ref, TICK_QOS, raw=True)
+        self.pins = ProducerPins(self, self.lockstep)
+        self.pins.subscribe(UInt8MultiArray, "hall", self.on_hall)
+        self.pins.subscribe(Float64MultiArray, "phase_currents", self.on_currents)
+        self.pins.subscribe(Float64, "current_ref", self.on_current_ref)
         if self.lockstep:
             self.guard.watch(self.ticks, self._missing, v["input_timeout"])
 
@@ -61,6 +64,7 @@ class CurrentPINode(HalfevNode):
         return self.ticks.tick
 
     def on_values_changed(self, v):
+        self.pins.update_validity()
         self.pi.set_gains(v["kp"], v["ki"], v["back_calculation_gain"])
 
     def _missing(self):

@@ -6,6 +6,8 @@ The nodes decode their hot topics with :mod:`halfev_ros.io.cdr.topics` (one
 lookup or unpack); anything else (another layout, big-endian data from
 another machine) comes here, so third-party publishers of the same standard
 messages still work. The results are what the fast path gives for its form.
+Bytes that do not deserialize (malformed CDR, a truncated message) give None:
+the caller rejects the message through its guard and goes on.
 """
 
 from rclpy.serialization import deserialize_message
@@ -15,31 +17,51 @@ from halfev_ros.io.cdr.message import (ARRAY_FROM_BYTES, float64_from_bytes,
                                        header_stamp_ns_from_bytes, uint8_triple_from_bytes)
 
 
+def _deserialized(data, msg_type):
+    """The message of ``data``, or None if the bytes do not deserialize."""
+    try:
+        return deserialize_message(data, msg_type)
+    except Exception:  # noqa: BLE001 - rclpy raises RMWError (or others) for bad bytes
+        return None
+
+
 def float64_data(data):
-    """``data`` of a serialized ``std_msgs/msg/Float64``."""
+    """``data`` of a serialized ``std_msgs/msg/Float64`` (None if malformed)."""
     value = float64_from_bytes(data)
-    return deserialize_message(data, Float64).data if value is None else value
+    if value is not None:
+        return value
+    msg = _deserialized(data, Float64)
+    return None if msg is None else msg.data
 
 
 def uint8_data(data):
     """``data`` of a serialized ``std_msgs/msg/UInt8MultiArray`` (a bytes-like sequence of
-    ints)."""
+    ints; None if malformed)."""
     values = uint8_triple_from_bytes(data)
-    return bytes(deserialize_message(data, UInt8MultiArray).data) if values is None else values
+    if values is not None:
+        return values
+    msg = _deserialized(data, UInt8MultiArray)
+    return None if msg is None else bytes(msg.data)
 
 
 def float64_array_data(data, n):
     """``data`` of a serialized ``std_msgs/msg/Float64MultiArray`` (a tuple); the fast path
-    for an empty layout with ``n`` values, any length otherwise."""
+    for an empty layout with ``n`` values, any length otherwise; None if malformed."""
     fast = ARRAY_FROM_BYTES.get(n)
     values = fast(data) if fast is not None else None
-    return tuple(deserialize_message(data, Float64MultiArray).data) if values is None else values
+    if values is not None:
+        return values
+    msg = _deserialized(data, Float64MultiArray)
+    return None if msg is None else tuple(msg.data)
 
 
 def header_stamp_ns(data, msg_type):
-    """Header stamp [ns] of a serialized ``msg_type`` that starts with a ``std_msgs/Header``."""
+    """Header stamp [ns] of a serialized ``msg_type`` that starts with a ``std_msgs/Header``
+    (None if malformed)."""
     t_ns = header_stamp_ns_from_bytes(data)
     if t_ns is None:
-        stamp = deserialize_message(data, msg_type).header.stamp
-        t_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+        msg = _deserialized(data, msg_type)
+        if msg is None:
+            return None
+        t_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
     return t_ns

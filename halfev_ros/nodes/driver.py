@@ -15,9 +15,11 @@ from std_msgs.msg import Float64
 from halfev_ros.config.params import Spec
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.io.cdr.message import float64_bytes
-from halfev_ros.nodes.common import HalfevNode, TICK_QOS, main_for, raw_publish
+from halfev_ros.nodes.common import HalfevNode, TICK_QOS, main_for, mode_spec
 from halfev_ros.nodes.decode import header_stamp_ns
 from halfev_ros.nodes.guard import InputGuard
+from halfev_ros.nodes.backpressure import held_publish
+from halfev_ros.nodes.pinning import ProducerPins, tick_io_schema
 from halfev_ros.nodes.ready import ReadyAnnouncer, ready_spec
 
 DRIVER_PARAMS = {
@@ -30,6 +32,8 @@ DRIVER_PARAMS = {
                             "(default: speed_ref under this node's namespace, or the only "
                             "speed_ref in the bag)", read_only=True),
     "extra_subscribers": ready_spec(),
+    "mode": mode_spec(),
+    **tick_io_schema(),
 }
 
 
@@ -43,13 +47,17 @@ class DriverNode(HalfevNode):
         self.scenario = None if replay else Scenario.load(self.values["scenario"])
         self.recorded = self._load_reference() if replay else None
         self.tick = 0
+        self.value = 0.0   # the latest reference: the answer to a malformed wheel_state
         self.guard = InputGuard(self)
         self.pub = self.create_publisher(Float64, "speed_ref", TICK_QOS)
         self.ready = ReadyAnnouncer(self, {"speed_ref": self.pub},
                                     self.values["extra_subscribers"])
-        self._publish = raw_publish(self.pub)
-        self.create_subscription(JointState, "wheel_state", self.on_wheel_state, TICK_QOS,
-                                 raw=True)
+        self._publish = held_publish(self, self.pub, "speed_ref")
+        self.pins = ProducerPins(self, self.values["mode"] == "lockstep")
+        self.pins.subscribe(JointState, "wheel_state", self.on_wheel_state)
+
+    def on_values_changed(self, values):
+        self.pins.update_validity()
 
     def _load_reference(self):
         from halfev_ros.io import bag
@@ -81,7 +89,14 @@ class DriverNode(HalfevNode):
                 return
             value = float(self.recorded[self.tick])
         else:
-            value = self.scenario.speed_ref(header_stamp_ns(data, JointState) / 1e9)
+            t_ns = header_stamp_ns(data, JointState)
+            if t_ns is None:   # one answer per tick all the same: the latest reference again
+                self.guard.reject("wheel_state", "malformed message: the latest reference "
+                                  "repeated")
+                value = self.value
+            else:
+                value = self.scenario.speed_ref(t_ns / 1e9)
+        self.value = value
         self.tick += 1
         self._publish(float64_bytes(value))
 

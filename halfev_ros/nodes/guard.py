@@ -15,22 +15,40 @@ Hall code (000, 111) is counted and passed on, with the same effect;
 ``phase_currents`` malformed or non-finite -> [0, 0, 0]; ``duty`` outside
 [-1, 1] or non-finite -> 0; ``current_ref``, ``wheel_speed``, ``speed_ref``
 non-finite -> 0; ``gates`` of wrong length, outside [0, 1], non-finite or with
-shoot-through (upper + lower duty > 1 on a leg) -> all switches open.
+shoot-through (upper + lower duty > 1 on a leg) -> all switches open. A message
+whose bytes do not deserialize at all (malformed CDR) is rejected the same way.
+
+Messages dropped before they reach the node (:mod:`halfev_ros.nodes.pinning`)
+are counted by kind: ``foreign`` (another publisher than the pinned producer),
+``lost`` (a gap in the producer's sequence numbers), ``repeated`` and ``stale``
+(paced: older than its validity); they take no tick. ``held_back`` counts
+outputs that waited for a stalled reader (:mod:`halfev_ros.nodes.backpressure`).
 """
 
 import json
 import math
+import time
 
 from std_msgs.msg import String
 
 from halfev_ros.nodes.common import LATCHED_QOS
 
 
+LOG_PERIOD = 2.0   # s between two log messages about the same kind of message and topic
+# what a count of :meth:`InputGuard.count` means
+KINDS = {"foreign": "from a foreign publisher, dropped", "lost": "lost (sequence gap)",
+         "repeated": "repeated, dropped", "stale": "older than their validity, dropped",
+         "held_back": "held back by a stalled reader, sent late"}
+
+
 class InputGuard:
     def __init__(self, node):
         self.node = node
         self.rejected = {}
+        self.dropped = {}      # kind -> {topic: messages}, see the module docstring
         self.faults = []
+        self.pins = None       # the node's ProducerPins, if any
+        self._logged = {}      # (kind, topic) -> monotonic time [s] of its last log message
         self._dirty = False
         self.extra = None      # optional callable -> dict of node fields for every diagnostics
         self.periodic = False  # publish every second even when nothing changed (paced plant)
@@ -41,9 +59,27 @@ class InputGuard:
     def reject(self, topic, reason):
         self.rejected[topic] = self.rejected.get(topic, 0) + 1
         self._dirty = True
-        self.node.get_logger().warning(f"rejected a '{topic}' message: {reason} (safe value "
-                                       f"applied; {self.rejected[topic]} so far)",
-                                       throttle_duration_sec=2.0)
+        if self._log_due(("rejected", topic)):
+            self.node.get_logger().warning(f"rejected a '{topic}' message: {reason} (safe value "
+                                           f"applied; {self.rejected[topic]} so far)")
+
+    def count(self, kind, topic, n=1):
+        """``n`` messages of ``topic`` dropped before the node (``kind``: foreign, lost, ...)."""
+        per_topic = self.dropped.setdefault(kind, {})
+        per_topic[topic] = per_topic.get(topic, 0) + n
+        self._dirty = True
+        if self._log_due((kind, topic)):
+            self.node.get_logger().warning(f"'{topic}': {n} message(s) {KINDS.get(kind, kind)} "
+                                           f"({per_topic[topic]} so far)")
+
+    def _log_due(self, key):
+        """At most one message per ``key`` every LOG_PERIOD [s] (a flood must not cost a log
+        call per message: rclpy's own throttle inspects the caller's frame every time)."""
+        now = time.monotonic()
+        if now - self._logged.get(key, -math.inf) < LOG_PERIOD:
+            return False
+        self._logged[key] = now
+        return True
 
     def mark(self):
         """Something worth a fresh diagnostics message happened (e.g. a fault cleared)."""
@@ -56,6 +92,9 @@ class InputGuard:
 
     def hall_code(self, d):
         """Packed Hall code of [HA, HB, HC]; 0 (invalid: all switches off) if malformed."""
+        if d is None:
+            self.reject("hall", "malformed message")
+            return 0
         if len(d) != 3 or d[0] > 1 or d[1] > 1 or d[2] > 1:
             self.reject("hall", f"expected 3 values of 0 or 1, got {list(d)}")
             return 0
@@ -67,6 +106,9 @@ class InputGuard:
 
     def vector(self, d, topic, n, safe):
         """``d`` if it holds ``n`` finite values, else ``safe`` (counted and reported)."""
+        if d is None:
+            self.reject(topic, "malformed message")
+            return safe
         if len(d) != n:
             self.reject(topic, f"expected {n} values, got {len(d)}")
             return safe
@@ -78,6 +120,9 @@ class InputGuard:
 
     def scalar(self, x, topic, safe, lo=-math.inf, hi=math.inf):
         """``x`` if finite and within [lo, hi], else ``safe`` (counted and reported)."""
+        if x is None:
+            self.reject(topic, "malformed message")
+            return safe
         if not (lo <= x <= hi) or x != x or x in (math.inf, -math.inf):
             self.reject(topic, f"expected a finite value in [{lo}, {hi}], got {x}")
             return safe
@@ -124,6 +169,9 @@ class InputGuard:
         """The diagnostics payload now (a dict)."""
         out = {"node": self.node.get_fully_qualified_name(), "rejected": dict(self.rejected),
                "faults": self.faults[-20:]}
+        out.update({kind: dict(per_topic) for kind, per_topic in self.dropped.items()})
+        if self.pins is not None:
+            out.update(self.pins.diagnostics())
         if self.extra is not None:
             out.update(self.extra())
         return out

@@ -26,6 +26,7 @@ import time
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -34,6 +35,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from halfev_ros.io import bag
 from halfev_ros.io.cdr.message import clock_bytes
 from halfev_ros import contract
+from halfev_ros.errors import EXIT_INTERRUPTED
+from halfev_ros.nodes.common import fit_override
 
 INPUT_TOPICS = tuple(t.name for t in contract.TOPICS if t.source == "driver")
 
@@ -121,6 +124,7 @@ class Replay(Node):
         super().__init__("replay", **kwargs)
 
         def d(name, default, text, **kw):
+            fit_override(self, name, default)  # -p rate:=2 is a double too
             self.declare_parameter(name, default, ParameterDescriptor(description=text, **kw))
 
         positive = [FloatingPointRange(from_value=1e-6, to_value=1e6, step=0.0)]
@@ -138,7 +142,8 @@ class Replay(Node):
           "replayed topics have no /clock (0: off)",
           floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e6, step=0.0)])
         d("wait_for_subscribers", 0.0, "wait up to this long, s, until every publisher has a "
-          "subscriber before starting",
+          "subscriber before starting (0: start at once; a subscriber discovered later misses "
+          "the first messages)",
           floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0, step=0.0)])
 
         def get(name):
@@ -154,6 +159,10 @@ class Replay(Node):
         remaps = parse_remaps([r for r in get("remap") or [] if r])
         data = bag.info(self.bag_path)
         self.first_ns = data["start_ns"]
+        length = (data["end_ns"] - data["start_ns"]) / _NS_PER_S
+        if self.start_offset > length:
+            raise ValueError(f"start_offset {self.start_offset:g} s is past the end of bag "
+                             f"{self.bag_path!r} ({length:.3f} s of log time)")
         types = {t["name"]: t["type"] for t in data["topics"]}
         qos = {t["name"]: t.get("offered_qos_profiles") for t in data["topics"]}
         self.topics = select_topics(types, [t for t in get("topics") or [] if t],
@@ -200,7 +209,7 @@ class Replay(Node):
                 return
             except _rclpy.RCLError:
                 if not self.context.ok():
-                    raise
+                    return  # interrupted: run() sees the context and stops
                 time.sleep(0.001)
 
     def run(self):
@@ -228,25 +237,32 @@ class Replay(Node):
 
 
 def run_replay(param_overrides=None, args=None):
-    """Run the replay node until its log is played; returns the exit status."""
+    """Run the replay node until its log is played; returns the exit status: 0, 2 for a bad
+    parameter or bag, 130 when interrupted (Ctrl-C)."""
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("ROS_HOME", os.path.join(tempfile.gettempdir(), "halfev_ros_home"))
     rclpy.init(args=args)
+    node = None
     try:
-        try:
-            node = Replay(parameter_overrides=param_overrides or [])
-        except (ValueError, bag.BagError) as exc:
-            rclpy.logging.get_logger("replay").error(str(exc))
-            return 1
-        try:
-            n = node.run()
-            rclpy.logging.get_logger("replay").info(f"published {n} messages")
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
-        finally:
-            node.destroy_node()
+        node = Replay(parameter_overrides=param_overrides or [])
+        node.run()
+    except (ValueError, bag.BagError, InvalidParameterTypeException,
+            InvalidParameterValueException) as exc:
+        print(f"replay: {exc}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
     finally:
+        interrupted = not rclpy.ok()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
+    # after the shutdown the ROS logger has no /rosout: plain lines
+    published = node.published if node is not None else 0
+    if interrupted:
+        print(f"replay: interrupted after {published} messages", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    print(f"replay: published {published} messages")
     return 0
 
 

@@ -15,11 +15,13 @@ from std_msgs.msg import Float64
 from halfev_ros.config.params import loop_ratio, tick_period_ns
 from halfev_ros.io.cdr.message import float64_bytes, float64_from_bytes
 from halfev_ros.model.control.pi import P_MAX, P_MIN, speed_controller
-from halfev_ros.nodes.common import (HalfevNode, TICK_QOS, main_for, mode_spec, raw_publish,
+from halfev_ros.nodes.common import (HalfevNode, TICK_QOS, main_for, mode_spec,
                                      timeout_spec)
 from halfev_ros.nodes.decode import float64_data
 from halfev_ros.nodes.guard import InputGuard
 from halfev_ros.nodes.lockstep import Lockstep
+from halfev_ros.nodes.backpressure import held_publish
+from halfev_ros.nodes.pinning import ProducerPins, tick_io_schema
 from halfev_ros.nodes.ready import ReadyAnnouncer, ready_spec
 
 
@@ -29,7 +31,8 @@ class SpeedPINode(HalfevNode):
 
     def __init__(self, **kwargs):
         super().__init__("speed_pi", {"mode": mode_spec(), "input_timeout": timeout_spec(),
-                                      "extra_subscribers": ready_spec()}, **kwargs)
+                                      "extra_subscribers": ready_spec(), **tick_io_schema()},
+                         **kwargs)
         v = self.values
         self.pi = speed_controller(v, loop_ratio(v) * tick_period_ns(v) / 1e9)
         self.pi.reset(v["initial_integral"])
@@ -41,10 +44,11 @@ class SpeedPINode(HalfevNode):
         self.guard = InputGuard(self)
         self.v_ref = 0.0
         self.pub = self.create_publisher(Float64, "current_ref", TICK_QOS)
-        self._publish = raw_publish(self.pub)
+        self._publish = held_publish(self, self.pub, "current_ref")
         self.ready = ReadyAnnouncer(self, {"current_ref": self.pub}, v["extra_subscribers"])
-        self.create_subscription(Float64, "wheel_speed", self.on_wheel_speed, TICK_QOS, raw=True)
-        self.create_subscription(Float64, "speed_ref", self.on_speed_ref, TICK_QOS, raw=True)
+        self.pins = ProducerPins(self, self.lockstep)
+        self.pins.subscribe(Float64, "wheel_speed", self.on_wheel_speed)
+        self.pins.subscribe(Float64, "speed_ref", self.on_speed_ref)
         if self.lockstep:
             self.guard.watch(self.ticks, self._missing, v["input_timeout"])
 
@@ -54,6 +58,7 @@ class SpeedPINode(HalfevNode):
         return self.ticks.tick
 
     def on_values_changed(self, v):
+        self.pins.update_validity()
         self.pi.set_gains(v["kp"], v["ki"], v["back_calculation_gain"])
         self.pi.p[P_MIN], self.pi.p[P_MAX] = -v["current_limit"], v["current_limit"]
 

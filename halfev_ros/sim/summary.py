@@ -14,6 +14,7 @@ from halfev_ros.units import KMH_PER_MPS
 
 SETTLE_S = 1.0      # s after the end of a ramp before the settled wheel speed error counts
 J_PER_WH = 3600.0
+SATURATION_TOLERANCE = 1e-9     # a value within this relative distance of its limit is at it
 
 
 class Span(NamedTuple):
@@ -106,6 +107,35 @@ def tracking_metrics(t, speed, wheel_speed, speed_ref, slip, spans, settle=SETTL
     return out
 
 
+def saturation_share(values, limit):
+    """Share of the samples ``values`` with ``|value|`` at ``limit`` (within
+    :data:`SATURATION_TOLERANCE`), NaN without samples."""
+    values = np.asarray(values, dtype=np.float64).reshape(-1)
+    if values.size == 0:
+        return math.nan
+    return float(np.mean(np.abs(values) >= limit * (1.0 - SATURATION_TOLERANCE)))
+
+
+def add_duty_saturation(segments, t, duty, limit, spans, missing=math.nan):
+    """Add ``duty_saturation_share`` (share of the current-loop ticks with ``|u|`` at the
+    duty limit) to every item of ``segments`` (from :func:`tracking_metrics` over ``spans``);
+    returns the share over all ticks. Without duty samples in a span its share is
+    ``missing``.
+
+    :param t: s, current-loop tick times of ``duty``
+    :param limit: ``current_pi.duty_limit``
+    """
+    t = np.asarray(t, dtype=np.float64)
+    duty = np.asarray(duty, dtype=np.float64).reshape(-1)
+    by_span = {(sp.name, sp.start): sp for sp in spans}
+    for item in segments:
+        sp = by_span.get((item["name"], item["start_s"]))
+        m = (t >= sp.start) & (t < sp.end) if sp is not None else np.zeros(t.shape, bool)
+        item["duty_saturation_share"] = saturation_share(duty[m], limit) if m.any() else missing
+    share = saturation_share(duty, limit)
+    return missing if missing is None and not math.isfinite(share) else share
+
+
 def segment_metrics(res, settle=SETTLE_S):
     """Per-segment tracking figures (km/h) and peaks of an offline :class:`.runner.Result`."""
     r = res.config["plant"]["wheel_radius"]
@@ -136,6 +166,10 @@ def summary(res):
     }
     if res.currents is not None:
         out["peak_phase_current_A"] = float(np.max(np.abs(res.currents)))
+    if res.duty is not None and res.current_t is not None:
+        out["duty_saturation_share"] = add_duty_saturation(
+            out["segments"], res.current_t, res.duty, res.config["current_pi"]["duty_limit"],
+            scenario_spans(res.scenario))
     return out
 
 
@@ -151,6 +185,8 @@ def format_summary(s):
                      f"{g['settled_max_wheel_speed_error_kmh']:8.3f} {g['overshoot_kmh']:7.3f} "
                      f"{g['peak_slip']:7.4f}")
     lines.append("(speed errors in km/h; 'settled' = wheel speed error 1 s after the ramp)")
+    if s.get("duty_saturation_share") is not None:
+        lines.append(format_duty_saturation(s))
     peak_phase = s.get("peak_phase_current_A")
     lines.append(f"peak slip {s['peak_slip']:.4f}, "
                  f"peak pair current {s['peak_pair_current_A']:.1f} A"
@@ -160,3 +196,15 @@ def format_summary(s):
                  f"regenerated {s['energy_regenerated_Wh']:.2f} Wh, "
                  f"net {s['energy_net_Wh']:.2f} Wh, {s['Wh_per_km']:.1f} Wh/km")
     return "\n".join(lines)
+
+
+def format_duty_saturation(s):
+    """One line: the share of current-loop ticks with the duty at its limit, whole run and
+    per segment (summary keys ``duty_saturation_share``)."""
+    def pct(x):
+        return "-" if x is None or not math.isfinite(x) else f"{100.0 * x:.1f} %"
+
+    per = ", ".join(f"{g['name']} {pct(g.get('duty_saturation_share'))}"
+                    for g in s["segments"] if "duty_saturation_share" in g)
+    return (f"duty at its limit (saturated): {pct(s['duty_saturation_share'])} of the "
+            f"current-loop ticks" + (f"; per segment: {per}" if per else ""))

@@ -6,6 +6,10 @@ Commands::
     halfev-bag recover BAG
     halfev-bag export BAG --topics /ev/wheel_speed,/ev/phase_currents --out run.csv
     halfev-bag scenario BAG          # print the scenario YAML stored in the bag
+
+Every command checks the bag's CRCs first. Exit status: 0, or 2 for a bag
+that is missing, not a bag, incomplete (killed recording), damaged or cannot
+be written (recover on a full disk); the message says which and what to do.
 """
 
 import argparse
@@ -18,13 +22,13 @@ from halfev_ros.io import bag
 def _info(ns):
     try:
         data = bag.info(ns.bag)
-    except bag.BagError as exc:
-        # Incomplete bag: say what a front-to-back read finds and how to fix it.
+    except bag.BagIncompleteError as exc:
+        # A killed recording: say what a front-to-back read finds and how to fix it.
         counts, _, stopped = bag.scan(ns.bag)
         print(f"error: {exc}", file=sys.stderr)
         print(f"readable without index: {sum(counts.values())} messages "
               f"({stopped}); run: halfev-bag recover {ns.bag}", file=sys.stderr)
-        return 1
+        return bag.BagError.exit_code
     if ns.json:
         print(json.dumps(data, indent=2, default=str))
     else:
@@ -40,6 +44,8 @@ def _recover(ns):
     print(f"{ns.bag}: recovered {result.message_count} messages ({result.stopped})")
     for name, count in sorted(result.counts.items()):
         print(f"  {name}: {count}")
+    for damage in result.dropped:
+        print(f"  dropped chunk: {damage.describe()}")
     print(f"original kept as {result.truncated_path}")
     return 0
 
@@ -58,7 +64,7 @@ def _scenario(ns):
     sc = bag.read_scenario(ns.bag)
     if not sc.text and not sc.name:
         print(f"error: bag {ns.bag!r} stores no scenario", file=sys.stderr)
-        return 1
+        return bag.BagError.exit_code
     if sc.name:
         print(f"# scenario: {sc.name}")
     print(sc.text, end="" if sc.text.endswith("\n") else "\n")
@@ -88,9 +94,13 @@ def main(argv=None):
     ns = parser.parse_args(argv)
     try:
         return ns.func(ns)
-    except (bag.BagError, OSError) as exc:
+    except bag.BagError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 1
+        return exc.exit_code
+    except OSError as exc:
+        print(f"error: {exc.filename or ns.bag}: {exc.strerror} (errno {exc.errno})",
+              file=sys.stderr)
+        return bag.BagError.exit_code
 
 
 if __name__ == "__main__":

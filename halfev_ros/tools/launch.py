@@ -16,43 +16,59 @@ Exit status: 0 when every plant completed its run, 1 when a node failed or
 died (the message names it), 2 for bad input.
 """
 
-import argparse
-import math
 import os
-import signal
+import re
 import sys
+import time
 
-from halfev_ros.config.params import ConfigError, load_config, parse_set
-from halfev_ros.config.scenario import Scenario
+from halfev_ros.config.params import ConfigError, parse_set
+from halfev_ros.errors import UserError
 from halfev_ros.graph.inprocess import InProcessGraph
 from halfev_ros.graph.inputs import inputs_from_bag
 from halfev_ros.graph.params import node_parameters, recorder_parameters
-from halfev_ros.graph.processes import EXIT_INTERRUPTED, PROCESS_START_DELAY, run_processes
+from halfev_ros.graph.summary import format_bag_summary
+from halfev_ros.graph.processes import (EXIT_INTERRUPTED, PROCESS_START_DELAY, StopOnSignal,
+                                        run_processes)
 from halfev_ros.model.plant.kernel import Y_V
 from halfev_ros.rosenv import apply_safe_defaults
+from halfev_ros.tools.runargs import ToolParser, check_positive, fail, load_run_inputs
 
 PROG = "halfev-launch"
 MPS_TO_KMH = 3.6
+DEFAULT_SCENARIO = "paper_2022"
+DEFAULT_RATE = 1.0
+# A ROS namespace: /-separated names of letters, digits and _, none starting with a digit.
+_NAMESPACE = re.compile(r"^(/[A-Za-z_][A-Za-z0-9_]*)+$")
+# A --duration this much [s] beyond the recorded references still fits (rounding of ticks).
+RECORDED_SLACK = 1e-9
 
 
 def parse_args(argv):
-    ap = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
-    ap.add_argument("--scenario", default="paper_2022")
+    ap = ToolParser(prog=PROG, description=__doc__.split("\n\n")[0])
+    ap.add_argument("--scenario", default=None,
+                    help=f"scenario name in config/scenarios or a YAML path (default "
+                         f"{DEFAULT_SCENARIO}; with --inputs-from: the recorded one)")
     ap.add_argument("--vehicle", default=None,
                     help="vehicle name in config/ or a YAML path (default: the scenario's)")
-    ap.add_argument("--mode", choices=("lockstep", "paced"), default="lockstep")
-    ap.add_argument("--rate", type=float, default=1.0,
-                    help="paced mode: sim seconds per wall second")
+    ap.add_argument("--mode", choices=("lockstep", "paced"), default="lockstep",
+                    help="lockstep (deterministic, as fast as it goes) or paced (wall clock); "
+                         "default lockstep")
+    ap.add_argument("--rate", type=float, default=None,
+                    help="paced mode only: sim seconds per wall second "
+                         f"(default {DEFAULT_RATE:g})")
     ap.add_argument("--processes", action="store_true", help="each node in its own process")
     ap.add_argument("--namespace", action="append",
                     help="vehicle namespace (repeat for several vehicles)")
-    ap.add_argument("--vehicles", type=int, default=0, help="N vehicles in namespaces car1..carN")
+    ap.add_argument("--vehicles", type=int, default=None,
+                    help="N >= 1 vehicles in namespaces car1..carN (instead of --namespace)")
     ap.add_argument("--duration", type=float, default=None,
                     help="sim time [s] (default: the scenario's)")
     ap.add_argument("--params", action="append", help="extra params file(s) in params-file shape")
     ap.add_argument("--set", action="append", metavar="NODE.KEY=VALUE",
                     help="override one parameter")
-    ap.add_argument("--record", default=None, metavar="DIR", help="record an MCAP bag into DIR")
+    ap.add_argument("--record", default=None, metavar="DIR",
+                    help="record an MCAP bag into DIR (several vehicles: one bag per vehicle "
+                         "in DIR/<namespace>)")
     ap.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
     ap.add_argument("--wall-limit", type=float, default=None,
                     help="give up after this many wall seconds")
@@ -64,34 +80,69 @@ def parse_args(argv):
 
 
 def check_args(args):
-    if not args.rate > 0 or not math.isfinite(args.rate):
-        raise ConfigError(f"--rate must be a positive number, got {args.rate}")
-    if args.duration is not None and not args.duration > 0:
-        raise ConfigError(f"--duration must be > 0 s, got {args.duration}")
-    if args.vehicles < 0:
-        raise ConfigError(f"--vehicles must be >= 0, got {args.vehicles}")
+    """Refuse contradictory or out-of-range options before anything starts."""
+    if args.rate is not None:
+        if args.mode != "paced":
+            raise ConfigError("--rate applies to --mode paced only (lockstep runs as fast as "
+                              "the nodes go)")
+        check_positive("--rate", args.rate, "sim seconds per wall second")
+    check_positive("--duration", args.duration)
+    check_positive("--wall-limit", args.wall_limit)
+    if args.vehicles is not None:
+        if args.vehicles < 1:
+            raise ConfigError(f"--vehicles must be >= 1, got {args.vehicles}")
+        if args.namespace:
+            raise ConfigError("--vehicles N names the namespaces car1..carN itself: give "
+                              "either --vehicles or --namespace")
+    if args.inputs_from and args.vehicle:
+        raise ConfigError("--inputs-from re-runs the recorded vehicle: --vehicle does not apply "
+                          "(use --set or --params to change its parameters)")
+    namespaces(args)
+
+
+def namespaces(args):
+    """The vehicles' namespaces ("/" for one vehicle without one); refuses names ROS does not
+    take and a namespace given twice."""
+    if args.vehicles:
+        return [f"/car{i + 1}" for i in range(args.vehicles)]
+    out = []
+    for name in args.namespace or [""]:
+        ns = "/" + name.strip("/")
+        if ns != "/" and not _NAMESPACE.match(ns):
+            raise ConfigError(f"--namespace {name!r}: not a ROS namespace (names of letters, "
+                              "digits and _, not starting with a digit, separated by /)")
+        if ns in out:
+            raise ConfigError(f"--namespace {name!r} is given twice: each vehicle needs its own")
+        out.append(ns)
+    return out
 
 
 def load_inputs(args):
-    """(config, scenario) of the run: from a recorded bag or from the named files."""
+    """(config, scenario, duration [s] or None) of the run: from a recorded bag or from the
+    named files."""
     if args.inputs_from:
-        return inputs_from_bag(args.inputs_from, parse_set(args.set), args.params or ())
-    scenario = Scenario.load(args.scenario)
-    config = load_config(args.vehicle or scenario.vehicle, parse_set(args.set), args.params or ())
-    return config, scenario
+        config, scenario, recorded = inputs_from_bag(args.inputs_from, parse_set(args.set),
+                                                     args.params or ())
+        if args.scenario and args.scenario not in (scenario.name, scenario.source):
+            raise ConfigError(f"--scenario {args.scenario!r}: the bag of --inputs-from holds "
+                              f"scenario {scenario.name!r}, which a re-run keeps (leave out "
+                              "--scenario)")
+        if args.duration is not None and args.duration > recorded + RECORDED_SLACK:
+            raise ConfigError(f"--duration {args.duration:g} s: the bag of --inputs-from "
+                              f"holds {recorded:.3f} s of references")
+        return config, scenario, args.duration or recorded
+    config, scenario = load_run_inputs(args.scenario or DEFAULT_SCENARIO, args.vehicle,
+                                       args.set, args.params)
+    return config, scenario, args.duration
 
 
-def build_vehicles(args, config, scenario):
+def build_vehicles(args, config, scenario, duration):
     """[(namespace, node parameters)] of every vehicle; the first one publishes /clock."""
-    names = args.namespace or [""]
-    if args.vehicles:
-        names = [f"car{i + 1}" for i in range(args.vehicles)]
     ref_bag = os.path.abspath(args.inputs_from) if args.inputs_from else ""
     vehicles = []
-    for i, name in enumerate(names):
-        ns = "/" + name.strip("/") if name.strip("/") else "/"
+    for i, ns in enumerate(namespaces(args)):
         vehicles.append((ns, node_parameters(
-            config, scenario, args.mode, args.duration or 0.0, args.rate, bool(args.record),
+            config, scenario, args.mode, duration or 0.0, args.rate, bool(args.record),
             publish_clock=(i == 0), start_delay=PROCESS_START_DELAY if args.processes else 0.0,
             reference_bag=ref_bag)))
     return vehicles
@@ -107,9 +158,10 @@ def record_plan(args, config, scenario, vehicles):
         out = args.record if len(vehicles) == 1 else os.path.join(args.record, sub)
         if len(vehicles) > 1:
             os.makedirs(args.record, exist_ok=True)
-        if os.path.exists(out) and os.listdir(out):
+        if os.path.exists(out) and (not os.path.isdir(out) or os.listdir(out)):
             raise ConfigError(f"--record {out!r}: exists and is not empty; choose a new directory")
-        plans.append((ns, recorder_parameters(config, scenario, out, args.compression)))
+        plans.append((ns, recorder_parameters(config, scenario, out, args.compression,
+                                              mode=args.mode, rate=args.rate)))
     return plans
 
 
@@ -140,11 +192,13 @@ def report_graph(graph, failed):
     if graph.stop_requested:
         print(f"{PROG}: interrupted, shutting down (the log is closed)", file=sys.stderr)
         return EXIT_INTERRUPTED
+    for line in graph.notes():   # what was dropped or ran fail-safe on the way
+        print(f"{PROG}: warning: {line}", file=sys.stderr)
     if failed:
         for node in failed:
             print(f"{PROG}: node {node.get_fully_qualified_name()} failed: {node.failure}",
                   file=sys.stderr)
-        return 1
+        return max(node.exit_code for node in failed)
     for p in graph.plants:
         print(f"{PROG}: {p.get_namespace()} plant completed {p.plant.time:.3f} s of sim time")
     return 0
@@ -152,37 +206,33 @@ def report_graph(graph, failed):
 
 def launch_in_process(vehicles, recs, tty, wall_limit):
     graph = None
-    previous = {}
 
     # SIGINT/SIGTERM only set a flag, so no callback (e.g. the recorder's bag write)
     # is interrupted half-way; before the graph exists they interrupt as usual
-    def request_stop(signum, frame):
+    def request_stop():
         if graph is None:
             raise KeyboardInterrupt
         graph.request_stop()
 
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        previous[sig] = signal.signal(sig, request_stop)
-    try:
-        graph = InProcessGraph(vehicles, recs)
-        failed = graph.spin(progress_line if tty else None, wall_limit)
-        if tty:
-            sys.stderr.write("\n")
-        return report_graph(graph, failed)
-    except KeyboardInterrupt:
-        print(f"\n{PROG}: interrupted, shutting down", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    except ConfigError as exc:
-        print(f"{PROG}: {exc}", file=sys.stderr)
-        return ConfigError.exit_code
-    except TimeoutError as exc:
-        print(f"{PROG}: {exc}", file=sys.stderr)
-        return 1
-    finally:
-        if graph is not None:
-            graph.shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+    with StopOnSignal(request_stop):
+        try:
+            graph = InProcessGraph(vehicles, recs)
+            failed = graph.spin(progress_line if tty else None, wall_limit)
+            if tty:
+                sys.stderr.write("\n")
+            return report_graph(graph, failed)
+        except KeyboardInterrupt:
+            print(f"\n{PROG}: interrupted, shutting down", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        except UserError as exc:
+            print(f"{PROG}: {exc}", file=sys.stderr)
+            return exc.exit_code
+        except TimeoutError as exc:
+            print(f"{PROG}: {exc}", file=sys.stderr)
+            return 1
+        finally:
+            if graph is not None:
+                graph.shutdown()
 
 
 def main(argv=None):
@@ -190,16 +240,37 @@ def main(argv=None):
     apply_safe_defaults()
     try:
         check_args(args)
-        config, scenario = load_inputs(args)
-        vehicles = build_vehicles(args, config, scenario)
+        args.rate = DEFAULT_RATE if args.rate is None else args.rate
+        config, scenario, duration = load_inputs(args)
+        vehicles = build_vehicles(args, config, scenario, duration)
         recs = record_plan(args, config, scenario, vehicles)
-    except ConfigError as exc:
-        print(f"{PROG}: {exc}", file=sys.stderr)
-        return ConfigError.exit_code
+    except (UserError, OSError) as exc:
+        return fail(PROG, exc)
     tty = sys.stderr.isatty()
+    t0 = time.monotonic()
     if args.processes:
-        return launch_processes(vehicles, recs, tty, args.wall_limit)
-    return launch_in_process(vehicles, recs, tty, args.wall_limit)
+        code = launch_processes(vehicles, recs, tty, args.wall_limit)
+    else:
+        code = launch_in_process(vehicles, recs, tty, args.wall_limit)
+    if code == 0:
+        print_summaries(recs, config, scenario, time.monotonic() - t0)
+    return code
+
+
+def print_summaries(recs, config, scenario, wall):
+    """halfev-sim's summary table of every recorded vehicle (``wall`` [s]: the launch's wall
+    time, start-up included); without a recording, where to get one."""
+    if not recs:
+        print(f"{PROG}: (--record DIR gives the run's summary table, as halfev-sim prints it)")
+        return
+    for ns, params in recs:
+        try:
+            text = format_bag_summary(params["output"], ns, config, scenario, wall)
+        except UserError as exc:
+            print(f"{PROG}: no summary of {params['output']}: {exc}", file=sys.stderr)
+            continue
+        print(f"{PROG}: {ns} summary (bag {params['output']}; real-time factor over the "
+              f"launch's wall time)\n{text}")
 
 
 if __name__ == "__main__":

@@ -4,18 +4,21 @@ Options mirror the replay node's ROS parameters (``ros2 run halfev_ros replay
 --ros-args -p bag:=DIR ...``); ROS arguments after them are passed on.
 """
 
-import argparse
 import os
 import sys
 
 from rclpy.parameter import Parameter
 
 from halfev_ros.nodes.replay import INPUT_TOPICS, parse_remaps, run_replay
+from halfev_ros.tools.runargs import ToolParser
+
+# Default wait for subscribers [s]: longer than DDS discovery takes on one host.
+WAIT_DEFAULT = 2.0
 
 
 def main(argv=None):
     """``halfev-replay BAG [--rate R] [--loop] ...``: the same as ROS parameters."""
-    parser = argparse.ArgumentParser(prog="halfev-replay", description=__doc__.split("\n\n")[0])
+    parser = ToolParser(prog="halfev-replay", description=__doc__.split("\n\n")[0])
     parser.add_argument("bag", help="bag directory")
     parser.add_argument("--rate", type=float, default=1.0, help="speed factor (default 1)")
     parser.add_argument("--loop", action="store_true", help="replay again at the end")
@@ -29,13 +32,19 @@ def main(argv=None):
                         help=f"replay only the graph inputs ({', '.join(INPUT_TOPICS)})")
     parser.add_argument("--clock-rate", type=float, default=0.0, metavar="HZ",
                         help="synthesize /clock when the bag has none (0: off)")
-    parser.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="SEC",
-                        help="wait for subscribers before starting, s")
+    parser.add_argument("--wait-for-subscribers", type=float, default=WAIT_DEFAULT,
+                        metavar="SEC",
+                        help="wait up to SEC for a subscriber on every replayed topic before "
+                             f"starting (default {WAIT_DEFAULT:g}: DDS discovers a subscriber "
+                             "some 0.3-0.9 s after it starts, and what is published before is "
+                             "lost to it; 0: start at once)")
     ns, ros_args = parser.parse_known_args(argv)
     if ns.rate <= 0:
         parser.error("--rate must be > 0")
     if ns.start_offset < 0:
         parser.error("--start-offset must be >= 0")
+    if ns.wait_for_subscribers < 0:
+        parser.error("--wait-for-subscribers must be >= 0")
     try:
         parse_remaps(ns.remap)
     except ValueError as exc:

@@ -3,34 +3,45 @@
 ``halfev-sim --scenario paper_2022 [--vehicle half_ev] --out DIR`` runs the same
 model and controllers at the same rates as the node graph
 (:mod:`halfev_ros.sim.runner`) and writes the trajectory plus a one-screen
-summary.
+summary (for the motor_bench layout: the bench's step-response table).
+On a terminal it shows the run's progress; the first run after an install
+compiles the model kernels (about 30 s), later runs load them from a cache.
 """
 
-import argparse
 import json
+import math
 import os
 import sys
+import threading
+import time
+
+import numpy as np
 
 from halfev_ros.config.faults import DivergenceError
-from halfev_ros.config.params import ConfigError, load_config, parse_set
-from halfev_ros.config.scenario import Scenario
+from halfev_ros.errors import UserError
 from halfev_ros.sim.runner import run, write_npz
 from halfev_ros.sim.summary import format_summary, summary
+from halfev_ros.tools.runargs import ToolParser, check_positive, fail, layout_of, load_run_inputs
+
+PROG = "halfev-sim"
+# A first stretch of the run slower than this [s] of wall time is (almost always) the
+# compile of the model kernels: say so once.
+COMPILE_NOTICE_S = 8.0
+# Last share of a bench segment whose mean is its steady state.
+BENCH_STEADY_SHARE = 0.1
 
 
-def load_run_inputs(args):
-    scenario = Scenario.load(args.scenario)
-    vehicle = args.vehicle or scenario.vehicle
-    config = load_config(vehicle, parse_set(args.set), args.params or ())
-    return config, scenario
+def load_run_inputs_of(args):
+    return load_run_inputs(args.scenario, args.vehicle, args.set, args.params)
 
 
 def _parser():
-    ap = argparse.ArgumentParser(prog="halfev-sim", description=__doc__.split("\n\n")[0])
+    ap = ToolParser(prog=PROG, description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenario", default="paper_2022",
-                    help="scenario name in config/scenarios or a YAML path")
+                    help="scenario name in config/scenarios or a YAML path (default paper_2022)")
     ap.add_argument("--vehicle", default=None,
-                    help="vehicle name in config/ or a YAML path (default: the scenario's)")
+                    help="vehicle name in config/ or a YAML path (default: the scenario's; "
+                         "another vehicle must have the same layout)")
     ap.add_argument("--params", action="append", help="extra params file(s) in params-file shape")
     ap.add_argument("--set", action="append", metavar="NODE.KEY=VALUE",
                     help="override one parameter")
@@ -46,31 +57,127 @@ def _parser():
     return ap
 
 
-def main(argv=None):
-    ap = _parser()
-    args = ap.parse_args(argv)
+def check_out(path):
+    """Create the output directory (before the run, so a bad path costs no run time)."""
+    if path is None:
+        return
     try:
-        config, scenario = load_run_inputs(args)
-        if args.duration is not None and not args.duration > 0:
-            raise ConfigError(f"--duration must be > 0 s, got {args.duration}")
-        res = run(config, scenario, args.duration, record_current=not args.no_current_signals)
-    except ConfigError as exc:
-        print(f"halfev-sim: {exc}", file=sys.stderr)
-        return 2
+        os.makedirs(path, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"--out {path!r}: cannot create the directory ({exc.strerror})") from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise UserError(f"--out {path!r}: the directory is not writable")
+
+
+def json_safe(value):
+    """``value`` with every non-finite float as None (JSON has no NaN: null)."""
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+class Progress:
+    """The run's progress on stderr (a terminal only), and a one-time notice when the first
+    stretch is slow because the model kernels are being compiled."""
+
+    def __init__(self, total, tty):
+        self.total, self.tty = total, tty
+        self.t0 = time.monotonic()
+        self.calls = 0
+        self.timer = threading.Timer(COMPILE_NOTICE_S, self._compile_notice)
+        self.timer.daemon = True
+
+    def _compile_notice(self):
+        sys.stderr.write(("\n" if self.tty else "") + f"{PROG}: compiling the model kernels (a "
+                         "first run after an install takes about 30 s; later runs load them "
+                         "from the cache)\n")
+        sys.stderr.flush()
+
+    def __call__(self, t, _index):
+        self.calls += 1
+        if self.calls == 1:
+            self.timer.start()
+        elif self.calls == 2:
+            self.timer.cancel()
+        if self.tty:
+            share = 100.0 * t / self.total if self.total > 0 else 100.0
+            sys.stderr.write(f"\r{PROG}: t {t:8.2f} / {self.total:.2f} s ({share:3.0f} %), "
+                             f"{time.monotonic() - self.t0:6.1f} s wall ")
+            sys.stderr.flush()
+
+    def close(self):
+        self.timer.cancel()
+        if self.tty and self.calls:
+            sys.stderr.write("\n")
+
+
+def bench_table(res):
+    """The motor-bench summary as text: per segment the rotor speed (rad/s) against its
+    reference, the steady torque against the load, and the peaks."""
+    t, w = res.t, res.column("wheel_speed")
+    te = res.column("motor_torque")
+    r = float(res.config["plant"]["wheel_radius"])
+    lines = [f"scenario {res.scenario.name} (motor bench): {res.duration:.2f} s, real-time "
+             f"factor {res.duration / res.wall_time if res.wall_time > 0 else math.nan:.1f}x",
+             f"{'segment':<18} {'w_ref':>8} {'w_end':>8} {'max|e|':>8} {'T_load':>7} "
+             f"{'T_end':>7} {'T_peak':>7}"]
+    for seg in res.scenario.segments:
+        m = (t >= seg.start) & (t < seg.start + seg.duration)
+        if not m.any():
+            continue
+        ws, ts = w[m], te[m]
+        steady = slice(int(ws.size * (1.0 - BENCH_STEADY_SHARE)), None)
+        w_ref = res.speed_ref[m] / r
+        lines.append(f"{seg.name[:18]:<18} {seg.v1 / r:8.2f} {np.mean(ws[steady]):8.2f} "
+                     f"{np.max(np.abs(ws - w_ref)):8.2f} {seg.load_torque:7.2f} "
+                     f"{np.mean(ts[steady]):7.3f} {np.max(np.abs(ts)):7.3f}")
+    lines.append(f"(speeds in rad/s, torques in N m; '_end' = mean over the last "
+                 f"{100 * BENCH_STEADY_SHARE:.0f} % of the segment)")
+    return "\n".join(lines)
+
+
+def write_outputs(res, s, out, fmt):
+    if fmt in ("npz", "both"):
+        write_npz(res, os.path.join(out, "trajectory.npz"))
+    if fmt in ("mcap", "both"):
+        from halfev_ros.sim.bag import write_bag
+        write_bag(res, os.path.join(out, "bag"))
+    with open(os.path.join(out, "summary.json"), "w", encoding="utf-8") as fh:
+        json.dump(json_safe(s), fh, indent=2, allow_nan=False)
+
+
+def main(argv=None):
+    args = _parser().parse_args(argv)
+    try:
+        check_positive("--duration", args.duration)
+        config, scenario = load_run_inputs_of(args)
+        check_out(args.out)
+        progress = Progress(args.duration or scenario.duration, sys.stderr.isatty())
+        try:
+            res = run(config, scenario, args.duration, record_current=not args.no_current_signals,
+                      progress=progress)
+        finally:
+            progress.close()
+        s = summary(res)
+        if args.out:
+            write_outputs(res, s, args.out, args.format)
+    except UserError as exc:
+        return fail(PROG, exc)
+    except OSError as exc:
+        return fail(PROG, UserError(f"--out {args.out!r}: cannot write ({exc})"))
     except DivergenceError as exc:
-        print(f"halfev-sim: {exc} (try a smaller integration_step)", file=sys.stderr)
+        print(f"{PROG}: {exc} (try a smaller integration_step)", file=sys.stderr)
         return 1
-    s = summary(res)
-    if args.out:
-        os.makedirs(args.out, exist_ok=True)
-        if args.format in ("npz", "both"):
-            write_npz(res, os.path.join(args.out, "trajectory.npz"))
-        if args.format in ("mcap", "both"):
-            from halfev_ros.sim.bag import write_bag
-            write_bag(res, os.path.join(args.out, "bag"))
-        with open(os.path.join(args.out, "summary.json"), "w", encoding="utf-8") as fh:
-            json.dump(s, fh, indent=2)
-    print(json.dumps(s, indent=2) if args.json else format_summary(s))
+    if args.json:
+        print(json.dumps(json_safe(s), indent=2))
+    elif layout_of(config) == "motor_bench":
+        print(bench_table(res))
+    else:
+        print(format_summary(s))
     return 0
 
 

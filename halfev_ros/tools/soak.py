@@ -34,7 +34,8 @@ from halfev_ros import contract
 from halfev_ros.config.params import ConfigError, load_config, loop_ratio
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.graph.params import node_parameters, recorder_parameters
-from halfev_ros.graph.processes import PROCESS_START_DELAY, start_graph, stop_processes
+from halfev_ros.graph.processes import (EXIT_INTERRUPTED, PROCESS_START_DELAY, StopOnSignal,
+                                        raise_interrupt, start_graph, stop_graph)
 from halfev_ros.rosenv import apply_safe_defaults
 
 PROG = "halfev-soak"
@@ -237,7 +238,7 @@ def run_graph(tmp, params, rec, plan, args):
     finally:
         if monitor is not None:
             monitor.close()
-        stop_processes([p for _, p in procs], grace=STOP_GRACE)
+        stop_graph(procs, grace=STOP_GRACE)
     return plant_ok, final, start_rss, last_rss
 
 
@@ -276,12 +277,15 @@ def main(argv=None):
     out = args.out or os.path.join(tmp, "bag")
     params, rec = graph_parameters(config, scenario, plan, args.rate, out)
     try:
-        outcome = run_graph(tmp, params, rec, plan, args)
+        # SIGTERM, and SIGINT where the shell ignores it, stop the run as Ctrl-C does
+        with StopOnSignal(raise_interrupt) as stop:
+            outcome = run_graph(tmp, params, rec, plan, args)
         try:
-            return report(out, plan, *outcome)
+            code = report(out, plan, *outcome)
         except Exception as exc:  # noqa: BLE001 - an unreadable bag is a soak failure
             print(f"{PROG}: cannot read the bag back: {exc}", file=sys.stderr)
-            return 1
+            code = 1
+        return EXIT_INTERRUPTED if stop.requested is not None else code
     finally:
         if not args.out and not args.keep:
             shutil.rmtree(tmp, ignore_errors=True)

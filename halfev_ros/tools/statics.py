@@ -33,6 +33,8 @@ import yaml
 from halfev_ros.errors import UserError
 from halfev_ros.model import statics
 from halfev_ros.resources import config_dir, known_names
+from halfev_ros.tools.output import quiet_broken_pipe
+from halfev_ros.tools.runargs import ToolParser
 
 PROG = "halfev-statics"
 LAYOUT = "three_wheeler"
@@ -259,7 +261,7 @@ def _slope_deg(text):
 
 
 def build_parser():
-    parser = argparse.ArgumentParser(
+    parser = ToolParser(
         prog=PROG,
         description="Normal reactions and parking gradeability of the three-wheeler "
                     "(one front wheel, two rear wheels).")
@@ -278,6 +280,7 @@ def build_parser():
     return parser
 
 
+@quiet_broken_pipe
 def main(argv=None):
     """Run the CLI; returns the exit code (0 ok, 2 usage or input error)."""
     parser = build_parser()

@@ -15,7 +15,8 @@ and analysis machines read bags with it. Its parts:
 ``arrays``    :func:`read_arrays`: all messages of a numeric topic at once, with numpy
 ``metadata``  ``metadata.yaml``, offered QoS profiles, custom_data keys
 ``msgdefs``   message definitions and type hashes
-``recover``   :func:`recover` for killed recordings
+``integrity`` CRC and index checks of complete files (:class:`BagCorruptError`)
+``recover``   :func:`recover` for killed or damaged recordings
 ``export``    CSV export
 
 The names below are the package's public API (``from halfev_ros.io import bag;
@@ -25,8 +26,10 @@ halfev bags).
 
 from halfev_ros.io.bag.arrays import ARRAY_TYPES, TopicArrays, read_arrays
 from halfev_ros.io.bag.base import (
-    COMPRESSIONS, DEFAULT_CHUNK_INTERVAL, DEFAULT_CHUNK_SIZE, MAGIC, BagError)
+    COMPRESSIONS, DEFAULT_CHUNK_INTERVAL, DEFAULT_CHUNK_SIZE, MAGIC, BagError,
+    BagIncompleteError, BagStorageError, NotMcapError)
 from halfev_ros.io.bag.export import csv_columns, export_csv
+from halfev_ros.io.bag.integrity import BagCorruptError, Damage
 from halfev_ros.io.bag.metadata import (
     DEFAULT_QOS, MCAP_METADATA_NAME, SCENARIO_NAME_KEY, SCENARIO_TEXT_KEY, qos_profile,
     read_metadata)
@@ -38,8 +41,9 @@ from halfev_ros.io.bag.recover import RecoverResult, recover
 from halfev_ros.io.bag.writer import BagWriter
 
 __all__ = [
-    "ARRAY_TYPES", "BagError", "BagWriter", "COMPRESSIONS", "DEFAULT_CHUNK_INTERVAL",
-    "DEFAULT_CHUNK_SIZE", "DEFAULT_QOS", "MAGIC", "MCAP_METADATA_NAME", "RecordedScenario",
+    "ARRAY_TYPES", "BagCorruptError", "BagError", "BagIncompleteError", "BagStorageError",
+    "BagWriter", "COMPRESSIONS", "DEFAULT_CHUNK_INTERVAL", "DEFAULT_CHUNK_SIZE", "DEFAULT_QOS",
+    "Damage", "MAGIC", "MCAP_METADATA_NAME", "NotMcapError", "RecordedScenario",
     "RecoverResult", "SCENARIO_NAME_KEY", "SCENARIO_TEXT_KEY", "TopicArrays", "csv_columns",
     "custom_data", "export_csv", "format_info", "info", "mcap_path", "message_definition",
     "qos_profile", "read_arrays", "read_messages", "read_metadata", "read_raw",

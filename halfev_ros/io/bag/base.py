@@ -1,5 +1,7 @@
 """What every part of the bag package shares: the error type and the file constants."""
 
+import errno
+
 from halfev_ros import __version__
 from halfev_ros.errors import UserError
 
@@ -20,3 +22,26 @@ MESSAGE_FIXED_SIZE = MESSAGE_HEAD_SIZE - 9
 
 class BagError(UserError):
     """A bag cannot be written, read or recovered; the message says which file and why."""
+
+
+class BagIncompleteError(BagError):
+    """The storage file has no readable summary (a killed writer): ``recover`` fixes it."""
+
+
+class BagStorageError(BagError):
+    """Writing the bag failed in the file system (full disk, read-only, not a directory).
+
+    ``path`` is the file or directory, ``errno`` the OS error number; what was
+    written before stays recoverable with ``halfev-bag recover``.
+    """
+
+    def __init__(self, path, exc, what="write"):
+        self.path = path
+        self.errno = exc.errno
+        code = errno.errorcode.get(exc.errno, "?") if exc.errno else "?"
+        super().__init__(f"cannot {what} {path}: {exc.strerror or exc} "
+                         f"(errno {exc.errno}, {code})")
+
+
+class NotMcapError(BagError):
+    """The file is not an MCAP file at all (wrong magic or unreadable header)."""

@@ -105,9 +105,14 @@ def write_metadata(bag_dir, data):
     """Replace ``metadata.yaml`` atomically: a reader never sees half a file."""
     path = metadata_path(bag_dir)
     tmp = path + ".tmp"
-    with open(tmp, "w", encoding="utf-8") as f:
-        f.write(dump_yaml(data))
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "w", encoding="utf-8") as f:
+            f.write(dump_yaml(data))
+        os.replace(tmp, path)
+    except OSError:
+        if os.path.exists(tmp):
+            os.unlink(tmp)  # a full disk must not leave half a file behind
+        raise
 
 
 def read_metadata(bag_dir):
@@ -119,8 +124,34 @@ def read_metadata(bag_dir):
         with open(path, encoding="utf-8") as f:
             data = yaml.safe_load(f) or {}
     except yaml.YAMLError as exc:
-        raise BagError(f"{path}: not valid YAML ({exc})") from None
-    return data.get("rosbag2_bagfile_information", {}) or {}
+        raise BagError(f"{path}: not valid YAML ({exc})".replace("\n", " ")) from None
+    except UnicodeDecodeError:
+        raise BagError(f"{path}: not a UTF-8 text file (expected rosbag2 metadata YAML)") from None
+    info = data.get("rosbag2_bagfile_information") or {} if isinstance(data, dict) else None
+    if not isinstance(info, dict):
+        raise BagError(f"{path}: not rosbag2 metadata (expected a mapping "
+                       "'rosbag2_bagfile_information')")
+    _check_shape(path, info)
+    return info
+
+
+# metadata.yaml entries halfev reads, with the YAML type each must have.
+_SHAPE = {"relative_file_paths": list, "topics_with_message_count": list, "custom_data": dict}
+
+
+def _check_shape(path, info):
+    for key, kind in _SHAPE.items():
+        value = info.get(key)
+        if value is not None and not isinstance(value, kind):
+            raise BagError(f"{path}: '{key}' must be a {kind.__name__}, got "
+                           f"{type(value).__name__}")
+    for entry in info.get("topics_with_message_count") or []:
+        if not isinstance(entry, dict) or not isinstance(entry.get("topic_metadata", {}), dict):
+            raise BagError(f"{path}: 'topics_with_message_count' entries must be mappings "
+                           "with 'topic_metadata'")
+    for name in info.get("relative_file_paths") or []:
+        if not isinstance(name, str):
+            raise BagError(f"{path}: 'relative_file_paths' must list file names, got {name!r}")
 
 
 def offered_qos(meta):

@@ -8,7 +8,8 @@ import os
 import struct
 from typing import NamedTuple
 
-from halfev_ros.io.bag.base import MAGIC, BagError
+from halfev_ros.io.bag import integrity
+from halfev_ros.io.bag.base import MAGIC, BagError, BagIncompleteError, NotMcapError
 from halfev_ros.io.bag.metadata import (
     MCAP_METADATA_NAME, SCENARIO_NAME_KEY, SCENARIO_TEXT_KEY, read_metadata)
 
@@ -25,7 +26,12 @@ def mcap_path(bag):
     if not files:
         files = sorted(os.path.join(bag, f) for f in os.listdir(bag) if f.endswith(".mcap"))
     if not files:
-        raise BagError(f"bag {bag!r} has no .mcap file")
+        # halfev-launch --record DIR with several vehicles: one bag per vehicle in DIR/<ns>
+        subs = sorted(d for d in os.listdir(bag)
+                      if os.path.isfile(os.path.join(bag, d, "metadata.yaml")))
+        where = (f"; it holds the bags {', '.join(os.path.join(bag, d) for d in subs)}"
+                 if subs else "")
+        raise BagError(f"bag {bag!r} has no .mcap file{where}")
     if len(files) > 1:
         raise BagError(f"bag {bag!r} has {len(files)} storage files; only single-file bags "
                        "are supported")
@@ -49,30 +55,48 @@ def open_reader(bag, decode=False):
         return make_reader(f, decoder_factories=factories), f
     except (McapError, struct.error, EOFError, ValueError) as exc:
         f.close()
-        raise BagError(f"{path}: not an MCAP file ({exc.__class__.__name__}: {exc})") from None
+        raise NotMcapError(f"{path}: not an MCAP file ({exc.__class__.__name__}: {exc}); "
+                           "expected a rosbag2 bag directory or an .mcap file") from None
 
 
-def read_summary(bag):
-    """``(summary, open file)`` of a complete bag; a clear error names ``recover`` otherwise."""
+def read_summary(bag, verify=True):
+    """``(summary, open file)`` of a complete bag; a clear error names ``recover`` otherwise.
+
+    ``verify`` checks the file's CRCs and message indexes first (once per file
+    and process, see :mod:`halfev_ros.io.bag.integrity`) and raises
+    :class:`~halfev_ros.io.bag.integrity.BagCorruptError` on any damage.
+    """
     from mcap.exceptions import McapError
     reader, f = open_reader(bag)
     try:
         summary = reader.get_summary()
-    except (McapError, struct.error, EOFError, ValueError) as exc:
+    except (McapError, struct.error, EOFError, ValueError, KeyError) as exc:
         f.close()
-        raise BagError(f"{mcap_path(bag)}: cannot read the MCAP summary ({exc}); "
-                       f"if the recorder was killed, run: halfev-bag recover {bag}") from None
+        raise BagIncompleteError(
+            f"{mcap_path(bag)}: cannot read the MCAP summary ({exc}); "
+            f"if the recorder was killed, run: halfev-bag recover {bag}") from None
     if summary is None:
         f.close()
-        raise BagError(f"{mcap_path(bag)} has no summary (the writer did not finish); "
-                       f"run: halfev-bag recover {bag}")
+        raise BagIncompleteError(f"{mcap_path(bag)} has no summary (the writer did not "
+                                 f"finish); run: halfev-bag recover {bag}")
+    if verify:
+        try:
+            integrity.check(mcap_path(bag), summary, f, os.fspath(bag))
+        except BaseException:
+            f.close()
+            raise
     return summary, f
+
+
+def _read_error(bag, exc):
+    return BagError(f"{mcap_path(bag)}: cannot be read ({type(exc).__name__}: {exc}); "
+                    f"try: halfev-bag recover {bag}")
 
 
 def is_complete(path):
     """Whether the MCAP file at ``path`` has its summary and closing magic."""
     try:
-        summary, f = read_summary(path)
+        summary, f = read_summary(path, verify=False)
         f.close()
     except BagError:
         return False
@@ -86,14 +110,15 @@ def custom_data(bag_dir):
     data = read_metadata(bag_dir).get("custom_data") or {}
     if data:
         return {str(k): str(v) for k, v in data.items()}
+    from mcap.exceptions import McapError
     try:
         reader, f = open_reader(bag_dir)
         with f:
             for rec in reader.iter_metadata():
                 if rec.name == MCAP_METADATA_NAME:
                     return dict(rec.metadata)
-    except BagError:
-        pass
+    except (BagError, McapError, struct.error, EOFError, ValueError):
+        pass  # no readable record: the other readers report what is wrong with the file
     return {}
 
 
@@ -118,14 +143,18 @@ def topic_types(bag):
 
 def read_raw(bag, topics=None, start_ns=None, end_ns=None):
     """Yield ``(topic, type, log_time_ns, cdr_bytes)`` in log-time order."""
+    from mcap.exceptions import McapError
     from mcap.reader import make_reader
     _, f = read_summary(bag)
     with f:
         reader = make_reader(f)
-        for schema, channel, message in reader.iter_messages(
-                topics=list(topics) if topics is not None else None,
-                start_time=start_ns, end_time=end_ns, log_time_order=True):
-            yield channel.topic, schema.name, message.log_time, message.data
+        try:
+            for schema, channel, message in reader.iter_messages(
+                    topics=list(topics) if topics is not None else None,
+                    start_time=start_ns, end_time=end_ns, log_time_order=True):
+                yield channel.topic, schema.name, message.log_time, message.data
+        except (McapError, struct.error, EOFError, ValueError) as exc:
+            raise _read_error(bag, exc) from None
 
 
 def read_messages(bag_dir, topics=None):
@@ -134,12 +163,16 @@ def read_messages(bag_dir, topics=None):
     ``msg`` is a dynamic object with the ROS field names (``msg.data``,
     ``msg.clock.sec`` ...). No ROS installation is needed.
     """
-    read_summary(bag_dir)[1].close()  # clear error for incomplete bags
+    from mcap.exceptions import McapError
+    read_summary(bag_dir)[1].close()  # clear error for incomplete or damaged bags
     reader, f = open_reader(bag_dir, decode=True)
     with f:
-        for schema, channel, message, decoded in reader.iter_decoded_messages(
-                topics=list(topics) if topics is not None else None, log_time_order=True):
-            yield channel.topic, schema.name, message.log_time, decoded
+        try:
+            for schema, channel, message, decoded in reader.iter_decoded_messages(
+                    topics=list(topics) if topics is not None else None, log_time_order=True):
+                yield channel.topic, schema.name, message.log_time, decoded
+        except (McapError, struct.error, EOFError, ValueError) as exc:
+            raise _read_error(bag_dir, exc) from None
 
 
 def info(bag):

@@ -22,6 +22,7 @@ Compression is mcap's: zstd at the zstandard library's default level (3), lz4,
 or none. All times are integer nanoseconds.
 """
 
+import errno
 import importlib.util
 import os
 import struct
@@ -35,7 +36,7 @@ from mcap.writer import CompressionType, Writer
 
 from halfev_ros.io.bag.base import (
     COMPRESSIONS, DEFAULT_CHUNK_INTERVAL, DEFAULT_CHUNK_SIZE, LIBRARY, MESSAGE_FIXED_SIZE,
-    PROFILE, BagError)
+    PROFILE, BagError, BagStorageError)
 from halfev_ros.io.bag.metadata import (
     DEFAULT_QOS, MCAP_METADATA_NAME, Topic, metadata_dict, qos_yaml, write_metadata)
 from halfev_ros.io.bag.msgdefs import message_definition, type_description_hash
@@ -131,7 +132,13 @@ def _batch_dtype(size):
 
 
 class McapWriter:
-    """One MCAP file (``ros2`` profile) with time-bounded chunks; see the module docstring."""
+    """One MCAP file (``ros2`` profile) with time-bounded chunks; see the module docstring.
+
+    A file-system error while writing (full disk ...) does not raise from the
+    per-message :meth:`write`, which runs in subscription callbacks: it is kept in
+    :attr:`error` (a :class:`BagStorageError`), later chunks are dropped, and
+    :meth:`close` raises it. The file then ends with the last chunk the OS took.
+    """
 
     def __init__(self, path, compression="zstd", chunk_size=DEFAULT_CHUNK_SIZE,
                  chunk_interval=DEFAULT_CHUNK_INTERVAL):
@@ -139,8 +146,16 @@ class McapWriter:
         self.chunk_size = int(chunk_size)
         self._span_ns = int(chunk_interval * 1e9)
         self._wall_span = float(chunk_interval)
-        self._writer = Writer(path, chunk_size=self.chunk_size,
-                              compression=compression_type(compression))
+        self.error = None        # BagStorageError once the file system refused a write
+        self._lost = {}          # channel id -> messages counted but not in the file
+        ctype = compression_type(compression)
+        try:
+            self._file = open(path, "wb")
+        except OSError as exc:
+            raise BagStorageError(path, exc, "create") from None
+        # The data-section CRC lets readers check the whole file in one pass.
+        self._writer = Writer(self._file, chunk_size=self.chunk_size, compression=ctype,
+                              enable_data_crcs=True)
         # mcap 1.6 keeps its chunk builder and statistics private; the fast path
         # fills the chunk and the counts are handed over at close.
         if not all(hasattr(self._writer, a) for a in _WRITER_PRIVATE):
@@ -155,7 +170,38 @@ class McapWriter:
         self.start_time = None
         self.end_time = None
         self._writer.start(PROFILE, LIBRARY)
-        self._writer.flush()
+        self._flush()
+        if self.error is not None:
+            self._abandon()
+            raise self.error
+
+    def _flush(self):
+        """Close the open chunk into the file; a file-system error is kept, not raised."""
+        if self.error is not None:
+            self._drop_chunk()
+            return
+        try:
+            self._writer.flush()
+        except OSError as exc:
+            self.error = BagStorageError(self.path, exc)
+            self._drop_chunk()
+
+    def _drop_chunk(self):
+        for cid, idx in self._chunk.message_indices.items():
+            self._lost[cid] = self._lost.get(cid, 0) + len(idx.times)
+        self._chunk.reset()
+
+    def _abandon(self):
+        """Close the file after a storage error (what the OS took stays on disk)."""
+        self._writer = None
+        try:
+            self._file.close()
+        except OSError:
+            pass  # the buffered tail cannot be written either
+
+    def written_counts(self):
+        """Messages per channel id handed to the file (all counted ones unless it failed)."""
+        return {c: n - self._lost.get(c, 0) for c, n in self.counts.items()}
 
     def add_schema(self, name, encoding, data):
         key = (name, encoding, data)
@@ -172,9 +218,9 @@ class McapWriter:
 
     def add_metadata(self, name, mapping):
         """A metadata record, between chunks and handed to the OS at once."""
-        self._writer.flush()
+        self._flush()
         self._writer.add_metadata(name, dict(mapping))
-        self._writer.flush()
+        self._flush()
 
     def write(self, cid, log_time, data, publish_time=None):
         """Append one message; close the chunk if it is full or old enough."""
@@ -207,7 +253,7 @@ class McapWriter:
             self.end_time = log_time
         if (len(buf) >= self.chunk_size or log_time - chunk.message_start_time >= self._span_ns
                 or time.monotonic() - chunk.wall_start >= self._wall_span):
-            self._writer.flush()
+            self._flush()
 
     def _note_times(self, lo, hi):
         chunk = self._chunk
@@ -263,25 +309,40 @@ class McapWriter:
             if (len(chunk.buf) + rec_size > self.chunk_size
                     or int(t[-1]) + 1 - chunk.message_start_time >= self._span_ns
                     or time.monotonic() - chunk.wall_start >= self._wall_span):
-                self._writer.flush()
+                self._flush()
+                if self.error is not None:
+                    raise self.error
 
     def flush_if_due(self):
         """Close the open chunk if it has been open longer than the chunk interval (wall time)."""
         wall = self._chunk.wall_start
         if wall is not None and time.monotonic() - wall >= self._wall_span:
-            self._writer.flush()
+            self._flush()
 
     def close(self):
-        """Last chunk, summary (statistics with the fast path's counts), footer."""
+        """Last chunk, summary (statistics with the fast path's counts), footer.
+
+        :raises BagStorageError: if any write failed (then the file has no summary).
+        """
         if self._writer is None:
+            if self.error is not None:
+                raise self.error
             return
-        stats = self._writer._Writer__statistics
-        stats.message_count = self.message_count
-        stats.channel_message_counts.update(self.counts)
-        stats.message_start_time = self.start_time or 0
-        stats.message_end_time = self.end_time or 0
-        self._writer.finish()
-        self._writer = None
+        if self.error is None:
+            stats = self._writer._Writer__statistics
+            stats.message_count = self.message_count
+            stats.channel_message_counts.update(self.counts)
+            stats.message_start_time = self.start_time or 0
+            stats.message_end_time = self.end_time or 0
+            try:
+                self._writer.finish()
+                self._file.close()
+                self._writer = None
+            except OSError as exc:
+                self.error = BagStorageError(self.path, exc)
+        if self.error is not None:
+            self._abandon()
+            raise self.error
 
 
 class BagWriter:
@@ -303,25 +364,36 @@ class BagWriter:
     def __init__(self, path_dir, compression="zstd", chunk_size=DEFAULT_CHUNK_SIZE,
                  chunk_interval=DEFAULT_CHUNK_INTERVAL, metadata=None):
         path_dir = os.path.abspath(os.fspath(path_dir))
-        if os.path.exists(path_dir) and (not os.path.isdir(path_dir) or os.listdir(path_dir)):
+        if os.path.exists(path_dir) and not os.path.isdir(path_dir):
+            raise BagStorageError(path_dir, FileExistsError(
+                errno.EEXIST, "exists and is a file, not a directory; choose a new path"),
+                "create the bag directory")
+        if os.path.isdir(path_dir) and os.listdir(path_dir):
             raise BagError(f"bag output {path_dir!r} already exists and is not an empty "
                            "directory; choose a new path")
         if chunk_size <= 0 or chunk_interval <= 0:
             raise BagError(f"chunk_size ({chunk_size}) and chunk_interval ({chunk_interval}) "
                            "must be positive")
         compression_type(compression)  # fail before creating anything
-        os.makedirs(path_dir, exist_ok=True)
+        try:
+            os.makedirs(path_dir, exist_ok=True)
+        except OSError as exc:
+            raise BagStorageError(path_dir, exc, "create the bag directory") from None
         self.path = path_dir
         self.file_name = os.path.basename(path_dir.rstrip(os.sep)) + "_0.mcap"
         self.custom_data = {str(k): str(v) for k, v in (metadata or {}).items()}
         self._topics = {}   # name -> Topic
         self._cids = {}     # name -> channel id
         self._names = {}    # channel id -> name
+        self._closed = False
         self._mcap = McapWriter(os.path.join(path_dir, self.file_name), compression,
                                 chunk_size, chunk_interval)
         if self.custom_data:
             self._mcap.add_metadata(MCAP_METADATA_NAME, self.custom_data)
         self._write_metadata()
+        if self.error is not None:
+            self._mcap._abandon()
+            raise self.error
 
     def __enter__(self):
         return self
@@ -333,6 +405,11 @@ class BagWriter:
     def topics(self):
         """Names of the topics added so far."""
         return list(self._topics)
+
+    @property
+    def error(self):
+        """The :class:`BagStorageError` that stopped the recording, or ``None``."""
+        return self._mcap.error
 
     def add_topic(self, name, type_name, qos=None, definition=None):
         """Declare a topic; returns its channel id (also accepted by :meth:`write`).
@@ -388,19 +465,32 @@ class BagWriter:
         return self._mcap.write
 
     def counts(self):
-        """Messages written so far, per topic name."""
-        return {self._names[c]: n for c, n in self._mcap.counts.items()}
+        """Messages written so far, per topic name (without those a storage error lost)."""
+        return {self._names[c]: n for c, n in self._mcap.written_counts().items()}
 
     def _write_metadata(self):
+        """metadata.yaml now; a storage error is kept like one of the MCAP file."""
         m = self._mcap
-        write_metadata(self.path, metadata_dict(
-            self.file_name, list(self._topics.values()), self.counts(), m.start_time,
-            m.end_time, self.custom_data))
+        if m.error is not None:
+            return  # keep the last metadata.yaml that was written
+        try:
+            write_metadata(self.path, metadata_dict(
+                self.file_name, list(self._topics.values()), self.counts(), m.start_time,
+                m.end_time, self.custom_data))
+        except OSError as exc:
+            m.error = BagStorageError(os.path.join(self.path, "metadata.yaml"), exc)
 
     def close(self):
-        """Finish the MCAP file (summary, indexes, footer) and write the final metadata.yaml."""
-        if self._mcap is None:
+        """Finish the MCAP file (summary, indexes, footer) and write the final metadata.yaml.
+
+        :raises BagStorageError: if the file system refused a write at any time.
+        """
+        if self._closed:
             return
-        self._mcap.close()
-        self._write_metadata()
-        self._mcap = None
+        self._closed = True
+        try:
+            self._mcap.close()
+        finally:
+            self._write_metadata()  # skipped after a storage error
+        if self._mcap.error is not None:
+            raise self._mcap.error

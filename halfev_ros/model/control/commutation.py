@@ -24,7 +24,8 @@ Hall codes are packed as ``4*HA + 2*HB + HC``.
 import math
 
 import numpy as np
-from numba import njit
+
+from halfev_ros.model.jit import njit
 
 N_LEGS = 3
 LOWER = N_LEGS   # gates[k]: upper switch of leg k, gates[LOWER + k]: its lower switch

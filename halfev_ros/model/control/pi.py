@@ -13,9 +13,9 @@ execute the same machine code and agree bit for bit.
 """
 
 import numpy as np
-from numba import njit
 
 from halfev_ros.model.control.commutation import pair_current
+from halfev_ros.model.jit import njit
 
 ANTI_WINDUP = {"clamping": 0, "back_calculation": 1}
 

@@ -21,8 +21,7 @@ below 1e-12 for Pacejka '89).
 
 import math
 
-from numba import njit
-
+from halfev_ros.model.jit import njit
 from halfev_ros.model.plant.layout import (
     ENV_COS_SLOPE, ENV_SIN_SLOPE, ENV_TIRE, ENV_WIND, M_DRAG, M_DV, M_DW, M_FRR, M_FTX, M_FZF,
     M_FZR, M_LIFT, M_MRR, M_SLIP, N_ENV_TIRE, P_AREA, P_B, P_CX, P_CZ, P_G, P_H, P_J, P_LF,

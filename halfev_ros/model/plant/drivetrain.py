@@ -56,8 +56,7 @@ t)/(2 L)``. The tire forces depend on the loads, so the loads are implicit:
 
 import math
 
-from numba import njit
-
+from halfev_ros.model.jit import njit
 from halfev_ros.model.plant.chassis import aero_forces, smooth_sign
 from halfev_ros.model.plant.layout import (
     AUX_MOTOR_SHAFT_TORQUE, AUX_MOTOR_SPEED, AUX_WHEELS_3W, E_POTENTIAL, E_ROLL_FRONT,

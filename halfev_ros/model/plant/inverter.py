@@ -16,8 +16,8 @@ while carrier > 1 - duty); :func:`pwm_events` lists the instants where a switch 
 import math
 
 import numpy as np
-from numba import njit
 
+from halfev_ros.model.jit import njit
 from halfev_ros.model.plant.layout import N_PHASES, P_KE, Y_IA
 from halfev_ros.model.plant.motor import phase_shapes
 

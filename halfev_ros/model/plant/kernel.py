@@ -42,20 +42,21 @@ paper scenario against full RK4 at 5 us, with a 25 us step: vehicle speed
 within 1e-5 km/h, pair current within 4 mA, DC energy within 1e-8 relative,
 at twice the speed of full RK4 (``rk4``, kept as the reference scheme).
 
-Compilation: the right-hand side, the mechanics dispatch and the conduction decision
-are inlined by numba (``inline="always"``) as they were before they were split; the
+Compilation: the right-hand side, the mechanics dispatch with the half-vehicle
+mechanics, and the conduction decision are inlined by numba (``inline="always"``); the
 smaller pieces they call (phase-current rates, power rates, the held-force rates, the
-inverter's leg and diode decisions) are plain compiled calls, which measured faster
-than forcing numba's IR inlining on them (about 15 % per tick on the paper scenario).
+inverter's leg and diode decisions, the zero-crossing search) are plain compiled calls,
+which measured faster than forcing numba's IR inlining on them (by about 15 % per tick
+on the paper scenario).
 Neither changes a result: no fast-math, so every float operation keeps its order.
 """
 
 import math
 
 import numpy as np
-from numba import njit
 
 from halfev_ros.model.control.commutation import hall_code, pair_current
+from halfev_ros.model.jit import njit
 from halfev_ros.model.plant.chassis import half_ev_held_rates, half_ev_mechanics
 from halfev_ros.model.plant.drivetrain import (
     three_wheeler_held_rates, three_wheeler_mechanics, three_wheeler_outputs, three_wheeler_rates)
@@ -206,15 +207,6 @@ def _n_extra(p):
 
 
 @njit(cache=True, error_model="numpy")
-def _stage(y, k, c, n_extra, tmp):
-    """``tmp = y + c*k`` on the states that feed back (physical and layout extra states)."""
-    for i in range(N_PHYSICAL):
-        tmp[i] = y[i] + c * k[i]
-    for i in range(Y_EXTRA, Y_EXTRA + n_extra):
-        tmp[i] = y[i] + c * k[i]
-
-
-@njit(cache=True, error_model="numpy")
 def _rk4(y, p, env, a, conn, n_conn, h, out, k1, k2, k3, k4, tmp, mech):
     """One classical RK4 step of ``h`` [s] into ``out``. Scheme ``rk4_step_forces`` evaluates
     the road forces at the first stage only and holds them over the step (module docstring)."""
@@ -222,12 +214,21 @@ def _rk4(y, p, env, a, conn, n_conn, h, out, k1, k2, k3, k4, tmp, mech):
     n_extra = _n_extra(p)
     _rhs(y, p, env, a, conn, n_conn, k1, mech, True)
     # the energy integrals do not feed back: stages need the physical states only
-    _stage(y, k1, 0.5 * h, n_extra, tmp)
+    for i in range(N_PHYSICAL):
+        tmp[i] = y[i] + 0.5 * h * k1[i]
+    for i in range(Y_EXTRA, Y_EXTRA + n_extra):
+        tmp[i] = y[i] + 0.5 * h * k1[i]
     tmp[Y_FZ_MEMO] = y[Y_FZ_MEMO]
     _rhs(tmp, p, env, a, conn, n_conn, k2, mech, full)
-    _stage(y, k2, 0.5 * h, n_extra, tmp)
+    for i in range(N_PHYSICAL):
+        tmp[i] = y[i] + 0.5 * h * k2[i]
+    for i in range(Y_EXTRA, Y_EXTRA + n_extra):
+        tmp[i] = y[i] + 0.5 * h * k2[i]
     _rhs(tmp, p, env, a, conn, n_conn, k3, mech, full)
-    _stage(y, k3, h, n_extra, tmp)
+    for i in range(N_PHYSICAL):
+        tmp[i] = y[i] + h * k3[i]
+    for i in range(Y_EXTRA, Y_EXTRA + n_extra):
+        tmp[i] = y[i] + h * k3[i]
     _rhs(tmp, p, env, a, conn, n_conn, k4, mech, full)
     for i in range(Y_EXTRA + n_extra):
         out[i] = y[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])

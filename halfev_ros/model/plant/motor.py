@@ -15,7 +15,8 @@ defined at standstill.
 import math
 
 import numpy as np
-from numba import njit
+
+from halfev_ros.model.jit import njit
 
 TWO_PI = 2.0 * math.pi
 PHASE_SHIFT = TWO_PI / 3.0

@@ -26,7 +26,8 @@ Two Magic Formula forms are supported (docs/model.md sec. 3):
 import math
 
 import numpy as np
-from numba import njit
+
+from halfev_ros.model.jit import njit
 
 TIRE_PACEJKA89 = 0
 TIRE_BCDE = 1

@@ -12,14 +12,15 @@ import numpy as np
 from std_msgs.msg import Float64MultiArray
 
 from halfev_ros.config.faults import FaultSchedule, check_state
-from halfev_ros.config.params import Spec, loop_ratio
+from halfev_ros.config.params import TIMEOUT_MAX, TIMEOUT_MIN, Spec, loop_ratio
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.io.cdr.topics import gates_from_bytes
 from halfev_ros.model.plant import kernel as K
 from halfev_ros.model.plant.system import Plant
-from halfev_ros.nodes.common import HalfevNode, TICK_QOS, main_for, mode_spec
+from halfev_ros.nodes.common import HalfevNode, main_for, mode_spec
 from halfev_ros.nodes.decode import float64_array_data
 from halfev_ros.nodes.guard import InputGuard
+from halfev_ros.nodes.pinning import ProducerPins, tick_io_schema
 from halfev_ros.nodes.plant.faults import FAULT_PARAMS, FaultParameters
 from halfev_ros.nodes.plant.paced import PacedLoop
 from halfev_ros.nodes.plant.publishing import SensorPublishers
@@ -39,13 +40,17 @@ PLANT_NODE_PARAMS = {
                               read_only=True),
     "start_timeout": Spec(float, 60.0, "s", "Longest wait for the graph to connect (lockstep: "
                           "then fail; paced: then start anyway, fail-safe until commands "
-                          "arrive)", positive=True),
+                          "arrive)", positive=True, min=TIMEOUT_MIN, max=TIMEOUT_MAX),
     "start_delay": Spec(float, 0.0, "s", "Settle time after the graph is connected", min=0.0,
                         max=60.0),
     "command_timeout": Spec(float, 10.0, "s", "Lockstep: longest wall-time wait for a tick's "
-                            "gates", positive=True),
+                            "gates", positive=True, min=TIMEOUT_MIN, max=TIMEOUT_MAX),
     "publish_clock": Spec(bool, True, "", "Publish /clock (one plant per graph should)",
                           read_only=True),
+    **{k: v for k, v in tick_io_schema().items() if k != "rate"},   # the plant has its rate
+    "failsafe_error_share": Spec(float, 0.05, "", "Paced: the run fails (exit 1) when more than "
+                                 "this share of its ticks after the start-up ran fail-safe "
+                                 "(any: a warning)", min=0.0, max=1.0),
     # run-time fault injection; each takes effect at the next speed-loop tick
     **FAULT_PARAMS,
 }
@@ -88,7 +93,8 @@ class PlantNode(HalfevNode):
         self.started = False
         self.wall_start = None
         self._warm_up()
-        self.create_subscription(Float64MultiArray, "gates", self.on_gates, TICK_QOS, raw=True)
+        self.pins = ProducerPins(self, self.lockstep)
+        self.pins.subscribe(Float64MultiArray, "gates", self.on_gates)
         self.start = StartHandshake(self, self._begin)
 
     def _warm_up(self):
@@ -162,6 +168,7 @@ class PlantNode(HalfevNode):
 
     # ---- parameters and diagnostics -----------------------------------------------------
     def on_values_changed(self, values):
+        self.pins.update_validity()
         if self.paced is not None:
             self.paced.set_rate(values["rate"], self.started)
         self.fault_params.apply(values)
@@ -214,7 +221,9 @@ class PlantNode(HalfevNode):
         """The tick's six duties, or all switches open (counted, reported) if they are unsafe."""
         d = float64_array_data(data, N_SWITCHES)
         reason = None
-        if len(d) != N_SWITCHES:
+        if d is None:
+            reason = "malformed message"
+        elif len(d) != N_SWITCHES:
             reason = f"expected {N_SWITCHES} duties, got {len(d)}"
         elif sum(d) * 0.0 != 0.0 or min(d) < 0.0 or max(d) > 1.0:  # NaN/inf: a non-finite sum
             reason = f"duties must be finite and in [0, 1], got {list(d)}"
@@ -255,6 +264,12 @@ class PlantNode(HalfevNode):
         rtf = sim / wall if wall > 0 else float("inf")
         self.get_logger().info(f"run complete: {sim:.3f} s of sim time in {wall:.2f} s wall "
                                f"(real-time factor {rtf:.3f}){extra}")
+        level, text = self.paced.failsafe_verdict(self.tick) if self.paced else (0, "")
+        if level == 2:
+            self.fail("paced: " + text)
+            return
+        if level == 1:
+            self.get_logger().warning("paced: " + text)
         self.stop(0)
 
 

@@ -74,6 +74,7 @@ class PacedLoop:
         self.gates_tick = -1          # tick whose command ``gates`` holds
         self.overruns = 0
         self.failsafe_ticks = 0
+        self.startup_failsafe = 0     # of which before the first gates arrived (start-up)
         self.failsafe_entries = 0     # times the fail-safe was entered after commands had flowed
         self._failsafe = False
         self.round_trip = RoundTrip()
@@ -125,6 +126,8 @@ class PacedLoop:
         stale = node.tick - self.gates_tick > STALE_TICKS
         if stale:
             self.failsafe_ticks += 1
+            if self.gates_tick < 0:
+                self.startup_failsafe += 1
             if not self._failsafe and self.gates_tick >= 0:
                 # reported at every entry (the first ones), so a real outage after a late
                 # command is not hidden by it
@@ -137,8 +140,22 @@ class PacedLoop:
         self._failsafe = stale
         return node.open_gates if stale else self.gates
 
+    def failsafe_verdict(self, n_ticks):
+        """(level, text) on the run's fail-safe ticks after the start-up: level 0 none, 1 a
+        warning (any), 2 an error (more than the plant's ``failsafe_error_share``)."""
+        after = self.failsafe_ticks - self.startup_failsafe
+        share = after / n_ticks if n_ticks else 0.0
+        limit = self.node.values["failsafe_error_share"]
+        text = (f"{after} of {n_ticks} ticks ({100 * share:.2f} %) ran fail-safe after the "
+                f"start-up ({self.startup_failsafe} before the first gates); limit "
+                f"{100 * limit:g} % (failsafe_error_share)")
+        if after == 0:
+            return 0, text
+        return (2 if share > limit else 1), text
+
     def diagnostics(self):
         out = {"overrun_ticks": self.overruns, "failsafe_ticks": self.failsafe_ticks,
+               "startup_failsafe_ticks": self.startup_failsafe,
                "failsafe_entries": self.failsafe_entries}
         latency = self.round_trip.report()
         if latency is not None:

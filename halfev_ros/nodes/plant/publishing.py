@@ -6,7 +6,8 @@ Current loop: ``hall`` and ``phase_currents``. Speed loop: ``/clock`` (if
 published), ``wheel_speed``, ``vehicle_speed``, ``wheel_state`` (stamped with
 the sim time), ``dc_bus`` and ``plant_state`` (labelled values). Every
 message has a fixed layout built once (:mod:`halfev_ros.io.cdr`) and goes out
-through the publisher's handle (:func:`halfev_ros.nodes.common.raw_publish`).
+through the publisher's handle, held back by a stalled reader
+(:func:`halfev_ros.nodes.backpressure.held_publish`).
 """
 
 from rosgraph_msgs.msg import Clock
@@ -18,7 +19,8 @@ from halfev_ros.io.cdr.layout import MultiArrayLayout, battery_state_layout, joi
 from halfev_ros.io.cdr.message import clock_bytes, float64_bytes
 from halfev_ros.io.cdr.topics import hall_bytes, phase_currents_bytes
 from halfev_ros.model.plant import kernel as K
-from halfev_ros.nodes.common import TICK_QOS, raw_publish
+from halfev_ros.nodes.backpressure import held_publish
+from halfev_ros.nodes.common import TICK_QOS
 
 SENSOR_TYPES = {
     "hall": UInt8MultiArray,
@@ -47,7 +49,8 @@ class SensorPublishers:
                     for name, msg_type in SENSOR_TYPES.items()}
         if publish_clock:
             self.pub["/clock"] = node.create_publisher(Clock, "/clock", TICK_QOS)
-        self.raw = {name: raw_publish(pub) for name, pub in self.pub.items()}
+        # a stalled reader holds the tick back instead of failing it (nodes.backpressure)
+        self.raw = {name: held_publish(node, pub, name) for name, pub in self.pub.items()}
         self.hall = self.raw["hall"]
         self.phase_currents = self.raw["phase_currents"]
         self._clock = self.raw.get("/clock")
@@ -83,7 +86,7 @@ class SensorPublishers:
         """What the faulted sensors report (:class:`halfev_ros.config.faults.SensorFault`;
         the same expressions as the offline runner's)."""
         p = self.plant
-        self.pub["hall"].publish(hall_bytes(sensor.code(p.hall_code())))
+        self.hall(hall_bytes(sensor.code(p.hall_code())))
         y = p.y
         ia, ib, ic = sensor.currents(y[K.Y_IA], y[K.Y_IB], y[K.Y_IC])
-        self.pub["phase_currents"].publish(phase_currents_bytes(ia, ib, ic))
+        self.phase_currents(phase_currents_bytes(ia, ib, ic))

@@ -18,7 +18,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from halfev_ros import contract
 from halfev_ros.io import bag
 import halfev_ros.nodes.recorder.params as recorder_params
-from halfev_ros.nodes.recorder.stamping import (NS_PER_S, SimClock, TopicStats, clock_callback,
+from halfev_ros.nodes.pinning import ProducerPins
+from halfev_ros.nodes.recorder.stamping import (NS_PER_S, DropCounts, SimClock, TopicStats,
+                                                arrival_callback, clock_callback,
                                                 latest_clock_callback, tick_callback)
 from halfev_ros.nodes.recorder.writing import BagSink
 
@@ -46,7 +48,13 @@ class Recorder(Node):
         self._writer = bag.BagWriter(p["output"], compression=p["compression"],
                                      chunk_size=p["chunk_size"],
                                      chunk_interval=p["chunk_interval"], metadata=custom)
+        self.exit_code = 0       # 2 once a storage error stopped the recording
+        self.failure = None      # its message
         self._sim_clock = SimClock(self._start_ns)
+        self._log_time, self._pace = p["log_time"], p["rate"]
+        # tick topics only from their producer (a foreign publisher's messages are not logged)
+        self.drops = DropCounts(self.get_logger())
+        self._pins = ProducerPins(self, False, self.drops, validity=False)
         self._topics = {}        # resolved name -> TopicStats
         self._subs = []
         self._pending = []       # requested names whose type is not known yet
@@ -87,6 +95,8 @@ class Recorder(Node):
         if base == "/clock":
             return clock_callback(self, stats, write, self._sim_clock)
         if base in contract.TICK_LOOP:
+            if self._log_time == "arrival":
+                return arrival_callback(self, stats, write, self._sim_clock, self._pace)
             rate = self._rates[contract.TICK_LOOP[base]]
             return tick_callback(self, stats, write, self._start_ns, rate)
         return latest_clock_callback(self, stats, write, self._sim_clock)
@@ -117,9 +127,11 @@ class Recorder(Node):
                 f"({stats.lost} in total)")
 
         events = SubscriptionEventCallbacks(message_lost=on_lost)
+        callback = self._callback(base, stats)
+        if base in contract.TICK_LOOP:
+            callback = self._pins.callback(base, contract.TOPIC_BY_NAME[base].source, callback)
         self._subs.append(self.create_subscription(
-            msg_type, resolved, self._callback(base, stats), LOCKSTEP_QOS, raw=True,
-            event_callbacks=events))
+            msg_type, resolved, callback, LOCKSTEP_QOS, raw=True, event_callbacks=events))
 
     def _scan_graph(self):
         self._last_scan = time.monotonic()
@@ -139,10 +151,26 @@ class Recorder(Node):
     def _on_timer(self):
         if self.closed:
             return
+        if self._writer.error is not None:
+            self._storage_failed(self._writer.error)
+            return
         self._sink.service()
         if (self._regex or self._pending) and \
                 time.monotonic() - self._last_scan >= self._rescan_period:
             self._scan_graph()
+
+    def _storage_failed(self, exc):
+        """Stop recording after a file-system error: one message, exit status 2.
+
+        The graph sees ``exit_code`` (in one process) or the exit status and stops;
+        the file keeps every chunk the OS took, for ``halfev-bag recover``.
+        """
+        if self.failure is not None:
+            return
+        self.exit_code = exc.exit_code
+        self.failure = (f"recording stopped: {exc}; what was written is kept, make it "
+                        f"readable with: halfev-bag recover {self._writer.path}")
+        self.get_logger().error(self.failure)
 
     # -- results ----------------------------------------------------------------
     @property
@@ -151,10 +179,20 @@ class Recorder(Node):
         return self._writer.path
 
     def stats(self):
-        """``{topic: {"received", "written", "lost", "type"}}`` so far."""
+        """``{topic: {"received", "written", "lost", "type"}}`` so far; tick topics also
+        ``published`` (by the producer's sequence numbers) and ``foreign`` (not recorded)."""
         written = self._final_counts if self.closed else self._writer.counts()
-        return {name: {"type": s.type, "received": s.received, "written": written.get(name, 0),
-                       "lost": s.lost} for name, s in self._topics.items()}
+        out = {}
+        for name, s in self._topics.items():
+            out[name] = {"type": s.type, "received": s.received, "written": written.get(name, 0),
+                         "lost": s.lost}
+            base = self._base_name(name)
+            if base in self._pins.first_seq:
+                out[name]["published"] = (self._pins.first_seq[base] - 1 + s.received
+                                          + self.drops.get("lost", base))
+            if self.drops.get("foreign", base):
+                out[name]["foreign"] = self.drops.get("foreign", base)
+        return out
 
     def close(self):
         """Stop recording, finish the bag (summary and metadata) and log the counts."""
@@ -163,8 +201,11 @@ class Recorder(Node):
                 return
             self.closed = True
         self._sink.stop()
+        try:
+            self._writer.close()
+        except bag.BagError as exc:
+            self._storage_failed(exc)
         self._final_counts = self._writer.counts()
-        self._writer.close()
         # After a signal the context is gone and rosout cannot publish: log to the
         # console under a name that is not routed to rosout.
         log = self.get_logger() if self.context.ok() else \
@@ -172,20 +213,30 @@ class Recorder(Node):
         self._log_counts(log)
 
     def _log_counts(self, log):
-        total_r = total_w = 0
+        total_r = total_w = total_p = 0
         for name, s in sorted(self.stats().items()):
+            sent = s.get("published", s["received"])
             total_r += s["received"]
             total_w += s["written"]
-            line = f"{name}: received {s['received']}, written {s['written']}"
+            total_p += sent
+            line = (f"{name}: published {sent}, " if "published" in s else f"{name}: ") + \
+                f"received {s['received']}, written {s['written']}"
             if s["lost"]:
                 line += f", lost in middleware {s['lost']}"
+            if s.get("foreign"):
+                line += f", from a foreign publisher (not recorded) {s['foreign']}"
             # rclpy allows one severity per call site: separate calls for the two cases
-            if s["received"] != s["written"] or s["lost"]:
+            if s["received"] != s["written"] or s["lost"] or sent != s["received"] \
+                    or s.get("foreign"):
                 log.warning(line)
             else:
                 log.info(line)
-        log.info(f"bag {self._writer.path} closed: {total_w} of {total_r} received messages "
-                 "written")
+        summary = (f"bag {self._writer.path} closed: {total_w} messages written of {total_p} "
+                   f"published ({total_r} received)")
+        if total_w != total_p:
+            log.warning(summary)
+        else:
+            log.info(summary)
         if self._pending:
             log.warning("never recorded (type unknown, topic not seen): "
                         + ", ".join(self._pending))
@@ -199,15 +250,15 @@ def main(args=None):
     try:
         node = Recorder()
     except (ValueError, OSError, bag.BagError) as exc:
-        # User errors (bad parameters, existing output): a message, not a traceback.
+        # User errors (bad parameters, existing output, storage): a message, not a traceback.
         rclpy.logging.get_logger("recorder").error(str(exc))
         rclpy.try_shutdown()
-        return 1
+        return bag.BagError.exit_code if isinstance(exc, bag.BagError) else 1
     from rclpy.experimental import EventsExecutor
     executor = EventsExecutor()
     executor.add_node(node)
     try:
-        while rclpy.ok():
+        while rclpy.ok() and node.failure is None:
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -216,7 +267,7 @@ def main(args=None):
         executor.shutdown(timeout_sec=1.0)
         node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return node.exit_code
 
 
 if __name__ == "__main__":

@@ -10,7 +10,11 @@ from halfev_ros.io import bag
 
 NAMES = ("output", "topics", "regex", "compression", "current_loop_rate", "speed_loop_rate",
          "start_time", "scenario_name", "scenario_text", "custom_data", "chunk_size",
-         "chunk_interval", "writer_thread", "rescan_period", "backlog_warning")
+         "chunk_interval", "writer_thread", "rescan_period", "backlog_warning", "log_time",
+         "rate")
+
+
+TICK_STAMPS = {"count": "tick count", "arrival": "arrival (paced)"}
 
 
 def _range(lo, hi):
@@ -49,6 +53,10 @@ def declare(node):
       "subscription callbacks")
     d("rescan_period", 1.0, "graph scan period for regex and not-yet-typed topics, s",
       floating_point_range=_range(0.01, 3600.0))
+    d("log_time", "count", "log time of the tick topics: count (lockstep: the n-th message "
+      "at start + n / loop rate) or arrival (paced: the sim time at arrival)")
+    d("rate", 1.0, "log_time arrival: sim seconds per wall second of the run",
+      floating_point_range=_range(1e-6, 1e6))
     d("backlog_warning", 50000, "warn when this many messages wait for the writer thread",
       integer_range=_int_range(1, 1 << 30))
 
@@ -64,6 +72,8 @@ def read(node):
     if p["compression"] not in bag.COMPRESSIONS:
         raise ValueError(f"parameter 'compression' must be one of "
                          f"{', '.join(bag.COMPRESSIONS)}, got {p['compression']!r}")
+    if p["log_time"] not in ("count", "arrival"):
+        raise ValueError(f"parameter 'log_time' must be count or arrival, got {p['log_time']!r}")
     if p["regex"]:
         try:
             re.compile(p["regex"])
@@ -79,8 +89,8 @@ def custom_data(p, namespace):
         "halfev.speed_loop_rate": repr(p["speed_loop_rate"]),
         "halfev.start_time": repr(p["start_time"]),
         "halfev.namespace": namespace,
-        "halfev.log_time": "sim time: tick topics by tick count, /clock by its time, "
-                           "others by latest /clock",
+        "halfev.log_time": (f"sim time: tick topics by {TICK_STAMPS[p['log_time']]}, /clock by "
+                            "its time, others by latest /clock"),
     }
     if p["scenario_name"]:
         custom[bag.SCENARIO_NAME_KEY] = p["scenario_name"]

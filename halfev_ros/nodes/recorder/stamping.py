@@ -3,33 +3,68 @@
 """Log times of the recorded messages: the per-topic subscription callbacks.
 
 The contract's topics carry no header stamp, so the recorder stamps them in
-sim time: the n-th message of a tick topic at ``start + n / rate``, ``/clock``
-at its own time, any other topic at the latest ``/clock`` received. Each
-callback counts the message and hands ``(channel, log time, bytes)`` to the
-writer, unless the recorder is closed.
+sim time. Lockstep (``log_time: count``): the n-th message of a tick topic at
+``start + n / rate`` (exact: nothing is lost, or the run stops). Paced
+(``log_time: arrival``): a tick topic at its arrival, the latest ``/clock``
+time plus the wall time since that ``/clock`` arrived times the pace (never
+earlier than the topic's previous message), so a lost message leaves a gap
+instead of squeezing the rest. ``/clock`` at its own time, any other topic at
+the latest ``/clock`` received. Each callback counts the message and hands
+``(channel, log time, bytes)`` to the writer, unless the recorder is closed.
+
+Tick topics reach these callbacks through their pinned producer
+(:mod:`halfev_ros.nodes.pinning`): another publisher's messages are not
+recorded, and the producer's sequence numbers say how many it published.
 """
+
+import time
 
 from halfev_ros.io.cdr.message import clock_time_ns
 
 NS_PER_S = 1_000_000_000
 
 
+LOG_TIMES = ("count", "arrival")
+CLOCK_BYTES = 12   # a serialized rosgraph_msgs/msg/Clock: encapsulation, sec, nanosec
+
+
 class TopicStats:
     """One recorded topic: name, type, bag channel id, messages received and lost."""
-    __slots__ = ("name", "type", "cid", "received", "lost")
+    __slots__ = ("name", "type", "cid", "received", "lost", "last_ns")
 
     def __init__(self, name, type_name, cid):
         self.name, self.type, self.cid = name, type_name, cid
         self.received = 0
         self.lost = 0
+        self.last_ns = 0
 
 
 class SimClock:
-    """The latest ``/clock`` time [ns] received (``start_ns`` before the first one)."""
-    __slots__ = ("ns",)
+    """The latest ``/clock`` time [ns] received (``start_ns`` before the first one) and the
+    monotonic wall time [ns] it arrived (None before the first one)."""
+    __slots__ = ("ns", "wall_ns")
 
     def __init__(self, start_ns):
         self.ns = start_ns
+        self.wall_ns = None
+
+
+class DropCounts:
+    """What the recorder's producer pins drop, by kind and topic (``foreign``, ``lost``)."""
+
+    def __init__(self, logger):
+        self.logger = logger
+        self.by_kind = {}
+
+    def count(self, kind, topic, n=1):
+        per_topic = self.by_kind.setdefault(kind, {})
+        per_topic[topic] = per_topic.get(topic, 0) + n
+
+    def fault(self, text):
+        self.logger.warning(text + " (not recorded)")
+
+    def get(self, kind, topic):
+        return self.by_kind.get(kind, {}).get(topic, 0)
 
 
 def tick_callback(recorder, stats, write, start_ns, rate):
@@ -45,6 +80,31 @@ def tick_callback(recorder, stats, write, start_ns, rate):
     return callback
 
 
+def arrival_callback(recorder, stats, write, clock, pace):
+    """Tick topic in a paced run: stamped at its arrival in sim time (``pace``: sim seconds
+    per wall second), from the latest ``/clock``."""
+    cid = stats.cid
+    monotonic_ns = time.monotonic_ns
+    first_wall = []
+
+    def callback(data):
+        if recorder.closed:
+            return
+        stats.received += 1
+        now = monotonic_ns()
+        if clock.wall_ns is not None:
+            t = clock.ns + int((now - clock.wall_ns) * pace)
+        else:   # no /clock yet (or not recorded): from the first arrival on
+            if not first_wall:
+                first_wall.append(now)
+            t = clock.ns + int((now - first_wall[0]) * pace)
+        if t < stats.last_ns:
+            t = stats.last_ns
+        stats.last_ns = t
+        write(cid, t, data)
+    return callback
+
+
 def clock_callback(recorder, stats, write, clock):
     """``/clock``: stamped with its own time, which becomes the latest sim time."""
     cid = stats.cid
@@ -53,8 +113,12 @@ def clock_callback(recorder, stats, write, clock):
         if recorder.closed:
             return
         stats.received += 1
+        if len(data) < CLOCK_BYTES:   # malformed: recorded as it came, the clock unchanged
+            write(cid, clock.ns, data)
+            return
         t = clock_time_ns(data)
         clock.ns = t
+        clock.wall_ns = time.monotonic_ns()
         write(cid, t, data)
     return callback
 

@@ -21,7 +21,7 @@ from halfev_ros.sim.sweep.spec import parse_spec
 WARMUP_DURATION = 0.01
 
 
-def bench_spec(scenario="short_test", points=16, duration=None):
+def bench_spec(scenario="short_test", points=32, duration=None):
     """A grid of ``points`` distinct speed-PI gains on ``scenario``."""
     kp = [40.0 + 40.0 * i / max(points - 1, 1) for i in range(points)]
     base = {"scenario": scenario}
@@ -69,7 +69,7 @@ def _on_cluster(spec, n_workers, out_dir, repeat):
         return best
 
 
-def throughput(scenario="short_test", points=16, workers=(1, 2), duration=None, repeat=2):
+def throughput(scenario="short_test", points=32, workers=(1, 2), duration=None, repeat=2):
     """Sweep throughput figures (a dict; see the module docstring).
 
     :param points: points per sweep (the same grid for every worker count)

@@ -18,12 +18,18 @@ import yaml
 
 from halfev_ros.errors import UserError
 from halfev_ros.sim.sweep.metrics import select_metrics
-from halfev_ros.sim.sweep.point import FAILED, OK, PointTask, run_point
+from halfev_ros.sim.sweep.point import FAILED, OK, PointTask, run_points
 from halfev_ros.sim.sweep.points import build_points
 from halfev_ros.sim.sweep.spec import SpecError, dump_spec, split_key
 from halfev_ros.sim.sweep.table import ResultsTable
 
 SPEC_COPY = "spec.yaml"
+# current-loop ticks a Dask task should run at least (about 0.3 s of a worker's time:
+# the per-task overhead of a few ms then stays near 1 %), see chunk_size
+TASK_TICKS = 60000
+TASKS_PER_WORKER = 4
+# seconds an existing cluster (--scheduler) may take to show its first worker
+WORKER_TIMEOUT = 60.0
 
 
 class SchedulerError(UserError):
@@ -121,6 +127,11 @@ def dask_client(workers=None, scheduler=None):
         except (OSError, TimeoutError) as exc:
             raise SchedulerError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
         try:
+            try:
+                client.wait_for_workers(1, timeout=WORKER_TIMEOUT)
+            except TimeoutError:
+                raise SchedulerError(f"--scheduler {scheduler}: no worker joined within "
+                                     f"{WORKER_TIMEOUT:g} s") from None
             yield client
         finally:
             client.close()
@@ -139,36 +150,52 @@ def dask_client(workers=None, scheduler=None):
 
 
 def _failed_part(exc):
-    return {"status": FAILED, "error": f"task failed: {type(exc).__name__}: {exc}".strip(),
-            "bag": "", "wall_time_s": float("nan")}
+    """The row part of a task that did not return (e.g. its worker died, KilledWorker)."""
+    reason = " ".join(f"task failed: {type(exc).__name__}: {exc}".split())
+    return {"status": FAILED, "error": reason, "bag": "", "wall_time_s": float("nan")}
+
+
+def chunk_size(plan, n_workers):
+    """Points per Dask task: short points are grouped so that a task runs about
+    TASK_TICKS current-loop ticks, keeping at least TASKS_PER_WORKER tasks per worker
+    (the last tasks of a sweep still spread over every worker)."""
+    spec = plan.spec
+    duration = spec.duration if spec.duration is not None else spec.scenario.duration
+    ticks = duration * max(p.config["plant"]["current_loop_rate"] for p in plan.todo)
+    by_size = max(1, int(TASK_TICKS // max(ticks, 1.0)))
+    by_count = max(1, len(plan.todo) // (TASKS_PER_WORKER * max(n_workers, 1)))
+    return min(by_size, by_count)
 
 
 def execute(plan, client, progress=None):
-    """Run the plan's points on ``client``; every finished point is a row at once."""
+    """Run the plan's points on ``client``; every finished task's points are rows at once."""
     from distributed import as_completed
     t0 = time.perf_counter()
-    failed = 0
-    scenario = client.scatter(plan.spec.scenario, broadcast=True, hash=False)
-    # a key per run: a long-lived cluster must not hand back an earlier run's result
-    token = uuid.uuid4().hex[:8]
+    failed = done = 0
     points, futures = {}, []
-    for p in plan.todo:
-        fut = client.submit(run_point, task_of(plan, p), scenario,
-                            key=f"halfev-point-{p.hash[:16]}-{token}")
-        points[fut.key] = p
-        futures.append(fut)
-    done = 0
+    if plan.todo:
+        scenario = client.scatter(plan.spec.scenario, broadcast=True, hash=False)
+        n = chunk_size(plan, len(client.scheduler_info()["workers"]))
+        # a key per run: a long-lived cluster must not hand back an earlier run's result
+        token = uuid.uuid4().hex[:8]
+        for i in range(0, len(plan.todo), n):
+            chunk = plan.todo[i:i + n]
+            fut = client.submit(run_points, [task_of(plan, p) for p in chunk], scenario,
+                                key=f"halfev-points-{chunk[0].hash[:16]}-{token}")
+            points[fut.key] = chunk
+            futures.append(fut)
     try:
-        for fut in as_completed(futures):
-            point = points[fut.key]
+        for fut in as_completed(futures) if futures else ():
+            chunk = points[fut.key]
             try:
-                part = fut.result()
+                parts = fut.result()
             except Exception as exc:  # noqa: BLE001 - a lost task is a failed row
-                part = _failed_part(exc)
+                parts = [_failed_part(exc)] * len(chunk)
             fut.release()
-            plan.table.add(row_of(plan, point, part))
-            done += 1
-            failed += part["status"] != OK
+            for point, part in zip(chunk, parts):
+                plan.table.add(row_of(plan, point, part))
+                failed += part["status"] != OK
+            done += len(chunk)
             if progress is not None:
                 progress(done, len(plan.todo), failed)
     finally:

@@ -1,9 +1,10 @@
 """The metric columns of a sweep row, from one offline run.
 
 Most come from :func:`halfev_ros.sim.summary.summary` (the figures
-``halfev-sim`` prints); the rest are computed here from the run's arrays:
-per-segment settling time, the saturation share of the duty and of the
-current reference, the peak current reference and whole-run tracking errors.
+``halfev-sim`` prints, the duty's saturation share among them); the rest are
+computed here from the run's arrays: per-segment settling time, the
+saturation share of the current reference, the peak current reference and
+whole-run tracking errors.
 Segment metrics are named ``seg.<segment name>.<metric>``.
 """
 
@@ -12,24 +13,22 @@ import re
 
 import numpy as np
 
-from halfev_ros.sim.summary import summary
+from halfev_ros.sim.summary import saturation_share, summary
 from halfev_ros.sim.sweep.spec import SpecError
-
 from halfev_ros.units import KMH_PER_MPS
 
 # per-segment figures of summary()["segments"]
 SUMMARY_SEGMENT_KEYS = ("mean_abs_speed_error_kmh", "max_abs_speed_error_kmh",
-                        "settled_max_wheel_speed_error_kmh", "overshoot_kmh", "peak_slip")
+                        "settled_max_wheel_speed_error_kmh", "overshoot_kmh", "peak_slip",
+                        "duty_saturation_share")
 SEGMENT_KEYS = SUMMARY_SEGMENT_KEYS + ("settling_time_s",)
 # whole-run figures of summary()
 SUMMARY_KEYS = ("distance_m", "peak_slip", "peak_pair_current_A", "peak_phase_current_A",
                 "peak_motor_torque_Nm", "energy_drawn_Wh", "energy_regenerated_Wh",
-                "energy_net_Wh", "Wh_per_km")
+                "energy_net_Wh", "Wh_per_km", "duty_saturation_share")
 # whole-run figures computed here
 RUN_KEYS = ("mean_abs_speed_error_kmh", "max_abs_speed_error_kmh", "peak_current_ref_A",
-            "duty_saturation_share", "current_ref_saturation_share")
-# a value within this relative distance of its limit counts as saturated
-SATURATION_TOLERANCE = 1e-9
+            "current_ref_saturation_share")
 
 
 def segment_names(scenario):
@@ -75,10 +74,9 @@ def settling_time(t, error_kmh, start, end, band_kmh):
     return float(t[m][last + 1] - start)
 
 
-def _share_at_limit(values, limit):
-    if values is None or values.size == 0:
-        return float("nan")
-    return float(np.mean(np.abs(values) >= limit * (1.0 - SATURATION_TOLERANCE)))
+def _value(x):
+    """A summary figure as a float; NaN for one it lacks (None or absent)."""
+    return float("nan") if x is None else float(x)
 
 
 def run_metrics(res, band_kmh):
@@ -93,17 +91,15 @@ def run_metrics(res, band_kmh):
     for seg, name in zip(res.scenario.segments, segment_names(res.scenario)):
         g = by_start.get(seg.start, {})
         for key in SUMMARY_SEGMENT_KEYS:
-            out[f"seg.{name}.{key}"] = float(g.get(key, float("nan")))
+            out[f"seg.{name}.{key}"] = _value(g.get(key))
         out[f"seg.{name}.settling_time_s"] = settling_time(
             res.t, wheel_error, seg.start, seg.start + seg.duration, band_kmh)
     for key in SUMMARY_KEYS:
-        out[key] = float(s.get(key, float("nan")))
+        out[key] = _value(s.get(key))
     speed_error = np.abs(res.column("vehicle_speed") - res.speed_ref) * KMH_PER_MPS
     out["mean_abs_speed_error_kmh"] = float(np.mean(speed_error))
     out["max_abs_speed_error_kmh"] = float(np.max(speed_error))
     out["peak_current_ref_A"] = float(np.max(np.abs(res.current_ref)))
-    out["duty_saturation_share"] = _share_at_limit(
-        res.duty, res.config["current_pi"]["duty_limit"])
-    out["current_ref_saturation_share"] = _share_at_limit(
+    out["current_ref_saturation_share"] = saturation_share(
         res.current_ref, res.config["speed_pi"]["current_limit"])
     return out

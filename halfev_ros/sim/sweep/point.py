@@ -55,3 +55,9 @@ def run_point(task, scenario):
         row.update(status=FAILED, error=_one_line(exc))
     row["wall_time_s"] = time.perf_counter() - wall0
     return row
+
+
+def run_points(tasks, scenario):
+    """:func:`run_point` for each of ``tasks`` in turn (one Dask task for several short
+    points: the task overhead is paid once)."""
+    return [run_point(task, scenario) for task in tasks]

@@ -68,11 +68,10 @@ class ResultsTable:
         path = self.csv_path
         if os.path.isfile(path):
             self._read_existing(path)
-            self._fh = open(path, "a", encoding="utf-8", newline="")
-            self._writer = csv.writer(self._fh)
-        else:
-            self._fh = open(path, "w", encoding="utf-8", newline="")
-            self._writer = csv.writer(self._fh)
+        self._fh = open(path, "a", encoding="utf-8", newline="")
+        self._writer = csv.writer(self._fh)
+        # a new file, or one a run left before its header line was complete
+        if os.path.getsize(path) == 0:
             self._writer.writerow(self.columns)
             self._fh.flush()
         return self
@@ -86,6 +85,8 @@ class ResultsTable:
         with open(path, encoding="utf-8", newline="") as fh:
             reader = csv.reader(fh)
             header = next(reader, None)
+            if header is None:
+                return
             if header != self.columns:
                 raise SpecError(f"{path}: holds a table with other columns ({header}); use "
                                 f"another --out")

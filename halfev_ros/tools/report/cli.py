@@ -6,7 +6,6 @@ not a bag, truncated (run ``halfev-bag recover BAG``), lacks ``plant_state`` or
 lacks the ``plant_state`` labels of its layout.
 """
 
-import argparse
 import json
 import math
 import os
@@ -19,6 +18,8 @@ from halfev_ros.tools.report.format import format_summary
 from halfev_ros.tools.report.log import open_log
 from halfev_ros.tools.report.summary import summarize
 from halfev_ros.tools.report.tables import write_csv
+from halfev_ros.tools.output import quiet_broken_pipe
+from halfev_ros.tools.runargs import ToolParser
 
 
 def parse_window(text):
@@ -35,8 +36,17 @@ def parse_window(text):
     return t0, t1
 
 
+def check_window(window, log):
+    """:class:`ReportError` when ``window`` (s) lies wholly outside the log's time span
+    (the figures would be blank)."""
+    t0, t1 = float(log.t[0]), float(log.t[-1])
+    if window[1] < t0 or window[0] > t1:
+        raise ReportError(f"--window {window[0]:g}:{window[1]:g}: outside the log, which "
+                          f"spans {t0:.3f} to {t1:.3f} s")
+
+
 def _parser():
-    ap = argparse.ArgumentParser(
+    ap = ToolParser(
         prog="halfev-report",
         description="Figures (paper Fig. 4 panels), a summary table and CSV files from a "
                     "halfev bag.")
@@ -56,9 +66,10 @@ def _parser():
     return ap
 
 
+@quiet_broken_pipe
 def main(argv=None):
     """Run ``halfev-report``; returns the exit code (0 ok, 2 user error)."""
-    args = _parser().parse_args(argv)
+    args = _parser().parse_args(None if argv is None else [str(a) for a in argv])
     progress = None
     try:
         window = parse_window(args.window) if args.window else None
@@ -69,6 +80,8 @@ def main(argv=None):
         total = 5 + (0 if args.no_figures else len(FIGURES) + 1) + len(csv_topics)
         progress = Progress(total)
         log = open_log(args.bag, args.namespace, progress, args.layout)
+        if window is not None:
+            check_window(window, log)
         if not args.no_figures:
             single, pages = figure_plan(log.layout)
             progress.total += len(single) + len(pages) - len(FIGURES) - 1
@@ -76,7 +89,10 @@ def main(argv=None):
         progress.step("summary")
         if os.path.exists(args.out) and not os.path.isdir(args.out):
             raise ReportError(f"--out {args.out!r} exists and is not a directory")
-        os.makedirs(args.out, exist_ok=True)
+        try:
+            os.makedirs(args.out, exist_ok=True)
+        except OSError as exc:
+            raise ReportError(f"--out {args.out!r}: cannot create it ({exc.strerror})") from None
         with open(os.path.join(args.out, "summary.json"), "w", encoding="utf-8") as f:
             json.dump(summary, f, indent=2)
         figures = [] if args.no_figures else write_figures(log, args.out, window, progress)

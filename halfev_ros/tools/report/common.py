@@ -6,7 +6,7 @@ import sys
 import numpy as np
 
 from halfev_ros.errors import UserError
-from halfev_ros.sim.summary import J_PER_WH, integrate
+from halfev_ros.sim.summary import J_PER_WH, add_duty_saturation, integrate
 
 DEFAULT_OUT = "report"
 FIGURES = ("speed", "slip", "torque", "currents", "emf", "duty", "energy")
@@ -90,9 +90,15 @@ def energy_figures(t, p_dc, p_mech):
 
 
 def add_current_loop_figures(log, out):
-    """The peak phase current and the current-loop coverage of ``log`` into ``out``."""
+    """The peak phase current, the current-loop coverage and the duty saturation share
+    (whole log and per segment of ``out["segments"]``) of ``log`` into ``out``."""
     if "phase_currents" in log.fast:
         tc, ic = log.fast["phase_currents"]
         out["peak_phase_current_A"] = max_abs(ic)
         out["current_loop_samples"] = int(tc.size)
         out["current_loop_coverage_s"] = coverage(tc)
+    out["duty_saturation_share"] = None
+    if "duty" in log.fast:
+        td, u = log.fast["duty"]
+        out["duty_saturation_share"] = add_duty_saturation(
+            out["segments"], td, u, log.duty_limit, log.segments(), missing=None)

@@ -7,7 +7,7 @@ from halfev_ros.tools.report.common import coverage
 MAX_POINTS = 6000                   # points per drawn line before drawing the envelope
 
 
-def _window_slice(t, window):
+def window_slice(t, window):
     """Index slice of sorted ``t`` covering ``window`` plus one sample either side."""
     if window is None:
         return slice(0, t.size)
@@ -16,7 +16,7 @@ def _window_slice(t, window):
     return slice(i0, i1)
 
 
-def _pieces(t):
+def pieces(t):
     """Slices of ``t`` split at gaps longer than ten typical steps (e.g. between the
     full-rate windows of a sample log)."""
     if t.size < 3:
@@ -46,11 +46,11 @@ def drawable(t, y, window=None, points=MAX_POINTS):
     min/max envelope when there are more than ``points`` samples."""
     t = np.asarray(t, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
-    sl = _window_slice(t, window)
+    sl = window_slice(t, window)
     t, y = t[sl], y[sl]
     if not t.size:
         return t, y
-    parts = _pieces(t)
+    parts = pieces(t)
     share = max(points // max(len(parts), 1), 64)
     ts, ys = [], []
     for p in parts:
@@ -79,9 +79,13 @@ def partial(log, name, window):
     return inside.size > 1 and coverage(inside) < 0.5 * (hi - lo)
 
 
-def partial_note(ax):
-    ax.text(0.99, 0.98, "current-loop data in parts of this span only;\nzoom with --window T0:T1",
-            transform=ax.transAxes, fontsize=7, color="0.35", ha="right", va="top")
+def partial_note(ax, top=True):
+    """Say that the current-loop series covers part of the span only (upper right, or lower
+    right when an inset takes the upper right)."""
+    ax.text(0.99, 0.98 if top else 0.02,
+            "current-loop data in parts of this span only;\nzoom with --window T0:T1",
+            transform=ax.transAxes, fontsize=7, color="0.35", ha="right",
+            va="top" if top else "bottom")
 
 
 def segment_marks(ax, log, window, names=False):

@@ -4,6 +4,7 @@
 import os
 
 from halfev_ros.tools.report.common import FIGURES, step_of
+from halfev_ros.tools.report.faults import fault_marks
 from halfev_ros.tools.report.motor_bench import PANELS_BENCH, panel_pair_current
 from halfev_ros.tools.report.panels import PANELS
 from halfev_ros.tools.report.three_wheeler import PANELS_3W
@@ -33,6 +34,7 @@ def figure_plan(layout):
 
 
 def _finish(ax, window, log):
+    fault_marks(ax, log, window)
     ax.grid(True, alpha=0.3)
     if window is not None:
         ax.set_xlim(*window)
@@ -41,7 +43,8 @@ def _finish(ax, window, log):
         pad = 0.02 * (log.t[-1] - log.t[0])
         ax.set_xlim(log.t[0] - pad, log.t[-1] + pad)
     if ax.get_legend_handles_labels()[0]:
-        ax.legend(loc="best", fontsize=8)
+        # an inset (one electrical period) takes the upper right
+        ax.legend(loc="upper left" if ax.child_axes else "best", fontsize=8)
 
 
 def write_figures(log, out_dir, window=None, progress=None):

@@ -1,6 +1,6 @@
 """The summary dict of ``halfev-report`` as a text table (:func:`format_summary`)."""
 
-from halfev_ros.sim.summary import SETTLE_S
+from halfev_ros.sim.summary import SETTLE_S, format_duty_saturation
 from halfev_ros.tools.report.common import SETTLE_BAND, STEADY_S, WHEELS_3W
 
 
@@ -10,8 +10,14 @@ def _fmt(x, spec):
 
 def format_summary(s):
     """The summary dict as a text table."""
-    if s.get("layout") == "motor_bench":
-        return _format_bench(s)
+    text = _format_bench(s) if s.get("layout") == "motor_bench" else _format_vehicle(s)
+    if s.get("faults"):
+        text += "\nfaults: " + ", ".join(f"{f['name']} ({f['kind']}) {f['start_s']:.3f}-"
+                                         f"{f['end_s']:.3f} s" for f in s["faults"])
+    return text
+
+
+def _format_vehicle(s):
     dist = s["distance_m"]
     lines = [f"{s['bag']}: scenario {s['scenario'] or '(none stored)'}"
              + (f", source {s['source']}" if s["source"] else ""),
@@ -41,6 +47,8 @@ def format_summary(s):
     lines.append(f"efficiency (wheel Te*w over DC power): traction "
                  f"{_fmt(s['traction_efficiency'], '.3f')}, regeneration "
                  f"{_fmt(s['regeneration_efficiency'], '.3f')}")
+    if s.get("duty_saturation_share") is not None:
+        lines.append(format_duty_saturation(s))
     if s.get("layout") == "three_wheeler":
         lines += _format_three_wheeler(s)
     return "\n".join(lines)
@@ -98,4 +106,6 @@ def _format_bench(s):
                  f"efficiency Te*w over DC power: driving "
                  f"{_fmt(s['traction_efficiency'], '.3f')}, braking "
                  f"{_fmt(s['regeneration_efficiency'], '.3f')}")
+    if s.get("duty_saturation_share") is not None:
+        lines.append(format_duty_saturation(s))
     return "\n".join(lines)

@@ -9,6 +9,7 @@ from halfev_ros.io import bag
 from halfev_ros.sim.summary import Span, scenario_spans
 from halfev_ros.tools.report import stored
 from halfev_ros.tools.report.common import ReportError, step_of
+from halfev_ros.tools.report.faults import fault_windows
 from halfev_ros.tools.report.source import Topics, check_bag
 
 REQUIRED_LABELS = ("vehicle_speed", "wheel_speed", "dc_power")
@@ -21,7 +22,8 @@ class Log:
     Times are s (log time = sim time). ``state[label]`` are the ``plant_state``
     columns at times ``t``; ``speed_ref`` and ``current_ref`` are sampled at
     ``t`` (latest value at or before). ``fast`` maps ``phase_currents`` and
-    ``duty`` to ``(time, values)`` when the bag has them.
+    ``duty`` to ``(time, values)`` when the bag has them. ``faults`` lists the fault
+    windows ``(name, kind, start, end)``.
     """
 
     def __init__(self, path, namespace=None, progress=None, layout=None):
@@ -31,6 +33,8 @@ class Log:
         self.custom = bag.custom_data(self.path)
         ns = namespace if namespace is not None else self.custom.get("halfev.namespace")
         self.topics = Topics(bag.topic_types(self.path), ns)
+        if namespace is not None:
+            self.topics.check_namespace()
         self.t, self.state = self._plant_state(step)
         self.speed_ref = self._at_state_times("speed_ref", step)
         self.current_ref = self._at_state_times("current_ref", step)
@@ -48,11 +52,14 @@ class Log:
         self._sections = stored.param_sections(self.custom)
         self.scenario = stored.stored_scenario(self.custom, self.path, self.warnings)
         self.wheel_radius = stored.wheel_radius(self._sections, self.warnings)
+        self.duty_limit = (stored.duty_limit(self.custom, self.warnings) if "duty" in self.fast
+                           else None)
         self.layout = stored.vehicle_layout(self.state, layout, self._sections, self.warnings)
         self.viscous_friction = None
         if self.layout == "motor_bench":
             self.viscous_friction = stored.bench_friction(self._sections, self.scenario,
                                                           self.warnings)
+        self.faults = fault_windows(self)
 
     def _plant_state(self, step):
         """``(t, {label: column})`` of the ``plant_state`` topic."""

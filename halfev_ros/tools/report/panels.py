@@ -10,6 +10,8 @@ import numpy as np
 
 from halfev_ros.sim.summary import J_PER_WH
 from halfev_ros.tools.report.draw import no_data, partial, partial_note, plot, segment_marks
+from halfev_ros.tools.report.waveforms import (headroom, many_periods, period_inset,
+                                               summarized_phases)
 from halfev_ros.units import KMH_PER_MPS
 
 
@@ -44,28 +46,44 @@ def panel_torque(ax, log, window):
 
 
 def panel_currents(ax, log, window):
-    shown = 0
+    shown, long_span = 0, False
     if "phase_currents" in log.fast:
         tc, ic = log.fast["phase_currents"]
-        for i, name in enumerate(("ia", "ib", "ic")):
-            shown += plot(ax, tc, ic[:, i], window, name, linewidth=0.8, alpha=0.8)
+        long_span = many_periods(tc, ic[:, 0], window)
+        if long_span:
+            # the RMS over the three phases is sqrt(2/3) of the pair current in six-step
+            shown = summarized_phases(ax, tc, ic, window, "ia, ib, ic", "rms")
+        else:
+            for i, name in enumerate(("ia", "ib", "ic")):
+                shown += plot(ax, tc, ic[:, i], window, name, linewidth=0.8, alpha=0.8)
     if not shown:
         no_data(ax, "no phase_currents samples in this time range")
     elif partial(log, "phase_currents", window):
-        partial_note(ax)
+        partial_note(ax, top=not long_span)
     plot(ax, log.t, log.column("dc_current"), window, "DC-link current i_dc", color="k",
-          linewidth=1.2)
+         linewidth=1.2)
+    if long_span:
+        headroom(ax)
+        period_inset(ax, tc, ic, window, ("ia", "ib", "ic"), "A")
     ax.set_ylabel("current [A]")
     ax.set_title("Phase currents (current loop) and DC-link current (speed loop)")
 
 
 def panel_emf(ax, log, window):
-    marker = "." if window is not None else None
-    # the line EMF first: it is twice as large and would hide ea
-    plot(ax, log.t, log.column("emf_ab"), window, "Eab = ea - eb", marker=marker, markersize=3,
-          color="tab:orange")
-    plot(ax, log.t, log.column("emf_a"), window, "ea", marker=marker, markersize=3,
-          color="tab:blue")
+    phases = np.column_stack([log.column(f"emf_{k}") for k in "abc"]) if all(
+        f"emf_{k}" in log.state for k in "abc") else None
+    if phases is not None and many_periods(log.t, phases[:, 0], window):
+        summarized_phases(ax, log.t, phases, window, "ea, eb, ec", "amplitude")
+        headroom(ax)
+        period_inset(ax, log.t, np.column_stack([log.column("emf_ab"), phases[:, 0]]), window,
+                     ("Eab", "ea"), "V", colors=("tab:orange", "tab:blue"), marker=".")
+    else:
+        marker = "." if window is not None else None
+        # the line EMF first: it is twice as large and would hide ea
+        plot(ax, log.t, log.column("emf_ab"), window, "Eab = ea - eb", marker=marker,
+             markersize=3, color="tab:orange")
+        plot(ax, log.t, log.column("emf_a"), window, "ea", marker=marker, markersize=3,
+             color="tab:blue")
     ax.set_ylabel("EMF [V]")
     ax.set_title("Back-EMF (sampled at the speed loop)")
 
@@ -75,6 +93,11 @@ def panel_duty(ax, log, window):
     if "duty" in log.fast:
         td, u = log.fast["duty"]
         shown = plot(ax, td, u.reshape(-1), window, "duty u", linewidth=0.8)
+        if shown and log.duty_limit is not None:
+            # the summary's duty_saturation_share counts the ticks on these lines
+            for sign in (1.0, -1.0) if np.min(u) < 0 else (1.0,):
+                ax.axhline(sign * log.duty_limit, color="tab:red", linewidth=0.8,
+                           linestyle="--", label=None if sign < 0 else "duty limit")
     if not shown:
         no_data(ax, "no duty samples in this time range")
     elif partial(log, "duty", window):

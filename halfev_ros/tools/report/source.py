@@ -40,6 +40,16 @@ class Topics:
         self.types = dict(types)
         self.namespace = (namespace or "").rstrip("/")
 
+    def check_namespace(self, option="--namespace"):
+        """:class:`ReportError` unless some topic of the bag lies under the namespace (a
+        namespace given by the user must not silently fall back to another one)."""
+        prefix = self.namespace + "/"
+        if any(t.startswith(prefix) for t in self.types):
+            return
+        spaces = sorted({t.rsplit("/", 1)[0] or "/" for t in self.types})
+        raise ReportError(f"{option} {self.namespace or '/'!r}: the bag has no topic under it; "
+                          f"its namespaces: {', '.join(spaces) or 'none'}")
+
     def find(self, name, required=False):
         """Full name of topic ``name`` (relative or absolute), or ``None`` if absent."""
         if name.startswith("/") and name in self.types:

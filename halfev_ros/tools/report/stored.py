@@ -20,8 +20,8 @@ def _is_number(x):
     return isinstance(x, (int, float)) and not isinstance(x, bool)
 
 
-def param_sections(custom):
-    """Parameter mappings stored in the bag (``plant`` and ``/**`` sections): the params
+def param_sections(custom, node="plant"):
+    """Parameter mappings stored in the bag (``node`` and ``/**`` sections): the params
     YAML first, then the scenario text."""
     out = []
     for key in (PARAMS_KEY, bag.SCENARIO_TEXT_KEY):
@@ -31,7 +31,7 @@ def param_sections(custom):
             continue
         if not isinstance(data, dict):
             continue
-        for section in ("plant", "/**"):
+        for section in (node, "/**"):
             values = data.get(section) or {}
             values = values.get("ros__parameters", {}) if isinstance(values, dict) else {}
             if isinstance(values, dict):
@@ -45,6 +45,18 @@ def plant_param(sections, name):
         if values.get(name) is not None:
             return values[name]
     return None
+
+
+def duty_limit(custom, warnings):
+    """``current_pi.duty_limit`` stored in the bag, else its default (a warning)."""
+    u = plant_param(param_sections(custom, "current_pi"), "duty_limit")
+    if _is_number(u) and u > 0:
+        return float(u)
+    from halfev_ros.config.params import CURRENT_PI
+    u = CURRENT_PI["duty_limit"].default
+    warnings.append(f"the bag stores no current_pi.duty_limit; using the default {u:g} for "
+                    "the duty saturation share")
+    return u
 
 
 def stored_scenario(custom, path, warnings):
@@ -95,6 +107,13 @@ def vehicle_layout(labels, override, sections, warnings):
         raise ReportError(f"{where} is three_wheeler but plant_state has no "
                           f"{', '.join(missing)} label(s); expected the per-wheel labels of "
                           "halfev_ros.model.plant.system.THREE_WHEELER_STATE")
+    recorded = plant_param(sections, "vehicle_layout")
+    # every vehicle log has the half_ev labels: its half_ev view is a reduction; any other
+    # layout than the recorded one would report the wrong vehicle
+    if override not in (None, "half_ev") and recorded in LAYOUTS and recorded != override:
+        raise ReportError(f"--layout {override}: the bag was recorded with "
+                          f"plant.vehicle_layout {recorded}; expected --layout "
+                          f"{' or '.join(sorted({recorded, 'half_ev'}))}")
     return layout
 
 

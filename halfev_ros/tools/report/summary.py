@@ -11,10 +11,13 @@ from halfev_ros.tools.report.three_wheeler import add_three_wheeler
 def summarize(log):
     """The summary dict of ``log``; its keys depend on ``log.layout``."""
     if log.layout == "motor_bench":
-        return summarize_bench(log)
-    out = summarize_vehicle(log)
-    if log.layout == "three_wheeler":
-        add_three_wheeler(log, out)
+        out = summarize_bench(log)
+    else:
+        out = summarize_vehicle(log)
+        if log.layout == "three_wheeler":
+            add_three_wheeler(log, out)
+    out["faults"] = [{"name": name, "kind": kind, "start_s": t0, "end_s": t1}
+                     for name, kind, t0, t1 in log.faults]
     return out
 
 

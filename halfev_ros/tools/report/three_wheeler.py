@@ -82,12 +82,24 @@ def _shaded(panel):
 
 
 def _per_wheel(ax, log, window, quantity, scale=1.0):
-    """One line per wheel of plant_state ``<quantity>_<wheel>``; the rear right dashed, as
-    it lies on the rear left on a straight road."""
-    styles = {"front": {}, "rear_left": {}, "rear_right": {"linestyle": "--"}}
+    """One line per wheel of plant_state ``<quantity>_<wheel>``. On a straight road the
+    rear wheels are equal: one line then, named for both (a second one on top would hide
+    the first, also when dashed, as a dense series is drawn as its envelope). The front
+    wheel is drawn broad and pale beneath the rear ones."""
+    def series(w):
+        return _normal_load(log, w) if quantity == "normal_load" else log.column(
+            f"{quantity}_{w}")
+
+    rear_equal = bool(np.array_equal(series("rear_left"), series("rear_right")))
     for w, text in WHEELS_3W:
-        y = _normal_load(log, w) if quantity == "normal_load" else log.column(f"{quantity}_{w}")
-        plot(ax, log.t, y * scale, window, text, **styles[w])
+        if w == "rear_right" and rear_equal:
+            continue
+        if w == "rear_left" and rear_equal:
+            text = "rear left = rear right wheel"
+        # the front wheel broad beneath: where the rear wheels run close to it, it shows
+        style = ({"linestyle": "--", "alpha": 0.8} if w == "rear_right" else
+                 {"linewidth": 2.4, "alpha": 0.55} if w == "front" else {})
+        plot(ax, log.t, series(w) * scale, window, text, **style)
 
 
 def panel_speed_3w(ax, log, window):

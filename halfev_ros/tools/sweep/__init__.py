@@ -32,6 +32,9 @@ def main(argv=None):
     except UserError as exc:
         print(f"{PROG}: {exc}", file=sys.stderr)
         return exc.exit_code
+    except OSError as exc:  # e.g. an output folder that cannot be written
+        print(f"{PROG}: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        return UserError.exit_code
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted (finished points are in the results table)", file=sys.stderr)
         return 130

@@ -10,7 +10,7 @@ from halfev_ros.sim.sweep.bench import format_throughput, throughput
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="halfev-sweep bench", description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenario", default="short_test", help="scenario of every point")
-    ap.add_argument("--points", type=int, default=16, help="points per sweep (default 16)")
+    ap.add_argument("--points", type=int, default=32, help="points per sweep (default 32)")
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2],
                     help="local cluster sizes to measure (default 1 2)")
     ap.add_argument("--duration", type=float, default=None, help="sim time [s] of a point")

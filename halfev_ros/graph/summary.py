@@ -1,0 +1,68 @@
+"""The figures of a graph run from its recorded bag, in the table ``halfev-sim`` prints.
+
+``halfev-launch --record DIR`` ends with this summary of every vehicle's bag:
+per-segment tracking (:func:`halfev_ros.sim.summary.tracking_metrics`, the
+one metrics function), peaks and DC energy, from ``plant_state`` (the plant's
+own columns) and ``speed_ref``.
+"""
+
+import math
+
+import numpy as np
+
+from halfev_ros.io import bag
+from halfev_ros.sim.summary import (J_PER_WH, add_duty_saturation, format_summary, integrate,
+                                    scenario_spans, tracking_metrics)
+
+M_PER_KM = 1000.0
+
+
+def _topic(ns, name):
+    return f"{ns.rstrip('/')}/{name}"
+
+
+def bag_summary(path, ns, config, scenario, wall_time):
+    """halfev-sim's summary dict for the bag ``path`` of the vehicle in namespace ``ns``;
+    ``wall_time`` [s] of the run (for the real-time factor)."""
+    state = bag.read_arrays(path, _topic(ns, "plant_state"))
+    ref = bag.read_arrays(path, _topic(ns, "speed_ref"))
+    n = min(len(state.time_ns), len(ref.time_ns))
+    t = state.time[:n]
+    cols = {label: state.data[:n, i] for i, label in enumerate(state.labels)}
+    r = float(config["plant"]["wheel_radius"])
+    p_dc = cols["dc_power"]
+    dist = float(cols["position"][-1] - cols["position"][0]) if n else 0.0
+    duration = float(t[-1] - t[0]) + 1.0 / float(config["plant"]["speed_loop_rate"]) if n else 0.0
+    drawn = integrate(np.maximum(p_dc, 0.0), t) / J_PER_WH
+    regen = integrate(np.maximum(-p_dc, 0.0), t) / J_PER_WH
+    net = integrate(p_dc, t) / J_PER_WH
+    out = {
+        "scenario": scenario.name,
+        "duration_s": duration,
+        "distance_m": dist,
+        "segments": tracking_metrics(t, cols["vehicle_speed"], cols["wheel_speed"] * r,
+                                     ref.data[:n], cols["slip"], scenario_spans(scenario)),
+        "peak_slip": float(np.max(np.abs(cols["slip"]))) if n else math.nan,
+        "peak_pair_current_A": float(np.max(np.abs(cols["pair_current"]))) if n else math.nan,
+        "peak_motor_torque_Nm": float(np.max(np.abs(cols["motor_torque"]))) if n else math.nan,
+        "energy_drawn_Wh": drawn,
+        "energy_regenerated_Wh": regen,
+        "energy_net_Wh": net,
+        "Wh_per_km": net / (dist / M_PER_KM) if dist > 0 else math.nan,
+        "wall_time_s": wall_time,
+        "real_time_factor": duration / wall_time if wall_time > 0 else math.nan,
+    }
+    duty = bag.read_arrays(path, _topic(ns, "duty"))
+    if len(duty.time_ns):
+        out["duty_saturation_share"] = add_duty_saturation(
+            out["segments"], duty.time, duty.data, config["current_pi"]["duty_limit"],
+            scenario_spans(scenario))
+    return out
+
+
+def format_bag_summary(path, ns, config, scenario, wall_time):
+    """The text table of :func:`bag_summary` (vehicle layouts; a motor bench has no road
+    speed to track: one line naming the bag)."""
+    if config["plant"]["vehicle_layout"] == "motor_bench":
+        return f"summary of the motor bench: halfev-report {path}"
+    return format_summary(bag_summary(path, ns, config, scenario, wall_time))

@@ -1,0 +1,199 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
+"""Each tick subscription knows its producer: publisher pinning and sequence checks.
+
+Every tick topic has one producer (:mod:`halfev_ros.contract`). The first
+publisher a subscription hears from is pinned, unless the graph shows another
+publisher on the topic that carries the producer's node name and namespace and
+this one does not (a foreign node in the same domain and namespace). From then
+on a message whose ``publisher_gid`` is not the pinned one is rejected before
+it reaches the node: counted per topic on ``diagnostics`` (``foreign``), named
+once in the log, and it never occupies a tick. The pinned producer's
+``publication_sequence_number`` must grow by one per message: in lockstep a
+gap is a lost message and stops the run naming topic and producer; in paced
+mode it is counted (``lost``).
+
+In paced mode a message older than its validity (``max_age`` [s] of wall time
+from its DDS source timestamp) is dropped before the node sees it and counted
+(``stale``), so a backlog is never applied late.
+
+rclpy hands a two-argument callback ``(data, MessageInfo)``; the rclpy 9.1
+EventsExecutor hands it the ``(data, info)`` tuple as one argument. The
+callback here accepts both.
+"""
+
+import inspect
+import time
+
+from halfev_ros import contract
+from halfev_ros.nodes.backpressure import output_timeout_spec
+from halfev_ros.nodes.common import TICK_QOS
+
+# rclpy looks at the callback's signature to decide whether it takes the MessageInfo
+_WITH_INFO = inspect.Signature([
+    inspect.Parameter("data", inspect.Parameter.POSITIONAL_ONLY),
+    inspect.Parameter("info", inspect.Parameter.POSITIONAL_ONLY)])
+UNKNOWN = "an unknown node"
+VALIDITY_PERIODS = 2.0   # a tick input is valid for two periods of its loop (paced mode)
+
+
+def tick_io_schema():
+    """The parameters of every node with tick inputs and outputs: the pace and an input's
+    validity (paced mode), the longest wait for a stalled reader."""
+    from halfev_ros.config.params import Spec
+    return {
+        "output_timeout": output_timeout_spec(),
+        "rate": Spec(float, 1.0, "", "Paced mode: sim seconds per wall second (the wall time "
+                     "of a period)", positive=True, max=1000.0),
+        "input_validity": Spec(float, VALIDITY_PERIODS, "periods", "Paced mode: a tick input "
+                               "older than this many periods of its loop (wall time from its "
+                               "source timestamp) is dropped, never applied late",
+                               min=0.1, max=1e6),
+    }
+
+
+def paced_validity(node):
+    """``validity(topic)`` [s] of wall time under the parameter values of the paced ``node``."""
+    def validity(topic):
+        values = node.values
+        loop_rate = values[contract.TICK_LOOP[topic] + "_loop_rate"]
+        return values["input_validity"] / (loop_rate * values["rate"])
+    return validity
+
+
+def gid_hex(gid):
+    return bytes(gid).hex()
+
+
+class ProducerPins:
+    """The pinned producers of one node's tick subscriptions.
+
+    :param node: the :class:`halfev_ros.nodes.common.HalfevNode` (its ``guard`` counts).
+    :param lockstep: a sequence gap stops the run; otherwise (paced) it is counted as lost
+        and a message older than its validity (:func:`paced_validity`) is dropped.
+    :param report: where drops are counted and faults told (``count(kind, topic, n)``,
+        ``fault(text)``); default the node's guard.
+    :param validity: False: no age limit in paced mode either (e.g. a recorder).
+    """
+
+    def __init__(self, node, lockstep, report=None, validity=True):
+        self.node = node
+        self.lockstep = lockstep
+        self.validity = None if lockstep or not validity else paced_validity(node)
+        self.max_age_ns = {}  # topic -> ns, paced mode only
+        self.pinned = {}      # topic -> (gid bytes, producer name)
+        self.first_seq = {}   # topic -> sequence number of the producer's first message here
+        self.foreign = {}     # topic -> {gid bytes: publisher name}
+        self.report = node.guard if report is None else report
+        if report is None:
+            node.guard.pins = self
+
+    def subscribe(self, msg_type, topic, handle):
+        """Subscribe ``handle(data)`` to the tick topic ``topic`` through its pinned producer."""
+        producer = contract.TOPIC_BY_NAME[topic].source
+        self.update_validity()
+        return self.node.create_subscription(msg_type, topic,
+                                             self.callback(topic, producer, handle),
+                                             TICK_QOS, raw=True)
+
+    def update_validity(self):
+        """Re-read the validity of every topic (paced mode: the rate may change at run time)."""
+        if self.validity is None:
+            return
+        for topic in contract.TICK_LOOP:
+            self.max_age_ns[topic] = int(self.validity(topic) * 1e9)
+
+    def callback(self, topic, producer, handle):
+        """The subscription callback of ``topic`` (its producer: the node name ``producer``)
+        that hands the bytes of the pinned producer's messages to ``handle(data)``."""
+        pin = None
+        expected = 0
+        pins = self
+        max_age = self.max_age_ns if self.validity is not None else None
+        time_ns = time.time_ns
+
+        def callback(*args):
+            nonlocal pin, expected
+            data, info = args[0] if len(args) == 1 else args
+            gid = info["publisher_gid"]["data"]
+            seq = info["publication_sequence_number"]
+            if gid != pin:
+                if pin is not None or not pins._admit(topic, producer, gid):
+                    pins._reject(topic, gid)
+                    return
+                pin = gid
+                expected = seq
+                pins.first_seq[topic] = seq
+            if seq != expected and not pins._gap(topic, expected, seq):
+                if seq > expected:
+                    expected = seq + 1   # counted once: go on from here
+                return
+            expected = seq + 1
+            if max_age is not None and time_ns() - info["source_timestamp"] > max_age[topic]:
+                pins.report.count("stale", topic)
+                return
+            handle(data)
+        callback.__signature__ = _WITH_INFO
+        return callback
+
+    # ---- the rare paths ----------------------------------------------------------------
+    def _full_name(self, topic):
+        return self.node.resolve_topic_name(topic)
+
+    def _publishers(self, topic):
+        """{gid bytes: "namespace/name"} of the topic's publishers in the graph now."""
+        out = {}
+        for ep in self.node.get_publishers_info_by_topic(self._full_name(topic)):
+            ns = ep.node_namespace.rstrip("/")
+            out[bytes(ep.endpoint_gid)] = f"{ns}/{ep.node_name}"
+        return out
+
+    def _admit(self, topic, producer, gid):
+        """Pin ``gid`` as the producer of ``topic``? (Its first message.)"""
+        if gid in self.foreign.get(topic, ()):
+            return False
+        pubs = self._publishers(topic)
+        own_ns = self.node.get_namespace().rstrip("/")
+        expected = f"{own_ns}/{producer}"
+        name = pubs.get(bytes(gid), UNKNOWN)
+        if name != expected and expected in pubs.values():
+            return False   # the named producer is there: this one is someone else
+        self.pinned[topic] = (gid, name)
+        self.node.get_logger().debug(f"'{topic}': pinned to the publisher of {name} "
+                                    f"(gid {gid_hex(gid)})")
+        return True
+
+    def _reject(self, topic, gid):
+        known = self.foreign.setdefault(topic, {})
+        if gid not in known:
+            name = self._publishers(topic).get(bytes(gid), UNKNOWN)
+            known[gid] = name
+            pinned = self.pinned.get(topic, (None, "?"))[1]
+            self.report.fault(f"'{topic}': rejecting messages from a second publisher, "
+                                  f"{name} (gid {gid_hex(gid)}); the producer is {pinned}")
+        self.report.count("foreign", topic)
+
+    def _gap(self, topic, expected, seq):
+        """A gap (or repeat) in the producer's sequence numbers; True to take the message."""
+        name = self.pinned[topic][1]
+        if seq < expected:
+            self.report.count("repeated", topic)
+            return False
+        lost = seq - expected
+        self.report.count("lost", topic, lost)
+        if self.lockstep:
+            if self.node.finished:
+                return False   # the run has stopped already
+            tick = getattr(self.node, "tick", "?")
+            self.node.fail(f"lockstep: {lost} '{topic}' message(s) from {name} lost before "
+                           f"tick {tick} (sequence number {seq}, expected {expected})")
+            return False
+        return True
+
+    def diagnostics(self):
+        """The producers and foreign publishers per topic (for ``diagnostics``)."""
+        out = {"producers": {t: name for t, (_, name) in self.pinned.items()}}
+        foreign = {t: sorted(set(names.values())) for t, names in self.foreign.items()}
+        if foreign:
+            out["foreign_publishers"] = foreign
+        return out

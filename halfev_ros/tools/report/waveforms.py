@@ -1,0 +1,152 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
+"""AC waveforms over long spans: the phase currents and the back-EMF.
+
+Over a span of many electrical periods three phase waveforms drawn one over the
+other become a solid block (the last one hides the others). There the report
+draws instead the range of the phases per time bin as a light band, their RMS
+(currents) or amplitude (EMF) as a line, and an inset of one electrical period
+with each phase on its own line. Zoomed in (``--window``) to a few periods the
+phases are drawn as lines, as before.
+"""
+
+import numpy as np
+
+from halfev_ros.tools.report.draw import MAX_POINTS, pieces, window_slice
+
+MAX_PERIODS = 30        # electrical periods in a span above which the span is summarized
+INSET_BOUNDS = (0.62, 0.56, 0.36, 0.40)    # inset axes, fraction of the panel (x, y, w, h)
+INSET_SEARCH = 2000     # samples either side of the middle searched for the inset's period
+
+
+def rising_edges(y):
+    """Indices where ``y`` goes above half its typical amplitude after having been below
+    minus half of it: one per electrical period of a phase waveform (six-step currents
+    rest at zero for a third of the period, so plain zero crossings would count twice).
+    The typical amplitude is the 90th percentile of ``|y|``: a short fault transient
+    does not raise it above what the rest of the span reaches."""
+    y = np.asarray(y, dtype=np.float64)
+    if y.size < 3:
+        return np.zeros(0, dtype=np.int64)
+    h = 0.5 * float(np.percentile(np.abs(y), 90))
+    if not h > 0:
+        return np.zeros(0, dtype=np.int64)
+    level = np.where(y > h, 1, np.where(y < -h, -1, 0))
+    idx = np.flatnonzero(level)
+    if idx.size < 2:
+        return np.zeros(0, dtype=np.int64)
+    lv = level[idx]
+    return idx[1:][(lv[1:] == 1) & (lv[:-1] == -1)]
+
+
+def many_periods(t, y, window):
+    """True when phase ``y`` sampled at ``t`` goes through more than :data:`MAX_PERIODS`
+    electrical periods in ``window`` (None: all of ``t``)."""
+    sl = window_slice(np.asarray(t, dtype=np.float64), window)
+    return rising_edges(np.asarray(y)[sl]).size > MAX_PERIODS
+
+
+def _bins(t, y, window, points=MAX_POINTS):
+    """Per time bin of ``y`` (rows: samples, columns: phases), all phases together: the
+    bin start times, the low and the high, the RMS and the amplitude (largest ``|y|``);
+    NaN between the pieces of a gapped series."""
+    t = np.asarray(t, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64).reshape(t.size, -1)
+    sl = window_slice(t, window)
+    t, y = t[sl], y[sl]
+    per_sample = (y.min(axis=1), y.max(axis=1), np.mean(np.square(y), axis=1),
+                  np.max(np.abs(y), axis=1))
+    reducers = (np.minimum.reduceat, np.maximum.reduceat, np.add.reduceat, np.maximum.reduceat)
+    parts = pieces(t) if t.size else []
+    nb = max(points // (2 * max(len(parts), 1)), 16)
+    cols = [[] for _ in range(5)]
+    for p in parts:
+        tp = t[p]
+        span = tp[-1] - tp[0]
+        idx = (np.minimum(((tp - tp[0]) / span * nb).astype(np.int64), nb - 1) if span > 0
+               else np.zeros(tp.size, dtype=np.int64))
+        starts = np.flatnonzero(np.r_[True, idx[1:] != idx[:-1]])
+        counts = np.diff(np.r_[starts, tp.size])
+        values = [tp[starts]] + [f(x[p], starts) for f, x in zip(reducers, per_sample)]
+        values[3] = np.sqrt(values[3] / counts)
+        for col, v in zip(cols, values):
+            col += [v, [np.nan]]
+    if not parts:
+        return (t,) * 5
+    return tuple(np.concatenate(col[:-1]) for col in cols)
+
+
+def summarized_phases(ax, t, y, window, names, level):
+    """Over a long span: the range of the phases ``y`` per time bin as a band, and their
+    ``level`` per bin as a line, ``"rms"`` (currents) or ``"amplitude"`` (EMF: largest
+    ``|y|``); returns the bins drawn."""
+    tb, lo, hi, rms, amp = _bins(t, y, window)
+    if tb.size:
+        ax.fill_between(tb, lo, hi, linewidth=0, step="post", color="tab:blue", alpha=0.22,
+                        label=f"range of {names}")
+        if level == "rms":
+            ax.step(tb, rms, where="post", color="tab:blue", linewidth=1.0,
+                    label=f"RMS of {names}")
+        else:
+            ax.step(tb, amp, where="post", color="tab:blue", linewidth=1.0,
+                    label=f"amplitude max |{names}|")
+    return tb.size
+
+
+def _finest_run(t):
+    """Slice of the longest run of ``t`` sampled at its finest step (a sample log is
+    decimated between its full-rate windows; a period there would be aliased)."""
+    dt = np.diff(t)
+    fine = np.r_[False, dt <= 1.5 * float(np.min(dt)), False]
+    edges = np.flatnonzero(np.diff(fine.astype(np.int8)))
+    starts, stops = edges[::2], edges[1::2]
+    k = int(np.argmax(stops - starts))
+    return slice(int(starts[k]), int(stops[k]) + 1)
+
+
+def _one_period(t, y, window):
+    """Slice of one electrical period of phase column 0 of ``y``, in the middle of the
+    longest finest-sampled run of ``window``; None when there is no whole period."""
+    t = np.asarray(t, dtype=np.float64)
+    sl = window_slice(t, window)
+    if sl.stop - sl.start < 3:
+        return None
+    run = _finest_run(t[sl])
+    a, b = sl.start + run.start, sl.start + run.stop
+    # a few thousand samples about the middle: the amplitude there sets the threshold
+    mid = (a + b) // 2
+    a, b = max(a, mid - INSET_SEARCH), min(b, mid + INSET_SEARCH)
+    edges = rising_edges(y[a:b, 0]) + a
+    if edges.size < 2:
+        return None
+    k = min(int(np.searchsorted(edges, (a + b) // 2)), edges.size - 2)
+    return slice(int(edges[k]), int(edges[k + 1]) + 1)
+
+
+def period_inset(ax, t, y, window, names, unit, colors=None, marker=None):
+    """Inset of one electrical period of the phases ``y`` (columns named ``names``) in
+    ``window`` with each phase as a line; nothing when no whole period is found."""
+    t = np.asarray(t, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64).reshape(t.size, -1)
+    sl = _one_period(t, y, window)
+    if sl is None:
+        return None
+    inset = ax.inset_axes(INSET_BOUNDS)
+    tt = (t[sl] - t[sl][0]) * 1e3
+    for i, name in enumerate(names):
+        kw = {"color": colors[i]} if colors else {}
+        inset.plot(tt, y[sl, i], linewidth=0.9, label=name, marker=marker, markersize=2, **kw)
+    inset.set_title(f"one electrical period at t = {t[sl][0]:.3f} s", fontsize=7)
+    inset.set_xlabel("ms", fontsize=7, labelpad=1)
+    inset.set_ylabel(unit, fontsize=7, labelpad=1)
+    inset.tick_params(labelsize=6)
+    inset.grid(True, alpha=0.3)
+    inset.legend(fontsize=6, loc="best", ncol=len(names))
+    return inset
+
+
+def headroom(ax, share=0.75):
+    """Raise the top of the y axis so that an inset in the upper part of the panel clears
+    the data."""
+    lo, hi = ax.get_ylim()
+    ax.set_ylim(lo, hi + share * (hi - lo))
