@@ -40,6 +40,7 @@ NODES = (
     'commutation',
     'current_pi',
     'speed_pi',
+    'traction',
     'driver',
     'recorder',
     'replay',

@@ -45,6 +45,12 @@ TOPICS = (
           "[S1, S2, S3, S1', S2', S3'] duties in [0, 1] (upper a b c, lower a b c)"),
 )
 
+# Tick topics of optional nodes, present only when the node runs (traction.enabled).
+OPTIONAL_TOPICS = (
+    Topic("traction_ref", "std_msgs/msg/Float64", "traction", "speed loop",
+          "pair current reference limited by traction control, A (current_pi's input then)"),
+)
+
 # Event topics (not one message per tick): the recorder records them too.
 EVENT_TOPICS = (
     Topic("diagnostics", "std_msgs/msg/String", "every node", "on change",
@@ -52,7 +58,7 @@ EVENT_TOPICS = (
     Topic("faults", "std_msgs/msg/String", "plant", "on change", "JSON: an injected fault starts or ends"),
 )
 
-TOPIC_BY_NAME = {t.name: t for t in TOPICS + EVENT_TOPICS}
+TOPIC_BY_NAME = {t.name: t for t in TOPICS + OPTIONAL_TOPICS + EVENT_TOPICS}
 
 
 def msg_class(type_name):
@@ -66,16 +72,19 @@ def msg_class(type_name):
 
 # Loop of each tick topic: "current" topics carry one message per current-loop
 # tick, "speed" topics one per speed-loop tick (lockstep and paced alike).
-TICK_LOOP = {t.name: ("current" if t.rate == "current loop" else "speed") for t in TOPICS}
+TICK_LOOP = {t.name: ("current" if t.rate == "current loop" else "speed")
+             for t in TOPICS + OPTIONAL_TOPICS}
 
 # Who consumes each topic inside the graph (the recorder comes on top when recording).
 CONSUMERS = {
     "hall": ("current_pi", "commutation"),
     "phase_currents": ("current_pi",),
     "wheel_speed": ("speed_pi",),
+    "vehicle_speed": ("speed_pi",),
     "wheel_state": ("driver",),
     "speed_ref": ("speed_pi",),
-    "current_ref": ("current_pi",),
+    "current_ref": ("current_pi",),   # traction instead, when it runs
+    "traction_ref": ("current_pi",),
     "duty": ("commutation",),
     "gates": ("plant",),
 }

@@ -10,6 +10,7 @@ with a message saying what came from whom. Node-level attacks use a probe in
 the test process as the producer.
 """
 
+import itertools
 import math
 import os
 import signal
@@ -29,6 +30,7 @@ from halfev_ros.io import bag
 from halfev_ros.io.cdr import topics as T
 from halfev_ros.sim import runner as sim
 
+_RUNS = itertools.count()
 DURATION = 1.0   # s of sim time of the lockstep runs here (the attacks land during them)
 
 # The second process: wait for the run (its first 'hall'), then publish or stall.
@@ -50,9 +52,11 @@ end = time.monotonic() + 60
 while not seen and time.monotonic() < end:
     rclpy.spin_once(node, timeout_sec=0.01)
 if mode == "stall":
+    import os, signal
     print("stalling", flush=True)
+    os.kill(os.getpid(), signal.SIGSTOP)   # at the run's first tick: the writers' queues fill
     while True:
-        time.sleep(1.0)    # never takes a message again: the writers' queues fill
+        time.sleep(1.0)    # (after SIGCONT) never takes a message again
 pub = node.create_publisher(types[topic], topic, qos)
 while pub.get_subscription_count() < 2 and time.monotonic() < end:   # the node and the recorder
     time.sleep(0.002)
@@ -66,7 +70,7 @@ for i in range(count):
     if period:
         time.sleep(period)
 print(f"sent {sent}", flush=True)
-time.sleep(1.0)
+time.sleep(30.0)   # stays in the graph (to be named) until the test ends it
 '''
 
 
@@ -102,15 +106,6 @@ def _assert_equal_to_offline(out, res):
         assert got.shape == ref.shape and np.array_equal(got, ref), f"{name} differs"
 
 
-def _finish(proc, timeout=30):
-    try:
-        out, err = proc.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        out, err = proc.communicate()
-    return out + err
-
-
 # ---- a foreign publisher of a tick topic during a lockstep run ---------------------------------
 @pytest.mark.parametrize("topic, payload, count, name, period", [
     ("gates", "gates", 50, "intruder", 0.0),
@@ -125,8 +120,8 @@ def test_foreign_publisher_is_rejected_and_the_run_stays_identical(
     graph, out = _graph(tmp_path, rclpy_context)
     try:
         failed = graph.spin(wall_limit=120)
-        log = _finish(attacker)
-        assert f"sent {count}" in log, log[-2000:]
+        line = attacker.stdout.readline()   # the attacker's own deadline bounds the wait
+        assert line.strip() == f"sent {count}", line
         # the attack landed while the run went on: every message rejected, none took a tick
         consumer = {"gates": graph.plants[0],
                     "duty": next(n for n in graph.nodes if n.get_name() == "commutation")}[topic]
@@ -143,34 +138,37 @@ def test_foreign_publisher_is_rejected_and_the_run_stays_identical(
         assert f"/{name}" in notes   # named: what came from whom
     finally:
         graph.shutdown()
-        if attacker.poll() is None:
-            attacker.kill()
+        attacker.kill()
+        attacker.wait()
     _assert_equal_to_offline(out, offline)
 
 
 # ---- a reader that stalls: the run waits, or stops naming the readers -------------------------
-def _wait_for_node(context, name, timeout=20.0):
+def _wait_for_reader(context, topic, name, timeout=20.0):
     import rclpy
     probe = rclpy.create_node("graph_probe", context=context)
+
+    def named():
+        return any(ep.node_name == name for ep in probe.get_subscriptions_info_by_topic(topic))
     try:
         end = time.monotonic() + timeout
-        while name not in probe.get_node_names() and time.monotonic() < end:
+        while not named() and time.monotonic() < end:
             time.sleep(0.05)
-        assert name in probe.get_node_names()
+        assert named()
     finally:
         probe.destroy_node()
 
 
 def _stalled_run(tmp_path, rclpy_context, ros_env, resume_after, **plant):
-    attacker = _attacker(ros_env, "stall", "stalled_reader", "hall", "-", 0, 0)
-    _wait_for_node(rclpy_context, "stalled_reader")   # so that the graph can name it
+    # a new name each time: a killed attacker stays in the graph until its lease expires
+    name = f"stalled_reader_{next(_RUNS)}"
+    attacker = _attacker(ros_env, "stall", name, "hall", "-", 0, 0)
+    _wait_for_reader(rclpy_context, "/hall", name)   # so that the graph can name it
     graph, out = _graph(tmp_path, rclpy_context, **plant)
     resumed = threading.Event()
 
     def stop_then_resume():
-        line = attacker.stdout.readline()   # "stalling": matched and past the first hall
-        assert "stalling" in line
-        attacker.send_signal(signal.SIGSTOP)
+        attacker.stdout.readline()   # "stalling": it stops itself at the run's first hall
         if resume_after is not None:
             time.sleep(resume_after)
             attacker.send_signal(signal.SIGCONT)
@@ -188,12 +186,12 @@ def _stalled_run(tmp_path, rclpy_context, ros_env, resume_after, **plant):
         attacker.send_signal(signal.SIGCONT)
         attacker.kill()
         attacker.wait()
-    return failed, out, notes, wall, resumed.is_set()
+    return failed, out, notes, wall, resumed.is_set(), name
 
 
 def test_a_stalled_reader_holds_the_lockstep_back_and_the_run_stays_identical(
         tmp_path, rclpy_context, ros_env, offline):
-    failed, out, notes, wall, resumed = _stalled_run(tmp_path, rclpy_context, ros_env, 4.0)
+    failed, out, notes, wall, resumed, _ = _stalled_run(tmp_path, rclpy_context, ros_env, 4.0)
     assert not failed, [n.failure for n in failed]
     assert resumed and wall > 4.0   # the run waited for the reader
     assert any("held back by a stalled reader" in line for line in notes), notes
@@ -202,11 +200,11 @@ def test_a_stalled_reader_holds_the_lockstep_back_and_the_run_stays_identical(
 
 def test_a_reader_stalled_past_the_limit_stops_the_run_naming_it(
         tmp_path, rclpy_context, ros_env):
-    failed, _, _, _, _ = _stalled_run(tmp_path, rclpy_context, ros_env, None,
-                                      output_timeout=1.0)
+    failed, _, _, _, _, name = _stalled_run(tmp_path, rclpy_context, ros_env, None,
+                                            output_timeout=1.0)
     assert failed
     text = " ".join(n.failure for n in failed)
-    assert "stalled" in text and "/stalled_reader" in text and "output_timeout" in text
+    assert "stalled" in text and f"/{name}" in text and "output_timeout" in text
 
 
 # ---- node level: malformed bytes, sequence gaps, stale commands --------------------------------
@@ -376,3 +374,73 @@ def test_paced_recorder_stamps_tick_topics_by_arrival_and_counts_what_was_publis
         # stamped at arrival: the messages spread over the run's sim time, whatever their count
         assert math.isclose(span, 0.05, rel_tol=0.3), (topic, span, len(t))
     assert os.path.isdir(out)
+
+
+def test_a_second_publisher_of_a_plant_sensor_at_the_start_is_refused(tmp_path, rclpy_context):
+    import rclpy
+    from std_msgs.msg import UInt8MultiArray
+    from halfev_ros.nodes.common import TICK_QOS
+    intruder = rclpy.create_node("intruder", context=rclpy_context)
+    intruder.create_publisher(UInt8MultiArray, "hall", TICK_QOS)
+    graph, _ = _graph(tmp_path, rclpy_context)
+    try:
+        failed = [(n.get_name(), n.failure) for n in graph.spin(wall_limit=60)]
+    finally:
+        graph.shutdown()
+        intruder.destroy_node()
+    assert [name for name, _ in failed] == ["plant"]
+    assert "lockstep start: /hall has 2 publishers" in failed[0][1]
+
+
+def test_processes_a_stopped_recorder_holds_the_run_back_and_the_bag_is_complete(
+        tmp_path, ros_env, offline):
+    """One process per node: the recorder stopped for 3 s; the plant waits, nothing crashes."""
+    out = tmp_path / "bag"
+    proc = subprocess.Popen([sys.executable, "-m", "halfev_ros.tools.launch", "--scenario",
+                             "short_test", "--duration", str(DURATION), "--processes",
+                             "--record", str(out), "--wall-limit", "120"], env=ros_env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+    lines = []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
+    reader.start()
+    try:
+        end = time.monotonic() + 90
+        while not any("starting lockstep run" in ln for ln in lines):
+            assert time.monotonic() < end and proc.poll() is None, "".join(lines)[-3000:]
+            time.sleep(0.05)
+        recorder = _child(proc.pid, "halfev_ros.nodes.recorder")
+        os.kill(recorder, signal.SIGSTOP)
+        time.sleep(3.0)
+        os.kill(recorder, signal.SIGCONT)
+        assert proc.wait(timeout=120) == 0, "".join(lines)[-3000:]
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    reader.join(timeout=5)
+    text = "".join(lines)
+    # whether the writers' queues filled (then: "waiting for a stalled reader") depends on
+    # when the stop came; either way no node failed and the bag is the undisturbed run's
+    assert "Traceback" not in text and "failed" not in text and "died" not in text
+    _assert_equal_to_offline(str(out), offline)
+
+
+def _child(parent, module):
+    """Pid of the child process of ``parent`` that runs ``python -m module``."""
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit():
+            continue
+        try:
+            with open(f"/proc/{pid}/stat") as fh:
+                ppid = int(fh.read().rsplit(")", 1)[1].split()[1])
+            with open(f"/proc/{pid}/cmdline", "rb") as fh:
+                argv = fh.read().split(b"\0")
+        except (OSError, ValueError, IndexError):
+            continue
+        node = module.rsplit(".", 1)[-1].encode()
+        # started as python -m <module>, or through the installed lib/halfev_ros/<node>
+        if ppid == parent and (module.encode() in argv
+                               or any(a.endswith(b"/halfev_ros/" + node) for a in argv)):
+            return int(pid)
+    raise AssertionError(f"no child {module} of {parent}")

@@ -17,6 +17,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import time
 
 import numpy as np
 import pytest
@@ -62,8 +63,13 @@ def _cli(module, *args, env=None, preexec_fn=None, timeout=120):
 
 
 def _mount(target, options):
-    """Mount a tmpfs at ``target``; False where mounting is not allowed (no root)."""
+    """Mount a tmpfs at ``target``; False where mounting is not allowed (no root).
+
+    ``HALFEV_TEST_NO_MOUNT=1`` forces the fallbacks, to test them where mount works.
+    """
     target.mkdir(parents=True, exist_ok=True)
+    if os.environ.get("HALFEV_TEST_NO_MOUNT"):
+        return False
     r = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(target)],
                        capture_output=True)
     return r.returncode == 0
@@ -94,7 +100,6 @@ def _small_fs(tmp_path):
             signal.signal(signal.SIGXFSZ, signal.SIG_IGN)   # a failed write, not a kill
             resource.setrlimit(resource.RLIMIT_FSIZE, (n, n))
         return hook
-    target.mkdir()
     yield target, limit
 
 
@@ -205,6 +210,27 @@ def test_one_byte_flip_in_a_message_index_is_found_and_repaired(tmp_path):
     for topic in ("/plant_state", "/phase_currents"):
         a, b = bag.read_arrays(SAMPLE, topic), bag.read_arrays(copy, topic)
         assert np.array_equal(a.time_ns, b.time_ns) and np.array_equal(a.data, b.data)
+
+
+def test_new_bags_carry_a_data_section_crc_that_covers_the_indexes(tmp_path):
+    from mcap.records import DataEnd
+    from mcap.stream_reader import StreamReader
+    from halfev_ros.io.cdr.message import float64_bytes, float64_from_bytes
+    out = tmp_path / "new"
+    with bag.BagWriter(out, chunk_size=4096) as w:
+        for k in range(2000):
+            w.write(w.add_topic("/x", "std_msgs/msg/Float64") if k == 0 else "/x", k * 1000,
+                    float64_bytes(float(k)))
+    path = out / "new_0.mcap"
+    with open(path, "rb") as f:
+        ends = [r for r in StreamReader(f).records if isinstance(r, DataEnd)]
+    assert ends[0].data_section_crc != 0
+    values = [float64_from_bytes(d) for _, _, _, d in bag.read_raw(out)]
+    assert values == [float(k) for k in range(2000)]
+    ci = _chunks(path)[3]
+    _flip(path, min(ci.message_index_offsets.values()) + 15 + 8, 1)   # an index offset
+    with pytest.raises(bag.BagCorruptError, match="message index"):
+        bag.read_arrays(out, "/x")
 
 
 # ---- files that are not what they claim -----------------------------------------------------
@@ -330,6 +356,52 @@ def test_recorder_process_on_a_path_under_a_file_exits_2(tmp_path, ros_env):
     assert r.returncode == 2 and f"{a_file}/run" in r.stdout + r.stderr
     assert "errno 20" in r.stdout + r.stderr
     _no_traceback(r)
+
+
+@pytest.mark.graph
+def test_recorder_process_stops_by_itself_when_the_disk_is_full(tmp_path, ros_env,
+                                                                rclpy_context):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import Float64MultiArray
+    from halfev_ros.nodes.recorder.node import LOCKSTEP_QOS
+    ns = f"/full_{os.getpid()}"
+    with _small_fs(tmp_path) as (small, limit):
+        out = small / "rec"
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "halfev_ros.nodes.recorder", "--ros-args", "-r",
+             f"__ns:={ns}", "-p", f"output:={out}", "-p", "topics:=[phase_currents]"],
+            env=dict(ros_env, ROS_HOME=tempfile.mkdtemp(dir=tmp_path)), text=True,
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, preexec_fn=limit(SMALL_FS))
+        node = rclpy.create_node("filler", namespace=ns, context=rclpy_context)
+        pub = node.create_publisher(Float64MultiArray, "phase_currents", LOCKSTEP_QOS)
+        ex = SingleThreadedExecutor(context=rclpy_context)
+        ex.add_node(node)
+        noise = np.random.default_rng(3).standard_normal(10_000)   # 80 kB, incompressible
+        try:
+            deadline = time.monotonic() + 60
+            while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+                ex.spin_once(timeout_sec=0.05)
+            for k in range(2000):           # 160 MB at most: far beyond the 3 MB
+                if proc.poll() is not None:
+                    break
+                pub.publish(Float64MultiArray(data=(noise + k).tolist()))
+                ex.spin_once(timeout_sec=0.005)
+            text, _ = proc.communicate(timeout=60)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+            ex.shutdown()
+            node.destroy_node()
+        assert proc.returncode == 2, text[-3000:]
+        assert "Traceback" not in text and f"{out}/rec_0.mcap" in text
+        assert any(e in text for e in ENOSPC_OR_EFBIG)
+        shutil.copytree(out, tmp_path / "moved")
+    result = bag.recover(tmp_path / "moved")
+    got = bag.read_arrays(tmp_path / "moved", f"{ns}/phase_currents").data
+    assert result.recovered and got.shape[0] > 0
+    # every message up to the cut, in order, exactly as published
+    assert np.array_equal(got, noise + np.arange(got.shape[0])[:, None])
 
 
 # ---- parameter ranges -----------------------------------------------------------------------

@@ -183,7 +183,7 @@ def test_processes_mode_with_namespace_end_to_end(tmp_path, ros_env):
 
 def test_paced_mode_runs_and_reports(tmp_path, ros_env):
     r = _launch(["--scenario", "short_test", "--duration", "0.02", "--mode", "paced",
-                 "--rate", "0.05", "--wall-limit", "120"], ros_env)
+                 "--rate", "0.02", "--wall-limit", "120"], ros_env)
     assert r.returncode == 0, r.stderr[-3000:]
     assert "overrun ticks" in r.stdout + r.stderr
 

@@ -126,7 +126,7 @@ def test_one_message_encoders_equal_rclpy_and_the_series_encoder(names):
 
 def test_current_pi_sample_is_the_pair_current_then_the_pi_step():
     rng = np.random.default_rng(5)
-    p = np.array([0.02, 40.0, -0.95, 0.95, 0.0, 0.0, 1e-4])
+    p = np.array([0.02, 40.0, -0.95, 0.95, 0.0, 0.0, 1e-4, 1.0])   # 1.0: "pair"
     for mode in (0.0, 1.0):
         p[4] = mode
         p[5] = 3.0 * mode

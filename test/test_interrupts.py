@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Interrupts: SIGINT stops a launcher cleanly, whoever sends it and whatever runs.
 
 ``halfev-launch --processes`` is started the way a script's background job is (SIGINT

@@ -427,7 +427,8 @@ def test_paced_plant_opens_the_switches_when_commands_stop(rclpy_context):
         assert node.failsafe_ticks >= node.n_ticks - opened_at
         # with the switches open and the back-EMF below Vdc, the currents die out
         assert np.all(np.abs(node.plant.y[:3]) < 1e-9)
-        assert node.exit_code == 0
+        # most of the run after the start-up ran fail-safe: more than failsafe_error_share
+        assert node.exit_code == 1 and "ran fail-safe after the start-up" in node.failure
     finally:
         ex.remove_node(node)
         node.destroy_node()

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """User mistakes with the graph tools and nodes: each is refused with exit status 2 and one
 line that names the bad thing, never a traceback.
 
@@ -80,6 +82,15 @@ def test_inputs_from_reruns_the_recorded_length(offline_bag, ros_env):
                          "--wall-limit", "100"], ros_env)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "plant completed 0.050 s of sim time" in proc.stdout, proc.stdout[-2000:]
+
+
+def test_bag_info_of_a_multi_vehicle_record_names_the_bags(offline_bag, ros_env, tmp_path):
+    """--record DIR with several vehicles writes DIR/<namespace>: halfev-bag info DIR says so."""
+    import shutil
+    for ns in ("car1", "car2"):
+        shutil.copytree(offline_bag, tmp_path / "rec" / ns)
+    proc = _run(("halfev_ros.tools.bag",), ["info", str(tmp_path / "rec")], ros_env)
+    _check_refused(proc, f"it holds the bags {tmp_path / 'rec' / 'car1'}")
 
 
 def _run(module, argv, env):

@@ -97,11 +97,13 @@ PLANT = {
                                positive=True, read_only=True),
     "integration_step": _f(25e-6, "s", "Largest plant integration step (RK4)", positive=True,
                            max=1e-3, read_only=True),
-    "integration_scheme": Spec(str, "rk4_step_forces", "",
+    "integration_scheme": Spec(str, "rk4_midpoint_forces", "",
                                "rk4: every RK4 stage evaluates all forces; rk4_step_forces: tire, "
                                "load-transfer, aero and rolling forces once per step, held over "
-                               "its stages",
-                               choices=("rk4", "rk4_step_forces"), read_only=True),
+                               "its stages; rk4_midpoint_forces: once per step at the midpoint, "
+                               "held over its stages (second order)",
+                               choices=("rk4", "rk4_step_forces", "rk4_midpoint_forces"),
+                               read_only=True),
     "load_torque": _f(0.0, "N m", "Load torque of the motor_bench layout (scenario may override)",
                       read_only=True),
     # ---- three_wheeler drivetrain: motor -> reduction gear -> open differential -> rear wheels.
@@ -165,6 +167,17 @@ SPEED_PI = {
     "ki": _f(400.0, "A/rad", "Speed PI integral gain", min=0.0, max=SPEED_KI_MAX),
     "current_limit": _f(120.0, "A", "Pair-current reference limit", positive=True,
                         max=CURRENT_LIMIT_MAX),
+    "feedback": Spec(str, "wheel", "", "Measured speed: the driven wheel's (wheel_speed) or the "
+                     "vehicle's (vehicle_speed, the free rear wheel)",
+                     choices=("wheel", "vehicle"), read_only=True),
+    "feedforward": Spec(str, "ramp", "", "Reference feedforward: none (plain PI) or ramp (the "
+                        "ramp's inertial torque)", choices=("none", "ramp")),
+    "feedforward_gain": _f(0.0, "A s^2/m", "Ramp feedforward: pair current per m/s^2 of "
+                           "reference slope; 0 means from the plant parameters", min=0.0,
+                           max=CURRENT_LIMIT_MAX),
+    "feedforward_lag": _f(0.08, "s", "Time constant of the first-order lag on the reference "
+                          "slope (the tire's slip build-up, V*m/C_x); 0: none", min=0.0,
+                          max=10.0),
     **_pi_common("A", CURRENT_LIMIT_MAX),
 }
 
@@ -172,9 +185,32 @@ CURRENT_PI = {
     "kp": _f(0.01, "1/A", "Current PI proportional gain", min=0.0, max=CURRENT_KP_MAX),
     "ki": _f(8.0, "1/(A s)", "Current PI integral gain", min=0.0, max=CURRENT_KI_MAX),
     "duty_limit": _f(1.0, "", "Limit of |u|", positive=True, max=1.0),
+    "measurement": Spec(str, "incoming", "", "Measured current: incoming (the phase that "
+                        "starts conducting), pair ((i_high - i_low)/2) or torque (Te/(2*Kt) "
+                        "through commutation)", choices=("incoming", "pair", "torque"),
+                        read_only=True),
+    "reference_topic": Spec(str, "current_ref", "", "Topic of the current reference: "
+                            "current_ref (speed_pi) or traction_ref (traction control)",
+                            choices=("current_ref", "traction_ref"), read_only=True),
     **_pi_common("", 10.0),   # duty; the limit clamps the output, not the start value
 }
 # ---- end of ranges block
+
+TRACTION = {
+    "enabled": Spec(bool, False, "", "Traction control between speed_pi and current_pi (the "
+                    "traction node); false: current_pi takes speed_pi's reference",
+                    read_only=True),
+    "target_slip": _f(0.01, "1", "Target |slip| ratio, below the peak slip of the roads met "
+                      "(ice: 0.011 at the half_ev front load)", positive=True,
+                      max=0.5),
+    "kp": _f(1000.0, "A", "Slip PI proportional gain (current per unit slip)", min=0.0,
+             max=1e6),
+    "ki": _f(20000.0, "A/s", "Slip PI integral gain", min=0.0, max=1e8),
+    "current_limit": _f(120.0, "A", "Largest current the limiter passes", positive=True,
+                        max=CURRENT_LIMIT_MAX),
+    "slip_speed_min": _f(0.5, "m/s", "Speed floor of the slip's denominator (standstill)",
+                         positive=True, max=10.0),
+}
 
 COMMUTATION = {}
 DRIVER = {}
@@ -183,6 +219,7 @@ NODE_SPECS = {
     "plant": PLANT,
     "speed_pi": SPEED_PI,
     "current_pi": CURRENT_PI,
+    "traction": TRACTION,
     "commutation": COMMUTATION,
     "driver": DRIVER,
 }

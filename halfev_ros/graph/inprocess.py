@@ -7,7 +7,7 @@ that importing this module does not load ROS.
 
 import time
 
-from halfev_ros.graph.params import GRAPH_NODES
+from halfev_ros.graph.params import graph_nodes
 
 
 # How often the spin checks for completion, prints progress and enforces the wall limit [s].
@@ -30,8 +30,10 @@ def _node_classes():
     from halfev_ros.nodes.driver import DriverNode
     from halfev_ros.nodes.plant import PlantNode
     from halfev_ros.nodes.speed_pi import SpeedPINode
+    from halfev_ros.nodes.traction import TractionNode
     return {"plant": PlantNode, "driver": DriverNode, "speed_pi": SpeedPINode,
-            "current_pi": CurrentPINode, "commutation": CommutationNode}
+            "traction": TractionNode, "current_pi": CurrentPINode,
+            "commutation": CommutationNode}
 
 
 class InProcessGraph:
@@ -74,7 +76,7 @@ class InProcessGraph:
     def _add_vehicles(self, vehicles):
         classes = _node_classes()
         for ns, params in vehicles:
-            for name in GRAPH_NODES:
+            for name in graph_nodes(params):
                 node = classes[name](namespace=ns, context=self.context,
                                      parameter_overrides=_overrides(params[name]))
                 self.nodes.append(node)
@@ -106,10 +108,10 @@ class InProcessGraph:
         lines = []
         for node in self.nodes:
             guard = node.guard
-            foreign = guard.pins.foreign if guard.pins is not None else {}
             for kind, per_topic in sorted(guard.dropped.items()):
                 for topic, n in sorted(per_topic.items()):
-                    who = sorted(set(foreign.get(topic, {}).values())) if kind == "foreign" else []
+                    who = (guard.pins.foreign_names(topic)
+                           if kind == "foreign" and guard.pins is not None else [])
                     lines.append(f"{node.get_fully_qualified_name()}: {n} '{topic}' message(s) "
                                  f"{KINDS.get(kind, kind)}" + (f" ({', '.join(who)})" if who
                                                                else ""))

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """The inputs of a recorded drive: re-run a bag with its own scenario and parameters."""
 
 import os

@@ -10,10 +10,19 @@ import os
 import yaml
 
 from halfev_ros.sim.bag import PARAMS_KEY, SOURCE_KEY
-from halfev_ros.sim.runner import initial_conditions
+from halfev_ros.sim.runner import initial_conditions, speed_pi_values
 
 # The nodes of one vehicle, in start order of the in-process graph.
 GRAPH_NODES = ("plant", "driver", "speed_pi", "current_pi", "commutation")
+# Between speed_pi and current_pi when the traction section says ``enabled``.
+TRACTION_NODE = "traction"
+
+
+def graph_nodes(params):
+    """The nodes of one vehicle's ``node_parameters``, in start order (traction when on)."""
+    if TRACTION_NODE not in params:
+        return GRAPH_NODES
+    return GRAPH_NODES[:3] + (TRACTION_NODE,) + GRAPH_NODES[3:]
 # What a graph's bag names as its source.
 SOURCE = "halfev-launch"
 
@@ -40,16 +49,23 @@ def node_parameters(config, scenario, mode="lockstep", duration=0.0, rate=1.0, r
     _, i0, u0 = initial_conditions(config["plant"], scenario)
     scen_path = _scenario_reference(scenario)
     extra = 1 if record else 0
-    out = {node: dict(config[node]) for node in GRAPH_NODES}
+    traction = config[TRACTION_NODE]["enabled"]
+    nodes = GRAPH_NODES + ((TRACTION_NODE,) if traction else ())
+    out = {node: dict(config[node]) for node in nodes}
     out["plant"].update(mode=mode, scenario=scen_path, duration=float(duration or 0.0),
                         rate=float(rate), extra_subscribers=extra,
                         publish_clock=bool(publish_clock), start_delay=float(start_delay),
                         command_timeout=float(command_timeout))
     out["driver"].update(scenario=scen_path, reference_bag=reference_bag,
                          reference_topic=reference_topic, extra_subscribers=extra)
-    out["speed_pi"].update(initial_integral=float(i0))
+    out["speed_pi"].update(initial_integral=float(i0),
+                           feedforward_gain=float(speed_pi_values(config)["feedforward_gain"]))
     out["current_pi"].update(initial_integral=float(u0))
-    for node in ("driver", "speed_pi", "current_pi", "commutation"):
+    if traction:   # current_pi takes the limited reference; the plant waits for it to be ready
+        out["current_pi"].update(reference_topic="traction_ref")
+        out["plant"].update(wait_for_ready=["driver", "speed_pi", TRACTION_NODE, "current_pi",
+                                            "commutation"])
+    for node in nodes[1:]:
         # paced: every node knows the pace, so a tick input's validity is in wall time
         out[node].update(mode=mode, rate=float(rate), extra_subscribers=extra)
     return out

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """The graph with one process per node, each started the way ``ros2 run`` starts it.
 
 ``halfev-launch --processes`` runs :func:`run_processes`; ``halfev-soak`` and
@@ -22,7 +24,7 @@ import threading
 import time
 
 from halfev_ros.errors import EXIT_INTERRUPTED  # noqa: F401 - importers' name for it
-from halfev_ros.graph.params import GRAPH_NODES, node_fqn, write_params_file
+from halfev_ros.graph.params import graph_nodes, node_fqn, write_params_file
 
 # Plant settle time [s] after its graph is connected: other processes' writers may match
 # a moment after this one's (node_parameters' start_delay for a run with processes).
@@ -110,7 +112,7 @@ def start_graph(tmp, vehicles, record_params=()):
         for i, (ns, params) in enumerate(vehicles):
             path = os.path.join(tmp, f"vehicle_{i}.yaml")
             write_params_file(path, ns, params)
-            for node in GRAPH_NODES[::-1]:  # plant last: its subscribers are up first
+            for node in graph_nodes(params)[::-1]:  # plant last: its subscribers are up first
                 procs.append((node_fqn(ns, node), start_node(node, ns, path)))
     except BaseException:
         stop_graph(procs)
@@ -148,17 +150,42 @@ def _is_plant(label):
     return label.endswith("/plant")
 
 
+def _stopped(procs):
+    """Labels of the live processes the kernel holds stopped (SIGSTOP, a debugger): a node
+    that failed waiting for a reader names the topic, this names the reader's process."""
+    out = []
+    for label, p in procs:
+        try:
+            with open(f"/proc/{p.pid}/stat", encoding="ascii") as fh:
+                state = fh.read().rsplit(")", 1)[1].split()[0]
+        except (OSError, IndexError):
+            continue   # gone, or no /proc here
+        if p.poll() is None and state in ("T", "t"):
+            out.append(label)
+    return out
+
+
+def _blame(message, procs):
+    stopped = _stopped(procs)
+    if stopped:   # the cause comes first: the others failed waiting for it
+        message = ("stalled (stopped, not running): " + ", ".join(stopped) + "; then "
+                   + message)
+    return message
+
+
 def _check(procs, record):
     """(exit status, message) once the run is over, else None."""
     dead = [(label, p.returncode) for label, p in procs
             if p.poll() is not None and not _is_plant(label)]
     if dead:
         code = max(2 if c == 2 else 1 for _, c in dead)  # 2: a user error such as storage
-        return code, "node(s) died: " + ", ".join(f"{lb} (exit {c})" for lb, c in dead)
+        return code, _blame("node(s) died: " + ", ".join(f"{lb} (exit {c})" for lb, c in dead),
+                            procs)
     plants = [(label, p) for label, p in procs if _is_plant(label)]
     bad = [(label, p.returncode) for label, p in plants if p.poll() not in (None, 0)]
     if bad:
-        return 1, "plant failed: " + ", ".join(f"{lb} (exit {c})" for lb, c in bad)
+        return 1, _blame("plant failed: " + ", ".join(f"{lb} (exit {c})" for lb, c in bad),
+                         procs)
     if all(p.poll() == 0 for _, p in plants):
         if record:
             time.sleep(RECORDER_DRAIN)
@@ -187,7 +214,7 @@ def run_processes(vehicles, record_params, tty, wall_limit=None, progress=None):
                 if wall_limit is not None and time.monotonic() - t0 > wall_limit:
                     return 1, f"no completion within {wall_limit} s of wall time"
                 if tty:
-                    extra = progress() if progress is not None else ""
+                    extra = progress() if progress is not None else "running "
                     sys.stderr.write(f"\r{extra}{time.monotonic() - t0:7.1f} s wall ")
                     sys.stderr.flush()
             return EXIT_INTERRUPTED, _interrupted_message(stop.requested, record_params)

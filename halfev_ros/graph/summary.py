@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """The figures of a graph run from its recorded bag, in the table ``halfev-sim`` prints.
 
 ``halfev-launch --record DIR`` ends with this summary of every vehicle's bag:

@@ -5,7 +5,7 @@ speed PI, per current-loop tick the Hall code, the current PI, the commutation d
 and one plant integration over the tick (sec. 2, 8).
 
 The ROS nodes run the same compiled functions (``sensor_hall``,
-``current_pi_sample``, ``decode_gates``, ``advance``, ``pi_step``,
+``current_pi_sample``, ``decode_gates``, ``advance``, ``speed_pi_sample``,
 ``speed_tick_values``) on the values they receive, in the same order, so the
 graph in lockstep reproduces these loops bit for bit.
 """
@@ -15,12 +15,14 @@ import math
 import numpy as np
 
 from halfev_ros.model.control.commutation import decode_gates
-from halfev_ros.model.control.pi import current_pi_sample, pi_step
+from halfev_ros.model.control.pi import current_pi_sample
+from halfev_ros.model.control.speed import speed_pi_sample
+from halfev_ros.model.control.traction import traction_sample
 from halfev_ros.model.jit import njit
 from halfev_ros.model.plant.kernel import advance_work, evaluate, sensor_hall
 from halfev_ros.model.plant.layout import (
-    AUX_DC_CURRENT, AUX_DC_POWER, E_DC, ENV_VDC, N_PHASES, N_PHYSICAL, N_WS_ROWS, NWORK, Y_IA,
-    Y_IB, Y_IC, Y_V, Y_W)
+    AUX_DC_CURRENT, AUX_DC_POWER, AUX_MOTOR_TORQUE_MEAN, E_DC, ENV_VDC, N_PHASES, N_PHYSICAL,
+    N_WS_ROWS, NWORK, Y_IA, Y_IB, Y_IC, Y_TORQUE_INT, Y_TORQUE_MARK, Y_V, Y_W)
 
 N_GATES = 2 * N_PHASES
 
@@ -68,9 +70,11 @@ def speed_tick_values(y, p, env, aux, t_ns, mark_t, mark_e):
     """plant_state values at sim time ``t_ns`` [ns] into ``aux`` (see
     ``system.Plant.state_values``).
 
-    dc_current and dc_power are averages since the previous call, from the
-    integrated DC energy; ``mark_t[0]`` [ns] and ``mark_e[0]`` [J] hold the
-    previous call's time and energy and are advanced here.
+    dc_current, dc_power and motor_torque_mean are averages since the previous call, from
+    the integrated DC energy and torque integral (docs/model.md sec. 8); ``mark_t[0]`` [ns]
+    and ``mark_e[0]`` [J] hold the previous call's time and energy, the state's
+    ``Y_TORQUE_MARK`` its torque integral; all are advanced here. At the first call (no
+    period yet) dc_current and dc_power are 0 and motor_torque_mean the instantaneous torque.
     """
     evaluate(y, p, env, aux)
     span = (t_ns - mark_t[0]) / 1e9
@@ -79,7 +83,9 @@ def speed_tick_values(y, p, env, aux, t_ns, mark_t, mark_e):
         p_dc = (e_dc - mark_e[0]) / span
         aux[AUX_DC_POWER] = p_dc
         aux[AUX_DC_CURRENT] = p_dc / env[ENV_VDC]
+        aux[AUX_MOTOR_TORQUE_MEAN] = (y[Y_TORQUE_INT] - y[Y_TORQUE_MARK]) / span
     mark_e[0] = e_dc
+    y[Y_TORQUE_MARK] = y[Y_TORQUE_INT]
     mark_t[0] = t_ns
 
 
@@ -97,12 +103,16 @@ def state_in_bounds(y, radius, max_current, max_speed):
 
 
 @njit(cache=True, error_model="numpy")
-def run_speed_ticks(y, p, env, aux, mark_t, mark_e, spi_state, spi_p, cpi_state, cpi_p, v_ref,
-                    radius, j0, j1, ratio, period_ns, state, iref, rec_hall, rec_currents,
-                    rec_duty, rec_gates, record, max_current, max_speed):
+def run_speed_ticks(y, p, env, aux, mark_t, mark_e, spi_state, spi_p, sp, ss, tc, tci_state,
+                    tci_p, tp, cpi_state, cpi_p, v_ref, radius, j0, j1, ratio, period_ns, state,
+                    iref, tref, rec_hall, rec_currents, rec_duty, rec_gates, record, max_current,
+                    max_speed):
     """Speed-loop ticks ``j0`` .. ``j1 - 1`` in one environment: per speed tick the plant_state
-    row ``state[j]``, the speed PI on ``v_ref[j]`` [m/s] (current reference into ``iref[j]``)
-    and ``ratio`` current-loop ticks.
+    row ``state[j]``, the speed loop (``speed.speed_pi_sample`` with its vectors ``sp``,
+    ``ss``) on ``v_ref[j]`` [m/s] (current reference into ``iref[j]``) and ``ratio``
+    current-loop ticks. With ``tc`` the traction control (``traction.traction_sample``
+    with its vectors ``tci_state``, ``tci_p``, ``tp``) limits the reference (into
+    ``tref[j]``) before the current loop.
 
     :returns: -1, or the first speed tick after whose current ticks the state left its bounds
         (:func:`state_in_bounds`; the caller reports it).
@@ -117,8 +127,11 @@ def run_speed_ticks(y, p, env, aux, mark_t, mark_e, spi_state, spi_p, cpi_state,
         speed_tick_values(y, p, env, aux, k0 * period_ns, mark_t, mark_e)
         for i in range(aux.shape[0]):
             state[j, i] = aux[i]
-        i_ref = pi_step(spi_state, spi_p, v_ref[j] / radius - y[Y_W])
+        i_ref = speed_pi_sample(spi_state, spi_p, sp, ss, v_ref[j], y[Y_W], y[Y_V])
         iref[j] = i_ref
+        if tc:
+            i_ref = traction_sample(tci_state, tci_p, tp, i_ref, y[Y_W], y[Y_V])
+            tref[j] = i_ref
         _current_ticks(y, p, env, cpi_state, cpi_p, i_ref, k0, ratio, period_ns, rec_hall,
                        rec_currents, rec_duty, rec_gates, k0 if record else 0, record, gates, up,
                        lo, ws, conn)

@@ -3,7 +3,8 @@
 """Current PI node: pair current from the phase currents and the Hall code -> ``duty``.
 
 Subscribes ``hall`` and ``phase_currents`` (current-loop rate) and
-``current_ref`` (speed-loop rate); publishes ``duty`` (u in [-1, 1]) once per
+``current_ref`` (speed-loop rate; ``traction_ref`` instead with traction control,
+parameter ``reference_topic``); publishes ``duty`` (u in [-1, 1]) once per
 current-loop tick. In lockstep the n-th ``hall`` and ``phase_currents``
 messages form tick n, and every ``ratio``-th tick (ratio = current/speed loop
 rate) also takes the next ``current_ref``. In paced mode it acts on the latest
@@ -54,7 +55,8 @@ class CurrentPINode(HalfevNode):
         self.pins = ProducerPins(self, self.lockstep)
         self.pins.subscribe(UInt8MultiArray, "hall", self.on_hall)
         self.pins.subscribe(Float64MultiArray, "phase_currents", self.on_currents)
-        self.pins.subscribe(Float64, "current_ref", self.on_current_ref)
+        self.reference_topic = v["reference_topic"]
+        self.pins.subscribe(Float64, self.reference_topic, self.on_current_ref)
         if self.lockstep:
             self.guard.watch(self.ticks, self._missing, v["input_timeout"])
 
@@ -69,7 +71,8 @@ class CurrentPINode(HalfevNode):
 
     def _missing(self):
         if self.ticks.ready("hall", "phase_currents"):
-            return "current_ref", "speed_pi"
+            return self.reference_topic, ("traction" if self.reference_topic == "traction_ref"
+                                          else "speed_pi")
         if self.ticks.ready("hall"):
             return "phase_currents", "plant"
         return "hall", "plant"
@@ -96,7 +99,7 @@ class CurrentPINode(HalfevNode):
             self.step(self.code, currents)
 
     def on_current_ref(self, data):
-        value = self.guard.scalar(float64_data(data), "current_ref", 0.0)
+        value = self.guard.scalar(float64_data(data), self.reference_topic, 0.0)
         if self.lockstep:
             self.put_current_ref(value)
         else:

@@ -190,10 +190,21 @@ class ProducerPins:
             return False
         return True
 
+    def foreign_names(self, topic):
+        """The foreign publishers of ``topic`` seen so far; names that had not reached this
+        node when their first message came are looked up again."""
+        known = self.foreign.get(topic, {})
+        if UNKNOWN in known.values():
+            pubs = self._publishers(topic)
+            for gid, name in known.items():
+                if name == UNKNOWN:
+                    known[gid] = pubs.get(bytes(gid), UNKNOWN)
+        return sorted(set(known.values()))
+
     def diagnostics(self):
         """The producers and foreign publishers per topic (for ``diagnostics``)."""
         out = {"producers": {t: name for t, (_, name) in self.pinned.items()}}
-        foreign = {t: sorted(set(names.values())) for t, names in self.foreign.items()}
+        foreign = {t: self.foreign_names(t) for t in self.foreign}
         if foreign:
             out["foreign_publishers"] = foreign
         return out

@@ -1,20 +1,24 @@
 # Copyright 2026 halfev_ros contributors
 # SPDX-License-Identifier: Apache-2.0
-"""Speed PI node: wheel speed vs reference -> ``current_ref``.
+"""Speed PI node: wheel or vehicle speed vs reference -> ``current_ref``.
 
 The reference is the driver's vehicle speed ``speed_ref`` [m/s], tracked as
 the wheel speed ``w_ref = v_ref / wheel_radius`` [rad/s] against
-``wheel_speed``. Output: the pair-current reference [A], limited to
-+-current_limit. Lockstep pairs the n-th ``wheel_speed`` with the n-th
-``speed_ref``; paced mode answers every ``wheel_speed`` with the latest
-reference.
+``wheel_speed`` (``feedback: wheel``) or as the vehicle speed against
+``vehicle_speed`` (``feedback: vehicle``: the free rear wheel's speed). The ramp
+feedforward takes the reference's slope from successive ``speed_ref`` values
+(``model.control.speed``). Output: the pair-current reference [A], limited to
++-current_limit. Lockstep pairs the n-th ``wheel_speed`` (and with vehicle
+feedback the n-th ``vehicle_speed``) with the n-th ``speed_ref``; paced mode
+answers every ``wheel_speed`` with the latest reference and vehicle speed.
 """
 
 from std_msgs.msg import Float64
 
 from halfev_ros.config.params import loop_ratio, tick_period_ns
 from halfev_ros.io.cdr.message import float64_bytes, float64_from_bytes
-from halfev_ros.model.control.pi import P_MAX, P_MIN, speed_controller
+from halfev_ros.model.control.pi import P_MAX, P_MIN
+from halfev_ros.model.control.speed import SpeedLoop
 from halfev_ros.nodes.common import (HalfevNode, TICK_QOS, main_for, mode_spec,
                                      timeout_spec)
 from halfev_ros.nodes.decode import float64_data
@@ -34,21 +38,31 @@ class SpeedPINode(HalfevNode):
                                       "extra_subscribers": ready_spec(), **tick_io_schema()},
                          **kwargs)
         v = self.values
-        self.pi = speed_controller(v, loop_ratio(v) * tick_period_ns(v) / 1e9)
+        self.loop = SpeedLoop(v, loop_ratio(v) * tick_period_ns(v) / 1e9, v["wheel_radius"])
+        self.pi = self.loop.pi
         self.pi.reset(v["initial_integral"])
-        self.radius = v["wheel_radius"]
+        self.loop.update(0.0, 0.0, 0.0)   # compile (or load) before the first tick
+        self.loop.state[:] = 0.0
+        self.pi.reset(v["initial_integral"])
         self.lockstep = v["mode"] == "lockstep"
-        self.ticks = Lockstep(self.step, ("wheel_speed", "speed_ref"))
+        self.vehicle_feedback = v["feedback"] == "vehicle"
+        # vehicle feedback: the n-th vehicle_speed joins tick n (a held input at ratio 1)
+        held = ("vehicle_speed", 1, self._take_vehicle_speed) if self.vehicle_feedback else None
+        self.ticks = Lockstep(self._tick, ("wheel_speed", "speed_ref"), held=held)
         self.put_wheel_speed = self.ticks.input("wheel_speed")
+        self.put_vehicle_speed = (self.ticks.input("vehicle_speed") if self.vehicle_feedback
+                                  else None)
         self.put_speed_ref = self.ticks.input("speed_ref")
         self.guard = InputGuard(self)
         self.v_ref = 0.0
+        self.v = 0.0
         self.pub = self.create_publisher(Float64, "current_ref", TICK_QOS)
         self._publish = held_publish(self, self.pub, "current_ref")
         self.ready = ReadyAnnouncer(self, {"current_ref": self.pub}, v["extra_subscribers"])
         self.pins = ProducerPins(self, self.lockstep)
         self.pins.subscribe(Float64, "wheel_speed", self.on_wheel_speed)
         self.pins.subscribe(Float64, "speed_ref", self.on_speed_ref)
+        self.pins.subscribe(Float64, "vehicle_speed", self.on_vehicle_speed)
         if self.lockstep:
             self.guard.watch(self.ticks, self._missing, v["input_timeout"])
 
@@ -61,11 +75,14 @@ class SpeedPINode(HalfevNode):
         self.pins.update_validity()
         self.pi.set_gains(v["kp"], v["ki"], v["back_calculation_gain"])
         self.pi.p[P_MIN], self.pi.p[P_MAX] = -v["current_limit"], v["current_limit"]
+        self.loop.configure(v)
 
     def _missing(self):
-        if self.ticks.ready("wheel_speed"):
-            return "speed_ref", "driver"
-        return "wheel_speed", "plant"
+        if not self.ticks.ready("wheel_speed"):
+            return "wheel_speed", "plant"
+        if self.vehicle_feedback and not self.ticks.ready("vehicle_speed"):
+            return "vehicle_speed", "plant"
+        return "speed_ref", "driver"
 
     # receive -> decode -> check (non-finite: the guard's safe value 0, counted) -> the tick's
     # pairing, or the latest value (paced)
@@ -75,7 +92,15 @@ class SpeedPINode(HalfevNode):
         if self.lockstep:
             self.put_wheel_speed(w)
         else:
-            self.step(w, self.v_ref)
+            self.step(w, self.v_ref, self.v)
+
+    def on_vehicle_speed(self, data):
+        v = float64_from_bytes(data)
+        v = self.guard.scalar(float64_data(data) if v is None else v, "vehicle_speed", 0.0)
+        if self.lockstep and self.vehicle_feedback:
+            self.put_vehicle_speed(v)
+        else:
+            self.v = v
 
     def on_speed_ref(self, data):
         v = float64_from_bytes(data)
@@ -85,9 +110,16 @@ class SpeedPINode(HalfevNode):
         else:
             self.v_ref = v
 
-    def step(self, w, v_ref):
-        """One speed-loop tick: wheel speed w [rad/s], vehicle speed reference v_ref [m/s]."""
-        self._publish(float64_bytes(self.pi.update(v_ref / self.radius - w)))
+    def _take_vehicle_speed(self, v):
+        self.v = v
+
+    def _tick(self, w, v_ref):
+        self.step(w, v_ref, self.v)
+
+    def step(self, w, v_ref, v=0.0):
+        """One speed-loop tick: wheel speed w [rad/s], vehicle speed reference v_ref [m/s],
+        vehicle speed v [m/s] (used with vehicle feedback)."""
+        self._publish(float64_bytes(self.loop.update(v_ref, w, v)))
 
 
 def main(args=None):

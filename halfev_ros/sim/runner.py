@@ -19,7 +19,9 @@ from halfev_ros.config.params import loop_ratio
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.model.plant import kernel as K
 from halfev_ros.model.control.commutation import decode_gates
-from halfev_ros.model.control.pi import current_controller, current_pi_sample, speed_controller
+from halfev_ros.model.control.pi import current_controller, current_pi_sample
+from halfev_ros.model.control.speed import SpeedLoop, feedforward_gain
+from halfev_ros.model.control.traction import TractionControl
 from halfev_ros.model.offline import N_GATES, run_current_ticks, run_speed_ticks
 from halfev_ros.model.plant.layout import N_PHASES
 from halfev_ros.model.plant.system import Plant, steady_state
@@ -35,7 +37,7 @@ class Result:
     t: np.ndarray                       # s, speed-loop tick times
     state: np.ndarray                   # plant_state values per speed tick
     speed_ref: np.ndarray               # m/s
-    current_ref: np.ndarray             # A
+    current_ref: np.ndarray             # A, the speed PI's
     energy: dict                        # J, integrals at the end of the run
     y_final: np.ndarray
     current_t: np.ndarray = None        # s, current-loop tick times
@@ -46,6 +48,7 @@ class Result:
     wall_time: float = 0.0
     meta: dict = field(default_factory=dict)
     labels: tuple = PLANT_STATE_LABELS  # names of the state columns (Plant.state_labels)
+    traction_ref: np.ndarray = None     # A, the traction control's (when enabled)
 
     def column(self, name):
         if self.labels is PLANT_STATE_LABELS:
@@ -84,6 +87,14 @@ def initial_conditions(plant, scenario):
     return y0, i0, u0
 
 
+def speed_pi_values(config):
+    """The speed_pi parameters of ``config`` with the feedforward gain resolved
+    (``speed.feedforward_gain``), as the graph passes them to the node."""
+    values = dict(config["speed_pi"])
+    values["feedforward_gain"] = feedforward_gain(values, config["plant"])
+    return values
+
+
 class _Recording:
     """The arrays a run fills: one row per speed tick, and per current tick when ``record``."""
 
@@ -93,6 +104,7 @@ class _Recording:
         self.state = np.zeros((n_speed, n_labels))
         self.speed_ref = np.zeros(n_speed)
         self.current_ref = np.zeros(n_speed)
+        self.traction_ref = np.zeros(n_speed)
         self.hall = np.zeros(n_cur, dtype=np.int64)
         self.currents = np.zeros((n_cur, N_PHASES))
         self.duty = np.zeros(n_cur)
@@ -112,7 +124,13 @@ class _Loop:
         self.speed_dt = self.n_ratio * self.period_ns / 1e9
         self.y0, self.i0, self.u0 = initial_conditions(vals, scenario)
         self.plant.y[:] = self.y0
-        self.spi = speed_controller(config["speed_pi"], self.speed_dt)
+        self.speed = SpeedLoop(speed_pi_values(config), self.speed_dt, vals["wheel_radius"])
+        self.spi = self.speed.pi
+        tc = config["traction"]
+        self.traction = (TractionControl(tc, self.speed_dt, vals["wheel_radius"])
+                         if tc["enabled"] else None)
+        # disabled: unused vectors of the compiled call
+        self._tc = self.traction or TractionControl(tc, self.speed_dt, vals["wheel_radius"])
         self.cpi = current_controller(config["current_pi"], self.period_ns / 1e9)
         # the integrators start at the steady state of the scenario's start (as halfev-launch
         # sets them)
@@ -145,6 +163,7 @@ class _Loop:
         in one compiled call, the driver's references one scenario call per speed tick;
         returns the next speed tick."""
         plant, spi, cpi, scenario = self.plant, self.spi, self.cpi, self.scenario
+        speed = self.speed
         segment = scenario.segment_index(self.tick_time(j))
         jj = j
         while jj < j_end:
@@ -154,10 +173,12 @@ class _Loop:
             rec.speed_ref[jj] = scenario.speed_ref(t_j)
             jj += 1
         bad_at = run_speed_ticks(plant.y, plant.p, plant.env, plant.aux, plant.dc_mark_ns,
-                                 plant.dc_mark_energy, spi.state, spi.p, cpi.state, cpi.p,
-                                 rec.speed_ref, self.radius, j, jj, self.n_ratio, self.period_ns,
-                                 rec.state, rec.current_ref, rec.hall, rec.currents, rec.duty,
-                                 rec.gates, rec.record, self.max_current, self.max_speed)
+                                 plant.dc_mark_energy, spi.state, spi.p, speed.sp, speed.state,
+                                 self.traction is not None, self._tc.pi.state, self._tc.pi.p,
+                                 self._tc.tp, cpi.state, cpi.p, rec.speed_ref, self.radius, j,
+                                 jj, self.n_ratio, self.period_ns, rec.state, rec.current_ref,
+                                 rec.traction_ref, rec.hall, rec.currents, rec.duty, rec.gates,
+                                 rec.record, self.max_current, self.max_speed)
         if bad_at >= 0:
             jj = bad_at + 1
         plant.tick_index = jj * self.n_ratio
@@ -171,8 +192,11 @@ class _Loop:
         rec.state[j] = plant.state_values()
         v_ref = self.scenario.speed_ref(t_s)
         rec.speed_ref[j] = v_ref
-        i_ref = self.spi.update(v_ref / self.radius - plant.y[K.Y_W])
+        i_ref = self.speed.update(v_ref, plant.y[K.Y_W], plant.y[K.Y_V])
         rec.current_ref[j] = i_ref
+        if self.traction is not None:
+            i_ref = self.traction.update(i_ref, plant.y[K.Y_W], plant.y[K.Y_V])
+            rec.traction_ref[j] = i_ref
         if self.sensor is None:
             run_current_ticks(plant.y, plant.p, plant.env, self.cpi.state, self.cpi.p, i_ref, k0,
                               n, self.period_ns, rec.hall, rec.currents, rec.duty, rec.gates,
@@ -230,7 +254,8 @@ def _result(loop, rec, n_speed, labels, wall):
     t = np.arange(n_speed) * (loop.n_ratio * period_ns) / 1e9
     energy = {name: float(y[K.E_DC + i]) for i, name in enumerate(K.ENERGY_NAMES)}
     res = Result(loop.scenario, loop.config, t, rec.state, rec.speed_ref, rec.current_ref, energy,
-                 y.copy(), wall_time=wall, labels=labels)
+                 y.copy(), wall_time=wall, labels=labels,
+                 traction_ref=rec.traction_ref if loop.traction is not None else None)
     if rec.record:
         res.current_t = np.arange(n_speed * loop.n_ratio) * period_ns / 1e9
         res.hall, res.currents, res.duty, res.gates = rec.hall, rec.currents, rec.duty, rec.gates

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """``halfev-launch``: start the whole node graph, in one process or one process per node.
 
     halfev-launch --scenario paper_2022 [--vehicle half_ev] [--mode lockstep|paced]
@@ -12,8 +14,13 @@ vehicles side by side; each has its own topics, the first one's plant
 publishes ``/clock``. Unless the user chose a discovery range,
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` keeps DDS on this machine.
 
+With ``--record`` the run ends with the summary table ``halfev-sim`` prints,
+from each vehicle's bag. Ctrl-C, SIGINT or SIGTERM (also where a script's
+background job ignores SIGINT) stop the graph through the one teardown of
+``graph.processes`` (nodes first, the recorders last: the bags are closed).
+
 Exit status: 0 when every plant completed its run, 1 when a node failed or
-died (the message names it), 2 for bad input.
+died (the message names it), 2 for bad input, 130 when interrupted.
 """
 
 import os
@@ -23,9 +30,11 @@ import time
 
 from halfev_ros.config.params import ConfigError, parse_set
 from halfev_ros.errors import UserError
+from halfev_ros.io import bag
 from halfev_ros.graph.inprocess import InProcessGraph
 from halfev_ros.graph.inputs import inputs_from_bag
 from halfev_ros.graph.params import node_parameters, recorder_parameters
+from halfev_ros.graph.changes import ChangeLog, ChangeSchedule, describe, recorded_changes
 from halfev_ros.graph.summary import format_bag_summary
 from halfev_ros.graph.processes import (EXIT_INTERRUPTED, PROCESS_START_DELAY, StopOnSignal,
                                         run_processes)
@@ -204,8 +213,26 @@ def report_graph(graph, failed):
     return 0
 
 
-def launch_in_process(vehicles, recs, tty, wall_limit):
+def follow_changes(graph, changes, tty, log):
+    """The graph's progress callback: re-apply the recorded parameter changes as their sim
+    times pass (see graph.changes), and the progress line on a terminal."""
+    schedule = ChangeSchedule(graph, changes, log)
+    if schedule.missing:
+        print(f"{PROG}: recorded changes of nodes this run does not have, not applied: "
+              f"{describe(schedule.missing)}", file=sys.stderr)
+
+    def progress(plants, wall):
+        for change, reason in schedule.apply_due():
+            print(f"{PROG}: recorded change refused: {describe([change])}: {reason}",
+                  file=sys.stderr)
+        if tty:
+            progress_line(plants, wall)
+    return progress
+
+
+def launch_in_process(vehicles, recs, tty, wall_limit, changes=()):
     graph = None
+    log = None
 
     # SIGINT/SIGTERM only set a flag, so no callback (e.g. the recorder's bag write)
     # is interrupted half-way; before the graph exists they interrupt as usual
@@ -217,7 +244,8 @@ def launch_in_process(vehicles, recs, tty, wall_limit):
     with StopOnSignal(request_stop):
         try:
             graph = InProcessGraph(vehicles, recs)
-            failed = graph.spin(progress_line if tty else None, wall_limit)
+            log = ChangeLog(graph) if recs else None
+            failed = graph.spin(follow_changes(graph, changes, tty, log), wall_limit)
             if tty:
                 sys.stderr.write("\n")
             return report_graph(graph, failed)
@@ -232,7 +260,25 @@ def launch_in_process(vehicles, recs, tty, wall_limit):
             return 1
         finally:
             if graph is not None:
-                graph.shutdown()
+                graph.shutdown()   # closes the bags
+            if log is not None:
+                log.write(recs)
+
+
+def load_changes(args):
+    """The parameter changes a re-run applies: those recorded in the --inputs-from bag."""
+    if not args.inputs_from:
+        return []
+    changes = recorded_changes(bag.custom_data(args.inputs_from))
+    if changes and args.processes:
+        print(f"{PROG}: the recording changed parameters at run time ({describe(changes)}); "
+              "a run with --processes does not re-apply them: leave out --processes",
+              file=sys.stderr)
+        return []
+    if changes:
+        print(f"{PROG}: re-applying the parameter changes made during the recording: "
+              f"{describe(changes)}")
+    return changes
 
 
 def main(argv=None):
@@ -244,6 +290,7 @@ def main(argv=None):
         config, scenario, duration = load_inputs(args)
         vehicles = build_vehicles(args, config, scenario, duration)
         recs = record_plan(args, config, scenario, vehicles)
+        changes = load_changes(args)
     except (UserError, OSError) as exc:
         return fail(PROG, exc)
     tty = sys.stderr.isatty()
@@ -251,7 +298,7 @@ def main(argv=None):
     if args.processes:
         code = launch_processes(vehicles, recs, tty, args.wall_limit)
     else:
-        code = launch_in_process(vehicles, recs, tty, args.wall_limit)
+        code = launch_in_process(vehicles, recs, tty, args.wall_limit, changes)
     if code == 0:
         print_summaries(recs, config, scenario, time.monotonic() - t0)
     return code

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """``halfev-replay BAG``: play a recorded bag back, like ``ros2 bag play``.
 
 Options mirror the replay node's ROS parameters (``ros2 run halfev_ros replay

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """The command-line layer shared by the run tools (``halfev-sim``, ``halfev-launch``,
 ``halfev-soak``): one parser class, number checks, and the inputs of a run.
 

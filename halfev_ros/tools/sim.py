@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """``halfev-sim``: the offline runner from the command line.
 
 ``halfev-sim --scenario paper_2022 [--vehicle half_ev] --out DIR`` runs the same

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """``halfev-soak``: a long paced run, one process per node, with the recorder; a benchmark.
 
     halfev-soak [--duration 600] [--rate 0.1] [--scenario paper_2022] [--vehicle NAME]
@@ -21,7 +23,6 @@ Exit status: 0 when the run completed and the bag is complete, 1 otherwise,
 ``diagnostics``; DDS stays on loopback unless the user chose a discovery range.
 """
 
-import argparse
 import json
 import math
 import os
@@ -37,6 +38,7 @@ from halfev_ros.graph.params import node_parameters, recorder_parameters
 from halfev_ros.graph.processes import (EXIT_INTERRUPTED, PROCESS_START_DELAY, StopOnSignal,
                                         raise_interrupt, start_graph, stop_graph)
 from halfev_ros.rosenv import apply_safe_defaults
+from halfev_ros.tools.runargs import ToolParser
 
 PROG = "halfev-soak"
 NAMESPACE = "/"
@@ -125,7 +127,7 @@ def bag_completeness(path, namespace, n_ticks, ratio):
 
 
 def parse_args(argv):
-    ap = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
+    ap = ToolParser(prog=PROG, description=__doc__.split("\n\n")[0])
     ap.add_argument("--duration", type=float, default=600.0, help="wall time of the run [s]")
     ap.add_argument("--rate", type=float, default=0.1,
                     help="sim seconds per wall second (paced)")

@@ -80,11 +80,13 @@ def read_summary(bag, verify=True):
         raise BagIncompleteError(f"{mcap_path(bag)} has no summary (the writer did not "
                                  f"finish); run: halfev-bag recover {bag}")
     if verify:
+        pos = f.tell()
         try:
             integrity.check(mcap_path(bag), summary, f, os.fspath(bag))
         except BaseException:
             f.close()
             raise
+        f.seek(pos)  # callers read on from where the summary left the file
     return summary, f
 
 
@@ -147,6 +149,7 @@ def read_raw(bag, topics=None, start_ns=None, end_ns=None):
     from mcap.reader import make_reader
     _, f = read_summary(bag)
     with f:
+        f.seek(0)  # the reader starts with the magic
         reader = make_reader(f)
         try:
             for schema, channel, message in reader.iter_messages(

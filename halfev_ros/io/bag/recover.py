@@ -239,7 +239,7 @@ def recover(bag_dir, compression="zstd"):
     work = path + WORK_SUFFIX
     meta_work = metadata_path(bag_dir) + WORK_SUFFIX
     try:
-        result = _rewrite(bag_dir, path, work, meta_work, compression, old_qos, old_custom,
+        result = _rewrite(path, work, meta_work, compression, old_qos, old_custom,
                           summary if summary_is_sound(damage) else None)
         os.rename(path, keep)
         os.rename(work, path)
@@ -256,7 +256,7 @@ def recover(bag_dir, compression="zstd"):
     return result._replace(truncated_path=keep)
 
 
-def _rewrite(bag_dir, path, work, meta_work, compression, old_qos, old_custom, summary):
+def _rewrite(path, work, meta_work, compression, old_qos, old_custom, summary):
     """Write the recovered copy of ``path`` to ``work`` and its metadata to ``meta_work``.
 
     ``summary``: a sound summary to copy through (damaged chunks), else stream order.

@@ -42,6 +42,17 @@ for _code, _high, _low in ((0b100, 0, 1), (0b110, 0, 2), (0b010, 1, 2),
     LOW_PHASE[_code] = _low
 del _code, _high, _low
 
+# code -> the phase off in the sector and the sign of the flat top it held in the sector
+# before (forward rotation: the outgoing phase, whose current decays through the diodes
+# while its back-EMF is still on that flat top); 0 for the invalid codes.
+FREE_PHASE = np.full(8, -1, dtype=np.int64)
+FREE_SIGN = np.zeros(8)
+for _code, _free, _sign in ((0b100, 2, 1.0), (0b110, 1, -1.0), (0b010, 0, 1.0),
+                            (0b011, 2, -1.0), (0b001, 1, 1.0), (0b101, 0, -1.0)):
+    FREE_PHASE[_code] = _free
+    FREE_SIGN[_code] = _sign
+del _code, _free, _sign
+
 
 @njit(cache=True, error_model="numpy")
 def hall_code(theta_e, hall_offset):
@@ -108,3 +119,55 @@ def pair_current(code, ia, ib, ic):
     i_high = ia if high == 0 else (ib if high == 1 else ic)
     i_low = ia if low == 0 else (ib if low == 1 else ic)
     return 0.5 * (i_high - i_low)
+
+
+@njit(cache=True, error_model="numpy")
+def torque_current(code, ia, ib, ic):
+    """Torque-equivalent current [A]: ``(i_high - i_low + s*i_free)/2`` for the sector of
+    ``code``, with ``s`` the sign of the flat top the phase that is off just left; 0 for
+    invalid codes.
+
+    The torque is ``Kt*(Fa*ia + Fb*ib + Fc*ic)`` (docs/model.md sec. 1). Right after a
+    commutation the incoming phase starts at 0 A while the outgoing one still carries the
+    current on its flat top, so the pair current ``(i_high - i_low)/2`` reads about half
+    of the torque's current; adding the outgoing phase with its flat-top sign gives
+    ``Te/(2*Kt)`` as long as its back-EMF is still flat (its current has decayed long
+    before its EMF ramp ends). Linear in the currents, so it keeps its sign through zero
+    (unlike ``(|ia| + |ib| + |ic|)/2`` signed by the command). Forward rotation assumed.
+    """
+    if code < 0 or code > 7:
+        return 0.0
+    high = HIGH_PHASE[code]
+    if high < 0:
+        return 0.0
+    low = LOW_PHASE[code]
+    free = FREE_PHASE[code]
+    i_high = ia if high == 0 else (ib if high == 1 else ic)
+    i_low = ia if low == 0 else (ib if low == 1 else ic)
+    i_free = ia if free == 0 else (ib if free == 1 else ic)
+    return 0.5 * (i_high - i_low + FREE_SIGN[code] * i_free)
+
+
+@njit(cache=True, error_model="numpy")
+def incoming_current(code, ia, ib, ic):
+    """Current of the phase that starts conducting in the sector of ``code`` [A], signed as
+    the pair current: ``(i_high - i_low - s*i_free)/2`` (``s`` as in :func:`torque_current`);
+    0 for invalid codes.
+
+    With the phases' sum zero this is ``i_high`` where the high phase is the incoming one
+    and ``-i_low`` where the low phase is. It equals the pair current once the outgoing
+    phase has decayed, and reads 0 A at the first sample after a commutation, so a current
+    PI on it raises the duty until the incoming phase carries the reference: the transfer
+    between the phases, where the torque dips, is as short as the duty allows.
+    """
+    if code < 0 or code > 7:
+        return 0.0
+    high = HIGH_PHASE[code]
+    if high < 0:
+        return 0.0
+    low = LOW_PHASE[code]
+    free = FREE_PHASE[code]
+    i_high = ia if high == 0 else (ib if high == 1 else ic)
+    i_low = ia if low == 0 else (ib if low == 1 else ic)
+    i_free = ia if free == 0 else (ib if free == 1 else ic)
+    return 0.5 * (i_high - i_low - FREE_SIGN[code] * i_free)

@@ -14,15 +14,23 @@ execute the same machine code and agree bit for bit.
 
 import numpy as np
 
-from halfev_ros.model.control.commutation import pair_current
+from halfev_ros.model.control.commutation import incoming_current, pair_current, torque_current
 from halfev_ros.model.jit import njit
 
 ANTI_WINDUP = {"clamping": 0, "back_calculation": 1}
 
+# Measured current of the current loop (docs/model.md sec. 5): "incoming" the phase that
+# starts conducting (commutation.incoming_current), "pair" I = (i_high - i_low)/2, "torque"
+# Te/(2*Kt) through commutation (commutation.torque_current).
+MEASUREMENT = {"incoming": 0, "pair": 1, "torque": 2}
+MEASURE_PAIR = MEASUREMENT["pair"]
+MEASURE_TORQUE = MEASUREMENT["torque"]
+
 # Layout of the PI parameter vector: gains Kp, Ki, output limits, anti-windup mode
-# (ANTI_WINDUP value), back-calculation gain Kb [1/s], sample period dt [s].
-P_KP, P_KI, P_MIN, P_MAX, P_MODE, P_KB, P_DT = range(7)
-N_PI_PARAMS = 7
+# (ANTI_WINDUP value), back-calculation gain Kb [1/s], sample period dt [s], and the
+# current loop's MEASUREMENT value (unused by the speed PI).
+P_KP, P_KI, P_MIN, P_MAX, P_MODE, P_KB, P_DT, P_MEASUREMENT = range(8)
+N_PI_PARAMS = 8
 MODE_CLAMPING = ANTI_WINDUP["clamping"]
 # Layout of the PI state vector: the integral I_k [output unit].
 S_INTEGRAL = 0
@@ -47,10 +55,34 @@ def pi_step(state, p, error):
 
 
 @njit(cache=True, error_model="numpy")
+def pi_step_ff(state, p, error, feedforward):
+    """:func:`pi_step` with ``feedforward`` [output unit] added before the limit; the
+    anti-windup acts on the sum."""
+    v = p[P_KP] * error + state[S_INTEGRAL] + feedforward
+    u = v
+    if u > p[P_MAX]:
+        u = p[P_MAX]
+    elif u < p[P_MIN]:
+        u = p[P_MIN]
+    if p[P_MODE] == MODE_CLAMPING:
+        if not ((v > p[P_MAX] and error > 0.0) or (v < p[P_MIN] and error < 0.0)):
+            state[S_INTEGRAL] += p[P_KI] * p[P_DT] * error
+    else:
+        state[S_INTEGRAL] += p[P_DT] * (p[P_KI] * error + p[P_KB] * (u - v))
+    return u
+
+
+@njit(cache=True, error_model="numpy")
 def current_pi_sample(state, p, code, ia, ib, ic, i_ref):
-    """One current-loop sample: the command u for the reference ``i_ref`` [A] and the pair
-    current of the sector of Hall ``code`` from the phase currents ``ia, ib, ic`` [A]."""
-    return pi_step(state, p, i_ref - pair_current(code, ia, ib, ic))
+    """One current-loop sample: the command u for the reference ``i_ref`` [A] and the current
+    measured (``p[P_MEASUREMENT]``) in the sector of Hall ``code`` from the phase currents
+    ``ia, ib, ic`` [A]."""
+    mode = p[P_MEASUREMENT]
+    if mode == MEASURE_PAIR:
+        return pi_step(state, p, i_ref - pair_current(code, ia, ib, ic))
+    if mode == MEASURE_TORQUE:
+        return pi_step(state, p, i_ref - torque_current(code, ia, ib, ic))
+    return pi_step(state, p, i_ref - incoming_current(code, ia, ib, ic))
 
 
 class PIController:
@@ -99,14 +131,17 @@ class PIController:
 
 def speed_controller(params, dt):
     """Speed PI on the wheel speed [rad/s] -> pair-current reference [A], from the speed_pi
-    parameters."""
+    parameters (the plain PI; ``speed.SpeedLoop`` adds feedback choice and feedforward)."""
     limit = params["current_limit"]
     return PIController(params["kp"], params["ki"], -limit, limit, dt,
                         params["anti_windup"], params["back_calculation_gain"])
 
 
 def current_controller(params, dt):
-    """Current PI on the pair current [A] -> command u in [-duty_limit, duty_limit]."""
+    """Current PI on the measured current [A] (``measurement``) -> command u in
+    [-duty_limit, duty_limit]."""
     limit = params["duty_limit"]
-    return PIController(params["kp"], params["ki"], -limit, limit, dt,
-                        params["anti_windup"], params["back_calculation_gain"])
+    pi = PIController(params["kp"], params["ki"], -limit, limit, dt,
+                      params["anti_windup"], params["back_calculation_gain"])
+    pi.p[P_MEASUREMENT] = MEASUREMENT[params["measurement"]]
+    return pi

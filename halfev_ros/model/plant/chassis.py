@@ -144,8 +144,8 @@ def half_ev_mechanics(y, p, env, te, out):
 @njit(cache=True, error_model="numpy")
 def half_ev_held_rates(y, p, env, te, mech, dy):
     """dw/dt and dVv/dt into ``dy`` with the road forces held in ``mech`` (the step's first
-    stage, scheme ``rk4_step_forces``): only the motor torque ``te`` [N m] and the viscous
-    friction move within the step."""
+    stage, scheme ``rk4_step_forces``, or its midpoint, ``rk4_midpoint_forces``): only the
+    motor torque ``te`` [N m] and the viscous friction move within the step."""
     w = y[Y_W]
     dy[Y_W] = (te - p[P_R] * mech[M_FTX] - mech[M_MRR] - p[P_B] * w) / p[P_J]
     dy[Y_V] = ((mech[M_FTX] - mech[M_DRAG] - mech[M_FRR]

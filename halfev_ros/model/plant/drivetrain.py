@@ -205,9 +205,9 @@ def three_wheeler_mechanics(y, p, env, te, out):
 
 @njit(cache=True, error_model="numpy")
 def three_wheeler_held_rates(y, p, te, mech, dy):
-    """dwc/dt and dV/dt into ``dy`` with the road forces held in ``mech`` (scheme
-    ``rk4_step_forces``): only the carrier torque ``te`` = G*Te [N m] and the viscous friction
-    move within the step."""
+    """dwc/dt and dV/dt into ``dy`` with the road forces held in ``mech`` (schemes
+    ``rk4_step_forces``, ``rk4_midpoint_forces``): only the carrier torque ``te`` = G*Te [N m]
+    and the viscous friction move within the step."""
     dy[Y_W] = (te - mech[M_TROAD] - p[P_B] * y[Y_W]) / (p[P_J] + 2.0 * p[P_JW])
     dy[Y_V] = mech[M_DV]
 

@@ -33,14 +33,15 @@ Integration (docs/model.md sec. 8): classical RK4 with a fixed step of at most
 1/(20*f_pwm)) between the carrier events (switching inverter, :func:`.inverter.pwm_events`).
 The conduction pattern is fixed within a step; all is deterministic.
 
-Scheme ``rk4_step_forces`` (default) evaluates the road forces (tire force
-with the implicit load transfer, aero, rolling) at the first stage of each
-step and holds them over its four stages, while the electrical states, the
-torque and all velocities are integrated to fourth order. The held forces
-are what costs most (Pacejka '89 with the load iteration); measured on the
-paper scenario against full RK4 at 5 us, with a 25 us step: vehicle speed
-within 1e-5 km/h, pair current within 4 mA, DC energy within 1e-8 relative,
-at twice the speed of full RK4 (``rk4``, kept as the reference scheme).
+Scheme ``rk4_midpoint_forces`` (default) evaluates the road forces (tire force with the
+implicit load transfer, aero, rolling) once per step at the second stage and holds them
+over all four: ``k1`` is formed with the previous step's forces (kept in the state,
+``Y_HELD``), the midpoint state ``y + h/2*k1`` gives the forces, ``k1``'s mechanical and
+energy rates are formed again with them. The force integral is the midpoint rule, so the
+mechanical coupling is second order at the cost of one force evaluation per step.
+``rk4_step_forces`` holds the first stage's forces (first order in the coupling); full
+RK4 (``rk4``) evaluates them at every stage, the reference scheme. Measured figures:
+docs/model.md sec. 8 (test/test_integration_order.py).
 
 Compilation: the right-hand side, the mechanics dispatch with the half-vehicle
 mechanics, and the conduction decision are inlined by numba (``inline="always"``); the
@@ -64,7 +65,8 @@ from halfev_ros.model.plant.inverter import (
     carrier_switch_states, conduction, first_zero_crossing, pwm_events)
 from halfev_ros.model.plant.layout import (
     AUX_ACCELERATION, AUX_DC_CURRENT, AUX_DC_POWER, AUX_DRAG, AUX_EMF_A, AUX_EMF_AB, AUX_EMF_B,
-    AUX_EMF_C, AUX_FZ_FRONT, AUX_FZ_REAR, AUX_LIFT, AUX_MOTOR_TORQUE, AUX_PAIR_CURRENT,
+    AUX_EMF_C, AUX_FZ_FRONT, AUX_FZ_REAR, AUX_LIFT, AUX_MOTOR_TORQUE, AUX_MOTOR_TORQUE_MEAN,
+    AUX_PAIR_CURRENT,
     AUX_PEAK_MU, AUX_POSITION, AUX_ROLLING_REAR, AUX_SLIP, AUX_SLOPE, AUX_TIRE_FORCE,
     AUX_VEHICLE_SPEED, AUX_WHEEL_SPEED, AUX_WIND, E_AERO, E_COPPER, E_DC, E_DRAWN, E_LOAD,
     E_POTENTIAL, E_REGEN, E_ROLL_FRONT, E_ROLL_REAR, E_SLIP, E_VISCOUS, ENERGY_NAMES,
@@ -72,9 +74,10 @@ from halfev_ros.model.plant.layout import (
     LAYOUT_HALF_EV, LAYOUT_MOTOR_BENCH, LAYOUT_THREE_WHEELER, M_DRAG, M_DV, M_DW, M_FRR, M_FTX,
     M_FZF, M_FZR, M_LIFT, M_MRR, M_SLIP, N_EXTRA, N_MECH_HALF_EV, N_PHASES, N_PHYSICAL,
     N_WS_ROWS, NAUX, NAUX_3W, NMECH, NWORK, NY, P_B, P_FPWM, P_HALL_OFFSET, P_INVERTER, P_J,
-    P_KE, P_KT, P_LAYOUT, P_LC, P_MASS, P_G, P_POLES, P_R, P_RS, P_SCHEME, P_STEP, SCHEME_RK4,
-    WS_K1, WS_K2, WS_K3, WS_K4, WS_MECH, WS_STEP, WS_TMP, WS_Y1, Y_EXTRA, Y_FZ_MEMO, Y_IA, Y_IB,
-    Y_IC, Y_THETA, Y_V, Y_W, Y_X)
+    P_KE, P_KT, P_LAYOUT, P_LC, P_MASS, P_G, P_POLES, P_R, P_RS, P_SCHEME, P_STEP,
+    SCHEME_MIDPOINT_FORCES, SCHEME_RK4, WS_K1, WS_K2, WS_K3, WS_K4, WS_MECH, WS_STEP, WS_TMP,
+    WS_Y1, Y_EXTRA, Y_FZ_MEMO, Y_HELD, Y_HELD_VALID, Y_IA, Y_IB, Y_IC, Y_THETA, Y_TORQUE_INT, Y_V,
+    Y_W, Y_X)
 from halfev_ros.model.plant.motor import phase_shapes
 
 # The kernel's API: its functions and the state layout its callers index (see :mod:`.layout`).
@@ -176,6 +179,7 @@ def _rhs(y, p, env, a, conn, n_conn, dy, mech, full):
 
     With ``full`` the road forces (tire, load transfer, aero, rolling) are
     evaluated into ``mech``; otherwise the values already in ``mech`` are used.
+    Returns Te [N m].
     """
     vdc = env[ENV_VDC]
     theta_e = p[P_POLES] * y[Y_THETA]
@@ -184,6 +188,15 @@ def _rhs(y, p, env, a, conn, n_conn, dy, mech, full):
     f0, f1, f2 = phase_shapes(theta_e)
     _current_rates(y, p, vdc, ke * w * f0, ke * w * f1, ke * w * f2, a, conn, n_conn, dy)
     te = p[P_KT] * (f0 * y[Y_IA] + f1 * y[Y_IB] + f2 * y[Y_IC])
+    _motion_rates(y, p, env, a, conn, dy, mech, full, te)
+    return te
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _motion_rates(y, p, env, a, conn, dy, mech, full, te):
+    """The part of dY/dt after the currents: mechanics under the motor torque ``te`` [N m]
+    (road forces evaluated into ``mech`` with ``full``, else held), angle, distance,
+    torque integral and energy rates."""
     layout = p[P_LAYOUT]
     if full or layout == LAYOUT_MOTOR_BENCH:
         _mechanics(y, p, env, te, mech)
@@ -193,8 +206,9 @@ def _rhs(y, p, env, a, conn, n_conn, dy, mech, full):
         half_ev_held_rates(y, p, env, te, mech, dy)
     else:
         three_wheeler_held_rates(y, p, te, mech, dy)
-    dy[Y_THETA] = w
+    dy[Y_THETA] = y[Y_W]
     dy[Y_X] = y[Y_V]
+    dy[Y_TORQUE_INT] = te
     _power_rates(y, p, env, a, conn, dy, mech)
     if layout == LAYOUT_THREE_WHEELER:
         three_wheeler_rates(y, p, env, mech, dy)
@@ -206,32 +220,52 @@ def _n_extra(p):
     return N_EXTRA if p[P_LAYOUT] == LAYOUT_THREE_WHEELER else 0
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _n_mech(p):
+    """Number of ``M_*`` work values this layout's mechanics fill."""
+    return NMECH if p[P_LAYOUT] == LAYOUT_THREE_WHEELER else N_MECH_HALF_EV
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _stage(y, h, k, tmp, n_extra):
+    """tmp = y + h*k on the physical and the layout's extra states (the energy integrals do
+    not feed back, so stages need no more)."""
+    for i in range(N_PHYSICAL):
+        tmp[i] = y[i] + h * k[i]
+    for i in range(Y_EXTRA, Y_EXTRA + n_extra):
+        tmp[i] = y[i] + h * k[i]
+
+
 @njit(cache=True, error_model="numpy")
 def _rk4(y, p, env, a, conn, n_conn, h, out, k1, k2, k3, k4, tmp, mech):
     """One classical RK4 step of ``h`` [s] into ``out``. Scheme ``rk4_step_forces`` evaluates
-    the road forces at the first stage only and holds them over the step (module docstring)."""
-    full = p[P_SCHEME] == SCHEME_RK4
+    the road forces at the first stage only and holds them over the step; scheme
+    ``rk4_midpoint_forces`` evaluates them at the second stage (module docstring)."""
+    scheme = p[P_SCHEME]
+    full = scheme == SCHEME_RK4
     n_extra = _n_extra(p)
-    _rhs(y, p, env, a, conn, n_conn, k1, mech, True)
-    # the energy integrals do not feed back: stages need the physical states only
-    for i in range(N_PHYSICAL):
-        tmp[i] = y[i] + 0.5 * h * k1[i]
-    for i in range(Y_EXTRA, Y_EXTRA + n_extra):
-        tmp[i] = y[i] + 0.5 * h * k1[i]
+    midpoint = scheme == SCHEME_MIDPOINT_FORCES and p[P_LAYOUT] != LAYOUT_MOTOR_BENCH
+    predicted = midpoint and y[Y_HELD_VALID] == 1.0
+    if predicted:
+        # the previous step's midpoint forces predict this step's midpoint state
+        for i in range(_n_mech(p)):
+            mech[i] = y[Y_HELD + i]
+    te1 = _rhs(y, p, env, a, conn, n_conn, k1, mech, not predicted)
+    _stage(y, 0.5 * h, k1, tmp, n_extra)
     tmp[Y_FZ_MEMO] = y[Y_FZ_MEMO]
-    _rhs(tmp, p, env, a, conn, n_conn, k2, mech, full)
-    for i in range(N_PHYSICAL):
-        tmp[i] = y[i] + 0.5 * h * k2[i]
-    for i in range(Y_EXTRA, Y_EXTRA + n_extra):
-        tmp[i] = y[i] + 0.5 * h * k2[i]
+    _rhs(tmp, p, env, a, conn, n_conn, k2, mech, full or midpoint)
+    if midpoint:
+        # all four stages use the midpoint forces: their integral over the step is then
+        # second order (the midpoint rule)
+        _motion_rates(y, p, env, a, conn, k1, mech, False, te1)
+    _stage(y, 0.5 * h, k2, tmp, n_extra)
     _rhs(tmp, p, env, a, conn, n_conn, k3, mech, full)
-    for i in range(N_PHYSICAL):
-        tmp[i] = y[i] + h * k3[i]
-    for i in range(Y_EXTRA, Y_EXTRA + n_extra):
-        tmp[i] = y[i] + h * k3[i]
+    _stage(y, h, k3, tmp, n_extra)
     _rhs(tmp, p, env, a, conn, n_conn, k4, mech, full)
     for i in range(Y_EXTRA + n_extra):
         out[i] = y[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    out[Y_TORQUE_INT] = y[Y_TORQUE_INT] + (h / 6.0) * (
+        k1[Y_TORQUE_INT] + 2.0 * k2[Y_TORQUE_INT] + 2.0 * k3[Y_TORQUE_INT] + k4[Y_TORQUE_INT])
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -286,7 +320,12 @@ def _advance_fixed(y, p, env, up, lo, duration, h_max, ws, conn):
             _project_currents(y1, conn)
             for i in range(n_state):
                 y[i] = y1[i]
+            y[Y_TORQUE_INT] = y1[Y_TORQUE_INT]
             y[Y_FZ_MEMO] = mech[M_FZF]
+            if p[P_SCHEME] == SCHEME_MIDPOINT_FORCES:
+                for i in range(_n_mech(p)):
+                    y[Y_HELD + i] = mech[i]
+                y[Y_HELD_VALID] = 1.0
             left -= done
             if crossed < 0 or left <= 0.0:
                 break
@@ -362,7 +401,8 @@ def advance_checked(y, p, env, gates, t0, duration, s1, s2, s3, s1n, s2n, s3n):
 def evaluate(y, p, env, aux):
     """Fill ``aux`` (layout.PLANT_STATE order, NAUX values) from the state ``y``.
 
-    dc_current and dc_power are left for the caller (they are tick averages).
+    dc_current, dc_power and motor_torque_mean are left for the caller (they are averages
+    over the speed-loop period; motor_torque_mean is the instantaneous torque until then).
     Layout three_wheeler: ``aux`` has NAUX_3W values, the common ones for the
     driven rear axle (slip: mean of the rear wheels, tire_force, normal_load_rear
     and rolling_force_rear: axle totals, wheel_speed: the carrier = mean rear
@@ -405,6 +445,7 @@ def evaluate(y, p, env, aux):
     aux[AUX_WIND] = env[ENV_WIND]
     aux[AUX_PEAK_MU] = env[ENV_PEAK_MU]
     aux[AUX_ACCELERATION] = mech[M_DV]
+    aux[AUX_MOTOR_TORQUE_MEAN] = te   # no period yet: the caller replaces it by the mean
     if three_wheeler:
         three_wheeler_outputs(y, p, te, mech, aux)
 

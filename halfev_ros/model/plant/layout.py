@@ -18,6 +18,10 @@ State vector ``y`` (SI units, docs/model.md sec. 8)::
     20    theta_d              its angle [rad] (three_wheeler)
     21    wf                   front wheel speed [rad/s] (three_wheeler)
     22    theta_f              front wheel angle [rad] (three_wheeler)
+    23    int Te dt            motor torque integral [N m s] (integrated in every layout)
+    24    its value at the last plant_state row [N m s] (the mean torque's mark)
+    25    1 when 26..47 hold a step's midpoint road forces (scheme rk4_midpoint_forces)
+    26..47 the last step's road forces (``M_*`` layout), that scheme's predictor
 """
 
 # ---- parameter vector p ---------------------------------------------------------------------
@@ -28,7 +32,9 @@ NP = 29               # P_GEAR: gear ratio G; P_JW: inertia of each wheel (three
 
 SCHEME_RK4 = 0
 SCHEME_STEP_FORCES = 1
-SCHEMES = {"rk4": SCHEME_RK4, "rk4_step_forces": SCHEME_STEP_FORCES}
+SCHEME_MIDPOINT_FORCES = 2
+SCHEMES = {"rk4": SCHEME_RK4, "rk4_step_forces": SCHEME_STEP_FORCES,
+           "rk4_midpoint_forces": SCHEME_MIDPOINT_FORCES}
 
 LAYOUT_HALF_EV = 0
 LAYOUT_MOTOR_BENCH = 1
@@ -55,7 +61,10 @@ Y_FZ_MEMO = 18        # last front load [N]: only the start value of the load it
 Y_WD, Y_THETA_D, Y_WF, Y_THETA_F = range(19, 23)   # three_wheeler only (module docstring)
 Y_EXTRA = 19
 N_EXTRA = 4
-NY = 23
+Y_TORQUE_INT = 23     # int Te dt [N m s]: integrated in every layout
+Y_TORQUE_MARK = 24    # Y_TORQUE_INT at the last plant_state row (not integrated)
+Y_HELD_VALID = 25     # 1.0 once Y_HELD.. hold a step's midpoint forces (not integrated)
+Y_HELD = 26           # start of the held road forces, NMECH values (not integrated)
 N_INTEGRATED = 18
 ENERGY_NAMES = ("dc", "copper", "viscous", "aero", "rolling_front", "rolling_rear",
                 "tire_slip", "potential", "load", "regenerated", "drawn")
@@ -66,12 +75,13 @@ ENERGY_NAMES = ("dc", "copper", "viscous", "aero", "rolling_front", "rolling_rea
  M_MRRF, M_MRRL, M_MRRR) = range(22)
 NMECH = 22            # half_ev and motor_bench use the first N_MECH_HALF_EV
 N_MECH_HALF_EV = 10
+NY = Y_HELD + NMECH
 
 # ---- step work array ws (7 rows of NWORK) -----------------------------------------------------
 WS_Y1, WS_K1, WS_K2, WS_K3, WS_K4, WS_TMP, WS_STEP = range(7)
 N_WS_ROWS = 7
 WS_MECH = N_PHASES    # row WS_STEP: the conduction fractions a[0:3], then the work vector
-NWORK = WS_MECH + NMECH   # length of each row (>= NY)
+NWORK = max(NY, WS_MECH + NMECH)   # length of each row (a state vector fits)
 
 # ---- plant_state outputs (``evaluate`` fills aux in this order) -------------------------------
 # Labels of ``plant_state`` (layout.dim[i].label, data[i]) with their units.
@@ -98,6 +108,7 @@ PLANT_STATE = (
     ("wind_speed", "m/s"),         # head wind, positive against the motion
     ("road_peak_mu", "1"),         # peak friction coefficient of the road under the driven wheel
     ("acceleration", "m/s^2"),
+    ("motor_torque_mean", "N m"),  # mean motor torque over the speed-loop period to this row
 )
 PLANT_STATE_LABELS = tuple(name for name, _ in PLANT_STATE)
 NAUX = len(PLANT_STATE)
@@ -124,6 +135,7 @@ AUX_DC_POWER = PLANT_STATE_LABELS.index("dc_power")
 AUX_WIND = PLANT_STATE_LABELS.index("wind_speed")
 AUX_PEAK_MU = PLANT_STATE_LABELS.index("road_peak_mu")
 AUX_ACCELERATION = PLANT_STATE_LABELS.index("acceleration")
+AUX_MOTOR_TORQUE_MEAN = PLANT_STATE_LABELS.index("motor_torque_mean")
 
 # three_wheeler appends these, in this order; the front wheel's normal load is the common
 # normal_load_front, so each wheel after the first has N_AUX_PER_WHEEL values, the front one less.

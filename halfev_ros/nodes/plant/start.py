@@ -90,11 +90,13 @@ class StartHandshake:
         return missing
 
     def foreign_publishers(self):
-        """Lockstep needs exactly one producer per command topic: more means a second
-        simulation shares this ROS domain and namespace."""
+        """Lockstep needs exactly one producer per tick topic (the commands and this plant's
+        own sensors): more means a second simulation, or a foreign node, shares this ROS
+        domain and namespace."""
         ns = self.node.get_namespace().rstrip("/")
         out = []
-        for name in COMMAND_TOPICS:
+        own = [name for name in contract.PLANT_OUTPUTS if not name.startswith("/")]
+        for name in COMMAND_TOPICS + tuple(own):
             n = self.node.count_publishers(f"{ns}/{name}")
             if n > 1:
                 out.append(f"{ns}/{name} has {n} publishers")

@@ -55,6 +55,7 @@ class Recorder(Node):
         # tick topics only from their producer (a foreign publisher's messages are not logged)
         self.drops = DropCounts(self.get_logger())
         self._pins = ProducerPins(self, False, self.drops, validity=False)
+        self._bases = {}         # resolved name -> name under the namespace
         self._topics = {}        # resolved name -> TopicStats
         self._subs = []
         self._pending = []       # requested names whose type is not known yet
@@ -128,6 +129,7 @@ class Recorder(Node):
 
         events = SubscriptionEventCallbacks(message_lost=on_lost)
         callback = self._callback(base, stats)
+        self._bases[resolved] = base   # for stats() after the node is gone
         if base in contract.TICK_LOOP:
             callback = self._pins.callback(base, contract.TOPIC_BY_NAME[base].source, callback)
         self._subs.append(self.create_subscription(
@@ -186,7 +188,7 @@ class Recorder(Node):
         for name, s in self._topics.items():
             out[name] = {"type": s.type, "received": s.received, "written": written.get(name, 0),
                          "lost": s.lost}
-            base = self._base_name(name)
+            base = self._bases.get(name)
             if base in self._pins.first_seq:
                 out[name]["published"] = (self._pins.first_seq[base] - 1 + s.received
                                           + self.drops.get("lost", base))
@@ -219,8 +221,9 @@ class Recorder(Node):
             total_r += s["received"]
             total_w += s["written"]
             total_p += sent
-            line = (f"{name}: published {sent}, " if "published" in s else f"{name}: ") + \
-                f"received {s['received']}, written {s['written']}"
+            line = f"{name}: received {s['received']}, written {s['written']}"
+            if "published" in s:
+                line += f", published {sent}"
             if s["lost"]:
                 line += f", lost in middleware {s['lost']}"
             if s.get("foreign"):

@@ -17,7 +17,9 @@ All figures come from one run on one machine, medians over ``--repeats``:
    and a two-process split (plant alone, all controllers together);
 4. the offline runner ``halfev-sim``;
 5. peak memory and recorded versus published message counts;
-6. scaling with the current-loop rate and the number of vehicles.
+6. scaling with the current-loop rate and the number of vehicles;
+7. parameter-sweep throughput with 1 and 2 Dask workers (``halfev-sweep``;
+   the full run, or ``--quick --sweep``).
 
 The output is human-readable sections followed by one ``name: value`` line per
 figure and PASS/MISS against the performance targets. ``docs/performance.md``
@@ -35,6 +37,7 @@ import sys
 import time
 
 from halfev_ros.config.params import ConfigError
+from halfev_ros.tools.output import quiet_broken_pipe
 from halfev_ros.tools.bench.common import (
     EXIT_INTERRUPTED, PROG, STANDINS, load_inputs, prepare_environment)
 from halfev_ros.tools.bench.report import Report, print_report
@@ -105,6 +108,8 @@ def _add_run_size_options(ap):
                     help="vehicle counts of the scaling section (default 1 2 4)")
     ap.add_argument("--scale-ticks", type=_positive(int), default=None,
                     help="ticks per scaling run (default 10000, --quick 2000)")
+    ap.add_argument("--sweep", action="store_true",
+                    help="also measure sweep throughput with --quick (the full run always does)")
     ap.add_argument("--wall-limit", type=_positive(float), default=300.0,
                     help="give up on one run after this many wall seconds")
 
@@ -157,6 +162,7 @@ def run_role(args, ros_args):
     return role_controllers(args, ros_args)
 
 
+@quiet_broken_pipe
 def main(argv=None):
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_args = []

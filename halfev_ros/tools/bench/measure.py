@@ -7,6 +7,8 @@ from halfev_ros.tools.bench.multiprocess import measure_processes
 
 # Sim seconds of the untimed offline run that loads the compiled code.
 OFFLINE_WARM_UP = 0.01
+# Points of the sweep-throughput grid of section 7 (short_test, 1.5 s of sim time each).
+SWEEP_POINTS = 32
 # The lower current-loop rate of section 2 [Hz].
 REDUCED_RATE = 5000
 
@@ -20,6 +22,7 @@ class Measurements:
         self.proc = None                   # multiprocess.ProcessFigures
         self.offline = {}                  # {record_current: [RTF per round]}
         self.scale_cases, self.scale = [], {}
+        self.sweep = None                  # sim.sweep.bench.throughput figures
 
 
 def settings(args):
@@ -40,6 +43,7 @@ def settings(args):
                                 else [2000.0, 5000.0, 10000.0, 20000.0]),
         "vehicles": args.vehicles or ([1, 2] if quick else [1, 2, 4]),
         "scale_ticks": pick(args.scale_ticks, 2000, 10000),
+        "sweep": args.sweep or not quick,
     }
     # the short run of the diff method, and the bare warm-up: a tenth, whole speed ticks
     s["short_time"] = min(0.05, s["process_time"] / 4)
@@ -117,4 +121,17 @@ def measure(rep, s, args, scenario):
     m.scale_cases = scale_cases(s, scen, veh, limit)
     progress(f"scaling runs: {len(m.scale_cases)} cases x {rounds} round(s)")
     m.scale = child_results(rep, "scaling runs", m.scale_cases, rounds, limit)
+    if s["sweep"]:
+        m.sweep = measure_sweep(rep)
     return m
+
+
+def measure_sweep(rep):
+    """Sweep throughput with 1 and 2 Dask workers (section 7), or None when it failed."""
+    from halfev_ros.sim.sweep.bench import throughput
+    progress(f"sweep runs: {SWEEP_POINTS} short_test points on 1 and 2 workers")
+    try:
+        return throughput("short_test", points=SWEEP_POINTS, workers=(1, 2), repeat=2)
+    except Exception as exc:  # noqa: BLE001 - a failing sweep is reported; the rest stands
+        rep.error("sweep runs", exc)
+        return None

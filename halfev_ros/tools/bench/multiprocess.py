@@ -15,7 +15,7 @@ from typing import NamedTuple
 from halfev_ros.config.params import ConfigError
 from halfev_ros.graph.params import node_parameters, recorder_parameters, write_params_file
 from halfev_ros.graph.processes import (
-    PROCESS_START_DELAY, executable, run_processes, stop_processes)
+    EXIT_INTERRUPTED, PROCESS_START_DELAY, executable, run_processes, stop_processes)
 from halfev_ros.tools.bench.bare import run_bare_processes
 from halfev_ros.tools.bench.common import (
     BARE_RATIO, CURRENT_TOPICS, PROG, SPEED_TOPICS, BenchError, RssSampler, bench_command,
@@ -81,6 +81,8 @@ def run_graph_processes(scenario_name, vehicle, duration, record, wall_limit):
             code, message = run_processes(plan, recs, False, wall_limit)
         with open(log, encoding="utf-8", errors="replace") as fh:
             text = fh.read()
+        if code == EXIT_INTERRUPTED:
+            raise KeyboardInterrupt  # run_processes stopped the graph: the bench stops too
         if code != 0:
             raise BenchError(f"halfev-launch --processes (recorder {'on' if record else 'off'}, "
                              f"{duration:g} s): {message}; last output:\n{tail(log)}")

@@ -26,7 +26,13 @@ TARGETS = (
      "offline runner (with current-loop signals): >= 20x real time"),
     ("peak_rss_mb", "<", 400.0, "peak RSS of the in-process graph < 400 MB"),
     ("recorder_dropped", "==", 0, "the recorder drops nothing"),
+    ("sweep_speedup_2_vs_1", ">=", 1.8,
+     "sweep, 2 Dask workers vs 1: >= 1.8x the points per second"),
+    ("sweep_dispatch_overhead_pct", "<", 5.0,
+     "sweep, per-point overhead: < 5 % of the points' own time"),
 )
+# Targets of sections that a run may leave out (--quick without --sweep).
+OPTIONAL_TARGETS = {"sweep_speedup_2_vs_1", "sweep_dispatch_overhead_pct"}
 COMPARE = {">=": lambda v, t: v >= t, "<": lambda v, t: v < t, "==": lambda v, t: v == t}
 # The in-process graph cases measured against a bare case of the same round.
 BARE_OF = {"graph_lockstep_recorder_on": "bare_with_recorder",
@@ -250,10 +256,27 @@ def section_scaling(rep, s, m):
                  f"{fmt(hwm)} MB")
 
 
+def section_sweep(rep, m):
+    if m.sweep is None:
+        return
+    from halfev_ros.sim.sweep.bench import format_throughput
+    rep.section("7. parameter sweep (halfev-sweep on a local Dask cluster; short_test points)")
+    for text in format_throughput(m.sweep).splitlines():
+        rep.line(text.strip())
+    for n, w in m.sweep["workers"].items():
+        rep.set(f"sweep_points_per_s_{n}_workers", w["points_per_s"])
+    rep.set("sweep_bare_point_s", m.sweep["bare_point_s"])
+    for key in ("speedup_2_vs_1", "overhead_pct", "dispatch_overhead_pct"):
+        if key in m.sweep:
+            rep.set(f"sweep_{key}", m.sweep[key])
+
+
 def section_targets(rep):
     rep.section("targets (ratios measured in this run)")
     missed = 0
     for name, op, threshold, text in TARGETS:
+        if name in OPTIONAL_TARGETS and name not in rep.figures:
+            continue
         value = rep.figures.get(name, float("nan"))
         ok = (isinstance(value, (int, float)) and math.isfinite(value)
               and COMPARE[op](value, threshold))
@@ -284,5 +307,6 @@ def print_report(rep, s, m, t_begin):
     section_offline(rep, s, m)
     section_memory(rep, m)
     section_scaling(rep, s, m)
+    section_sweep(rep, m)
     section_targets(rep)
     section_figures(rep, t_begin)

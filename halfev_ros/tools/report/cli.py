@@ -31,7 +31,9 @@ def parse_window(text):
         t0, t1 = float(parts[0]), float(parts[1])
     except ValueError:
         raise ReportError(f"--window {text!r}: expected T0:T1 in seconds, e.g. 0:0.05") from None
-    if not (math.isfinite(t0) and math.isfinite(t1)) or t1 <= t0:
+    if not (math.isfinite(t0) and math.isfinite(t1)):
+        raise ReportError(f"--window {text!r}: expected finite times T0:T1 in seconds")
+    if t1 <= t0:
         raise ReportError(f"--window {text!r}: expected T0 < T1 (s)")
     return t0, t1
 

@@ -8,6 +8,7 @@ from halfev_ros.tools.report.faults import fault_marks
 from halfev_ros.tools.report.motor_bench import PANELS_BENCH, panel_pair_current
 from halfev_ros.tools.report.panels import PANELS
 from halfev_ros.tools.report.three_wheeler import PANELS_3W
+from halfev_ros.tools.report.traction import draw_traction, has_traction
 
 
 def figure_plan(layout):
@@ -88,4 +89,10 @@ def write_figures(log, out_dir, window=None, progress=None):
             ax.set_xlabel("time [s]")
         fig.suptitle(f"{name}: {title}{span}", fontsize=12)
         save(fig, f"{key}.png")
+
+    if has_traction(log):
+        fig = Figure(figsize=(10, 8), layout="constrained")
+        if draw_traction(fig, log, window):
+            fig.suptitle(f"{name}: traction{span}", fontsize=10)
+            save(fig, "traction.png")
     return paths

@@ -95,8 +95,10 @@ def panel_duty(ax, log, window):
         shown = plot(ax, td, u.reshape(-1), window, "duty u", linewidth=0.8)
         if shown and log.duty_limit is not None:
             # the summary's duty_saturation_share counts the ticks on these lines
-            for sign in (1.0, -1.0) if np.min(u) < 0 else (1.0,):
-                ax.axhline(sign * log.duty_limit, color="tab:red", linewidth=0.8,
+            # the negative limit only when u comes near it (it would squash the plot)
+            near = np.min(u) <= -0.9 * log.duty_limit
+            for sign in (1.0, -1.0) if near else (1.0,):
+                ax.axhline(sign * log.duty_limit, color="0.3", linewidth=0.8,
                            linestyle="--", label=None if sign < 0 else "duty limit")
     if not shown:
         no_data(ax, "no duty samples in this time range")

@@ -14,10 +14,12 @@ points already done. docs/sweep.md is the guide.
 import sys
 
 from halfev_ros.errors import UserError
+from halfev_ros.tools.output import quiet_broken_pipe
 
 PROG = "halfev-sweep"
 
 
+@quiet_broken_pipe
 def main(argv=None):
     argv = list(sys.argv[1:] if argv is None else argv)
     try:

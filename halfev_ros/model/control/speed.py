@@ -1,0 +1,116 @@
+"""Speed loop: the speed PI with its feedback choice and the reference feedforward.
+
+docs/model.md sec. 5. Per speed-loop sample with period ``dt`` [s]:
+
+    feedback wheel:    e_k = v_ref,k / r - w_k          (driven wheel speed [rad/s])
+    feedback vehicle:  e_k = (v_ref,k - V_k) / r        (vehicle speed [m/s]: the free rear
+                                                         wheel rolls at it, so it is its sensor)
+    feedforward ramp:  a_k = (v_ref,k - v_ref,k-1) / dt,  s_k = s_k-1 + dt/(tau + dt)*(a_k - s_k-1)
+                       i_ff,k = G_ff * s_k
+    i_ref,k = clip(Kp*e_k + I_k + i_ff,k)               (``pi.pi_step_ff``)
+
+``G_ff`` [A s^2/m] is the pair current that gives the ramp's inertial torque at one
+m/s^2: ``(J/r + m*r) / (2*Kt)`` on the half vehicle (sec. 1, 4), so the integrator no
+longer has to wind up to carry the ramp and does not overshoot when the ramp ends. The
+slope comes from successive references (backward difference): deterministic, so the
+offline runner and the lockstep graph agree bit for bit. ``G_ff = 0`` is the plain PI.
+With wheel feedback the slope goes through a first-order lag ``tau`` (``feedforward_lag``):
+the driven wheel leads the vehicle by the slip ``m*a/C_x`` (sec. 3), which takes about
+``tau = V*m/C_x`` to build up and to fall; without the lag the wheel dips when the ramp
+ends and the PI overshoots on the way back. With vehicle feedback there is no lag.
+"""
+
+import numpy as np
+
+from halfev_ros.model.control.pi import PIController, pi_step, pi_step_ff
+from halfev_ros.model.jit import njit
+
+FEEDBACK = {"wheel": 0, "vehicle": 1}
+FEEDBACK_VEHICLE = FEEDBACK["vehicle"]
+FEEDFORWARD = ("none", "ramp")
+
+# Layout of the speed-loop parameter vector: wheel radius r [m], FEEDBACK value,
+# feedforward gain G_ff [A s^2/m] (0: none), sample period dt [s], the slope's lag
+# factor dt/(tau + dt) (1: no lag).
+SP_RADIUS, SP_FEEDBACK, SP_FF_GAIN, SP_DT, SP_FF_LAG = range(5)
+N_SPEED_PARAMS = 5
+# Layout of the speed-loop state: the previous reference [m/s], 1 once it holds one, the
+# lagged slope [m/s^2].
+SS_PREV_REF, SS_PRIMED, SS_SLOPE = range(3)
+N_SPEED_STATE = 3
+
+
+@njit(cache=True, error_model="numpy")
+def speed_pi_sample(pi_state, pi_p, sp, ss, v_ref, w, v):
+    """One speed-loop sample: the pair-current reference [A] for the vehicle-speed reference
+    ``v_ref`` [m/s] from the wheel speed ``w`` [rad/s] or the vehicle speed ``v`` [m/s]."""
+    r = sp[SP_RADIUS]
+    if sp[SP_FEEDBACK] == FEEDBACK_VEHICLE:
+        error = (v_ref - v) / r
+    else:
+        error = v_ref / r - w
+    gain = sp[SP_FF_GAIN]
+    if gain == 0.0:
+        return pi_step(pi_state, pi_p, error)
+    slope = 0.0
+    if ss[SS_PRIMED] != 0.0:
+        slope = (v_ref - ss[SS_PREV_REF]) / sp[SP_DT]
+    ss[SS_PREV_REF] = v_ref
+    ss[SS_PRIMED] = 1.0
+    ss[SS_SLOPE] += sp[SP_FF_LAG] * (slope - ss[SS_SLOPE])
+    return pi_step_ff(pi_state, pi_p, error, gain * ss[SS_SLOPE])
+
+
+def ramp_feedforward_gain(plant):
+    """G_ff [A s^2/m] of the ``plant`` parameters: the pair current per m/s^2 of reference
+    slope that accelerates the wheel and the vehicle (half_ev: ``(J/r + m*r)/(2*Kt)``,
+    motor_bench: ``J/(r*2*Kt)``); 0 for the three-wheeler (no derived value: set
+    ``speed_pi.feedforward_gain``)."""
+    layout = plant["vehicle_layout"]
+    r = plant["wheel_radius"]
+    kt = plant["torque_constant"] or plant["emf_constant"]
+    if layout == "half_ev":
+        return (plant["wheel_inertia"] / r + plant["mass"] * r) / (2.0 * kt)
+    if layout == "motor_bench":
+        return plant["wheel_inertia"] / (r * 2.0 * kt)
+    return 0.0
+
+
+def feedforward_gain(speed_pi, plant):
+    """The G_ff a run uses [A s^2/m]: 0 with ``feedforward: none``, else the set
+    ``feedforward_gain`` or, when that is 0, the plant's :func:`ramp_feedforward_gain`."""
+    if speed_pi["feedforward"] == "none":
+        return 0.0
+    return speed_pi["feedforward_gain"] or ramp_feedforward_gain(plant)
+
+
+class SpeedLoop:
+    """The speed PI (``pi``, a :class:`PIController`) with feedback and feedforward.
+
+    :param params: speed_pi parameters (``feedforward_gain`` already resolved, see
+        :func:`feedforward_gain`); :param dt: sample period [s]; :param radius: r [m]
+    """
+
+    def __init__(self, params, dt, radius):
+        limit = params["current_limit"]
+        self.pi = PIController(params["kp"], params["ki"], -limit, limit, dt,
+                               params["anti_windup"], params["back_calculation_gain"])
+        self.sp = np.zeros(N_SPEED_PARAMS)
+        self.state = np.zeros(N_SPEED_STATE)
+        self.sp[SP_RADIUS] = radius
+        self.sp[SP_DT] = dt
+        self.configure(params)
+
+    def configure(self, params):
+        """Feedback and feedforward from the parameters; take effect at the next sample."""
+        self.sp[SP_FEEDBACK] = FEEDBACK[params["feedback"]]
+        self.sp[SP_FF_GAIN] = (0.0 if params["feedforward"] == "none"
+                               else params["feedforward_gain"])
+        # the lag is the wheel's lead over the vehicle while the slip builds up: wheel feedback
+        dt = self.sp[SP_DT]
+        lag = params["feedforward_lag"] if params["feedback"] == "wheel" else 0.0
+        self.sp[SP_FF_LAG] = dt / (lag + dt)
+
+    def update(self, v_ref, w, v):
+        """One sample: reference v_ref [m/s], wheel speed w [rad/s], vehicle speed v [m/s]."""
+        return speed_pi_sample(self.pi.state, self.pi.p, self.sp, self.state, v_ref, w, v)

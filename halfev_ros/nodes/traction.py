@@ -1,0 +1,138 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
+"""Traction control node: speed_pi's ``current_ref`` limited by the slip -> ``traction_ref``.
+
+Between speed_pi and current_pi when ``traction.enabled`` (current_pi then takes
+``traction_ref``; without it the graph is the plain cascade). The slip comes
+from ``wheel_speed`` and ``vehicle_speed`` (the free rear wheel's speed), both at
+the speed loop; the law is ``model.control.traction``. Lockstep pairs the n-th
+``wheel_speed``, ``vehicle_speed`` and ``current_ref``; paced mode answers every
+``current_ref`` with the latest speeds.
+"""
+
+from std_msgs.msg import Float64
+
+from halfev_ros.config.params import loop_ratio, tick_period_ns
+from halfev_ros.io.cdr.message import float64_bytes, float64_from_bytes
+from halfev_ros.model.control.pi import P_MAX
+from halfev_ros.model.control.traction import TractionControl
+from halfev_ros.nodes.backpressure import held_publish
+from halfev_ros.nodes.common import (HalfevNode, TICK_QOS, main_for, mode_spec,
+                                     timeout_spec)
+from halfev_ros.nodes.decode import float64_data
+from halfev_ros.nodes.guard import InputGuard
+from halfev_ros.nodes.lockstep import Lockstep
+from halfev_ros.nodes.pinning import ProducerPins, tick_io_schema
+from halfev_ros.nodes.ready import ReadyAnnouncer, ready_spec
+
+
+class _InputsReady(ReadyAnnouncer):
+    """Ready once the output is matched and every input sees its producer: the plant's
+    own start check counts only speed_pi among the readers of the speeds."""
+
+    def __init__(self, node, publishers, extra, subscriptions):
+        super().__init__(node, publishers, extra)
+        self.subscriptions = subscriptions
+
+    def missing(self):
+        out = super().missing()
+        for topic, sub in self.subscriptions.items():
+            if sub.get_publisher_count() < 1:
+                out[topic] = (sub.get_publisher_count(), 1)
+        return out
+
+
+class TractionNode(HalfevNode):
+    node_name = "traction"
+    schema_name = "traction"
+
+    def __init__(self, **kwargs):
+        super().__init__("traction", {"mode": mode_spec(), "input_timeout": timeout_spec(),
+                                      "extra_subscribers": ready_spec(), **tick_io_schema()},
+                         **kwargs)
+        v = self.values
+        self.control = TractionControl(v, loop_ratio(v) * tick_period_ns(v) / 1e9,
+                                       v["wheel_radius"])
+        self.control.update(0.0, 0.0, 0.0)   # compile (or load) before the first tick
+        self.control = TractionControl(v, loop_ratio(v) * tick_period_ns(v) / 1e9,
+                                       v["wheel_radius"])
+        self.lockstep = v["mode"] == "lockstep"
+        # tick n: the n-th wheel_speed and current_ref, and the n-th vehicle_speed (held, ratio 1)
+        self.ticks = Lockstep(self._tick, ("wheel_speed", "current_ref"),
+                              held=("vehicle_speed", 1, self._take_vehicle_speed))
+        self.put_wheel_speed = self.ticks.input("wheel_speed")
+        self.put_vehicle_speed = self.ticks.input("vehicle_speed")
+        self.put_current_ref = self.ticks.input("current_ref")
+        self.guard = InputGuard(self)
+        self.w = self.v = 0.0
+        self.pub = self.create_publisher(Float64, "traction_ref", TICK_QOS)
+        self._publish = held_publish(self, self.pub, "traction_ref")
+        self.pins = ProducerPins(self, self.lockstep)
+        subs = {"wheel_speed": self.pins.subscribe(Float64, "wheel_speed", self.on_wheel_speed),
+                "vehicle_speed": self.pins.subscribe(Float64, "vehicle_speed",
+                                                     self.on_vehicle_speed),
+                "current_ref": self.pins.subscribe(Float64, "current_ref", self.on_current_ref)}
+        # the recorder takes the contract's TOPICS, not traction_ref: no extra reader expected
+        self.ready = _InputsReady(self, {"traction_ref": self.pub}, 0, subs)
+        if self.lockstep:
+            self.guard.watch(self.ticks, self._missing, v["input_timeout"])
+
+    @property
+    def tick(self):
+        """Lockstep ticks answered so far."""
+        return self.ticks.tick
+
+    def on_values_changed(self, v):
+        self.pins.update_validity()
+        self.control.configure(v)
+        self.control.pi.p[P_MAX] = v["current_limit"]
+
+    def _missing(self):
+        if not self.ticks.ready("wheel_speed"):
+            return "wheel_speed", "plant"
+        if not self.ticks.ready("vehicle_speed"):
+            return "vehicle_speed", "plant"
+        return "current_ref", "speed_pi"
+
+    def _scalar(self, data, topic):
+        x = float64_from_bytes(data)
+        return self.guard.scalar(float64_data(data) if x is None else x, topic, 0.0)
+
+    def on_wheel_speed(self, data):
+        w = self._scalar(data, "wheel_speed")
+        if self.lockstep:
+            self.put_wheel_speed(w)
+        else:
+            self.w = w
+
+    def on_vehicle_speed(self, data):
+        v = self._scalar(data, "vehicle_speed")
+        if self.lockstep:
+            self.put_vehicle_speed(v)
+        else:
+            self.v = v
+
+    def on_current_ref(self, data):
+        demand = self._scalar(data, "current_ref")
+        if self.lockstep:
+            self.put_current_ref(demand)
+        else:
+            self.step(demand, self.w, self.v)
+
+    def _take_vehicle_speed(self, v):
+        self.v = v
+
+    def _tick(self, w, demand):
+        self.step(demand, w, self.v)
+
+    def step(self, demand, w, v):
+        """One speed-loop tick: demand [A], wheel speed w [rad/s], vehicle speed v [m/s]."""
+        self._publish(float64_bytes(self.control.update(demand, w, v)))
+
+
+def main(args=None):
+    return main_for(TractionNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

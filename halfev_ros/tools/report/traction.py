@@ -1,0 +1,115 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
+"""The traction figure of ``halfev-report`` (``traction.png``): the driven wheel's slip
+against the road's peak slip over time, and the road's Fx-slip curve with the run's
+operating points on it (docs/model.md sec. 3).
+
+Drawn when the log has ``slip`` and ``tire_force`` (layouts with a tire on the road). The
+road of each sample is the one whose peak friction is nearest to the logged
+``road_peak_mu`` (so low-friction fault patches count as their road); each road's curve
+is drawn at the median front normal load of its samples.
+"""
+
+import numpy as np
+
+from halfev_ros.model.plant.tire import ROADS, TIRE_MODELS, peak, tire_coefficients, tire_force
+
+MAX_POINTS = 4000           # operating points drawn per road
+ROAD_COLORS = {"dry": "tab:brown", "wet": "tab:blue", "snow": "tab:gray", "ice": "tab:cyan"}
+DEFAULT_TIRE_MODEL = "pacejka89"
+
+
+def has_traction(log):
+    """True when the log can draw the traction figure."""
+    return (log.layout != "motor_bench" and "slip" in log.state and "tire_force" in log.state
+            and "normal_load_front" in log.state)
+
+
+def _tire_model(log):
+    model = log.plant_param("tire_model")
+    return model if model in TIRE_MODELS else DEFAULT_TIRE_MODEL
+
+
+def road_of_samples(log, model, fz):
+    """Road name per sample, from ``road_peak_mu`` (all ``dry`` when it is not logged)."""
+    mu = log.state.get("road_peak_mu")
+    if mu is None:
+        return np.full(log.t.shape, "dry", dtype=object)
+    ref = np.array([peak(model, road, fz)[0] for road in ROADS])
+    idx = np.argmin(np.abs(np.asarray(mu)[:, None] - ref[None, :]), axis=1)
+    return np.array(ROADS, dtype=object)[idx]
+
+
+def traction_data(log, window=None):
+    """{road: dict(t, slip, force, fz, peak_slip, peak_mu)} of the samples in ``window``."""
+    model = _tire_model(log)
+    keep = np.ones(log.t.shape, dtype=bool)
+    if window is not None:
+        keep = (log.t >= window[0]) & (log.t <= window[1])
+    fz_all = np.asarray(log.state["normal_load_front"])
+    roads = road_of_samples(log, model, float(np.median(fz_all[keep])) if keep.any() else 1.0)
+    out = {}
+    for road in ROADS:
+        m = keep & (roads == road)
+        if not m.any():
+            continue
+        fz = float(np.median(fz_all[m]))
+        mu, slip_peak = peak(model, road, fz)
+        out[road] = {"t": log.t[m], "slip": np.asarray(log.state["slip"])[m],
+                     "force": np.asarray(log.state["tire_force"])[m], "fz": fz,
+                     "peak_slip": slip_peak, "peak_mu": mu}
+    return out
+
+
+def _thin(n):
+    """Index step that keeps at most MAX_POINTS of ``n`` samples."""
+    return max(n // MAX_POINTS, 1)
+
+
+def _slip_panel(ax, data):
+    t_all = np.sort(np.concatenate([d["t"] for d in data.values()]))
+    for road, d in data.items():
+        color = ROAD_COLORS.get(road, "k")
+        k = _thin(d["t"].size)
+        ax.plot(d["t"][::k], d["slip"][::k], ".", ms=1.5, color=color, label=f"slip, {road}")
+        # the peak slip only where this road is under the wheel (NaN breaks the line)
+        line = np.where(np.isin(t_all, d["t"]), d["peak_slip"], np.nan)
+        k = _thin(t_all.size)
+        for sign in (1.0, -1.0):
+            ax.plot(t_all[::k], sign * line[::k], "--", color=color, lw=1.0,
+                    label=f"peak slip {d['peak_slip']:.3f}, {road}" if sign > 0 else None)
+    ax.set_ylabel("slip ratio [1]")
+    ax.set_xlabel("time [s]")
+    ax.set_title("driven wheel slip and the road's peak slip (+-)", fontsize=9)
+
+
+def _curve_panel(ax, data, model):
+    lim = max(max(float(np.abs(d["slip"]).max()), 2.0 * d["peak_slip"]) for d in data.values())
+    grid = np.linspace(-min(lim, 1.0), min(lim, 1.0), 801)
+    for road, d in data.items():
+        color = ROAD_COLORS.get(road, "k")
+        coeffs = tire_coefficients(model, road)
+        curve = [tire_force(TIRE_MODELS[model], s, d["fz"], coeffs) for s in grid]
+        ax.plot(grid, np.asarray(curve) / 1e3, "-", color=color, lw=1.2,
+                label=f"{road} at Fz = {d['fz'] / 1e3:.2f} kN (mu peak {d['peak_mu']:.2f})")
+        k = _thin(d["t"].size)
+        ax.plot(d["slip"][::k], d["force"][::k] / 1e3, ".", ms=2, color=color, alpha=0.5)
+        for sign in (1.0, -1.0):
+            ax.axvline(sign * d["peak_slip"], color=color, ls="--", lw=0.8)
+    ax.set_xlabel("slip ratio [1]")
+    ax.set_ylabel("tire force Fx [kN]")
+    ax.set_title(f"Fx-slip curve of the road ({model}) with the operating points", fontsize=9)
+
+
+def draw_traction(fig, log, window=None):
+    """Both panels into the matplotlib ``fig``; returns False when there is nothing to draw."""
+    data = traction_data(log, window)
+    if not data:
+        return False
+    slip_ax, curve_ax = fig.subplots(2, 1, squeeze=True)
+    _slip_panel(slip_ax, data)
+    _curve_panel(curve_ax, data, _tire_model(log))
+    for ax in (slip_ax, curve_ax):
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="best", markerscale=4)
+    return True

@@ -1,0 +1,70 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
+"""Parameters set at run time are in the bag, and a re-run (--inputs-from) applies them again.
+
+A gain set through the parameter API while ``halfev-launch --record`` runs
+(``ros2 param set /pc/speed_pi kp 30.0``, here the same service call) lands in the
+bag's custom_data with the sim time it took effect; ``--inputs-from`` that bag says
+it re-applies it, at that sim time, and its own bag records it at the same time.
+"""
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from halfev_ros.graph.changes import recorded_changes
+from halfev_ros.io import bag
+
+REPO = Path(__file__).resolve().parents[1]
+NS = "/pc"
+# The setter waits this long [s] after the service is up, so the change falls in the run.
+SET_AFTER = 1.0
+TIMEOUT = 300
+
+SETTER = f"""
+import time, rclpy
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
+rclpy.init()
+node = rclpy.create_node("pc_setter")
+cli = node.create_client(SetParameters, "{NS}/speed_pi/set_parameters")
+assert cli.wait_for_service(timeout_sec={TIMEOUT})
+time.sleep({SET_AFTER})
+req = SetParameters.Request(parameters=[Parameter("kp", value=30.0).to_parameter_msg()])
+fut = cli.call_async(req)
+rclpy.spin_until_future_complete(node, fut, timeout_sec=60)
+print("successful" if fut.result().results[0].successful else "refused")
+"""
+
+
+def _launch(argv, env):
+    return subprocess.run([sys.executable, "-m", "halfev_ros.tools.launch", *argv], env=env,
+                          cwd=REPO, capture_output=True, text=True, timeout=TIMEOUT)
+
+
+def test_run_time_gain_is_recorded_and_reapplied(ros_env, tmp_path):
+    first, second = str(tmp_path / "first"), str(tmp_path / "second")
+    setter = subprocess.Popen([sys.executable, "-c", SETTER], env=ros_env,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        run = _launch(["--scenario", "paper_2022", "--duration", "4", "--namespace", NS,
+                       "--record", first], ros_env)
+        out, err = setter.communicate(timeout=TIMEOUT)
+    finally:
+        if setter.poll() is None:
+            setter.kill()
+            setter.wait()
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert "successful" in out, err[-2000:]
+    changes = recorded_changes(bag.custom_data(first))
+    assert [(c["node"], c["name"], c["value"]) for c in changes] == \
+        [(f"{NS}/speed_pi", "kp", 30.0)]
+    assert 0.0 < changes[0]["t"] < 4.0
+
+    t0 = time.monotonic()
+    rerun = _launch(["--inputs-from", first, "--namespace", NS, "--record", second], ros_env)
+    assert rerun.returncode == 0, rerun.stderr[-3000:]
+    assert "re-applying the parameter changes" in rerun.stdout
+    again = recorded_changes(bag.custom_data(second))
+    assert again == changes, f"re-run recorded {again} ({time.monotonic() - t0:.1f} s)"
