@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Packaging of halfev_ros as an ament_python package.
 
 Two ways of installing are supported and give the same layout under the
@@ -74,10 +76,12 @@ here=$(CDPATH= cd -- "$(dirname -- "$0")" && pwd -P) || exit 1
 prefix=${{here%/lib/halfev_ros}}
 python="$prefix/bin/python3"
 if [ ! -x "$python" ]; then
-    echo "halfev_ros: no Python interpreter at '$python' (expected beside the install prefix '$prefix')" >&2
+    echo "halfev_ros: no Python interpreter at '$python'" \\
+         "(expected beside the install prefix '$prefix')" >&2
     exit 127
 fi
-exec "$python" -c 'import sys; sys.argv[0] = "{node}"; from {module} import main; sys.exit(main())' "$@"
+exec "$python" -c \\
+    'import sys; sys.argv[0] = "{node}"; from {module} import main; sys.exit(main())' "$@"
 """
 
 
@@ -98,11 +102,13 @@ def relative_files(top, skip_dir=None):
     root = os.path.join(HERE, top)
     for dirpath, dirnames, filenames in os.walk(root):
         dirnames[:] = sorted(
-            d for d in dirnames
-            if d != '__pycache__' and not (skip_dir and skip_dir(d)))
+            d for d in dirnames if d != '__pycache__' and not (skip_dir and skip_dir(d))
+        )
         files = sorted(
             os.path.relpath(os.path.join(dirpath, f), HERE)
-            for f in filenames if not f.endswith(('.pyc', '~')))
+            for f in filenames
+            if not f.endswith(('.pyc', '~'))
+        )
         if files:
             groups.append((os.path.relpath(dirpath, HERE), files))
     return groups
@@ -112,8 +118,7 @@ def data_files():
     """List what goes into share/: index marker, manifest, config, sample bags."""
     share = os.path.join('share', PACKAGE_NAME)
     result = [
-        ('share/ament_index/resource_index/packages',
-         [os.path.join('resource', PACKAGE_NAME)]),
+        ('share/ament_index/resource_index/packages', [os.path.join('resource', PACKAGE_NAME)]),
         (share, ['package.xml', 'LICENSE']),
     ]
     # config/ keeps its subfolders: config/scenarios/*.yaml, config/cycles/*.csv
@@ -121,7 +126,8 @@ def data_files():
         result.append((os.path.join(share, directory), files))
     # Sample logs are rosbag2 directories (metadata.yaml + .mcap files).
     for directory, files in relative_files(
-            'bags', skip_dir=lambda name: RUN_OUTPUT_MARKER in name):
+        'bags', skip_dir=lambda name: RUN_OUTPUT_MARKER in name
+    ):
         result.append((os.path.join(share, directory), files))
     return result
 
@@ -143,6 +149,7 @@ def console_scripts(argv=None):
 
 cmdclass = {}
 if _bdist_wheel is not None:
+
     class bdist_wheel_with_node_launchers(_bdist_wheel):
         """Build a wheel that also carries ``lib/halfev_ros/<node>`` launchers."""
 
@@ -154,12 +161,10 @@ if _bdist_wheel is not None:
             for node in NODES:
                 path = os.path.join(shim_dir, node)
                 with open(path, 'w', encoding='utf-8') as f:
-                    f.write(SHIM_TEMPLATE.format(
-                        node=node, module=f'{PACKAGE_NAME}.nodes.{node}'))
+                    f.write(SHIM_TEMPLATE.format(node=node, module=f'{PACKAGE_NAME}.nodes.{node}'))
                 os.chmod(path, 0o755)  # the wheel keeps the executable bit
                 shims.append(os.path.relpath(path, HERE))
-            self.distribution.data_files.append(
-                (os.path.join('lib', PACKAGE_NAME), shims))
+            self.distribution.data_files.append((os.path.join('lib', PACKAGE_NAME), shims))
             super().run()
 
     cmdclass['bdist_wheel'] = bdist_wheel_with_node_launchers
@@ -177,7 +182,7 @@ setup(
     maintainer='halfev_ros maintainers',
     maintainer_email='halfev_ros@example.invalid',
     description='ROS 2 simulation of an electric-vehicle drive ECU closing its '
-                'control loops over ROS 2 topics.',
+    'control loops over ROS 2 topics.',
     license='Apache-2.0',
     extras_require={'test': ['pytest', 'pytest-timeout']},
     entry_points={'console_scripts': console_scripts()},

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """The topic contract shared by every node, the recorder and the replay tool.
 
 Names are relative to the node namespace except ``/clock``. Standard messages

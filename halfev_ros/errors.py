@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """The one base class of the errors a user's input can cause.
 
 Every tool catches :class:`UserError` at its top level, prints the message as

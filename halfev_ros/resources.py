@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Where the package's data lives: ``share/halfev_ros`` (config, cycles, sample bags).
 
 One resolver for every layer. Run from a source checkout (the package
@@ -17,7 +19,9 @@ PACKAGE = "halfev_ros"
 
 def _source_tree():
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    if os.path.isfile(os.path.join(root, "package.xml")) and os.path.isdir(os.path.join(root, "config")):
+    if os.path.isfile(os.path.join(root, "package.xml")) and os.path.isdir(
+        os.path.join(root, "config")
+    ):
         return root
     return None
 
@@ -30,6 +34,7 @@ def share_dir():
         return src
     try:
         from ament_index_python.packages import get_package_share_directory
+
         return get_package_share_directory(PACKAGE)
     except Exception:  # noqa: BLE001 - no ament index, or the package is not registered in it
         return os.path.join(sys.prefix, "share", PACKAGE)

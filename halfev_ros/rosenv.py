@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Environment defaults that keep halfev_ros processes on this machine.
 
 The command-line tools and the launcher call :func:`apply_safe_defaults`

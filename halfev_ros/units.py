@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Unit conversion factors shared by the package (SI inside, km/h and rpm for people).
 
 Multiply a value in the unit on the right of ``_PER_`` to get the unit on the

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """The package's layers: imports run one way, no cycles, no oversized code.
 
 Layers, lowest first (a module may import its own layer and those below):
@@ -20,12 +22,32 @@ import halfev_ros
 PACKAGE_DIR = Path(halfev_ros.__file__).resolve().parent
 LAYERS = {
     "model": 0,
-    "contract": 1, "errors": 1, "resources": 1, "rosenv": 1, "units": 1, "__init__": 1,
-    "config": 2, "io": 3, "sim": 4, "nodes": 5, "graph": 6, "tools": 7,
+    "contract": 1,
+    "errors": 1,
+    "resources": 1,
+    "rosenv": 1,
+    "units": 1,
+    "__init__": 1,
+    "config": 2,
+    "io": 3,
+    "sim": 4,
+    "nodes": 5,
+    "graph": 6,
+    "tools": 7,
 }
-ROS_MODULES = ("rclpy", "ament_index_python", "rosidl_runtime_py", "std_msgs", "sensor_msgs",
-               "rosgraph_msgs", "rcl_interfaces", "builtin_interfaces", "diagnostic_msgs",
-               "nav_msgs", "lifecycle_msgs")
+ROS_MODULES = (
+    "rclpy",
+    "ament_index_python",
+    "rosidl_runtime_py",
+    "std_msgs",
+    "sensor_msgs",
+    "rosgraph_msgs",
+    "rcl_interfaces",
+    "builtin_interfaces",
+    "diagnostic_msgs",
+    "nav_msgs",
+    "lifecycle_msgs",
+)
 # helpers shared by the tools, not tools themselves
 SHARED_TOOL_MODULES = ("halfev_ros.tools.output", "halfev_ros.tools.runargs")
 MAX_FUNCTION_LINES = 80
@@ -84,8 +106,11 @@ def test_imports_run_one_way():
     for src, dst in _internal_edges():
         if _layer(dst) > _layer(src):
             wrong.append(f"{src} imports {dst}")
-        if (dst.startswith("halfev_ros.tools.") and dst not in SHARED_TOOL_MODULES
-                and src.split(".")[:3] != dst.split(".")[:3]):
+        if (
+            dst.startswith("halfev_ros.tools.")
+            and dst not in SHARED_TOOL_MODULES
+            and src.split(".")[:3] != dst.split(".")[:3]
+        ):
             wrong.append(f"{src} imports the tool {dst}")
     assert not wrong, "\n".join(wrong)
 
@@ -97,8 +122,9 @@ def test_model_knows_nothing_of_ros_or_the_package_above_it():
             continue
         for target in _imports(name, path):
             top = target.split(".")[0]
-            if top in ROS_MODULES or (target.startswith("halfev_ros.")
-                                      and not target.startswith("halfev_ros.model")):
+            if top in ROS_MODULES or (
+                target.startswith("halfev_ros.") and not target.startswith("halfev_ros.model")
+            ):
                 wrong.append(f"{name} imports {target}")
     assert not wrong, "\n".join(wrong)
 
@@ -117,7 +143,7 @@ def test_no_import_cycles():
             if nxt.startswith(node + "."):
                 continue
             if state.get(nxt) == 1:
-                cycles.append(" -> ".join(stack[stack.index(nxt):] + [nxt]))
+                cycles.append(" -> ".join(stack[stack.index(nxt) :] + [nxt]))
             elif nxt not in state:
                 visit(nxt, stack)
         stack.pop()
@@ -134,7 +160,9 @@ def test_modules_and_functions_stay_small(name):
     path = MODULES[name]
     text = path.read_text(encoding="utf-8")
     n_lines = len(text.splitlines())
-    assert n_lines <= MAX_MODULE_LINES, f"{path.name}: {n_lines} lines (at most {MAX_MODULE_LINES})"
+    assert n_lines <= MAX_MODULE_LINES, (
+        f"{path.name}: {n_lines} lines (at most {MAX_MODULE_LINES})"
+    )
     long = []
     for node in ast.walk(ast.parse(text)):
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):

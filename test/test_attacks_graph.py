@@ -193,7 +193,7 @@ def test_a_stalled_reader_holds_the_lockstep_back_and_the_run_stays_identical(
         tmp_path, rclpy_context, ros_env, offline):
     failed, out, notes, wall, resumed, _ = _stalled_run(tmp_path, rclpy_context, ros_env, 4.0)
     assert not failed, [n.failure for n in failed]
-    assert resumed and wall > 4.0   # the run waited for the reader
+    assert resumed and wall > 4.0, (resumed, wall, notes)   # the run waited for the reader
     assert any("held back by a stalled reader" in line for line in notes), notes
     _assert_equal_to_offline(out, offline)
 
@@ -204,7 +204,10 @@ def test_a_reader_stalled_past_the_limit_stops_the_run_naming_it(
                                             output_timeout=1.0)
     assert failed
     text = " ".join(n.failure for n in failed)
-    assert "stalled" in text and f"/{name}" in text and "output_timeout" in text
+    assert "stalled" in text and "output_timeout" in text and "/recorder" in text
+    # the stopped process by its node name; when that name has not reached this graph
+    # (seen after another stopped reader was killed), by its reader's gid
+    assert f"/{name}" in text or "a node of unknown name (gid " in text, text
 
 
 # ---- node level: malformed bytes, sequence gaps, stale commands --------------------------------

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Tests of halfev_ros.io.bag (MCAP bags) and halfev_ros.io.cdr (fast CDR encoders)."""
 
 import os

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Smoke test of ``halfev-bench`` with tiny run sizes: output format and every figure present.
 
 No speed thresholds: the machine is shared. The recorder counts are checked against

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Paper 2's BLDC drive on the test bench (config/bldc_drive_paper2.yaml, its Table 1).
 
 Scenario config/scenarios/bldc_drive_paper2.yaml: speed step 0 -> 200 rad/s

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Half-vehicle chassis: axle loads, load transfer, aerodynamics and a coast-down.
 
 Expected values are worked out by hand (numbers in the comments) or come from

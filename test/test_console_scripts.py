@@ -83,6 +83,7 @@ CASES = {
     "commutation": Case(NODE_ARGS, **SERVES),
     "current_pi": Case(NODE_ARGS, **SERVES),
     "speed_pi": Case(NODE_ARGS, **SERVES),
+    "traction": Case(NODE_ARGS, **SERVES),
     "driver": Case(NODE_ARGS, **SERVES),
     "recorder": Case(("--ros-args", "-r", "__ns:={ns}", "-p", "output:={tmp}/node_bag"),
                      creates=("node_bag/metadata.yaml",), says="closed", **SERVES),

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Speed feedforward, speed feedback choice and the current measurement (issue 15).
 
 The targets are checked on the offline runner's arrays of paper_2022 with formulas

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Tests of the drive cycle files in config/cycles and their loader."""
 
 import math

@@ -1,4 +1,7 @@
-"""Fault injection: the fault model, each fault's effect, and the graph reproducing the offline runner.
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
+"""Fault injection: the fault model, each fault's effect, and the graph reproducing the
+offline runner.
 
 Effects are checked against expectations derived independently of the fault
 code: the commutation table, the pair-current definition, the motor's
@@ -25,10 +28,19 @@ COL = {name: i for i, name in enumerate(contract.PLANT_STATE_LABELS)}
 
 
 def _scenario(events, hold_kmh=60.0, duration=0.4, initial_kmh=60.0, segments=None):
-    return Scenario({"scenario": {
-        "name": "fault_test", "initial": {"speed_kmh": initial_kmh}, "wind_kmh": 10.0, "road": "dry",
-        "segments": segments or [{"duration": duration, "hold_kmh": hold_kmh}], "events": events}},
-        "fault_test.yaml")
+    return Scenario(
+        {
+            "scenario": {
+                "name": "fault_test",
+                "initial": {"speed_kmh": initial_kmh},
+                "wind_kmh": 10.0,
+                "road": "dry",
+                "segments": segments or [{"duration": duration, "hold_kmh": hold_kmh}],
+                "events": events,
+            }
+        },
+        "fault_test.yaml",
+    )
 
 
 @pytest.fixture(scope="module")
@@ -45,21 +57,27 @@ def _current_window(res, t0, t1):
 
 
 # ---- the fault model ---------------------------------------------------------------------
-@pytest.mark.parametrize("event, words", [
-    ({"fault": "melt", "at": 1.0}, ["fault", "melt"]),
-    ({"fault": "dc_sag", "voltage": 100.0}, ["at [s] or at_x [m]"]),
-    ({"fault": "dc_sag", "at": 1.0, "at_x": 3.0, "voltage": 100.0}, ["exactly one start"]),
-    ({"fault": "road", "at": 1.0, "length": 5.0, "road": "ice"}, ["length", "at_x"]),
-    ({"fault": "road", "at_x": 1.0, "road": "lava"}, ["road", "lava", "ice"]),
-    ({"fault": "hall_stuck", "at": 1.0, "code": 7}, ["code", "1..6"]),
-    ({"fault": "hall_invalid", "at": 1.0, "code": 3}, ["code", "0 (000) or 7 (111)"]),
-    ({"fault": "current_sensor", "at": 1.0, "gain": -1.0}, ["gain", ">= 0.0"]),
-    ({"fault": "current_sensor", "at": 1.0, "phase": "d"}, ["phase", "'d'"]),
-    ({"fault": "dc_sag", "at": 1.0}, ["voltage", "fraction"]),
-    ({"fault": "dc_sag", "at": 1.0, "voltage": "low"}, ["voltage", "finite number", "'low'"]),
-    ({"fault": "dc_sag", "at": 1.0, "duration": 0.0, "voltage": 100.0}, ["duration", "> 0"]),
-    ({"fault": "dc_sag", "at": 1.0, "voltage": 100.0, "colour": "red"}, ["unknown key", "colour"]),
-])
+@pytest.mark.parametrize(
+    "event, words",
+    [
+        ({"fault": "melt", "at": 1.0}, ["fault", "melt"]),
+        ({"fault": "dc_sag", "voltage": 100.0}, ["at [s] or at_x [m]"]),
+        ({"fault": "dc_sag", "at": 1.0, "at_x": 3.0, "voltage": 100.0}, ["exactly one start"]),
+        ({"fault": "road", "at": 1.0, "length": 5.0, "road": "ice"}, ["length", "at_x"]),
+        ({"fault": "road", "at_x": 1.0, "road": "lava"}, ["road", "lava", "ice"]),
+        ({"fault": "hall_stuck", "at": 1.0, "code": 7}, ["code", "1..6"]),
+        ({"fault": "hall_invalid", "at": 1.0, "code": 3}, ["code", "0 (000) or 7 (111)"]),
+        ({"fault": "current_sensor", "at": 1.0, "gain": -1.0}, ["gain", ">= 0.0"]),
+        ({"fault": "current_sensor", "at": 1.0, "phase": "d"}, ["phase", "'d'"]),
+        ({"fault": "dc_sag", "at": 1.0}, ["voltage", "fraction"]),
+        ({"fault": "dc_sag", "at": 1.0, "voltage": "low"}, ["voltage", "finite number", "'low'"]),
+        ({"fault": "dc_sag", "at": 1.0, "duration": 0.0, "voltage": 100.0}, ["duration", "> 0"]),
+        (
+            {"fault": "dc_sag", "at": 1.0, "voltage": 100.0, "colour": "red"},
+            ["unknown key", "colour"],
+        ),
+    ],
+)
 def test_bad_events_are_refused_naming_event_and_key(event, words):
     with pytest.raises(ConfigError) as err:
         _scenario([{"fault": "dc_sag", "at": 0.1, "voltage": 200.0}, event])
@@ -75,16 +93,20 @@ def test_events_must_be_a_list():
 
 
 def test_schedule_time_and_position_windows():
-    evs = faults.parse_events([
-        {"fault": "dc_sag", "at": 0.002, "duration": 0.003, "fraction": 0.5},
-        {"fault": "road", "at_x": 10.0, "length": 2.0, "road": "ice"},
-        {"fault": "hall_stuck", "at_x": 11.0, "duration": 0.002},
-    ], "t", ROADS)
+    evs = faults.parse_events(
+        [
+            {"fault": "dc_sag", "at": 0.002, "duration": 0.003, "fraction": 0.5},
+            {"fault": "road", "at_x": 10.0, "length": 2.0, "road": "ice"},
+            {"fault": "hall_stuck", "at_x": 11.0, "duration": 0.002},
+        ],
+        "t",
+        ROADS,
+    )
     fs = faults.FaultSchedule(evs, nominal_vdc=300.0)
     seen = []
     for j in range(10):
         t = j * 1e-3
-        x = 9.0 + j * 0.5        # 9.0, 9.5, 10.0, ... 13.5 m
+        x = 9.0 + j * 0.5  # 9.0, 9.5, 10.0, ... 13.5 m
         changes = fs.update(t, x, lambda: 4)
         seen.append((fs.vdc, fs.road, fs.sensor.hall if fs.sensor else None))
         for c in changes:
@@ -95,26 +117,39 @@ def test_schedule_time_and_position_windows():
     # stuck from x >= 11 m (t = 4 ms) for 2 ms, frozen at the code read then
     assert [s[2] for s in seen] == [None, None, None, None, 4, 4, None, None, None, None]
     assert [(c["name"], c["state"]) for c in fs.log] == [
-        ("dc_sag", "start"), ("road", "start"), ("hall_stuck", "start"), ("dc_sag", "end"),
-        ("road", "end"), ("hall_stuck", "end")]
+        ("dc_sag", "start"),
+        ("road", "start"),
+        ("hall_stuck", "start"),
+        ("dc_sag", "end"),
+        ("road", "end"),
+        ("hall_stuck", "end"),
+    ]
 
 
 def test_current_faults_compose_and_manual_faults_override():
-    fs = faults.FaultSchedule(faults.parse_events([
-        {"fault": "current_sensor", "at": 0.0, "phase": "all", "gain": 2.0},
-        {"fault": "current_sensor", "at": 0.0, "phase": "b", "offset": 1.0, "gain": 3.0},
-        {"fault": "road", "at": 0.0, "road": "wet"},
-    ], "t", ROADS))
+    fs = faults.FaultSchedule(
+        faults.parse_events(
+            [
+                {"fault": "current_sensor", "at": 0.0, "phase": "all", "gain": 2.0},
+                {"fault": "current_sensor", "at": 0.0, "phase": "b", "offset": 1.0, "gain": 3.0},
+                {"fault": "road", "at": 0.0, "road": "wet"},
+            ],
+            "t",
+            ROADS,
+        )
+    )
     fs.update(0.0, 0.0, lambda: 4)
     # b: 3*(2*i) + 1; a, c: 2*i
     assert fs.sensor.currents(1.0, 1.0, 1.0) == (2.0, 7.0, 2.0)
     assert fs.road == "wet"
     fs.set_manual("road", {"road": "ice"})
     fs.set_manual("hall_invalid", {"code": 7})
-    assert fs.road == "wet"            # only at the next tick
+    assert fs.road == "wet"  # only at the next tick
     changes = fs.update(0.001, 0.0, lambda: 4)
     assert [(c["kind"], c["state"], c["source"]) for c in changes] == [
-        ("road", "start", "parameter"), ("hall_invalid", "start", "parameter")]
+        ("road", "start", "parameter"),
+        ("hall_invalid", "start", "parameter"),
+    ]
     assert fs.road == "ice" and fs.sensor.code(4) == 7
     fs.set_manual("road", None)
     fs.update(0.002, 0.0, lambda: 4)
@@ -127,7 +162,7 @@ def test_check_state_names_what_diverged():
     y[1] = 7000.0
     assert "phase current b" in faults.check_state(y, 0.28, 6000.0, 150.0)
     y[1] = 0.0
-    y[4] = 1000.0      # 280 m/s at the rim
+    y[4] = 1000.0  # 280 m/s at the rim
     assert "wheel speed" in faults.check_state(y, 0.28, 6000.0, 150.0)
     y[4] = float("nan")
     assert "non-finite" in faults.check_state(y, 0.28, 6000.0, 150.0)
@@ -136,16 +171,31 @@ def test_check_state_names_what_diverged():
 # ---- each fault's effect in the offline runner ---------------------------------------------
 def test_current_offset_biases_the_measured_pair_current_by_sector(cfg):
     offset = 10.0
-    res = sim.run(cfg, _scenario([{"fault": "current_sensor", "at": 0.1, "duration": 0.2, "phase": "a",
-                                   "offset": offset}]))
+    res = sim.run(
+        cfg,
+        _scenario(
+            [
+                {
+                    "fault": "current_sensor",
+                    "at": 0.1,
+                    "duration": 0.2,
+                    "phase": "a",
+                    "offset": offset,
+                }
+            ]
+        ),
+    )
     state = res.state
-    k = np.arange(len(res.t)) * 10          # first current tick of each speed tick
+    k = np.arange(len(res.t)) * 10  # first current tick of each speed tick
     measured = np.array([pair_current(int(h), *c) for h, c in zip(res.hall[k], res.currents[k])])
     true = state[:, COL["pair_current"]]
     bias = measured - true
     # expectation from I = (i_high - i_low)/2: +offset/2 where a is high, -offset/2 where low
-    expect = np.where(HIGH_PHASE[res.hall[k]] == 0, offset / 2,
-                      np.where(LOW_PHASE[res.hall[k]] == 0, -offset / 2, 0.0))
+    expect = np.where(
+        HIGH_PHASE[res.hall[k]] == 0,
+        offset / 2,
+        np.where(LOW_PHASE[res.hall[k]] == 0, -offset / 2, 0.0),
+    )
     inside = _window(res, 0.1, 0.3)
     assert np.allclose(bias[inside], expect[inside], atol=1e-9)
     assert np.allclose(bias[~inside], 0.0, atol=1e-9)
@@ -157,8 +207,12 @@ def test_current_offset_biases_the_measured_pair_current_by_sector(cfg):
 
 
 def test_current_gain_error_scales_the_regulated_current(cfg):
-    res = sim.run(cfg, _scenario([{"fault": "current_sensor", "at": 0.05, "phase": "all", "gain": 1.25}],
-                                 duration=0.3))
+    res = sim.run(
+        cfg,
+        _scenario(
+            [{"fault": "current_sensor", "at": 0.05, "phase": "all", "gain": 1.25}], duration=0.3
+        ),
+    )
     k = np.arange(len(res.t)) * 10
     measured = np.array([pair_current(int(h), *c) for h, c in zip(res.hall[k], res.currents[k])])
     true = res.state[:, COL["pair_current"]]
@@ -167,7 +221,9 @@ def test_current_gain_error_scales_the_regulated_current(cfg):
 
 
 def test_stuck_hall_gives_a_torque_dip(cfg):
-    res = sim.run(cfg, _scenario([{"fault": "hall_stuck", "at": 0.1, "duration": 0.03}], duration=0.3))
+    res = sim.run(
+        cfg, _scenario([{"fault": "hall_stuck", "at": 0.1, "duration": 0.03}], duration=0.3)
+    )
     h = res.hall[_current_window(res, 0.1, 0.13)]
     assert np.all(h == h[0])
     # the rotor turns through about 6 sectors in 30 ms at 60 km/h: the frozen pair loses torque
@@ -181,8 +237,12 @@ def test_stuck_hall_gives_a_torque_dip(cfg):
 
 
 def test_invalid_hall_opens_every_switch(cfg):
-    res = sim.run(cfg, _scenario([{"fault": "hall_invalid", "at": 0.1, "duration": 0.02, "code": 7}],
-                                 duration=0.2))
+    res = sim.run(
+        cfg,
+        _scenario(
+            [{"fault": "hall_invalid", "at": 0.1, "duration": 0.02, "code": 7}], duration=0.2
+        ),
+    )
     cw = _current_window(res, 0.1, 0.12)
     assert np.all(res.hall[cw] == 7)
     assert np.all(res.gates[cw] == 0.0)
@@ -229,7 +289,9 @@ def test_ice_patch_by_position_raises_the_slip(cfg):
     assert np.mean(acc[on_ice]) < 0.6 * np.mean(acc_dry[on_ice])
     # the tire force on ice stays at or below the ice peak (mu * Fz)
     fz = res.column("normal_load_front")
-    assert np.all(res.column("tire_force")[on_ice] <= 1.03 * mu[on_ice] * fz[on_ice])  # peak mu at the static load
+    assert np.all(
+        res.column("tire_force")[on_ice] <= 1.03 * mu[on_ice] * fz[on_ice]
+    )  # peak mu at the static load
     kinds = [(f["kind"], f["state"]) for f in res.meta["faults"]]
     assert kinds == [("road", "start"), ("road", "end")]
 
@@ -243,7 +305,14 @@ def test_demo_scenario_loads_with_every_fault():
 GRAPH_EVENTS = [
     {"fault": "hall_stuck", "at": 0.010, "duration": 0.004},
     {"fault": "hall_invalid", "at": 0.020, "duration": 0.003},
-    {"fault": "current_sensor", "at": 0.026, "duration": 0.008, "phase": "b", "offset": -3.0, "gain": 1.2},
+    {
+        "fault": "current_sensor",
+        "at": 0.026,
+        "duration": 0.008,
+        "phase": "b",
+        "offset": -3.0,
+        "gain": 1.2,
+    },
     {"fault": "dc_sag", "at": 0.036, "duration": 0.005, "fraction": 0.5},
     {"fault": "road", "at_x": 0.70, "length": 0.1, "road": "ice"},
 ]
@@ -275,10 +344,22 @@ def _run_graph(tmp_path, context, scenario, duration, extra_topics=("faults",)):
 
 def _write_scenario(tmp_path, events, duration):
     import yaml
+
     path = tmp_path / "faults.yaml"
-    path.write_text(yaml.safe_dump({"scenario": {
-        "name": "graph_faults", "initial": {"speed_kmh": 60.0}, "wind_kmh": 10.0, "road": "dry",
-        "segments": [{"duration": duration, "hold_kmh": 60.0}], "events": events}}))
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "scenario": {
+                    "name": "graph_faults",
+                    "initial": {"speed_kmh": 60.0},
+                    "wind_kmh": 10.0,
+                    "road": "dry",
+                    "segments": [{"duration": duration, "hold_kmh": 60.0}],
+                    "events": events,
+                }
+            }
+        )
+    )
     return Scenario.load(str(path))
 
 
@@ -286,32 +367,45 @@ def test_graph_with_faults_matches_offline_and_logs_the_faults(tmp_path, rclpy_c
     sc = _write_scenario(tmp_path, GRAPH_EVENTS, 0.05)
     cfg = load_config("half_ev")
     res = sim.run(cfg, sc)
-    assert len(res.meta["faults"]) == 10     # every event started and ended inside the run
+    assert len(res.meta["faults"]) == 10  # every event started and ended inside the run
     out, log = _run_graph(tmp_path, rclpy_context, sc, 0.05)
-    pairs = (("phase_currents", res.currents), ("duty", res.duty), ("gates", res.gates),
-             ("plant_state", res.state), ("current_ref", res.current_ref))
+    pairs = (
+        ("phase_currents", res.currents),
+        ("duty", res.duty),
+        ("gates", res.gates),
+        ("plant_state", res.state),
+        ("current_ref", res.current_ref),
+    )
     for name, ref in pairs:
         got = bag.read_arrays(out, f"{NS}/{name}").data
-        assert got.shape == ref.shape and np.array_equal(got, ref), f"{name} differs from the offline runner"
+        assert got.shape == ref.shape and np.array_equal(got, ref), (
+            f"{name} differs from the offline runner"
+        )
     h = bag.read_arrays(out, f"{NS}/hall").data.astype(int)
     assert np.array_equal(h[:, 0] * 4 + h[:, 1] * 2 + h[:, 2], res.hall)
     # the sag is on the bus the plant reports
     bus = [m.voltage for topic, _, _, m in bag.read_messages(out, topics=[f"{NS}/dc_bus"])]
     assert min(bus) == pytest.approx(150.0) and max(bus) == pytest.approx(300.0)
     # every start and end is in the bag, in order, with the sim time of the transition
-    recorded = [json.loads(m.data) for _, _, _, m in bag.read_messages(out, topics=[f"{NS}/faults"])]
-    assert [(r["kind"], r["state"]) for r in recorded] == [(f["kind"], f["state"]) for f in res.meta["faults"]]
+    recorded = [
+        json.loads(m.data) for _, _, _, m in bag.read_messages(out, topics=[f"{NS}/faults"])
+    ]
+    assert [(r["kind"], r["state"]) for r in recorded] == [
+        (f["kind"], f["state"]) for f in res.meta["faults"]
+    ]
     assert [r["t"] for r in recorded] == pytest.approx([f["t"] for f in res.meta["faults"]], abs=0)
     assert len(log) == 10
 
 
 def test_fault_injected_through_the_parameter_service(tmp_path, rclpy_context):
-    """``ros2 param set /plant fault_road ice`` during a run: the road changes from the next speed tick."""
+    """``ros2 param set /plant fault_road ice`` during a run: the road changes from the next
+    speed tick."""
     from rcl_interfaces.msg import Parameter as ParamMsg, ParameterType, ParameterValue
     from rcl_interfaces.srv import SetParameters
     from rosgraph_msgs.msg import Clock
     import rclpy
     from halfev_ros.nodes.common import TICK_QOS
+
     sc = _write_scenario(tmp_path, [], 0.3)
     cfg = load_config("half_ev")
     params = node_parameters(cfg, sc, duration=0.3)
@@ -324,8 +418,16 @@ def test_fault_injected_through_the_parameter_service(tmp_path, rclpy_context):
         assert cli.wait_for_service(timeout_sec=30)
 
         def request(name, value):
-            return SetParameters.Request(parameters=[ParamMsg(name=name, value=ParameterValue(
-                type=ParameterType.PARAMETER_STRING, string_value=value))])
+            return SetParameters.Request(
+                parameters=[
+                    ParamMsg(
+                        name=name,
+                        value=ParameterValue(
+                            type=ParameterType.PARAMETER_STRING, string_value=value
+                        ),
+                    )
+                ]
+            )
 
         fut = cli.call_async(request("fault_road", "lava"))
         graph.executor.spin_until_future_complete(fut, timeout_sec=30)
@@ -337,12 +439,17 @@ def test_fault_injected_through_the_parameter_service(tmp_path, rclpy_context):
             # 50 ms into the run, like a user's ``ros2 param set``: served between two ticks
             if not sent and msg.clock.nanosec >= 50_000_000:
                 sent.append(cli.call_async(request("fault_road", "ice")))
+
         probe.create_subscription(Clock, "/clock", on_clock, TICK_QOS)
         failed = graph.spin(wall_limit=120)
         assert not failed, [n.failure for n in failed]
         assert sent and sent[0].done() and sent[0].result().results[0].successful
         started = [f for f in plant.faults.log if f["state"] == "start"]
-        assert len(started) == 1 and started[0]["source"] == "parameter" and started[0]["road"] == "ice"
+        assert (
+            len(started) == 1
+            and started[0]["source"] == "parameter"
+            and started[0]["road"] == "ice"
+        )
         t_ice = started[0]["t"]
         assert 0.05 <= t_ice < 0.3
         diag = plant.guard.diagnostics()

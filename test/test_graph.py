@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """The node graph over real ROS 2 topics: contract, tracking, determinism, equivalence.
 
 Every run here is in lockstep, so the expectations are exact: the graph must

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Back-EMF shape F, Hall sensors and the six-step commutation law (docs/model.md sec. 1-2).
 
 Expectations are written out here from docs/model.md: the trapezoid as a

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Tests of halfev_ros.sim.bag: the offline runner's trajectory as a bag.
 
 The bag is read back with two readers that share no code with the writer

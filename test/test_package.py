@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Checks of the installed halfev_ros package layout and its packaging metadata.
 
 These run against the installed package (``make test`` reinstalls the source
@@ -23,7 +25,7 @@ REPO = Path(__file__).resolve().parents[1]
 PACKAGE = 'halfev_ros'
 
 # The ROS nodes of the package and the command-line tools, as specified for it.
-EXPECTED_NODES = ('plant', 'commutation', 'current_pi', 'speed_pi', 'driver',
+EXPECTED_NODES = ('plant', 'commutation', 'current_pi', 'speed_pi', 'traction', 'driver',
                   'recorder', 'replay')
 EXPECTED_TOOLS = {
     'halfev-sim': 'halfev_ros.tools.sim:main',

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """The paper-1 scenario (paper_2022, 72 s) run once offline, checked against the
 paper's claims and against conservation laws.
 

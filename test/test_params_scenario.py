@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Parameter and scenario files: validation errors name the file and the key.
 
 Each bad file is written to a temporary directory from the reference vehicle
@@ -31,19 +33,21 @@ def vehicle_file(tmp_path, change, name="car.yaml"):
 def plant_set(key, value):
     def change(data):
         data["plant"]["ros__parameters"][key] = value
+
     return change
 
 
 # --- the reference files load ---------------------------------------------------------
+
 
 def test_reference_vehicle_loads_with_file_values_and_defaults():
     cfg = load_config("half_ev")
     plant = cfg["plant"]
     assert plant["mass"] == 600.0 and plant["pole_pairs"] == 12
     assert plant["phase_inductance"] == 0.3e-3
-    assert plant["wheel_radius"] == 0.28                  # from the /** wildcard section
+    assert plant["wheel_radius"] == 0.28  # from the /** wildcard section
     assert cfg["speed_pi"]["wheel_radius"] == 0.28
-    assert plant["rolling_velocity_eps"] == 0.05          # not in the file: the default
+    assert plant["rolling_velocity_eps"] == 0.05  # not in the file: the default
     assert cfg["speed_pi"]["kp"] == 60.0 and cfg["current_pi"]["ki"] == 8.0
 
 
@@ -60,7 +64,7 @@ def test_paper_scenario_timeline():
     # mid-ramp of the first segment: 60 + 20*(4/8) = 70 km/h; after the ramp: 80 km/h
     assert sc.speed_ref(4.0) == pytest.approx(70 / 3.6, rel=1e-12)
     assert sc.speed_ref(10.0) == pytest.approx(80 / 3.6, rel=1e-12)
-    assert sc.speed_ref(16.0) == pytest.approx(70 / 3.6, rel=1e-12)   # decelerating
+    assert sc.speed_ref(16.0) == pytest.approx(70 / 3.6, rel=1e-12)  # decelerating
     road, slope, wind, load = sc.environment(65.0)
     assert (road, load) == ("wet", 0.0)
     assert slope == pytest.approx(math.radians(3.0), rel=1e-12)
@@ -70,18 +74,22 @@ def test_paper_scenario_timeline():
 
 # --- bad vehicle files ------------------------------------------------------------------
 
-@pytest.mark.parametrize("key, value, match", [
-    ("mass", "heavy", r"mass must be a number"),
-    ("mass", True, r"mass must be a number"),
-    ("mass", -600.0, r"mass must be > 0"),
-    ("mass", 0.0, r"mass must be > 0"),
-    ("pole_pairs", 12.5, r"pole_pairs must be an integer"),
-    ("tire_model", "brush", r"tire_model must be one of"),
-    ("inverter_mode", 3, r"inverter_mode must be a string"),
-    ("rolling_resistance", 1.5, r"rolling_resistance must be <= 1.0"),
-    ("cog_height", -0.1, r"cog_height must be >= 0.0"),
-    ("dc_voltage", float("nan"), r"dc_voltage must be (a number|finite)"),
-])
+
+@pytest.mark.parametrize(
+    "key, value, match",
+    [
+        ("mass", "heavy", r"mass must be a number"),
+        ("mass", True, r"mass must be a number"),
+        ("mass", -600.0, r"mass must be > 0"),
+        ("mass", 0.0, r"mass must be > 0"),
+        ("pole_pairs", 12.5, r"pole_pairs must be an integer"),
+        ("tire_model", "brush", r"tire_model must be one of"),
+        ("inverter_mode", 3, r"inverter_mode must be a string"),
+        ("rolling_resistance", 1.5, r"rolling_resistance must be <= 1.0"),
+        ("cog_height", -0.1, r"cog_height must be >= 0.0"),
+        ("dc_voltage", float("nan"), r"dc_voltage must be (a number|finite)"),
+    ],
+)
 def test_bad_plant_value_names_file_and_key(tmp_path, key, value, match):
     path = vehicle_file(tmp_path, plant_set(key, value))
     with pytest.raises(ConfigError, match=match) as exc:
@@ -99,6 +107,7 @@ def test_unknown_key_names_file_node_and_key(tmp_path):
 def test_unknown_key_in_wildcard_section(tmp_path):
     def change(data):
         data["/**"]["ros__parameters"]["current_loop_rat"] = 1000.0
+
     path = vehicle_file(tmp_path, change)
     with pytest.raises(ConfigError, match=r"current_loop_rat: unknown parameter") as exc:
         load_config(path)
@@ -115,6 +124,7 @@ def test_key_of_another_node_in_a_node_section_is_rejected(tmp_path):
 def test_unknown_section_is_rejected(tmp_path):
     def change(data):
         data["speed_controller"] = {"ros__parameters": {"kp": 1.0}}
+
     path = vehicle_file(tmp_path, change)
     with pytest.raises(ConfigError, match=r"unknown section 'speed_controller'") as exc:
         load_config(path)
@@ -126,16 +136,20 @@ def test_rate_not_a_multiple_is_rejected(tmp_path, rates):
     def change(data):
         data["/**"]["ros__parameters"]["current_loop_rate"] = rates[0]
         data["/**"]["ros__parameters"]["speed_loop_rate"] = rates[1]
+
     path = vehicle_file(tmp_path, change)
-    with pytest.raises(ConfigError, match=r"current_loop_rate .* integer multiple of\s+speed_loop_rate") as exc:
+    with pytest.raises(
+        ConfigError, match=r"current_loop_rate .* integer multiple of\s+speed_loop_rate"
+    ) as exc:
         load_config(path)
     assert path in str(exc.value)
 
 
 def test_rate_with_fractional_nanosecond_period_is_rejected(tmp_path):
     def change(data):
-        data["/**"]["ros__parameters"]["current_loop_rate"] = 30000.0   # 33333.3 ns
+        data["/**"]["ros__parameters"]["current_loop_rate"] = 30000.0  # 33333.3 ns
         data["/**"]["ros__parameters"]["speed_loop_rate"] = 1000.0
+
     with pytest.raises(ConfigError, match=r"whole number of\s+nanoseconds"):
         load_config(vehicle_file(tmp_path, change))
 
@@ -145,8 +159,9 @@ def test_integration_step_longer_than_a_tick_is_rejected():
         load_config("half_ev", {"plant": {"integration_step": 5e-4}})
 
 
-@pytest.mark.parametrize("text", ["plant: [unclosed\n", "plant:\n  ros__parameters: {mass: 600\n",
-                                  "\tplant: 1\n"])
+@pytest.mark.parametrize(
+    "text", ["plant: [unclosed\n", "plant:\n  ros__parameters: {mass: 600\n", "\tplant: 1\n"]
+)
 def test_malformed_yaml_names_the_file(tmp_path, text):
     path = tmp_path / "broken.yaml"
     path.write_text(text, encoding="utf-8")
@@ -184,8 +199,14 @@ def scenario_file(tmp_path, segment_change=None, top_change=None, name="sc.yaml"
     seg = dict(GOOD_SEGMENT)
     if segment_change:
         segment_change(seg)
-    data = {"scenario": {"name": "t", "initial": {"speed_kmh": 60.0}, "road": "dry",
-                         "segments": [dict(GOOD_SEGMENT), seg]}}
+    data = {
+        "scenario": {
+            "name": "t",
+            "initial": {"speed_kmh": 60.0},
+            "road": "dry",
+            "segments": [dict(GOOD_SEGMENT), seg],
+        }
+    }
     if top_change:
         top_change(data["scenario"])
     path = tmp_path / name
@@ -199,17 +220,20 @@ def test_good_scenario_file_loads(tmp_path):
     assert sc.speed_ref(2.5) == pytest.approx(65 / 3.6, rel=1e-12)
 
 
-@pytest.mark.parametrize("change, match", [
-    (lambda s: s.update(road="gravel"), r"segment 2: road must be one of .*'gravel'"),
-    (lambda s: s.update(wheel="x"), r"segment 2: unknown key\(s\) \['wheel'\]"),
-    (lambda s: s.update(duration=-1.0), r"segment 2: duration must be > 0"),
-    (lambda s: s.update(duration="long"), r"segment 2: duration must be a finite number"),
-    (lambda s: s.update(ramp_kmh=[60.0]), r"segment 2: ramp_kmh must be a list \[from, to\]"),
-    (lambda s: s.update(ramp_kmh=[60.0, -5.0]), r"segment 2: ramp_kmh speeds must be >= 0"),
-    (lambda s: s.update(hold_kmh=50.0), r"segment 2: give exactly one speed form"),
-    (lambda s: s.update(slope_deg=50.0), r"segment 2: slope must be within"),
-    (lambda s: s.update(cycle="no_such_cycle"), r"segment 2: give exactly one speed form"),
-])
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        (lambda s: s.update(road="gravel"), r"segment 2: road must be one of .*'gravel'"),
+        (lambda s: s.update(wheel="x"), r"segment 2: unknown key\(s\) \['wheel'\]"),
+        (lambda s: s.update(duration=-1.0), r"segment 2: duration must be > 0"),
+        (lambda s: s.update(duration="long"), r"segment 2: duration must be a finite number"),
+        (lambda s: s.update(ramp_kmh=[60.0]), r"segment 2: ramp_kmh must be a list \[from, to\]"),
+        (lambda s: s.update(ramp_kmh=[60.0, -5.0]), r"segment 2: ramp_kmh speeds must be >= 0"),
+        (lambda s: s.update(hold_kmh=50.0), r"segment 2: give exactly one speed form"),
+        (lambda s: s.update(slope_deg=50.0), r"segment 2: slope must be within"),
+        (lambda s: s.update(cycle="no_such_cycle"), r"segment 2: give exactly one speed form"),
+    ],
+)
 def test_bad_segment_names_file_and_key(tmp_path, change, match):
     path = scenario_file(tmp_path, segment_change=change)
     with pytest.raises(ConfigError, match=match) as exc:
@@ -222,19 +246,23 @@ def test_unknown_cycle_names_the_segment(tmp_path):
         for key in ("ramp_kmh", "ramp_time"):
             del seg[key]
         seg["cycle"] = "no_such_cycle"
+
     path = scenario_file(tmp_path, segment_change=change)
     with pytest.raises(ConfigError, match=r"segment 2: cycle 'no_such_cycle'") as exc:
         Scenario.load(path)
     assert path in str(exc.value)
 
 
-@pytest.mark.parametrize("change, match", [
-    (lambda s: s.update(road="gravel"), r"road must be one of .*'gravel'"),   # default for all
-    (lambda s: s.update(speed_limit=3), r"scenario: unknown key\(s\) \['speed_limit'\]"),
-    (lambda s: s.update(initial=60), r"scenario\.initial must be a mapping"),
-    (lambda s: s.update(segments=[]), r"scenario\.segments must be a non-empty list"),
-    (lambda s: s.update(wind_kmh="strong"), r"wind_kmh must be a finite number"),
-])
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        (lambda s: s.update(road="gravel"), r"road must be one of .*'gravel'"),  # default for all
+        (lambda s: s.update(speed_limit=3), r"scenario: unknown key\(s\) \['speed_limit'\]"),
+        (lambda s: s.update(initial=60), r"scenario\.initial must be a mapping"),
+        (lambda s: s.update(segments=[]), r"scenario\.segments must be a non-empty list"),
+        (lambda s: s.update(wind_kmh="strong"), r"wind_kmh must be a finite number"),
+    ],
+)
 def test_bad_scenario_top_level(tmp_path, change, match):
     path = scenario_file(tmp_path, top_change=change)
     with pytest.raises(ConfigError, match=match) as exc:

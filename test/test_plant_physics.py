@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Plant kernel physics: steady-state torque balance, averaged vs switching
 inverter, the motor switched off at speed, the inverter's conduction rules and
 DC-link current, the plant_state labels, and determinism.

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Tests of halfev-report (halfev_ros.tools.report) on the shipped sample log and small bags.
 
 Summary figures are checked against computations written here from the raw

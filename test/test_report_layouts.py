@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """halfev-report on the three_wheeler and motor_bench layouts (paper 2's vehicle and drive).
 
 Small offline bags of both layouts are simulated here (a few seconds of sim

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Robustness: bad input at every entry point, bad topic values, dead nodes, divergence, security.
 
 User errors must give one clear message naming the file or parameter and
@@ -56,13 +58,36 @@ SCENARIO_CASES = [
     ("nosegs.yaml", "scenario: {name: x}\n", ["segments", "non-empty list"]),
     ("noform.yaml", "scenario:\n  segments: [{duration: 1}]\n", ["segment 1", "speed form"]),
     ("nodur.yaml", "scenario:\n  segments: [{hold_kmh: 10}]\n", ["segment 1", "duration"]),
-    ("negdur.yaml", "scenario:\n  segments: [{hold_kmh: 10, duration: -1}]\n", ["duration", "> 0"]),
-    ("type.yaml", "scenario:\n  segments: [{duration: 1, hold: fast}]\n", ["hold", "finite number", "'fast'"]),
-    ("key.yaml", "scenario:\n  segments: [{duration: 1, hold: 1, colour: red}]\n", ["unknown key", "colour"]),
-    ("road.yaml", "scenario:\n  road: lava\n  segments: [{duration: 1, hold: 1}]\n", ["road", "lava"]),
-    ("vehicle.yaml", "scenario:\n  vehicle: rocket\n  segments: [{duration: 1, hold: 1}]\n", ["vehicle", "rocket"]),
-    ("event.yaml", "scenario:\n  segments: [{duration: 1, hold: 1}]\n  events: [{fault: dc_sag, at: 0.1}]\n",
-     ["event 1", "voltage"]),
+    (
+        "negdur.yaml",
+        "scenario:\n  segments: [{hold_kmh: 10, duration: -1}]\n",
+        ["duration", "> 0"],
+    ),
+    (
+        "type.yaml",
+        "scenario:\n  segments: [{duration: 1, hold: fast}]\n",
+        ["hold", "finite number", "'fast'"],
+    ),
+    (
+        "key.yaml",
+        "scenario:\n  segments: [{duration: 1, hold: 1, colour: red}]\n",
+        ["unknown key", "colour"],
+    ),
+    (
+        "road.yaml",
+        "scenario:\n  road: lava\n  segments: [{duration: 1, hold: 1}]\n",
+        ["road", "lava"],
+    ),
+    (
+        "vehicle.yaml",
+        "scenario:\n  vehicle: rocket\n  segments: [{duration: 1, hold: 1}]\n",
+        ["vehicle", "rocket"],
+    ),
+    (
+        "event.yaml",
+        "scenario:\n  segments: [{duration: 1, hold: 1}]\n  events: [{fault: dc_sag, at: 0.1}]\n",
+        ["event 1", "voltage"],
+    ),
 ]
 
 
@@ -113,10 +138,12 @@ def test_bad_parameters_are_refused_by_the_offline_runner(capsys, item, words):
 
 
 def test_params_file_errors_name_the_file(tmp_path, capsys):
-    for text, words in (("plant: [\n", ["malformed YAML"]),
-                        ("plant:\n  ros__parameters: {mass: -3.0}\n", ["mass", "> 0"]),
-                        ("car:\n  ros__parameters: {mass: 3.0}\n", ["unknown section", "car"]),
-                        ("- 1\n- 2\n", ["mapping of node sections"])):
+    for text, words in (
+        ("plant: [\n", ["malformed YAML"]),
+        ("plant:\n  ros__parameters: {mass: -3.0}\n", ["mass", "> 0"]),
+        ("car:\n  ros__parameters: {mass: 3.0}\n", ["unknown section", "car"]),
+        ("- 1\n- 2\n", ["mapping of node sections"]),
+    ):
         path = _file(tmp_path, "p.yaml", text)
         assert sim_tool.main(["--scenario", "short_test", "--params", path]) == 2
         err = capsys.readouterr().err
@@ -124,7 +151,9 @@ def test_params_file_errors_name_the_file(tmp_path, capsys):
         for w in words:
             assert w in err, err
         _no_traceback(err)
-    assert sim_tool.main(["--scenario", "short_test", "--params", str(tmp_path / "none.yaml")]) == 2
+    assert (
+        sim_tool.main(["--scenario", "short_test", "--params", str(tmp_path / "none.yaml")]) == 2
+    )
     assert "no such file" in capsys.readouterr().err
 
 
@@ -139,12 +168,14 @@ def test_launch_refuses_bad_input_before_starting(tmp_path, capsys):
     busy = tmp_path / "busy"
     busy.mkdir()
     (busy / "x").write_text("x")
-    for argv, words in ((["--params", bad], ["malformed YAML", bad]),
-                        (["--mode", "paced", "--rate", "-1"], ["--rate", "positive"]),
-                        (["--duration", "0"], ["--duration"]),
-                        (["--vehicle", "rocket"], ["vehicle 'rocket'"]),
-                        (["--record", str(busy)], ["not empty"]),
-                        (["--set", "plant.mass=-1"], ["mass"])):
+    for argv, words in (
+        (["--params", bad], ["malformed YAML", bad]),
+        (["--mode", "paced", "--rate", "-1"], ["--rate", "positive"]),
+        (["--duration", "0"], ["--duration"]),
+        (["--vehicle", "rocket"], ["vehicle 'rocket'"]),
+        (["--record", str(busy)], ["not empty"]),
+        (["--set", "plant.mass=-1"], ["mass"]),
+    ):
         assert launch.main(["--scenario", "short_test", *argv]) == 2
         err = capsys.readouterr().err
         for w in words:
@@ -170,23 +201,37 @@ def test_bag_tool_on_a_file_that_is_not_mcap(tmp_path, capsys):
 
 # ---- each node started alone ----------------------------------------------------------------
 def _node(node, args, env):
-    return subprocess.Popen([sys.executable, "-m", f"halfev_ros.nodes.{node}", "--ros-args", *args], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", f"halfev_ros.nodes.{node}", "--ros-args", *args],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def test_nodes_started_alone_refuse_bad_parameters(tmp_path, ros_env):
-    ros_env["PYTHONPATH"] = os.pathsep.join(p for p in (os.getcwd(), ros_env.get("PYTHONPATH")) if p)
+    ros_env["PYTHONPATH"] = os.pathsep.join(
+        p for p in (os.getcwd(), ros_env.get("PYTHONPATH")) if p
+    )
     pwned = tmp_path / "pwned"
     malformed = _file(tmp_path, "malformed.yaml", "plant: [\n")
     binary = _file(tmp_path, "binary.yaml", b"\xff\xfe\x00\x81" * 20)
-    as_int = _file(tmp_path, "int.yaml", "/**:\n  ros__parameters: {mass: 600, scenario: short_test}\n")
+    as_int = _file(
+        tmp_path, "int.yaml", "/**:\n  ros__parameters: {mass: 600, scenario: short_test}\n"
+    )
     cases = [
         ("plant", ["-p", "mass:=-1.0"], 2, ["mass must be > 0 kg, got -1.0"]),
         ("plant", ["-p", "mass:=heavy"], 2, ["mass must be a number [kg], got 'heavy'"]),
         ("plant", ["-p", "phase_inductance:=0.0"], 2, ["phase_inductance must be > 0 H"]),
         ("plant", ["-p", "scenario:=nowhere"], 2, ["scenario 'nowhere': unknown"]),
         ("plant", ["--params-file", malformed], 2, [malformed, "malformed YAML"]),
-        ("current_pi", ["--params-file", str(tmp_path / "none.yaml")], 2, ["none.yaml", "no such file"]),
+        (
+            "current_pi",
+            ["--params-file", str(tmp_path / "none.yaml")],
+            2,
+            ["none.yaml", "no such file"],
+        ),
         ("commutation", ["--params-file", binary], 2, [binary, "not a UTF-8"]),
         ("speed_pi", ["-p", "speed_loop_rate:=3000.0"], 2, ["integer multiple"]),
         ("current_pi", ["-p", "duty_limit:=1.5"], 2, ["duty_limit must be <= 1.0"]),
@@ -195,8 +240,12 @@ def test_nodes_started_alone_refuse_bad_parameters(tmp_path, ros_env):
         ("plant", ["--bogus-flag"], 2, ["unknown ROS arguments"]),
         # an integer for a double in a params file is accepted: the plant then runs into its
         # start timeout (no controllers), which names the missing topics
-        ("plant", ["--params-file", as_int, "-p", "start_timeout:=0.3", "-r", "__ns:=/int_check"], 1,
-         ["lockstep start", "/int_check/gates"]),
+        (
+            "plant",
+            ["--params-file", as_int, "-p", "start_timeout:=0.3", "-r", "__ns:=/int_check"],
+            1,
+            ["lockstep start", "/int_check/gates"],
+        ),
     ]
     procs = [(c, _node(c[0], c[1], ros_env)) for c in cases]
     for (node, args, code, words), p in procs:
@@ -211,6 +260,7 @@ def test_nodes_started_alone_refuse_bad_parameters(tmp_path, ros_env):
 # ---- topic values -----------------------------------------------------------------------------
 def _spin(ex, seconds, until=None):
     from rclpy.task import Future
+
     end = time.monotonic() + seconds
     while time.monotonic() < end:
         ex.spin_until_future_complete(Future(), timeout_sec=0.05)
@@ -222,6 +272,7 @@ def _spin(ex, seconds, until=None):
 def _probe(context, ns, name="probe"):
     import rclpy
     from rclpy.experimental import EventsExecutor
+
     node = rclpy.create_node(name, namespace=ns, context=context)
     ex = EventsExecutor(context=context)
     ex.add_node(node)
@@ -231,8 +282,11 @@ def _probe(context, ns, name="probe"):
 def _diag_listener(probe, topic="diagnostics"):
     from std_msgs.msg import String
     from halfev_ros.nodes.common import LATCHED_QOS
+
     seen = []
-    probe.create_subscription(String, topic, lambda m: seen.append(json.loads(m.data)), LATCHED_QOS)
+    probe.create_subscription(
+        String, topic, lambda m: seen.append(json.loads(m.data)), LATCHED_QOS
+    )
     return seen
 
 
@@ -241,18 +295,34 @@ def test_commutation_rejects_bad_hall_and_duty_and_keeps_running(rclpy_context):
     from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
     from halfev_ros.nodes.commutation import CommutationNode
     from halfev_ros.nodes.common import TICK_QOS
-    node = CommutationNode(context=rclpy_context, namespace="/rb_com", parameter_overrides=[
-        Parameter("mode", value="paced"), Parameter("input_validity", value=1e6)])
+
+    node = CommutationNode(
+        context=rclpy_context,
+        namespace="/rb_com",
+        parameter_overrides=[
+            Parameter("mode", value="paced"),
+            Parameter("input_validity", value=1e6),
+        ],
+    )
     probe, ex = _probe(rclpy_context, "/rb_com")
     ex.add_node(node)
     try:
         gates = []
-        probe.create_subscription(Float64MultiArray, "gates", lambda m: gates.append(list(m.data)), TICK_QOS)
+        probe.create_subscription(
+            Float64MultiArray, "gates", lambda m: gates.append(list(m.data)), TICK_QOS
+        )
         diags = _diag_listener(probe)
         hall = probe.create_publisher(UInt8MultiArray, "hall", TICK_QOS)
         duty = probe.create_publisher(Float64, "duty", TICK_QOS)
-        assert _spin(ex, 10, lambda: hall.get_subscription_count() and duty.get_subscription_count()
-                     and probe.count_publishers("gates"))
+        assert _spin(
+            ex,
+            10,
+            lambda: (
+                hall.get_subscription_count()
+                and duty.get_subscription_count()
+                and probe.count_publishers("gates")
+            ),
+        )
         _spin(ex, 0.3)
         for u in (float("nan"), 1.5, float("-inf"), 0.5):
             duty.publish(Float64(data=u))
@@ -260,8 +330,8 @@ def test_commutation_rejects_bad_hall_and_duty_and_keeps_running(rclpy_context):
         for h in ([1, 1, 1], [0, 0, 0], [2, 0, 0], [1, 0], [1, 0, 0]):
             hall.publish(UInt8MultiArray(data=h))
         assert _spin(ex, 10, lambda: len(gates) == 5)
-        assert all(g == [0.0] * 6 for g in gates[:4])        # invalid or malformed Hall: switches off
-        assert gates[4] == [0.75, 0.25, 0.0, 0.25, 0.75, 0.0]    # sector 1 (A high, B low), u = 0.5
+        assert all(g == [0.0] * 6 for g in gates[:4])  # invalid or malformed Hall: switches off
+        assert gates[4] == [0.75, 0.25, 0.0, 0.25, 0.75, 0.0]  # sector 1 (A high, B low), u = 0.5
         assert _spin(ex, 5, lambda: diags and diags[-1]["rejected"] == {"duty": 3, "hall": 4})
         assert diags[-1]["node"] == "/rb_com/commutation"
         assert not node.finished
@@ -275,25 +345,42 @@ def test_lockstep_rejection_keeps_the_pairing(rclpy_context):
     from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
     from halfev_ros.nodes.commutation import CommutationNode
     from halfev_ros.nodes.common import TICK_QOS
+
     node = CommutationNode(context=rclpy_context, namespace="/rb_lock")
     probe, ex = _probe(rclpy_context, "/rb_lock")
     ex.add_node(node)
     try:
         gates = []
-        probe.create_subscription(Float64MultiArray, "gates", lambda m: gates.append(list(m.data)), TICK_QOS)
+        probe.create_subscription(
+            Float64MultiArray, "gates", lambda m: gates.append(list(m.data)), TICK_QOS
+        )
         hall = probe.create_publisher(UInt8MultiArray, "hall", TICK_QOS)
         duty = probe.create_publisher(Float64, "duty", TICK_QOS)
-        assert _spin(ex, 10, lambda: hall.get_subscription_count() and duty.get_subscription_count()
-                     and probe.count_publishers("gates"))
+        assert _spin(
+            ex,
+            10,
+            lambda: (
+                hall.get_subscription_count()
+                and duty.get_subscription_count()
+                and probe.count_publishers("gates")
+            ),
+        )
         _spin(ex, 0.3)
-        for h, u in (([1, 0, 0], 0.5), ([1, 0, 0, 1], 0.5), ([1, 0, 0], float("nan")), ([1, 1, 0], 0.2)):
+        for h, u in (
+            ([1, 0, 0], 0.5),
+            ([1, 0, 0, 1], 0.5),
+            ([1, 0, 0], float("nan")),
+            ([1, 1, 0], 0.2),
+        ):
             hall.publish(UInt8MultiArray(data=h))
             duty.publish(Float64(data=u))
         assert _spin(ex, 10, lambda: len(gates) == 4)
-        assert gates[0] == [0.75, 0.25, 0.0, 0.25, 0.75, 0.0]    # sector 1, u = 0.5
-        assert gates[1] == [0.0] * 6                              # malformed Hall -> 000
-        assert gates[2] == [0.5, 0.5, 0.0, 0.5, 0.5, 0.0]        # NaN duty -> u = 0
-        assert gates[3] == pytest.approx([0.6, 0.0, 0.4, 0.4, 0.0, 0.6])  # sector 2, u = 0.2: still paired
+        assert gates[0] == [0.75, 0.25, 0.0, 0.25, 0.75, 0.0]  # sector 1, u = 0.5
+        assert gates[1] == [0.0] * 6  # malformed Hall -> 000
+        assert gates[2] == [0.5, 0.5, 0.0, 0.5, 0.5, 0.0]  # NaN duty -> u = 0
+        assert gates[3] == pytest.approx(
+            [0.6, 0.0, 0.4, 0.4, 0.0, 0.6]
+        )  # sector 2, u = 0.2: still paired
         assert node.guard.rejected == {"hall": 1, "duty": 1}
     finally:
         ex.remove_node(node)
@@ -306,8 +393,15 @@ def test_current_pi_rejects_bad_currents_and_reference(rclpy_context):
     from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
     from halfev_ros.nodes.current_pi import CurrentPINode
     from halfev_ros.nodes.common import TICK_QOS
-    node = CurrentPINode(context=rclpy_context, namespace="/rb_cpi", parameter_overrides=[
-        Parameter("mode", value="paced"), Parameter("input_validity", value=1e6)])
+
+    node = CurrentPINode(
+        context=rclpy_context,
+        namespace="/rb_cpi",
+        parameter_overrides=[
+            Parameter("mode", value="paced"),
+            Parameter("input_validity", value=1e6),
+        ],
+    )
     probe, ex = _probe(rclpy_context, "/rb_cpi")
     ex.add_node(node)
     try:
@@ -316,8 +410,16 @@ def test_current_pi_rejects_bad_currents_and_reference(rclpy_context):
         hall = probe.create_publisher(UInt8MultiArray, "hall", TICK_QOS)
         cur = probe.create_publisher(Float64MultiArray, "phase_currents", TICK_QOS)
         ref = probe.create_publisher(Float64, "current_ref", TICK_QOS)
-        assert _spin(ex, 10, lambda: hall.get_subscription_count() and cur.get_subscription_count()
-                     and ref.get_subscription_count() and probe.count_publishers("duty"))
+        assert _spin(
+            ex,
+            10,
+            lambda: (
+                hall.get_subscription_count()
+                and cur.get_subscription_count()
+                and ref.get_subscription_count()
+                and probe.count_publishers("duty")
+            ),
+        )
         _spin(ex, 0.3)
         ref.publish(Float64(data=float("inf")))
         hall.publish(UInt8MultiArray(data=[1, 0, 0]))
@@ -337,15 +439,26 @@ def test_current_pi_rejects_bad_currents_and_reference(rclpy_context):
 def _paced_plant(context, ns, **extra):
     from rclpy.parameter import Parameter
     from halfev_ros.nodes.plant import PlantNode
-    values = {"scenario": "short_test", "mode": "paced", "rate": 0.05, "duration": 0.2, "start_timeout": 0.2}
+
+    values = {
+        "scenario": "short_test",
+        "mode": "paced",
+        "rate": 0.05,
+        "duration": 0.2,
+        "start_timeout": 0.2,
+    }
     values.update(extra)
-    return PlantNode(context=context, namespace=ns, parameter_overrides=[
-        Parameter(k, value=v) for k, v in values.items()])
+    return PlantNode(
+        context=context,
+        namespace=ns,
+        parameter_overrides=[Parameter(k, value=v) for k, v in values.items()],
+    )
 
 
 def test_plant_rejects_unsafe_gates_and_keeps_running(rclpy_context):
     from std_msgs.msg import Float64MultiArray
     from halfev_ros.nodes.common import TICK_QOS
+
     node = _paced_plant(rclpy_context, "/rb_gates", publish_clock=False)
     probe, ex = _probe(rclpy_context, "/rb_gates")
     ex.add_node(node)
@@ -354,11 +467,16 @@ def test_plant_rejects_unsafe_gates_and_keeps_running(rclpy_context):
         pub = probe.create_publisher(Float64MultiArray, "gates", TICK_QOS)
         assert _spin(ex, 10, lambda: node.started and pub.get_subscription_count())
         _spin(ex, 0.2)
-        for g in ([float("nan")] + [0.0] * 5, [1.5] + [0.0] * 5, [0.7, 0, 0, 0.7, 0, 0], [0.5] * 5,
-                  [0.75, 0, 0, 0, 0.25, 0]):
+        for g in (
+            [float("nan")] + [0.0] * 5,
+            [1.5] + [0.0] * 5,
+            [0.7, 0, 0, 0.7, 0, 0],
+            [0.5] * 5,
+            [0.75, 0, 0, 0, 0.25, 0],
+        ):
             pub.publish(Float64MultiArray(data=g))
         assert _spin(ex, 10, lambda: node.guard.rejected.get("gates") == 4)
-        assert list(node.gates) == [0.75, 0, 0, 0, 0.25, 0]          # the valid one is applied
+        assert list(node.gates) == [0.75, 0, 0, 0, 0.25, 0]  # the valid one is applied
         assert _spin(ex, 5, lambda: diags and diags[-1]["rejected"].get("gates") == 4)
         assert not node.finished and node.tick > 0
     finally:
@@ -371,26 +489,40 @@ def test_runtime_parameter_changes_to_invalid_values_are_refused(rclpy_context):
     from rclpy.parameter import Parameter
     from halfev_ros.nodes.commutation import CommutationNode
     from halfev_ros.nodes.current_pi import CurrentPINode
+
     plant = _paced_plant(rclpy_context, "/rb_params", publish_clock=False)
     cpi = CurrentPINode(context=rclpy_context, namespace="/rb_params")
     com = CommutationNode(context=rclpy_context, namespace="/rb_params")
     try:
         for node, name, value, words in (
-                (plant, "rate", -1.0, ["rate", "out of range"]),      # the descriptor range, checked by rclpy
-                (plant, "rate", 5000.0, ["rate", "out of range"]),
-                (plant, "fault_current_gain", 20.0, ["fault_current_gain", "out of range"]),
-                (plant, "fault_hall", "broken", ["fault_hall", "broken"]),
-                (plant, "mass", 700.0, ["mass"]),                # structural: read-only
-                (plant, "rate", 2, ["Wrong parameter type"]),    # an integer for a double at run time (rclpy)
-                (cpi, "duty_limit", 2.0, ["duty_limit", "out of range"]),
-                (cpi, "kp", float("nan"), ["kp", "nan"]),
-                (com, "input_timeout", 0.0, ["input_timeout", "out of range"])):
+            (
+                plant,
+                "rate",
+                -1.0,
+                ["rate", "out of range"],
+            ),  # the descriptor range, checked by rclpy
+            (plant, "rate", 5000.0, ["rate", "out of range"]),
+            (plant, "fault_current_gain", 20.0, ["fault_current_gain", "out of range"]),
+            (plant, "fault_hall", "broken", ["fault_hall", "broken"]),
+            (plant, "mass", 700.0, ["mass"]),  # structural: read-only
+            (
+                plant,
+                "rate",
+                2,
+                ["Wrong parameter type"],
+            ),  # an integer for a double at run time (rclpy)
+            (cpi, "duty_limit", 2.0, ["duty_limit", "out of range"]),
+            (cpi, "kp", float("nan"), ["kp", "nan"]),
+            (com, "input_timeout", 0.0, ["input_timeout", "out of range"]),
+        ):
             res = node.set_parameters([Parameter(name, value=value)])[0]
             assert not res.successful, (name, value)
             for w in words:
                 assert w in res.reason, res.reason
         assert plant.set_parameters([Parameter("rate", value=0.1)])[0].successful
-        assert cpi.set_parameters([Parameter("kp", value=0.02)])[0].successful and cpi.pi.p[0] == 0.02
+        assert (
+            cpi.set_parameters([Parameter("kp", value=0.02)])[0].successful and cpi.pi.p[0] == 0.02
+        )
     finally:
         for n in (plant, cpi, com):
             n.destroy_node()
@@ -402,7 +534,10 @@ def test_paced_plant_opens_the_switches_when_commands_stop(rclpy_context):
     from std_msgs.msg import Float64MultiArray, UInt8MultiArray
     from halfev_ros.model.control.commutation import decode_gates
     from halfev_ros.nodes.common import TICK_QOS
-    node = _paced_plant(rclpy_context, "/rb_failsafe", duration=0.1, rate=0.02, publish_clock=False)
+
+    node = _paced_plant(
+        rclpy_context, "/rb_failsafe", duration=0.1, rate=0.02, publish_clock=False
+    )
     probe, ex = _probe(rclpy_context, "/rb_failsafe", "fake_commutation")
     ex.add_node(node)
     try:
@@ -411,19 +546,22 @@ def test_paced_plant_opens_the_switches_when_commands_stop(rclpy_context):
         g = np.zeros(6)
 
         def on_hall(msg):
-            if len(answered) < 300:            # then this "commutation" dies
+            if len(answered) < 300:  # then this "commutation" dies
                 code = msg.data[0] * 4 + msg.data[1] * 2 + msg.data[2]
                 decode_gates(code, 0.2, g)
                 pub.publish(Float64MultiArray(data=g.tolist()))
                 answered.append(node.tick)
+
         probe.create_subscription(UInt8MultiArray, "hall", on_hall, TICK_QOS)
         assert _spin(ex, 120, lambda: node.finished)
         assert len(answered) == 300
         last_command_tick = node.gates_tick
-        faults = [f for f in node.guard.faults if "all switches opened" in f]   # the last entry: the outage
+        faults = [
+            f for f in node.guard.faults if "all switches opened" in f
+        ]  # the last entry: the outage
         assert faults, node.guard.faults
         opened_at = int(faults[-1].split("at tick ")[1].split(":")[0])
-        assert opened_at - last_command_tick <= 3      # the held command, then two missing ones
+        assert opened_at - last_command_tick <= 3  # the held command, then two missing ones
         assert node.failsafe_ticks >= node.n_ticks - opened_at
         # with the switches open and the back-EMF below Vdc, the currents die out
         assert np.all(np.abs(node.plant.y[:3]) < 1e-9)
@@ -445,8 +583,21 @@ def test_divergence_stops_the_offline_run_with_a_diagnostic(capsys):
     with pytest.raises(DivergenceError) as err:
         sim.run(cfg, sc, duration=0.05)
     assert "tick 10" in str(err.value) and "phase current" in str(err.value)
-    assert sim_tool.main(["--scenario", "short_test", "--duration", "0.05", "--set", "plant.phase_inductance=0.000001",
-                     "--set", "plant.integration_step=0.0001"]) == 1
+    assert (
+        sim_tool.main(
+            [
+                "--scenario",
+                "short_test",
+                "--duration",
+                "0.05",
+                "--set",
+                "plant.phase_inductance=0.000001",
+                "--set",
+                "plant.integration_step=0.0001",
+            ]
+        )
+        == 1
+    )
     out = capsys.readouterr()
     assert "diverged" in out.err and "integration_step" in out.err
     _no_traceback(out.err)
@@ -493,20 +644,40 @@ def _environ(pid):
 
 def test_killed_controller_is_named_and_the_bag_stays_readable(tmp_path, ros_env):
     import threading
+
     out = tmp_path / "bag"
-    proc = subprocess.Popen([sys.executable, "-m", "halfev_ros.tools.launch", "--scenario",
-                             "short_test", "--duration", "3.0", "--processes", "--record",
-                             str(out), "--wall-limit", "200"],
-                            env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "halfev_ros.tools.launch",
+            "--scenario",
+            "short_test",
+            "--duration",
+            "3.0",
+            "--processes",
+            "--record",
+            str(out),
+            "--wall-limit",
+            "200",
+        ],
+        env=ros_env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     lines = []
     reader = threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True)
     reader.start()
     try:
         deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and proc.poll() is None \
-                and not any("starting lockstep run" in ln for ln in lines):
+        while (
+            time.monotonic() < deadline
+            and proc.poll() is None
+            and not any("starting lockstep run" in ln for ln in lines)
+        ):
             time.sleep(0.1)
-        time.sleep(1.0)     # the run is going
+        time.sleep(1.0)  # the run is going
         children = _children(proc.pid)
         victims = [c for c in children if "speed_pi" in _cmdline(c)]
         assert len(victims) == 1, [_cmdline(c) for c in children]
@@ -523,16 +694,17 @@ def test_killed_controller_is_named_and_the_bag_stays_readable(tmp_path, ros_env
     err = "".join(lines)
     assert proc.returncode == 1, err[-3000:]
     assert "node(s) died: /speed_pi (exit -9)" in err, err[-3000:]
-    hall = bag.read_arrays(str(out), "/hall")        # the recorder closed the bag: it opens
+    hall = bag.read_arrays(str(out), "/hall")  # the recorder closed the bag: it opens
     assert 0 < hall.data.shape[0] < 30000
     assert bag.read_arrays(str(out), "/gates").data.shape[0] > 0
 
 
-# ---- security ------------------------------------------------------------------------------------
+# ---- security -----------------------------------------------------------------------------------
 def _sockets(pid):
     """(kind, local address, port) of every socket of process ``pid``."""
     import socket as s
     import struct
+
     table = {}
     for proto in ("udp", "udp6", "tcp", "tcp6", "raw", "raw6"):
         try:
@@ -580,7 +752,9 @@ LOOPBACK_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
 def test_node_process_opens_only_dds_udp_sockets(tmp_path, ros_env):
     """No TCP, no raw sockets; with the loopback profile of docs/robustness.md every DDS port
     (7400 + 250 * domain and up) is bound to 127.0.0.1."""
-    ros_env["PYTHONPATH"] = os.pathsep.join(p for p in (os.getcwd(), ros_env.get("PYTHONPATH")) if p)
+    ros_env["PYTHONPATH"] = os.pathsep.join(
+        p for p in (os.getcwd(), ros_env.get("PYTHONPATH")) if p
+    )
     plain = _node("commutation", [], ros_env)
     env = dict(ros_env, FASTDDS_DEFAULT_PROFILES_FILE=_file(tmp_path, "lo.xml", LOOPBACK_PROFILE))
     env.pop("FASTRTPS_DEFAULT_PROFILES_FILE", None)
@@ -598,7 +772,7 @@ def test_node_process_opens_only_dds_udp_sockets(tmp_path, ros_env):
         base = 7400 + 250 * domain
         for p, found in socks.items():
             kinds = {k for k, _, _ in found}
-            assert kinds <= {"udp", "udp6", "other"}, found     # 'other': unix / netlink sockets
+            assert kinds <= {"udp", "udp6", "other"}, found  # 'other': unix / netlink sockets
             for kind, addr, port in found:
                 if kind == "udp" and base <= port < base + 250:
                     if p is strict:

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """halfev-sweep: spec checks, point expansion, a real 2-worker Dask sweep, resume, report.
 
 The sweep tests run a real ``distributed.LocalCluster`` with two worker

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Three-wheeler layout (paper 2): loads, open differential, coast-down, closed-loop drive.
 
 Expectations come from outside the kernel: the statics module's normal

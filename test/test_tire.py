@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Slip ratio and Magic Formula tire force (docs/model.md sec. 3).
 
 Force values are worked out by hand below (intermediate coefficients in the

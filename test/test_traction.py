@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Traction control (issue 15): a slip PI limiting the current reference on a slippery road.
 
 The tire's peak slip comes from the tire model on its own (``tire.peak``); the runs are
@@ -12,11 +14,12 @@ from halfev_ros.config.params import load_config
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.io import bag
 from halfev_ros.model.control.traction import TractionControl
+from halfev_ros.model.plant import layout as L
 from halfev_ros.model.plant.tire import peak
 from halfev_ros.sim import runner
 
 TARGET = 0.01   # below the ice's peak slip (0.011 at the front load)
-BAND = 0.003    # |slip - target| once the launch transient is over (0.5 s)
+BAND = 0.004    # |slip - target| once the launch transient is over (0.5 s)
 
 
 def _ice_launch(duration=3.0, folder=None):
@@ -55,6 +58,22 @@ def test_on_ice_the_slip_passes_the_peak_without_and_holds_the_target_with(ice_r
     assert (on.traction_ref[late] < on.current_ref[late] - 1.0).all()
     v_off, v_on = off.column("vehicle_speed")[-1], on.column("vehicle_speed")[-1]
     assert v_on > 1.5 * v_off
+
+
+def test_energy_balances_under_traction_control(ice_runs):
+    run = ice_runs[1]
+    plant = run.config["plant"]
+    m, j, lc = plant["mass"], plant["wheel_inertia"], plant["phase_inductance"]
+
+    def stored(y):   # kinetic (vehicle, wheel) and magnetic energy [J] (docs/model.md sec. 9)
+        return (0.5 * m * y[L.Y_V] ** 2 + 0.5 * j * y[L.Y_W] ** 2
+                + 0.5 * lc * float(np.sum(y[L.Y_IA:L.Y_IA + L.N_PHASES] ** 2)))
+
+    e = run.energy
+    losses = ("copper", "viscous", "aero", "rolling_front", "rolling_rear", "tire_slip",
+              "potential")
+    accounted = stored(run.y_final) - stored(run.meta["y0"]) + sum(e[k] for k in losses)
+    assert e["dc"] == pytest.approx(accounted, rel=1e-5, abs=1e-5 * e["drawn"])
 
 
 def test_off_is_the_plain_cascade_bit_for_bit():

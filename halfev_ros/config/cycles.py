@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Drive cycles (speed schedules) shipped as CSV files in ``config/cycles/``.
 
 File format: a header line naming at least the columns ``time_s`` (time, s)

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Fault injection and divergence checks shared by the plant node and the offline runner.
 
 Faults are scheduled by a scenario's ``events:`` list or injected at run time

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Parameter schema, defaults and validation, shared by the offline runner and the nodes.
 
 Vehicle files live in ``config/<vehicle>.yaml`` in the ROS 2 params-file shape::
@@ -173,8 +175,9 @@ SPEED_PI = {
     "feedforward": Spec(str, "ramp", "", "Reference feedforward: none (plain PI) or ramp (the "
                         "ramp's inertial torque)", choices=("none", "ramp")),
     "feedforward_gain": _f(0.0, "A s^2/m", "Ramp feedforward: pair current per m/s^2 of "
-                           "reference slope; 0 means from the plant parameters", min=0.0,
-                           max=CURRENT_LIMIT_MAX),
+                           "reference slope; 0: the offline runner and halfev-launch derive "
+                           "it from the plant parameters (a node alone then has none)",
+                           min=0.0, max=CURRENT_LIMIT_MAX),
     "feedforward_lag": _f(0.08, "s", "Time constant of the first-order lag on the reference "
                           "slope (the tire's slip build-up, V*m/C_x); 0: none", min=0.0,
                           max=10.0),

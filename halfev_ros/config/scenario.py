@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Scenarios as data: a timeline of segments with speed reference, road, slope and wind.
 
 File shape (``config/scenarios/<name>.yaml``)::

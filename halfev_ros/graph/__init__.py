@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """The node graph as a whole: what ``halfev-launch``, ``halfev-bench`` and ``halfev-soak`` share.
 
 * :mod:`~halfev_ros.graph.params`: the node and recorder parameters of one vehicle, and

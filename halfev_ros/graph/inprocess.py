@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """All nodes of all vehicles in one rclpy context on one EventsExecutor.
 
 The fastest way to run the graph (``halfev-launch`` without ``--processes``);

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """The parameters of a graph run: one vehicle's node sections and the recorder's.
 
 Shared by ``halfev-launch``, ``halfev-bench`` and ``halfev-soak``: the

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Plant physics and control laws as plain Python/numpy modules (no ROS imports).
 
 The equations are in docs/model.md. The compiled (numba) functions take their

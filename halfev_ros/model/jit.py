@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """The package's ``njit``: numba's, with the disk cache keyed on the model's sources.
 
 Numba keys a cached function on its own source file only, so a change in a

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Compiled inner loops of the offline runner: the cascade per tick, and per speed-loop tick.
 
 The cascade of docs/model.md sec. 5: per speed-loop tick the plant_state row and the

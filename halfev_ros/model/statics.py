@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Statics of the parked three-wheeler: normal reactions and gradeability.
 
 The vehicle of paper 2 (Sateesh et al. 2017, docs/model.md sec. 7) has one front

@@ -42,6 +42,17 @@ def readers(node, topic):
     return sorted(names)
 
 
+def named_readers(node, topic, tries=10, pause=0.1):
+    """:func:`readers`, looked up again for a moment while a name has not reached us."""
+    who = readers(node, topic)
+    for _ in range(tries):
+        if not any(name.startswith("a node of unknown name") for name in who):
+            break
+        time.sleep(pause)
+        who = readers(node, topic)
+    return who
+
+
 def held_publish(node, publisher, topic):
     """A raw publish function for ``publisher`` (topic ``topic`` of ``node``) that waits for a
     stalled reader instead of raising (see the module docstring)."""
@@ -60,13 +71,12 @@ def wait_and_publish(node, fast, topic, data):
     t0 = time.monotonic()
     next_warning = t0 + WARN_AFTER
     limit = node.values.get("output_timeout", 10.0)
-    who = None
     while True:
         if node.finished or not node.context.ok():
             return
         now = time.monotonic()
         if now - t0 > limit:
-            who = who or readers(node, topic)
+            who = named_readers(node, topic)
             node.fail(f"'{topic}': a reader stalled for more than {limit:g} s (output_timeout); "
                       f"readers of the topic: {', '.join(who) or 'none'}; the run is stopped")
             return

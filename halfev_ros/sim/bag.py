@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """The offline runner's trajectory as a rosbag2 MCAP bag, in the recorder's format.
 
 :func:`write_bag` turns a :class:`halfev_ros.sim.Result` into the same bag the

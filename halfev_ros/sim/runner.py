@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Offline runner: the plant and the cascade closed in one process, no middleware.
 
 The same model and controllers at the same rates as the node graph (current

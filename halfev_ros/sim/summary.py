@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Figures of one run: per-segment tracking, peaks, energy (:func:`summary`).
 
 :func:`tracking_metrics` computes the per-segment tracking figures from plain

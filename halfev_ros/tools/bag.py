@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """``halfev-bag``: inspect, recover and export halfev bags (no ROS installation needed).
 
 Commands::

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """``python -m halfev_ros.tools.sample_bag``: run the offline simulation and write its bag.
 
 No ROS middleware is needed. Two kinds of output (see bags/README.md)::

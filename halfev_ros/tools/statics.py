@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """``halfev-statics``: normal reactions and parking gradeability of a vehicle.
 
 Reads the vehicle geometry from a ROS 2 params file (``plant:

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """rosbag2-compatible MCAP bags: writing, reading, inspection and crash recovery.
 
 A bag is a directory holding ``metadata.yaml`` (rosbag2 format version 9) and

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Fast numeric reads: every message of one topic decoded at once with numpy.
 
 The messages of a topic are gathered through the MCAP message indexes

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """What every part of the bag package shares: the error type and the file constants."""
 
 import errno

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Numeric topics of a bag to CSV, one row per distinct log time (sample and hold)."""
 
 import csv

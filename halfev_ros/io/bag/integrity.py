@@ -14,8 +14,9 @@ file has a data-section CRC (bags written since this check exists), one
 ``zlib.crc32`` pass over the file bytes proves the data section sound
 (about 0.1 s CPU for a 115 MB bag); otherwise (older bags, other writers)
 every chunk is decompressed and its CRC and message indexes are checked
-(about 0.6 s CPU for a 115 MB bag, docs/bags.md "Integrity"). A file that passed is remembered by identity
-(device, inode, size, mtime) so a tool that opens it many times checks it once.
+(about 0.6 s CPU for a 115 MB bag, docs/bags.md "Integrity"). A file that
+passed is remembered by identity (device, inode, size, mtime) so a tool that
+opens it many times checks it once.
 Any damage raises :class:`BagCorruptError` listing each bad part with its
 byte offset, log-time range and topics.
 """

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """rosbag2's ``metadata.yaml`` (format version 9), offered QoS profiles and custom_data keys."""
 
 import os

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Message definitions (rosbag2's ``ros2msg`` full text) and RIHS01 type hashes.
 
 The text is that of the ``.msg`` files rosidl installs under

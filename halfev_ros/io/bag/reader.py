@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Reading bags: storage file, summary, messages (raw or decoded), scenario, info, scan.
 
 Reading needs no ROS installation: ``mcap`` reads the file and ``mcap_ros2``

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Crash and damage recovery: a killed or damaged recording made into a complete bag.
 
 The original file is never changed: the new file is written beside it

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Writing bags: one rosbag2 MCAP file through ``mcap.writer.Writer``, plus metadata.yaml.
 
 mcap's Writer lays out the file: header, schemas and channels, metadata

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Hall sensors and the six-step (120-degree) commutation law.
 
 Hall code ``HA HB HC`` through sectors 1..6 (theta_e in 0-60, ..., 300-360 deg)

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Discrete-time cascade controllers: speed PI -> current reference, current PI -> u.
 
 The cascade of docs/model.md sec. 5. PI law at sample k with period ``dt`` [s]

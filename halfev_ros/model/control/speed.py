@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Speed loop: the speed PI with its feedback choice and the reference feedforward.
 
 docs/model.md sec. 5. Per speed-loop sample with period ``dt`` [s]:

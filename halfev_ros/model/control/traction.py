@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Traction control: a slip PI that limits the pair-current reference (docs/model.md sec. 5).
 
 Between the speed PI and the current PI, per speed-loop sample of period ``dt`` [s]:

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Half-vehicle (bicycle) chassis: aerodynamics, rolling resistance, slope, load transfer.
 
 Longitudinal motion (docs/model.md sec. 4; paper 1 sec. 2.2-3)::

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Three-wheeler drivetrain and axle loads (layout ``three_wheeler``, paper 2, docs/model.md
 sec. 7).
 

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Three-leg inverter with freewheel diodes: which phases conduct, at which terminal voltage.
 
 Each leg k has an upper and a lower switch duty ``up_k``, ``lo_k`` (averaged inverter) or

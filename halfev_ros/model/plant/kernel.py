@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """The plant kernel: inverter + BLDC motor + wheel/tire + chassis, integrated per control tick.
 
 The state ``y``, parameter ``p`` and environment ``env`` vectors are laid out in
@@ -173,13 +175,13 @@ def _power_rates(y, p, env, a, conn, dy, mech):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _rhs(y, p, env, a, conn, n_conn, dy, mech, full):
+def _rhs(y, p, env, a, conn, n_conn, dy, mech, full, energy):
     """dY/dt for a fixed conduction pattern (``a``, ``conn``): phase currents (sec. 2), motor
     torque ``Te = Kt*sum_k F_k*i_k`` (sec. 1), the layout's mechanics, the energy rates.
 
     With ``full`` the road forces (tire, load transfer, aero, rolling) are
-    evaluated into ``mech``; otherwise the values already in ``mech`` are used.
-    Returns Te [N m].
+    evaluated into ``mech``; otherwise the values already in ``mech`` are used. Without
+    ``energy`` the energy rates are left out (a predictor stage). Returns Te [N m].
     """
     vdc = env[ENV_VDC]
     theta_e = p[P_POLES] * y[Y_THETA]
@@ -188,12 +190,12 @@ def _rhs(y, p, env, a, conn, n_conn, dy, mech, full):
     f0, f1, f2 = phase_shapes(theta_e)
     _current_rates(y, p, vdc, ke * w * f0, ke * w * f1, ke * w * f2, a, conn, n_conn, dy)
     te = p[P_KT] * (f0 * y[Y_IA] + f1 * y[Y_IB] + f2 * y[Y_IC])
-    _motion_rates(y, p, env, a, conn, dy, mech, full, te)
+    _motion_rates(y, p, env, a, conn, dy, mech, full, energy, te)
     return te
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _motion_rates(y, p, env, a, conn, dy, mech, full, te):
+def _motion_rates(y, p, env, a, conn, dy, mech, full, energy, te):
     """The part of dY/dt after the currents: mechanics under the motor torque ``te`` [N m]
     (road forces evaluated into ``mech`` with ``full``, else held), angle, distance,
     torque integral and energy rates."""
@@ -209,7 +211,8 @@ def _motion_rates(y, p, env, a, conn, dy, mech, full, te):
     dy[Y_THETA] = y[Y_W]
     dy[Y_X] = y[Y_V]
     dy[Y_TORQUE_INT] = te
-    _power_rates(y, p, env, a, conn, dy, mech)
+    if energy:
+        _power_rates(y, p, env, a, conn, dy, mech)
     if layout == LAYOUT_THREE_WHEELER:
         three_wheeler_rates(y, p, env, mech, dy)
 
@@ -250,18 +253,19 @@ def _rk4(y, p, env, a, conn, n_conn, h, out, k1, k2, k3, k4, tmp, mech):
         # the previous step's midpoint forces predict this step's midpoint state
         for i in range(_n_mech(p)):
             mech[i] = y[Y_HELD + i]
-    te1 = _rhs(y, p, env, a, conn, n_conn, k1, mech, not predicted)
+    # a predicted k1 only places the midpoint state: its energy rates are formed below
+    te1 = _rhs(y, p, env, a, conn, n_conn, k1, mech, not predicted, not predicted)
     _stage(y, 0.5 * h, k1, tmp, n_extra)
     tmp[Y_FZ_MEMO] = y[Y_FZ_MEMO]
-    _rhs(tmp, p, env, a, conn, n_conn, k2, mech, full or midpoint)
+    _rhs(tmp, p, env, a, conn, n_conn, k2, mech, full or midpoint, True)
     if midpoint:
         # all four stages use the midpoint forces: their integral over the step is then
         # second order (the midpoint rule)
-        _motion_rates(y, p, env, a, conn, k1, mech, False, te1)
+        _motion_rates(y, p, env, a, conn, k1, mech, False, True, te1)
     _stage(y, 0.5 * h, k2, tmp, n_extra)
-    _rhs(tmp, p, env, a, conn, n_conn, k3, mech, full)
+    _rhs(tmp, p, env, a, conn, n_conn, k3, mech, full, True)
     _stage(y, h, k3, tmp, n_extra)
-    _rhs(tmp, p, env, a, conn, n_conn, k4, mech, full)
+    _rhs(tmp, p, env, a, conn, n_conn, k4, mech, full, True)
     for i in range(Y_EXTRA + n_extra):
         out[i] = y[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     out[Y_TORQUE_INT] = y[Y_TORQUE_INT] + (h / 6.0) * (

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Named slots of the plant kernel's vectors: state ``y``, parameters ``p``, environment ``env``,
 the mechanical work vector, the step work array and the ``plant_state`` outputs.
 

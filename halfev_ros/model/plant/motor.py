@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """BLDC motor with trapezoidal back-EMF (star connection, no saturation).
 
 Phase equations (docs/model.md sec. 1; paper 1 eq. 1-3, 10), k = a, b, c::

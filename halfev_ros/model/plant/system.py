@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Plant assembly: parameter packing, environment vectors, steady state and the Plant object.
 
 The equations are in docs/model.md (sec. 1-4 and 7; the state and outputs in sec. 8).
@@ -320,7 +322,8 @@ class Plant:
         The effort of a driven wheel is its drive torque: the motor torque
         (half_ev), half the differential carrier torque G*Te (motor_torque) on
         each rear wheel and 0 on the free front wheel (three_wheeler); from the last
-        :meth:`state_values` evaluation.
+        :meth:`state_values` evaluation: an instantaneous sample (plant_state
+        motor_torque_mean is the period's mean).
         """
         y = self.y
         if self.three_wheeler:
@@ -352,9 +355,9 @@ class Plant:
     def state_values(self):
         """plant_state values (layout.PLANT_STATE order) at the current time.
 
-        dc_current and dc_power are averages since the previous call (one
-        speed-loop period in the graph), from the integrated DC energy
-        (:func:`.offline.speed_tick_values`).
+        dc_current, dc_power and motor_torque_mean are averages since the previous call
+        (one speed-loop period in the graph), from the integrated DC energy and motor
+        torque (:func:`.offline.speed_tick_values`).
         """
         speed_tick_values(self.y, self.p, self.env, self.aux, self.time_ns, self.dc_mark_ns,
                           self.dc_mark_energy)

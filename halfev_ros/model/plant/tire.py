@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Longitudinal tire force: slip ratio and Pacejka's Magic Formula (docs/model.md sec. 3).
 
 Slip ratio (paper 1, eq. 22-23), ``Vw = r_eff*w`` wheel circumferential speed,

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Parameter sweeps and Monte Carlo runs of the offline runner (the library of ``halfev-sweep``).
 
 :mod:`.spec` parses and checks a spec, :mod:`.points` expands it into

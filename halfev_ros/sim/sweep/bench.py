@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Sweep throughput: points per second with 1 and 2 Dask workers, and the per-point overhead.
 
 :func:`throughput` runs the same ``points``-point grid (speed PI gain values)

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Running a sweep on Dask: a ``distributed.LocalCluster`` by default, or an existing cluster.
 
 :func:`prepare` validates every point and opens the output folder (the

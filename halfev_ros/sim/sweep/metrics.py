@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """The metric columns of a sweep row, from one offline run.
 
 Most come from :func:`halfev_ros.sim.summary.summary` (the figures

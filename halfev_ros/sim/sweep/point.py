@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """One sweep point on a worker: the offline run, its metrics, optionally its bag.
 
 Runs where the executor puts it (a Dask worker process, or this process for

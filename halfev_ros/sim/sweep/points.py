@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """The points of a sweep: axis values, the validated configuration and a content hash.
 
 Grid axes give their cross product (first axis slowest); a sampled block

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """A sweep spec: the base run, the axes and the metrics to keep, checked before anything runs.
 
 The smallest spec (axis keys are ``node.key`` as in ``halfev-sim --set``)::

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """The results table of a sweep: ``results.csv`` and ``results.parquet`` in the output folder.
 
 ``results.csv`` is appended and flushed as each point finishes, so a crash

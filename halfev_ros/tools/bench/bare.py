@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Section 1 of ``halfev-bench``: the bare middleware limit, stand-ins with empty callbacks.
 
 rclpy and the stand-ins are imported inside the functions: the benchmark prepares

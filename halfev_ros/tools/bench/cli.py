@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """``halfev-bench``: throughput of the node graph measured against the bare middleware limit.
 
     halfev-bench [--quick] [--repeats N] [--scenario NAME] [--vehicle NAME]

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """What every part of ``halfev-bench`` shares: names, the environment, process and log helpers."""
 
 import contextlib

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Sections 1, 2 and 6 of ``halfev-bench`` in one process: the cases and their child process.
 
 In-process cases run in a fresh child (``--role inproc``), all cases of a section

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """What ``halfev-bench`` measures, in the order it runs: the figures for the report."""
 
 from halfev_ros.tools.bench.common import (

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Section 3 of ``halfev-bench``: the graph with one process per node, and a two-process split.
 
 The plant's own "run complete" log line gives the wall time of a run (from its start,

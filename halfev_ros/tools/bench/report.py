@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """The report of ``halfev-bench``: sections of figures, targets, and ``name: value`` lines.
 
 ``docs/performance.md`` explains every figure.

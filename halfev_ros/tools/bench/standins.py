@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Stand-in nodes: the graph's messages per tick, with callbacks that compute nothing.
 
 Subscriptions are raw (no deserialization) and every message is serialized once up

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """``halfev-report``: figures, a summary table and CSV files from a halfev bag.
 
 Usage::

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """``halfev-report`` command line: parse, read the bag, summarize, draw, print.
 
 Usage and the meaning of every figure and summary key: docs/report.md.

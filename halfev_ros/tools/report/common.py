@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """What the parts of ``halfev-report`` share: the error type, names, progress, statistics."""
 
 import math

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Drawing long series on a time axis: window slices, gaps, min/max envelopes, marks."""
 
 import numpy as np

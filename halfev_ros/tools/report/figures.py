@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """The PNG figures of ``halfev-report``: which panels go into which file per layout
 (:func:`figure_plan`) and drawing them (:func:`write_figures`)."""
 

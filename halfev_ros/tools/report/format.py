@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """The summary dict of ``halfev-report`` as a text table (:func:`format_summary`)."""
 
 from halfev_ros.sim.summary import SETTLE_S, format_duty_saturation

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """The report's view of a bag (:class:`Log`): plant state, references, current-loop series."""
 
 import math

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """The motor_bench layout of ``halfev-report`` (paper 2's drive on a test bench, its
 Fig. 6 and Fig. 11): step-response summary per segment and the bench panels.
 

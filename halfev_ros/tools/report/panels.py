@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """The half_ev panels of ``halfev-report`` (the panels of Fig. 4 of paper 1); the
 three_wheeler and motor_bench layouts reuse the current, EMF, duty and energy panels.
 

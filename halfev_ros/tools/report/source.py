@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Opening a bag for the report: checks with a fix in the message, and topic lookup."""
 
 import os

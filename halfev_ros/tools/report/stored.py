@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """What a bag stores besides its topics (custom_data): the scenario and the parameters.
 
 The report finds its segments, ``wheel_radius``, ``vehicle_layout`` and the bench's

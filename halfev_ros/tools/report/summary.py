@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """The report's summary of a log (:func:`summarize`); its figures are defined in
 docs/report.md ("Summary"); the per-segment tracking figures are those of the
 offline summary (:func:`halfev_ros.sim.summary.tracking_metrics`)."""

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """CSV export of bag topics for ``halfev-report --csv`` (:func:`write_csv`)."""
 
 import math

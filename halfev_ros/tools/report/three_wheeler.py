@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """The three_wheeler layout of ``halfev-report`` (paper 2's car, Sateesh et al. 2017):
 per-wheel summary figures and panels, and the shading of the inclined segments.
 

@@ -47,7 +47,11 @@ def traction_data(log, window=None):
     if window is not None:
         keep = (log.t >= window[0]) & (log.t <= window[1])
     fz_all = np.asarray(log.state["normal_load_front"])
-    roads = road_of_samples(log, model, float(np.median(fz_all[keep])) if keep.any() else 1.0)
+    # no tire on the road (no load logged, e.g. a hand-made log): nothing to draw
+    keep &= fz_all > 0.0
+    if not keep.any():
+        return {}
+    roads = road_of_samples(log, model, float(np.median(fz_all[keep])))
     out = {}
     for road in ROADS:
         m = keep & (roads == road)

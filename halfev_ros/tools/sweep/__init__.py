@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """``halfev-sweep``: parameter sweeps and Monte Carlo runs of the offline runner on Dask.
 
     halfev-sweep SPEC.yaml [--out DIR] [--workers N] [--scheduler ADDRESS] [--retry-failed]

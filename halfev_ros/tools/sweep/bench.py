@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """``halfev-sweep bench``: sweep throughput with 1 and 2 workers (a short benchmark)."""
 
 import argparse

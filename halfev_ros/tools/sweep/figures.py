@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """Figures of a sweep's results table: metric vs an axis, heatmap, Pareto front.
 
 Every metric counts lower as better (errors, overshoot, settling, slip,

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """``halfev-sweep report DIR``: figures and the best points of a sweep; ``--verify-graph K``.
 
 Writes into ``DIR/report`` (or ``--out``): ``metric_vs_<axis>.png`` for every

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """``halfev-sweep SPEC.yaml``: run a sweep, with a progress line on a terminal."""
 
 import argparse

@@ -1,3 +1,5 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
 """``--verify-graph``: sweep points re-run through the ROS graph in lockstep, this process.
 
 For each point the spec is expanded again and the point found by its content
