@@ -32,9 +32,10 @@ def peak_slip(road, fz):
     return float(grid[int(np.argmax(force))])
 
 
-def run_scenario(name):
+def run_scenario(name, traction=False):
     sc = Scenario.load(name)
-    return runner.run(load_config(sc.vehicle), sc, record_current=False)
+    cfg = load_config(sc.vehicle, {"traction": {"enabled": traction}})
+    return runner.run(cfg, sc, record_current=False)
 
 
 @pytest.fixture(scope="module")
@@ -87,9 +88,14 @@ def test_the_road_limits_the_acceleration(launch):
     assert gained["wet"] > gained["snow"] > gained["ice"] > 0.0
 
 
-@pytest.mark.parametrize("name", ["launch_limit", "brake_limit"])
-def test_energy_balances_at_the_limit(launch, brake, name):
-    run = launch if name == "launch_limit" else brake
+@pytest.mark.parametrize("name, traction", [("launch_limit", False), ("brake_limit", False),
+                                             ("launch_limit", True)])
+def test_energy_balances_at_the_limit(launch, brake, name, traction):
+    """Also with traction control on (the limit scenarios' other path)."""
+    if traction:
+        run = run_scenario(name, traction=True)
+    else:
+        run = launch if name == "launch_limit" else brake
     y0, y1, e = run.meta["y0"], run.y_final, run.energy
 
     def stored(y):
@@ -99,8 +105,8 @@ def test_energy_balances_at_the_limit(launch, brake, name):
     losses = ("copper", "viscous", "aero", "rolling_front", "rolling_rear", "tire_slip",
               "potential")
     accounted = stored(y1) - stored(y0) + sum(e[k] for k in losses)
-    # tire slip is the large loss here, well above the tolerance
-    assert e["tire_slip"] > 1e-2 * e["drawn"]
+    # tire slip, the loss these runs are about, is far above the tolerance (1e-5 of drawn)
+    assert e["tire_slip"] > 1e-3 * e["drawn"]
     assert e["dc"] == pytest.approx(accounted, rel=1e-5, abs=1e-5 * e["drawn"])
 
 

@@ -200,6 +200,7 @@ class BareCommutation(Node):
             self.pub.publish(self.msg)
             self.sent += 1
 
+
 class BareSpeedPI(Node):
     """Answers ``current_ref`` once it has tick n's wheel speed and speed reference."""
 
@@ -210,6 +211,11 @@ class BareSpeedPI(Node):
         self.pub = self.create_publisher(Float64, "current_ref", TICK_QOS)
         self.create_subscription(Float64, "wheel_speed", self.on_w, TICK_QOS, raw=True)
         self.create_subscription(Float64, "speed_ref", self.on_ref, TICK_QOS, raw=True)
+        # the real speed_pi reads vehicle_speed too (vehicle feedback, the feedforward)
+        self.create_subscription(Float64, "vehicle_speed", self.on_v, TICK_QOS, raw=True)
+
+    def on_v(self, _msg):
+        pass
 
     def on_w(self, _msg):
         self.n_w += 1
@@ -223,6 +229,7 @@ class BareSpeedPI(Node):
         while self.n_w > self.sent and self.n_ref > self.sent:
             self.pub.publish(self.msg)
             self.sent += 1
+
 
 class BareDriver(Node):
     """Answers every ``wheel_state`` with a ``speed_ref``."""

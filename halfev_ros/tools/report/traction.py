@@ -4,7 +4,7 @@
 against the road's peak slip over time, and the road's Fx-slip curve with the run's
 operating points on it (docs/model.md sec. 3).
 
-Drawn when the log has ``slip`` and ``tire_force`` (layouts with a tire on the road). The
+Drawn when the log has ``slip`` and ``tire_force`` (layout half_ev). The
 road of each sample is the one whose peak friction is nearest to the logged
 ``road_peak_mu`` (so low-friction fault patches count as their road); each road's curve
 is drawn at the median front normal load of its samples.
@@ -20,8 +20,10 @@ DEFAULT_TIRE_MODEL = "pacejka89"
 
 
 def has_traction(log):
-    """True when the log can draw the traction figure."""
-    return (log.layout != "motor_bench" and "slip" in log.state and "tire_force" in log.state
+    """True when the log can draw the traction figure: layout half_ev (one driven tire
+    whose load is normal_load_front; the three-wheeler's common slots are axle totals of
+    two tires) with slip and tire_force."""
+    return (log.layout == "half_ev" and "slip" in log.state and "tire_force" in log.state
             and "normal_load_front" in log.state)
 
 
