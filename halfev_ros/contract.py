@@ -30,34 +30,92 @@ class Topic:
 
 TOPICS = (
     Topic("/clock", "rosgraph_msgs/msg/Clock", "plant", "speed loop", "sim time"),
-    Topic("hall", "std_msgs/msg/UInt8MultiArray", "plant", "current loop", "[HA, HB, HC], each 0 or 1"),
-    Topic("phase_currents", "std_msgs/msg/Float64MultiArray", "plant", "current loop", "[ia, ib, ic] A"),
-    Topic("wheel_speed", "std_msgs/msg/Float64", "plant", "speed loop", "wheel angular speed, rad/s"),
+    Topic(
+        "hall",
+        "std_msgs/msg/UInt8MultiArray",
+        "plant",
+        "current loop",
+        "[HA, HB, HC], each 0 or 1",
+    ),
+    Topic(
+        "phase_currents",
+        "std_msgs/msg/Float64MultiArray",
+        "plant",
+        "current loop",
+        "[ia, ib, ic] A",
+    ),
+    Topic(
+        "wheel_speed", "std_msgs/msg/Float64", "plant", "speed loop", "wheel angular speed, rad/s"
+    ),
     Topic("vehicle_speed", "std_msgs/msg/Float64", "plant", "speed loop", "vehicle speed, m/s"),
-    Topic("wheel_state", "sensor_msgs/msg/JointState", "plant", "speed loop",
-          "wheels: position rad, velocity rad/s, effort = drive torque N m; stamp = sim time"),
-    Topic("dc_bus", "sensor_msgs/msg/BatteryState", "plant", "speed loop",
-          "voltage V, current A (DC link, positive when drawing from the bus)"),
-    Topic("plant_state", "std_msgs/msg/Float64MultiArray", "plant", "speed loop",
-          "labelled values, layout.dim[i].label names data[i]"),
-    Topic("speed_ref", "std_msgs/msg/Float64", "driver", "speed loop", "vehicle speed reference, m/s"),
-    Topic("current_ref", "std_msgs/msg/Float64", "speed_pi", "speed loop", "pair current reference, A"),
+    Topic(
+        "wheel_state",
+        "sensor_msgs/msg/JointState",
+        "plant",
+        "speed loop",
+        "wheels: position rad, velocity rad/s, effort = drive torque N m; stamp = sim time",
+    ),
+    Topic(
+        "dc_bus",
+        "sensor_msgs/msg/BatteryState",
+        "plant",
+        "speed loop",
+        "voltage V, current A (DC link, positive when drawing from the bus)",
+    ),
+    Topic(
+        "plant_state",
+        "std_msgs/msg/Float64MultiArray",
+        "plant",
+        "speed loop",
+        "labelled values, layout.dim[i].label names data[i]",
+    ),
+    Topic(
+        "speed_ref", "std_msgs/msg/Float64", "driver", "speed loop", "vehicle speed reference, m/s"
+    ),
+    Topic(
+        "current_ref",
+        "std_msgs/msg/Float64",
+        "speed_pi",
+        "speed loop",
+        "pair current reference, A",
+    ),
     Topic("duty", "std_msgs/msg/Float64", "current_pi", "current loop", "command u in [-1, 1]"),
-    Topic("gates", "std_msgs/msg/Float64MultiArray", "commutation", "current loop",
-          "[S1, S2, S3, S1', S2', S3'] duties in [0, 1] (upper a b c, lower a b c)"),
+    Topic(
+        "gates",
+        "std_msgs/msg/Float64MultiArray",
+        "commutation",
+        "current loop",
+        "[S1, S2, S3, S1', S2', S3'] duties in [0, 1] (upper a b c, lower a b c)",
+    ),
 )
 
 # Tick topics of optional nodes, present only when the node runs (traction.enabled).
 OPTIONAL_TOPICS = (
-    Topic("traction_ref", "std_msgs/msg/Float64", "traction", "speed loop",
-          "pair current reference limited by traction control, A (current_pi's input then)"),
+    Topic(
+        "traction_ref",
+        "std_msgs/msg/Float64",
+        "traction",
+        "speed loop",
+        "pair current reference limited by traction control, A (current_pi's input then)",
+    ),
 )
 
 # Event topics (not one message per tick): the recorder records them too.
 EVENT_TOPICS = (
-    Topic("diagnostics", "std_msgs/msg/String", "every node", "on change",
-          "JSON: rejected inputs per topic, faults, counters"),
-    Topic("faults", "std_msgs/msg/String", "plant", "on change", "JSON: an injected fault starts or ends"),
+    Topic(
+        "diagnostics",
+        "std_msgs/msg/String",
+        "every node",
+        "on change",
+        "JSON: rejected inputs per topic, faults, counters",
+    ),
+    Topic(
+        "faults",
+        "std_msgs/msg/String",
+        "plant",
+        "on change",
+        "JSON: an injected fault starts or ends",
+    ),
 )
 
 TOPIC_BY_NAME = {t.name: t for t in TOPICS + OPTIONAL_TOPICS + EVENT_TOPICS}
@@ -74,8 +132,9 @@ def msg_class(type_name):
 
 # Loop of each tick topic: "current" topics carry one message per current-loop
 # tick, "speed" topics one per speed-loop tick (lockstep and paced alike).
-TICK_LOOP = {t.name: ("current" if t.rate == "current loop" else "speed")
-             for t in TOPICS + OPTIONAL_TOPICS}
+TICK_LOOP = {
+    t.name: ("current" if t.rate == "current loop" else "speed") for t in TOPICS + OPTIONAL_TOPICS
+}
 
 # Who consumes each topic inside the graph (the recorder comes on top when recording).
 CONSUMERS = {
@@ -85,7 +144,7 @@ CONSUMERS = {
     "vehicle_speed": ("speed_pi",),
     "wheel_state": ("driver",),
     "speed_ref": ("speed_pi",),
-    "current_ref": ("current_pi",),   # traction instead, when it runs
+    "current_ref": ("current_pi",),  # traction instead, when it runs
     "traction_ref": ("current_pi",),
     "duty": ("commutation",),
     "gates": ("plant",),

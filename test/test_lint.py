@@ -84,9 +84,10 @@ def test_graph_marker_list_names_existing_tests():
     # A renamed test would silently lose its `graph` marker and slow down `-m "not graph"`.
     stale = []
     for module, names in _graph_tests().items():
-        path = REPO / "test" / module
-        if not path.is_file():
+        found = sorted((REPO / "test").rglob(module))  # test modules live in subfolders
+        if len(found) != 1:
             stale.append(module)
-        elif names is not None:
-            stale += [f"{module}::{name}" for name in sorted(names - _test_functions(path))]
+            continue
+        if names is not None:
+            stale += [f"{module}::{name}" for name in sorted(names - _test_functions(found[0]))]
     assert not stale, "conftest.GRAPH_TESTS names tests that do not exist: " + ", ".join(stale)

@@ -243,6 +243,7 @@ def run_replay(param_overrides=None, args=None):
     os.environ.setdefault("ROS_HOME", os.path.join(tempfile.gettempdir(), "halfev_ros_home"))
     rclpy.init(args=args)
     node = None
+    signalled = False
     try:
         node = Replay(parameter_overrides=param_overrides or [])
         node.run()
@@ -251,9 +252,9 @@ def run_replay(param_overrides=None, args=None):
         print(f"replay: {exc}", file=sys.stderr)
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        signalled = True  # Python's own SIGINT handler, or rclpy's, ended the run
     finally:
-        interrupted = not rclpy.ok()
+        interrupted = signalled or not rclpy.ok()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

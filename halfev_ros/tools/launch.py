@@ -36,6 +36,7 @@ from halfev_ros.graph.inputs import inputs_from_bag
 from halfev_ros.graph.params import node_parameters, recorder_parameters
 from halfev_ros.graph.changes import ChangeLog, ChangeSchedule, describe, recorded_changes
 from halfev_ros.graph.summary import format_bag_summary
+from halfev_ros.graph.progress import PlantProgress
 from halfev_ros.graph.processes import (EXIT_INTERRUPTED, PROCESS_START_DELAY, StopOnSignal,
                                         run_processes)
 from halfev_ros.model.plant.kernel import Y_V
@@ -189,7 +190,14 @@ def progress_line(plants, wall):
 
 
 def launch_processes(vehicles, recs, tty, wall_limit):
-    code, message = run_processes(vehicles, recs, tty, wall_limit)
+    # on a terminal: each plant's sim time and the RTF, from its diagnostics
+    monitor = PlantProgress([ns for ns, _ in vehicles]) if tty else None
+    try:
+        code, message = run_processes(vehicles, recs, tty, wall_limit,
+                                      monitor.text if monitor is not None else None)
+    finally:
+        if monitor is not None:
+            monitor.close()
     if tty:
         sys.stderr.write("\n")
     print(f"{PROG}: {message}", file=sys.stderr if code else sys.stdout)

@@ -78,7 +78,7 @@ class PlantNode(HalfevNode):
         self.lockstep = v["mode"] == "lockstep"
         self.guard = InputGuard(self)
         self.guard.extra = self._diagnostics_extra
-        self.guard.periodic = not self.lockstep
+        self.guard.periodic = True   # also lockstep: a launcher's progress line reads it
         self.faults = FaultSchedule(self.scenario.events, v["dc_voltage"])
         self.sensor = None            # faults.SensorFault while a sensor fault is active
         self.sensors = SensorPublishers(self, self.plant, v["publish_clock"])
@@ -174,8 +174,13 @@ class PlantNode(HalfevNode):
         self.fault_params.apply(values)
 
     def _diagnostics_extra(self):
-        """Plant fields of ``diagnostics``: active faults, paced round-trip latency, overruns."""
-        out = {"tick": self.tick, "active_faults": [lv.event.name for lv in self.faults.active()]}
+        """Plant fields of ``diagnostics``: the tick, sim time [s] and real-time factor of the
+        run so far, active faults, paced round-trip latency, overruns."""
+        out = {"tick": self.tick, "sim_time": self.plant.time,
+               "active_faults": [lv.event.name for lv in self.faults.active()]}
+        if self.started:
+            wall = self.now_steady() - self.wall_start
+            out["real_time_factor"] = self.plant.time / wall if wall > 0 else 0.0
         if self.paced is not None and self.started:
             out.update(self.paced.diagnostics())
         return out

@@ -61,7 +61,10 @@ def _bag_counts(out_dir, config, sim, ns, log_text, duration):
     published = expected_messages(n_ticks, ratio)
     counts = {t["topic_metadata"]["name"]: int(t["message_count"])
               for t in meta.get("topics_with_message_count", ())}
-    recorded = sum(counts.values())
+    # the tick topics only: the event topics (diagnostics, faults) come on change
+    ticks = {name if name.startswith("/") else f"{ns.rstrip('/')}/{name}"
+             for name in CURRENT_TOPICS + SPEED_TOPICS}
+    recorded = sum(n for name, n in counts.items() if name in ticks)
     note = ""
     if recorded != published:
         note = records_note(counts, ns, n_ticks, ratio, log_text, duration)

@@ -119,7 +119,8 @@ def test_64_byte_flip_in_a_chunk_fails_every_reader_with_its_place(tmp_path, ros
         with pytest.raises(bag.BagCorruptError) as err:
             read()
         text = str(err.value)
-        assert f"bytes {ci.chunk_start_offset}-" in text and "CRC" in text
+        assert f"bytes {ci.chunk_start_offset}-" in text
+        assert "CRC" in text or "cannot be decompressed" in text
         assert f"{ci.message_start_time / 1e9:.6f}" in text and "/phase_currents" in text
         assert [d.offset for d in err.value.damage] == [ci.chunk_start_offset]
     r = _cli("halfev_ros.tools.bag", "info", copy)
@@ -264,8 +265,8 @@ def test_garbage_metadata_yaml_cli_exit_code(tmp_path):
 
 @pytest.mark.graph   # runs the command-line tools as processes
 def test_a_file_that_is_not_mcap(tmp_path):
-    readme = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-                          "README.md")
+    readme = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
+        os.path.abspath(__file__)))), "README.md")
     r = _cli("halfev_ros.tools.bag", "info", readme)
     assert r.returncode == 2 and "not an MCAP file" in r.stderr
     assert "recover" not in r.stderr

@@ -16,7 +16,7 @@ from pathlib import Path
 from halfev_ros.graph.changes import recorded_changes
 from halfev_ros.io import bag
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 NS = "/pc"
 # The setter waits this long [s] after the service is up, so the change falls in the run.
 SET_AFTER = 1.0

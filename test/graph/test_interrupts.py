@@ -19,7 +19,7 @@ from pathlib import Path
 from halfev_ros.errors import EXIT_INTERRUPTED
 from halfev_ros.io import bag
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 SAMPLE_BAG = str(REPO / "bags" / "paper_2022_sample")
 # Longest wait for a run to reach the state in which it is interrupted [s].
 START_TIMEOUT = 180.0

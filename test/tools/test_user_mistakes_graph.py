@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 SAMPLE_BAG = str(REPO / "bags" / "paper_2022_sample")
 LAUNCH = ("halfev_ros.tools.launch",)
 SIM = ("halfev_ros.tools.sim",)

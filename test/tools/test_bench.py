@@ -12,7 +12,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 # Tiny sizes: one round, a few hundred ticks per run, two scale points.
 ARGS = ["--quick", "--repeats", "1", "--sim-time", "0.02", "--bare-ticks", "300",

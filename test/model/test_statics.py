@@ -20,7 +20,7 @@ from halfev_ros.model import statics
 # Paper 2 (Sateesh et al. 2017) vehicle.
 M, G, L, L1, H = 300.0, 9.81, 2.6, 1.6, 0.8
 L2 = L - L1
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(autouse=True)

@@ -147,7 +147,7 @@ def test_message_definition_has_dependencies_like_rosbag2():
 def test_definitions_and_hashes_equal_the_sample_bag():
     """The schemas and type hashes written now are those in the committed sample."""
     from mcap.reader import make_reader
-    sample = Path(__file__).resolve().parents[1] / "bags" / "paper_2022_sample"
+    sample = Path(__file__).resolve().parents[2] / "bags" / "paper_2022_sample"
     meta = bag.read_metadata(sample)
     hashes = {e["topic_metadata"]["type"]: e["topic_metadata"]["type_description_hash"]
               for e in meta["topics_with_message_count"]}

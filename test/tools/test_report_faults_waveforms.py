@@ -23,7 +23,7 @@ from halfev_ros.tools.report import cli, three_wheeler, waveforms
 from halfev_ros.tools.report.log import open_log
 from halfev_ros.tools.report.panels import panel_currents, panel_emf
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 DURATION_S = 1.0        # faults_demo: hall stuck, hall invalid, and the current offset begun
 
 
