@@ -42,18 +42,7 @@ N_PI_STATE = 1
 @njit(cache=True, error_model="numpy")
 def pi_step(state, p, error):
     """One PI sample: returns the limited output and advances ``state[S_INTEGRAL]``."""
-    v = p[P_KP] * error + state[S_INTEGRAL]
-    u = v
-    if u > p[P_MAX]:
-        u = p[P_MAX]
-    elif u < p[P_MIN]:
-        u = p[P_MIN]
-    if p[P_MODE] == MODE_CLAMPING:
-        if not ((v > p[P_MAX] and error > 0.0) or (v < p[P_MIN] and error < 0.0)):
-            state[S_INTEGRAL] += p[P_KI] * p[P_DT] * error
-    else:
-        state[S_INTEGRAL] += p[P_DT] * (p[P_KI] * error + p[P_KB] * (u - v))
-    return u
+    return pi_step_ff(state, p, error, 0.0)
 
 
 @njit(cache=True, error_model="numpy")

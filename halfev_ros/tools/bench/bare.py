@@ -15,7 +15,8 @@ import tempfile
 import time
 
 from halfev_ros.tools.bench.common import (
-    GRAPH_RATE, LOG_TAIL, PROG, RESULT_TAG, STANDINS, BenchError, bench_command, expected_messages,
+    CURRENT_TOPICS, GRAPH_RATE, LOG_TAIL, PROG, RESULT_TAG, SPEED_TOPICS, STANDINS, BenchError,
+    bench_command, expected_messages,
     spin_until_done, tail)
 
 # A stand-in process that is not the plant idles in slices of this length [s].
@@ -45,7 +46,11 @@ def drain_recorders(executor, recorders, quiet=0.1, limit=5.0):
 
 
 def recorded_count(stats):
-    return sum(s["written"] for s in stats.values())
+    """Messages written on the tick topics (the event topics, diagnostics and faults, come on
+    change and are not counted against the ticks)."""
+    ticks = set(CURRENT_TOPICS + SPEED_TOPICS)
+    return sum(s["written"] for name, s in stats.items()
+               if name in ticks or name.rsplit("/", 1)[-1] in ticks)
 
 
 def run_bare_in_process(ns, ticks, warmup, ratio, record, wall_limit):
