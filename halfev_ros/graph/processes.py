@@ -14,6 +14,7 @@ process group, so a Ctrl-C on the terminal reaches the launcher alone and not
 every node at once in the middle of a tick.
 """
 
+import ctypes
 import os
 import shutil
 import signal
@@ -87,11 +88,28 @@ class StopOnSignal:
         return False
 
 
+PR_SET_PDEATHSIG = 1  # prctl(2) option: a signal for this process when its parent dies
+
+
+def _end_with_the_launcher():
+    """Run in the node's process before its exec: SIGTERM when the launcher dies (Linux).
+
+    The nodes have process groups of their own, so a launcher killed outright would
+    otherwise leave its graph running, and that graph would block the next one in the
+    same domain and namespace."""
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError):  # not Linux: the teardown paths still stop the nodes
+        pass
+
+
 def start_node(node, ns, params_file, **popen_kwargs):
     """Start ``node`` in namespace ``ns`` with its parameters from ``params_file``, in a
-    process group of its own (the launcher alone takes the terminal's Ctrl-C)."""
+    process group of its own (the launcher alone takes the terminal's Ctrl-C), ended when
+    the launcher dies."""
     args = ["--ros-args", "-r", f"__ns:={ns}", "--params-file", params_file]
     popen_kwargs.setdefault("process_group", 0)
+    popen_kwargs.setdefault("preexec_fn", _end_with_the_launcher)
     return subprocess.Popen(executable(node) + args, **popen_kwargs)
 
 

@@ -443,7 +443,9 @@ def _child(parent, module):
             continue
         node = module.rsplit(".", 1)[-1].encode()
         # started as python -m <module>, or through the installed lib/halfev_ros/<node>
-        if ppid == parent and (module.encode() in argv
-                               or any(a.endswith(b"/halfev_ros/" + node) for a in argv)):
+        # `python -m module`, or the lib/halfev_ros/<node> launcher after its exec
+        # (`python -c '... from module import main ...'`)
+        if ppid == parent and any(module.encode() in a or a.endswith(b"/halfev_ros/" + node)
+                                  for a in argv):
             return int(pid)
     raise AssertionError(f"no child {module} of {parent}")

@@ -141,9 +141,14 @@ def dask_client(workers=None, scheduler=None):
     # a free port for the scheduler's HTTP server: other clusters may hold the default one.
     # Quiet logs: a failure of a point or of its worker comes back as the point's row, and
     # at shutdown the workers may log harmless closed-connection errors
-    cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
-                           processes=True, dashboard_address=":0",
-                           silence_logs=logging.CRITICAL)
+    import dask
+    # The workers' statistical profiler samples every thread's stack every 10 ms; on these
+    # compute-only points it cost several per cent of a point's time (measured with
+    # halfev-sweep bench: 14 % -> 8 % overhead against a bare run, one worker).
+    with dask.config.set({"distributed.worker.profile.enabled": False}):
+        cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
+                               processes=True, dashboard_address=":0",
+                               silence_logs=logging.CRITICAL)
     try:
         with Client(cluster) as client:
             yield client

@@ -30,11 +30,11 @@ TARGETS = (
     ("recorder_dropped", "==", 0, "the recorder drops nothing"),
     ("sweep_speedup_2_vs_1", ">=", 1.8,
      "sweep, 2 Dask workers vs 1: >= 1.8x the points per second"),
-    ("sweep_dispatch_overhead_pct", "<", 5.0,
-     "sweep, per-point overhead: < 5 % of the points' own time"),
+    ("sweep_overhead_pct", "<", 5.0,
+     "sweep, per-point overhead of 1 worker against the bare offline run: < 5 %"),
 )
 # Targets of sections that a run may leave out (--quick without --sweep).
-OPTIONAL_TARGETS = {"sweep_speedup_2_vs_1", "sweep_dispatch_overhead_pct"}
+OPTIONAL_TARGETS = {"sweep_speedup_2_vs_1", "sweep_overhead_pct"}
 COMPARE = {">=": lambda v, t: v >= t, "<": lambda v, t: v < t, "==": lambda v, t: v == t}
 # The in-process graph cases measured against a bare case of the same round.
 BARE_OF = {"graph_lockstep_recorder_on": "bare_with_recorder",
