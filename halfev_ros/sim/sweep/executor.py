@@ -142,9 +142,9 @@ def dask_client(workers=None, scheduler=None):
     # Quiet logs: a failure of a point or of its worker comes back as the point's row, and
     # at shutdown the workers may log harmless closed-connection errors
     import dask
-    # The workers' statistical profiler samples every thread's stack every 10 ms; on these
-    # compute-only points it cost several per cent of a point's time (measured with
-    # halfev-sweep bench: 14 % -> 8 % overhead against a bare run, one worker).
+    # The workers' statistical profiler samples every thread's stack every 10 ms: compute-only
+    # points do not need it (one comparison with halfev-sweep bench, one worker, gave 14 % ->
+    # 8 % overhead against the same point run bare; repeated runs scatter by +-5 %).
     with dask.config.set({"distributed.worker.profile.enabled": False}):
         cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
                                processes=True, dashboard_address=":0",
