@@ -110,6 +110,12 @@ def decode_gates(code, u, gates):
 
 
 @njit(cache=True, error_model="numpy")
+def _phase(index, ia, ib, ic):
+    """The current of phase ``index`` (0 a, 1 b, 2 c) of ``ia, ib, ic`` [A]."""
+    return ia if index == 0 else (ib if index == 1 else ic)
+
+
+@njit(cache=True, error_model="numpy")
 def pair_current(code, ia, ib, ic):
     """Pair current I = (i_high - i_low)/2 [A] for the sector of ``code``; 0 for invalid codes."""
     if code < 0 or code > 7:
@@ -118,8 +124,8 @@ def pair_current(code, ia, ib, ic):
     if high < 0:
         return 0.0
     low = LOW_PHASE[code]
-    i_high = ia if high == 0 else (ib if high == 1 else ic)
-    i_low = ia if low == 0 else (ib if low == 1 else ic)
+    i_high = _phase(high, ia, ib, ic)
+    i_low = _phase(low, ia, ib, ic)
     return 0.5 * (i_high - i_low)
 
 
@@ -144,9 +150,9 @@ def torque_current(code, ia, ib, ic):
         return 0.0
     low = LOW_PHASE[code]
     free = FREE_PHASE[code]
-    i_high = ia if high == 0 else (ib if high == 1 else ic)
-    i_low = ia if low == 0 else (ib if low == 1 else ic)
-    i_free = ia if free == 0 else (ib if free == 1 else ic)
+    i_high = _phase(high, ia, ib, ic)
+    i_low = _phase(low, ia, ib, ic)
+    i_free = _phase(free, ia, ib, ic)
     return 0.5 * (i_high - i_low + FREE_SIGN[code] * i_free)
 
 
@@ -169,7 +175,7 @@ def incoming_current(code, ia, ib, ic):
         return 0.0
     low = LOW_PHASE[code]
     free = FREE_PHASE[code]
-    i_high = ia if high == 0 else (ib if high == 1 else ic)
-    i_low = ia if low == 0 else (ib if low == 1 else ic)
-    i_free = ia if free == 0 else (ib if free == 1 else ic)
+    i_high = _phase(high, ia, ib, ic)
+    i_low = _phase(low, ia, ib, ic)
+    i_free = _phase(free, ia, ib, ic)
     return 0.5 * (i_high - i_low - FREE_SIGN[code] * i_free)
