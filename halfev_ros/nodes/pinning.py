@@ -144,6 +144,8 @@ class ProducerPins:
         """{gid bytes: "namespace/name"} of the topic's publishers in the graph now."""
         out = {}
         for ep in self.node.get_publishers_info_by_topic(self._full_name(topic)):
+            if "_NODE_NAME_UNKNOWN_" in ep.node_name:
+                continue   # its node's name has not reached us yet: looked up again later
             ns = ep.node_namespace.rstrip("/")
             out[bytes(ep.endpoint_gid)] = f"{ns}/{ep.node_name}"
         return out
