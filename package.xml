@@ -10,30 +10,54 @@
   <maintainer email="halfev_ros@example.invalid">halfev_ros maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <!-- ROS packages -->
+  <!-- setup.py builds the package (colcon or pip) -->
+  <buildtool_depend>python3-setuptools</buildtool_depend>
+
+  <!-- ROS packages: every one halfev_ros/ imports (test/test_package.py checks the list
+       against the imports). geometry_msgs and builtin_interfaces are also read as .msg files
+       for the full message definitions stored in bags (nav_msgs/Odometry, stamps). -->
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
 
-  <!-- Python libraries (rosdep keys) -->
+  <!-- Python libraries by their rosdep keys, as found in ros/rosdistro's rosdep/python.yaml
+       and rosdep/base.yaml (snapshot of 2026-08-22). -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numba</exec_depend>
-  <!-- MCAP log reading/writing. rosdep has no system-package key for these
-       PyPI libraries (no python3-mcap in Debian/Ubuntu); the keys below follow
-       rosdep's "-pip" naming and may need a local rosdep source entry, or have
-       rosdep skip them (skip-keys option) and install the libraries from
-       requirements.txt instead. -->
-  <exec_depend>python3-mcap-pip</exec_depend>
-  <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
+  <!-- pip-installed keys: mcap-ros2-support (it brings mcap, zstandard and lz4 with it)
+       and rosbags have no distribution package, rosdep installs them with pip. -->
+  <exec_depend>mcap-ros2-support</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- NO rosdep key exists for the following libraries (neither a system package key nor
+       a -pip key in rosdep/python.yaml or base.yaml). They are listed under the names such
+       keys would have, so the dependency is visible; rosdep must skip them (its skip-keys
+       option, the full command is in README.md, "In a ROS 2 workspace") and pip installs
+       them from requirements.txt. mcap, zstandard, lz4: MCAP bags and their chunk
+       compression; dask, distributed, pyarrow: the cluster and results table of
+       halfev-sweep. SKIP-KEYS: python3-mcap python3-zstandard python3-lz4 python3-dask
+       python3-distributed python3-pyarrow -->
+  <exec_depend>python3-mcap</exec_depend>
+  <exec_depend>python3-zstandard</exec_depend>
+  <exec_depend>python3-lz4</exec_depend>
+  <exec_depend>python3-dask</exec_depend>
+  <exec_depend>python3-distributed</exec_depend>
+  <exec_depend>python3-pyarrow</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-pytest-timeout</test_depend>
+  <!-- test/test_lint.py runs ruff; rosdep installs it with pip -->
+  <test_depend>python3-ruff-pip</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

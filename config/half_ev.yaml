@@ -39,6 +39,9 @@ speed_pi:
     kp: 60.0                     # A s/rad
     ki: 400.0                    # A/rad
     current_limit: 120.0         # A
+    # the vehicle speed (the free rear wheel's): no slip offset, no overshoot after the
+    # paper_2022 ramps (docs/model.md sec. 5); wheel regulates r*w as paper 1 does
+    feedback: vehicle
     anti_windup: clamping
 
 current_pi:
@@ -47,3 +50,11 @@ current_pi:
     ki: 8.0                      # 1/(A s)
     duty_limit: 1.0
     anti_windup: clamping
+
+commutation:
+  ros__parameters:
+    # overlapping commutation (the outgoing leg PWM-ed while its current lasts, from the
+    # measured phase currents): about halves the torque ripple of the 3 degree slope hold
+    # at 80 km/h, but the step onto the slope dips and swings a few thousandths of a km/h
+    # further (docs/model.md sec. 5); true turns it on
+    overlap: false

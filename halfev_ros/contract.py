@@ -2,8 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """The topic contract shared by every node, the recorder and the replay tool.
 
-Names are relative to the node namespace except ``/clock``. Standard messages
-only, SI units (REP-103). No ROS imports here: types are given as
+Names are relative to the node namespace except ``/clock`` and ``/diagnostics``.
+Standard messages only, SI units (REP-103). No ROS imports here: types are given as
 ``package/msg/Name`` strings so that offline tools can use the contract too;
 :func:`msg_class` imports the Python class on demand.
 
@@ -60,14 +60,26 @@ TOPICS = (
         "sensor_msgs/msg/BatteryState",
         "plant",
         "speed loop",
-        "voltage V, current A (DC link, positive when drawing from the bus)",
+        "voltage V, current A (DC link, negative while the motor draws power, as the message "
+        "defines: the negative of plant_state dc_current), power_supply_status DISCHARGING / "
+        "CHARGING / NOT_CHARGING by its sign; frame <prefix>base_link",
+    ),
+    Topic(
+        "odom",
+        "nav_msgs/msg/Odometry",
+        "plant",
+        "speed loop",
+        "REP-105 odometry along the road: frame <prefix>odom, child <prefix>base_link, "
+        "position.x = plant_state position m, twist.linear.x = vehicle speed m/s; stamp = "
+        "sim time",
     ),
     Topic(
         "plant_state",
         "std_msgs/msg/Float64MultiArray",
         "plant",
         "speed loop",
-        "labelled values, layout.dim[i].label names data[i]",
+        "labelled values, layout.dim[i].label names data[i]; dc_current and dc_power are "
+        "positive while the motor draws power (dc_bus.current has the opposite sign)",
     ),
     Topic(
         "speed_ref", "std_msgs/msg/Float64", "driver", "speed loop", "vehicle speed reference, m/s"
@@ -103,22 +115,45 @@ OPTIONAL_TOPICS = (
 # Event topics (not one message per tick): the recorder records them too.
 EVENT_TOPICS = (
     Topic(
-        "diagnostics",
-        "std_msgs/msg/String",
+        "/diagnostics",
+        "diagnostic_msgs/msg/DiagnosticArray",
         "every node",
-        "on change",
-        "JSON: rejected inputs per topic, faults, counters",
+        "1 Hz and on change",
+        "one status per node: name halfev<node's full name>, hardware_id the vehicle "
+        "namespace, level OK / WARN / ERROR with the reason, key-values: rejected inputs per "
+        "topic and kind, fail-safe ticks, active faults, every fault (plant: tick, sim time, "
+        "real-time factor)",
     ),
     Topic(
         "faults",
-        "std_msgs/msg/String",
+        "diagnostic_msgs/msg/DiagnosticArray",
         "plant",
         "on change",
-        "JSON: an injected fault starts or ends",
+        "one status per injected fault start (WARN) or end (OK), the fault's fields as "
+        "key-values; stamp = sim time of the transition",
     ),
 )
 
 TOPIC_BY_NAME = {t.name: t for t in TOPICS + OPTIONAL_TOPICS + EVENT_TOPICS}
+
+# REP-105 frames of a vehicle: ``odom`` (fixed on the road, where the run starts) and the
+# body frame ``base_link``, each behind the vehicle's frame prefix (:func:`frame_id`).
+ODOM_FRAME = "odom"
+BASE_FRAME = "base_link"
+
+
+def frame_prefix(namespace):
+    """Frame-id prefix of the vehicle in ``namespace``: the namespace without its leading
+    slash plus ``/`` (``/ev1`` -> ``ev1/``), empty in the root namespace (tf2 frame ids do
+    not start with a slash)."""
+    ns = (namespace or "/").strip("/")
+    return f"{ns}/" if ns else ""
+
+
+def frame_id(namespace, frame):
+    """The frame id of ``frame`` (``ODOM_FRAME``, ``BASE_FRAME``) of the vehicle in
+    ``namespace``: ``ev1/odom`` in ``/ev1``, ``odom`` in ``/``."""
+    return frame_prefix(namespace) + frame
 
 
 def msg_class(type_name):
@@ -136,7 +171,8 @@ TICK_LOOP = {
     t.name: ("current" if t.rate == "current loop" else "speed") for t in TOPICS + OPTIONAL_TOPICS
 }
 
-# Who consumes each topic inside the graph (the recorder comes on top when recording).
+# Who consumes each topic inside the graph (the recorder comes on top when recording); with
+# the overlap law the commutation node reads phase_currents too (:func:`consumers`).
 CONSUMERS = {
     "hall": ("current_pi", "commutation"),
     "phase_currents": ("current_pi",),
@@ -149,5 +185,16 @@ CONSUMERS = {
     "duty": ("commutation",),
     "gates": ("plant",),
 }
+
+
+def consumers(topic, overlap=False):
+    """The graph's readers of ``topic``; with ``overlap`` (``commutation.overlap``, the
+    overlapping-commutation law) the commutation node reads ``phase_currents`` too."""
+    readers = CONSUMERS.get(topic, ())
+    if overlap and topic == "phase_currents":
+        return readers + ("commutation",)
+    return readers
+
+
 PLANT_OUTPUTS = tuple(t.name for t in TOPICS if t.source == "plant")
 WHEEL_NAMES = ("front_wheel",)

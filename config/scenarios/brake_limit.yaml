@@ -1,13 +1,15 @@
 # Traction at the limit, braking: in steady motion at 60 km/h the speed reference steps
-# down to 20 km/h, so the speed PI asks for its regenerative current limit (-120 A pair
-# current, -312 N m at the wheel) on each road in turn: dry, wet, snow, ice (one brake
-# segment per road). Between brakings a gentle ramp on dry brings the car back to 60 km/h.
-# Braking moves load onto the driven front wheel (about 3.5 kN): the tire saturates on
-# snow and ice; on dry and wet it does with `--set speed_pi.current_limit=400`.
+# down to 20 km/h, so the speed PI asks for its regenerative current limit on each road in
+# turn: dry, wet, snow, ice (one brake segment per road). Between brakings a gentle ramp on
+# dry brings the car back to 60 km/h. Braking moves load onto the driven front wheel (up to
+# 4.4 kN on dry), so the front tire's peak force on dry takes about 509 A; the car is
+# half_ev_peak (600 A, 1560 N m, config/half_ev_peak.yaml) and the tire saturates (the
+# wheel locks; the motor then drives it backwards, slip below -1) on every road. With the
+# default 120 A of half_ev (`--vehicle half_ev`) only snow and ice saturate.
 scenario:
   name: brake_limit
   description: Hard regenerative braking from 60 km/h on dry, wet, snow and ice
-  vehicle: half_ev
+  vehicle: half_ev_peak
   initial:
     speed_kmh: 60.0
   wind_kmh: 0.0

@@ -1,14 +1,15 @@
 # Traction at the limit, launch: from standstill the speed reference steps to 40 km/h, so
-# the speed PI asks for its current limit (120 A pair current, 312 N m at the wheel) on
-# each road in turn: dry, wet, snow, ice (one launch segment per road). Between launches
-# a gentle stop on dry brings the car back to rest. At 120 A the tire force wants about
-# 1.1 kN; the front tire carries about 2.9 kN on dry, 2.4 kN on wet, 0.9 kN on snow and
-# 0.3 kN on ice: the tire saturates (slip past the road's peak) on snow and ice; on dry
-# and wet it does with `--set speed_pi.current_limit=400` (docs/model.md sec. 4, 8).
+# the speed PI asks for its current limit on each road in turn: dry, wet, snow, ice (one
+# launch segment per road). Between launches a gentle stop on dry brings the car back to
+# rest. The car is half_ev_peak: the reference car with its in-wheel motor's peak current,
+# 600 A pair current (1560 N m at the wheel), where the front tire's peak force on dry
+# takes about 306 A (config/half_ev_peak.yaml gives the arithmetic): the tire saturates
+# (slip past the road's peak slip) on every road. With the default 120 A of half_ev
+# (`--vehicle half_ev`) only snow and ice saturate.
 scenario:
   name: launch_limit
   description: Full-current launches from standstill on dry, wet, snow and ice
-  vehicle: half_ev
+  vehicle: half_ev_peak
   initial:
     speed_kmh: 0.0
   wind_kmh: 0.0

@@ -102,7 +102,7 @@ class Event:
     source: str = "scenario"
 
     def describe(self):
-        """JSON-ready description (the ``faults`` topic payload)."""
+        """Plain description (the fields of a ``faults`` transition's key-values)."""
         when = {k: getattr(self, k) for k in ("at", "at_x", "duration", "length")
                 if getattr(self, k) is not None}
         return {"name": self.name, "kind": self.kind, "source": self.source, **when,

@@ -15,7 +15,7 @@ checks types, units and ranges and raises :class:`ConfigError` naming the file
 and key on any problem. No ROS imports here.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import math
 import os
 
@@ -215,7 +215,19 @@ TRACTION = {
                          positive=True, max=10.0),
 }
 
-COMMUTATION = {}
+# The plant parameters the overlap law needs (the machine's constants as a drive knows them);
+# the commutation node declares them under the same names, halfev-launch passes the plant's
+# values and the offline runner reads them from the plant section.
+OVERLAP_PLANT_KEYS = ("emf_constant", "phase_resistance", "phase_inductance", "pole_pairs",
+                      "dc_voltage")
+COMMUTATION = {
+    "overlap": Spec(bool, False, "", "Overlapping commutation: PWM of the outgoing leg while "
+                    "its current lasts, against the commutation torque dip (Vdc < 4E); the "
+                    "node then reads phase_currents too (docs/model.md sec. 5)",
+                    read_only=True),
+    **{key: replace(PLANT[key], description=PLANT[key].description + " (the overlap law's; "
+                    "halfev-launch passes the plant's)") for key in OVERLAP_PLANT_KEYS},
+}
 DRIVER = {}
 
 NODE_SPECS = {

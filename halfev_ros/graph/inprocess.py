@@ -4,12 +4,18 @@
 
 The fastest way to run the graph (``halfev-launch`` without ``--processes``);
 the benchmark and the tests use it too. rclpy is imported inside the methods so
-that importing this module does not load ROS.
+that importing this module does not load ROS. The constructor brings the managed
+nodes up (:func:`halfev_ros.graph.lifecycle.bring_up_in_process`) from the
+caller's thread before anything spins: every node configured, the recorders
+subscribed, the controllers activated once their outputs are matched, the plants
+last.
 """
 
 import time
 
+from halfev_ros.graph.lifecycle import bring_up_in_process
 from halfev_ros.graph.params import graph_nodes
+from halfev_ros.graph.simtime import share_clock_subscription
 
 
 # How often the spin checks for completion, prints progress and enforces the wall limit [s].
@@ -64,6 +70,8 @@ class InProcessGraph:
         try:
             self._add_vehicles(vehicles)
             self._add_recorders(record_params or ())
+            share_clock_subscription(self.nodes + self.recorders)   # one /clock reader
+            bring_up_in_process(self.nodes)
         except Exception:
             self.shutdown()
             raise
@@ -76,12 +84,14 @@ class InProcessGraph:
         return context
 
     def _add_vehicles(self, vehicles):
+        from halfev_ros.nodes.qos import refuse_lockstep_qos_overrides
         classes = _node_classes()
         for ns, params in vehicles:
             for name in graph_nodes(params):
                 node = classes[name](namespace=ns, context=self.context,
                                      parameter_overrides=_overrides(params[name]))
                 self.nodes.append(node)
+                refuse_lockstep_qos_overrides(node)
                 node.done.add_done_callback(self._node_done)
                 if name == "plant":
                     self.plants.append(node)

@@ -11,8 +11,14 @@ import os
 
 import yaml
 
+from halfev_ros import contract
+from halfev_ros.config.params import OVERLAP_PLANT_KEYS
+from halfev_ros.io.bag import PARAMETER_EVENTS
 from halfev_ros.sim.bag import PARAMS_KEY, SOURCE_KEY
 from halfev_ros.sim.runner import initial_conditions, speed_pi_values
+
+# ROS's own parameter: the node clock follows /clock (sim time) instead of the system clock.
+USE_SIM_TIME = "use_sim_time"
 
 # The nodes of one vehicle, in start order of the in-process graph.
 GRAPH_NODES = ("plant", "driver", "speed_pi", "current_pi", "commutation")
@@ -38,7 +44,7 @@ def _scenario_reference(scenario):
 
 def node_parameters(config, scenario, mode="lockstep", duration=0.0, rate=1.0, record=False,
                     publish_clock=True, start_delay=0.0, command_timeout=10.0, reference_bag="",
-                    reference_topic=""):
+                    reference_topic="", managed=True):
     """{node: {param: value}} for one vehicle of the graph.
 
     ``duration`` [s] of sim time (0: the scenario's), ``rate`` sim seconds per
@@ -46,9 +52,17 @@ def node_parameters(config, scenario, mode="lockstep", duration=0.0, rate=1.0, r
     ``record``: a recorder subscribes too (each publisher waits for one more
     subscriber). ``reference_bag``: the driver replays that bag's recorded
     ``speed_ref`` (``reference_topic``, default the namespace's own) instead
-    of the scenario's.
+    of the scenario's. ``managed``: a launcher brings the nodes up through their lifecycle
+    (the plant waits for no controller); False: nodes started by hand, each with
+    ``autostart`` and the plant waiting until the controllers are active.
+
+    Every node but the plant that publishes ``/clock`` runs with ``use_sim_time``: its
+    node clock (parameter-event stamps, ``get_clock()``) is the sim time. Nothing of the
+    run hangs on that clock (timeouts, watchdogs and polls use the steady clock), so
+    lockstep stays deterministic.
     """
-    _, i0, u0 = initial_conditions(config["plant"], scenario)
+    feedback = config["speed_pi"]["feedback"]
+    _, i0, u0 = initial_conditions(config["plant"], scenario, feedback)
     scen_path = _scenario_reference(scenario)
     extra = 1 if record else 0
     traction = config[TRACTION_NODE]["enabled"]
@@ -57,19 +71,29 @@ def node_parameters(config, scenario, mode="lockstep", duration=0.0, rate=1.0, r
     out["plant"].update(mode=mode, scenario=scen_path, duration=float(duration or 0.0),
                         rate=float(rate), extra_subscribers=extra,
                         publish_clock=bool(publish_clock), start_delay=float(start_delay),
-                        command_timeout=float(command_timeout))
+                        command_timeout=float(command_timeout), steady_start=feedback)
     out["driver"].update(scenario=scen_path, reference_bag=reference_bag,
                          reference_topic=reference_topic, extra_subscribers=extra)
     out["speed_pi"].update(initial_integral=float(i0),
                            feedforward_gain=float(speed_pi_values(config)["feedforward_gain"]))
     out["current_pi"].update(initial_integral=float(u0))
-    if traction:   # current_pi takes the limited reference; the plant waits for it to be ready
+    # the overlap law's machine constants are the plant's; with it on, the plant's start
+    # waits for the commutation node's phase_currents reader too
+    out["commutation"].update({key: config["plant"][key] for key in OVERLAP_PLANT_KEYS})
+    out["plant"].update(commutation_overlap=bool(config["commutation"]["overlap"]))
+    if traction:   # current_pi takes the limited reference
         out["current_pi"].update(reference_topic="traction_ref")
-        out["plant"].update(wait_for_ready=["driver", "speed_pi", TRACTION_NODE, "current_pi",
-                                            "commutation"])
+    if managed:    # the launcher activates the controllers before the plant itself
+        out["plant"].update(wait_for_ready=[])
+    else:          # by hand: each node brings itself up, the plant waits for the others
+        out["plant"].update(wait_for_ready=[n for n in nodes if n != "plant"])
+        for node in nodes:
+            out[node].update(autostart=True)
     for node in nodes[1:]:
         # paced: every node knows the pace, so a tick input's validity is in wall time
         out[node].update(mode=mode, rate=float(rate), extra_subscribers=extra)
+    for node in nodes:
+        out[node][USE_SIM_TIME] = not (node == "plant" and publish_clock)
     return out
 
 
@@ -80,7 +104,7 @@ def recorder_parameters(config, scenario, output, compression="zstd", mode="lock
     (``mode``, ``rate`` sim seconds per wall second) is stamped by arrival."""
     plant = config["plant"]
     params_yaml = yaml.safe_dump(config.params_file_dict(), sort_keys=False)
-    return {
+    out = {
         "output": output,
         "compression": compression,
         "current_loop_rate": float(plant["current_loop_rate"]),
@@ -90,7 +114,14 @@ def recorder_parameters(config, scenario, output, compression="zstd", mode="lock
         "custom_data": [f"{PARAMS_KEY}={params_yaml}", f"{SOURCE_KEY}={SOURCE}"],
         "log_time": "arrival" if mode == "paced" else "count",
         "rate": float(rate),
+        USE_SIM_TIME: True,   # parameter events and the node clock in sim time
     }
+    if config[TRACTION_NODE]["enabled"]:
+        # the traction node's topic is optional, outside the recorder's default list (its
+        # publisher only appears once the node is configured, after the recorder subscribed)
+        out["topics"] = [t.name for t in contract.TOPICS + contract.OPTIONAL_TOPICS
+                         + contract.EVENT_TOPICS] + [PARAMETER_EVENTS]
+    return out
 
 
 def node_fqn(ns, node):

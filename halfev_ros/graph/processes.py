@@ -6,6 +6,11 @@
 ``halfev-bench`` start the same processes (:func:`start_graph`) and stop them
 with the one teardown, :func:`stop_graph` (:func:`stop_processes`).
 
+The nodes start unconfigured; :func:`start_graph` then brings them up through
+their standard lifecycle services (:class:`halfev_ros.graph.lifecycle.LifecycleManager`:
+configure all, activate the controllers, the plants last), and says which node and
+transition failed (configure: exit status 2, activate: 1) or which node died.
+
 Interrupts: under :class:`StopOnSignal` a SIGINT or SIGTERM only sets a flag,
 also where the shell ignores SIGINT (a background job of a script), and the
 run loop then stops the graph: the nodes first, the recorders last, so every
@@ -25,6 +30,7 @@ import threading
 import time
 
 from halfev_ros.errors import EXIT_INTERRUPTED  # noqa: F401 - importers' name for it
+from halfev_ros.graph.lifecycle import BringUpError, LifecycleManager
 from halfev_ros.graph.params import graph_nodes, node_fqn, write_params_file
 
 # Plant settle time [s] after its graph is connected: other processes' writers may match
@@ -113,13 +119,16 @@ def start_node(node, ns, params_file, **popen_kwargs):
     return subprocess.Popen(executable(node) + args, **popen_kwargs)
 
 
-def start_graph(tmp, vehicles, record_params=()):
-    """Start the recorders, then every vehicle's nodes, with params files in ``tmp``.
+def start_graph(tmp, vehicles, record_params=(), should_stop=None):
+    """Start the recorders, then every vehicle's nodes, with params files in ``tmp``, and
+    bring the nodes up (:func:`bring_up`).
 
     ``vehicles``: [(namespace, node_parameters)], ``record_params``:
-    [(namespace, recorder_parameters)]. Returns [(fully qualified node name, Popen)],
+    [(namespace, recorder_parameters)]; ``should_stop()`` True interrupts the bring-up
+    (KeyboardInterrupt). Returns [(fully qualified node name, Popen)],
     appended as they start: on an exception the caller's list is lost, so the
-    processes started so far are stopped here before it propagates.
+    processes started so far are stopped here before it propagates (BringUpError
+    when a node refused a transition or died).
     """
     procs = []
     try:
@@ -132,10 +141,36 @@ def start_graph(tmp, vehicles, record_params=()):
             write_params_file(path, ns, params)
             for node in graph_nodes(params)[::-1]:  # plant last: its subscribers are up first
                 procs.append((node_fqn(ns, node), start_node(node, ns, path)))
+        bring_up(procs, vehicles, should_stop)
     except BaseException:
         stop_graph(procs)
         raise
     return procs
+
+
+def bring_up(procs, vehicles, should_stop=None):
+    """Configure and activate the managed node processes of ``procs`` through their lifecycle
+    services (the recorders are plain nodes, subscribed from their start)."""
+    managed = [label for label, _ in procs if not _is_recorder(label)]
+    timeout = max([60.0] + [float(v) for _, params in vehicles for section in params.values()
+                            for k, v in section.items() if k == "activate_timeout"])
+
+    def check():
+        if should_stop is not None and should_stop():
+            raise KeyboardInterrupt
+        dead = [(label, p.returncode) for label, p in procs if p.poll() is not None]
+        if dead:
+            error = BringUpError(_blame("node(s) died while starting: " + ", ".join(
+                f"{lb} (exit {c})" for lb, c in dead), procs), "start")
+            error.exit_code = max(2 if c == 2 else 1 for _, c in dead)
+            raise error
+
+    manager = LifecycleManager(managed)
+    try:
+        manager.wait_for_services(check=check)
+        manager.bring_up(managed, timeout, check)
+    finally:
+        manager.close()
 
 
 def _is_recorder(label):
@@ -222,7 +257,11 @@ def run_processes(vehicles, record_params, tty, wall_limit=None, progress=None):
     procs = []
     with StopOnSignal() as stop:
         try:
-            procs = start_graph(tmp, vehicles, record_params)
+            try:
+                procs = start_graph(tmp, vehicles, record_params,
+                                    lambda: stop.requested is not None)
+            except BringUpError as exc:
+                return exc.exit_code, str(exc)
             t0 = time.monotonic()
             while stop.requested is None:
                 time.sleep(POLL_PERIOD)

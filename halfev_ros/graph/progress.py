@@ -1,16 +1,18 @@
 # Copyright 2026 halfev_ros contributors
 # SPDX-License-Identifier: Apache-2.0
-"""The progress of a graph of node processes, from each plant's ``diagnostics``.
+"""The progress of a graph of node processes, from each plant's status on ``/diagnostics``.
 
 The plant publishes its tick, sim time and real-time factor there once per wall
-second (an event topic). The launcher reads nothing else: a reader of a tick
-topic would count among the subscribers a lockstep plant waits for, and could
-let it start before the recorder is connected.
+second (diagnostic_msgs/DiagnosticArray, :mod:`halfev_ros.io.diagnostics`). The
+launcher reads nothing else: a reader of a tick topic would count among the
+subscribers a lockstep plant waits for, and could let it start before the
+recorder is connected. Nothing is latched: the monitor takes the next status
+(within a second), and keeps the latest status of every node of the graph's
+namespaces, so the launcher can name the nodes that end in WARN or ERROR.
 """
 
-import json
-
 from halfev_ros.graph.params import node_fqn
+from halfev_ros.io import diagnostics as D
 
 
 def progress_text(latest, namespaces):
@@ -44,37 +46,44 @@ class PlantProgress:
 
     def __init__(self, namespaces):
         self.namespaces = list(namespaces)
-        self.latest = {}
-        self.received = 0  # diagnostics messages taken, of any node
+        self.latest = {}   # plant fully qualified name -> its latest key-values (a dict)
+        self.levels = {}   # node fully qualified name -> (level, message) of its latest status
+        self.received = 0  # statuses taken, of any node
         self._ros = None   # (context, node, executor) once started
+        self._hardware = {D.hardware_id(ns) for ns in self.namespaces}
 
     def _start(self):
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
-        from std_msgs.msg import String
-        from halfev_ros.nodes.common import LATCHED_QOS
+        from diagnostic_msgs.msg import DiagnosticArray
+        from halfev_ros.nodes.guard import DIAGNOSTICS_QOS
         context = Context()
         rclpy.init(args=[], context=context)
         node = rclpy.create_node("launch_progress", context=context,
                                  start_parameter_services=False)
-        for ns in dict.fromkeys(self.namespaces):
-            node.create_subscription(String, node_fqn(ns, "diagnostics"), self.on_diagnostics,
-                                     LATCHED_QOS)
+        node.create_subscription(DiagnosticArray, D.TOPIC, self.on_diagnostics, DIAGNOSTICS_QOS)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         self._ros = (context, node, executor)
 
     def on_diagnostics(self, msg):
-        """Keep a plant's latest diagnostics (every node publishes on the topic)."""
-        self.received += 1
-        try:
-            data = json.loads(msg.data)
-        except ValueError:
-            return
-        name = data.get("node") if isinstance(data, dict) else None
-        if isinstance(name, str) and name.rsplit("/", 1)[-1] == "plant":
-            self.latest[name] = data
+        """Keep the latest status of each node of this graph's namespaces (every node
+        publishes on ``/diagnostics``; other graphs' and other packages' statuses are left
+        out), and each plant's key-values."""
+        for status in msg.status:
+            name = D.node_of(status.name)
+            if name is None or status.hardware_id not in self._hardware:
+                continue
+            self.received += 1
+            self.levels[name] = (status.level[0] if status.level else D.STALE, status.message)
+            if name.rsplit("/", 1)[-1] == "plant":
+                self.latest[name] = D.unflatten((kv.key, kv.value) for kv in status.values)
+
+    def warnings(self):
+        """``[(node, level name, message)]`` of the nodes whose latest status is not OK."""
+        return [(name, D.LEVEL_NAMES[min(level, D.STALE)], message)
+                for name, (level, message) in sorted(self.levels.items()) if level != D.OK]
 
     def text(self):
         """The progress text now (``run_processes``' ``progress`` callback)."""
@@ -87,6 +96,19 @@ class PlantProgress:
             if self.received == received:
                 break
         return progress_text(self.latest, self.namespaces)
+
+    def drain(self, limit=2.0):
+        """Take every status that has arrived (at most ``limit`` [s]): the last ones the
+        nodes sent as they stopped."""
+        if self._ros is None:
+            return
+        import time
+        executor, end = self._ros[2], time.monotonic() + limit
+        while time.monotonic() < end:
+            received = self.received
+            executor.spin_once(timeout_sec=0.05)
+            if self.received == received:
+                break
 
     def close(self):
         if self._ros is None:

@@ -4,19 +4,20 @@
 
 The cascade of docs/model.md sec. 5: per speed-loop tick the plant_state row and the
 speed PI, per current-loop tick the Hall code, the current PI, the commutation decoder
-and one plant integration over the tick (sec. 2, 8).
+(``decode_gates``, or ``overlap_gates`` on the measured currents with
+``commutation.overlap``) and one plant integration over the tick (sec. 2, 8).
 
 The ROS nodes run the same compiled functions (``sensor_hall``,
-``current_pi_sample``, ``decode_gates``, ``advance``, ``speed_pi_sample``,
-``speed_tick_values``) on the values they receive, in the same order, so the
-graph in lockstep reproduces these loops bit for bit.
+``current_pi_sample``, ``decode_gates`` / ``overlap_gates``, ``advance``,
+``speed_pi_sample``, ``speed_tick_values``) on the values they receive, in the same
+order, so the graph in lockstep reproduces these loops bit for bit.
 """
 
 import math
 
 import numpy as np
 
-from halfev_ros.model.control.commutation import decode_gates
+from halfev_ros.model.control.commutation import decode_gates, overlap_gates
 from halfev_ros.model.control.pi import current_pi_sample
 from halfev_ros.model.control.speed import speed_pi_sample
 from halfev_ros.model.control.traction import traction_sample
@@ -31,12 +32,14 @@ N_GATES = 2 * N_PHASES
 
 @njit(cache=True, error_model="numpy")
 def run_current_ticks(y, p, env, pi_state, pi_p, current_ref, k0, n, period_ns,
-                      rec_hall, rec_currents, rec_duty, rec_gates, rec_offset, record):
+                      rec_hall, rec_currents, rec_duty, rec_gates, rec_offset, record,
+                      op=None, os=None):
     """Run ``n`` current-loop ticks from tick ``k0`` at a fixed pair-current reference [A].
 
     With ``record`` the Hall code, the phase currents published at the start
     of each tick, the command u and the gates are written at
-    ``rec_offset + j``.
+    ``rec_offset + j``. With ``op`` and ``os`` (the ``OP_*`` parameters and ``OS_*``
+    state of ``commutation.overlap_gates``) the commutation is the overlap law's.
     """
     gates = np.empty(N_GATES)
     up = np.empty(N_PHASES)
@@ -44,18 +47,23 @@ def run_current_ticks(y, p, env, pi_state, pi_p, current_ref, k0, n, period_ns,
     ws = np.empty((N_WS_ROWS, NWORK))
     conn = np.zeros(N_PHASES, dtype=np.bool_)
     _current_ticks(y, p, env, pi_state, pi_p, current_ref, k0, n, period_ns, rec_hall,
-                   rec_currents, rec_duty, rec_gates, rec_offset, record, gates, up, lo, ws, conn)
+                   rec_currents, rec_duty, rec_gates, rec_offset, record, gates, up, lo, ws, conn,
+                   op, os)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _current_ticks(y, p, env, pi_state, pi_p, current_ref, k0, n, period_ns, rec_hall,
-                   rec_currents, rec_duty, rec_gates, rec_offset, record, gates, up, lo, ws, conn):
+                   rec_currents, rec_duty, rec_gates, rec_offset, record, gates, up, lo, ws, conn,
+                   op, os):
     dt = period_ns / 1e9
     for j in range(n):
         k = k0 + j
         code = sensor_hall(y, p)
         u = current_pi_sample(pi_state, pi_p, code, y[Y_IA], y[Y_IB], y[Y_IC], current_ref)
-        decode_gates(code, u, gates)
+        if op is None:   # (resolved at compile time: one specialisation each)
+            decode_gates(code, u, gates)
+        else:   # the measured currents are the plant's (no sensor fault on this path)
+            overlap_gates(code, u, y[Y_IA], y[Y_IB], y[Y_IC], gates, op, os)
         if record:
             m = rec_offset + j
             rec_hall[m] = code
@@ -108,13 +116,15 @@ def state_in_bounds(y, radius, max_current, max_speed):
 def run_speed_ticks(y, p, env, aux, mark_t, mark_e, spi_state, spi_p, sp, ss, tc, tci_state,
                     tci_p, tp, cpi_state, cpi_p, v_ref, radius, j0, j1, ratio, period_ns, state,
                     iref, tref, rec_hall, rec_currents, rec_duty, rec_gates, record, max_current,
-                    max_speed):
+                    max_speed, op=None, os=None):
     """Speed-loop ticks ``j0`` .. ``j1 - 1`` in one environment: per speed tick the plant_state
     row ``state[j]``, the speed loop (``speed.speed_pi_sample`` with its vectors ``sp``,
     ``ss``) on ``v_ref[j]`` [m/s] (current reference into ``iref[j]``) and ``ratio``
     current-loop ticks. With ``tc`` the traction control (``traction.traction_sample``
     with its vectors ``tci_state``, ``tci_p``, ``tp``) limits the reference (into
-    ``tref[j]``) before the current loop.
+    ``tref[j]``) before the current loop. With ``op`` and ``os`` (None: the six-step
+    decoder) the commutation is ``commutation.overlap_gates`` with these parameters and
+    state.
 
     :returns: -1, or the first speed tick after whose current ticks the state left its bounds
         (:func:`state_in_bounds`; the caller reports it).
@@ -136,7 +146,7 @@ def run_speed_ticks(y, p, env, aux, mark_t, mark_e, spi_state, spi_p, sp, ss, tc
             tref[j] = i_ref
         _current_ticks(y, p, env, cpi_state, cpi_p, i_ref, k0, ratio, period_ns, rec_hall,
                        rec_currents, rec_duty, rec_gates, k0 if record else 0, record, gates, up,
-                       lo, ws, conn)
+                       lo, ws, conn, op, os)
         if not state_in_bounds(y, radius, max_current, max_speed):
             return j
     return -1

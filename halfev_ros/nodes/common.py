@@ -18,6 +18,13 @@ integer for a double parameter): give a decimal point. An empty list (``-p
 wait_for_ready:=[]``, which rcl gives no type) is taken as an empty list of names.
 A node started alone (:func:`main_for`) refuses a start-up parameter it does not
 declare, so a misspelt name (``-p kpp:=1``) is not silently ignored.
+
+Every graph node is a managed node (``rclpy.lifecycle``, the standard lifecycle
+services ``change_state``, ``get_state``, ...): the constructor declares the
+parameters; ``configure`` builds the model objects, publishers, subscriptions and
+timers (``cleanup`` destroys them again); ``activate`` gives the node its real
+outputs (:mod:`halfev_ros.nodes.ready`). A node started alone waits unconfigured
+for a manager, or brings itself up with ``-p autostart:=true``.
 """
 
 import difflib
@@ -26,6 +33,7 @@ import os
 import signal
 import sys
 import time
+import traceback
 
 import rclpy
 import rclpy.task
@@ -33,12 +41,13 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 SetParametersResult)
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from halfev_ros.config import params as P
+from halfev_ros.nodes.qos import refuse_lockstep_qos_overrides
 from halfev_ros.rosenv import apply_safe_defaults
 
 # Lockstep pairs messages by order: every tick topic is reliable and keeps all samples.
@@ -123,8 +132,26 @@ def _descriptor(name, spec):
     return d
 
 
-class HalfevNode(Node):
-    """Base of the graph's nodes: schema parameters, validation, exit status."""
+AUTOSTART_SPEC = P.Spec(bool, False, "", "Configure and activate on its own at start (a node "
+                        "wired by hand); false: wait unconfigured for the lifecycle services",
+                        read_only=True)
+SUCCESS = TransitionCallbackReturn.SUCCESS
+FAILURE = TransitionCallbackReturn.FAILURE
+ERROR = TransitionCallbackReturn.ERROR
+
+
+class TransitionError(Exception):
+    """A lifecycle transition of a node is refused (the message names what is missing)."""
+
+
+class HalfevNode(LifecycleNode):
+    """Base of the graph's nodes: schema parameters, validation, exit status, lifecycle.
+
+    Subclasses build their run in :meth:`configure` (called by ``on_configure``; every
+    publisher, subscription, timer and client it creates is destroyed by ``on_cleanup``),
+    and may extend :meth:`activate` / :meth:`deactivate`. :attr:`active` is the one flag
+    the per-tick callbacks read: an inactive node answers with its safe output.
+    """
 
     schema_name = None  # key of params.NODE_SPECS
 
@@ -132,8 +159,14 @@ class HalfevNode(Node):
         super().__init__(name, **kwargs)
         self.exit_code = 0
         self.finished = False
+        self.configured = False
+        self.active = False
+        self.activations = 0        # successful activations so far (re-activation: bumpless)
+        self.transition_error = None  # why the latest transition failed
+        self.log_transition_errors = True   # False while a launcher reports them itself
         self.schema = dict(P.node_schema(self.schema_name)) if self.schema_name else {}
         self.schema.update(extra_schema or {})
+        self.schema.setdefault("autostart", AUTOSTART_SPEC)
         self.values = {}
         where = f"node {self.get_fully_qualified_name()} parameters"
         self._check_overrides(where)
@@ -149,10 +182,117 @@ class HalfevNode(Node):
         self.done = rclpy.task.Future()
         self.failure = None
         warm_up_compiled()
+        self._base_entities = self._entities()
 
     def declare_parameter(self, name, value=None, descriptor=None, ignore_override=False):
+        if name.startswith(ROS_OWN_PREFIXES) and self.has_parameter(name):
+            # a QoS override declared by an event publisher of an earlier configure
+            return self.get_parameter(name)
         fit_override(self, name, value)
         return super().declare_parameter(name, value, descriptor, ignore_override)
+
+    # ---- lifecycle ----------------------------------------------------------------------
+    def configure(self):
+        """Build the node's run from ``self.values`` (raise ConfigError to refuse)."""
+
+    def activate(self):
+        """Checks before the node goes active (raise TransitionError to refuse)."""
+
+    def deactivate(self):
+        """The node goes inactive (its outputs are the safe ones from now on)."""
+
+    def _entities(self):
+        return (list(self._publishers), list(self._subscriptions), list(self._timers),
+                list(self._clients), list(self._services))
+
+    def _destroy_configured(self):
+        """Destroy what :meth:`configure` created (the lifecycle services stay)."""
+        kinds = zip(self._entities(), self._base_entities,
+                    (self.destroy_publisher, self.destroy_subscription, self.destroy_timer,
+                     self.destroy_client, self.destroy_service))
+        for now, base, destroy in kinds:
+            for entity in now:
+                if entity not in base:
+                    destroy(entity)
+        self.configured = False
+
+    def _refused(self, what, exc):
+        self.transition_error = str(exc)
+        if self.log_transition_errors:
+            self.get_logger().error(f"{what} failed: {exc}")
+
+    def on_configure(self, state):
+        self.transition_error = None
+        try:
+            self.configure()
+        except (P.ConfigError, TransitionError) as exc:
+            self._destroy_configured()
+            self._refused("configure", exc)
+            return FAILURE
+        except Exception as exc:  # noqa: BLE001 - reported, the node stays unconfigured
+            self._destroy_configured()
+            # a bug, not a user error: its traceback goes to the log
+            self.get_logger().error(traceback.format_exc())
+            self._refused("configure", f"{type(exc).__name__}: {exc}")
+            return ERROR
+        self.configured = True
+        return SUCCESS
+
+    def on_activate(self, state):
+        self.transition_error = None
+        try:
+            self.activate()
+        except (P.ConfigError, TransitionError) as exc:
+            self._refused("activate", exc)
+            return FAILURE
+        except Exception as exc:  # noqa: BLE001 - a bug: reported with its traceback
+            self.get_logger().error(traceback.format_exc())
+            self._refused("activate", f"{type(exc).__name__}: {exc}")
+            return ERROR
+        self.active = True
+        self.activations += 1
+        return SUCCESS
+
+    def on_deactivate(self, state):
+        self.active = False
+        self.deactivate()
+        return SUCCESS
+
+    def on_cleanup(self, state):
+        self._destroy_configured()
+        return SUCCESS
+
+    def on_shutdown(self, state):
+        self.active = False
+        return SUCCESS
+
+    def on_error(self, state):
+        self.active = False
+        self._destroy_configured()
+        return SUCCESS
+
+    def destroy_node(self):
+        """Destroy the node and its lifecycle state machine: rclpy's LifecycleNode leaves the
+        machine alive, and with it the node and its lifecycle services in the ROS graph (a
+        later graph in the same namespace would find a node of that name twice)."""
+        super().destroy_node()
+        self._state_machine.destroy_when_not_in_use()
+
+    def bring_up(self):
+        """configure, then activate (``autostart``); raises TransitionError naming the failed
+        transition and why."""
+        for name, trigger in (("configure", self.trigger_configure),
+                              ("activate", self.trigger_activate)):
+            self.log_transition_errors = False   # raised with the reason instead
+            try:
+                ok = trigger() == SUCCESS
+            finally:
+                self.log_transition_errors = True
+            if not ok:
+                exc = TransitionError(f"node {self.get_fully_qualified_name()}: {name} failed: "
+                                      f"{self.transition_error or 'see the log'}")
+                exc.transition = name
+                raise exc
 
     def _check_overrides(self, where):
         """Validate the start-up values against the schema; integers become doubles where
@@ -183,7 +323,8 @@ class HalfevNode(Node):
         except P.ConfigError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         self.values = new
-        self.on_values_changed(new)
+        if self.configured:   # otherwise configure reads them
+            self.on_values_changed(new)
         return SetParametersResult(successful=True)
 
     def validate_values(self, values):
@@ -306,7 +447,11 @@ class _StopBetweenCallbacks:
 
 
 def main_for(node_cls, args=None):
-    """The ``main()`` of one node: init, run, clean shutdown, exit code (2 for bad parameters)."""
+    """The ``main()`` of one node: init, run, clean shutdown, exit code (2 for bad parameters).
+
+    The node waits unconfigured for its lifecycle services, or with ``autostart`` configures
+    and activates itself first (exit status 2 when configure refuses, 1 when activation
+    times out)."""
     with _StopBetweenCallbacks() as stopper:
         return _main_for(node_cls, args, stopper)
 
@@ -329,12 +474,18 @@ def _main_for(node_cls, args, stopper):
     try:
         node = node_cls()
         check_unknown_parameters(node)
+        refuse_lockstep_qos_overrides(node)
         stopper.node = node
+        if node.values["autostart"]:
+            node.bring_up()
         spin_node(node)
         code = node.exit_code
     except P.ConfigError as exc:
         print(f"{node_cls.node_name}: {exc}", file=sys.stderr)
         code = 2
+    except TransitionError as exc:   # autostart: configure refuses parameters (2), else 1
+        print(f"{node_cls.node_name}: {exc}", file=sys.stderr)
+        code = 2 if getattr(exc, "transition", "") == "configure" else 1
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
     except Exception as exc:  # rclpy refuses a parameter type from a params file, etc.

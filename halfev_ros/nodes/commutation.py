@@ -6,22 +6,33 @@ Six-step decode table of :mod:`halfev_ros.model.control.commutation`: the high p
 upper switch at duty (1+u)/2 and lower at (1-u)/2, the reverse on the low
 phase, the third leg off; invalid Hall codes (000, 111) open all switches.
 In lockstep the n-th ``hall`` and n-th ``duty`` form tick n; in paced mode
-each ``hall`` message is answered with the latest duty.
+each ``hall`` message is answered with the latest duty. Inactive (lifecycle), every
+tick is answered with all six switches off.
+
+With ``overlap`` (overlapping commutation, ``commutation.overlap_gates``) the node also
+reads ``phase_currents``: the outgoing leg is PWM-ed while its current lasts, from the
+measured currents and the machine constants (``emf_constant``, ``phase_resistance``,
+``phase_inductance``, ``pole_pairs``, ``dc_voltage``: the plant's, which halfev-launch
+passes). In lockstep the n-th ``hall``, ``duty`` and ``phase_currents`` then form tick n;
+in paced mode the latest currents go with each ``hall``.
 """
 
 import numpy as np
 from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
 
-from halfev_ros.io.cdr.topics import duty_from_bytes, gates_bytes, hall_code_from_bytes
-from halfev_ros.model.control.commutation import decode_gates
+from halfev_ros.config.params import tick_period_ns
+from halfev_ros.io.cdr.topics import (duty_from_bytes, gates_bytes, hall_code_from_bytes,
+                                      phase_currents_from_bytes)
+from halfev_ros.model.control.commutation import (N_OVERLAP_STATE, decode_gates, overlap_gates,
+                                                  overlap_parameters)
 from halfev_ros.nodes.common import (HalfevNode, TICK_QOS, main_for, mode_spec,
                                      timeout_spec)
-from halfev_ros.nodes.decode import float64_data, uint8_data
+from halfev_ros.nodes.decode import float64_array_data, float64_data, uint8_data
 from halfev_ros.nodes.guard import InputGuard
 from halfev_ros.nodes.lockstep import Lockstep
 from halfev_ros.nodes.backpressure import held_publish
 from halfev_ros.nodes.pinning import ProducerPins, tick_io_schema
-from halfev_ros.nodes.ready import ReadyAnnouncer, ready_spec
+from halfev_ros.nodes.ready import OutputsMatched, lifecycle_schema
 
 
 class CommutationNode(HalfevNode):
@@ -30,10 +41,26 @@ class CommutationNode(HalfevNode):
 
     def __init__(self, **kwargs):
         super().__init__("commutation", {"mode": mode_spec(), "input_timeout": timeout_spec(),
-                                         "extra_subscribers": ready_spec(), **tick_io_schema()},
+                                         **lifecycle_schema(), **tick_io_schema()},
                          **kwargs)
-        self.lockstep = self.values["mode"] == "lockstep"
-        self.ticks = Lockstep(self.step, ("hall", "duty"))
+
+    def configure(self):
+        v = self.values
+        self.lockstep = v["mode"] == "lockstep"
+        self.overlap = v["overlap"]
+        if self.overlap:   # tick n: the n-th hall, duty and phase_currents
+            self.ticks = Lockstep(self.step_overlap, ("hall", "duty", "phase_currents"))
+            self.put_currents = self.ticks.input("phase_currents")
+            self.op = overlap_parameters(v["emf_constant"], v["phase_resistance"],
+                                         v["phase_inductance"], v["pole_pairs"],
+                                         tick_period_ns(v) / 1e9, v["dc_voltage"])
+            self.os = np.zeros(N_OVERLAP_STATE)   # the law's state: zero at the first tick
+            self.currents = (0.0, 0.0, 0.0)
+            # compile (or load) before the first tick, so no tick waits for it
+            overlap_gates(4, 0.0, 0.0, 0.0, 0.0, np.zeros(6), self.op,
+                          np.zeros(N_OVERLAP_STATE))
+        else:
+            self.ticks = Lockstep(self.step, ("hall", "duty"))
         self.put_hall, self.put_duty = self.ticks.input("hall"), self.ticks.input("duty")
         self.guard = InputGuard(self)
         self.code = 0
@@ -41,12 +68,22 @@ class CommutationNode(HalfevNode):
         self.gates = np.zeros(6)
         self.pub = self.create_publisher(Float64MultiArray, "gates", TICK_QOS)
         self._publish = held_publish(self, self.pub, "gates")
-        self.ready = ReadyAnnouncer(self, {"gates": self.pub}, self.values["extra_subscribers"])
+        self.ready = OutputsMatched(self, {"gates": self.pub}, self.values["extra_subscribers"])
         self.pins = ProducerPins(self, self.lockstep)
         self.pins.subscribe(UInt8MultiArray, "hall", self.on_hall)
         self.pins.subscribe(Float64, "duty", self.on_duty)
+        if self.overlap:
+            self.pins.subscribe(Float64MultiArray, "phase_currents", self.on_currents)
         if self.lockstep:
             self.guard.watch(self.ticks, self._missing, self.values["input_timeout"])
+
+    def activate(self):
+        self.ready.wait(self.values["activate_timeout"])
+        if self.overlap and self.activations:   # the ticks while inactive went unseen
+            self.os[:] = 0.0
+
+    def deactivate(self):
+        self.gates[:] = 0.0   # every switch off until activated again
 
     def on_values_changed(self, values):
         self.pins.update_validity()
@@ -57,7 +94,11 @@ class CommutationNode(HalfevNode):
         return self.ticks.tick
 
     def _missing(self):
-        return ("duty", "current_pi") if self.ticks.ready("hall") else ("hall", "plant")
+        if not self.ticks.ready("hall"):
+            return "hall", "plant"
+        if self.overlap and not self.ticks.ready("phase_currents"):
+            return "phase_currents", "plant"
+        return "duty", "current_pi"
 
     # receive -> decode (one lookup or unpack; anything else through the guard, which applies
     # the safe value and counts the rejection) -> the tick's pairing, or the latest value (paced)
@@ -67,8 +108,11 @@ class CommutationNode(HalfevNode):
             code = self.guard.hall_code(uint8_data(data))
         if self.lockstep:
             self.put_hall(code)
+            return
+        self.code = code
+        if self.overlap:
+            self.step_overlap(code, self.u, self.currents)
         else:
-            self.code = code
             self.step(code, self.u)
 
     def on_duty(self, data):
@@ -80,10 +124,31 @@ class CommutationNode(HalfevNode):
         else:
             self.u = u
 
+    def on_currents(self, data):
+        currents = phase_currents_from_bytes(data)
+        if currents is None or (currents[0] + currents[1] + currents[2]) * 0.0 != 0.0:
+            currents = self.guard.vector(float64_array_data(data, 3), "phase_currents", 3,
+                                         (0.0, 0.0, 0.0))
+        if self.lockstep:
+            self.put_currents(currents)
+        else:
+            self.currents = currents
+
     def step(self, code, u):
-        """One tick: the six switch duties of (Hall code, duty) on ``gates``."""
+        """One tick: the six switch duties of (Hall code, duty) on ``gates`` (inactive: all
+        off)."""
         gates = self.gates
-        decode_gates(code, u, gates)
+        if self.active:
+            decode_gates(code, u, gates)
+        self._publish(gates_bytes(*gates.tolist()))
+
+    def step_overlap(self, code, u, currents):
+        """One tick with the overlap law: the six switch duties of (Hall code, duty, phase
+        currents [A]) on ``gates`` (inactive: all off)."""
+        gates = self.gates
+        if self.active:
+            ia, ib, ic = currents
+            overlap_gates(code, u, ia, ib, ic, gates, self.op, self.os)
         self._publish(gates_bytes(*gates.tolist()))
 
 

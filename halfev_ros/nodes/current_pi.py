@@ -8,7 +8,8 @@ parameter ``reference_topic``); publishes ``duty`` (u in [-1, 1]) once per
 current-loop tick. In lockstep the n-th ``hall`` and ``phase_currents``
 messages form tick n, and every ``ratio``-th tick (ratio = current/speed loop
 rate) also takes the next ``current_ref``. In paced mode it acts on the latest
-values at every ``phase_currents`` message.
+values at every ``phase_currents`` message. Inactive (lifecycle), every tick is answered
+with duty 0 and the PI does not integrate; activated again it starts from integral 0.
 """
 
 from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
@@ -23,7 +24,7 @@ from halfev_ros.nodes.guard import InputGuard
 from halfev_ros.nodes.lockstep import Lockstep
 from halfev_ros.nodes.backpressure import held_publish
 from halfev_ros.nodes.pinning import ProducerPins, tick_io_schema
-from halfev_ros.nodes.ready import ReadyAnnouncer, ready_spec
+from halfev_ros.nodes.ready import OutputsMatched, lifecycle_schema
 
 
 class CurrentPINode(HalfevNode):
@@ -32,8 +33,10 @@ class CurrentPINode(HalfevNode):
 
     def __init__(self, **kwargs):
         super().__init__("current_pi", {"mode": mode_spec(), "input_timeout": timeout_spec(),
-                                        "extra_subscribers": ready_spec(), **tick_io_schema()},
+                                        **lifecycle_schema(), **tick_io_schema()},
                          **kwargs)
+
+    def configure(self):
         v = self.values
         self.ratio = loop_ratio(v)
         self.pi = current_controller(v, tick_period_ns(v) / 1e9)
@@ -51,7 +54,7 @@ class CurrentPINode(HalfevNode):
         self.i_ref = 0.0
         self.pub = self.create_publisher(Float64, "duty", TICK_QOS)
         self._publish = held_publish(self, self.pub, "duty")
-        self.ready = ReadyAnnouncer(self, {"duty": self.pub}, v["extra_subscribers"])
+        self.ready = OutputsMatched(self, {"duty": self.pub}, v["extra_subscribers"])
         self.pins = ProducerPins(self, self.lockstep)
         self.pins.subscribe(UInt8MultiArray, "hall", self.on_hall)
         self.pins.subscribe(Float64MultiArray, "phase_currents", self.on_currents)
@@ -64,6 +67,11 @@ class CurrentPINode(HalfevNode):
     def tick(self):
         """Lockstep ticks answered so far."""
         return self.ticks.tick
+
+    def activate(self):
+        self.ready.wait(self.values["activate_timeout"])
+        if self.activations:   # bumpless: from the safe duty 0, nothing wound up meanwhile
+            self.pi.reset(0.0)
 
     def on_values_changed(self, v):
         self.pins.update_validity()
@@ -110,8 +118,11 @@ class CurrentPINode(HalfevNode):
 
     def step(self, code, currents):
         """One tick: the duty of the pair current under (Hall code, phase currents [A])."""
-        ia, ib, ic = currents
-        u = current_pi_sample(self._pi_state, self._pi_p, code, ia, ib, ic, self.i_ref)
+        if self.active:
+            ia, ib, ic = currents
+            u = current_pi_sample(self._pi_state, self._pi_p, code, ia, ib, ic, self.i_ref)
+        else:
+            u = 0.0
         self._publish(duty_bytes(u))
 
 

@@ -7,6 +7,11 @@ One reference per speed-loop tick, answering each ``wheel_state`` message
 with the sim time) with ``speed_ref(t)`` [m/s] of the scenario (hold, ramp or
 drive cycle). Using the plant's own stamped message, rather than the global
 ``/clock``, keeps vehicles in different namespaces apart.
+
+Inactive (lifecycle), every ``wheel_state`` is answered with 0 m/s: the speed PI then
+brakes to a stop within its current limit (and traction control, when on), where holding
+the last reference would keep driving with nobody giving it. A recorded reference
+(``reference_bag``) keeps its count meanwhile, so it stays aligned with the ticks.
 """
 
 from sensor_msgs.msg import JointState
@@ -20,7 +25,7 @@ from halfev_ros.nodes.decode import header_stamp_ns
 from halfev_ros.nodes.guard import InputGuard
 from halfev_ros.nodes.backpressure import held_publish
 from halfev_ros.nodes.pinning import ProducerPins, tick_io_schema
-from halfev_ros.nodes.ready import ReadyAnnouncer, ready_spec
+from halfev_ros.nodes.ready import OutputsMatched, lifecycle_schema
 
 DRIVER_PARAMS = {
     "scenario": Spec(str, "paper_2022", "", "Scenario name in config/scenarios or a YAML path",
@@ -31,7 +36,7 @@ DRIVER_PARAMS = {
     "reference_topic": Spec(str, "", "", "Topic of the recorded reference in reference_bag "
                             "(default: speed_ref under this node's namespace, or the only "
                             "speed_ref in the bag)", read_only=True),
-    "extra_subscribers": ready_spec(),
+    **lifecycle_schema(),
     "mode": mode_spec(),
     **tick_io_schema(),
 }
@@ -43,6 +48,8 @@ class DriverNode(HalfevNode):
 
     def __init__(self, **kwargs):
         super().__init__("driver", DRIVER_PARAMS, **kwargs)
+
+    def configure(self):
         replay = bool(self.values["reference_bag"])
         self.scenario = None if replay else Scenario.load(self.values["scenario"])
         self.recorded = self._load_reference() if replay else None
@@ -50,11 +57,14 @@ class DriverNode(HalfevNode):
         self.value = 0.0   # the latest reference: the answer to a malformed wheel_state
         self.guard = InputGuard(self)
         self.pub = self.create_publisher(Float64, "speed_ref", TICK_QOS)
-        self.ready = ReadyAnnouncer(self, {"speed_ref": self.pub},
+        self.ready = OutputsMatched(self, {"speed_ref": self.pub},
                                     self.values["extra_subscribers"])
         self._publish = held_publish(self, self.pub, "speed_ref")
         self.pins = ProducerPins(self, self.values["mode"] == "lockstep")
         self.pins.subscribe(JointState, "wheel_state", self.on_wheel_state)
+
+    def activate(self):
+        self.ready.wait(self.values["activate_timeout"])
 
     def on_values_changed(self, values):
         self.pins.update_validity()
@@ -98,7 +108,7 @@ class DriverNode(HalfevNode):
                 value = self.scenario.speed_ref(t_ns / 1e9)
         self.value = value
         self.tick += 1
-        self._publish(float64_bytes(value))
+        self._publish(float64_bytes(value if self.active else 0.0))
 
 
 def main(args=None):

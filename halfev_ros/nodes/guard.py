@@ -4,10 +4,14 @@
 
 A rejected message is replaced by a documented safe value (so lockstep keeps
 its one-message-per-tick pairing), counted per topic, reported with a
-throttled warning and summarised on the ``diagnostics`` topic
-(std_msgs/String, JSON, latched, at most once per second of wall time)::
+throttled warning and summarised on ``/diagnostics``
+(diagnostic_msgs/DiagnosticArray, one status per node, :mod:`halfev_ros.io.diagnostics`):
+every second of wall time (steady clock) and, at most every PUBLISH_MIN_GAP, on a
+change. The status's key-values flatten the payload of :meth:`InputGuard.diagnostics`::
 
     {"node": "/plant", "rejected": {"gates": 3}, "faults": ["..."], ...node fields}
+
+(``rejected.gates = 3``, ``faults.1 = ...``; every fault text, none left out).
 
 Safe values: ``hall`` malformed -> code 000 (commutation opens every
 switch, the current PI sees a zero pair current); a well-formed but invalid
@@ -25,16 +29,25 @@ are counted by kind: ``foreign`` (another publisher than the pinned producer),
 outputs that waited for a stalled reader (:mod:`halfev_ros.nodes.backpressure`).
 """
 
-import json
 import math
 import time
 
-from std_msgs.msg import String
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from halfev_ros.nodes.common import LATCHED_QOS
+from halfev_ros.io import diagnostics as D
+from halfev_ros.nodes.qos import event_publisher
 
 
 LOG_PERIOD = 2.0   # s between two log messages about the same kind of message and topic
+PUBLISH_PERIOD = 1.0     # s of wall time between two statuses when nothing changes
+PUBLISH_MIN_GAP = 0.1    # s of wall time at least between two statuses (a flood of changes)
+# What ROS tools expect on /diagnostics (diagnostic_updater: reliable, volatile, keep last);
+# depth 10 keeps a burst of changes from overwriting a status before a reader takes it.
+DIAGNOSTICS_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE)
 # what a count of :meth:`InputGuard.count` means
 KINDS = {"foreign": "from a foreign publisher, dropped", "lost": "lost (sequence gap)",
          "repeated": "repeated, dropped", "stale": "older than their validity, dropped",
@@ -51,9 +64,15 @@ class InputGuard:
         self._logged = {}      # (kind, topic) -> monotonic time [s] of its last log message
         self._dirty = False
         self.extra = None      # optional callable -> dict of node fields for every diagnostics
-        self.periodic = False  # publish every second even when nothing changed (paced plant)
-        self.diag_pub = node.create_publisher(String, "diagnostics", LATCHED_QOS)
-        self.diag_timer = node.create_timer(1.0, self.publish_diagnostics, clock=node.steady_clock)
+        self._last_published = -math.inf   # monotonic time [s] of the last status
+        self.diag_pub = event_publisher(node, DiagnosticArray, D.TOPIC, DIAGNOSTICS_QOS)
+        # a callback without arguments: rclpy hands a TimerInfo to one that takes one
+        self.diag_timer = node.create_timer(PUBLISH_MIN_GAP, lambda: self.publish_diagnostics(),
+                                            clock=node.steady_clock)
+        done = getattr(node, "done", None)
+        if done is not None:
+            # the last status (ERROR with the reason when the node failed) goes out as it stops
+            done.add_done_callback(lambda _future: self.publish_diagnostics(force=True))
 
     # ---- checks -------------------------------------------------------------------------
     def reject(self, topic, reason):
@@ -86,9 +105,17 @@ class InputGuard:
         self._dirty = True
 
     def fault(self, text):
+        """A fault of the run: kept (every one goes out on ``/diagnostics``) and logged."""
         self.faults.append(text)
         self._dirty = True
         self.node.get_logger().error(text)
+
+    def error_throttled(self, key, text):
+        """Log ``text`` as an error at most once per LOG_PERIOD for ``key`` (a repeated event
+        whose every occurrence the node counts itself); marks a change."""
+        self._dirty = True
+        if self._log_due(("error", key)):
+            self.node.get_logger().error(text)
 
     def hall_code(self, d):
         """Packed Hall code of [HA, HB, HC]; 0 (invalid: all switches off) if malformed."""
@@ -166,9 +193,9 @@ class InputGuard:
                            f"{self._queues.pending()})")
 
     def diagnostics(self):
-        """The diagnostics payload now (a dict)."""
+        """The diagnostics payload now (a dict; every fault, none left out)."""
         out = {"node": self.node.get_fully_qualified_name(), "rejected": dict(self.rejected),
-               "faults": self.faults[-20:]}
+               "faults": list(self.faults)}
         out.update({kind: dict(per_topic) for kind, per_topic in self.dropped.items()})
         if self.pins is not None:
             out.update(self.pins.diagnostics())
@@ -176,9 +203,35 @@ class InputGuard:
             out.update(self.extra())
         return out
 
-    def publish_diagnostics(self):
-        """Publish when something changed, or every second when ``periodic``."""
-        if not self._dirty and not self.periodic:
+    def status(self):
+        """The node's ``diagnostic_msgs/DiagnosticStatus`` now."""
+        payload = self.diagnostics()
+        level, message = D.status_level(payload, getattr(self.node, "failure", None))
+        node = self.node
+        return DiagnosticStatus(
+            level=bytes([level]), name=D.status_name(node.get_fully_qualified_name()),
+            message=message, hardware_id=D.hardware_id(node.get_namespace()),
+            values=[KeyValue(key=k, value=v) for k, v in D.key_values(payload)])
+
+    def stamp(self):
+        """The node's time now (sim time under ``use_sim_time``)."""
+        try:
+            return self.node.get_clock().now().to_msg()
+        except Exception:  # noqa: BLE001 - a node being destroyed: no stamp
+            return Time()
+
+    def publish_diagnostics(self, force=False):
+        """Publish the status when something changed (at most every PUBLISH_MIN_GAP) and
+        every PUBLISH_PERIOD anyway; ``force``: now."""
+        now = time.monotonic()
+        since = now - self._last_published
+        if not force and since < (PUBLISH_MIN_GAP if self._dirty else PUBLISH_PERIOD):
             return
         self._dirty = False
-        self.diag_pub.publish(String(data=json.dumps(self.diagnostics())))
+        self._last_published = now
+        msg = DiagnosticArray(status=[self.status()])
+        msg.header.stamp = self.stamp()
+        try:
+            self.diag_pub.publish(msg)
+        except Exception:  # noqa: BLE001 - the node or its context is gone: nothing to tell
+            pass

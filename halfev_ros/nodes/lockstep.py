@@ -21,10 +21,12 @@ from collections import deque
 
 
 class Lockstep:
-    """Pairs two per-tick topics (and optionally one slower topic) into ticks, runs ``step``.
+    """Pairs two (or more) per-tick topics, and optionally one slower topic, into ticks,
+    runs ``step``.
 
-    :param step: ``step(a, b)`` with tick n's values of the two topics, in ``topics`` order.
-    :param topics: the names of the two topics with one message per tick.
+    :param step: ``step(a, b)`` with tick n's values of the topics, in ``topics`` order
+        (``step(a, b, c)`` for three).
+    :param topics: the names of the topics with one message per tick.
     :param held: optional ``(topic, ratio, take)``: a topic with one message every ``ratio``
         ticks (a slower loop); its m-th value goes to ``take(value)`` just before tick
         ``m * ratio`` runs, and that tick waits for it.
@@ -39,8 +41,8 @@ class Lockstep:
         self.topics = tuple(topics)
         held_topic, _, _ = held if held is not None else (None, 0, None)
         self.names = self.topics + ((held_topic,) if held_topic is not None else ())
-        if len(self.topics) != 2 or len(set(self.names)) != len(self.names):
-            raise ValueError(f"expected two distinct per-tick topics, got {topics}")
+        if len(self.topics) < 2 or len(set(self.names)) != len(self.names):
+            raise ValueError(f"expected two distinct per-tick topics or more, got {topics}")
         self.queues = {name: deque() for name in self.names}
         self._step = step
         self._held = held
@@ -55,6 +57,8 @@ class Lockstep:
         return self._inputs[topic]
 
     def _make_input(self, topic):
+        if len(self.topics) > 2:
+            return self._general_input(topic)
         first, second = (self.queues[n] for n in self.topics)
         if self._held is not None:
             return self._held_input(topic, first, second)
@@ -105,6 +109,31 @@ class Lockstep:
             mine.append(value)
             if other:
                 run()
+        return put
+
+    def _general_input(self, topic):
+        """Three or more per-tick topics: a tick runs once each of their queues holds a value
+        (and, every ``ratio``-th tick, the slower topic's)."""
+        per_tick = [self.queues[n] for n in self.topics]
+        held_topic, ratio, take = self._held if self._held is not None else (None, 0, None)
+        held = self.queues.get(held_topic)
+        step = self._step
+        pairing = self
+
+        def run():
+            while all(per_tick):
+                if held is not None and pairing.tick % ratio == 0:
+                    if not held:
+                        return
+                    take(held.popleft())
+                step(*[q.popleft() for q in per_tick])
+                pairing.tick += 1
+
+        mine = self.queues[topic]
+
+        def put(value):
+            mine.append(value)
+            run()
         return put
 
     def ready(self, *topics):

@@ -10,7 +10,9 @@ feedforward takes the reference's slope from successive ``speed_ref`` values
 (``model.control.speed``). Output: the pair-current reference [A], limited to
 +-current_limit. Lockstep pairs the n-th ``wheel_speed`` (and with vehicle
 feedback the n-th ``vehicle_speed``) with the n-th ``speed_ref``; paced mode
-answers every ``wheel_speed`` with the latest reference and vehicle speed.
+answers every ``wheel_speed`` with the latest reference and vehicle speed. Inactive
+(lifecycle), every tick is answered with 0 A and nothing integrates; activated again the PI
+starts from integral 0 and the ramp feedforward from a fresh reference slope.
 """
 
 from std_msgs.msg import Float64
@@ -26,7 +28,7 @@ from halfev_ros.nodes.guard import InputGuard
 from halfev_ros.nodes.lockstep import Lockstep
 from halfev_ros.nodes.backpressure import held_publish
 from halfev_ros.nodes.pinning import ProducerPins, tick_io_schema
-from halfev_ros.nodes.ready import ReadyAnnouncer, ready_spec
+from halfev_ros.nodes.ready import OutputsMatched, lifecycle_schema
 
 
 class SpeedPINode(HalfevNode):
@@ -35,8 +37,10 @@ class SpeedPINode(HalfevNode):
 
     def __init__(self, **kwargs):
         super().__init__("speed_pi", {"mode": mode_spec(), "input_timeout": timeout_spec(),
-                                      "extra_subscribers": ready_spec(), **tick_io_schema()},
+                                      **lifecycle_schema(), **tick_io_schema()},
                          **kwargs)
+
+    def configure(self):
         v = self.values
         self.loop = SpeedLoop(v, loop_ratio(v) * tick_period_ns(v) / 1e9, v["wheel_radius"])
         self.pi = self.loop.pi
@@ -58,7 +62,7 @@ class SpeedPINode(HalfevNode):
         self.v = 0.0
         self.pub = self.create_publisher(Float64, "current_ref", TICK_QOS)
         self._publish = held_publish(self, self.pub, "current_ref")
-        self.ready = ReadyAnnouncer(self, {"current_ref": self.pub}, v["extra_subscribers"])
+        self.ready = OutputsMatched(self, {"current_ref": self.pub}, v["extra_subscribers"])
         self.pins = ProducerPins(self, self.lockstep)
         self.pins.subscribe(Float64, "wheel_speed", self.on_wheel_speed)
         self.pins.subscribe(Float64, "speed_ref", self.on_speed_ref)
@@ -70,6 +74,12 @@ class SpeedPINode(HalfevNode):
     def tick(self):
         """Lockstep ticks answered so far."""
         return self.ticks.tick
+
+    def activate(self):
+        self.ready.wait(self.values["activate_timeout"])
+        if self.activations:   # bumpless: from the safe 0 A, no slope from before the pause
+            self.pi.reset(0.0)
+            self.loop.state[:] = 0.0
 
     def on_values_changed(self, v):
         self.pins.update_validity()
@@ -119,7 +129,7 @@ class SpeedPINode(HalfevNode):
     def step(self, w, v_ref, v=0.0):
         """One speed-loop tick: wheel speed w [rad/s], vehicle speed reference v_ref [m/s],
         vehicle speed v [m/s] (used with vehicle feedback)."""
-        self._publish(float64_bytes(self.loop.update(v_ref, w, v)))
+        self._publish(float64_bytes(self.loop.update(v_ref, w, v) if self.active else 0.0))
 
 
 def main(args=None):

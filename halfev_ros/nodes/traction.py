@@ -7,7 +7,8 @@ Between speed_pi and current_pi when ``traction.enabled`` (current_pi then takes
 from ``wheel_speed`` and ``vehicle_speed`` (the free rear wheel's speed), both at
 the speed loop; the law is ``model.control.traction``. Lockstep pairs the n-th
 ``wheel_speed``, ``vehicle_speed`` and ``current_ref``; paced mode answers every
-``current_ref`` with the latest speeds.
+``current_ref`` with the latest speeds. Inactive (lifecycle), every tick is answered with
+0 A; activated again the slip PI starts unrestricted as at the first activation.
 """
 
 from std_msgs.msg import Float64
@@ -23,10 +24,10 @@ from halfev_ros.nodes.decode import float64_data
 from halfev_ros.nodes.guard import InputGuard
 from halfev_ros.nodes.lockstep import Lockstep
 from halfev_ros.nodes.pinning import ProducerPins, tick_io_schema
-from halfev_ros.nodes.ready import ReadyAnnouncer, ready_spec
+from halfev_ros.nodes.ready import OutputsMatched, lifecycle_schema
 
 
-class _InputsReady(ReadyAnnouncer):
+class _InputsReady(OutputsMatched):
     """Ready once the output is matched and every input sees its producer: the plant's
     own start check counts only speed_pi among the readers of the speeds."""
 
@@ -48,8 +49,10 @@ class TractionNode(HalfevNode):
 
     def __init__(self, **kwargs):
         super().__init__("traction", {"mode": mode_spec(), "input_timeout": timeout_spec(),
-                                      "extra_subscribers": ready_spec(), **tick_io_schema()},
+                                      **lifecycle_schema(), **tick_io_schema()},
                          **kwargs)
+
+    def configure(self):
         v = self.values
         self.control = TractionControl(v, loop_ratio(v) * tick_period_ns(v) / 1e9,
                                        v["wheel_radius"])
@@ -72,8 +75,8 @@ class TractionNode(HalfevNode):
                 "vehicle_speed": self.pins.subscribe(Float64, "vehicle_speed",
                                                      self.on_vehicle_speed),
                 "current_ref": self.pins.subscribe(Float64, "current_ref", self.on_current_ref)}
-        # the recorder takes the contract's TOPICS, not traction_ref: no extra reader expected
-        self.ready = _InputsReady(self, {"traction_ref": self.pub}, 0, subs)
+        # the recorder takes traction_ref once it sees this publisher (an optional topic)
+        self.ready = _InputsReady(self, {"traction_ref": self.pub}, v["extra_subscribers"], subs)
         if self.lockstep:
             self.guard.watch(self.ticks, self._missing, v["input_timeout"])
 
@@ -81,6 +84,11 @@ class TractionNode(HalfevNode):
     def tick(self):
         """Lockstep ticks answered so far."""
         return self.ticks.tick
+
+    def activate(self):
+        self.ready.wait(self.values["activate_timeout"])
+        if self.activations:   # the slip PI unrestricted again, as at the first activation
+            self.control.pi.reset(self.control.pi.p[P_MAX])
 
     def on_values_changed(self, v):
         self.pins.update_validity()
@@ -127,7 +135,8 @@ class TractionNode(HalfevNode):
 
     def step(self, demand, w, v):
         """One speed-loop tick: demand [A], wheel speed w [rad/s], vehicle speed v [m/s]."""
-        self._publish(float64_bytes(self.control.update(demand, w, v)))
+        self._publish(float64_bytes(self.control.update(demand, w, v) if self.active
+                                    else 0.0))
 
 
 def main(args=None):

@@ -25,7 +25,10 @@ topic               type                          content
 ``wheel_state``     sensor_msgs/JointState        ``front_wheel``: position rad (see below),
                                                   velocity rad/s, effort = motor torque N m
 ``dc_bus``          sensor_msgs/BatteryState      voltage = plant ``dc_voltage`` V, current =
-                                                  ``dc_current`` A (positive when drawing)
+                                                  ``-dc_current`` A (negative when drawing),
+                                                  power_supply_status by its sign
+``odom``            nav_msgs/Odometry             position.x = ``position`` m, twist.linear.x
+                                                  = ``vehicle_speed`` m/s (planar, see below)
 ``plant_state``     std_msgs/Float64MultiArray    ``contract.PLANT_STATE_LABELS`` as
                                                   ``layout.dim[i].label``
 ``speed_ref``       std_msgs/Float64              vehicle speed reference, m/s
@@ -41,8 +44,25 @@ topic is logged at ``n * T_c`` and the n-th message of a speed-loop topic at
 ``n * T_s``, with ``T_c = 1e9 / current_loop_rate`` ns and ``T_s = T_c *
 (current_loop_rate / speed_loop_rate)`` ns, exactly as the recorder stamps
 tick topics (the offline run starts at sim time 0). ``/clock`` carries the
-same time as its log time, and the header stamps of ``wheel_state`` and
-``dc_bus`` equal their log time.
+same time as its log time, and the header stamps of ``wheel_state``,
+``dc_bus`` and ``odom`` equal their log time.
+
+``dc_bus`` and ``odom`` are the plant node's messages byte for byte
+(:func:`battery_state`, :func:`odometry`: the same fixed layouts and
+roundings): frame ids ``<prefix>base_link`` (``dc_bus``, ``odom``'s child
+frame) and ``<prefix>odom`` with the prefix of ``namespace``
+(:func:`halfev_ros.contract.frame_prefix`); ``wheel_state`` has an empty
+frame id, as in the graph. The bus voltage is the configured ``dc_voltage``,
+sagged while a scheduled ``dc_sag`` event of the scenario is active
+(:func:`bus_voltage`: the plant's fault schedule replayed over the speed ticks); a fault
+injected through a parameter at run time exists only in the graph.
+
+Odometry is planar along the road (the contract's choice, README "Nodes and
+topics"): ``odom`` x runs forward along the road from the start position, z
+along the road's normal, so the pose is (position, 0, 0) with the identity
+orientation on a slope too (the slope is plant_state ``slope``), the twist is
+the vehicle speed along the body's x axis, angular velocity zero; all-zero
+covariances: a simulated ground truth, exact.
 
 Wheel angle: the :class:`~halfev_ros.sim.Result` does not keep the rotor angle
 per tick, so ``wheel_state.position`` is the trapezoidal integral of the
@@ -65,7 +85,7 @@ time, namespace and log-time rule like the recorder, and for sample logs
 ``halfev.speed_decimation`` (N).
 
 Writing uses the vectorised encoders of :mod:`halfev_ros.io.cdr` (including the fixed-layout
-JointState and BatteryState encoders) and
+JointState, BatteryState and Odometry encoders) and
 :meth:`halfev_ros.io.bag.BagWriter.write_batch`, interleaving all topics in short
 blocks of sim time so that every MCAP chunk covers a short span of log time.
 
@@ -117,21 +137,68 @@ def joint_state(time_ns, names, position, velocity, effort):
     return layout.encode(n, values)
 
 
-def battery_state(time_ns, voltage, current, present=True):
+def battery_state(time_ns, voltage, dc_current, frame_id="", present=True):
     """Encode ``sensor_msgs/msg/BatteryState`` messages of the DC bus.
 
-    The layout is :func:`halfev_ros.io.cdr.battery_state_layout`.
+    The layout is :func:`halfev_ros.io.cdr.battery_state_layout`; ``current`` is
+    :func:`halfev_ros.io.cdr.battery_current` of ``dc_current`` (its negative, float32) and
+    ``power_supply_status`` follows its sign (:func:`halfev_ros.io.cdr.power_supply_status`).
 
     :param time_ns: ``(n,)`` header stamps, integer ns.
     :param voltage: bus voltage, V (scalar or ``(n,)``); stored as float32.
-    :param current: ``(n,)`` DC-link current, A, positive when drawing from the bus; float32.
+    :param dc_current: ``(n,)`` DC-link current drawn, A (plant_state ``dc_current``:
+        positive while the motor draws power).
+    :param frame_id: ``header.frame_id``.
     """
     n = len(time_ns)
-    layout = cdr.battery_state_layout(present)
+    layout = cdr.battery_state_layout(frame_id, present)
     values = _stamp_values(time_ns)
     values["voltage"] = np.broadcast_to(np.asarray(voltage, dtype=np.float32), (n,))
+    current = cdr.battery_current(np.asarray(dc_current, dtype=np.float64).reshape(n))
     values["current"] = current
+    values["power_supply_status"] = cdr.power_supply_status(current)
     return layout.encode(n, values)
+
+
+def odometry(time_ns, position, speed, namespace=DEFAULT_NAMESPACE):
+    """Encode ``nav_msgs/msg/Odometry`` messages of a vehicle on the road.
+
+    The layout is :func:`halfev_ros.io.cdr.odometry_layout` with the REP-105 frames of
+    ``namespace`` (``<prefix>odom``, child ``<prefix>base_link``).
+
+    :param time_ns: ``(n,)`` header stamps, integer ns.
+    :param position: ``(n,)`` distance travelled along the road, m (``pose.position.x``).
+    :param speed: ``(n,)`` vehicle speed, m/s (``twist.linear.x``, in the body frame).
+    """
+    n = len(time_ns)
+    layout = cdr.odometry_layout(contract.frame_id(namespace, contract.ODOM_FRAME),
+                                 contract.frame_id(namespace, contract.BASE_FRAME))
+    values = _stamp_values(time_ns)
+    values["position.x"] = position
+    values["linear.x"] = speed
+    return layout.encode(n, values)
+
+
+def bus_voltage(result):
+    """DC bus voltage [V] per speed tick of ``result``: ``dc_voltage``, or the sagged value
+    while a scheduled ``dc_sag`` event is active. The scenario's fault schedule is replayed
+    at each speed tick's time and position, as the plant node and the offline runner update
+    it before they sample the tick's environment; a scalar when the scenario has no events.
+    """
+    from halfev_ros.config.faults import FaultSchedule
+    nominal = float(result.config["plant"]["dc_voltage"])
+    events = getattr(result.scenario, "events", ())
+    if not events:
+        return nominal
+    schedule = FaultSchedule(events, nominal)
+    _, speed_ns = _periods_ns(result)
+    position = result.column("position")
+    out = np.empty(len(result.t))
+    for j in range(len(out)):
+        # the same float as the plant's time_ns / 1e9; no Hall code is needed for the bus
+        schedule.update((j * speed_ns) / 1e9, position[j], lambda: 0)
+        out[j] = nominal if schedule.vdc is None else schedule.vdc
+    return out
 
 
 def hall_bits(codes):
@@ -244,12 +311,16 @@ def encode_result(result, namespace=DEFAULT_NAMESPACE, windows=None, speed_decim
     else:
         wheel_msgs = joint_state(t_speed, contract.WHEEL_NAMES, wheel_angle(result)[ticks, None],
                                  w[:, None], col["motor_torque"][:, None])
+    vdc = bus_voltage(result)
+    base_frame = contract.frame_id(namespace, contract.BASE_FRAME)
     out = {
         "/clock": cdr.clock(t_speed),
         "wheel_speed": cdr.float64(w),
         "vehicle_speed": cdr.float64(col["vehicle_speed"]),
         "wheel_state": wheel_msgs,
-        "dc_bus": battery_state(t_speed, result.config["plant"]["dc_voltage"], col["dc_current"]),
+        "dc_bus": battery_state(t_speed, vdc if np.ndim(vdc) == 0 else vdc[ticks],
+                                col["dc_current"], base_frame),
+        "odom": odometry(t_speed, col["position"], col["vehicle_speed"], namespace),
         "plant_state": cdr.float64_multiarray(state, layout),
         "speed_ref": cdr.float64(result.speed_ref[ticks]),
         "current_ref": cdr.float64(result.current_ref[ticks]),

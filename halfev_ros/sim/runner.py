@@ -20,7 +20,8 @@ from halfev_ros.config.faults import DivergenceError, FaultSchedule, check_state
 from halfev_ros.config.params import loop_ratio
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.model.plant import kernel as K
-from halfev_ros.model.control.commutation import decode_gates
+from halfev_ros.model.control.commutation import (N_OVERLAP_STATE, decode_gates, overlap_gates,
+                                                  overlap_parameters)
 from halfev_ros.model.control.pi import current_controller, current_pi_sample
 from halfev_ros.model.control.speed import SpeedLoop, feedforward_gain
 from halfev_ros.model.control.traction import TractionControl
@@ -62,21 +63,24 @@ class Result:
         return self.t[-1] + (self.t[1] - self.t[0] if len(self.t) > 1 else 0.0)
 
 
-def initial_conditions(plant, scenario):
+def initial_conditions(plant, scenario, feedback="wheel"):
     """(state vector, speed-PI integral, current-PI integral) for the scenario's start.
 
-    "Steady motion at V*" means the cascade's own equilibrium: the speed loop
-    holds the wheel at ``w = V*/r``, so the vehicle runs at ``V*(1 - slip)``
-    (traction). The vehicle speed is found by a fixed-point iteration on the
-    steady state (converges in a few steps: the slip barely changes).
+    "Steady motion at V*" means the cascade's own equilibrium, which depends on
+    the speed the loop regulates (``speed_pi.feedback``): with ``vehicle`` the
+    vehicle runs at ``V*`` and the driven wheel leads it by the traction slip;
+    with ``wheel`` the loop holds the wheel at ``w = V*/r``, so the vehicle runs
+    at ``V*(1 - slip)``, found by a fixed-point iteration on the steady state
+    (converges in a few steps: the slip barely changes).
 
     :param plant: validated ``plant`` parameters
+    :param feedback: ``wheel`` or ``vehicle``, the speed loop's feedback
     """
     road, slope, wind, load = scenario.initial_environment()
     v_star = scenario.initial_speed
     if v_star <= 0:
         return np.zeros(K.NY), 0.0, 0.0
-    if plant["vehicle_layout"] == "motor_bench":
+    if plant["vehicle_layout"] == "motor_bench" or feedback == "vehicle":
         return steady_state(plant, v_star, road, slope, wind, load)
     w_target = v_star / plant["wheel_radius"]
     v = v_star
@@ -124,7 +128,8 @@ class _Loop:
         self.plant = Plant(vals)
         self.period_ns = self.plant.period_ns
         self.speed_dt = self.n_ratio * self.period_ns / 1e9
-        self.y0, self.i0, self.u0 = initial_conditions(vals, scenario)
+        self.y0, self.i0, self.u0 = initial_conditions(vals, scenario,
+                                                        config["speed_pi"]["feedback"])
         self.plant.y[:] = self.y0
         self.speed = SpeedLoop(speed_pi_values(config), self.speed_dt, vals["wheel_radius"])
         self.spi = self.speed.pi
@@ -144,6 +149,16 @@ class _Loop:
         self.max_current, self.max_speed = vals["divergence_current"], vals["divergence_speed"]
         self.sensor = None
         self.vdc = None
+        # overlapping commutation (commutation.overlap) on the plant's machine constants, its
+        # state zero at the first tick as in the commutation node
+        # (op, os) of the compiled calls, or (None, None): the six-step decoder, compiled
+        # without the law
+        self.law = (None, None)
+        if config["commutation"]["overlap"]:
+            self.law = (overlap_parameters(vals["emf_constant"], vals["phase_resistance"],
+                                           vals["phase_inductance"], vals["pole_pairs"],
+                                           self.period_ns / 1e9, vals["dc_voltage"]),
+                        np.zeros(N_OVERLAP_STATE))
 
     def tick_time(self, j):
         """Sim time [s] of speed tick ``j``."""
@@ -180,7 +195,7 @@ class _Loop:
                                  self._tc.tp, cpi.state, cpi.p, rec.speed_ref, self.radius, j,
                                  jj, self.n_ratio, self.period_ns, rec.state, rec.current_ref,
                                  rec.traction_ref, rec.hall, rec.currents, rec.duty, rec.gates,
-                                 rec.record, self.max_current, self.max_speed)
+                                 rec.record, self.max_current, self.max_speed, *self.law)
         if bad_at >= 0:
             jj = bad_at + 1
         plant.tick_index = jj * self.n_ratio
@@ -202,10 +217,11 @@ class _Loop:
         if self.sensor is None:
             run_current_ticks(plant.y, plant.p, plant.env, self.cpi.state, self.cpi.p, i_ref, k0,
                               n, self.period_ns, rec.hall, rec.currents, rec.duty, rec.gates,
-                              k0 if rec.record else 0, rec.record)
+                              k0 if rec.record else 0, rec.record, *self.law)
         else:
             _faulted_current_ticks(plant, self.cpi, self.sensor, i_ref, k0, n, self.period_ns,
-                                   rec.hall, rec.currents, rec.duty, rec.gates, rec.record)
+                                   rec.hall, rec.currents, rec.duty, rec.gates, rec.record,
+                                   *self.law)
         plant.tick_index = (j + 1) * n
         return j + 1
 
@@ -267,13 +283,14 @@ def _result(loop, rec, n_speed, labels, wall):
 
 
 def _faulted_current_ticks(plant, cpi, sensor, i_ref, k0, n, period_ns, hall, cur, duty, gates,
-                           rec):
+                           rec, op=None, os=None):
     """The current-loop ticks of one speed tick while a sensor fault is active.
 
     The same compiled functions as :func:`run_current_ticks`, called from
     Python in the node graph's order, on the values the faulted sensors report
     (so a lockstep graph run with the same faults matches bit for bit).
-    Recorded Hall codes and currents are the reported ones.
+    Recorded Hall codes and currents are the reported ones; with ``op`` and ``os``
+    the overlap law commutes on them too, as the commutation node does.
     """
     y, p, env = plant.y, plant.p, plant.env
     g = np.empty(N_GATES)
@@ -283,7 +300,10 @@ def _faulted_current_ticks(plant, cpi, sensor, i_ref, k0, n, period_ns, hall, cu
         code = sensor.code(K.sensor_hall(y, p))
         ia, ib, ic = sensor.currents(y[K.Y_IA], y[K.Y_IB], y[K.Y_IC])
         u = current_pi_sample(cpi.state, cpi.p, code, ia, ib, ic, i_ref)
-        decode_gates(code, u, g)
+        if op is None:
+            decode_gates(code, u, g)
+        else:
+            overlap_gates(code, u, ia, ib, ic, g, op, os)
         if rec:
             hall[k] = code
             cur[k, 0] = ia

@@ -14,7 +14,7 @@ import numpy as np
 from halfev_ros.model.plant import kernel as K
 from halfev_ros.units import KMH_PER_MPS
 
-SETTLE_S = 1.0      # s after the end of a ramp before the settled wheel speed error counts
+SETTLE_S = 1.0      # s after the end of a ramp before the settled speed errors count
 J_PER_WH = 3600.0
 SATURATION_TOLERANCE = 1e-9     # a value within this relative distance of its limit is at it
 
@@ -63,8 +63,11 @@ def tracking_metrics(t, speed, wheel_speed, speed_ref, slip, spans, settle=SETTL
 
     Per span with samples (``start <= t < end``): ``mean_abs_speed_error_kmh`` and
     ``max_abs_speed_error_kmh`` of ``speed - speed_ref`` (NaN references, before the
-    first one was logged, left out); ``settled_max_wheel_speed_error_kmh``, the
-    largest ``|wheel_speed - speed_ref|`` from ``settle`` s after the end of the ramp;
+    first one was logged, left out); ``settled_max_speed_error_kmh`` and
+    ``settled_max_wheel_speed_error_kmh``, the largest ``|speed - speed_ref|`` and
+    ``|wheel_speed - speed_ref|`` from ``settle`` s after the end of the ramp (the driven
+    wheel leads the vehicle by the tire slip: which one is zero depends on
+    ``speed_pi.feedback``);
     ``overshoot_kmh`` past a ramp's final speed; ``peak_slip``; with ``dc_power`` [W],
     ``energy_net_Wh`` (trapezoidal over the span's samples).
 
@@ -96,8 +99,11 @@ def tracking_metrics(t, speed, wheel_speed, speed_ref, slip, spans, settle=SETTL
             err_v = (speed[m] - speed_ref[m]) * KMH_PER_MPS
             ms = m & (t >= sp.start + sp.ramp_time + settle)
             err_w = (wheel_speed[ms] - speed_ref[ms]) * KMH_PER_MPS
+            err_s = (speed[ms] - speed_ref[ms]) * KMH_PER_MPS
             item["mean_abs_speed_error_kmh"] = value(np.nanmean(np.abs(err_v)))
             item["max_abs_speed_error_kmh"] = value(np.nanmax(np.abs(err_v)))
+            item["settled_max_speed_error_kmh"] = (
+                value(np.nanmax(np.abs(err_s))) if err_s.size else missing)
             item["settled_max_wheel_speed_error_kmh"] = (
                 value(np.nanmax(np.abs(err_w))) if err_w.size else missing)
         overshoot = _overshoot(sp, speed[m])
@@ -180,13 +186,15 @@ def format_summary(s):
     lines = [f"scenario {s['scenario']}: {s['duration_s']:.1f} s, "
              f"{s['distance_m'] / 1000:.3f} km, real-time factor {s['real_time_factor']:.1f}x"]
     lines.append(f"{'segment':<18} {'road':<5} {'slope':>5} {'mean|e|':>8} {'max|e|':>8} "
-                 f"{'settled':>8} {'oversh':>7} {'slip':>7}")
+                 f"{'settl v':>8} {'settl rw':>8} {'oversh':>7} {'slip':>7}")
     for g in s["segments"]:
         lines.append(f"{g['name'][:18]:<18} {g['road']:<5} {g['slope_deg']:5.1f} "
                      f"{g['mean_abs_speed_error_kmh']:8.3f} {g['max_abs_speed_error_kmh']:8.3f} "
+                     f"{g['settled_max_speed_error_kmh']:8.3f} "
                      f"{g['settled_max_wheel_speed_error_kmh']:8.3f} {g['overshoot_kmh']:7.3f} "
                      f"{g['peak_slip']:7.4f}")
-    lines.append("(speed errors in km/h; 'settled' = wheel speed error 1 s after the ramp)")
+    lines.append("(speed errors in km/h of the vehicle speed v; 'settl v', 'settl rw': largest "
+                 "error of v and of the wheel speed r*w from 1 s after the ramp; overshoot of v)")
     if s.get("duty_saturation_share") is not None:
         lines.append(format_duty_saturation(s))
     peak_phase = s.get("peak_phase_current_A")

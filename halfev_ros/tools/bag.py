@@ -8,6 +8,7 @@ Commands::
     halfev-bag recover BAG
     halfev-bag export BAG --topics /ev/wheel_speed,/ev/phase_currents --out run.csv
     halfev-bag scenario BAG          # print the scenario YAML stored in the bag
+    halfev-bag params BAG [--json]   # run-time parameter changes in /parameter_events
 
 Every command checks the bag's CRCs first. Exit status: 0, or 2 for a bag
 that is missing, not a bag, incomplete (killed recording), damaged or cannot
@@ -73,6 +74,15 @@ def _scenario(ns):
     return 0
 
 
+def _params(ns):
+    rows = bag.parameter_changes(ns.bag)
+    if ns.json:
+        print(json.dumps(rows, indent=2, default=str))
+    else:
+        print(bag.format_parameter_changes(rows))
+    return 0
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="halfev-bag", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -93,6 +103,11 @@ def main(argv=None):
     p = sub.add_parser("scenario", help="print the scenario stored in the bag")
     p.add_argument("bag")
     p.set_defaults(func=_scenario)
+    p = sub.add_parser("params", help="run-time parameter changes recorded on "
+                                      "/parameter_events (sim time, node, parameter, value)")
+    p.add_argument("bag")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.set_defaults(func=_params)
     ns = parser.parse_args(argv)
     try:
         return ns.func(ns)

@@ -192,16 +192,34 @@ def progress_line(plants, wall):
 def launch_processes(vehicles, recs, tty, wall_limit):
     # on a terminal: each plant's sim time and the RTF, from its diagnostics
     monitor = PlantProgress([ns for ns, _ in vehicles]) if tty else None
+    warnings = []
     try:
         code, message = run_processes(vehicles, recs, tty, wall_limit,
                                       monitor.text if monitor is not None else None)
     finally:
         if monitor is not None:
+            monitor.drain()                 # the statuses the nodes sent as they stopped
+            warnings = monitor.warnings()   # the nodes' last statuses on /diagnostics
             monitor.close()
     if tty:
         sys.stderr.write("\n")
+    for node, level, text in warnings:
+        print(f"{PROG}: warning: {node} reported {level} on /diagnostics: {text}",
+              file=sys.stderr)
     print(f"{PROG}: {message}", file=sys.stderr if code else sys.stdout)
     return code
+
+
+def rejected_notes(graph):
+    """Lines for the inputs the nodes rejected (docs/robustness.md: each replaced by its
+    safe value), as their statuses on /diagnostics count them (``rejected.<topic>``)."""
+    lines = []
+    for node in graph.nodes:
+        guard = getattr(node, "guard", None)
+        for topic, n in sorted(guard.rejected.items() if guard is not None else ()):
+            lines.append(f"{node.get_fully_qualified_name()}: {n} '{topic}' message(s) "
+                         "rejected (malformed, out of range or an invalid Hall code)")
+    return lines
 
 
 def report_graph(graph, failed):
@@ -209,7 +227,7 @@ def report_graph(graph, failed):
     if graph.stop_requested:
         print(f"{PROG}: interrupted, shutting down (the log is closed)", file=sys.stderr)
         return EXIT_INTERRUPTED
-    for line in graph.notes():   # what was dropped or ran fail-safe on the way
+    for line in graph.notes() + rejected_notes(graph):   # dropped, rejected, fail-safe
         print(f"{PROG}: warning: {line}", file=sys.stderr)
     if failed:
         for node in failed:

@@ -13,17 +13,16 @@ scenario), and reports:
 * the resident memory (VmRSS) of every node process at the start and at the
   end, and its growth;
 * the plant's round-trip latency (``hall`` published -> ``gates`` answering
-  it arrives, from the plant's ``diagnostics``) over time: mean, p99 and max
+  it arrives, from the plant's status on ``/diagnostics``) over time: mean, p99 and max
   per sample period, plus overrun and fail-safe tick counts;
 * whether the bag reads back complete: every tick topic holds exactly one
   message per tick of its loop.
 
 Exit status: 0 when the run completed and the bag is complete, 1 otherwise,
 2 for bad input. The soak's own monitor joins the ROS graph only to read
-``diagnostics``; DDS stays on loopback unless the user chose a discovery range.
+``/diagnostics``; DDS stays on loopback unless the user chose a discovery range.
 """
 
-import json
 import math
 import os
 import shutil
@@ -37,6 +36,7 @@ from halfev_ros.config.scenario import Scenario
 from halfev_ros.graph.params import node_parameters, recorder_parameters
 from halfev_ros.graph.processes import (EXIT_INTERRUPTED, PROCESS_START_DELAY, StopOnSignal,
                                         raise_interrupt, start_graph, stop_graph)
+from halfev_ros.io import diagnostics
 from halfev_ros.rosenv import apply_safe_defaults
 from halfev_ros.tools.runargs import ToolParser
 
@@ -51,7 +51,7 @@ START_WAIT = 120.0
 START_POLL = 0.5
 # Wall time the run may take beyond --duration before the soak gives up on it [s].
 FINISH_MARGIN = 120.0
-# The recorder's graph scan period [s]: diagnostics and faults appear late.
+# The recorder's graph scan period [s] (for a topic whose type it does not know yet).
 RECORDER_RESCAN = 0.2
 # Time a node process gets to shut down cleanly at the end [s].
 STOP_GRACE = 30.0
@@ -73,29 +73,32 @@ def rss_kib(pid):
 
 
 class _DiagnosticsMonitor:
-    """A small rclpy node that keeps the latest ``diagnostics`` of the plant."""
+    """A small rclpy node that keeps the latest status of every node of the soak's graph
+    (its key-values as a nested dict, :func:`halfev_ros.io.diagnostics.unflatten`)."""
 
     def __init__(self, namespace):
         import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.context import Context
         from rclpy.experimental import EventsExecutor
-        from std_msgs.msg import String
-        from halfev_ros.nodes.common import LATCHED_QOS
+        from halfev_ros.nodes.guard import DIAGNOSTICS_QOS
         self.rclpy = rclpy
         self.context = Context()
         rclpy.init(args=[], context=self.context)
         self.node = rclpy.create_node("soak_monitor", namespace=namespace, context=self.context)
         self.latest = {}
-        self.node.create_subscription(String, "diagnostics", self._on_diag, LATCHED_QOS)
+        self.hardware_id = diagnostics.hardware_id(namespace)
+        self.node.create_subscription(DiagnosticArray, diagnostics.TOPIC, self._on_diag,
+                                      DIAGNOSTICS_QOS)
         self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
 
     def _on_diag(self, msg):
-        try:
-            data = json.loads(msg.data)
-        except ValueError:
-            return
-        self.latest[data.get("node", "?")] = data
+        for status in msg.status:
+            name = diagnostics.node_of(status.name)
+            if name is not None and status.hardware_id == self.hardware_id:
+                self.latest[name] = diagnostics.unflatten((kv.key, kv.value)
+                                                          for kv in status.values)
 
     def spin(self, seconds):
         end = time.monotonic() + seconds
@@ -171,7 +174,10 @@ def graph_parameters(config, scenario, plan, rate, out):
                              record=True, start_delay=PROCESS_START_DELAY)
     params["plant"]["start_timeout"] = PLANT_START_TIMEOUT
     rec = recorder_parameters(config, scenario, out)
-    rec["topics"] = [t.name for t in contract.TOPICS] + ["diagnostics", "faults"]
+    # with traction control on, recorder_parameters adds traction_ref: its node waits for
+    # the recorder as a reader
+    optional = [t.name for t in contract.OPTIONAL_TOPICS if t.name in rec.get("topics", ())]
+    rec["topics"] = [t.name for t in contract.TOPICS + contract.EVENT_TOPICS] + optional
     rec["rescan_period"] = RECORDER_RESCAN
     return params, rec
 

@@ -8,7 +8,6 @@ code: the commutation table, the pair-current definition, the motor's
 no-load speed ``Vdc / (2 Ke)`` and the tire presets' peak friction.
 """
 
-import json
 
 import numpy as np
 import pytest
@@ -22,6 +21,8 @@ from halfev_ros.sim import runner as sim
 from halfev_ros.model.control.commutation import HIGH_PHASE, LOW_PHASE, pair_current
 from halfev_ros.config.params import ConfigError, load_config
 from halfev_ros.config.scenario import Scenario
+from halfev_ros.tools.launch import rejected_notes
+from diagchecks import last_status, rosbags_statuses
 
 ROADS = ("dry", "wet", "snow", "ice")
 COL = {name: i for i, name in enumerate(contract.PLANT_STATE_LABELS)}
@@ -323,7 +324,7 @@ GRAPH_EVENTS = [
 NS = "/fault_graph"
 
 
-def _run_graph(tmp_path, context, scenario, duration, extra_topics=("faults",)):
+def _run_graph(tmp_path, context, scenario, duration, extra_topics=("faults", "/diagnostics")):
     cfg = load_config(scenario.vehicle)
     params = node_parameters(cfg, scenario, duration=duration, record=True, start_delay=0.5)
     # an in-memory scenario: the nodes load it from a file like any user scenario
@@ -337,9 +338,10 @@ def _run_graph(tmp_path, context, scenario, duration, extra_topics=("faults",)):
         assert not failed, [n.failure for n in failed]
         plant = graph.plants[0]
         log = list(plant.faults.log)
+        notes = rejected_notes(graph)   # what halfev-launch lists at the end
     finally:
         graph.shutdown()
-    return out, log
+    return out, log, notes
 
 
 def _write_scenario(tmp_path, events, duration):
@@ -368,7 +370,10 @@ def test_graph_with_faults_matches_offline_and_logs_the_faults(tmp_path, rclpy_c
     cfg = load_config("half_ev")
     res = sim.run(cfg, sc)
     assert len(res.meta["faults"]) == 10  # every event started and ended inside the run
-    out, log = _run_graph(tmp_path, rclpy_context, sc, 0.05)
+    out, log, notes = _run_graph(tmp_path, rclpy_context, sc, 0.05)
+    # the invalid Hall code (3 ms = 30 current-loop ticks) is rejected by both its readers
+    assert sorted(notes) == [f"{NS}/{n}: 30 'hall' message(s) rejected (malformed, out of range "
+                             "or an invalid Hall code)" for n in ("commutation", "current_pi")]
     pairs = (
         ("phase_currents", res.currents),
         ("duty", res.duty),
@@ -386,15 +391,122 @@ def test_graph_with_faults_matches_offline_and_logs_the_faults(tmp_path, rclpy_c
     # the sag is on the bus the plant reports
     bus = [m.voltage for topic, _, _, m in bag.read_messages(out, topics=[f"{NS}/dc_bus"])]
     assert min(bus) == pytest.approx(150.0) and max(bus) == pytest.approx(300.0)
-    # every start and end is in the bag, in order, with the sim time of the transition
-    recorded = [
-        json.loads(m.data) for _, _, _, m in bag.read_messages(out, topics=[f"{NS}/faults"])
-    ]
-    assert [(r["kind"], r["state"]) for r in recorded] == [
+    # every start and end is in the bag, in order, with the sim time of the transition: read
+    # by rosbags (DiagnosticArray, one status per transition, WARN at a start, OK at an end)
+    recorded = rosbags_statuses(out, f"{NS}/faults")
+    assert [(st.values["kind"], st.values["state"]) for _, _, st in recorded] == [
         (f["kind"], f["state"]) for f in res.meta["faults"]
     ]
-    assert [r["t"] for r in recorded] == pytest.approx([f["t"] for f in res.meta["faults"]], abs=0)
+    times = [f["t"] for f in res.meta["faults"]]
+    assert [float(st.values["t"]) for _, _, st in recorded] == times   # exact
+    assert [float(st.values["x"]) for _, _, st in recorded] == [f["x"] for f in res.meta["faults"]]
+    assert [stamp for _, stamp, _ in recorded] == [round(t * 1e9) for t in times]
+    assert [st.level for _, _, st in recorded] == [
+        1 if f["state"] == "start" else 0 for f in res.meta["faults"]]
+    first = recorded[0][2]
+    assert first.name == f"halfev{NS}/plant/faults/{res.meta['faults'][0]['name']}"
+    assert first.hardware_id == NS and first.values["duration"] == "0.004"
+    assert first.message.startswith("fault started: ") and "(hall_stuck)" in first.message
     assert len(log) == 10
+    _check_plant_statuses(out, res.meta["faults"])
+
+
+def _check_plant_statuses(out, transitions):
+    """The plant's statuses on /diagnostics: WARN naming the active faults while faults are
+    active (levels and key-values decoded by rosbags), OK with none at the end."""
+    statuses = [st for _, _, st in rosbags_statuses(out, "/diagnostics")
+                if st.name == f"halfev{NS}/plant"]
+    assert statuses and all(st.hardware_id == NS for st in statuses)
+    for st in statuses:
+        active = [v for k, v in st.values.items() if k.startswith("active_faults.")]
+        assert int(st.values["active_fault_count"]) == len(active)
+        assert st.level == (1 if active else 0), (st.message, active)
+        if active:
+            assert f"{len(active)} active fault(s): {', '.join(active)}" in st.message
+            assert set(active) <= {f["name"] for f in transitions}
+    last = statuses[-1]
+    assert last.message == "ok" and int(last.values["tick"]) > 0
+    assert float(last.values["sim_time"]) == pytest.approx(0.05)
+
+
+def test_more_than_twenty_faults_are_all_reported(tmp_path, rclpy_context):
+    """25 faults active at once: every start is on ``faults``, and the plant's last status on
+    /diagnostics lists all 25 (WARN, names in start order), nothing cut off."""
+    n = 25
+    events = [{"fault": "dc_sag", "name": f"sag {i:02d}", "at": 0.005 + 0.001 * i,
+               "voltage": 290.0 - i} for i in range(n)]
+    sc = _write_scenario(tmp_path, events, 0.05)
+    out, log, _ = _run_graph(tmp_path, rclpy_context, sc, 0.05)
+    names = [e["name"] for e in events]
+    assert [f["name"] for f in log] == names
+    recorded = rosbags_statuses(out, f"{NS}/faults")
+    assert [st.values["name"] for _, _, st in recorded] == names
+    assert all(st.level == 1 and st.values["state"] == "start" for _, _, st in recorded)
+    last = last_status(rosbags_statuses(out, "/diagnostics"), f"halfev{NS}/plant")
+    assert last.level == 1 and last.values["active_fault_count"] == str(n)
+    assert [last.values[f"active_faults.{i}"] for i in range(1, n + 1)] == names
+    assert [last.values[f"active_fault_kinds.{i}"] for i in range(1, n + 1)] == ["dc_sag"] * n
+    assert last.message == f"{n} active fault(s): " + ", ".join(names)
+
+
+def test_a_failed_node_reports_error_with_its_reason(tmp_path, rclpy_context):
+    """A diverged state stops the plant: its last status on /diagnostics (recorded, read by
+    rosbags) is ERROR with the failure, as it stops; the others are not ERROR."""
+    sc = _write_scenario(tmp_path, [], 0.05)
+    cfg = load_config(sc.vehicle)
+    params = node_parameters(cfg, sc, duration=0.05, record=True, start_delay=0.5)
+    params["plant"]["divergence_current"] = 1.0   # A: the first speed-loop tick is beyond it
+    out = str(tmp_path / "bag")
+    rec = recorder_parameters(cfg, sc, out)
+    rec["rescan_period"] = 0.05
+    graph = InProcessGraph([(NS, params)], [(NS, rec)], context=rclpy_context)
+    try:
+        failed = graph.spin(wall_limit=120)
+        plant = graph.plants[0]
+        assert failed == [plant] and "numerical divergence" in plant.failure
+        status = plant.guard.status()
+        assert status.level == b"\x02" and status.message == plant.failure
+    finally:
+        graph.shutdown()
+    statuses = rosbags_statuses(out, "/diagnostics")
+    last = last_status(statuses, f"halfev{NS}/plant")
+    assert last.level == 2 and last.message.startswith("numerical divergence at tick")
+    assert all(st.level < 2 for _, _, st in statuses if st.name != f"halfev{NS}/plant")
+
+
+def test_each_vehicles_bag_keeps_every_status_told_apart_by_hardware_id(tmp_path, rclpy_context):
+    """Two vehicles: /diagnostics is shared, so each recorder records both vehicles' statuses
+    (hardware_id /fv1 or /fv2); the report of a bag summarises its own vehicle's nodes."""
+    from halfev_ros.tools.report.log import open_log
+    from halfev_ros.tools.report.summary import summarize
+    sc = _write_scenario(tmp_path, [{"fault": "dc_sag", "at": 0.01, "voltage": 280.0}], 0.03)
+    cfg = load_config(sc.vehicle)
+    vehicles, recs = [], []
+    for i, ns in enumerate(("/fv1", "/fv2")):
+        vehicles.append((ns, node_parameters(cfg, sc, duration=0.03, record=True,
+                                             publish_clock=(i == 0), start_delay=0.5)))
+        rec = recorder_parameters(cfg, sc, str(tmp_path / ns.strip("/")))
+        rec["rescan_period"] = 0.05
+        recs.append((ns, rec))
+    graph = InProcessGraph(vehicles, recs, context=rclpy_context)
+    try:
+        failed = graph.spin(wall_limit=120)
+        assert not failed, [n.failure for n in failed]
+    finally:
+        graph.shutdown()
+    for ns in ("/fv1", "/fv2"):
+        out = tmp_path / ns.strip("/")
+        statuses = [st for _, _, st in rosbags_statuses(out, "/diagnostics")]
+        plants = {st.name: st.hardware_id for st in statuses if st.name.endswith("/plant")}
+        assert plants == {"halfev/fv1/plant": "/fv1", "halfev/fv2/plant": "/fv2"}
+        assert all(st.hardware_id == "/" + st.name.split("/")[1] for st in statuses)
+        mine = summarize(open_log(out))["diagnostics"]
+        assert [d["node"] for d in mine] == [f"{ns}/{n}" for n in
+                                             ("commutation", "current_pi", "driver", "plant",
+                                              "speed_pi")]
+        plant = mine[3]
+        assert plant["worst_level"] == "WARN" and plant["worst_message"] == (
+            "1 active fault(s): dc_sag")
 
 
 def test_fault_injected_through_the_parameter_service(tmp_path, rclpy_context):

@@ -113,8 +113,22 @@ def test_graph_contract_tracking_and_equivalence(tmp_path, rclpy_context, offlin
     k = 10  # speed-loop tick 10
     bus = [m for topic, _, _, m in msgs if topic == "/dc_bus"][k]
     assert bus.voltage == 300.0
-    # BatteryState fields are float32
-    assert bus.current == np.float32(state.data[k, column("dc_current")])
+    # BatteryState fields are float32; current < 0 while the motor draws power
+    assert bus.current == -np.float32(state.data[k, column("dc_current")]) < 0
+    assert (bus.power_supply_status, bus.header.frame_id) == (2, "base_link")
+    _assert_messages_equal_offline_bag(out, "/", res, tmp_path / "offline")
+
+
+def _assert_messages_equal_offline_bag(out, ns, res, offline_dir):
+    """dc_bus and odom of the graph are the offline bag's messages byte for byte."""
+    from halfev_ros.sim import bag as offline_bag
+    offline_bag.write_bag(res, offline_dir, namespace=ns)
+    names = [_topic(ns, "dc_bus"), _topic(ns, "odom")]
+    graph = list(bag.read_raw(out, names))
+    offline = list(bag.read_raw(offline_dir, names))
+    assert len(graph) == len(offline) == 2 * len(res.t)
+    for (topic, _, t_ns, data), ref in zip(graph, offline):
+        assert (topic, t_ns, bytes(data)) == (ref[0], ref[2], bytes(ref[3])), (topic, t_ns)
 
 
 def test_two_runs_identical_and_two_vehicles_do_not_cross_talk(tmp_path, rclpy_context,
@@ -124,6 +138,18 @@ def test_two_runs_identical_and_two_vehicles_do_not_cross_talk(tmp_path, rclpy_c
     _, _, outs, _ = _run_graph(tmp_path, rclpy_context, namespaces=("/car1", "/car2"))
     for ns, out in zip(("/car1", "/car2"), outs):
         _assert_equal_to_offline(out, ns, offline_short)
+        # the frame ids carry the namespace (car1/odom, car1/base_link)
+        _assert_messages_equal_offline_bag(out, ns, offline_short, tmp_path / f"offline{ns}")
+    # the recorded bag read by rosbags: sign, status, frames, odometry against the speed
+    from msgchecks import check_dc_bus, check_odometry, rosbags_messages
+    state = bag.read_arrays(outs[0], "/car1/plant_state")
+    column = {label: state.data[:, i] for i, label in enumerate(state.labels)}
+    msgs = rosbags_messages(outs[0], ["/car1/dc_bus", "/car1/odom"])
+    for topic in msgs:
+        assert [t for t, _ in msgs[topic]] == state.time_ns.tolist(), topic
+    check_dc_bus([m for _, m in msgs["/car1/dc_bus"]], column["dc_current"], "car1/base_link")
+    check_odometry([m for _, m in msgs["/car1/odom"]], column["position"],
+                   column["vehicle_speed"], "car1/")
     assert "/clock" in bag.topic_types(outs[0])
 
 
@@ -131,6 +157,7 @@ def test_runtime_parameter_validation(rclpy_context):
     from rclpy.parameter import Parameter
     from halfev_ros.nodes.speed_pi import SpeedPINode
     node = SpeedPINode(context=rclpy_context)
+    node.trigger_configure()   # the PI exists from configure on
     try:
         res = node.set_parameters([Parameter("kp", value=-5.0)])[0]
         assert not res.successful and "kp" in res.reason and "-5.0" in res.reason
@@ -153,6 +180,7 @@ def test_missing_node_stops_lockstep_start_with_its_name(rclpy_context):
     # a namespace of its own: nodes of earlier graphs may linger in the DDS graph view
     node = PlantNode(namespace="/lonely_plant", context=rclpy_context, parameter_overrides=[
         Parameter("scenario", value="short_test"), Parameter("start_timeout", value=0.5)])
+    node.bring_up()   # the start handshake runs from the first activation
     ex = EventsExecutor(context=rclpy_context)
     ex.add_node(node)
     try:
@@ -163,6 +191,30 @@ def test_missing_node_stops_lockstep_start_with_its_name(rclpy_context):
         assert node.exit_code == 1
         assert "gates" in node.failure and "commutation" in node.failure
         assert "current_pi" in node.failure  # hall has no subscribers either
+    finally:
+        ex.remove_node(node)
+        node.destroy_node()
+
+
+def test_plant_waits_for_the_overlap_commutation_as_a_phase_currents_reader(rclpy_context):
+    from rclpy.experimental import EventsExecutor
+    from rclpy.parameter import Parameter
+    from halfev_ros.nodes.plant import PlantNode
+    node = PlantNode(namespace="/lonely_overlap", context=rclpy_context, parameter_overrides=[
+        Parameter("scenario", value="short_test"), Parameter("start_timeout", value=0.3),
+        Parameter("commutation_overlap", value=True)])
+    node.bring_up()
+    ex = EventsExecutor(context=rclpy_context)
+    ex.add_node(node)
+    try:
+        assert ("phase_currents", 1, 2) in node.start.expected_edges()
+        for _ in range(50):
+            ex.spin_until_future_complete(node.done, timeout_sec=0.1)
+            if node.finished:
+                break
+        assert node.exit_code == 1
+        assert "/lonely_overlap/phase_currents (publishers 1/1 from plant, subscribers 0/2: " \
+               "current_pi, commutation)" in node.failure, node.failure
     finally:
         ex.remove_node(node)
         node.destroy_node()
@@ -181,6 +233,15 @@ def test_processes_mode_with_namespace_end_to_end(tmp_path, ros_env):
     hall = bag.read_arrays(str(out), "/car7/hall")
     assert hall.data.shape == (500, 3)
     assert bag.read_arrays(str(out), "/car7/gates").data.shape == (500, 6)
+    # a plant started with -r __ns:=/car7 names its frames car7/...
+    from msgchecks import check_dc_bus, check_odometry, rosbags_messages
+    state = bag.read_arrays(str(out), "/car7/plant_state")
+    column = {label: state.data[:, i] for i, label in enumerate(state.labels)}
+    msgs = rosbags_messages(out, ["/car7/dc_bus", "/car7/odom"])
+    assert len(msgs["/car7/odom"]) == len(state.time_ns) == 50
+    check_dc_bus([m for _, m in msgs["/car7/dc_bus"]], column["dc_current"], "car7/base_link")
+    check_odometry([m for _, m in msgs["/car7/odom"]], column["position"],
+                   column["vehicle_speed"], "car7/")
 
 
 def test_paced_mode_runs_and_reports(tmp_path, ros_env):
@@ -273,3 +334,42 @@ def test_input_replay_reproduces_a_lockstep_log_and_tries_other_gains(tmp_path, 
     assert np.array_equal(data(first, "/speed_ref"), data(other, "/speed_ref"))
     assert not np.array_equal(bag.read_arrays(first, "/current_ref").data,
                               bag.read_arrays(other, "/current_ref").data)
+
+
+SLOPE_HOLD = """scenario:
+  name: slope_hold
+  description: 80 km/h on a wet 3 degree slope (Vdc < 4E, the overlap law acts)
+  vehicle: half_ev
+  initial: {speed_kmh: 80.0}
+  wind_kmh: 10.0
+  road: wet
+  slope_deg: 3.0
+  segments:
+    - {name: hold, duration: 1.0, road: wet, hold_kmh: 80.0, slope_deg: 3.0}
+"""
+
+
+def test_graph_equals_offline_with_overlapping_commutation(tmp_path, rclpy_context):
+    """``commutation.overlap``: the commutation node reads phase_currents as a third lockstep
+    input and runs the overlap law on them, as the offline runner does, bit for bit; the
+    plant's start counts it as a reader; the law acts (gates off the six-step table)."""
+    from halfev_ros.model.control.commutation import decode_gates
+    path = tmp_path / "slope_hold.yaml"
+    path.write_text(SLOPE_HOLD)
+    overrides = {"commutation": {"overlap": True}}
+    sc, cfg, (out,), _ = _run_graph(tmp_path, rclpy_context, scenario=str(path),
+                                    duration=0.1, overrides=overrides)
+    params = node_parameters(cfg, sc)
+    assert params["plant"]["commutation_overlap"] is True
+    assert params["commutation"]["phase_inductance"] == cfg["plant"]["phase_inductance"]
+    assert contract.consumers("phase_currents", True) == ("current_pi", "commutation")
+    res = sim.run(cfg, sc, duration=0.1)
+    _assert_equal_to_offline(out, "/", res)
+    table = np.zeros(6)
+    acted = 0
+    for code, u, g in zip(res.hall, res.duty, res.gates):
+        decode_gates(int(code), u, table)
+        acted += not np.array_equal(table, g)
+    assert acted > 50, acted   # measured: 85 ticks, at nearly every one of the 91 commutations
+    default = sim.run(load_config("half_ev"), sc, duration=0.1)
+    assert not np.array_equal(default.currents, res.currents)

@@ -38,6 +38,26 @@ print("successful" if fut.result().results[0].successful else "refused")
 """
 
 
+def _check_parameter_events(path, t_set):
+    """The change is on the bag's /parameter_events too (rosbags reads it): from /pc/speed_pi,
+    stamped and logged in sim time near the time the launcher saw it take effect; events of
+    nodes outside /pc (the setter) are not in this vehicle's bag."""
+    from msgchecks import rosbags_messages
+    events = rosbags_messages(path, ["/parameter_events"])["/parameter_events"]
+    assert {m.node.rsplit("/", 1)[0] for _, m in events} == {NS}
+    changed = [(t, m, p) for t, m in events for p in m.changed_parameters]
+    assert [(m.node, p.name, p.value.type, p.value.double_value) for _, m, p in changed] == \
+        [(f"{NS}/speed_pi", "kp", 3, 30.0)]
+    t_log, msg, _ = changed[0]
+    stamp = msg.stamp.sec + msg.stamp.nanosec * 1e-9
+    # use_sim_time: sim seconds (the launcher polls every 0.5 s of wall time), not ~1.8e9 s
+    assert abs(stamp - t_set) < 1.0 and abs(t_log * 1e-9 - t_set) < 1.0, (stamp, t_log, t_set)
+    table = subprocess.run([sys.executable, "-m", "halfev_ros.tools.bag", "params", path],
+                           capture_output=True, text=True, timeout=60)
+    assert table.returncode == 0, table.stderr
+    assert f"{NS}/speed_pi  kp" in table.stdout and "30.0" in table.stdout, table.stdout
+
+
 def _launch(argv, env):
     return subprocess.run([sys.executable, "-m", "halfev_ros.tools.launch", *argv], env=env,
                           cwd=REPO, capture_output=True, text=True, timeout=TIMEOUT)
@@ -61,6 +81,7 @@ def test_run_time_gain_is_recorded_and_reapplied(ros_env, tmp_path):
     assert [(c["node"], c["name"], c["value"]) for c in changes] == \
         [(f"{NS}/speed_pi", "kp", 30.0)]
     assert 0.0 < changes[0]["t"] < 4.0
+    _check_parameter_events(first, changes[0]["t"])
 
     t0 = time.monotonic()
     rerun = _launch(["--inputs-from", first, "--namespace", NS, "--record", second], ros_env)

@@ -1,30 +1,45 @@
 # Copyright 2026 halfev_ros contributors
 # SPDX-License-Identifier: Apache-2.0
 """The progress line of ``halfev-launch --processes``: each plant's sim time and the RTF,
-read from the plants' ``diagnostics`` (no tick topic)."""
+read from the plants' statuses on ``/diagnostics`` (no tick topic)."""
 
-import json
 import time
 
 from halfev_ros.graph.progress import PlantProgress, progress_text
+from halfev_ros.io import diagnostics as D
 
 
-def _msg(data):
-    from std_msgs.msg import String
-    return String(data=data if isinstance(data, str) else json.dumps(data))
+def _msg(payload, level=0, message="ok", hardware_id=None):
+    """A DiagnosticArray with the status of the node ``payload["node"]``."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    node = payload["node"]
+    ns = hardware_id or D.hardware_id(node.rsplit("/", 1)[0])
+    status = DiagnosticStatus(level=bytes([level]), name=D.status_name(node), message=message,
+                              hardware_id=ns,
+                              values=[KeyValue(key=k, value=v) for k, v in D.key_values(payload)])
+    return DiagnosticArray(status=[status])
 
 
 def test_line_shows_each_plants_sim_time_and_the_rtf_from_fed_diagnostics():
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     mon = PlantProgress(["/car1", "/car2"])
     mon.on_diagnostics(_msg({"node": "/car1/plant", "tick": 24000, "sim_time": 1.2,
                              "real_time_factor": 0.4567}))
     mon.on_diagnostics(_msg({"node": "/car1/driver", "sim_time": 99.0}))   # not a plant
-    mon.on_diagnostics(_msg("{not json"))
+    # another package's status, and a plant of another graph (namespace), are left out
+    mon.on_diagnostics(DiagnosticArray(status=[DiagnosticStatus(name="camera: driver",
+                                                                hardware_id="/car2")]))
+    mon.on_diagnostics(_msg({"node": "/car9/plant", "sim_time": 7.0}))
     text = progress_text(mon.latest, mon.namespaces)
     assert text.startswith("/car1 t   1.200 s | /car2 waiting for the plant")
-    assert "RTF 0.457x" in text and "99" not in text
+    assert "RTF 0.457x" in text and "99" not in text and "/car9/plant" not in mon.latest
     mon.on_diagnostics(_msg({"node": "/car2/plant", "sim_time": 0.75}))
     assert "/car2 t   0.750 s" in progress_text(mon.latest, mon.namespaces)
+    assert mon.warnings() == []
+    mon.on_diagnostics(_msg({"node": "/car2/speed_pi", "rejected": {"wheel_speed": 2}}, level=1,
+                            message="inputs not used as sent: 2 'wheel_speed' rejected"))
+    assert mon.warnings() == [("/car2/speed_pi", "WARN",
+                               "inputs not used as sent: 2 'wheel_speed' rejected")]
 
 
 def test_root_namespace_has_no_label_and_no_rtf_before_the_start():
@@ -46,32 +61,39 @@ def test_plant_diagnostics_carry_its_sim_time_and_rtf(rclpy_context):
         failed = graph.spin(wall_limit=120)
         assert not failed, [n.failure for n in failed]
         plant = graph.plants[0]
-        diag = plant.guard.diagnostics()
-        assert plant.guard.periodic   # lockstep too: the line updates every second
-        assert diag["sim_time"] == plant.plant.time > 0
-        assert diag["real_time_factor"] > 0
+        status = plant.guard.status()
+        assert status.name == "halfev/pp_run/plant" and status.hardware_id == "/pp_run"
+        assert status.level == b"\x00" and status.message == "ok"
+        values = {kv.key: kv.value for kv in status.values}
+        assert float(values["sim_time"]) == plant.plant.time > 0   # exact: repr of the float
+        rtf = float(values["real_time_factor"])
+        assert rtf > 0 and int(values["tick"]) == plant.tick
+        from diagnostic_msgs.msg import DiagnosticArray
         mon = PlantProgress(["/pp_run"])
-        mon.on_diagnostics(_msg(diag))
+        mon.on_diagnostics(DiagnosticArray(status=[status]))
         text = progress_text(mon.latest, mon.namespaces)
         assert f"/pp_run t {plant.plant.time:7.3f} s" in text
-        assert f"RTF {diag['real_time_factor']:5.3f}x" in text
+        assert f"RTF {rtf:5.3f}x" in text
     finally:
         graph.shutdown()
 
 
 def test_monitor_receives_diagnostics_over_dds_and_closes(rclpy_context):
+    """Nothing is latched on /diagnostics: the monitor takes the next status a plant sends
+    (every second), here sent until it arrives."""
     import rclpy
-    from std_msgs.msg import String
-    from halfev_ros.nodes.common import LATCHED_QOS
+    from diagnostic_msgs.msg import DiagnosticArray
+    from halfev_ros.nodes.guard import DIAGNOSTICS_QOS
 
     node = rclpy.create_node("plant", namespace="/pp_dds", context=rclpy_context)
-    pub = node.create_publisher(String, "diagnostics", LATCHED_QOS)
-    pub.publish(_msg({"node": "/pp_dds/plant", "sim_time": 3.5, "real_time_factor": 2.0}))
+    pub = node.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
+    msg = _msg({"node": "/pp_dds/plant", "sim_time": 3.5, "real_time_factor": 2.0})
     mon = PlantProgress(["/pp_dds"])
     try:
         text = mon.text()
         end = time.monotonic() + 20
         while "/pp_dds/plant" not in mon.latest and time.monotonic() < end:
+            pub.publish(msg)
             time.sleep(0.05)
             text = mon.text()
         assert text.startswith("/pp_dds t   3.500 s") and "RTF 2.000x" in text

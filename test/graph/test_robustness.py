@@ -8,7 +8,6 @@ replaced by documented safe values, counted on ``diagnostics`` and the node
 keeps running.
 """
 
-import json
 import math
 import os
 import signal
@@ -124,6 +123,8 @@ PARAM_CASES = [
     ("plant.colour=red", ["colour", "unknown parameter"]),
     ("rocket.mass=1", ["unknown node", "rocket"]),
     ("speed_pi.kp=-1", ["kp", ">= 0"]),
+    ("commutation.phase_inductance=0", ["commutation", "phase_inductance", "> 0 H"]),
+    ("commutation.overlap=1", ["commutation", "overlap", "true or false"]),
 ]
 
 
@@ -224,7 +225,9 @@ def test_nodes_started_alone_refuse_bad_parameters(tmp_path, ros_env):
         ("plant", ["-p", "mass:=-1.0"], 2, ["mass must be > 0 kg, got -1.0"]),
         ("plant", ["-p", "mass:=heavy"], 2, ["mass must be a number [kg], got 'heavy'"]),
         ("plant", ["-p", "phase_inductance:=0.0"], 2, ["phase_inductance must be > 0 H"]),
-        ("plant", ["-p", "scenario:=nowhere"], 2, ["scenario 'nowhere': unknown"]),
+        # the scenario is loaded by configure: autostart brings the node up on its own
+        ("plant", ["-p", "scenario:=nowhere", "-p", "autostart:=true"], 2,
+         ["scenario 'nowhere': unknown"]),
         ("plant", ["--params-file", malformed], 2, [malformed, "malformed YAML"]),
         (
             "current_pi",
@@ -235,14 +238,17 @@ def test_nodes_started_alone_refuse_bad_parameters(tmp_path, ros_env):
         ("commutation", ["--params-file", binary], 2, [binary, "not a UTF-8"]),
         ("speed_pi", ["-p", "speed_loop_rate:=3000.0"], 2, ["integer multiple"]),
         ("current_pi", ["-p", "duty_limit:=1.5"], 2, ["duty_limit must be <= 1.0"]),
-        ("driver", ["-p", f"scenario:=x; touch {pwned}"], 2, ["no such file"]),
-        ("plant", ["-p", f"scenario:=$(touch {pwned})"], 2, ["no such file"]),
+        ("driver", ["-p", f"scenario:=x; touch {pwned}", "-p", "autostart:=true"], 2,
+         ["no such file"]),
+        ("plant", ["-p", f"scenario:=$(touch {pwned})", "-p", "autostart:=true"], 2,
+         ["no such file"]),
         ("plant", ["--bogus-flag"], 2, ["unknown ROS arguments"]),
         # an integer for a double in a params file is accepted: the plant then runs into its
         # start timeout (no controllers), which names the missing topics
         (
             "plant",
-            ["--params-file", as_int, "-p", "start_timeout:=0.3", "-r", "__ns:=/int_check"],
+            ["--params-file", as_int, "-p", "start_timeout:=0.3", "-r", "__ns:=/int_check",
+             "-p", "autostart:=true"],
             1,
             ["lockstep start", "/int_check/gates"],
         ),
@@ -269,6 +275,17 @@ def _spin(ex, seconds, until=None):
     return until is None
 
 
+def _up(node):
+    """A node fed by hand: configured, and active (a plant: its start handshake runs; a
+    controller: what activation does once its outputs have their readers)."""
+    node.trigger_configure()
+    if node.get_name() == "plant":
+        node.trigger_activate()
+    else:
+        node.active = True
+    return node
+
+
 def _probe(context, ns, name="probe"):
     import rclpy
     from rclpy.experimental import EventsExecutor
@@ -279,14 +296,23 @@ def _probe(context, ns, name="probe"):
     return node, ex
 
 
-def _diag_listener(probe, topic="diagnostics"):
-    from std_msgs.msg import String
-    from halfev_ros.nodes.common import LATCHED_QOS
+def _diag_listener(probe, node_fqn):
+    """The statuses of node ``node_fqn`` on /diagnostics, as they arrive: dicts with
+    ``level`` (int), ``message``, ``hardware_id`` and the key-values read back."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from halfev_ros.io import diagnostics as D
+    from halfev_ros.nodes.guard import DIAGNOSTICS_QOS
 
     seen = []
-    probe.create_subscription(
-        String, topic, lambda m: seen.append(json.loads(m.data)), LATCHED_QOS
-    )
+
+    def on_array(msg):
+        for st in msg.status:
+            if st.name == D.status_name(node_fqn):
+                seen.append(dict(D.unflatten((kv.key, kv.value) for kv in st.values),
+                                 level=st.level[0], message=st.message,
+                                 hardware_id=st.hardware_id))
+
+    probe.create_subscription(DiagnosticArray, "/diagnostics", on_array, DIAGNOSTICS_QOS)
     return seen
 
 
@@ -296,14 +322,14 @@ def test_commutation_rejects_bad_hall_and_duty_and_keeps_running(rclpy_context):
     from halfev_ros.nodes.commutation import CommutationNode
     from halfev_ros.nodes.common import TICK_QOS
 
-    node = CommutationNode(
+    node = _up(CommutationNode(
         context=rclpy_context,
         namespace="/rb_com",
         parameter_overrides=[
             Parameter("mode", value="paced"),
             Parameter("input_validity", value=1e6),
         ],
-    )
+    ))
     probe, ex = _probe(rclpy_context, "/rb_com")
     ex.add_node(node)
     try:
@@ -311,7 +337,7 @@ def test_commutation_rejects_bad_hall_and_duty_and_keeps_running(rclpy_context):
         probe.create_subscription(
             Float64MultiArray, "gates", lambda m: gates.append(list(m.data)), TICK_QOS
         )
-        diags = _diag_listener(probe)
+        diags = _diag_listener(probe, "/rb_com/commutation")
         hall = probe.create_publisher(UInt8MultiArray, "hall", TICK_QOS)
         duty = probe.create_publisher(Float64, "duty", TICK_QOS)
         assert _spin(
@@ -332,8 +358,11 @@ def test_commutation_rejects_bad_hall_and_duty_and_keeps_running(rclpy_context):
         assert _spin(ex, 10, lambda: len(gates) == 5)
         assert all(g == [0.0] * 6 for g in gates[:4])  # invalid or malformed Hall: switches off
         assert gates[4] == [0.75, 0.25, 0.0, 0.25, 0.75, 0.0]  # sector 1 (A high, B low), u = 0.5
-        assert _spin(ex, 5, lambda: diags and diags[-1]["rejected"] == {"duty": 3, "hall": 4})
-        assert diags[-1]["node"] == "/rb_com/commutation"
+        assert _spin(ex, 5, lambda: diags and diags[-1].get("rejected") == {"duty": 3, "hall": 4})
+        last = diags[-1]
+        assert last["node"] == "/rb_com/commutation" and last["hardware_id"] == "/rb_com"
+        assert last["level"] == 1 and last["message"] == (
+            "inputs not used as sent: 3 'duty' rejected, 4 'hall' rejected")
         assert not node.finished
     finally:
         ex.remove_node(node)
@@ -346,7 +375,7 @@ def test_lockstep_rejection_keeps_the_pairing(rclpy_context):
     from halfev_ros.nodes.commutation import CommutationNode
     from halfev_ros.nodes.common import TICK_QOS
 
-    node = CommutationNode(context=rclpy_context, namespace="/rb_lock")
+    node = _up(CommutationNode(context=rclpy_context, namespace="/rb_lock"))
     probe, ex = _probe(rclpy_context, "/rb_lock")
     ex.add_node(node)
     try:
@@ -388,20 +417,63 @@ def test_lockstep_rejection_keeps_the_pairing(rclpy_context):
         probe.destroy_node()
 
 
+def test_overlap_commutation_pairs_three_inputs_and_rejects_bad_currents(rclpy_context):
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
+    from halfev_ros.nodes.commutation import CommutationNode
+    from halfev_ros.nodes.common import TICK_QOS
+
+    node = _up(CommutationNode(context=rclpy_context, namespace="/rb_overlap",
+                               parameter_overrides=[Parameter("overlap", value=True)]))
+    probe, ex = _probe(rclpy_context, "/rb_overlap")
+    ex.add_node(node)
+    try:
+        gates = []
+        probe.create_subscription(
+            Float64MultiArray, "gates", lambda m: gates.append(list(m.data)), TICK_QOS
+        )
+        hall = probe.create_publisher(UInt8MultiArray, "hall", TICK_QOS)
+        duty = probe.create_publisher(Float64, "duty", TICK_QOS)
+        currents = probe.create_publisher(Float64MultiArray, "phase_currents", TICK_QOS)
+        assert _spin(ex, 10, lambda: (hall.get_subscription_count()
+                                      and duty.get_subscription_count()
+                                      and currents.get_subscription_count()
+                                      and probe.count_publishers("gates")))
+        _spin(ex, 0.3)
+        hall.publish(UInt8MultiArray(data=[1, 0, 0]))
+        duty.publish(Float64(data=0.5))
+        _spin(ex, 0.3)
+        assert gates == [] and node._missing() == ("phase_currents", "plant")
+        for i in ([1.0, -1.0, 0.0], [float("nan"), 0.0, 0.0], [1.0, -1.0]):
+            currents.publish(Float64MultiArray(data=i))
+        for h, u in (([1, 0, 0], 0.5), ([1, 1, 0], 0.2)):
+            hall.publish(UInt8MultiArray(data=h))
+            duty.publish(Float64(data=u))
+        assert _spin(ex, 10, lambda: len(gates) == 3)
+        # no speed estimate yet (no electrical period of Hall edges): the six-step table
+        assert gates[0] == gates[1] == [0.75, 0.25, 0.0, 0.25, 0.75, 0.0]  # sector 1, u = 0.5
+        assert gates[2] == pytest.approx([0.6, 0.0, 0.4, 0.4, 0.0, 0.6])  # sector 2: paired
+        assert node.guard.rejected == {"phase_currents": 2}
+    finally:
+        ex.remove_node(node)
+        node.destroy_node()
+        probe.destroy_node()
+
+
 def test_current_pi_rejects_bad_currents_and_reference(rclpy_context):
     from rclpy.parameter import Parameter
     from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
     from halfev_ros.nodes.current_pi import CurrentPINode
     from halfev_ros.nodes.common import TICK_QOS
 
-    node = CurrentPINode(
+    node = _up(CurrentPINode(
         context=rclpy_context,
         namespace="/rb_cpi",
         parameter_overrides=[
             Parameter("mode", value="paced"),
             Parameter("input_validity", value=1e6),
         ],
-    )
+    ))
     probe, ex = _probe(rclpy_context, "/rb_cpi")
     ex.add_node(node)
     try:
@@ -448,11 +520,11 @@ def _paced_plant(context, ns, **extra):
         "start_timeout": 0.2,
     }
     values.update(extra)
-    return PlantNode(
+    return _up(PlantNode(
         context=context,
         namespace=ns,
         parameter_overrides=[Parameter(k, value=v) for k, v in values.items()],
-    )
+    ))
 
 
 def test_plant_rejects_unsafe_gates_and_keeps_running(rclpy_context):
@@ -463,7 +535,7 @@ def test_plant_rejects_unsafe_gates_and_keeps_running(rclpy_context):
     probe, ex = _probe(rclpy_context, "/rb_gates")
     ex.add_node(node)
     try:
-        diags = _diag_listener(probe)
+        diags = _diag_listener(probe, "/rb_gates/plant")
         pub = probe.create_publisher(Float64MultiArray, "gates", TICK_QOS)
         assert _spin(ex, 10, lambda: node.started and pub.get_subscription_count())
         _spin(ex, 0.2)
@@ -477,7 +549,8 @@ def test_plant_rejects_unsafe_gates_and_keeps_running(rclpy_context):
             pub.publish(Float64MultiArray(data=g))
         assert _spin(ex, 10, lambda: node.guard.rejected.get("gates") == 4)
         assert list(node.gates) == [0.75, 0, 0, 0, 0.25, 0]  # the valid one is applied
-        assert _spin(ex, 5, lambda: diags and diags[-1]["rejected"].get("gates") == 4)
+        assert _spin(ex, 5, lambda: diags and diags[-1].get("rejected", {}).get("gates") == 4)
+        assert diags[-1]["level"] == 1 and "4 'gates' rejected" in diags[-1]["message"]
         assert not node.finished and node.tick > 0
     finally:
         ex.remove_node(node)
@@ -491,8 +564,8 @@ def test_runtime_parameter_changes_to_invalid_values_are_refused(rclpy_context):
     from halfev_ros.nodes.current_pi import CurrentPINode
 
     plant = _paced_plant(rclpy_context, "/rb_params", publish_clock=False)
-    cpi = CurrentPINode(context=rclpy_context, namespace="/rb_params")
-    com = CommutationNode(context=rclpy_context, namespace="/rb_params")
+    cpi = _up(CurrentPINode(context=rclpy_context, namespace="/rb_params"))
+    com = _up(CommutationNode(context=rclpy_context, namespace="/rb_params"))
     try:
         for node, name, value, words in (
             (
@@ -556,17 +629,20 @@ def test_paced_plant_opens_the_switches_when_commands_stop(rclpy_context):
         assert _spin(ex, 120, lambda: node.finished)
         assert len(answered) == 300
         last_command_tick = node.gates_tick
-        faults = [
-            f for f in node.guard.faults if "all switches opened" in f
-        ]  # the last entry: the outage
-        assert faults, node.guard.faults
-        opened_at = int(faults[-1].split("at tick ")[1].split(":")[0])
+        # every entry into the fail-safe is on the status, none left out; the last: the outage
+        status = node.guard.status()
+        values = {kv.key: kv.value for kv in status.values}
+        entries = [int(t) for t in values["failsafe_entry_ticks"].split()]
+        assert entries == node.paced.entry_ticks and len(entries) == node.paced.failsafe_entries
+        assert entries, values
+        opened_at = entries[-1]
         assert opened_at - last_command_tick <= 3  # the held command, then two missing ones
         assert node.failsafe_ticks >= node.n_ticks - opened_at
         # with the switches open and the back-EMF below Vdc, the currents die out
         assert np.all(np.abs(node.plant.y[:3]) < 1e-9)
         # most of the run after the start-up ran fail-safe: more than failsafe_error_share
         assert node.exit_code == 1 and "ran fail-safe after the start-up" in node.failure
+        assert status.level == b"\x02" and status.message == node.failure
     finally:
         ex.remove_node(node)
         node.destroy_node()

@@ -434,6 +434,8 @@ def test_gains_and_timeouts_refused_at_start_and_at_run_time(rclpy_context):
                   parameter_overrides=[Parameter("command_timeout", value=1e-300)])
     spi = SpeedPINode(context=rclpy_context, namespace=ns)
     cpi = CurrentPINode(context=rclpy_context, namespace=ns)
+    for node in (spi, cpi):
+        node.trigger_configure()   # the controllers exist from configure on
     try:
         for node, key, value in ((spi, "kp", 1e12), (cpi, "ki", 1e300),
                                  (cpi, "input_timeout", 1e-300), (spi, "ki", -1.0)):

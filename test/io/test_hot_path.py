@@ -14,6 +14,7 @@ import struct
 import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
+from nav_msgs.msg import Odometry
 from sensor_msgs.msg import BatteryState, JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, UInt8MultiArray
 
@@ -116,12 +117,46 @@ def test_one_message_encoders_equal_rclpy_and_the_series_encoder(names):
     with pytest.raises(ValueError, match="slot values"):
         layout.encode_one(1, 2)
 
-    bus = cdr.battery_state_layout().encode_one(1, 5, 296.5, -12.25)
+    bus = cdr.battery_state_layout("car1/base_link").encode_one(1, 5, 296.5, -12.25, 2)
     got = deserialize_message(bus, BatteryState)
     stamp = got.header.stamp
     assert (stamp.sec, stamp.nanosec, got.voltage, got.current, got.present) == \
         (1, 5, 296.5, -12.25, True)
+    assert (got.power_supply_status, got.header.frame_id) == (2, "car1/base_link")
     assert math.isnan(got.temperature) and math.isnan(got.percentage)
+    bus_layout = cdr.battery_state_layout("car1/base_link")
+    assert bytes(bus_layout.encode(1, {"stamp.sec": [1], "stamp.nanosec": [5],
+                                       "voltage": [296.5], "current": [-12.25],
+                                       "power_supply_status": [2]})[0]) == bus
+
+    odom = cdr.odometry_layout("car1/odom", "car1/base_link").encode_one(3, 9, 120.5, 16.25)
+    got = deserialize_message(odom, Odometry)
+    assert (got.header.frame_id, got.child_frame_id) == ("car1/odom", "car1/base_link")
+    assert (got.pose.pose.position.x, got.twist.twist.linear.x) == (120.5, 16.25)
+    q = got.pose.pose.orientation
+    assert q.x ** 2 + q.y ** 2 + q.z ** 2 + q.w ** 2 == 1.0
+    assert bytes(cdr.odometry_layout("car1/odom", "car1/base_link").encode(
+        1, {"stamp.sec": [3], "stamp.nanosec": [9], "position.x": [120.5],
+            "linear.x": [16.25]})[0]) == odom
+
+
+def test_battery_current_and_status_agree_between_one_message_and_series():
+    """The plant node rounds one value at a time, the offline bags a series: the same bytes.
+    Current = -(drawn DC current) as float32, +0.0 for none (also below float32's range);
+    the status follows the published sign."""
+    drawn = np.array([40.0, -3.0, 0.0, -0.0, 1e-50, -1e-50, 1e-3, 123.456789, math.nan])
+    series = cdr.battery_current(drawn)
+    one = np.array([cdr.battery_current(x) for x in drawn], dtype=np.float32)
+    assert series.tobytes() == one.tobytes()
+    assert series.tolist()[:3] == [-40.0, 3.0, 0.0] and not np.signbit(series[2:6]).any()
+    assert series[7] == np.float32(-123.456789)
+    status = cdr.power_supply_status(series)
+    assert status.tolist() == [cdr.power_supply_status(c) for c in one]
+    assert status.tolist() == [BatteryState.POWER_SUPPLY_STATUS_DISCHARGING,
+                               BatteryState.POWER_SUPPLY_STATUS_CHARGING] + \
+        [BatteryState.POWER_SUPPLY_STATUS_NOT_CHARGING] * 4 + \
+        [BatteryState.POWER_SUPPLY_STATUS_DISCHARGING] * 2 + \
+        [BatteryState.POWER_SUPPLY_STATUS_UNKNOWN]
 
 
 def test_current_pi_sample_is_the_pair_current_then_the_pi_step():
@@ -176,6 +211,7 @@ def test_lockstep_plant_node_applies_safe_gates_and_opens_the_switches_otherwise
     from halfev_ros.nodes.plant import PlantNode
     node = PlantNode(context=rclpy_context, namespace="/hot_plant", parameter_overrides=[
         Parameter("scenario", value="short_test"), Parameter("duration", value=0.01)])
+    node.trigger_configure()   # the plant and its subscription exist from configure on
     try:
         ref = Plant(node.values)
         ref.y[:] = node.plant.y

@@ -1,6 +1,6 @@
 # Copyright 2026 halfev_ros contributors
 # SPDX-License-Identifier: Apache-2.0
-"""Traction control (issue 15): a slip PI limiting the current reference on a slippery road.
+"""Traction control: a slip PI limiting the current reference on a slippery road.
 
 The tire's peak slip comes from the tire model on its own (``tire.peak``); the runs are
 the offline runner's, and the lockstep graph with the traction node must equal it.
@@ -112,7 +112,19 @@ def test_graph_with_traction_equals_offline(tmp_path, rclpy_context):
         graph.shutdown()
     res = runner.run(cfg, sc)
     assert (res.traction_ref < res.current_ref - 1.0).any()     # the limiter acted
-    for name, ref in (("current_ref", res.current_ref), ("duty", res.duty),
-                      ("plant_state", res.state), ("phase_currents", res.currents)):
+    # traction_ref: the recorder takes the optional node's topic when the node runs
+    for name, ref in (("current_ref", res.current_ref), ("traction_ref", res.traction_ref),
+                      ("duty", res.duty), ("plant_state", res.state),
+                      ("phase_currents", res.currents)):
         got = bag.read_arrays(out, "/" + name).data
         assert got.shape == ref.shape and np.array_equal(got, ref), name
+    # the report reads it at the plant_state times, and its traction figure draws it
+    from matplotlib.figure import Figure
+
+    from halfev_ros.tools.report.log import open_log
+    from halfev_ros.tools.report.traction import draw_traction
+    log = open_log(out)
+    assert np.array_equal(log.traction_ref, res.traction_ref)
+    fig = Figure()
+    assert draw_traction(fig, log)
+    assert len(fig.axes) == 3

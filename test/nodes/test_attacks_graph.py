@@ -136,11 +136,29 @@ def test_foreign_publisher_is_rejected_and_the_run_stays_identical(
         notes = "\n".join(graph.notes())
         assert f"{count} '{topic}' message(s) from a foreign publisher" in notes
         assert f"/{name}" in notes   # named: what came from whom
+        _check_foreign_status(consumer, topic, count, name)
     finally:
         graph.shutdown()
         attacker.kill()
         attacker.wait()
     _assert_equal_to_offline(out, offline)
+    if topic == "gates":
+        # the plant's statuses recorded in the bag (read by rosbags) say it too
+        from diagchecks import last_status, rosbags_statuses
+        rec = last_status(rosbags_statuses(out, "/diagnostics"), "halfev/plant")
+        assert rec.level == 1 and int(rec.values["foreign.gates"]) >= 1, rec.message
+        assert "from a foreign publisher" in rec.message and rec.hardware_id == "/"
+
+
+def _check_foreign_status(consumer, topic, count, name):
+    """The consumer's status on /diagnostics says WARN, how many came from whom."""
+    st = consumer.guard.status()
+    values = {kv.key: kv.value for kv in st.values}
+    assert st.level == b"\x01" and st.hardware_id == "/"
+    assert f"{count} '{topic}' from a foreign publisher" in st.message, st.message
+    assert values[f"foreign.{topic}"] == str(count)
+    assert values[f"foreign_publishers.{topic}.1"] == f"/{name}"
+    assert f"a second publisher, /{name}" in values["faults.1"]
 
 
 # ---- a reader that stalls: the run waits, or stops naming the readers -------------------------
@@ -236,7 +254,13 @@ def _node(kind, context, ns, **values):
     overrides = [Parameter(k, value=v) for k, v in values.items()]
     if kind in ("plant", "driver"):
         overrides.append(Parameter("scenario", value="short_test"))
-    return _node_classes()[kind](context=context, namespace=ns, parameter_overrides=overrides)
+    node = _node_classes()[kind](context=context, namespace=ns, parameter_overrides=overrides)
+    node.trigger_configure()
+    if kind == "plant":
+        node.trigger_activate()   # the start handshake
+    else:
+        node.active = True   # what activation does once the outputs have their readers
+    return node
 
 
 MALFORMED = b"\x00\x01\x00\x00\x05"
@@ -257,16 +281,35 @@ def test_malformed_bytes_are_rejected_counted_and_the_node_goes_on(rclpy_context
     try:
         if kind == "plant":
             node.started = True   # what the start handshake does once the graph is connected
+        statuses = _status_listener(probe, f"{ns}/{kind}")
         msg_type = contract.msg_class(contract.TOPIC_BY_NAME[topic].type)
         pub = probe.create_publisher(msg_type, topic, TICK_QOS)
         assert _spin(ex, 10, lambda: pub.get_subscription_count() >= 1)
         pub.handle.publish_raw(MALFORMED)
         assert _spin(ex, 10, lambda: node.guard.rejected.get(topic) == 1), node.guard.rejected
         assert not node.finished and node.failure is None
+        # the node's status on /diagnostics (within its 0.1 s change gap): WARN, and why
+        assert _spin(ex, 10, lambda: statuses and statuses[-1].level == b"\x01")
+        st = statuses[-1]
+        assert st.message == f"inputs not used as sent: 1 '{topic}' rejected"
+        assert {kv.key: kv.value for kv in st.values}[f"rejected.{topic}"] == "1"
+        assert st.hardware_id == ns
     finally:
         ex.remove_node(node)
         node.destroy_node()
         probe.destroy_node()
+
+
+def _status_listener(probe, node_fqn):
+    """The statuses of node ``node_fqn`` on /diagnostics, as they arrive."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from halfev_ros.nodes.guard import DIAGNOSTICS_QOS
+    seen = []
+    name = "halfev" + node_fqn
+    probe.create_subscription(DiagnosticArray, "/diagnostics",
+                              lambda m: seen.extend(st for st in m.status if st.name == name),
+                              DIAGNOSTICS_QOS)
+    return seen
 
 
 def _tick_callback(node, topic):

@@ -215,6 +215,48 @@ def test_lockstep_tick_waits_for_its_slower_input():
     assert ticks[-2:] == [("ref", 6.0), (3, 30)] and pairing.tick == 3
 
 
+@pytest.mark.parametrize("seed", range(5))
+def test_lockstep_pairs_three_topics_whatever_the_order_of_arrival(seed):
+    """The commutation node with the overlap law: hall, duty and phase_currents per tick."""
+    rng = np.random.default_rng(seed)
+    n = 50
+    values = {"hall": list(range(n)), "duty": [k / 64 for k in range(n)],
+              "phase_currents": [(float(k), -float(k), 0.0) for k in range(n)]}
+    ticks = []
+    pairing = Lockstep(lambda *tick: ticks.append(tick), tuple(values))
+    put = {name: pairing.input(name) for name in values}
+    seen = dict.fromkeys(values, 0)
+    for name, value in _arrivals(rng, values):
+        put[name](value)
+        seen[name] += 1
+        # a tick runs as soon as all three of its messages are there, and only then
+        assert pairing.tick == len(ticks) == min(seen.values())
+        assert pairing.lengths() == tuple(seen[t] - len(ticks) for t in values)
+    assert ticks == list(zip(*values.values()))
+    assert pairing.pending() == {}
+
+
+def test_lockstep_with_three_topics_takes_the_slower_one_every_ratio_th_tick():
+    ticks = []
+    pairing = Lockstep(lambda a, b, c: ticks.append((a, b, c)), ("hall", "duty", "phase_currents"),
+                       held=("current_ref", 2, lambda ref: ticks.append(("ref", ref))))
+    hall, duty, cur, ref = (pairing.input(n) for n in ("hall", "duty", "phase_currents",
+                                                       "current_ref"))
+    hall(1)
+    duty(-1)
+    cur(10)
+    assert ticks == [] and pairing.ready("hall", "duty", "phase_currents")  # tick 0: a ref
+    ref(5.0)
+    for k in (2, 3):
+        cur(10 * k)
+        duty(-k)
+        hall(k)
+    assert ticks == [("ref", 5.0), (1, -1, 10), (2, -2, 20)]
+    assert pairing.pending() == {"hall": 1, "duty": 1, "phase_currents": 1}
+    ref(6.0)
+    assert ticks[-2:] == [("ref", 6.0), (3, -3, 30)] and pairing.tick == 3
+
+
 def test_lockstep_refuses_unknown_topics():
     pairing = Lockstep(lambda a, b: None, ("wheel_speed", "speed_ref"))
     with pytest.raises(KeyError, match="duty"):

@@ -264,3 +264,58 @@ def test_sigterm_closes_bag(ros, tmp_path):
     info = bag.info(out)  # complete without recover
     assert info["message_count"] == sent
     assert f"{ns}/phase_currents: received 500, written 500" in text
+
+
+def test_parameter_events_of_this_namespace_are_recorded(ros, tmp_path, monkeypatch):
+    """/parameter_events is recorded by default, for the nodes directly in the recorder's
+    namespace only (another vehicle's or a tool's events are counted, not written), at the
+    latest /clock time; the bag's metadata names kilted and no rosbag2 compression."""
+    from rosgraph_msgs.msg import Clock
+    monkeypatch.delenv("ROS_DISTRO", raising=False)
+    ns = _namespace()
+    out = tmp_path / "events"
+    # the nodes first: their use_sim_time declarations go out before the recorder listens
+    mine = rclpy.create_node("gain_node", namespace=ns)
+    other = rclpy.create_node("gain_node", namespace=ns + "_other")
+    rec = Recorder(namespace=ns, parameter_overrides=[Parameter("output", value=str(out)),
+                                                       Parameter("start_time", value=1.0)])
+    clock = mine.create_publisher(Clock, "/clock", LOCKSTEP_QOS)
+    ex = EventsExecutor()
+    for n in (rec, mine, other):
+        ex.add_node(n)
+    events = bag.PARAMETER_EVENTS
+    try:
+        sub = next(s for s in rec._subs if s.topic_name == bag.PARAMETER_EVENTS)
+        assert _spin_until(ex, lambda: clock.get_subscription_count() >= 1
+                           and sub.get_publisher_count() >= 3)   # the two nodes' and its own
+        _publish(clock, cdr.clock_bytes(3_250_000_000))
+        assert _spin_until(ex, lambda: rec.stats()["/clock"]["received"] == 1)
+        for n in (mine, other):
+            n.declare_parameter("kp", 1.0)
+            n.set_parameters([Parameter("kp", value=30.0)])
+        assert _spin_until(ex, lambda: rec.stats()[events]["received"] == 2
+                           and rec.stats()[events].get("other_nodes") == 2)
+    finally:
+        rec.close()
+        ex.shutdown(timeout_sec=1.0)
+        for n in (rec, mine, other):
+            n.destroy_node()
+    conns, msgs = _rosbags_read(out)
+    assert conns[events] == ("rcl_interfaces/msg/ParameterEvent", 2)
+    got = [(t, m) for topic, t, m in msgs if topic == events]
+    assert {m.node for _, m in got} == {f"{ns}/gain_node"}
+    assert [t for t, _ in got] == [3_250_000_000] * 2   # the latest /clock
+    assert [p.name for p in got[0][1].new_parameters] == ["kp"]
+    assert [(p.name, p.value.double_value) for p in got[1][1].changed_parameters] == \
+        [("kp", 30.0)]
+    changes = bag.parameter_changes(out)
+    assert [(c["t"], c["node"], c["name"], c["value"]) for c in changes] == \
+        [(3.25, f"{ns}/gain_node", "kp", 30.0)]
+    assert "kp" in bag.format_parameter_changes(changes)
+    meta = bag.read_metadata(out)
+    assert meta["ros_distro"] == "kilted"
+    assert (meta["compression_format"], meta["compression_mode"]) == ("", "")
+    from halfev_ros.io.bag.metadata import offered_qos
+    offered = offered_qos(meta)[events][0]   # as rclpy publishes parameter events
+    assert (offered["history"], offered["depth"], offered["reliability"]) == \
+        ("keep_last", 1000, "reliable")

@@ -21,10 +21,11 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 from halfev_ros.io import bag
 from halfev_ros import contract
 from halfev_ros.sim import bag as offline_bag
+from msgchecks import check_dc_bus, check_odometry
 
 CURRENT_TOPICS = ("hall", "phase_currents", "duty", "gates")
-SPEED_TOPICS = ("/clock", "wheel_speed", "vehicle_speed", "wheel_state", "dc_bus", "plant_state",
-                "speed_ref", "current_ref")
+SPEED_TOPICS = ("/clock", "wheel_speed", "vehicle_speed", "wheel_state", "dc_bus", "odom",
+                "plant_state", "speed_ref", "current_ref")
 NS = "/"
 
 
@@ -142,9 +143,12 @@ def test_rosbags_values_equal_result(result, written):
                                    for m in bs], speed_ns)
     dc_voltage = result.config["plant"]["dc_voltage"]
     np.testing.assert_array_equal([m.voltage for m in bs], np.float32(dc_voltage))
-    np.testing.assert_array_equal([m.current for m in bs],
-                                  result.column("dc_current").astype(np.float32))
-    assert all(m.present and np.isnan(m.temperature) and np.isnan(m.percentage) for m in bs)
+    check_dc_bus(bs, result.column("dc_current"), "base_link")
+
+    odom = [m for _, m in msgs[_full("odom")]]
+    np.testing.assert_array_equal([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+                                   for m in odom], speed_ns)
+    check_odometry(odom, result.column("position"), result.column("vehicle_speed"), "")
 
 
 def test_mcap_ros2_decodes_every_message(result, written):
@@ -201,15 +205,30 @@ def test_fixed_layout_encoders_match_rclpy():
     got = deserialize_message(bytes(empty[0]), JointState)
     assert (list(got.name), list(got.position), list(got.velocity)) == (["a", "b"], [], [1.0, 2.0])
 
-    rows = offline_bag.battery_state([2_000_000_000], 300.0, [12.5])
-    ref = BatteryState(voltage=300.0, current=12.5, present=True,
-                       header=Header(stamp=Time(sec=2)))
+    # 12.5 A drawn, 3 A regenerated, nothing: current -12.5, 3, +0.0; the status follows
+    rows = offline_bag.battery_state([2_000_000_000, 3, 4], 300.0, [12.5, -3.0, 0.0],
+                                     "ev1/base_link")
+    ref = BatteryState(voltage=300.0, current=-12.5, present=True, power_supply_status=2,
+                       header=Header(stamp=Time(sec=2), frame_id="ev1/base_link"))
     for name in ("temperature", "charge", "capacity", "design_capacity", "percentage"):
         setattr(ref, name, float("nan"))
     assert rows.shape[1] == len(serialize_message(ref))
-    got = deserialize_message(bytes(rows[0]), BatteryState)
-    assert (got.header.stamp.sec, got.voltage, got.current, got.present) == (2, 300.0, 12.5, True)
-    assert np.isnan(got.charge) and got.location == "" and list(got.cell_voltage) == []
+    got = [deserialize_message(bytes(row), BatteryState) for row in rows]
+    assert (got[0].header.stamp.sec, got[0].voltage, got[0].current, got[0].present) == \
+        (2, 300.0, -12.5, True)
+    assert [(m.current, m.power_supply_status) for m in got] == [(-12.5, 2), (3.0, 1), (0.0, 3)]
+    assert not np.signbit(got[2].current) and got[1].header.frame_id == "ev1/base_link"
+    assert np.isnan(got[0].charge) and got[0].location == "" and list(got[0].cell_voltage) == []
+
+    from nav_msgs.msg import Odometry
+    rows = offline_bag.odometry([1_000_000_005], [12.5], [3.25], namespace="/ev1")
+    ref = Odometry(header=Header(stamp=Time(sec=1, nanosec=5), frame_id="ev1/odom"),
+                   child_frame_id="ev1/base_link")
+    ref.pose.pose.position.x, ref.twist.twist.linear.x = 12.5, 3.25
+    assert rows.shape[1] == len(serialize_message(ref))
+    assert deserialize_message(bytes(rows[0]), Odometry) == ref
+    assert deserialize_message(bytes(offline_bag.odometry([0], [0.0], [0.0])[0]),
+                               Odometry).header.frame_id == "odom"
 
 
 def test_hall_bits():
@@ -265,6 +284,61 @@ def test_without_current_signals(tmp_path):
     res = sim.run(load_config(scenario.vehicle), scenario, duration=0.05, record_current=False)
     counts = offline_bag.write_bag(res, tmp_path / "slow", namespace="/")
     assert counts == {("/" + t.lstrip("/")): 50 for t in SPEED_TOPICS}
+
+
+def test_regeneration_and_namespace_frames(tmp_path):
+    """Braking: the bus is charged (current > 0, CHARGING); under /ev1 every frame id has the
+    ev1/ prefix. Read back by rosbags."""
+    from halfev_ros.sim import runner as sim
+    from halfev_ros.config.params import load_config
+    from halfev_ros.config.scenario import Scenario
+    path = tmp_path / "brake.yaml"
+    path.write_text(yaml.safe_dump({"scenario": {
+        "name": "brake_check", "vehicle": "half_ev", "initial": {"speed_kmh": 60.0},
+        "road": "dry", "segments": [{"name": "brake", "duration": 0.3,
+                                     "ramp_kmh": [60.0, 50.0], "ramp_time": 0.3}]}}))
+    scenario = Scenario.load(str(path))
+    res = sim.run(load_config(scenario.vehicle), scenario, record_current=False)
+    offline_bag.write_bag(res, tmp_path / "brake", namespace="/ev1")
+    _, msgs = _rosbags(tmp_path / "brake")
+    bus = [m for _, m in msgs["/ev1/dc_bus"]]
+    check_dc_bus(bus, res.column("dc_current"), "ev1/base_link")
+    status = [m.power_supply_status for m in bus]
+    # tick 0: no current yet (NOT_CHARGING); then regeneration charges the bus
+    assert status[0] == 3 and status.count(1) > 250 and bus[-1].current > 20.0
+    odom = [m for _, m in msgs["/ev1/odom"]]
+    check_odometry(odom, res.column("position"), res.column("vehicle_speed"), "ev1/")
+    assert odom[-1].twist.twist.linear.x < odom[0].twist.twist.linear.x - 0.5   # braking
+    assert all(m.header.frame_id == "" for _, m in msgs["/ev1/wheel_state"])
+
+
+def test_dc_bus_voltage_follows_a_scheduled_sag(result, tmp_path):
+    """A dc_sag event of the scenario shows on dc_bus.voltage over its ticks, as in the graph
+    (the plant's schedule: active from the tick at its start, up to the tick before its end)."""
+    from halfev_ros.sim import runner as sim
+    from halfev_ros.config.params import load_config
+    from halfev_ros.config.scenario import Scenario
+    path = tmp_path / "sag.yaml"
+    path.write_text(yaml.safe_dump({"scenario": {
+        "name": "sag", "initial": {"speed_kmh": 60.0}, "road": "dry",
+        "segments": [{"duration": 0.03, "hold_kmh": 60.0}],
+        "events": [{"fault": "dc_sag", "at": 0.010, "duration": 0.005, "voltage": 210.0}]}}))
+    scenario = Scenario.load(str(path))
+    res = sim.run(load_config(scenario.vehicle), scenario, record_current=False)
+    offline_bag.write_bag(res, tmp_path / "b")
+    _, msgs = _rosbags(tmp_path / "b")
+    volts = np.array([m.voltage for _, m in msgs["/dc_bus"]])
+    expected = np.where((np.arange(30) >= 10) & (np.arange(30) < 15), 210.0, 300.0)
+    np.testing.assert_array_equal(volts, expected.astype(np.float32))
+    assert offline_bag.bus_voltage(result) == 300.0   # short_test has no events: the nominal
+
+
+def test_frame_prefix():
+    """REP-105 frame ids: the namespace without its leading slash, nothing at the root."""
+    assert [contract.frame_prefix(ns) for ns in ("/", "", None, "/ev1", "/ev1/", "/a/b")] == \
+        ["", "", "", "ev1/", "ev1/", "a/b/"]
+    assert contract.frame_id("/ev1", contract.ODOM_FRAME) == "ev1/odom"
+    assert contract.frame_id("/", contract.BASE_FRAME) == "base_link"
 
 
 def test_default_sample_windows():

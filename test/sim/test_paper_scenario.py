@@ -64,15 +64,19 @@ def test_no_overshoot_in_the_accelerations(run):
         assert v[m].max() > seg.v1 - 0.5 / KMH_PER_MPS, f"{seg.name}: never reached the target"
 
 
-def test_wheel_speed_error_after_settling(run):
-    # The loop controls the wheel speed (reference V*/r_eff), docs/model.md sec. 5.
+def test_speed_error_after_settling(run):
+    # The loop controls the vehicle speed (feedback: vehicle, docs/model.md sec. 5): zero
+    # steady-state error is paper 1's claim; the driven wheel leads by the traction slip.
     vw = run.column("wheel_speed") * R
+    v = run.column("vehicle_speed")
     for seg in run.scenario.segments:
         settled = seg.start + (seg.ramp_time if seg.kind == "ramp" else 0.0) + SETTLE
         m = window(run, settled, seg.start + seg.duration)
         assert m.sum() >= 1000, f"{seg.name}: settled window too short"
-        err_kmh = np.abs(vw[m] - run.speed_ref[m]) * KMH_PER_MPS
-        assert err_kmh.max() < 0.5, f"{seg.name}: wheel speed error {err_kmh.max():.3f} km/h"
+        err_kmh = np.abs(v[m] - run.speed_ref[m]) * KMH_PER_MPS
+        assert err_kmh.max() < 0.05, f"{seg.name}: vehicle speed error {err_kmh.max():.3f} km/h"
+        lead_kmh = (vw[m] - v[m]) * KMH_PER_MPS
+        assert 0.0 < lead_kmh.min() and lead_kmh.max() < 1.0, f"{seg.name}: wheel lead"
 
 
 def mf89_force(slip, fz, ratio):
@@ -133,6 +137,17 @@ def test_current_sum_stays_zero_over_many_commutations(run):
 
 
 def test_energy_balance_over_the_scenario(run):
+    _check_energy_balance(run)
+
+
+def test_energy_balance_with_overlapping_commutation():
+    """The overlap law (commutation.overlap) changes the switching, not the bookkeeping."""
+    res = sim.run(load_config("half_ev", {"commutation": {"overlap": True}}),
+                  Scenario.load("paper_2022"), record_current=False)
+    _check_energy_balance(res)
+
+
+def _check_energy_balance(run):
     y0, y1, e = run.meta["y0"], run.y_final, run.energy
 
     def stored(y):

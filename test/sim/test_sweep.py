@@ -130,6 +130,34 @@ def test_diverging_point_is_a_failed_row_with_its_reason(tmp_path):
         {"plant.phase_inductance": 1e-7}]
 
 
+def test_a_point_that_kills_its_worker_is_a_failed_row(tmp_path, monkeypatch):
+    """A worker process that dies under a point (a segfault in a compiled library, the
+    kernel's OOM killer) gives that point a failed row naming the loss; the other points'
+    rows are kept and the sweep ends."""
+    import dask
+    from halfev_ros.sim.sweep import executor as executor_mod
+    real = executor_mod.run_points
+
+    def dies_on_fast_gain(tasks, scenario):   # a local function: shipped to the worker by value
+        if any(t.config["speed_pi"]["kp"] == 60.0 for t in tasks):
+            os._exit(7)
+        return real(tasks, scenario)
+
+    monkeypatch.setattr(executor_mod, "run_points", dies_on_fast_gain)
+    spec = parse_spec({"base": {"scenario": "short_test", "duration": 0.05},
+                       "grid": {"speed_pi.kp": [40.0, 60.0]}}, "dying")
+    out = str(tmp_path / "out")
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        with dask_client(workers=1) as client:
+            outcome = execute(prepare(spec, out), client)
+    rows = {r["speed_pi.kp"]: r for r in outcome.rows}
+    assert (outcome.ran, outcome.failed) == (2, 1)
+    assert rows[40.0]["status"] == "ok"
+    assert rows[60.0]["status"] == "failed" and "KilledWorker" in rows[60.0]["error"]
+    assert math.isnan(rows[60.0]["peak_slip"])
+    assert sorted(read_results(out)["status"]) == ["failed", "ok"]
+
+
 @pytest.mark.parametrize("data, words", [
     ({"base": {"scenario": "short_test"}, "grid": {"speed_pi.kpp": [1, 2]}},
      ["speed_pi.kpp", "unknown parameter"]),
@@ -206,6 +234,22 @@ def test_grid_ranges_and_content_hash(monkeypatch):
     assert text.grid["plant.phase_inductance"] == [1e-7, 3e-4]
     monkeypatch.setattr(points_mod, "__version__", "0.0.0-other")
     assert build_points(spec)[0].hash != pts[0].hash  # the package version is an input
+
+
+def test_content_hash_follows_the_drive_cycle_file(tmp_path):
+    """A scenario names its cycle by file: editing the CSV alone must give new hashes, so a
+    resumed sweep reruns its points instead of keeping rows of the old cycle."""
+    cycle = tmp_path / "shuttle.csv"
+    scenario = tmp_path / "shuttle.yaml"
+    scenario.write_text("scenario:\n  name: shuttle\n  vehicle: half_ev\n  road: dry\n"
+                        f"  segments:\n    - {{name: run, cycle: {cycle}}}\n")
+    data = {"base": {"scenario": str(scenario)}, "grid": {"speed_pi.kp": [40.0, 60.0]}}
+    cycle.write_text("time_s,speed_mps\n0,0\n1,1.0\n2,2.0\n")
+    before = [p.hash for p in build_points(parse_spec(data, "s"))]
+    assert [p.hash for p in build_points(parse_spec(data, "s"))] == before
+    cycle.write_text("time_s,speed_mps\n0,0\n1,1.0\n2,2.5\n")   # same text in the YAML
+    after = [p.hash for p in build_points(parse_spec(data, "s"))]
+    assert len(set(before)) == 2 and not set(before) & set(after)
 
 
 def test_results_table_survives_a_partial_last_line(tmp_path):

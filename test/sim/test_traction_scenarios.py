@@ -1,12 +1,15 @@
 # Copyright 2026 halfev_ros contributors
 # SPDX-License-Identifier: Apache-2.0
-"""Traction at the limit: scenarios launch_limit and brake_limit (config/scenarios), without
-traction control, at the drive's default current limit (120 A).
+"""Traction at the limit: scenarios launch_limit and brake_limit (config/scenarios) on their
+car half_ev_peak (the reference car at its in-wheel motor's 600 A peak current).
 
 Each scenario has one full-current segment per road (dry, wet, snow, ice). The road's peak
-slip is found here by a dense scan of the Pacejka '89 curve at the segment's front load
-(not from the package's peak search), and the energy of the strongly slipping runs must
-still balance (docs/model.md sec. 9).
+slip and peak force are found here by a dense scan of the Pacejka '89 curve at the
+segment's front load (not from the package's peak search). Without traction control the
+slip passes the peak on every road; with it (each road's segment run alone, the target
+at 0.8 of that road's peak slip, as a road-friction estimate would set it) the slip stays
+within 30 % of the target and the car gains or sheds more speed in the first second. The
+energy of the strongly slipping runs must still balance (docs/model.md sec. 9).
 """
 
 import numpy as np
@@ -20,16 +23,26 @@ from halfev_ros.sim import runner
 
 ROADS = ("dry", "wet", "snow", "ice")
 MODEL = "pacejka89"
-# half_ev.yaml: mass, wheel inertia, phase inductance
-M, J, LC = 600.0, 1.5, 0.0003
+# half_ev.yaml: mass, wheel inertia, phase inductance, wheel radius, Kt (= Ke per phase)
+M, J, LC, R, KT = 600.0, 1.5, 0.0003, 0.28, 1.3
+TARGET_SHARE = 0.8   # traction control's target slip, share of the road's peak slip
+BAND = 0.3           # |slip - target| / target, from SETTLE s on while the limiter cuts
+SETTLE = 0.5         # s after the step of the reference
+WINDOW = 2.0         # s, one road's segment run alone
+
+
+def peak_of(road, fz):
+    """(slip ratio, force [N]) of the largest tire force on ``road`` at load ``fz`` [N]
+    (dense scan)."""
+    grid = np.linspace(1e-4, 1.0, 20000)
+    coeffs = tire_coefficients(MODEL, road)
+    force = np.array([tire_force(TIRE_MODELS[MODEL], s, fz, coeffs) for s in grid])
+    k = int(np.argmax(force))
+    return float(grid[k]), float(force[k])
 
 
 def peak_slip(road, fz):
-    """Slip ratio of the largest tire force on ``road`` at load ``fz`` [N] (dense scan)."""
-    grid = np.linspace(1e-4, 1.0, 20000)
-    coeffs = tire_coefficients(MODEL, road)
-    force = [tire_force(TIRE_MODELS[MODEL], s, fz, coeffs) for s in grid]
-    return float(grid[int(np.argmax(force))])
+    return peak_of(road, fz)[0]
 
 
 def run_scenario(name, traction=False):
@@ -60,32 +73,83 @@ def limit_segments(run, kind):
 
 
 def test_each_road_has_one_limit_segment(launch, brake):
+    assert launch.scenario.vehicle == brake.scenario.vehicle == "half_ev_peak"
     assert sorted(limit_segments(launch, "launch")) == sorted(ROADS)
     assert sorted(limit_segments(brake, "brake")) == sorted(ROADS)
 
 
+def test_peak_car_is_the_reference_car_at_a_current_above_every_roads_need(launch, brake):
+    """half_ev_peak differs from half_ev only in the current limits and the slip PI's
+    gains; its limit exceeds the pair current ``Fx_peak*r/(2*Kt)`` of the tire's peak
+    force at the largest front load of every limit segment, which 120 A does not on dry
+    and wet."""
+    peak_car, ref_car = load_config("half_ev_peak"), load_config("half_ev")
+    changed = {(node, key) for node in ref_car.nodes for key in ref_car[node]
+               if ref_car[node][key] != peak_car[node][key]}
+    assert changed == {("speed_pi", "current_limit"), ("traction", "current_limit"),
+                       ("traction", "kp"), ("traction", "ki")}
+    limit = peak_car["speed_pi"]["current_limit"]
+    assert peak_car["traction"]["current_limit"] == limit
+    for run, kind in ((launch, "launch"), (brake, "brake")):
+        for road, (_, fz, _) in limit_segments(run, kind).items():
+            need = peak_of(road, float(fz.max()))[1] * R / (2.0 * KT)
+            assert need < 0.9 * limit, (kind, road, need)
+            if road in ("dry", "wet"):
+                assert need > 2.0 * ref_car["speed_pi"]["current_limit"], (kind, road, need)
+
+
 @pytest.mark.parametrize("kind", ["launch", "brake"])
-def test_tire_saturates_on_snow_and_ice_not_on_dry_and_wet(launch, brake, kind):
+def test_tire_saturates_on_every_road_without_traction_control(launch, brake, kind):
     run = launch if kind == "launch" else brake
     sign = 1.0 if kind == "launch" else -1.0
     for road, (slip, fz, _) in limit_segments(run, kind).items():
         peak = peak_slip(road, float(np.median(fz)))
         past = sign * slip > peak
-        if road in ("snow", "ice"):
-            # the slip passes the peak and stays past it (the wheel spins up or locks)
-            assert past.mean() > 0.9, (kind, road, past.mean())
-            assert (sign * slip).max() > 3 * peak, (kind, road)
-        else:
-            # 120 A at the wheel is well inside what dry and wet carry
-            assert not past.any(), (kind, road)
-            assert np.abs(slip).max() < 0.5 * peak, (kind, road)
+        # the slip passes the peak and stays past it (the wheel spins up or locks)
+        assert past.mean() > 0.85, (kind, road, past.mean())
+        assert (sign * slip).max() > 3 * peak, (kind, road)
 
 
 def test_the_road_limits_the_acceleration(launch):
     """Launch: the speed gained in the segment follows the road's grip order."""
     gained = {road: v[-1] - v[0] for road, (_, _, v) in limit_segments(launch, "launch").items()}
-    assert gained["dry"] == pytest.approx(gained["wet"], rel=1e-2)   # both below the peak
-    assert gained["wet"] > gained["snow"] > gained["ice"] > 0.0
+    assert gained["dry"] > gained["wet"] > gained["snow"] > gained["ice"] > 0.0
+
+
+def _road_run(name, kind, road, target=None):
+    """The ``kind`` segment of scenario ``name`` on ``road`` alone (WINDOW s from its start
+    speed), with traction control at ``target`` (None: off)."""
+    sc = Scenario.load(name)
+    seg = next(s for s in sc.segments if s.name.startswith(kind) and s.road == road)
+    v0, v1 = seg.v0 * 3.6, seg.v1 * 3.6
+    alone = Scenario({"scenario": {
+        "name": f"{kind} {road}", "vehicle": sc.vehicle, "initial": {"speed_kmh": v0},
+        "road": road, "segments": [{"name": seg.name, "duration": WINDOW, "road": road,
+                                    "ramp_kmh": [v0, v1], "ramp_time": seg.ramp_time}]}})
+    traction = ({"enabled": False} if target is None
+                else {"enabled": True, "target_slip": target})
+    return runner.run(load_config(sc.vehicle, {"traction": traction}), alone,
+                      record_current=False)
+
+
+@pytest.mark.parametrize("name, kind", [("launch_limit", "launch"), ("brake_limit", "brake")])
+@pytest.mark.parametrize("road", ROADS)
+def test_traction_control_holds_the_slip_near_the_target_and_gains_speed(name, kind, road):
+    sign = 1.0 if kind == "launch" else -1.0
+    off = _road_run(name, kind, road)
+    peak = peak_slip(road, float(np.median(off.column("normal_load_front"))))
+    target = TARGET_SHARE * peak
+    on = _road_run(name, kind, road, target)
+    slip = sign * on.column("slip")
+    cut = np.abs(on.traction_ref) < np.abs(on.current_ref) - 1e-9   # the limiter acts
+    late = cut & (on.t >= SETTLE)
+    assert late.sum() > 0.4 * (on.t >= SETTLE).sum(), (kind, road)
+    assert np.abs(slip[late] - target).max() < BAND * target, (kind, road)
+    assert (sign * off.column("slip") > peak).mean() > 0.85, (kind, road)   # without it
+    k = int(np.searchsorted(on.t, 1.0))
+    v_on, v_off = on.column("vehicle_speed"), off.column("vehicle_speed")
+    gain_on, gain_off = sign * (v_on[k] - v_on[0]), sign * (v_off[k] - v_off[0])
+    assert gain_on > 1.2 * gain_off > 0.0, (kind, road, gain_on, gain_off)
 
 
 @pytest.mark.parametrize("name, traction", [("launch_limit", False), ("brake_limit", False),
@@ -134,5 +198,6 @@ def test_report_traction_figure_finds_the_roads(launch, tmp_path):
         assert d["peak_slip"] == pytest.approx(peak_slip(road, d["fz"]), abs=1e-4)
     fig = Figure()
     assert draw_traction(fig, log)
+    assert len(fig.axes) == 2   # no traction_ref: no limiter panel
     fig.savefig(tmp_path / "traction.png")
     assert (tmp_path / "traction.png").stat().st_size > 10000

@@ -46,8 +46,9 @@ FIGURES = [
 
 def messages(ticks, ratio):
     """Per the contract: hall, phase_currents, duty, gates every tick; /clock, wheel_speed,
-    vehicle_speed, wheel_state, dc_bus, plant_state, speed_ref, current_ref every ratio-th tick."""
-    return ticks * 4 + (ticks // ratio) * 8
+    vehicle_speed, wheel_state, dc_bus, odom, plant_state, speed_ref, current_ref every
+    ratio-th tick."""
+    return ticks * 4 + (ticks // ratio) * 9
 
 
 def test_quick_tiny_run_prints_every_figure(ros_env):

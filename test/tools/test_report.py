@@ -126,6 +126,7 @@ def test_summary_matches_independent_computation(full_report, arrays):
         s["energy_net_Wh"], rel=1e-9)
     dist = a["position"][-1] - a["position"][0]
     assert s["distance_m"] == pytest.approx(dist, rel=1e-12)
+    assert s["distance_source"] == "odom"
     assert s["Wh_per_km"] == pytest.approx(s["energy_net_Wh"] / (dist / 1000), rel=1e-12)
     mech = a["motor_torque"] * a["wheel_speed"]
     trac = (p > 0) & (mech > 0)
@@ -172,7 +173,11 @@ def test_csv_export_values(full_report):
     np.testing.assert_array_equal(ws[:, 3], cols["motor_torque"])
     dc = np.loadtxt(full_report / "dc_bus.csv", delimiter=",", skiprows=1)
     assert np.all(dc[:, 1] == 300.0)
-    np.testing.assert_array_equal(dc[:, 2], cols["dc_current"].astype(np.float32))
+    # BatteryState counts the drawn current negative; the status follows the sign
+    np.testing.assert_array_equal(dc[:, 2], (-cols["dc_current"]).astype(np.float32))
+    np.testing.assert_array_equal(dc[:, 3], np.where(dc[:, 2] < 0, 2, np.where(dc[:, 2] > 0, 1,
+                                                                              3)))
+    assert {1, 2} <= set(dc[:, 3].tolist())   # the sample brakes and drives
 
 
 def test_window_zooms_figures_and_csv(capsys, tmp_path, full_report):
@@ -307,6 +312,34 @@ def test_offline_run_energy_agrees_with_simulation(capsys, tmp_path):
     assert s["peak_phase_current_A"] == np.abs(res.currents).max()
     assert s["current_loop_samples"] == 2000
     assert [g["name"] for g in s["segments"]] == ["hold"]  # 0.2 s run: only the first segment
+
+
+def test_odometry_in_summary_and_csv(capsys, tmp_path):
+    """The summary's distance comes from odom; it agrees with the trapezoidal integral of
+    vehicle_speed (1 kHz trapezoids against the plant's RK4 position: within 1e-6 m), and
+    the CSV export tabulates odom and dc_bus in the message's sign convention."""
+    from halfev_ros.sim import bag as offline_bag, runner as sim
+    from halfev_ros.config.params import load_config
+    from halfev_ros.config.scenario import Scenario
+    scenario = Scenario.load("short_test")
+    res = sim.run(load_config(scenario.vehicle), scenario, duration=0.3, record_current=False)
+    offline_bag.write_bag(res, tmp_path / "b", namespace="/car")
+    code, out, err = _run(capsys, tmp_path / "b", "--out", tmp_path / "o", "--no-figures",
+                          "--json", "--csv", "odom,dc_bus")
+    assert code == 0, err
+    s = json.loads(out)
+    v = bag.read_arrays(tmp_path / "b", "/car/vehicle_speed")
+    assert s["distance_source"] == "odom"
+    assert s["distance_m"] == pytest.approx(_trapezoid(v.data, v.time_ns / 1e9), abs=1e-6)
+    assert s["distance_m"] == res.column("position")[-1] - res.column("position")[0]
+    lines = (tmp_path / "o" / "odom.csv").read_text().splitlines()
+    assert lines[0].split(",")[:3] == ["time", "/car/odom.position.x", "/car/odom.position.y"]
+    odom = np.loadtxt(tmp_path / "o" / "odom.csv", delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(odom[:, 1], res.column("position"))
+    np.testing.assert_array_equal(odom[:, 7], 1.0)   # orientation.w
+    np.testing.assert_array_equal(odom[:, 8], res.column("vehicle_speed"))
+    dc = np.loadtxt(tmp_path / "o" / "dc_bus.csv", delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(dc[:, 2], (-res.column("dc_current")).astype(np.float32))
 
 
 def test_topic_lookup():

@@ -116,6 +116,66 @@ def test_fault_windows_from_the_faults_topic(faults_bag, tmp_path):
     assert log.faults == [("dc_sag (parameter)", "dc_sag", 0.2, 0.4), ("ice", "road", 0.7, end)]
 
 
+def _diagnostic_array_cdr(stamp_s, statuses):
+    """CDR of a DiagnosticArray, serialized by rosbags (``statuses``: (level, name, message,
+    hardware_id, {key: value}))."""
+    from rosbags.typesys import Stores, get_typestore
+    ts = get_typestore(Stores.ROS2_KILTED)
+    T = ts.types
+    ns = int(round(stamp_s * 1e9))
+    msg = T["diagnostic_msgs/msg/DiagnosticArray"](
+        header=T["std_msgs/msg/Header"](
+            stamp=T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9),
+            frame_id=""),
+        status=[T["diagnostic_msgs/msg/DiagnosticStatus"](
+            level=level, name=name, message=message, hardware_id=hw,
+            values=[T["diagnostic_msgs/msg/KeyValue"](key=k, value=v) for k, v in kv.items()])
+            for level, name, message, hw, kv in statuses])
+    return bytes(ts.serialize_cdr(msg, "diagnostic_msgs/msg/DiagnosticArray"))
+
+
+def test_faults_and_statuses_from_diagnostic_arrays(faults_bag, tmp_path, capsys):
+    """A graph run's bag: faults as DiagnosticArray transitions, the nodes' statuses on
+    /diagnostics (another vehicle's statuses there are not this bag's)."""
+    path = tmp_path / "graph"
+    start = {"t": "0.2", "x": "1.5", "state": "start", "name": "sag", "kind": "dc_sag",
+             "source": "scenario", "at": "0.2", "voltage": "150.0"}
+    end = dict(start, t="0.45", state="end")
+    statuses = [
+        (0.1, [(0, "halfev/plant", "ok", "/", {"tick": "1000"})]),
+        (0.3, [(1, "halfev/plant", "1 active fault(s): sag", "/", {"active_faults.1": "sag"})]),
+        (0.3, [(2, "halfev/car2/plant", "lockstep: broken", "/car2", {})]),   # another vehicle
+        (0.5, [(0, "halfev/plant", "ok", "/", {"tick": "5000"}),
+               (0, "camera: driver", "ok", "/", {})]),                        # another package
+        (0.5, [(0, "halfev/driver", "ok", "/", {})]),
+    ]
+    with bag.BagWriter(path) as w:
+        for topic in ("/plant_state", "/speed_ref"):
+            cid = w.add_topic(topic, bag.topic_types(faults_bag)[topic])
+            for _, _, t_ns, data in bag.read_raw(faults_bag, [topic]):
+                w.write(cid, t_ns, data)
+        cid = w.add_topic("/faults", "diagnostic_msgs/msg/DiagnosticArray")
+        for item, level in ((start, 1), (end, 0)):
+            w.write(cid, int(float(item["t"]) * 1e9), _diagnostic_array_cdr(
+                float(item["t"]), [(level, "halfev/plant/faults/sag", "", "/", item)]))
+        cid = w.add_topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray")
+        for t, sts in statuses:
+            w.write(cid, int(t * 1e9), _diagnostic_array_cdr(t, sts))
+    assert open_log(path).faults == [("sag", "dc_sag", 0.2, 0.45)]
+    assert cli.main([str(path), "--out", str(tmp_path / "out"), "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["faults"] == [{"name": "sag", "kind": "dc_sag", "start_s": 0.2, "end_s": 0.45}]
+    assert s["diagnostics"] == [
+        {"node": "/driver", "level": "OK", "message": "ok", "worst_level": "OK",
+         "worst_since_s": 0.5, "worst_message": "ok", "statuses": 1},
+        {"node": "/plant", "level": "OK", "message": "ok", "worst_level": "WARN",
+         "worst_since_s": 0.3, "worst_message": "1 active fault(s): sag", "statuses": 3}]
+    assert cli.main([str(path), "--out", str(tmp_path / "out")]) == 0
+    text = capsys.readouterr().out
+    assert "/plant: WARN from 0.300 s: 1 active fault(s): sag (last: OK: ok)" in text
+    assert "/driver" not in text and "car2" not in text
+
+
 def test_rising_edges_count_periods():
     t = np.arange(0, 0.1, 1e-4)
     six_step = np.clip(np.round(2 * np.sin(2 * np.pi * 50 * t)), -1, 1)   # rests at 0

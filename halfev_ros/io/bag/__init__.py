@@ -20,6 +20,7 @@ and analysis machines read bags with it. Its parts:
 ``integrity`` CRC and index checks of complete files (:class:`BagCorruptError`)
 ``recover``   :func:`recover` for killed or damaged recordings
 ``export``    CSV export
+``events``    run-time parameter changes (``/parameter_events``) of a graph bag
 
 The names below are the package's public API (``from halfev_ros.io import bag;
 bag.BagWriter``). All times are integer nanoseconds (log time = sim time for
@@ -30,6 +31,8 @@ from halfev_ros.io.bag.arrays import ARRAY_TYPES, TopicArrays, read_arrays
 from halfev_ros.io.bag.base import (
     COMPRESSIONS, DEFAULT_CHUNK_INTERVAL, DEFAULT_CHUNK_SIZE, MAGIC, BagError,
     BagIncompleteError, BagStorageError, NotMcapError)
+from halfev_ros.io.bag.events import (
+    PARAMETER_EVENTS, format_parameter_changes, parameter_changes)
 from halfev_ros.io.bag.export import csv_columns, export_csv
 from halfev_ros.io.bag.integrity import BagCorruptError, Damage
 from halfev_ros.io.bag.metadata import (
@@ -45,9 +48,11 @@ from halfev_ros.io.bag.writer import BagWriter
 __all__ = [
     "ARRAY_TYPES", "BagCorruptError", "BagError", "BagIncompleteError", "BagStorageError",
     "BagWriter", "COMPRESSIONS", "DEFAULT_CHUNK_INTERVAL", "DEFAULT_CHUNK_SIZE", "DEFAULT_QOS",
-    "Damage", "MAGIC", "MCAP_METADATA_NAME", "NotMcapError", "RecordedScenario",
+    "Damage", "MAGIC", "MCAP_METADATA_NAME", "NotMcapError", "PARAMETER_EVENTS",
+    "RecordedScenario",
     "RecoverResult", "SCENARIO_NAME_KEY", "SCENARIO_TEXT_KEY", "TopicArrays", "csv_columns",
-    "custom_data", "export_csv", "format_info", "info", "mcap_path", "message_definition",
+    "custom_data", "export_csv", "format_info", "format_parameter_changes", "info",
+    "mcap_path", "message_definition", "parameter_changes",
     "qos_profile", "read_arrays", "read_messages", "read_metadata", "read_raw",
     "read_scenario", "recover", "scan", "topic_types", "type_description_hash",
 ]

@@ -17,6 +17,21 @@ SCENARIO_TEXT_KEY = "halfev.scenario_yaml"
 MCAP_METADATA_NAME = "halfev"
 
 METADATA_FILE = "metadata.yaml"
+# The ROS 2 distribution of the rclpy and message wheels this package runs on
+# (requirements.txt); ROS_DISTRO, when set, wins, as in rosbag2's SequentialWriter.
+ROS_DISTRO = "kilted"
+# rosbag2's own compression (rosbag2_compression): none. Chunk compression (zstd, lz4) is
+# inside the MCAP file, as rosbag2 writes it with a storage preset (``ros2 bag record -s
+# mcap --storage-preset-profile zstd_fast``) or a storage config (``compression: Zstd``):
+# its SequentialWriter then leaves compression_format and compression_mode empty
+# (rosbag2_storage/bag_metadata.hpp: empty strings by default; only
+# SequentialCompressionWriter::init_metadata sets them). A rosbag2 reader with a non-empty
+# compression_format opens the bag with SequentialCompressionReader
+# (rosbag2_transport/reader_writer_factory.cpp), which would decompress the .mcap file
+# (mode FILE) or every message (mode MESSAGE; the MCAP plugin refuses that mode) a second
+# time on top of the chunk decompression the MCAP reader already does.
+COMPRESSION_FORMAT = ""
+COMPRESSION_MODE = ""
 _INFINITE = {"sec": 9223372036, "nsec": 854775807}
 
 
@@ -68,15 +83,14 @@ def metadata_dict(file_name, topics, counts, start, end, custom_data):
                                 "type_description_hash": t.type_hash},
              "message_count": int(counts.get(t.name, 0))}
             for t in topics],
-        # MCAP chunk compression is internal to the storage file; these fields
-        # describe rosbag2's own file/message compression, which is not used.
-        "compression_format": "",
-        "compression_mode": "",
+        # MCAP chunk compression is internal to the storage file (see COMPRESSION_FORMAT)
+        "compression_format": COMPRESSION_FORMAT,
+        "compression_mode": COMPRESSION_MODE,
         "relative_file_paths": [file_name],
         "files": [{"path": file_name, "starting_time": {"nanoseconds_since_epoch": start},
                    "duration": {"nanoseconds": duration}, "message_count": total}],
         "custom_data": {str(k): str(v) for k, v in (custom_data or {}).items()},
-        "ros_distro": os.environ.get("ROS_DISTRO", ""),
+        "ros_distro": os.environ.get("ROS_DISTRO") or ROS_DISTRO,
     }
     return {"rosbag2_bagfile_information": info}
 

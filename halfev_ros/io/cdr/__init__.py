@@ -4,7 +4,7 @@
 
 * :mod:`~halfev_ros.io.cdr.layout`: the wire format (encapsulation, alignment) and the
   parts of a message that never change (:class:`MultiArrayLayout`, :class:`FixedLayout`,
-  :func:`joint_state_layout`, :func:`battery_state_layout`);
+  :func:`joint_state_layout`, :func:`battery_state_layout`, :func:`odometry_layout`);
 * :mod:`~halfev_ros.io.cdr.series`: a whole series of messages at once (numpy), for the
   offline bags;
 * :mod:`~halfev_ros.io.cdr.message`: one message of a standard type, encoders and fast
@@ -18,8 +18,9 @@ This package re-exports the names of the first three, so ``cdr.float64(...)`` an
 """
 
 from halfev_ros.io.cdr.layout import (EMPTY_LAYOUT, ENCAPSULATION, FixedLayout,  # noqa: F401
-                                      MultiArrayLayout, battery_state_layout, header_fields,
-                                      joint_state_layout)
+                                      MultiArrayLayout, battery_current, battery_state_layout,
+                                      header_fields, joint_state_layout, odometry_layout,
+                                      power_supply_status)
 from halfev_ros.io.cdr.message import (clock_bytes, clock_time_ns, float64_bytes,  # noqa: F401
                                        float64_multiarray_bytes, serialize,
                                        uint8_multiarray_bytes)

@@ -10,10 +10,10 @@ Fast-CDR leaves them uninitialised, which is the only difference from
 
 :class:`MultiArrayLayout` is the ``layout`` of a ``std_msgs`` multi-array
 (encoded once, every message of a topic starts with it). :class:`FixedLayout`
-covers messages with fixed strings and sequence lengths
-(:func:`joint_state_layout`, :func:`battery_state_layout`): a whole series at
-once for the offline bags, or one message at a time for the plant node's
-speed-loop topics. No ROS import is needed here.
+covers messages with fixed strings and sequence lengths (:func:`joint_state_layout`,
+:func:`battery_state_layout`, :func:`odometry_layout`): a whole series at once for the
+offline bags, or one message at a time for the plant node's speed-loop topics. No ROS
+import is needed here.
 """
 
 import functools
@@ -122,6 +122,12 @@ class FixedLayout:
         for text in texts:
             self.string(text)
 
+    def array(self, kind, count, default=0):
+        """A fixed-size array (``kind[count]`` in the .msg: no length field) of one
+        ``default`` value in every message, e.g. a covariance."""
+        for _ in range(count):
+            self.value(kind, default)
+
     @property
     def template(self):
         return ENCAPSULATION + bytes(self._body)
@@ -179,28 +185,94 @@ def joint_state_layout(names, with_position=True):
     return _joint_state_layout(tuple(names), bool(with_position))
 
 
-@functools.lru_cache(maxsize=2)
-def battery_state_layout(present=True):
-    """``sensor_msgs/msg/BatteryState`` of a DC bus: slots ``stamp.*``, ``voltage``, ``current``.
+# sensor_msgs/msg/BatteryState power_supply_status values (the message's constants)
+STATUS_UNKNOWN, STATUS_CHARGING, STATUS_DISCHARGING, STATUS_NOT_CHARGING = 0, 1, 2, 3
 
-    Temperature, charge, capacities and percentage are not modelled: NaN, as
-    the message definition asks for unmeasured values. Status, health and
-    technology are UNKNOWN (0); cell arrays, location and serial number empty.
+
+def battery_current(dc_current):
+    """``BatteryState.current`` [A] (float32) of the DC-link current drawn ``dc_current`` [A]
+    (positive while the motor draws power): its negative, as the message counts a discharging
+    battery negative. Adding +0.0 after the rounding makes no current (or one below float32's
+    range) +0.0, never -0.0. Scalar (a numpy float32) or array: the one rounding used by the
+    graph and the offline bags.
+    """
+    zero = np.float32(0.0)
+    if np.ndim(dc_current) == 0:
+        return np.float32(-float(dc_current)) + zero
+    return (-np.asarray(dc_current, dtype=np.float64)).astype(np.float32) + zero
+
+
+def power_supply_status(current):
+    """``power_supply_status`` of the float32 ``BatteryState.current`` ``current`` [A]:
+    DISCHARGING below zero, CHARGING above, NOT_CHARGING at exactly zero, UNKNOWN for NaN.
+
+    The threshold is exactly zero of the published value, so the status never contradicts
+    the sign a reader sees in ``current``; the simulated bus has no noise to filter (the mean
+    DC current is exactly zero only while no switch conducts and no diode does). Scalar (an
+    int) or array (uint8).
+    """
+    if np.ndim(current) == 0:
+        c = float(current)
+        return (STATUS_DISCHARGING if c < 0.0 else STATUS_CHARGING if c > 0.0
+                else STATUS_NOT_CHARGING if c == 0.0 else STATUS_UNKNOWN)
+    c = np.asarray(current, dtype=np.float32)
+    out = np.full(c.shape, STATUS_UNKNOWN, dtype=np.uint8)
+    out[c < 0] = STATUS_DISCHARGING
+    out[c > 0] = STATUS_CHARGING
+    out[c == 0] = STATUS_NOT_CHARGING
+    return out
+
+
+@functools.lru_cache(maxsize=16)
+def battery_state_layout(frame_id="", present=True):
+    """``sensor_msgs/msg/BatteryState`` of a DC bus: slots ``stamp.*``, ``voltage``,
+    ``current`` (:func:`battery_current`) and ``power_supply_status``
+    (:func:`power_supply_status`); ``header.frame_id`` is ``frame_id``.
+
+    Temperature, charge, capacities and percentage are not modelled: NaN, as the message
+    definition asks for unmeasured values. Health and technology are UNKNOWN (0): the bus
+    is an ideal voltage source, with no chemistry and nothing to judge its health by. Cell
+    arrays (no cells), location and serial number are empty.
     """
     layout = FixedLayout()
-    header_fields(layout)
+    header_fields(layout, frame_id)
     nan = float("nan")
     layout.value("f4", 0.0, "voltage")
     layout.value("f4", nan)           # temperature
     layout.value("f4", 0.0, "current")
     for _ in range(4):                # charge, capacity, design_capacity, percentage
         layout.value("f4", nan)
-    layout.value("u1", 0)             # power_supply_status
-    layout.value("u1", 0)             # power_supply_health
-    layout.value("u1", 0)             # power_supply_technology
+    layout.value("u1", STATUS_UNKNOWN, "power_supply_status")
+    layout.value("u1", 0)             # power_supply_health: UNKNOWN
+    layout.value("u1", 0)             # power_supply_technology: UNKNOWN
     layout.value("u1", 1 if present else 0)
     layout.sequence("f4", [])         # cell_voltage
     layout.sequence("f4", [])         # cell_temperature
     layout.string("")                 # location
     layout.string("")                 # serial_number
+    return layout
+
+
+@functools.lru_cache(maxsize=16)
+def odometry_layout(frame_id, child_frame_id):
+    """``nav_msgs/msg/Odometry`` of a vehicle on a straight road: slots ``stamp.*``,
+    ``position.x`` [m] and ``linear.x`` [m/s]; every other value is fixed.
+
+    ``header.frame_id`` = ``frame_id`` (the odometry frame), ``child_frame_id`` (the body
+    frame, in which the twist is given). Position y, z = 0, orientation the identity
+    quaternion (0, 0, 0, 1), angular velocity 0, both covariances all zeros.
+    """
+    layout = FixedLayout()
+    header_fields(layout, frame_id)
+    layout.string(child_frame_id)
+    layout.value("f8", 0.0, "position.x")
+    layout.value("f8", 0.0)           # position.y
+    layout.value("f8", 0.0)           # position.z
+    for q in (0.0, 0.0, 0.0, 1.0):    # orientation x, y, z, w
+        layout.value("f8", q)
+    layout.array("f8", 36)            # pose covariance
+    layout.value("f8", 0.0, "linear.x")
+    for _ in range(5):                # linear.y, linear.z, angular.x, .y, .z
+        layout.value("f8", 0.0)
+    layout.array("f8", 36)            # twist covariance
     return layout

@@ -107,6 +107,38 @@ def header_stamp_ns_from_bytes(data):
     return None
 
 
+_U4 = struct.Struct("<I")
+_F8 = struct.Struct("<d")
+_POSE_TO_TWIST = 8 * (7 + 36)   # position.x up to twist.linear.x: 7 pose values, 36 covariances
+
+
+def _cdr_string(data, pos):
+    """``(text, next position)`` of the CDR string at ``pos`` (4-aligned in the body)."""
+    pos += (-(pos - 4)) % 4
+    (n,) = _U4.unpack_from(data, pos)
+    if n < 1 or pos + 4 + n > len(data):
+        raise ValueError("string runs past the message")
+    return data[pos + 4:pos + 3 + n].decode("utf-8"), pos + 4 + n
+
+
+def odometry_from_bytes(data):
+    """``(stamp_ns, frame_id, child_frame_id, position_x, linear_x)`` of a serialized
+    little-endian ``nav_msgs/msg/Odometry`` (m, m/s), else None (another byte order, a
+    truncated message)."""
+    try:
+        if data[:4] != ENCAPSULATION:
+            return None
+        _, sec, nanosec = HEADER_STAMP.unpack_from(data)
+        frame, pos = _cdr_string(data, 12)
+        child, pos = _cdr_string(data, pos)
+        pos += (-(pos - 4)) % 8
+        (x,) = _F8.unpack_from(data, pos)
+        (vx,) = _F8.unpack_from(data, pos + _POSE_TO_TWIST)
+    except (struct.error, ValueError):   # UnicodeDecodeError is a ValueError
+        return None
+    return sec * 1_000_000_000 + nanosec, frame, child, x, vx
+
+
 def serialize(msg):
     """Serialize any ROS message object with rclpy (needs a ROS 2 Python install)."""
     from rclpy.serialization import serialize_message

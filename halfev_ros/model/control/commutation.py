@@ -21,6 +21,12 @@ conducting legs: the high leg's upper switch at duty (1+u)/2, the low leg's at
 regenerates. The third leg has both switches off.
 
 Hall codes are packed as ``4*HA + 2*HB + HC``.
+
+:func:`overlap_gates` is the decoder with overlapping commutation (the outgoing leg
+PWM-ed while its current lasts, against the commutation torque dip at high back-EMF);
+it needs the measured phase currents. The runs use it with ``commutation.overlap``
+(the commutation node then reads ``phase_currents`` too), else :func:`decode_gates`
+(docs/model.md sec. 5).
 """
 
 import math
@@ -179,3 +185,105 @@ def incoming_current(code, ia, ib, ic):
     i_low = _phase(low, ia, ib, ic)
     i_free = _phase(free, ia, ib, ic)
     return 0.5 * (i_high - i_low - FREE_SIGN[code] * i_free)
+
+
+# ---- overlapping commutation (outgoing-phase PWM), docs/model.md sec. 5 ----------------
+# Parameter vector: per-phase Ke [V s/rad], Rs [ohm], Lc [H], pole pairs, the current-loop
+# period dt [s] and the bus voltage Vdc [V] (the machine's constants, as a drive knows them).
+OP_KE, OP_RS, OP_LC, OP_POLES, OP_DT, OP_VDC = range(6)
+N_OVERLAP_PARAMS = 6
+# State: the previous code, ticks since the last Hall edge, ticks so far, edges seen, the
+# electrical speed estimate [rad/s], then the tick numbers of the last EDGE_HISTORY edges.
+OS_CODE, OS_SINCE, OS_TICK, OS_EDGES, OS_SPEED = range(5)
+EDGE_HISTORY = 7   # six sectors: one electrical period between the first and the last
+N_OVERLAP_STATE = 5 + EDGE_HISTORY
+
+
+def overlap_parameters(ke, rs, lc, pole_pairs, dt, vdc):
+    """The ``OP_*`` vector of :func:`overlap_gates`: per-phase Ke [V s/rad], Rs [ohm],
+    Lc = L - M [H], pole pairs, the current-loop period ``dt`` [s], the bus voltage [V]."""
+    op = np.zeros(N_OVERLAP_PARAMS)
+    op[OP_KE], op[OP_RS], op[OP_LC] = ke, rs, lc
+    op[OP_POLES], op[OP_DT], op[OP_VDC] = pole_pairs, dt, vdc
+    return op
+
+
+@njit(cache=True, error_model="numpy")
+def _hall_speed(code, os):
+    """Ticks since the last Hall edge (1 in the tick that sees it); ``os[OS_SPEED]`` the
+    electrical speed [rad per tick] over the last six sectors (one electrical period, so
+    sensor spacing errors cancel), from the codes alone."""
+    tick = os[OS_TICK]
+    os[OS_TICK] = tick + 1.0
+    if code != os[OS_CODE] and tick > 0.0:     # the first code is no edge
+        n = int(os[OS_EDGES])
+        if n < EDGE_HISTORY:
+            os[5 + n] = tick
+            os[OS_EDGES] = n + 1
+        else:
+            for i in range(EDGE_HISTORY - 1):
+                os[5 + i] = os[6 + i]
+            os[5 + EDGE_HISTORY - 1] = tick
+        if os[OS_EDGES] == EDGE_HISTORY:
+            span = os[5 + EDGE_HISTORY - 1] - os[5]
+            if span > 0.0:
+                os[OS_SPEED] = 2.0 * math.pi / span     # rad per tick
+        os[OS_SINCE] = 0.0
+    os[OS_CODE] = code
+    os[OS_SINCE] += 1.0
+    return os[OS_SINCE]
+
+
+@njit(cache=True, error_model="numpy")
+def overlap_gates(code, u, ia, ib, ic, gates, op, os):
+    """:func:`decode_gates`, then while the outgoing phase still carries current, its leg
+    PWM-ed so that the phase that stays on keeps its current (docs/model.md sec. 5).
+
+    At a commutation the outgoing phase (off in the new sector, ``FREE_PHASE``) freewheels
+    through a diode to a rail and decays at ``(Vdc + 2E)/(3Lc)`` while the incoming one
+    rises at ``2(Vdc - E)/(3Lc)`` at full duty: below ``Vdc = 4E`` the decay is faster and
+    the current of the phase that stays on, which carries the torque, dips (Carlson,
+    Lajoie-Mazenc, Fagundes, IEEE Trans. Ind. Appl. 28(3), 1992). Holding the outgoing
+    terminal at ``x = 2 v_s - v_i - 2 e_s + e_i + e_o - 3 Rs i_s`` (s: the phase that stays
+    on, i: incoming, o: outgoing; v terminal voltages, e back-EMFs) makes ``di_s/dt = 0``:
+    the outgoing decay slows to the incoming rise. The back-EMFs come from the electrical
+    speed of the Hall edges (``_hall_speed``): flat tops for the phases that conduct, the
+    outgoing one on its ramp from the time since the edge. The overlap acts only in a tick
+    the natural decay would not finish (a short commutation does not dip), and never in
+    the tick where the slowed decay ends (the leg would hold the current near zero).
+
+    :param ia, ib, ic: measured phase currents [A]; :param op: ``OP_*`` parameters;
+    :param os: ``OS_*`` state, zero at start (updated here, one call per current tick)
+    """
+    decode_gates(code, u, gates)
+    since = _hall_speed(code, os)
+    if code < 0 or code > 7 or HIGH_PHASE[code] < 0 or os[OS_SPEED] == 0.0:
+        return
+    free = FREE_PHASE[code]
+    s_out = FREE_SIGN[code]
+    i_out = _phase(free, ia, ib, ic)
+    if i_out * s_out <= 0.0:
+        return      # the outgoing current has ended (or the code is a start-up one)
+    stay = LOW_PHASE[code] if s_out > 0.0 else HIGH_PHASE[code]
+    inc = HIGH_PHASE[code] if s_out > 0.0 else LOW_PHASE[code]
+    vdc, lc, dt = op[OP_VDC], op[OP_LC], op[OP_DT]
+    w_e = os[OS_SPEED] / dt        # [rad/s]: the estimate is in rad per tick
+    emf = op[OP_KE] * w_e / op[OP_POLES]
+    e_s, e_i = -s_out * emf, s_out * emf
+    e_o = s_out * emf * (1.0 - 2.0 * w_e * (since - 0.5) * dt / (math.pi / 3.0))
+    v_s, v_i = vdc * gates[stay], vdc * gates[inc]
+    i_s = _phase(stay, ia, ib, ic)
+    rail = 0.0 if s_out > 0.0 else vdc      # the freewheel diode's terminal
+    x = 2.0 * v_s - v_i - 2.0 * e_s + e_i + e_o - 3.0 * op[OP_RS] * i_s
+    x = min(max(x, 0.0), vdc)
+    e_sum = e_s + e_i + e_o
+    rate_x = (x - e_o - (v_s + v_i + x - e_sum) / 3.0 - op[OP_RS] * i_out) / lc
+    rate_rail = (rail - e_o - (v_s + v_i + rail - e_sum) / 3.0 - op[OP_RS] * i_out) / lc
+    if rate_x * s_out >= 0.0 or abs(i_out) < abs(rate_x) * dt or abs(i_out) < abs(rate_rail) * dt:
+        return
+    if s_out > 0.0:     # positive current: the upper switch against the lower diode
+        gates[free] = x / vdc
+        gates[LOWER + free] = 0.0
+    else:               # negative current: the lower switch against the upper diode
+        gates[free] = 0.0
+        gates[LOWER + free] = 1.0 - x / vdc

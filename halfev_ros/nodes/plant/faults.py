@@ -7,14 +7,15 @@ Each parameter takes effect at the next speed-loop tick
 fault_road ice`` puts the driven wheel on ice until it is set back to none.
 """
 
-import json
-
-from std_msgs.msg import String
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from halfev_ros.config.faults import PHASES
 from halfev_ros.config.params import Spec
+from halfev_ros.io import diagnostics as D
 from halfev_ros.model.plant.tire import ROADS
 from halfev_ros.nodes.common import TICK_QOS
+from halfev_ros.nodes.qos import event_publisher
 
 FAULT_PARAMS = {
     "fault_hall": Spec(str, "none", "", "Hall sensor fault: none, stuck (code frozen when set) or "
@@ -59,7 +60,8 @@ class FaultParameters:
         self.node = node
         self.schedule = schedule
         self.applied = {}
-        self.pub = node.create_publisher(String, "faults", TICK_QOS)
+        # every transition reaches a reader that is there (KEEP_ALL), none is overwritten
+        self.pub = event_publisher(node, DiagnosticArray, "faults", TICK_QOS)
 
     def apply(self, values):
         for kind, settings in manual_faults(values).items():
@@ -68,9 +70,19 @@ class FaultParameters:
                 self.applied[kind] = settings
 
     def announce(self, changes):
-        """Publish fault starts and ends (JSON with sim time ``t`` [s], position ``x`` [m])."""
+        """Publish fault starts and ends: one ``DiagnosticArray`` per transition, its one
+        status WARN at a start and OK at an end, the fields (sim time ``t`` [s], position
+        ``x`` [m], ``state``, ``name``, ``kind``, ``source``, settings) as key-values
+        (:func:`halfev_ros.io.diagnostics.fault_status`), stamped with the sim time ``t``."""
+        node = self.node
+        base = D.status_name(node.get_fully_qualified_name())
+        hardware = D.hardware_id(node.get_namespace())
         for item in changes:
-            self.pub.publish(String(data=json.dumps(item)))
-            self.node.get_logger().warning(
-                f"fault {item['state']}: {item['name']} ({item['kind']}) at t = "
-                f"{item['t']:.4f} s, x = {item['x']:.2f} m")
+            level, suffix, message, values = D.fault_status(item)
+            ns = int(round(item["t"] * 1e9))
+            msg = DiagnosticArray(status=[DiagnosticStatus(
+                level=bytes([level]), name=f"{base}/{suffix}", message=message,
+                hardware_id=hardware, values=[KeyValue(key=k, value=v) for k, v in values])])
+            msg.header.stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+            self.pub.publish(msg)
+            node.get_logger().warning(message)

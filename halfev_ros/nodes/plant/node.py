@@ -6,6 +6,16 @@ Per lockstep tick the node receives the ``gates`` of tick k, advances the
 plant to k+1 in one compiled call and publishes the sensors of k+1; the
 speed-loop ticks also check the state, update the faults and the
 environment and publish the speed-loop topics.
+
+Lifecycle: ``configure`` builds the plant at the scenario's initial state with its
+publishers and the ``gates`` subscription; the first ``activate`` starts the start
+handshake (:mod:`halfev_ros.nodes.plant.start`) and then the run; ``deactivate``
+pauses it (lockstep: the gates of the tick in flight are applied, the next tick is
+held back; paced: the tick timer stops) and ``activate`` resumes it where it stood.
+During a pause no tick reaches the controllers and none of their inputs waits for a
+partner, so their lockstep watchdogs (which act only on an input left waiting) stay
+quiet and the plant's own command watchdog holds; a paced plant resumes on a new wall-
+clock origin (the paused time counts as no overrun).
 """
 
 import numpy as np
@@ -24,7 +34,7 @@ from halfev_ros.nodes.pinning import ProducerPins, tick_io_schema
 from halfev_ros.nodes.plant.faults import FAULT_PARAMS, FaultParameters
 from halfev_ros.nodes.plant.paced import PacedLoop
 from halfev_ros.nodes.plant.publishing import SensorPublishers
-from halfev_ros.nodes.plant.start import StartHandshake
+from halfev_ros.nodes.plant.start import StartHandshake, declare_wait_for_ready
 from halfev_ros.sim.runner import initial_conditions
 
 PLANT_NODE_PARAMS = {
@@ -38,6 +48,9 @@ PLANT_NODE_PARAMS = {
     "extra_subscribers": Spec(int, 0, "", "Lockstep start: subscribers expected on every topic "
                               "beyond the graph's own (1 with a recorder)", min=0, max=16,
                               read_only=True),
+    "commutation_overlap": Spec(bool, False, "", "Lockstep start: the commutation node reads "
+                                "phase_currents too (its overlap law, commutation.overlap; "
+                                "halfev-launch sets it)", read_only=True),
     "start_timeout": Spec(float, 60.0, "s", "Longest wait for the graph to connect (lockstep: "
                           "then fail; paced: then start anyway, fail-safe until commands "
                           "arrive)", positive=True, min=TIMEOUT_MIN, max=TIMEOUT_MAX),
@@ -47,6 +60,10 @@ PLANT_NODE_PARAMS = {
                             "gates", positive=True, min=TIMEOUT_MIN, max=TIMEOUT_MAX),
     "publish_clock": Spec(bool, True, "", "Publish /clock (one plant per graph should)",
                           read_only=True),
+    "steady_start": Spec(str, "wheel", "", "The speed that runs at the scenario's initial "
+                         "speed in the steady start: the speed loop's feedback (halfev-launch "
+                         "sets it from speed_pi.feedback)", choices=("wheel", "vehicle"),
+                         read_only=True),
     **{k: v for k, v in tick_io_schema().items() if k != "rate"},   # the plant has its rate
     "failsafe_error_share": Spec(float, 0.05, "", "Paced: the run fails (exit 1) when more than "
                                  "this share of its ticks after the start-up ran fail-safe "
@@ -67,10 +84,16 @@ class PlantNode(HalfevNode):
 
     def __init__(self, **kwargs):
         super().__init__("plant", PLANT_NODE_PARAMS, **kwargs)
+        self.wait_for_ready = declare_wait_for_ready(self)
+        self.started = False
+        self.paused = False
+        self.start = None
+
+    def configure(self):
         v = self.values
         self.scenario = Scenario.load(v["scenario"])
         self.plant = Plant(v)
-        y0, _, _ = initial_conditions(v, self.scenario)
+        y0, _, _ = initial_conditions(v, self.scenario, v["steady_start"])
         self.plant.y[:] = y0
         self.ratio = loop_ratio(v)
         duration = v["duration"] or self.scenario.duration
@@ -78,7 +101,6 @@ class PlantNode(HalfevNode):
         self.lockstep = v["mode"] == "lockstep"
         self.guard = InputGuard(self)
         self.guard.extra = self._diagnostics_extra
-        self.guard.periodic = True   # also lockstep: a launcher's progress line reads it
         self.faults = FaultSchedule(self.scenario.events, v["dc_voltage"])
         self.sensor = None            # faults.SensorFault while a sensor fault is active
         self.sensors = SensorPublishers(self, self.plant, v["publish_clock"])
@@ -91,11 +113,39 @@ class PlantNode(HalfevNode):
         self.open_gates = np.zeros(N_SWITCHES)
         self.paced = None if self.lockstep else PacedLoop(self)
         self.started = False
+        self.paused = False
+        self._held = None             # lockstep pause: (Hall code,) of the tick held back
         self.wall_start = None
         self._warm_up()
         self.pins = ProducerPins(self, self.lockstep)
         self.pins.subscribe(Float64MultiArray, "gates", self.on_gates)
-        self.start = StartHandshake(self, self._begin)
+        self.start = None
+
+    def activate(self):
+        """First time: the start handshake, then the run; later: resume the paused run."""
+        self.paused = False
+        if not self.started:
+            self.start = StartHandshake(self, self._begin)
+            return
+        self.get_logger().info(f"run resumed at tick {self.tick}")
+        if self.paced is not None:
+            self.paced.resume(self.now_steady())
+        elif self._held is not None:
+            code, = self._held
+            self._held = None
+            self.publish_tick(code)
+
+    def deactivate(self):
+        """Pause: no further tick (a start handshake still waiting is dropped)."""
+        self.paused = True
+        if not self.started:
+            if self.start is not None:
+                self.start.cancel()
+                self.start = None
+            return
+        self.get_logger().info(f"run paused at tick {self.tick}")
+        if self.paced is not None:
+            self.paced.pause()
 
     def _warm_up(self):
         """Compile (or load) the kernel before the run, on a copy of the state."""
@@ -154,7 +204,9 @@ class PlantNode(HalfevNode):
         if not self.faults.idle:
             changes = self.faults.update(t, p.y[K.Y_X], p.hall_code)
             if changes:
-                self.guard.mark()   # the active faults go out on diagnostics too
+                # the active faults go out on /diagnostics too, now: a fault shorter than
+                # the status period would otherwise never show there
+                self.guard.publish_diagnostics(force=True)
                 self.fault_params.announce(changes)
             road = self.faults.road or road
             vdc = self.faults.vdc
@@ -174,11 +226,15 @@ class PlantNode(HalfevNode):
         self.fault_params.apply(values)
 
     def _diagnostics_extra(self):
-        """Plant fields of ``diagnostics``: the tick, sim time [s] and real-time factor of the
-        run so far, active faults, paced round-trip latency, overruns."""
+        """Plant fields of ``/diagnostics``: the tick, sim time [s] and real-time factor of
+        the run so far, the active faults (every one, in start order: names, and each one's
+        kind), paced round-trip latency, overruns, fail-safe ticks."""
+        active = self.faults.active()
         out = {"tick": self.tick, "sim_time": self.plant.time,
-               "active_faults": [lv.event.name for lv in self.faults.active()]}
-        if self.started:
+               "active_fault_count": len(active),
+               "active_faults": [lv.event.name for lv in active],
+               "active_fault_kinds": [lv.event.kind for lv in active]}
+        if self.started and self.wall_start is not None:
             wall = self.now_steady() - self.wall_start
             out["real_time_factor"] = self.plant.time / wall if wall > 0 else 0.0
         if self.paced is not None and self.started:
@@ -209,6 +265,9 @@ class PlantNode(HalfevNode):
         if not self.started:
             self.guard.reject("gates", "received outside a lockstep run")
             return
+        if self.paused:   # the one extra check per tick: a pause holds the next tick back
+            self._gates_while_paused(data)
+            return
         # one compiled call checks the duties, advances and reads the Hall sensors; unsafe or
         # differently laid out messages take the checked path (rejected: all switches open)
         duties = gates_from_bytes(data)
@@ -221,6 +280,23 @@ class PlantNode(HalfevNode):
             self.finish()
             return
         self.publish_tick(code)
+
+    def _gates_while_paused(self, data):
+        """Paused: the gates of the tick in flight advance the plant; the next tick is held
+        until the plant is activated again. Gates with no tick out are rejected."""
+        if self._held is not None:
+            self.guard.reject("gates", "received while the run is paused (no tick out)")
+            return
+        duties = gates_from_bytes(data)
+        code = -3 if duties is None else self.plant.tick_duties(duties)
+        if code < 0:
+            self.plant.tick(self._checked_gates(data))
+            code = None
+        self.tick += 1
+        if self.tick >= self.n_ticks:
+            self.finish()
+            return
+        self._held = (code,)
 
     def _checked_gates(self, data):
         """The tick's six duties, or all switches open (counted, reported) if they are unsafe."""
@@ -249,7 +325,7 @@ class PlantNode(HalfevNode):
         now = self.now_steady()
         late = now - self._watch_checked > WATCH_LATE
         self._watch_checked = now
-        if self.tick != self._watch_tick or late:
+        if self.tick != self._watch_tick or late or self._held is not None:   # or paused
             self._watch_tick = self.tick
             self._last_gates_wall = now
             return

@@ -7,7 +7,7 @@ counted as overruns. If no gates arrived for more than two current-loop
 periods all switches are opened (fail-safe) until commands resume. The round
 trip from publishing a speed-loop tick's ``hall`` to the arrival of the
 ``gates`` answering it (the n-th gates message answers the n-th hall) is
-reported on ``diagnostics`` (``latency_ms``); halls that were never answered,
+reported on ``/diagnostics`` (``latency_ms.*``); halls that were never answered,
 e.g. sent before the commutation's subscription matched, are estimated as the
 fewest ever outstanding and skipped.
 """
@@ -18,7 +18,7 @@ import numpy as np
 
 STALE_TICKS = 2            # current-loop periods without gates before the fail-safe
 MAX_BATCH = 1000           # ticks caught up per timer call at most
-REPORTED_ENTRIES = 20      # fail-safe entries reported as faults at most
+LATENCY_WINDOW = 1.0       # s of wall time over which a latency report is taken
 
 
 class RoundTrip:
@@ -76,6 +76,9 @@ class PacedLoop:
         self.failsafe_ticks = 0
         self.startup_failsafe = 0     # of which before the first gates arrived (start-up)
         self.failsafe_entries = 0     # times the fail-safe was entered after commands had flowed
+        self.entry_ticks = []         # the tick of each of those entries
+        self._latency = None          # the latest latency report, and when it was made [s]
+        self._latency_at = -LATENCY_WINDOW
         self._failsafe = False
         self.round_trip = RoundTrip()
         self.wall0 = 0.0              # wall time [s] of tick tick0 (rebased on a rate change)
@@ -86,7 +89,17 @@ class PacedLoop:
         self.wall0, self.tick0 = now, 0
         self.rate = self.node.values["rate"]
         node = self.node
-        node.create_timer(node.plant.dt / self.rate, self.run_due, clock=node.steady_clock)
+        self.timer = node.create_timer(node.plant.dt / self.rate, self.run_due,
+                                       clock=node.steady_clock)
+
+    def pause(self):
+        """No further tick until :meth:`resume` (the plant is deactivated)."""
+        self.timer.cancel()
+
+    def resume(self, now):
+        """Tick again from ``now`` [s]: the schedule starts over, the pause is no overrun."""
+        self.wall0, self.tick0 = now, self.node.tick
+        self.timer.reset()
 
     def set_rate(self, rate, started):
         if started and rate != self.rate:
@@ -129,12 +142,14 @@ class PacedLoop:
             if self.gates_tick < 0:
                 self.startup_failsafe += 1
             if not self._failsafe and self.gates_tick >= 0:
-                # reported at every entry (the first ones), so a real outage after a late
-                # command is not hidden by it
+                # every entry is reported (its tick on /diagnostics; the log at most every
+                # few seconds), so a real outage after a late command is not hidden by it
                 self.failsafe_entries += 1
-                if self.failsafe_entries <= REPORTED_ENTRIES:
-                    node.guard.fault(f"paced: no gates for more than {STALE_TICKS} current-loop "
-                                     f"periods at tick {node.tick}: all switches opened")
+                self.entry_ticks.append(node.tick)
+                node.guard.error_throttled("failsafe", f"paced: no gates for more than "
+                                           f"{STALE_TICKS} current-loop periods at tick "
+                                           f"{node.tick}: all switches opened "
+                                           f"({self.failsafe_entries} times so far)")
         elif self._failsafe:
             node.guard.mark()
         self._failsafe = stale
@@ -154,10 +169,19 @@ class PacedLoop:
         return (2 if share > limit else 1), text
 
     def diagnostics(self):
+        """The paced figures of the plant's status: overruns, fail-safe ticks and entries
+        (``failsafe_entry_ticks``: the tick of every entry, space-separated, none left out),
+        and ``latency_ms`` over the latest window of LATENCY_WINDOW [s] with samples (the
+        status may go out more often than that)."""
         out = {"overrun_ticks": self.overruns, "failsafe_ticks": self.failsafe_ticks,
                "startup_failsafe_ticks": self.startup_failsafe,
-               "failsafe_entries": self.failsafe_entries}
-        latency = self.round_trip.report()
-        if latency is not None:
-            out["latency_ms"] = latency
+               "failsafe_entries": self.failsafe_entries,
+               "failsafe_entry_ticks": " ".join(map(str, self.entry_ticks))}
+        now = time.monotonic()
+        if now - self._latency_at >= LATENCY_WINDOW:
+            latency = self.round_trip.report()
+            if latency is not None:
+                self._latency, self._latency_at = latency, now
+        if self._latency is not None:
+            out["latency_ms"] = self._latency
         return out

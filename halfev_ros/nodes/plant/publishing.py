@@ -4,18 +4,21 @@
 
 Current loop: ``hall`` and ``phase_currents``. Speed loop: ``/clock`` (if
 published), ``wheel_speed``, ``vehicle_speed``, ``wheel_state`` (stamped with
-the sim time), ``dc_bus`` and ``plant_state`` (labelled values). Every
-message has a fixed layout built once (:mod:`halfev_ros.io.cdr`) and goes out
-through the publisher's handle, held back by a stalled reader
-(:func:`halfev_ros.nodes.backpressure.held_publish`).
+the sim time), ``dc_bus`` (current negative while drawing, as BatteryState
+defines it), ``odom`` (REP-105 frames behind the namespace's frame prefix) and
+``plant_state`` (labelled values). Every message has a fixed layout built once
+(:mod:`halfev_ros.io.cdr`) and goes out through the publisher's handle, held
+back by a stalled reader (:func:`halfev_ros.nodes.backpressure.held_publish`).
 """
 
+from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import BatteryState, JointState
 from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
 
 from halfev_ros import contract
-from halfev_ros.io.cdr.layout import MultiArrayLayout, battery_state_layout, joint_state_layout
+from halfev_ros.io.cdr.layout import (MultiArrayLayout, battery_current, battery_state_layout,
+                                      joint_state_layout, odometry_layout, power_supply_status)
 from halfev_ros.io.cdr.message import clock_bytes, float64_bytes
 from halfev_ros.io.cdr.topics import hall_bytes, phase_currents_bytes
 from halfev_ros.model.plant import kernel as K
@@ -29,9 +32,13 @@ SENSOR_TYPES = {
     "vehicle_speed": Float64,
     "wheel_state": JointState,
     "dc_bus": BatteryState,
+    "odom": Odometry,
     "plant_state": Float64MultiArray,
 }
-DC_CURRENT = contract.PLANT_STATE_LABELS.index("dc_current")   # index in plant_state values
+# indices in the plant_state values (the first labels of every layout)
+DC_CURRENT = contract.PLANT_STATE_LABELS.index("dc_current")
+POSITION = contract.PLANT_STATE_LABELS.index("position")
+VEHICLE_SPEED = contract.PLANT_STATE_LABELS.index("vehicle_speed")
 CURRENTS = slice(K.Y_IA, K.Y_IC + 1)                           # ia, ib, ic [A] in the state
 
 
@@ -55,7 +62,10 @@ class SensorPublishers:
         self.phase_currents = self.raw["phase_currents"]
         self._clock = self.raw.get("/clock")
         self._joint_layout = joint_state_layout(plant.wheel_names)
-        self._bus_layout = battery_state_layout()
+        ns = node.get_namespace()
+        base = contract.frame_id(ns, contract.BASE_FRAME)
+        self._bus_layout = battery_state_layout(base)
+        self._odom_layout = odometry_layout(contract.frame_id(ns, contract.ODOM_FRAME), base)
         labels = plant.state_labels
         if len(labels) != len(plant.aux):
             raise RuntimeError(f"plant_state: {len(labels)} labels for {len(plant.aux)} values")
@@ -72,8 +82,11 @@ class SensorPublishers:
         raw["vehicle_speed"](float64_bytes(p.y[K.Y_V]))
         pos, vel, eff = p.wheel_joint_state()
         raw["wheel_state"](self._joint_layout.encode_one(sec, nanosec, *pos, *vel, *eff))
-        raw["dc_bus"](self._bus_layout.encode_one(sec, nanosec, float(p.env[K.ENV_VDC]),
-                                                  float(values[DC_CURRENT])))
+        current = battery_current(values[DC_CURRENT])
+        raw["dc_bus"](self._bus_layout.encode_one(sec, nanosec, float(p.env[K.ENV_VDC]), current,
+                                                  power_supply_status(current)))
+        raw["odom"](self._odom_layout.encode_one(sec, nanosec, values[POSITION],
+                                                 values[VEHICLE_SPEED]))
         raw["plant_state"](self._state_prefix + values.tobytes())
 
     def current_loop(self, code):

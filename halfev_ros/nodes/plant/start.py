@@ -2,26 +2,67 @@
 # SPDX-License-Identifier: Apache-2.0
 """The plant's start: wait until the graph around it is connected, then begin the run.
 
-Lockstep starts once every topic of the graph has its publishers and
-subscribers (plus ``extra_subscribers`` per topic, e.g. a recorder) and the
-controllers named in ``wait_for_ready`` have reported on ``graph_ready``
-(:mod:`halfev_ros.nodes.ready`); a second producer of a command topic (another
-simulation in the same domain and namespace) is refused. Paced mode starts
-once connected, or after ``start_timeout`` anyway.
+Runs from the plant's first ``activate`` transition. Lockstep starts once every
+topic of the graph has its publishers and subscribers (plus
+``extra_subscribers`` per topic, e.g. a recorder) and the managed nodes named in
+``wait_for_ready`` report the lifecycle state ``active`` on their ``get_state``
+service (a controller goes active only once its outputs reach their readers,
+:mod:`halfev_ros.nodes.ready`); a second producer of a command topic (another
+simulation in the same domain and namespace) is refused. Paced mode starts once
+connected, or after ``start_timeout`` anyway.
+
+``halfev-launch`` activates the controllers itself before the plant and passes
+``wait_for_ready: []``; the default list serves nodes brought up by hand
+(``autostart``), in any order.
 """
 
+from lifecycle_msgs.srv import GetState
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from std_msgs.msg import String
 
 from halfev_ros import contract
+from halfev_ros.nodes.qos import reliable_subscription_count
 
-# every controller's latched graph_ready sample must fit
-LATCHED_READY_QOS = QoSProfile(depth=16, history=HistoryPolicy.KEEP_LAST,
-                               reliability=ReliabilityPolicy.RELIABLE,
-                               durability=DurabilityPolicy.TRANSIENT_LOCAL)
 CONTROLLERS = ("driver", "speed_pi", "current_pi", "commutation")
 COMMAND_TOPICS = ("speed_ref", "current_ref", "duty", "gates")
+POLL = 0.02   # s between two looks at the graph
+
+
+def declare_wait_for_ready(node):
+    """Declare the plant's ``wait_for_ready`` parameter; returns the names it holds."""
+    node.declare_parameter(
+        "wait_for_ready", list(CONTROLLERS),
+        ParameterDescriptor(description="Lockstep: managed nodes (in the plant's namespace) "
+                            "whose lifecycle state must be active before the first tick "
+                            "(empty list: wait for none, e.g. when a launcher activates "
+                            "them first)", read_only=True))
+    return [n for n in node.get_parameter("wait_for_ready").value if n]
+
+
+class ActiveStates:
+    """The lifecycle state of the managed nodes ``names`` of ``node``'s namespace, asked on
+    their ``get_state`` services (one request in flight per node) until each is active."""
+
+    def __init__(self, node, names):
+        ns = node.get_namespace().rstrip("/")
+        self.clients = {n: node.create_client(GetState, f"{ns}/{n}/get_state") for n in names}
+        self.pending = {}
+        self.active = set()
+
+    def poll(self):
+        """Ask again; returns the names not (yet) known to be active."""
+        for name, client in self.clients.items():
+            if name in self.active:
+                continue
+            future = self.pending.get(name)
+            if future is not None and future.done():
+                del self.pending[name]
+                result = future.result()
+                if result is not None and result.current_state.label == "active":
+                    self.active.add(name)
+                    continue
+            if name not in self.pending and client.service_is_ready():
+                self.pending[name] = client.call_async(GetState.Request())
+        return [n for n in self.clients if n not in self.active]
 
 
 class StartHandshake:
@@ -37,17 +78,17 @@ class StartHandshake:
         values = node.values
         self.lockstep = values["mode"] == "lockstep"
         self.extra = values["extra_subscribers"]
-        node.declare_parameter(
-            "wait_for_ready", list(CONTROLLERS),
-            ParameterDescriptor(description="Lockstep: nodes that must report on graph_ready "
-                                "before the first tick (empty list: do not wait for any)",
-                                read_only=True))
-        self.wait_for_ready = [n for n in node.get_parameter("wait_for_ready").value if n]
-        self.ready_nodes = set()
-        node.create_subscription(String, "graph_ready", self._on_ready, LATCHED_READY_QOS)
+        # the overlap law makes the commutation node a second reader of phase_currents
+        self.overlap = values["commutation_overlap"]
+        self.wait_for_ready = node.wait_for_ready
+        self.states = ActiveStates(node, self.wait_for_ready)
         self._since = node.now_steady()
         self._connected_at = None
-        self._timer = node.create_timer(0.02, self._try_start, clock=node.steady_clock)
+        self._timer = node.create_timer(POLL, self._try_start, clock=node.steady_clock)
+
+    def cancel(self):
+        """Stop waiting (the plant was deactivated before its run began)."""
+        self._timer.cancel()
 
     def expected_edges(self):
         """(topic, publishers needed, subscribers needed) of the graph around this plant."""
@@ -55,7 +96,7 @@ class StartHandshake:
         for name in contract.PLANT_OUTPUTS:
             if name == "/clock" and "/clock" not in self.node.pub:
                 continue
-            edges.append((name, 1, len(contract.CONSUMERS.get(name, ())) + self.extra))
+            edges.append((name, 1, len(contract.consumers(name, self.overlap)) + self.extra))
         for name in COMMAND_TOPICS:
             edges.append((name, 1, len(contract.CONSUMERS[name]) + self.extra))
         return edges
@@ -64,8 +105,8 @@ class StartHandshake:
         """What the lockstep start still waits for (empty when the graph is complete).
 
         Own outputs are checked on the writer side (matched readers), the other
-        edges from the graph view, and the controllers named in ``wait_for_ready``
-        must have reported on ``graph_ready`` (their writers matched their readers).
+        edges from the graph view, and the managed nodes named in ``wait_for_ready``
+        must be active (their writers matched their readers).
         """
         node = self.node
         ns = node.get_namespace().rstrip("/")
@@ -74,19 +115,21 @@ class StartHandshake:
             full = name if name.startswith("/") else f"{ns}/{name}"
             pubs = node.count_publishers(full)
             own = node.pub.get(name)
-            if own is not None:
-                subs = own.get_subscription_count()
+            if own is not None:   # /clock: only reliable readers (not use_sim_time's)
+                subs = (reliable_subscription_count(node, own, full) if name == "/clock"
+                        else own.get_subscription_count())
             else:
                 subs = node.count_subscribers(full)
             if pubs < n_pub or subs < n_sub:
                 source = contract.TOPIC_BY_NAME[name].source
-                users = ", ".join(contract.CONSUMERS.get(name, ())) or "-"
+                users = ", ".join(contract.consumers(name, self.overlap)) or "-"
                 missing.append(f"{full} (publishers {pubs}/{n_pub} from {source}, subscribers "
                                f"{subs}/{n_sub}: {users}{' + extra' if self.extra else ''})")
-        waiting = [n for n in self.wait_for_ready if n not in self.ready_nodes]
+        waiting = self.states.poll()
         if waiting:
-            missing.append("graph_ready from " + ", ".join(waiting) + " (a node of your own in "
-                           "their place: remove it from the plant's wait_for_ready parameter)")
+            missing.append("lifecycle state active of " + ", ".join(waiting) + " (a node of "
+                           "your own in their place: remove it from the plant's "
+                           "wait_for_ready parameter)")
         return missing
 
     def foreign_publishers(self):
@@ -101,9 +144,6 @@ class StartHandshake:
             if n > 1:
                 out.append(f"{ns}/{name} has {n} publishers")
         return out
-
-    def _on_ready(self, msg):
-        self.ready_nodes.add(msg.data)
 
     def _refuse(self, message):
         self._timer.cancel()

@@ -15,7 +15,13 @@ Log times (the contract's topics carry no header stamp):
   ``start_time + n / rate`` with ``rate`` the current or speed loop rate;
 * ``/clock``: its own time (the only topic that is decoded, 8 bytes);
 * any other topic: the latest ``/clock`` time received (``start_time`` before
-  the first one).
+  the first one);
+* ``/parameter_events`` (recorded by default): the same, for the events of the
+  nodes directly in the recorder's namespace only (one vehicle's; the others are
+  counted as ``other_nodes``), so run-time parameter changes are in the log.
+
+The node's own timer (chunk closing, graph scans) runs on the steady clock: under
+``use_sim_time`` the node clock stops when the plant does.
 
 On SIGINT/SIGTERM, or :meth:`Recorder.close` when run in-process, the bag is
 finished (summary, indexes, metadata.yaml) and received/written counts are

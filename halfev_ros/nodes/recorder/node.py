@@ -10,6 +10,7 @@ import threading
 import time
 
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -21,12 +22,20 @@ import halfev_ros.nodes.recorder.params as recorder_params
 from halfev_ros.nodes.pinning import ProducerPins
 from halfev_ros.nodes.recorder.stamping import (NS_PER_S, DropCounts, SimClock, TopicStats,
                                                 arrival_callback, clock_callback,
-                                                latest_clock_callback, tick_callback)
+                                                latest_clock_callback, parameter_event_callback,
+                                                tick_callback)
 from halfev_ros.nodes.recorder.writing import BagSink
 
 # The contract's lockstep QoS: nothing may be dropped between producer and recorder.
 LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
+
+
+# Graph topics outside the contract that the recorder takes by default: the parameter events
+# of this vehicle's nodes (run-time gain changes), with the QoS rclpy publishes them with.
+PARAMETER_EVENTS = bag.PARAMETER_EVENTS
+GRAPH_TOPICS = {PARAMETER_EVENTS: ("rcl_interfaces/msg/ParameterEvent",
+                                   (bag.qos_profile(history="keep_last", depth=1000),))}
 
 
 def _contract_type(base_name):
@@ -65,10 +74,14 @@ class Recorder(Node):
         self._sink = BagSink(self._writer, p["writer_thread"], p["backlog_warning"],
                              self.get_logger())
         requested = (list(p["topics"]) if p["topics"]
-                     else [t.name for t in contract.TOPICS + contract.EVENT_TOPICS])
+                     else [t.name for t in contract.TOPICS + contract.EVENT_TOPICS]
+                     + [PARAMETER_EVENTS])
         for name in requested:
             self._subscribe(name, None)
-        self._timer = self.create_timer(min(0.1, p["chunk_interval"] / 2), self._on_timer)
+        # steady clock: under use_sim_time the node clock stops with the plant, and chunks
+        # must still close (bounded loss of a killed recorder) and the graph be re-scanned
+        self._timer = self.create_timer(min(0.1, p["chunk_interval"] / 2), self._on_timer,
+                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._rescan_period = p["rescan_period"]
         self._last_scan = 0.0
         if self._regex or self._pending:
@@ -82,8 +95,8 @@ class Recorder(Node):
     # -- subscriptions --------------------------------------------------------
     def _base_name(self, resolved):
         ns = self.get_namespace().rstrip("/")
-        if resolved == "/clock":
-            return "/clock"
+        if resolved in contract.TOPIC_BY_NAME:
+            return resolved   # an absolute name of the contract: /clock, /diagnostics
         if ns and resolved.startswith(ns + "/"):
             return resolved[len(ns) + 1:]
         if not ns:
@@ -93,6 +106,9 @@ class Recorder(Node):
     def _callback(self, base, stats):
         """The subscription callback of a topic: its log-time rule (see the package)."""
         write = self._sink.write_function()
+        if stats.name == PARAMETER_EVENTS:
+            return parameter_event_callback(self, stats, write, self._sim_clock,
+                                            self.get_namespace())
         if base == "/clock":
             return clock_callback(self, stats, write, self._sim_clock)
         if base in contract.TICK_LOOP:
@@ -107,7 +123,8 @@ class Recorder(Node):
         if resolved in self._topics:
             return
         base = self._base_name(resolved)
-        type_name = type_name or (_contract_type(base) if base else None)
+        graph_type, qos = GRAPH_TOPICS.get(resolved, (None, None))
+        type_name = type_name or (_contract_type(base) if base else None) or graph_type
         if type_name is None:
             if name not in self._pending:
                 self._pending.append(name)
@@ -118,7 +135,7 @@ class Recorder(Node):
             self.get_logger().error(f"topic {resolved}: message type {type_name} is not "
                                     "installed; not recording it")
             return
-        stats = TopicStats(resolved, type_name, self._writer.add_topic(resolved, type_name))
+        stats = TopicStats(resolved, type_name, self._writer.add_topic(resolved, type_name, qos))
         self._topics[resolved] = stats
 
         def on_lost(info, stats=stats):
@@ -194,6 +211,8 @@ class Recorder(Node):
                                           + self.drops.get("lost", base))
             if self.drops.get("foreign", base):
                 out[name]["foreign"] = self.drops.get("foreign", base)
+            if s.skipped:
+                out[name]["other_nodes"] = s.skipped
         return out
 
     def close(self):
@@ -228,6 +247,8 @@ class Recorder(Node):
                 line += f", lost in middleware {s['lost']}"
             if s.get("foreign"):
                 line += f", from a foreign publisher (not recorded) {s['foreign']}"
+            if s.get("other_nodes"):
+                line += f", of nodes outside this namespace (not recorded) {s['other_nodes']}"
             # rclpy allows one severity per call site: separate calls for the two cases
             if s["received"] != s["written"] or s["lost"] or sent != s["received"] \
                     or s.get("foreign"):

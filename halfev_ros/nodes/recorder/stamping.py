@@ -30,13 +30,14 @@ CLOCK_BYTES = 12   # a serialized rosgraph_msgs/msg/Clock: encapsulation, sec, n
 
 class TopicStats:
     """One recorded topic: name, type, bag channel id, messages received and lost."""
-    __slots__ = ("name", "type", "cid", "received", "lost", "last_ns")
+    __slots__ = ("name", "type", "cid", "received", "lost", "last_ns", "skipped")
 
     def __init__(self, name, type_name, cid):
         self.name, self.type, self.cid = name, type_name, cid
         self.received = 0
         self.lost = 0
         self.last_ns = 0
+        self.skipped = 0   # taken but not for this bag (parameter events of other nodes)
 
 
 class SimClock:
@@ -129,6 +130,37 @@ def latest_clock_callback(recorder, stats, write, clock):
 
     def callback(data):
         if recorder.closed:
+            return
+        stats.received += 1
+        write(cid, clock.ns, data)
+    return callback
+
+
+def event_node_namespace(data):
+    """The namespace of the node that sent a serialized rcl_interfaces/msg/ParameterEvent
+    (``/car1`` for ``/car1/speed_pi``, ``/`` for ``/plant``); None if unreadable."""
+    from rcl_interfaces.msg import ParameterEvent
+    from rclpy.serialization import deserialize_message
+    try:
+        node = deserialize_message(data, ParameterEvent).node
+    except Exception:  # noqa: BLE001 - a malformed message: recorded as it came
+        return None
+    return node.rsplit("/", 1)[0] or "/"
+
+
+def parameter_event_callback(recorder, stats, write, clock, namespace):
+    """``/parameter_events``: the events of the nodes directly in ``namespace`` (this
+    vehicle's), at the latest ``/clock`` time like any event topic; the events of other
+    nodes (another vehicle, a command-line tool) are counted as skipped. Events are rare
+    (a declaration or a change), so each one is decoded for its node name."""
+    cid = stats.cid
+
+    def callback(data):
+        if recorder.closed:
+            return
+        ns = event_node_namespace(data)
+        if ns is not None and ns != namespace:
+            stats.skipped += 1
             return
         stats.received += 1
         write(cid, clock.ns, data)

@@ -181,7 +181,10 @@ def execute(plan, client, progress=None):
     failed = done = 0
     points, futures = {}, []
     if plan.todo:
-        scenario = client.scatter(plan.spec.scenario, broadcast=True, hash=False)
+        # the scenario goes with every task (a few kB pickled, at most 30 kB for a drive
+        # cycle): scattered data lives only on the workers, so a worker that dies takes it
+        # along and every task still waiting for it is cancelled, not just the dead one's
+        scenario = plan.spec.scenario
         n = chunk_size(plan, len(client.scheduler_info()["workers"]))
         # a key per run: a long-lived cluster must not hand back an earlier run's result
         token = uuid.uuid4().hex[:8]

@@ -86,8 +86,13 @@ def run_metrics(res, band_kmh):
     s = summary(res)
     out = {}
     r = res.config["plant"]["wheel_radius"]
-    # the speed loop holds the wheel's circumferential speed on the reference
-    wheel_error = (res.column("wheel_speed") * r - res.speed_ref) * KMH_PER_MPS
+    # the speed the speed loop holds on the reference (speed_pi.feedback): the vehicle's,
+    # or the driven wheel's circumferential speed
+    if res.config["speed_pi"]["feedback"] == "vehicle":
+        regulated = res.column("vehicle_speed")
+    else:
+        regulated = res.column("wheel_speed") * r
+    held_error = (regulated - res.speed_ref) * KMH_PER_MPS
     # summary() leaves out segments the run did not reach: pair them by start time
     by_start = {g["start_s"]: g for g in s["segments"]}
     for seg, name in zip(res.scenario.segments, segment_names(res.scenario)):
@@ -95,7 +100,7 @@ def run_metrics(res, band_kmh):
         for key in SUMMARY_SEGMENT_KEYS:
             out[f"seg.{name}.{key}"] = _value(g.get(key))
         out[f"seg.{name}.settling_time_s"] = settling_time(
-            res.t, wheel_error, seg.start, seg.start + seg.duration, band_kmh)
+            res.t, held_error, seg.start, seg.start + seg.duration, band_kmh)
     for key in SUMMARY_KEYS:
         out[key] = _value(s.get(key))
     speed_error = np.abs(res.column("vehicle_speed") - res.speed_ref) * KMH_PER_MPS

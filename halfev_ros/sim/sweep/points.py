@@ -93,11 +93,26 @@ def point_values(spec, base_config):
     return out
 
 
+def cycle_digests(scenario):
+    """sha256 of the samples of every drive-cycle segment, in segment order: a cycle is named
+    in the scenario text but its speeds live in a CSV file, which may change on its own."""
+    out = []
+    for seg in scenario.segments:
+        if seg.cycle_t is None:
+            continue
+        h = hashlib.sha256(np.ascontiguousarray(seg.cycle_t, dtype=np.float64).tobytes())
+        h.update(np.ascontiguousarray(seg.cycle_v, dtype=np.float64).tobytes())
+        out.append(h.hexdigest())
+    return out
+
+
 def point_hash(spec, config):
-    """sha256 of what decides a point's row: package version, scenario text, the resolved
-    parameters of every node, the duration and the settling band."""
+    """sha256 of what decides a point's row: package version, scenario text, the samples of
+    its drive cycles, the resolved parameters of every node, the duration and the settling
+    band."""
     duration = spec.duration if spec.duration is not None else spec.scenario.duration
-    doc = {"version": __version__, "scenario": spec.scenario.text, "config": config.nodes,
+    doc = {"version": __version__, "scenario": spec.scenario.text,
+           "cycles": cycle_digests(spec.scenario), "config": config.nodes,
            "duration": duration, "settling_band_kmh": spec.settling_band_kmh}
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
 

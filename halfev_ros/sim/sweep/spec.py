@@ -34,7 +34,7 @@ BASE_KEYS = ("scenario", "vehicle", "params", "set", "duration")
 SAMPLED_BLOCKS = ("random", "latin_hypercube", "monte_carlo")
 SCALES = ("linear", "log")
 DISTRIBUTIONS = ("uniform", "normal")
-# band of the wheel-speed error inside which a segment counts as settled (docs/sweep.md)
+# band of the regulated speed's error inside which a segment counts as settled (docs/sweep.md)
 DEFAULT_SETTLING_BAND_KMH = 0.5
 
 

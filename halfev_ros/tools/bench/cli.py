@@ -64,7 +64,8 @@ def write_params(args):
     config, scenario = load_inputs(args.scenario, args.vehicle)
     ns = "/" + args.namespace.strip("/") if args.namespace.strip("/") else "/"
     params = node_parameters(config, scenario, "lockstep", args.duration or 0.0,
-                             record=args.record, start_delay=PROCESS_START_DELAY)
+                             record=args.record, start_delay=PROCESS_START_DELAY,
+                             managed=False)   # started node by node: each brings itself up
     write_params_file(args.write_params, ns, params)
     print(f"{PROG}: wrote {args.write_params} for namespace {ns}")
     return 0

@@ -138,11 +138,15 @@ def role_controllers(args, ros_args):
     from halfev_ros.nodes.current_pi import CurrentPINode
     from halfev_ros.nodes.driver import DriverNode
     from halfev_ros.nodes.speed_pi import SpeedPINode
+    from halfev_ros.graph.lifecycle import BringUpError, bring_up_in_process
     rclpy.init(args=[sys.argv[0]] + ros_args)
     nodes = []
     try:
         for cls in (DriverNode, SpeedPINode, CurrentPINode, CommutationNode):
             nodes.append(cls())
+        # all configured before any activation waits for its readers (the plant process's
+        # own autostart brings it up; it waits until these report active)
+        bring_up_in_process(nodes)
         executor = EventsExecutor()
         for node in nodes:
             executor.add_node(node)
@@ -157,9 +161,9 @@ def role_controllers(args, ros_args):
         return 0
     except (KeyboardInterrupt, ExternalShutdownException):
         return 0
-    except ConfigError as exc:
+    except (ConfigError, BringUpError) as exc:
         print(f"{PROG}: {exc}", file=sys.stderr)
-        return ConfigError.exit_code
+        return exc.exit_code
     finally:
         for node in nodes:
             node.destroy_node()
@@ -192,7 +196,8 @@ def run_two_process_split(scenario_name, vehicle, duration, wall_limit):
     try:
         params = os.path.join(tmp, "car1.yaml")
         write_params_file(params, ns, node_parameters(config, scenario, "lockstep", duration,
-                                                      start_delay=PROCESS_START_DELAY))
+                                                      start_delay=PROCESS_START_DELAY,
+                                                      managed=False))
         ros_args = ["--ros-args", "-r", f"__ns:={ns}", "--params-file", params]
         clog, plog = os.path.join(tmp, "controllers.log"), os.path.join(tmp, "plant.log")
         with RssSampler() as rss, open(clog, "w", encoding="utf-8") as cerr, \

@@ -13,9 +13,11 @@ import time
 import rclpy.task
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
+from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import BatteryState, JointState
-from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, UInt8MultiArray
+from std_msgs.msg import (Float64, Float64MultiArray, Header, MultiArrayDimension,
+                          UInt8MultiArray)
 
 from halfev_ros import contract
 from halfev_ros.nodes.common import TICK_QOS
@@ -31,13 +33,19 @@ def _speed_loop_messages(publish_clock):
     """[(topic, type, sample message)] the plant publishes on every speed-loop tick."""
     joint = JointState(name=list(contract.WHEEL_NAMES), position=[0.0], velocity=[0.0],
                        effort=[0.0])
-    bus = BatteryState(voltage=300.0, current=10.0)
+    # the plant's forms: drawing 10 A (negative, DISCHARGING), REP-105 frames
+    bus = BatteryState(voltage=300.0, current=-10.0, present=True,
+                       header=Header(frame_id="base_link"),
+                       power_supply_status=BatteryState.POWER_SUPPLY_STATUS_DISCHARGING)
+    odom = Odometry(header=Header(frame_id="odom"), child_frame_id="base_link")
+    odom.pose.pose.position.x, odom.twist.twist.linear.x = 100.0, 16.7
     state = Float64MultiArray(data=[0.0] * len(contract.PLANT_STATE_LABELS))
     state.layout.dim = [MultiArrayDimension(label=label, size=1, stride=1)
                         for label in contract.PLANT_STATE_LABELS]
     speed = [("wheel_speed", Float64, Float64(data=59.5)),
              ("vehicle_speed", Float64, Float64(data=16.7)),
              ("wheel_state", JointState, joint), ("dc_bus", BatteryState, bus),
+             ("odom", Odometry, odom),
              ("plant_state", Float64MultiArray, state)]
     if publish_clock:
         speed.insert(0, ("/clock", Clock, Clock()))

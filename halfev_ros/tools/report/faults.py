@@ -2,11 +2,14 @@
 # SPDX-License-Identifier: Apache-2.0
 """The fault windows of a log (:func:`fault_windows`) and their marks on the figures.
 
-A graph run announces every fault start and end on the ``faults`` topic (JSON,
-see :class:`halfev_ros.config.faults.FaultSchedule`); a bag without it (the
-offline runner writes none) gets its windows by replaying the stored
-scenario's ``events:`` over the logged time and position, with the schedule the
-plant uses. Run-time (parameter) faults are known from the topic only.
+A graph run announces every fault start and end on the ``faults`` topic
+(diagnostic_msgs/DiagnosticArray, one status per transition with the fields of
+:class:`halfev_ros.config.faults.FaultSchedule` as key-values,
+:func:`halfev_ros.io.diagnostics.fault_event`; bags of earlier versions carry
+them as std_msgs/String JSON, read too); a bag without it (the offline runner
+writes none) gets its windows by replaying the stored scenario's ``events:``
+over the logged time and position, with the schedule the plant uses. Run-time
+(parameter) faults are known from the topic only.
 """
 
 import json
@@ -14,21 +17,37 @@ import json
 import numpy as np
 
 from halfev_ros.config.faults import FaultSchedule
-from halfev_ros.io import bag
+from halfev_ros.io import bag, diagnostics
+
+# the message types of ``faults`` this reader knows
+ARRAY_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
+STRING_TYPE = "std_msgs/msg/String"
 
 FAULT_COLOR = "tab:red"
 
 
-def _from_topic(log, topic, end):
+def _announcements(log, topic, type_name):
+    """The fault transitions on ``topic`` (dicts, or None for a message that is none)."""
+    for _, _, _, msg in bag.read_messages(log.path, [topic]):
+        if type_name == STRING_TYPE:
+            try:
+                yield json.loads(msg.data)
+            except ValueError:
+                yield None
+            continue
+        for status in msg.status:
+            yield diagnostics.fault_event((kv.key, kv.value) for kv in status.values)
+
+
+def _from_topic(log, topic, end, type_name=ARRAY_TYPE):
     """Windows from the start/end announcements on ``topic``; a fault still active at the
     end of the log ends there."""
     open_at, out = {}, []
-    for _, _, _, msg in bag.read_messages(log.path, [topic]):
+    for item in _announcements(log, topic, type_name):
         try:
-            item = json.loads(msg.data)
             key = (item["name"], item["kind"], item.get("source", ""))
             t, state = float(item["t"]), item["state"]
-        except (ValueError, KeyError, TypeError):
+        except (ValueError, KeyError, TypeError, AttributeError):
             log.warnings.append(f"{topic}: a message is not a fault announcement; left out")
             continue
         if state == "start":
@@ -61,8 +80,9 @@ def fault_windows(log):
     """``[(name, kind, start_s, end_s)]`` of the faults active during the log."""
     end = float(log.t[-1])
     topic = log.topics.find("faults")
-    if topic is not None and bag.topic_types(log.path).get(topic) == "std_msgs/msg/String":
-        return _from_topic(log, topic, end)
+    type_name = bag.topic_types(log.path).get(topic) if topic is not None else None
+    if type_name in (ARRAY_TYPE, STRING_TYPE):
+        return _from_topic(log, topic, end, type_name)
     if log.scenario is None or not log.scenario.events:
         return []
     return _from_scenario(log, end)

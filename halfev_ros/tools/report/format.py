@@ -4,6 +4,7 @@
 
 from halfev_ros.sim.summary import SETTLE_S, format_duty_saturation
 from halfev_ros.tools.report.common import SETTLE_BAND, STEADY_S, WHEELS_3W
+from halfev_ros.tools.report.diagnostics import format_statuses
 
 
 def _fmt(x, spec):
@@ -16,6 +17,9 @@ def format_summary(s):
     if s.get("faults"):
         text += "\nfaults: " + ", ".join(f"{f['name']} ({f['kind']}) {f['start_s']:.3f}-"
                                          f"{f['end_s']:.3f} s" for f in s["faults"])
+    lines = format_statuses(s.get("diagnostics") or [])
+    if lines:
+        text += "\n" + "\n".join(lines)
     return text
 
 
@@ -27,17 +31,19 @@ def _format_vehicle(s):
              f"samples, distance {_fmt(dist and dist / 1000.0, '.3f')} km, current-loop data "
              f"{s['current_loop_coverage_s']:.3f} s ({s['current_loop_samples']} samples)",
              f"{'segment':<18} {'road':<5} {'slope':>5} {'mean|e|':>8} {'max|e|':>8} "
-             f"{'settled':>8} {'oversh':>7} {'slip':>7} {'E [Wh]':>8}"]
+             f"{'settl v':>8} {'settl rw':>8} {'oversh':>7} {'slip':>7} {'E [Wh]':>8}"]
     for g in s["segments"]:
         lines.append(
             f"{g['name'][:18]:<18} {g['road'][:5]:<5} {_fmt(g['slope_deg'], '5.1f'):>5} "
             f"{_fmt(g.get('mean_abs_speed_error_kmh'), '8.3f'):>8} "
             f"{_fmt(g.get('max_abs_speed_error_kmh'), '8.3f'):>8} "
+            f"{_fmt(g.get('settled_max_speed_error_kmh'), '8.3f'):>8} "
             f"{_fmt(g.get('settled_max_wheel_speed_error_kmh'), '8.3f'):>8} "
             f"{_fmt(g['overshoot_kmh'], '7.3f'):>7} {_fmt(g['peak_slip'], '7.4f'):>7} "
             f"{g['energy_net_Wh']:8.2f}")
-    lines.append(f"(speed errors in km/h; 'settled' = |r*w - v_ref| from {SETTLE_S:g} s after "
-                 "the ramp; overshoot past the ramp's final speed)")
+    lines.append(f"(speed errors in km/h; 'settl v', 'settl rw' = |v - v_ref|, |r*w - v_ref| "
+                 f"from {SETTLE_S:g} s after the ramp; overshoot of v past the ramp's final "
+                 "speed)")
     lines.append(f"peaks: slip {_fmt(s['peak_slip'], '.4f')}, pair current "
                  f"{_fmt(s['peak_pair_current_A'], '.1f')} A, phase current "
                  f"{_fmt(s['peak_phase_current_A'], '.1f')} A, DC current "

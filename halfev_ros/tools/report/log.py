@@ -12,6 +12,7 @@ from halfev_ros.sim.summary import Span, scenario_spans
 from halfev_ros.tools.report import stored
 from halfev_ros.tools.report.common import ReportError, step_of
 from halfev_ros.tools.report.faults import fault_windows
+from halfev_ros.tools.report.odom import read_odometry
 from halfev_ros.tools.report.source import Topics, check_bag
 
 REQUIRED_LABELS = ("vehicle_speed", "wheel_speed", "dc_power")
@@ -22,10 +23,11 @@ class Log:
     """The report's view of a bag: plant state, references and current-loop series.
 
     Times are s (log time = sim time). ``state[label]`` are the ``plant_state``
-    columns at times ``t``; ``speed_ref`` and ``current_ref`` are sampled at
-    ``t`` (latest value at or before). ``fast`` maps ``phase_currents`` and
-    ``duty`` to ``(time, values)`` when the bag has them. ``faults`` lists the fault
-    windows ``(name, kind, start, end)``.
+    columns at times ``t``; ``speed_ref``, ``current_ref`` and ``traction_ref`` (None
+    unless the traction node ran) are sampled at ``t`` (latest value at or before).
+    ``fast`` maps ``phase_currents`` and ``duty`` to ``(time, values)`` when the bag has
+    them. ``odom`` is the :class:`~halfev_ros.tools.report.odom.Odometry` of the bag's
+    ``odom`` topic, or None. ``faults`` lists the fault windows ``(name, kind, start, end)``.
     """
 
     def __init__(self, path, namespace=None, progress=None, layout=None):
@@ -40,6 +42,8 @@ class Log:
         self.t, self.state = self._plant_state(step)
         self.speed_ref = self._at_state_times("speed_ref", step)
         self.current_ref = self._at_state_times("current_ref", step)
+        # traction control's limited reference (current_pi's input then), None without it
+        self.traction_ref = self._at_state_times("traction_ref", step)
         self.fast = {}
         for name in FAST_TOPICS:
             topic = self.topics.find(name)
@@ -49,6 +53,8 @@ class Log:
             arr = bag.read_arrays(self.path, topic)
             if len(arr.time_ns):
                 self.fast[name] = (arr.time, arr.data)
+        # odom (odom.Odometry), None in bags written before the topic existed
+        self.odom = read_odometry(self.path, self.topics, step)
         self.scenario_name = self.custom.get(bag.SCENARIO_NAME_KEY, "")
         self.warnings = []
         self._sections = stored.param_sections(self.custom)

@@ -6,6 +6,7 @@ offline summary (:func:`halfev_ros.sim.summary.tracking_metrics`)."""
 
 from halfev_ros.sim.summary import SETTLE_S, tracking_metrics
 from halfev_ros.tools.report.common import add_current_loop_figures, energy_figures, max_abs
+from halfev_ros.tools.report.diagnostics import node_statuses
 from halfev_ros.tools.report.motor_bench import summarize_bench
 from halfev_ros.tools.report.three_wheeler import add_three_wheeler
 
@@ -20,6 +21,7 @@ def summarize(log):
             add_three_wheeler(log, out)
     out["faults"] = [{"name": name, "kind": kind, "start_s": t0, "end_s": t1}
                      for name, kind, t0, t1 in log.faults]
+    out["diagnostics"] = node_statuses(log)
     return out
 
 
@@ -34,8 +36,15 @@ def summarize_vehicle(log):
                                 log.column("wheel_speed") * log.wheel_radius, log.speed_ref,
                                 slip, log.segments(), SETTLE_S, dc_power=p_dc, missing=None,
                                 no_overshoot=None, span_fields=True)
+    # the distance from odom (the REP-105 pose along the road); plant_state position, the
+    # same value, in bags written before odom existed
     position = log.state.get("position")
-    distance = float(position[-1] - position[0]) if position is not None else None
+    distance, distance_source = None, None
+    if log.odom is not None:
+        distance, distance_source = log.odom.distance(), "odom"
+    elif position is not None:
+        distance = float(position[-1] - position[0])
+        distance_source = "plant_state.position"
     drawn, regen, net, traction, regeneration = energy_figures(
         t, p_dc, te * log.column("wheel_speed"))
     out = {
@@ -47,6 +56,7 @@ def summarize_vehicle(log):
         "speed_loop_samples": int(t.size),
         "wheel_radius_m": log.wheel_radius,
         "distance_m": distance,
+        "distance_source": distance_source,
         "segments": segments,
         "peak_slip": max_abs(slip),
         "peak_pair_current_A": max_abs(log.column("pair_current")),

@@ -11,11 +11,28 @@ from halfev_ros.io import bag
 from halfev_ros.tools.report.common import ReportError, step_of
 
 
+ODOMETRY_FIELDS = ("position.x", "position.y", "position.z", "orientation.x", "orientation.y",
+                   "orientation.z", "orientation.w", "linear.x", "linear.y", "linear.z",
+                   "angular.x", "angular.y", "angular.z")
+DECODED_TYPES = ("sensor_msgs/msg/JointState", "sensor_msgs/msg/BatteryState",
+                 "nav_msgs/msg/Odometry")
+
+
+def _odometry_values(msg):
+    """The values of :data:`ODOMETRY_FIELDS` (pose in the odom frame, twist in the child's)."""
+    p, q = msg.pose.pose.position, msg.pose.pose.orientation
+    lin, ang = msg.twist.twist.linear, msg.twist.twist.angular
+    return [p.x, p.y, p.z, q.x, q.y, q.z, q.w, lin.x, lin.y, lin.z, ang.x, ang.y, ang.z]
+
+
 def _decoded_table(path, topic, type_name):
-    """``(time_ns, header, values)`` of a JointState or BatteryState topic."""
+    """``(time_ns, header, values)`` of a JointState, BatteryState or Odometry topic."""
     times, rows, header = [], [], None
     for _, _, t, msg in bag.read_messages(path, [topic]):
-        if type_name == "sensor_msgs/msg/JointState":
+        if type_name == "nav_msgs/msg/Odometry":
+            cols = [f"{topic}.{field}" for field in ODOMETRY_FIELDS]
+            values = _odometry_values(msg)
+        elif type_name == "sensor_msgs/msg/JointState":
             names = list(msg.name)
             cols = [f"{topic}.{field}.{joint}" for field in ("position", "velocity", "effort")
                     for joint in names]
@@ -24,8 +41,9 @@ def _decoded_table(path, topic, type_name):
                 data = list(getattr(msg, field))
                 values += data if len(data) == len(names) else [math.nan] * len(names)
         else:
-            cols = [f"{topic}.voltage", f"{topic}.current"]
-            values = [msg.voltage, msg.current]
+            # current as the message defines it: negative while the motor draws power
+            cols = [f"{topic}.voltage", f"{topic}.current", f"{topic}.power_supply_status"]
+            values = [msg.voltage, msg.current, msg.power_supply_status]
         if header is None:
             header = cols
         elif cols != header:
@@ -58,11 +76,11 @@ def write_csv(log, names, out_dir, window=None, progress=None):
             a = bag.read_arrays(log.path, topic)
             t_ns, header = a.time_ns, bag.csv_columns(topic, a)
             values = np.asarray(a.data, dtype=np.float64).reshape(t_ns.size, -1)
-        elif type_name in ("sensor_msgs/msg/JointState", "sensor_msgs/msg/BatteryState"):
+        elif type_name in DECODED_TYPES:
             t_ns, header, values = _decoded_table(log.path, topic, type_name)
         else:
             raise ReportError(f"--csv: topic {topic!r} has type {type_name}; supported: "
-                              f"{', '.join(bag.ARRAY_TYPES)}, JointState, BatteryState")
+                              f"{', '.join(bag.ARRAY_TYPES + DECODED_TYPES)}")
         if window is not None:
             m = (t_ns >= round(window[0] * 1e9)) & (t_ns <= round(window[1] * 1e9))
             t_ns, values = t_ns[m], values[m]

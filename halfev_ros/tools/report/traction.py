@@ -4,7 +4,9 @@
 against the road's peak slip over time, and the road's Fx-slip curve with the run's
 operating points on it (docs/model.md sec. 3).
 
-Drawn when the log has ``slip`` and ``tire_force`` (layout half_ev). The
+Drawn when the log has ``slip`` and ``tire_force`` (layout half_ev); when it has
+``traction_ref`` (the traction node ran) a third panel draws it against speed_pi's
+``current_ref``: where the traction control cut the demand. The
 road of each sample is the one whose peak friction is nearest to the logged
 ``road_peak_mu`` (so low-friction fault patches count as their road); each road's curve
 is drawn at the median front normal load of its samples.
@@ -107,15 +109,36 @@ def _curve_panel(ax, data, model):
     ax.set_title(f"Fx-slip curve of the road ({model}) with the operating points", fontsize=9)
 
 
+def _limit_panel(ax, log, window):
+    """speed_pi's demand ``current_ref`` and the traction control's ``traction_ref`` [A]."""
+    keep = np.ones(log.t.shape, dtype=bool)
+    if window is not None:
+        keep = (log.t >= window[0]) & (log.t <= window[1])
+    t = log.t[keep]
+    k = _thin(t.size)
+    if log.current_ref is not None:
+        ax.plot(t[::k], log.current_ref[keep][::k], "-", color="tab:gray", lw=1.0,
+                label="current_ref (speed_pi's demand)")
+    ax.plot(t[::k], log.traction_ref[keep][::k], "-", color="tab:red", lw=1.0,
+            label="traction_ref (after traction control)")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("pair current [A]")
+    ax.set_title("current reference before and after traction control", fontsize=9)
+
+
 def draw_traction(fig, log, window=None):
-    """Both panels into the matplotlib ``fig``; returns False when there is nothing to draw."""
+    """The panels into the matplotlib ``fig``; returns False when there is nothing to draw."""
     data = traction_data(log, window)
     if not data:
         return False
-    slip_ax, curve_ax = fig.subplots(2, 1, squeeze=True)
+    limited = getattr(log, "traction_ref", None) is not None
+    axes = fig.subplots(3 if limited else 2, 1, squeeze=True)
+    slip_ax, curve_ax = axes[0], axes[1]
     _slip_panel(slip_ax, data)
     _curve_panel(curve_ax, data, _tire_model(log))
-    for ax in (slip_ax, curve_ax):
+    if limited:
+        _limit_panel(axes[2], log, window)
+    for ax in axes:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, loc="best", markerscale=4)
     return True

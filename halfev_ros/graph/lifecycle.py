@@ -1,0 +1,216 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
+"""Bring-up of a graph of managed nodes, the way ros2_control's controller manager does it.
+
+Order: configure every node of every vehicle (all publishers and subscriptions
+then exist), activate the controllers downstream first (each activation waits
+until its outputs are matched to their readers, recorder included:
+:mod:`halfev_ros.nodes.ready`), then the plants, whose first tick starts the
+run. In one process the launcher calls the transitions directly
+(:func:`bring_up_in_process`); with one process per node it calls each node's
+standard lifecycle services ``change_state`` / ``get_state``
+(:class:`LifecycleManager`). rclpy is imported inside the functions.
+"""
+
+import time
+
+from halfev_ros.errors import UserError
+
+# Controllers first, the consumer of each output before its producer; the plant last.
+ACTIVATION_ORDER = ("commutation", "current_pi", "traction", "speed_pi", "driver", "plant")
+# Longest wait [s] for a node process's lifecycle services to appear (it compiles first).
+SERVICE_TIMEOUT = 120.0
+# Longest wait [s] for one transition's answer beyond the node's own activate_timeout.
+TRANSITION_MARGIN = 30.0
+POLL = 0.05   # s
+# How long a node name seen twice may take to clear [s] before the bring-up is refused (a
+# killed process's node stays in the graph until its DDS lease runs out).
+TWIN_GRACE = 10.0
+
+
+class BringUpError(UserError):
+    """A node refused a lifecycle transition: configure (bad parameters, exit status 2) or
+    activate (outputs without their readers, exit status 1)."""
+
+    def __init__(self, message, transition):
+        super().__init__(message)
+        self.transition = transition
+        self.exit_code = 2 if transition == "configure" else 1
+
+
+def node_name(fqn):
+    return fqn.rsplit("/", 1)[-1]
+
+
+def activation_order(names):
+    """``names`` (fully qualified) sorted for activation: ACTIVATION_ORDER, then the rest."""
+    rank = {n: i for i, n in enumerate(ACTIVATION_ORDER)}
+    return sorted(names, key=lambda fqn: rank.get(node_name(fqn), -1))
+
+
+def bring_up_in_process(nodes):
+    """Configure every node, then activate them in :func:`activation_order`; the nodes share
+    one executor that is not spinning (the waits need none). Raises BringUpError."""
+    by_name = {n.get_fully_qualified_name(): n for n in nodes}
+    steps = [("configure", by_name[f].trigger_configure, f) for f in by_name]
+    steps += [("activate", by_name[f].trigger_activate, f)
+              for f in activation_order(list(by_name))]
+    from halfev_ros.nodes.common import SUCCESS
+    for transition, trigger, fqn in steps:
+        node = by_name[fqn]
+        node.log_transition_errors = False   # the launcher reports it, once
+        try:
+            ok = trigger() == SUCCESS
+        finally:
+            node.log_transition_errors = True
+        if not ok:
+            raise BringUpError(f"node {fqn}: {transition} failed: "
+                               f"{node.transition_error or 'see its log'}", transition)
+
+
+class LifecycleManager:
+    """Lifecycle service clients of node processes ``fqns`` (fully qualified names), on a
+    context and executor of their own in the launcher's process."""
+
+    def __init__(self, fqns):
+        import rclpy
+        from lifecycle_msgs.srv import ChangeState, GetState
+        from rclpy.context import Context
+        from rclpy.experimental import EventsExecutor
+        from rclpy.signals import SignalHandlerOptions
+        self.context = Context()
+        rclpy.init(args=[], context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("halfev_launch_lifecycle", context=self.context,
+                                      start_parameter_services=False)
+        self.executor = EventsExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.change = {f: self.node.create_client(ChangeState, f"{f}/change_state")
+                       for f in fqns}
+        self.get = {f: self.node.create_client(GetState, f"{f}/get_state") for f in fqns}
+
+    def wait_for_services(self, timeout=SERVICE_TIMEOUT, check=None):
+        """Wait until every node offers its lifecycle services; ``check()`` is called while
+        waiting (it may raise, e.g. when a node process died). Raises BringUpError."""
+        end = time.monotonic() + timeout
+        twins_until = None
+        while True:
+            missing = [f for f in self.change
+                       if not (self.change[f].service_is_ready()
+                               and self.get[f].service_is_ready())]
+            if not missing:
+                twins = self._twins()
+                if not twins:
+                    return
+                # a process killed a moment ago stays in the graph until its lease ends
+                twins_until = twins_until or time.monotonic() + TWIN_GRACE
+                if time.monotonic() > twins_until:
+                    self._refuse_twins(twins)
+            if check is not None:
+                check()
+            if time.monotonic() > end:
+                raise BringUpError("lifecycle services (change_state, get_state) of "
+                                   f"{', '.join(missing)} did not appear within {timeout:g} s",
+                                   "configure")
+            self._spin(POLL)
+
+    def _twins(self):
+        """The managed nodes whose name the graph holds more than once."""
+        seen = {}
+        for name, ns in self.node.get_node_names_and_namespaces():
+            fqn = f"{ns.rstrip('/')}/{name}"
+            seen[fqn] = seen.get(fqn, 0) + 1
+        return sorted(f for f in self.change if seen.get(f, 0) > 1)
+
+    @staticmethod
+    def _refuse_twins(twins):
+        """A node name taken twice (another graph in this ROS domain and namespace) would let
+        the services reach the other one: refused."""
+        import os
+        raise BringUpError(f"node(s) {', '.join(twins)} run twice in ROS domain "
+                           f"{os.environ.get('ROS_DOMAIN_ID', '0')}: another graph uses "
+                           "this domain and namespace; use another ROS_DOMAIN_ID or "
+                           "--namespace", "start")
+
+    def _spin(self, seconds):
+        from rclpy.task import Future
+        self.executor.spin_until_future_complete(Future(), timeout_sec=seconds)
+
+    def _call(self, client, request, timeout, check, what):
+        future = client.call_async(request)
+        end = time.monotonic() + timeout
+        while not future.done():
+            if check is not None:
+                check()
+            if time.monotonic() > end:
+                raise BringUpError(f"{what}: no answer within {timeout:g} s", what.split()[-1])
+            self.executor.spin_until_future_complete(future, timeout_sec=POLL)
+        return future.result()
+
+    def transition(self, fqn, label, timeout, check=None):
+        """Run the transition ``label`` (``configure``, ``activate``, ...) of ``fqn``;
+        raises BringUpError naming the node and the transition when it fails."""
+        from lifecycle_msgs.srv import ChangeState, GetState
+        request = ChangeState.Request()
+        request.transition.label = label
+        what = f"node {fqn}: {label}"
+        response = self._call(self.change[fqn], request, timeout, check, what)
+        if response is None or not response.success:
+            state = self._call(self.get[fqn], GetState.Request(), timeout, check, what)
+            where = f" (it stays {state.current_state.label})" if state is not None else ""
+            raise BringUpError(f"{what} failed{where}; the node's log says why", label)
+
+    def bring_up(self, fqns, activate_timeout, check=None):
+        """configure every node of ``fqns``, then activate them in :func:`activation_order`."""
+        limit = activate_timeout + TRANSITION_MARGIN
+        for fqn in fqns:
+            self.transition(fqn, "configure", limit, check)
+        for fqn in activation_order(list(fqns)):
+            self.transition(fqn, "activate", limit, check)
+
+    def close(self):
+        import rclpy
+        self.executor.remove_node(self.node)
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def main(argv=None):
+    """``python -m halfev_ros.graph.lifecycle NODE STEP...``: drive a node's lifecycle from
+    a shell without the ros2 command line (as ``ros2 lifecycle set/get`` do). A STEP is a
+    transition label (configure, activate, deactivate, cleanup, shutdown) or ``get``."""
+    import argparse
+    import sys
+    from halfev_ros.rosenv import apply_safe_defaults
+    ap = argparse.ArgumentParser(prog="python -m halfev_ros.graph.lifecycle",
+                                 description=main.__doc__.split("\n\n")[0])
+    ap.add_argument("node", help="fully qualified node name, e.g. /car1/current_pi")
+    ap.add_argument("steps", nargs="+", metavar="STEP",
+                    help="configure | activate | deactivate | cleanup | shutdown | get")
+    ap.add_argument("--timeout", type=float, default=60.0,
+                    help="longest wait for the services and each answer [s] (default 60)")
+    args = ap.parse_args(argv)
+    apply_safe_defaults()
+    fqn = "/" + args.node.strip("/")
+    manager = LifecycleManager([fqn])
+    try:
+        manager.wait_for_services(timeout=args.timeout)
+        for step in args.steps:
+            if step == "get":
+                from lifecycle_msgs.srv import GetState
+                state = manager._call(manager.get[fqn], GetState.Request(), args.timeout,
+                                      None, f"node {fqn}: get")
+                print(f"{fqn}: {state.current_state.label}")
+            else:
+                manager.transition(fqn, step, args.timeout + TRANSITION_MARGIN)
+                print(f"{fqn}: {step}: done")
+    except BringUpError as exc:
+        print(f"{ap.prog}: {exc}", file=sys.stderr)
+        return exc.exit_code
+    finally:
+        manager.close()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

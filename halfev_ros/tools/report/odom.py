@@ -1,0 +1,55 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
+"""The ``odom`` topic (nav_msgs/Odometry) as arrays for the report (:func:`read_odometry`)."""
+
+from typing import NamedTuple
+
+import numpy as np
+
+from halfev_ros.io import bag
+from halfev_ros.io.cdr.message import odometry_from_bytes
+
+
+class Odometry(NamedTuple):
+    """``odom`` over the log: ``t`` log time [s], ``x`` pose.position.x [m] (distance along
+    the road from the start), ``v`` twist.linear.x [m/s]; the frame ids of the first message."""
+    topic: str
+    t: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    frame_id: str
+    child_frame_id: str
+
+    def distance(self):
+        """Distance travelled over the log [m]: the last position less the first."""
+        return float(self.x[-1] - self.x[0])
+
+
+def _general_rows(path, topic):
+    """The same fields through the general decoder (another writer's byte order)."""
+    rows = []
+    for _, _, t_ns, m in bag.read_messages(path, [topic]):
+        rows.append((t_ns, m.header.frame_id, m.child_frame_id, m.pose.pose.position.x,
+                     m.twist.twist.linear.x))
+    return rows
+
+
+def read_odometry(path, topics, step):
+    """:class:`Odometry` of the bag's ``odom`` topic, or None when it has none (bags written
+    before the topic existed) or it is empty. ``topics``: :class:`~.source.Topics`."""
+    topic = topics.find("odom")
+    if topic is None:
+        return None
+    step(f"reading {topic}")
+    rows = []
+    for _, _, t_ns, data in bag.read_raw(path, [topic]):
+        fields = odometry_from_bytes(data)
+        if fields is None:
+            rows = _general_rows(path, topic)
+            break
+        rows.append((t_ns,) + fields[1:])
+    if not rows:
+        return None
+    t_ns, frames, children, x, v = zip(*rows)
+    return Odometry(topic, np.asarray(t_ns, dtype=np.int64) / 1e9, np.asarray(x, dtype=float),
+                    np.asarray(v, dtype=float), frames[0], children[0])
