@@ -503,12 +503,34 @@ def _main_for(node_cls, args, stopper):
             raise
     finally:
         if node is not None:
+            flush_publishers(node)
             close = getattr(node, "close", None)
             if close is not None:
                 close()
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+# Longest wait of a node process at its end for its readers to acknowledge what it sent [s].
+FLUSH_TIMEOUT = 2.0
+
+
+def flush_publishers(node, timeout=FLUSH_TIMEOUT):
+    """Wait (bounded) until every reliable publisher of ``node`` has its samples acknowledged
+    by the matched readers. A node process that exits right after its last publish takes the
+    writer's unacknowledged samples along: a reader that lags (the recorder, a few messages
+    behind at the end of a run) would never receive them. Returns False when the time ran out."""
+    from rclpy.duration import Duration
+    deadline = time.monotonic() + timeout
+    done = True
+    for pub in list(node.publishers):
+        left = deadline - time.monotonic()
+        try:
+            done = pub.wait_for_all_acked(Duration(seconds=max(left, 0.0))) and done
+        except Exception:  # noqa: BLE001 - a publisher already destroyed has nothing to flush
+            continue
+    return done
 
 
 def is_finite_all(values):
