@@ -15,11 +15,11 @@ with duty 0 and the PI does not integrate; activated again it starts from integr
 from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
 
 from halfev_ros.config.params import loop_ratio, tick_period_ns
-from halfev_ros.io.cdr.topics import duty_bytes, hall_code_from_bytes, phase_currents_from_bytes
+from halfev_ros.io.cdr.topics import duty_bytes, hall_code_from_bytes
 from halfev_ros.model.control.pi import current_controller, current_pi_sample
 from halfev_ros.nodes.common import (HalfevNode, TICK_QOS, main_for, mode_spec,
                                      timeout_spec)
-from halfev_ros.nodes.decode import float64_array_data, float64_data, uint8_data
+from halfev_ros.nodes.decode import float64_data, uint8_data
 from halfev_ros.nodes.guard import InputGuard
 from halfev_ros.nodes.lockstep import Lockstep
 from halfev_ros.nodes.backpressure import held_publish
@@ -97,10 +97,7 @@ class CurrentPINode(HalfevNode):
             self.code = code
 
     def on_currents(self, data):
-        currents = phase_currents_from_bytes(data)
-        if currents is None or (currents[0] + currents[1] + currents[2]) * 0.0 != 0.0:
-            currents = self.guard.vector(float64_array_data(data, 3), "phase_currents", 3,
-                                         (0.0, 0.0, 0.0))
+        currents = self.guard.phase_currents(data)
         if self.lockstep:
             self.put_currents(currents)
         else:

@@ -37,6 +37,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from halfev_ros.io import diagnostics as D
+from halfev_ros.io.cdr.topics import phase_currents_from_bytes
+from halfev_ros.nodes.decode import float64_array_data
 from halfev_ros.nodes.qos import event_publisher
 
 
@@ -130,6 +132,16 @@ class InputGuard:
             self.reject("hall", f"invalid Hall code {d[0]}{d[1]}{d[2]} (a sensor fault): all "
                         "switches off")
         return code
+
+    def phase_currents(self, data):
+        """(ia, ib, ic) [A] of a ``phase_currents`` message: one unpack of the usual layout,
+        anything else (another layout, a non-finite value) through :meth:`vector`, which
+        applies the safe zeros and counts the rejection."""
+        currents = phase_currents_from_bytes(data)
+        if currents is None or (currents[0] + currents[1] + currents[2]) * 0.0 != 0.0:
+            currents = self.vector(float64_array_data(data, 3), "phase_currents", 3,
+                                   (0.0, 0.0, 0.0))
+        return currents
 
     def vector(self, d, topic, n, safe):
         """``d`` if it holds ``n`` finite values, else ``safe`` (counted and reported)."""

@@ -23,6 +23,7 @@ from halfev_ros.graph.inprocess import InProcessGraph
 from halfev_ros.graph.params import node_parameters
 from halfev_ros.tools import bag as bag_cli, launch, report
 from halfev_ros.sim import runner as sim
+from spinning import spin as _spin
 from halfev_ros.tools import sim as sim_tool
 from halfev_ros.config.faults import DivergenceError
 from halfev_ros.config.params import load_config
@@ -264,17 +265,6 @@ def test_nodes_started_alone_refuse_bad_parameters(tmp_path, ros_env):
 
 
 # ---- topic values -----------------------------------------------------------------------------
-def _spin(ex, seconds, until=None):
-    from rclpy.task import Future
-
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        ex.spin_until_future_complete(Future(), timeout_sec=0.05)
-        if until is not None and until():
-            return True
-    return until is None
-
-
 def _up(node):
     """A node fed by hand: configured, and active (a plant: its start handshake runs; a
     controller: what activation does once its outputs have their readers)."""

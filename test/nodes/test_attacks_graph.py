@@ -29,6 +29,7 @@ from halfev_ros.graph.params import node_parameters, recorder_parameters
 from halfev_ros.io import bag
 from halfev_ros.io.cdr import topics as T
 from halfev_ros.sim import runner as sim
+from spinning import probe as _probe, spin
 
 _RUNS = itertools.count()
 DURATION = 1.0   # s of sim time of the lockstep runs here (the attacks land during them)
@@ -230,22 +231,7 @@ def test_a_reader_stalled_past_the_limit_stops_the_run_naming_it(
 
 # ---- node level: malformed bytes, sequence gaps, stale commands --------------------------------
 def _spin(ex, seconds, until=None):
-    from rclpy.task import Future
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        ex.spin_until_future_complete(Future(), timeout_sec=0.02)
-        if until is not None and until():
-            return True
-    return until is None
-
-
-def _probe(context, ns):
-    import rclpy
-    from rclpy.experimental import EventsExecutor
-    node = rclpy.create_node("probe", namespace=ns, context=context)
-    ex = EventsExecutor(context=context)
-    ex.add_node(node)
-    return node, ex
+    return spin(ex, seconds, until, step=0.02)
 
 
 def _node(kind, context, ns, **values):

@@ -19,30 +19,12 @@ from halfev_ros.graph.params import node_parameters, recorder_parameters
 from halfev_ros.io import bag
 from halfev_ros.io.cdr import topics as T
 from halfev_ros.sim import runner as sim
+from spinning import probe as _probe, spin as _spin
 
 pytestmark = pytest.mark.graph
 
 LIFECYCLE_SERVICES = ("change_state", "get_state", "get_available_states",
                       "get_available_transitions", "get_transition_graph")
-
-
-def _spin(ex, seconds, until=None):
-    from rclpy.task import Future
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        ex.spin_until_future_complete(Future(), timeout_sec=0.05)
-        if until is not None and until():
-            return True
-    return until is None
-
-
-def _probe(context, ns):
-    import rclpy
-    from rclpy.experimental import EventsExecutor
-    node = rclpy.create_node("probe", namespace=ns, context=context)
-    ex = EventsExecutor(context=context)
-    ex.add_node(node)
-    return node, ex
 
 
 def _node(kind, context, ns, **values):

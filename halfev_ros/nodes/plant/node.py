@@ -268,8 +268,16 @@ class PlantNode(HalfevNode):
         if self.paused:   # the one extra check per tick: a pause holds the next tick back
             self._gates_while_paused(data)
             return
-        # one compiled call checks the duties, advances and reads the Hall sensors; unsafe or
-        # differently laid out messages take the checked path (rejected: all switches open)
+        code = self._advance(data)
+        if code is not False:
+            self.publish_tick(code)
+
+    def _advance(self, data):
+        """One tick under the gates ``data``: the new Hall code (None from the checked path),
+        or False when that was the run's last tick (finished).
+
+        One compiled call checks the duties, advances and reads the Hall sensors; unsafe or
+        differently laid out messages take the checked path (rejected: all switches open)."""
         duties = gates_from_bytes(data)
         code = -3 if duties is None else self.plant.tick_duties(duties)
         if code < 0:
@@ -278,8 +286,8 @@ class PlantNode(HalfevNode):
         self.tick += 1
         if self.tick >= self.n_ticks:
             self.finish()
-            return
-        self.publish_tick(code)
+            return False
+        return code
 
     def _gates_while_paused(self, data):
         """Paused: the gates of the tick in flight advance the plant; the next tick is held
@@ -287,16 +295,9 @@ class PlantNode(HalfevNode):
         if self._held is not None:
             self.guard.reject("gates", "received while the run is paused (no tick out)")
             return
-        duties = gates_from_bytes(data)
-        code = -3 if duties is None else self.plant.tick_duties(duties)
-        if code < 0:
-            self.plant.tick(self._checked_gates(data))
-            code = None
-        self.tick += 1
-        if self.tick >= self.n_ticks:
-            self.finish()
-            return
-        self._held = (code,)
+        code = self._advance(data)
+        if code is not False:
+            self._held = (code,)
 
     def _checked_gates(self, data):
         """The tick's six duties, or all switches open (counted, reported) if they are unsafe."""
