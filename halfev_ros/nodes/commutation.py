@@ -24,14 +24,13 @@ from halfev_ros.config.params import tick_period_ns
 from halfev_ros.io.cdr.topics import duty_from_bytes, gates_bytes, hall_code_from_bytes
 from halfev_ros.model.control.commutation import (N_OVERLAP_STATE, decode_gates, overlap_gates,
                                                   overlap_parameters)
-from halfev_ros.nodes.common import (HalfevNode, TICK_QOS, main_for, mode_spec,
-                                     timeout_spec)
+from halfev_ros.nodes.common import (HalfevNode, TICK_QOS, main_for)
 from halfev_ros.nodes.decode import float64_data, uint8_data
 from halfev_ros.nodes.guard import InputGuard
 from halfev_ros.nodes.lockstep import Lockstep
 from halfev_ros.nodes.backpressure import held_publish
-from halfev_ros.nodes.pinning import ProducerPins, tick_io_schema
-from halfev_ros.nodes.ready import OutputsMatched, lifecycle_schema
+from halfev_ros.nodes.pinning import ProducerPins
+from halfev_ros.nodes.ready import OutputsMatched, controller_schema
 
 
 class CommutationNode(HalfevNode):
@@ -39,8 +38,7 @@ class CommutationNode(HalfevNode):
     schema_name = "commutation"
 
     def __init__(self, **kwargs):
-        super().__init__("commutation", {"mode": mode_spec(), "input_timeout": timeout_spec(),
-                                         **lifecycle_schema(), **tick_io_schema()},
+        super().__init__("commutation", controller_schema(),
                          **kwargs)
 
     def configure(self):

@@ -17,14 +17,13 @@ from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
 from halfev_ros.config.params import loop_ratio, tick_period_ns
 from halfev_ros.io.cdr.topics import duty_bytes, hall_code_from_bytes
 from halfev_ros.model.control.pi import current_controller, current_pi_sample
-from halfev_ros.nodes.common import (HalfevNode, TICK_QOS, main_for, mode_spec,
-                                     timeout_spec)
+from halfev_ros.nodes.common import (HalfevNode, TICK_QOS, main_for)
 from halfev_ros.nodes.decode import float64_data, uint8_data
 from halfev_ros.nodes.guard import InputGuard
 from halfev_ros.nodes.lockstep import Lockstep
 from halfev_ros.nodes.backpressure import held_publish
-from halfev_ros.nodes.pinning import ProducerPins, tick_io_schema
-from halfev_ros.nodes.ready import OutputsMatched, lifecycle_schema
+from halfev_ros.nodes.pinning import ProducerPins
+from halfev_ros.nodes.ready import OutputsMatched, controller_schema
 
 
 class CurrentPINode(HalfevNode):
@@ -32,8 +31,7 @@ class CurrentPINode(HalfevNode):
     schema_name = "current_pi"
 
     def __init__(self, **kwargs):
-        super().__init__("current_pi", {"mode": mode_spec(), "input_timeout": timeout_spec(),
-                                        **lifecycle_schema(), **tick_io_schema()},
+        super().__init__("current_pi", controller_schema(),
                          **kwargs)
 
     def configure(self):

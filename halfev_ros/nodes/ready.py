@@ -29,7 +29,9 @@ import time
 
 from halfev_ros import contract
 from halfev_ros.config.params import Spec, timeout_spec
-from halfev_ros.nodes.common import TransitionError
+from halfev_ros.nodes.common import TransitionError, mode_spec
+from halfev_ros.nodes.common import timeout_spec as input_timeout_spec
+from halfev_ros.nodes.pinning import tick_io_schema
 
 POLL = 0.005   # s between two looks at the match counts
 
@@ -85,3 +87,10 @@ def activate_timeout_spec():
 def lifecycle_schema():
     """The activation parameters every controller declares."""
     return {"extra_subscribers": ready_spec(), "activate_timeout": activate_timeout_spec()}
+
+
+def controller_schema():
+    """The node parameters of a lockstep controller beyond its config section: mode, input
+    timeout, the activation parameters and the tick-input checks."""
+    return {"mode": mode_spec(), "input_timeout": input_timeout_spec(), **lifecycle_schema(),
+            **tick_io_schema()}

@@ -21,14 +21,13 @@ from halfev_ros.config.params import loop_ratio, tick_period_ns
 from halfev_ros.io.cdr.message import float64_bytes, float64_from_bytes
 from halfev_ros.model.control.pi import P_MAX, P_MIN
 from halfev_ros.model.control.speed import SpeedLoop
-from halfev_ros.nodes.common import (HalfevNode, TICK_QOS, main_for, mode_spec,
-                                     timeout_spec)
+from halfev_ros.nodes.common import (HalfevNode, TICK_QOS, main_for)
 from halfev_ros.nodes.decode import float64_data
 from halfev_ros.nodes.guard import InputGuard
 from halfev_ros.nodes.lockstep import Lockstep
 from halfev_ros.nodes.backpressure import held_publish
-from halfev_ros.nodes.pinning import ProducerPins, tick_io_schema
-from halfev_ros.nodes.ready import OutputsMatched, lifecycle_schema
+from halfev_ros.nodes.pinning import ProducerPins
+from halfev_ros.nodes.ready import OutputsMatched, controller_schema
 
 
 class SpeedPINode(HalfevNode):
@@ -36,15 +35,13 @@ class SpeedPINode(HalfevNode):
     schema_name = "speed_pi"
 
     def __init__(self, **kwargs):
-        super().__init__("speed_pi", {"mode": mode_spec(), "input_timeout": timeout_spec(),
-                                      **lifecycle_schema(), **tick_io_schema()},
+        super().__init__("speed_pi", controller_schema(),
                          **kwargs)
 
     def configure(self):
         v = self.values
         self.loop = SpeedLoop(v, loop_ratio(v) * tick_period_ns(v) / 1e9, v["wheel_radius"])
         self.pi = self.loop.pi
-        self.pi.reset(v["initial_integral"])
         self.loop.update(0.0, 0.0, 0.0)   # compile (or load) before the first tick
         self.loop.state[:] = 0.0
         self.pi.reset(v["initial_integral"])

@@ -18,13 +18,12 @@ from halfev_ros.io.cdr.message import float64_bytes, float64_from_bytes
 from halfev_ros.model.control.pi import P_MAX
 from halfev_ros.model.control.traction import TractionControl
 from halfev_ros.nodes.backpressure import held_publish
-from halfev_ros.nodes.common import (HalfevNode, TICK_QOS, main_for, mode_spec,
-                                     timeout_spec)
+from halfev_ros.nodes.common import (HalfevNode, TICK_QOS, main_for)
 from halfev_ros.nodes.decode import float64_data
 from halfev_ros.nodes.guard import InputGuard
 from halfev_ros.nodes.lockstep import Lockstep
-from halfev_ros.nodes.pinning import ProducerPins, tick_io_schema
-from halfev_ros.nodes.ready import OutputsMatched, lifecycle_schema
+from halfev_ros.nodes.pinning import ProducerPins
+from halfev_ros.nodes.ready import OutputsMatched, controller_schema
 
 
 class _InputsReady(OutputsMatched):
@@ -48,8 +47,7 @@ class TractionNode(HalfevNode):
     schema_name = "traction"
 
     def __init__(self, **kwargs):
-        super().__init__("traction", {"mode": mode_spec(), "input_timeout": timeout_spec(),
-                                      **lifecycle_schema(), **tick_io_schema()},
+        super().__init__("traction", controller_schema(),
                          **kwargs)
 
     def configure(self):

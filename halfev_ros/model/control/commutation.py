@@ -136,6 +136,22 @@ def pair_current(code, ia, ib, ic):
 
 
 @njit(cache=True, error_model="numpy")
+def _pair_with_outgoing(code, ia, ib, ic, weight):
+    """``(i_high - i_low + weight*s*i_free)/2`` [A] for the sector of ``code`` (``s`` the sign
+    of the flat top the phase that is off just left, ``weight`` +1 or -1); 0 for invalid
+    codes. ``+ (-1*s)*i`` is exactly ``- s*i``, so both callers keep their rounding."""
+    if code < 0 or code > 7:
+        return 0.0
+    high = HIGH_PHASE[code]
+    if high < 0:
+        return 0.0
+    i_high = _phase(high, ia, ib, ic)
+    i_low = _phase(LOW_PHASE[code], ia, ib, ic)
+    i_free = _phase(FREE_PHASE[code], ia, ib, ic)
+    return 0.5 * (i_high - i_low + weight * FREE_SIGN[code] * i_free)
+
+
+@njit(cache=True, error_model="numpy")
 def torque_current(code, ia, ib, ic):
     """Torque-equivalent current [A]: ``(i_high - i_low + s*i_free)/2`` for the sector of
     ``code``, with ``s`` the sign of the flat top the phase that is off just left; 0 for
@@ -149,17 +165,7 @@ def torque_current(code, ia, ib, ic):
     before its EMF ramp ends). Linear in the currents, so it keeps its sign through zero
     (unlike ``(|ia| + |ib| + |ic|)/2`` signed by the command). Forward rotation assumed.
     """
-    if code < 0 or code > 7:
-        return 0.0
-    high = HIGH_PHASE[code]
-    if high < 0:
-        return 0.0
-    low = LOW_PHASE[code]
-    free = FREE_PHASE[code]
-    i_high = _phase(high, ia, ib, ic)
-    i_low = _phase(low, ia, ib, ic)
-    i_free = _phase(free, ia, ib, ic)
-    return 0.5 * (i_high - i_low + FREE_SIGN[code] * i_free)
+    return _pair_with_outgoing(code, ia, ib, ic, 1.0)
 
 
 @njit(cache=True, error_model="numpy")
@@ -174,17 +180,7 @@ def incoming_current(code, ia, ib, ic):
     PI on it raises the duty until the incoming phase carries the reference: the transfer
     between the phases, where the torque dips, is as short as the duty allows.
     """
-    if code < 0 or code > 7:
-        return 0.0
-    high = HIGH_PHASE[code]
-    if high < 0:
-        return 0.0
-    low = LOW_PHASE[code]
-    free = FREE_PHASE[code]
-    i_high = _phase(high, ia, ib, ic)
-    i_low = _phase(low, ia, ib, ic)
-    i_free = _phase(free, ia, ib, ic)
-    return 0.5 * (i_high - i_low - FREE_SIGN[code] * i_free)
+    return _pair_with_outgoing(code, ia, ib, ic, -1.0)
 
 
 # ---- overlapping commutation (outgoing-phase PWM), docs/model.md sec. 5 ----------------
