@@ -74,7 +74,11 @@ CASES = {
     "halfev-statics": Case(("--json",), says='"gradeability'),
     "halfev-bench": Case(("--write-params", "{tmp}/params.yaml", "--namespace", "{ns}",
                           "--duration", "0.02", "--record"), creates=("params.yaml",)),
-    "halfev-soak": Case(("--duration", "2", "--rate", "0.02", "--sample", "1"),
+    # a slow paced rate: inputs stay valid for 2 loop periods of wall time (40 ms for the
+    # current loop here), so a short scheduling stall of a node process on a busy 2-core
+    # machine does not turn the smoke run into a dropped-input failure (at 0.02: 10 ms,
+    # 2 failures in 13 runs on the idle machine; at 0.005: none in 8)
+    "halfev-soak": Case(("--duration", "2", "--rate", "0.005", "--sample", "1"),
                         says="bag complete; plant completed"),
     "halfev-sweep": Case(("{tmp}/one_point.yaml", "--out", "{tmp}/sweep", "--workers", "1"),
                          files=(("one_point.yaml", ONE_POINT_SWEEP),),
