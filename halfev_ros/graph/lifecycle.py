@@ -23,6 +23,12 @@ SERVICE_TIMEOUT = 120.0
 # Longest wait [s] for one transition's answer beyond the node's own activate_timeout.
 TRANSITION_MARGIN = 30.0
 POLL = 0.05   # s
+# A transition's answer can be lost (Fast DDS drops a service response when the client's
+# reader is not matched in time: "failed to send response (timeout)"), so while it waits the
+# manager asks for the node's state this often [s] and takes the goal state as the answer.
+STATE_LOOK = 5.0
+GOAL_STATE = {"configure": "inactive", "activate": "active", "deactivate": "inactive",
+              "cleanup": "unconfigured", "shutdown": "finalized"}
 # How long a node name seen twice may take to clear [s] before the bring-up is refused (a
 # killed process's node stays in the graph until its DDS lease runs out).
 TWIN_GRACE = 10.0
@@ -146,15 +152,46 @@ class LifecycleManager:
             self.executor.spin_until_future_complete(future, timeout_sec=POLL)
         return future.result()
 
+    def _state_label(self, fqn):
+        """The node's current state label, or None when no answer comes within STATE_LOOK
+        (the node may be busy inside the transition)."""
+        from lifecycle_msgs.srv import GetState
+        future = self.get[fqn].call_async(GetState.Request())
+        end = time.monotonic() + STATE_LOOK
+        while not future.done() and time.monotonic() < end:
+            self.executor.spin_until_future_complete(future, timeout_sec=POLL)
+        result = future.result() if future.done() else None
+        return result.current_state.label if result is not None else None
+
+    def _changed(self, fqn, label, timeout, check, what):
+        """True when the transition ``label`` of ``fqn`` succeeded: its answer says so, or,
+        the answer being late, the node's state is the transition's goal."""
+        from lifecycle_msgs.srv import ChangeState
+        request = ChangeState.Request()
+        request.transition.label = label
+        future = self.change[fqn].call_async(request)
+        end = time.monotonic() + timeout
+        look = time.monotonic() + STATE_LOOK
+        while not future.done():
+            if check is not None:
+                check()
+            now = time.monotonic()
+            if now > end:
+                raise BringUpError(f"{what}: no answer within {timeout:g} s", label)
+            if now > look:
+                if self._state_label(fqn) == GOAL_STATE.get(label):
+                    return True
+                look = time.monotonic() + STATE_LOOK
+            self.executor.spin_until_future_complete(future, timeout_sec=POLL)
+        response = future.result()
+        return response is not None and response.success
+
     def transition(self, fqn, label, timeout, check=None):
         """Run the transition ``label`` (``configure``, ``activate``, ...) of ``fqn``;
         raises BringUpError naming the node and the transition when it fails."""
-        from lifecycle_msgs.srv import ChangeState, GetState
-        request = ChangeState.Request()
-        request.transition.label = label
+        from lifecycle_msgs.srv import GetState
         what = f"node {fqn}: {label}"
-        response = self._call(self.change[fqn], request, timeout, check, what)
-        if response is None or not response.success:
+        if not self._changed(fqn, label, timeout, check, what):
             state = self._call(self.get[fqn], GetState.Request(), timeout, check, what)
             where = f" (it stays {state.current_state.label})" if state is not None else ""
             raise BringUpError(f"{what} failed{where}; the node's log says why", label)

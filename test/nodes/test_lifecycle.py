@@ -332,6 +332,37 @@ def test_launcher_refuses_a_node_name_taken_twice(ros_env, monkeypatch):
             p.wait(timeout=60)
 
 
+def test_a_lost_transition_answer_is_taken_from_the_nodes_state(ros_env, monkeypatch):
+    """Fast DDS may drop a service response ("failed to send response (timeout)"): the
+    transition happened, its answer never comes. The launcher then reads the node's state
+    instead of waiting out the whole limit."""
+    from rclpy.task import Future
+    from halfev_ros.graph import lifecycle
+    from halfev_ros.graph.lifecycle import LifecycleManager
+    from halfev_ros.graph.processes import executable
+    monkeypatch.setattr(lifecycle, "STATE_LOOK", 0.3)
+    fqn = "/lc_lost/commutation"
+    proc = subprocess.Popen(executable("commutation") + ["--ros-args", "-r", "__ns:=/lc_lost"],
+                            env=ros_env, stderr=subprocess.DEVNULL)
+    manager = LifecycleManager([fqn])
+    try:
+        manager.wait_for_services(timeout=120)
+        send = manager.change[fqn].call_async
+
+        def answer_lost(request):
+            send(request)       # the node gets the request ...
+            return Future()     # ... and its answer never arrives
+        manager.change[fqn].call_async = answer_lost
+        t0 = time.monotonic()
+        manager.transition(fqn, "configure", 60.0)
+        assert time.monotonic() - t0 < 30.0
+        assert manager._state_label(fqn) == "inactive"
+    finally:
+        manager.close()
+        proc.send_signal(2)
+        proc.wait(timeout=60)
+
+
 def test_a_destroyed_node_leaves_the_ros_graph_with_its_lifecycle_services(rclpy_context):
     """rclpy's LifecycleNode keeps its state machine, and with it the node, in the graph after
     destroy_node; a later graph in the same namespace would meet that ghost."""
