@@ -185,6 +185,8 @@ setup(
     'control loops over ROS 2 topics.',
     license='Apache-2.0',
     extras_require={'test': ['pytest', 'pytest-timeout']},
-    entry_points={'console_scripts': console_scripts()},
+    # the pytest plugin (fixture halfev_graph) of halfev_ros.testing, found by any pytest run
+    entry_points={'console_scripts': console_scripts(),
+                  'pytest11': [f'{PACKAGE_NAME} = {PACKAGE_NAME}.testing.plugin']},
     cmdclass=cmdclass,
 )

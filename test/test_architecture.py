@@ -5,7 +5,7 @@
 Layers, lowest first (a module may import its own layer and those below):
 
     model  ->  contract, errors, resources, rosenv  ->  config  ->  io  ->  sim
-           ->  nodes  ->  graph  ->  tools
+           ->  nodes  ->  graph  ->  tools, testing
 
 ``model`` imports nothing of the package outside itself (no ROS, no ament, no
 contract); nothing imports a tool, except the modules of that same tool.
@@ -34,6 +34,7 @@ LAYERS = {
     "nodes": 5,
     "graph": 6,
     "tools": 7,
+    "testing": 7,   # the public test API: builds on the graph, no tool imports it
 }
 ROS_MODULES = (
     "rclpy",

@@ -52,9 +52,13 @@ class InProcessGraph:
     makes its own and installs no signal handlers: its owner handles SIGINT/SIGTERM
     (``halfev-launch`` only sets a flag, :meth:`request_stop`, so no callback such as
     the recorder's bag write is interrupted half-way).
+
+    ``external``: {namespace: {role: node}}, nodes of the user's (plain rclpy nodes in
+    ``context``) that replace ours in those roles (:mod:`halfev_ros.testing`); they spin on
+    the same executor, are not brought up and are left to their owner to destroy.
     """
 
-    def __init__(self, vehicles, record_params=None, context=None):
+    def __init__(self, vehicles, record_params=None, context=None, external=None):
         import rclpy
         from rclpy.experimental import EventsExecutor
         from rclpy.task import Future
@@ -67,7 +71,11 @@ class InProcessGraph:
         self.nodes = []
         self.plants = []
         self.recorders = []
+        self.external = {ns: dict(roles) for ns, roles in (external or {}).items()}
+        self.user_nodes = [node for roles in self.external.values() for node in roles.values()]
         try:
+            for node in self.user_nodes:
+                self.executor.add_node(node)
             self._add_vehicles(vehicles)
             self._add_recorders(record_params or ())
             share_clock_subscription(self.nodes + self.recorders)   # one /clock reader
@@ -88,6 +96,8 @@ class InProcessGraph:
         classes = _node_classes()
         for ns, params in vehicles:
             for name in graph_nodes(params):
+                if name in self.external.get(ns, {}):
+                    continue   # the user's node plays this role
                 node = classes[name](namespace=ns, context=self.context,
                                      parameter_overrides=_overrides(params[name]))
                 self.nodes.append(node)
@@ -211,8 +221,14 @@ class InProcessGraph:
             except Exception:  # noqa: BLE001 - already removed
                 pass
             node.destroy_node()
+        for node in getattr(self, "user_nodes", []):
+            try:
+                self.executor.remove_node(node)
+            except Exception:  # noqa: BLE001 - already removed
+                pass
         self.nodes = []
         self.recorders = []
+        self.user_nodes = []
         if getattr(self, "executor", None) is not None:
             self.executor.shutdown(timeout_sec=EXECUTOR_SHUTDOWN)
             self.executor = None

@@ -19,6 +19,7 @@ from halfev_ros.contract import PLANT_STATE_LABELS
 from halfev_ros.config.faults import DivergenceError, FaultSchedule, check_state
 from halfev_ros.config.params import loop_ratio
 from halfev_ros.config.scenario import Scenario
+from halfev_ros.sim.controller import law_output, law_params, new_law
 from halfev_ros.model.plant import kernel as K
 from halfev_ros.model.control.commutation import (N_OVERLAP_STATE, decode_gates, overlap_gates,
                                                   overlap_parameters)
@@ -120,7 +121,7 @@ class _Recording:
 class _Loop:
     """The plant and the cascade of one run, advanced speed tick by speed tick."""
 
-    def __init__(self, config, scenario):
+    def __init__(self, config, scenario, controller=None):
         vals = config["plant"]
         self.config, self.vals = config, vals
         self.scenario = scenario
@@ -143,6 +144,9 @@ class _Loop:
         # sets them)
         self.spi.reset(self.i0)
         self.cpi.reset(self.u0)
+        # a speed_pi law of the user's (sim.controller) in place of the built-in speed loop
+        self.speed_law = None if controller is None else new_law(
+            controller, law_params("speed_pi", speed_pi_values(config), self.i0))
         self.radius = vals["wheel_radius"]
         # scheduled faults (scenario events), sampled per speed tick exactly as the plant node
         self.faults = FaultSchedule(scenario.events, vals["dc_voltage"])
@@ -209,7 +213,12 @@ class _Loop:
         rec.state[j] = plant.state_values()
         v_ref = self.scenario.speed_ref(t_s)
         rec.speed_ref[j] = v_ref
-        i_ref = self.speed.update(v_ref, plant.y[K.Y_W], plant.y[K.Y_V])
+        if self.speed_law is None:
+            i_ref = self.speed.update(v_ref, plant.y[K.Y_W], plant.y[K.Y_V])
+        else:   # the same values the graph's speed_pi node receives for this tick
+            i_ref = law_output(self.speed_law, {"speed_ref": v_ref,
+                                                "vehicle_speed": float(plant.y[K.Y_V]),
+                                                "wheel_speed": float(plant.y[K.Y_W])})
         rec.current_ref[j] = i_ref
         if self.traction is not None:
             i_ref = self.traction.update(i_ref, plant.y[K.Y_W], plant.y[K.Y_V])
@@ -237,14 +246,17 @@ class _Loop:
                 f"state [ia, ib, ic, theta, w, V, x] = {y[K.Y_IA:K.Y_X + 1].tolist()}")
 
 
-def run(config, scenario, duration=None, record_current=True, progress=None):
+def run(config, scenario, duration=None, record_current=True, progress=None, controller=None):
     """Simulate ``scenario`` with ``config``; returns a :class:`Result`.
 
     :param duration: sim time [s], default the scenario's duration
     :param record_current: keep the current-loop signals (hall, currents, duty, gates)
     :param progress: optional callable(t, result_so_far_index) called about 10 times
+    :param controller: a speed_pi law class (:mod:`halfev_ros.sim.controller`) in place of
+        the built-in speed loop; it runs from Python once per speed tick (slower), the
+        built-in loop keeps its compiled path
     """
-    loop = _Loop(config, scenario)
+    loop = _Loop(config, scenario, controller)
     total = scenario.duration if duration is None else duration
     n_speed = int(round(total / loop.speed_dt))
     labels = loop.plant.state_labels
@@ -257,7 +269,7 @@ def run(config, scenario, duration=None, record_current=True, progress=None):
         if progress is not None and j % every == 0:
             progress(t_s, j)
         loop.set_environment(t_s)
-        if loop.faults.idle:
+        if loop.faults.idle and loop.speed_law is None:
             j = loop.run_compiled(j, min(n_speed, (j // every + 1) * every), rec)
         else:
             j = loop.run_tick(j, rec)

@@ -6,7 +6,9 @@
 model and controllers at the same rates as the node graph
 (:mod:`halfev_ros.sim.runner`) and writes the trajectory plus a one-screen
 summary (for the motor_bench layout: the bench's step-response table).
-On a terminal it shows the run's progress; the first run after an install
+``--controller speed_pi=pkg.module:Class`` runs a Python law of the user's in place
+of the built-in speed loop (:mod:`halfev_ros.sim.controller`). On a terminal it shows
+the run's progress; the first run after an install
 compiles the model kernels (about 30 s), later runs load them from a cache.
 """
 
@@ -21,6 +23,7 @@ import numpy as np
 
 from halfev_ros.config.faults import DivergenceError
 from halfev_ros.errors import UserError
+from halfev_ros.sim.controller import load_law_class, parse_controller
 from halfev_ros.sim.runner import run, write_npz
 from halfev_ros.sim.summary import format_summary, summary
 from halfev_ros.tools.runargs import ToolParser, check_positive, fail, layout_of, load_run_inputs
@@ -56,7 +59,18 @@ def _parser():
     ap.add_argument("--no-current-signals", action="store_true",
                     help="do not keep the current-loop signals (less memory, faster)")
     ap.add_argument("--json", action="store_true", help="print the summary as JSON")
+    ap.add_argument("--controller", default=None, metavar="ROLE=pkg.module:Class",
+                    help="run a Python law of your own in place of the built-in one (role "
+                         "speed_pi; docs/testing.md); it runs once per speed tick from Python")
     return ap
+
+
+def load_controller(text):
+    """The law class of ``--controller`` (None without it); ConfigError when it is not one."""
+    if text is None:
+        return None
+    _, target = parse_controller(text)
+    return load_law_class(target)
 
 
 def check_out(path):
@@ -157,11 +171,12 @@ def main(argv=None):
     try:
         check_positive("--duration", args.duration)
         config, scenario = load_run_inputs_of(args)
+        controller = load_controller(args.controller)
         check_out(args.out)
         progress = Progress(args.duration or scenario.duration, sys.stderr.isatty())
         try:
             res = run(config, scenario, args.duration, record_current=not args.no_current_signals,
-                      progress=progress)
+                      progress=progress, controller=controller)
         finally:
             progress.close()
         s = summary(res)
