@@ -93,13 +93,14 @@ def rclpy_context():
 
 
 # A test that requests one of these fixtures starts DDS participants or processes.
-GRAPH_FIXTURES = frozenset({'ros_env', 'rclpy_context'})
+GRAPH_FIXTURES = frozenset({'ros_env', 'rclpy_context', 'halfev_graph'})
 
 # Tests that start rclpy or processes of the package without those fixtures:
 # test module file name -> names of its test functions, or None for all of them.
 # test/test_lint.py checks that every name here is still a test of that module.
 GRAPH_TESTS = {
     'test_bag.py': {'test_cli_info_recover_export'},
+    'test_run_graph.py': {'test_halfev_sim_runs_a_law_of_the_user'},
     'test_docs.py': {'test_documented_commands_run'},  # every command of the docs, as a process
     'test_user_mistakes.py': None,  # every tool as its console script
     'test_offline_bag.py': {'test_command_line'},

@@ -28,6 +28,10 @@ ROLES = {"driver": "speed_ref", "speed_pi": "current_ref", "traction": "traction
 # Longest wait [s] for the graph to connect (our activations, the plant's start handshake,
 # the user's outputs reaching their readers) before the run fails naming what is missing.
 START_TIMEOUT = 20.0
+# Longest wait [s] of a node for the input of a tick (then the run fails naming it).
+INPUT_TIMEOUT = 10.0
+# Our lockstep controllers with an input timeout; the plant's is its command_timeout.
+TIMED_INPUTS = ("speed_pi", "traction", "current_pi", "commutation")
 # Longest wall time [s] of one run.
 WALL_LIMIT = 600.0
 _NAMESPACE = re.compile(r"^(/[A-Za-z_][A-Za-z0-9_]*)+$")
@@ -188,7 +192,8 @@ class _Bag:
 
 
 def run_graph(scenario, *, nodes=None, duration=None, set=None, vehicle=None, record=None,
-              namespace="/", start_timeout=START_TIMEOUT, wall_limit=WALL_LIMIT):
+              namespace="/", start_timeout=START_TIMEOUT, input_timeout=INPUT_TIMEOUT,
+              wall_limit=WALL_LIMIT):
     """Run ``scenario`` in lockstep through the node graph, ``nodes`` of the user's in it.
 
     :param scenario: a scenario name in config/scenarios, a YAML path or a Scenario
@@ -202,6 +207,8 @@ def run_graph(scenario, *, nodes=None, duration=None, set=None, vehicle=None, re
         bag, removed by :meth:`GraphRun.close`
     :param namespace: the vehicle's namespace
     :param start_timeout: longest wait for the graph to connect [s]
+    :param input_timeout: longest wait of our nodes for a tick's input [s] (a user's node
+        that stops answering fails the run this long after its last answer)
     :param wall_limit: longest wall time of the run [s]
     :returns: :class:`GraphRun`; a bad argument raises ConfigError
     """
@@ -217,6 +224,9 @@ def run_graph(scenario, *, nodes=None, duration=None, set=None, vehicle=None, re
     _check_roles(nodes, params)
     for name, values in params.items():   # a node that never connects fails soon
         values["activate_timeout" if name != "plant" else "start_timeout"] = float(start_timeout)
+        if name in TIMED_INPUTS:
+            values["input_timeout"] = float(input_timeout)
+    params["plant"]["command_timeout"] = float(input_timeout)
     bag = _Bag(record)
     rec = recorder_parameters(config, sc, bag.path, "zstd" if record is not None else "none")
     context = _Context(nodes)

@@ -1,0 +1,237 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
+"""halfev_ros.testing: run_graph with our nodes and with the user's, the halfev_graph fixture,
+a Python law offline and in the graph (the same trajectory bit for bit)."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from halfev_ros.config.params import ConfigError
+from halfev_ros.sim import runner
+from halfev_ros.sim.summary import summary
+from halfev_ros.testing import ROLES, controller_node, run_graph
+from halfev_ros.testing.graphrun import load_inputs
+
+DURATION = 0.2   # s of sim time: 200 speed ticks, 2000 current ticks
+
+# A speed law as a user writes it from docs/testing.md (plain Python, no halfev_ros import).
+LAW_SOURCE = '''
+class VehicleSpeedPI:
+    """PI on the vehicle speed with clamping anti-windup."""
+
+    def reset(self, params):
+        self.kp, self.ki = params["kp"], params["ki"]
+        self.limit, self.dt = params["current_limit"], params["dt"]
+        self.r = params["wheel_radius"]
+        self.integral = params["initial_integral"]
+
+    def step(self, inputs):
+        error = (inputs["speed_ref"] - inputs["vehicle_speed"]) / self.r
+        u = self.kp * error + self.integral
+        if -self.limit < u < self.limit:
+            self.integral += self.ki * error * self.dt
+        return max(-self.limit, min(self.limit, u))
+'''
+_namespace = {}
+exec(compile(LAW_SOURCE, "law", "exec"), _namespace)
+VehicleSpeedPI = _namespace["VehicleSpeedPI"]
+
+
+class SoftSpeedPI(VehicleSpeedPI):
+    """The same law at half the run's proportional gain: not the built-in trajectory."""
+
+    def reset(self, params):
+        super().reset(params)
+        self.kp *= 0.5
+
+
+def _plain_speed_node(inputs, gain=40.0, answers=True, namespace="/"):
+    """A plain rclpy speed controller written from the topic contract alone: it subscribes
+    ``inputs`` (reliable, KEEP_ALL), pairs the n-th message of each, and answers
+    P control on the vehicle speed error plus a fixed offset on current_ref."""
+    from collections import deque
+    from rclpy.node import Node
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Float64
+
+    qos = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_ALL,
+                     reliability=ReliabilityPolicy.RELIABLE)
+
+    class PlainSpeedController(Node):
+        def __init__(self):
+            super().__init__("my_speed_controller", namespace=namespace)
+            self.queues = {name: deque() for name in inputs}
+            self.pub = self.create_publisher(Float64, "current_ref", qos)
+            for name in inputs:
+                self.create_subscription(Float64, name, self._on(name), qos)
+            self.answered = 0
+
+        def _on(self, name):
+            def cb(msg):
+                self.queues[name].append(msg.data)
+                while answers and all(self.queues.values()):
+                    got = {k: q.popleft() for k, q in self.queues.items()}
+                    self.pub.publish(Float64(data=law(got["speed_ref"], got["vehicle_speed"])))
+                    self.answered += 1
+            return cb
+
+    def law(v_ref, v):
+        return 22.0 + gain * (v_ref - v)
+
+    return PlainSpeedController(), law
+
+
+@pytest.fixture(scope="module")
+def offline():
+    config, scenario = load_inputs("short_test")
+    return runner.run(config, scenario, DURATION)
+
+
+def test_run_graph_of_our_nodes_equals_halfev_sim(offline, halfev_graph):
+    run = halfev_graph("short_test", duration=DURATION)
+    assert run.exit_status == 0, run.failures
+    t, current_ref = run.topic("current_ref")
+    assert np.allclose(t, offline.t, rtol=0, atol=1e-12)   # log time = sim time
+    assert np.array_equal(current_ref, offline.current_ref)   # lockstep: bit for bit
+    state = run.topic("plant_state")[1]
+    for label in ("vehicle_speed", "wheel_speed", "pair_current", "dc_power"):
+        assert np.array_equal(state[label], offline.column(label)), label
+    assert np.allclose(run.topic("/clock")[1], offline.t, rtol=0, atol=1e-12)
+    # the same tracking_metrics as halfev-sim on the same trajectory
+    ours, sims = run.summary["segments"], summary(offline)["segments"]
+    assert [s["name"] for s in ours] == [s["name"] for s in sims]
+    for a, b in zip(ours, sims):
+        assert a["max_abs_speed_error_kmh"] == pytest.approx(b["max_abs_speed_error_kmh"],
+                                                             rel=1e-12)
+    assert 0 < run.startup_s < run.wall_time_s
+
+
+def test_a_plain_rclpy_node_plays_speed_pi(halfev_graph):
+    # what our speed_pi subscribes; with the needed-readers handshake vehicle_speed and
+    # speed_ref alone (test below)
+    node, law = _plain_speed_node(("vehicle_speed", "speed_ref", "wheel_speed"))
+    try:
+        run = halfev_graph("short_test", nodes={"speed_pi": node}, duration=DURATION)
+        answered = node.answered
+    finally:
+        node.destroy_node()
+    assert run.exit_status == 0, run.failures
+    _, current_ref = run.topic("current_ref")
+    _, speed_ref = run.topic("speed_ref")
+    v = run.topic("plant_state")[1]["vehicle_speed"]
+    assert len(current_ref) == answered == int(round(DURATION * 1000))
+    # the n-th answer is the law on the n-th inputs: recomputed from the recorded ones
+    assert np.array_equal(current_ref, [law(r, s) for r, s in zip(speed_ref, v)])
+    # and it drives the plant: the vehicle stays near its 60 km/h reference
+    assert np.max(np.abs(v - speed_ref)) * 3.6 < 1.0
+
+
+def test_a_node_from_a_callable_in_a_namespace(halfev_graph):
+    made = []
+
+    def make(ns):
+        node, _ = _plain_speed_node(("vehicle_speed", "speed_ref", "wheel_speed"),
+                                    namespace=ns)
+        made.append(node.get_fully_qualified_name())
+        return node
+
+    run = halfev_graph("short_test", nodes={"speed_pi": make}, namespace="/car7",
+                       duration=DURATION)
+    assert run.exit_status == 0, run.failures
+    assert made == ["/car7/my_speed_controller"]
+    assert len(run.topic("current_ref")[1]) == len(run.topic("/car7/speed_ref")[1]) == 200
+    # a node made in another namespace than the run's would never connect: refused
+    node, _ = _plain_speed_node(("vehicle_speed", "speed_ref"))
+    try:
+        with pytest.raises(ConfigError, match="in namespace '/', the run in '/car8'"):
+            halfev_graph("short_test", nodes={"speed_pi": node}, namespace="/car8")
+    finally:
+        node.destroy_node()
+
+
+def test_a_node_that_never_answers_fails_the_run_naming_the_topic(halfev_graph):
+    node, _ = _plain_speed_node(("vehicle_speed", "speed_ref", "wheel_speed"), answers=False)
+    try:
+        run = halfev_graph("short_test", nodes={"speed_pi": node}, duration=DURATION,
+                           input_timeout=1.0)
+    finally:
+        node.destroy_node()
+    assert run.exit_status == 1
+    assert any("current_ref" in line for line in run.failures), run.failures
+    assert len(run.topic("current_ref")[1]) == 0   # the bag is closed and readable
+
+
+def test_a_law_gives_the_same_trajectory_offline_and_in_the_graph(halfev_graph):
+    config, scenario = load_inputs("short_test")
+    res = runner.run(config, scenario, DURATION, controller=SoftSpeedPI)
+    run = halfev_graph("short_test", nodes={"speed_pi": controller_node(SoftSpeedPI)},
+                       duration=DURATION, namespace="/law")
+    assert run.exit_status == 0, run.failures
+    _, current_ref = run.topic("current_ref")
+    # the same Python law on the same floats in the same order, the same compiled plant and
+    # current loop: bit for bit
+    assert np.array_equal(current_ref, res.current_ref)
+    state = run.topic("plant_state")[1]
+    assert np.array_equal(state["vehicle_speed"], res.column("vehicle_speed"))
+    assert np.array_equal(run.topic("duty")[1], res.duty)
+    # the law ran, not the built-in speed loop (the same PI at the full gain)
+    builtin = runner.run(config, scenario, DURATION)
+    assert not np.array_equal(res.current_ref, builtin.current_ref)
+    # the unchanged law is the built-in PI during the hold (no ramp: no feedforward)
+    same = runner.run(config, scenario, DURATION, controller=VehicleSpeedPI)
+    assert np.allclose(same.current_ref, builtin.current_ref, rtol=1e-12, atol=1e-12)
+
+
+def test_bad_arguments_are_one_clear_error(tmp_path, halfev_graph):
+    with pytest.raises(ConfigError, match="unknown role.*'speed'"):
+        halfev_graph("short_test", nodes={"speed": object()})
+    with pytest.raises(ConfigError, match="traction.enabled"):
+        halfev_graph("short_test", nodes={"traction": lambda ns: None})
+    with pytest.raises(ConfigError, match=r"nodes\['speed_pi'\]: the callable returned int"):
+        halfev_graph("short_test", nodes={"speed_pi": lambda ns: 3}, duration=DURATION)
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "keep.txt").write_text("data")
+    with pytest.raises(ConfigError, match="not empty"):
+        halfev_graph("short_test", record=tmp_path / "full")
+    assert (tmp_path / "full" / "keep.txt").read_text() == "data"
+    with pytest.raises(ConfigError, match="speed_pi.kp"):
+        halfev_graph("short_test", set={"kp": 3})
+    with pytest.raises(ConfigError, match="duration"):
+        halfev_graph("short_test", duration=-1.0)
+    assert set(ROLES) == {"driver", "speed_pi", "traction", "current_pi", "commutation"}
+
+
+def _write_law_module(tmp_path):
+    (tmp_path / "my_law.py").write_text(LAW_SOURCE)
+    env = dict(os.environ, PYTHONPATH=str(tmp_path))
+    return env
+
+
+def test_halfev_sim_runs_a_law_of_the_user(tmp_path):
+    env = _write_law_module(tmp_path)
+    out = tmp_path / "out"
+    proc = subprocess.run([os.path.join(os.path.dirname(sys.executable), "halfev-sim"),
+                           "--scenario", "short_test", "--duration", str(DURATION),
+                           "--controller", "speed_pi=my_law:VehicleSpeedPI", "--out", str(out),
+                           "--format", "npz"], env=env, capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    saved = np.load(out / "trajectory.npz")
+    config, scenario = load_inputs("short_test")
+    res = runner.run(config, scenario, DURATION, controller=VehicleSpeedPI)
+    assert np.array_equal(saved["current_ref"], res.current_ref)
+    for bad, says in (("speed_pi=no_such_module:X", "cannot import 'no_such_module'"),
+                      ("speed_pi=my_law:Nope", "has no 'Nope'"),
+                      ("current_pi=my_law:VehicleSpeedPI", "role 'current_pi' cannot take"),
+                      ("speed_pi", "expected ROLE=pkg.module:Class")):
+        proc = subprocess.run([os.path.join(os.path.dirname(sys.executable), "halfev-sim"),
+                               "--scenario", "short_test", "--duration", "0.01",
+                               "--controller", bad], env=env, capture_output=True, text=True,
+                              timeout=120)
+        assert proc.returncode == 2, (bad, proc.stderr)
+        assert says in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+        assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
