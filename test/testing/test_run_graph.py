@@ -13,7 +13,7 @@ import pytest
 from halfev_ros.config.params import ConfigError
 from halfev_ros.sim import runner
 from halfev_ros.sim.summary import summary
-from halfev_ros.testing import ROLES, controller_node, run_graph
+from halfev_ros.testing import ROLES, controller_node
 from halfev_ros.testing.graphrun import load_inputs
 
 DURATION = 0.2   # s of sim time: 200 speed ticks, 2000 current ticks
