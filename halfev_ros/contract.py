@@ -198,3 +198,116 @@ def consumers(topic, overlap=False):
 
 PLANT_OUTPUTS = tuple(t.name for t in TOPICS if t.source == "plant")
 WHEEL_NAMES = ("front_wheel",)
+
+
+# ---- roles: the replaceable nodes and what a node of the user's in their place must do ---
+# QoS of every tick topic (in and out): the lockstep pairing relies on both.
+TICK_QOS_TEXT = "reliable, KEEP_ALL, volatile"
+
+
+@dataclass(frozen=True)
+class Role:
+    """A replaceable node of the graph: the topics it reads and writes, its loop and when
+    it answers. ``inputs`` lists every topic the role may read; :func:`needed_inputs` gives
+    the ones it reads under given parameters (the start handshake waits for those only)."""
+
+    name: str
+    inputs: tuple
+    outputs: tuple
+    loop: str          # "speed" or "current": one output message per tick of this loop
+    answers: str       # the lockstep rule in words
+    selects: str       # which parameters select the inputs
+
+
+ROLES = {
+    "driver": Role(
+        "driver", ("wheel_state",), ("speed_ref",), "speed",
+        "one speed_ref per speed tick, the n-th answering the n-th wheel_state; a driver that "
+        "plays a fixed sequence (a replay) needs no input and may publish ahead, the n-th "
+        "message is tick n's",
+        "wheel_state only for a driver that answers the ticks (an external driver may leave "
+        "it out)"),
+    "speed_pi": Role(
+        "speed_pi", ("wheel_speed", "vehicle_speed", "speed_ref"), ("current_ref",), "speed",
+        "one current_ref per speed tick, after that tick's feedback speed and speed_ref",
+        "speed_pi.feedback: wheel -> wheel_speed + speed_ref; vehicle -> vehicle_speed + "
+        "speed_ref"),
+    "traction": Role(
+        "traction", ("wheel_speed", "vehicle_speed", "current_ref"), ("traction_ref",), "speed",
+        "one traction_ref per speed tick, after that tick's wheel_speed, vehicle_speed and "
+        "current_ref",
+        "present only with traction.enabled"),
+    "current_pi": Role(
+        "current_pi", ("hall", "phase_currents", "current_ref", "traction_ref"), ("duty",),
+        "current",
+        "one duty per current tick, after that tick's hall and phase_currents; the speed "
+        "loop's reference (one per speed tick) joins the first current tick of its period",
+        "traction.enabled: traction_ref instead of current_ref"),
+    "commutation": Role(
+        "commutation", ("hall", "duty", "phase_currents"), ("gates",), "current",
+        "one gates per current tick, after that tick's hall and duty (and phase_currents "
+        "with the overlap law)",
+        "commutation.overlap: phase_currents too"),
+}
+ROLE_NAMES = tuple(ROLES)
+# The parameters that select the roles' inputs, with their defaults (``settings`` below).
+DEFAULT_SETTINGS = {"feedback": "wheel", "overlap": False, "traction": False}
+
+
+def role_settings(config):
+    """The input-selecting settings of a run's parameters (a ``Config`` or its sections)."""
+    return {"feedback": config["speed_pi"]["feedback"],
+            "overlap": bool(config["commutation"]["overlap"]),
+            "traction": bool(config["traction"]["enabled"])}
+
+
+def graph_roles(settings=None):
+    """The roles of a graph under ``settings`` (traction only when enabled)."""
+    s = {**DEFAULT_SETTINGS, **(settings or {})}
+    return tuple(r for r in ROLE_NAMES if r != "traction" or s["traction"])
+
+
+def needed_inputs(role, settings=None, external=False):
+    """The topics ``role`` reads under ``settings`` ({feedback, overlap, traction}); an
+    ``external`` driver (the user's, e.g. a replay) needs none."""
+    s = {**DEFAULT_SETTINGS, **(settings or {})}
+    if role == "driver":
+        return () if external else ("wheel_state",)
+    if role == "speed_pi":
+        return ("vehicle_speed" if s["feedback"] == "vehicle" else "wheel_speed", "speed_ref")
+    if role == "traction":
+        return ROLES["traction"].inputs
+    if role == "current_pi":
+        return ("hall", "phase_currents", "traction_ref" if s["traction"] else "current_ref")
+    if role == "commutation":
+        return ("hall", "duty") + (("phase_currents",) if s["overlap"] else ())
+    raise KeyError(f"unknown role {role!r} (roles: {', '.join(ROLE_NAMES)})")
+
+
+def readers(topic, settings=None, external=()):
+    """The roles (and ``plant``) of the graph that read ``topic`` under ``settings``;
+    ``external``: the roles played by the user's nodes."""
+    if topic == "gates":
+        return ("plant",)
+    return tuple(r for r in graph_roles(settings)
+                 if topic in needed_inputs(r, settings, r in external))
+
+
+def producer_role(topic):
+    """The role whose output ``topic`` is, or None (the plant's sensors, events)."""
+    for role in ROLES.values():
+        if topic in role.outputs:
+            return role.name
+    return None
+
+
+def roles_table():
+    """The markdown table of the roles (docs/roles.md holds it; a test keeps them equal)."""
+    lines = ["| role | inputs (all it may read) | needed inputs, by parameter | outputs | "
+             "loop | QoS | lockstep rule |", "|---|---|---|---|---|---|---|"]
+    for r in ROLES.values():
+        ins = ", ".join(f"`{t}` ({TOPIC_BY_NAME[t].type})" for t in r.inputs)
+        outs = ", ".join(f"`{t}` ({TOPIC_BY_NAME[t].type})" for t in r.outputs)
+        lines.append(f"| `{r.name}` | {ins} | {r.selects} | {outs} | {r.loop} loop | "
+                     f"{TICK_QOS_TEXT} | {r.answers} |")
+    return "\n".join(lines) + "\n"

@@ -51,10 +51,15 @@ class InProcessGraph:
     [(namespace, graph.params.recorder_parameters)]. Without a ``context`` the graph
     makes its own and installs no signal handlers: its owner handles SIGINT/SIGTERM
     (``halfev-launch`` only sets a flag, :meth:`request_stop`, so no callback such as
-    the recorder's bag write is interrupted half-way).
+    the recorder's bag write is interrupted half-way). ``external``: a
+    :class:`halfev_ros.graph.external.ExternalNodes` waited for before the bring-up.
     """
 
-    def __init__(self, vehicles, record_params=None, context=None):
+    def _check_stop(self):
+        if self.stop_requested:
+            raise KeyboardInterrupt
+
+    def __init__(self, vehicles, record_params=None, context=None, external=None):
         import rclpy
         from rclpy.experimental import EventsExecutor
         from rclpy.task import Future
@@ -71,7 +76,9 @@ class InProcessGraph:
             self._add_vehicles(vehicles)
             self._add_recorders(record_params or ())
             share_clock_subscription(self.nodes + self.recorders)   # one /clock reader
-            bring_up_in_process(self.nodes)
+            if external:   # the user's nodes in the roles left out (graph.external)
+                external.wait(self._check_stop)
+            bring_up_in_process(self.nodes, external.managed if external else None)
         except Exception:
             self.shutdown()
             raise

@@ -23,6 +23,8 @@ SERVICE_TIMEOUT = 120.0
 # Longest wait [s] for one transition's answer beyond the node's own activate_timeout.
 TRANSITION_MARGIN = 30.0
 POLL = 0.05   # s
+# Longest wait [s] for a user's managed node to answer its activate transition.
+ACTIVATE_LIMIT = 90.0
 # A transition's answer can be lost (Fast DDS drops a service response when the client's
 # reader is not matched in time: "failed to send response (timeout)"), so while it waits the
 # manager asks for the node's state this often [s] and takes the goal state as the answer.
@@ -48,21 +50,39 @@ def node_name(fqn):
     return fqn.rsplit("/", 1)[-1]
 
 
-def activation_order(names):
-    """``names`` (fully qualified) sorted for activation: ACTIVATION_ORDER, then the rest."""
+def activation_order(names, roles=None):
+    """``names`` (fully qualified) sorted for activation: ACTIVATION_ORDER, then the rest;
+    ``roles`` ({fqn: role}) ranks a user's node (another name) as the role it plays."""
     rank = {n: i for i, n in enumerate(ACTIVATION_ORDER)}
-    return sorted(names, key=lambda fqn: rank.get(node_name(fqn), -1))
+    roles = roles or {}
+    return sorted(names, key=lambda fqn: rank.get(roles.get(fqn, node_name(fqn)), -1))
 
 
-def bring_up_in_process(nodes):
+def bring_up_in_process(nodes, external=None):
     """Configure every node, then activate them in :func:`activation_order`; the nodes share
-    one executor that is not spinning (the waits need none). Raises BringUpError."""
+    one executor that is not spinning (the waits need none). ``external``: {fqn: role} of
+    the user's managed nodes (configured already), activated through their lifecycle
+    services in their role's place of the order. Raises BringUpError."""
     by_name = {n.get_fully_qualified_name(): n for n in nodes}
+    external = dict(external or {})
     steps = [("configure", by_name[f].trigger_configure, f) for f in by_name]
-    steps += [("activate", by_name[f].trigger_activate, f)
-              for f in activation_order(list(by_name))]
+    steps += [("activate", by_name[f].trigger_activate if f in by_name else None, f)
+              for f in activation_order(list(by_name) + list(external), external)]
     from halfev_ros.nodes.common import SUCCESS
+    manager = LifecycleManager(list(external)) if external else None
+    try:
+        _run_steps(steps, by_name, manager, SUCCESS)
+    finally:
+        if manager is not None:
+            manager.close()
+
+
+def _run_steps(steps, by_name, manager, SUCCESS):
     for transition, trigger, fqn in steps:
+        if trigger is None:   # the user's managed node, through its services
+            manager.wait_for_services()
+            manager.transition(fqn, transition, ACTIVATE_LIMIT)
+            continue
         node = by_name[fqn]
         node.log_transition_errors = False   # the launcher reports it, once
         try:
@@ -196,12 +216,15 @@ class LifecycleManager:
             where = f" (it stays {state.current_state.label})" if state is not None else ""
             raise BringUpError(f"{what} failed{where}; the node's log says why", label)
 
-    def bring_up(self, fqns, activate_timeout, check=None):
-        """configure every node of ``fqns``, then activate them in :func:`activation_order`."""
+    def bring_up(self, fqns, activate_timeout, check=None, external=None):
+        """configure every node of ``fqns``, then activate them in :func:`activation_order`;
+        ``external`` ({fqn: role}): the user's managed nodes (configured), activated in
+        their role's place."""
         limit = activate_timeout + TRANSITION_MARGIN
+        external = external or {}
         for fqn in fqns:
             self.transition(fqn, "configure", limit, check)
-        for fqn in activation_order(list(fqns)):
+        for fqn in activation_order(list(fqns) + list(external), external):
             self.transition(fqn, "activate", limit, check)
 
     def close(self):

@@ -27,10 +27,12 @@ TRACTION_NODE = "traction"
 
 
 def graph_nodes(params):
-    """The nodes of one vehicle's ``node_parameters``, in start order (traction when on)."""
-    if TRACTION_NODE not in params:
-        return GRAPH_NODES
-    return GRAPH_NODES[:3] + (TRACTION_NODE,) + GRAPH_NODES[3:]
+    """The nodes of one vehicle's ``node_parameters`` that the graph starts, in start order
+    (traction when on; not the roles the plant's ``external_roles`` names)."""
+    external = set(params.get("plant", {}).get("external_roles", ()))
+    nodes = GRAPH_NODES if TRACTION_NODE not in params else (
+        GRAPH_NODES[:3] + (TRACTION_NODE,) + GRAPH_NODES[3:])
+    return tuple(n for n in nodes if n not in external)
 # What a graph's bag names as its source.
 SOURCE = "halfev-launch"
 
@@ -44,7 +46,7 @@ def _scenario_reference(scenario):
 
 def node_parameters(config, scenario, mode="lockstep", duration=0.0, rate=1.0, record=False,
                     publish_clock=True, start_delay=0.0, command_timeout=10.0, reference_bag="",
-                    reference_topic="", managed=True):
+                    reference_topic="", managed=True, external=()):
     """{node: {param: value}} for one vehicle of the graph.
 
     ``duration`` [s] of sim time (0: the scenario's), ``rate`` sim seconds per
@@ -54,7 +56,10 @@ def node_parameters(config, scenario, mode="lockstep", duration=0.0, rate=1.0, r
     ``speed_ref`` (``reference_topic``, default the namespace's own) instead
     of the scenario's. ``managed``: a launcher brings the nodes up through their lifecycle
     (the plant waits for no controller); False: nodes started by hand, each with
-    ``autostart`` and the plant waiting until the controllers are active.
+    ``autostart`` and the plant waiting until the controllers are active. ``external``:
+    the roles (:data:`halfev_ros.contract.ROLES`) played by nodes of the user's; their
+    sections stay in the result (the parameters such a node is started with) and
+    :func:`graph_nodes` leaves them out of the graph.
 
     Every node but the plant that publishes ``/clock`` runs with ``use_sim_time``: its
     node clock (parameter-event stamps, ``get_clock()``) is the sim time. Nothing of the
@@ -80,13 +85,15 @@ def node_parameters(config, scenario, mode="lockstep", duration=0.0, rate=1.0, r
     # the overlap law's machine constants are the plant's; with it on, the plant's start
     # waits for the commutation node's phase_currents reader too
     out["commutation"].update({key: config["plant"][key] for key in OVERLAP_PLANT_KEYS})
-    out["plant"].update(commutation_overlap=bool(config["commutation"]["overlap"]))
+    out["plant"].update(commutation_overlap=bool(config["commutation"]["overlap"]),
+                        traction=bool(traction), external_roles=list(external))
     if traction:   # current_pi takes the limited reference
         out["current_pi"].update(reference_topic="traction_ref")
     if managed:    # the launcher activates the controllers before the plant itself
         out["plant"].update(wait_for_ready=[])
     else:          # by hand: each node brings itself up, the plant waits for the others
-        out["plant"].update(wait_for_ready=[n for n in nodes if n != "plant"])
+        out["plant"].update(wait_for_ready=[n for n in nodes if n != "plant"
+                                            and n not in external])
         for node in nodes:
             out[node].update(autostart=True)
     for node in nodes[1:]:

@@ -29,7 +29,7 @@ import tempfile
 import threading
 import time
 
-from halfev_ros.errors import EXIT_INTERRUPTED  # noqa: F401 - importers' name for it
+from halfev_ros.errors import EXIT_INTERRUPTED, UserError  # noqa: F401 - importers' name
 from halfev_ros.graph.lifecycle import BringUpError, LifecycleManager
 from halfev_ros.graph.params import graph_nodes, node_fqn, write_params_file
 
@@ -119,7 +119,7 @@ def start_node(node, ns, params_file, **popen_kwargs):
     return subprocess.Popen(executable(node) + args, **popen_kwargs)
 
 
-def start_graph(tmp, vehicles, record_params=(), should_stop=None):
+def start_graph(tmp, vehicles, record_params=(), should_stop=None, external=None):
     """Start the recorders, then every vehicle's nodes, with params files in ``tmp``, and
     bring the nodes up (:func:`bring_up`).
 
@@ -128,7 +128,8 @@ def start_graph(tmp, vehicles, record_params=(), should_stop=None):
     (KeyboardInterrupt). Returns [(fully qualified node name, Popen)],
     appended as they start: on an exception the caller's list is lost, so the
     processes started so far are stopped here before it propagates (BringUpError
-    when a node refused a transition or died).
+    when a node refused a transition or died). ``external``: a
+    :class:`halfev_ros.graph.external.ExternalNodes` waited for before the bring-up.
     """
     procs = []
     try:
@@ -141,16 +142,18 @@ def start_graph(tmp, vehicles, record_params=(), should_stop=None):
             write_params_file(path, ns, params)
             for node in graph_nodes(params)[::-1]:  # plant last: its subscribers are up first
                 procs.append((node_fqn(ns, node), start_node(node, ns, path)))
-        bring_up(procs, vehicles, should_stop)
+        bring_up(procs, vehicles, should_stop, external)
     except BaseException:
         stop_graph(procs)
         raise
     return procs
 
 
-def bring_up(procs, vehicles, should_stop=None):
+def bring_up(procs, vehicles, should_stop=None, external=None):
     """Configure and activate the managed node processes of ``procs`` through their lifecycle
-    services (the recorders are plain nodes, subscribed from their start)."""
+    services (the recorders are plain nodes, subscribed from their start); the user's
+    managed nodes of ``external`` (configured by its wait) are activated in their role's
+    place."""
     managed = [label for label, _ in procs if not _is_recorder(label)]
     timeout = max([60.0] + [float(v) for _, params in vehicles for section in params.values()
                             for k, v in section.items() if k == "activate_timeout"])
@@ -165,10 +168,13 @@ def bring_up(procs, vehicles, should_stop=None):
             error.exit_code = max(2 if c == 2 else 1 for _, c in dead)
             raise error
 
-    manager = LifecycleManager(managed)
+    if external:
+        external.wait(check)
+    roles = dict(external.managed) if external else {}
+    manager = LifecycleManager(managed + list(roles))
     try:
         manager.wait_for_services(check=check)
-        manager.bring_up(managed, timeout, check)
+        manager.bring_up(managed, timeout, check, roles)
     finally:
         manager.close()
 
@@ -246,7 +252,7 @@ def _check(procs, record):
     return None
 
 
-def run_processes(vehicles, record_params, tty, wall_limit=None, progress=None):
+def run_processes(vehicles, record_params, tty, wall_limit=None, progress=None, external=None):
     """One process per node until every plant completed or a signal asks to stop.
     Returns (exit status, message); 130 (:data:`EXIT_INTERRUPTED`) when interrupted.
 
@@ -259,8 +265,8 @@ def run_processes(vehicles, record_params, tty, wall_limit=None, progress=None):
         try:
             try:
                 procs = start_graph(tmp, vehicles, record_params,
-                                    lambda: stop.requested is not None)
-            except BringUpError as exc:
+                                    lambda: stop.requested is not None, external)
+            except UserError as exc:   # a transition refused, the user's node refused
                 return exc.exit_code, str(exc)
             t0 = time.monotonic()
             while stop.requested is None:

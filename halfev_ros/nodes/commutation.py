@@ -85,6 +85,11 @@ class CommutationNode(HalfevNode):
     def on_values_changed(self, values):
         self.pins.update_validity()
 
+    def answers_allowed(self, topic):
+        """Conformance of a user's node upstream: ``duty`` messages allowed so far, one per
+        current tick begun (at most one beyond those answered here)."""
+        return self.ticks.tick + 1 if topic == "duty" else None
+
     @property
     def tick(self):
         """Lockstep ticks answered so far."""

@@ -61,6 +61,14 @@ class CurrentPINode(HalfevNode):
         if self.lockstep:
             self.guard.watch(self.ticks, self._missing, v["input_timeout"])
 
+    def answers_allowed(self, topic):
+        """Conformance of a user's node upstream: messages of ``topic`` allowed so far, one
+        per speed-loop tick begun (:meth:`halfev_ros.nodes.pinning.ProducerPins`); the plant
+        has begun at most one current tick beyond those answered here."""
+        if topic == self.reference_topic:
+            return self.ticks.tick // self.ratio + 1
+        return None
+
     @property
     def tick(self):
         """Lockstep ticks answered so far."""

@@ -56,6 +56,13 @@ KINDS = {"foreign": "from a foreign publisher, dropped", "lost": "lost (sequence
          "held_back": "held back by a stalled reader, sent late"}
 
 
+def _expects(topic):
+    """What the role producing ``topic`` answers, for the watchdog's line ('' for none)."""
+    from halfev_ros import contract
+    role = contract.producer_role(topic)
+    return f"; the {role} role expects {contract.ROLES[role].answers}" if role else ""
+
+
 class InputGuard:
     def __init__(self, node):
         self.node = node
@@ -200,9 +207,21 @@ class InputGuard:
         if now - self._since > self._timeout:
             topic, producer = self._missing()
             tick = getattr(self.node, "tick", "?")
-            self.node.fail(f"lockstep: no '{topic}' message from node '{producer}' for tick "
-                           f"{tick} within {self._timeout:g} s (waiting inputs: "
-                           f"{self._queues.pending()})")
+            self.node.fail(f"lockstep: no '{topic}' message from {self._producer(topic, producer)}"
+                           f" for tick {tick} within {self._timeout:g} s (input_timeout; "
+                           f"waiting inputs: {self._queues.pending()})" + _expects(topic))
+
+    def _producer(self, topic, producer):
+        """The producer to name: the pinned one (a user's node in its role's place), else the
+        topic's publisher in the graph, else the contract's node."""
+        pins = self.pins
+        if pins is not None:
+            if topic in pins.pinned:
+                return f"node {pins.pinned[topic][1]}"
+            names = sorted(set(pins._publishers(topic).values()))
+            if names:
+                return "node " + ", ".join(names)
+        return f"node '{producer}'"
 
     def diagnostics(self):
         """The diagnostics payload now (a dict; every fault, none left out)."""

@@ -113,7 +113,7 @@ class ProducerPins:
         time_ns = time.time_ns
 
         def callback(*args):
-            nonlocal pin, expected
+            nonlocal pin, expected, handle
             data, info = args[0] if len(args) == 1 else args
             gid = info["publisher_gid"]["data"]
             seq = info["publication_sequence_number"]
@@ -124,6 +124,7 @@ class ProducerPins:
                 pin = gid
                 expected = seq
                 pins.first_seq[topic] = seq
+                handle = pins._conformance(topic, producer, handle)
             if seq != expected and not pins._gap(topic, expected, seq):
                 if seq > expected:
                     expected = seq + 1   # counted once: go on from here
@@ -137,6 +138,33 @@ class ProducerPins:
         return callback
 
     # ---- the rare paths ----------------------------------------------------------------
+    def _conformance(self, topic, producer, handle):
+        """``handle``, checked when the pinned producer of ``topic`` is not ours (a node of
+        the user's in the producer's role): lockstep allows it one answer per tick of the
+        role's loop, so a message beyond the node's ``answers_allowed(topic)`` (the ticks
+        begun so far) is a second answer in one tick and stops the run. Our own producers
+        keep the unchecked ``handle`` (no cost on the hot path)."""
+        allowed = getattr(self.node, "answers_allowed", None)
+        name = self.pinned.get(topic, (None, UNKNOWN))[1]
+        own = f"{self.node.get_namespace().rstrip('/')}/{producer}"
+        if not self.lockstep or allowed is None or name == own or allowed(topic) is None:
+            return handle
+        count = 0
+        node = self.node
+
+        def checked(data):
+            nonlocal count
+            count += 1
+            limit = allowed(topic)
+            if count > limit and not node.finished:
+                role = contract.ROLES[contract.producer_role(topic)]
+                node.fail(f"conformance: {name} answered twice in {role.loop}-loop tick "
+                          f"{limit - 1} on {self._full_name(topic)} (message {count}, "
+                          f"{limit} ticks begun); the {role.name} role expects {role.answers}")
+                return
+            handle(data)
+        return checked
+
     def _full_name(self, topic):
         return self.node.resolve_topic_name(topic)
 

@@ -8,9 +8,10 @@ the wheel speed ``w_ref = v_ref / wheel_radius`` [rad/s] against
 ``vehicle_speed`` (``feedback: vehicle``: the free rear wheel's speed). The ramp
 feedforward takes the reference's slope from successive ``speed_ref`` values
 (``model.control.speed``). Output: the pair-current reference [A], limited to
-+-current_limit. Lockstep pairs the n-th ``wheel_speed`` (and with vehicle
-feedback the n-th ``vehicle_speed``) with the n-th ``speed_ref``; paced mode
-answers every ``wheel_speed`` with the latest reference and vehicle speed. Inactive
++-current_limit. The node subscribes to its role's inputs only
+(:func:`halfev_ros.contract.needed_inputs`): the feedback speed (``wheel_speed`` or
+``vehicle_speed``) and ``speed_ref``. Lockstep pairs the n-th feedback speed with the
+n-th ``speed_ref``; paced mode answers every feedback speed with the latest reference. Inactive
 (lifecycle), every tick is answered with 0 A and nothing integrates; activated again the PI
 starts from integral 0 and the ramp feedforward from a fresh reference slope.
 """
@@ -47,23 +48,21 @@ class SpeedPINode(HalfevNode):
         self.pi.reset(v["initial_integral"])
         self.lockstep = v["mode"] == "lockstep"
         self.vehicle_feedback = v["feedback"] == "vehicle"
-        # vehicle feedback: the n-th vehicle_speed joins tick n (a held input at ratio 1)
-        held = ("vehicle_speed", 1, self._take_vehicle_speed) if self.vehicle_feedback else None
-        self.ticks = Lockstep(self._tick, ("wheel_speed", "speed_ref"), held=held)
-        self.put_wheel_speed = self.ticks.input("wheel_speed")
-        self.put_vehicle_speed = (self.ticks.input("vehicle_speed") if self.vehicle_feedback
-                                  else None)
+        # the role's inputs under its feedback (contract.needed_inputs): the feedback speed and
+        # speed_ref, paired tick by tick; the other speed is not subscribed
+        self.feedback_topic = "vehicle_speed" if self.vehicle_feedback else "wheel_speed"
+        self.ticks = Lockstep(self._tick, (self.feedback_topic, "speed_ref"))
+        self.put_feedback = self.ticks.input(self.feedback_topic)
         self.put_speed_ref = self.ticks.input("speed_ref")
         self.guard = InputGuard(self)
         self.v_ref = 0.0
-        self.v = 0.0
         self.pub = self.create_publisher(Float64, "current_ref", TICK_QOS)
         self._publish = held_publish(self, self.pub, "current_ref")
         self.ready = OutputsMatched(self, {"current_ref": self.pub}, v["extra_subscribers"])
         self.pins = ProducerPins(self, self.lockstep)
-        self.pins.subscribe(Float64, "wheel_speed", self.on_wheel_speed)
+        on_feedback = self.on_vehicle_speed if self.vehicle_feedback else self.on_wheel_speed
+        self.pins.subscribe(Float64, self.feedback_topic, on_feedback)
         self.pins.subscribe(Float64, "speed_ref", self.on_speed_ref)
-        self.pins.subscribe(Float64, "vehicle_speed", self.on_vehicle_speed)
         if self.lockstep:
             self.guard.watch(self.ticks, self._missing, v["input_timeout"])
 
@@ -85,10 +84,8 @@ class SpeedPINode(HalfevNode):
         self.loop.configure(v)
 
     def _missing(self):
-        if not self.ticks.ready("wheel_speed"):
-            return "wheel_speed", "plant"
-        if self.vehicle_feedback and not self.ticks.ready("vehicle_speed"):
-            return "vehicle_speed", "plant"
+        if not self.ticks.ready(self.feedback_topic):
+            return self.feedback_topic, "plant"
         return "speed_ref", "driver"
 
     # receive -> decode -> check (non-finite: the guard's safe value 0, counted) -> the tick's
@@ -97,17 +94,17 @@ class SpeedPINode(HalfevNode):
         w = float64_from_bytes(data)
         w = self.guard.scalar(float64_data(data) if w is None else w, "wheel_speed", 0.0)
         if self.lockstep:
-            self.put_wheel_speed(w)
+            self.put_feedback(w)
         else:
-            self.step(w, self.v_ref, self.v)
+            self.step(w, self.v_ref)
 
     def on_vehicle_speed(self, data):
         v = float64_from_bytes(data)
         v = self.guard.scalar(float64_data(data) if v is None else v, "vehicle_speed", 0.0)
-        if self.lockstep and self.vehicle_feedback:
-            self.put_vehicle_speed(v)
+        if self.lockstep:
+            self.put_feedback(v)
         else:
-            self.v = v
+            self.step(0.0, self.v_ref, v)
 
     def on_speed_ref(self, data):
         v = float64_from_bytes(data)
@@ -117,11 +114,12 @@ class SpeedPINode(HalfevNode):
         else:
             self.v_ref = v
 
-    def _take_vehicle_speed(self, v):
-        self.v = v
-
-    def _tick(self, w, v_ref):
-        self.step(w, v_ref, self.v)
+    def _tick(self, speed, v_ref):
+        # the feedback speed: wheel [rad/s] or vehicle [m/s]; the law reads only its own
+        if self.vehicle_feedback:
+            self.step(0.0, v_ref, speed)
+        else:
+            self.step(speed, v_ref)
 
     def step(self, w, v_ref, v=0.0):
         """One speed-loop tick: wheel speed w [rad/s], vehicle speed reference v_ref [m/s],

@@ -78,6 +78,11 @@ class TractionNode(HalfevNode):
         if self.lockstep:
             self.guard.watch(self.ticks, self._missing, v["input_timeout"])
 
+    def answers_allowed(self, topic):
+        """Conformance of a user's node upstream: ``current_ref`` messages allowed so far, one
+        per speed tick begun (at most one beyond those answered here)."""
+        return self.ticks.tick + 1 if topic == "current_ref" else None
+
     @property
     def tick(self):
         """Lockstep ticks answered so far."""

@@ -5,6 +5,8 @@
     halfev-launch --scenario paper_2022 [--vehicle half_ev] [--mode lockstep|paced]
                   [--rate X] [--processes] [--namespace car1 ...] [--duration S]
                   [--params FILE] [--record DIR]
+                  [--external ROLE[,ROLE...] [--external-timeout S] [--check]]
+                  [--write-params FILE]
 
 Default: every node in one process on one EventsExecutor (fastest).
 ``--processes``: each node its own process started the way ``ros2 run``
@@ -19,6 +21,13 @@ from each vehicle's bag. Ctrl-C, SIGINT or SIGTERM (also where a script's
 background job ignores SIGINT) stop the graph through the one teardown of
 ``graph.processes`` (nodes first, the recorders last: the bags are closed).
 
+``--external speed_pi`` leaves that role's node out (roles: driver, speed_pi,
+traction, current_pi, commutation; their contract in docs/roles.md) and waits
+for a node of the user's on the role's topics; ``--check`` tries such a node
+alone with a short scripted run and prints a conformance report.
+``--write-params FILE`` writes the params file for starting the nodes by hand
+and exits.
+
 Exit status: 0 when every plant completed its run, 1 when a node failed or
 died (the message names it), 2 for bad input, 130 when interrupted.
 """
@@ -28,12 +37,16 @@ import re
 import sys
 import time
 
+import yaml
+
 from halfev_ros.config.params import ConfigError, parse_set
 from halfev_ros.errors import UserError
 from halfev_ros.io import bag
 from halfev_ros.graph.inprocess import InProcessGraph
 from halfev_ros.graph.inputs import inputs_from_bag
-from halfev_ros.graph.params import node_parameters, recorder_parameters
+from halfev_ros import contract
+from halfev_ros.graph.external import DEFAULT_TIMEOUT as DEFAULT_EXTERNAL_TIMEOUT, ExternalNodes
+from halfev_ros.graph.params import node_fqn, node_parameters, recorder_parameters
 from halfev_ros.graph.changes import ChangeLog, ChangeSchedule, describe, recorded_changes
 from halfev_ros.graph.summary import format_bag_summary
 from halfev_ros.graph.progress import PlantProgress
@@ -86,7 +99,35 @@ def parse_args(argv):
                     help="re-run a recorded drive: the scenario and parameters stored in BAG, "
                          "the driver replaying its recorded speed_ref (combine with --set to try "
                          "other gains)")
+    ap.add_argument("--external", default=None, metavar="ROLE[,ROLE...]",
+                    help="leave these roles' nodes out and wait for nodes of yours in their "
+                         f"place (roles: {', '.join(contract.ROLE_NAMES)}; docs/roles.md)")
+    ap.add_argument("--external-timeout", type=float, default=DEFAULT_EXTERNAL_TIMEOUT,
+                    metavar="S", help="longest wait for your node(s) to appear, s (default "
+                                      f"{DEFAULT_EXTERNAL_TIMEOUT:g})")
+    ap.add_argument("--check", action="store_true",
+                    help="with --external ROLE: drive your node alone with a short scripted "
+                         "run and print a conformance report (no plant, no bag)")
+    ap.add_argument("--write-params", default=None, metavar="FILE",
+                    help="write the params file of the graph's nodes (for starting them by "
+                         "hand, each with autostart; with --external: the plant expects your "
+                         "node) and exit")
     return ap.parse_args(argv)
+
+
+def external_roles(args):
+    """The roles of ``--external`` (checked against the contract), as a tuple."""
+    if args.external is None:
+        return ()
+    roles = tuple(r.strip() for r in args.external.split(",") if r.strip())
+    unknown = [r for r in roles if r not in contract.ROLES]
+    if unknown or not roles:
+        raise ConfigError(f"--external {args.external!r}: unknown role(s) "
+                          f"{', '.join(unknown) or '(none given)'}; roles: "
+                          f"{', '.join(contract.ROLE_NAMES)}")
+    if len(set(roles)) != len(roles):
+        raise ConfigError(f"--external {args.external!r}: a role is given twice")
+    return roles
 
 
 def check_args(args):
@@ -104,6 +145,16 @@ def check_args(args):
         if args.namespace:
             raise ConfigError("--vehicles N names the namespaces car1..carN itself: give "
                               "either --vehicles or --namespace")
+    check_positive("--external-timeout", args.external_timeout)
+    roles = external_roles(args)
+    if args.check and len(roles) != 1:
+        raise ConfigError("--check tries one node of yours: give --external ROLE with one role")
+    if args.check and (args.record or args.processes):
+        raise ConfigError("--check runs your node alone (no plant, no bag): leave out "
+                          "--record and --processes")
+    if roles and args.inputs_from and "driver" in roles:
+        raise ConfigError("--inputs-from replays the recorded reference through our driver: "
+                          "it does not combine with --external driver")
     if args.inputs_from and args.vehicle:
         raise ConfigError("--inputs-from re-runs the recorded vehicle: --vehicle does not apply "
                           "(use --set or --params to change its parameters)")
@@ -146,16 +197,44 @@ def load_inputs(args):
     return config, scenario, args.duration
 
 
-def build_vehicles(args, config, scenario, duration):
-    """[(namespace, node parameters)] of every vehicle; the first one publishes /clock."""
+def build_vehicles(args, config, scenario, duration, managed=True):
+    """[(namespace, node parameters)] of every vehicle; the first one publishes /clock.
+    ``managed`` False: for nodes started by hand (``--write-params``)."""
     ref_bag = os.path.abspath(args.inputs_from) if args.inputs_from else ""
+    roles = external_roles(args)
+    # another process's writers may match a moment after this one's: the plant settles
+    delay = PROCESS_START_DELAY if (args.processes or roles or not managed) else 0.0
     vehicles = []
     for i, ns in enumerate(namespaces(args)):
         vehicles.append((ns, node_parameters(
             config, scenario, args.mode, duration or 0.0, args.rate, bool(args.record),
-            publish_clock=(i == 0), start_delay=PROCESS_START_DELAY if args.processes else 0.0,
-            reference_bag=ref_bag)))
+            publish_clock=(i == 0), start_delay=delay, reference_bag=ref_bag,
+            managed=managed, external=roles)))
     return vehicles
+
+
+def write_params(args, vehicles, recs):
+    """``--write-params FILE``: every vehicle's node sections (the recorders' too with
+    --record), keyed by the nodes' full names; an existing file is not overwritten."""
+    path = args.write_params
+    if os.path.exists(path):
+        raise ConfigError(f"--write-params {path!r}: exists; choose a new file name")
+    sections = {}
+    for ns, params in vehicles:
+        for node, values in params.items():
+            sections[node_fqn(ns, node)] = {"ros__parameters": values}
+    for ns, rp in recs:
+        sections[node_fqn(ns, "recorder")] = {"ros__parameters": rp}
+    tmp = f"{path}.tmp{os.getpid()}"
+    with open(tmp, "w", encoding="utf-8") as fh:
+        yaml.safe_dump(sections, fh, sort_keys=False)
+    os.replace(tmp, path)
+    roles = external_roles(args)
+    print(f"{PROG}: wrote {path}: the sections of "
+          + ", ".join(sorted(sections)) + "; start each node with --ros-args --params-file "
+          f"{path} (they bring themselves up: autostart)"
+          + (f"; the plant expects your node(s) for {', '.join(roles)}" if roles else ""))
+    return 0
 
 
 def record_plan(args, config, scenario, vehicles):
@@ -189,13 +268,13 @@ def progress_line(plants, wall):
     sys.stderr.flush()
 
 
-def launch_processes(vehicles, recs, tty, wall_limit):
+def launch_processes(vehicles, recs, tty, wall_limit, external=None):
     # on a terminal: each plant's sim time and the RTF, from its diagnostics
     monitor = PlantProgress([ns for ns, _ in vehicles]) if tty else None
     warnings = []
     try:
         code, message = run_processes(vehicles, recs, tty, wall_limit,
-                                      monitor.text if monitor is not None else None)
+                                      monitor.text if monitor is not None else None, external)
     finally:
         if monitor is not None:
             monitor.drain()                 # the statuses the nodes sent as they stopped
@@ -256,7 +335,7 @@ def follow_changes(graph, changes, tty, log):
     return progress
 
 
-def launch_in_process(vehicles, recs, tty, wall_limit, changes=()):
+def launch_in_process(vehicles, recs, tty, wall_limit, changes=(), external=None):
     graph = None
     log = None
 
@@ -269,7 +348,7 @@ def launch_in_process(vehicles, recs, tty, wall_limit, changes=()):
 
     with StopOnSignal(request_stop):
         try:
-            graph = InProcessGraph(vehicles, recs)
+            graph = InProcessGraph(vehicles, recs, external=external)
             log = ChangeLog(graph) if recs else None
             failed = graph.spin(follow_changes(graph, changes, tty, log), wall_limit)
             if tty:
@@ -314,17 +393,24 @@ def main(argv=None):
         check_args(args)
         args.rate = DEFAULT_RATE if args.rate is None else args.rate
         config, scenario, duration = load_inputs(args)
+        if args.write_params:
+            vehicles = build_vehicles(args, config, scenario, duration, managed=False)
+            return write_params(args, vehicles, record_plan(args, config, scenario, vehicles))
         vehicles = build_vehicles(args, config, scenario, duration)
+        if args.check:
+            from halfev_ros.tools.conformance import run_check
+            return run_check(PROG, vehicles[0], external_roles(args)[0], args.external_timeout)
         recs = record_plan(args, config, scenario, vehicles)
         changes = load_changes(args)
     except (UserError, OSError) as exc:
         return fail(PROG, exc)
     tty = sys.stderr.isatty()
     t0 = time.monotonic()
+    external = ExternalNodes(vehicles, args.external_timeout) if args.external else None
     if args.processes:
-        code = launch_processes(vehicles, recs, tty, args.wall_limit)
+        code = launch_processes(vehicles, recs, tty, args.wall_limit, external)
     else:
-        code = launch_in_process(vehicles, recs, tty, args.wall_limit, changes)
+        code = launch_in_process(vehicles, recs, tty, args.wall_limit, changes, external)
     if code == 0:
         print_summaries(recs, config, scenario, time.monotonic() - t0)
     return code

@@ -34,7 +34,8 @@ from halfev_ros.nodes.pinning import ProducerPins, tick_io_schema
 from halfev_ros.nodes.plant.faults import FAULT_PARAMS, FaultParameters
 from halfev_ros.nodes.plant.paced import PacedLoop
 from halfev_ros.nodes.plant.publishing import SensorPublishers
-from halfev_ros.nodes.plant.start import StartHandshake, declare_wait_for_ready
+from halfev_ros.nodes.plant.start import (StartHandshake, declare_external_roles,
+                                          declare_wait_for_ready)
 from halfev_ros.sim.runner import initial_conditions
 
 PLANT_NODE_PARAMS = {
@@ -51,6 +52,9 @@ PLANT_NODE_PARAMS = {
     "commutation_overlap": Spec(bool, False, "", "Lockstep start: the commutation node reads "
                                 "phase_currents too (its overlap law, commutation.overlap; "
                                 "halfev-launch sets it)", read_only=True),
+    "traction": Spec(bool, False, "", "Lockstep start: the traction node reads wheel_speed and "
+                     "vehicle_speed too (traction.enabled; halfev-launch sets it)",
+                     read_only=True),
     "start_timeout": Spec(float, 60.0, "s", "Longest wait for the graph to connect (lockstep: "
                           "then fail; paced: then start anyway, fail-safe until commands "
                           "arrive)", positive=True, min=TIMEOUT_MIN, max=TIMEOUT_MAX),
@@ -85,6 +89,7 @@ class PlantNode(HalfevNode):
     def __init__(self, **kwargs):
         super().__init__("plant", PLANT_NODE_PARAMS, **kwargs)
         self.wait_for_ready = declare_wait_for_ready(self)
+        self.external_roles = declare_external_roles(self)
         self.started = False
         self.paused = False
         self.start = None

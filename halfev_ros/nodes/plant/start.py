@@ -3,8 +3,11 @@
 """The plant's start: wait until the graph around it is connected, then begin the run.
 
 Runs from the plant's first ``activate`` transition. Lockstep starts once every
-topic of the graph has its publishers and subscribers (plus
-``extra_subscribers`` per topic, e.g. a recorder) and the managed nodes named in
+topic of the graph has its publishers and the readers its roles need under the
+run's parameters (:func:`halfev_ros.contract.readers`: speed_pi with ``feedback:
+vehicle`` reads vehicle_speed and speed_ref only, so a node of the user's that
+subscribes to exactly its role's inputs starts), plus ``extra_subscribers`` per
+topic (e.g. a recorder), and the managed nodes named in
 ``wait_for_ready`` report the lifecycle state ``active`` on their ``get_state``
 service (a controller goes active only once its outputs reach their readers,
 :mod:`halfev_ros.nodes.ready`); a second producer of a command topic (another
@@ -25,6 +28,22 @@ from halfev_ros.nodes.qos import reliable_subscription_count
 CONTROLLERS = ("driver", "speed_pi", "current_pi", "commutation")
 COMMAND_TOPICS = ("speed_ref", "current_ref", "duty", "gates")
 POLL = 0.02   # s between two looks at the graph
+
+
+def declare_external_roles(node):
+    """Declare the plant's ``external_roles`` parameter; returns the roles it names."""
+    node.declare_parameter(
+        "external_roles", [""],
+        ParameterDescriptor(description="Lockstep start: the roles played by nodes of the "
+                            "user's (halfev-launch --external); an external driver need not "
+                            "read wheel_state (a replay), but every reader of it the graph "
+                            "shows is waited for", read_only=True))
+    roles = [n for n in node.get_parameter("external_roles").value if n]
+    unknown = [r for r in roles if r not in contract.ROLES]
+    if unknown:
+        raise ValueError(f"parameter external_roles: unknown role(s) {', '.join(unknown)} "
+                         f"(roles: {', '.join(contract.ROLE_NAMES)})")
+    return roles
 
 
 def declare_wait_for_ready(node):
@@ -78,8 +97,12 @@ class StartHandshake:
         values = node.values
         self.lockstep = values["mode"] == "lockstep"
         self.extra = values["extra_subscribers"]
-        # the overlap law makes the commutation node a second reader of phase_currents
-        self.overlap = values["commutation_overlap"]
+        # the inputs the roles read: speed_pi's feedback, the overlap law's phase_currents,
+        # traction's speeds
+        self.settings = {"feedback": values["steady_start"],
+                         "overlap": values["commutation_overlap"],
+                         "traction": values["traction"]}
+        self.external = tuple(node.external_roles)
         self.wait_for_ready = node.wait_for_ready
         self.states = ActiveStates(node, self.wait_for_ready)
         self._since = node.now_steady()
@@ -90,15 +113,19 @@ class StartHandshake:
         """Stop waiting (the plant was deactivated before its run began)."""
         self._timer.cancel()
 
+    def readers(self, name):
+        """The roles that read ``name`` in this run (the ones the start waits for)."""
+        return contract.readers(name, self.settings, self.external)
+
     def expected_edges(self):
         """(topic, publishers needed, subscribers needed) of the graph around this plant."""
         edges = []
         for name in contract.PLANT_OUTPUTS:
             if name == "/clock" and "/clock" not in self.node.pub:
                 continue
-            edges.append((name, 1, len(contract.consumers(name, self.overlap)) + self.extra))
-        for name in COMMAND_TOPICS:
-            edges.append((name, 1, len(contract.CONSUMERS[name]) + self.extra))
+            edges.append((name, 1, len(self.readers(name)) + self.extra))
+        for name in COMMAND_TOPICS + (("traction_ref",) if self.settings["traction"] else ()):
+            edges.append((name, 1, len(self.readers(name)) + self.extra))
         return edges
 
     def missing_edges(self):
@@ -120,9 +147,12 @@ class StartHandshake:
                         else own.get_subscription_count())
             else:
                 subs = node.count_subscribers(full)
+            if own is not None and name == "wheel_state" and "driver" in self.external:
+                # an external driver may read the ticks or not: every reader shown is waited for
+                n_sub = max(n_sub, node.count_subscribers(full))
             if pubs < n_pub or subs < n_sub:
                 source = contract.TOPIC_BY_NAME[name].source
-                users = ", ".join(contract.consumers(name, self.overlap)) or "-"
+                users = ", ".join(self.readers(name)) or "-"
                 missing.append(f"{full} (publishers {pubs}/{n_pub} from {source}, subscribers "
                                f"{subs}/{n_sub}: {users}{' + extra' if self.extra else ''})")
         waiting = self.states.poll()
@@ -139,7 +169,8 @@ class StartHandshake:
         ns = self.node.get_namespace().rstrip("/")
         out = []
         own = [name for name in contract.PLANT_OUTPUTS if not name.startswith("/")]
-        for name in COMMAND_TOPICS + tuple(own):
+        traction = ("traction_ref",) if self.settings["traction"] else ()
+        for name in COMMAND_TOPICS + traction + tuple(own):
             n = self.node.count_publishers(f"{ns}/{name}")
             if n > 1:
                 out.append(f"{ns}/{name} has {n} publishers")
