@@ -51,14 +51,19 @@ class InProcessGraph:
     [(namespace, graph.params.recorder_parameters)]. Without a ``context`` the graph
     makes its own and installs no signal handlers: its owner handles SIGINT/SIGTERM
     (``halfev-launch`` only sets a flag, :meth:`request_stop`, so no callback such as
-    the recorder's bag write is interrupted half-way).
-
-    ``external``: {namespace: {role: node}}, nodes of the user's (plain rclpy nodes in
-    ``context``) that replace ours in those roles (:mod:`halfev_ros.testing`); they spin on
-    the same executor, are not brought up and are left to their owner to destroy.
+    the recorder's bag write is interrupted half-way). ``external``: a
+    :class:`halfev_ros.graph.external.ExternalNodes` waited for before the bring-up.
+    ``user_nodes``: plain rclpy nodes of the user's in ``context``, in the roles the
+    vehicles' ``external_roles`` leave out (:mod:`halfev_ros.testing`); they spin on the
+    same executor, are not brought up and are left to their owner to destroy.
     """
 
-    def __init__(self, vehicles, record_params=None, context=None, external=None):
+    def _check_stop(self):
+        if self.stop_requested:
+            raise KeyboardInterrupt
+
+    def __init__(self, vehicles, record_params=None, context=None, external=None,
+                 user_nodes=()):
         import rclpy
         from rclpy.experimental import EventsExecutor
         from rclpy.task import Future
@@ -71,15 +76,16 @@ class InProcessGraph:
         self.nodes = []
         self.plants = []
         self.recorders = []
-        self.external = {ns: dict(roles) for ns, roles in (external or {}).items()}
-        self.user_nodes = [node for roles in self.external.values() for node in roles.values()]
+        self.user_nodes = list(user_nodes)
         try:
             for node in self.user_nodes:
                 self.executor.add_node(node)
             self._add_vehicles(vehicles)
             self._add_recorders(record_params or ())
             share_clock_subscription(self.nodes + self.recorders)   # one /clock reader
-            bring_up_in_process(self.nodes)
+            if external:   # the user's nodes in the roles left out (graph.external)
+                external.wait(self._check_stop)
+            bring_up_in_process(self.nodes, external.managed if external else None)
         except Exception:
             self.shutdown()
             raise
@@ -96,8 +102,6 @@ class InProcessGraph:
         classes = _node_classes()
         for ns, params in vehicles:
             for name in graph_nodes(params):
-                if name in self.external.get(ns, {}):
-                    continue   # the user's node plays this role
                 node = classes[name](namespace=ns, context=self.context,
                                      parameter_overrides=_overrides(params[name]))
                 self.nodes.append(node)

@@ -22,9 +22,8 @@ from halfev_ros.config.scenario import Scenario
 from halfev_ros.graph.params import TRACTION_NODE, node_parameters, recorder_parameters
 from halfev_ros.rosenv import apply_safe_defaults
 
-# The replaceable nodes and the output each must publish, one message per tick of its loop.
-ROLES = {"driver": "speed_ref", "speed_pi": "current_ref", "traction": "traction_ref",
-         "current_pi": "duty", "commutation": "gates"}
+# The replaceable nodes (their topics, loops and rules: contract.ROLES, docs/roles.md).
+ROLES = contract.ROLE_NAMES
 # Longest wait [s] for the graph to connect (our activations, the plant's start handshake,
 # the user's outputs reaching their readers) before the run fails naming what is missing.
 START_TIMEOUT = 20.0
@@ -84,12 +83,12 @@ def role_params(config, params, role):
                       section.get("initial_integral", 0.0))
 
 
-def _check_roles(nodes, params):
+def _check_roles(nodes, config):
     unknown = sorted(set(nodes) - set(ROLES))
     if unknown:
         raise ConfigError(f"nodes: unknown role(s) {', '.join(map(repr, unknown))}; roles: "
                           f"{', '.join(ROLES)}")
-    if TRACTION_NODE in nodes and TRACTION_NODE not in params:
+    if TRACTION_NODE in nodes and not config[TRACTION_NODE]["enabled"]:
         raise ConfigError("nodes: role 'traction' is not part of this run (set "
                           "traction.enabled=true)")
 
@@ -151,19 +150,18 @@ def _make_user_nodes(nodes, ns, config, params, made):
     return out
 
 
-def _wait_outputs_matched(user, ns, timeout):
-    """Wait (bounded) until each user node's role output reaches its readers (the graph's
-    consumers and the recorder), so its first answer is not lost; what stays short is left
-    to the plant's start handshake to name."""
-    want = {role: (f"{ns.rstrip('/')}/{ROLES[role]}",
-                   len(contract.CONSUMERS.get(ROLES[role], ())) + 1) for role in user}
+def _wait_outputs_matched(user, ns, config, timeout):
+    """Wait (bounded) until each user node's role outputs reach their readers (the graph's
+    and the recorder), so no first answer is lost; what stays short is left to the plant's
+    start handshake to name."""
+    settings = contract.role_settings(config)
+    want = [(node, f"{ns.rstrip('/')}/{topic}",
+             len(contract.readers(topic, settings, tuple(user))) + 1)
+            for role, node in user.items() for topic in contract.ROLES[role].outputs]
     end = time.monotonic() + timeout
     while time.monotonic() < end:
-        short = [role for role, node in user.items()
-                 if not any(p.topic_name == want[role][0]
-                            and p.get_subscription_count() >= want[role][1]
-                            for p in node.publishers)]
-        if not short:
+        if all(any(p.topic_name == topic and p.get_subscription_count() >= n
+                   for p in node.publishers) for node, topic, n in want):
             return
         time.sleep(POLL)
 
@@ -220,8 +218,9 @@ def run_graph(scenario, *, nodes=None, duration=None, set=None, vehicle=None, re
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise ConfigError(f"duration must be a positive number of s, got {duration!r}")
     config, sc = load_inputs(scenario, vehicle, set)
-    params = node_parameters(config, sc, "lockstep", duration or 0.0, record=True)
-    _check_roles(nodes, params)
+    _check_roles(nodes, config)
+    params = node_parameters(config, sc, "lockstep", duration or 0.0, record=True,
+                             external=tuple(nodes))
     for name, values in params.items():   # a node that never connects fails soon
         values["activate_timeout" if name != "plant" else "start_timeout"] = float(start_timeout)
         if name in TIMED_INPUTS:
@@ -233,7 +232,7 @@ def run_graph(scenario, *, nodes=None, duration=None, set=None, vehicle=None, re
     made = []
     try:
         user = _make_user_nodes(nodes, ns, config, params, made)
-        outcome = _spin(params, rec, ns, context.context, user, start_timeout, wall_limit)
+        outcome = _spin(config, params, rec, ns, context.context, user, start_timeout, wall_limit)
     except BaseException:
         bag.remove()
         raise
@@ -246,7 +245,7 @@ def run_graph(scenario, *, nodes=None, duration=None, set=None, vehicle=None, re
     return GraphRun(bag, ns, config, sc, outcome)
 
 
-def _spin(params, rec, ns, context, user, start_timeout, wall_limit):
+def _spin(config, params, rec, ns, context, user, start_timeout, wall_limit):
     """Build, spin and shut down the graph; the run's outcome as a dict."""
     from halfev_ros.graph.inprocess import InProcessGraph
     from halfev_ros.graph.lifecycle import BringUpError
@@ -254,7 +253,7 @@ def _spin(params, rec, ns, context, user, start_timeout, wall_limit):
            "last_tick": None}
     try:
         graph = InProcessGraph([(ns, params)], [(ns, rec)], context=context,
-                               external={ns: user})
+                               user_nodes=list(user.values()))
     except BringUpError as exc:
         if exc.exit_code == 2:
             raise
@@ -263,7 +262,7 @@ def _spin(params, rec, ns, context, user, start_timeout, wall_limit):
     try:
         plant = graph.plants[0]
         plant.done.add_done_callback(lambda _f: out.update(last_tick=time.monotonic()))
-        _wait_outputs_matched(user, ns, start_timeout)
+        _wait_outputs_matched(user, ns, config, start_timeout)
         try:
             failed = graph.spin(wall_limit=wall_limit)
         except TimeoutError as exc:
