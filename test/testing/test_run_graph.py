@@ -111,9 +111,8 @@ def test_run_graph_of_our_nodes_equals_halfev_sim(offline, halfev_graph):
 
 
 def test_a_plain_rclpy_node_plays_speed_pi(halfev_graph):
-    # what our speed_pi subscribes; with the needed-readers handshake vehicle_speed and
-    # speed_ref alone (test below)
-    node, law = _plain_speed_node(("vehicle_speed", "speed_ref", "wheel_speed"))
+    # exactly the role's needed inputs under feedback: vehicle (half_ev's)
+    node, law = _plain_speed_node(("vehicle_speed", "speed_ref"))
     try:
         run = halfev_graph("short_test", nodes={"speed_pi": node}, duration=DURATION)
         answered = node.answered
@@ -134,6 +133,7 @@ def test_a_node_from_a_callable_in_a_namespace(halfev_graph):
     made = []
 
     def make(ns):
+        # every input our speed_pi may read: extra subscriptions are harmless
         node, _ = _plain_speed_node(("vehicle_speed", "speed_ref", "wheel_speed"),
                                     namespace=ns)
         made.append(node.get_fully_qualified_name())
@@ -154,7 +154,7 @@ def test_a_node_from_a_callable_in_a_namespace(halfev_graph):
 
 
 def test_a_node_that_never_answers_fails_the_run_naming_the_topic(halfev_graph):
-    node, _ = _plain_speed_node(("vehicle_speed", "speed_ref", "wheel_speed"), answers=False)
+    node, _ = _plain_speed_node(("vehicle_speed", "speed_ref"), answers=False)
     try:
         run = halfev_graph("short_test", nodes={"speed_pi": node}, duration=DURATION,
                            input_timeout=1.0)
