@@ -210,7 +210,6 @@ def run_graph(scenario, *, nodes=None, duration=None, set=None, vehicle=None, re
     :param wall_limit: longest wall time of the run [s]
     :returns: :class:`GraphRun`; a bad argument raises ConfigError
     """
-    from halfev_ros.testing.result import GraphRun
     t_call = time.monotonic()
     apply_safe_defaults()
     nodes = dict(nodes or {})
@@ -218,6 +217,17 @@ def run_graph(scenario, *, nodes=None, duration=None, set=None, vehicle=None, re
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise ConfigError(f"duration must be a positive number of s, got {duration!r}")
     config, sc = load_inputs(scenario, vehicle, set)
+    return run_config(config, sc, nodes=nodes, duration=duration, record=record, namespace=ns,
+                      start_timeout=start_timeout, input_timeout=input_timeout,
+                      wall_limit=wall_limit, t_call=t_call)
+
+
+def run_config(config, sc, *, nodes, duration, record, namespace, start_timeout=START_TIMEOUT,
+               input_timeout=INPUT_TIMEOUT, wall_limit=WALL_LIMIT, t_call=None):
+    """:func:`run_graph` on a loaded ``config`` and Scenario ``sc`` (e.g. a sweep point's)."""
+    from halfev_ros.testing.result import GraphRun
+    t_call = time.monotonic() if t_call is None else t_call
+    ns = _namespace(namespace)
     _check_roles(nodes, config)
     params = node_parameters(config, sc, "lockstep", duration or 0.0, record=True,
                              external=tuple(nodes))

@@ -100,7 +100,7 @@ def task_of(plan, point):
     spec = plan.spec
     bag = bag_dir(plan.out_dir, point) if spec.bags else None
     return PointTask(point.hash, point.config, spec.duration, tuple(plan.metrics),
-                     spec.settling_band_kmh, bag)
+                     spec.settling_band_kmh, bag, spec.controller)
 
 
 def row_of(plan, point, part):

@@ -114,6 +114,8 @@ def point_hash(spec, config):
     doc = {"version": __version__, "scenario": spec.scenario.text,
            "cycles": cycle_digests(spec.scenario), "config": config.nodes,
            "duration": duration, "settling_band_kmh": spec.settling_band_kmh}
+    if spec.controller:   # a law of the user's instead of the built-in speed loop
+        doc["controller"] = spec.controller
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
 
 

@@ -30,7 +30,7 @@ from halfev_ros.errors import UserError
 
 TOP_KEYS = ("name", "description", "base", "grid", "random", "latin_hypercube", "monte_carlo",
             "metrics", "bags", "settling_band_kmh")
-BASE_KEYS = ("scenario", "vehicle", "params", "set", "duration")
+BASE_KEYS = ("scenario", "vehicle", "params", "set", "duration", "controller")
 SAMPLED_BLOCKS = ("random", "latin_hypercube", "monte_carlo")
 SCALES = ("linear", "log")
 DISTRIBUTIONS = ("uniform", "normal")
@@ -71,6 +71,7 @@ class SweepSpec:
     bags: bool = False
     settling_band_kmh: float = DEFAULT_SETTLING_BAND_KMH
     raw: dict = field(default_factory=dict)         # the spec as read, paths made absolute
+    controller: str = None             # "pkg.module:Class", a speed_pi law (sim.controller)
 
     @property
     def axes(self):
@@ -266,6 +267,24 @@ def _parse_base(data, where, spec_dir):
     return scenario, vehicle, params, dict(fixed), duration, raw
 
 
+def _parse_controller(value, where):
+    """``base.controller``: "speed_pi=pkg.module:Class" or {speed_pi: "pkg.module:Class"}, a
+    law every point runs in place of the built-in one; its class must import here."""
+    if value is None:
+        return None
+    from halfev_ros.sim.controller import load_law_class, parse_controller
+    if isinstance(value, dict) and len(value) == 1:
+        value = "=".join(str(v) for v in next(iter(value.items())))
+    if not isinstance(value, str):
+        raise SpecError(f"{where}: base.controller: expected speed_pi=pkg.module:Class")
+    try:
+        _, target = parse_controller(value)
+        load_law_class(target)
+    except ConfigError as exc:
+        raise SpecError(f"{where}: base.{str(exc).lstrip('-')}") from None
+    return target
+
+
 def _local_path(name, spec_dir):
     """A path in the spec is relative to the spec's folder; a bare name is a config/ name."""
     if os.path.sep in name or name.endswith((".yaml", ".yml")):
@@ -287,6 +306,7 @@ def parse_spec(data, source="<dict>", spec_dir="."):
         grid[key] = [yaml_number(v) for v in values] if _numeric(pspec) else values
     name = str(data.get("name") or os.path.splitext(os.path.basename(source))[0])
     spec = SweepSpec(source, name, scenario, vehicle, params, fixed, duration, grid)
+    spec.controller = _parse_controller(data["base"].get("controller"), where)
     _parse_sampled(spec, data, where)
     if not spec.axes:
         raise SpecError(f"{where}: no axes: give a grid and/or one of {list(SAMPLED_BLOCKS)}")

@@ -28,10 +28,13 @@ def _same(a, b):
                       and math.isnan(a) and math.isnan(b))
 
 
-def graph_plant_state(config, scenario, duration, bag_dir):
-    """The ``plant_state`` array a lockstep in-process graph run records."""
+def graph_plant_state(config, scenario, duration, bag_dir, controller=None):
+    """The ``plant_state`` array a lockstep in-process graph run records; with
+    ``controller`` (a speed_pi law class) that law in the speed_pi role."""
     from halfev_ros.rosenv import apply_safe_defaults
     apply_safe_defaults()
+    if controller is not None:
+        return _law_plant_state(config, scenario, duration, bag_dir, controller)
     from halfev_ros.graph.inprocess import InProcessGraph
     from halfev_ros.graph.params import node_parameters, recorder_parameters
     from halfev_ros.io import bag
@@ -48,13 +51,27 @@ def graph_plant_state(config, scenario, duration, bag_dir):
     return bag.read_arrays(bag_dir, "/plant_state").data
 
 
+def _law_plant_state(config, scenario, duration, bag_dir, controller):
+    from halfev_ros.testing import controller_node
+    from halfev_ros.testing.graphrun import run_config
+    run = run_config(config, scenario, nodes={"speed_pi": controller_node(controller)},
+                     duration=duration, record=bag_dir, namespace="/", wall_limit=WALL_LIMIT)
+    if run.exit_status:
+        raise RuntimeError("graph node(s) failed: " + "; ".join(run.failures))
+    return np.column_stack(list(run.topic("plant_state")[1].values()))
+
+
 def verify_point(spec, point, row, duration, work_dir):
     """(equal, message) of one point: graph vs offline, and offline vs the row."""
     sweep_duration = spec.duration or spec.scenario.duration
     duration = duration or sweep_duration
-    res = run(point.config, spec.scenario, duration, record_current=True)
+    law = None
+    if spec.controller:
+        from halfev_ros.sim.controller import load_law_class
+        law = load_law_class(spec.controller)
+    res = run(point.config, spec.scenario, duration, record_current=True, controller=law)
     state = graph_plant_state(point.config, spec.scenario, duration,
-                              os.path.join(work_dir, f"point_{point.index}"))
+                              os.path.join(work_dir, f"point_{point.index}"), law)
     if state.shape != res.state.shape or not np.array_equal(state, res.state):
         n_diff = int(np.sum(state != res.state)) if state.shape == res.state.shape else -1
         return False, (f"graph plant_state differs from the offline run (shape {state.shape} vs "
