@@ -100,7 +100,8 @@ GRAPH_FIXTURES = frozenset({'ros_env', 'rclpy_context', 'halfev_graph'})
 # test/test_lint.py checks that every name here is still a test of that module.
 GRAPH_TESTS = {
     'test_bag.py': {'test_cli_info_recover_export'},
-    'test_run_graph.py': {'test_halfev_sim_runs_a_law_of_the_user'},
+    'test_run_graph.py': {'test_halfev_sim_runs_a_law_of_the_user',
+                          'test_run_graph_inits_and_shuts_down_the_default_context_for_callables'},
     'test_docs.py': {'test_documented_commands_run'},  # every command of the docs, as a process
     'test_user_mistakes.py': None,  # every tool as its console script
     'test_offline_bag.py': {'test_command_line'},

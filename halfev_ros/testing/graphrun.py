@@ -121,8 +121,8 @@ class _Context:
             self.context = None   # InProcessGraph makes its own
 
     def close(self):
-        if self.own:
-            self.rclpy.try_shutdown(context=self.context)
+        if self.own:   # without a context argument rclpy makes a fresh default context
+            self.rclpy.try_shutdown()
 
 
 def _make_user_nodes(nodes, ns, config, params, made):

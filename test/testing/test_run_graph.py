@@ -13,7 +13,7 @@ import pytest
 from halfev_ros.config.params import ConfigError
 from halfev_ros.sim import runner
 from halfev_ros.sim.summary import summary
-from halfev_ros.testing import ROLES, controller_node
+from halfev_ros.testing import ROLES, controller_node, run_graph
 from halfev_ros.testing.graphrun import load_inputs
 
 DURATION = 0.2   # s of sim time: 200 speed ticks, 2000 current ticks
@@ -235,3 +235,18 @@ def test_halfev_sim_runs_a_law_of_the_user(tmp_path):
         assert proc.returncode == 2, (bad, proc.stderr)
         assert says in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
         assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+def test_run_graph_inits_and_shuts_down_the_default_context_for_callables():
+    import rclpy
+    assert not rclpy.ok()
+    for _ in range(2):   # a second run needs a fresh default context again
+        run = run_graph("short_test", nodes={"speed_pi": controller_node(VehicleSpeedPI)},
+                        duration=0.05)
+        try:
+            assert run.exit_status == 0, run.failures
+            assert len(run.topic("current_ref")[1]) == 50
+        finally:
+            run.close()
+        assert not rclpy.ok()
+        assert not os.path.exists(run.bag)   # the temporary bag is gone
