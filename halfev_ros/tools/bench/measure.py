@@ -25,6 +25,7 @@ class Measurements:
         self.offline = {}                  # {record_current: [RTF per round]}
         self.scale_cases, self.scale = [], {}
         self.sweep = None                  # sim.sweep.bench.throughput figures
+        self.startup = None                # bench.startup figures of run_graph
 
 
 def settings(args):
@@ -123,6 +124,8 @@ def measure(rep, s, args, scenario):
     m.scale_cases = scale_cases(s, scen, veh, limit)
     progress(f"scaling runs: {len(m.scale_cases)} cases x {rounds} round(s)")
     m.scale = child_results(rep, "scaling runs", m.scale_cases, rounds, limit)
+    from halfev_ros.tools.bench.startup import measure_startup
+    m.startup = measure_startup(rep, rounds, limit)
     if s["sweep"]:
         m.sweep = measure_sweep(rep)
     return m

@@ -32,6 +32,8 @@ TARGETS = (
      "sweep, 2 Dask workers vs 1: >= 1.8x the points per second"),
     ("sweep_overhead_pct", "<", 5.0,
      "sweep, per-point overhead of 1 worker against the bare offline run: < 5 %"),
+    ("testing_overhead_s", "<", 3.0,
+     "run_graph, a short run (warm cache): < 3 s of wall time beyond its ticking"),
 )
 # Targets of sections that a run may leave out (--quick without --sweep).
 OPTIONAL_TARGETS = {"sweep_speedup_2_vs_1", "sweep_overhead_pct"}
@@ -310,5 +312,7 @@ def print_report(rep, s, m, t_begin):
     section_memory(rep, m)
     section_scaling(rep, s, m)
     section_sweep(rep, m)
+    from halfev_ros.tools.bench.startup import section_startup
+    section_startup(rep, m.startup)
     section_targets(rep)
     section_figures(rep, t_begin)
