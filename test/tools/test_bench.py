@@ -40,6 +40,7 @@ FIGURES = [
     "recorder_published", "recorder_recorded", "recorder_dropped",
     "scale_rate_10k_ticks_per_s", "scale_rate_10k_rtf",
     "scale_vehicles_2_ticks_per_s", "scale_vehicles_2_rtf", "scale_vehicles_2_total_ticks_per_s",
+    "testing_startup_s", "testing_overhead_s", "testing_beyond_sim_s",
     "targets_missed", "bench_wall_s",
 ]
 
@@ -61,7 +62,7 @@ def test_quick_tiny_run_prints_every_figure(ros_env):
     out = proc.stdout
     for title in ("1. bare middleware limit", "2. full graph", "3. full graph",
                   "two-process split", "4. offline runner", "5. peak memory", "6. scaling",
-                  "targets", "figures"):
+                  "8. test API start-up", "targets", "figures"):
         assert f"== {title}" in out, title
     figures_part = out.split("== figures ==", 1)[1]
     figures = {}
@@ -73,10 +74,12 @@ def test_quick_tiny_run_prints_every_figure(ros_env):
     assert not missing, f"figures missing: {missing}"
     for name in FIGURES:
         assert math.isfinite(figures[name]), f"{name} = {figures[name]}"
+    # the test API's start-up is part of its call, its ticking part of what is beyond the sim
+    assert 0 < figures["testing_startup_s"] < figures["testing_overhead_s"]
     # one PASS/MISS line per target, and the count of misses agrees with them
     targets = out.split("== targets", 1)[1].split("==", 2)[1]
     marks = [line.split()[0] for line in targets.splitlines() if line.strip()]
-    assert len(marks) == 8 and set(marks) <= {"PASS", "MISS"}, marks
+    assert len(marks) == 9 and set(marks) <= {"PASS", "MISS"}, marks
     assert figures["targets_missed"] == marks.count("MISS")
     # recorder counts against independent expectations from the run sizes (1 round)
     # 0.02 s at 10 kHz and at 5 kHz; 300 bare ticks + 30 warm-up ticks; 0.05 s at 10 kHz
