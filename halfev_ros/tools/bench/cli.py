@@ -22,7 +22,8 @@ All figures come from one run on one machine, medians over ``--repeats``:
 6. scaling with the current-loop rate and the number of vehicles;
 7. parameter-sweep throughput with 1 and 2 Dask workers (``halfev-sweep``;
    the full run, or ``--quick --sweep``);
-8. start-up of a short run of the test API (``halfev_ros.testing.run_graph``).
+8. start-up of a short run of the test API (``halfev_ros.testing.run_graph``, 0.2 s
+   of sim time or ``--sim-time`` when shorter).
 
 The output is human-readable sections followed by one ``name: value`` line per
 figure and PASS/MISS against the performance targets. ``docs/performance.md``

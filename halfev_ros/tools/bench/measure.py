@@ -124,8 +124,8 @@ def measure(rep, s, args, scenario):
     m.scale_cases = scale_cases(s, scen, veh, limit)
     progress(f"scaling runs: {len(m.scale_cases)} cases x {rounds} round(s)")
     m.scale = child_results(rep, "scaling runs", m.scale_cases, rounds, limit)
-    from halfev_ros.tools.bench.startup import measure_startup
-    m.startup = measure_startup(rep, rounds, limit)
+    from halfev_ros.tools.bench.startup import RUN_DURATION, measure_startup
+    m.startup = measure_startup(rep, rounds, limit, min(RUN_DURATION, s["sim_time"]))
     if s["sweep"]:
         m.sweep = measure_sweep(rep)
     return m

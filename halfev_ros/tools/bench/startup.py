@@ -21,24 +21,25 @@ from halfev_ros.tools.bench.common import (PROG, RESULT_TAG, BenchError, bench_n
 
 SCENARIO = "short_test"
 WARM_DURATION = 0.01   # s of sim time of the untimed warm-up run
-RUN_DURATION = 0.2     # s of sim time of a timed run (a short test's)
+RUN_DURATION = 0.2     # s of sim time of a timed run (a short test's; less with --sim-time)
 FIGURES = ("startup_s", "overhead_s", "beyond_sim_s", "wall_s")
 
 
-def measure_startup(rep, repeats, wall_limit):
-    """{figure: [value per run]} of :data:`FIGURES`, or None when the child failed."""
-    progress(f"test API start-up: {repeats} short run_graph run(s) of {RUN_DURATION:g} s")
+def measure_startup(rep, repeats, wall_limit, duration=RUN_DURATION):
+    """{figure: [value per run]} of :data:`FIGURES` for runs of ``duration`` [s] of sim
+    time, or None when the child failed."""
+    progress(f"test API start-up: {repeats} short run_graph run(s) of {duration:g} s")
     with tempfile.NamedTemporaryFile("w+", prefix="halfev_bench_startup_", suffix=".log",
                                      delete=False) as err:
         path = err.name
     try:
         with open(path, "w", encoding="utf-8") as err:
             proc = subprocess.run([sys.executable, "-m", "halfev_ros.tools.bench.startup",
-                                   str(repeats)], stdout=subprocess.PIPE, stderr=err,
+                                   str(repeats), str(duration)], stdout=subprocess.PIPE, stderr=err,
                                   text=True, timeout=wall_limit * (repeats + 1))
         for line in proc.stdout.splitlines():
             if line.startswith(RESULT_TAG):
-                return json.loads(line[len(RESULT_TAG):])
+                return dict(json.loads(line[len(RESULT_TAG):]), duration=duration)
         raise BenchError(f"start-up child (status {proc.returncode}) gave no result: "
                          f"{tail(path)}")
     except (BenchError, subprocess.TimeoutExpired) as exc:
@@ -53,7 +54,7 @@ def section_startup(rep, figures):
     if figures is None:
         return
     rep.section(f"8. test API start-up (halfev_ros.testing.run_graph, {SCENARIO}, "
-                f"{RUN_DURATION:g} s of sim time, warm cache)")
+                f"{figures['duration']:g} s of sim time, warm cache)")
     med = {k: statistics.median(figures[k]) for k in FIGURES}
     rep.set("testing_startup_s", med["startup_s"])
     rep.set("testing_overhead_s", med["overhead_s"])
@@ -63,7 +64,7 @@ def section_startup(rep, figures):
              f"whole call {med['wall_s']:.2f} s (medians of {len(figures['wall_s'])} run(s))")
 
 
-def child(repeats):
+def child(repeats, duration):
     """The runs of :func:`measure_startup`, in this process; prints one result line."""
     from halfev_ros.testing import run_graph
     ns = bench_ns("startup")
@@ -71,7 +72,7 @@ def child(repeats):
     warm.close()
     out = {k: [] for k in FIGURES}
     for _ in range(repeats):
-        run = run_graph(SCENARIO, duration=RUN_DURATION, namespace=ns)
+        run = run_graph(SCENARIO, duration=duration, namespace=ns)
         run.close()
         if run.exit_status:
             print(f"{PROG}: start-up run failed: {'; '.join(run.failures)}", file=sys.stderr)
@@ -87,4 +88,4 @@ def child(repeats):
 if __name__ == "__main__":
     from halfev_ros.tools.bench.common import prepare_environment
     prepare_environment()
-    raise SystemExit(child(int(sys.argv[1])))
+    raise SystemExit(child(int(sys.argv[1]), float(sys.argv[2])))
