@@ -35,8 +35,8 @@ def measure_startup(rep, repeats, wall_limit, duration=RUN_DURATION):
     try:
         with open(path, "w", encoding="utf-8") as err:
             proc = subprocess.run([sys.executable, "-m", "halfev_ros.tools.bench.startup",
-                                   str(repeats), str(duration)], stdout=subprocess.PIPE, stderr=err,
-                                  text=True, timeout=wall_limit * (repeats + 1))
+                                   str(repeats), str(duration)], stdout=subprocess.PIPE,
+                                  stderr=err, text=True, timeout=wall_limit * (repeats + 1))
         for line in proc.stdout.splitlines():
             if line.startswith(RESULT_TAG):
                 return dict(json.loads(line[len(RESULT_TAG):]), duration=duration)
