@@ -93,6 +93,20 @@ def _check_roles(nodes, config):
                           "traction.enabled=true)")
 
 
+def _set_timeouts(params, config, roles, start_timeout, input_timeout):
+    """A node that never connects fails the run after ``start_timeout`` [s]; one that stops
+    answering after ``input_timeout`` [s], named by the node that reads its output: the
+    nodes further down wait twice as long, so they do not fail first."""
+    settings = contract.role_settings(config)
+    first = {reader for role in roles for topic in contract.ROLES[role].outputs
+             for reader in contract.readers(topic, settings, tuple(roles))}
+    for name, values in params.items():
+        values["activate_timeout" if name != "plant" else "start_timeout"] = float(start_timeout)
+        if name in TIMED_INPUTS:
+            values["input_timeout"] = float(input_timeout * (1 if name in first else 2))
+    params["plant"]["command_timeout"] = float(input_timeout * (1 if "plant" in first else 2))
+
+
 class _Context:
     """The rclpy context of the run: the user's nodes' (the default one), initialised here
     when nobody did; a private one without user nodes."""
@@ -205,8 +219,9 @@ def run_graph(scenario, *, nodes=None, duration=None, set=None, vehicle=None, re
         bag, removed by :meth:`GraphRun.close`
     :param namespace: the vehicle's namespace
     :param start_timeout: longest wait for the graph to connect [s]
-    :param input_timeout: longest wait of our nodes for a tick's input [s] (a user's node
-        that stops answering fails the run this long after its last answer)
+    :param input_timeout: longest wait [s] of our node that reads a user's node's output
+        for a tick's message: a user's node that stops answering fails the run this long
+        after its last answer (the nodes further down wait twice as long)
     :param wall_limit: longest wall time of the run [s]
     :returns: :class:`GraphRun`; a bad argument raises ConfigError
     """
@@ -231,11 +246,7 @@ def run_config(config, sc, *, nodes, duration, record, namespace, start_timeout=
     _check_roles(nodes, config)
     params = node_parameters(config, sc, "lockstep", duration or 0.0, record=True,
                              external=tuple(nodes))
-    for name, values in params.items():   # a node that never connects fails soon
-        values["activate_timeout" if name != "plant" else "start_timeout"] = float(start_timeout)
-        if name in TIMED_INPUTS:
-            values["input_timeout"] = float(input_timeout)
-    params["plant"]["command_timeout"] = float(input_timeout)
+    _set_timeouts(params, config, nodes, start_timeout, input_timeout)
     bag = _Bag(record)
     rec = recorder_parameters(config, sc, bag.path, "zstd" if record is not None else "none")
     context = _Context(nodes)

@@ -49,7 +49,7 @@ class SoftSpeedPI(VehicleSpeedPI):
         self.kp *= 0.5
 
 
-def _plain_speed_node(inputs, gain=40.0, answers=True, namespace="/"):
+def _plain_speed_node(inputs, gain=40.0, answers=True, namespace="/", repeat=1):
     """A plain rclpy speed controller written from the topic contract alone: it subscribes
     ``inputs`` (reliable, KEEP_ALL), pairs the n-th message of each, and answers
     P control on the vehicle speed error plus a fixed offset on current_ref."""
@@ -75,7 +75,9 @@ def _plain_speed_node(inputs, gain=40.0, answers=True, namespace="/"):
                 self.queues[name].append(msg.data)
                 while answers and all(self.queues.values()):
                     got = {k: q.popleft() for k, q in self.queues.items()}
-                    self.pub.publish(Float64(data=law(got["speed_ref"], got["vehicle_speed"])))
+                    for _ in range(repeat):
+                        self.pub.publish(Float64(data=law(got["speed_ref"],
+                                                          got["vehicle_speed"])))
                     self.answered += 1
             return cb
 
@@ -161,7 +163,10 @@ def test_a_node_that_never_answers_fails_the_run_naming_the_topic(halfev_graph):
     finally:
         node.destroy_node()
     assert run.exit_status == 1
-    assert any("current_ref" in line for line in run.failures), run.failures
+    # named by the reader of its output, current_pi, not by a node further down
+    assert len(run.failures) == 1 and run.failures[0].startswith("node /current_pi failed"), \
+        run.failures
+    assert "current_ref" in run.failures[0]
     assert len(run.topic("current_ref")[1]) == 0   # the bag is closed and readable
 
 
@@ -184,6 +189,19 @@ def test_a_law_gives_the_same_trajectory_offline_and_in_the_graph(halfev_graph):
     # the unchanged law is the built-in PI during the hold (no ramp: no feedforward)
     same = runner.run(config, scenario, DURATION, controller=VehicleSpeedPI)
     assert np.allclose(same.current_ref, builtin.current_ref, rtol=1e-12, atol=1e-12)
+
+
+def test_a_node_that_answers_twice_fails_the_run_and_the_bag_stays(halfev_graph, tmp_path):
+    node, _ = _plain_speed_node(("vehicle_speed", "speed_ref"), repeat=2)
+    try:
+        run = halfev_graph("short_test", nodes={"speed_pi": node}, duration=DURATION,
+                           record=tmp_path / "bag")
+    finally:
+        node.destroy_node()
+    assert run.exit_status == 1
+    assert any("current_ref" in line for line in run.failures), run.failures
+    run.close()   # a record directory is the user's: it stays, readable
+    assert len(run.topic("speed_ref")[1]) >= 1
 
 
 def test_bad_arguments_are_one_clear_error(tmp_path, halfev_graph):
