@@ -146,12 +146,12 @@ class ExternalNodes:
                 want = contract.TOPIC_BY_NAME[topic].type
                 if ep.topic_type != want:
                     raise ConformanceError(
-                        f"{who} publishes {full} as {ep.topic_type}; the {role} role expects "
-                        f"{want}, {QOS_TEXT}")
+                        f"{who} publishes {full} as {ep.topic_type} (refused before tick 0); the "
+                        f"{role} role expects {want}, {QOS_TEXT}")
                 if ep.qos_profile.reliability != ReliabilityPolicy.RELIABLE:
                     raise ConformanceError(
-                        f"{who} publishes {full} best-effort; the {role} role expects "
-                        f"{want}, {QOS_TEXT} (lockstep loses no message)")
+                        f"{who} publishes {full} best-effort (refused before tick 0); the {role} "
+                        f"role expects {want}, {QOS_TEXT} (lockstep loses no message)")
                 names.add(who)
             if not names:
                 return None, f"no publisher of {full} yet ({expectation(role, settings)})"
@@ -168,12 +168,12 @@ class ExternalNodes:
             for ep in mine:
                 if ep.topic_type != want:
                     raise ConformanceError(
-                        f"{fqn} subscribes {full} as {ep.topic_type}; the {role} role expects "
-                        f"{want}, {QOS_TEXT}")
+                        f"{fqn} subscribes {full} as {ep.topic_type} (refused before tick 0); the "
+                        f"{role} role expects {want}, {QOS_TEXT}")
                 if ep.qos_profile.reliability != ReliabilityPolicy.RELIABLE:
                     raise ConformanceError(
-                        f"{fqn} subscribes {full} best-effort; the {role} role expects "
-                        f"{want}, {QOS_TEXT} (lockstep loses no message)")
+                        f"{fqn} subscribes {full} best-effort (refused before tick 0); the {role} "
+                        f"role expects {want}, {QOS_TEXT} (lockstep loses no message)")
         return fqn, None
 
     def _configure_managed(self, node, ns, role, configured):
@@ -195,11 +195,10 @@ class ExternalNodes:
             try:
                 manager.wait_for_services(timeout=10.0)
                 state = manager._state_label(fqn)
-                if state == "unconfigured":
+                if state == "unconfigured":   # else it brings itself up (autostart)
                     print(f"halfev-launch: configuring your managed node {fqn}", file=self.out,
                           flush=True)
                     manager.transition(fqn, "configure", 60.0)
-                if state in ("unconfigured", "inactive"):
                     self.managed[fqn] = role
             except BringUpError as exc:
                 raise ConformanceError(f"your node {fqn}: {exc}") from None

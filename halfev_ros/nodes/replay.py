@@ -25,7 +25,7 @@ import tempfile
 import time
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -145,6 +145,10 @@ class Replay(Node):
           "subscriber before starting (0: start at once; a subscriber discovered later misses "
           "the first messages)",
           floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0, step=0.0)])
+        d("subscribers", 1, "with wait_for_subscribers: the subscribers each replayed topic "
+          "must have before the replay starts (into a lockstep graph with a recorder: 2, the "
+          "graph's reader and the recorder)",
+          integer_range=[IntegerRange(from_value=1, to_value=64, step=1)])
 
         def get(name):
             return self.get_parameter(name).value
@@ -156,6 +160,7 @@ class Replay(Node):
         self.loop = bool(get("loop"))
         self.start_offset = float(get("start_offset"))
         self.wait_for_subscribers = float(get("wait_for_subscribers"))
+        self.subscribers = int(get("subscribers"))
         remaps = parse_remaps([r for r in get("remap") or [] if r])
         data = bag.info(self.bag_path)
         self.first_ns = data["start_ns"]
@@ -193,10 +198,11 @@ class Replay(Node):
     def _wait_subscribers(self):
         deadline = time.monotonic() + self.wait_for_subscribers
         while time.monotonic() < deadline and self.context.ok():
-            if all(p.get_subscription_count() > 0 for p in self._pubs.values()):
+            if all(p.get_subscription_count() >= self.subscribers for p in self._pubs.values()):
                 return
             time.sleep(0.02)
-        missing = [p.topic_name for p in self._pubs.values() if p.get_subscription_count() == 0]
+        missing = [p.topic_name for p in self._pubs.values()
+                   if p.get_subscription_count() < self.subscribers]
         if missing:
             self.get_logger().warning(f"starting without subscribers on {', '.join(missing)}")
 

@@ -40,6 +40,10 @@ def main(argv=None):
                              f"starting (default {WAIT_DEFAULT:g}: DDS discovers a subscriber "
                              "some 0.3-0.9 s after it starts, and what is published before is "
                              "lost to it; 0: start at once)")
+    parser.add_argument("--subscribers", type=int, default=1, metavar="N",
+                        help="with --wait-for-subscribers: wait for N subscribers on every "
+                             "replayed topic (default 1; driving a recording lockstep graph: 2, "
+                             "its reader and the recorder)")
     ns, ros_args = parser.parse_known_args(argv)
     if ns.rate <= 0:
         parser.error("--rate must be > 0")
@@ -47,6 +51,8 @@ def main(argv=None):
         parser.error("--start-offset must be >= 0")
     if ns.wait_for_subscribers < 0:
         parser.error("--wait-for-subscribers must be >= 0")
+    if not 1 <= ns.subscribers <= 64:
+        parser.error("--subscribers must be in 1..64")
     try:
         parse_remaps(ns.remap)
     except ValueError as exc:
@@ -65,6 +71,7 @@ def main(argv=None):
         Parameter("inputs_only", value=ns.inputs_only),
         Parameter("clock_rate", value=ns.clock_rate),
         Parameter("wait_for_subscribers", value=ns.wait_for_subscribers),
+        Parameter("subscribers", value=ns.subscribers),
     ]
     return run_replay(overrides, args=[sys.argv[0]] + ros_args)
 
