@@ -41,6 +41,8 @@ from halfev_ros.nodes.common import fit_override
 INPUT_TOPICS = tuple(t.name for t in contract.TOPICS if t.source == "driver")
 
 _NS_PER_S = 1_000_000_000
+# Longest wait [s] at the end for the subscribers to acknowledge the last messages.
+DRAIN_TIMEOUT = 120.0
 
 
 def is_input_topic(name):
@@ -239,7 +241,21 @@ class Replay(Node):
                 self.published += 1
             if not self.loop:
                 break
+        self._drain()
         return self.published
+
+    def _drain(self):
+        """Wait (at most DRAIN_TIMEOUT) until every subscriber has acknowledged every
+        message: a reliable message still on its way when the replay exits would be lost to
+        a slow reader, e.g. a lockstep graph driven by the replay."""
+        from rclpy.duration import Duration
+        end = time.monotonic() + DRAIN_TIMEOUT
+        for pub in self._pubs.values():
+            left = max(end - time.monotonic(), 0.0)
+            if self.context.ok() and not pub.wait_for_all_acked(Duration(seconds=left)):
+                self.get_logger().warning(
+                    f"{pub.topic_name}: not every subscriber acknowledged every message within "
+                    f"{DRAIN_TIMEOUT:g} s; a slow one may miss the last messages")
 
 
 def run_replay(param_overrides=None, args=None):

@@ -64,6 +64,8 @@ DEFAULT_RATE = 1.0
 _NAMESPACE = re.compile(r"^(/[A-Za-z_][A-Za-z0-9_]*)+$")
 # A --duration this much [s] beyond the recorded references still fits (rounding of ticks).
 RECORDED_SLACK = 1e-9
+# The plant's wait for a tick's gates [s] with nodes of the user's in the graph.
+EXTERNAL_COMMAND_TIMEOUT = 15.0
 
 
 def parse_args(argv):
@@ -209,7 +211,10 @@ def build_vehicles(args, config, scenario, duration, managed=True):
         vehicles.append((ns, node_parameters(
             config, scenario, args.mode, duration or 0.0, args.rate, bool(args.record),
             publish_clock=(i == 0), start_delay=delay, reference_bag=ref_bag,
-            managed=managed, external=roles)))
+            managed=managed, external=roles,
+            # a user's node that stalls is named by its consumer's watchdog (input_timeout,
+            # 10 s), before the plant's own wait for gates gives up
+            command_timeout=EXTERNAL_COMMAND_TIMEOUT if roles else 10.0)))
     return vehicles
 
 

@@ -63,9 +63,9 @@ def test_a_speed_controller_written_from_the_docs_runs_in_the_graph(tmp_path, ro
     counts = {t["name"]: t["count"] for t in bag.info(out)["topics"]}
     assert counts["/current_ref"] == 1500 and counts["/vehicle_speed"] == 1500
     # the recorded answers are the user's law: P + I on (speed_ref - vehicle_speed) / r
-    ref = bag.read_arrays(out, "/speed_ref").values
-    v = bag.read_arrays(out, "/vehicle_speed").values
-    i_ref = bag.read_arrays(out, "/current_ref").values
+    ref = bag.read_arrays(out, "/speed_ref").data
+    v = bag.read_arrays(out, "/vehicle_speed").data
+    i_ref = bag.read_arrays(out, "/current_ref").data
     err = (ref - v) / 0.28
     integral = np.clip(np.cumsum(400.0 * 1e-3 * err), -120, 120)   # not saturated here
     assert np.abs(integral).max() < 120
@@ -104,7 +104,7 @@ def test_a_node_that_breaks_the_role_stops_the_run_with_one_line(tmp_path, ros_e
     user = start_user_node("misbehaving_controller.py", how, env=ros_env)
     try:
         res = launch("--scenario", "short_test", "--external", "speed_pi", "--record",
-                     str(out), "--set", "current_pi.input_timeout=1.5", env=ros_env)
+                     str(out), env=ros_env)
     finally:
         stop(user)
     assert res.returncode == 1, (res.stdout[-2000:], res.stderr[-2000:])
@@ -144,8 +144,87 @@ def test_replay_drives_a_graph_started_with_external_driver_bit_for_bit(tmp_path
     assert graph.returncode == 0, stderr[-3000:]
     assert "foreign" not in stderr
     assert lines_with(stdout, "waiting up to 200 s", "driver", "speed_ref")
-    recorded = bag.read_arrays(out, "/speed_ref").values
-    replayed = bag.read_arrays(source, "/speed_ref").values
+    recorded = bag.read_arrays(out, "/speed_ref").data
+    replayed = bag.read_arrays(source, "/speed_ref").data
     assert recorded.shape == (1500,) and np.array_equal(recorded, replayed)
-    assert np.array_equal(bag.read_arrays(out, "/vehicle_speed").values,
-                          bag.read_arrays(source, "/vehicle_speed").values)
+    assert np.array_equal(bag.read_arrays(out, "/vehicle_speed").data,
+                          bag.read_arrays(source, "/vehicle_speed").data)
+
+
+@pytest.mark.parametrize("script, args, code, verdict", [
+    ("speed_controller.py", (), 0, "verdict: conforms"),
+    ("misbehaving_controller.py", ("twice",), 1, "verdict: does NOT conform: tick 5: 2 answers"),
+])
+def test_check_reports_on_the_node_alone(ros_env, script, args, code, verdict):
+    user = start_user_node(script, *args, env=ros_env)
+    try:
+        res = launch("--scenario", "short_test", "--external", "speed_pi", "--check",
+                     env=ros_env, timeout=300)
+    finally:
+        stop(user)
+    assert res.returncode == code, (res.stdout[-2000:], res.stderr[-2000:])
+    out = res.stdout
+    assert "input  vehicle_speed   std_msgs/msg/Float64, reliable, volatile (needed)" in out
+    assert "input  wheel_speed     not subscribed (not needed)" in out
+    assert "output current_ref     std_msgs/msg/Float64, reliable, volatile" in out
+    assert "answer latency: median" in out and verdict in out
+    if code == 0:
+        assert "answers per tick: min 1, max 1; exactly one in 200 of 200 ticks" in out
+
+
+def test_write_params_with_external_keeps_the_role_out_of_the_plant_s_wait(tmp_path, ros_env):
+    import yaml
+    path = tmp_path / "graph.yaml"
+    res = launch("--scenario", "short_test", "--external", "speed_pi", "--write-params",
+                 str(path), env=ros_env, timeout=120)
+    assert res.returncode == 0, res.stderr
+    data = yaml.safe_load(path.read_text())
+    plant = data["/plant"]["ros__parameters"]
+    assert plant["external_roles"] == ["speed_pi"]
+    assert "speed_pi" not in plant["wait_for_ready"]
+    assert data["/speed_pi"]["ros__parameters"]["autostart"] is True
+    again = launch("--scenario", "short_test", "--write-params", str(path), env=ros_env,
+                   timeout=120)
+    assert again.returncode == 2 and "exists" in again.stderr
+    assert yaml.safe_load(path.read_text()) == data   # not overwritten
+
+
+def test_processes_namespace_and_a_managed_node_of_yours(tmp_path, ros_env):
+    """With --processes and --namespace: our own speed_pi, started by hand unconfigured from
+    the --write-params file, is a managed node of the user's; the launcher configures and
+    activates it in the speed_pi role's place."""
+    params = tmp_path / "graph.yaml"
+    res = launch("--scenario", "short_test", "--namespace", "ev1", "--external", "speed_pi",
+                 "--record", str(tmp_path / "run"), "--write-params", str(params), env=ros_env,
+                 timeout=120)
+    assert res.returncode == 0, res.stderr
+    node = subprocess.Popen([os.path.join(sys.prefix, "lib", "halfev_ros", "speed_pi"),
+                             "--ros-args", "-r", "__ns:=/ev1", "--params-file", str(params),
+                             "-p", "autostart:=false"], env=ros_env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        res = launch("--scenario", "short_test", "--namespace", "ev1", "--external",
+                     "speed_pi", "--processes", "--record", str(tmp_path / "run"), env=ros_env)
+    finally:
+        stop(node)
+    assert res.returncode == 0, (res.stdout[-2000:], res.stderr[-3000:])
+    assert "configuring your managed node /ev1/speed_pi" in res.stdout
+    assert "speed_pi in /ev1: your node /ev1/speed_pi" in res.stdout
+    counts = {t["name"]: t["count"] for t in bag.info(tmp_path / "run")["topics"]}
+    assert counts["/ev1/current_ref"] == 1500
+
+
+def test_two_vehicles_each_with_a_node_of_yours(tmp_path, ros_env):
+    users = [start_user_node("speed_controller.py", "--ros-args", "-r", f"__ns:=/car{i}",
+                             env=ros_env) for i in (1, 2)]
+    try:
+        res = launch("--scenario", "short_test", "--vehicles", "2", "--external", "speed_pi",
+                     "--record", str(tmp_path / "run"), env=ros_env)
+    finally:
+        for user in users:
+            stop(user)
+    assert res.returncode == 0, res.stderr[-3000:]
+    for i in (1, 2):
+        assert f"speed_pi in /car{i}: your node /car{i}/my_speed_controller" in res.stdout
+        counts = {t["name"]: t["count"] for t in bag.info(tmp_path / "run" / f"car{i}")["topics"]}
+        assert counts[f"/car{i}/current_ref"] == 1500

@@ -4,7 +4,7 @@
 import): ``python misbehaving_controller.py twice|never|late|float32|best_effort``.
 
 twice: two current_ref per tick; never: a publisher that never publishes; late: tick 20's
-answer 4 s late; float32: current_ref as std_msgs/Float32; best_effort: a best-effort
+answer 12 s late (input_timeout is 10 s); float32: current_ref as std_msgs/Float32; best_effort: a best-effort
 publisher. Otherwise as speed_controller.py (P control, vehicle_speed + speed_ref).
 """
 
@@ -50,7 +50,7 @@ class Misbehaving(Node):
             if self.how == "never":
                 continue
             if self.how == "late" and self.tick == 20:
-                time.sleep(4.0)
+                time.sleep(12.0)
             self.pub.publish(out)
             if self.how == "twice" and self.tick == 5:
                 self.pub.publish(out)
