@@ -25,7 +25,7 @@ import tempfile
 import time
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -41,6 +41,8 @@ from halfev_ros.nodes.common import fit_override
 INPUT_TOPICS = tuple(t.name for t in contract.TOPICS if t.source == "driver")
 
 _NS_PER_S = 1_000_000_000
+# Longest wait [s] at the end for the subscribers to acknowledge the last messages.
+DRAIN_TIMEOUT = 120.0
 
 
 def is_input_topic(name):
@@ -145,6 +147,10 @@ class Replay(Node):
           "subscriber before starting (0: start at once; a subscriber discovered later misses "
           "the first messages)",
           floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0, step=0.0)])
+        d("subscribers", 1, "with wait_for_subscribers: the subscribers each replayed topic "
+          "must have before the replay starts (into a lockstep graph with a recorder: 2, the "
+          "graph's reader and the recorder)",
+          integer_range=[IntegerRange(from_value=1, to_value=64, step=1)])
 
         def get(name):
             return self.get_parameter(name).value
@@ -156,6 +162,7 @@ class Replay(Node):
         self.loop = bool(get("loop"))
         self.start_offset = float(get("start_offset"))
         self.wait_for_subscribers = float(get("wait_for_subscribers"))
+        self.subscribers = int(get("subscribers"))
         remaps = parse_remaps([r for r in get("remap") or [] if r])
         data = bag.info(self.bag_path)
         self.first_ns = data["start_ns"]
@@ -193,10 +200,11 @@ class Replay(Node):
     def _wait_subscribers(self):
         deadline = time.monotonic() + self.wait_for_subscribers
         while time.monotonic() < deadline and self.context.ok():
-            if all(p.get_subscription_count() > 0 for p in self._pubs.values()):
+            if all(p.get_subscription_count() >= self.subscribers for p in self._pubs.values()):
                 return
             time.sleep(0.02)
-        missing = [p.topic_name for p in self._pubs.values() if p.get_subscription_count() == 0]
+        missing = [p.topic_name for p in self._pubs.values()
+                   if p.get_subscription_count() < self.subscribers]
         if missing:
             self.get_logger().warning(f"starting without subscribers on {', '.join(missing)}")
 
@@ -233,7 +241,21 @@ class Replay(Node):
                 self.published += 1
             if not self.loop:
                 break
+        self._drain()
         return self.published
+
+    def _drain(self):
+        """Wait (at most DRAIN_TIMEOUT) until every subscriber has acknowledged every
+        message: a reliable message still on its way when the replay exits would be lost to
+        a slow reader, e.g. a lockstep graph driven by the replay."""
+        from rclpy.duration import Duration
+        end = time.monotonic() + DRAIN_TIMEOUT
+        for pub in self._pubs.values():
+            left = max(end - time.monotonic(), 0.0)
+            if self.context.ok() and not pub.wait_for_all_acked(Duration(seconds=left)):
+                self.get_logger().warning(
+                    f"{pub.topic_name}: not every subscriber acknowledged every message within "
+                    f"{DRAIN_TIMEOUT:g} s; a slow one may miss the last messages")
 
 
 def run_replay(param_overrides=None, args=None):

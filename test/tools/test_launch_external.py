@@ -1,0 +1,230 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
+"""``halfev-launch --external ROLE``: a user's node (a separate process that imports nothing of
+ours) in a role's place; a node that breaks the role's contract stops the run with one line.
+
+The users' nodes are the scripts in ``test/tools/user_nodes``.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from halfev_ros.io import bag
+
+USER_NODES = Path(__file__).resolve().parent / "user_nodes"
+LAUNCH_TIMEOUT = 400   # s: the machine running the suite may be slow; no timing is asserted
+
+
+def start_user_node(script, *args, env):
+    """The user's node as its own process (stopped by the test with SIGINT)."""
+    return subprocess.Popen([sys.executable, str(USER_NODES / script), *args], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def stop(proc):
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def launch(*args, env, timeout=LAUNCH_TIMEOUT):
+    return subprocess.run([os.path.join(sys.prefix, "bin", "halfev-launch"), *args], env=env,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def lines_with(text, *words):
+    return [ln for ln in text.splitlines() if all(w in ln for w in words)]
+
+
+def test_a_speed_controller_written_from_the_docs_runs_in_the_graph(tmp_path, ros_env):
+    """The docs-only controller subscribes to exactly vehicle_speed and speed_ref: it starts,
+    answers every one of the 1500 speed ticks, and the report reads the bag."""
+    out = tmp_path / "run"
+    user = start_user_node("speed_controller.py", env=ros_env)
+    try:
+        res = launch("--scenario", "short_test", "--external", "speed_pi", "--record",
+                     str(out), env=ros_env)
+    finally:
+        stop(user)
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert len(lines_with(res.stdout, "waiting up to 60 s", "vehicle_speed", "speed_ref",
+                          "current_ref")) == 1
+    assert "your node /my_speed_controller" in res.stdout
+    counts = {t["name"]: t["count"] for t in bag.info(out)["topics"]}
+    assert counts["/current_ref"] == 1500 and counts["/vehicle_speed"] == 1500
+    # the recorded answers are the user's law: P + I on (speed_ref - vehicle_speed) / r
+    ref = bag.read_arrays(out, "/speed_ref").data
+    v = bag.read_arrays(out, "/vehicle_speed").data
+    i_ref = bag.read_arrays(out, "/current_ref").data
+    err = (ref - v) / 0.28
+    integral = np.clip(np.cumsum(400.0 * 1e-3 * err), -120, 120)   # not saturated here
+    assert np.abs(integral).max() < 120
+    np.testing.assert_allclose(i_ref, np.clip(60.0 * err + integral, -120, 120), rtol=1e-9,
+                               atol=1e-9)
+    rep = subprocess.run([os.path.join(sys.prefix, "bin", "halfev-report"), str(out), "--out",
+                          str(tmp_path / "report"), "--no-figures"], env=ros_env,
+                         capture_output=True, text=True, timeout=300)
+    assert rep.returncode == 0, rep.stderr[-2000:]
+
+
+def test_no_node_in_the_role_is_a_bounded_wait_with_one_line(tmp_path, ros_env):
+    res = launch("--scenario", "short_test", "--external", "speed_pi", "--external-timeout",
+                 "3", "--record", str(tmp_path / "run"), env=ros_env, timeout=200)
+    assert res.returncode == 1
+    line, = lines_with(res.stderr, "within 3 s", "--external-timeout")
+    assert "/current_ref" in line and "speed_pi" in line
+    assert bag.info(tmp_path / "run")["topics"] is not None   # closed and readable
+
+
+@pytest.mark.parametrize("how, words", [
+    ("twice", ("/bad_speed_controller", "answered twice", "speed-loop tick 5", "/current_ref",
+               "one current_ref per speed tick")),
+    ("never", ("/bad_speed_controller", "'current_ref'", "tick 0", "input_timeout",
+               "one current_ref per speed tick")),
+    ("late", ("/bad_speed_controller", "'current_ref'", "tick 200", "input_timeout",
+              "one current_ref per speed tick")),
+    ("float32", ("/bad_speed_controller", "/current_ref", "std_msgs/msg/Float32",
+                 "std_msgs/msg/Float64", "before tick 0")),
+    ("best_effort", ("/bad_speed_controller", "/current_ref", "best-effort",
+                     "reliable, KEEP_ALL", "before tick 0")),
+])
+def test_a_node_that_breaks_the_role_stops_the_run_with_one_line(tmp_path, ros_env, how,
+                                                                 words):
+    out = tmp_path / "run"
+    user = start_user_node("misbehaving_controller.py", how, env=ros_env)
+    try:
+        res = launch("--scenario", "short_test", "--external", "speed_pi", "--record",
+                     str(out), env=ros_env)
+    finally:
+        stop(user)
+    assert res.returncode == 1, (res.stdout[-2000:], res.stderr[-2000:])
+    launcher = [ln for ln in lines_with(res.stderr, *words) if ln.startswith("halfev-launch:")]
+    assert len(launcher) == 1, res.stderr[-3000:]
+    assert "Traceback" not in res.stderr
+    info = bag.info(out)   # the bag is closed and readable
+    counts = {t["name"]: t["count"] for t in info["topics"]}
+    if how in ("twice", "late"):
+        assert counts["/vehicle_speed"] > 5
+
+
+def test_replay_drives_a_graph_started_with_external_driver_bit_for_bit(tmp_path, ros_env):
+    """``halfev-replay BAG --inputs-only`` in the driver's place: the run records the replayed
+    speed_ref bit for bit, and (same references, same graph) the trajectory of halfev-sim."""
+    sim = subprocess.run([os.path.join(sys.prefix, "bin", "halfev-sim"), "--scenario",
+                          "short_test", "--format", "mcap", "--no-current-signals", "--out",
+                          str(tmp_path / "sim")], env=ros_env, capture_output=True, text=True,
+                         timeout=300)
+    assert sim.returncode == 0, sim.stderr[-2000:]
+    source = tmp_path / "sim" / "bag"
+    out = tmp_path / "run"
+    graph = subprocess.Popen([os.path.join(sys.prefix, "bin", "halfev-launch"), "--scenario",
+                              "short_test", "--external", "driver", "--external-timeout", "200",
+                              "--record", str(out)], env=ros_env, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+    try:
+        replay = subprocess.run([os.path.join(sys.prefix, "bin", "halfev-replay"), str(source),
+                                 "--inputs-only", "--subscribers", "2",
+                                 "--wait-for-subscribers", "200"], env=ros_env,
+                                capture_output=True, text=True, timeout=LAUNCH_TIMEOUT)
+        stdout, stderr = graph.communicate(timeout=LAUNCH_TIMEOUT)
+    finally:
+        stop(graph)
+    assert replay.returncode == 0, replay.stderr[-2000:]
+    assert "published 1500 messages" in replay.stdout
+    assert graph.returncode == 0, stderr[-3000:]
+    assert "foreign" not in stderr
+    assert lines_with(stdout, "waiting up to 200 s", "driver", "speed_ref")
+    recorded = bag.read_arrays(out, "/speed_ref").data
+    replayed = bag.read_arrays(source, "/speed_ref").data
+    assert recorded.shape == (1500,) and np.array_equal(recorded, replayed)
+    assert np.array_equal(bag.read_arrays(out, "/vehicle_speed").data,
+                          bag.read_arrays(source, "/vehicle_speed").data)
+
+
+@pytest.mark.parametrize("script, args, code, verdict", [
+    ("speed_controller.py", (), 0, "verdict: conforms"),
+    ("misbehaving_controller.py", ("twice",), 1, "verdict: does NOT conform: tick 5: 2 answers"),
+])
+def test_check_reports_on_the_node_alone(ros_env, script, args, code, verdict):
+    user = start_user_node(script, *args, env=ros_env)
+    try:
+        res = launch("--scenario", "short_test", "--external", "speed_pi", "--check",
+                     env=ros_env, timeout=300)
+    finally:
+        stop(user)
+    assert res.returncode == code, (res.stdout[-2000:], res.stderr[-2000:])
+    out = res.stdout
+    assert "input  vehicle_speed   std_msgs/msg/Float64, reliable, volatile (needed)" in out
+    assert "input  wheel_speed     not subscribed (not needed)" in out
+    assert "output current_ref     std_msgs/msg/Float64, reliable, volatile" in out
+    assert "answer latency: median" in out and verdict in out
+    if code == 0:
+        assert "answers per tick: min 1, max 1; exactly one in 200 of 200 ticks" in out
+
+
+def test_write_params_with_external_keeps_the_role_out_of_the_plant_s_wait(tmp_path, ros_env):
+    import yaml
+    path = tmp_path / "graph.yaml"
+    res = launch("--scenario", "short_test", "--external", "speed_pi", "--write-params",
+                 str(path), env=ros_env, timeout=120)
+    assert res.returncode == 0, res.stderr
+    data = yaml.safe_load(path.read_text())
+    plant = data["/plant"]["ros__parameters"]
+    assert plant["external_roles"] == ["speed_pi"]
+    assert "speed_pi" not in plant["wait_for_ready"]
+    assert data["/speed_pi"]["ros__parameters"]["autostart"] is True
+    again = launch("--scenario", "short_test", "--write-params", str(path), env=ros_env,
+                   timeout=120)
+    assert again.returncode == 2 and "exists" in again.stderr
+    assert yaml.safe_load(path.read_text()) == data   # not overwritten
+
+
+def test_processes_namespace_and_a_managed_node_of_yours(tmp_path, ros_env):
+    """With --processes and --namespace: our own speed_pi, started by hand unconfigured from
+    the --write-params file, is a managed node of the user's; the launcher configures and
+    activates it in the speed_pi role's place."""
+    params = tmp_path / "graph.yaml"
+    res = launch("--scenario", "short_test", "--namespace", "ev1", "--external", "speed_pi",
+                 "--record", str(tmp_path / "run"), "--write-params", str(params), env=ros_env,
+                 timeout=120)
+    assert res.returncode == 0, res.stderr
+    node = subprocess.Popen([os.path.join(sys.prefix, "lib", "halfev_ros", "speed_pi"),
+                             "--ros-args", "-r", "__ns:=/ev1", "--params-file", str(params),
+                             "-p", "autostart:=false"], env=ros_env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        res = launch("--scenario", "short_test", "--namespace", "ev1", "--external",
+                     "speed_pi", "--processes", "--record", str(tmp_path / "run"), env=ros_env)
+    finally:
+        stop(node)
+    assert res.returncode == 0, (res.stdout[-2000:], res.stderr[-3000:])
+    assert "configuring your managed node /ev1/speed_pi" in res.stdout
+    assert "speed_pi in /ev1: your node /ev1/speed_pi" in res.stdout
+    counts = {t["name"]: t["count"] for t in bag.info(tmp_path / "run")["topics"]}
+    assert counts["/ev1/current_ref"] == 1500
+
+
+def test_two_vehicles_each_with_a_node_of_yours(tmp_path, ros_env):
+    users = [start_user_node("speed_controller.py", "--ros-args", "-r", f"__ns:=/car{i}",
+                             env=ros_env) for i in (1, 2)]
+    try:
+        res = launch("--scenario", "short_test", "--vehicles", "2", "--external", "speed_pi",
+                     "--record", str(tmp_path / "run"), env=ros_env)
+    finally:
+        for user in users:
+            stop(user)
+    assert res.returncode == 0, res.stderr[-3000:]
+    for i in (1, 2):
+        assert f"speed_pi in /car{i}: your node /car{i}/my_speed_controller" in res.stdout
+        counts = {t["name"]: t["count"] for t in bag.info(tmp_path / "run" / f"car{i}")["topics"]}
+        assert counts[f"/car{i}/current_ref"] == 1500
