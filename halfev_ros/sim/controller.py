@@ -16,6 +16,10 @@ gets them, the ramp ``feedforward_gain`` resolved and ``initial_integral`` [A]
 the steady start's) plus ``dt`` [s], the speed-loop period; ``inputs`` holds
 ``speed_ref`` [m/s], ``vehicle_speed`` [m/s] and ``wheel_speed`` [rad/s] of the
 tick, and ``step`` returns the pair-current reference ``current_ref`` [A].
+For the role ``traction`` (with ``traction.enabled``) ``params`` is the traction
+section plus ``dt``; ``inputs`` holds the speed PI's ``current_ref`` [A],
+``wheel_speed`` [rad/s] and ``vehicle_speed`` [m/s], and ``step`` returns the
+limited reference ``traction_ref`` [A].
 
 ``halfev-sim --controller speed_pi=pkg.module:Class`` and a sweep's
 ``base.controller`` run a law in the offline runner (:mod:`halfev_ros.sim.runner`);
@@ -32,6 +36,8 @@ from halfev_ros.config.params import ConfigError, loop_ratio, tick_period_ns
 LAW_ROLES = {
     "speed_pi": {"inputs": ("speed_ref", "vehicle_speed", "wheel_speed"),
                  "output": "current_ref"},
+    "traction": {"inputs": ("current_ref", "wheel_speed", "vehicle_speed"),
+                 "output": "traction_ref"},
 }
 
 
@@ -74,16 +80,38 @@ def check_law_class(cls, what=None):
     return cls
 
 
-def law_params(role, speed_pi, initial_integral):
+def law_params(role, section, initial_integral=None):
     """The ``params`` a law of ``role`` gets at ``reset``: the role's parameters as the
-    built-in node has them (``speed_pi``, the feedforward gain resolved), the steady start's
-    ``initial_integral`` [A] and ``dt`` [s], the period of the role's loop."""
+    built-in node has them (``section``; speed_pi: the feedforward gain resolved), the steady
+    start's ``initial_integral`` [A] (speed_pi) and ``dt`` [s], the period of its loop."""
     if role not in LAW_ROLES:
         raise ConfigError(f"role {role!r} cannot take a Python law; roles: {', '.join(LAW_ROLES)}")
-    out = dict(speed_pi)
-    out["initial_integral"] = float(initial_integral)
+    out = dict(section)
+    if initial_integral is not None:
+        out["initial_integral"] = float(initial_integral)
     out["dt"] = loop_ratio(out) * tick_period_ns(out) / 1e9
     return out
+
+
+def laws_of(controller):
+    """``{role: class}`` of a runner's ``controller`` argument: None, a class (speed_pi) or
+    a mapping role -> class."""
+    if controller is None:
+        return {}
+    laws = dict(controller) if isinstance(controller, dict) else {"speed_pi": controller}
+    unknown = sorted(set(laws) - set(LAW_ROLES))
+    if unknown:
+        raise ConfigError(f"controller: role(s) {', '.join(unknown)} cannot take a Python law; "
+                          f"roles: {', '.join(LAW_ROLES)}")
+    return {role: check_law_class(cls) for role, cls in laws.items()}
+
+
+def laws_of_spec(text):
+    """{role: class} of one ``ROLE=pkg.module:Class`` text (None: no law)."""
+    if not text:
+        return None
+    role, target = parse_controller(text)
+    return {role: load_law_class(target)}
 
 
 def new_law(cls, params):

@@ -17,9 +17,9 @@ import numpy as np
 
 from halfev_ros.contract import PLANT_STATE_LABELS
 from halfev_ros.config.faults import DivergenceError, FaultSchedule, check_state
-from halfev_ros.config.params import loop_ratio
+from halfev_ros.config.params import ConfigError, loop_ratio
 from halfev_ros.config.scenario import Scenario
-from halfev_ros.sim.controller import law_output, law_params, new_law
+from halfev_ros.sim.controller import law_output, law_params, laws_of, new_law
 from halfev_ros.model.plant import kernel as K
 from halfev_ros.model.control.commutation import (N_OVERLAP_STATE, decode_gates, overlap_gates,
                                                   overlap_parameters)
@@ -144,9 +144,17 @@ class _Loop:
         # sets them)
         self.spi.reset(self.i0)
         self.cpi.reset(self.u0)
-        # a speed_pi law of the user's (sim.controller) in place of the built-in speed loop
-        self.speed_law = None if controller is None else new_law(
-            controller, law_params("speed_pi", speed_pi_values(config), self.i0))
+        # laws of the user's (sim.controller) in place of the built-in speed loop / traction
+        laws = laws_of(controller)
+        self.speed_law = None if "speed_pi" not in laws else new_law(
+            laws["speed_pi"], law_params("speed_pi", speed_pi_values(config), self.i0))
+        self.traction_law = None
+        if "traction" in laws:
+            if self.traction is None:
+                raise ConfigError("controller traction=...: traction is off in this run "
+                                  "(set traction.enabled=true)")
+            self.traction_law = new_law(laws["traction"],
+                                        law_params("traction", dict(config["traction"])))
         self.radius = vals["wheel_radius"]
         # scheduled faults (scenario events), sampled per speed tick exactly as the plant node
         self.faults = FaultSchedule(scenario.events, vals["dc_voltage"])
@@ -220,7 +228,13 @@ class _Loop:
                                                 "vehicle_speed": float(plant.y[K.Y_V]),
                                                 "wheel_speed": float(plant.y[K.Y_W])})
         rec.current_ref[j] = i_ref
-        if self.traction is not None:
+        if self.traction_law is not None:
+            i_ref = law_output(self.traction_law, {"current_ref": i_ref,
+                                                   "wheel_speed": float(plant.y[K.Y_W]),
+                                                   "vehicle_speed": float(plant.y[K.Y_V])},
+                               "traction")
+            rec.traction_ref[j] = i_ref
+        elif self.traction is not None:
             i_ref = self.traction.update(i_ref, plant.y[K.Y_W], plant.y[K.Y_V])
             rec.traction_ref[j] = i_ref
         if self.sensor is None:
@@ -252,9 +266,9 @@ def run(config, scenario, duration=None, record_current=True, progress=None, con
     :param duration: sim time [s], default the scenario's duration
     :param record_current: keep the current-loop signals (hall, currents, duty, gates)
     :param progress: optional callable(t, result_so_far_index) called about 10 times
-    :param controller: a speed_pi law class (:mod:`halfev_ros.sim.controller`) in place of
-        the built-in speed loop; it runs from Python once per speed tick (slower), the
-        built-in loop keeps its compiled path
+    :param controller: a speed_pi law class (:mod:`halfev_ros.sim.controller`), or
+        {role: class} (speed_pi, traction), in place of the built-in law; it runs from
+        Python once per speed tick (slower), the built-in laws keep their compiled path
     """
     loop = _Loop(config, scenario, controller)
     total = scenario.duration if duration is None else duration
@@ -269,7 +283,7 @@ def run(config, scenario, duration=None, record_current=True, progress=None, con
         if progress is not None and j % every == 0:
             progress(t_s, j)
         loop.set_environment(t_s)
-        if loop.faults.idle and loop.speed_law is None:
+        if loop.faults.idle and loop.speed_law is None and loop.traction_law is None:
             j = loop.run_compiled(j, min(n_speed, (j // every + 1) * every), rec)
         else:
             j = loop.run_tick(j, rec)

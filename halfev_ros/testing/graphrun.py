@@ -80,7 +80,7 @@ def role_params(config, params, role):
     from halfev_ros.sim.controller import law_params
     section = dict(params[role])
     return law_params(role, {k: section[k] for k in config[role]},
-                      section.get("initial_integral", 0.0))
+                      section["initial_integral"] if role == "speed_pi" else None)
 
 
 def _check_roles(nodes, config):

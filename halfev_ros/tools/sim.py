@@ -22,6 +22,7 @@ import time
 import numpy as np
 
 from halfev_ros.config.faults import DivergenceError
+from halfev_ros.config.params import ConfigError
 from halfev_ros.errors import UserError
 from halfev_ros.sim.controller import load_law_class, parse_controller
 from halfev_ros.sim.runner import run, write_npz
@@ -59,18 +60,22 @@ def _parser():
     ap.add_argument("--no-current-signals", action="store_true",
                     help="do not keep the current-loop signals (less memory, faster)")
     ap.add_argument("--json", action="store_true", help="print the summary as JSON")
-    ap.add_argument("--controller", default=None, metavar="ROLE=pkg.module:Class",
-                    help="run a Python law of your own in place of the built-in one (role "
-                         "speed_pi; docs/testing.md); it runs once per speed tick from Python")
+    ap.add_argument("--controller", action="append", metavar="ROLE=pkg.module:Class",
+                    help="run a Python law of your own in place of the built-in one (roles "
+                         "speed_pi, traction; repeat for both; docs/testing.md); it runs once "
+                         "per speed tick from Python")
     return ap
 
 
-def load_controller(text):
-    """The law class of ``--controller`` (None without it); ConfigError when it is not one."""
-    if text is None:
-        return None
-    _, target = parse_controller(text)
-    return load_law_class(target)
+def load_controller(texts):
+    """{role: law class} of the ``--controller`` options; ConfigError when one is not a law."""
+    laws = {}
+    for text in texts or ():
+        role, target = parse_controller(text)
+        if role in laws:
+            raise ConfigError(f"--controller {text!r}: role {role} is given twice")
+        laws[role] = load_law_class(target)
+    return laws or None
 
 
 def check_out(path):

@@ -48,8 +48,8 @@ def _spec(controller=None):
 
 def test_every_point_runs_the_law(law_module):
     spec = _spec(f"speed_pi={law_module}")
-    assert spec.controller == law_module
-    assert _spec({"speed_pi": law_module}).controller == law_module
+    assert spec.controller == f"speed_pi={law_module}"
+    assert _spec({"speed_pi": law_module}).controller == f"speed_pi={law_module}"
     points = build_points(spec)
     plain = build_points(_spec())
     assert points[0].hash != plain[0].hash   # a resumed table never mixes the two
@@ -69,7 +69,7 @@ def test_every_point_runs_the_law(law_module):
 
 @pytest.mark.parametrize("value, says", [
     ("speed_pi=no_such_law_module:X", "cannot import 'no_such_law_module'"),
-    ("traction=a.b:C", "role 'traction' cannot take"),
+    ("current_pi=a.b:C", "role 'current_pi' cannot take"),
     ("speed_pi", "expected ROLE=pkg.module:Class"),
     (3, "expected speed_pi=pkg.module:Class"),
 ])

@@ -41,6 +41,19 @@ exec(compile(LAW_SOURCE, "law", "exec"), _namespace)
 VehicleSpeedPI = _namespace["VehicleSpeedPI"]
 
 
+class HalfDemandAboveSlip:
+    """A traction law: halves the speed PI's demand while the slip is above its target."""
+
+    def reset(self, params):
+        self.target, self.r = params["target_slip"], params["wheel_radius"]
+        self.v_min = params["slip_speed_min"]
+
+    def step(self, inputs):
+        v = inputs["vehicle_speed"]
+        slip = (inputs["wheel_speed"] * self.r - v) / max(abs(v), self.v_min)
+        return inputs["current_ref"] * (0.5 if slip > self.target else 1.0)
+
+
 class SoftSpeedPI(VehicleSpeedPI):
     """The same law at half the run's proportional gain: not the built-in trajectory."""
 
@@ -202,6 +215,25 @@ def test_a_node_that_answers_twice_fails_the_run_and_the_bag_stays(halfev_graph,
     assert any("current_ref" in line for line in run.failures), run.failures
     run.close()   # a record directory is the user's: it stays, readable
     assert len(run.topic("speed_ref")[1]) >= 1
+
+
+def test_a_traction_law_gives_the_same_trajectory_offline_and_in_the_graph(halfev_graph):
+    # a slip target the hold exceeds (about 0.2 %), so the law acts
+    sets = ["traction.enabled=true", "traction.target_slip=0.001"]
+    config, scenario = load_inputs("short_test", set=sets)
+    res = runner.run(config, scenario, DURATION, controller={"traction": HalfDemandAboveSlip})
+    run = halfev_graph("short_test", set=sets, duration=DURATION,
+                       nodes={"traction": controller_node(HalfDemandAboveSlip, "traction")})
+    assert run.exit_status == 0, run.failures
+    assert np.array_equal(run.topic("traction_ref")[1], res.traction_ref)
+    assert np.array_equal(run.topic("current_ref")[1], res.current_ref)
+    assert np.array_equal(run.topic("plant_state")[1]["slip"], res.column("slip"))
+    halved = res.traction_ref < res.current_ref
+    assert halved.any() and np.array_equal(res.traction_ref[halved],
+                                           0.5 * res.current_ref[halved])
+    off, _ = load_inputs("short_test")
+    with pytest.raises(ConfigError, match="traction.enabled"):
+        runner.run(off, scenario, DURATION, controller={"traction": HalfDemandAboveSlip})
 
 
 def test_bad_arguments_are_one_clear_error(tmp_path, halfev_graph):

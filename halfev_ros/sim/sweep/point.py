@@ -14,7 +14,7 @@ import shutil
 import time
 
 from halfev_ros.config.faults import DivergenceError
-from halfev_ros.sim.controller import load_law_class
+from halfev_ros.sim.controller import laws_of_spec
 from halfev_ros.sim.runner import run
 from halfev_ros.sim.sweep.metrics import run_metrics
 
@@ -30,8 +30,8 @@ class PointTask:
     metrics: tuple            # metric columns to keep
     settling_band_kmh: float
     bag_dir: str = None       # write the run's bag there (a path the worker can write)
-    controller: str = None    # "pkg.module:Class": a speed_pi law (sim.controller), imported
-                              # on the worker
+    controller: str = None    # "role=pkg.module:Class": a law (sim.controller), imported on
+                              # the worker
 
 
 def _one_line(exc):
@@ -44,8 +44,8 @@ def run_point(task, scenario):
     wall0 = time.perf_counter()
     row = {"status": OK, "error": "", "bag": ""}
     try:
-        law = load_law_class(task.controller) if task.controller else None
-        res = run(task.config, scenario, task.duration, record_current=True, controller=law)
+        res = run(task.config, scenario, task.duration, record_current=True,
+                  controller=laws_of_spec(task.controller))
         values = run_metrics(res, task.settling_band_kmh)
         row.update({k: values[k] for k in task.metrics})
         if task.bag_dir:

@@ -71,7 +71,7 @@ class SweepSpec:
     bags: bool = False
     settling_band_kmh: float = DEFAULT_SETTLING_BAND_KMH
     raw: dict = field(default_factory=dict)         # the spec as read, paths made absolute
-    controller: str = None             # "pkg.module:Class", a speed_pi law (sim.controller)
+    controller: str = None             # "role=pkg.module:Class", a law (sim.controller)
 
     @property
     def axes(self):
@@ -268,8 +268,9 @@ def _parse_base(data, where, spec_dir):
 
 
 def _parse_controller(value, where):
-    """``base.controller``: "speed_pi=pkg.module:Class" or {speed_pi: "pkg.module:Class"}, a
-    law every point runs in place of the built-in one; its class must import here."""
+    """``base.controller``: "ROLE=pkg.module:Class" or {ROLE: "pkg.module:Class"} (speed_pi,
+    traction), a law every point runs in place of the built-in one; its class must import
+    here."""
     if value is None:
         return None
     from halfev_ros.sim.controller import load_law_class, parse_controller
@@ -282,7 +283,7 @@ def _parse_controller(value, where):
         load_law_class(target)
     except ConfigError as exc:
         raise SpecError(f"{where}: base.{str(exc).lstrip('-')}") from None
-    return target
+    return value
 
 
 def _local_path(name, spec_dir):

@@ -30,7 +30,7 @@ def _same(a, b):
 
 def graph_plant_state(config, scenario, duration, bag_dir, controller=None):
     """The ``plant_state`` array a lockstep in-process graph run records; with
-    ``controller`` (a speed_pi law class) that law in the speed_pi role."""
+    ``controller`` ({role: law class}) those laws in their roles."""
     from halfev_ros.rosenv import apply_safe_defaults
     apply_safe_defaults()
     if controller is not None:
@@ -54,7 +54,8 @@ def graph_plant_state(config, scenario, duration, bag_dir, controller=None):
 def _law_plant_state(config, scenario, duration, bag_dir, controller):
     from halfev_ros.testing import controller_node
     from halfev_ros.testing.graphrun import run_config
-    run = run_config(config, scenario, nodes={"speed_pi": controller_node(controller)},
+    nodes = {role: controller_node(cls, role) for role, cls in controller.items()}
+    run = run_config(config, scenario, nodes=nodes,
                      duration=duration, record=bag_dir, namespace="/", wall_limit=WALL_LIMIT)
     if run.exit_status:
         raise RuntimeError("graph node(s) failed: " + "; ".join(run.failures))
@@ -65,10 +66,8 @@ def verify_point(spec, point, row, duration, work_dir):
     """(equal, message) of one point: graph vs offline, and offline vs the row."""
     sweep_duration = spec.duration or spec.scenario.duration
     duration = duration or sweep_duration
-    law = None
-    if spec.controller:
-        from halfev_ros.sim.controller import load_law_class
-        law = load_law_class(spec.controller)
+    from halfev_ros.sim.controller import laws_of_spec
+    law = laws_of_spec(spec.controller)
     res = run(point.config, spec.scenario, duration, record_current=True, controller=law)
     state = graph_plant_state(point.config, spec.scenario, duration,
                               os.path.join(work_dir, f"point_{point.index}"), law)
