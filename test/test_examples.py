@@ -11,9 +11,13 @@ import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+import pytest
+
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "my_speed_controller"
 NAME = "my_speed_controller"
 BIN = Path(sys.executable).parent
+# The example's own suite runs two graph runs (1.5 s and 1.2 s of sim time) in a child.
+EXAMPLE_TIMEOUT = 300
 
 
 def _imports(path):
@@ -43,10 +47,11 @@ def test_the_example_is_an_ament_python_package_whose_node_imports_nothing_of_ou
         assert not found, f"{module} imports {found}"
 
 
+@pytest.mark.timeout(EXAMPLE_TIMEOUT)
 def test_the_examples_tests_pass_with_the_fixture_of_the_installed_plugin(ros_env):
     proc = subprocess.run([str(BIN / "pytest"), "-q", "-p", "no:cacheprovider", "test"],
                           cwd=EXAMPLE, env=_env(ros_env), capture_output=True, text=True,
-                          timeout=600)
+                          timeout=EXAMPLE_TIMEOUT - 10)
     out = proc.stdout + proc.stderr
     assert proc.returncode == 0, out[-4000:]
     assert "2 passed" in out, out[-2000:]
