@@ -12,6 +12,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
 
 # Tiny sizes: one round, a few hundred ticks per run, two scale points.
@@ -52,12 +54,18 @@ def messages(ticks, ratio):
     return ticks * 4 + (ticks // ratio) * 9
 
 
+# the run's own limit (the benchmark's children, section 8's run_graph child included), and
+# pytest's above it
+BENCH_TIMEOUT = 300
+
+
+@pytest.mark.timeout(BENCH_TIMEOUT + 30)
 def test_quick_tiny_run_prints_every_figure(ros_env):
     env = dict(ros_env)
     paths = [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p]
     env["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + paths)
     proc = subprocess.run([sys.executable, "-m", "halfev_ros.tools.bench"] + ARGS, cwd=ROOT,
-                          env=env, capture_output=True, text=True, timeout=300)
+                          env=env, capture_output=True, text=True, timeout=BENCH_TIMEOUT)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     out = proc.stdout
     for title in ("1. bare middleware limit", "2. full graph", "3. full graph",
