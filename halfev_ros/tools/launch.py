@@ -204,6 +204,9 @@ def build_vehicles(args, config, scenario, duration, managed=True):
     ``managed`` False: for nodes started by hand (``--write-params``)."""
     ref_bag = os.path.abspath(args.inputs_from) if args.inputs_from else ""
     roles = external_roles(args)
+    if "traction" in roles and not config["traction"]["enabled"]:
+        raise ConfigError("--external traction: the run has no traction role (traction.enabled "
+                          "is false; --set traction.enabled=true turns it on)")
     # another process's writers may match a moment after this one's: the plant settles
     delay = PROCESS_START_DELAY if (args.processes or roles or not managed) else 0.0
     vehicles = []

@@ -3,9 +3,10 @@
 """A user's speed controller that breaks the speed_pi role's contract in one way (no halfev_ros
 import): ``python misbehaving_controller.py twice|never|late|float32|best_effort``.
 
-twice: two current_ref per tick; never: a publisher that never publishes; late: tick 20's
-answer 12 s late (input_timeout is 10 s); float32: current_ref as std_msgs/Float32; best_effort: a best-effort
-publisher. Otherwise as speed_controller.py (P control, vehicle_speed + speed_ref).
+twice: two current_ref in tick 5; never: a publisher that never publishes; late: tick 20's
+answer 12 s late (input_timeout is 10 s); float32: current_ref as std_msgs/Float32;
+best_effort: a best-effort publisher. Otherwise like speed_controller.py (P control on
+vehicle_speed and speed_ref).
 """
 
 from collections import deque
