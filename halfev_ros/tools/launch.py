@@ -406,7 +406,7 @@ def main(argv=None):
             return write_params(args, vehicles, record_plan(args, config, scenario, vehicles))
         vehicles = build_vehicles(args, config, scenario, duration)
         if args.check:
-            from halfev_ros.tools.conformance import run_check
+            from halfev_ros.graph.conformance import run_check
             return run_check(PROG, vehicles[0], external_roles(args)[0], args.external_timeout)
         recs = record_plan(args, config, scenario, vehicles)
         changes = load_changes(args)
