@@ -230,3 +230,23 @@ def test_two_vehicles_each_with_a_node_of_yours(tmp_path, ros_env):
         assert f"speed_pi in /car{i}: your node /car{i}/my_speed_controller" in res.stdout
         counts = {t["name"]: t["count"] for t in bag.info(tmp_path / "run" / f"car{i}")["topics"]}
         assert counts[f"/car{i}/current_ref"] == 1500
+
+
+def test_check_of_the_built_in_speed_pi_started_by_hand(tmp_path, ros_env):
+    """Our own speed_pi, started ros2-run style with the --write-params file, conforms."""
+    params = tmp_path / "graph.yaml"
+    res = launch("--scenario", "short_test", "--external", "speed_pi", "--write-params",
+                 str(params), env=ros_env, timeout=120)
+    assert res.returncode == 0, res.stderr
+    node = subprocess.Popen([os.path.join(sys.prefix, "lib", "halfev_ros", "speed_pi"),
+                             "--ros-args", "--params-file", str(params)], env=ros_env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        res = launch("--scenario", "short_test", "--external", "speed_pi", "--check",
+                     env=ros_env, timeout=300)
+    finally:
+        stop(node)
+    assert res.returncode == 0, (res.stdout[-2000:], res.stderr[-2000:])
+    assert "conformance of /speed_pi in the speed_pi role (200 of 200" in res.stdout
+    assert "answers per tick: min 1, max 1; exactly one in 200 of 200 ticks" in res.stdout
+    assert "verdict: conforms" in res.stdout
