@@ -204,6 +204,9 @@ def build_vehicles(args, config, scenario, duration, managed=True):
     ``managed`` False: for nodes started by hand (``--write-params``)."""
     ref_bag = os.path.abspath(args.inputs_from) if args.inputs_from else ""
     roles = external_roles(args)
+    if "traction" in roles and not config["traction"]["enabled"]:
+        raise ConfigError("--external traction: the run has no traction role (traction.enabled "
+                          "is false; --set traction.enabled=true turns it on)")
     # another process's writers may match a moment after this one's: the plant settles
     delay = PROCESS_START_DELAY if (args.processes or roles or not managed) else 0.0
     vehicles = []
@@ -403,7 +406,7 @@ def main(argv=None):
             return write_params(args, vehicles, record_plan(args, config, scenario, vehicles))
         vehicles = build_vehicles(args, config, scenario, duration)
         if args.check:
-            from halfev_ros.tools.conformance import run_check
+            from halfev_ros.graph.conformance import run_check
             return run_check(PROG, vehicles[0], external_roles(args)[0], args.external_timeout)
         recs = record_plan(args, config, scenario, vehicles)
         changes = load_changes(args)
