@@ -10,7 +10,7 @@
     speed_loop_rate: 1000.0      # Hz
     wheel_radius: 1.0            # m: speed references in m/s are rotor speeds in rad/s
 
-plant:
+/**/plant:
   ros__parameters:
     vehicle_layout: motor_bench
     dc_voltage: 220.0            # V
@@ -28,14 +28,14 @@ plant:
     integration_step: 0.000025   # s (RK4; the switching inverter steps at most 5 us)
     divergence_speed: 1000.0     # m/s = rad/s on the bench (no-load speed 220 V / Kb = 429 rad/s)
 
-speed_pi:
+/**/speed_pi:
   ros__parameters:
     kp: 5.0                      # A s/rad, on the rotor speed
     ki: 40.0                     # A/rad
     current_limit: 30.0          # A, pair current (Te <= Kb * 30 A = 15.4 N m)
     anti_windup: clamping
 
-current_pi:
+/**/current_pi:
   ros__parameters:
     kp: 0.1                      # 1/A
     ki: 20.0                     # 1/(A s)

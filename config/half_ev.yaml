@@ -1,13 +1,14 @@
 # Reference half vehicle of docs/model.md sec. 6 (paper 1's Table 3 is missing from the
 # source; these values were checked by a prototype on the paper-1 scenario).
-# ROS 2 params-file shape: usable as `--ros-args --params-file config/half_ev.yaml`.
+# ROS 2 params-file shape: usable as `--ros-args --params-file config/half_ev.yaml`; the
+# sections are keyed /**/<node> so they apply in any namespace.
 /**:
   ros__parameters:
     current_loop_rate: 10000.0   # Hz
     speed_loop_rate: 1000.0      # Hz
     wheel_radius: 0.28           # m, r_eff
 
-plant:
+/**/plant:
   ros__parameters:
     vehicle_layout: half_ev
     mass: 600.0                  # kg
@@ -34,7 +35,7 @@ plant:
     slip_velocity_eps: 0.5       # m/s
     integration_step: 0.000025   # s (RK4, 4 steps per current-loop tick; see README "Integration")
 
-speed_pi:
+/**/speed_pi:
   ros__parameters:
     kp: 60.0                     # A s/rad
     ki: 400.0                    # A/rad
@@ -44,14 +45,14 @@ speed_pi:
     feedback: vehicle
     anti_windup: clamping
 
-current_pi:
+/**/current_pi:
   ros__parameters:
     kp: 0.01                     # 1/A
     ki: 8.0                      # 1/(A s)
     duty_limit: 1.0
     anti_windup: clamping
 
-commutation:
+/**/commutation:
   ros__parameters:
     # overlapping commutation (the outgoing leg PWM-ed while its current lasts, from the
     # measured phase currents): about halves the torque ripple of the 3 degree slope hold

@@ -18,7 +18,7 @@
     speed_loop_rate: 1000.0      # Hz
     wheel_radius: 0.28           # m, r_eff
 
-plant:
+/**/plant:
   ros__parameters:
     vehicle_layout: half_ev
     mass: 600.0                  # kg
@@ -45,7 +45,7 @@ plant:
     slip_velocity_eps: 0.5       # m/s
     integration_step: 0.000025   # s (RK4, 4 steps per current-loop tick; see README "Integration")
 
-speed_pi:
+/**/speed_pi:
   ros__parameters:
     kp: 60.0                     # A s/rad
     ki: 400.0                    # A/rad
@@ -55,14 +55,14 @@ speed_pi:
     feedback: vehicle
     anti_windup: clamping
 
-current_pi:
+/**/current_pi:
   ros__parameters:
     kp: 0.01                     # 1/A
     ki: 8.0                      # 1/(A s)
     duty_limit: 1.0
     anti_windup: clamping
 
-traction:
+/**/traction:
   ros__parameters:
     current_limit: 600.0         # A, the limiter passes the peak rating (half_ev: 120 A)
     # the limit must fall from 600 A to the road's (ice: below 40 A) before the wheel has

@@ -3,14 +3,15 @@
 # rear wheels driven by one BLDC motor through a reduction gear and an open
 # differential (layout three_wheeler, equations in halfev_ros/model/drivetrain.py;
 # choices explained in docs/three_wheeler.md).
-# ROS 2 params-file shape: usable as `--ros-args --params-file config/three_wheeler.yaml`.
+# ROS 2 params-file shape: usable as `--ros-args --params-file config/three_wheeler.yaml`; the
+# sections are keyed /**/<node> so they apply in any namespace.
 /**:
   ros__parameters:
     current_loop_rate: 10000.0   # Hz
     speed_loop_rate: 1000.0      # Hz
     wheel_radius: 0.25           # m, R (paper 2), all three wheels
 
-plant:
+/**/plant:
   ros__parameters:
     vehicle_layout: three_wheeler
     # vehicle (paper 2)
@@ -46,14 +47,14 @@ plant:
     rolling_velocity_eps: 0.05   # m/s
     integration_step: 0.000025   # s (RK4)
 
-speed_pi:
+/**/speed_pi:
   ros__parameters:
     kp: 150.0                    # A s/rad, on the carrier (mean rear wheel) speed
     ki: 750.0                    # A/rad
     current_limit: 60.0          # A, pair current
     anti_windup: clamping
 
-current_pi:
+/**/current_pi:
   ros__parameters:
     kp: 0.1                      # 1/A
     ki: 20.0                     # 1/(A s)

@@ -332,30 +332,70 @@ def node_schema(node):
     return {**SHARED, **NODE_SPECS[node]}
 
 
-def _merge_sections(data, path):
-    """{node: {key: value}} with the wildcard section under each node's own.
+ROOT = "/"
 
-    The keys that came from the wildcard are remembered in ``WILDCARD_KEYS``
-    of the result so that only they may name another node's parameter.
-    """
+
+def node_fqn(ns, node):
+    """Fully qualified name of ``node`` in namespace ``ns`` ("" or "/" for the root)."""
+    return f"{ns.rstrip('/')}/{node}" if ns not in ("", ROOT) else f"/{node}"
+
+
+def _match_tokens(pattern, name):
+    if not pattern:
+        return not name
+    if pattern[0] == "**":
+        return any(_match_tokens(pattern[1:], name[i:]) for i in range(len(name) + 1))
+    return bool(name) and pattern[0] in ("*", name[0]) and _match_tokens(pattern[1:], name[1:])
+
+
+def section_matches(key, fqn):
+    """True when the params-file section ``key`` applies to the node ``fqn``, as rcl reads
+    it: a name without a leading ``/`` is absolute from the root (``plant`` is ``/plant``
+    only), ``*`` stands for one name, ``**`` for any number (``/**`` every node,
+    ``/**/plant`` a plant in any namespace, ``/*/plant`` one namespace deep)."""
+    pattern = str(key).strip("/").split("/")
+    return _match_tokens(pattern, fqn.strip("/").split("/"))
+
+
+def _sections(data, path):
+    """[(section key, {param: value})] of a params file, in file order."""
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: expected a mapping of node sections (params-file shape)")
-    known = set(NODE_SPECS) | {"/**"}
-    for key in data:
-        base = str(key).rsplit("/", 1)[-1]
-        if key not in known and base not in known:
-            raise ConfigError(f"{path}: unknown section {key!r}, expected some of {sorted(known)}")
-    merged = {}
-    wildcard = _section(data, "/**", path)
-    for node in NODE_SPECS:
-        vals = dict(wildcard)
-        own = {}
-        for key in data:
-            if key != "/**" and str(key).rsplit("/", 1)[-1] == node:
-                own.update(_section(data, key, path))
-        vals.update(own)
-        merged[node] = vals
-    merged[WILDCARD_KEYS] = {k for k in wildcard}
+    return [(key, _section(data, key, path)) for key in data]
+
+
+def _check_sections(sections, path, namespaces):
+    """Refuse a section that applies to no node of the run's vehicles (``namespaces``)."""
+    fqns = [node_fqn(ns, node) for ns in namespaces for node in NODE_SPECS]
+    for key, _ in sections:
+        if not any(section_matches(key, fqn) for fqn in fqns):
+            where = ", ".join(namespaces)
+            raise ConfigError(f"{path}: section {key!r} names no node of this run (nodes "
+                              f"{sorted(NODE_SPECS)} in namespace {where}); key it "
+                              f"'/**/<node>' to apply in any namespace")
+
+
+def _merge_sections(data, path, ns=ROOT, namespaces=None):
+    """{node: {key: value}} of the vehicle in namespace ``ns``: every section that applies
+    to the node (:func:`section_matches`), in file order, a later one over an earlier one
+    (rcl's order: ``/**`` first, then ``/**/plant``, gives the plant's own values).
+    ``namespaces``: the run's vehicles, whose nodes every section must name (None: no check).
+
+    The keys of sections that apply to several nodes are remembered in ``WILDCARD_KEYS``
+    of the result so that only they may name another node's parameter.
+    """
+    sections = _sections(data, path)
+    if namespaces is not None:
+        _check_sections(sections, path, namespaces)
+    merged = {node: {} for node in NODE_SPECS}
+    wildcard = set()
+    for key, vals in sections:
+        hits = [node for node in NODE_SPECS if section_matches(key, node_fqn(ns, node))]
+        for node in hits:
+            merged[node].update(vals)
+        if len(hits) > 1:
+            wildcard.update(vals)
+    merged[WILDCARD_KEYS] = wildcard
     return merged
 
 
@@ -407,30 +447,70 @@ def check_rates(vals, where):
                           f"period (1/current_loop_rate = {1.0 / fc} s)")
 
 
-def load_config(vehicle="half_ev", overrides=None, extra_files=()):
-    """Load and validate a vehicle file, then optional params files and ``overrides``.
+def load_config(vehicle="half_ev", overrides=None, extra_files=(), namespace=ROOT,
+                check_sections=True):
+    """Load and validate a vehicle file, then optional params files and ``overrides``, for the
+    vehicle in ``namespace`` (the offline runner's is the root).
 
     :param vehicle: a name in config/ or a path
-    :param overrides: {node: {key: value}} applied last (e.g. from the command line)
+    :param overrides: {node: {key: value}} applied last (e.g. from the command line); a key
+        ``/ns/node`` (:func:`parse_set`) applies to the vehicle in ``/ns`` only
     :param extra_files: further params files (``--params FILE``) merged in order
+    :param check_sections: refuse a section or override that names no node of the vehicle
     """
+    return load_configs(vehicle, overrides, extra_files, (namespace,), check_sections)[
+        namespace]
+
+
+def load_configs(vehicle="half_ev", overrides=None, extra_files=(), namespaces=(ROOT,),
+                 check_sections=True):
+    """{namespace: Config} of the vehicles of one run: each file's sections apply to the
+    nodes they name (rcl's rules, :func:`section_matches`), so ``/car2/speed_pi`` sets the
+    speed PI of ``/car2`` only; a section naming no node of ``namespaces`` is refused."""
+    namespaces = tuple(namespaces)
     path = resolve_config_file(vehicle, "vehicle")
-    raw = _merge_sections(read_yaml(path), path)
-    sources = [path]
+    files = [(path, read_yaml(path))]
     for extra in extra_files:
         if not os.path.isfile(extra):
             raise ConfigError(f"params file {extra!r}: no such file")
-        more = _merge_sections(read_yaml(extra), extra)
+        files.append((extra, read_yaml(extra)))
+    check = namespaces if check_sections else None
+    merged = {ns: _merge_files(files, ns, check) for ns in namespaces}
+    for target, vals in (overrides or {}).items():
+        ns, node = _override_target(target, namespaces if check_sections else None)
+        for name in namespaces:
+            if ns is None or name == ns:
+                merged[name][node].update(vals)
+    where = " + ".join(p for p, _ in files)
+    return {ns: Config(where, validate_nodes(raw, where)) for ns, raw in merged.items()}
+
+
+def _merge_files(files, ns, namespaces):
+    raw = {node: {} for node in NODE_SPECS}
+    wildcard = set()
+    for path, data in files:
+        more = _merge_sections(data, path, ns, namespaces)
+        wildcard |= more.pop(WILDCARD_KEYS)
         for node, vals in more.items():
             raw[node].update(vals)
-        sources.append(extra)
-    for node, vals in (overrides or {}).items():
-        if node not in NODE_SPECS:
-            raise ConfigError(f"override: unknown node {node!r}, expected one of "
-                              f"{sorted(NODE_SPECS)}")
-        raw[node].update(vals)
-    where = " + ".join(sources)
-    return Config(where, validate_nodes(raw, where))
+    raw[WILDCARD_KEYS] = wildcard
+    return raw
+
+
+def _override_target(target, namespaces):
+    """(namespace or None for every vehicle, node) of an override key ``node`` or
+    ``/ns/node``; refuses an unknown node and a namespace of no vehicle (``namespaces``)."""
+    ns, _, node = str(target).rpartition("/")
+    if node not in NODE_SPECS:
+        raise ConfigError(f"override: unknown node {node!r}, expected one of "
+                          f"{sorted(NODE_SPECS)}")
+    if not ns:
+        return None, node
+    ns = "/" + ns.strip("/")
+    if namespaces is not None and ns not in namespaces:
+        raise ConfigError(f"override {target.strip('/').replace('/', '.')}: no vehicle in "
+                          f"namespace {ns!r} (the run's: {', '.join(namespaces)})")
+    return ns, node
 
 
 def loop_ratio(vals):
@@ -444,13 +524,19 @@ def tick_period_ns(vals):
 
 
 def parse_set(items):
-    """``node.key=value`` overrides -> {node: {key: value}} (values parsed as YAML scalars)."""
+    """``[vehicle.]node.key=value`` overrides -> {node or /vehicle/node: {key: value}} (values
+    parsed as YAML scalars); ``car2.speed_pi.kp=20`` sets the speed PI of ``/car2`` only."""
     out = {}
     for item in items or ():
-        if "=" not in item or "." not in item.split("=", 1)[0]:
-            raise ConfigError(f"--set {item!r}: expected node.key=value, e.g. speed_pi.kp=50")
-        lhs, rhs = item.split("=", 1)
-        node, key = lhs.split(".", 1)
+        lhs, eq, rhs = item.partition("=")
+        parts = lhs.split(".")
+        if not eq or len(parts) < 2 or not all(parts):
+            raise ConfigError(f"--set {item!r}: expected [vehicle.]node.key=value, e.g. "
+                              "speed_pi.kp=50 or car2.speed_pi.kp=50")
+        if parts[0] in NODE_SPECS or len(parts) == 2:
+            node, key = parts[0], ".".join(parts[1:])
+        else:
+            node, key = "/" + parts[0].strip("/") + "/" + parts[1], ".".join(parts[2:])
         value = yaml.safe_load(rhs)
         if isinstance(value, str):
             try:  # YAML 1.1 reads 1e-5 (no dot) as a string

@@ -7,7 +7,7 @@ import tempfile
 
 import yaml
 
-from halfev_ros.config.params import ConfigError, load_config
+from halfev_ros.config.params import NODE_SPECS, ROOT, ConfigError, load_config, load_configs
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.io import bag
 from halfev_ros.sim.bag import PARAMS_KEY
@@ -38,10 +38,10 @@ def recorded_duration(path, data, rate):
     return duration
 
 
-def inputs_from_bag(path, overrides, extra_files):
-    """(config, scenario, recorded duration [s]) of a bag: the scenario file and the merged
-    parameters stored in its metadata, then ``extra_files`` and ``overrides`` on top (e.g.
-    other gains)."""
+def inputs_from_bag(path, overrides, extra_files, namespaces=(ROOT,)):
+    """({namespace: config}, scenario, recorded duration [s]) of a bag: the scenario file and
+    the merged parameters stored in its metadata (for every vehicle of ``namespaces``), then
+    ``extra_files`` and ``overrides`` on top (e.g. other gains), as they name the vehicles."""
     if not os.path.exists(path):
         raise ConfigError(f"--inputs-from {path!r}: does not exist")
     try:
@@ -58,11 +58,24 @@ def inputs_from_bag(path, overrides, extra_files):
     # load_config reads files: hand it the recorded parameters as one
     tmp = tempfile.NamedTemporaryFile("w", suffix=".yaml", prefix="halfev_params_", delete=False)
     try:
-        tmp.write(params)
+        tmp.write(_any_namespace(params))
         tmp.close()
         recorded = load_config(tmp.name)
-        config = load_config(tmp.name, overrides, extra_files)
+        configs = load_configs(tmp.name, overrides, extra_files, namespaces)
     finally:
         os.unlink(tmp.name)
     duration = recorded_duration(path, data, float(recorded["plant"]["speed_loop_rate"]))
-    return config, scenario, duration
+    return configs, scenario, duration
+
+
+def _any_namespace(params):
+    """The recorded params YAML (sections keyed by node name) with each node section keyed
+    ``/**/<node>``, so that it applies to the re-run's vehicles in any namespace."""
+    try:
+        data = yaml.safe_load(params)
+    except yaml.YAMLError:
+        return params   # load_config names the problem
+    if not isinstance(data, dict):
+        return params
+    return yaml.safe_dump({(f"/**/{key}" if key in NODE_SPECS else key): value
+                           for key, value in data.items()}, sort_keys=False)

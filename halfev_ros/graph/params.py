@@ -12,10 +12,10 @@ import os
 import yaml
 
 from halfev_ros import contract
+from halfev_ros.config.derived import derived_values
 from halfev_ros.config.params import OVERLAP_PLANT_KEYS
 from halfev_ros.io.bag import PARAMETER_EVENTS
 from halfev_ros.sim.bag import PARAMS_KEY, SOURCE_KEY
-from halfev_ros.sim.runner import initial_conditions, speed_pi_values
 
 # ROS's own parameter: the node clock follows /clock (sim time) instead of the system clock.
 USE_SIM_TIME = "use_sim_time"
@@ -61,8 +61,6 @@ def node_parameters(config, scenario, mode="lockstep", duration=0.0, rate=1.0, r
     run hangs on that clock (timeouts, watchdogs and polls use the steady clock), so
     lockstep stays deterministic.
     """
-    feedback = config["speed_pi"]["feedback"]
-    _, i0, u0 = initial_conditions(config["plant"], scenario, feedback)
     scen_path = _scenario_reference(scenario)
     extra = 1 if record else 0
     traction = config[TRACTION_NODE]["enabled"]
@@ -71,12 +69,12 @@ def node_parameters(config, scenario, mode="lockstep", duration=0.0, rate=1.0, r
     out["plant"].update(mode=mode, scenario=scen_path, duration=float(duration or 0.0),
                         rate=float(rate), extra_subscribers=extra,
                         publish_clock=bool(publish_clock), start_delay=float(start_delay),
-                        command_timeout=float(command_timeout), steady_start=feedback)
+                        command_timeout=float(command_timeout))
     out["driver"].update(scenario=scen_path, reference_bag=reference_bag,
                          reference_topic=reference_topic, extra_subscribers=extra)
-    out["speed_pi"].update(initial_integral=float(i0),
-                           feedforward_gain=float(speed_pi_values(config)["feedforward_gain"]))
-    out["current_pi"].update(initial_integral=float(u0))
+    # what a node started alone would derive itself, given explicitly
+    for node, values in derived_values(config, scenario).items():
+        out[node].update(values, scenario=scen_path)
     # the overlap law's machine constants are the plant's; with it on, the plant's start
     # waits for the commutation node's phase_currents reader too
     out["commutation"].update({key: config["plant"][key] for key in OVERLAP_PLANT_KEYS})

@@ -47,6 +47,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from halfev_ros.config import params as P
+from halfev_ros.config.derived import DERIVE_FROM, DERIVED, node_derived_values
 from halfev_ros.nodes.qos import refuse_lockstep_qos_overrides
 from halfev_ros.rosenv import apply_safe_defaults
 
@@ -167,9 +168,13 @@ class HalfevNode(LifecycleNode):
         self.schema = dict(P.node_schema(self.schema_name)) if self.schema_name else {}
         self.schema.update(extra_schema or {})
         self.schema.setdefault("autostart", AUTOSTART_SPEC)
+        if self.schema_name in DERIVED:
+            for key, spec in DERIVE_FROM.items():
+                self.schema.setdefault(key, spec)
         self.values = {}
         where = f"node {self.get_fully_qualified_name()} parameters"
         self._check_overrides(where)
+        self._derive_missing()
         for key, spec in self.schema.items():
             self.declare_parameter(key, spec.default, _descriptor(key, spec))
         raw = {key: self.get_parameter(key).value for key in self.schema}
@@ -307,6 +312,23 @@ class HalfevNode(LifecycleNode):
             value = P.check_value(key, spec, given.value, where)
             if spec.type is float and given.type_ == Parameter.Type.INTEGER:
                 overrides[key] = Parameter(key, value=value)
+
+    def _derive_missing(self):
+        """Start-up values of the :data:`DERIVED` parameters not given (``feedforward_gain``
+        also when 0), from the scenario and the vehicle as ``halfev-launch`` computes them;
+        they are declared as if given, so the parameter service shows what the node runs."""
+        overrides = getattr(self, "_parameter_overrides", None)
+        if not isinstance(overrides, dict):
+            return  # another rclpy layout: the schema's defaults apply
+        given = {key: p.value for key, p in overrides.items() if key in self.schema}
+        missing = [key for key in DERIVED.get(self.schema_name, ())
+                   if given.get(key) is None or (key == "feedforward_gain" and not given[key])]
+        if not missing:
+            return
+        values = {key: given.get(key, spec.default) for key, spec in self.schema.items()}
+        derived = node_derived_values(self.schema_name, values, self.get_namespace())
+        for key in missing:
+            overrides[key] = Parameter(key, value=derived[key])
 
     def _on_set_parameters(self, changes):
         new = dict(self.values)

@@ -16,6 +16,7 @@ import time
 import numpy as np
 
 from halfev_ros.contract import PLANT_STATE_LABELS
+from halfev_ros.config.derived import initial_conditions
 from halfev_ros.config.faults import DivergenceError, FaultSchedule, check_state
 from halfev_ros.config.params import loop_ratio
 from halfev_ros.config.scenario import Scenario
@@ -27,7 +28,7 @@ from halfev_ros.model.control.speed import SpeedLoop, feedforward_gain
 from halfev_ros.model.control.traction import TractionControl
 from halfev_ros.model.offline import N_GATES, run_current_ticks, run_speed_ticks
 from halfev_ros.model.plant.layout import N_PHASES
-from halfev_ros.model.plant.system import Plant, steady_state
+from halfev_ros.model.plant.system import Plant
 
 COL = {name: i for i, name in enumerate(PLANT_STATE_LABELS)}
 
@@ -61,36 +62,6 @@ class Result:
     @property
     def duration(self):
         return self.t[-1] + (self.t[1] - self.t[0] if len(self.t) > 1 else 0.0)
-
-
-def initial_conditions(plant, scenario, feedback="wheel"):
-    """(state vector, speed-PI integral, current-PI integral) for the scenario's start.
-
-    "Steady motion at V*" means the cascade's own equilibrium, which depends on
-    the speed the loop regulates (``speed_pi.feedback``): with ``vehicle`` the
-    vehicle runs at ``V*`` and the driven wheel leads it by the traction slip;
-    with ``wheel`` the loop holds the wheel at ``w = V*/r``, so the vehicle runs
-    at ``V*(1 - slip)``, found by a fixed-point iteration on the steady state
-    (converges in a few steps: the slip barely changes).
-
-    :param plant: validated ``plant`` parameters
-    :param feedback: ``wheel`` or ``vehicle``, the speed loop's feedback
-    """
-    road, slope, wind, load = scenario.initial_environment()
-    v_star = scenario.initial_speed
-    if v_star <= 0:
-        return np.zeros(K.NY), 0.0, 0.0
-    if plant["vehicle_layout"] == "motor_bench" or feedback == "vehicle":
-        return steady_state(plant, v_star, road, slope, wind, load)
-    w_target = v_star / plant["wheel_radius"]
-    v = v_star
-    for _ in range(20):
-        y0, i0, u0 = steady_state(plant, v, road, slope, wind, load)
-        ratio = w_target / y0[K.Y_W]
-        if abs(ratio - 1.0) < 1e-13:
-            break
-        v *= ratio
-    return y0, i0, u0
 
 
 def speed_pi_values(config):

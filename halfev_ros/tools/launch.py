@@ -128,11 +128,11 @@ def namespaces(args):
 
 
 def load_inputs(args):
-    """(config, scenario, duration [s] or None) of the run: from a recorded bag or from the
-    named files."""
+    """({namespace: config}, scenario, duration [s] or None) of the run: from a recorded bag
+    or from the named files."""
     if args.inputs_from:
-        config, scenario, recorded = inputs_from_bag(args.inputs_from, parse_set(args.set),
-                                                     args.params or ())
+        configs, scenario, recorded = inputs_from_bag(args.inputs_from, parse_set(args.set),
+                                                      args.params or (), namespaces(args))
         if args.scenario and args.scenario not in (scenario.name, scenario.source):
             raise ConfigError(f"--scenario {args.scenario!r}: the bag of --inputs-from holds "
                               f"scenario {scenario.name!r}, which a re-run keeps (leave out "
@@ -140,25 +140,26 @@ def load_inputs(args):
         if args.duration is not None and args.duration > recorded + RECORDED_SLACK:
             raise ConfigError(f"--duration {args.duration:g} s: the bag of --inputs-from "
                               f"holds {recorded:.3f} s of references")
-        return config, scenario, args.duration or recorded
-    config, scenario = load_run_inputs(args.scenario or DEFAULT_SCENARIO, args.vehicle,
-                                       args.set, args.params)
-    return config, scenario, args.duration
+        return configs, scenario, args.duration or recorded
+    configs, scenario = load_run_inputs(args.scenario or DEFAULT_SCENARIO, args.vehicle,
+                                        args.set, args.params, namespaces(args))
+    return configs, scenario, args.duration
 
 
-def build_vehicles(args, config, scenario, duration):
-    """[(namespace, node parameters)] of every vehicle; the first one publishes /clock."""
+def build_vehicles(args, configs, scenario, duration):
+    """[(namespace, node parameters)] of every vehicle (``configs``: {namespace: config});
+    the first one publishes /clock."""
     ref_bag = os.path.abspath(args.inputs_from) if args.inputs_from else ""
     vehicles = []
     for i, ns in enumerate(namespaces(args)):
         vehicles.append((ns, node_parameters(
-            config, scenario, args.mode, duration or 0.0, args.rate, bool(args.record),
+            configs[ns], scenario, args.mode, duration or 0.0, args.rate, bool(args.record),
             publish_clock=(i == 0), start_delay=PROCESS_START_DELAY if args.processes else 0.0,
             reference_bag=ref_bag)))
     return vehicles
 
 
-def record_plan(args, config, scenario, vehicles):
+def record_plan(args, configs, scenario, vehicles):
     """[(namespace, recorder parameters)]: one bag per vehicle, in a subdirectory when several."""
     if not args.record:
         return []
@@ -170,7 +171,7 @@ def record_plan(args, config, scenario, vehicles):
             os.makedirs(args.record, exist_ok=True)
         if os.path.exists(out) and (not os.path.isdir(out) or os.listdir(out)):
             raise ConfigError(f"--record {out!r}: exists and is not empty; choose a new directory")
-        plans.append((ns, recorder_parameters(config, scenario, out, args.compression,
+        plans.append((ns, recorder_parameters(configs[ns], scenario, out, args.compression,
                                               mode=args.mode, rate=args.rate)))
     return plans
 
@@ -313,9 +314,9 @@ def main(argv=None):
     try:
         check_args(args)
         args.rate = DEFAULT_RATE if args.rate is None else args.rate
-        config, scenario, duration = load_inputs(args)
-        vehicles = build_vehicles(args, config, scenario, duration)
-        recs = record_plan(args, config, scenario, vehicles)
+        configs, scenario, duration = load_inputs(args)
+        vehicles = build_vehicles(args, configs, scenario, duration)
+        recs = record_plan(args, configs, scenario, vehicles)
         changes = load_changes(args)
     except (UserError, OSError) as exc:
         return fail(PROG, exc)
@@ -326,11 +327,11 @@ def main(argv=None):
     else:
         code = launch_in_process(vehicles, recs, tty, args.wall_limit, changes)
     if code == 0:
-        print_summaries(recs, config, scenario, time.monotonic() - t0)
+        print_summaries(recs, configs, scenario, time.monotonic() - t0)
     return code
 
 
-def print_summaries(recs, config, scenario, wall):
+def print_summaries(recs, configs, scenario, wall):
     """halfev-sim's summary table of every recorded vehicle (``wall`` [s]: the launch's wall
     time, start-up included); without a recording, where to get one."""
     if not recs:
@@ -338,7 +339,7 @@ def print_summaries(recs, config, scenario, wall):
         return
     for ns, params in recs:
         try:
-            text = format_bag_summary(params["output"], ns, config, scenario, wall)
+            text = format_bag_summary(params["output"], ns, configs[ns], scenario, wall)
         except UserError as exc:
             print(f"{PROG}: no summary of {params['output']}: {exc}", file=sys.stderr)
             continue

@@ -12,7 +12,7 @@ import math
 import re
 import sys
 
-from halfev_ros.config.params import ConfigError, load_config, parse_set
+from halfev_ros.config.params import ROOT, ConfigError, load_config, load_configs, parse_set
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.errors import UserError
 
@@ -54,14 +54,18 @@ def check_scenario_vehicle(scenario, config, vehicle):
             f"{want}); vehicle {vehicle!r} has layout {got}: choose a scenario of that layout")
 
 
-def load_run_inputs(scenario_name, vehicle=None, sets=None, params_files=()):
+def load_run_inputs(scenario_name, vehicle=None, sets=None, params_files=(), namespaces=None):
     """(config, scenario) of a run: the scenario file, then its vehicle (or ``vehicle``, which
-    must have the same layout), params files and ``--set`` overrides on top."""
+    must have the same layout), params files and ``--set`` overrides on top. With
+    ``namespaces`` (the vehicles of a graph) ``config`` is {namespace: Config}: each section
+    and ``--set vehicle.node.key`` applies to the vehicles it names."""
     scenario = Scenario.load(scenario_name)
-    config = load_config(vehicle or scenario.vehicle, parse_set(sets), params_files or ())
+    configs = load_configs(vehicle or scenario.vehicle, parse_set(sets), params_files or (),
+                           namespaces or (ROOT,))
     if vehicle:
-        check_scenario_vehicle(scenario, config, vehicle)
-    return config, scenario
+        for config in configs.values():
+            check_scenario_vehicle(scenario, config, vehicle)
+    return (configs if namespaces else configs[ROOT]), scenario
 
 
 def fail(prog, exc):

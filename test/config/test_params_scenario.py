@@ -32,7 +32,7 @@ def vehicle_file(tmp_path, change, name="car.yaml"):
 
 def plant_set(key, value):
     def change(data):
-        data["plant"]["ros__parameters"][key] = value
+        data["/**/plant"]["ros__parameters"][key] = value
 
     return change
 
@@ -126,7 +126,7 @@ def test_unknown_section_is_rejected(tmp_path):
         data["speed_controller"] = {"ros__parameters": {"kp": 1.0}}
 
     path = vehicle_file(tmp_path, change)
-    with pytest.raises(ConfigError, match=r"unknown section 'speed_controller'") as exc:
+    with pytest.raises(ConfigError, match=r"section 'speed_controller' names no node") as exc:
         load_config(path)
     assert path in str(exc.value)
 

@@ -1,0 +1,96 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
+"""Start values derived from a vehicle's parameters and the scenario.
+
+The speed PI's ramp feedforward gain, both PI's initial integrals (the steady
+start at the scenario's initial speed) and the plant's steady start (the speed
+the loop regulates). One computation for the launcher
+(:mod:`halfev_ros.graph.params`), the offline runner and each node started on
+its own (:mod:`halfev_ros.nodes.common`), so a graph wired by hand with
+``config/<vehicle>.yaml`` runs the controller ``halfev-launch`` runs. No ROS
+imports here.
+"""
+
+import numpy as np
+
+from halfev_ros.config.params import SHARED, Spec, load_config
+from halfev_ros.config.scenario import Scenario
+from halfev_ros.model.control.speed import feedforward_gain
+from halfev_ros.model.plant import kernel as K
+from halfev_ros.model.plant.system import steady_state
+
+# The parameters each node derives when its start-up parameters do not give them
+# (``feedforward_gain`` also when given as 0, its documented "derive it").
+DERIVED = {
+    "plant": ("steady_start",),
+    "speed_pi": ("feedforward_gain", "initial_integral"),
+    "current_pi": ("initial_integral",),
+}
+# The node parameters a node derives them from, beyond its own section.
+DERIVE_FROM = {
+    "scenario": Spec(str, "paper_2022", "", "Scenario name in config/scenarios or a YAML path "
+                     "whose start the derived start values are for", read_only=True),
+    "vehicle": Spec(str, "", "", "Vehicle name in config/ or a params file whose sections give "
+                    "the derived start values (the plant's data, speed_pi.feedback); empty: "
+                    "the scenario's vehicle", read_only=True),
+}
+
+
+def initial_conditions(plant, scenario, feedback="wheel"):
+    """(state vector, speed-PI integral [A], current-PI integral [duty]) for the scenario's
+    start.
+
+    "Steady motion at V*" means the cascade's own equilibrium, which depends on
+    the speed the loop regulates (``speed_pi.feedback``): with ``vehicle`` the
+    vehicle runs at ``V*`` and the driven wheel leads it by the traction slip;
+    with ``wheel`` the loop holds the wheel at ``w = V*/r``, so the vehicle runs
+    at ``V*(1 - slip)``, found by a fixed-point iteration on the steady state
+    (converges in a few steps: the slip barely changes).
+
+    :param plant: validated ``plant`` parameters
+    :param feedback: ``wheel`` or ``vehicle``, the speed loop's feedback
+    """
+    road, slope, wind, load = scenario.initial_environment()
+    v_star = scenario.initial_speed
+    if v_star <= 0:
+        return np.zeros(K.NY), 0.0, 0.0
+    if plant["vehicle_layout"] == "motor_bench" or feedback == "vehicle":
+        return steady_state(plant, v_star, road, slope, wind, load)
+    w_target = v_star / plant["wheel_radius"]
+    v = v_star
+    for _ in range(20):
+        y0, i0, u0 = steady_state(plant, v, road, slope, wind, load)
+        ratio = w_target / y0[K.Y_W]
+        if abs(ratio - 1.0) < 1e-13:
+            break
+        v *= ratio
+    return y0, i0, u0
+
+
+def derived_values(config, scenario):
+    """{node: {parameter: value}} of the :data:`DERIVED` parameters for ``config`` (validated
+    node sections, ``config[node]``) and ``scenario``."""
+    speed_pi = config["speed_pi"]
+    feedback = speed_pi["feedback"]
+    _, i0, u0 = initial_conditions(config["plant"], scenario, feedback)
+    return {
+        "plant": {"steady_start": feedback},
+        "speed_pi": {"initial_integral": float(i0),
+                     "feedforward_gain": float(feedforward_gain(speed_pi, config["plant"]))},
+        "current_pi": {"initial_integral": float(u0)},
+    }
+
+
+def node_derived_values(node, values, namespace="/"):
+    """The :data:`DERIVED` parameters of ``node`` started on its own with ``values`` (its
+    start-up parameters over the schema's defaults) in ``namespace``: the other nodes'
+    sections (the plant's data, speed_pi's feedback) come from the params file ``vehicle``
+    (default: the scenario's vehicle), the node's own values over its section."""
+    scenario = Scenario.load(values["scenario"])
+    config = load_config(values["vehicle"] or scenario.vehicle, namespace=namespace,
+                         check_sections=False)
+    sections = {name: dict(vals) for name, vals in config.nodes.items()}
+    sections[node].update({k: v for k, v in values.items() if k in sections[node]})
+    for vals in sections.values():   # one vehicle: the loop rates and radius are shared
+        vals.update({k: v for k, v in values.items() if k in SHARED})
+    return derived_values(sections, scenario)[node]
