@@ -13,7 +13,8 @@ imports here.
 
 import numpy as np
 
-from halfev_ros.config.params import SHARED, Spec, load_config
+from halfev_ros.config.params import (SHARED, Spec, load_config, node_fqn, read_yaml,
+                                      section_matches)
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.model.control.speed import feedforward_gain
 from halfev_ros.model.plant import kernel as K
@@ -32,7 +33,8 @@ DERIVE_FROM = {
                      "whose start the derived start values are for", read_only=True),
     "vehicle": Spec(str, "", "", "Vehicle name in config/ or a params file whose sections give "
                     "the derived start values (the plant's data, speed_pi.feedback); empty: "
-                    "the scenario's vehicle", read_only=True),
+                    "the node's last --params-file with a plant section, else the "
+                    "scenario's vehicle", read_only=True),
 }
 
 
@@ -81,16 +83,27 @@ def derived_values(config, scenario):
     }
 
 
-def node_derived_values(node, values, namespace="/"):
+def node_derived_values(node, values, namespace="/", params_files=()):
     """The :data:`DERIVED` parameters of ``node`` started on its own with ``values`` (its
     start-up parameters over the schema's defaults) in ``namespace``: the other nodes'
-    sections (the plant's data, speed_pi's feedback) come from the params file ``vehicle``
-    (default: the scenario's vehicle), the node's own values over its section."""
+    sections (the plant's data, speed_pi's feedback) come from the vehicle (``vehicle``,
+    else the last of the node's ``params_files`` with a plant section for ``namespace``,
+    else the scenario's vehicle), the node's own values over its section."""
     scenario = Scenario.load(values["scenario"])
-    config = load_config(values["vehicle"] or scenario.vehicle, namespace=namespace,
-                         check_sections=False)
+    vehicle = values["vehicle"] or _vehicle_file(params_files, namespace) or scenario.vehicle
+    config = load_config(vehicle, namespace=namespace, check_sections=False)
     sections = {name: dict(vals) for name, vals in config.nodes.items()}
     sections[node].update({k: v for k, v in values.items() if k in sections[node]})
     for vals in sections.values():   # one vehicle: the loop rates and radius are shared
         vals.update({k: v for k, v in values.items() if k in SHARED})
     return derived_values(sections, scenario)[node]
+
+
+def _vehicle_file(params_files, namespace):
+    """The last of ``params_files`` that has a plant section for ``namespace``, or None."""
+    plant = node_fqn(namespace, "plant")
+    for path in reversed(list(params_files)):
+        data = read_yaml(path)
+        if isinstance(data, dict) and any(section_matches(key, plant) for key in data):
+            return path
+    return None

@@ -160,7 +160,9 @@ def _pi_common(integral_unit, integral_max):
         "back_calculation_gain": _f(0.0, "1/s", "Back-calculation gain Kb; 0 means Ki/Kp",
                                     min=0.0, max=BACK_CALCULATION_MAX),
         "initial_integral": _f(0.0, integral_unit, "Integrator value at start (steady-state "
-                               "start)", min=-integral_max, max=integral_max),
+                               "start; a node started without it derives it from the "
+                               "scenario and the vehicle)", min=-integral_max,
+                               max=integral_max),
     }
 
 
@@ -175,8 +177,8 @@ SPEED_PI = {
     "feedforward": Spec(str, "ramp", "", "Reference feedforward: none (plain PI) or ramp (the "
                         "ramp's inertial torque)", choices=("none", "ramp")),
     "feedforward_gain": _f(0.0, "A s^2/m", "Ramp feedforward: pair current per m/s^2 of "
-                           "reference slope; 0: the offline runner and halfev-launch derive "
-                           "it from the plant parameters (a node alone then has none)",
+                           "reference slope; 0: derived from the plant parameters (the "
+                           "offline runner, halfev-launch and a node started alone)",
                            min=0.0, max=CURRENT_LIMIT_MAX),
     "feedforward_lag": _f(0.08, "s", "Time constant of the first-order lag on the reference "
                           "slope (the tire's slip build-up, V*m/C_x); 0: none", min=0.0,

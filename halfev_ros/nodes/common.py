@@ -326,7 +326,8 @@ class HalfevNode(LifecycleNode):
         if not missing:
             return
         values = {key: given.get(key, spec.default) for key, spec in self.schema.items()}
-        derived = node_derived_values(self.schema_name, values, self.get_namespace())
+        derived = node_derived_values(self.schema_name, values, self.get_namespace(),
+                                      STARTUP_PARAMS_FILES)
         for key in missing:
             overrides[key] = Parameter(key, value=derived[key])
 
@@ -422,13 +423,20 @@ def spin_node(node, executor=None, poll=0.2):
         ex.remove_node(node)
 
 
+# The ``--params-file`` arguments of a node process (main_for): the vehicle a node derives
+# its missing start values from, unless its ``vehicle`` parameter names one.
+STARTUP_PARAMS_FILES = []
+
+
 def check_params_files(argv):
     """Refuse unreadable or malformed ``--params-file`` arguments with a message naming the file
     (rcl would report them as an initialisation failure). Files are only opened and read."""
     args = list(sys.argv if argv is None else argv)
+    STARTUP_PARAMS_FILES[:] = []
     for i, arg in enumerate(args[:-1]):
         if arg == "--params-file":
             path = args[i + 1]
+            STARTUP_PARAMS_FILES.append(path)
             if not os.path.isfile(path):
                 raise P.ConfigError(f"--params-file {path!r}: no such file")
             try:
