@@ -62,8 +62,8 @@ PLANT_NODE_PARAMS = {
                           read_only=True),
     "steady_start": Spec(str, "wheel", "", "The speed that runs at the scenario's initial "
                          "speed in the steady start: the speed loop's feedback (not given: "
-                         "speed_pi.feedback of the vehicle, see config.derived)", choices=("wheel", "vehicle"),
-                         read_only=True),
+                         "speed_pi.feedback of the vehicle, see config.derived)",
+                         choices=("wheel", "vehicle"), read_only=True),
     **{k: v for k, v in tick_io_schema().items() if k != "rate"},   # the plant has its rate
     "failsafe_error_share": Spec(float, 0.05, "", "Paced: the run fails (exit 1) when more than "
                                  "this share of its ticks after the start-up ran fail-safe "
