@@ -54,6 +54,10 @@ VEHICLE_KEYS = (
 )
 
 
+# Section keys of the plant's parameters, first found wins.
+PLANT_SECTIONS = ("/**/plant", "plant", "/plant")
+
+
 class InputError(UserError):
     """A user error reported as one line on stderr with exit code 2."""
 
@@ -98,9 +102,12 @@ def load_vehicle(path):
         problem = getattr(exc, "problem", None) or str(exc)
         raise InputError(f"{path}:{where} invalid YAML: {problem}") from None
     section = doc
-    for key in ("plant", "ros__parameters"):
+    # the plant's section as rcl names it for a plant in the root or in any namespace
+    plant = next((k for k in PLANT_SECTIONS if isinstance(doc, dict) and k in doc), "plant")
+    for key in (plant, "ros__parameters"):
         if not isinstance(section, dict) or key not in section:
-            raise InputError(f"{path}: missing key '{key}' (expected plant: ros__parameters:)")
+            raise InputError(f"{path}: missing key '{key}' (expected /**/plant: or plant: "
+                             "ros__parameters:)")
         section = section[key]
     if not isinstance(section, dict):
         raise InputError(f"{path}: 'plant.ros__parameters' must be a mapping of parameters")
