@@ -404,8 +404,9 @@ def _merge_sections(data, path, ns=ROOT, namespaces=None):
 WILDCARD_KEYS = "__wildcard_keys__"
 
 
-def validate_nodes(raw, path):
-    """Validate ``raw`` {node: {key: value}} against the schema; fill defaults; cross-checks."""
+def validate_nodes(raw, path, strict=True):
+    """Validate ``raw`` {node: {key: value}} against the schema; fill defaults; cross-checks.
+    ``strict``: refuse a parameter the node does not declare (else it is left out)."""
     nodes = {}
     wildcard = raw.get(WILDCARD_KEYS, set())
     for node, vals in raw.items():
@@ -417,7 +418,8 @@ def validate_nodes(raw, path):
             if key in ROS_OWN:
                 continue
             if key not in schema:
-                if key in wildcard and any(key in NODE_SPECS[n] for n in NODE_SPECS):
+                if not strict or (key in wildcard
+                                  and any(key in NODE_SPECS[n] for n in NODE_SPECS)):
                     continue  # a wildcard key meant for another node
                 raise ConfigError(f"{path}: {node}.{key}: unknown parameter, expected one of "
                                   f"{sorted(schema)}")
@@ -459,6 +461,8 @@ def load_config(vehicle="half_ev", overrides=None, extra_files=(), namespace=ROO
         ``/ns/node`` (:func:`parse_set`) applies to the vehicle in ``/ns`` only
     :param extra_files: further params files (``--params FILE``) merged in order
     :param check_sections: refuse a section or override that names no node of the vehicle
+        and a parameter no node of the schema declares (False: a node's own file, which may
+        hold a launch's node parameters, e.g. ``scenario``)
     """
     return load_configs(vehicle, overrides, extra_files, (namespace,), check_sections)[
         namespace]
@@ -484,7 +488,8 @@ def load_configs(vehicle="half_ev", overrides=None, extra_files=(), namespaces=(
             if ns is None or name == ns:
                 merged[name][node].update(vals)
     where = " + ".join(p for p, _ in files)
-    return {ns: Config(where, validate_nodes(raw, where)) for ns, raw in merged.items()}
+    return {ns: Config(where, validate_nodes(raw, where, check_sections))
+            for ns, raw in merged.items()}
 
 
 def _merge_files(files, ns, namespaces):

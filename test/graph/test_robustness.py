@@ -143,7 +143,7 @@ def test_params_file_errors_name_the_file(tmp_path, capsys):
     for text, words in (
         ("plant: [\n", ["malformed YAML"]),
         ("plant:\n  ros__parameters: {mass: -3.0}\n", ["mass", "> 0"]),
-        ("car:\n  ros__parameters: {mass: 3.0}\n", ["unknown section", "car"]),
+        ("car:\n  ros__parameters: {mass: 3.0}\n", ["section 'car' names no node"]),
         ("- 1\n- 2\n", ["mapping of node sections"]),
     ):
         path = _file(tmp_path, "p.yaml", text)
