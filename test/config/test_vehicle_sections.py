@@ -14,8 +14,8 @@ import sys
 import pytest
 import yaml
 
-from halfev_ros.config.params import (ConfigError, load_config, load_configs, parse_set,
-                                      section_matches)
+from halfev_ros.config import params
+from halfev_ros.config.params import ConfigError, load_config, parse_set
 from halfev_ros.tools import launch
 
 CAR2_KP = {"/car2/speed_pi": {"ros__parameters": {"kp": 20.0}}}
@@ -69,7 +69,7 @@ def test_relative_section_is_the_root_namespace_only(tmp_path):
     extra = _file(tmp_path, {"speed_pi": {"ros__parameters": {"kp": 20.0}}})
     assert load_config("half_ev", extra_files=[extra])["speed_pi"]["kp"] == 20.0
     with pytest.raises(ConfigError, match=r"section 'speed_pi' names no node.*/\*\*/<node>"):
-        load_configs("half_ev", extra_files=[extra], namespaces=("/car1",))
+        params.load_configs("half_ev", extra_files=[extra], namespaces=("/car1",))
 
 
 def test_later_section_wins_in_file_order(tmp_path):
@@ -98,7 +98,7 @@ def test_parse_set_forms():
         with pytest.raises(ConfigError, match="expected"):
             parse_set([bad])
     with pytest.raises(ConfigError, match="unknown node 'speed'"):
-        load_configs("half_ev", parse_set(["car1.speed.kp=1"]), namespaces=("/car1",))
+        params.load_configs("half_ev", parse_set(["car1.speed.kp=1"]), namespaces=("/car1",))
 
 
 SECTIONS = ["/**", "/*", "plant", "/**/plant", "/*/plant", "/car9/plant", "car9/plant",
@@ -125,5 +125,5 @@ def test_section_rules_are_rcls(tmp_path, ns):
     finally:
         rclpy.shutdown(context=context)
     fqn = "/plant" if ns == "/" else ns + "/plant"
-    want = {f"p{i}" for i, key in enumerate(SECTIONS) if section_matches(key, fqn)}
+    want = {f"p{i}" for i, key in enumerate(SECTIONS) if params.section_matches(key, fqn)}
     assert got == want and got   # our loader and rcl agree on every form

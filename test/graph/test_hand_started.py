@@ -90,7 +90,9 @@ def test_shipped_params_file_reaches_its_nodes_in_a_namespace(vehicle, ros_env,
     try:
         deadline = time.monotonic() + START_TIMEOUT
         for node in nodes:
-            own = {k for key, sec in sections.items() if key in ("/**", f"/**/{node}")
+            # every key the file holds for the node (its section, whatever the key's form)
+            own = {k for key, sec in sections.items()
+                   if key == "/**" or key.rsplit("/", 1)[-1] == node
                    for k in sec["ros__parameters"] if k in config[node]}
             got = _get_parameters(rclpy_context, f"{NS}/{node}", sorted(own), deadline)
             assert got == {k: config[node][k] for k in own}, (vehicle, node)
