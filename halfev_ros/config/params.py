@@ -6,13 +6,14 @@ Vehicle files live in ``config/<vehicle>.yaml`` in the ROS 2 params-file shape::
 
     /**:                      # read by every node
       ros__parameters: {current_loop_rate: 10000.0, ...}
-    plant:
+    /**/plant:                # the plant, in any namespace
       ros__parameters: {mass: 600.0, ...}
 
 so the same file feeds ``--ros-args --params-file``. :func:`load_config`
-merges the wildcard section into each node's section, fills defaults,
-checks types, units and ranges and raises :class:`ConfigError` naming the file
-and key on any problem. No ROS imports here.
+(:func:`load_configs` for the vehicles of a graph) applies each section to the
+nodes rcl applies it to (:func:`section_matches`), fills defaults, checks
+types, units and ranges and raises :class:`ConfigError` naming the file and
+key on any problem. No ROS imports here.
 """
 
 from dataclasses import dataclass, field, replace

@@ -447,7 +447,7 @@ def check_params_files(argv):
             if not isinstance(data, dict):
                 raise P.ConfigError(f"--params-file {path!r}: expected a mapping of node "
                                     "sections, e.g. "
-                                    "{plant: {ros__parameters: {mass: 600.0}}}")
+                                    "{/**/plant: {ros__parameters: {mass: 600.0}}}")
 
 
 class _StopBetweenCallbacks:
