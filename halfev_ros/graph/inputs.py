@@ -38,10 +38,11 @@ def recorded_duration(path, data, rate):
     return duration
 
 
-def inputs_from_bag(path, overrides, extra_files, namespaces=(ROOT,)):
-    """({namespace: config}, scenario, recorded duration [s]) of a bag: the scenario file and
-    the merged parameters stored in its metadata (for every vehicle of ``namespaces``), then
-    ``extra_files`` and ``overrides`` on top (e.g. other gains), as they name the vehicles."""
+def inputs_from_bag(path, overrides, extra_files, namespaces=None):
+    """(config, scenario, recorded duration [s]) of a bag: the scenario file and the merged
+    parameters stored in its metadata, then ``extra_files`` and ``overrides`` on top (e.g.
+    other gains). With ``namespaces`` (the re-run's vehicles) ``config`` is {namespace:
+    config}, each file section and override applied to the vehicles it names."""
     if not os.path.exists(path):
         raise ConfigError(f"--inputs-from {path!r}: does not exist")
     try:
@@ -61,11 +62,11 @@ def inputs_from_bag(path, overrides, extra_files, namespaces=(ROOT,)):
         tmp.write(_any_namespace(params))
         tmp.close()
         recorded = load_config(tmp.name)
-        configs = load_configs(tmp.name, overrides, extra_files, namespaces)
+        configs = load_configs(tmp.name, overrides, extra_files, namespaces or (ROOT,))
     finally:
         os.unlink(tmp.name)
     duration = recorded_duration(path, data, float(recorded["plant"]["speed_loop_rate"]))
-    return configs, scenario, duration
+    return (configs if namespaces else configs[ROOT]), scenario, duration
 
 
 def _any_namespace(params):

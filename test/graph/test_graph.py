@@ -274,9 +274,11 @@ def test_ros2_run_executables_start_with_params(ros_env, rclpy_context):
     from halfev_ros.resources import config_dir
     params_file = os.path.join(config_dir(), "half_ev.yaml")
     exe = _ros2_run_path("current_pi")
-    proc = subprocess.Popen([exe, "--ros-args", "-r", "__ns:=/runcheck", "-p", "kp:=0.02",
-                             "--params-file", params_file], env=ros_env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    # rcl applies -p and --params-file in the order given (config/half_ev.yaml applies in
+    # any namespace): -p after the file wins
+    proc = subprocess.Popen([exe, "--ros-args", "-r", "__ns:=/runcheck", "--params-file",
+                             params_file, "-p", "kp:=0.02"], env=ros_env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         import rclpy
         probe = rclpy.create_node("probe", context=rclpy_context)
