@@ -4,12 +4,6 @@
 # The speed reference topic carries a vehicle speed in m/s converted to a wheel
 # speed with wheel_radius; on the bench wheel_radius is 1 m, so 1 m/s on the
 # speed_ref topic (and hold/ramp speeds in the scenario) means 1 rad/s of the rotor.
-/**:
-  ros__parameters:
-    current_loop_rate: 10000.0   # Hz, one current-loop tick per PWM period
-    speed_loop_rate: 1000.0      # Hz
-    wheel_radius: 1.0            # m: speed references in m/s are rotor speeds in rad/s
-
 /**/plant:
   ros__parameters:
     vehicle_layout: motor_bench
@@ -41,3 +35,11 @@
     ki: 20.0                     # 1/(A s)
     duty_limit: 1.0
     anti_windup: clamping
+
+# /** last: rcl keeps -p values in its /** entry, so a -p given after this file
+# overrides the node sections too.
+/**:
+  ros__parameters:
+    current_loop_rate: 10000.0   # Hz, one current-loop tick per PWM period
+    speed_loop_rate: 1000.0      # Hz
+    wheel_radius: 1.0            # m: speed references in m/s are rotor speeds in rad/s

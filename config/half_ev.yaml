@@ -2,12 +2,6 @@
 # source; these values were checked by a prototype on the paper-1 scenario).
 # ROS 2 params-file shape: usable as `--ros-args --params-file config/half_ev.yaml`; the
 # sections are keyed /**/<node> so they apply in any namespace.
-/**:
-  ros__parameters:
-    current_loop_rate: 10000.0   # Hz
-    speed_loop_rate: 1000.0      # Hz
-    wheel_radius: 0.28           # m, r_eff
-
 /**/plant:
   ros__parameters:
     vehicle_layout: half_ev
@@ -59,3 +53,11 @@
     # at 80 km/h, but the step onto the slope dips and swings a few thousandths of a km/h
     # further (docs/model.md sec. 5); true turns it on
     overlap: false
+
+# /** last: rcl keeps -p values in its /** entry, so a -p given after this file
+# overrides the node sections too.
+/**:
+  ros__parameters:
+    current_loop_rate: 10000.0   # Hz
+    speed_loop_rate: 1000.0      # Hz
+    wheel_radius: 0.28           # m, r_eff

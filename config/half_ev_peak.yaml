@@ -12,12 +12,6 @@
 # and the 300 V bus drives it: 2*Rs*I = 120 V at standstill plus the back-EMF 2*Ke*w of
 # at most 155 V at 60 km/h. The copper loss at 600 A is 72 kW: a peak of seconds (the
 # model has no thermal limit).
-/**:
-  ros__parameters:
-    current_loop_rate: 10000.0   # Hz
-    speed_loop_rate: 1000.0      # Hz
-    wheel_radius: 0.28           # m, r_eff
-
 /**/plant:
   ros__parameters:
     vehicle_layout: half_ev
@@ -69,3 +63,11 @@
     # spun up or locked: at 600 A the wheel gains about 1000 rad/s^2 once the tire lets go
     kp: 2000.0                   # A (half_ev: 1000)
     ki: 100000.0                 # A/s (half_ev: 20000)
+
+# /** last: rcl keeps -p values in its /** entry, so a -p given after this file
+# overrides the node sections too.
+/**:
+  ros__parameters:
+    current_loop_rate: 10000.0   # Hz
+    speed_loop_rate: 1000.0      # Hz
+    wheel_radius: 0.28           # m, r_eff

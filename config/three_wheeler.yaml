@@ -5,12 +5,6 @@
 # choices explained in docs/three_wheeler.md).
 # ROS 2 params-file shape: usable as `--ros-args --params-file config/three_wheeler.yaml`; the
 # sections are keyed /**/<node> so they apply in any namespace.
-/**:
-  ros__parameters:
-    current_loop_rate: 10000.0   # Hz
-    speed_loop_rate: 1000.0      # Hz
-    wheel_radius: 0.25           # m, R (paper 2), all three wheels
-
 /**/plant:
   ros__parameters:
     vehicle_layout: three_wheeler
@@ -60,3 +54,11 @@
     ki: 20.0                     # 1/(A s)
     duty_limit: 1.0
     anti_windup: clamping
+
+# /** last: rcl keeps -p values in its /** entry, so a -p given after this file
+# overrides the node sections too.
+/**:
+  ros__parameters:
+    current_loop_rate: 10000.0   # Hz
+    speed_loop_rate: 1000.0      # Hz
+    wheel_radius: 0.25           # m, R (paper 2), all three wheels
