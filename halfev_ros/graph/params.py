@@ -13,7 +13,7 @@ import yaml
 
 from halfev_ros import contract
 from halfev_ros.config.derived import derived_values
-from halfev_ros.config.params import OVERLAP_PLANT_KEYS
+from halfev_ros.config.params import OVERLAP_PLANT_KEYS, node_fqn
 from halfev_ros.io.bag import PARAMETER_EVENTS
 from halfev_ros.sim.bag import PARAMS_KEY, SOURCE_KEY
 
@@ -120,11 +120,6 @@ def recorder_parameters(config, scenario, output, compression="zstd", mode="lock
         out["topics"] = [t.name for t in contract.TOPICS + contract.OPTIONAL_TOPICS
                          + contract.EVENT_TOPICS] + [PARAMETER_EVENTS]
     return out
-
-
-def node_fqn(ns, node):
-    """Fully qualified name of ``node`` in namespace ``ns`` ("" or "/" for the root)."""
-    return f"{ns.rstrip('/')}/{node}" if ns not in ("", "/") else f"/{node}"
 
 
 def write_params_file(path, ns, params):
