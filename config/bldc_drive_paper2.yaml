@@ -4,13 +4,7 @@
 # The speed reference topic carries a vehicle speed in m/s converted to a wheel
 # speed with wheel_radius; on the bench wheel_radius is 1 m, so 1 m/s on the
 # speed_ref topic (and hold/ramp speeds in the scenario) means 1 rad/s of the rotor.
-/**:
-  ros__parameters:
-    current_loop_rate: 10000.0   # Hz, one current-loop tick per PWM period
-    speed_loop_rate: 1000.0      # Hz
-    wheel_radius: 1.0            # m: speed references in m/s are rotor speeds in rad/s
-
-plant:
+/**/plant:
   ros__parameters:
     vehicle_layout: motor_bench
     dc_voltage: 220.0            # V
@@ -28,16 +22,24 @@ plant:
     integration_step: 0.000025   # s (RK4; the switching inverter steps at most 5 us)
     divergence_speed: 1000.0     # m/s = rad/s on the bench (no-load speed 220 V / Kb = 429 rad/s)
 
-speed_pi:
+/**/speed_pi:
   ros__parameters:
     kp: 5.0                      # A s/rad, on the rotor speed
     ki: 40.0                     # A/rad
     current_limit: 30.0          # A, pair current (Te <= Kb * 30 A = 15.4 N m)
     anti_windup: clamping
 
-current_pi:
+/**/current_pi:
   ros__parameters:
     kp: 0.1                      # 1/A
     ki: 20.0                     # 1/(A s)
     duty_limit: 1.0
     anti_windup: clamping
+
+# /** last: rcl keeps -p values in its /** entry, so a -p given after this file
+# overrides the node sections too.
+/**:
+  ros__parameters:
+    current_loop_rate: 10000.0   # Hz, one current-loop tick per PWM period
+    speed_loop_rate: 1000.0      # Hz
+    wheel_radius: 1.0            # m: speed references in m/s are rotor speeds in rad/s

@@ -12,13 +12,7 @@
 # and the 300 V bus drives it: 2*Rs*I = 120 V at standstill plus the back-EMF 2*Ke*w of
 # at most 155 V at 60 km/h. The copper loss at 600 A is 72 kW: a peak of seconds (the
 # model has no thermal limit).
-/**:
-  ros__parameters:
-    current_loop_rate: 10000.0   # Hz
-    speed_loop_rate: 1000.0      # Hz
-    wheel_radius: 0.28           # m, r_eff
-
-plant:
+/**/plant:
   ros__parameters:
     vehicle_layout: half_ev
     mass: 600.0                  # kg
@@ -45,7 +39,7 @@ plant:
     slip_velocity_eps: 0.5       # m/s
     integration_step: 0.000025   # s (RK4, 4 steps per current-loop tick; see README "Integration")
 
-speed_pi:
+/**/speed_pi:
   ros__parameters:
     kp: 60.0                     # A s/rad
     ki: 400.0                    # A/rad
@@ -55,17 +49,25 @@ speed_pi:
     feedback: vehicle
     anti_windup: clamping
 
-current_pi:
+/**/current_pi:
   ros__parameters:
     kp: 0.01                     # 1/A
     ki: 8.0                      # 1/(A s)
     duty_limit: 1.0
     anti_windup: clamping
 
-traction:
+/**/traction:
   ros__parameters:
     current_limit: 600.0         # A, the limiter passes the peak rating (half_ev: 120 A)
     # the limit must fall from 600 A to the road's (ice: below 40 A) before the wheel has
     # spun up or locked: at 600 A the wheel gains about 1000 rad/s^2 once the tire lets go
     kp: 2000.0                   # A (half_ev: 1000)
     ki: 100000.0                 # A/s (half_ev: 20000)
+
+# /** last: rcl keeps -p values in its /** entry, so a -p given after this file
+# overrides the node sections too.
+/**:
+  ros__parameters:
+    current_loop_rate: 10000.0   # Hz
+    speed_loop_rate: 1000.0      # Hz
+    wheel_radius: 0.28           # m, r_eff
