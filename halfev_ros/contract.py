@@ -19,6 +19,14 @@ import importlib
 from halfev_ros.model.plant.layout import PLANT_STATE, PLANT_STATE_LABELS  # noqa: F401
 
 
+# The ``duty`` that opens the bridge: all six switches off, the motor freewheels through the
+# diodes. Duty 0 is an active command (both legs at 50 %: the pair shorted to 0 V on average,
+# its back-EMF drives a braking current); an inactive current loop sends this instead. A
+# commutation node that computes (1 + u)/2 from it gets NaN gates, which the plant refuses
+# with every switch open: the bridge opens either way.
+OPEN_BRIDGE = float("nan")
+
+
 @dataclass(frozen=True)
 class Topic:
     name: str
@@ -91,7 +99,8 @@ TOPICS = (
         "speed loop",
         "pair current reference, A",
     ),
-    Topic("duty", "std_msgs/msg/Float64", "current_pi", "current loop", "command u in [-1, 1]"),
+    Topic("duty", "std_msgs/msg/Float64", "current_pi", "current loop",
+          "command u in [-1, 1]; NaN (OPEN_BRIDGE): open the bridge, all six switches off"),
     Topic(
         "gates",
         "std_msgs/msg/Float64MultiArray",

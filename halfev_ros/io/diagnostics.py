@@ -6,6 +6,8 @@ Every node of the graph publishes one ``diagnostic_msgs/DiagnosticStatus`` in a
 ``DiagnosticArray`` on the absolute topic ``/diagnostics``, where
 diagnostic_aggregator, rqt_robot_monitor and Foxglove look:
 
+* ``header.stamp``: the sim time, for every node (one clock): the plant stamps its own
+  sim time, the other nodes their ``use_sim_time`` clock (the plant's ``/clock``);
 * ``name``: ``halfev`` + the node's fully qualified name (``halfev/ev1/plant``,
   ``halfev/plant`` in the root namespace). Every vehicle's nodes publish on the
   same topic, so the namespace is part of the name: two vehicles' plants are two
@@ -58,7 +60,10 @@ def status_level(payload, failure=None):
     message lost, a diverged state, too many fail-safe ticks). WARN: it rejected or
     dropped inputs (``rejected``, ``foreign``, ``lost``, ``repeated``, ``stale``; totals
     since the start), ran fail-safe after the start-up (``failsafe_ticks`` beyond
-    ``startup_failsafe_ticks``) or has active injected faults (``active_faults``).
+    ``startup_failsafe_ticks``), has active injected faults (``active_faults``), answered
+    ticks while inactive (``inactive_ticks``, with ``inactive_output``) or went through
+    lifecycle transitions during the run (``transitions``: from outside, the launcher
+    makes none then).
     OK otherwise. The message says why.
     """
     if failure:
@@ -73,6 +78,14 @@ def status_level(payload, failure=None):
     active = payload.get("active_faults") or []
     if active:
         reasons.append(f"{len(active)} active fault(s): " + ", ".join(map(str, active)))
+    inactive = payload.get("inactive_ticks", 0)
+    if inactive:
+        reasons.append(f"{inactive} ticks answered inactive ("
+                       f"{payload.get('inactive_output', 'safe output')})")
+    transitions = payload.get("transitions") or []
+    if transitions:
+        reasons.append("lifecycle transitions during the run, from outside: "
+                       + ", ".join(map(str, transitions)))
     if reasons:
         return WARN, "; ".join(reasons)
     return OK, "ok"

@@ -154,6 +154,7 @@ class HalfevNode(LifecycleNode):
     """
 
     schema_name = None  # key of params.NODE_SPECS
+    safe_output = "its safe output"   # what an inactive node answers every tick with
 
     def __init__(self, name, extra_schema=None, **kwargs):
         super().__init__(name, **kwargs)
@@ -163,6 +164,8 @@ class HalfevNode(LifecycleNode):
         self.active = False
         self.activations = 0        # successful activations so far (re-activation: bumpless)
         self.transition_error = None  # why the latest transition failed
+        self.inactive_ticks = 0     # ticks answered with the safe output (the run under way)
+        self.run_transitions = []   # transitions during the run: all from outside
         self.log_transition_errors = True   # False while a launcher reports them itself
         self.schema = dict(P.node_schema(self.schema_name)) if self.schema_name else {}
         self.schema.update(extra_schema or {})
@@ -256,15 +259,83 @@ class HalfevNode(LifecycleNode):
     def on_deactivate(self, state):
         self.active = False
         self.deactivate()
+        self._note_transition("deactivate", f"from now on every tick is answered with "
+                              f"{self.safe_output}")
         return SUCCESS
 
     def on_cleanup(self, state):
+        during = self._note_transition("cleanup", "its publishers and subscriptions are gone")
         self._destroy_configured()
+        if during:
+            # the graph cannot go on without this node's outputs: end the run now, saying why,
+            # rather than leave its partners to time out waiting
+            self.fail(f"node {self.get_fully_qualified_name()} was cleaned up during the run "
+                      f"(from outside): its outputs are gone, the run ends (deactivate "
+                      f"pauses a node; activate resumes it)")
         return SUCCESS
 
     def on_shutdown(self, state):
         self.active = False
+        if self._note_transition("shutdown", "the node's run ends"):
+            self.fail(f"node {self.get_fully_qualified_name()} was shut down during the run "
+                      f"(from outside, {self.where_in_run()}): the run ends")
+        else:
+            self.get_logger().info("finalized: the node's run ends")
+            self.stop(self.exit_code)
         return SUCCESS
+
+    # ---- transitions during the run ---------------------------------------------------
+    def run_under_way(self):
+        """True once the run has begun for this node: the plant started, a lockstep tick or
+        an inactive tick was answered, or the sim clock left 0. halfev-launch makes no
+        transition then, so one now comes from outside (``ros2 lifecycle``, a user's
+        manager)."""
+        if getattr(self, "started", False) or getattr(self, "tick", 0) or self.inactive_ticks:
+            return True
+        try:
+            return self.get_parameter("use_sim_time").value and \
+                self.get_clock().now().nanoseconds > 0
+        except Exception:  # noqa: BLE001 - a node without the parameter or a clock
+            return False
+
+    def where_in_run(self):
+        """``tick N`` (and the sim time) for the log."""
+        tick = getattr(self, "tick", None)
+        t = getattr(self, "sim_time", None)
+        if t is None:
+            try:
+                t = self.get_clock().now().nanoseconds / 1e9
+            except Exception:  # noqa: BLE001
+                t = None
+        out = f"tick {tick}" if isinstance(tick, int) else "the run under way"
+        return out + (f", t = {t:.4f} s" if t is not None else "")
+
+    def _note_transition(self, label, consequence):
+        """A transition during the run is named in the log (WARN) and in the node's
+        ``/diagnostics`` status (``transitions.N``, WARN; recorded in the bag); returns
+        whether the run was under way."""
+        if not self.run_under_way():
+            return False
+        text = f"{label} at {self.where_in_run()}"
+        self.run_transitions.append(text)
+        self.get_logger().warning(f"lifecycle {label} during the run, from outside "
+                                  f"({self.where_in_run()}): {consequence}")
+        guard = getattr(self, "guard", None)
+        if guard is not None:
+            guard.mark()
+            guard.publish_diagnostics(force=True)
+        return True
+
+    def lifecycle_diagnostics(self):
+        """The node's lifecycle fields of ``/diagnostics``: ``inactive_ticks`` (ticks
+        answered with the safe output) and ``transitions`` during the run."""
+        out = {}
+        if self.inactive_ticks:
+            out["inactive_ticks"] = self.inactive_ticks
+            out["inactive_output"] = self.safe_output
+        if self.run_transitions:
+            out["transitions"] = list(self.run_transitions)
+        return out
 
     def on_error(self, state):
         self.active = False

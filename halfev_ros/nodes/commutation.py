@@ -5,7 +5,9 @@
 Six-step decode table of :mod:`halfev_ros.model.control.commutation`: the high phase's
 upper switch at duty (1+u)/2 and lower at (1-u)/2, the reverse on the low
 phase, the third leg off; invalid Hall codes (000, 111) open all switches.
-In lockstep the n-th ``hall`` and n-th ``duty`` form tick n; in paced mode
+A duty of NaN (:data:`halfev_ros.contract.OPEN_BRIDGE`, what an inactive current_pi sends)
+opens all six switches too; a rejected duty (malformed, infinite, outside [-1, 1]) is
+replaced by it. In lockstep the n-th ``hall`` and n-th ``duty`` form tick n; in paced mode
 each ``hall`` message is answered with the latest duty. Inactive (lifecycle), every
 tick is answered with all six switches off.
 
@@ -21,6 +23,7 @@ import numpy as np
 from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
 
 from halfev_ros.config.params import tick_period_ns
+from halfev_ros.contract import OPEN_BRIDGE
 from halfev_ros.io.cdr.topics import duty_from_bytes, gates_bytes, hall_code_from_bytes
 from halfev_ros.model.control.commutation import (N_OVERLAP_STATE, decode_gates, overlap_gates,
                                                   overlap_parameters)
@@ -36,6 +39,7 @@ from halfev_ros.nodes.ready import OutputsMatched, controller_schema
 class CommutationNode(HalfevNode):
     node_name = "commutation"
     schema_name = "commutation"
+    safe_output = "all six switches off"
 
     def __init__(self, **kwargs):
         super().__init__("commutation", controller_schema(),
@@ -115,11 +119,19 @@ class CommutationNode(HalfevNode):
     def on_duty(self, data):
         u = duty_from_bytes(data)
         if u is None or not -1.0 <= u <= 1.0:   # (NaN fails the comparison too)
-            u = self.guard.scalar(float64_data(data), "duty", 0.0, -1.0, 1.0)
+            u = self._unusual_duty(data)
         if self.lockstep:
             self.put_duty(u)
         else:
             self.u = u
+
+    def _unusual_duty(self, data):
+        """NaN: the open-bridge command, taken as sent; anything else that is not a duty in
+        [-1, 1] is rejected (counted, WARN) and opens the bridge as well."""
+        u = float64_data(data)
+        if u is not None and u != u:
+            return OPEN_BRIDGE
+        return self.guard.scalar(u, "duty", OPEN_BRIDGE, -1.0, 1.0)
 
     def on_currents(self, data):
         currents = self.guard.phase_currents(data)
@@ -134,6 +146,8 @@ class CommutationNode(HalfevNode):
         gates = self.gates
         if self.active:
             decode_gates(code, u, gates)
+        else:
+            self.inactive_ticks += 1
         self._publish(gates_bytes(*gates.tolist()))
 
     def step_overlap(self, code, u, currents):
@@ -143,6 +157,8 @@ class CommutationNode(HalfevNode):
         if self.active:
             ia, ib, ic = currents
             overlap_gates(code, u, ia, ib, ic, gates, self.op, self.os)
+        else:
+            self.inactive_ticks += 1
         self._publish(gates_bytes(*gates.tolist()))
 
 

@@ -9,12 +9,16 @@ current-loop tick. In lockstep the n-th ``hall`` and ``phase_currents``
 messages form tick n, and every ``ratio``-th tick (ratio = current/speed loop
 rate) also takes the next ``current_ref``. In paced mode it acts on the latest
 values at every ``phase_currents`` message. Inactive (lifecycle), every tick is answered
-with duty 0 and the PI does not integrate; activated again it starts from integral 0.
+with duty NaN, :data:`halfev_ros.contract.OPEN_BRIDGE` (the commutation opens all six
+switches: the motor freewheels through the diodes; duty 0 would short the pair and brake),
+counted and reported WARN on ``/diagnostics``; the PI does not integrate and, activated
+again, starts from integral 0.
 """
 
 from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
 
 from halfev_ros.config.params import loop_ratio, tick_period_ns
+from halfev_ros.contract import OPEN_BRIDGE
 from halfev_ros.io.cdr.topics import duty_bytes, hall_code_from_bytes
 from halfev_ros.model.control.pi import current_controller, current_pi_sample
 from halfev_ros.nodes.common import (HalfevNode, TICK_QOS, main_for)
@@ -29,6 +33,7 @@ from halfev_ros.nodes.ready import OutputsMatched, controller_schema
 class CurrentPINode(HalfevNode):
     node_name = "current_pi"
     schema_name = "current_pi"
+    safe_output = "duty NaN: the bridge open, all six switches off"
 
     def __init__(self, **kwargs):
         super().__init__("current_pi", controller_schema(),
@@ -68,7 +73,7 @@ class CurrentPINode(HalfevNode):
 
     def activate(self):
         self.ready.wait(self.values["activate_timeout"])
-        if self.activations:   # bumpless: from the safe duty 0, nothing wound up meanwhile
+        if self.activations:   # bumpless: from the open bridge, nothing wound up meanwhile
             self.pi.reset(0.0)
 
     def on_values_changed(self, v):
@@ -117,7 +122,8 @@ class CurrentPINode(HalfevNode):
             ia, ib, ic = currents
             u = current_pi_sample(self._pi_state, self._pi_p, code, ia, ib, ic, self.i_ref)
         else:
-            u = 0.0
+            u = OPEN_BRIDGE
+            self.inactive_ticks += 1
         self._publish(duty_bytes(u))
 
 

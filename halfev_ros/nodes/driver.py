@@ -45,6 +45,7 @@ DRIVER_PARAMS = {
 class DriverNode(HalfevNode):
     node_name = "driver"
     schema_name = "driver"
+    safe_output = "speed_ref 0 m/s"
 
     def __init__(self, **kwargs):
         super().__init__("driver", DRIVER_PARAMS, **kwargs)
@@ -108,7 +109,10 @@ class DriverNode(HalfevNode):
                 value = self.scenario.speed_ref(t_ns / 1e9)
         self.value = value
         self.tick += 1
-        self._publish(float64_bytes(value if self.active else 0.0))
+        if not self.active:
+            value = 0.0
+            self.inactive_ticks += 1
+        self._publish(float64_bytes(value))
 
 
 def main(args=None):

@@ -211,6 +211,9 @@ class InputGuard:
         out.update({kind: dict(per_topic) for kind, per_topic in self.dropped.items()})
         if self.pins is not None:
             out.update(self.pins.diagnostics())
+        lifecycle = getattr(self.node, "lifecycle_diagnostics", None)
+        if lifecycle is not None:
+            out.update(lifecycle())
         if self.extra is not None:
             out.update(self.extra())
         return out
@@ -226,9 +229,12 @@ class InputGuard:
             values=[KeyValue(key=k, value=v) for k, v in D.key_values(payload)])
 
     def stamp(self):
-        """The node's time now (sim time under ``use_sim_time``)."""
+        """The sim time now: every ``/diagnostics`` stamp of the graph is on one clock. The
+        plant (no ``use_sim_time``: it makes the sim time) gives its own (``sim_stamp``),
+        the other nodes their clock under ``use_sim_time`` (the plant's ``/clock``)."""
         try:
-            return self.node.get_clock().now().to_msg()
+            own = getattr(self.node, "sim_stamp", None)
+            return own() if own is not None else self.node.get_clock().now().to_msg()
         except Exception:  # noqa: BLE001 - a node being destroyed: no stamp
             return Time()
 

@@ -33,6 +33,7 @@ from halfev_ros.nodes.ready import OutputsMatched, controller_schema
 class SpeedPINode(HalfevNode):
     node_name = "speed_pi"
     schema_name = "speed_pi"
+    safe_output = "current_ref 0 A"
 
     def __init__(self, **kwargs):
         super().__init__("speed_pi", controller_schema(),
@@ -126,7 +127,12 @@ class SpeedPINode(HalfevNode):
     def step(self, w, v_ref, v=0.0):
         """One speed-loop tick: wheel speed w [rad/s], vehicle speed reference v_ref [m/s],
         vehicle speed v [m/s] (used with vehicle feedback)."""
-        self._publish(float64_bytes(self.loop.update(v_ref, w, v) if self.active else 0.0))
+        if self.active:
+            i_ref = self.loop.update(v_ref, w, v)
+        else:
+            i_ref = 0.0
+            self.inactive_ticks += 1
+        self._publish(float64_bytes(i_ref))
 
 
 def main(args=None):

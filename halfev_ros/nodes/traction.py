@@ -45,6 +45,7 @@ class _InputsReady(OutputsMatched):
 class TractionNode(HalfevNode):
     node_name = "traction"
     schema_name = "traction"
+    safe_output = "traction_ref 0 A"
 
     def __init__(self, **kwargs):
         super().__init__("traction", controller_schema(),
@@ -133,8 +134,12 @@ class TractionNode(HalfevNode):
 
     def step(self, demand, w, v):
         """One speed-loop tick: demand [A], wheel speed w [rad/s], vehicle speed v [m/s]."""
-        self._publish(float64_bytes(self.control.update(demand, w, v) if self.active
-                                    else 0.0))
+        if self.active:
+            i_ref = self.control.update(demand, w, v)
+        else:
+            i_ref = 0.0
+            self.inactive_ticks += 1
+        self._publish(float64_bytes(i_ref))
 
 
 def main(args=None):

@@ -51,9 +51,11 @@ def test_every_graph_node_offers_the_lifecycle_services_and_starts_unconfigured(
             node.destroy_node()
 
 
-def test_inactive_commutation_opens_every_switch_and_current_pi_gives_duty_0(rclpy_context):
-    """Both answer every lockstep input while inactive (the pairing holds); the current PI
-    neither acts nor integrates then, and starts again from integral 0."""
+def test_inactive_commutation_and_current_pi_open_every_switch(rclpy_context):
+    """Both answer every lockstep input while inactive (the pairing holds): the current PI
+    with duty NaN (the open-bridge command), which an active commutation turns into all
+    six switches off; the PI neither acts nor integrates then, and starts again from
+    integral 0."""
     from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
     from halfev_ros.nodes.common import SUCCESS, TICK_QOS
     ns = "/lc_safe"
@@ -90,13 +92,18 @@ def test_inactive_commutation_opens_every_switch_and_current_pi_gives_duty_0(rcl
         frozen = cpi.pi.integral
         for n in (2, 3):
             tick(n)
-        # inactive: duty 0 from the PI, every switch of the commutation off
-        assert duty[1:] == [0.0, 0.0] and gates[1:] == [[0.0] * 6] * 2
+        # inactive: duty NaN from the PI, every switch of the commutation off
+        assert np.isnan(duty[1:]).all() and gates[1:] == [[0.0] * 6] * 2
         assert cpi.pi.integral == frozen and cpi.tick == 3 and com.tick == 3
-        assert com.trigger_activate() == SUCCESS and cpi.trigger_activate() == SUCCESS
-        assert cpi.pi.integral == 0.0   # bumpless: from the safe output, nothing wound up
+        assert cpi.inactive_ticks == 2 and com.inactive_ticks == 2
+        # the active commutation opens the bridge on the open-bridge duty as well
+        assert com.trigger_activate() == SUCCESS
         tick(4)
-        assert duty[-1] != 0.0 and gates[-1] != [0.0] * 6
+        assert np.isnan(duty[-1]) and gates[-1] == [0.0] * 6 and com.guard.rejected == {}
+        assert cpi.trigger_activate() == SUCCESS
+        assert cpi.pi.integral == 0.0   # bumpless: from the safe output, nothing wound up
+        tick(5)
+        assert np.isfinite(duty[-1]) and duty[-1] != 0.0 and gates[-1] != [0.0] * 6
     finally:
         for node in (com, cpi):
             ex.remove_node(node)
@@ -169,7 +176,7 @@ def _operate(steps):
 
 
 def test_mid_run_deactivate_and_activate_through_the_services(tmp_path, rclpy_context):
-    """In the middle of a lockstep run: current_pi deactivated (duty 0 from then on) and
+    """In the middle of a lockstep run: current_pi deactivated (duty NaN from then on) and
     activated again, the plant paused and resumed; the run completes with every tick."""
     ns = "/lc_mid"
     sc = Scenario.load("short_test")
@@ -217,10 +224,10 @@ def test_mid_run_deactivate_and_activate_through_the_services(tmp_path, rclpy_co
         graph.shutdown()
     duty = bag.read_arrays(out, f"{ns}/duty").data.ravel()
     assert len(duty) == plant.n_ticks   # every tick answered, the pause lost none
-    off = np.flatnonzero(duty == 0.0)
-    # the deactivated span: duty 0 from a tick after the request to one after the activation
+    off = np.flatnonzero(np.isnan(duty))
+    # the deactivated span: duty NaN from a tick after the request to one after the activation
     assert marks["off"] <= off[0] and off[-1] >= marks["on"] - 1 and len(off) >= 400
-    assert np.all(duty[off[0]:off[-1] + 1] == 0.0)
+    assert np.all(np.isnan(duty[off[0]:off[-1] + 1]))
     assert np.count_nonzero(duty[off[-1] + 1:]) > 0.9 * len(duty[off[-1] + 1:])
 
 

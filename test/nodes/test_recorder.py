@@ -194,7 +194,9 @@ def test_refuses_existing_output_and_missing_param(tmp_path):
     env = dict(os.environ)
     r = subprocess.run([sys.executable, "-m", "halfev_ros.nodes.recorder"], env=env,
                        capture_output=True, text=True, timeout=60)
-    assert r.returncode == 1 and "'output' is required" in r.stdout + r.stderr
+    # a bad parameter is a user error like any other: exit status 2, one line
+    lines = [ln for ln in (r.stdout + r.stderr).splitlines() if ln.strip()]
+    assert r.returncode == 2 and len(lines) == 1 and "'output' is required" in lines[0], lines
 
 
 def _publish_and_wait(tmp_path, ns, out, proc, n_fast):

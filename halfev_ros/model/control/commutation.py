@@ -18,7 +18,11 @@ top low (docs/model.md sec. 2):
 The command ``u`` in [-1, 1] is applied as complementary PWM on both
 conducting legs: the high leg's upper switch at duty (1+u)/2, the low leg's at
 (1-u)/2, so the pair sees ``u*Vdc`` on average. ``u < 0`` brakes and
-regenerates. The third leg has both switches off.
+regenerates. The third leg has both switches off. ``u = 0`` is not "off": both
+legs switch at 50 %, the pair sees 0 V and its back-EMF drives a braking current
+through the low-resistance loop. ``u`` NaN is the open-bridge command: all six
+switches off, the motor freewheels through the diodes (it brakes only while its
+line back-EMF exceeds the DC voltage and the diodes rectify into the bus).
 
 Hall codes are packed as ``4*HA + 2*HB + HC``.
 
@@ -94,12 +98,13 @@ def hall_from_bits(ha, hb, hc):
 def decode_gates(code, u, gates):
     """Six switch duties ``gates`` = [S1, S2, S3, S1', S2', S3'] in [0, 1].
 
-    Upper a b c then lower a b c. Invalid codes (000, 111) give all switches
+    Upper a b c then lower a b c. Invalid codes (000, 111) and ``u`` NaN (the
+    open-bridge command, :data:`halfev_ros.contract.OPEN_BRIDGE`) give all switches
     off. ``u`` is clipped to [-1, 1].
     """
     for i in range(N_GATES):
         gates[i] = 0.0
-    if code < 0 or code > 7:
+    if code < 0 or code > 7 or u != u:
         return
     high = HIGH_PHASE[code]
     low = LOW_PHASE[code]
@@ -253,8 +258,8 @@ def overlap_gates(code, u, ia, ib, ic, gates, op, os):
     """
     decode_gates(code, u, gates)
     since = _hall_speed(code, os)
-    if code < 0 or code > 7 or HIGH_PHASE[code] < 0 or os[OS_SPEED] == 0.0:
-        return
+    if code < 0 or code > 7 or HIGH_PHASE[code] < 0 or os[OS_SPEED] == 0.0 or u != u:
+        return      # (u NaN: the bridge stays open)
     free = FREE_PHASE[code]
     s_out = FREE_SIGN[code]
     i_out = _phase(free, ia, ib, ic)

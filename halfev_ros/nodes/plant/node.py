@@ -173,6 +173,13 @@ class PlantNode(HalfevNode):
     def sim_time(self):
         return self.plant.time
 
+    def sim_stamp(self):
+        """The sim time of the current tick as a ``builtin_interfaces/Time`` (the stamp of
+        the plant's ``/diagnostics``, the clock of ``/clock``)."""
+        from builtin_interfaces.msg import Time
+        ns = int(self.plant.time_ns)
+        return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
     # ---- one tick's sensors ------------------------------------------------------------
     def publish_tick(self, code=None):
         """Publish the sensors of the current tick (and the speed-loop topics on its ticks);

@@ -274,10 +274,10 @@ def main(args=None):
     try:
         node = Recorder()
     except (ValueError, OSError, bag.BagError) as exc:
-        # User errors (bad parameters, existing output, storage): a message, not a traceback.
+        # User errors (bad parameters, existing output, storage): one line, exit status 2.
         rclpy.logging.get_logger("recorder").error(str(exc))
         rclpy.try_shutdown()
-        return bag.BagError.exit_code if isinstance(exc, bag.BagError) else 1
+        return bag.BagError.exit_code if isinstance(exc, bag.BagError) else 2
     from rclpy.experimental import EventsExecutor
     executor = EventsExecutor()
     executor.add_node(node)
