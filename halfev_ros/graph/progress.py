@@ -8,7 +8,10 @@ launcher reads nothing else: a reader of a tick topic would count among the
 subscribers a lockstep plant waits for, and could let it start before the
 recorder is connected. Nothing is latched: the monitor takes the next status
 (within a second), and keeps the latest status of every node of the graph's
-namespaces, so the launcher can name the nodes that end in WARN or ERROR.
+namespaces, so the launcher can name the nodes that end in WARN or ERROR. A status
+is taken only from the node it speaks for (:class:`halfev_ros.nodes.pinning.OwnNodes`):
+a spoofed plant status (another node publishing ``halfev/plant``) moves no progress
+line and is counted as foreign (:meth:`PlantProgress.warnings` says so).
 """
 
 from halfev_ros.graph.params import node_fqn
@@ -51,6 +54,9 @@ class PlantProgress:
         self.received = 0  # statuses taken, of any node
         self._ros = None   # (context, node, executor) once started
         self._hardware = {D.hardware_id(ns) for ns in self.namespaces}
+        self.foreign = {}  # "topic" -> messages not taken (not from the node they speak for)
+        self.foreign_notes = []   # one line per foreign publisher
+        self._own = None
 
     def _start(self):
         import rclpy
@@ -62,7 +68,13 @@ class PlantProgress:
         rclpy.init(args=[], context=context)
         node = rclpy.create_node("launch_progress", context=context,
                                  start_parameter_services=False)
-        node.create_subscription(DiagnosticArray, D.TOPIC, self.on_diagnostics, DIAGNOSTICS_QOS)
+        from rclpy.serialization import deserialize_message
+        from halfev_ros.nodes.pinning import OwnNodes, diagnostics_claims
+        self._own = OwnNodes(node, D.TOPIC, self, diagnostics_claims,
+                             lambda data, _stamp: self.on_diagnostics(
+                                 deserialize_message(bytes(data), DiagnosticArray)))
+        node.create_subscription(DiagnosticArray, D.TOPIC, self._own.callback, DIAGNOSTICS_QOS,
+                                 raw=True)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         self._ros = (context, node, executor)
@@ -80,16 +92,30 @@ class PlantProgress:
             if name.rsplit("/", 1)[-1] == "plant":
                 self.latest[name] = D.unflatten((kv.key, kv.value) for kv in status.values)
 
+    # the OwnNodes report: what it did not take
+    def count(self, kind, topic, n=1):
+        self.foreign[topic] = self.foreign.get(topic, 0) + n
+
+    def fault(self, text):
+        self.foreign_notes.append(text)
+
     def warnings(self):
-        """``[(node, level name, message)]`` of the nodes whose latest status is not OK."""
-        return [(name, D.LEVEL_NAMES[min(level, D.STALE)], message)
-                for name, (level, message) in sorted(self.levels.items()) if level != D.OK]
+        """``[(node, level name, message)]`` of the nodes whose latest status is not OK, and
+        a ``(topic, "FOREIGN", ...)`` line per topic with messages not taken."""
+        out = [(name, D.LEVEL_NAMES[min(level, D.STALE)], message)
+               for name, (level, message) in sorted(self.levels.items()) if level != D.OK]
+        for topic, n in sorted(self.foreign.items()):
+            out.append(("foreign publisher(s)", "statuses not taken", f"{n} on {topic}: "
+                        + "; ".join(self.foreign_notes)))
+        return out
 
     def text(self):
         """The progress text now (``run_processes``' ``progress`` callback)."""
         if self._ros is None:
             self._start()
         executor = self._ros[2]
+        if self._own is not None and self._own.held:
+            self._own.service()
         for _ in range(self.SPINS):   # what arrived, without waiting for more
             received = self.received
             executor.spin_once(timeout_sec=0.0)

@@ -48,6 +48,8 @@ from rclpy.signals import SignalHandlerOptions
 
 from halfev_ros.config import params as P
 from halfev_ros.nodes.qos import refuse_lockstep_qos_overrides
+from halfev_ros.nodes.simtime import share_clock_subscription
+from halfev_ros.nodes.transitions import RunTransitions
 from halfev_ros.rosenv import apply_safe_defaults
 
 # Lockstep pairs messages by order: every tick topic is reliable and keeps all samples.
@@ -144,7 +146,7 @@ class TransitionError(Exception):
     """A lifecycle transition of a node is refused (the message names what is missing)."""
 
 
-class HalfevNode(LifecycleNode):
+class HalfevNode(RunTransitions, LifecycleNode):
     """Base of the graph's nodes: schema parameters, validation, exit status, lifecycle.
 
     Subclasses build their run in :meth:`configure` (called by ``on_configure``; every
@@ -283,59 +285,6 @@ class HalfevNode(LifecycleNode):
             self.get_logger().info("finalized: the node's run ends")
             self.stop(self.exit_code)
         return SUCCESS
-
-    # ---- transitions during the run ---------------------------------------------------
-    def run_under_way(self):
-        """True once the run has begun for this node: the plant started, a lockstep tick or
-        an inactive tick was answered, or the sim clock left 0. halfev-launch makes no
-        transition then, so one now comes from outside (``ros2 lifecycle``, a user's
-        manager)."""
-        if getattr(self, "started", False) or getattr(self, "tick", 0) or self.inactive_ticks:
-            return True
-        try:
-            return self.get_parameter("use_sim_time").value and \
-                self.get_clock().now().nanoseconds > 0
-        except Exception:  # noqa: BLE001 - a node without the parameter or a clock
-            return False
-
-    def where_in_run(self):
-        """``tick N`` (and the sim time) for the log."""
-        tick = getattr(self, "tick", None)
-        t = getattr(self, "sim_time", None)
-        if t is None:
-            try:
-                t = self.get_clock().now().nanoseconds / 1e9
-            except Exception:  # noqa: BLE001
-                t = None
-        out = f"tick {tick}" if isinstance(tick, int) else "the run under way"
-        return out + (f", t = {t:.4f} s" if t is not None else "")
-
-    def _note_transition(self, label, consequence):
-        """A transition during the run is named in the log (WARN) and in the node's
-        ``/diagnostics`` status (``transitions.N``, WARN; recorded in the bag); returns
-        whether the run was under way."""
-        if not self.run_under_way():
-            return False
-        text = f"{label} at {self.where_in_run()}"
-        self.run_transitions.append(text)
-        self.get_logger().warning(f"lifecycle {label} during the run, from outside "
-                                  f"({self.where_in_run()}): {consequence}")
-        guard = getattr(self, "guard", None)
-        if guard is not None:
-            guard.mark()
-            guard.publish_diagnostics(force=True)
-        return True
-
-    def lifecycle_diagnostics(self):
-        """The node's lifecycle fields of ``/diagnostics``: ``inactive_ticks`` (ticks
-        answered with the safe output) and ``transitions`` during the run."""
-        out = {}
-        if self.inactive_ticks:
-            out["inactive_ticks"] = self.inactive_ticks
-            out["inactive_output"] = self.safe_output
-        if self.run_transitions:
-            out["transitions"] = list(self.run_transitions)
-        return out
 
     def on_error(self, state):
         self.active = False
@@ -544,6 +493,7 @@ def _main_for(node_cls, args, stopper):
     code = 0
     try:
         node = node_cls()
+        share_clock_subscription([node])   # sim time from the plant's /clock only
         check_unknown_parameters(node)
         refuse_lockstep_qos_overrides(node)
         stopper.node = node

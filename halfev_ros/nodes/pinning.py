@@ -158,7 +158,13 @@ class ProducerPins:
         own_ns = self.node.get_namespace().rstrip("/")
         expected = f"{own_ns}/{producer}"
         name = pubs.get(bytes(gid), UNKNOWN)
-        if name != expected and expected in pubs.values():
+        if topic.startswith("/"):
+            # an absolute topic (/clock) has one producer for all vehicles: a plant in
+            # any namespace (the first vehicle's); another publisher is foreign while one is
+            if not name.endswith("/" + producer) and \
+                    any(n.endswith("/" + producer) for n in pubs.values()):
+                return False
+        elif name != expected and expected in pubs.values():
             return False   # the named producer is there: this one is someone else
         self.pinned[topic] = (gid, name)
         self.node.get_logger().debug(f"'{topic}': pinned to the publisher of {name} "
@@ -210,3 +216,119 @@ class ProducerPins:
         if foreign:
             out["foreign_publishers"] = foreign
         return out
+
+
+# The node names of the graph (contract producers, the recorder): the only publishers whose
+# /parameter_events and /diagnostics the graph's readers take.
+GRAPH_NODE_NAMES = ("plant", "driver", "speed_pi", "traction", "current_pi", "commutation",
+                    "recorder")
+# How long [s] a message of a publisher whose node name has not reached this reader is held
+# before it counts as foreign (node names travel apart from the data, a little later).
+HOLD_TIME = 5.0
+HOLD_MAX = 200   # messages held at most (a flood of unnamed publishers is foreign at once)
+
+
+class OwnNodes:
+    """Messages of a topic every node publishes on (``/parameter_events``,
+    ``/diagnostics``) taken only from this graph's own nodes: the publisher (its gid, looked
+    up once in the ROS graph) must be the node the message speaks of (``claims(data)`` ->
+    the fully qualified node names it is about, None if unreadable), and that node one of
+    :data:`GRAPH_NODE_NAMES`. A foreign message (another node, or one that speaks for
+    another node) is counted as ``foreign`` on ``report`` and named once; a message of a
+    publisher whose name has not arrived yet is held until it does (at most
+    :data:`HOLD_TIME`), then decided.
+
+    :param node: the reading rclpy node (its graph queries); :param topic: resolved name;
+    :param report: ``count(kind, topic, n)`` and ``fault(text)``;
+    :param handle: ``handle(data, stamp)`` for an own message (``stamp``: what
+        ``stamp()`` gave when it arrived);
+    :param skip: ``skip(claimed)`` True: a message of another vehicle's node, passed over
+        (``handle`` not called, nothing counted as foreign); None: no such rule.
+    """
+
+    def __init__(self, node, topic, report, claims, handle, stamp=lambda: None, skip=None):
+        self.node, self.topic, self.report = node, topic, report
+        self.claims, self.handle, self.stamp, self.skip = claims, handle, stamp, skip
+        self.names = {}       # gid bytes -> fully qualified node name of the publisher
+        self.held = []        # (monotonic time, gid, data, stamp) of unnamed publishers
+        self.named = set()    # foreign publishers named in the log already
+        self.foreign = 0
+        self.skipped = 0      # messages of other vehicles' nodes passed over
+
+        def callback(*args):
+            data, info = args[0] if len(args) == 1 else args
+            gid = bytes(info["publisher_gid"]["data"])
+            if self.held:
+                self.service()
+            self._decide(gid, data, self.stamp(), time.monotonic())
+        callback.__signature__ = _WITH_INFO
+        self.callback = callback   # the subscription callback (raw, with the MessageInfo)
+
+    def _name(self, gid):
+        name = self.names.get(gid)
+        if name is None:
+            for ep in self.node.get_publishers_info_by_topic(self.topic):
+                if "_NODE_NAME_UNKNOWN_" in ep.node_name:
+                    continue
+                ns = ep.node_namespace.rstrip("/")
+                self.names[bytes(ep.endpoint_gid)] = f"{ns}/{ep.node_name}"
+            name = self.names.get(gid)
+        return name
+
+    def _decide(self, gid, data, stamp, since):
+        name = self._name(gid)
+        if name is None:
+            if len(self.held) < HOLD_MAX and time.monotonic() - since < HOLD_TIME:
+                self.held.append((since, gid, data, stamp))
+                return
+            self._foreign(gid, "an unknown node", "its node never appeared in the graph")
+            return
+        claimed = self.claims(data)
+        if claimed and self.skip is not None and all(self.skip(c) for c in claimed):
+            self.skipped += 1
+            return   # another vehicle's node (its own reader takes it)
+        if not claimed or any(c != name for c in claimed):
+            self._foreign(gid, name, f"it speaks for {', '.join(claimed or ['nobody'])}")
+            return
+        if name.rsplit("/", 1)[-1] not in GRAPH_NODE_NAMES:
+            self._foreign(gid, name, "not a node of this graph")
+            return
+        self.handle(data, stamp)
+
+    def service(self):
+        """Decide the held messages whose publisher's name has arrived (or is overdue)."""
+        held, self.held = self.held, []
+        for since, gid, data, stamp in held:
+            self._decide(gid, data, stamp, since)
+
+    def _foreign(self, gid, name, why):
+        self.foreign += 1
+        if gid not in self.named:
+            self.named.add(gid)
+            self.report.fault(f"'{self.topic}': not taking the messages of {name} "
+                              f"(gid {gid_hex(gid)}): {why}")
+        self.report.count("foreign", self.topic)
+
+
+def parameter_event_claims(data):
+    """[node] a serialized rcl_interfaces/msg/ParameterEvent speaks for; None if unreadable."""
+    from rcl_interfaces.msg import ParameterEvent
+    from rclpy.serialization import deserialize_message
+    try:
+        return [deserialize_message(bytes(data), ParameterEvent).node]
+    except Exception:  # noqa: BLE001 - malformed: foreign
+        return None
+
+
+def diagnostics_claims(data):
+    """The nodes (fully qualified) the statuses of a serialized DiagnosticArray speak for;
+    None if unreadable or a status is not one of this package's (``halfev/...``)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+    from halfev_ros.io import diagnostics as D
+    try:
+        msg = deserialize_message(bytes(data), DiagnosticArray)
+    except Exception:  # noqa: BLE001
+        return None
+    nodes = [D.node_of(st.name) for st in msg.status]
+    return None if not nodes or None in nodes else nodes

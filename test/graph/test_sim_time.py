@@ -28,6 +28,11 @@ def test_every_node_but_the_clock_owner_uses_sim_time(tmp_path):
     assert data["/car1/plant"]["ros__parameters"]["use_sim_time"] is False
 
 
+def _info(gid, seq):
+    return {"publisher_gid": {"implementation_identifier": "rmw_fastrtps_cpp", "data": gid},
+            "publication_sequence_number": seq, "source_timestamp": 0}
+
+
 def test_in_process_nodes_share_one_clock_reader(rclpy_context):
     import rclpy
     from rclpy.parameter import Parameter
@@ -36,15 +41,32 @@ def test_in_process_nodes_share_one_clock_reader(rclpy_context):
     nodes = [rclpy.create_node(f"st{i}", context=rclpy_context, parameter_overrides=sim)
              for i in range(3)]
     wall = rclpy.create_node("st_wall", context=rclpy_context)
+    plant = rclpy.create_node("plant", namespace="/st", context=rclpy_context)
+    intruder = rclpy.create_node("intruder", namespace="/st", context=rclpy_context)
+    from rosgraph_msgs.msg import Clock
+    for n in (intruder, plant):
+        n.create_publisher(Clock, "/clock", 10)
+    by_name = {ep.node_name: bytes(ep.endpoint_gid)
+               for ep in wall.get_publishers_info_by_topic("/clock")}
+    gids = [by_name["intruder"], by_name["plant"]]
     try:
         assert share_clock_subscription(nodes + [wall]) == 3
         readers = [s for n in nodes + [wall] for s in n.subscriptions if s.topic_name == "/clock"]
         assert len(readers) == 1 and readers[0] in list(nodes[0].subscriptions)
-        # one /clock message sets every sim-time clock; the wall-clock node keeps its own
         from halfev_ros.io.cdr import clock_bytes
-        readers[0].callback(clock_bytes(7_000_000_005))
+        # a publisher that is no plant is not taken, even first
+        readers[0].callback(clock_bytes(10**18), _info(gids[0], 1))
+        assert all(n.get_clock().now().nanoseconds == 0 for n in nodes)
+        # one /clock message sets every sim-time clock; the wall-clock node keeps its own
+        readers[0].callback(clock_bytes(7_000_000_005), _info(gids[1], 1))
         assert [n.get_clock().now().nanoseconds for n in nodes] == [7_000_000_005] * 3
         assert wall.get_clock().now().nanoseconds > 10**18
+        # (best effort: a missed sample is no gap) ...
+        readers[0].callback(clock_bytes(8_000_000_000), _info(gids[1], 5))
+        assert [n.get_clock().now().nanoseconds for n in nodes] == [8_000_000_000] * 3
+        # ... and a second publisher's clock is not taken
+        readers[0].callback(clock_bytes(10**18), _info(gids[0], 2))
+        assert [n.get_clock().now().nanoseconds for n in nodes] == [8_000_000_000] * 3
     finally:
-        for n in nodes + [wall]:
+        for n in nodes + [wall, plant, intruder]:
             n.destroy_node()

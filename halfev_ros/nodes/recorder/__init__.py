@@ -20,6 +20,13 @@ Log times (the contract's topics carry no header stamp):
   nodes directly in the recorder's namespace only (one vehicle's; the others are
   counted as ``other_nodes``), so run-time parameter changes are in the log.
 
+``/parameter_events`` and ``/diagnostics`` are taken only from this graph's own nodes
+(:class:`halfev_ros.nodes.pinning.OwnNodes`): the publisher must be the node the message
+speaks for (the event's ``node``, each status's ``halfev/<node>`` name) and carry a
+graph node's name; anything else (a ``ros2 param``-like tool speaking for a node, a
+foreign status) is not recorded, counted as ``foreign`` and named in the log. ``/clock``
+and the tick topics are pinned to their producer (:class:`ProducerPins`).
+
 The node's own timer (chunk closing, graph scans) runs on the steady clock: under
 ``use_sim_time`` the node clock stops when the plant does.
 

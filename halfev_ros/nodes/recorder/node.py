@@ -19,11 +19,11 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from halfev_ros import contract
 from halfev_ros.io import bag
 import halfev_ros.nodes.recorder.params as recorder_params
-from halfev_ros.nodes.pinning import ProducerPins
+from halfev_ros.nodes.pinning import (OwnNodes, ProducerPins, diagnostics_claims,
+                                      parameter_event_claims)
 from halfev_ros.nodes.recorder.stamping import (NS_PER_S, DropCounts, SimClock, TopicStats,
                                                 arrival_callback, clock_callback,
-                                                latest_clock_callback, parameter_event_callback,
-                                                tick_callback)
+                                                latest_clock_callback, tick_callback)
 from halfev_ros.nodes.recorder.writing import BagSink
 
 # The contract's lockstep QoS: nothing may be dropped between producer and recorder.
@@ -34,6 +34,7 @@ LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=Reliabilit
 # Graph topics outside the contract that the recorder takes by default: the parameter events
 # of this vehicle's nodes (run-time gain changes), with the QoS rclpy publishes them with.
 PARAMETER_EVENTS = bag.PARAMETER_EVENTS
+DIAGNOSTICS = "/diagnostics"
 GRAPH_TOPICS = {PARAMETER_EVENTS: ("rcl_interfaces/msg/ParameterEvent",
                                    (bag.qos_profile(history="keep_last", depth=1000),))}
 
@@ -67,6 +68,7 @@ class Recorder(Node):
         self._bases = {}         # resolved name -> name under the namespace
         self._topics = {}        # resolved name -> TopicStats
         self._subs = []
+        self._own = {}           # resolved name -> OwnNodes (/parameter_events, /diagnostics)
         self._pending = []       # requested names whose type is not known yet
         self.closed = False
         self._final_counts = {}
@@ -106,10 +108,9 @@ class Recorder(Node):
     def _callback(self, base, stats):
         """The subscription callback of a topic: its log-time rule (see the package)."""
         write = self._sink.write_function()
-        if stats.name == PARAMETER_EVENTS:
-            return parameter_event_callback(self, stats, write, self._sim_clock,
-                                            self.get_namespace())
-        if base == "/clock":
+        if stats.name in (PARAMETER_EVENTS, DIAGNOSTICS):
+            return self._own_nodes_callback(stats, write)
+        if base == "/clock":   # (pinned to its producer like the tick topics)
             return clock_callback(self, stats, write, self._sim_clock)
         if base in contract.TICK_LOOP:
             if self._log_time == "arrival":
@@ -117,6 +118,30 @@ class Recorder(Node):
             rate = self._rates[contract.TICK_LOOP[base]]
             return tick_callback(self, stats, write, self._start_ns, rate)
         return latest_clock_callback(self, stats, write, self._sim_clock)
+
+    def _own_nodes_callback(self, stats, write):
+        """``/parameter_events`` and ``/diagnostics``: only the messages of this graph's own
+        nodes, each speaking for its publisher (:class:`OwnNodes`), at the latest ``/clock``
+        time of their arrival; ``/parameter_events`` of the nodes directly in this
+        namespace (other vehicles' are passed over, ``other_nodes``)."""
+        clock, cid = self._sim_clock, stats.cid
+
+        def handle(data, t_ns):
+            if self.closed:
+                return
+            stats.received += 1
+            write(cid, t_ns, data)
+        skip = None
+        claims = diagnostics_claims
+        if stats.name == PARAMETER_EVENTS:
+            namespace = self.get_namespace()
+            claims = parameter_event_claims
+
+            def skip(node):
+                return (node.rsplit("/", 1)[0] or "/") != namespace
+        own = OwnNodes(self, stats.name, self.drops, claims, handle, lambda: clock.ns, skip)
+        self._own[stats.name] = own
+        return own.callback
 
     def _subscribe(self, name, type_name):
         resolved = self.resolve_topic_name(name)
@@ -174,6 +199,9 @@ class Recorder(Node):
             self._storage_failed(self._writer.error)
             return
         self._sink.service()
+        for own in self._own.values():
+            if own.held:
+                own.service()
         if (self._regex or self._pending) and \
                 time.monotonic() - self._last_scan >= self._rescan_period:
             self._scan_graph()
@@ -209,10 +237,12 @@ class Recorder(Node):
             if base in self._pins.first_seq:
                 out[name]["published"] = (self._pins.first_seq[base] - 1 + s.received
                                           + self.drops.get("lost", base))
-            if self.drops.get("foreign", base):
-                out[name]["foreign"] = self.drops.get("foreign", base)
-            if s.skipped:
-                out[name]["other_nodes"] = s.skipped
+            foreign = self.drops.get("foreign", base) or self.drops.get("foreign", name)
+            if foreign:
+                out[name]["foreign"] = foreign
+            skipped = s.skipped + (self._own[name].skipped if name in self._own else 0)
+            if skipped:
+                out[name]["other_nodes"] = skipped
         return out
 
     def close(self):

@@ -11,6 +11,9 @@ earlier than the topic's previous message), so a lost message leaves a gap
 instead of squeezing the rest. ``/clock`` at its own time, any other topic at
 the latest ``/clock`` received. Each callback counts the message and hands
 ``(channel, log time, bytes)`` to the writer, unless the recorder is closed.
+``/parameter_events`` and ``/diagnostics`` go through the recorder's
+:class:`halfev_ros.nodes.pinning.OwnNodes` (this graph's nodes only), stamped at the
+latest ``/clock`` of their arrival.
 
 Tick topics reach these callbacks through their pinned producer
 (:mod:`halfev_ros.nodes.pinning`): another publisher's messages are not
@@ -130,37 +133,6 @@ def latest_clock_callback(recorder, stats, write, clock):
 
     def callback(data):
         if recorder.closed:
-            return
-        stats.received += 1
-        write(cid, clock.ns, data)
-    return callback
-
-
-def event_node_namespace(data):
-    """The namespace of the node that sent a serialized rcl_interfaces/msg/ParameterEvent
-    (``/car1`` for ``/car1/speed_pi``, ``/`` for ``/plant``); None if unreadable."""
-    from rcl_interfaces.msg import ParameterEvent
-    from rclpy.serialization import deserialize_message
-    try:
-        node = deserialize_message(data, ParameterEvent).node
-    except Exception:  # noqa: BLE001 - a malformed message: recorded as it came
-        return None
-    return node.rsplit("/", 1)[0] or "/"
-
-
-def parameter_event_callback(recorder, stats, write, clock, namespace):
-    """``/parameter_events``: the events of the nodes directly in ``namespace`` (this
-    vehicle's), at the latest ``/clock`` time like any event topic; the events of other
-    nodes (another vehicle, a command-line tool) are counted as skipped. Events are rare
-    (a declaration or a change), so each one is decoded for its node name."""
-    cid = stats.cid
-
-    def callback(data):
-        if recorder.closed:
-            return
-        ns = event_node_namespace(data)
-        if ns is not None and ns != namespace:
-            stats.skipped += 1
             return
         stats.received += 1
         write(cid, clock.ns, data)
