@@ -134,6 +134,13 @@ class InProcessGraph:
                     lines.append(f"{plant.get_fully_qualified_name()}: {text}")
         return lines
 
+    def refused_at_start(self):
+        """The reason if a plant refused its start (its run never began), else None."""
+        for plant in self.plants:
+            if not plant.started and plant.failure:
+                return plant.failure
+        return None
+
     def request_stop(self):
         """Stop the run soon (safe from a signal handler: only sets a flag and wakes the spin)."""
         self.stop_requested = True

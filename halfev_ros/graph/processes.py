@@ -31,6 +31,7 @@ import time
 
 from halfev_ros.errors import EXIT_INTERRUPTED  # noqa: F401 - importers' name for it
 from halfev_ros.graph.lifecycle import BringUpError, LifecycleManager
+from halfev_ros.graph.refused import discard_refused_bags
 from halfev_ros.graph.params import graph_nodes, node_fqn, write_params_file
 
 # Plant settle time [s] after its graph is connected: other processes' writers may match
@@ -260,8 +261,9 @@ def run_processes(vehicles, record_params, tty, wall_limit=None, progress=None):
             try:
                 procs = start_graph(tmp, vehicles, record_params,
                                     lambda: stop.requested is not None)
-            except BringUpError as exc:
-                return exc.exit_code, str(exc)
+            except BringUpError as exc:   # the recorders are stopped: no run in their bags
+                notes = discard_refused_bags(record_params, str(exc))
+                return exc.exit_code, "\n".join([str(exc)] + notes)
             t0 = time.monotonic()
             while stop.requested is None:
                 time.sleep(POLL_PERIOD)

@@ -37,6 +37,7 @@ from halfev_ros.graph.params import node_parameters, recorder_parameters
 from halfev_ros.graph.changes import ChangeLog, ChangeSchedule, describe, recorded_changes
 from halfev_ros.graph.summary import format_bag_summary
 from halfev_ros.graph.progress import PlantProgress
+from halfev_ros.graph.refused import discard_refused_bags
 from halfev_ros.graph.processes import (EXIT_INTERRUPTED, PROCESS_START_DELAY, StopOnSignal,
                                         run_processes)
 from halfev_ros.model.plant.kernel import Y_V
@@ -285,9 +286,13 @@ def launch_in_process(vehicles, recs, tty, wall_limit, changes=()):
             print(f"{PROG}: {exc}", file=sys.stderr)
             return 1
         finally:
+            refused = graph.refused_at_start() if graph is not None else None
             if graph is not None:
                 graph.shutdown()   # closes the bags
-            if log is not None:
+            if refused:   # the bags hold another graph's traffic, no run of this launch
+                for line in discard_refused_bags(recs, refused):
+                    print(f"{PROG}: {line}", file=sys.stderr)
+            elif log is not None:
                 log.write(recs)
 
 

@@ -153,3 +153,46 @@ def test_progress_monitor_takes_no_spoofed_plant_status(ros_env):
         rclpy.try_shutdown(context=context)
         attacker.kill()
         attacker.wait()
+
+
+def test_a_launch_refused_at_its_start_leaves_no_bag(ros_env, tmp_path):
+    """Two launches in one namespace: the second one's plant refuses the start (a second
+    producer on its tick topics), and its bag, which holds only the first graph's traffic,
+    is removed with a line that says so; nothing opens as a run of that launch."""
+    from pathlib import Path
+    repo = Path(__file__).resolve().parents[2]
+    launch = [sys.executable, "-m", "halfev_ros.tools.launch", "--namespace", "/tw",
+              "--scenario", "short_test"]
+    first = subprocess.Popen(launch + ["--duration", "1.5"], env=ros_env, cwd=repo,
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        end = time.monotonic() + 120
+        for line in first.stdout:   # its run is on: its plant publishes the tick topics
+            if "starting lockstep run" in line or time.monotonic() > end:
+                break
+        out = tmp_path / "second"
+        second = subprocess.run(launch + ["--duration", "0.2", "--record", str(out)],
+                                env=ros_env, cwd=repo, capture_output=True, text=True,
+                                timeout=240)
+    finally:
+        first.kill()
+        first.wait()
+    assert second.returncode == 1, second.stderr[-3000:]
+    assert "another simulation runs in this ROS domain and namespace" in second.stderr
+    assert f"{out}: removed, the launch was refused at its start" in second.stderr
+    assert not out.exists()
+
+
+def test_discard_refused_bags_removes_only_what_a_recorder_wrote(tmp_path):
+    from halfev_ros.graph.refused import discard_refused_bags
+    bag_dir, other = tmp_path / "bag", tmp_path / "other"
+    for d in (bag_dir, other):
+        d.mkdir()
+        (d / "bag_0.mcap").write_bytes(b"\x89MCAP0\r\n")
+        (d / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
+    (other / "notes.txt").write_text("mine")
+    lines = discard_refused_bags([("/a", {"output": str(bag_dir)}),
+                                  ("/b", {"output": str(other)}),
+                                  ("/c", {"output": str(tmp_path / "never")})], "refused")
+    assert not bag_dir.exists() and (other / "notes.txt").read_text() == "mine"
+    assert len(lines) == 2 and "removed" in lines[0] and "kept" in lines[1]

@@ -277,8 +277,8 @@ def test_parameter_events_of_this_namespace_are_recorded(ros, tmp_path, monkeypa
     ns = _namespace()
     out = tmp_path / "events"
     # the nodes first: their use_sim_time declarations go out before the recorder listens
-    mine = rclpy.create_node("gain_node", namespace=ns)
-    other = rclpy.create_node("gain_node", namespace=ns + "_other")
+    mine = rclpy.create_node("speed_pi", namespace=ns)
+    other = rclpy.create_node("speed_pi", namespace=ns + "_other")
     rec = Recorder(namespace=ns, parameter_overrides=[Parameter("output", value=str(out)),
                                                        Parameter("start_time", value=1.0)])
     clock = mine.create_publisher(Clock, "/clock", LOCKSTEP_QOS)
@@ -305,14 +305,14 @@ def test_parameter_events_of_this_namespace_are_recorded(ros, tmp_path, monkeypa
     conns, msgs = _rosbags_read(out)
     assert conns[events] == ("rcl_interfaces/msg/ParameterEvent", 2)
     got = [(t, m) for topic, t, m in msgs if topic == events]
-    assert {m.node for _, m in got} == {f"{ns}/gain_node"}
+    assert {m.node for _, m in got} == {f"{ns}/speed_pi"}
     assert [t for t, _ in got] == [3_250_000_000] * 2   # the latest /clock
     assert [p.name for p in got[0][1].new_parameters] == ["kp"]
     assert [(p.name, p.value.double_value) for p in got[1][1].changed_parameters] == \
         [("kp", 30.0)]
     changes = bag.parameter_changes(out)
     assert [(c["t"], c["node"], c["name"], c["value"]) for c in changes] == \
-        [(3.25, f"{ns}/gain_node", "kp", 30.0)]
+        [(3.25, f"{ns}/speed_pi", "kp", 30.0)]
     assert "kp" in bag.format_parameter_changes(changes)
     meta = bag.read_metadata(out)
     assert meta["ros_distro"] == "kilted"
