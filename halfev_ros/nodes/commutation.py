@@ -65,7 +65,7 @@ class CommutationNode(HalfevNode):
         self.put_hall, self.put_duty = self.ticks.input("hall"), self.ticks.input("duty")
         self.guard = InputGuard(self)
         self.code = 0
-        self.u = 0.0
+        self.u = OPEN_BRIDGE   # paced: the bridge stays open until a duty arrives
         self.gates = np.zeros(6)
         self.pub = self.create_publisher(Float64MultiArray, "gates", TICK_QOS)
         self._publish = held_publish(self, self.pub, "gates")

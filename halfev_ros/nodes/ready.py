@@ -19,7 +19,8 @@ launcher may call the transitions of nodes that share one executor from its
 own thread, and a node process may wait inside its ``change_state`` service.
 
 An inactive (configured) controller still answers every lockstep input, with
-its safe output (commutation: every switch off; current_pi: duty 0;
+its safe output (commutation: every switch off; current_pi: duty NaN, the
+open bridge;
 speed_pi, traction: current reference 0; driver: speed reference 0), so the
 pairing of the ticks never breaks; activated again it starts bumpless from
 that safe output (its integrators are reset, nothing wound up while inactive).
