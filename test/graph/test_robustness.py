@@ -348,11 +348,12 @@ def test_commutation_rejects_bad_hall_and_duty_and_keeps_running(rclpy_context):
         assert _spin(ex, 10, lambda: len(gates) == 5)
         assert all(g == [0.0] * 6 for g in gates[:4])  # invalid or malformed Hall: switches off
         assert gates[4] == [0.75, 0.25, 0.0, 0.25, 0.75, 0.0]  # sector 1 (A high, B low), u = 0.5
-        assert _spin(ex, 5, lambda: diags and diags[-1].get("rejected") == {"duty": 3, "hall": 4})
+        # NaN is the open-bridge command, taken as sent; 1.5 and -inf are rejected
+        assert _spin(ex, 5, lambda: diags and diags[-1].get("rejected") == {"duty": 2, "hall": 4})
         last = diags[-1]
         assert last["node"] == "/rb_com/commutation" and last["hardware_id"] == "/rb_com"
         assert last["level"] == 1 and last["message"] == (
-            "inputs not used as sent: 3 'duty' rejected, 4 'hall' rejected")
+            "inputs not used as sent: 2 'duty' rejected, 4 'hall' rejected")
         assert not node.finished
     finally:
         ex.remove_node(node)
@@ -396,11 +397,11 @@ def test_lockstep_rejection_keeps_the_pairing(rclpy_context):
         assert _spin(ex, 10, lambda: len(gates) == 4)
         assert gates[0] == [0.75, 0.25, 0.0, 0.25, 0.75, 0.0]  # sector 1, u = 0.5
         assert gates[1] == [0.0] * 6  # malformed Hall -> 000
-        assert gates[2] == [0.5, 0.5, 0.0, 0.5, 0.5, 0.0]  # NaN duty -> u = 0
+        assert gates[2] == [0.0] * 6  # NaN duty: the open-bridge command, every switch off
         assert gates[3] == pytest.approx(
             [0.6, 0.0, 0.4, 0.4, 0.0, 0.6]
         )  # sector 2, u = 0.2: still paired
-        assert node.guard.rejected == {"hall": 1, "duty": 1}
+        assert node.guard.rejected == {"hall": 1}
     finally:
         ex.remove_node(node)
         node.destroy_node()
