@@ -196,3 +196,26 @@ def test_discard_refused_bags_removes_only_what_a_recorder_wrote(tmp_path):
                                   ("/c", {"output": str(tmp_path / "never")})], "refused")
     assert not bag_dir.exists() and (other / "notes.txt").read_text() == "mine"
     assert len(lines) == 2 and "removed" in lines[0] and "kept" in lines[1]
+
+
+def test_processes_launch_refused_by_a_twin_node_name_leaves_no_bag(ros_env, tmp_path):
+    """--processes: a node of the same name already runs in the namespace; the bring-up is
+    refused before any transition and the bag its recorder started is removed."""
+    from pathlib import Path
+    from halfev_ros.graph.processes import executable
+    repo = Path(__file__).resolve().parents[2]
+    twin = subprocess.Popen(executable("commutation") + ["--ros-args", "-r", "__ns:=/ptw"],
+                            env=ros_env, stderr=subprocess.DEVNULL)
+    out = tmp_path / "bag"
+    try:
+        run = subprocess.run([sys.executable, "-m", "halfev_ros.tools.launch", "--processes",
+                              "--namespace", "/ptw", "--scenario", "short_test", "--duration",
+                              "0.2", "--record", str(out)], env=ros_env, cwd=repo,
+                             capture_output=True, text=True, timeout=300)
+    finally:
+        twin.send_signal(2)
+        twin.wait(timeout=60)
+    assert run.returncode == 1, run.stderr[-3000:]
+    assert "/ptw/commutation run twice in ROS domain" in run.stderr, run.stderr[-3000:]
+    assert f"{out}: removed, the launch was refused at its start" in run.stderr
+    assert not out.exists()
