@@ -31,6 +31,7 @@ import time
 
 from halfev_ros.errors import EXIT_INTERRUPTED, UserError  # noqa: F401 - importers' name
 from halfev_ros.graph.lifecycle import BringUpError, LifecycleManager
+from halfev_ros.graph.refused import discard_refused_bags
 from halfev_ros.graph.params import graph_nodes, node_fqn, write_params_file
 
 # Plant settle time [s] after its graph is connected: other processes' writers may match
@@ -266,8 +267,10 @@ def run_processes(vehicles, record_params, tty, wall_limit=None, progress=None, 
             try:
                 procs = start_graph(tmp, vehicles, record_params,
                                     lambda: stop.requested is not None, external)
-            except UserError as exc:   # a transition refused, the user's node refused
-                return exc.exit_code, str(exc)
+            except UserError as exc:   # refused at start (a transition, the user's node):
+                # the recorders are stopped, no run in their bags
+                notes = discard_refused_bags(record_params, str(exc))
+                return exc.exit_code, "\n".join([str(exc)] + notes)
             t0 = time.monotonic()
             while stop.requested is None:
                 time.sleep(POLL_PERIOD)

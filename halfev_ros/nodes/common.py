@@ -49,6 +49,8 @@ from rclpy.signals import SignalHandlerOptions
 from halfev_ros.config import params as P
 from halfev_ros.config.derived import DERIVE_FROM, DERIVED, node_derived_values
 from halfev_ros.nodes.qos import refuse_lockstep_qos_overrides
+from halfev_ros.nodes.simtime import share_clock_subscription
+from halfev_ros.nodes.transitions import RunTransitions
 from halfev_ros.rosenv import apply_safe_defaults
 
 # Lockstep pairs messages by order: every tick topic is reliable and keeps all samples.
@@ -145,7 +147,7 @@ class TransitionError(Exception):
     """A lifecycle transition of a node is refused (the message names what is missing)."""
 
 
-class HalfevNode(LifecycleNode):
+class HalfevNode(RunTransitions, LifecycleNode):
     """Base of the graph's nodes: schema parameters, validation, exit status, lifecycle.
 
     Subclasses build their run in :meth:`configure` (called by ``on_configure``; every
@@ -155,6 +157,7 @@ class HalfevNode(LifecycleNode):
     """
 
     schema_name = None  # key of params.NODE_SPECS
+    safe_output = "its safe output"   # what an inactive node answers every tick with
 
     def __init__(self, name, extra_schema=None, **kwargs):
         super().__init__(name, **kwargs)
@@ -164,6 +167,8 @@ class HalfevNode(LifecycleNode):
         self.active = False
         self.activations = 0        # successful activations so far (re-activation: bumpless)
         self.transition_error = None  # why the latest transition failed
+        self.inactive_ticks = 0     # ticks answered with the safe output (the run under way)
+        self.run_transitions = []   # transitions during the run: all from outside
         self.log_transition_errors = True   # False while a launcher reports them itself
         self.schema = dict(P.node_schema(self.schema_name)) if self.schema_name else {}
         self.schema.update(extra_schema or {})
@@ -261,14 +266,29 @@ class HalfevNode(LifecycleNode):
     def on_deactivate(self, state):
         self.active = False
         self.deactivate()
+        self._note_transition("deactivate", f"from now on every tick is answered with "
+                              f"{self.safe_output}")
         return SUCCESS
 
     def on_cleanup(self, state):
+        during = self._note_transition("cleanup", "its publishers and subscriptions are gone")
         self._destroy_configured()
+        if during:
+            # the graph cannot go on without this node's outputs: end the run now, saying why,
+            # rather than leave its partners to time out waiting
+            self.fail(f"node {self.get_fully_qualified_name()} was cleaned up during the run "
+                      f"(from outside): its outputs are gone, the run ends (deactivate "
+                      f"pauses a node; activate resumes it)")
         return SUCCESS
 
     def on_shutdown(self, state):
         self.active = False
+        if self._note_transition("shutdown", "the node's run ends"):
+            self.fail(f"node {self.get_fully_qualified_name()} was shut down during the run "
+                      f"(from outside, {self.where_in_run()}): the run ends")
+        else:
+            self.get_logger().info("finalized: the node's run ends")
+            self.stop(self.exit_code)
         return SUCCESS
 
     def on_error(self, state):
@@ -503,6 +523,7 @@ def _main_for(node_cls, args, stopper):
     code = 0
     try:
         node = node_cls()
+        share_clock_subscription([node])   # sim time from the plant's /clock only
         check_unknown_parameters(node)
         refuse_lockstep_qos_overrides(node)
         stopper.node = node
