@@ -21,6 +21,7 @@ import os
 
 import yaml
 
+from halfev_ros.config.yamlsafe import YAMLLimitError, load_yaml
 from halfev_ros.errors import UserError
 from halfev_ros.resources import config_dir, known_names
 
@@ -260,11 +261,13 @@ def resolve_config_file(name_or_path, kind="vehicle"):
 def read_yaml(path):
     try:
         with open(path, encoding="utf-8") as fh:
-            data = yaml.safe_load(fh)
+            data = load_yaml(fh)
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read file ({exc.strerror})") from None
     except UnicodeDecodeError:
         raise ConfigError(f"{path}: not a UTF-8 text file (expected YAML)") from None
+    except YAMLLimitError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: malformed YAML ({exc})".replace("\n", " ")) from None
     return data
@@ -451,7 +454,11 @@ def parse_set(items):
             raise ConfigError(f"--set {item!r}: expected node.key=value, e.g. speed_pi.kp=50")
         lhs, rhs = item.split("=", 1)
         node, key = lhs.split(".", 1)
-        value = yaml.safe_load(rhs)
+        try:
+            value = load_yaml(rhs)
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"--set {item!r}: the value is not a YAML scalar ({exc})"
+                              .replace("\n", " ")) from None
         if isinstance(value, str):
             try:  # YAML 1.1 reads 1e-5 (no dot) as a string
                 value = float(value)

@@ -36,10 +36,14 @@ import yaml
 
 from halfev_ros.config.faults import parse_events
 from halfev_ros.config.params import ConfigError, read_yaml, resolve_config_file
+from halfev_ros.config.yamlsafe import MAX_BYTES
 from halfev_ros.model.plant.tire import ROADS
 from halfev_ros.units import MPS_PER_KMH
 
 DEG = math.pi / 180.0     # rad per degree
+# Longest scenario [s] accepted (a day; the shipped ones last minutes): a run allocates its
+# recording from the duration, so an absurd one is refused here, not by the memory.
+MAX_DURATION_S = 86400.0
 
 _SEGMENT_KEYS = {"name", "duration", "hold", "hold_kmh", "ramp", "ramp_kmh", "ramp_time", "cycle",
                  "road", "slope", "slope_deg", "wind", "wind_kmh", "load_torque"}
@@ -161,6 +165,14 @@ def _segment(seg, where, i, start, defaults):
     duration = _speed_form(s, seg, sw, duration)
     if duration is None:
         raise ConfigError(f"{sw}: duration [s] is required")
+    if duration > MAX_DURATION_S:
+        what = f"cycle {seg['cycle']!r} spans" if s.kind == "cycle" else "duration"
+        raise ConfigError(f"{sw}: {what} {duration:g} s, more than the {MAX_DURATION_S:g} s "
+                          "a scenario may last")
+    if s.kind == "ramp" and s.ramp_time > duration:
+        raise ConfigError(f"{sw}: ramp_time {s.ramp_time:g} s is longer than the segment "
+                          f"({duration:g} s): the ramp would not reach its end speed; shorten "
+                          "ramp_time or lengthen duration")
     s.duration = duration
     return s
 
@@ -202,6 +214,9 @@ class Scenario:
             self.segments.append(s)
             t += s.duration
         self.duration = t
+        if t > MAX_DURATION_S:
+            raise ConfigError(f"{where}: scenario.segments last {t:g} s, more than the "
+                              f"{MAX_DURATION_S:g} s a scenario may last")
         # scheduled faults (FaultError is a ConfigError naming the event and key)
         self.events = parse_events(sc.get("events"), f"{where}: scenario", ROADS)
         self._starts = [s.start for s in self.segments]
@@ -216,7 +231,7 @@ class Scenario:
         path = resolve_config_file(name_or_path, "scenario")
         try:
             with open(path, encoding="utf-8") as fh:
-                text = fh.read()
+                text = fh.read(MAX_BYTES + 1)   # a larger file is refused by read_yaml
         except UnicodeDecodeError:
             raise ConfigError(f"scenario file {path}: not a UTF-8 text file "
                               "(expected YAML)") from None

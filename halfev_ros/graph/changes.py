@@ -21,6 +21,7 @@ import os
 
 import yaml
 
+from halfev_ros.config.yamlsafe import load_yaml
 from halfev_ros.io.bag.metadata import read_metadata, write_metadata
 
 CHANGES_KEY = "halfev.parameter_changes"
@@ -81,7 +82,7 @@ class ChangeLog:
 def recorded_changes(custom):
     """The changes stored in a bag's custom_data map, in sim-time order."""
     text = custom.get(CHANGES_KEY, "")
-    changes = yaml.safe_load(text) if text else []
+    changes = load_yaml(text) if text else []
     return sorted(changes or [], key=lambda c: c["t"])
 
 

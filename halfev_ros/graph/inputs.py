@@ -5,10 +5,9 @@
 import os
 import tempfile
 
-import yaml
-
 from halfev_ros.config.params import ConfigError, load_config
 from halfev_ros.config.scenario import Scenario
+from halfev_ros.config.yamlsafe import load_yaml
 from halfev_ros.io import bag
 from halfev_ros.sim.bag import PARAMS_KEY
 
@@ -54,7 +53,7 @@ def inputs_from_bag(path, overrides, extra_files):
     if not text or not params:
         raise ConfigError(f"--inputs-from {path!r}: the bag holds no scenario or parameters in "
                           "its metadata (record it with halfev-launch --record or halfev-sim)")
-    scenario = Scenario(yaml.safe_load(text), f"{path} (recorded scenario)", text)
+    scenario = Scenario(load_yaml(text), f"{path} (recorded scenario)", text)
     # load_config reads files: hand it the recorded parameters as one
     tmp = tempfile.NamedTemporaryFile("w", suffix=".yaml", prefix="halfev_params_", delete=False)
     try:

@@ -41,7 +41,9 @@ from halfev_ros.graph.processes import (EXIT_INTERRUPTED, PROCESS_START_DELAY, S
                                         run_processes)
 from halfev_ros.model.plant.kernel import Y_V
 from halfev_ros.rosenv import apply_safe_defaults
-from halfev_ros.tools.runargs import ToolParser, check_positive, fail, load_run_inputs
+from halfev_ros.tools.runargs import (
+    MAX_NAMESPACE_CHARS, RATE_MAX, RATE_MIN, ToolParser, check_duration, check_positive,
+    check_range, fail, load_run_inputs)
 
 PROG = "halfev-launch"
 MPS_TO_KMH = 3.6
@@ -95,7 +97,7 @@ def check_args(args):
         if args.mode != "paced":
             raise ConfigError("--rate applies to --mode paced only (lockstep runs as fast as "
                               "the nodes go)")
-        check_positive("--rate", args.rate, "sim seconds per wall second")
+        check_range("--rate", args.rate, RATE_MIN, RATE_MAX, "sim seconds per wall second")
     check_positive("--duration", args.duration)
     check_positive("--wall-limit", args.wall_limit)
     if args.vehicles is not None:
@@ -118,6 +120,9 @@ def namespaces(args):
     out = []
     for name in args.namespace or [""]:
         ns = "/" + name.strip("/")
+        if len(ns) > MAX_NAMESPACE_CHARS:
+            raise ConfigError(f"--namespace {name[:20]!r}... ({len(name)} characters): at most "
+                              f"{MAX_NAMESPACE_CHARS} characters")
         if ns != "/" and not _NAMESPACE.match(ns):
             raise ConfigError(f"--namespace {name!r}: not a ROS namespace (names of letters, "
                               "digits and _, not starting with a digit, separated by /)")
@@ -143,6 +148,7 @@ def load_inputs(args):
         return config, scenario, args.duration or recorded
     config, scenario = load_run_inputs(args.scenario or DEFAULT_SCENARIO, args.vehicle,
                                        args.set, args.params)
+    check_duration(args.duration, scenario, config)
     return config, scenario, args.duration
 
 

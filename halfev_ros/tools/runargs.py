@@ -12,7 +12,7 @@ import math
 import re
 import sys
 
-from halfev_ros.config.params import ConfigError, load_config, parse_set
+from halfev_ros.config.params import ConfigError, load_config, loop_ratio, parse_set, tick_period_ns
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.errors import UserError
 
@@ -37,6 +37,41 @@ def check_positive(option, value, unit="s"):
     """Refuse a value that is not a finite number > 0 (None: not given, accepted)."""
     if value is not None and not (math.isfinite(value) and value > 0):
         raise ConfigError(f"{option} must be a positive number of {unit}, got {value:g}")
+
+
+def check_range(option, value, low, high, unit="s"):
+    """Refuse a value outside [low, high] (None: not given, accepted)."""
+    check_positive(option, value, unit)
+    if value is not None and not low <= value <= high:
+        raise ConfigError(f"{option} must be within {low:g} and {high:g} {unit}, got {value:g}")
+
+
+# --rate of a paced run [sim seconds per wall second]: slower than RATE_MIN a run of seconds
+# takes days; faster than RATE_MAX no machine keeps the pace.
+RATE_MIN, RATE_MAX = 1e-3, 1e3
+# Characters of a vehicle namespace: its topics' names (namespace + topic, plus the DDS
+# prefix) must stay within the 255 that DDS takes.
+MAX_NAMESPACE_CHARS = 100
+
+# A run's end past its scenario's end this much [s] is still taken (rounding of ticks).
+DURATION_SLACK_S = 1e-9
+
+
+def check_duration(duration, scenario, config, option="--duration"):
+    """Refuse a run duration [s] shorter than one speed-loop tick or past the scenario's end
+    (the references end there: a longer run would hold the last one, unasked)."""
+    if duration is None:
+        return
+    check_positive(option, duration)
+    vals = config["plant"]
+    tick = loop_ratio(vals) * tick_period_ns(vals) / 1e9
+    if duration < tick:
+        raise ConfigError(f"{option} {duration:g} s is shorter than one speed-loop tick "
+                          f"({tick:g} s)")
+    if duration > scenario.duration + DURATION_SLACK_S:
+        raise ConfigError(f"{option} {duration:g} s is past the end of scenario "
+                          f"{scenario.name!r} ({scenario.duration:g} s): give at most that, "
+                          "or a scenario with more segments")
 
 
 def layout_of(config):

@@ -6,10 +6,14 @@
 model and controllers at the same rates as the node graph
 (:mod:`halfev_ros.sim.runner`) and writes the trajectory plus a one-screen
 summary (for the motor_bench layout: the bench's step-response table).
+``--out DIR`` must be new, empty, or hold one earlier run's outputs: those are
+replaced as a whole once the new run is complete (written under temporary
+names, then renamed), so DIR never mixes two runs; Ctrl-C leaves it as it was.
 On a terminal it shows the run's progress; the first run after an install
 compiles the model kernels (about 30 s), later runs load them from a cache.
 """
 
+import contextlib
 import json
 import math
 import os
@@ -20,10 +24,13 @@ import time
 import numpy as np
 
 from halfev_ros.config.faults import DivergenceError
-from halfev_ros.errors import UserError
+from halfev_ros.config.params import loop_ratio
+from halfev_ros.errors import EXIT_INTERRUPTED, UserError
+from halfev_ros.io.atomic import TEMP_PREFIX, LockedError, OutputFolder, exclusive_lock
 from halfev_ros.sim.runner import run, write_npz
 from halfev_ros.sim.summary import format_summary, summary
-from halfev_ros.tools.runargs import ToolParser, check_positive, fail, layout_of, load_run_inputs
+from halfev_ros.tools.runargs import (
+    ToolParser, check_duration, check_positive, fail, layout_of, load_run_inputs)
 
 PROG = "halfev-sim"
 # A first stretch of the run slower than this [s] of wall time is (almost always) the
@@ -31,6 +38,16 @@ PROG = "halfev-sim"
 COMPILE_NOTICE_S = 8.0
 # Last share of a bench segment whose mean is its steady state.
 BENCH_STEADY_SHARE = 0.1
+# What a run writes into --out; summary.json marks a folder as an earlier run's.
+OUTPUTS = ("trajectory.npz", "summary.json", "bag")
+SUMMARY = "summary.json"
+LOCK_NAME = ".halfev-sim.lock"
+# Share of the machine's memory a run's recording may take.
+MEMORY_SHARE = 0.5
+# Bytes a run records per speed-loop tick (state row, references) and per current-loop tick
+# (Hall code, three currents, duty, six gates), as halfev_ros.sim.runner allocates them.
+BYTES_PER_SPEED_TICK = 8 * 32
+BYTES_PER_CURRENT_TICK = 8 * (1 + 3 + 1 + 6)
 
 
 def load_run_inputs_of(args):
@@ -60,7 +77,8 @@ def _parser():
 
 
 def check_out(path):
-    """Create the output directory (before the run, so a bad path costs no run time)."""
+    """Create the output directory and check what it holds (before the run, so a bad path
+    costs no run time and nothing is written): new, empty, or one earlier run's outputs."""
     if path is None:
         return
     try:
@@ -69,6 +87,44 @@ def check_out(path):
         raise UserError(f"--out {path!r}: cannot create the directory ({exc.strerror})") from None
     if not os.access(path, os.W_OK | os.X_OK):
         raise UserError(f"--out {path!r}: the directory is not writable")
+    held = sorted(e for e in os.listdir(path) if e != LOCK_NAME and not e.startswith(TEMP_PREFIX))
+    foreign = [e for e in held if e not in OUTPUTS]
+    if foreign or (held and SUMMARY not in held):
+        raise UserError(f"--out {path!r}: holds {foreign or held}, not an earlier {PROG} run's "
+                        f"outputs ({', '.join(OUTPUTS)} with {SUMMARY}); choose a new or empty "
+                        "directory")
+
+
+@contextlib.contextmanager
+def out_lock(path):
+    """Hold --out for this run: a second halfev-sim on the same folder is refused."""
+    if path is None:
+        yield
+        return
+    try:
+        with exclusive_lock(os.path.join(path, LOCK_NAME)):
+            yield
+    except LockedError:
+        raise UserError(f"--out {path!r}: another {PROG} is writing to it; wait for it or "
+                        "choose another directory") from None
+
+
+def check_memory(config, duration, record_current):
+    """Refuse a run whose recording would not fit in memory (before it is allocated)."""
+    vals = config["plant"]
+    n_speed = duration * vals["speed_loop_rate"]
+    need = n_speed * BYTES_PER_SPEED_TICK
+    if record_current:
+        need += n_speed * loop_ratio(vals) * BYTES_PER_CURRENT_TICK
+    try:
+        have = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError):
+        return
+    if need > MEMORY_SHARE * have:
+        hint = " (try --no-current-signals)" if record_current else ""
+        raise UserError(f"--duration {duration:g} s: the run would record {need / 1e9:.1f} GB, "
+                        f"more than {MEMORY_SHARE:.0%} of this machine's memory "
+                        f"({have / 1e9:.1f} GB){hint}")
 
 
 def json_safe(value):
@@ -143,13 +199,30 @@ def bench_table(res):
 
 
 def write_outputs(res, s, out, fmt):
-    if fmt in ("npz", "both"):
-        write_npz(res, os.path.join(out, "trajectory.npz"))
-    if fmt in ("mcap", "both"):
-        from halfev_ros.sim.bag import write_bag
-        write_bag(res, os.path.join(out, "bag"))
-    with open(os.path.join(out, "summary.json"), "w", encoding="utf-8") as fh:
-        json.dump(json_safe(s), fh, indent=2, allow_nan=False)
+    """Write the outputs into a staging folder in ``out``, then swap them in as one set."""
+    with OutputFolder(out, OUTPUTS) as folder:
+        if fmt in ("npz", "both"):
+            write_npz(res, folder.stage("trajectory.npz"))
+        if fmt in ("mcap", "both"):
+            from halfev_ros.sim.bag import write_bag
+            write_bag(res, folder.stage("bag"))
+        with open(folder.stage(SUMMARY), "w", encoding="utf-8") as fh:
+            json.dump(json_safe(s), fh, indent=2, allow_nan=False)
+
+
+def _run(args, config, scenario):
+    duration = args.duration or scenario.duration
+    check_memory(config, duration, not args.no_current_signals)
+    progress = Progress(duration, sys.stderr.isatty())
+    try:
+        res = run(config, scenario, args.duration, record_current=not args.no_current_signals,
+                  progress=progress)
+    finally:
+        progress.close()
+    s = summary(res)
+    if args.out:
+        write_outputs(res, s, args.out, args.format)
+    return res, s
 
 
 def main(argv=None):
@@ -157,16 +230,15 @@ def main(argv=None):
     try:
         check_positive("--duration", args.duration)
         config, scenario = load_run_inputs_of(args)
+        check_duration(args.duration, scenario, config)
         check_out(args.out)
-        progress = Progress(args.duration or scenario.duration, sys.stderr.isatty())
-        try:
-            res = run(config, scenario, args.duration, record_current=not args.no_current_signals,
-                      progress=progress)
-        finally:
-            progress.close()
-        s = summary(res)
-        if args.out:
-            write_outputs(res, s, args.out, args.format)
+        with out_lock(args.out):
+            check_out(args.out)   # again under the lock: another run may have written
+            res, s = _run(args, config, scenario)
+    except KeyboardInterrupt:
+        kept = f"; {args.out} is as it was" if args.out else ""
+        print(f"{PROG}: interrupted{kept}", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except UserError as exc:
         return fail(PROG, exc)
     except OSError as exc:

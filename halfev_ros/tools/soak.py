@@ -38,7 +38,7 @@ from halfev_ros.graph.processes import (EXIT_INTERRUPTED, PROCESS_START_DELAY, S
                                         raise_interrupt, start_graph, stop_graph)
 from halfev_ros.io import diagnostics
 from halfev_ros.rosenv import apply_safe_defaults
-from halfev_ros.tools.runargs import ToolParser
+from halfev_ros.tools.runargs import RATE_MAX, RATE_MIN, ToolParser
 
 PROG = "halfev-soak"
 NAMESPACE = "/"
@@ -149,6 +149,9 @@ def load_inputs(args):
         v = getattr(args, key)
         if not (v > 0 and math.isfinite(v)):
             raise ConfigError(f"--{key} must be a positive number, got {v}")
+    if not RATE_MIN <= args.rate <= RATE_MAX:
+        raise ConfigError(f"--rate must be within {RATE_MIN:g} and {RATE_MAX:g} sim seconds per "
+                          f"wall second, got {args.rate:g}")
     scenario = Scenario.load(args.scenario)
     config = load_config(args.vehicle or scenario.vehicle)
     if args.out and os.path.exists(args.out) and os.listdir(args.out):

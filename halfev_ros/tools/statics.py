@@ -32,6 +32,7 @@ import sys
 
 import yaml
 
+from halfev_ros.config.yamlsafe import load_yaml
 from halfev_ros.errors import UserError
 from halfev_ros.model import statics
 from halfev_ros.resources import config_dir, known_names
@@ -87,7 +88,7 @@ def load_vehicle(path):
     """
     try:
         with open(path, encoding="utf-8") as f:
-            doc = yaml.safe_load(f)
+            doc = load_yaml(f)
     except OSError as exc:
         raise InputError(f"{path}: cannot read: {exc.strerror}") from None
     except UnicodeDecodeError:

@@ -7,6 +7,7 @@ from typing import NamedTuple
 
 import yaml
 
+from halfev_ros.config.yamlsafe import load_yaml
 from halfev_ros.io.bag.base import BagError
 
 # custom_data keys written by the recorder and the offline runner.
@@ -138,7 +139,7 @@ def read_metadata(bag_dir):
         return {}
     try:
         with open(path, encoding="utf-8") as f:
-            data = yaml.safe_load(f) or {}
+            data = load_yaml(f) or {}
     except yaml.YAMLError as exc:
         raise BagError(f"{path}: not valid YAML ({exc})".replace("\n", " ")) from None
     except UnicodeDecodeError:

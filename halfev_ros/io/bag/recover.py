@@ -7,7 +7,8 @@ The original file is never changed: the new file is written beside it
 renamed to ``<name>.mcap.truncated`` (killed recording) or
 ``<name>.mcap.damaged`` (CRC or index damage) and the new file put in its
 place. A failure (full disk ...) removes the half-written copy, so the bag
-is as before and ``recover`` can run again.
+is as before and ``recover`` can run again. A recover holds a lock on the bag
+folder: a second one on the same bag is refused at once (one line), not raced.
 """
 
 import os
@@ -15,6 +16,8 @@ from typing import NamedTuple
 
 import yaml
 
+from halfev_ros.config.yamlsafe import load_yaml
+from halfev_ros.io.atomic import LockedError, exclusive_lock
 from halfev_ros.io.bag.base import MAGIC, BagError, BagStorageError, NotMcapError
 from halfev_ros.io.bag.integrity import Damage, find_damage, summary_is_sound
 from halfev_ros.io.bag.metadata import (
@@ -67,7 +70,7 @@ class _Copy:
         cid = self.channels[rec.id] = self.out.add_channel(rec.topic, sid, rec.message_encoding,
                                                            meta)
         try:
-            qos = yaml.safe_load(meta.get("offered_qos_profiles", "")) or None
+            qos = load_yaml(meta.get("offered_qos_profiles", "")) or None
         except yaml.YAMLError:
             qos = None
         qos = tuple(self.old_qos.get(rec.topic) or qos or DEFAULT_QOS)
@@ -226,6 +229,15 @@ def recover(bag_dir, compression="zstd"):
     bag_dir = os.path.abspath(os.fspath(bag_dir))
     if not os.path.isdir(bag_dir):
         raise BagError(f"recover: {bag_dir!r} is not a bag directory")
+    try:
+        with exclusive_lock(bag_dir):
+            return _recover_locked(bag_dir, compression)
+    except LockedError:
+        raise BagError(f"recover: {bag_dir}: another recover is working on this bag; let it "
+                       "finish (nothing was changed by this one)") from None
+
+
+def _recover_locked(bag_dir, compression):
     old_meta = _old_metadata(bag_dir)
     path = mcap_path(bag_dir)
     _check_magic(path)

@@ -16,8 +16,7 @@ import os
 import time
 import uuid
 
-import yaml
-
+from halfev_ros.config.yamlsafe import load_yaml
 from halfev_ros.errors import UserError
 from halfev_ros.sim.sweep.metrics import select_metrics
 from halfev_ros.sim.sweep.point import FAILED, OK, PointTask, run_points
@@ -66,7 +65,7 @@ def _check_out_dir(spec, out_dir):
     if not os.path.isfile(path):
         return
     with open(path, encoding="utf-8") as fh:
-        stored = json.dumps(yaml.safe_load(fh), sort_keys=True, default=str)
+        stored = json.dumps(load_yaml(fh), sort_keys=True, default=str)
     if stored != spec.canonical():
         raise SpecError(f"{out_dir}: holds the results of another spec ({path}); use another "
                         f"--out, or the same spec to resume")

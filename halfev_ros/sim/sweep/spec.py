@@ -36,6 +36,9 @@ SCALES = ("linear", "log")
 DISTRIBUTIONS = ("uniform", "normal")
 # band of the regulated speed's error inside which a segment counts as settled (docs/sweep.md)
 DEFAULT_SETTLING_BAND_KMH = 0.5
+# Points a sweep may have unless --max-points raises it: counted from the spec, before any
+# point is built (each point holds a validated configuration).
+MAX_POINTS = 100_000
 
 
 class SpecError(UserError, ValueError):
@@ -71,6 +74,14 @@ class SweepSpec:
     bags: bool = False
     settling_band_kmh: float = DEFAULT_SETTLING_BAND_KMH
     raw: dict = field(default_factory=dict)         # the spec as read, paths made absolute
+
+    @property
+    def point_count(self):
+        """Points of the sweep: the product of the grid axes' lengths times the samples."""
+        count = max(self.n, 1)
+        for values in self.grid.values():
+            count *= len(values)
+        return count
 
     @property
     def axes(self):
@@ -133,12 +144,19 @@ def _scale(value, where):
     return value
 
 
-def _grid_values(key, value, where):
+def _over_cap(what, count, max_points):
+    return SpecError(f"{what}: {count} points, more than the cap of {max_points} (raise it "
+                     f"with --max-points if this is meant)")
+
+
+def _grid_values(key, value, where, max_points):
     """The values of one grid axis: a list, or {start, stop, num[, scale]} (both ends included)."""
     w = f"{where}: grid.{key}"
     if isinstance(value, list):
         if not value:
             raise SpecError(f"{w}: needs at least one value")
+        if len(value) > max_points:
+            raise _over_cap(w, len(value), max_points)
         return list(value)
     spec = _mapping(value, w, ("start", "stop", "num", "scale"))
     for k in ("start", "stop", "num"):
@@ -148,6 +166,8 @@ def _grid_values(key, value, where):
     num = spec["num"]
     if isinstance(num, bool) or not isinstance(num, int) or num < 1:
         raise SpecError(f"{w}.num: must be an integer >= 1, got {num!r}")
+    if num > max_points:
+        raise _over_cap(f"{w}.num", num, max_points)
     scale = _scale(spec.get("scale", "linear"), w)
     if scale == "log" and not (start > 0 and stop > 0):
         raise SpecError(f"{w}: a log scale needs start and stop > 0")
@@ -180,7 +200,7 @@ def _range(key, value, where, numeric):
     return Range(float(low), float(high), scale)
 
 
-def _seed_and_n(block, where):
+def _seed_and_n(block, where, max_points):
     if "seed" not in block:
         raise SpecError(f"{where}: seed is required (every sampled sweep is reproducible)")
     seed, n = block["seed"], block.get("n")
@@ -188,6 +208,8 @@ def _seed_and_n(block, where):
         raise SpecError(f"{where}.seed: must be an integer >= 0, got {seed!r}")
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise SpecError(f"{where}.n: the number of samples, an integer >= 1, got {n!r}")
+    if n > max_points:
+        raise _over_cap(f"{where}.n", n, max_points)
     return seed, n
 
 
@@ -195,7 +217,7 @@ def _numeric(spec):
     return spec.type in (float, int)
 
 
-def _parse_sampled(spec, data, where):
+def _parse_sampled(spec, data, where, max_points):
     """Fill the sampled block (at most one of SAMPLED_BLOCKS) of ``spec`` from ``data``."""
     present = [b for b in SAMPLED_BLOCKS if b in data]
     if len(present) > 1:
@@ -206,7 +228,7 @@ def _parse_sampled(spec, data, where):
     w = f"{where}: {block_name}"
     if block_name == "monte_carlo":
         block = _mapping(data[block_name], w, ("seed", "n", "tolerance_pct", "distribution"))
-        spec.seed, spec.n = _seed_and_n(block, w)
+        spec.seed, spec.n = _seed_and_n(block, w, max_points)
         tol = block.get("tolerance_pct")
         if not isinstance(tol, dict) or not tol:
             raise SpecError(f"{w}.tolerance_pct: a mapping of node.key: percent, e.g. "
@@ -225,7 +247,7 @@ def _parse_sampled(spec, data, where):
                             f"{spec.distribution!r}")
     else:
         block = _mapping(data[block_name], w, ("seed", "n", "axes"))
-        spec.seed, spec.n = _seed_and_n(block, w)
+        spec.seed, spec.n = _seed_and_n(block, w, max_points)
         axes = block.get("axes")
         if not isinstance(axes, dict) or not axes:
             raise SpecError(f"{w}.axes: a mapping of node.key: [low, high]")
@@ -273,8 +295,9 @@ def _local_path(name, spec_dir):
     return name
 
 
-def parse_spec(data, source="<dict>", spec_dir="."):
-    """Parse and check a spec mapping; raises :class:`SpecError` on the first problem."""
+def parse_spec(data, source="<dict>", spec_dir=".", max_points=MAX_POINTS):
+    """Parse and check a spec mapping; raises :class:`SpecError` on the first problem, and on
+    a sweep of more than ``max_points`` points (counted before any point is built)."""
     where = source
     _mapping(data, where, TOP_KEYS)
     scenario, vehicle, params, fixed, duration, raw_base = _parse_base(data, where, spec_dir)
@@ -283,11 +306,13 @@ def parse_spec(data, source="<dict>", spec_dir="."):
         raise SpecError(f"{where}: grid: a mapping of node.key: [values]")
     for key, value in (data.get("grid") or {}).items():
         _, _, pspec = split_key(key, f"{where}: grid")
-        values = _grid_values(key, value, where)
+        values = _grid_values(key, value, where, max_points)
         grid[key] = [yaml_number(v) for v in values] if _numeric(pspec) else values
     name = str(data.get("name") or os.path.splitext(os.path.basename(source))[0])
     spec = SweepSpec(source, name, scenario, vehicle, params, fixed, duration, grid)
-    _parse_sampled(spec, data, where)
+    _parse_sampled(spec, data, where, max_points)
+    if spec.point_count > max_points:
+        raise _over_cap(f"{where}: the sweep", spec.point_count, max_points)
     if not spec.axes:
         raise SpecError(f"{where}: no axes: give a grid and/or one of {list(SAMPLED_BLOCKS)}")
     seen = set()
@@ -327,15 +352,15 @@ def overrides_of(values):
     return out
 
 
-def load_spec(path):
-    """Read and check the spec file ``path``."""
+def load_spec(path, max_points=MAX_POINTS):
+    """Read and check the spec file ``path`` (at most ``max_points`` points)."""
     if not os.path.isfile(path):
         raise SpecError(f"sweep spec {path!r}: no such file")
     try:
         data = read_yaml(path)
     except ConfigError as exc:
         raise SpecError(str(exc)) from None
-    return parse_spec(data, path, os.path.dirname(os.path.abspath(path)))
+    return parse_spec(data, path, os.path.dirname(os.path.abspath(path)), max_points)
 
 
 def dump_spec(spec, path):

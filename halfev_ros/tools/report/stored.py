@@ -8,6 +8,7 @@ The report finds its segments, ``wheel_radius``, ``vehicle_layout`` and the benc
 
 import yaml
 
+from halfev_ros.config.yamlsafe import load_yaml
 from halfev_ros.io import bag
 from halfev_ros.tools.report.common import LAYOUTS, WHEELS_3W, ReportError
 
@@ -28,7 +29,7 @@ def param_sections(custom, node="plant"):
     out = []
     for key in (PARAMS_KEY, bag.SCENARIO_TEXT_KEY):
         try:
-            data = yaml.safe_load(custom.get(key, "") or "null")
+            data = load_yaml(custom.get(key, "") or "null")
         except yaml.YAMLError:
             continue
         if not isinstance(data, dict):
@@ -69,7 +70,7 @@ def stored_scenario(custom, path, warnings):
     from halfev_ros.config.params import ConfigError
     from halfev_ros.config.scenario import Scenario
     try:
-        data = yaml.safe_load(text)
+        data = load_yaml(text)
         return Scenario(data, source=f"{path}: custom_data {bag.SCENARIO_TEXT_KEY}", text=text)
     except (yaml.YAMLError, ConfigError) as exc:
         warnings.append(f"stored scenario not usable ({exc}); the whole log is one segment")

@@ -18,7 +18,7 @@ import numpy as np
 from halfev_ros.errors import UserError
 from halfev_ros.sim.sweep.executor import SPEC_COPY
 from halfev_ros.sim.sweep.point import OK
-from halfev_ros.sim.sweep.spec import load_spec
+from halfev_ros.sim.sweep.spec import MAX_POINTS, load_spec
 from halfev_ros.sim.sweep.table import HEAD_COLUMNS, TAIL_COLUMNS, read_results
 import halfev_ros.tools.sweep.figures as figures
 
@@ -136,8 +136,9 @@ def main(argv=None):
     spec_path = os.path.join(args.dir, SPEC_COPY)
     if not os.path.isfile(spec_path):
         raise UserError(f"report: {args.dir}: no {SPEC_COPY} (not a halfev-sweep output folder)")
-    spec = load_spec(spec_path)
     table = read_results(args.dir)
+    # the folder's own spec ran with its --max-points: allow at least the rows it holds
+    spec = load_spec(spec_path, max(MAX_POINTS, len(table.get("point") or ())))
     if not table.get("point"):
         raise UserError(f"report: {args.dir}: the results table has no rows yet")
     axes = [a for a in spec.axes if a in table]

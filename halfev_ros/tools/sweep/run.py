@@ -9,7 +9,7 @@ import time
 
 from halfev_ros.errors import UserError
 from halfev_ros.sim.sweep.executor import dask_client, execute, prepare
-from halfev_ros.sim.sweep.spec import load_spec
+from halfev_ros.sim.sweep.spec import MAX_POINTS, load_spec
 from halfev_ros.sim.sweep.table import CSV_NAME, PARQUET_NAME
 
 PROG_NAME = "halfev-sweep"
@@ -59,9 +59,14 @@ def _parse(argv):
                     help="workers of the local Dask cluster (default: one per core)")
     ap.add_argument("--scheduler", default=None, metavar="ADDRESS",
                     help="use an existing Dask cluster, e.g. tcp://host:8786")
+    ap.add_argument("--max-points", type=int, default=MAX_POINTS,
+                    help=f"refuse a sweep of more points than this (default {MAX_POINTS}), "
+                         "counted before anything is built")
     ap.add_argument("--retry-failed", action="store_true",
                     help="run the points again whose earlier row failed or diverged")
     args = ap.parse_args(argv)
+    if args.max_points < 1:
+        raise UserError(f"--max-points must be >= 1, got {args.max_points}")
     if args.workers is not None and args.workers < 1:
         raise UserError(f"--workers must be >= 1, got {args.workers}")
     if args.workers is not None and args.scheduler:
@@ -72,7 +77,7 @@ def _parse(argv):
 
 def main(argv=None):
     args = _parse(argv)
-    spec = load_spec(args.spec)
+    spec = load_spec(args.spec, args.max_points)
     out = args.out or f"sweep_{spec.name}"
     plan = prepare(spec, out, retry_failed=args.retry_failed)
     total = len(plan.points)
