@@ -20,6 +20,7 @@ import json
 import sys
 
 from halfev_ros.io import bag
+from halfev_ros.tools.output import quiet_broken_pipe
 
 
 def _info(ns):
@@ -64,6 +65,8 @@ def _export(ns):
 
 
 def _scenario(ns):
+    _, f = bag.read_summary(ns.bag)   # a damaged or incomplete bag is said so, exit 2
+    f.close()
     sc = bag.read_scenario(ns.bag)
     if not sc.text and not sc.name:
         print(f"error: bag {ns.bag!r} stores no scenario", file=sys.stderr)
@@ -83,6 +86,7 @@ def _params(ns):
     return 0
 
 
+@quiet_broken_pipe
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="halfev-bag", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -111,6 +115,8 @@ def main(argv=None):
     ns = parser.parse_args(argv)
     try:
         return ns.func(ns)
+    except BrokenPipeError:
+        raise   # the reader of stdout went away (| head): not a bad bag
     except bag.BagError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return exc.exit_code

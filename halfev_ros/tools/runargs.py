@@ -12,7 +12,8 @@ import math
 import re
 import sys
 
-from halfev_ros.config.params import ConfigError, load_config, loop_ratio, parse_set, tick_period_ns
+from halfev_ros.config.params import (
+    ConfigError, load_config, loop_ratio, parse_set, tick_period_ns)
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.errors import UserError
 
@@ -89,11 +90,31 @@ def check_scenario_vehicle(scenario, config, vehicle):
             f"{want}); vehicle {vehicle!r} has layout {got}: choose a scenario of that layout")
 
 
+def load_config_with_sets(vehicle, sets, params_files=()):
+    """``load_config`` with the ``--set`` overrides ``sets``; a value the checks refuse is
+    blamed on its ``--set`` argument, not on the vehicle file it overrides."""
+    base = load_config(vehicle, {}, params_files)   # the files alone: their errors name them
+    if not sets:
+        return base
+    try:
+        return load_config(vehicle, parse_set(sets), params_files)
+    except ConfigError as exc:
+        for item in sets:
+            try:
+                load_config(vehicle, parse_set([item]), params_files)
+            except ConfigError as one:
+                message = str(one)
+                if message.startswith(base.source + ": "):
+                    message = message[len(base.source) + 2:]
+                raise ConfigError(f"--set {item!r}: {message}") from None
+        raise exc from None
+
+
 def load_run_inputs(scenario_name, vehicle=None, sets=None, params_files=()):
     """(config, scenario) of a run: the scenario file, then its vehicle (or ``vehicle``, which
     must have the same layout), params files and ``--set`` overrides on top."""
     scenario = Scenario.load(scenario_name)
-    config = load_config(vehicle or scenario.vehicle, parse_set(sets), params_files or ())
+    config = load_config_with_sets(vehicle or scenario.vehicle, sets, params_files or ())
     if vehicle:
         check_scenario_vehicle(scenario, config, vehicle)
     return config, scenario

@@ -41,7 +41,7 @@ from halfev_ros.io.bag.metadata import (
 from halfev_ros.io.bag.msgdefs import message_definition, type_description_hash
 from halfev_ros.io.bag.reader import (
     RecordedScenario, custom_data, format_info, info, mcap_path, read_messages, read_raw,
-    read_scenario, scan, topic_types)
+    read_scenario, read_summary, scan, topic_types)
 from halfev_ros.io.bag.recover import RecoverResult, recover
 from halfev_ros.io.bag.writer import BagWriter
 
@@ -54,5 +54,5 @@ __all__ = [
     "custom_data", "export_csv", "format_info", "format_parameter_changes", "info",
     "mcap_path", "message_definition", "parameter_changes",
     "qos_profile", "read_arrays", "read_messages", "read_metadata", "read_raw",
-    "read_scenario", "recover", "scan", "topic_types", "type_description_hash",
+    "read_scenario", "read_summary", "recover", "scan", "topic_types", "type_description_hash",
 ]

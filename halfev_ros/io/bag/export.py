@@ -6,6 +6,7 @@ import csv
 
 import numpy as np
 
+from halfev_ros.io.atomic import atomic_file
 from halfev_ros.io.bag.arrays import read_arrays
 from halfev_ros.io.bag.base import BagError
 
@@ -42,7 +43,7 @@ def export_csv(bag, topics, out):
         block[ok] = values[idx[ok]]
         blocks.append(block)
     table = np.hstack(blocks) if blocks else np.zeros((times.shape[0], 0))
-    with open(out, "w", newline="", encoding="utf-8") as f:
+    with atomic_file(out, "w") as f:   # the file appears whole or not at all
         w = csv.writer(f)
         w.writerow(header)
         for t, row in zip(times, table):

@@ -69,6 +69,7 @@ def read_summary(bag, verify=True):
     :class:`~halfev_ros.io.bag.integrity.BagCorruptError` on any damage.
     """
     from mcap.exceptions import McapError
+    _check_ends(bag)
     reader, f = open_reader(bag)
     try:
         summary = reader.get_summary()
@@ -90,6 +91,35 @@ def read_summary(bag, verify=True):
             raise
         f.seek(pos)  # callers read on from where the summary left the file
     return summary, f
+
+
+# Bytes of the smallest complete MCAP file: magic, header record, footer record, magic.
+MIN_COMPLETE_BYTES = 8 + 17 + 29 + 8
+
+
+def _check_ends(bag):
+    """Refuse a file too short to be complete or whose closing magic is wrong, naming the file
+    and what is wrong (a seek before the start would be a bare "Invalid argument")."""
+    path = mcap_path(bag)
+    try:
+        size = os.path.getsize(path)
+        with open(path, "rb") as f:
+            head = f.read(len(MAGIC))
+            f.seek(max(size - len(MAGIC), 0))
+            tail = f.read(len(MAGIC))
+    except OSError as exc:
+        raise BagError(f"{path}: cannot read ({exc.strerror})") from None
+    if head != MAGIC:
+        return   # open_reader names a file that is not MCAP at all
+    if size < MIN_COMPLETE_BYTES:
+        raise BagIncompleteError(
+            f"{path}: only {size} bytes, too short for a complete MCAP file (that has "
+            f"at least {MIN_COMPLETE_BYTES}); if the recorder was killed, run: halfev-bag "
+            f"recover {bag}")
+    if tail != MAGIC:
+        raise BagIncompleteError(
+            f"{path}: its last {len(MAGIC)} bytes are not the closing MCAP magic (the file is cut "
+            f"or damaged at its end); run: halfev-bag recover {bag}")
 
 
 def _read_error(bag, exc):

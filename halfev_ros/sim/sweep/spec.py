@@ -27,6 +27,7 @@ import yaml
 from halfev_ros.config.params import ConfigError, NODE_SPECS, load_config, node_schema, read_yaml
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.errors import UserError
+from halfev_ros.io.atomic import atomic_file
 
 TOP_KEYS = ("name", "description", "base", "grid", "random", "latin_hypercube", "monte_carlo",
             "metrics", "bags", "settling_band_kmh")
@@ -365,5 +366,5 @@ def load_spec(path, max_points=MAX_POINTS):
 
 def dump_spec(spec, path):
     """Write the spec as read (paths made absolute) to ``path`` (:func:`load_spec` reads it)."""
-    with open(path, "w", encoding="utf-8") as fh:
+    with atomic_file(path) as fh:
         yaml.safe_dump(spec.raw, fh, sort_keys=False)

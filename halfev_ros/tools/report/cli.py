@@ -14,10 +14,12 @@ import os
 import sys
 
 from halfev_ros.io import bag
+from halfev_ros.io.atomic import atomic_file
 from halfev_ros.tools.report.common import DEFAULT_OUT, FIGURES, LAYOUTS, Progress, ReportError
 from halfev_ros.tools.report.figures import figure_plan, write_figures
 from halfev_ros.tools.report.format import format_summary
 from halfev_ros.tools.report.log import open_log
+from halfev_ros.tools.report.precheck import check_options, remove_stale
 from halfev_ros.tools.report.summary import summarize
 from halfev_ros.tools.report.tables import write_csv
 from halfev_ros.tools.output import quiet_broken_pipe
@@ -81,6 +83,7 @@ def main(argv=None):
         if args.csv is not None and not csv_topics:
             raise ReportError("--csv: expected comma-separated topic names, "
                               "e.g. phase_currents,duty")
+        check_options(args.bag, args.namespace, window, csv_topics, args.out)
         total = 5 + (0 if args.no_figures else len(FIGURES) + 1) + len(csv_topics)
         progress = Progress(total)
         log = open_log(args.bag, args.namespace, progress, args.layout)
@@ -97,10 +100,11 @@ def main(argv=None):
             os.makedirs(args.out, exist_ok=True)
         except OSError as exc:
             raise ReportError(f"--out {args.out!r}: cannot create it ({exc.strerror})") from None
-        with open(os.path.join(args.out, "summary.json"), "w", encoding="utf-8") as f:
+        with atomic_file(os.path.join(args.out, "summary.json")) as f:
             json.dump(summary, f, indent=2)
         figures = [] if args.no_figures else write_figures(log, args.out, window, progress)
         tables = write_csv(log, csv_topics, args.out, window, progress)
+        remove_stale(args.out, [*figures, "summary.json", *(p for p, _ in tables)])
     except (ReportError, bag.BagError) as exc:
         if progress:
             progress.close()

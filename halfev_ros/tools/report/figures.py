@@ -5,6 +5,7 @@
 
 import os
 
+from halfev_ros.io.atomic import atomic_path
 from halfev_ros.tools.report.common import FIGURES, step_of
 from halfev_ros.tools.report.faults import fault_marks
 from halfev_ros.tools.report.motor_bench import PANELS_BENCH, panel_pair_current
@@ -63,7 +64,8 @@ def write_figures(log, out_dir, window=None, progress=None):
 
     def save(fig, file_name):
         path = os.path.join(out_dir, file_name)
-        fig.savefig(path, dpi=110)
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=110, format=os.path.splitext(file_name)[1][1:] or None)
         paths.append(path)
         step(f"wrote {file_name}")
 

@@ -8,6 +8,7 @@ import os
 import numpy as np
 
 from halfev_ros.io import bag
+from halfev_ros.io.atomic import atomic_path
 from halfev_ros.tools.report.common import ReportError, step_of
 
 
@@ -87,8 +88,9 @@ def write_csv(log, names, out_dir, window=None, progress=None):
         path = os.path.join(out_dir, csv_file_name(topic, log.topics.namespace))
         table = (np.column_stack([t_ns / 1e9, values]) if t_ns.size
                  else np.zeros((0, 1 + len(header))))
-        np.savetxt(path, table, delimiter=",", header=",".join(["time"] + header), comments="",
-                   fmt=["%.9f"] + ["%.17g"] * len(header))
+        with atomic_path(path) as tmp:
+            np.savetxt(tmp, table, delimiter=",", header=",".join(["time"] + header),
+                       comments="", fmt=["%.9f"] + ["%.17g"] * len(header))
         written.append((path, int(t_ns.size)))
         step(f"wrote {os.path.basename(path)}")
     return written

@@ -8,8 +8,11 @@ statistics and counted in the titles.
 """
 
 import math
+import os
 
 import numpy as np
+
+from halfev_ros.io.atomic import atomic_path
 
 # an axis with at most this many distinct values is grouped by value, else binned
 MAX_LEVELS = 15
@@ -82,7 +85,8 @@ def metric_vs_axis(path, x, y, ok, axis, metric):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format=os.path.splitext(path)[1][1:] or None)
     plt.close(fig)
 
 
@@ -126,7 +130,8 @@ def heatmap(path, xa, xb, y, ok, axis_a, axis_b, metric):
     ax.set_title(f"{metric} over {axis_a} and {axis_b}\n(x: every point of the cell failed)",
                  fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format=os.path.splitext(path)[1][1:] or None)
     plt.close(fig)
 
 
@@ -165,6 +170,7 @@ def pareto(path, a, b, ok, metric_a, metric_b, labels):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format=os.path.splitext(path)[1][1:] or None)
     plt.close(fig)
     return front

@@ -16,6 +16,7 @@ import os
 import numpy as np
 
 from halfev_ros.errors import UserError
+from halfev_ros.io.atomic import atomic_file
 from halfev_ros.sim.sweep.executor import SPEC_COPY
 from halfev_ros.sim.sweep.point import OK
 from halfev_ros.sim.sweep.spec import MAX_POINTS, load_spec
@@ -101,7 +102,7 @@ def _figures(out, table, axes, metric, pair, num_axes, heat, labels):
 
 
 def _write_best(path, table, best, axes, columns):
-    with open(path, "w", encoding="utf-8", newline="") as fh:
+    with atomic_file(path, "w") as fh:
         w = csv.writer(fh)
         w.writerow(["rank", "point"] + list(axes) + columns)
         for rank, i in enumerate(best, 1):
@@ -150,7 +151,7 @@ def main(argv=None):
     made, front = _figures(out, table, axes, metric, pair, num_axes, heat, labels)
     _write_best(os.path.join(out, "best.csv"), table, best[:args.best], axes,
                 sorted({metric, *pair}))
-    with open(os.path.join(out, "report.md"), "w", encoding="utf-8") as fh:
+    with atomic_file(os.path.join(out, "report.md")) as fh:
         fh.write(_markdown(table, axes, metric, pair, best[:args.best], front, made))
     print(f"best points by {metric} (lower is better):")
     for rank, i in enumerate(best[:args.best], 1):
