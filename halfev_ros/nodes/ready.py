@@ -60,6 +60,10 @@ class OutputsMatched:
         end = time.monotonic() + timeout
         missing = self.missing()
         while missing:
+            if getattr(self.node, "finished", False):
+                # SIGINT/SIGTERM (e.g. the launcher died): the process must end now, not
+                # after the timeout with the launcher's lifecycle calls gone
+                raise TransitionError("activation abandoned: the node was asked to stop")
             if time.monotonic() > end:
                 ns = self.node.get_namespace().rstrip("/")
                 raise TransitionError(

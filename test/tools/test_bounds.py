@@ -120,7 +120,8 @@ def test_sweep_cli_cap_and_interrupt(tmp_path):
     _refused(_cli("halfev-sweep", spec, "--out", tmp_path / "out"), "more than the cap")
     _refused(_cli("halfev-sweep", spec, "--max-points", "0"), "--max-points")
     proc = subprocess.Popen([str(BIN / "halfev-sweep"), str(spec), "--out", str(tmp_path / "o"),
-                             "--max-points", "1000000"], stderr=subprocess.PIPE, text=True)
+                             "--max-points", "1000000"], stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         # the point checks of 10**6 points take minutes: interrupt them once they started
         try:

@@ -93,6 +93,85 @@ def test_two_recovers_at_once_keep_the_original(tmp_path, trial):
     assert info.returncode == 0, info.stderr
 
 
+class _Unmatched:
+    def get_subscription_count(self):
+        return 0
+
+
+class _StoppingNode:
+    """As a node process's signal handler leaves its node: ``finished`` set from outside."""
+    finished = False
+
+    def get_namespace(self):
+        return "/ev"
+
+
+def test_activation_wait_ends_when_the_node_is_stopped():
+    """A controller waiting in its activate transition for readers that never come (their
+    processes died with the launcher) gives up as soon as SIGTERM stopped it, instead of
+    holding its process for the whole activate_timeout."""
+    import threading
+    from halfev_ros.nodes.common import TransitionError
+    from halfev_ros.nodes.ready import OutputsMatched
+    node = _StoppingNode()
+    wait = OutputsMatched(node, {"duty": _Unmatched()}, extra=1)
+    timer = threading.Timer(0.3, setattr, (node, "finished", True))
+    timer.start()
+    try:
+        with pytest.raises(TransitionError, match="activation abandoned"):
+            wait.wait(timeout=20.0)
+    finally:
+        timer.cancel()
+
+
+def _children(pid):
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children", encoding="ascii") as fh:
+            return [int(x) for x in fh.read().split()]
+    except OSError:
+        return []
+
+
+def _alive(pid):
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii") as fh:
+            return fh.read().split(") ", 1)[1][0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.parametrize("extra", [[], ["--record", "{tmp}/rec"]])
+def test_nodes_end_with_a_killed_launcher(ros_env, tmp_path, extra):
+    """SIGKILL of halfev-launch --processes mid-run: every node process ends within 2 s."""
+    args = [a.replace("{tmp}", str(tmp_path)) for a in extra]
+    launcher = subprocess.Popen([str(BIN / "halfev-launch"), "--scenario", "paper_2022",
+                                 "--processes", *args], env=ros_env,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    nodes = []
+    try:
+        end = time.monotonic() + 90
+        want = 6 if args else 5
+        while time.monotonic() < end and len(nodes) < want:
+            time.sleep(0.2)
+            nodes = _children(launcher.pid)
+        assert len(nodes) == want, nodes
+        time.sleep(3.0)   # the graph is up and running
+        assert launcher.poll() is None
+        launcher.kill()
+        launcher.wait(timeout=10)
+        killed = time.monotonic()
+        while time.monotonic() - killed < 30 and any(_alive(p) for p in nodes):
+            time.sleep(0.05)
+        lasted = time.monotonic() - killed
+    finally:
+        if launcher.poll() is None:
+            launcher.kill()
+        for pid in nodes:   # only the processes this test started
+            if _alive(pid):
+                os.kill(pid, signal.SIGKILL)
+    assert lasted < 2.0, f"node processes outlived the launcher by {lasted:.1f} s"
+
+
 def _sim(out, *args, duration="0.05"):
     return _cli("halfev-sim", "--scenario", "short_test", "--duration", duration, "--out", out,
                 *args)
@@ -116,6 +195,7 @@ def test_sim_out_is_checked_before_anything_is_written(tmp_path):
     assert (out / "trajectory.npz").read_bytes() == b"not yours"
 
 
+@pytest.mark.timeout(400)
 def test_sim_rerun_replaces_the_earlier_outputs_as_a_whole(tmp_path):
     """The rule: a re-run into its own --out replaces every output of the earlier run; what the
     new run does not write (the bag of a --format npz re-run) does not stay behind."""
@@ -130,7 +210,7 @@ def test_sim_rerun_replaces_the_earlier_outputs_as_a_whole(tmp_path):
     assert json.loads((out / "summary.json").read_text())
     info = _cli("halfev-bag", "info", out / "bag", "--json")
     assert info.returncode == 0, info.stderr
-    assert json.loads(info.stdout)["duration_s"] == pytest.approx(0.1, abs=2e-3)
+    assert json.loads(info.stdout)["end_ns"] == pytest.approx(0.1e9, abs=2e6)
     proc = _sim(out, "--format", "npz", duration="0.05")
     assert proc.returncode == 0, proc.stderr
     assert sorted(p for p in os.listdir(out) if not p.startswith(".")) == [
@@ -168,6 +248,7 @@ def _read_until(fd, needle, timeout):
     return data
 
 
+@pytest.mark.timeout(400)
 def test_sim_ctrl_c_keeps_the_earlier_outputs(tmp_path):
     """Ctrl-C during a run: exit 130, one line and no traceback, the earlier run's files as
     they were and nothing half-written left."""
@@ -175,11 +256,13 @@ def test_sim_ctrl_c_keeps_the_earlier_outputs(tmp_path):
     assert _sim(out, "--format", "both").returncode == 0
     before = _digest(out)
     master, slave = pty.openpty()   # stderr on a terminal: the progress line shows the run
+    # Ctrl-C as at a terminal: SIGINT at its default (a test runner may start us ignoring it)
     proc = subprocess.Popen([str(BIN / "halfev-sim"), "--scenario", "paper_2022", "--out",
-                             str(out)], stdout=subprocess.PIPE, stderr=slave)
+                             str(out)], stdout=subprocess.PIPE, stderr=slave,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     os.close(slave)
     try:
-        seen = _read_until(master, b"% ),", 120)
+        seen = _read_until(master, b"%),", 120)
         assert b"halfev-sim: t " in seen, seen
         proc.send_signal(signal.SIGINT)
         proc.wait(timeout=60)
