@@ -17,6 +17,7 @@ import contextlib
 import json
 import math
 import os
+import shutil
 import sys
 import threading
 import time
@@ -107,6 +108,19 @@ def out_lock(path):
     except LockedError:
         raise UserError(f"--out {path!r}: another {PROG} is writing to it; wait for it or "
                         "choose another directory") from None
+
+
+def remove_leftovers(path):
+    """Remove what a killed run left under temporary names (no other run holds the lock)."""
+    if path is None:
+        return
+    for name in os.listdir(path):
+        if name.startswith(TEMP_PREFIX):
+            target = os.path.join(path, name)
+            if os.path.isdir(target):
+                shutil.rmtree(target, ignore_errors=True)
+            else:
+                os.unlink(target)
 
 
 def check_memory(config, duration, record_current):
@@ -234,6 +248,7 @@ def main(argv=None):
         check_out(args.out)
         with out_lock(args.out):
             check_out(args.out)   # again under the lock: another run may have written
+            remove_leftovers(args.out)
             res, s = _run(args, config, scenario)
     except KeyboardInterrupt:
         kept = f"; {args.out} is as it was" if args.out else ""

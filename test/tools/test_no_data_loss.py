@@ -203,8 +203,10 @@ def test_sim_rerun_replaces_the_earlier_outputs_as_a_whole(tmp_path):
     assert _sim(out, "--format", "both").returncode == 0
     assert sorted(p for p in os.listdir(out) if not p.startswith(".")) == [
         "bag", "summary.json", "trajectory.npz"]
+    (out / ".halfev-partial-1-trajectory.npz").write_bytes(b"left by a killed run")
     proc = _sim(out, "--format", "both", duration="0.1")
     assert proc.returncode == 0, proc.stderr
+    assert not [p for p in os.listdir(out) if p.startswith(".halfev-partial")]
     with np.load(out / "trajectory.npz") as z:
         assert z["t"][-1] == pytest.approx(0.099, abs=1e-9)
     assert json.loads((out / "summary.json").read_text())
