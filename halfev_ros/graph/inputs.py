@@ -9,6 +9,7 @@ import yaml
 
 from halfev_ros.config.params import NODE_SPECS, ROOT, ConfigError, load_config, load_configs
 from halfev_ros.config.scenario import Scenario
+from halfev_ros.config.yamlsafe import load_yaml
 from halfev_ros.io import bag
 from halfev_ros.sim.bag import PARAMS_KEY
 
@@ -55,7 +56,7 @@ def inputs_from_bag(path, overrides, extra_files, namespaces=None):
     if not text or not params:
         raise ConfigError(f"--inputs-from {path!r}: the bag holds no scenario or parameters in "
                           "its metadata (record it with halfev-launch --record or halfev-sim)")
-    scenario = Scenario(yaml.safe_load(text), f"{path} (recorded scenario)", text)
+    scenario = Scenario(load_yaml(text), f"{path} (recorded scenario)", text)
     # load_config reads files: hand it the recorded parameters as one
     tmp = tempfile.NamedTemporaryFile("w", suffix=".yaml", prefix="halfev_params_", delete=False)
     try:
@@ -73,7 +74,7 @@ def _any_namespace(params):
     """The recorded params YAML (sections keyed by node name) with each node section keyed
     ``/**/<node>``, so that it applies to the re-run's vehicles in any namespace."""
     try:
-        data = yaml.safe_load(params)
+        data = load_yaml(params)
     except yaml.YAMLError:
         return params   # load_config names the problem
     if not isinstance(data, dict):

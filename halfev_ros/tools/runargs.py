@@ -12,7 +12,8 @@ import math
 import re
 import sys
 
-from halfev_ros.config.params import ROOT, ConfigError, load_config, load_configs, parse_set
+from halfev_ros.config.params import (
+    ROOT, ConfigError, load_config, load_configs, loop_ratio, parse_set, tick_period_ns)
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.errors import UserError
 
@@ -39,6 +40,41 @@ def check_positive(option, value, unit="s"):
         raise ConfigError(f"{option} must be a positive number of {unit}, got {value:g}")
 
 
+def check_range(option, value, low, high, unit="s"):
+    """Refuse a value outside [low, high] (None: not given, accepted)."""
+    check_positive(option, value, unit)
+    if value is not None and not low <= value <= high:
+        raise ConfigError(f"{option} must be within {low:g} and {high:g} {unit}, got {value:g}")
+
+
+# --rate of a paced run [sim seconds per wall second]: slower than RATE_MIN a run of seconds
+# takes days; faster than RATE_MAX no machine keeps the pace.
+RATE_MIN, RATE_MAX = 1e-3, 1e3
+# Characters of a vehicle namespace: its topics' names (namespace + topic, plus the DDS
+# prefix) must stay within the 255 that DDS takes.
+MAX_NAMESPACE_CHARS = 100
+
+# A run's end past its scenario's end this much [s] is still taken (rounding of ticks).
+DURATION_SLACK_S = 1e-9
+
+
+def check_duration(duration, scenario, config, option="--duration"):
+    """Refuse a run duration [s] shorter than one speed-loop tick or past the scenario's end
+    (the references end there: a longer run would hold the last one, unasked)."""
+    if duration is None:
+        return
+    check_positive(option, duration)
+    vals = config["plant"]
+    tick = loop_ratio(vals) * tick_period_ns(vals) / 1e9
+    if duration < tick:
+        raise ConfigError(f"{option} {duration:g} s is shorter than one speed-loop tick "
+                          f"({tick:g} s)")
+    if duration > scenario.duration + DURATION_SLACK_S:
+        raise ConfigError(f"{option} {duration:g} s is past the end of scenario "
+                          f"{scenario.name!r} ({scenario.duration:g} s): give at most that, "
+                          "or a scenario with more segments")
+
+
 def layout_of(config):
     return str(config["plant"]["vehicle_layout"])
 
@@ -54,14 +90,35 @@ def check_scenario_vehicle(scenario, config, vehicle):
             f"{want}); vehicle {vehicle!r} has layout {got}: choose a scenario of that layout")
 
 
+def load_configs_with_sets(vehicle, sets, params_files=(), namespaces=(ROOT,)):
+    """``load_configs`` with the ``--set`` overrides ``sets``; a value the checks refuse is
+    blamed on its ``--set`` argument, not on the vehicle file it overrides."""
+    base = load_configs(vehicle, {}, params_files, namespaces)   # the files alone: their errors name them
+    if not sets:
+        return base
+    try:
+        return load_configs(vehicle, parse_set(sets), params_files, namespaces)
+    except ConfigError as exc:
+        source = next(iter(base.values())).source
+        for item in sets:
+            try:
+                load_configs(vehicle, parse_set([item]), params_files, namespaces)
+            except ConfigError as one:
+                message = str(one)
+                if message.startswith(source + ": "):
+                    message = message[len(source) + 2:]
+                raise ConfigError(f"--set {item!r}: {message}") from None
+        raise exc from None
+
+
 def load_run_inputs(scenario_name, vehicle=None, sets=None, params_files=(), namespaces=None):
     """(config, scenario) of a run: the scenario file, then its vehicle (or ``vehicle``, which
     must have the same layout), params files and ``--set`` overrides on top. With
     ``namespaces`` (the vehicles of a graph) ``config`` is {namespace: Config}: each section
     and ``--set vehicle.node.key`` applies to the vehicles it names."""
     scenario = Scenario.load(scenario_name)
-    configs = load_configs(vehicle or scenario.vehicle, parse_set(sets), params_files or (),
-                           namespaces or (ROOT,))
+    configs = load_configs_with_sets(vehicle or scenario.vehicle, sets, params_files or (),
+                                     namespaces or (ROOT,))
     if vehicle:
         for config in configs.values():
             check_scenario_vehicle(scenario, config, vehicle)
