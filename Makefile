@@ -31,6 +31,9 @@ PYTEST_ARGS ?=
 BENCH_ARGS ?=
 
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+# The ROS distribution of the pinned wheels (ros2 doctor, launch files and rosdep read it);
+# `make venv` writes it into .venv/bin/activate too.
+export ROS_DISTRO ?= kilted
 export AMENT_PREFIX_PATH := $(VENV_ABS)$(if $(AMENT_PREFIX_PATH),:$(AMENT_PREFIX_PATH))
 export PATH := $(BIN):$(PATH)
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
@@ -41,7 +44,7 @@ REQ_STAMP := $(VENV)/.halfev-requirements.stamp
 PKG_STAMP := $(VENV)/.halfev-package.stamp
 # Everything that ends up in the installed package; run outputs are not part of it.
 PKG_SOURCES := setup.py setup.cfg package.xml resource/halfev_ros \
-	$(shell find halfev_ros config bags \( -name __pycache__ -o -path 'bags/*_run*' \) -prune \
+	$(shell find halfev_ros config launch bags \( -name __pycache__ -o -path 'bags/*_run*' \) -prune \
 	        -o -type f ! -name '*.pyc' -print 2>/dev/null)
 
 # Non-editable reinstall of the source tree (dependencies are already there).
@@ -50,6 +53,13 @@ PKG_SOURCES := setup.py setup.cfg package.xml resource/halfev_ros \
 define install_package
 	rm -rf build/lib build/bdist.* build/halfev_ros_node_launchers halfev_ros.egg-info
 	$(PIP) install $(PIP_FLAGS) --no-deps --no-build-isolation --force-reinstall .
+endef
+
+# An activated venv is a ROS $(ROS_DISTRO) environment like a sourced install (once).
+define ros_distro_in_activate
+	grep -q '^export ROS_DISTRO=' $(BIN)/activate || \
+	  printf '\n# ROS distribution of the pinned ROS 2 wheels (added by make venv)\nexport ROS_DISTRO=%s\n' \
+	    '$(ROS_DISTRO)' >> $(BIN)/activate
 endef
 
 .PHONY: help venv run test bench lock clean
@@ -68,6 +78,7 @@ $(REQ_STAMP): requirements.txt constraints.txt | $(BIN)/python
 
 $(PKG_STAMP): $(REQ_STAMP) $(PKG_SOURCES)
 	$(install_package)
+	$(ros_distro_in_activate)
 	touch $@
 
 venv: $(PKG_STAMP)
@@ -85,6 +96,7 @@ run: $(PKG_STAMP)
 # installed package, as users and `ros2 run` do.
 test: $(REQ_STAMP)
 	$(install_package)
+	$(ros_distro_in_activate)
 	touch $(PKG_STAMP)
 	ros_home=$$(mktemp -d "$${TMPDIR:-/tmp}/halfev_ros_test.XXXXXX"); \
 	trap 'rm -rf "$$ros_home"' EXIT; \

@@ -59,6 +59,7 @@ TOOLS = (
     ('halfev-bench', 'halfev_ros.tools.bench:main'),
     ('halfev-soak', 'halfev_ros.tools.soak:main'),
     ('halfev-sweep', 'halfev_ros.tools.sweep:main'),
+    ('halfev-ctl', 'halfev_ros.tools.ctl:main'),
 )
 
 # Directories under bags/ whose name contains this are outputs of local runs
@@ -115,7 +116,8 @@ def relative_files(top, skip_dir=None):
 
 
 def data_files():
-    """List what goes into share/: index marker, manifest, config, sample bags."""
+    """List what goes into share/: index marker, manifest, config, launch files, sample
+    bags."""
     share = os.path.join('share', PACKAGE_NAME)
     result = [
         ('share/ament_index/resource_index/packages', [os.path.join('resource', PACKAGE_NAME)]),
@@ -123,6 +125,9 @@ def data_files():
     ]
     # config/ keeps its subfolders: config/scenarios/*.yaml, config/cycles/*.csv
     for directory, files in relative_files('config'):
+        result.append((os.path.join(share, directory), files))
+    # launch files: ros2 launch halfev_ros graph.launch.py
+    for directory, files in relative_files('launch'):
         result.append((os.path.join(share, directory), files))
     # Sample logs are rosbag2 directories (metadata.yaml + .mcap files).
     for directory, files in relative_files(

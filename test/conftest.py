@@ -140,3 +140,79 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if _starts_graph(item):
             item.add_marker(pytest.mark.graph)
+
+
+# --- no test leaves a process behind ----------------------------------------------------
+# A child process of this test session alive after its test would go on publishing (a
+# /clock of a replay that never ends) into the next tests' graphs. This session becomes a
+# child subreaper (Linux), so a grandchild orphaned by its parent (``ros2 run`` killed on a
+# timeout leaves its node running) is re-parented here and still seen.
+PR_SET_CHILD_SUBREAPER = 36
+# A test's children get this long to finish exiting after the test [s].
+LEFTOVER_GRACE = 5.0
+# Processes of the interpreter's own machinery that live for the session by design.
+SESSION_HELPERS = ('multiprocessing.resource_tracker', 'multiprocessing.forkserver')
+
+
+def _become_subreaper():
+    try:
+        import ctypes
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_CHILD_SUBREAPER, 1)
+    except (OSError, AttributeError):  # not Linux: only direct children are seen
+        pass
+
+
+def _descendants(root):
+    """{pid: command line} of the live (not zombie) descendants of ``root`` (from /proc)."""
+    children = {}
+    for entry in os.listdir('/proc') if os.path.isdir('/proc') else ():
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f'/proc/{entry}/stat', encoding='ascii', errors='replace') as fh:
+                fields = fh.read().rsplit(')', 1)[1].split()
+            with open(f'/proc/{entry}/cmdline', 'rb') as fh:
+                cmd = fh.read().replace(b'\0', b' ').decode(errors='replace').strip()
+        except (OSError, IndexError):
+            continue   # gone meanwhile
+        if fields[0] not in ('Z', 'X'):
+            children.setdefault(int(fields[1]), []).append((int(entry), cmd))
+    out, todo = {}, [root]
+    while todo:
+        for pid, cmd in children.get(todo.pop(), ()):
+            if not any(h in cmd for h in SESSION_HELPERS):
+                out[pid] = cmd
+            todo.append(pid)
+    return out
+
+
+@pytest.fixture(scope='session', autouse=True)
+def _subreaper():
+    """The session's part of ``no_leftover_processes``: orphans come back to this process."""
+    _become_subreaper()
+    yield
+
+
+@pytest.fixture(autouse=True)
+def no_leftover_processes(_subreaper):
+    """Fail the test (an error at its teardown, so the run fails) when a process it started
+    outlives it; the leftovers are killed so the next tests run in a clean graph."""
+    import signal
+    import time
+    before = set(_descendants(os.getpid()))
+    yield
+    deadline = time.monotonic() + LEFTOVER_GRACE
+    while True:
+        left = {p: c for p, c in _descendants(os.getpid()).items() if p not in before}
+        if not left or time.monotonic() > deadline:
+            break
+        time.sleep(0.1)
+    for pid in left:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except OSError:
+            pass
+    if left:
+        pytest.fail('process(es) started by this test outlived it (killed now): '
+                    + '; '.join(f'pid {p}: {c[:200]}' for p, c in sorted(left.items())),
+                    pytrace=False)

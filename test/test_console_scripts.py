@@ -86,6 +86,9 @@ CASES = {
     "halfev-sweep": Case(("{tmp}/one_point.yaml", "--out", "{tmp}/sweep", "--workers", "1"),
                          files=(("one_point.yaml", ONE_POINT_SWEEP),),
                          creates=("sweep/results.csv",), says="1 run, 0 skipped, 0 failed"),
+    # no graph in this namespace: the one-line refusal (a graph's nodes: test_ctl.py)
+    "halfev-ctl": Case(("--timeout", "1", "lifecycle", "get", "/cs_ctl/nobody"), status=2,
+                       says="node /cs_ctl/nobody not found"),
     "plant": Case(NODE_ARGS, says="run complete", graph=True),
     "commutation": Case(NODE_ARGS, **SERVES),
     "current_pi": Case(NODE_ARGS, **SERVES),

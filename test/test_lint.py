@@ -18,7 +18,7 @@ HEADER = (
     "# SPDX-License-Identifier: Apache-2.0",
 )
 # Python sources of the repository: the package, its tests, its setup script.
-SOURCE_DIRS = ("halfev_ros", "test")
+SOURCE_DIRS = ("halfev_ros", "test", "launch")
 SOURCE_FILES = ("setup.py",)
 
 

@@ -37,6 +37,7 @@ EXPECTED_TOOLS = {
     'halfev-bench': 'halfev_ros.tools.bench:main',
     'halfev-soak': 'halfev_ros.tools.soak:main',
     'halfev-sweep': 'halfev_ros.tools.sweep:main',
+    'halfev-ctl': 'halfev_ros.tools.ctl:main',
 }
 REQUIRED_EXEC_DEPENDS = {
     'rclpy', 'std_msgs', 'sensor_msgs', 'rosgraph_msgs', 'ament_index_python',

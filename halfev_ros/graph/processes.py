@@ -246,12 +246,14 @@ def _check(procs, record):
     return None
 
 
-def run_processes(vehicles, record_params, tty, wall_limit=None, progress=None):
+def run_processes(vehicles, record_params, tty, wall_limit=None, progress=None, lines=None):
     """One process per node until every plant completed or a signal asks to stop.
     Returns (exit status, message); 130 (:data:`EXIT_INTERRUPTED`) when interrupted.
 
     ``tty``: write a progress line to stderr, ``progress()`` -> text to show in it (e.g.
-    the sim time); ``wall_limit`` [s] of wall time.
+    the sim time); ``wall_limit`` [s] of wall time; ``lines``
+    (:class:`halfev_ros.graph.progress.ProgressLines`, not on a terminal): that text as a
+    line every 10 s.
     """
     tmp = tempfile.mkdtemp(prefix="halfev_launch_")
     procs = []
@@ -270,6 +272,8 @@ def run_processes(vehicles, record_params, tty, wall_limit=None, progress=None):
                     return outcome
                 if wall_limit is not None and time.monotonic() - t0 > wall_limit:
                     return 1, f"no completion within {wall_limit} s of wall time"
+                if lines is not None and lines.due():
+                    lines.write(progress() if progress is not None else "running")
                 if tty:
                     extra = progress() if progress is not None else "running "
                     sys.stderr.write(f"\r{extra}{time.monotonic() - t0:7.1f} s wall ")

@@ -120,3 +120,36 @@ class PlantProgress:
         executor.shutdown(timeout_sec=0.0)
         node.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+# Wall time between two progress lines on a non-terminal [s].
+LINE_PERIOD = 10.0
+
+
+class ProgressLines:
+    """Progress where stderr is no terminal (CI, a log file): one line ``<prog>: progress:
+    <text>, <wall> s wall`` every :data:`LINE_PERIOD` seconds of wall time, none in between
+    (a terminal gets the line over itself instead)."""
+
+    def __init__(self, prog, period=LINE_PERIOD, stream=None, clock=None):
+        import sys
+        import time
+        self.prog = prog
+        self.period = period
+        self.stream = stream or sys.stderr
+        self.clock = clock or time.monotonic
+        self.t0 = self.clock()
+        self.next = self.t0 + period
+
+    def due(self):
+        return self.clock() >= self.next
+
+    def write(self, text):
+        """Write ``text`` as a line when one is due; returns whether it did."""
+        now = self.clock()
+        if now < self.next:
+            return False
+        self.next = now + self.period - (now - self.next) % self.period   # the 10 s grid
+        self.stream.write(f"{self.prog}: progress: {text.strip()}, {now - self.t0:.0f} s wall\n")
+        self.stream.flush()
+        return True

@@ -24,7 +24,9 @@ services ``change_state``, ``get_state``, ...): the constructor declares the
 parameters; ``configure`` builds the model objects, publishers, subscriptions and
 timers (``cleanup`` destroys them again); ``activate`` gives the node its real
 outputs (:mod:`halfev_ros.nodes.ready`). A node started alone waits unconfigured
-for a manager, or brings itself up with ``-p autostart:=true``.
+for a manager, or brings itself up with ``-p autostart:=true``; with ``-p
+exit_on_run_end:=true`` it exits once its vehicle's plant has ended the run
+(:mod:`halfev_ros.nodes.run_end`).
 """
 
 import difflib
@@ -47,6 +49,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from halfev_ros.config import params as P
+from halfev_ros.nodes import run_end
 from halfev_ros.nodes.qos import refuse_lockstep_qos_overrides
 from halfev_ros.rosenv import apply_safe_defaults
 
@@ -135,6 +138,7 @@ def _descriptor(name, spec):
 AUTOSTART_SPEC = P.Spec(bool, False, "", "Configure and activate on its own at start (a node "
                         "wired by hand); false: wait unconfigured for the lifecycle services",
                         read_only=True)
+EXIT_ON_RUN_END_SPEC = P.Spec(bool, False, "", run_end.DESCRIPTION, read_only=True)
 SUCCESS = TransitionCallbackReturn.SUCCESS
 FAILURE = TransitionCallbackReturn.FAILURE
 ERROR = TransitionCallbackReturn.ERROR
@@ -167,6 +171,8 @@ class HalfevNode(LifecycleNode):
         self.schema = dict(P.node_schema(self.schema_name)) if self.schema_name else {}
         self.schema.update(extra_schema or {})
         self.schema.setdefault("autostart", AUTOSTART_SPEC)
+        if self.schema_name != "plant":   # the plant's run end is its own exit
+            self.schema.setdefault("exit_on_run_end", EXIT_ON_RUN_END_SPEC)
         self.values = {}
         where = f"node {self.get_fully_qualified_name()} parameters"
         self._check_overrides(where)
@@ -182,7 +188,9 @@ class HalfevNode(LifecycleNode):
         self.done = rclpy.task.Future()
         self.failure = None
         warm_up_compiled()
-        self._base_entities = self._entities()
+        self.run_end_watch = (run_end.RunEndWatch(self, self.stop)
+                              if self.values.get("exit_on_run_end") else None)
+        self._base_entities = self._entities()   # the watch's timer outlives a cleanup
 
     def declare_parameter(self, name, value=None, descriptor=None, ignore_override=False):
         if name.startswith(ROS_OWN_PREFIXES) and self.has_parameter(name):

@@ -4,7 +4,7 @@
 
     halfev-launch --scenario paper_2022 [--vehicle half_ev] [--mode lockstep|paced]
                   [--rate X] [--processes] [--namespace car1 ...] [--duration S]
-                  [--params FILE] [--record DIR]
+                  [--params FILE] [--record DIR] [--quiet]
 
 Default: every node in one process on one EventsExecutor (fastest).
 ``--processes``: each node its own process started the way ``ros2 run``
@@ -13,6 +13,10 @@ spread over cores or hosts. Several ``--namespace`` values run several
 vehicles side by side; each has its own topics, the first one's plant
 publishes ``/clock``. Unless the user chose a discovery range,
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` keeps DDS on this machine.
+
+Progress: on a terminal one stderr line over itself; elsewhere (CI, a log file)
+one line every 10 s of wall time with each plant's sim time and the real-time
+factor; ``--quiet``: neither.
 
 With ``--record`` the run ends with the summary table ``halfev-sim`` prints,
 from each vehicle's bag. Ctrl-C, SIGINT or SIGTERM (also where a script's
@@ -36,7 +40,7 @@ from halfev_ros.graph.inputs import inputs_from_bag
 from halfev_ros.graph.params import node_parameters, recorder_parameters
 from halfev_ros.graph.changes import ChangeLog, ChangeSchedule, describe, recorded_changes
 from halfev_ros.graph.summary import format_bag_summary
-from halfev_ros.graph.progress import PlantProgress
+from halfev_ros.graph.progress import PlantProgress, ProgressLines
 from halfev_ros.graph.processes import (EXIT_INTERRUPTED, PROCESS_START_DELAY, StopOnSignal,
                                         run_processes)
 from halfev_ros.model.plant.kernel import Y_V
@@ -86,6 +90,9 @@ def parse_args(argv):
                     help="re-run a recorded drive: the scenario and parameters stored in BAG, "
                          "the driver replaying its recorded speed_ref (combine with --set to try "
                          "other gains)")
+    ap.add_argument("--quiet", action="store_true",
+                    help="no progress output (on a terminal: the line over itself; otherwise "
+                         "one line every 10 s of wall time with the sim time and RTF)")
     return ap.parse_args(argv)
 
 
@@ -175,8 +182,19 @@ def record_plan(args, config, scenario, vehicles):
     return plans
 
 
-def progress_line(plants, wall):
-    """One stderr line over itself: every plant's sim time and speed, and the RTF."""
+def progress_line(plants, wall, lines=None):
+    """One stderr line over itself: every plant's sim time and speed, and the RTF; with
+    ``lines`` (a non-terminal) that text as a line of its own every 10 s instead."""
+    if lines is not None:
+        if lines.due():
+            lines.write(progress_text(plants, wall))
+        return
+    sys.stderr.write("\r" + progress_text(plants, wall))
+    sys.stderr.flush()
+
+
+def progress_text(plants, wall):
+    """Every plant's sim time and speed, and the real-time factor of the first."""
     parts = []
     for p in plants:
         ns = p.get_namespace()
@@ -185,17 +203,16 @@ def progress_line(plants, wall):
         vref = p.scenario.speed_ref(t) * MPS_TO_KMH
         parts.append(f"{ns if ns != '/' else ''} t {t:7.3f} s  v {v:6.2f} km/h (ref {vref:6.2f})")
     rtf = plants[0].plant.time / wall if wall > 0 else 0.0
-    sys.stderr.write("\r" + " | ".join(parts) + f"  RTF {rtf:5.3f}x ")
-    sys.stderr.flush()
+    return " | ".join(parts) + f"  RTF {rtf:5.3f}x "
 
 
-def launch_processes(vehicles, recs, tty, wall_limit):
-    # on a terminal: each plant's sim time and the RTF, from its diagnostics
-    monitor = PlantProgress([ns for ns, _ in vehicles]) if tty else None
+def launch_processes(vehicles, recs, tty, wall_limit, lines=None):
+    # each plant's sim time and the RTF, from its diagnostics
+    monitor = PlantProgress([ns for ns, _ in vehicles]) if tty or lines else None
     warnings = []
     try:
         code, message = run_processes(vehicles, recs, tty, wall_limit,
-                                      monitor.text if monitor is not None else None)
+                                      monitor.text if monitor is not None else None, lines)
     finally:
         if monitor is not None:
             monitor.drain()                 # the statuses the nodes sent as they stopped
@@ -239,7 +256,7 @@ def report_graph(graph, failed):
     return 0
 
 
-def follow_changes(graph, changes, tty, log):
+def follow_changes(graph, changes, tty, log, lines=None):
     """The graph's progress callback: re-apply the recorded parameter changes as their sim
     times pass (see graph.changes), and the progress line on a terminal."""
     schedule = ChangeSchedule(graph, changes, log)
@@ -251,12 +268,12 @@ def follow_changes(graph, changes, tty, log):
         for change, reason in schedule.apply_due():
             print(f"{PROG}: recorded change refused: {describe([change])}: {reason}",
                   file=sys.stderr)
-        if tty:
-            progress_line(plants, wall)
+        if tty or lines is not None:
+            progress_line(plants, wall, lines)
     return progress
 
 
-def launch_in_process(vehicles, recs, tty, wall_limit, changes=()):
+def launch_in_process(vehicles, recs, tty, wall_limit, changes=(), lines=None):
     graph = None
     log = None
 
@@ -271,7 +288,7 @@ def launch_in_process(vehicles, recs, tty, wall_limit, changes=()):
         try:
             graph = InProcessGraph(vehicles, recs)
             log = ChangeLog(graph) if recs else None
-            failed = graph.spin(follow_changes(graph, changes, tty, log), wall_limit)
+            failed = graph.spin(follow_changes(graph, changes, tty, log, lines), wall_limit)
             if tty:
                 sys.stderr.write("\n")
             return report_graph(graph, failed)
@@ -319,12 +336,14 @@ def main(argv=None):
         changes = load_changes(args)
     except (UserError, OSError) as exc:
         return fail(PROG, exc)
-    tty = sys.stderr.isatty()
+    tty = sys.stderr.isatty() and not args.quiet
+    # not on a terminal: a progress line every 10 s of wall time
+    lines = ProgressLines(PROG) if not (tty or args.quiet) else None
     t0 = time.monotonic()
     if args.processes:
-        code = launch_processes(vehicles, recs, tty, args.wall_limit)
+        code = launch_processes(vehicles, recs, tty, args.wall_limit, lines)
     else:
-        code = launch_in_process(vehicles, recs, tty, args.wall_limit, changes)
+        code = launch_in_process(vehicles, recs, tty, args.wall_limit, changes, lines)
     if code == 0:
         print_summaries(recs, config, scenario, time.monotonic() - t0)
     return code

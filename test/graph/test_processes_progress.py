@@ -101,3 +101,51 @@ def test_monitor_receives_diagnostics_over_dds_and_closes(rclpy_context):
         mon.close()
         node.destroy_node()
     mon.close()   # twice: a no-op
+
+
+def test_progress_lines_come_every_ten_seconds_of_wall_time_only():
+    import io
+    from halfev_ros.graph.progress import LINE_PERIOD, ProgressLines
+    now = [100.0]
+    out = io.StringIO()
+    lines = ProgressLines("halfev-launch", stream=out, clock=lambda: now[0])
+    assert LINE_PERIOD == 10.0
+    written = []
+    for step in range(0, 351):          # 35 s of wall time in 0.1 s polls
+        now[0] = 100.0 + step * 0.1
+        if lines.write(f"t {step * 0.01:7.3f} s  RTF 0.100x "):
+            written.append(round(now[0] - 100.0, 1))
+    assert written == [10.0, 20.0, 30.0]
+    text = out.getvalue().splitlines()
+    assert text[0] == "halfev-launch: progress: t   1.000 s  RTF 0.100x, 10 s wall"
+    assert len(text) == 3
+    # a late poll (a stalled machine) keeps the grid: the next line is due at 50 s, not 54
+    now[0] = 144.0
+    assert lines.write("x") and not lines.due()
+    now[0] = 149.9
+    assert not lines.due()
+    now[0] = 150.0
+    assert lines.due()
+
+
+def test_in_process_launch_writes_progress_lines_off_a_terminal(ros_env, capfd):
+    """A real in-process run with a short line period: lines with the sim time and RTF,
+    each one line (no carriage return)."""
+    import io
+    from halfev_ros.config.params import load_config
+    from halfev_ros.config.scenario import Scenario
+    from halfev_ros.graph.params import node_parameters
+    from halfev_ros.graph.progress import ProgressLines
+    from halfev_ros.tools import launch
+
+    params = node_parameters(load_config("half_ev"), Scenario.load("paper_2022"),
+                             duration=0.3)
+    out = io.StringIO()
+    lines = ProgressLines("halfev-launch", period=0.5, stream=out)
+    code = launch.launch_in_process([("/pl_run", params)], [], False, 300, lines=lines)
+    assert code == 0
+    text = out.getvalue()
+    assert "\r" not in text and text.count("\n") >= 1, text
+    first = text.splitlines()[0]
+    assert first.startswith("halfev-launch: progress: /pl_run t ") and " RTF " in first
+    assert "\r" not in capfd.readouterr().err   # no line over itself off a terminal

@@ -19,6 +19,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from halfev_ros import contract
 from halfev_ros.io import bag
 import halfev_ros.nodes.recorder.params as recorder_params
+from halfev_ros.nodes import run_end
 from halfev_ros.nodes.pinning import ProducerPins
 from halfev_ros.nodes.recorder.stamping import (NS_PER_S, DropCounts, SimClock, TopicStats,
                                                 arrival_callback, clock_callback,
@@ -82,6 +83,9 @@ class Recorder(Node):
         # must still close (bounded loss of a killed recorder) and the graph be re-scanned
         self._timer = self.create_timer(min(0.1, p["chunk_interval"] / 2), self._on_timer,
                                         clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.run_ended = False
+        self._run_end_watch = (run_end.RunEndWatch(self, self._on_run_end)
+                               if p["exit_on_run_end"] else None)
         self._rescan_period = p["rescan_period"]
         self._last_scan = 0.0
         if self._regex or self._pending:
@@ -177,6 +181,9 @@ class Recorder(Node):
         if (self._regex or self._pending) and \
                 time.monotonic() - self._last_scan >= self._rescan_period:
             self._scan_graph()
+
+    def _on_run_end(self):
+        self.run_ended = True   # main() stops spinning and closes the bag
 
     def _storage_failed(self, exc):
         """Stop recording after a file-system error: one message, exit status 2.
@@ -282,7 +289,7 @@ def main(args=None):
     executor = EventsExecutor()
     executor.add_node(node)
     try:
-        while rclpy.ok() and node.failure is None:
+        while rclpy.ok() and node.failure is None and not node.run_ended:
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

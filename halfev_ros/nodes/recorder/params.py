@@ -7,11 +7,12 @@ import re
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
 from halfev_ros.io import bag
+from halfev_ros.nodes import run_end
 
 NAMES = ("output", "topics", "regex", "compression", "current_loop_rate", "speed_loop_rate",
          "start_time", "scenario_name", "scenario_text", "custom_data", "chunk_size",
          "chunk_interval", "writer_thread", "rescan_period", "backlog_warning", "log_time",
-         "rate")
+         "rate", "exit_on_run_end")
 
 
 TICK_STAMPS = {"count": "tick count", "arrival": "arrival (paced)"}
@@ -57,6 +58,7 @@ def declare(node):
       "at start + n / loop rate) or arrival (paced: the sim time at arrival)")
     d("rate", 1.0, "log_time arrival: sim seconds per wall second of the run",
       floating_point_range=_range(1e-6, 1e6))
+    d("exit_on_run_end", False, run_end.DESCRIPTION + " (the bag is closed)", read_only=True)
     d("backlog_warning", 50000, "warn when this many messages wait for the writer thread",
       integer_range=_int_range(1, 1 << 30))
 
