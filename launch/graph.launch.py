@@ -10,21 +10,24 @@ Or from a launch file of your own (``IncludeLaunchDescription`` of
 ``launch_arguments``), e.g. beside your own nodes. The node parameters are the
 ones ``halfev-launch --processes`` writes (the vehicle's params file, the
 scenario's initial conditions and feed-forward gain), in a params file keyed by
-each node's fully qualified name. Each node starts with ``autostart``: it
-configures and activates itself, and the plant's first tick waits until every
-controller (and the recorder) is active and connected, so the start order does
-not matter. When the plant's run ends (its process exits), the launch shuts
-every node down (the recorder closes the bag); a node that
-dies with an error ends the launch too.
+each node's fully qualified name. The nodes start unconfigured and one more
+process, ``halfev-ctl lifecycle up``, brings them up in ``halfev-launch``'s
+order through their lifecycle services: configure all, activate the
+controllers downstream first, the plant last (its first tick starts the run).
+With ``autostart:=true`` each node configures and activates itself instead, and
+the plant's first tick waits until every controller is active. When the plant's
+run ends (its process exits), the launch shuts every node down (the recorder
+closes the bag); a node or the bring-up failing ends the launch too.
 """
 
 import os
 import shutil
+import sys
 import tempfile
 
 from launch import LaunchDescription
-from launch.actions import (DeclareLaunchArgument, EmitEvent, LogInfo, OpaqueFunction,
-                            RegisterEventHandler, TimerAction)
+from launch.actions import (DeclareLaunchArgument, EmitEvent, ExecuteProcess, LogInfo,
+                            OpaqueFunction, RegisterEventHandler, TimerAction)
 from launch.event_handlers import OnProcessExit, OnShutdown
 from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
@@ -38,13 +41,14 @@ ARGUMENTS = (
     ("mode", "lockstep", "lockstep (deterministic, as fast as it goes) or paced (wall clock)"),
     ("duration", "", "sim time [s] (empty: the scenario's)"),
     ("rate", "1.0", "paced mode: sim seconds per wall second"),
+    ("autostart", "false", "true: each node brings itself up (no lifecycle manager process)"),
 )
 
 
 def _graph(context):
     """The node actions of the graph, from the launch arguments' values."""
     from halfev_ros.graph.params import graph_nodes, node_parameters, recorder_parameters
-    from halfev_ros.graph.params import write_params_file
+    from halfev_ros.graph.params import node_fqn, write_params_file
     from halfev_ros.graph.processes import PROCESS_START_DELAY, RECORDER_DRAIN
     from halfev_ros.tools.runargs import load_run_inputs
 
@@ -57,9 +61,13 @@ def _graph(context):
     if record and os.path.exists(record) and (not os.path.isdir(record) or os.listdir(record)):
         raise ValueError(f"launch argument record:={record!r}: exists and is not empty; "
                          "choose a new directory")
+    if arg["autostart"] not in ("true", "false"):
+        raise ValueError(f"launch argument autostart:={arg['autostart']!r}: expected true or "
+                         "false")
+    managed = arg["autostart"] == "false"
     params = node_parameters(config, scenario, arg["mode"], float(arg["duration"] or 0.0),
                              float(arg["rate"]), bool(record), publish_clock=True,
-                             start_delay=PROCESS_START_DELAY, managed=False)
+                             start_delay=PROCESS_START_DELAY, managed=managed)
     if record:
         params["recorder"] = recorder_parameters(config, scenario, os.path.abspath(record),
                                                  mode=arg["mode"], rate=float(arg["rate"]))
@@ -70,13 +78,20 @@ def _graph(context):
     nodes = {name: Node(package="halfev_ros", executable=name, name=name, namespace=ns,
                         parameters=[params_file], output="screen")
              for name in names}
+    managers = []
+    if managed:   # the recorder is a plain node, subscribed from its start
+        fqns = [node_fqn(ns, name) for name in graph_nodes(params)]
+        managers.append(ExecuteProcess(
+            cmd=[sys.executable, "-m", "halfev_ros.tools.ctl", "lifecycle", "up"] + fqns,
+            name="lifecycle_up", output="screen"))
 
     def on_exit(event, _context):
         code = event.returncode
         if event.action is nodes["plant"]:
-            why = "the plant's run ended" + ("" if code == 0 else f" with exit status {code}")
+            why = "the plant's run ended" if code == 0 else f"the plant exited with status {code}"
         elif code != 0:
-            why = f"node {event.action.node_name} exited with status {code}"
+            who = getattr(event.action, "node_name", None) or "the lifecycle bring-up"
+            why = f"{who} exited with status {code}"
         else:
             return None
         # the recorder gets RECORDER_DRAIN for the last messages in flight, as halfev-launch
@@ -84,11 +99,11 @@ def _graph(context):
                 TimerAction(period=RECORDER_DRAIN if record else 0.0,
                             actions=[EmitEvent(event=Shutdown(reason=why))])]
 
-    handlers = [RegisterEventHandler(OnProcessExit(target_action=node, on_exit=on_exit))
-                for node in nodes.values()]
+    handlers = [RegisterEventHandler(OnProcessExit(target_action=action, on_exit=on_exit))
+                for action in list(nodes.values()) + managers]
     handlers.append(RegisterEventHandler(OnShutdown(
         on_shutdown=lambda event, context: shutil.rmtree(tmp, ignore_errors=True))))
-    return handlers + list(nodes.values())
+    return handlers + list(nodes.values()) + managers
 
 
 def generate_launch_description():

@@ -11,8 +11,12 @@ Set at import time, before any test module can load rclpy:
 * ``ROS_HOME`` always replaced by a fresh temporary directory for this test
   session, with ``ROS_LOG_DIR`` inside it, so ROS log files never land in the
   user's home and are removed afterwards;
-* ``AMENT_PREFIX_PATH`` starting with the running interpreter's ``sys.prefix``,
-  where ``pip install`` puts the package's ament index entries.
+* ``AMENT_PREFIX_PATH`` starting with the install prefix of the halfev_ros these
+  tests import: the directory above its ``lib/python3.X/site-packages`` that holds
+  its ament index marker (``sys.prefix`` after ``pip install``, ``install/halfev_ros``
+  of a colcon workspace), so the index and the imported code agree even when the
+  interpreter's own prefix holds another copy; ``sys.prefix`` when no such prefix
+  exists (a develop or editable install: its prefix is already on the path).
 
 Fixtures: ``ros_env`` (environment for child processes) and
 ``rclpy_context`` (an initialised private rclpy context for in-process nodes).
@@ -48,8 +52,41 @@ def _prepend_path(value, entry):
     return os.pathsep.join([entry] + parts)
 
 
-os.environ['AMENT_PREFIX_PATH'] = _prepend_path(
-    os.environ.get('AMENT_PREFIX_PATH'), sys.prefix)
+def _package_prefix():
+    """The install prefix of the halfev_ros that is imported, else ``sys.prefix``."""
+    import importlib.util
+    spec = importlib.util.find_spec('halfev_ros')
+    if spec is not None and spec.origin:
+        marker = os.path.join('share', 'ament_index', 'resource_index', 'packages',
+                              'halfev_ros')
+        here = os.path.dirname(os.path.dirname(os.path.abspath(spec.origin)))
+        for _ in range(4):   # <prefix>/lib/python3.X/site-packages
+            if os.path.isfile(os.path.join(here, marker)):
+                return here
+            here = os.path.dirname(here)
+    if any(os.path.isfile(os.path.join(p, 'share', 'ament_index', 'resource_index',
+                                       'packages', 'halfev_ros'))
+           for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p):
+        return None   # a develop install, found through the path it was given
+    return sys.prefix
+
+
+PACKAGE_PREFIX = _package_prefix()
+
+
+def _tools_dir():
+    """Where the tested install's ``halfev-*`` console scripts are when that is not the
+    interpreter's ``bin``: ``<prefix>/lib/halfev_ros`` of a colcon install."""
+    if PACKAGE_PREFIX is None or os.path.isfile(os.path.join(PACKAGE_PREFIX, 'bin', 'halfev-sim')):
+        return None
+    lib = os.path.join(PACKAGE_PREFIX, 'lib', 'halfev_ros')
+    return lib if os.path.isfile(os.path.join(lib, 'halfev-sim')) else None
+
+
+TOOLS_DIR = _tools_dir()
+if PACKAGE_PREFIX is not None:
+    os.environ['AMENT_PREFIX_PATH'] = _prepend_path(
+        os.environ.get('AMENT_PREFIX_PATH'), PACKAGE_PREFIX)
 
 
 @pytest.fixture
@@ -58,13 +95,16 @@ def ros_env():
 
     A copy of this process's environment with the safe settings above:
     loopback discovery, this session's domain id and temporary ``ROS_HOME``,
-    ``AMENT_PREFIX_PATH`` starting with ``sys.prefix``, and the interpreter's
-    ``bin`` directory first on ``PATH`` so console scripts of this install
-    are found. Tests may modify the returned dict freely.
+    ``AMENT_PREFIX_PATH`` starting with the package's install prefix, and the
+    interpreter's ``bin`` directory first on ``PATH`` so console scripts of this
+    install are found. Tests may modify the returned dict freely.
     """
     env = dict(os.environ)
-    env['AMENT_PREFIX_PATH'] = _prepend_path(env.get('AMENT_PREFIX_PATH'), sys.prefix)
+    if PACKAGE_PREFIX is not None:
+        env['AMENT_PREFIX_PATH'] = _prepend_path(env.get('AMENT_PREFIX_PATH'), PACKAGE_PREFIX)
     env['PATH'] = _prepend_path(env.get('PATH'), os.path.join(sys.prefix, 'bin'))
+    if TOOLS_DIR is not None:   # colcon: the tools are console scripts in lib/halfev_ros
+        env['PATH'] = _prepend_path(env['PATH'], TOOLS_DIR)
     env['PYTHONUNBUFFERED'] = '1'  # child output arrives while it runs
     return env
 

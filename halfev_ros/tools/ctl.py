@@ -9,6 +9,7 @@
     halfev-ctl lifecycle get [NODE]
     halfev-ctl lifecycle set NODE TRANSITION
     halfev-ctl lifecycle list NODE [--all]
+    halfev-ctl lifecycle up NODE [NODE ...]
 
 The verbs, arguments and output lines are those of ``ros2 param`` and ``ros2
 lifecycle`` (ros2cli), so either command can be used; this one needs only the
@@ -16,6 +17,9 @@ rclpy of the venv. It calls each node's standard parameter services
 (``list_parameters``, ``get_parameters``, ``set_parameters``,
 ``describe_parameters``) and lifecycle services (``get_state``,
 ``change_state``, ``get_available_transitions``, ``get_transition_graph``).
+``lifecycle up`` (no ros2cli verb) brings a graph of managed nodes up the way
+``halfev-launch`` does: it waits for every node's services, configures them
+all, then activates them controllers first, the plant last.
 
 ``param set`` reads VALUE as YAML (``40.0``, ``true``, ``[1, 2]``, text) and
 converts it to the parameter's declared type where the meaning is plain: an
@@ -71,7 +75,7 @@ def parse_args(argv):
     v = verbs.add_parser("dump", help="every parameter as a params file (YAML) on stdout")
     v.add_argument("node")
     life = groups.add_parser("lifecycle", help="get, set, list a node's lifecycle state")
-    verbs = life.add_subparsers(dest="verb", required=True, metavar="{get,set,list}")
+    verbs = life.add_subparsers(dest="verb", required=True, metavar="{get,set,list,up}")
     v = verbs.add_parser("get", help="current state (of every managed node without NODE)")
     v.add_argument("node", nargs="?")
     v = verbs.add_parser("set", help="run a transition (label or id)")
@@ -80,6 +84,9 @@ def parse_args(argv):
     v = verbs.add_parser("list", help="transitions available from the current state")
     v.add_argument("node")
     v.add_argument("--all", action="store_true", help="every transition of the state machine")
+    v = verbs.add_parser("up", help="configure every NODE, then activate them in halfev-launch's "
+                         "order (the plant last)")
+    v.add_argument("nodes", nargs="+", metavar="NODE")
     for sub in (param, life):
         sub.error = ap.error
     args = ap.parse_args(argv)
@@ -388,6 +395,24 @@ def lifecycle_list(graph, fqn, args, out):
     return 0
 
 
+# Longest wait [s] of ``lifecycle up`` for one activation (its outputs matched to readers).
+UP_ACTIVATE_TIMEOUT = 60.0
+
+
+def lifecycle_up(fqns, out):
+    """Configure every node of ``fqns``, then activate them in halfev-launch's order."""
+    from halfev_ros.graph.lifecycle import LifecycleManager, activation_order
+    manager = LifecycleManager(fqns)
+    try:
+        manager.wait_for_services()
+        manager.bring_up(fqns, UP_ACTIVATE_TIMEOUT)
+    finally:
+        manager.close()
+    out.write("Transitioning successful: configured " + ", ".join(fqns) + "; activated "
+              + ", ".join(activation_order(list(fqns))) + "\n")
+    return 0
+
+
 VERBS = {
     ("param", "list"): (param_list, "list_parameters"),
     ("param", "get"): (param_get, "get_parameters"),
@@ -403,6 +428,15 @@ def main(argv=None, out=None):
     args = parse_args(argv)
     out = out or sys.stdout
     apply_safe_defaults()
+    if args.verb == "up":
+        try:
+            return lifecycle_up(list(dict.fromkeys(absolute(n) for n in args.nodes)), out)
+        except UserError as exc:   # BringUpError: configure 2, activate 1
+            print(f"{PROG}: {exc}", file=sys.stderr)
+            return exc.exit_code
+        except KeyboardInterrupt:
+            print(f"{PROG}: interrupted", file=sys.stderr)
+            return 130
     verb, service = VERBS[(args.group, args.verb)]
     fqn = absolute(args.node) if args.node else None
     graph = None

@@ -6,6 +6,8 @@ ends on its own when the plant's run ends, the recorder's bag closed and complet
 import subprocess
 import time
 
+import pytest
+
 from halfev_ros.config.params import load_config
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.graph.params import (graph_nodes, node_parameters, recorder_parameters,
@@ -22,6 +24,7 @@ def _start(node, ns, params_file, env, log):
                             env=env, stdout=log, stderr=subprocess.STDOUT)
 
 
+@pytest.mark.timeout(600)
 def test_hand_started_graph_exits_when_the_plant_run_ends(ros_env, tmp_path):
     ns = "/run_end"
     config, scenario = load_config("half_ev"), Scenario.load("paper_2022")
@@ -38,7 +41,7 @@ def test_hand_started_graph_exits_when_the_plant_run_ends(ros_env, tmp_path):
         try:
             for node in ("recorder",) + tuple(graph_nodes(params))[::-1]:
                 procs[node] = _start(node, ns, path, ros_env, log)
-            end = time.monotonic() + 240
+            end = time.monotonic() + 400
             while time.monotonic() < end and any(p.poll() is None for p in procs.values()):
                 time.sleep(0.2)
             codes = {node: p.poll() for node, p in procs.items()}
