@@ -45,6 +45,10 @@ ARGUMENTS = (
 )
 
 
+# Wall time [s] a node gets after SIGINT before launch sends SIGTERM.
+SIGTERM_AFTER = 20.0
+
+
 def _graph(context):
     """The node actions of the graph, from the launch arguments' values."""
     from halfev_ros.graph.params import graph_nodes, node_parameters, recorder_parameters
@@ -75,8 +79,11 @@ def _graph(context):
     params_file = os.path.join(tmp, "graph_params.yaml")
     write_params_file(params_file, ns, params)
     names = (["recorder"] if record else []) + list(graph_nodes(params))[::-1]
+    # a node flushes its publishers and closes before it exits: on a loaded machine that
+    # takes longer than launch's default 5 s between SIGINT and SIGTERM
     nodes = {name: Node(package="halfev_ros", executable=name, name=name, namespace=ns,
-                        parameters=[params_file], output="screen")
+                        parameters=[params_file], output="screen",
+                        sigterm_timeout=str(SIGTERM_AFTER))
              for name in names}
     managers = []
     if managed:   # the recorder is a plain node, subscribed from its start

@@ -2,8 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """The shipped ROS launch file ``share/halfev_ros/launch/graph.launch.py``: installed with
 its arguments, and (where ``launch_ros`` can be imported) run through ROS 2 launch's own
-LaunchService as ``ros2 launch`` runs it: the graph comes up, the plant completes, every
-node is shut down, the bag is closed with every tick."""
+LaunchService as ``ros2 launch`` runs it: the graph comes up in halfev-launch's lifecycle
+order, the plant completes, every node is shut down, the bag is closed with every tick."""
 
 import ast
 import importlib.util
@@ -15,7 +15,8 @@ import pytest
 
 from halfev_ros.io import bag
 
-ARGUMENTS = {"scenario", "vehicle", "namespace", "record", "mode", "duration", "rate"}
+ARGUMENTS = {"scenario", "vehicle", "namespace", "record", "mode", "duration", "rate",
+             "autostart"}
 DURATION = 0.05   # s of sim time
 # Runs the launch file like ``ros2 launch halfev_ros graph.launch.py ARG:=VALUE ...``.
 RUNNER = """
@@ -61,9 +62,14 @@ def test_ros2_launch_runs_the_graph_and_shuts_it_down_at_the_run_end(ros_env, tm
     assert "Traceback" not in text, text[-4000:]
     assert "halfev_ros: the plant's run ended: shutting the graph down" in text, text[-4000:]
     assert "run complete" in text
-    # every process ended (launch returns only then), each one cleanly
+    # the bring-up in halfev-launch's order, by its own process
+    assert "Transitioning successful: configured" in text and \
+        f"activated /{ns}/commutation, /{ns}/current_pi, /{ns}/speed_pi, /{ns}/driver, " \
+        f"/{ns}/plant" in text, text[-4000:]
+    # every process ended (launch returns only then), each one cleanly: the recorder, five
+    # nodes and the bring-up
     started = text.count("process started with pid")
-    assert started == 6 and text.count("process has finished cleanly") == started, text[-4000:]
+    assert started == 7 and text.count("process has finished cleanly") == started, text[-4000:]
     counts = {t["name"]: t["count"] for t in bag.info(str(out))["topics"]}
     from halfev_ros.config.params import load_config
     n = round(DURATION * load_config("half_ev")["plant"]["speed_loop_rate"])
