@@ -225,9 +225,8 @@ class Graph:
                 break
             self.spin(0.1)
         if fqn in names:   # a node, but not a managed one (or not a parameter server)
-            raise UserError(f"node {fqn} has no {service} service (not a "
-                            f"{'managed (lifecycle)' if 'state' in service else 'parameter'} "
-                            "node?)")
+            kind = "parameter" if "parameter" in service else "managed (lifecycle)"
+            raise UserError(f"node {fqn} has no {service} service (not a {kind} node?)")
         close = difflib.get_close_matches(fqn, names, n=1)
         hint = (f"did you mean {close[0]}?" if close else
                 "nodes in the graph: " + (", ".join(names) if names else "none"))
