@@ -4,7 +4,7 @@
 
     halfev-launch --scenario paper_2022 [--vehicle half_ev] [--mode lockstep|paced]
                   [--rate X] [--processes] [--namespace car1 ...] [--duration S]
-                  [--params FILE] [--record DIR]
+                  [--params FILE] [--record DIR] [--quiet]
                   [--external ROLE[,ROLE...] [--external-timeout S] [--check]]
                   [--write-params FILE]
 
@@ -15,6 +15,10 @@ spread over cores or hosts. Several ``--namespace`` values run several
 vehicles side by side; each has its own topics, the first one's plant
 publishes ``/clock``. Unless the user chose a discovery range,
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` keeps DDS on this machine.
+
+Progress: on a terminal one stderr line over itself; elsewhere (CI, a log file)
+one line every 10 s of wall time with each plant's sim time and the real-time
+factor; ``--quiet``: neither.
 
 With ``--record`` the run ends with the summary table ``halfev-sim`` prints,
 from each vehicle's bag. Ctrl-C, SIGINT or SIGTERM (also where a script's
@@ -49,7 +53,7 @@ from halfev_ros.graph.external import DEFAULT_TIMEOUT as DEFAULT_EXTERNAL_TIMEOU
 from halfev_ros.graph.params import node_fqn, node_parameters, recorder_parameters
 from halfev_ros.graph.changes import ChangeLog, ChangeSchedule, describe, recorded_changes
 from halfev_ros.graph.summary import format_bag_summary
-from halfev_ros.graph.progress import PlantProgress
+from halfev_ros.graph.progress import PlantProgress, ProgressLines
 from halfev_ros.graph.refused import discard_refused_bags
 from halfev_ros.graph.processes import (EXIT_INTERRUPTED, PROCESS_START_DELAY, StopOnSignal,
                                         run_processes)
@@ -117,6 +121,9 @@ def parse_args(argv):
                     help="write the params file of the graph's nodes (for starting them by "
                          "hand, each with autostart; with --external: the plant expects your "
                          "node) and exit")
+    ap.add_argument("--quiet", action="store_true",
+                    help="no progress output (on a terminal: the line over itself; otherwise "
+                         "one line every 10 s of wall time with the sim time and RTF)")
     return ap.parse_args(argv)
 
 
@@ -271,8 +278,19 @@ def record_plan(args, configs, scenario, vehicles):
     return plans
 
 
-def progress_line(plants, wall):
-    """One stderr line over itself: every plant's sim time and speed, and the RTF."""
+def progress_line(plants, wall, lines=None):
+    """One stderr line over itself: every plant's sim time and speed, and the RTF; with
+    ``lines`` (a non-terminal) that text as a line of its own every 10 s instead."""
+    if lines is not None:
+        if lines.due():
+            lines.write(progress_text(plants, wall))
+        return
+    sys.stderr.write("\r" + progress_text(plants, wall))
+    sys.stderr.flush()
+
+
+def progress_text(plants, wall):
+    """Every plant's sim time and speed, and the real-time factor of the first."""
     parts = []
     for p in plants:
         ns = p.get_namespace()
@@ -281,17 +299,17 @@ def progress_line(plants, wall):
         vref = p.scenario.speed_ref(t) * MPS_TO_KMH
         parts.append(f"{ns if ns != '/' else ''} t {t:7.3f} s  v {v:6.2f} km/h (ref {vref:6.2f})")
     rtf = plants[0].plant.time / wall if wall > 0 else 0.0
-    sys.stderr.write("\r" + " | ".join(parts) + f"  RTF {rtf:5.3f}x ")
-    sys.stderr.flush()
+    return " | ".join(parts) + f"  RTF {rtf:5.3f}x "
 
 
-def launch_processes(vehicles, recs, tty, wall_limit, external=None):
-    # on a terminal: each plant's sim time and the RTF, from its diagnostics
-    monitor = PlantProgress([ns for ns, _ in vehicles]) if tty else None
+def launch_processes(vehicles, recs, tty, wall_limit, external=None, lines=None):
+    # each plant's sim time and the RTF, from its diagnostics
+    monitor = PlantProgress([ns for ns, _ in vehicles]) if tty or lines else None
     warnings = []
     try:
         code, message = run_processes(vehicles, recs, tty, wall_limit,
-                                      monitor.text if monitor is not None else None, external)
+                                      monitor.text if monitor is not None else None,
+                                      external=external, lines=lines)
     finally:
         if monitor is not None:
             monitor.drain()                 # the statuses the nodes sent as they stopped
@@ -335,7 +353,7 @@ def report_graph(graph, failed):
     return 0
 
 
-def follow_changes(graph, changes, tty, log):
+def follow_changes(graph, changes, tty, log, lines=None):
     """The graph's progress callback: re-apply the recorded parameter changes as their sim
     times pass (see graph.changes), and the progress line on a terminal."""
     schedule = ChangeSchedule(graph, changes, log)
@@ -347,12 +365,12 @@ def follow_changes(graph, changes, tty, log):
         for change, reason in schedule.apply_due():
             print(f"{PROG}: recorded change refused: {describe([change])}: {reason}",
                   file=sys.stderr)
-        if tty:
-            progress_line(plants, wall)
+        if tty or lines is not None:
+            progress_line(plants, wall, lines)
     return progress
 
 
-def launch_in_process(vehicles, recs, tty, wall_limit, changes=(), external=None):
+def launch_in_process(vehicles, recs, tty, wall_limit, changes=(), external=None, lines=None):
     graph = None
     log = None
 
@@ -367,7 +385,7 @@ def launch_in_process(vehicles, recs, tty, wall_limit, changes=(), external=None
         try:
             graph = InProcessGraph(vehicles, recs, external=external)
             log = ChangeLog(graph) if recs else None
-            failed = graph.spin(follow_changes(graph, changes, tty, log), wall_limit)
+            failed = graph.spin(follow_changes(graph, changes, tty, log, lines), wall_limit)
             if tty:
                 sys.stderr.write("\n")
             return report_graph(graph, failed)
@@ -425,13 +443,16 @@ def main(argv=None):
         changes = load_changes(args)
     except (UserError, OSError) as exc:
         return fail(PROG, exc)
-    tty = sys.stderr.isatty()
+    tty = sys.stderr.isatty() and not args.quiet
+    # not on a terminal: a progress line every 10 s of wall time
+    lines = ProgressLines(PROG) if not (tty or args.quiet) else None
     t0 = time.monotonic()
     external = ExternalNodes(vehicles, args.external_timeout) if args.external else None
     if args.processes:
-        code = launch_processes(vehicles, recs, tty, args.wall_limit, external)
+        code = launch_processes(vehicles, recs, tty, args.wall_limit, external, lines)
     else:
-        code = launch_in_process(vehicles, recs, tty, args.wall_limit, changes, external)
+        code = launch_in_process(vehicles, recs, tty, args.wall_limit, changes, external,
+                                 lines)
     if code == 0:
         print_summaries(recs, configs, scenario, time.monotonic() - t0)
     return code
