@@ -141,3 +141,20 @@ def cycle_distance(t, v):
     t = np.asarray(t, dtype=float)
     v = np.asarray(v, dtype=float)
     return float(np.sum(0.5 * (v[1:] + v[:-1]) * np.diff(t)))
+
+
+# The phases of the shipped cycles as their regulations define them: (name, start s, end s)
+# of the cycle's own time. WLTC class 3b: UN GTR No. 15 Annex 1; UDDS: the two "bags" of
+# the FTP (40 CFR 86.137), the first 505 s (cold-start transient) and the rest (stabilized).
+CYCLE_PHASES = {
+    "wltc_class3b": (("Low", 0.0, 589.0), ("Medium", 589.0, 1022.0),
+                     ("High", 1022.0, 1477.0), ("Extra High", 1477.0, 1800.0)),
+    "udds": (("Phase 1 (transient, 0-505 s)", 0.0, 505.0),
+             ("Phase 2 (stabilized, 505-1369 s)", 505.0, 1369.0)),
+}
+
+
+def cycle_phases(name_or_path):
+    """The phases ``((name, start s, end s), ...)`` of a shipped cycle named (or whose file
+    stem is) ``name_or_path``; empty for a cycle without defined phases."""
+    return CYCLE_PHASES.get(Path(str(name_or_path)).stem, ())

@@ -27,7 +27,8 @@ from halfev_ros.tools.report import cli, common, draw, source  # noqa: E402
 
 SAMPLE = ROOT / "bags" / "paper_2022_sample"
 PNG = b"\x89PNG\r\n\x1a\n"
-FIGURES = ("speed", "slip", "torque", "currents", "emf", "duty", "energy", "overview")
+FIGURES = ("speed", "slip", "torque", "currents", "emf", "duty", "energy", "overview",
+           "loads", "dc_bus", "operating_points")
 
 
 def _run(capsys, *argv):

@@ -31,8 +31,10 @@ from halfev_ros.tools.report.summary import summarize  # noqa: E402
 
 PNG = b"\x89PNG\r\n\x1a\n"
 WHEELS = ("front", "rear_left", "rear_right")
-COMMON = ("speed", "torque", "currents", "emf", "duty", "energy", "paper2", "overview")
-FIGURES_3W = COMMON + ("slip", "tire_forces", "normal_loads", "velocity", "wheel_rpm")
+COMMON = ("speed", "torque", "currents", "emf", "duty", "energy", "paper2", "overview",
+          "operating_points")
+FIGURES_3W = COMMON + ("slip", "tire_forces", "normal_loads", "velocity", "wheel_rpm",
+                       "dc_bus")
 FIGURES_BENCH = COMMON
 
 # three_wheeler: a gentle start, a 4 degree slope, level road again (starts 0, 2.5, 4 s)

@@ -6,6 +6,7 @@ Usage::
 
     halfev-report BAG [--out DIR] [--window T0:T1] [--csv TOPICS] [--json]
                       [--namespace NS] [--no-figures] [--layout LAYOUT]
+    halfev-report A B [C ...] [--out DIR] [--force] ...   # runs side by side (.compare)
 
 ``BAG`` is a bag written by the recorder node or by the offline runner
 (``halfev-sim --out DIR``, :mod:`halfev_ros.sim.bag`); both have the same

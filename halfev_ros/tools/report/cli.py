@@ -18,6 +18,7 @@ from halfev_ros.tools.report.common import DEFAULT_OUT, FIGURES, LAYOUTS, Progre
 from halfev_ros.tools.report.figures import figure_plan, write_figures
 from halfev_ros.tools.report.format import format_summary
 from halfev_ros.tools.report.log import open_log
+from halfev_ros.tools.report.source import check_bag
 from halfev_ros.tools.report.summary import summarize
 from halfev_ros.tools.report.tables import write_csv
 from halfev_ros.tools.output import quiet_broken_pipe
@@ -54,7 +55,10 @@ def _parser():
         prog="halfev-report",
         description="Figures (paper Fig. 4 panels), a summary table and CSV files from a "
                     "halfev bag.")
-    ap.add_argument("bag", help="bag directory (or .mcap file) from the recorder or halfev-sim")
+    ap.add_argument("bag", nargs="+",
+                    help="bag directory (or .mcap file) from the recorder or halfev-sim; "
+                         "two or more: compare the runs (overlaid figures, a table of their "
+                         "differences)")
     ap.add_argument("--out", default=DEFAULT_OUT, help=f"output directory (default {DEFAULT_OUT})")
     ap.add_argument("--window", metavar="T0:T1",
                     help="zoom every time axis (and the CSV files) to T0..T1 s, e.g. 0:0.05")
@@ -67,7 +71,72 @@ def _parser():
     ap.add_argument("--layout", choices=LAYOUTS, default=None,
                     help="vehicle layout of the figures and summary (default: the "
                          "plant.vehicle_layout stored in the bag)")
+    ap.add_argument("--force", action="store_true",
+                    help="compare runs of different scenarios or layouts too, aligned on time")
     return ap
+
+
+def check_out(out):
+    """:class:`ReportError` when ``--out`` exists and is not a directory."""
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise ReportError(f"--out {out!r} exists and is not a directory")
+
+
+def make_out(out):
+    check_out(out)
+    try:
+        os.makedirs(out, exist_ok=True)
+    except OSError as exc:
+        raise ReportError(f"--out {out!r}: cannot create it ({exc.strerror})") from None
+
+
+def _compare(args, window):
+    """``halfev-report A B [C ...]``: the comparison (:mod:`.compare`); exit code."""
+    from halfev_ros.tools.report import compare
+    progress = None
+    try:
+        if args.csv is not None:
+            raise ReportError("--csv exports the topics of one bag; give one bag, not "
+                              f"{len(args.bag)}")
+        check_out(args.out)
+        for path in args.bag:
+            check_bag(path)
+        n = len(args.bag)
+        progress = Progress(n * 6 + (0 if args.no_figures else len(compare.PANELS) + 1) + 1)
+        logs = []
+        for path in args.bag:
+            logs.append(open_log(path, args.namespace, progress, args.layout))
+            if window is not None:
+                check_window(window, logs[-1])
+        compare.check_comparable(logs, args.force)
+        runs, keys = compare.make_runs(logs, [summarize(log) for log in logs])
+        table = compare.comparison_table(runs)
+        make_out(args.out)
+        written = compare.write_table(args.out, runs, keys, table, args.force)
+        if not args.no_figures:
+            written = compare.write_overlays(runs, args.out, window, progress,
+                                             args.force) + written
+    except (ReportError, bag.BagError) as exc:
+        if progress:
+            progress.close()
+        print(f"halfev-report: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        if progress:
+            progress.close()
+        print(f"halfev-report: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    progress.close()
+    for r in runs:
+        for warning in r.log.warnings:
+            print(f"halfev-report: warning: {r.letter}: {warning}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(compare.comparison_dict(runs, keys, table, args.force), indent=2))
+    else:
+        print(compare.format_comparison(runs, keys, table))
+        for path in written:
+            print(f"wrote {path}")
+    return 0
 
 
 @quiet_broken_pipe
@@ -75,12 +144,24 @@ def main(argv=None):
     """Run ``halfev-report``; returns the exit code (0 ok, 2 user error)."""
     args = _parser().parse_args(None if argv is None else [str(a) for a in argv])
     progress = None
+    if len(args.bag) > 1:
+        try:
+            window = parse_window(args.window) if args.window else None
+        except ReportError as exc:
+            print(f"halfev-report: {exc}", file=sys.stderr)
+            return 2
+        return _compare(args, window)
+    args.bag = args.bag[0]
     try:
         window = parse_window(args.window) if args.window else None
         csv_topics = [x.strip() for x in (args.csv or "").split(",") if x.strip()]
         if args.csv is not None and not csv_topics:
             raise ReportError("--csv: expected comma-separated topic names, "
                               "e.g. phase_currents,duty")
+        # every option is checked before the bag is read (reading a long run takes a while)
+        check_out(args.out)
+        if args.force:
+            raise ReportError("--force applies to a comparison of two or more bags")
         total = 5 + (0 if args.no_figures else len(FIGURES) + 1) + len(csv_topics)
         progress = Progress(total)
         log = open_log(args.bag, args.namespace, progress, args.layout)
@@ -91,12 +172,7 @@ def main(argv=None):
             progress.total += len(single) + len(pages) - len(FIGURES) - 1
         summary = summarize(log)
         progress.step("summary")
-        if os.path.exists(args.out) and not os.path.isdir(args.out):
-            raise ReportError(f"--out {args.out!r} exists and is not a directory")
-        try:
-            os.makedirs(args.out, exist_ok=True)
-        except OSError as exc:
-            raise ReportError(f"--out {args.out!r}: cannot create it ({exc.strerror})") from None
+        make_out(args.out)
         with open(os.path.join(args.out, "summary.json"), "w", encoding="utf-8") as f:
             json.dump(summary, f, indent=2)
         figures = [] if args.no_figures else write_figures(log, args.out, window, progress)

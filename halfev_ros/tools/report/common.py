@@ -11,7 +11,7 @@ from halfev_ros.errors import UserError
 from halfev_ros.sim.summary import J_PER_WH, add_duty_saturation, integrate
 
 DEFAULT_OUT = "report"
-FIGURES = ("speed", "slip", "torque", "currents", "emf", "duty", "energy")
+FIGURES = ("speed", "slip", "torque", "currents", "emf", "duty", "energy", "loads", "dc_bus")
 LAYOUTS = ("half_ev", "three_wheeler", "motor_bench")
 # three_wheeler: plant_state label suffix and legend name of each wheel
 WHEELS_3W = (("front", "front wheel"), ("rear_left", "rear left wheel"),

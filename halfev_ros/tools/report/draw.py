@@ -99,3 +99,43 @@ def segment_marks(ax, log, window, names=False):
         if names:
             ax.text(start, 1.0, " " + name, transform=ax.get_xaxis_transform(), fontsize=7,
                     va="top", ha="left", color="0.35", rotation=0)
+
+
+def binned_mean(t, y, window=None, points=MAX_POINTS // 4):
+    """``(t, mean)`` of ``y`` per time bin (about ``points`` bins over the shown span; NaN
+    between sample windows), for a dense series whose envelope is a solid band."""
+    t = np.asarray(t, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    sl = window_slice(t, window)
+    t, y = t[sl], y[sl]
+    if t.size <= points:
+        return np.zeros(0), np.zeros(0)
+    parts = pieces(t)
+    nb = max(points // max(len(parts), 1), 16)
+    ts, ys = [], []
+    for p in parts:
+        tp, yp = t[p], y[p]
+        span = tp[-1] - tp[0]
+        if span <= 0:
+            continue
+        idx = np.minimum(((tp - tp[0]) / span * nb).astype(np.int64), nb - 1)
+        starts = np.flatnonzero(np.r_[True, idx[1:] != idx[:-1]])
+        counts = np.diff(np.r_[starts, tp.size])
+        ends = np.r_[tp[starts[1:]], tp[-1]]
+        ts += [0.5 * (tp[starts] + ends), [np.nan]]
+        ys += [np.add.reduceat(yp, starts) / counts, [np.nan]]
+    if not ts:
+        return np.zeros(0), np.zeros(0)
+    return np.concatenate(ts[:-1]), np.concatenate(ys[:-1])
+
+
+def plot_with_mean(ax, t, y, window, label, color, **kw):
+    """``y`` as a line; when it is dense enough to be drawn as its min/max envelope (a
+    band, e.g. the commutation ripple of a current), the band pale and the mean per time
+    bin as the line."""
+    tm, ym = binned_mean(t, y, window)
+    if not tm.size:
+        return plot(ax, t, y, window, label, color=color, **kw)
+    n = plot(ax, t, y, window, f"{label} (range)", color=color, alpha=0.3, linewidth=0.6)
+    ax.plot(tm, ym, color=color, linewidth=kw.get("linewidth", 1.2), label=f"{label}, mean")
+    return n

@@ -6,7 +6,9 @@
 import os
 
 from halfev_ros.tools.report.common import FIGURES, step_of
+from halfev_ros.tools.report.drive import draw_operating_points
 from halfev_ros.tools.report.faults import fault_marks
+from halfev_ros.tools.report.markers import draw_marks
 from halfev_ros.tools.report.motor_bench import PANELS_BENCH, panel_pair_current
 from halfev_ros.tools.report.panels import PANELS
 from halfev_ros.tools.report.three_wheeler import PANELS_3W
@@ -36,8 +38,17 @@ def figure_plan(layout):
     return [(key, PANELS[key]) for key in FIGURES], [("overview", "overview", flat, (15, 14))]
 
 
+def place_legend(ax, fontsize=8):
+    """The legend of ``ax`` to the right of the panel, where it covers neither the data nor
+    the segment and marker labels."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), borderaxespad=0.0,
+                  fontsize=fontsize, frameon=False)
+
+
 def _finish(ax, window, log):
     fault_marks(ax, log, window)
+    draw_marks(ax, log.marks, window, float(log.t[0]), float(log.t[-1]))
     ax.grid(True, alpha=0.3)
     if window is not None:
         ax.set_xlim(*window)
@@ -45,9 +56,7 @@ def _finish(ax, window, log):
         # the whole log on every panel, also those with current-loop samples in parts only
         pad = 0.02 * (log.t[-1] - log.t[0])
         ax.set_xlim(log.t[0] - pad, log.t[-1] + pad)
-    if ax.get_legend_handles_labels()[0]:
-        # an inset (one electrical period) takes the upper right
-        ax.legend(loc="upper left" if ax.child_axes else "best", fontsize=8)
+    place_legend(ax)
 
 
 def write_figures(log, out_dir, window=None, progress=None):
@@ -69,7 +78,7 @@ def write_figures(log, out_dir, window=None, progress=None):
 
     single, pages = figure_plan(log.layout)
     for key, panels in single:
-        fig = Figure(figsize=(10, 3.6 * len(panels) + 0.4), layout="constrained")
+        fig = Figure(figsize=(12.5, 3.6 * len(panels) + 0.4), layout="constrained")
         axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
         for ax, panel in zip(axes, panels):
             panel(ax, log, window)
@@ -92,8 +101,14 @@ def write_figures(log, out_dir, window=None, progress=None):
         fig.suptitle(f"{name}: {title}{span}", fontsize=12)
         save(fig, f"{key}.png")
 
+    if log.layout != "motor_bench" or "wheel_speed" in log.state:
+        fig = Figure(figsize=(9, 6), layout="constrained")
+        if draw_operating_points(fig, log, window):
+            fig.suptitle(f"{name}: operating points{span}", fontsize=10)
+            save(fig, "operating_points.png")
+
     if has_traction(log):
-        fig = Figure(figsize=(10, 8), layout="constrained")
+        fig = Figure(figsize=(12.5, 8), layout="constrained")
         if draw_traction(fig, log, window):
             fig.suptitle(f"{name}: traction{span}", fontsize=10)
             save(fig, "traction.png")

@@ -41,6 +41,7 @@ def _format_vehicle(s):
             f"{_fmt(g.get('settled_max_wheel_speed_error_kmh'), '8.3f'):>8} "
             f"{_fmt(g['overshoot_kmh'], '7.3f'):>7} {_fmt(g['peak_slip'], '7.4f'):>7} "
             f"{g['energy_net_Wh']:8.2f}")
+    lines += _format_phases(s)
     lines.append(f"(speed errors in km/h; 'settl v', 'settl rw' = |v - v_ref|, |r*w - v_ref| "
                  f"from {SETTLE_S:g} s after the ramp; overshoot of v past the ramp's final "
                  "speed)")
@@ -60,6 +61,24 @@ def _format_vehicle(s):
     if s.get("layout") == "three_wheeler":
         lines += _format_three_wheeler(s)
     return "\n".join(lines)
+
+
+def _format_phases(s):
+    """The drive-cycle phases of each cycle segment (WLTC Low ... Extra High, UDDS 1 and 2)."""
+    lines = []
+    for g in s["segments"]:
+        if not g.get("phases"):
+            continue
+        lines.append(f"{g['name']} by cycle phase: {'phase':<32} {'mean|e|':>8} {'max|e|':>8} "
+                     f"{'km':>7} {'E [Wh]':>8} {'Wh/km':>7}")
+        for p in g["phases"]:
+            dist = p.get("distance_m")
+            lines.append(f"{'':<{len(g['name']) + 17}} {p['name'][:32]:<32} "
+                         f"{_fmt(p.get('mean_abs_speed_error_kmh'), '8.3f'):>8} "
+                         f"{_fmt(p.get('max_abs_speed_error_kmh'), '8.3f'):>8} "
+                         f"{_fmt(dist and dist / 1000.0, '7.3f'):>7} "
+                         f"{p['energy_net_Wh']:8.2f} {_fmt(p.get('Wh_per_km'), '7.1f'):>7}")
+    return lines
 
 
 def _format_three_wheeler(s):

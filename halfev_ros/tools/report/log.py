@@ -4,6 +4,7 @@
 
 import math
 import os
+import struct
 
 import numpy as np
 
@@ -12,11 +13,28 @@ from halfev_ros.sim.summary import Span, scenario_spans
 from halfev_ros.tools.report import stored
 from halfev_ros.tools.report.common import ReportError, step_of
 from halfev_ros.tools.report.faults import fault_windows
+from halfev_ros.tools.report.markers import run_marks
 from halfev_ros.tools.report.odom import read_odometry
 from halfev_ros.tools.report.source import Topics, check_bag
 
 REQUIRED_LABELS = ("vehicle_speed", "wheel_speed", "dc_power")
-FAST_TOPICS = ("phase_currents", "duty")     # current-loop series, when the bag has them
+FAST_TOPICS = ("phase_currents", "duty", "hall")   # current-loop series, when the bag has them
+
+
+BATTERY_TYPE = "sensor_msgs/msg/BatteryState"
+
+
+def _battery_voltage(data):
+    """``voltage`` [V] of a CDR sensor_msgs/BatteryState (header, then float32 voltage),
+    None when the bytes are too short or not little-endian CDR."""
+    if len(data) < 20 or not data[1] & 1:
+        return None
+    (n,) = struct.unpack_from("<I", data, 12)      # frame_id length, after the stamp
+    pos = 16 + n
+    pos += (-(pos - 4)) % 4                        # float32 alignment from the body start
+    if pos + 4 > len(data):
+        return None
+    return struct.unpack_from("<f", data, pos)[0]
 
 
 class Log:
@@ -55,6 +73,10 @@ class Log:
                 self.fast[name] = (arr.time, arr.data)
         # odom (odom.Odometry), None in bags written before the topic existed
         self.odom = read_odometry(self.path, self.topics, step)
+        # dc_bus voltage [V] (t, v) at the speed loop, None without the topic
+        self.dc_voltage = self._dc_voltage(step)
+        # run-time parameter changes and lifecycle transitions (markers.run_marks)
+        self.marks = run_marks(self.path)
         self.scenario_name = self.custom.get(bag.SCENARIO_NAME_KEY, "")
         self.warnings = []
         self._sections = stored.param_sections(self.custom)
@@ -83,6 +105,22 @@ class Log:
                               f"labels of contract.PLANT_STATE_LABELS, got {list(labels)}")
         return a.time, {label: a.data[:, i] for i, label in enumerate(labels)}
 
+    def _dc_voltage(self, step):
+        """``(t, voltage)`` of the ``dc_bus`` topic (sensor_msgs/BatteryState), or None."""
+        topic = self.topics.find("dc_bus")
+        if topic is None or bag.topic_types(self.path).get(topic) != BATTERY_TYPE:
+            return None
+        step(f"reading {topic}")
+        t, v = [], []
+        for _, _, t_ns, data in bag.read_raw(self.path, [topic]):
+            volts = _battery_voltage(data)
+            if volts is not None:
+                t.append(t_ns)
+                v.append(volts)
+        if not t:
+            return None
+        return np.asarray(t, dtype=np.int64) / 1e9, np.asarray(v, dtype=np.float64)
+
     def _at_state_times(self, name, step):
         """Scalar topic ``name`` sampled at ``t`` (NaN before its first message), or None."""
         topic = self.topics.find(name)
@@ -97,6 +135,10 @@ class Log:
         ok = idx > 0
         out[ok] = np.asarray(arr.data, dtype=np.float64).reshape(-1)[idx[ok] - 1]
         return out
+
+    def node_param(self, node, name):
+        """Parameter ``name`` of ``node`` stored in the bag (its section or ``/**``), or None."""
+        return stored.plant_param(stored.param_sections(self.custom, node), name)
 
     def plant_param(self, name):
         """A plant parameter stored in the bag (``plant`` or ``/**`` section), or ``None``."""

@@ -11,8 +11,12 @@ series of :class:`~halfev_ros.tools.report.log.Log` ``log``, zoomed to ``window`
 import numpy as np
 
 from halfev_ros.sim.summary import J_PER_WH
-from halfev_ros.tools.report.draw import no_data, partial, partial_note, plot, segment_marks
-from halfev_ros.tools.report.waveforms import (headroom, many_periods, period_inset,
+from halfev_ros.tools.report.drive import (panel_current_tracking, panel_dc_voltage,
+                                           panel_normal_loads, panel_road_load,
+                                           panel_speed_error)
+from halfev_ros.tools.report.draw import (binned_mean, no_data, partial, partial_note, plot,
+                                          plot_with_mean, segment_marks)
+from halfev_ros.tools.report.waveforms import (hall_emf_period, many_periods, period_inset,
                                                summarized_phases)
 from halfev_ros.units import KMH_PER_MPS
 
@@ -33,7 +37,7 @@ def panel_speed(ax, log, window):
 def panel_slip(ax, log, window):
     plot(ax, log.t, log.column("slip"), window, "slip ratio λ")
     segment_marks(ax, log, window)
-    ax.set_ylabel("slip ratio [-]")
+    ax.set_ylabel("slip ratio [1]")
     ax.set_title("Longitudinal slip of the driven wheel")
 
 
@@ -62,10 +66,8 @@ def panel_currents(ax, log, window):
         no_data(ax, "no phase_currents samples in this time range")
     elif partial(log, "phase_currents", window):
         partial_note(ax, top=not long_span)
-    plot(ax, log.t, log.column("dc_current"), window, "DC-link current i_dc", color="k",
-         linewidth=1.2)
+    plot_with_mean(ax, log.t, log.column("dc_current"), window, "DC-link current i_dc", "k")
     if long_span:
-        headroom(ax)
         period_inset(ax, tc, ic, window, ("ia", "ib", "ic"), "A")
     ax.set_ylabel("current [A]")
     ax.set_title("Phase currents (current loop) and DC-link current (speed loop)")
@@ -76,9 +78,15 @@ def panel_emf(ax, log, window):
         f"emf_{k}" in log.state for k in "abc") else None
     if phases is not None and many_periods(log.t, phases[:, 0], window):
         summarized_phases(ax, log.t, phases, window, "ea, eb, ec", "amplitude")
-        headroom(ax)
-        period_inset(ax, log.t, np.column_stack([log.column("emf_ab"), phases[:, 0]]), window,
-                     ("Eab", "ea"), "V", colors=("tab:orange", "tab:blue"), marker=".")
+        fine = _hall_emf(log, window)
+        if fine is not None:
+            period_inset(ax, fine[0], fine[1], None, ("Eab", "ea"), "V",
+                         colors=("tab:orange", "tab:blue"), period=slice(0, fine[0].size),
+                         note="current-loop samples (Hall edges, Ke·ω)")
+        else:
+            period_inset(ax, log.t, np.column_stack([log.column("emf_ab"), phases[:, 0]]),
+                         window, ("Eab", "ea"), "V", colors=("tab:orange", "tab:blue"),
+                         marker=".", note="speed-loop samples")
     else:
         marker = "." if window is not None else None
         # the line EMF first: it is twice as large and would hide ea
@@ -87,14 +95,38 @@ def panel_emf(ax, log, window):
         plot(ax, log.t, log.column("emf_a"), window, "ea", marker=marker, markersize=3,
              color="tab:blue")
     ax.set_ylabel("EMF [V]")
-    ax.set_title("Back-EMF (sampled at the speed loop)")
+    ax.set_title("Back-EMF (plant_state, speed loop)")
+
+
+def _hall_emf(log, window):
+    """One period of Eab and ea at the current-loop samples (:func:`hall_emf_period`), or
+    None without ``hall`` samples or the stored Ke."""
+    ke = log.plant_param("emf_constant")
+    if "hall" not in log.fast or not isinstance(ke, (int, float)):
+        return None
+    offset = log.plant_param("hall_offset")
+    th, bits = log.fast["hall"]
+    bits = np.asarray(bits, dtype=np.int64).reshape(th.size, -1)
+    if bits.shape[1] != 3:
+        return None
+    codes = 4 * bits[:, 0] + 2 * bits[:, 1] + bits[:, 2]
+    rotor = log.column("motor_speed" if "motor_speed" in log.state else "wheel_speed")
+    return hall_emf_period(th, codes, log.t, rotor, float(ke),
+                           float(offset) if isinstance(offset, (int, float)) else 0.0, window)
 
 
 def panel_duty(ax, log, window):
     shown = 0
     if "duty" in log.fast:
         td, u = log.fast["duty"]
-        shown = plot(ax, td, u.reshape(-1), window, "duty u", linewidth=0.8)
+        u = u.reshape(-1)
+        shown = plot(ax, td, u, window, "duty u (range)", linewidth=0.6, color="tab:blue",
+                     alpha=0.45)
+        # a dense series is drawn as its min/max envelope: a band; its mean is the command
+        # the motor sees on average
+        tm, um = binned_mean(td, u, window)
+        if tm.size:
+            ax.plot(tm, um, color="tab:blue", linewidth=1.2, label="duty u, mean per bin")
         if shown and log.duty_limit is not None:
             # the summary's duty_saturation_share counts the ticks on these lines
             # the negative limit only when u comes near it (it would squash the plot)
@@ -106,7 +138,7 @@ def panel_duty(ax, log, window):
         no_data(ax, "no duty samples in this time range")
     elif partial(log, "duty", window):
         partial_note(ax)
-    ax.set_ylabel("duty u [-]")
+    ax.set_ylabel("duty u [1]")
     ax.set_title("Current-PI command (duty)")
 
 
@@ -140,11 +172,13 @@ def panel_energy(ax, log, window):
 
 
 PANELS = {
-    "speed": [panel_speed],
+    "speed": [panel_speed, panel_speed_error],
     "slip": [panel_slip],
     "torque": [panel_torque],
-    "currents": [panel_currents],
+    "currents": [panel_currents, panel_current_tracking],
     "emf": [panel_emf],
     "duty": [panel_duty],
     "energy": [panel_power, panel_energy],
+    "loads": [panel_normal_loads, panel_road_load],
+    "dc_bus": [panel_dc_voltage, panel_power],
 }

@@ -4,7 +4,10 @@
 docs/report.md ("Summary"); the per-segment tracking figures are those of the
 offline summary (:func:`halfev_ros.sim.summary.tracking_metrics`)."""
 
-from halfev_ros.sim.summary import SETTLE_S, tracking_metrics
+import yaml
+
+from halfev_ros.config.cycles import cycle_phases
+from halfev_ros.sim.summary import SETTLE_S, Span, integrate, tracking_metrics
 from halfev_ros.tools.report.common import add_current_loop_figures, energy_figures, max_abs
 from halfev_ros.tools.report.diagnostics import node_statuses
 from halfev_ros.tools.report.motor_bench import summarize_bench
@@ -73,4 +76,43 @@ def summarize_vehicle(log):
         "regeneration_efficiency": regeneration,
     }
     add_current_loop_figures(log, out)
+    add_cycle_phases(log, out)
     return out
+
+
+def _segment_cycles(log):
+    """The ``cycle`` key of every segment of the stored scenario (None where none)."""
+    try:
+        data = yaml.safe_load(log.scenario.text) if log.scenario is not None else None
+        segs = data["scenario"]["segments"]
+        return [seg.get("cycle") if isinstance(seg, dict) else None for seg in segs]
+    except (yaml.YAMLError, KeyError, TypeError):
+        return []
+
+
+def add_cycle_phases(log, out):
+    """Per phase of each drive-cycle segment (WLTC Low/Medium/High/Extra High, UDDS phases
+    1 and 2, :data:`halfev_ros.config.cycles.CYCLE_PHASES`): the tracking figures, the
+    distance [m], the net DC energy [Wh] and Wh/km, as ``segments[i]["phases"]``."""
+    if log.scenario is None:
+        return
+    by_name = {g["name"]: g for g in out["segments"]}
+    t, v = log.t, log.column("vehicle_speed")
+    for seg, cycle in zip(log.scenario.segments, _segment_cycles(log)):
+        g = by_name.get(seg.name)
+        phases = cycle_phases(cycle) if cycle and seg.kind == "cycle" else ()
+        if g is None or not phases:
+            continue
+        spans = [Span(name, seg.start + a, min(seg.start + b, seg.start + seg.duration),
+                      "cycle", 0.0, 0.0, 0.0, seg.road, g.get("slope_deg") or 0.0)
+                 for name, a, b in phases if a < seg.duration]
+        rows = tracking_metrics(t, v, log.column("wheel_speed") * log.wheel_radius,
+                                log.speed_ref, log.column("slip"), spans, SETTLE_S,
+                                dc_power=log.column("dc_power"), missing=None,
+                                no_overshoot=None, span_fields=True)
+        for row in rows:
+            m = (t >= row["start_s"]) & (t < row["end_s"])
+            dist = integrate(v[m], t[m])
+            row["distance_m"] = dist
+            row["Wh_per_km"] = row["energy_net_Wh"] / (dist / 1000.0) if dist > 0 else None
+        g["phases"] = rows

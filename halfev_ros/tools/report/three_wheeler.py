@@ -9,6 +9,7 @@ Figures defined in docs/report.md ("three_wheeler").
 import numpy as np
 
 from halfev_ros.tools.report.common import WHEELS_3W, max_abs
+from halfev_ros.tools.report.drive import panel_dc_voltage, panel_speed_error
 from halfev_ros.tools.report.draw import plot, segment_marks
 from halfev_ros.tools.report.panels import (panel_currents, panel_duty, panel_emf,
                                             panel_energy, panel_power)
@@ -122,7 +123,7 @@ def panel_speed_3w(ax, log, window):
 def panel_slip_3w(ax, log, window):
     _per_wheel(ax, log, window, "slip")
     segment_marks(ax, log, window)
-    ax.set_ylabel("slip ratio [-]")
+    ax.set_ylabel("slip ratio [1]")
     ax.set_title("Longitudinal slip per wheel")
 
 
@@ -175,13 +176,14 @@ def panel_wheel_rpm(ax, log, window):
 
 
 PANELS_3W = {
-    "speed": [_shaded(panel_speed_3w)],
+    "speed": [_shaded(panel_speed_3w), _shaded(panel_speed_error)],
     "slip": [_shaded(panel_slip_3w)],
     "torque": [_shaded(panel_torque_3w)],
     "currents": [_shaded(panel_currents)],
     "emf": [_shaded(panel_emf)],
     "duty": [_shaded(panel_duty)],
     "energy": [_shaded(panel_power), _shaded(panel_energy)],
+    "dc_bus": [_shaded(panel_dc_voltage), _shaded(panel_power)],
     "tire_forces": [_shaded(panel_tire_forces)],
     "normal_loads": [_shaded(panel_normal_loads)],
     "velocity": [_shaded(panel_velocity)],

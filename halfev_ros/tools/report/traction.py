@@ -9,7 +9,7 @@ Drawn when the log has ``slip`` and ``tire_force`` (layout half_ev); when it has
 ``current_ref``: where the traction control cut the demand. The
 road of each sample is the one whose peak friction is nearest to the logged
 ``road_peak_mu`` (so low-friction fault patches count as their road); each road's curve
-is drawn at the median front normal load of its samples.
+is drawn as the utilised friction Fx/Fz, each operating point at its own normal load.
 """
 
 import numpy as np
@@ -65,6 +65,7 @@ def traction_data(log, window=None):
         mu, slip_peak = peak(model, road, fz)
         out[road] = {"t": log.t[m], "slip": np.asarray(log.state["slip"])[m],
                      "force": np.asarray(log.state["tire_force"])[m], "fz": fz,
+                     "fz_samples": fz_all[m],
                      "peak_slip": slip_peak, "peak_mu": mu}
     return out
 
@@ -92,21 +93,34 @@ def _slip_panel(ax, data):
 
 
 def _curve_panel(ax, data, model):
+    """Every operating point at its own normal load: the utilised friction Fx/Fz against
+    the slip, over the road's curve Fx(s, Fz)/Fz drawn at the loads the points had (the
+    band spans their 5-95 % range of Fz; the line is at the median)."""
     lim = max(max(float(np.abs(d["slip"]).max()), 2.0 * d["peak_slip"]) for d in data.values())
     grid = np.linspace(-min(lim, 1.0), min(lim, 1.0), 801)
     for road, d in data.items():
         color = ROAD_COLORS.get(road, "k")
         coeffs = tire_coefficients(model, road)
-        curve = [tire_force(TIRE_MODELS[model], s, d["fz"], coeffs) for s in grid]
-        ax.plot(grid, np.asarray(curve) / 1e3, "-", color=color, lw=1.2,
-                label=f"{road} at Fz = {d['fz'] / 1e3:.2f} kN (mu peak {d['peak_mu']:.2f})")
+        fz_lo, fz_hi = (float(np.percentile(d["fz_samples"], q)) for q in (5, 95))
+
+        def mu(fz):
+            return np.asarray([tire_force(TIRE_MODELS[model], s, fz, coeffs)
+                               for s in grid]) / fz
+
+        ax.fill_between(grid, mu(fz_lo), mu(fz_hi), color=color, alpha=0.2, linewidth=0,
+                        label=f"{road}: Fx/Fz at Fz = {fz_lo / 1e3:.2f} to {fz_hi / 1e3:.2f} kN")
+        ax.plot(grid, mu(d["fz"]), "-", color=color, lw=1.0,
+                label=f"{road} at the median Fz = {d['fz'] / 1e3:.2f} kN "
+                      f"(mu peak {d['peak_mu']:.2f})")
         k = _thin(d["t"].size)
-        ax.plot(d["slip"][::k], d["force"][::k] / 1e3, ".", ms=2, color=color, alpha=0.5)
+        ax.plot(d["slip"][::k], d["force"][::k] / d["fz_samples"][::k], ".", ms=2,
+                color=color, alpha=0.5, label=f"operating points, {road} (own Fz)")
         for sign in (1.0, -1.0):
             ax.axvline(sign * d["peak_slip"], color=color, ls="--", lw=0.8)
     ax.set_xlabel("slip ratio [1]")
-    ax.set_ylabel("tire force Fx [kN]")
-    ax.set_title(f"Fx-slip curve of the road ({model}) with the operating points", fontsize=9)
+    ax.set_ylabel("utilised friction Fx/Fz [1]")
+    ax.set_title(f"Fx-slip curve of the road ({model}) with the operating points, each at "
+                 "its own normal load", fontsize=9)
 
 
 def _limit_panel(ax, log, window):
@@ -140,5 +154,7 @@ def draw_traction(fig, log, window=None):
         _limit_panel(axes[2], log, window)
     for ax in axes:
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7, loc="best", markerscale=4)
+        # right of the panel: a legend inside covers the points of some scenario
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.005, 1.0), frameon=False,
+                  markerscale=4)
     return True

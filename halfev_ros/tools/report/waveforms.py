@@ -15,7 +15,9 @@ import numpy as np
 from halfev_ros.tools.report.draw import MAX_POINTS, pieces, window_slice
 
 MAX_PERIODS = 30        # electrical periods in a span above which the span is summarized
-INSET_BOUNDS = (0.62, 0.56, 0.36, 0.40)    # inset axes, fraction of the panel (x, y, w, h)
+# inset axes, fraction of the panel (x, y, w, h): right of the panel, below its legend, so
+# the y axis keeps the data's range and the inset covers none of it
+INSET_BOUNDS = (1.09, 0.0, 0.24, 0.52)
 INSET_SEARCH = 2000     # samples either side of the middle searched for the inset's period
 
 
@@ -123,12 +125,15 @@ def _one_period(t, y, window):
     return slice(int(edges[k]), int(edges[k + 1]) + 1)
 
 
-def period_inset(ax, t, y, window, names, unit, colors=None, marker=None):
+def period_inset(ax, t, y, window, names, unit, colors=None, marker=None, period=None,
+                 note=None):
     """Inset of one electrical period of the phases ``y`` (columns named ``names``) in
-    ``window`` with each phase as a line; nothing when no whole period is found."""
+    ``window`` with each phase as a line; nothing when no whole period is found.
+    ``period``: the slice of that period when the caller found it; ``note``: what the
+    samples are, under the title."""
     t = np.asarray(t, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64).reshape(t.size, -1)
-    sl = _one_period(t, y, window)
+    sl = _one_period(t, y, window) if period is None else period
     if sl is None:
         return None
     inset = ax.inset_axes(INSET_BOUNDS)
@@ -136,13 +141,80 @@ def period_inset(ax, t, y, window, names, unit, colors=None, marker=None):
     for i, name in enumerate(names):
         kw = {"color": colors[i]} if colors else {}
         inset.plot(tt, y[sl, i], linewidth=0.9, label=name, marker=marker, markersize=2, **kw)
-    inset.set_title(f"one electrical period at t = {t[sl][0]:.3f} s", fontsize=7)
+    inset.set_title(f"one electrical period at t = {t[sl][0]:.3f} s"
+                    + (f"\n{note}" if note else ""), fontsize=7)
     inset.set_xlabel("ms", fontsize=7, labelpad=1)
     inset.set_ylabel(unit, fontsize=7, labelpad=1)
     inset.tick_params(labelsize=6)
     inset.grid(True, alpha=0.3)
-    inset.legend(fontsize=6, loc="best", ncol=len(names))
+    inset.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.28), frameon=False,
+                 ncol=len(names))
     return inset
+
+
+# sector index (0..5, theta_e + hall_offset in [k*60, (k+1)*60) deg) of each Hall code
+_SECTOR_OF = np.full(8, -1, dtype=np.int64)
+for _k, _code in enumerate((0b100, 0b110, 0b010, 0b011, 0b001, 0b101)):
+    _SECTOR_OF[_code] = _k
+del _k, _code
+
+
+def hall_angle(t, codes):
+    """Electrical angle ``theta_e + hall_offset`` [rad, unwrapped] at the Hall edges:
+    ``(edge times, angles)``; an edge is placed halfway between the last sample of a
+    sector and the first of the next (forward or backward by one sector; an invalid code
+    or a jump of more sectors breaks the count and starts it again)."""
+    sector = _SECTOR_OF[np.asarray(codes, dtype=np.int64)]
+    change = np.flatnonzero(sector[1:] != sector[:-1]) + 1
+    times, angles = [], []
+    angle = None
+    for i in change.tolist():
+        a, b = int(sector[i - 1]), int(sector[i])
+        step = (b - a) % 6
+        if a < 0 or b < 0 or step not in (1, 5):
+            angle = None
+            continue
+        edge = (b if step == 1 else a) * (np.pi / 3.0)
+        # the same edge crossed back (a reversal) keeps its angle
+        angle = edge if angle is None else edge + 2 * np.pi * round((angle - edge) / (2 * np.pi))
+        times.append(0.5 * (t[i - 1] + t[i]))
+        angles.append(angle)
+    return np.asarray(times), np.asarray(angles)
+
+
+def hall_emf_period(th, codes, t_speed, w_m, ke, hall_offset, window):
+    """One electrical period of the back-EMF at the current-loop samples, from the Hall
+    edges (current loop) and the rotor speed: ``(t, columns Eab and ea [V])`` or None.
+
+    Between two edges the angle runs linearly in time; ``e_k = Ke*w_m*F(theta_e -
+    k*2pi/3)`` with the model's trapezoid F (:mod:`halfev_ros.model.plant.motor`), ``w_m``
+    [rad/s] the speed-loop rotor speed interpolated.
+    """
+    from halfev_ros.model.plant.motor import trapezoid
+
+    th = np.asarray(th, dtype=np.float64)
+    sl = window_slice(th, window)
+    if sl.stop - sl.start < 3:
+        return None
+    run = _finest_run(th[sl])
+    a, b = sl.start + run.start, sl.start + run.stop
+    mid = (a + b) // 2
+    a, b = max(a, mid - INSET_SEARCH), min(b, mid + INSET_SEARCH)
+    te, ang = hall_angle(th[a:b], np.asarray(codes)[a:b])
+    if te.size < 8:
+        return None
+    # a whole period: from an edge to the edge six sectors further, about the middle
+    k = min(max(int(np.searchsorted(te, th[(a + b) // 2])) - 3, 0), te.size - 7)
+    if abs(ang[k + 6] - ang[k]) < 2 * np.pi - 1e-9:
+        return None
+    m = (th >= te[k]) & (th <= te[k + 6])
+    t = th[m]
+    theta = np.interp(t, te[k:k + 7], ang[k:k + 7]) - hall_offset
+    w = np.interp(t, t_speed, w_m)
+    f = np.vectorize(trapezoid, otypes=[float])
+    ea = ke * w * f(theta)
+    eb = ke * w * f(theta - 2.0 * np.pi / 3.0)
+    return t, np.column_stack([ea - eb, ea])
 
 
 def headroom(ax, share=0.75):

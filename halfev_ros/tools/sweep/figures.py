@@ -21,6 +21,31 @@ LOG_SPAN = 30.0
 ANNOTATE_CELLS = 144
 
 
+# unit of a metric column by the end of its name (sim.sweep.metrics names them so)
+_METRIC_UNITS = (("_kmh", "km/h"), ("_Wh", "Wh"), ("_Nm", "N m"), ("_A", "A"), ("_s", "s"),
+                 ("_m", "m"), ("_pct", "%"), ("Wh_per_km", "Wh/km"), ("_share", "1"),
+                 ("slip", "1"))
+
+
+def metric_label(name):
+    """``name [unit]`` of a metric column (``max_abs_speed_error_kmh [km/h]``)."""
+    for suffix, unit in _METRIC_UNITS:
+        if name.endswith(suffix):
+            return f"{name} [{unit}]"
+    return name
+
+
+def axis_label(key):
+    """``key [unit]`` of a sweep axis ``node.parameter`` (the parameter's unit, ``1`` for a
+    number without one), else ``key``."""
+    from halfev_ros.config.params import NODE_SPECS, SHARED
+    node, _, name = key.partition(".")
+    spec = NODE_SPECS.get(node, {}).get(name) or SHARED.get(name)
+    if spec is None or spec.type not in (int, float):
+        return key
+    return f"{key} [{spec.unit or '1'}]"
+
+
 def _plt():
     import matplotlib
     matplotlib.use("Agg")
@@ -77,8 +102,8 @@ def metric_vs_axis(path, x, y, ok, axis, metric):
     finite = x[np.isfinite(x)]
     if finite.size and np.all(finite > 0) and finite.max() >= LOG_SPAN * finite.min():
         ax.set_xscale("log")
-    ax.set_xlabel(axis)
-    ax.set_ylabel(metric)
+    ax.set_xlabel(axis_label(axis))
+    ax.set_ylabel(metric_label(metric))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -109,7 +134,7 @@ def heatmap(path, xa, xb, y, ok, axis_a, axis_b, metric):
     grid, tried, la, lb = _cells(xa, xb, y, ok)
     fig, ax = plt.subplots(figsize=(7, 5.5))
     im = ax.imshow(np.ma.masked_invalid(grid), origin="lower", aspect="auto", cmap="viridis")
-    fig.colorbar(im, ax=ax, label=f"{metric} (median)")
+    fig.colorbar(im, ax=ax, label=f"{metric_label(metric)} (median)")
     ax.set_xticks(range(len(la)), la, rotation=45, ha="right", fontsize=8)
     ax.set_yticks(range(len(lb)), lb, fontsize=8)
     for j in range(grid.shape[0]):
@@ -121,8 +146,8 @@ def heatmap(path, xa, xb, y, ok, axis_a, axis_b, metric):
                 colour = "k" if im.norm(grid[j, i]) > 0.6 else "w"
                 ax.text(i, j, f"{grid[j, i]:.3g}", ha="center", va="center", color=colour,
                         fontsize=7)
-    ax.set_xlabel(axis_a)
-    ax.set_ylabel(axis_b)
+    ax.set_xlabel(axis_label(axis_a))
+    ax.set_ylabel(axis_label(axis_b))
     ax.set_title(f"{metric} over {axis_a} and {axis_b}\n(x: every point of the cell failed)",
                  fontsize=10)
     fig.tight_layout()
@@ -158,8 +183,8 @@ def pareto(path, a, b, ok, metric_a, metric_b, labels):
         if np.isfinite(a[i]) and np.isfinite(b[i]):
             ax.annotate(text, (a[i], b[i]), fontsize=7, xytext=(4, 4),
                         textcoords="offset points")
-    ax.set_xlabel(f"{metric_a} (lower is better)")
-    ax.set_ylabel(f"{metric_b} (lower is better)")
+    ax.set_xlabel(f"{metric_label(metric_a)} (lower is better)")
+    ax.set_ylabel(f"{metric_label(metric_b)} (lower is better)")
     ax.set_title(f"Pareto front: {front.size} of {int(np.sum(np.isfinite(a)))} points",
                  fontsize=10)
     ax.grid(alpha=0.3)
