@@ -45,17 +45,21 @@
        option, the full command is in README.md, "In a ROS 2 workspace") and pip installs
        them from requirements.txt. mcap, zstandard, lz4: MCAP bags and their chunk
        compression; dask, distributed, pyarrow: the cluster and results table of
-       halfev-sweep. SKIP-KEYS: python3-mcap python3-zstandard python3-lz4 python3-dask
-       python3-distributed python3-pyarrow -->
+       halfev-sweep; foxglove-sdk: the live view in Foxglove. SKIP-KEYS: python3-mcap
+       python3-zstandard python3-lz4 python3-dask python3-distributed python3-pyarrow
+       python3-foxglove-sdk -->
   <exec_depend>python3-mcap</exec_depend>
   <exec_depend>python3-zstandard</exec_depend>
   <exec_depend>python3-lz4</exec_depend>
   <exec_depend>python3-dask</exec_depend>
   <exec_depend>python3-distributed</exec_depend>
   <exec_depend>python3-pyarrow</exec_depend>
+  <exec_depend>python3-foxglove-sdk</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-pytest-timeout</test_depend>
+  <!-- the Foxglove tests' WebSocket client -->
+  <test_depend>python3-websockets</test_depend>
   <!-- test/test_lint.py runs ruff; rosdep installs it with pip -->
   <test_depend>python3-ruff-pip</test_depend>
 

@@ -32,9 +32,11 @@ ROSDEP_KEYS = {
     "dask": "python3-dask",
     "distributed": "python3-distributed",
     "pyarrow": "python3-pyarrow",
+    "foxglove-sdk": "python3-foxglove-sdk",
+    "websockets": "python3-websockets",
 }
 SKIP_KEYS = ("python3-mcap", "python3-zstandard", "python3-lz4", "python3-dask",
-             "python3-distributed", "python3-pyarrow")
+             "python3-distributed", "python3-pyarrow", "python3-foxglove-sdk")
 # rosdep keys of the ROS packages come as ros-kilted-<name> wheels in requirements.txt
 ROS_WHEEL = re.compile(r"^ros-kilted-([a-z0-9-]+)")
 

@@ -39,7 +39,9 @@ from halfev_ros.graph.summary import format_bag_summary
 from halfev_ros.graph.progress import PlantProgress
 from halfev_ros.graph.processes import (EXIT_INTERRUPTED, PROCESS_START_DELAY, StopOnSignal,
                                         run_processes)
+from halfev_ros.io.foxglove import DEFAULT_ADDRESS, parse_address
 from halfev_ros.model.plant.kernel import Y_V
+from halfev_ros.nodes.foxglove_bridge import DEFAULT_CURRENT_RATE
 from halfev_ros.rosenv import apply_safe_defaults
 from halfev_ros.tools.runargs import ToolParser, check_positive, fail, load_run_inputs
 
@@ -86,7 +88,41 @@ def parse_args(argv):
                     help="re-run a recorded drive: the scenario and parameters stored in BAG, "
                          "the driver replaying its recorded speed_ref (combine with --set to try "
                          "other gains)")
+    ap.add_argument("--foxglove", nargs="?", const=DEFAULT_ADDRESS, default=None,
+                    metavar="[HOST:]PORT",
+                    help=f"serve the running graph to Foxglove (default {DEFAULT_ADDRESS}; "
+                         "loopback only; docs/foxglove.md)")
+    ap.add_argument("--foxglove-current-rate", type=float, default=DEFAULT_CURRENT_RATE,
+                    metavar="HZ", help="current-loop messages served per second (default "
+                                       f"{DEFAULT_CURRENT_RATE:g})")
     return ap.parse_args(argv)
+
+
+# s the plant waits once its graph is connected when the Foxglove bridge runs: the
+# bridge's best-effort readers are not part of the start handshake, and DDS discovery
+# matches them some seconds after the graph's writers appear (wall time only: the run's
+# trajectory is the same)
+FOXGLOVE_SETTLE_S = 3.0
+
+
+def foxglove_settle(args, vehicles):
+    """With ``--foxglove``: the plants start :data:`FOXGLOVE_SETTLE_S` after connecting."""
+    if args.foxglove is not None:
+        for _, params in vehicles:
+            params["plant"]["start_delay"] = max(params["plant"]["start_delay"],
+                                                 FOXGLOVE_SETTLE_S)
+
+
+def start_foxglove(args):
+    """The Foxglove bridge of ``--foxglove`` (None without the option)."""
+    if args.foxglove is None:
+        return None
+    from halfev_ros.graph.foxglove import BridgeProcess
+    host, port = parse_address(args.foxglove)
+    check_positive("--foxglove-current-rate", args.foxglove_current_rate)
+    bridge = BridgeProcess(host, port, namespaces(args), args.foxglove_current_rate)
+    print(f"{PROG}: Foxglove live view at {bridge.address}", flush=True)
+    return bridge
 
 
 def check_args(args):
@@ -315,16 +351,24 @@ def main(argv=None):
         args.rate = DEFAULT_RATE if args.rate is None else args.rate
         config, scenario, duration = load_inputs(args)
         vehicles = build_vehicles(args, config, scenario, duration)
+        foxglove_settle(args, vehicles)
         recs = record_plan(args, config, scenario, vehicles)
         changes = load_changes(args)
+        bridge = start_foxglove(args)
     except (UserError, OSError) as exc:
         return fail(PROG, exc)
     tty = sys.stderr.isatty()
     t0 = time.monotonic()
-    if args.processes:
-        code = launch_processes(vehicles, recs, tty, args.wall_limit)
-    else:
-        code = launch_in_process(vehicles, recs, tty, args.wall_limit, changes)
+    try:
+        if args.processes:
+            code = launch_processes(vehicles, recs, tty, args.wall_limit)
+        else:
+            code = launch_in_process(vehicles, recs, tty, args.wall_limit, changes)
+    finally:
+        if bridge is not None:
+            for line in bridge.stop():
+                if line.startswith(("served:", "halfev-foxglove-bridge:")):
+                    print(f"{PROG}: Foxglove {line}", file=sys.stderr)
     if code == 0:
         print_summaries(recs, config, scenario, time.monotonic() - t0)
     return code

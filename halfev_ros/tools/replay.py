@@ -11,6 +11,8 @@ import sys
 
 from rclpy.parameter import Parameter
 
+from halfev_ros.io.foxglove import DEFAULT_ADDRESS, FoxgloveError, LiveView, parse_address
+from halfev_ros.nodes.foxglove_bridge import DEFAULT_CURRENT_RATE
 from halfev_ros.nodes.replay import INPUT_TOPICS, parse_remaps, run_replay
 from halfev_ros.tools.runargs import ToolParser
 
@@ -40,6 +42,14 @@ def main(argv=None):
                              f"starting (default {WAIT_DEFAULT:g}: DDS discovers a subscriber "
                              "some 0.3-0.9 s after it starts, and what is published before is "
                              "lost to it; 0: start at once)")
+    parser.add_argument("--foxglove", nargs="?", const=DEFAULT_ADDRESS, default=None,
+                        metavar="[HOST:]PORT",
+                        help="serve the bag to Foxglove over WebSocket instead of publishing "
+                             f"it on ROS topics (default {DEFAULT_ADDRESS}; loopback only)")
+    parser.add_argument("--current-rate", type=float, default=DEFAULT_CURRENT_RATE,
+                        metavar="HZ",
+                        help="with --foxglove: current-loop messages served per second of "
+                             f"log time (default {DEFAULT_CURRENT_RATE:g}; 0: all)")
     ns, ros_args = parser.parse_known_args(argv)
     if ns.rate <= 0:
         parser.error("--rate must be > 0")
@@ -53,6 +63,8 @@ def main(argv=None):
         parser.error(str(exc))
     if not os.path.isdir(ns.bag):
         parser.error(f"bag directory {ns.bag!r} does not exist")
+    if ns.foxglove is not None:
+        return replay_foxglove(ns, parser)
 
     def names(text):
         return [t for t in (s.strip() for s in text.split(",")) if t] or [""]
@@ -67,6 +79,42 @@ def main(argv=None):
         Parameter("wait_for_subscribers", value=ns.wait_for_subscribers),
     ]
     return run_replay(overrides, args=[sys.argv[0]] + ros_args)
+
+
+def replay_foxglove(ns, parser):
+    """``halfev-replay BAG --foxglove [HOST:]PORT``: the bag served to Foxglove (log time =
+    the recorded sim time), once a client subscribes (up to --wait-for-subscribers s)."""
+    from halfev_ros.io import bag
+    from halfev_ros.io.foxglove import serve_bag
+    if ns.current_rate < 0:
+        parser.error("--current-rate must be >= 0")
+    if ns.topics or ns.exclude or ns.remap or ns.inputs_only or ns.clock_rate:
+        parser.error("--foxglove serves the whole bag: --topics, --exclude, --remap, "
+                     "--inputs-only and --clock-rate do not apply")
+    try:
+        host, port = parse_address(ns.foxglove)
+        bag.mcap_path(ns.bag)
+        view = LiveView(host, port, bag.topic_types(ns.bag).items(), listen=True)
+    except (FoxgloveError, bag.BagError) as exc:
+        print(f"halfev-replay: {exc}", file=sys.stderr)
+        return 2
+    print(f"halfev-replay: serving {ns.bag} to Foxglove at {view.address}", flush=True)
+    try:
+        while True:
+            view.subscribed.wait(ns.wait_for_subscribers)
+            sent = serve_bag(view, ns.bag, ns.rate, ns.current_rate, ns.start_offset)
+            if not ns.loop:
+                break
+        print(f"halfev-replay: served {sent} messages", flush=True)
+    except KeyboardInterrupt:
+        print("halfev-replay: interrupted", file=sys.stderr)
+        return 130
+    except bag.BagError as exc:
+        print(f"halfev-replay: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        view.close()
+    return 0
 
 
 if __name__ == "__main__":

@@ -1,0 +1,69 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
+"""The Foxglove bridge process of ``halfev-launch --foxglove`` (:mod:`halfev_ros.nodes.foxglove_bridge`).
+
+Started before the graph, in a process of its own (the graph's processes get no extra
+work), ended with the launcher; its death is reported and the graph runs on.
+"""
+
+import os
+import subprocess
+import sys
+import threading
+
+from halfev_ros.graph.processes import _end_with_the_launcher
+from halfev_ros.io.foxglove import FoxgloveError
+
+START_TIMEOUT_S = 20.0      # wall time for the bridge to say it serves (imports, bind)
+
+
+class BridgeProcess:
+    """A running bridge: :attr:`address` (``ws://HOST:PORT``), :meth:`stop`."""
+
+    def __init__(self, host, port, namespaces, current_rate):
+        cmd = [sys.executable, "-m", "halfev_ros.nodes.foxglove_bridge", "--host", host,
+               "--port", str(port), "--current-rate", repr(float(current_rate))]
+        for ns in namespaces:
+            cmd += ["--namespace", ns]
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                     text=True, process_group=0,
+                                     preexec_fn=_end_with_the_launcher, env=dict(os.environ))
+        # the bridge's stderr is drained (a full pipe would stop it), its last lines kept
+        self.errors = []
+        self._drain_thread = None
+        drain = self._drain_thread = threading.Thread(target=self._drain, daemon=True)
+        drain.start()
+        line = []
+        reader = threading.Thread(target=lambda: line.append(self.proc.stdout.readline()),
+                                  daemon=True)
+        reader.start()
+        reader.join(START_TIMEOUT_S)
+        text = line[0].strip() if line else ""
+        if not text.startswith("serving "):
+            self.stop()
+            drain.join(1.0)
+            last = [x for x in self.errors if x.strip()]
+            raise FoxgloveError(last[-1].split(": ", 1)[-1] if last else
+                                f"--foxglove {host}:{port}: the bridge did not start within "
+                                f"{START_TIMEOUT_S:g} s")
+        self.address = text.split()[1]
+        threading.Thread(target=self.proc.stdout.read, daemon=True).start()
+
+    def _drain(self):
+        for text in self.proc.stderr:
+            self.errors = (self.errors + [text.rstrip()])[-20:]
+
+    def stop(self):
+        """End the bridge (SIGTERM, then SIGKILL after 3 s); returns its last stderr lines
+        (``served: TOPIC N, ...`` among them)."""
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(3.0)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        if self._drain_thread is not None:
+            self._drain_thread.join(2.0)
+        return list(self.errors)
+

@@ -1,0 +1,208 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
+"""The Foxglove live view: a WebSocket server (``foxglove-sdk``) serving CDR messages with
+their ROS 2 schemas, without ROS.
+
+Foxglove (app or web) connects to ``ws://HOST:PORT`` (the SDK's subprotocol
+``foxglove.sdk.v1``); every topic is a channel of message encoding ``cdr`` whose schema
+is the full ``ros2msg`` definition of its type, so Foxglove decodes the messages as
+it decodes a rosbag2 MCAP file. A message's log time is its sim time [ns].
+
+The SDK queues the outgoing messages of each client (``BACKLOG`` messages) and drops the
+oldest when a client reads too slowly: :meth:`LiveView.log` never waits for a client,
+and a client that goes away is forgotten. Only loopback addresses are served (the
+view has no authentication).
+"""
+
+import ipaddress
+import threading
+
+from halfev_ros.errors import UserError
+from halfev_ros.io.bag.msgdefs import message_definition
+
+DEFAULT_HOST = "127.0.0.1"
+DEFAULT_PORT = 8765
+DEFAULT_ADDRESS = f"{DEFAULT_HOST}:{DEFAULT_PORT}"
+BACKLOG = 4096              # outgoing messages queued per client before the oldest is dropped
+SUBPROTOCOL = "foxglove.sdk.v1"
+
+
+class FoxgloveError(UserError):
+    """A bad ``--foxglove`` address, or the server cannot start (port in use)."""
+
+
+def parse_address(text, option="--foxglove"):
+    """``(host, port)`` of ``[HOST:]PORT``; :class:`FoxgloveError` unless the host is a
+    loopback address (``127.0.0.1``, ``::1``, ``localhost``) and 0 <= port <= 65535
+    (0: any free port)."""
+    text = str(text).strip()
+    host, sep, port = text.rpartition(":")
+    if not sep:
+        host, port = DEFAULT_HOST, text
+    host = host.strip("[]") or DEFAULT_HOST
+    try:
+        number = int(port)
+        if not 0 <= number <= 65535:
+            raise ValueError
+    except ValueError:
+        raise FoxgloveError(f"{option} {text!r}: expected [HOST:]PORT with a port 0-65535, "
+                            f"e.g. {DEFAULT_ADDRESS}") from None
+    if host != "localhost":
+        try:
+            loopback = ipaddress.ip_address(host).is_loopback
+        except ValueError:
+            loopback = False
+        if not loopback:
+            raise FoxgloveError(f"{option} {text!r}: only loopback addresses are served "
+                                "(127.0.0.1, ::1, localhost); the view has no authentication, "
+                                "use an SSH tunnel to see it from another host")
+    return ("127.0.0.1" if host == "localhost" else host), number
+
+
+class _Listener:
+    """The SDK's server listener: notes the first subscription."""
+
+    def __init__(self, event):
+        self.event = event
+
+    def on_subscribe(self, client, channel):
+        self.event.set()
+
+    def on_unsubscribe(self, client, channel):
+        pass
+
+    def on_client_advertise(self, client, channel):
+        pass
+
+    def on_client_unadvertise(self, client, client_channel_id):
+        pass
+
+    def on_message_data(self, client, client_channel_id, data):
+        pass
+
+    def on_get_parameters(self, client, param_names, request_id=None):
+        return []
+
+    def on_set_parameters(self, client, parameters, request_id=None):
+        return []
+
+    def on_parameters_subscribe(self, param_names):
+        pass
+
+    def on_parameters_unsubscribe(self, param_names):
+        pass
+
+    def on_connection_graph_subscribe(self):
+        pass
+
+    def on_connection_graph_unsubscribe(self):
+        pass
+
+
+class LiveView:
+    """A Foxglove WebSocket server with one channel per topic (ros2msg schema, cdr)."""
+
+    def __init__(self, host=DEFAULT_HOST, port=DEFAULT_PORT, topics=(), name="halfev_ros",
+                 listen=False):
+        """``topics``: ``[(topic, type)]`` advertised from the start (a channel added while
+        a client connects can miss that client's subscription: add them all here)."""
+        import foxglove
+        self._foxglove = foxglove
+        self._context = foxglove.Context()
+        self._channels = {}
+        for topic, type_name in topics:
+            self.add_topic(topic, type_name)
+        # with ``listen``: set when a client subscribes to a channel (a replay waits for it
+        # before playing). The SDK calls the listener from its own thread under the GIL;
+        # a busy live bridge would hold the clients' subscriptions up, so it listens not
+        self.subscribed = threading.Event()
+        try:
+            self.server = foxglove.start_server(name=name, host=host, port=port,
+                                                context=self._context,
+                                                server_listener=(_Listener(self.subscribed)
+                                                                 if listen else None),
+                                                message_backlog_size=BACKLOG)
+        except Exception as exc:  # noqa: BLE001 - the SDK raises its own error types
+            raise FoxgloveError(f"--foxglove {host}:{port}: the server cannot start ({exc})"
+                                ) from None
+        self.host, self.port = host, self.server.port
+
+    @property
+    def address(self):
+        return f"ws://{self.host}:{self.port}"
+
+    def add_topic(self, topic, type_name):
+        """Advertise ``topic`` of ROS type ``pkg/msg/Name`` (once)."""
+        if topic in self._channels:
+            return
+        fg = self._foxglove
+        schema = fg.Schema(name=type_name, encoding="ros2msg",
+                           data=message_definition(type_name).encode("utf-8"))
+        self._channels[topic] = fg.Channel(topic, schema=schema, message_encoding="cdr",
+                                           context=self._context)
+
+    def log(self, topic, cdr_bytes, log_time_ns):
+        """Send one CDR message of ``topic`` (added first) with its log time [ns]."""
+        self._channels[topic].log(bytes(cdr_bytes), log_time=int(log_time_ns))
+
+    def close(self):
+        for ch in self._channels.values():
+            ch.close()
+        self._channels.clear()
+        self.server.stop()
+
+
+class Decimator:
+    """Keeps at most ``rate`` messages per second of log time of a topic (the first one, then
+    the first at or after each ``1/rate`` s); ``rate`` 0 keeps every message."""
+
+    def __init__(self, rate_hz):
+        self.period_ns = int(round(1e9 / rate_hz)) if rate_hz > 0 else 0
+        self._next = {}
+
+    def keep(self, topic, t_ns):
+        if not self.period_ns:
+            return True
+        due = self._next.get(topic)
+        if due is not None and t_ns < due:
+            return False
+        self._next[topic] = t_ns + self.period_ns
+        return True
+
+
+def current_loop(topic):
+    """True for a current-loop tick topic (``/car1/phase_currents``), served decimated."""
+    from halfev_ros.contract import TICK_LOOP
+    return TICK_LOOP.get(topic.rsplit("/", 1)[-1]) == "current"
+
+
+def serve_bag(view, path, rate=1.0, current_rate=0.0, start_offset=0.0, should_stop=None,
+              clock=None):
+    """Send the messages of bag ``path`` to ``view`` (made with the bag's topics,
+    ``bag.topic_types(path).items()``) in log-time order, paced at ``rate``
+    times the recorded pace (log time stays the recorded sim time); current-loop topics
+    at most ``current_rate`` per second of log time (0: all). Returns the messages sent."""
+    import time
+    from halfev_ros.io import bag
+    clock = clock or time.monotonic
+    decimate = Decimator(current_rate)
+    t0_log = wall0 = None
+    sent = 0
+    start_ns = None
+    for topic, _, t_ns, data in bag.read_raw(path):
+        if should_stop is not None and should_stop():
+            break
+        if start_ns is None:
+            start_ns = t_ns + int(round(start_offset * 1e9))
+        if t_ns < start_ns:
+            continue
+        if current_loop(topic) and not decimate.keep(topic, t_ns):
+            continue
+        if t0_log is None:
+            t0_log, wall0 = t_ns, clock()
+        ahead = (t_ns - t0_log) / 1e9 / rate - (clock() - wall0)
+        if ahead > 0:
+            time.sleep(ahead)
+        view.log(topic, data, t_ns)
+        sent += 1
+    return sent

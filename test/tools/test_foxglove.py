@@ -1,0 +1,228 @@
+# Copyright 2026 halfev_ros contributors
+# SPDX-License-Identifier: Apache-2.0
+"""The Foxglove live view: ``halfev-replay --foxglove`` and ``halfev-launch --foxglove`` seen
+by a real WebSocket client (``websockets``, subprotocol ``foxglove.sdk.v1``), the layout
+file, and the address rules."""
+
+import asyncio
+import json
+import os
+from pathlib import Path
+import socket
+import struct
+import subprocess
+import sys
+import time
+
+import pytest
+
+pytest.importorskip("foxglove")
+websockets = pytest.importorskip("websockets")
+
+from halfev_ros import contract  # noqa: E402
+from halfev_ros.io import bag  # noqa: E402
+from halfev_ros.io.foxglove import FoxgloveError, parse_address  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[2]
+BIN = Path(sys.executable).parent
+SUBPROTOCOL = "foxglove.sdk.v1"
+SPEED_LOOP = [t.name for t in contract.TOPICS if t.rate == "speed loop" and
+              not t.name.startswith("/")]
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+async def _client(url, seconds, out, stop_after=None, slow=0.0, connect_s=60.0):
+    """Connect, subscribe to every advertised channel, collect ``(topic, log_time_ns,
+    payload)`` for ``seconds`` or until the server closes; returns (serverInfo, channels).
+    ``stop_after`` messages: vanish (close abruptly); ``slow``: s of sleep per message."""
+    deadline = time.monotonic() + connect_s
+    while True:
+        try:
+            ws = await websockets.connect(url, subprotocols=[SUBPROTOCOL], max_size=None)
+            break
+        except OSError:
+            if time.monotonic() > deadline:
+                raise
+            await asyncio.sleep(0.2)
+    info, chans, subs = None, {}, {}
+    end = time.monotonic() + seconds
+    try:
+        while time.monotonic() < end:
+            try:
+                m = await asyncio.wait_for(ws.recv(), 0.5)
+            except asyncio.TimeoutError:
+                continue
+            except websockets.ConnectionClosed:
+                break
+            if isinstance(m, str):
+                d = json.loads(m)
+                if d["op"] == "serverInfo":
+                    info = d
+                elif d["op"] == "advertise":
+                    new = []
+                    for c in d["channels"]:
+                        chans[c["topic"]] = c
+                        subs[len(subs) + 1] = c["topic"]
+                        new.append({"id": len(subs), "channelId": c["id"]})
+                    await ws.send(json.dumps({"op": "subscribe", "subscriptions": new}))
+            elif m[0] == 1:        # messageData: opcode, subscription id u32, log time u64
+                sid, t_ns = struct.unpack_from("<IQ", m, 1)
+                out.append((subs[sid], t_ns, bytes(m[13:])))
+                if stop_after and len(out) >= stop_after:
+                    ws.transport.abort()     # gone without a close handshake
+                    return info, chans
+                if slow:
+                    await asyncio.sleep(slow)
+    finally:
+        if not (stop_after and len(out) >= stop_after):
+            await ws.close()
+    return info, chans
+
+
+def test_addresses_are_loopback_only():
+    assert parse_address("8765") == ("127.0.0.1", 8765)
+    assert parse_address("127.0.0.1:9000") == ("127.0.0.1", 9000)
+    assert parse_address("localhost:0") == ("127.0.0.1", 0)
+    assert parse_address("[::1]:9001") == ("::1", 9001)
+    for bad in ("0.0.0.0:8765", "192.168.1.5:8765", "example.com:80", "127.0.0.1:99999",
+                "127.0.0.1:x", ""):
+        with pytest.raises(FoxgloveError):
+            parse_address(bad)
+
+
+def test_old_subprotocol_is_refused():
+    """foxglove-sdk 0.30 serves foxglove.sdk.v1 only (HTTP 400 for foxglove.websocket.v1)."""
+    from halfev_ros.io.foxglove import LiveView
+    view = LiveView("127.0.0.1", 0)
+    try:
+        async def old():
+            async with websockets.connect(view.address,
+                                          subprotocols=["foxglove.websocket.v1"]):
+                pass
+        with pytest.raises(websockets.InvalidStatus) as err:
+            asyncio.run(old())
+        assert err.value.response.status_code == 400
+    finally:
+        view.close()
+
+
+@pytest.fixture(scope="module")
+def small_bag(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fx") / "run"
+    subprocess.run([str(BIN / "halfev-sim"), "--scenario", "short_test", "--duration", "0.2",
+                    "--out", str(out), "--format", "mcap"], check=True, capture_output=True,
+                   timeout=300)
+    return out / "bag"
+
+
+def test_replay_serves_the_bag(small_bag):
+    port = _free_port()
+    proc = subprocess.Popen([str(BIN / "halfev-replay"), str(small_bag), "--foxglove",
+                             f"127.0.0.1:{port}", "--rate", "0.1", "--current-rate", "0",
+                             "--wait-for-subscribers", "30"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    out = []
+    try:
+        info, chans = asyncio.run(_client(f"ws://127.0.0.1:{port}", 60.0, out))
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, stderr
+    assert info["op"] == "serverInfo"
+    types = bag.topic_types(small_bag)
+    assert set(chans) == set(types)
+    for topic, c in chans.items():
+        assert (c["encoding"], c["schemaEncoding"], c["schemaName"]) == \
+            ("cdr", "ros2msg", types[topic])
+        assert c["schema"] == bag.message_definition(types[topic])
+    # every message of the bag, in order, with its log time (the recorded sim time)
+    want = [(topic, t, bytes(data)) for topic, _, t, data in bag.read_raw(small_bag)]
+    assert sorted(out, key=lambda m: (m[0], m[1])) == sorted(want, key=lambda m: (m[0], m[1]))
+    # decoded as Foxglove decodes them: by the advertised schema
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import Float64MultiArray
+    first = next(p for topic, _, p in out if topic == "/plant_state")
+    msg = deserialize_message(first, Float64MultiArray)
+    assert [d.label for d in msg.layout.dim] == list(contract.PLANT_STATE_LABELS)
+
+
+def test_launch_serves_the_running_graph(tmp_path):
+    """A lockstep run with two clients: one reading everything, one reading slowly (10 ms a
+    message) and vanishing after 100 messages; the run completes, the bag is whole, and
+    what the first client got is what the bag holds, at the bag's sim times."""
+    port, rate = _free_port(), 100.0
+    rec = tmp_path / "rec"
+    env = dict(os.environ, ROS_HOME=str(tmp_path / "ros"))
+    proc = subprocess.Popen([str(BIN / "halfev-launch"), "--scenario", "short_test",
+                             "--duration", "1.0", "--record", str(rec), "--foxglove",
+                             f"127.0.0.1:{port}", "--foxglove-current-rate", str(rate)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    full, gone = [], []
+
+    async def clients():
+        url = f"ws://127.0.0.1:{port}"
+        return await asyncio.gather(_client(url, 90.0, full),
+                                    _client(url, 90.0, gone, stop_after=100, slow=0.01))
+    try:
+        (info, chans), _ = asyncio.run(clients())
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, stderr[-2000:]
+    assert f"Foxglove live view at ws://127.0.0.1:{port}" in stdout
+    assert len(gone) == 100
+    for topic in SPEED_LOOP + ["/diagnostics", "/clock"]:
+        name = topic if topic.startswith("/") else "/" + topic
+        assert chans[name]["schemaEncoding"] == "ros2msg"
+        assert any(m[0] == name for m in full), name
+    recorded = {}
+    for topic, _, t, data in bag.read_raw(rec):
+        recorded.setdefault(topic, []).append((t, bytes(data)))
+    # every speed-loop topic at full rate: what the bag holds, byte for byte, at its log
+    # time (the latest /clock: within one speed-loop tick of the recorder's)
+    for topic in ["/plant_state", "/wheel_state", "/speed_ref"]:
+        got = [(t, p) for name, t, p in full if name == topic]
+        want = recorded[topic]
+        assert len(got) == len(want), topic
+        for (t, p), (tw, pw) in zip(got, want):
+            assert p == pw
+            assert abs(t - tw) <= 1_000_000
+    # current-loop topics: at most `rate` per second of sim time, each one of the bag's
+    got = [(t, p) for name, t, p in full if name == "/phase_currents"]
+    assert 0 < len(got) <= rate * 1.0 + 1
+    payloads = {p for _, p in recorded["/phase_currents"]}
+    assert all(p in payloads for _, p in got)
+    assert all(0 <= t <= 1_000_000_000 for _, t, _ in full if not _ == "/diagnostics")
+    # the recorder lost nothing
+    counts = {t["topic_metadata"]["name"]: t["message_count"]
+              for t in bag.read_metadata(rec)["topics_with_message_count"]}
+    assert counts["/plant_state"] == 1000 and counts["/phase_currents"] == 10000
+
+
+def test_layout_file_plots_served_topics():
+    layout = json.loads((REPO / "config" / "foxglove" / "halfev.json").read_text())
+    served = {"/" + t.name.strip("/") for t in contract.TOPICS + contract.OPTIONAL_TOPICS
+              + contract.EVENT_TOPICS}
+    labels = contract.PLANT_STATE_LABELS
+    plots = {k: v for k, v in layout["configById"].items() if k.startswith("Plot!")}
+    titles = {v["title"] for v in plots.values()}
+    assert {"speed vs reference [m/s]", "currents [A]", "torque [N m]", "slip [1]",
+            "DC power [W]"} <= titles
+    for cfg in plots.values():
+        for path in cfg["paths"]:
+            topic = path["value"].split(".", 1)[0]
+            assert topic in served, path
+            if topic == "/plant_state":
+                index = int(path["value"].split("[", 1)[1].split("]", 1)[0])
+                assert labels[index] == path["label"].split(" ", 1)[0], path
+    diag = [v for k, v in layout["configById"].items() if k.startswith("DiagnosticSummary!")]
+    assert diag and diag[0]["topicToRender"] == "/diagnostics"
