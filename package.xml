@@ -55,11 +55,11 @@
   <exec_depend>python3-distributed</exec_depend>
   <exec_depend>python3-pyarrow</exec_depend>
   <exec_depend>python3-foxglove-sdk</exec_depend>
+  <!-- the WebSocket client of halfev-bench's Foxglove case and of the tests -->
+  <exec_depend>python3-websockets</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-pytest-timeout</test_depend>
-  <!-- the Foxglove tests' WebSocket client -->
-  <test_depend>python3-websockets</test_depend>
   <!-- test/test_lint.py runs ruff; rosdep installs it with pip -->
   <test_depend>python3-ruff-pip</test_depend>
 

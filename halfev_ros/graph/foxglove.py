@@ -1,6 +1,6 @@
 # Copyright 2026 halfev_ros contributors
 # SPDX-License-Identifier: Apache-2.0
-"""The Foxglove bridge process of ``halfev-launch --foxglove`` (:mod:`halfev_ros.nodes.foxglove_bridge`).
+"""The Foxglove bridge process of ``halfev-launch --foxglove`` (nodes.foxglove_bridge).
 
 Started before the graph, in a process of its own (the graph's processes get no extra
 work), ended with the launcher; its death is reported and the graph runs on.

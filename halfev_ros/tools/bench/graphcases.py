@@ -27,12 +27,35 @@ CHILD_SPARE_LIMITS = 2
 CHILD_MARGIN = 60.0
 
 
-def graph_case(label, scen, veh, current_rate, record, duration, limit, vehicles=1):
+def graph_case(label, scen, veh, current_rate, record, duration, limit, vehicles=1,
+               foxglove=False):
     """An in-process case of the full graph: ``current_rate`` [Hz] with a 1 kHz speed loop,
-    ``duration`` [s] of sim time, ``limit`` [s] of wall time."""
+    ``duration`` [s] of sim time, ``limit`` [s] of wall time; ``foxglove``: the Foxglove
+    bridge of ``halfev-launch --foxglove`` runs with a client reading every channel."""
     return dict(label=label, kind="graph", scenario=scen, vehicle=veh,
                 current_rate=float(current_rate), speed_rate=SPEED_RATE, vehicles=vehicles,
-                duration=duration, record=record, wall_limit=limit)
+                duration=duration, record=record, wall_limit=limit, foxglove=foxglove)
+
+
+class _Foxglove:
+    """The bridge process and a reading client process, for a bench case."""
+
+    def __init__(self, names):
+        import subprocess
+        import sys
+        from halfev_ros.graph.foxglove import BridgeProcess
+        from halfev_ros.nodes.foxglove_bridge import DEFAULT_CURRENT_RATE
+        self.bridge = BridgeProcess("127.0.0.1", 0, names, DEFAULT_CURRENT_RATE)
+        self.client = subprocess.Popen([sys.executable, "-m", "halfev_ros.tools.bench.foxclient",
+                                        self.bridge.address], stdout=subprocess.DEVNULL)
+
+    def stop(self):
+        self.bridge.stop()
+        try:
+            self.client.wait(10.0)
+        except Exception:  # noqa: BLE001 - a client that does not go is ended
+            self.client.kill()
+            self.client.wait()
 
 
 def bare_case(label, ticks, warmup, record, limit):
@@ -50,7 +73,7 @@ def _graph_failures(graph):
 
 
 def run_graph_in_process(scenario_name, vehicle, current_rate, speed_rate, vehicles, duration,
-                         record, wall_limit):
+                         record, wall_limit, foxglove=False):
     """One lockstep run of the real graph (``graph.inprocess.InProcessGraph``).
 
     Returns a dict: ticks/s per vehicle, real-time factor, published and recorded message
@@ -62,11 +85,21 @@ def run_graph_in_process(scenario_name, vehicle, current_rate, speed_rate, vehic
     config, scenario = load_inputs(scenario_name, vehicle, current_rate, speed_rate)
     tmp = tempfile.mkdtemp(prefix="halfev_bench_graph_")
     names = [bench_ns(f"car{i + 1}") for i in range(vehicles)]
+    # with the bridge: the launcher's settle time for its discovery (wall time before the
+    # timed run; the ticks/s count from the plant's start)
+    settle = 3.0 if foxglove else 0.0
     plan = [(ns, node_parameters(config, scenario, "lockstep", duration, record=record,
-                                 publish_clock=(i == 0))) for i, ns in enumerate(names)]
+                                 publish_clock=(i == 0), start_delay=settle))
+            for i, ns in enumerate(names)]
     recs = [(ns, recorder_parameters(config, scenario, os.path.join(tmp, ns.strip("/"))))
             for ns in names] if record else []
-    graph = InProcessGraph(plan, recs)
+    fox = _Foxglove(names) if foxglove else None
+    try:
+        graph = InProcessGraph(plan, recs)
+    except BaseException:
+        if fox:
+            fox.stop()
+        raise
     recorders = list(graph.recorders)
     try:
         spin_until_done(graph.executor, [p.done for p in graph.plants], wall_limit,
@@ -83,6 +116,8 @@ def run_graph_in_process(scenario_name, vehicle, current_rate, speed_rate, vehic
     finally:
         graph.shutdown()   # closes the recorders: their counts are final afterwards
         shutil.rmtree(tmp, ignore_errors=True)
+        if fox:
+            fox.stop()
     if record:
         first = graph.plants[0]   # the first vehicle's recorder, the first vehicle's messages
         out["published"] = expected_messages(first.tick, first.ratio, publish_clock=True)
@@ -98,7 +133,8 @@ def run_case_once(case):
         return {"ticks_per_s": tps, "rtf": None, "published": pub, "recorded": rec}
     return run_graph_in_process(case["scenario"], case["vehicle"], case["current_rate"],
                                 case["speed_rate"], case["vehicles"], case["duration"],
-                                case["record"], case["wall_limit"])
+                                case["record"], case["wall_limit"],
+                                case.get("foxglove", False))
 
 
 def _report_foreign_nodes():

@@ -76,6 +76,8 @@ def main_cases(s, scen, veh, limit):
     return [
         bare_case("bare_one_process", bare_ticks, warmup, False, limit),
         graph_case("graph_lockstep_recorder_off", scen, veh, GRAPH_RATE, False, sim, limit),
+        graph_case("graph_lockstep_foxglove", scen, veh, GRAPH_RATE, False, sim, limit,
+                   foxglove=True),
         bare_case("bare_with_recorder", bare_ticks, warmup, True, limit),
         graph_case("graph_lockstep_recorder_on", scen, veh, GRAPH_RATE, True, sim, limit),
         graph_case("graph_lockstep_5k_recorder_on", scen, veh, REDUCED_RATE, True, sim, limit),

@@ -23,6 +23,9 @@ TARGETS = (
      "lockstep, one process, recorder off, 10k/1k: >= 70 % of the bare one-process limit"),
     ("graph_processes_recorder_off_ratio_to_bare", ">=", 0.70,
      "lockstep, one process per node, recorder off: >= 70 % of the bare per-process limit"),
+    ("graph_lockstep_foxglove_ratio_to_recorder_off", ">=", 0.90,
+     "lockstep, one process, with the Foxglove bridge and a client reading every channel: "
+     ">= 90 % of the ticks/s without it"),
     ("offline_rtf", ">=", 20.0, "offline runner (no current-loop signals): >= 20x real time"),
     ("offline_rtf_record_current", ">=", 20.0,
      "offline runner (with current-loop signals): >= 20x real time"),
@@ -164,6 +167,10 @@ def section_graph_in_process(rep, m):
             bare = m.main[BARE_OF[label]]["ticks_per_s"]
             q = rep.set(f"{label}_ratio_to_bare", paired_ratio(r["ticks_per_s"], bare))
             text += f", {fmt(q)} of {BARE_OF[label]}"
+        if case.get("foxglove"):
+            off = m.main["graph_lockstep_recorder_off"]["ticks_per_s"]
+            q = rep.set(f"{label}_ratio_to_recorder_off", paired_ratio(r["ticks_per_s"], off))
+            text += f", Foxglove bridge and client on: {fmt(q)} of recorder off"
         rep.line(text + f"  ({runs_text(r['ticks_per_s'])}; {case['duration']:g} s sim each)")
         if case["record"] and r["ticks_per_s"]:
             rep.count(label, r["published"], r["recorded"])
