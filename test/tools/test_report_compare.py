@@ -272,3 +272,40 @@ def test_wltc_phases_in_the_summary(capsys, tmp_path):
                                                    rel=1e-9)
     # the whole cycle is 23.27 km (config/cycles/README.md)
     assert sum(p["distance_m"] for p in phases) == pytest.approx(23266.0, rel=2e-3)
+
+
+def test_sweep_axes_have_units():
+    from halfev_ros.tools.sweep.figures import axis_label, metric_label
+    assert axis_label("speed_pi.kp") == "speed_pi.kp [A s/rad]"
+    assert axis_label("plant.mass") == "plant.mass [kg]"
+    assert axis_label("plant.pole_pairs") == "plant.pole_pairs [1]"
+    assert metric_label("seg.hold.max_abs_speed_error_kmh") == \
+        "seg.hold.max_abs_speed_error_kmh [km/h]"
+    assert metric_label("peak_pair_current_A") == "peak_pair_current_A [A]"
+    assert metric_label("duty_saturation_share") == "duty_saturation_share [1]"
+    assert metric_label("Wh_per_km") == "Wh_per_km [Wh/km]"
+
+
+def test_fx_slip_points_at_their_own_load():
+    """The traction figure's operating points are Fx/Fz of each sample's own Fz."""
+    from halfev_ros.tools.report import traction
+
+    class FakeLog:
+        layout = "half_ev"
+        t = np.linspace(0, 1, 5)
+        state = {"slip": np.full(5, 0.01), "tire_force": np.array([300., 310, 320, 330, 340]),
+                 "normal_load_front": np.array([3000., 3100, 3200, 3300, 3400])}
+
+        def plant_param(self, name):
+            return None
+
+    data = traction.traction_data(FakeLog())
+    d = data["dry"]
+    assert np.array_equal(d["fz_samples"], FakeLog.state["normal_load_front"])
+    import matplotlib
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+    ax = Figure().subplots()
+    traction._curve_panel(ax, data, traction.DEFAULT_TIRE_MODEL)
+    points = [ln for ln in ax.lines if ln.get_label().startswith("operating points")][0]
+    assert np.allclose(points.get_ydata(), 0.1)      # 300/3000 ... 340/3400
