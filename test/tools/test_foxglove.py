@@ -226,3 +226,14 @@ def test_layout_file_plots_served_topics():
                 assert labels[index] == path["label"].split(" ", 1)[0], path
     diag = [v for k, v in layout["configById"].items() if k.startswith("DiagnosticSummary!")]
     assert diag and diag[0]["topicToRender"] == "/diagnostics"
+
+
+def test_bad_address_is_one_line_exit_2(capsys):
+    from halfev_ros.tools import launch, replay
+    assert launch.main(["--scenario", "short_test", "--foxglove", "0.0.0.0:8765"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "only loopback addresses" in err[0]
+    sample = REPO / "bags" / "paper_2022_sample"
+    assert replay.main([str(sample), "--foxglove", "127.0.0.1:70000"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "port 0-65535" in err[0]
