@@ -126,6 +126,13 @@ def parse_args(argv):
     ap.add_argument("--quiet", action="store_true",
                     help="no progress output (on a terminal: the line over itself; otherwise "
                          "one line every 10 s of wall time with the sim time and RTF)")
+    ap.add_argument("--foxglove", nargs="?", const=DEFAULT_ADDRESS, default=None,
+                    metavar="[HOST:]PORT",
+                    help=f"serve the running graph to Foxglove (default {DEFAULT_ADDRESS}; "
+                         "loopback only; docs/foxglove.md)")
+    ap.add_argument("--foxglove-current-rate", type=float, default=DEFAULT_CURRENT_RATE,
+                    metavar="HZ", help="current-loop messages served per second (default "
+                                       f"{DEFAULT_CURRENT_RATE:g})")
     return ap.parse_args(argv)
 
 
@@ -142,14 +149,6 @@ def external_roles(args):
     if len(set(roles)) != len(roles):
         raise ConfigError(f"--external {args.external!r}: a role is given twice")
     return roles
-    ap.add_argument("--foxglove", nargs="?", const=DEFAULT_ADDRESS, default=None,
-                    metavar="[HOST:]PORT",
-                    help=f"serve the running graph to Foxglove (default {DEFAULT_ADDRESS}; "
-                         "loopback only; docs/foxglove.md)")
-    ap.add_argument("--foxglove-current-rate", type=float, default=DEFAULT_CURRENT_RATE,
-                    metavar="HZ", help="current-loop messages served per second (default "
-                                       f"{DEFAULT_CURRENT_RATE:g})")
-    return ap.parse_args(argv)
 
 
 # s the plant waits once its graph is connected when the Foxglove bridge runs: the

@@ -93,7 +93,8 @@ def check_scenario_vehicle(scenario, config, vehicle):
 def load_configs_with_sets(vehicle, sets, params_files=(), namespaces=(ROOT,)):
     """``load_configs`` with the ``--set`` overrides ``sets``; a value the checks refuse is
     blamed on its ``--set`` argument, not on the vehicle file it overrides."""
-    base = load_configs(vehicle, {}, params_files, namespaces)   # the files alone: their errors name them
+    # the files alone first: their errors name them
+    base = load_configs(vehicle, {}, params_files, namespaces)
     if not sets:
         return base
     try:

@@ -274,7 +274,8 @@ def test_dc_sag_limits_the_speed(cfg):
 
 def test_ice_patch_by_position_raises_the_slip(cfg):
     # accelerating: the demanded tire force (about 1 kN) exceeds what ice carries (mu about 0.1)
-    segs = [{"duration": 0.6, "ramp_kmh": [60.0, 70.0], "ramp_time": 2.0}]
+    # 5 km/h per s over the whole segment (a ramp may not outlast its segment)
+    segs = [{"duration": 0.6, "ramp_kmh": [60.0, 63.0], "ramp_time": 0.6}]
     patch = [{"fault": "road", "at_x": 3.0, "length": 4.0, "road": "ice"}]
     res = sim.run(cfg, _scenario(patch, segments=segs))
     dry = sim.run(cfg, _scenario([], segments=segs))
