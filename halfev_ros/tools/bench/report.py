@@ -162,7 +162,9 @@ def section_graph_in_process(rep, m):
         tps = rep.set(f"{label}_ticks_per_s", median(r["ticks_per_s"]))
         rtf = rep.set(f"{label}_rtf", median(r["rtf"]))
         text = (f"{case['current_rate'] / 1000:g} kHz / 1 kHz, recorder "
-                f"{'on' if case['record'] else 'off'}: {fmt(tps)} ticks/s, RTF {fmt(rtf)}")
+                f"{'on' if case['record'] else 'off'}"
+                f"{', Foxglove bridge + client' if case.get('foxglove') else ''}: "
+                f"{fmt(tps)} ticks/s, RTF {fmt(rtf)}")
         if label in BARE_OF:
             bare = m.main[BARE_OF[label]]["ticks_per_s"]
             q = rep.set(f"{label}_ratio_to_bare", paired_ratio(r["ticks_per_s"], bare))
@@ -170,7 +172,7 @@ def section_graph_in_process(rep, m):
         if case.get("foxglove"):
             off = m.main["graph_lockstep_recorder_off"]["ticks_per_s"]
             q = rep.set(f"{label}_ratio_to_recorder_off", paired_ratio(r["ticks_per_s"], off))
-            text += f", Foxglove bridge and client on: {fmt(q)} of recorder off"
+            text += f", {fmt(q)} of recorder off without them"
         rep.line(text + f"  ({runs_text(r['ticks_per_s'])}; {case['duration']:g} s sim each)")
         if case["record"] and r["ticks_per_s"]:
             rep.count(label, r["published"], r["recorded"])
