@@ -12,6 +12,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
 
 # Tiny sizes: one round, a few hundred ticks per run, two scale points.
@@ -24,6 +26,8 @@ FIGURES = [
     "bare_with_recorder_published", "bare_with_recorder_recorded",
     "graph_lockstep_recorder_off_ticks_per_s", "graph_lockstep_recorder_off_rtf",
     "graph_lockstep_recorder_off_ratio_to_bare",
+    "graph_lockstep_foxglove_ticks_per_s", "graph_lockstep_foxglove_rtf",
+    "graph_lockstep_foxglove_ratio_to_recorder_off",
     "graph_lockstep_recorder_on_ticks_per_s", "graph_lockstep_recorder_on_rtf",
     "graph_lockstep_recorder_on_ratio_to_bare",
     "graph_lockstep_recorder_on_published", "graph_lockstep_recorder_on_recorded",
@@ -51,6 +55,7 @@ def messages(ticks, ratio):
     return ticks * 4 + (ticks // ratio) * 9
 
 
+@pytest.mark.timeout(300)   # the subprocess's own limit; the Foxglove case adds its start-up
 def test_quick_tiny_run_prints_every_figure(ros_env):
     env = dict(ros_env)
     paths = [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p]
@@ -76,7 +81,7 @@ def test_quick_tiny_run_prints_every_figure(ros_env):
     # one PASS/MISS line per target, and the count of misses agrees with them
     targets = out.split("== targets", 1)[1].split("==", 2)[1]
     marks = [line.split()[0] for line in targets.splitlines() if line.strip()]
-    assert len(marks) == 8 and set(marks) <= {"PASS", "MISS"}, marks
+    assert len(marks) == 9 and set(marks) <= {"PASS", "MISS"}, marks
     assert figures["targets_missed"] == marks.count("MISS")
     # recorder counts against independent expectations from the run sizes (1 round)
     # 0.02 s at 10 kHz and at 5 kHz; 300 bare ticks + 30 warm-up ticks; 0.05 s at 10 kHz
