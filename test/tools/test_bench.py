@@ -26,6 +26,8 @@ FIGURES = [
     "bare_with_recorder_published", "bare_with_recorder_recorded",
     "graph_lockstep_recorder_off_ticks_per_s", "graph_lockstep_recorder_off_rtf",
     "graph_lockstep_recorder_off_ratio_to_bare",
+    "graph_lockstep_foxglove_ticks_per_s", "graph_lockstep_foxglove_rtf",
+    "graph_lockstep_foxglove_ratio_to_recorder_off",
     "graph_lockstep_recorder_on_ticks_per_s", "graph_lockstep_recorder_on_rtf",
     "graph_lockstep_recorder_on_ratio_to_bare",
     "graph_lockstep_recorder_on_published", "graph_lockstep_recorder_on_recorded",
