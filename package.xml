@@ -58,7 +58,8 @@
   <!-- the WebSocket client of halfev-bench's Foxglove case and of the tests -->
   <exec_depend>python3-websockets</exec_depend>
 
-  <test_depend>python3-pytest</test_depend>
+  <!-- halfev_ros.testing is a pytest plugin: pytest runs with the package -->
+  <exec_depend>python3-pytest</exec_depend>
   <test_depend>python3-pytest-timeout</test_depend>
   <!-- test/test_lint.py runs ruff; rosdep installs it with pip -->
   <test_depend>python3-ruff-pip</test_depend>

@@ -128,7 +128,8 @@ def test_every_requirement_has_a_package_xml_entry():
             assert key is not None, f"requirements.txt {req}: no rosdep key known to this test"
         assert key in deps, f"requirements.txt {req}: package.xml has no {key}"
     _, deps = _manifest()
-    assert deps["python3-pytest"] == deps["python3-ruff-pip"] == "test_depend"
+    assert deps["python3-ruff-pip"] == "test_depend"
+    assert deps["python3-pytest"] == "exec_depend"   # halfev_ros.testing's pytest plugin
 
 
 def test_keys_without_a_rosdep_rule_are_the_documented_skip_keys():
