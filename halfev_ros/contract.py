@@ -108,7 +108,8 @@ OPTIONAL_TOPICS = (
         "std_msgs/msg/Float64",
         "traction",
         "speed loop",
-        "pair current reference limited by traction control, A (current_pi's input then)",
+        "pair current reference limited by traction control, A (current_pi's input then, "
+        "and speed_pi's anti-windup: its integrator learns what passed)",
     ),
 )
 
@@ -181,7 +182,7 @@ CONSUMERS = {
     "wheel_state": ("driver",),
     "speed_ref": ("speed_pi",),
     "current_ref": ("current_pi",),  # traction instead, when it runs
-    "traction_ref": ("current_pi",),
+    "traction_ref": ("current_pi", "speed_pi"),   # speed_pi: its integrator's anti-windup
     "duty": ("commutation",),
     "gates": ("plant",),
 }

@@ -181,6 +181,10 @@ SPEED_PI = {
     "feedforward_lag": _f(0.08, "s", "Time constant of the first-order lag on the reference "
                           "slope (the tire's slip build-up, V*m/C_x); 0: none", min=0.0,
                           max=10.0),
+    "limiter_topic": Spec(str, "", "", "Topic of the current a downstream limiter let through "
+                          "(traction_ref with traction control; halfev-launch sets it): the "
+                          "integrator integrates against it, not against current_ref; empty: "
+                          "no limiter", choices=("", "traction_ref"), read_only=True),
     **_pi_common("A", CURRENT_LIMIT_MAX),
 }
 
@@ -203,9 +207,13 @@ TRACTION = {
     "enabled": Spec(bool, False, "", "Traction control between speed_pi and current_pi (the "
                     "traction node); false: current_pi takes speed_pi's reference",
                     read_only=True),
-    "target_slip": _f(0.01, "1", "Target |slip| ratio, below the peak slip of the roads met "
-                      "(ice: 0.011 at the half_ev front load)", positive=True,
-                      max=0.5),
+    "target_slip": _f(0.0, "1", "Fixed target |slip| ratio; 0: target_share of the road's "
+                      "peak slip, estimated from plant_state's measured slip, tire force and "
+                      "front load (docs/model.md sec. 5)", min=0.0, max=0.5),
+    "target_share": _f(0.8, "1", "Estimated target (target_slip 0): share of the road's peak "
+                       "slip", positive=True, max=1.0),
+    "tire_model": replace(PLANT["tire_model"], description="Magic Formula form of the "
+                          "estimated target's tire curve (halfev-launch passes the plant's)"),
     "kp": _f(1000.0, "A", "Slip PI proportional gain (current per unit slip)", min=0.0,
              max=1e6),
     "ki": _f(20000.0, "A/s", "Slip PI integral gain", min=0.0, max=1e8),

@@ -81,8 +81,10 @@ def node_parameters(config, scenario, mode="lockstep", duration=0.0, rate=1.0, r
     # waits for the commutation node's phase_currents reader too
     out["commutation"].update({key: config["plant"][key] for key in OVERLAP_PLANT_KEYS})
     out["plant"].update(commutation_overlap=bool(config["commutation"]["overlap"]))
-    if traction:   # current_pi takes the limited reference
+    if traction:   # current_pi takes the limited reference, speed_pi integrates against it
         out["current_pi"].update(reference_topic="traction_ref")
+        out["speed_pi"].update(limiter_topic="traction_ref")
+        out["traction"].update(tire_model=config["plant"]["tire_model"])
     if managed:    # the launcher activates the controllers before the plant itself
         out["plant"].update(wait_for_ready=[])
     else:          # by hand: each node brings itself up, the plant waits for the others

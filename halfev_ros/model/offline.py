@@ -19,12 +19,13 @@ import numpy as np
 
 from halfev_ros.model.control.commutation import decode_gates, overlap_gates
 from halfev_ros.model.control.pi import current_pi_sample
-from halfev_ros.model.control.speed import speed_pi_sample
+from halfev_ros.model.control.speed import speed_pi_demand, speed_pi_sample, speed_pi_settle
 from halfev_ros.model.control.traction import traction_sample
 from halfev_ros.model.jit import njit
 from halfev_ros.model.plant.kernel import advance_work, evaluate, sensor_hall
 from halfev_ros.model.plant.layout import (
-    AUX_DC_CURRENT, AUX_DC_POWER, AUX_MOTOR_TORQUE_MEAN, E_DC, ENV_VDC, N_PHASES, N_PHYSICAL,
+    AUX_DC_CURRENT, AUX_DC_POWER, AUX_FZ_FRONT, AUX_MOTOR_TORQUE_MEAN, AUX_SLIP, AUX_TIRE_FORCE,
+    E_DC, ENV_VDC, N_PHASES, N_PHYSICAL,
     N_WS_ROWS, NWORK, Y_IA, Y_IB, Y_IC, Y_TORQUE_INT, Y_TORQUE_MARK, Y_V, Y_W)
 
 N_GATES = 2 * N_PHASES
@@ -139,11 +140,16 @@ def run_speed_ticks(y, p, env, aux, mark_t, mark_e, spi_state, spi_p, sp, ss, tc
         speed_tick_values(y, p, env, aux, k0 * period_ns, mark_t, mark_e)
         for i in range(aux.shape[0]):
             state[j, i] = aux[i]
-        i_ref = speed_pi_sample(spi_state, spi_p, sp, ss, v_ref[j], y[Y_W], y[Y_V])
-        iref[j] = i_ref
-        if tc:
-            i_ref = traction_sample(tci_state, tci_p, tp, i_ref, y[Y_W], y[Y_V])
+        if tc:   # the speed PI integrates what traction control passed
+            i_ref = speed_pi_demand(spi_state, spi_p, sp, ss, v_ref[j], y[Y_W], y[Y_V])
+            iref[j] = i_ref
+            i_ref = traction_sample(tci_state, tci_p, tp, i_ref, y[Y_W], y[Y_V], aux[AUX_SLIP],
+                                    aux[AUX_TIRE_FORCE], aux[AUX_FZ_FRONT])
             tref[j] = i_ref
+            speed_pi_settle(spi_state, spi_p, ss, i_ref)
+        else:
+            i_ref = speed_pi_sample(spi_state, spi_p, sp, ss, v_ref[j], y[Y_W], y[Y_V])
+            iref[j] = i_ref
         _current_ticks(y, p, env, cpi_state, cpi_p, i_ref, k0, ratio, period_ns, rec_hall,
                        rec_currents, rec_duty, rec_gates, k0 if record else 0, record, gates, up,
                        lo, ws, conn, op, os)

@@ -10,7 +10,10 @@ feedforward takes the reference's slope from successive ``speed_ref`` values
 (``model.control.speed``). Output: the pair-current reference [A], limited to
 +-current_limit. Lockstep pairs the n-th ``wheel_speed`` (and with vehicle
 feedback the n-th ``vehicle_speed``) with the n-th ``speed_ref``; paced mode
-answers every ``wheel_speed`` with the latest reference and vehicle speed. Inactive
+answers every ``wheel_speed`` with the latest reference and vehicle speed. Behind traction
+control (``limiter_topic: traction_ref``) the integrator step of tick n waits for the n-th
+``traction_ref``, the current that went on (``speed.speed_pi_settle``): lockstep pairs it
+with tick n + 1, paced mode takes it as it comes. Inactive
 (lifecycle), every tick is answered with 0 A and nothing integrates; activated again the PI
 starts from integral 0 and the ramp feedforward from a fresh reference slope.
 """
@@ -43,13 +46,20 @@ class SpeedPINode(HalfevNode):
         self.loop = SpeedLoop(v, loop_ratio(v) * tick_period_ns(v) / 1e9, v["wheel_radius"])
         self.pi = self.loop.pi
         self.loop.update(0.0, 0.0, 0.0)   # compile (or load) before the first tick
+        self.loop.demand(0.0, 0.0, 0.0)
+        self.loop.settle(0.0)
         self.loop.state[:] = 0.0
         self.pi.reset(v["initial_integral"])
         self.lockstep = v["mode"] == "lockstep"
         self.vehicle_feedback = v["feedback"] == "vehicle"
         # vehicle feedback: the n-th vehicle_speed joins tick n (a held input at ratio 1)
         held = ("vehicle_speed", 1, self._take_vehicle_speed) if self.vehicle_feedback else None
-        self.ticks = Lockstep(self._tick, ("wheel_speed", "speed_ref"), held=held)
+        # behind a limiter tick n + 1 starts with the n-th applied current (none before tick 0)
+        self.limiter = v["limiter_topic"]
+        topics = ("wheel_speed", "speed_ref") + ((self.limiter,) if self.limiter else ())
+        self.ticks = Lockstep(self._tick, topics, held=held)
+        if self.limiter:
+            self.ticks.queues[self.limiter].append(0.0)   # tick 0: nothing to settle
         self.put_wheel_speed = self.ticks.input("wheel_speed")
         self.put_vehicle_speed = (self.ticks.input("vehicle_speed") if self.vehicle_feedback
                                   else None)
@@ -64,6 +74,9 @@ class SpeedPINode(HalfevNode):
         self.pins.subscribe(Float64, "wheel_speed", self.on_wheel_speed)
         self.pins.subscribe(Float64, "speed_ref", self.on_speed_ref)
         self.pins.subscribe(Float64, "vehicle_speed", self.on_vehicle_speed)
+        if self.limiter:
+            self.put_applied = self.ticks.input(self.limiter)
+            self.pins.subscribe(Float64, self.limiter, self.on_applied)
         if self.lockstep:
             self.guard.watch(self.ticks, self._missing, v["input_timeout"])
 
@@ -89,6 +102,8 @@ class SpeedPINode(HalfevNode):
             return "wheel_speed", "plant"
         if self.vehicle_feedback and not self.ticks.ready("vehicle_speed"):
             return "vehicle_speed", "plant"
+        if self.limiter and not self.ticks.ready(self.limiter):
+            return self.limiter, "traction"
         return "speed_ref", "driver"
 
     # receive -> decode -> check (non-finite: the guard's safe value 0, counted) -> the tick's
@@ -117,16 +132,32 @@ class SpeedPINode(HalfevNode):
         else:
             self.v_ref = v
 
+    def on_applied(self, data):
+        a = float64_from_bytes(data)
+        # non-finite: 0 A, which lets the integrator step only towards it
+        a = self.guard.scalar(float64_data(data) if a is None else a, self.limiter, 0.0)
+        if self.lockstep:
+            self.put_applied(a)
+        elif self.active:
+            self.loop.settle(a)
+
     def _take_vehicle_speed(self, v):
         self.v = v
 
-    def _tick(self, w, v_ref):
+    def _tick(self, w, v_ref, applied=None):
+        if applied is not None and self.active:
+            self.loop.settle(applied)
         self.step(w, v_ref, self.v)
 
     def step(self, w, v_ref, v=0.0):
         """One speed-loop tick: wheel speed w [rad/s], vehicle speed reference v_ref [m/s],
         vehicle speed v [m/s] (used with vehicle feedback)."""
-        self._publish(float64_bytes(self.loop.update(v_ref, w, v) if self.active else 0.0))
+        if not self.active:
+            self._publish(float64_bytes(0.0))
+        elif self.limiter:   # the integrator waits for what the limiter lets through
+            self._publish(float64_bytes(self.loop.demand(v_ref, w, v)))
+        else:
+            self._publish(float64_bytes(self.loop.update(v_ref, w, v)))
 
 
 def main(args=None):

@@ -11,15 +11,18 @@ the speed loop; the law is ``model.control.traction``. Lockstep pairs the n-th
 0 A; activated again the slip PI starts unrestricted as at the first activation.
 """
 
-from std_msgs.msg import Float64
+import struct
+
+from std_msgs.msg import Float64, Float64MultiArray
 
 from halfev_ros.config.params import loop_ratio, tick_period_ns
+from halfev_ros.io.cdr.layout import MultiArrayLayout
 from halfev_ros.io.cdr.message import float64_bytes, float64_from_bytes
 from halfev_ros.model.control.pi import P_MAX
 from halfev_ros.model.control.traction import TractionControl
 from halfev_ros.nodes.backpressure import held_publish
 from halfev_ros.nodes.common import (HalfevNode, TICK_QOS, main_for)
-from halfev_ros.nodes.decode import float64_data
+from halfev_ros.nodes.decode import _deserialized, float64_data
 from halfev_ros.nodes.guard import InputGuard
 from halfev_ros.nodes.lockstep import Lockstep
 from halfev_ros.nodes.pinning import ProducerPins
@@ -42,6 +45,39 @@ class _InputsReady(OutputsMatched):
         return out
 
 
+# plant_state labels of the estimated target's measurements (the first labels of every layout)
+MEASURED = ("slip", "tire_force", "normal_load_front")
+
+
+class PlantStateReader:
+    """The :data:`MEASURED` values of a serialized ``plant_state``: the labelled layout of the
+    first message is kept, and a message with the same layout bytes is read in place."""
+
+    def __init__(self):
+        self.prefix = None
+        self.index = None
+        self.count = 0
+
+    def __call__(self, data):
+        """The (slip, tire force [N], front load [N]) of ``data``, or None if malformed or
+        without those labels."""
+        data = bytes(data)
+        p = self.prefix
+        if p is not None and len(data) == len(p) + 8 * self.count and data.startswith(p):
+            values = struct.unpack_from(f"<{self.count}d", data, len(p))
+            return tuple(values[i] for i in self.index)
+        msg = _deserialized(data, Float64MultiArray)
+        if msg is None:
+            return None
+        labels = [d.label for d in msg.layout.dim]
+        if any(name not in labels for name in MEASURED) or len(msg.data) != len(labels):
+            return None
+        self.index = tuple(labels.index(name) for name in MEASURED)
+        self.count = len(labels)
+        self.prefix = MultiArrayLayout.labelled(labels).prefix(self.count, 8)
+        return tuple(float(msg.data[i]) for i in self.index)
+
+
 class TractionNode(HalfevNode):
     node_name = "traction"
     schema_name = "traction"
@@ -58,21 +94,27 @@ class TractionNode(HalfevNode):
         self.control = TractionControl(v, loop_ratio(v) * tick_period_ns(v) / 1e9,
                                        v["wheel_radius"])
         self.lockstep = v["mode"] == "lockstep"
-        # tick n: the n-th wheel_speed and current_ref, and the n-th vehicle_speed (held, ratio 1)
-        self.ticks = Lockstep(self._tick, ("wheel_speed", "current_ref"),
+        # tick n: the n-th wheel_speed, current_ref and plant_state, and the n-th vehicle_speed
+        # (held, ratio 1)
+        self.ticks = Lockstep(self._tick, ("wheel_speed", "current_ref", "plant_state"),
                               held=("vehicle_speed", 1, self._take_vehicle_speed))
         self.put_wheel_speed = self.ticks.input("wheel_speed")
         self.put_vehicle_speed = self.ticks.input("vehicle_speed")
         self.put_current_ref = self.ticks.input("current_ref")
+        self.put_plant_state = self.ticks.input("plant_state")
+        self.read_state = PlantStateReader()
         self.guard = InputGuard(self)
         self.w = self.v = 0.0
+        self.measured = (0.0, 0.0, 0.0)
         self.pub = self.create_publisher(Float64, "traction_ref", TICK_QOS)
         self._publish = held_publish(self, self.pub, "traction_ref")
         self.pins = ProducerPins(self, self.lockstep)
         subs = {"wheel_speed": self.pins.subscribe(Float64, "wheel_speed", self.on_wheel_speed),
                 "vehicle_speed": self.pins.subscribe(Float64, "vehicle_speed",
                                                      self.on_vehicle_speed),
-                "current_ref": self.pins.subscribe(Float64, "current_ref", self.on_current_ref)}
+                "current_ref": self.pins.subscribe(Float64, "current_ref", self.on_current_ref),
+                "plant_state": self.pins.subscribe(Float64MultiArray, "plant_state",
+                                                   self.on_plant_state)}
         # the recorder takes traction_ref once it sees this publisher (an optional topic)
         self.ready = _InputsReady(self, {"traction_ref": self.pub}, v["extra_subscribers"], subs)
         if self.lockstep:
@@ -98,6 +140,8 @@ class TractionNode(HalfevNode):
             return "wheel_speed", "plant"
         if not self.ticks.ready("vehicle_speed"):
             return "vehicle_speed", "plant"
+        if not self.ticks.ready("plant_state"):
+            return "plant_state", "plant"
         return "current_ref", "speed_pi"
 
     def _scalar(self, data, topic):
@@ -118,6 +162,17 @@ class TractionNode(HalfevNode):
         else:
             self.v = v
 
+    def on_plant_state(self, data):
+        values = self.read_state(data)
+        if values is None or not all(x * 0.0 == 0.0 for x in values):
+            self.guard.reject("plant_state", "expected the labelled, finite values "
+                              f"{list(MEASURED)}: no slip estimate this tick")
+            values = (0.0, 0.0, 0.0)   # no point to fit: the estimate says dry
+        if self.lockstep:
+            self.put_plant_state(values)
+        else:
+            self.measured = values
+
     def on_current_ref(self, data):
         demand = self._scalar(data, "current_ref")
         if self.lockstep:
@@ -128,13 +183,15 @@ class TractionNode(HalfevNode):
     def _take_vehicle_speed(self, v):
         self.v = v
 
-    def _tick(self, w, demand):
+    def _tick(self, w, demand, measured):
+        self.measured = measured
         self.step(demand, w, self.v)
 
     def step(self, demand, w, v):
-        """One speed-loop tick: demand [A], wheel speed w [rad/s], vehicle speed v [m/s]."""
-        self._publish(float64_bytes(self.control.update(demand, w, v) if self.active
-                                    else 0.0))
+        """One speed-loop tick: demand [A], wheel speed w [rad/s], vehicle speed v [m/s];
+        the latest plant_state measurements."""
+        self._publish(float64_bytes(self.control.update(demand, w, v, *self.measured)
+                                    if self.active else 0.0))
 
 
 def main(args=None):

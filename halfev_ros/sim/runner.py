@@ -26,7 +26,7 @@ from halfev_ros.model.control.pi import current_controller, current_pi_sample
 from halfev_ros.model.control.speed import SpeedLoop, feedforward_gain
 from halfev_ros.model.control.traction import TractionControl
 from halfev_ros.model.offline import N_GATES, run_current_ticks, run_speed_ticks
-from halfev_ros.model.plant.layout import N_PHASES
+from halfev_ros.model.plant.layout import AUX_FZ_FRONT, AUX_SLIP, AUX_TIRE_FORCE, N_PHASES
 from halfev_ros.model.plant.system import Plant, steady_state
 
 COL = {name: i for i, name in enumerate(PLANT_STATE_LABELS)}
@@ -101,6 +101,14 @@ def speed_pi_values(config):
     return values
 
 
+def traction_values(config):
+    """The traction parameters of ``config`` with the plant's tire model (the estimated
+    target's curve), as the graph passes them to the node."""
+    values = dict(config["traction"])
+    values["tire_model"] = config["plant"]["tire_model"]
+    return values
+
+
 class _Recording:
     """The arrays a run fills: one row per speed tick, and per current tick when ``record``."""
 
@@ -133,7 +141,7 @@ class _Loop:
         self.plant.y[:] = self.y0
         self.speed = SpeedLoop(speed_pi_values(config), self.speed_dt, vals["wheel_radius"])
         self.spi = self.speed.pi
-        tc = config["traction"]
+        tc = traction_values(config)
         self.traction = (TractionControl(tc, self.speed_dt, vals["wheel_radius"])
                          if tc["enabled"] else None)
         # disabled: unused vectors of the compiled call
@@ -206,14 +214,20 @@ class _Loop:
         plant, n = self.plant, self.n_ratio
         k0 = j * n
         t_s = self.tick_time(j)
-        rec.state[j] = plant.state_values()
+        row = rec.state[j] = plant.state_values()
         v_ref = self.scenario.speed_ref(t_s)
         rec.speed_ref[j] = v_ref
-        i_ref = self.speed.update(v_ref, plant.y[K.Y_W], plant.y[K.Y_V])
-        rec.current_ref[j] = i_ref
-        if self.traction is not None:
-            i_ref = self.traction.update(i_ref, plant.y[K.Y_W], plant.y[K.Y_V])
+        w, v = plant.y[K.Y_W], plant.y[K.Y_V]
+        if self.traction is not None:   # the speed PI integrates what traction passed
+            i_ref = self.speed.demand(v_ref, w, v)
+            rec.current_ref[j] = i_ref
+            i_ref = self.traction.update(i_ref, w, v, row[AUX_SLIP], row[AUX_TIRE_FORCE],
+                                         row[AUX_FZ_FRONT])
             rec.traction_ref[j] = i_ref
+            self.speed.settle(i_ref)
+        else:
+            i_ref = self.speed.update(v_ref, w, v)
+            rec.current_ref[j] = i_ref
         if self.sensor is None:
             run_current_ticks(plant.y, plant.p, plant.env, self.cpi.state, self.cpi.p, i_ref, k0,
                               n, self.period_ns, rec.hall, rec.currents, rec.duty, rec.gates,

@@ -99,7 +99,10 @@ def test_graph_with_traction_equals_offline(tmp_path, rclpy_context):
     from halfev_ros.graph.inprocess import InProcessGraph
     from halfev_ros.graph.params import node_parameters, recorder_parameters
     sc = _ice_launch(0.4, tmp_path)
-    cfg = _config(True)
+    # the default target: estimated from plant_state, which the traction node then reads;
+    # speed_pi integrates against traction_ref
+    cfg = load_config("half_ev", {"traction": {"enabled": True}})
+    assert cfg["traction"]["target_slip"] == 0.0
     out = str(tmp_path / "bag")
     params = node_parameters(cfg, sc, record=True)
     assert "traction" in params

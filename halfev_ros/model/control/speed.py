@@ -16,6 +16,15 @@ m/s^2: ``(J/r + m*r) / (2*Kt)`` on the half vehicle (sec. 1, 4), so the integrat
 longer has to wind up to carry the ramp and does not overshoot when the ramp ends. The
 slope comes from successive references (backward difference): deterministic, so the
 offline runner and the lockstep graph agree bit for bit. ``G_ff = 0`` is the plain PI.
+
+Behind a downstream limiter (traction control, which may pass less than ``i_ref``), the
+sample splits in two: :func:`speed_pi_demand` gives ``i_ref,k`` and keeps ``e_k`` and the
+unlimited sum ``v_k``; :func:`speed_pi_settle` then integrates with the current ``a_k``
+that actually went on (``traction_ref``) in place of the PI's own limit: clamping skips
+the step while ``v_k`` is beyond ``a_k`` and ``e_k`` drives it further out,
+back-calculation adds ``Kb*(a_k - v_k)``. With ``a_k = i_ref,k`` this is the plain
+sample, step for step; with the limiter cutting, the integrator does not wind up on
+current that never reached the motor.
 With wheel feedback the slope goes through a first-order lag ``tau`` (``feedforward_lag``):
 the driven wheel leads the vehicle by the slip ``m*a/C_x`` (sec. 3), which takes about
 ``tau = V*m/C_x`` to build up and to fall; without the lag the wheel dips when the ramp
@@ -24,7 +33,9 @@ ends and the PI overshoots on the way back. With vehicle feedback there is no la
 
 import numpy as np
 
-from halfev_ros.model.control.pi import PIController, pi_step, pi_step_ff
+from halfev_ros.model.control.pi import (MODE_CLAMPING, P_KB, P_KI, P_KP, P_DT, P_MAX,
+                                         P_MIN, P_MODE, PIController, S_INTEGRAL, pi_step,
+                                         pi_step_ff)
 from halfev_ros.model.jit import njit
 
 FEEDBACK = {"wheel": 0, "vehicle": 1}
@@ -37,9 +48,10 @@ FEEDFORWARD = ("none", "ramp")
 SP_RADIUS, SP_FEEDBACK, SP_FF_GAIN, SP_DT, SP_FF_LAG = range(5)
 N_SPEED_PARAMS = 5
 # Layout of the speed-loop state: the previous reference [m/s], 1 once it holds one, the
-# lagged slope [m/s^2].
-SS_PREV_REF, SS_PRIMED, SS_SLOPE = range(3)
-N_SPEED_STATE = 3
+# lagged slope [m/s^2]; 1 while a demand waits for its applied current, that sample's error
+# e_k [rad/s] and unlimited sum v_k [A] (speed_pi_demand / speed_pi_settle).
+SS_PREV_REF, SS_PRIMED, SS_SLOPE, SS_PENDING, SS_ERROR, SS_SUM = range(6)
+N_SPEED_STATE = 6
 
 
 @njit(cache=True, error_model="numpy")
@@ -61,6 +73,47 @@ def speed_pi_sample(pi_state, pi_p, sp, ss, v_ref, w, v):
     ss[SS_PRIMED] = 1.0
     ss[SS_SLOPE] += sp[SP_FF_LAG] * (slope - ss[SS_SLOPE])
     return pi_step_ff(pi_state, pi_p, error, gain * ss[SS_SLOPE])
+
+
+@njit(cache=True, error_model="numpy")
+def speed_pi_demand(pi_state, pi_p, sp, ss, v_ref, w, v):
+    """:func:`speed_pi_sample` without its integrator step: the pair-current reference [A];
+    the step waits in ``ss`` for :func:`speed_pi_settle` with the current applied."""
+    r = sp[SP_RADIUS]
+    if sp[SP_FEEDBACK] == FEEDBACK_VEHICLE:
+        error = (v_ref - v) / r
+    else:
+        error = v_ref / r - w
+    ff = 0.0
+    if sp[SP_FF_GAIN] != 0.0:
+        slope = 0.0
+        if ss[SS_PRIMED] != 0.0:
+            slope = (v_ref - ss[SS_PREV_REF]) / sp[SP_DT]
+        ss[SS_PREV_REF] = v_ref
+        ss[SS_PRIMED] = 1.0
+        ss[SS_SLOPE] += sp[SP_FF_LAG] * (slope - ss[SS_SLOPE])
+        ff = sp[SP_FF_GAIN] * ss[SS_SLOPE]
+    total = pi_p[P_KP] * error + pi_state[S_INTEGRAL] + ff
+    ss[SS_PENDING] = 1.0
+    ss[SS_ERROR] = error
+    ss[SS_SUM] = total
+    return min(max(total, pi_p[P_MIN]), pi_p[P_MAX])
+
+
+@njit(cache=True, error_model="numpy")
+def speed_pi_settle(pi_state, pi_p, ss, applied):
+    """The integrator step of the waiting :func:`speed_pi_demand` sample, with the current
+    ``applied`` [A] that went on downstream (module docstring); nothing without one."""
+    if ss[SS_PENDING] == 0.0:
+        return
+    ss[SS_PENDING] = 0.0
+    error = ss[SS_ERROR]
+    total = ss[SS_SUM]
+    if pi_p[P_MODE] == MODE_CLAMPING:
+        if not ((total > applied and error > 0.0) or (total < applied and error < 0.0)):
+            pi_state[S_INTEGRAL] += pi_p[P_KI] * pi_p[P_DT] * error
+    else:
+        pi_state[S_INTEGRAL] += pi_p[P_DT] * (pi_p[P_KI] * error + pi_p[P_KB] * (applied - total))
 
 
 def ramp_feedforward_gain(plant):
@@ -116,3 +169,11 @@ class SpeedLoop:
     def update(self, v_ref, w, v):
         """One sample: reference v_ref [m/s], wheel speed w [rad/s], vehicle speed v [m/s]."""
         return speed_pi_sample(self.pi.state, self.pi.p, self.sp, self.state, v_ref, w, v)
+
+    def demand(self, v_ref, w, v):
+        """:meth:`update` behind a limiter: the reference [A]; :meth:`settle` integrates."""
+        return speed_pi_demand(self.pi.state, self.pi.p, self.sp, self.state, v_ref, w, v)
+
+    def settle(self, applied):
+        """The integrator step of the last :meth:`demand` with the ``applied`` current [A]."""
+        speed_pi_settle(self.pi.state, self.pi.p, self.state, applied)
