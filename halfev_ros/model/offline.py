@@ -146,7 +146,7 @@ def run_speed_ticks(y, p, env, aux, mark_t, mark_e, spi_state, spi_p, sp, ss, tc
             i_ref = traction_sample(tci_state, tci_p, tp, i_ref, y[Y_W], y[Y_V], aux[AUX_SLIP],
                                     aux[AUX_TIRE_FORCE], aux[AUX_FZ_FRONT])
             tref[j] = i_ref
-            speed_pi_settle(spi_state, spi_p, ss, i_ref)
+            speed_pi_settle(spi_state, spi_p, sp, ss, i_ref)
         else:
             i_ref = speed_pi_sample(spi_state, spi_p, sp, ss, v_ref[j], y[Y_W], y[Y_V])
             iref[j] = i_ref

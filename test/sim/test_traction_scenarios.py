@@ -6,10 +6,12 @@ car half_ev_peak (the reference car at its in-wheel motor's 600 A peak current).
 Each scenario has one full-current segment per road (dry, wet, snow, ice). The road's peak
 slip and peak force are found here by a dense scan of the Pacejka '89 curve at the
 segment's front load (not from the package's peak search). Without traction control the
-slip passes the peak on every road; with it (each road's segment run alone, the target
-at 0.8 of that road's peak slip, as a road-friction estimate would set it) the slip stays
-within 30 % of the target and the car gains or sheds more speed in the first second. The
-energy of the strongly slipping runs must still balance (docs/model.md sec. 9).
+slip passes the peak on every road; with it at its defaults (each road's segment run
+alone; the target is estimated at 0.8 of the road's peak slip from the measured slip,
+force and load) the slip stays within 30 % of 0.8 of the scanned peak slip and the car
+gains or sheds more speed in the first second; after the cut speed_pi reaches its
+reference without passing it by more than 0.3 km/h. The energy of the strongly slipping
+runs must still balance (docs/model.md sec. 9).
 """
 
 import numpy as np
@@ -127,6 +129,7 @@ def _road_run(name, kind, road, target=None):
         "road": road, "segments": [{"name": seg.name, "duration": WINDOW, "road": road,
                                     "ramp_kmh": [v0, v1], "ramp_time": seg.ramp_time}]}})
     traction = ({"enabled": False} if target is None
+                else {"enabled": True} if target == "default"
                 else {"enabled": True, "target_slip": target})
     return runner.run(load_config(sc.vehicle, {"traction": traction}), alone,
                       record_current=False)
@@ -139,7 +142,7 @@ def test_traction_control_holds_the_slip_near_the_target_and_gains_speed(name, k
     off = _road_run(name, kind, road)
     peak = peak_slip(road, float(np.median(off.column("normal_load_front"))))
     target = TARGET_SHARE * peak
-    on = _road_run(name, kind, road, target)
+    on = _road_run(name, kind, road, "default")   # the estimated target
     slip = sign * on.column("slip")
     cut = np.abs(on.traction_ref) < np.abs(on.current_ref) - 1e-9   # the limiter acts
     late = cut & (on.t >= SETTLE)
@@ -150,6 +153,53 @@ def test_traction_control_holds_the_slip_near_the_target_and_gains_speed(name, k
     v_on, v_off = on.column("vehicle_speed"), off.column("vehicle_speed")
     gain_on, gain_off = sign * (v_on[k] - v_on[0]), sign * (v_off[k] - v_off[0])
     assert gain_on > 1.2 * gain_off > 0.0, (kind, road, gain_on, gain_off)
+
+
+def test_the_estimated_target_is_the_share_of_every_roads_peak_slip():
+    """The default target (target_slip 0) from one measured point before the peak and two
+    past it, on every road and in both directions, against the dense scan."""
+    from halfev_ros.model.control.traction import target_slip
+    cfg = load_config("half_ev_peak", {"traction": {"enabled": True}})
+    tc = runner._Loop(cfg, Scenario.load("launch_limit")).traction
+    coeffs = {road: tire_coefficients(MODEL, road) for road in ROADS}
+    for road in ROADS:
+        for fz in (2500.0, 3300.0, 4400.0):
+            peak = peak_slip(road, fz)
+            for s in (0.6 * peak, 1.5 * peak, 5.0 * peak):
+                f = tire_force(TIRE_MODELS[MODEL], s, fz, coeffs[road])
+                for sign in (1.0, -1.0):   # traction and braking
+                    got = target_slip(tc.tp, sign, sign * s, sign * f, fz)
+                    assert got == pytest.approx(TARGET_SHARE * peak, rel=2e-3), (road, fz, s)
+    # a force beyond the dry curve's, or none in the demand's direction: the estimate says dry
+    dry_peak = peak_slip("dry", 3300.0)
+    above = 1.1 * tire_force(TIRE_MODELS[MODEL], 0.01, 3300.0, coeffs["dry"])
+    for s, f in ((0.01, above), (-0.01, -above), (0.0, 0.0)):
+        assert target_slip(tc.tp, 1.0, s, f, 3300.0) == pytest.approx(
+            TARGET_SHARE * dry_peak, rel=2e-3)
+
+
+@pytest.fixture(scope="module")
+def brake_on():
+    return run_scenario("brake_limit", traction=True)
+
+
+def test_speed_pi_does_not_wind_up_behind_traction_control(brake_on):
+    """brake_limit with traction control at its defaults: where a braking reaches 20 km/h
+    (dry, wet) it stays within 0.3 km/h of it, and every recovery ramp to 60 km/h passes it
+    by at most 0.3 km/h (main: 3.67 km/h below 20 on dry, 2.83 km/h above 60)."""
+    v = brake_on.column("vehicle_speed") * 3.6
+    reached = 0
+    for seg in brake_on.scenario.segments:
+        m = (brake_on.t >= seg.start) & (brake_on.t < seg.start + seg.duration)
+        if seg.name.startswith("brake"):
+            if v[m][-1] < 20.5:
+                reached += 1
+                assert v[m].min() > 20.0 - 0.3, (seg.name, v[m].min())
+        else:
+            assert v[m].max() < 60.0 + 0.3, (seg.name, v[m].max())
+    assert reached == 2   # dry and wet; snow and ice take longer than the segment
+    cut = np.abs(brake_on.traction_ref) < np.abs(brake_on.current_ref) - 1.0
+    assert cut.mean() > 0.05   # the limiter acted
 
 
 @pytest.mark.parametrize("name, traction", [("launch_limit", False), ("brake_limit", False),

@@ -24,7 +24,11 @@ that actually went on (``traction_ref``) in place of the PI's own limit: clampin
 the step while ``v_k`` is beyond ``a_k`` and ``e_k`` drives it further out,
 back-calculation adds ``Kb*(a_k - v_k)``. With ``a_k = i_ref,k`` this is the plain
 sample, step for step; with the limiter cutting, the integrator does not wind up on
-current that never reached the motor.
+current that never reached the motor. A cut also holds the integrator (error 0) until the
+measured speed is within ``GOVERNOR_BAND`` of the reference: the P part alone carries the
+approach (first order, no overshoot), since the tuned PI (half_ev: damping about 0.35)
+would otherwise integrate the whole approach from the limit and pass the reference by
+km/h (brake_limit on dry: 2.75 km/h below 20 km/h instead of 0.12).
 With wheel feedback the slope goes through a first-order lag ``tau`` (``feedforward_lag``):
 the driven wheel leads the vehicle by the slip ``m*a/C_x`` (sec. 3), which takes about
 ``tau = V*m/C_x`` to build up and to fall; without the lag the wheel dips when the ramp
@@ -39,6 +43,7 @@ from halfev_ros.model.control.pi import (MODE_CLAMPING, P_KB, P_KI, P_KP, P_DT, 
 from halfev_ros.model.jit import njit
 
 FEEDBACK = {"wheel": 0, "vehicle": 1}
+GOVERNOR_BAND = 0.1   # m/s: a cut holds the integrator until the speed is this close
 FEEDBACK_VEHICLE = FEEDBACK["vehicle"]
 FEEDFORWARD = ("none", "ramp")
 
@@ -49,9 +54,12 @@ SP_RADIUS, SP_FEEDBACK, SP_FF_GAIN, SP_DT, SP_FF_LAG = range(5)
 N_SPEED_PARAMS = 5
 # Layout of the speed-loop state: the previous reference [m/s], 1 once it holds one, the
 # lagged slope [m/s^2]; 1 while a demand waits for its applied current, that sample's error
-# e_k [rad/s] and unlimited sum v_k [A] (speed_pi_demand / speed_pi_settle).
-SS_PREV_REF, SS_PRIMED, SS_SLOPE, SS_PENDING, SS_ERROR, SS_SUM = range(6)
-N_SPEED_STATE = 6
+# e_k [rad/s], unlimited sum v_k [A], measured speed [m/s] and driver's reference [m/s]
+# (speed_pi_demand / speed_pi_settle); 1 while a cut holds the integrator, and the
+# direction of the approach (+1, -1).
+(SS_PREV_REF, SS_PRIMED, SS_SLOPE, SS_PENDING, SS_ERROR, SS_SUM, SS_MEASURED, SS_TARGET,
+ SS_GOVERNED, SS_GOV_SIGN) = range(10)
+N_SPEED_STATE = 10
 
 
 @njit(cache=True, error_model="numpy")
@@ -78,12 +86,20 @@ def speed_pi_sample(pi_state, pi_p, sp, ss, v_ref, w, v):
 @njit(cache=True, error_model="numpy")
 def speed_pi_demand(pi_state, pi_p, sp, ss, v_ref, w, v):
     """:func:`speed_pi_sample` without its integrator step: the pair-current reference [A];
-    the step waits in ``ss`` for :func:`speed_pi_settle` with the current applied."""
+    the step waits in ``ss`` for :func:`speed_pi_settle` with the current applied. After a
+    cut the integrator holds until the speed is near ``v_ref`` (module docstring)."""
     r = sp[SP_RADIUS]
+    measured = v if sp[SP_FEEDBACK] == FEEDBACK_VEHICLE else w * r
     if sp[SP_FEEDBACK] == FEEDBACK_VEHICLE:
         error = (v_ref - v) / r
     else:
         error = v_ref / r - w
+    integrated = error
+    if ss[SS_GOVERNED] != 0.0:
+        if (v_ref - measured) * ss[SS_GOV_SIGN] > GOVERNOR_BAND:
+            integrated = 0.0   # still on the way: the P part carries the approach
+        else:
+            ss[SS_GOVERNED] = 0.0
     ff = 0.0
     if sp[SP_FF_GAIN] != 0.0:
         slope = 0.0
@@ -95,15 +111,19 @@ def speed_pi_demand(pi_state, pi_p, sp, ss, v_ref, w, v):
         ff = sp[SP_FF_GAIN] * ss[SS_SLOPE]
     total = pi_p[P_KP] * error + pi_state[S_INTEGRAL] + ff
     ss[SS_PENDING] = 1.0
-    ss[SS_ERROR] = error
+    ss[SS_ERROR] = integrated
     ss[SS_SUM] = total
+    ss[SS_MEASURED] = measured
+    ss[SS_TARGET] = v_ref
     return min(max(total, pi_p[P_MIN]), pi_p[P_MAX])
 
 
 @njit(cache=True, error_model="numpy")
-def speed_pi_settle(pi_state, pi_p, ss, applied):
+def speed_pi_settle(pi_state, pi_p, sp, ss, applied):
     """The integrator step of the waiting :func:`speed_pi_demand` sample, with the current
-    ``applied`` [A] that went on downstream (module docstring); nothing without one."""
+    ``applied`` [A] that went on downstream (module docstring); nothing without one. A cut
+    demand (``applied`` short of it) holds the integrator until the speed is near the
+    reference."""
     if ss[SS_PENDING] == 0.0:
         return
     ss[SS_PENDING] = 0.0
@@ -114,6 +134,13 @@ def speed_pi_settle(pi_state, pi_p, ss, applied):
             pi_state[S_INTEGRAL] += pi_p[P_KI] * pi_p[P_DT] * error
     else:
         pi_state[S_INTEGRAL] += pi_p[P_DT] * (pi_p[P_KI] * error + pi_p[P_KB] * (applied - total))
+    if applied == min(max(total, pi_p[P_MIN]), pi_p[P_MAX]):
+        return
+    # cut: hold the integrator until the speed is within GOVERNOR_BAND of the reference
+    sign = 1.0 if ss[SS_TARGET] > ss[SS_MEASURED] else -1.0
+    if (ss[SS_TARGET] - ss[SS_MEASURED]) * sign > GOVERNOR_BAND:
+        ss[SS_GOVERNED] = 1.0
+        ss[SS_GOV_SIGN] = sign
 
 
 def ramp_feedforward_gain(plant):
@@ -176,4 +203,4 @@ class SpeedLoop:
 
     def settle(self, applied):
         """The integrator step of the last :meth:`demand` with the ``applied`` current [A]."""
-        speed_pi_settle(self.pi.state, self.pi.p, self.state, applied)
+        speed_pi_settle(self.pi.state, self.pi.p, self.sp, self.state, applied)
