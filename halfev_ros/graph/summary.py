@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from halfev_ros.io import bag
-from halfev_ros.sim.summary import (J_PER_WH, add_duty_saturation, format_summary, integrate,
+from halfev_ros.sim.summary import (add_duty_saturation, add_energy_figures, format_summary,
                                     scenario_spans, tracking_metrics)
 
 M_PER_KM = 1000.0
@@ -28,16 +28,16 @@ def bag_summary(path, ns, config, scenario, wall_time):
     ``wall_time`` [s] of the run (for the real-time factor)."""
     state = bag.read_arrays(path, _topic(ns, "plant_state"))
     ref = bag.read_arrays(path, _topic(ns, "speed_ref"))
+    # the plant's last plant_state is the end of the run (no speed_ref for it): the tracking
+    # figures take the ticks, the energies every row
     n = min(len(state.time_ns), len(ref.time_ns))
-    t = state.time[:n]
-    cols = {label: state.data[:n, i] for i, label in enumerate(state.labels)}
+    t_all = state.time
+    t = t_all[:n]
+    every = {label: state.data[:, i] for i, label in enumerate(state.labels)}
+    cols = {label: x[:n] for label, x in every.items()}
     r = float(config["plant"]["wheel_radius"])
-    p_dc = cols["dc_power"]
-    dist = float(cols["position"][-1] - cols["position"][0]) if n else 0.0
+    dist = float(every["position"][-1] - every["position"][0]) if n else 0.0
     duration = float(t[-1] - t[0]) + 1.0 / float(config["plant"]["speed_loop_rate"]) if n else 0.0
-    drawn = integrate(np.maximum(p_dc, 0.0), t) / J_PER_WH
-    regen = integrate(np.maximum(-p_dc, 0.0), t) / J_PER_WH
-    net = integrate(p_dc, t) / J_PER_WH
     out = {
         "scenario": scenario.name,
         "duration_s": duration,
@@ -47,15 +47,16 @@ def bag_summary(path, ns, config, scenario, wall_time):
         "peak_slip": float(np.max(np.abs(cols["slip"]))) if n else math.nan,
         "peak_pair_current_A": float(np.max(np.abs(cols["pair_current"]))) if n else math.nan,
         "peak_motor_torque_Nm": float(np.max(np.abs(cols["motor_torque"]))) if n else math.nan,
-        "energy_drawn_Wh": drawn,
-        "energy_regenerated_Wh": regen,
-        "energy_net_Wh": net,
-        "Wh_per_km": net / (dist / M_PER_KM) if dist > 0 else math.nan,
         "wall_time_s": wall_time,
         "real_time_factor": duration / wall_time if wall_time > 0 else math.nan,
     }
-    duty = bag.read_arrays(path, _topic(ns, "duty"))
-    if len(duty.time_ns):
+    add_energy_figures(out, t_all, every["dc_power"], every["motor_torque_mean"],
+                       every["wheel_speed"], scenario_spans(scenario))
+    net = out["energy_net_Wh"]
+    out["Wh_per_km"] = net / (dist / M_PER_KM) if dist > 0 else math.nan
+    duty = (bag.read_arrays(path, _topic(ns, "duty"))
+            if _topic(ns, "duty") in bag.topic_types(path) else None)
+    if duty is not None and len(duty.time_ns):
         out["duty_saturation_share"] = add_duty_saturation(
             out["segments"], duty.time, duty.data, config["current_pi"]["duty_limit"],
             scenario_spans(scenario))

@@ -321,11 +321,13 @@ def encode_result(result, namespace=DEFAULT_NAMESPACE, windows=None, speed_decim
         "dc_bus": battery_state(t_speed, vdc if np.ndim(vdc) == 0 else vdc[ticks],
                                 col["dc_current"], base_frame),
         "odom": odometry(t_speed, col["position"], col["vehicle_speed"], namespace),
-        "plant_state": cdr.float64_multiarray(state, layout),
+        "plant_state": cdr.float64_multiarray(_with_final(result, state), layout),
         "speed_ref": cdr.float64(result.speed_ref[ticks]),
         "current_ref": cdr.float64(result.current_ref[ticks]),
     }
     times = {name: t_speed for name in out}
+    if getattr(result, "final_state", None) is not None:   # the end of the run's row
+        times["plant_state"] = np.append(t_speed, n_speed * speed_ns)
     if result.currents is not None:
         n_cur = len(result.duty)
         ticks = (np.arange(n_cur, dtype=np.int64) if windows is None
@@ -339,6 +341,12 @@ def encode_result(result, namespace=DEFAULT_NAMESPACE, windows=None, speed_decim
             times[name] = t_cur
     return {_topic(namespace, name): (contract.TOPIC_BY_NAME[name].type, times[name], rows)
             for name, rows in out.items()}
+
+
+def _with_final(result, state):
+    """``state`` rows and, when the run has one, its end-of-run plant_state row."""
+    final = getattr(result, "final_state", None)
+    return state if final is None else np.vstack([state, final[None, :]])
 
 
 def write_bag(result, bag_dir, compression="zstd", namespace=DEFAULT_NAMESPACE, windows=None,

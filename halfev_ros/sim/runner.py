@@ -52,6 +52,17 @@ class Result:
     meta: dict = field(default_factory=dict)
     labels: tuple = PLANT_STATE_LABELS  # names of the state columns (Plant.state_labels)
     traction_ref: np.ndarray = None     # A, the traction control's (when enabled)
+    # plant_state values at the end of the run (time ``duration``): the last speed-loop
+    # period's means (dc_power, ...), which no tick row holds; the plant publishes it last
+    final_state: np.ndarray = None
+
+    @property
+    def published_state(self):
+        """The plant_state rows the plant publishes (and a bag holds): every speed tick's and,
+        when the run has one, the end-of-run row."""
+        if self.final_state is None:
+            return self.state
+        return np.vstack([self.state, self.final_state[None, :]])
 
     def column(self, name):
         if self.labels is PLANT_STATE_LABELS:
@@ -277,7 +288,10 @@ def run(config, scenario, duration=None, record_current=True, progress=None):
             j = loop.run_tick(j, rec)
         loop.check_bounds()
     wall = time.perf_counter() - wall0
-    return _result(loop, rec, n_speed, labels, wall)
+    res = _result(loop, rec, n_speed, labels, wall)
+    # the environment stays the last tick's, as in the plant node's final plant_state
+    res.final_state = loop.plant.state_values().copy()
+    return res
 
 
 def _result(loop, rec, n_speed, labels, wall):

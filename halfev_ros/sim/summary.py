@@ -17,6 +17,7 @@ from halfev_ros.units import KMH_PER_MPS
 SETTLE_S = 1.0      # s after the end of a ramp before the settled speed errors count
 J_PER_WH = 3600.0
 SATURATION_TOLERANCE = 1e-9     # a value within this relative distance of its limit is at it
+BOUNDARY_S = 1e-6               # s: a row this close past a segment's start or end is at it
 
 
 class Span(NamedTuple):
@@ -46,6 +47,76 @@ def integrate(y, t):
     if y.size < 2:
         return 0.0
     return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
+
+
+def energy_figures(t, dc_power, torque_mean, motor_speed, spans):
+    """DC energies [Wh] and efficiencies of ``plant_state`` rows, whole run and per span.
+
+    Row j holds the means over the speed-loop period ending at ``t[j]`` (dc_power and
+    motor_torque_mean come from the plant's integrated energy and torque), so it counts
+    ``t[j] - t[j-1]`` seconds of that power: in a full log the DC energy ``sum(p_j*T)`` is
+    the plant's integral exactly (the end-of-run row included). Drawn and regenerated are the
+    periods' net energies above and below zero; the mechanical power of a period is
+    ``torque_mean_j * (w_j-1 + w_j)/2`` with ``w`` the wheel_speed column [rad/s] (the
+    speed motor_torque acts at: the rotor in-wheel, the differential carrier of the
+    three_wheeler, whose motor_torque is the gear's output G*Te). Row j
+    belongs to the span whose start it follows and whose end it does not pass. Per span,
+    from the integrated energies: motoring (DC and mechanical energy both > 0) gives the
+    traction efficiency ``E_mech/E_dc``, regenerating (both < 0) the regeneration
+    efficiency ``E_dc/E_mech``; each at most 1 since the difference is the copper loss. The
+    run's efficiencies sum the energies of those spans.
+
+    :returns: (figures dict: energy_drawn_Wh, energy_regenerated_Wh, energy_net_Wh,
+        traction_efficiency, regeneration_efficiency (None without such a span)),
+        {(span name, start): per-span dict of energy_net_Wh and the two efficiencies})
+    """
+    t = np.asarray(t, dtype=np.float64)
+    p = np.nan_to_num(np.asarray(dc_power, dtype=np.float64))
+    tq = np.nan_to_num(np.asarray(torque_mean, dtype=np.float64))
+    w = np.asarray(motor_speed, dtype=np.float64)
+    # a row's means stand for the time since the row before (one period in a full log, the
+    # gap where rows were left out: a decimated sample bag, lost messages); the first
+    # row's period lies before the log
+    span = np.zeros_like(t)
+    span[1:] = np.diff(t)
+    e_dc = p * span
+    e_mech = np.zeros_like(e_dc)
+    if t.size > 1:
+        e_mech[1:] = tq[1:] * 0.5 * (w[1:] + w[:-1]) * span[1:]
+    out = {"energy_drawn_Wh": float(np.sum(np.maximum(e_dc, 0.0))) / J_PER_WH,
+           "energy_regenerated_Wh": float(np.sum(np.maximum(-e_dc, 0.0))) / J_PER_WH,
+           "energy_net_Wh": float(np.sum(e_dc)) / J_PER_WH}
+    per = {}
+    sums = {"traction": [0.0, 0.0], "regeneration": [0.0, 0.0]}
+    for sp in spans:
+        # log times in s from ns (bag) or from ticks (runner) may differ in the last bit at
+        # a segment boundary: a margin far below any tick period
+        m = (t > sp.start + BOUNDARY_S) & (t <= sp.end + BOUNDARY_S)
+        dc, mech = float(np.sum(e_dc[m])), float(np.sum(e_mech[m]))
+        item = {"energy_net_Wh": dc / J_PER_WH, "traction_efficiency": None,
+                "regeneration_efficiency": None}
+        if dc > 0.0 and mech > 0.0:
+            item["traction_efficiency"] = mech / dc
+            sums["traction"][0] += mech
+            sums["traction"][1] += dc
+        elif dc < 0.0 and mech < 0.0:
+            item["regeneration_efficiency"] = dc / mech
+            sums["regeneration"][0] += dc
+            sums["regeneration"][1] += mech
+        per[(sp.name, sp.start)] = item
+    for kind, (num, den) in sums.items():
+        out[f"{kind}_efficiency"] = num / den if den != 0.0 else None
+    return out, per
+
+
+def add_energy_figures(out, t, dc_power, torque_mean, motor_speed, spans):
+    """:func:`energy_figures` into the summary ``out`` (its ``segments`` items from
+    :func:`tracking_metrics` over ``spans``: their ``energy_net_Wh`` and efficiencies)."""
+    figures, per = energy_figures(t, dc_power, torque_mean, motor_speed, spans)
+    out.update(figures)
+    for item in out["segments"]:
+        item.update(per.get((item["name"], item["start_s"]), {}))
+    return out
 
 
 def _overshoot(span, v):
@@ -153,10 +224,9 @@ def segment_metrics(res, settle=SETTLE_S):
 
 
 def summary(res):
-    """One-run figures: tracking per segment, peaks, energy."""
-    e = res.energy
+    """One-run figures: tracking per segment, peaks, energy (:func:`energy_figures` of the
+    plant_state rows and the end-of-run row, as a bag of the run holds them)."""
     dist = float(res.y_final[K.Y_X] - res.meta["y0"][K.Y_X])
-    net_wh = e["dc"] / J_PER_WH
     out = {
         "scenario": res.scenario.name,
         "duration_s": float(res.duration),
@@ -165,13 +235,22 @@ def summary(res):
         "peak_slip": float(np.max(np.abs(res.column("slip")))),
         "peak_pair_current_A": float(np.max(np.abs(res.column("pair_current")))),
         "peak_motor_torque_Nm": float(np.max(np.abs(res.column("motor_torque")))),
-        "energy_drawn_Wh": e["drawn"] / J_PER_WH,
-        "energy_regenerated_Wh": e["regenerated"] / J_PER_WH,
-        "energy_net_Wh": net_wh,
-        "Wh_per_km": net_wh / (dist / 1000.0) if dist > 0 else float("nan"),
         "wall_time_s": res.wall_time,
         "real_time_factor": res.duration / res.wall_time if res.wall_time > 0 else float("nan"),
     }
+    t, state = res.t, res.state
+    if res.final_state is not None:
+        t = np.append(t, res.duration)
+        state = np.vstack([state, res.final_state[None, :]])
+    labels = list(res.labels)
+
+    def column(name):
+        return state[:, labels.index(name)]
+
+    add_energy_figures(out, t, column("dc_power"), column("motor_torque_mean"),
+                       column("wheel_speed"), scenario_spans(res.scenario))
+    net_wh = out["energy_net_Wh"]
+    out["Wh_per_km"] = net_wh / (dist / 1000.0) if dist > 0 else float("nan")
     if res.currents is not None:
         out["peak_phase_current_A"] = float(np.max(np.abs(res.currents)))
     if res.duty is not None and res.current_t is not None:
@@ -205,7 +284,19 @@ def format_summary(s):
     lines.append(f"DC energy drawn {s['energy_drawn_Wh']:.2f} Wh, "
                  f"regenerated {s['energy_regenerated_Wh']:.2f} Wh, "
                  f"net {s['energy_net_Wh']:.2f} Wh, {s['Wh_per_km']:.1f} Wh/km")
+    lines.append(format_efficiencies(s))
     return "\n".join(lines)
+
+
+def format_efficiencies(s):
+    """One line: the traction and regeneration efficiencies of a summary (integrated
+    energies of the motoring and the regenerating segments, :func:`energy_figures`)."""
+    def value(x):
+        return "-" if x is None else f"{x:.3f}"
+
+    return (f"efficiency (integrated energies per segment): traction "
+            f"{value(s.get('traction_efficiency'))}, regeneration "
+            f"{value(s.get('regeneration_efficiency'))}")
 
 
 def format_duty_saturation(s):

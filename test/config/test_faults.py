@@ -378,7 +378,7 @@ def test_graph_with_faults_matches_offline_and_logs_the_faults(tmp_path, rclpy_c
         ("phase_currents", res.currents),
         ("duty", res.duty),
         ("gates", res.gates),
-        ("plant_state", res.state),
+        ("plant_state", res.published_state),
         ("current_ref", res.current_ref),
     )
     for name, ref in pairs:

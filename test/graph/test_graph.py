@@ -57,7 +57,7 @@ def _topic(ns, name):
 
 def _assert_equal_to_offline(out, ns, res):
     pairs = (("phase_currents", res.currents), ("duty", res.duty), ("gates", res.gates),
-             ("plant_state", res.state), ("current_ref", res.current_ref),
+             ("plant_state", res.published_state), ("current_ref", res.current_ref),
              ("speed_ref", res.speed_ref))
     for name, ref in pairs:
         got = bag.read_arrays(out, _topic(ns, name)).data

@@ -300,6 +300,6 @@ def test_graph_equals_offline_with_feedforward_wheel_feedback_and_torque_current
     res = runner.run(cfg, sc, duration=duration)
     assert np.abs(np.diff(res.speed_ref[-40:])).max() > 0   # the ramp is on
     for name, ref in (("current_ref", res.current_ref), ("duty", res.duty),
-                      ("plant_state", res.state), ("phase_currents", res.currents)):
+                      ("plant_state", res.published_state), ("phase_currents", res.currents)):
         got = bag.read_arrays(out, "/" + name).data
         assert got.shape == ref.shape and np.array_equal(got, ref), name

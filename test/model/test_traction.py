@@ -117,7 +117,7 @@ def test_graph_with_traction_equals_offline(tmp_path, rclpy_context):
     assert (res.traction_ref < res.current_ref - 1.0).any()     # the limiter acted
     # traction_ref: the recorder takes the optional node's topic when the node runs
     for name, ref in (("current_ref", res.current_ref), ("traction_ref", res.traction_ref),
-                      ("duty", res.duty), ("plant_state", res.state),
+                      ("duty", res.duty), ("plant_state", res.published_state),
                       ("phase_currents", res.currents)):
         got = bag.read_arrays(out, "/" + name).data
         assert got.shape == ref.shape and np.array_equal(got, ref), name
@@ -127,7 +127,9 @@ def test_graph_with_traction_equals_offline(tmp_path, rclpy_context):
     from halfev_ros.tools.report.log import open_log
     from halfev_ros.tools.report.traction import draw_traction
     log = open_log(out)
-    assert np.array_equal(log.traction_ref, res.traction_ref)
+    # the end of the run's plant_state row takes the last tick's reference
+    assert np.array_equal(log.traction_ref[:-1], res.traction_ref)
+    assert log.traction_ref[-1] == res.traction_ref[-1]
     fig = Figure()
     assert draw_traction(fig, log)
     assert len(fig.axes) == 3

@@ -102,7 +102,7 @@ def _graph(tmp_path, context, **plant):
 
 def _assert_equal_to_offline(out, res):
     for name, ref in (("gates", res.gates), ("duty", res.duty), ("phase_currents", res.currents),
-                      ("plant_state", res.state), ("current_ref", res.current_ref)):
+                      ("plant_state", res.published_state), ("current_ref", res.current_ref)):
         got = bag.read_arrays(out, "/" + name).data
         assert got.shape == ref.shape and np.array_equal(got, ref), f"{name} differs"
 

@@ -249,7 +249,7 @@ def test_plant_pause_keeps_the_lockstep_run_equal_to_the_offline_runner(tmp_path
     finally:
         graph.shutdown()
     for name, expected in (("phase_currents", ref.currents), ("duty", ref.duty),
-                           ("gates", ref.gates), ("plant_state", ref.state)):
+                           ("gates", ref.gates), ("plant_state", ref.published_state)):
         got = bag.read_arrays(out, f"{ns}/{name}").data
         assert got.shape == expected.shape and np.array_equal(got, expected), name
 

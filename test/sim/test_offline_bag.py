@@ -87,6 +87,7 @@ def test_counts_and_types(result, written):
     assert (n_speed, n_cur) == (200, 2000)
     expected = {_full(t): n_speed for t in SPEED_TOPICS}
     expected.update({_full(t): n_cur for t in CURRENT_TOPICS})
+    expected[_full("plant_state")] = n_speed + 1   # and the end of the run's row
     assert counts == expected
     conns, _ = _rosbags(path)
     for name, count in expected.items():
@@ -110,8 +111,9 @@ def test_rosbags_values_equal_result(result, written):
 
     for topic in CURRENT_TOPICS:
         np.testing.assert_array_equal(times(topic), cur_ns)
-    for topic in SPEED_TOPICS:
-        np.testing.assert_array_equal(times(topic), speed_ns)
+    for topic in SPEED_TOPICS:   # plant_state ends with the end of the run's row
+        np.testing.assert_array_equal(times(topic), np.append(speed_ns, 200_000_000)
+                                      if topic == "plant_state" else speed_ns)
     codes = result.hall
     np.testing.assert_array_equal(data("hall"), np.column_stack([codes // 4, (codes // 2) % 2,
                                                                  codes % 2]))
@@ -122,7 +124,7 @@ def test_rosbags_values_equal_result(result, written):
     np.testing.assert_array_equal(data("vehicle_speed"), result.column("vehicle_speed"))
     np.testing.assert_array_equal(data("speed_ref"), result.speed_ref)
     np.testing.assert_array_equal(data("current_ref"), result.current_ref)
-    np.testing.assert_array_equal(data("plant_state"), result.state)
+    np.testing.assert_array_equal(data("plant_state"), result.published_state)
     clock = [m.clock.sec * 10**9 + m.clock.nanosec for _, m in msgs["/clock"]]
     np.testing.assert_array_equal(clock, speed_ns)
     labels = [d.label for d in msgs[_full("plant_state")][0][1].layout.dim]
@@ -159,7 +161,7 @@ def test_mcap_ros2_decodes_every_message(result, written):
                                   result.currents)
     np.testing.assert_array_equal([m.data for _, m in msgs[_full("duty")]], result.duty)
     np.testing.assert_array_equal([list(m.data) for _, m in msgs[_full("plant_state")]],
-                                  result.state)
+                                  result.published_state)
     np.testing.assert_array_equal([m.effort[0] for _, m in msgs[_full("wheel_state")]],
                                   result.column("motor_torque"))
     # log time order across topics
@@ -184,7 +186,8 @@ def test_fast_reader_agrees(result, written):
     a = bag.read_arrays(path, "/hall")
     assert a.data.tolist()[:3] == [[int(c) >> 2 & 1, int(c) >> 1 & 1, int(c) & 1]
                                    for c in result.hall[:3]]
-    np.testing.assert_array_equal(bag.read_arrays(path, "/plant_state").data, result.state)
+    np.testing.assert_array_equal(bag.read_arrays(path, "/plant_state").data,
+                                  result.published_state)
 
 
 def test_fixed_layout_encoders_match_rclpy():
@@ -250,13 +253,13 @@ def test_windows_and_decimation(result, tmp_path):
                                                        and j * 1e-3 <= b + 1e-12
                                                        for a, b in windows)]
     assert counts[_full("duty")] == len(cur) == 201 + 11
-    assert counts[_full("plant_state")] == len(spd)
+    assert counts[_full("plant_state")] == len(spd) + 1   # and the end of the run's row
     a = bag.read_arrays(path, _full("duty"))
     np.testing.assert_array_equal(a.time_ns, np.array(cur) * 100_000)
     np.testing.assert_array_equal(a.data, result.duty[cur])
     s = bag.read_arrays(path, _full("plant_state"))
-    np.testing.assert_array_equal(s.time_ns, np.array(spd) * 1_000_000)
-    np.testing.assert_array_equal(s.data, result.state[spd])
+    np.testing.assert_array_equal(s.time_ns, np.array(spd + [200]) * 1_000_000)
+    np.testing.assert_array_equal(s.data, np.vstack([result.state[spd], result.final_state]))
     _, msgs = _rosbags(path)
     np.testing.assert_allclose([m.position[0] for _, m in msgs[_full("wheel_state")]],
                                _expected_theta(result)[spd], rtol=0, atol=1e-12)
@@ -283,7 +286,7 @@ def test_without_current_signals(tmp_path):
     scenario = Scenario.load("short_test")
     res = sim.run(load_config(scenario.vehicle), scenario, duration=0.05, record_current=False)
     counts = offline_bag.write_bag(res, tmp_path / "slow", namespace="/")
-    assert counts == {("/" + t.lstrip("/")): 50 for t in SPEED_TOPICS}
+    assert counts == {("/" + t.lstrip("/")): 50 + (t == "plant_state") for t in SPEED_TOPICS}
 
 
 def test_regeneration_and_namespace_frames(tmp_path):

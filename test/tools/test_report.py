@@ -114,27 +114,44 @@ def test_summary_matches_independent_computation(full_report, arrays):
         else:
             assert g["overshoot_kmh"] is None
         assert g["peak_slip"] == np.abs(a["slip"][m]).max()
-        assert g["energy_net_Wh"] == pytest.approx(_trapezoid(a["dc_power"][m], t[m]) / 3600,
-                                                   rel=1e-12)
+    # energies: each row's period means over the time since the row before (the sample bag
+    # keeps every 10th tick outside its windows), segment of a row: the one its period ends in
     p = a["dc_power"]
-    assert s["energy_net_Wh"] == pytest.approx(_trapezoid(p, t) / 3600, rel=1e-12)
-    assert s["energy_drawn_Wh"] == pytest.approx(_trapezoid(np.clip(p, 0, None), t) / 3600,
+    span = np.diff(t, prepend=t[0])
+    e_dc = p * span
+    w = a["wheel_speed"]
+    e_mech = a["motor_torque_mean"] * 0.5 * (w + np.roll(w, 1)) * span
+    e_mech[0] = 0.0
+    sums = {"trac": [0.0, 0.0], "regen": [0.0, 0.0]}
+    for i, g in enumerate(s["segments"]):
+        m = (t > 12.0 * i + 1e-9) & (t <= 12.0 * (i + 1) + 1e-9)
+        dc, mech = e_dc[m].sum(), e_mech[m].sum()
+        assert g["energy_net_Wh"] == pytest.approx(dc / 3600, rel=1e-12)
+        if dc > 0 and mech > 0:
+            assert g["traction_efficiency"] == pytest.approx(mech / dc, rel=1e-12)
+            assert g["regeneration_efficiency"] is None
+            sums["trac"][0] += mech
+            sums["trac"][1] += dc
+        elif dc < 0 and mech < 0:
+            assert g["regeneration_efficiency"] == pytest.approx(dc / mech, rel=1e-12)
+            sums["regen"][0] += dc
+            sums["regen"][1] += mech
+    assert s["energy_net_Wh"] == pytest.approx(e_dc.sum() / 3600, rel=1e-12)
+    assert s["energy_drawn_Wh"] == pytest.approx(np.clip(e_dc, 0, None).sum() / 3600,
                                                  rel=1e-12)
-    assert s["energy_regenerated_Wh"] == pytest.approx(
-        _trapezoid(np.clip(-p, 0, None), t) / 3600, rel=1e-12)
+    assert s["energy_regenerated_Wh"] == pytest.approx(np.clip(-e_dc, 0, None).sum() / 3600,
+                                                       rel=1e-12)
     assert s["energy_drawn_Wh"] - s["energy_regenerated_Wh"] == pytest.approx(
         s["energy_net_Wh"], rel=1e-9)
     dist = a["position"][-1] - a["position"][0]
     assert s["distance_m"] == pytest.approx(dist, rel=1e-12)
     assert s["distance_source"] == "odom"
     assert s["Wh_per_km"] == pytest.approx(s["energy_net_Wh"] / (dist / 1000), rel=1e-12)
-    mech = a["motor_torque"] * a["wheel_speed"]
-    trac = (p > 0) & (mech > 0)
-    brake = (p < 0) & (mech < 0)
-    assert s["traction_efficiency"] == pytest.approx(
-        _trapezoid(mech * trac, t) / _trapezoid(p * trac, t), rel=1e-12)
-    assert s["regeneration_efficiency"] == pytest.approx(
-        _trapezoid(-p * brake, t) / _trapezoid(-mech * brake, t), rel=1e-12)
+    assert s["traction_efficiency"] == pytest.approx(sums["trac"][0] / sums["trac"][1],
+                                                     rel=1e-12)
+    assert s["regeneration_efficiency"] == pytest.approx(sums["regen"][0] / sums["regen"][1],
+                                                         rel=1e-12)
+    assert s["regeneration_efficiency"] < 1.0
     assert 0.5 < s["traction_efficiency"] < 1.0
     assert s["peak_slip"] == np.abs(a["slip"]).max()
     assert s["peak_pair_current_A"] == np.abs(a["pair_current"]).max()

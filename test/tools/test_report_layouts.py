@@ -90,12 +90,18 @@ def report_bench(bag_bench, tmp_path_factory):
 
 
 def _columns(bag_path):
+    """plant_state columns at the speed_ref ticks; ``dc_energy_J`` the DC energy of every
+    row (the end of the run's too: its period mean times the time since the row before)."""
     ps = bag.read_arrays(bag_path, "/plant_state")
     ref = bag.read_arrays(bag_path, "/speed_ref")
-    assert np.array_equal(ps.time_ns, ref.time_ns)
-    cols = {label: ps.data[:, i] for i, label in enumerate(ps.labels)}
-    cols["t"] = ps.time_ns / 1e9
+    n = len(ref.time_ns)
+    assert len(ps.time_ns) == n + 1   # the plant's last row is the end of the run
+    assert np.array_equal(ps.time_ns[:n], ref.time_ns)
+    cols = {label: ps.data[:n, i] for i, label in enumerate(ps.labels)}
+    cols["t"] = ps.time_ns[:n] / 1e9
     cols["ref"] = ref.data
+    p_all = ps.data[:, list(ps.labels).index("dc_power")]
+    cols["dc_energy_J"] = float(np.sum(p_all[1:] * np.diff(ps.time_ns / 1e9)))
     return cols
 
 
@@ -140,7 +146,7 @@ def test_three_wheeler_summary_matches_arrays(report_3w, bag_3w):
     assert s["peak_motor_speed_rpm"] == pytest.approx(
         np.abs(a["motor_speed"]).max() * 60 / (2 * np.pi), rel=1e-12)
     # the common vehicle figures are still there
-    assert s["energy_net_Wh"] == pytest.approx(np.trapezoid(a["dc_power"], t) / 3600, rel=1e-12)
+    assert s["energy_net_Wh"] == pytest.approx(a["dc_energy_J"] / 3600, rel=1e-12)
 
 
 def test_three_wheeler_loads_are_the_normal_loads(report_3w, bag_3w):

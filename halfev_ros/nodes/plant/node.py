@@ -336,7 +336,9 @@ class PlantNode(HalfevNode):
                       "current_pi, current_ref from speed_pi, speed_ref from driver)")
 
     def finish(self):
-        """The last tick ran: log the run's figures and stop."""
+        """The last tick ran: publish the end's plant_state, log the run's figures and stop."""
+        # the environment stays the last tick's (as the offline runner's final row)
+        self.sensors.final_state(self.plant.state_values())
         wall = self.now_steady() - self.wall_start
         sim = self.tick * self.plant.dt
         extra = ""

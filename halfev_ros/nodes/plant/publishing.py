@@ -89,6 +89,11 @@ class SensorPublishers:
                                                  values[VEHICLE_SPEED]))
         raw["plant_state"](self._state_prefix + values.tobytes())
 
+    def final_state(self, values):
+        """``plant_state`` alone at the end of the run: its last speed-loop period (dc_power,
+        motor_torque_mean), which no tick row holds. No sensor topic: no controller tick."""
+        self.raw["plant_state"](self._state_prefix + values.tobytes())
+
     def current_loop(self, code):
         """``hall`` (the Hall ``code`` 0..7) and ``phase_currents`` of the current state."""
         self.hall(hall_bytes(code))

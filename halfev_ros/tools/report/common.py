@@ -8,7 +8,7 @@ import sys
 import numpy as np
 
 from halfev_ros.errors import UserError
-from halfev_ros.sim.summary import J_PER_WH, add_duty_saturation, integrate
+from halfev_ros.sim.summary import add_duty_saturation, add_energy_figures
 
 DEFAULT_OUT = "report"
 FIGURES = ("speed", "slip", "torque", "currents", "emf", "duty", "energy")
@@ -74,21 +74,15 @@ def coverage(t):
     return float(np.sum(dt[dt <= 1.5 * step]) + step)
 
 
-def energy_figures(t, p_dc, p_mech):
-    """DC energy [Wh] drawn, regenerated and net, and the traction and regeneration
-    efficiencies (``None`` without such samples), from the DC power ``p_dc`` [W] and the
-    mechanical power ``p_mech = Te*w`` [W] at times ``t`` [s]."""
-    traction = (p_dc > 0) & (p_mech > 0)
-    braking = (p_dc < 0) & (p_mech < 0)
-    e_trac_dc = integrate(np.where(traction, p_dc, 0.0), t)
-    e_trac_mech = integrate(np.where(traction, p_mech, 0.0), t)
-    e_brake_dc = integrate(np.where(braking, -p_dc, 0.0), t)
-    e_brake_mech = integrate(np.where(braking, -p_mech, 0.0), t)
-    return (integrate(np.maximum(p_dc, 0.0), t) / J_PER_WH,
-            integrate(np.maximum(-p_dc, 0.0), t) / J_PER_WH,
-            integrate(p_dc, t) / J_PER_WH,
-            e_trac_mech / e_trac_dc if e_trac_dc > 0 else None,
-            e_brake_dc / e_brake_mech if e_brake_mech > 0 else None)
+def add_log_energy_figures(log, out):
+    """DC energies and efficiencies of ``log`` into the summary ``out`` (whole log and its
+    ``segments`` items): :func:`halfev_ros.sim.summary.add_energy_figures`, the one energy
+    computation of halfev-sim, halfev-launch and the report (motor_torque_mean; the
+    instantaneous motor_torque in bags written before it existed)."""
+    torque = log.column("motor_torque_mean" if "motor_torque_mean" in log.state
+                        else "motor_torque")
+    add_energy_figures(out, log.t, log.column("dc_power"), torque,
+                       log.column("wheel_speed"), log.segments())
 
 
 def add_current_loop_figures(log, out):

@@ -13,7 +13,7 @@ import numpy as np
 
 from halfev_ros.sim.summary import J_PER_WH, integrate
 from halfev_ros.tools.report.common import (SETTLE_BAND, STEADY_S, add_current_loop_figures,
-                                            energy_figures, finite, max_abs)
+                                            add_log_energy_figures, finite, max_abs)
 from halfev_ros.tools.report.draw import plot, segment_marks
 from halfev_ros.tools.report.panels import (panel_currents, panel_duty, panel_emf,
                                             panel_energy, panel_power)
@@ -100,8 +100,6 @@ def summarize_bench(log):
     """Summary of a motor-bench log: step response, torques, currents and energy."""
     t = log.t
     w = log.column("wheel_speed")
-    drawn, regen, net, driving, braking = energy_figures(
-        t, log.column("dc_power"), log.column("motor_torque") * w)
     out = {
         "bag": log.path,
         "scenario": log.scenario_name or None,
@@ -121,12 +119,8 @@ def summarize_bench(log):
         "peak_phase_current_A": None,
         "current_loop_samples": 0,
         "current_loop_coverage_s": 0.0,
-        "energy_drawn_Wh": drawn,
-        "energy_regenerated_Wh": regen,
-        "energy_net_Wh": net,
-        "traction_efficiency": driving,
-        "regeneration_efficiency": braking,
     }
+    add_log_energy_figures(log, out)   # energies and efficiencies, as halfev-sim's
     add_current_loop_figures(log, out)
     return out
 

@@ -5,7 +5,8 @@ docs/report.md ("Summary"); the per-segment tracking figures are those of the
 offline summary (:func:`halfev_ros.sim.summary.tracking_metrics`)."""
 
 from halfev_ros.sim.summary import SETTLE_S, tracking_metrics
-from halfev_ros.tools.report.common import add_current_loop_figures, energy_figures, max_abs
+from halfev_ros.tools.report.common import (add_current_loop_figures, add_log_energy_figures,
+                                            max_abs)
 from halfev_ros.tools.report.diagnostics import node_statuses
 from halfev_ros.tools.report.motor_bench import summarize_bench
 from halfev_ros.tools.report.three_wheeler import add_three_wheeler
@@ -45,8 +46,6 @@ def summarize_vehicle(log):
     elif position is not None:
         distance = float(position[-1] - position[0])
         distance_source = "plant_state.position"
-    drawn, regen, net, traction, regeneration = energy_figures(
-        t, p_dc, te * log.column("wheel_speed"))
     out = {
         "bag": log.path,
         "scenario": log.scenario_name or None,
@@ -65,12 +64,9 @@ def summarize_vehicle(log):
         "peak_phase_current_A": None,
         "current_loop_samples": 0,
         "current_loop_coverage_s": 0.0,
-        "energy_drawn_Wh": drawn,
-        "energy_regenerated_Wh": regen,
-        "energy_net_Wh": net,
-        "Wh_per_km": net / (distance / 1000.0) if distance and distance > 0 else None,
-        "traction_efficiency": traction,
-        "regeneration_efficiency": regeneration,
     }
+    add_log_energy_figures(log, out)   # energies and efficiencies, as halfev-sim's
+    net = out["energy_net_Wh"]
+    out["Wh_per_km"] = net / (distance / 1000.0) if distance and distance > 0 else None
     add_current_loop_figures(log, out)
     return out
