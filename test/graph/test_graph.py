@@ -77,6 +77,7 @@ def test_graph_contract_tracking_and_equivalence(tmp_path, rclpy_context, offlin
         name = _topic("/", t.name)
         assert types[name] == t.type, name
         expected = n_cur if contract.TICK_LOOP[t.name] == "current" else n_speed
+        expected += t.name == "plant_state"   # and the end of the run's row
         assert stats[name]["received"] == stats[name]["written"] == expected, name
     # value ranges of the contract
     hall = bag.read_arrays(out, "/hall").data
@@ -95,8 +96,9 @@ def test_graph_contract_tracking_and_equivalence(tmp_path, rclpy_context, offlin
     clock = bag.read_arrays(out, "/clock")
     assert np.array_equal(clock.time_ns, np.arange(n_speed) * 1_000_000)
     # speed tracking during the hold: within 0.2 km/h of the 60 km/h reference
-    v = state.data[:, contract.PLANT_STATE_LABELS.index("vehicle_speed")]
+    v = state.data[:-1, contract.PLANT_STATE_LABELS.index("vehicle_speed")]   # the ticks'
     ref = bag.read_arrays(out, "/speed_ref").data
+    assert state.time_ns[-1] == n_speed * 1_000_000   # the last row: the end of the run
     assert np.max(np.abs(v - ref)) * 3.6 < 0.2
     _assert_equal_to_offline(out, "/", res)
     # JointState and BatteryState carry the sim time and the documented fields
@@ -143,10 +145,11 @@ def test_two_runs_identical_and_two_vehicles_do_not_cross_talk(tmp_path, rclpy_c
     # the recorded bag read by rosbags: sign, status, frames, odometry against the speed
     from msgchecks import check_dc_bus, check_odometry, rosbags_messages
     state = bag.read_arrays(outs[0], "/car1/plant_state")
-    column = {label: state.data[:, i] for i, label in enumerate(state.labels)}
+    # the ticks' rows (the last plant_state row is the end of the run, no sensor message)
+    column = {label: state.data[:-1, i] for i, label in enumerate(state.labels)}
     msgs = rosbags_messages(outs[0], ["/car1/dc_bus", "/car1/odom"])
     for topic in msgs:
-        assert [t for t, _ in msgs[topic]] == state.time_ns.tolist(), topic
+        assert [t for t, _ in msgs[topic]] == state.time_ns[:-1].tolist(), topic
     check_dc_bus([m for _, m in msgs["/car1/dc_bus"]], column["dc_current"], "car1/base_link")
     check_odometry([m for _, m in msgs["/car1/odom"]], column["position"],
                    column["vehicle_speed"], "car1/")
@@ -236,9 +239,11 @@ def test_processes_mode_with_namespace_end_to_end(tmp_path, ros_env):
     # a plant started with -r __ns:=/car7 names its frames car7/...
     from msgchecks import check_dc_bus, check_odometry, rosbags_messages
     state = bag.read_arrays(str(out), "/car7/plant_state")
-    column = {label: state.data[:, i] for i, label in enumerate(state.labels)}
+    # the ticks' rows; the last one is the end of the run (0.05 s)
+    column = {label: state.data[:-1, i] for i, label in enumerate(state.labels)}
     msgs = rosbags_messages(out, ["/car7/dc_bus", "/car7/odom"])
-    assert len(msgs["/car7/odom"]) == len(state.time_ns) == 50
+    assert len(msgs["/car7/odom"]) == len(state.time_ns) - 1 == 50
+    assert state.time_ns[-1] == 50_000_000
     check_dc_bus([m for _, m in msgs["/car7/dc_bus"]], column["dc_current"], "car7/base_link")
     check_odometry([m for _, m in msgs["/car7/odom"]], column["position"],
                    column["vehicle_speed"], "car7/")
