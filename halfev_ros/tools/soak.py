@@ -122,6 +122,8 @@ def bag_completeness(path, namespace, n_ticks, ratio):
     for t in contract.TOPICS:
         name = t.name if t.name.startswith("/") else f"{ns}/{t.name}"
         names[name] = n_ticks if contract.TICK_LOOP[t.name] == "current" else n_ticks // ratio
+        if t.name == "plant_state":   # the plant's last row: the end of the run
+            names[name] += 1
     got = dict.fromkeys(names, 0)
     for topic, _, _, _ in bag.read_raw(path, topics=list(names)):
         got[topic] += 1
