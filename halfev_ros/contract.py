@@ -117,7 +117,8 @@ OPTIONAL_TOPICS = (
         "std_msgs/msg/Float64",
         "traction",
         "speed loop",
-        "pair current reference limited by traction control, A (current_pi's input then)",
+        "pair current reference limited by traction control, A (current_pi's input then, "
+        "and speed_pi's anti-windup: its integrator learns what passed)",
     ),
 )
 
@@ -190,7 +191,7 @@ CONSUMERS = {
     "wheel_state": ("driver",),
     "speed_ref": ("speed_pi",),
     "current_ref": ("current_pi",),  # traction instead, when it runs
-    "traction_ref": ("current_pi",),
+    "traction_ref": ("current_pi", "speed_pi"),   # speed_pi: its integrator's anti-windup
     "duty": ("commutation",),
     "gates": ("plant",),
 }
@@ -237,15 +238,19 @@ ROLES = {
         "wheel_state only for a driver that answers the ticks (an external driver may leave "
         "it out)"),
     "speed_pi": Role(
-        "speed_pi", ("wheel_speed", "vehicle_speed", "speed_ref"), ("current_ref",), "speed",
+        "speed_pi", ("wheel_speed", "vehicle_speed", "speed_ref", "traction_ref"),
+        ("current_ref",), "speed",
         "one current_ref per speed tick, after that tick's feedback speed and speed_ref",
         "speed_pi.feedback: wheel -> wheel_speed + speed_ref; vehicle -> vehicle_speed + "
-        "speed_ref"),
+        "speed_ref; ours behind traction control also traction_ref (its anti-windup: the "
+        "previous tick's limited current; a node of yours may leave it out)"),
     "traction": Role(
-        "traction", ("wheel_speed", "vehicle_speed", "current_ref"), ("traction_ref",), "speed",
+        "traction", ("wheel_speed", "vehicle_speed", "current_ref", "plant_state"),
+        ("traction_ref",), "speed",
         "one traction_ref per speed tick, after that tick's wheel_speed, vehicle_speed and "
         "current_ref",
-        "present only with traction.enabled"),
+        "present only with traction.enabled; ours also reads plant_state (slip, tire force and "
+        "load: the estimated target), a node of yours may leave it out"),
     "current_pi": Role(
         "current_pi", ("hall", "phase_currents", "current_ref", "traction_ref"), ("duty",),
         "current",
@@ -283,9 +288,11 @@ def needed_inputs(role, settings=None, external=False):
     if role == "driver":
         return () if external else ("wheel_state",)
     if role == "speed_pi":
-        return ("vehicle_speed" if s["feedback"] == "vehicle" else "wheel_speed", "speed_ref")
+        limiter = ("traction_ref",) if s["traction"] and not external else ()
+        return ("vehicle_speed" if s["feedback"] == "vehicle" else "wheel_speed",
+                "speed_ref") + limiter
     if role == "traction":
-        return ROLES["traction"].inputs
+        return ROLES["traction"].inputs[:3] + (() if external else ("plant_state",))
     if role == "current_pi":
         return ("hall", "phase_currents", "traction_ref" if s["traction"] else "current_ref")
     if role == "commutation":

@@ -11,7 +11,10 @@ feedforward takes the reference's slope from successive ``speed_ref`` values
 +-current_limit. The node subscribes to its role's inputs only
 (:func:`halfev_ros.contract.needed_inputs`): the feedback speed (``wheel_speed`` or
 ``vehicle_speed``) and ``speed_ref``. Lockstep pairs the n-th feedback speed with the
-n-th ``speed_ref``; paced mode answers every feedback speed with the latest reference. Inactive
+n-th ``speed_ref``; paced mode answers every feedback speed with the latest reference. Behind
+traction control (``limiter_topic: traction_ref``) the integrator step of tick n waits for the
+n-th ``traction_ref``, the current that went on (``speed.speed_pi_settle``): lockstep pairs it
+with tick n + 1, paced mode takes it as it comes. Inactive
 (lifecycle), every tick is answered with 0 A and nothing integrates; activated again the PI
 starts from integral 0 and the ramp feedforward from a fresh reference slope.
 """
@@ -45,6 +48,8 @@ class SpeedPINode(HalfevNode):
         self.loop = SpeedLoop(v, loop_ratio(v) * tick_period_ns(v) / 1e9, v["wheel_radius"])
         self.pi = self.loop.pi
         self.loop.update(0.0, 0.0, 0.0)   # compile (or load) before the first tick
+        self.loop.demand(0.0, 0.0, 0.0)
+        self.loop.settle(0.0)
         self.loop.state[:] = 0.0
         self.pi.reset(v["initial_integral"])
         self.lockstep = v["mode"] == "lockstep"
@@ -52,7 +57,12 @@ class SpeedPINode(HalfevNode):
         # the role's inputs under its feedback (contract.needed_inputs): the feedback speed and
         # speed_ref, paired tick by tick; the other speed is not subscribed
         self.feedback_topic = "vehicle_speed" if self.vehicle_feedback else "wheel_speed"
-        self.ticks = Lockstep(self._tick, (self.feedback_topic, "speed_ref"))
+        # behind a limiter tick n + 1 starts with the n-th applied current (none before tick 0)
+        self.limiter = v["limiter_topic"]
+        topics = (self.feedback_topic, "speed_ref") + ((self.limiter,) if self.limiter else ())
+        self.ticks = Lockstep(self._tick, topics)
+        if self.limiter:
+            self.ticks.queues[self.limiter].append(0.0)   # tick 0: nothing to settle
         self.put_feedback = self.ticks.input(self.feedback_topic)
         self.put_speed_ref = self.ticks.input("speed_ref")
         self.guard = InputGuard(self)
@@ -64,6 +74,9 @@ class SpeedPINode(HalfevNode):
         on_feedback = self.on_vehicle_speed if self.vehicle_feedback else self.on_wheel_speed
         self.pins.subscribe(Float64, self.feedback_topic, on_feedback)
         self.pins.subscribe(Float64, "speed_ref", self.on_speed_ref)
+        if self.limiter:
+            self.put_applied = self.ticks.input(self.limiter)
+            self.pins.subscribe(Float64, self.limiter, self.on_applied)
         if self.lockstep:
             self.guard.watch(self.ticks, self._missing, v["input_timeout"])
 
@@ -87,6 +100,8 @@ class SpeedPINode(HalfevNode):
     def _missing(self):
         if not self.ticks.ready(self.feedback_topic):
             return self.feedback_topic, "plant"
+        if self.limiter and not self.ticks.ready(self.limiter):
+            return self.limiter, "traction"
         return "speed_ref", "driver"
 
     # receive -> decode -> check (non-finite: the guard's safe value 0, counted) -> the tick's
@@ -115,8 +130,19 @@ class SpeedPINode(HalfevNode):
         else:
             self.v_ref = v
 
-    def _tick(self, speed, v_ref):
+    def on_applied(self, data):
+        a = float64_from_bytes(data)
+        # non-finite: 0 A, which lets the integrator step only towards it
+        a = self.guard.scalar(float64_data(data) if a is None else a, self.limiter, 0.0)
+        if self.lockstep:
+            self.put_applied(a)
+        elif self.active:
+            self.loop.settle(a)
+
+    def _tick(self, speed, v_ref, applied=None):
         # the feedback speed: wheel [rad/s] or vehicle [m/s]; the law reads only its own
+        if applied is not None and self.active:
+            self.loop.settle(applied)
         if self.vehicle_feedback:
             self.step(0.0, v_ref, speed)
         else:
@@ -125,11 +151,13 @@ class SpeedPINode(HalfevNode):
     def step(self, w, v_ref, v=0.0):
         """One speed-loop tick: wheel speed w [rad/s], vehicle speed reference v_ref [m/s],
         vehicle speed v [m/s] (used with vehicle feedback)."""
-        if self.active:
-            i_ref = self.loop.update(v_ref, w, v)
-        else:
+        if not self.active:
             i_ref = 0.0
             self.inactive_ticks += 1
+        elif self.limiter:   # the integrator waits for what the limiter lets through
+            i_ref = self.loop.demand(v_ref, w, v)
+        else:
+            i_ref = self.loop.update(v_ref, w, v)
         self._publish(float64_bytes(i_ref))
 
 

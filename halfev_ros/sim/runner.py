@@ -28,7 +28,7 @@ from halfev_ros.model.control.pi import current_controller, current_pi_sample
 from halfev_ros.model.control.speed import SpeedLoop, feedforward_gain
 from halfev_ros.model.control.traction import TractionControl
 from halfev_ros.model.offline import N_GATES, run_current_ticks, run_speed_ticks
-from halfev_ros.model.plant.layout import N_PHASES
+from halfev_ros.model.plant.layout import AUX_FZ_FRONT, AUX_SLIP, AUX_TIRE_FORCE, N_PHASES
 from halfev_ros.model.plant.system import Plant
 
 COL = {name: i for i, name in enumerate(PLANT_STATE_LABELS)}
@@ -54,6 +54,17 @@ class Result:
     meta: dict = field(default_factory=dict)
     labels: tuple = PLANT_STATE_LABELS  # names of the state columns (Plant.state_labels)
     traction_ref: np.ndarray = None     # A, the traction control's (when enabled)
+    # plant_state values at the end of the run (time ``duration``): the last speed-loop
+    # period's means (dc_power, ...), which no tick row holds; the plant publishes it last
+    final_state: np.ndarray = None
+
+    @property
+    def published_state(self):
+        """The plant_state rows the plant publishes (and a bag holds): every speed tick's and,
+        when the run has one, the end-of-run row."""
+        if self.final_state is None:
+            return self.state
+        return np.vstack([self.state, self.final_state[None, :]])
 
     def column(self, name):
         if self.labels is PLANT_STATE_LABELS:
@@ -70,6 +81,14 @@ def speed_pi_values(config):
     (``speed.feedforward_gain``), as the graph passes them to the node."""
     values = dict(config["speed_pi"])
     values["feedforward_gain"] = feedforward_gain(values, config["plant"])
+    return values
+
+
+def traction_values(config):
+    """The traction parameters of ``config`` with the plant's tire model (the estimated
+    target's curve), as the graph passes them to the node."""
+    values = dict(config["traction"])
+    values["tire_model"] = config["plant"]["tire_model"]
     return values
 
 
@@ -105,7 +124,7 @@ class _Loop:
         self.plant.y[:] = self.y0
         self.speed = SpeedLoop(speed_pi_values(config), self.speed_dt, vals["wheel_radius"])
         self.spi = self.speed.pi
-        tc = config["traction"]
+        tc = traction_values(config)
         self.traction = (TractionControl(tc, self.speed_dt, vals["wheel_radius"])
                          if tc["enabled"] else None)
         # disabled: unused vectors of the compiled call
@@ -189,25 +208,29 @@ class _Loop:
         plant, n = self.plant, self.n_ratio
         k0 = j * n
         t_s = self.tick_time(j)
-        rec.state[j] = plant.state_values()
+        row = rec.state[j] = plant.state_values()
         v_ref = self.scenario.speed_ref(t_s)
         rec.speed_ref[j] = v_ref
-        if self.speed_law is None:
-            i_ref = self.speed.update(v_ref, plant.y[K.Y_W], plant.y[K.Y_V])
-        else:   # the same values the graph's speed_pi node receives for this tick
-            i_ref = law_output(self.speed_law, {"speed_ref": v_ref,
-                                                "vehicle_speed": float(plant.y[K.Y_V]),
-                                                "wheel_speed": float(plant.y[K.Y_W])})
+        w, v = plant.y[K.Y_W], plant.y[K.Y_V]
+        limited = self.traction is not None or self.traction_law is not None
+        if self.speed_law is not None:   # the same values the graph's speed_pi node receives
+            i_ref = law_output(self.speed_law, {"speed_ref": v_ref, "vehicle_speed": float(v),
+                                                "wheel_speed": float(w)})
+        elif limited:   # the speed PI integrates what traction passed
+            i_ref = self.speed.demand(v_ref, w, v)
+        else:
+            i_ref = self.speed.update(v_ref, w, v)
         rec.current_ref[j] = i_ref
         if self.traction_law is not None:
-            i_ref = law_output(self.traction_law, {"current_ref": i_ref,
-                                                   "wheel_speed": float(plant.y[K.Y_W]),
-                                                   "vehicle_speed": float(plant.y[K.Y_V])},
-                               "traction")
-            rec.traction_ref[j] = i_ref
+            i_ref = law_output(self.traction_law, {"current_ref": i_ref, "wheel_speed": float(w),
+                                                   "vehicle_speed": float(v)}, "traction")
         elif self.traction is not None:
-            i_ref = self.traction.update(i_ref, plant.y[K.Y_W], plant.y[K.Y_V])
+            i_ref = self.traction.update(i_ref, w, v, row[AUX_SLIP], row[AUX_TIRE_FORCE],
+                                         row[AUX_FZ_FRONT])
+        if limited:
             rec.traction_ref[j] = i_ref
+            if self.speed_law is None:
+                self.speed.settle(i_ref)
         if self.sensor is None:
             run_current_ticks(plant.y, plant.p, plant.env, self.cpi.state, self.cpi.p, i_ref, k0,
                               n, self.period_ns, rec.hall, rec.currents, rec.duty, rec.gates,
@@ -260,7 +283,10 @@ def run(config, scenario, duration=None, record_current=True, progress=None, con
             j = loop.run_tick(j, rec)
         loop.check_bounds()
     wall = time.perf_counter() - wall0
-    return _result(loop, rec, n_speed, labels, wall)
+    res = _result(loop, rec, n_speed, labels, wall)
+    # the environment stays the last tick's, as in the plant node's final plant_state
+    res.final_state = loop.plant.state_values().copy()
+    return res
 
 
 def _result(loop, rec, n_speed, labels, wall):
