@@ -248,6 +248,11 @@ def test_console_scripts_match_the_nodes_and_tools(prefix):
     dist = importlib.metadata.distribution(PACKAGE)
     scripts = {ep.name: ep.value for ep in dist.entry_points
                if ep.group == 'console_scripts'}
+    # the prefix of the imported install: a tool's main() run in this process may have put
+    # sys.prefix (a venv with a pip-installed copy) first on AMENT_PREFIX_PATH meanwhile
+    from conftest import PACKAGE_PREFIX
+    if PACKAGE_PREFIX is not None:
+        prefix = Path(PACKAGE_PREFIX)
     plant = _node_executable(prefix, 'plant')
     colcon = plant.is_file() and not _is_shim(plant)
     expected = dict(EXPECTED_TOOLS)
