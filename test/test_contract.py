@@ -33,7 +33,11 @@ def test_readers_follow_overlap_traction_and_an_external_driver():
     both = {"feedback": "vehicle", "traction": True}
     assert contract.readers("wheel_speed", both) == ("traction",)
     assert contract.readers("current_ref", both) == ("traction",)
-    assert contract.readers("traction_ref", both) == ("current_pi",)
+    # our speed_pi reads it too (anti-windup); a speed_pi of the user's need not
+    assert contract.readers("traction_ref", both) == ("speed_pi", "current_pi")
+    assert contract.readers("traction_ref", both, external=("speed_pi",)) == ("current_pi",)
+    assert contract.readers("plant_state", both) == ("traction",)
+    assert contract.readers("plant_state", both, external=("traction",)) == ()
     assert contract.readers("wheel_state") == ("driver",)
     assert contract.readers("wheel_state", external=("driver",)) == ()
     assert contract.readers("gates") == ("plant",)

@@ -275,7 +275,8 @@ def test_setup_py_node_list_matches_the_ros_nodes():
     # a node module has a main(); the others (common, guard, wire) are shared helpers
     modules = {p.stem for p in (REPO / 'halfev_ros' / 'nodes').glob('*.py')
                if not p.stem.startswith('_') and '\ndef main(' in p.read_text()}
-    unlisted = sorted(modules - set(nodes))
+    # processes the tools start with python -m, not ROS nodes of the package
+    unlisted = sorted(modules - set(nodes) - {'foxglove_bridge'})
     assert not unlisted, f'node modules not listed in setup.py NODES: {unlisted}'
     assert dict(_setup_py_constant('TOOLS')) == EXPECTED_TOOLS
 
@@ -288,7 +289,8 @@ def test_package_xml_is_format_3_with_the_dependencies():
     missing = sorted(REQUIRED_EXEC_DEPENDS - exec_depends)
     assert not missing, f'package.xml lacks exec_depend: {missing}'
     assert any('mcap' in d for d in exec_depends), 'package.xml lacks the mcap libraries'
-    assert 'python3-pytest' in {e.text.strip() for e in root.findall('test_depend')}
+    # halfev_ros.testing is a pytest plugin: pytest runs with the package
+    assert 'python3-pytest' in {e.text.strip() for e in root.findall('exec_depend')}
     assert root.findtext('export/build_type') == 'ament_python'
 
 

@@ -250,6 +250,11 @@ class ProducerPins:
 # /parameter_events and /diagnostics the graph's readers take.
 GRAPH_NODE_NAMES = ("plant", "driver", "speed_pi", "traction", "current_pi", "commutation",
                     "recorder")
+# The helper nodes of the package's own tools (launcher, bring-up, progress, checks): their
+# parameter events speak for themselves and hold nothing of the run, so they are passed over
+# (not recorded, not counted as foreign).
+TOOL_NODE_NAMES = ("halfev_launch_monitor", "halfev_launch_lifecycle", "launch_progress",
+                   "halfev_launch_external", "halfev_check", "halfev_ctl", "soak_monitor")
 # How long [s] a message of a publisher whose node name has not reached this reader is held
 # before it counts as foreign (node names travel apart from the data, a little later).
 HOLD_TIME = 5.0
@@ -318,6 +323,9 @@ class OwnNodes:
         if not claimed or any(c != name for c in claimed):
             self._foreign(gid, name, f"it speaks for {', '.join(claimed or ['nobody'])}")
             return
+        if name.rsplit("/", 1)[-1] in TOOL_NODE_NAMES:
+            self.skipped += 1
+            return   # a helper of the package's tools, speaking for itself
         if name.rsplit("/", 1)[-1] not in GRAPH_NODE_NAMES:
             self._foreign(gid, name, "not a node of this graph")
             return

@@ -270,7 +270,26 @@ def build_vehicles(args, configs, scenario, duration, managed=True):
             # a user's node that stalls is named by its consumer's watchdog (input_timeout,
             # 10 s), before the plant's own wait for gates gives up
             command_timeout=EXTERNAL_COMMAND_TIMEOUT if roles else 10.0)))
+        if roles:
+            stagger_timeouts(vehicles[-1][1], configs[ns], roles)
     return vehicles
+
+
+# Our lockstep controllers with an input timeout (the plant's is its command_timeout).
+TIMED_INPUTS = ("speed_pi", "traction", "current_pi", "commutation")
+DEFAULT_INPUT_TIMEOUT = 10.0   # s, the nodes' input_timeout default (nodes.common.timeout_spec)
+
+
+def stagger_timeouts(params, config, roles):
+    """A user's node that stops answering is named by the node that reads its output: the
+    nodes further down wait twice as long for their inputs, so they do not fail first."""
+    settings = contract.role_settings(config)
+    first = {reader for role in roles for topic in contract.ROLES[role].outputs
+             for reader in contract.readers(topic, settings, tuple(roles))}
+    for name, values in params.items():
+        if name in TIMED_INPUTS and name not in first:
+            values["input_timeout"] = 2.0 * float(values.get("input_timeout",
+                                                             DEFAULT_INPUT_TIMEOUT))
 
 
 def write_params(args, vehicles, recs):

@@ -719,7 +719,7 @@ def test_killed_controller_is_named_and_the_bag_stays_readable(tmp_path, ros_env
             "-m",
             "halfev_ros.tools.launch",
             "--scenario",
-            "short_test",
+            "paper_2022",   # long enough for 3 s (short_test is 1.5 s)
             "--duration",
             "3.0",
             "--processes",

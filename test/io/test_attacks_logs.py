@@ -28,8 +28,8 @@ from halfev_ros.resources import bags_dir
 
 SAMPLE = bags_dir("paper_2022_sample")
 FLIP_BYTES = 64
-SMALL_FS = 3 << 20          # bytes: a RUN_S run of short_test writes more than this
-RUN_S = 3.0                 # s of sim time
+SMALL_FS = 1 << 20          # bytes: a RUN_S run of short_test writes more than this
+RUN_S = 1.5                 # s of sim time (the whole scenario)
 ENOSPC_OR_EFBIG = ("errno 28", "errno 27")   # full tmpfs, or the RLIMIT_FSIZE fallback
 
 

@@ -62,6 +62,12 @@ class SoftSpeedPI(VehicleSpeedPI):
         self.kp *= 0.5
 
 
+
+def published(res, label):
+    """The ``plant_state`` column ``label`` as the plant publishes it: every speed tick's row
+    and the end-of-run row."""
+    return res.published_state[:, list(res.labels).index(label)]
+
 def _plain_speed_node(inputs, gain=40.0, answers=True, namespace="/", repeat=1):
     """A plain rclpy speed controller written from the topic contract alone: it subscribes
     ``inputs`` (reliable, KEEP_ALL), pairs the n-th message of each, and answers
@@ -114,7 +120,7 @@ def test_run_graph_of_our_nodes_equals_halfev_sim(offline, halfev_graph):
     assert np.array_equal(current_ref, offline.current_ref)   # lockstep: bit for bit
     state = run.topic("plant_state")[1]
     for label in ("vehicle_speed", "wheel_speed", "pair_current", "dc_power"):
-        assert np.array_equal(state[label], offline.column(label)), label
+        assert np.array_equal(state[label], published(offline, label)), label
     assert np.allclose(run.topic("/clock")[1], offline.t, rtol=0, atol=1e-12)
     # the same tracking_metrics as halfev-sim on the same trajectory
     ours, sims = run.summary["segments"], summary(offline)["segments"]
@@ -136,7 +142,8 @@ def test_a_plain_rclpy_node_plays_speed_pi(halfev_graph):
     assert run.exit_status == 0, run.failures
     _, current_ref = run.topic("current_ref")
     _, speed_ref = run.topic("speed_ref")
-    v = run.topic("plant_state")[1]["vehicle_speed"]
+    # row n is tick n's; the plant publishes one more, the end-of-run state
+    v = run.topic("plant_state")[1]["vehicle_speed"][:len(speed_ref)]
     assert len(current_ref) == answered == int(round(DURATION * 1000))
     # the n-th answer is the law on the n-th inputs: recomputed from the recorded ones
     assert np.array_equal(current_ref, [law(r, s) for r, s in zip(speed_ref, v)])
@@ -194,7 +201,7 @@ def test_a_law_gives_the_same_trajectory_offline_and_in_the_graph(halfev_graph):
     # current loop: bit for bit
     assert np.array_equal(current_ref, res.current_ref)
     state = run.topic("plant_state")[1]
-    assert np.array_equal(state["vehicle_speed"], res.column("vehicle_speed"))
+    assert np.array_equal(state["vehicle_speed"], published(res, "vehicle_speed"))
     assert np.array_equal(run.topic("duty")[1], res.duty)
     # the law ran, not the built-in speed loop (the same PI at the full gain)
     builtin = runner.run(config, scenario, DURATION)
@@ -227,7 +234,7 @@ def test_a_traction_law_gives_the_same_trajectory_offline_and_in_the_graph(halfe
     assert run.exit_status == 0, run.failures
     assert np.array_equal(run.topic("traction_ref")[1], res.traction_ref)
     assert np.array_equal(run.topic("current_ref")[1], res.current_ref)
-    assert np.array_equal(run.topic("plant_state")[1]["slip"], res.column("slip"))
+    assert np.array_equal(run.topic("plant_state")[1]["slip"], published(res, "slip"))
     halved = res.traction_ref < res.current_ref
     assert halved.any() and np.array_equal(res.traction_ref[halved],
                                            0.5 * res.current_ref[halved])

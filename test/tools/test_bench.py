@@ -89,14 +89,15 @@ def test_quick_tiny_run_prints_every_figure(ros_env):
     # one PASS/MISS line per target, and the count of misses agrees with them
     targets = out.split("== targets", 1)[1].split("==", 2)[1]
     marks = [line.split()[0] for line in targets.splitlines() if line.strip()]
-    assert len(marks) == 9 and set(marks) <= {"PASS", "MISS"}, marks
+    assert len(marks) == 10 and set(marks) <= {"PASS", "MISS"}, marks
     assert figures["targets_missed"] == marks.count("MISS")
     # recorder counts against independent expectations from the run sizes (1 round)
     # 0.02 s at 10 kHz and at 5 kHz; 300 bare ticks + 30 warm-up ticks; 0.05 s at 10 kHz
-    assert figures["graph_lockstep_recorder_on_published"] == messages(200, 10)
-    assert figures["graph_lockstep_5k_recorder_on_published"] == messages(100, 5)
+    # a completed graph run: one more plant_state, the end-of-run row
+    assert figures["graph_lockstep_recorder_on_published"] == messages(200, 10) + 1
+    assert figures["graph_lockstep_5k_recorder_on_published"] == messages(100, 5) + 1
     assert figures["bare_with_recorder_published"] == messages(300 + 30, 10)
-    assert figures["graph_processes_recorder_on_published"] == messages(500, 10)
+    assert figures["graph_processes_recorder_on_published"] == messages(500, 10) + 1
     assert figures["recorder_published"] == sum(figures[f"{k}_published"] for k in (
         "bare_with_recorder", "graph_lockstep_recorder_on", "graph_lockstep_5k_recorder_on",
         "graph_processes_recorder_on"))

@@ -205,7 +205,8 @@ def test_launch_serves_the_running_graph(tmp_path):
     # the recorder lost nothing
     counts = {t["topic_metadata"]["name"]: t["message_count"]
               for t in bag.read_metadata(rec)["topics_with_message_count"]}
-    assert counts["/plant_state"] == 1000 and counts["/phase_currents"] == 10000
+    # plant_state: every tick's row and the end-of-run row
+    assert counts["/plant_state"] == 1001 and counts["/phase_currents"] == 10000
 
 
 def test_layout_file_plots_served_topics():

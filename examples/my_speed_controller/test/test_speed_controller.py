@@ -17,7 +17,8 @@ def test_it_answers_every_tick_and_tracks_the_reference(halfev_graph):
     assert len(current_ref) == 1500            # one answer per speed tick of the 1.5 s
     _, speed_ref = run.topic("speed_ref")
     state = run.topic("plant_state")[1]         # {label: values}
-    error = (state["vehicle_speed"] - speed_ref) * KMH_PER_MPS
+    # row n is tick n's; the plant publishes one more, the end-of-run state
+    error = (state["vehicle_speed"][:len(speed_ref)] - speed_ref) * KMH_PER_MPS
     # from 60 km/h with an empty integral: the vehicle slows a little, then recovers
     assert np.max(np.abs(error)) < 1.0
     # the 3 km/h-per-second ramp from 0.5 s: a PI without feedforward lags it a little
@@ -35,7 +36,8 @@ def test_a_larger_gain_follows_the_ramp_closer(halfev_graph):
         run = halfev_graph("short_test", nodes={"speed_pi": make}, duration=1.2)
         assert run.exit_status == 0, run.failures
         t, ref = run.topic("speed_ref")
-        v = run.topic("plant_state")[1]["vehicle_speed"]
+        # row n is tick n's; the plant publishes one more, the end-of-run state
+        v = run.topic("plant_state")[1]["vehicle_speed"][:len(t)]
         ramp = t > 0.6
         return np.mean(np.abs(v[ramp] - ref[ramp]))
     assert error_with(120.0) < error_with(30.0)

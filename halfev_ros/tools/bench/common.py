@@ -196,11 +196,12 @@ def parse_run_complete(text, where):
     return sim, wall
 
 
-def expected_messages(n_ticks, ratio, publish_clock=True):
-    """Messages the graph publishes in ``n_ticks`` current-loop ticks, per the contract's loops."""
+def expected_messages(n_ticks, ratio, publish_clock=True, final_row=False):
+    """Messages the graph publishes in ``n_ticks`` current-loop ticks, per the contract's loops;
+    ``final_row``: a completed run's plant publishes its end-of-run plant_state row too."""
     n_speed = n_ticks // ratio
     speed = [t for t in SPEED_TOPICS if publish_clock or t != "/clock"]
-    return n_ticks * len(CURRENT_TOPICS) + n_speed * len(speed)
+    return n_ticks * len(CURRENT_TOPICS) + n_speed * len(speed) + (1 if final_row else 0)
 
 
 def rate_overrides(current_rate, speed_rate):

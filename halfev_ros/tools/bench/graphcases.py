@@ -120,7 +120,8 @@ def run_graph_in_process(scenario_name, vehicle, current_rate, speed_rate, vehic
             fox.stop()
     if record:
         first = graph.plants[0]   # the first vehicle's recorder, the first vehicle's messages
-        out["published"] = expected_messages(first.tick, first.ratio, publish_clock=True)
+        out["published"] = expected_messages(first.tick, first.ratio, publish_clock=True,
+                                             final_row=True)
         out["recorded"] = recorded_count(recorders[0].stats())
     return out
 

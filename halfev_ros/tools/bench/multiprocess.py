@@ -58,7 +58,7 @@ def _bag_counts(out_dir, config, sim, ns, log_text, duration):
     plant = config["plant"]
     ratio = int(round(plant["current_loop_rate"] / plant["speed_loop_rate"]))
     n_ticks = int(round(sim * plant["current_loop_rate"]))
-    published = expected_messages(n_ticks, ratio)
+    published = expected_messages(n_ticks, ratio, final_row=True)
     counts = {t["topic_metadata"]["name"]: int(t["message_count"])
               for t in meta.get("topics_with_message_count", ())}
     # the tick topics only: the event topics (diagnostics, faults) come on change

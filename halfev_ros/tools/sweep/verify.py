@@ -71,10 +71,11 @@ def verify_point(spec, point, row, duration, work_dir):
     res = run(point.config, spec.scenario, duration, record_current=True, controller=law)
     state = graph_plant_state(point.config, spec.scenario, duration,
                               os.path.join(work_dir, f"point_{point.index}"), law)
-    if state.shape != res.state.shape or not np.array_equal(state, res.state):
-        n_diff = int(np.sum(state != res.state)) if state.shape == res.state.shape else -1
+    expected = res.published_state   # the tick rows and the end-of-run row, as published
+    if state.shape != expected.shape or not np.array_equal(state, expected):
+        n_diff = int(np.sum(state != expected)) if state.shape == expected.shape else -1
         return False, (f"graph plant_state differs from the offline run (shape {state.shape} vs "
-                       f"{res.state.shape}, {n_diff} values differ)")
+                       f"{expected.shape}, {n_diff} values differ)")
     if duration != sweep_duration:
         return True, f"graph equals the offline run over {duration:g} s"
     values = run_metrics(res, spec.settling_band_kmh)
