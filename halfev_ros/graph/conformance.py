@@ -110,7 +110,7 @@ class Check:
             fqn = external.found[(self.ns, self.role)]
             self._activate(external.managed)
             self._wait_matched(pubs, executor)
-            report = self._graph_view(node, fqn)
+            report = self._complete_view(node, fqn, executor)
             counts, latencies = self._ticks(pubs, arrivals, executor)
         finally:
             executor.remove_node(node)
@@ -140,6 +140,20 @@ class Check:
                                             if p.get_subscription_count() < 1)
                                 + f" did not match within {self.timeout:g} s")
             executor.spin_once(timeout_sec=0.01)
+
+    def _complete_view(self, node, fqn, executor):
+        """The node's graph view once this tool's own node has discovered every endpoint the
+        launcher saw (discovery reaches each participant apart, endpoint by endpoint); what
+        is still missing after ``timeout`` is reported as missing."""
+        needed = contract.needed_inputs(self.role, self.settings, external=True)
+        end = time.monotonic() + self.timeout
+        while True:
+            view = self._graph_view(node, fqn)
+            if (all(view["subscribes"][t] is not None for t in needed)
+                    and all(q is not None for q in view["publishes"].values())) \
+                    or time.monotonic() > end:
+                return view
+            executor.spin_once(timeout_sec=0.05)
 
     def _graph_view(self, node, fqn):
         """{topic: QoS text} of the node's subscriptions and publications on the role's

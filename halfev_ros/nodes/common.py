@@ -269,6 +269,9 @@ class HalfevNode(RunTransitions, LifecycleNode):
             return ERROR
         self.active = True
         self.activations += 1
+        # during the run: named, and the status (its final inactive_ticks) goes out now
+        self._note_transition("activate", f"its outputs are computed again, after "
+                              f"{self.inactive_ticks} ticks answered with {self.safe_output}")
         return SUCCESS
 
     def on_deactivate(self, state):

@@ -250,11 +250,12 @@ class ProducerPins:
 # /parameter_events and /diagnostics the graph's readers take.
 GRAPH_NODE_NAMES = ("plant", "driver", "speed_pi", "traction", "current_pi", "commutation",
                     "recorder")
-# The helper nodes of the package's own tools (launcher, bring-up, progress, checks): their
+# The helper nodes of the package's own tools (launcher, bring-up, progress, checks, replay): their
 # parameter events speak for themselves and hold nothing of the run, so they are passed over
 # (not recorded, not counted as foreign).
 TOOL_NODE_NAMES = ("halfev_launch_monitor", "halfev_launch_lifecycle", "launch_progress",
-                   "halfev_launch_external", "halfev_check", "halfev_ctl", "soak_monitor")
+                   "halfev_launch_external", "halfev_check", "halfev_ctl", "soak_monitor",
+                   "replay")
 # How long [s] a message of a publisher whose node name has not reached this reader is held
 # before it counts as foreign (node names travel apart from the data, a little later).
 HOLD_TIME = 5.0

@@ -141,7 +141,7 @@ def test_in_process_launch_writes_progress_lines_off_a_terminal(ros_env, capfd):
     params = node_parameters(load_config("half_ev"), Scenario.load("paper_2022"),
                              duration=0.3)
     out = io.StringIO()
-    lines = ProgressLines("halfev-launch", period=0.5, stream=out)
+    lines = ProgressLines("halfev-launch", period=0.01, stream=out)   # due whatever the speed
     code = launch.launch_in_process([("/pl_run", params)], [], False, 300, lines=lines)
     assert code == 0
     text = out.getvalue()
