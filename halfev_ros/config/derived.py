@@ -13,19 +13,24 @@ imports here.
 
 import numpy as np
 
-from halfev_ros.config.params import (SHARED, Spec, load_config, node_fqn, read_yaml,
-                                      section_matches)
+from halfev_ros.config.params import (OVERLAP_PLANT_KEYS, SHARED, Spec, load_config, node_fqn,
+                                      read_yaml, section_matches)
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.model.control.speed import feedforward_gain
 from halfev_ros.model.plant import kernel as K
 from halfev_ros.model.plant.system import steady_state
 
 # The parameters each node derives when its start-up parameters do not give them
-# (``feedforward_gain`` also when given as 0, its documented "derive it").
+# (``feedforward_gain`` also when given as 0, its documented "derive it"): start values, and
+# the wiring other nodes' sections decide (the overlap law's machine constants are the
+# plant's; with traction control current_pi takes traction_ref and speed_pi integrates
+# against it; the plant's start waits for the readers these add).
 DERIVED = {
-    "plant": ("steady_start",),
-    "speed_pi": ("feedforward_gain", "initial_integral"),
-    "current_pi": ("initial_integral",),
+    "plant": ("steady_start", "commutation_overlap", "traction"),
+    "speed_pi": ("feedforward_gain", "initial_integral", "limiter_topic"),
+    "current_pi": ("initial_integral", "reference_topic"),
+    "commutation": OVERLAP_PLANT_KEYS,
+    "traction": ("tire_model",),
 }
 # The node parameters a node derives them from, beyond its own section.
 DERIVE_FROM = {
@@ -72,26 +77,38 @@ def initial_conditions(plant, scenario, feedback="wheel"):
 def derived_values(config, scenario):
     """{node: {parameter: value}} of the :data:`DERIVED` parameters for ``config`` (validated
     node sections, ``config[node]``) and ``scenario``."""
-    speed_pi = config["speed_pi"]
+    speed_pi, plant = config["speed_pi"], config["plant"]
     feedback = speed_pi["feedback"]
-    _, i0, u0 = initial_conditions(config["plant"], scenario, feedback)
+    traction = bool(config["traction"]["enabled"])
+    _, i0, u0 = initial_conditions(plant, scenario, feedback)
     return {
-        "plant": {"steady_start": feedback},
+        "plant": {"steady_start": feedback,
+                  "commutation_overlap": bool(config["commutation"]["overlap"]),
+                  "traction": traction},
         "speed_pi": {"initial_integral": float(i0),
-                     "feedforward_gain": float(feedforward_gain(speed_pi, config["plant"]))},
-        "current_pi": {"initial_integral": float(u0)},
+                     "feedforward_gain": float(feedforward_gain(speed_pi, plant)),
+                     "limiter_topic": "traction_ref" if traction else ""},
+        "current_pi": {"initial_integral": float(u0),
+                       "reference_topic": "traction_ref" if traction else "current_ref"},
+        "commutation": {key: plant[key] for key in OVERLAP_PLANT_KEYS},
+        "traction": {"tire_model": plant["tire_model"]},
     }
 
 
 def node_derived_values(node, values, namespace="/", params_files=()):
     """The :data:`DERIVED` parameters of ``node`` started on its own with ``values`` (its
     start-up parameters over the schema's defaults) in ``namespace``: the other nodes'
-    sections (the plant's data, speed_pi's feedback) come from the vehicle (``vehicle``,
-    else the last of the node's ``params_files`` with a plant section for ``namespace``,
-    else the scenario's vehicle), the node's own values over its section."""
+    sections (the plant's data, speed_pi's feedback, commutation.overlap,
+    traction.enabled) come from the vehicle (``vehicle``, else the last of the node's
+    ``params_files`` with a plant section for ``namespace``, else the scenario's vehicle)
+    with the node's later params files over it, the node's own values over its section."""
     scenario = Scenario.load(values["scenario"])
-    vehicle = values["vehicle"] or _vehicle_file(params_files, namespace) or scenario.vehicle
-    config = load_config(vehicle, namespace=namespace, check_sections=False)
+    files = list(params_files)
+    base = values["vehicle"] or _vehicle_file(files, namespace)
+    # the params files after the vehicle's apply over it, as rcl applies them in order
+    later = files[files.index(base) + 1:] if base in files else []
+    config = load_config(base or scenario.vehicle, extra_files=later, namespace=namespace,
+                         check_sections=False)
     sections = {name: dict(vals) for name, vals in config.nodes.items()}
     sections[node].update({k: v for k, v in values.items() if k in sections[node]})
     for vals in sections.values():   # one vehicle: the loop rates and radius are shared

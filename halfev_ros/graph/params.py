@@ -13,7 +13,7 @@ import yaml
 
 from halfev_ros import contract
 from halfev_ros.config.derived import derived_values
-from halfev_ros.config.params import OVERLAP_PLANT_KEYS, node_fqn
+from halfev_ros.config.params import node_fqn
 from halfev_ros.io.bag import PARAMETER_EVENTS
 from halfev_ros.sim.bag import PARAMS_KEY, SOURCE_KEY
 
@@ -77,18 +77,14 @@ def node_parameters(config, scenario, mode="lockstep", duration=0.0, rate=1.0, r
                         command_timeout=float(command_timeout))
     out["driver"].update(scenario=scen_path, reference_bag=reference_bag,
                          reference_topic=reference_topic, extra_subscribers=extra)
-    # what a node started alone would derive itself, given explicitly
+    # what a node started alone would derive itself (start values; the overlap law's
+    # machine constants; traction's wiring), given explicitly
     for node, values in derived_values(config, scenario).items():
-        out[node].update(values, scenario=scen_path)
-    # the overlap law's machine constants are the plant's; with it on, the plant's start
-    # waits for the commutation node's phase_currents reader too
-    out["commutation"].update({key: config["plant"][key] for key in OVERLAP_PLANT_KEYS})
-    out["plant"].update(commutation_overlap=bool(config["commutation"]["overlap"]),
-                        traction=bool(traction), external_roles=list(external))
-    if traction:   # current_pi takes the limited reference, speed_pi integrates against it
-        out["current_pi"].update(reference_topic="traction_ref")
-        out["speed_pi"].update(limiter_topic="traction_ref")
-        out["traction"].update(tire_model=config["plant"]["tire_model"])
+        if node in out:
+            out[node].update(values)
+    for node in out:
+        out[node].update(scenario=scen_path)
+    out["plant"].update(external_roles=list(external))
     if managed:    # the launcher activates the controllers before the plant itself
         out["plant"].update(wait_for_ready=[])
     else:          # by hand: each node brings itself up, the plant waits for the others

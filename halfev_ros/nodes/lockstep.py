@@ -47,6 +47,14 @@ class Lockstep:
         self._step = step
         self._held = held
         self._inputs = {}
+        self._primed = set()   # topics whose tick-0 value was given before any message
+
+    def prime(self, topic, value):
+        """Give ``topic``'s tick-0 value now (a value tick 0 has no message for, e.g. the
+        limiter's current before the first tick). Until tick 0 runs it does not count as
+        waiting: a node primed and idle is not waiting for a partner."""
+        self.queues[topic].append(value)
+        self._primed.add(topic)
 
     def input(self, topic):
         """The function that hands one value of ``topic`` to the pairing (``put(value)``)."""
@@ -146,4 +154,6 @@ class Lockstep:
 
     def pending(self):
         """``{topic: values waiting}`` of the topics that have any."""
-        return {n: len(q) for n, q in self.queues.items() if q}
+        primed = self._primed if self.tick == 0 else ()
+        out = {n: len(q) - (n in primed) for n, q in self.queues.items()}
+        return {n: k for n, k in out.items() if k}

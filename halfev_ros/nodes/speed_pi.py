@@ -62,7 +62,7 @@ class SpeedPINode(HalfevNode):
         topics = (self.feedback_topic, "speed_ref") + ((self.limiter,) if self.limiter else ())
         self.ticks = Lockstep(self._tick, topics)
         if self.limiter:
-            self.ticks.queues[self.limiter].append(0.0)   # tick 0: nothing to settle
+            self.ticks.prime(self.limiter, 0.0)   # tick 0: nothing to settle
         self.put_feedback = self.ticks.input(self.feedback_topic)
         self.put_speed_ref = self.ticks.input("speed_ref")
         self.guard = InputGuard(self)

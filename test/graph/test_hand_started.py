@@ -126,41 +126,69 @@ def _same_message(a, b):
             and not any(long_[len(short):]))
 
 
-def test_nodes_started_by_hand_record_the_launch_bag(tmp_path, ros_env, rclpy_context):
-    """plant, driver, speed_pi, current_pi, commutation and the recorder as separate
-    processes with the shipped ``config/half_ev.yaml`` and the scenario, nothing derived
-    by hand: the recorded data equal ``halfev-launch``'s bit for bit (tick 0 included:
-    the speed PI's feedforward gain and initial integral, the current PI's initial
-    integral and the plant's steady start are each node's own)."""
+# A user's second params file over the shipped one: the overlap law and traction control on,
+# which change other nodes' wiring (machine constants, reference topics, start readers).
+OVERLAY = """\
+/**/commutation:
+  ros__parameters:
+    overlap: true
+/**/traction:
+  ros__parameters:
+    enabled: true
+"""
+
+
+@pytest.mark.timeout(2 * START_TIMEOUT + 120)   # two graphs, process starts on a loaded machine
+@pytest.mark.parametrize("overlay", [False, True], ids=["shipped", "overlap_traction"])
+def test_nodes_started_by_hand_record_the_launch_bag(tmp_path, ros_env, rclpy_context, overlay):
+    """plant, driver, speed_pi, current_pi, commutation (and traction) and the recorder as
+    separate processes with the shipped ``config/half_ev.yaml`` (and a user's file over it)
+    and the scenario, nothing derived by hand: the recorded data equal ``halfev-launch``'s
+    bit for bit (tick 0 included: the speed PI's feedforward gain and initial integral, the
+    current PI's initial integral and the plant's steady start are each node's own, and so
+    are the wiring the overlap law and traction control change)."""
     cfg = os.path.join(config_dir(), "half_ev.yaml")
+    files = ["--params-file", cfg]
+    if overlay:
+        extra = tmp_path / "mine.yaml"
+        extra.write_text(OVERLAY)
+        files += ["--params-file", str(extra)]
     hand = tmp_path / "hand"
-    common = ["--params-file", cfg, "-p", "autostart:=true", "-p", "extra_subscribers:=1"]
+    common = files + ["-p", "autostart:=true", "-p", "extra_subscribers:=1"]
     scenario = ["-p", "scenario:=short_test"]
     recorder = _start("recorder", ["-p", f"output:={hand}"], ros_env)
-    others = [_start("commutation", common, ros_env)]
-    others += [_start(node, common + scenario, ros_env)
-               for node in ("driver", "speed_pi", "current_pi")]
-    plant = _start("plant", common + scenario + ["-p", f"duration:={RUN_S}"], ros_env)
+    controllers = ("driver", "speed_pi", "current_pi", "commutation") + \
+        (("traction",) if overlay else ())
+    others = [_start(node, common + scenario, ros_env) for node in controllers]
+    # a cold numba cache on a loaded machine: the controllers compile before they connect
+    plant = _start("plant", common + scenario + ["-p", f"duration:={RUN_S}", "-p",
+                                                 f"start_timeout:={START_TIMEOUT}"], ros_env)
     try:
         out, _ = plant.communicate(timeout=600)
         assert plant.returncode == 0, out
         # what each controller runs is what halfev-launch passes: the ramp feedforward
-        # (the first 0.05 s hold no ramp) and the integrals, read from the nodes
-        launch = node_parameters(load_config("half_ev"), Scenario.load("short_test"))
+        # (the first 0.05 s hold no ramp), the integrals and the wiring, read from the nodes
+        config = load_config("half_ev", extra_files=[str(extra)] if overlay else ())
+        launch = node_parameters(config, Scenario.load("short_test"))
         deadline = time.monotonic() + START_TIMEOUT
         for node, names in DERIVED.items():
-            if node == "plant":
+            if node == "plant" or node not in controllers:
                 continue   # ended; its steady start is tick 0 of the bag
             got = _get_parameters(rclpy_context, f"/{node}", names, deadline)
             assert got == {k: launch[node][k] for k in names}, node
-            assert all(got.values()), got   # 0 would be the underived default
+            # 0 would be the underived default
+            assert all(got[k] for k in ("feedforward_gain", "initial_integral") if k in got), got
+            if overlay:   # the wiring traction control changes
+                assert got.get("limiter_topic", "traction_ref") == "traction_ref", got
+                assert got.get("reference_topic", "traction_ref") == "traction_ref", got
     finally:
         outputs = _stop(others + [plant])
         outputs += _stop([recorder])
     assert all("Traceback" not in o for o in outputs), outputs
     launched = tmp_path / "launched"
     proc = subprocess.run([os.path.join(sys.prefix, "bin", "halfev-launch"), "--scenario",
-                           "short_test", "--duration", str(RUN_S), "--record", str(launched)],
+                           "short_test", "--duration", str(RUN_S), "--record", str(launched)]
+                          + (["--params", str(extra)] if overlay else []),
                           env=ros_env, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     by_hand, by_launch = _data(hand), _data(launched)

@@ -215,6 +215,28 @@ def test_lockstep_tick_waits_for_its_slower_input():
     assert ticks[-2:] == [("ref", 6.0), (3, 30)] and pairing.tick == 3
 
 
+def test_lockstep_primed_value_is_tick_0s_and_waits_for_nobody():
+    """speed_pi behind traction: tick 0's limiter current is given before any message. A
+    node primed and idle (started by hand long before the plant) has nothing waiting, so
+    its watchdog does not run; once a tick's first input is there it does."""
+    ticks = []
+    pairing = Lockstep(lambda a, b, c: ticks.append((a, b, c)),
+                       ("wheel_speed", "speed_ref", "traction_ref"))
+    speed, ref, applied = (pairing.input(n) for n in ("wheel_speed", "speed_ref",
+                                                      "traction_ref"))
+    pairing.prime("traction_ref", 0.0)
+    assert pairing.pending() == {} and pairing.lengths() == (0, 0, 1)
+    speed(1.0)
+    assert pairing.pending() == {"wheel_speed": 1}
+    ref(2.0)
+    assert ticks == [(1.0, 2.0, 0.0)] and pairing.pending() == {}
+    speed(3.0)
+    ref(4.0)   # tick 1 waits for the limiter's current of tick 0: it counts now
+    assert pairing.pending() == {"wheel_speed": 1, "speed_ref": 1}
+    applied(5.0)
+    assert ticks[-1] == (3.0, 4.0, 5.0) and pairing.tick == 2
+
+
 @pytest.mark.parametrize("seed", range(5))
 def test_lockstep_pairs_three_topics_whatever_the_order_of_arrival(seed):
     """The commutation node with the overlap law: hall, duty and phase_currents per tick."""

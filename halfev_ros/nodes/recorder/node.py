@@ -81,6 +81,9 @@ class Recorder(Node):
                      + [PARAMETER_EVENTS])
         for name in requested:
             self._subscribe(name, None)
+        # the default list takes an optional topic (traction_ref) once its publisher appears:
+        # a recorder started by hand knows nothing of the graph's options
+        self._optional = [] if p["topics"] else [t.name for t in contract.OPTIONAL_TOPICS]
         # steady clock: under use_sim_time the node clock stops with the plant, and chunks
         # must still close (bounded loss of a killed recorder) and the graph be re-scanned
         self._timer = self.create_timer(min(0.1, p["chunk_interval"] / 2), self._on_timer,
@@ -90,7 +93,7 @@ class Recorder(Node):
                                if p["exit_on_run_end"] else None)
         self._rescan_period = p["rescan_period"]
         self._last_scan = 0.0
-        if self._regex or self._pending:
+        if self._regex or self._pending or self._optional:
             self._scan_graph()
         self.get_logger().info(
             f"recording {len(self._topics)} topics to {self._writer.path} "
@@ -190,6 +193,12 @@ class Recorder(Node):
             if types:
                 self._pending.remove(name)
                 self._subscribe(name, types[0])
+        for name in list(self._optional):
+            if graph.get(self.resolve_topic_name(name)):
+                self._optional.remove(name)
+                self._subscribe(name, None)
+                self.get_logger().info(f"recording {self.resolve_topic_name(name)}: its "
+                                       "publisher appeared (an optional topic)")
         if self._regex:
             for resolved, types in sorted(graph.items()):
                 if resolved not in self._topics and self._regex.search(resolved) and types:
@@ -206,7 +215,7 @@ class Recorder(Node):
         for own in self._own.values():
             if own.held:
                 own.service()
-        if (self._regex or self._pending) and \
+        if (self._regex or self._pending or self._optional) and \
                 time.monotonic() - self._last_scan >= self._rescan_period:
             self._scan_graph()
 

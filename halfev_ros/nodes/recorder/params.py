@@ -33,7 +33,8 @@ def declare(node):
 
     d("output", "", "bag directory to create (required; must not exist or be empty)")
     d("topics", [""], "topics to record (relative names are under the node namespace); "
-      "empty: every contract topic plus /clock")
+      "empty: every contract topic plus /clock, and the optional traction_ref once its "
+      "publisher appears")
     d("regex", "", "also record every topic in the graph whose resolved name matches "
       "this Python regex (graph re-scanned every rescan_period)")
     d("compression", "zstd", "MCAP chunk compression: zstd, lz4 or none")
