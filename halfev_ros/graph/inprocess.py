@@ -80,6 +80,8 @@ class InProcessGraph:
         try:
             for node in self.user_nodes:
                 self.executor.add_node(node)
+                if hasattr(getattr(node, "done", None), "add_done_callback"):   # a LawNode
+                    node.done.add_done_callback(self._node_done)
             self._add_vehicles(vehicles)
             self._add_recorders(record_params or ())
             share_clock_subscription(self.nodes + self.recorders)   # one /clock reader
@@ -121,7 +123,10 @@ class InProcessGraph:
             self.executor.add_node(rec)
 
     def failed(self):
-        return [n for n in self.nodes + self.recorders if n.exit_code]
+        """Our nodes and recorders that failed, and the user's nodes that say so (a LawNode:
+        ``exit_code`` and ``failure``)."""
+        return [n for n in self.nodes + self.recorders + self.user_nodes
+                if getattr(n, "exit_code", 0)]
 
     def _node_done(self, _future):
         if (all(p.finished for p in self.plants) or self.failed()) and not self.wake.done():

@@ -1,51 +1,142 @@
 # Copyright 2026 halfev_ros contributors
 # SPDX-License-Identifier: Apache-2.0
 """A node around a Python law (:mod:`halfev_ros.sim.controller`): the same class offline
-and in the graph.
+and in the graph, in any role of :data:`halfev_ros.contract.ROLES`.
 
 A plain rclpy node (not managed), as a user's own node would be: it subscribes
-to the role's tick inputs (reliable, KEEP_ALL), pairs the n-th message of each
-input into tick n, calls the law's ``step`` with them and publishes its answer
-on the role's output, one per tick. The offline runner calls the law with the
-same values in the same order, so graph and offline give the same trajectory.
+to the role's tick inputs (reliable, KEEP_ALL) with their contract types, pairs
+the n-th message of each input into tick n (current_pi: every ratio-th tick
+also takes the next speed-loop reference, the first current tick of its
+period), calls the law's ``step`` with the decoded values and publishes its
+answer on the role's output, one per tick. The offline runner calls the law
+with the same values in the same order, so graph and offline give the same
+trajectory. A law that raises or answers what the role cannot take fails the
+node with the one line of :class:`halfev_ros.sim.controller.LawError` and it
+answers no more: the run stops (``failure``, ``exit_code``, ``done``).
 """
 
 from collections import deque
 
 from rclpy.node import Node
-from std_msgs.msg import Float64
+from rclpy.task import Future
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
 
+from halfev_ros.config.params import loop_ratio
 from halfev_ros.nodes.common import TICK_QOS
-from halfev_ros.sim.controller import LAW_ROLES, law_output, new_law
+from halfev_ros.sim.controller import LAW_ROLES, LawError, hall_inputs, new_law
+
+
+def _float(msg):
+    return msg.data
+
+
+def _floats(msg):
+    return tuple(float(x) for x in msg.data)
+
+
+def _hall(msg):
+    return tuple(int(x) for x in msg.data)
+
+
+def _joint(msg):
+    stamp = msg.header.stamp
+    return ((stamp.sec * 1_000_000_000 + stamp.nanosec) / 1e9, _tuple(msg.position),
+            _tuple(msg.velocity), _tuple(msg.effort))
+
+
+def _tuple(values):
+    return tuple(float(x) for x in values)
+
+
+# topic -> (message type, decoder of its value)
+TOPIC_TYPES = {"hall": (UInt8MultiArray, _hall), "phase_currents": (Float64MultiArray, _floats),
+               "wheel_state": (JointState, _joint), "gates": (Float64MultiArray, None)}
+
+
+def _topics(role, params):
+    """(the tick inputs' topics, the held reference's topic or None) of ``role``."""
+    if role == "driver":
+        return ("wheel_state",), None
+    if role == "current_pi":
+        return ("hall", "phase_currents"), params.get("reference_topic") or "current_ref"
+    if role == "commutation":
+        return ("hall", "duty") + (("phase_currents",) if params.get("overlap") else ()), None
+    return LAW_ROLES[role]["inputs"], None
+
+
+def _inputs(role, values):
+    """The law's ``inputs`` of one tick from the decoded messages ``values`` {topic: value}."""
+    if role == "driver":
+        t, pos, vel, eff = values["wheel_state"]
+        return {"time": t, "position": pos, "velocity": vel, "effort": eff}
+    if role in ("current_pi", "commutation"):
+        bits, code = hall_inputs(values.pop("hall"))
+        return {"hall": bits, "hall_code": code, **values}
+    return values
 
 
 class LawNode(Node):
     """The role ``role`` played by an instance of the law class ``cls``, reset with
-    ``params`` (:func:`halfev_ros.sim.controller.law_params`)."""
+    ``params`` (:func:`halfev_ros.sim.controller.role_law_params`)."""
 
     def __init__(self, cls, params, role="speed_pi", **kwargs):
         super().__init__(role, **kwargs)
-        spec = LAW_ROLES[role]
         self.role = role
-        self.law = new_law(cls, params)
-        self.inputs = spec["inputs"]
-        self.queues = {name: deque() for name in self.inputs}
+        self.failure, self.exit_code, self.done = None, 0, Future()
         self.ticks = 0
-        self.pub = self.create_publisher(Float64, spec["output"], TICK_QOS)
-        self.subs = [self.create_subscription(Float64, name, self._receiver(name), TICK_QOS)
-                     for name in self.inputs]
+        self.inputs, self.held = _topics(role, params)
+        self.ratio = loop_ratio(params) if self.held else 1
+        self.queues = {name: deque() for name in self.inputs + ((self.held,) if self.held else ())}
+        self.reference = 0.0
+        output = LAW_ROLES[role]["output"]
+        self.out_type = TOPIC_TYPES.get(output, (Float64,))[0]
+        self.pub = self.create_publisher(self.out_type, output, TICK_QOS)
+        self.subs = [self.create_subscription(TOPIC_TYPES.get(name, (Float64, _float))[0], name,
+                                              self._receiver(name), TICK_QOS)
+                     for name in self.queues]
+        self.law = None
+        try:
+            self.law = new_law(cls, params, role)
+        except LawError as exc:   # subscribed all the same: the graph starts, then stops
+            self.fail(str(exc))
+
+    def fail(self, message):
+        """Stop with the law's one line: no further answer, the run ends (exit status 1)."""
+        self.get_logger().error(message)
+        self.failure, self.exit_code = message, 1
+        if not self.done.done():
+            self.done.set_result(1)
 
     def _receiver(self, name):
         queue = self.queues[name]
+        decode = TOPIC_TYPES.get(name, (Float64, _float))[1]
 
         def receive(msg):
-            queue.append(msg.data)
-            self._answer()
+            queue.append(decode(msg))
+            if self.law is not None and self.failure is None:
+                self._answer()
         return receive
+
+    def _ready(self):
+        if not all(self.queues[name] for name in self.inputs):
+            return False
+        return self.held is None or self.ticks % self.ratio != 0 or bool(self.queues[self.held])
 
     def _answer(self):
         """Answer every tick whose inputs have all arrived (lockstep: one answer per tick)."""
-        while all(self.queues.values()):
+        while self._ready():
             values = {name: self.queues[name].popleft() for name in self.inputs}
-            self.pub.publish(Float64(data=law_output(self.law, values, self.role)))
+            if self.held is not None:
+                if self.ticks % self.ratio == 0:   # the first current tick of a speed period
+                    self.reference = self.queues[self.held].popleft()
+                values["current_ref"] = self.reference
+            try:
+                out = self.law.step(_inputs(self.role, values))
+            except LawError as exc:
+                self.fail(str(exc))
+                return
+            msg = self.out_type()
+            msg.data = out if self.out_type is Float64 else [float(x) for x in out]
+            self.pub.publish(msg)
             self.ticks += 1

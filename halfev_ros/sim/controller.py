@@ -7,38 +7,72 @@ A *law* is any class with two methods (docs/testing.md, "The same controller off
     class MySpeedController:
         def reset(self, params):      # once before the first tick: the role's parameters
             ...
-        def step(self, inputs):       # once per speed-loop tick -> the role's output
+        def step(self, inputs):       # once per tick of the role's loop -> the role's output
             return current_ref_A
 
-For the role ``speed_pi`` ``params`` is a dict of the run's speed_pi section
-(``kp``, ``ki``, ``current_limit`` [A], ``feedback``, ... as the built-in node
-gets them, the ramp ``feedforward_gain`` resolved and ``initial_integral`` [A]
-the steady start's) plus ``dt`` [s], the speed-loop period; ``inputs`` holds
-``speed_ref`` [m/s], ``vehicle_speed`` [m/s] and ``wheel_speed`` [rad/s] of the
-tick, and ``step`` returns the pair-current reference ``current_ref`` [A].
-For the role ``traction`` (with ``traction.enabled``) ``params`` is the traction
-section plus ``dt``; ``inputs`` holds the speed PI's ``current_ref`` [A],
-``wheel_speed`` [rad/s] and ``vehicle_speed`` [m/s], and ``step`` returns the
-limited reference ``traction_ref`` [A].
+Every role of :data:`halfev_ros.contract.ROLES` takes one; :data:`LAW_ROLES` lists per role
+the keys of ``inputs``, the output and the loop (docs/testing.md gives units and params):
 
-``halfev-sim --controller speed_pi=pkg.module:Class`` and a sweep's
-``base.controller`` run a law in the offline runner (:mod:`halfev_ros.sim.runner`);
+- ``driver`` (speed loop): ``time`` [s], ``position`` [rad], ``velocity`` [rad/s], ``effort``
+  [N m] of ``wheel_state`` (tuples, one value per wheel) -> ``speed_ref`` [m/s]; params: the
+  driver section, ``dt``, ``scenario`` (its name) and ``speed_ref`` (the scenario's reference,
+  a callable t [s] -> m/s);
+- ``speed_pi``: ``speed_ref`` [m/s], ``vehicle_speed`` [m/s], ``wheel_speed`` [rad/s] ->
+  ``current_ref`` [A]; params: the speed_pi section (``feedforward_gain`` resolved), the steady
+  start's ``initial_integral`` [A], ``dt``;
+- ``traction`` (with ``traction.enabled``): ``current_ref`` [A], ``wheel_speed`` [rad/s],
+  ``vehicle_speed`` [m/s] -> ``traction_ref`` [A];
+- ``current_pi`` (current loop): ``hall`` (HA, HB, HC), ``hall_code`` (4 HA + 2 HB + HC),
+  ``phase_currents`` (ia, ib, ic) [A], ``current_ref`` [A] (the reference it follows: the
+  latest speed-loop one, traction_ref with traction control) -> ``duty`` in [-1, 1] or NaN
+  (:data:`halfev_ros.contract.OPEN_BRIDGE`); params: the current_pi section,
+  ``initial_integral``, ``reference_topic``, ``dt``;
+- ``commutation`` (current loop): ``hall``, ``hall_code``, ``duty`` (and ``phase_currents``
+  with ``commutation.overlap``) -> the six ``gates`` [S1, S2, S3, S1', S2', S3'] in [0, 1]
+  without shoot-through; params: the commutation section, the plant's machine constants, ``dt``.
+
+``halfev-sim --controller ROLE=pkg.module:Class`` and a sweep's ``base.controller`` run
+laws in the offline runner (:mod:`halfev_ros.sim.runner`);
 ``halfev_ros.testing.controller_node`` wraps the same class into a node for the graph.
-Both call it with the same values in the same order, so both give the same trajectory.
+Both call it through :class:`Law` with the same values in the same order, so both give the
+same trajectory. A law that raises or answers what its role cannot take stops the run with
+one :class:`LawError` line (exit status 1); one that does not load is a ConfigError (2).
 """
 
 import importlib
 import inspect
+import math
+import numbers
 
-from halfev_ros.config.params import ConfigError, loop_ratio, tick_period_ns
+from halfev_ros.config.params import OVERLAP_PLANT_KEYS, ConfigError, loop_ratio, tick_period_ns
+from halfev_ros.contract import ROLE_NAMES
+from halfev_ros.errors import UserError
 
-# Roles whose law may be a Python class, with the inputs of one tick and the output topic.
+# Every role's law: the keys of one tick's ``inputs`` (commutation: ``phase_currents`` with
+# the overlap law only), its output and its loop.
 LAW_ROLES = {
+    "driver": {"inputs": ("time", "position", "velocity", "effort"), "output": "speed_ref",
+               "loop": "speed"},
     "speed_pi": {"inputs": ("speed_ref", "vehicle_speed", "wheel_speed"),
-                 "output": "current_ref"},
+                 "output": "current_ref", "loop": "speed"},
     "traction": {"inputs": ("current_ref", "wheel_speed", "vehicle_speed"),
-                 "output": "traction_ref"},
+                 "output": "traction_ref", "loop": "speed"},
+    "current_pi": {"inputs": ("hall", "hall_code", "phase_currents", "current_ref"),
+                   "output": "duty", "loop": "current"},
+    "commutation": {"inputs": ("hall", "hall_code", "duty", "phase_currents"),
+                    "output": "gates", "loop": "current"},
 }
+assert tuple(sorted(LAW_ROLES)) == tuple(sorted(ROLE_NAMES))
+N_GATES = 6
+# upper + lower duty of a leg may exceed 1 by rounding only (as the plant checks it)
+SHOOT_THROUGH_TOLERANCE = 1e-12
+
+
+class LawError(UserError):
+    """A law that raised in ``reset``/``step`` or answered what its role cannot take: one
+    line naming the law, the role, the tick and what happened; the run stops (status 1)."""
+
+    exit_code = 1
 
 
 def parse_controller(text):
@@ -51,6 +85,20 @@ def parse_controller(text):
         raise ConfigError(f"--controller {text!r}: role {role!r} cannot take a Python law; "
                           f"roles: {', '.join(LAW_ROLES)}")
     return role, target
+
+
+def parse_controllers(texts):
+    """{role: "pkg.module:Class"} of ``ROLE=pkg.module:Class`` texts, each may list several
+    comma-separated (``speed_pi=a.b:C,driver=d.e:F``); ConfigError on a malformed one or a
+    role given twice."""
+    out = {}
+    for text in ([texts] if isinstance(texts, str) else texts or ()):
+        for part in str(text).split(","):
+            role, target = parse_controller(part.strip())
+            if role in out:
+                raise ConfigError(f"--controller {part.strip()!r}: role {role} is given twice")
+            out[role] = target
+    return out
 
 
 def load_law_class(target):
@@ -80,6 +128,10 @@ def check_law_class(cls, what=None):
     return cls
 
 
+def _speed_dt(section):
+    return loop_ratio(section) * tick_period_ns(section) / 1e9
+
+
 def law_params(role, section, initial_integral=None):
     """The ``params`` a law of ``role`` gets at ``reset``: the role's parameters as the
     built-in node has them (``section``; speed_pi: the feedforward gain resolved), the steady
@@ -89,7 +141,32 @@ def law_params(role, section, initial_integral=None):
     out = dict(section)
     if initial_integral is not None:
         out["initial_integral"] = float(initial_integral)
-    out["dt"] = loop_ratio(out) * tick_period_ns(out) / 1e9
+    out["dt"] = (_speed_dt(out) if LAW_ROLES[role]["loop"] == "speed"
+                 else tick_period_ns(out) / 1e9)
+    return out
+
+
+def role_law_params(role, config, scenario):
+    """The ``params`` of a law of ``role`` in a run of ``config`` and ``scenario`` (offline
+    and in the graph alike): :func:`law_params` of the role's section and what the built-in
+    node is given besides (the steady start's integrals, the feedforward gain, the machine
+    constants, the reference topic; the driver: the scenario's name and reference)."""
+    from halfev_ros.config.derived import initial_conditions
+    from halfev_ros.model.control.speed import feedforward_gain
+    section = dict(config[role])
+    _, i0, u0 = initial_conditions(config["plant"], scenario, config["speed_pi"]["feedback"])
+    if role == "speed_pi":
+        section["feedforward_gain"] = feedforward_gain(section, config["plant"])
+        return law_params(role, section, i0)
+    if role == "current_pi":
+        section["reference_topic"] = ("traction_ref" if config["traction"]["enabled"]
+                                      else "current_ref")
+        return law_params(role, section, u0)
+    if role == "commutation":
+        section.update({key: config["plant"][key] for key in OVERLAP_PLANT_KEYS})
+    out = law_params(role, section)
+    if role == "driver":
+        out.update(scenario=scenario.name, speed_ref=scenario.speed_ref)
     return out
 
 
@@ -107,25 +184,129 @@ def laws_of(controller):
 
 
 def laws_of_spec(text):
-    """{role: class} of one ``ROLE=pkg.module:Class`` text (None: no law)."""
+    """{role: class} of ``ROLE=pkg.module:Class[,ROLE=...]`` (None: no law)."""
     if not text:
         return None
-    role, target = parse_controller(text)
-    return {role: load_law_class(target)}
+    return {role: load_law_class(target) for role, target in parse_controllers(text).items()}
 
 
-def new_law(cls, params):
-    """An instance of the law ``cls``, reset with ``params``."""
-    law = cls()
-    law.reset(dict(params))
-    return law
+def hall_inputs(bits):
+    """(``hall`` (HA, HB, HC), ``hall_code`` 4 HA + 2 HB + HC) of the three Hall bits."""
+    a, b, c = (int(x) for x in bits)
+    return (a, b, c), 4 * a + 2 * b + c
 
 
-def law_output(law, inputs, role="speed_pi"):
-    """The law's answer to one tick's ``inputs`` as a float; ConfigError when it is none."""
-    value = law.step(inputs)
-    try:
+def hall_of_code(code):
+    """(``hall``, ``hall_code``) of a packed Hall code 0..7 (the plant publishes its bits)."""
+    code = int(code)
+    return ((code >> 2) & 1, (code >> 1) & 1, code & 1), code
+
+
+def _number(value):
+    """``value`` as a float if it is a real number (not a string, None or a sequence)."""
+    if isinstance(value, numbers.Real) and not isinstance(value, bool):
         return float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"controller {type(law).__name__}: step() returned {value!r}; the "
-                          f"role {role} expects a number ({LAW_ROLES[role]['output']})") from None
+    if hasattr(value, "dtype") and getattr(value, "shape", None) == ():   # a numpy scalar
+        return _number(value.item())
+    return None
+
+
+def _scalar(value, finite=True):
+    x = _number(value)
+    if x is None or (finite and not math.isfinite(x)):
+        return None
+    return x
+
+
+def _duty(value):
+    u = _scalar(value, finite=False)
+    if u is None or not (u != u or -1.0 <= u <= 1.0):   # NaN: the open bridge
+        return None
+    return u
+
+
+def _gates(value):
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != N_GATES:
+        return None
+    g = [_scalar(x) for x in value]
+    if any(x is None or not 0.0 <= x <= 1.0 for x in g):
+        return None
+    if any(g[i] + g[i + 3] > 1.0 + SHOOT_THROUGH_TOLERANCE for i in range(3)):
+        return None
+    return g
+
+
+# per role: (the output as the node publishes it, or None when the value is not one;
+# what the role expects, in words)
+OUTPUTS = {
+    "driver": (_scalar, "a finite number, speed_ref [m/s]"),
+    "speed_pi": (_scalar, "a finite number, current_ref [A]"),
+    "traction": (_scalar, "a finite number, traction_ref [A]"),
+    "current_pi": (_duty, "duty: a number in [-1, 1], or NaN (contract.OPEN_BRIDGE) to open "
+                          "the bridge"),
+    "commutation": (_gates, "gates: 6 finite duties [S1, S2, S3, S1', S2', S3'] in [0, 1], "
+                            "upper + lower <= 1 on each leg"),
+}
+
+
+def _one_line(exc):
+    text = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+class Law:
+    """An instance of the law class ``cls`` in ``role``, reset with ``params``; :meth:`step`
+    counts the ticks of the role's loop (period ``period_ns`` [ns]) and checks each answer.
+
+    Offline and in the graph alike, a law that raises or answers what the role cannot take
+    raises :class:`LawError` with one line naming the law, the role, the tick and sim time.
+    """
+
+    def __init__(self, cls, role, params, period_ns):
+        self.role, self.period_ns = role, int(period_ns)
+        self.name = getattr(cls, "__name__", repr(cls))
+        self.tick = 0
+        self._check, self._expects = OUTPUTS[role]
+        try:
+            self.law = cls()
+            self.law.reset(dict(params))
+        except Exception as exc:  # noqa: BLE001 - the user's code: any error is its line
+            raise LawError(f"controller {self.name} (role {role}): reset() raised "
+                           f"{_one_line(exc)}") from None
+
+    def _where(self):
+        loop = LAW_ROLES[self.role]["loop"]
+        t = self.tick * self.period_ns / 1e9
+        return f"controller {self.name} (role {self.role}) at {loop} tick {self.tick} (t = {t:.6f} s)"
+
+    def step(self, inputs):
+        """The law's answer to one tick's ``inputs``, checked (a float; gates: a list of 6)."""
+        try:
+            value = self.law.step(inputs)
+        except Exception as exc:  # noqa: BLE001 - the user's code: any error is its line
+            raise LawError(f"{self._where()}: step() raised {_one_line(exc)}") from None
+        out = self._check(value)
+        if out is None:
+            text = repr(value)
+            text = text if len(text) <= 80 else text[:77] + "..."
+            raise LawError(f"{self._where()}: step() returned {text}; the role expects "
+                           f"{self._expects}")
+        self.tick += 1
+        return out
+
+
+def law_period_ns(role, section):
+    """The period [ns] of the loop of ``role`` (its ticks' spacing in sim time)."""
+    period = tick_period_ns(section)
+    return period * loop_ratio(section) if LAW_ROLES[role]["loop"] == "speed" else period
+
+
+def new_law(cls, params, role="speed_pi"):
+    """A :class:`Law` of the class ``cls`` in ``role``, reset with ``params`` (which hold the
+    loop rates, as every section does)."""
+    return Law(cls, role, params, law_period_ns(role, params))
+
+
+def law_output(law, inputs, role=None):
+    """The checked answer of ``law`` (a :class:`Law`) to one tick's ``inputs``."""
+    return law.step(inputs)

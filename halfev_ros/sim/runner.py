@@ -20,7 +20,7 @@ from halfev_ros.config.derived import initial_conditions
 from halfev_ros.config.faults import DivergenceError, FaultSchedule, check_state
 from halfev_ros.config.params import ConfigError, loop_ratio
 from halfev_ros.config.scenario import Scenario
-from halfev_ros.sim.controller import law_output, law_params, laws_of, new_law
+from halfev_ros.sim.controller import hall_of_code, laws_of, new_law, role_law_params
 from halfev_ros.model.plant import kernel as K
 from halfev_ros.model.control.commutation import (N_OVERLAP_STATE, decode_gates, overlap_gates,
                                                   overlap_parameters)
@@ -134,17 +134,13 @@ class _Loop:
         # sets them)
         self.spi.reset(self.i0)
         self.cpi.reset(self.u0)
-        # laws of the user's (sim.controller) in place of the built-in speed loop / traction
-        laws = laws_of(controller)
-        self.speed_law = None if "speed_pi" not in laws else new_law(
-            laws["speed_pi"], law_params("speed_pi", speed_pi_values(config), self.i0))
-        self.traction_law = None
-        if "traction" in laws:
-            if self.traction is None:
-                raise ConfigError("controller traction=...: traction is off in this run "
-                                  "(set traction.enabled=true)")
-            self.traction_law = new_law(laws["traction"],
-                                        law_params("traction", dict(config["traction"])))
+        # laws of the user's (sim.controller) in place of the built-in ones
+        self.laws = self._new_laws(laws_of(controller))
+        self.speed_law = self.laws.get("speed_pi")
+        self.traction_law = self.laws.get("traction")
+        self.driver_law = self.laws.get("driver")
+        self.current_law = self.laws.get("current_pi")
+        self.commutation_law = self.laws.get("commutation")
         self.radius = vals["wheel_radius"]
         # scheduled faults (scenario events), sampled per speed tick exactly as the plant node
         self.faults = FaultSchedule(scenario.events, vals["dc_voltage"])
@@ -161,6 +157,14 @@ class _Loop:
                                            vals["phase_inductance"], vals["pole_pairs"],
                                            self.period_ns / 1e9, vals["dc_voltage"]),
                         np.zeros(N_OVERLAP_STATE))
+
+    def _new_laws(self, classes):
+        """{role: sim.controller.Law} of the user's law classes, reset with their params."""
+        if "traction" in classes and self.traction is None:
+            raise ConfigError("controller traction=...: traction is off in this run "
+                              "(set traction.enabled=true)")
+        return {role: new_law(cls, role_law_params(role, self.config, self.scenario), role)
+                for role, cls in classes.items()}
 
     def tick_time(self, j):
         """Sim time [s] of speed tick ``j``."""
@@ -204,26 +208,32 @@ class _Loop:
         return jj
 
     def run_tick(self, j, rec):
-        """One speed tick from Python (faults scheduled); returns the next speed tick."""
+        """One speed tick from Python (faults scheduled, or laws of the user's); returns the
+        next speed tick."""
         plant, n = self.plant, self.n_ratio
         k0 = j * n
         t_s = self.tick_time(j)
         row = rec.state[j] = plant.state_values()
-        v_ref = self.scenario.speed_ref(t_s)
+        if self.driver_law is not None:   # what the graph's driver reads on wheel_state
+            pos, vel, eff = plant.wheel_joint_state()
+            v_ref = self.driver_law.step({"time": t_s, "position": tuple(pos),
+                                          "velocity": tuple(vel), "effort": tuple(eff)})
+        else:
+            v_ref = self.scenario.speed_ref(t_s)
         rec.speed_ref[j] = v_ref
         w, v = plant.y[K.Y_W], plant.y[K.Y_V]
-        limited = self.traction is not None or self.traction_law is not None
+        limited = self.traction is not None
         if self.speed_law is not None:   # the same values the graph's speed_pi node receives
-            i_ref = law_output(self.speed_law, {"speed_ref": v_ref, "vehicle_speed": float(v),
-                                                "wheel_speed": float(w)})
+            i_ref = self.speed_law.step({"speed_ref": v_ref, "vehicle_speed": float(v),
+                                         "wheel_speed": float(w)})
         elif limited:   # the speed PI integrates what traction passed
             i_ref = self.speed.demand(v_ref, w, v)
         else:
             i_ref = self.speed.update(v_ref, w, v)
         rec.current_ref[j] = i_ref
         if self.traction_law is not None:
-            i_ref = law_output(self.traction_law, {"current_ref": i_ref, "wheel_speed": float(w),
-                                                   "vehicle_speed": float(v)}, "traction")
+            i_ref = self.traction_law.step({"current_ref": i_ref, "wheel_speed": float(w),
+                                            "vehicle_speed": float(v)})
         elif self.traction is not None:
             i_ref = self.traction.update(i_ref, w, v, row[AUX_SLIP], row[AUX_TIRE_FORCE],
                                          row[AUX_FZ_FRONT])
@@ -231,7 +241,9 @@ class _Loop:
             rec.traction_ref[j] = i_ref
             if self.speed_law is None:
                 self.speed.settle(i_ref)
-        if self.sensor is None:
+        if self.current_law is not None or self.commutation_law is not None:
+            _law_current_ticks(self, i_ref, k0, rec)
+        elif self.sensor is None:
             run_current_ticks(plant.y, plant.p, plant.env, self.cpi.state, self.cpi.p, i_ref, k0,
                               n, self.period_ns, rec.hall, rec.currents, rec.duty, rec.gates,
                               k0 if rec.record else 0, rec.record, *self.law)
@@ -261,8 +273,9 @@ def run(config, scenario, duration=None, record_current=True, progress=None, con
     :param record_current: keep the current-loop signals (hall, currents, duty, gates)
     :param progress: optional callable(t, result_so_far_index) called about 10 times
     :param controller: a speed_pi law class (:mod:`halfev_ros.sim.controller`), or
-        {role: class} (speed_pi, traction), in place of the built-in law; it runs from
-        Python once per speed tick (slower), the built-in laws keep their compiled path
+        {role: class} (any role of contract.ROLES), in place of the built-in laws; such a run
+        goes tick by tick from Python (slower: the current loop too with a current_pi or
+        commutation law); without one the compiled path is untouched
     """
     loop = _Loop(config, scenario, controller)
     total = scenario.duration if duration is None else duration
@@ -277,7 +290,7 @@ def run(config, scenario, duration=None, record_current=True, progress=None, con
         if progress is not None and j % every == 0:
             progress(t_s, j)
         loop.set_environment(t_s)
-        if loop.faults.idle and loop.speed_law is None and loop.traction_law is None:
+        if loop.faults.idle and not loop.laws:
             j = loop.run_compiled(j, min(n_speed, (j // every + 1) * every), rec)
         else:
             j = loop.run_tick(j, rec)
@@ -334,6 +347,46 @@ def _faulted_current_ticks(plant, cpi, sensor, i_ref, k0, n, period_ns, hall, cu
             cur[k, 2] = ic
             duty[k] = u
             gates[k] = g
+        K.advance(y, p, env, g, (k * period_ns) / 1e9, dt)
+
+
+def _law_current_ticks(loop, i_ref, k0, rec):
+    """The current-loop ticks of one speed tick with a current_pi and/or commutation law of
+    the user's, from Python: per tick the Hall bits and phase currents the plant publishes
+    (the faulted sensors' while a sensor fault is active), the duty, the gates and the plant
+    advanced under them, in the node graph's order (so the lockstep graph matches)."""
+    plant, cpi, sensor, record = loop.plant, loop.cpi, loop.sensor, rec.record
+    current_law, commutation_law = loop.current_law, loop.commutation_law
+    op, os = loop.law
+    y, p, env = plant.y, plant.p, plant.env
+    g = np.empty(N_GATES)
+    period_ns = loop.period_ns
+    dt = period_ns / 1e9
+    for k in range(k0, k0 + loop.n_ratio):
+        code = K.sensor_hall(y, p)
+        if sensor is None:
+            ia, ib, ic = float(y[K.Y_IA]), float(y[K.Y_IB]), float(y[K.Y_IC])
+        else:
+            code = sensor.code(code)
+            ia, ib, ic = (float(x) for x in sensor.currents(y[K.Y_IA], y[K.Y_IB], y[K.Y_IC]))
+        bits, code = hall_of_code(code)
+        if current_law is not None:
+            u = current_law.step({"hall": bits, "hall_code": code,
+                                  "phase_currents": (ia, ib, ic), "current_ref": i_ref})
+        else:
+            u = current_pi_sample(cpi.state, cpi.p, code, ia, ib, ic, i_ref)
+        if commutation_law is not None:
+            inputs = {"hall": bits, "hall_code": code, "duty": u}
+            if op is not None:   # the overlap law's input
+                inputs["phase_currents"] = (ia, ib, ic)
+            g[:] = commutation_law.step(inputs)
+        elif op is None:
+            decode_gates(code, u, g)
+        else:
+            overlap_gates(code, u, ia, ib, ic, g, op, os)
+        if record:
+            rec.hall[k], rec.currents[k] = code, (ia, ib, ic)
+            rec.duty[k], rec.gates[k] = u, g
         K.advance(y, p, env, g, (k * period_ns) / 1e9, dt)
 
 

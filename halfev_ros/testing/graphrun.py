@@ -74,13 +74,11 @@ def load_inputs(scenario, vehicle=None, set=None):
     return config, sc
 
 
-def role_params(config, params, role):
-    """The parameters a law in ``role`` gets (:func:`halfev_ros.sim.controller.law_params`),
-    from the run's node parameters ``params``."""
-    from halfev_ros.sim.controller import law_params
-    section = dict(params[role])
-    return law_params(role, {k: section[k] for k in config[role]},
-                      section["initial_integral"] if role == "speed_pi" else None)
+def role_params(config, scenario, role):
+    """The parameters a law in ``role`` gets (:func:`halfev_ros.sim.controller.role_law_params`:
+    the ones ``halfev-sim --controller`` resets it with)."""
+    from halfev_ros.sim.controller import role_law_params
+    return role_law_params(role, config, scenario)
 
 
 def _check_roles(nodes, config):
@@ -139,7 +137,7 @@ class _Context:
             self.rclpy.try_shutdown()
 
 
-def _make_user_nodes(nodes, ns, config, params, made):
+def _make_user_nodes(nodes, ns, config, sc, made):
     """{role: Node}: the given nodes, and the callables' nodes (appended to ``made``)."""
     from rclpy.node import Node
     out = {}
@@ -150,7 +148,7 @@ def _make_user_nodes(nodes, ns, config, params, made):
                 raise ConfigError(f"nodes[{role!r}]: expected an rclpy Node or a callable "
                                   f"taking the namespace, got {type(item).__name__}")
             if getattr(item, "takes_role_params", False):
-                node = item(ns, params=role_params(config, params, role))
+                node = item(ns, params=role_params(config, sc, role))
             else:
                 node = item(ns)
             if not isinstance(node, Node):
@@ -252,7 +250,7 @@ def run_config(config, sc, *, nodes, duration, record, namespace, start_timeout=
     context = _Context(nodes)
     made = []
     try:
-        user = _make_user_nodes(nodes, ns, config, params, made)
+        user = _make_user_nodes(nodes, ns, config, sc, made)
         outcome = _spin(config, params, rec, ns, context.context, user, start_timeout, wall_limit)
     except BaseException:
         bag.remove()

@@ -25,11 +25,13 @@ class _LawNodeFactory:
 
 
 def controller_node(cls, role="speed_pi", params=None):
-    """A node maker for ``run_graph(..., nodes={role: controller_node(cls)})``: the law
-    class ``cls`` (``reset(params)``, ``step(inputs) -> output``) in ``role`` (one of
-    ``sim.controller.LAW_ROLES``). The node subscribes the role's inputs, pairs the n-th
-    message of each into tick n and publishes one answer per tick. ``params`` (default:
-    the run's, as ``halfev-sim --controller`` gives them) are the law's ``reset`` values."""
+    """A node maker for ``run_graph(..., nodes={role: controller_node(cls, role)})``: the law
+    class ``cls`` (``reset(params)``, ``step(inputs) -> output``) in ``role`` (any of
+    ``contract.ROLES``: driver, speed_pi, traction, current_pi, commutation). The node
+    subscribes the role's inputs with their contract types, pairs the n-th message of each
+    into tick n and publishes one answer per tick; a law that raises or answers garbage fails
+    the node with one line and the run stops. ``params`` (default: the run's, as
+    ``halfev-sim --controller`` gives them) are the law's ``reset`` values."""
     if role not in LAW_ROLES:
         from halfev_ros.config.params import ConfigError
         raise ConfigError(f"controller_node: role {role!r} cannot take a Python law; roles: "

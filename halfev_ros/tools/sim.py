@@ -6,8 +6,10 @@
 model and controllers at the same rates as the node graph
 (:mod:`halfev_ros.sim.runner`) and writes the trajectory plus a one-screen
 summary (for the motor_bench layout: the bench's step-response table).
-``--controller speed_pi=pkg.module:Class`` runs a Python law of the user's in place
-of the built-in speed loop (:mod:`halfev_ros.sim.controller`).
+``--controller ROLE=pkg.module:Class`` runs a Python law of the user's in place
+of the built-in one of any role (:mod:`halfev_ros.sim.controller`; repeated, or
+``ROLE=...,ROLE=...``, for several); a law that does not load is refused (status 2),
+one that raises or answers garbage stops the run with one line (status 1).
 ``--out DIR`` must be new, empty, or hold one earlier run's outputs: those are
 replaced as a whole once the new run is complete (written under temporary
 names, then renamed), so DIR never mixes two runs; Ctrl-C leaves it as it was.
@@ -27,10 +29,10 @@ import time
 import numpy as np
 
 from halfev_ros.config.faults import DivergenceError
-from halfev_ros.config.params import ConfigError, loop_ratio
+from halfev_ros.config.params import loop_ratio
 from halfev_ros.errors import EXIT_INTERRUPTED, UserError
 from halfev_ros.io.atomic import TEMP_PREFIX, LockedError, OutputFolder, exclusive_lock
-from halfev_ros.sim.controller import load_law_class, parse_controller
+from halfev_ros.sim.controller import load_law_class, parse_controllers
 from halfev_ros.sim.runner import run, write_npz
 from halfev_ros.sim.summary import format_summary, summary
 from halfev_ros.tools.runargs import (
@@ -79,19 +81,15 @@ def _parser():
     ap.add_argument("--json", action="store_true", help="print the summary as JSON")
     ap.add_argument("--controller", action="append", metavar="ROLE=pkg.module:Class",
                     help="run a Python law of your own in place of the built-in one (roles "
-                         "speed_pi, traction; repeat for both; docs/testing.md); it runs once "
-                         "per speed tick from Python")
+                         "driver, speed_pi, traction, current_pi, commutation; repeat it, or "
+                         "ROLE=...,ROLE=..., for several; docs/testing.md); the run goes "
+                         "tick by tick from Python (slower)")
     return ap
 
 
 def load_controller(texts):
     """{role: law class} of the ``--controller`` options; ConfigError when one is not a law."""
-    laws = {}
-    for text in texts or ():
-        role, target = parse_controller(text)
-        if role in laws:
-            raise ConfigError(f"--controller {text!r}: role {role} is given twice")
-        laws[role] = load_law_class(target)
+    laws = {role: load_law_class(target) for role, target in parse_controllers(texts).items()}
     return laws or None
 
 

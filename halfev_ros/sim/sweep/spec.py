@@ -291,22 +291,24 @@ def _parse_base(data, where, spec_dir):
 
 
 def _parse_controller(value, where):
-    """``base.controller``: "ROLE=pkg.module:Class" or {ROLE: "pkg.module:Class"} (speed_pi,
-    traction), a law every point runs in place of the built-in one; its class must import
-    here."""
+    """``base.controller``: "ROLE=pkg.module:Class" (several: "ROLE=...,ROLE=...") or
+    {ROLE: "pkg.module:Class", ...} (any role of contract.ROLES), the laws every point runs in
+    place of the built-in ones; each class must import here. Returns the canonical text."""
     if value is None:
         return None
-    from halfev_ros.sim.controller import load_law_class, parse_controller
-    if isinstance(value, dict) and len(value) == 1:
-        value = "=".join(str(v) for v in next(iter(value.items())))
+    from halfev_ros.sim.controller import load_law_class, parse_controllers
+    if isinstance(value, dict) and value:
+        value = ",".join(f"{k}={v}" for k, v in value.items())
     if not isinstance(value, str):
-        raise SpecError(f"{where}: base.controller: expected speed_pi=pkg.module:Class")
+        raise SpecError(f"{where}: base.controller: expected speed_pi=pkg.module:Class (any "
+                        "role; several: ROLE=pkg.module:Class,ROLE=...)")
     try:
-        _, target = parse_controller(value)
-        load_law_class(target)
+        laws = parse_controllers(value)
+        for target in laws.values():
+            load_law_class(target)
     except ConfigError as exc:
         raise SpecError(f"{where}: base.{str(exc).lstrip('-')}") from None
-    return value
+    return ",".join(f"{role}={target}" for role, target in laws.items())
 
 
 def _local_path(name, spec_dir):
