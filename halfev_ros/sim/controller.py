@@ -277,7 +277,8 @@ class Law:
     def _where(self):
         loop = LAW_ROLES[self.role]["loop"]
         t = self.tick * self.period_ns / 1e9
-        return f"controller {self.name} (role {self.role}) at {loop} tick {self.tick} (t = {t:.6f} s)"
+        return (f"controller {self.name} (role {self.role}) at {loop} tick {self.tick} "
+                f"(t = {t:.6f} s)")
 
     def step(self, inputs):
         """The law's answer to one tick's ``inputs``, checked (a float; gates: a list of 6)."""

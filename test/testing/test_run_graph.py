@@ -283,7 +283,7 @@ def test_halfev_sim_runs_a_law_of_the_user(tmp_path):
     assert np.array_equal(saved["current_ref"], res.current_ref)
     for bad, says in (("speed_pi=no_such_module:X", "cannot import 'no_such_module'"),
                       ("speed_pi=my_law:Nope", "has no 'Nope'"),
-                      ("current_pi=my_law:VehicleSpeedPI", "role 'current_pi' cannot take"),
+                      ("speed=my_law:VehicleSpeedPI", "role 'speed' cannot take"),
                       ("speed_pi", "expected ROLE=pkg.module:Class")):
         proc = subprocess.run([os.path.join(os.path.dirname(sys.executable), "halfev-sim"),
                                "--scenario", "short_test", "--duration", "0.01",
