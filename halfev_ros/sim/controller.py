@@ -307,7 +307,3 @@ def new_law(cls, params, role="speed_pi"):
     loop rates, as every section does)."""
     return Law(cls, role, params, law_period_ns(role, params))
 
-
-def law_output(law, inputs, role=None):
-    """The checked answer of ``law`` (a :class:`Law`) to one tick's ``inputs``."""
-    return law.step(inputs)

@@ -80,14 +80,17 @@ def _column(res, label):
     return res.published_state[:, list(res.labels).index(label)]
 
 
-@pytest.mark.parametrize("laws, duration", [
-    ({"current_pi": CurrentPI}, DURATION),
-    ({"commutation": SixStep}, DURATION),
-    ({"driver": ShortTestDriver}, 0.7),   # into the ramp
-    ({"driver": ShortTestDriver, "current_pi": CurrentPI, "commutation": SixStep}, DURATION),
-], ids=["current_pi", "commutation", "driver", "three"])
-def test_the_documented_laws_give_the_builtin_trajectory(laws, duration):
-    config, scenario = load_inputs("short_test")
+@pytest.mark.parametrize("scenario_name, laws, duration", [
+    ("short_test", {"current_pi": CurrentPI}, DURATION),
+    ("short_test", {"commutation": SixStep}, DURATION),
+    ("short_test", {"driver": ShortTestDriver}, 0.7),   # into the ramp
+    ("short_test", {"driver": ShortTestDriver, "current_pi": CurrentPI,
+                    "commutation": SixStep}, DURATION),
+    # a stuck and an invalid Hall code: the laws see what the faulted sensors report
+    ("faults_demo", {"current_pi": CurrentPI, "commutation": SixStep}, 0.65),
+], ids=["current_pi", "commutation", "driver", "three", "hall_faults"])
+def test_the_documented_laws_give_the_builtin_trajectory(scenario_name, laws, duration):
+    config, scenario = load_inputs(scenario_name)
     builtin = runner.run(config, scenario, duration)
     res = runner.run(config, scenario, duration, controller=laws)
     # an independent computation of the same laws: equal up to rounding (the driver's ramp
@@ -99,6 +102,8 @@ def test_the_documented_laws_give_the_builtin_trajectory(laws, duration):
     assert np.array_equal(res.hall, builtin.hall)
     if "driver" in laws and duration > 0.5:
         assert res.speed_ref[-1] > res.speed_ref[0]   # the ramp was reached
+    if scenario_name == "faults_demo":   # the invalid code opened every switch
+        assert (res.hall == 0).any() and not res.gates[res.hall == 0].any()
 
 
 def test_an_offline_law_is_run_and_the_compiled_path_stays_without_one():
