@@ -269,8 +269,12 @@ class Law:
         self._check, self._expects = OUTPUTS[role]
         try:
             self.law = cls()
-            self.law.reset(dict(params))
         except Exception as exc:  # noqa: BLE001 - the user's code: any error is its line
+            raise LawError(f"controller {self.name} (role {role}): {self.name}() raised "
+                           f"{_one_line(exc)}") from None
+        try:
+            self.law.reset(dict(params))
+        except Exception as exc:  # noqa: BLE001
             raise LawError(f"controller {self.name} (role {role}): reset() raised "
                            f"{_one_line(exc)}") from None
 
