@@ -76,6 +76,19 @@ class ScenarioDriver:
         return self.ref(inputs["time"]) - 1.0 / 3.6 - 1e-6 * w
 
 
+def test_the_docs_table_names_every_roles_inputs_and_output():
+    from halfev_ros.sim.controller import LAW_ROLES
+    rows = {m.group(1): m.group(0) for m in re.finditer(r"^\| `(\w+)` \| (?:speed|current) \|.*$",
+                                                          DOC.read_text(encoding="utf-8"), re.M)}
+    assert set(rows) == set(LAW_ROLES)
+    for role, spec in LAW_ROLES.items():
+        cells = rows[role].split(" | ")
+        assert cells[1] == spec["loop"], role
+        for key in spec["inputs"]:
+            assert f"`{key}`" in cells[3], (role, key)
+        assert f"`{spec['output']}`" in cells[4], role
+
+
 def _column(res, label):
     return res.published_state[:, list(res.labels).index(label)]
 
