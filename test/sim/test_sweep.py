@@ -130,11 +130,14 @@ def test_diverging_point_is_a_failed_row_with_its_reason(tmp_path):
         {"plant.phase_inductance": 1e-7}]
 
 
-def test_a_point_that_kills_its_worker_is_a_failed_row(tmp_path, monkeypatch):
+@pytest.mark.parametrize("per_task", [1, 2], ids=["alone", "sharing_a_task"])
+def test_a_point_that_kills_its_worker_is_a_failed_row(tmp_path, monkeypatch, per_task):
     """A worker process that dies under a point (a segfault in a compiled library, the
     kernel's OOM killer) gives that point a failed row naming the loss; the other points'
-    rows are kept and the sweep ends."""
+    rows are kept and the sweep ends. A point that only shared the task (or the worker)
+    with the killer runs again alone and keeps its row."""
     import dask
+    import distributed  # noqa: F401 - its config defaults loaded before the set() below
     from halfev_ros.sim.sweep import executor as executor_mod
     real = executor_mod.run_points
 
@@ -144,6 +147,7 @@ def test_a_point_that_kills_its_worker_is_a_failed_row(tmp_path, monkeypatch):
         return real(tasks, scenario)
 
     monkeypatch.setattr(executor_mod, "run_points", dies_on_fast_gain)
+    monkeypatch.setattr(executor_mod, "chunk_size", lambda plan, n_workers: per_task)
     spec = parse_spec({"base": {"scenario": "short_test", "duration": 0.05},
                        "grid": {"speed_pi.kp": [40.0, 60.0]}}, "dying")
     out = str(tmp_path / "out")

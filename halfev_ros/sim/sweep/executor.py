@@ -8,6 +8,7 @@ the others to Dask one task per distinct point and writes each row as its
 task finishes. A failed task (even a lost worker) is a failed row.
 """
 
+from collections import deque
 from contextlib import contextmanager
 from dataclasses import dataclass
 import json
@@ -174,11 +175,17 @@ def chunk_size(plan, n_workers):
 
 
 def execute(plan, client, progress=None):
-    """Run the plan's points on ``client``; every finished task's points are rows at once."""
-    from distributed import as_completed
+    """Run the plan's points on ``client``; every finished task's points are rows at once.
+
+    A task whose worker died (``KilledWorker``: a segfault, the OOM killer) may have died
+    for another task on the same worker: its points run again one at a time, each alone in
+    its task, so only the point that kills a worker running it alone is a failed row."""
+    from distributed import KilledWorker, as_completed
     t0 = time.perf_counter()
     failed = done = 0
     points, futures = {}, []
+    alone = deque()      # points of killed tasks, to run one by one
+    retries = set()      # keys of the single-point retries
     if plan.todo:
         # the scenario goes with every task (a few kB pickled, at most 30 kB for a drive
         # cycle): scattered data lives only on the workers, so a worker that dies takes it
@@ -193,14 +200,34 @@ def execute(plan, client, progress=None):
                                 key=f"halfev-points-{chunk[0].hash[:16]}-{token}")
             points[fut.key] = chunk
             futures.append(fut)
+    pending = as_completed(futures) if futures else None
+
+    def retry_next():
+        point = alone.popleft()
+        fut = client.submit(run_points, [task_of(plan, point)], plan.spec.scenario,
+                            key=f"halfev-alone-{point.hash[:16]}-{uuid.uuid4().hex[:8]}")
+        points[fut.key] = [point]
+        retries.add(fut.key)
+        pending.add(fut)
     try:
-        for fut in as_completed(futures) if futures else ():
-            chunk = points[fut.key]
+        for fut in pending or ():
+            chunk = points.pop(fut.key)
             try:
                 parts = fut.result()
+            except KilledWorker as exc:
+                fut.release()
+                if fut.key not in retries:   # perhaps another task's victim: again, alone
+                    idle = not any(k in retries for k in points)
+                    alone.extend(chunk)
+                    if idle:
+                        retry_next()
+                    continue
+                parts = [_failed_part(exc)] * len(chunk)
             except Exception as exc:  # noqa: BLE001 - a lost task is a failed row
                 parts = [_failed_part(exc)] * len(chunk)
             fut.release()
+            if fut.key in retries and alone:
+                retry_next()
             for point, part in zip(chunk, parts):
                 plan.table.add(row_of(plan, point, part))
                 failed += part["status"] != OK
