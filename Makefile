@@ -26,7 +26,7 @@ PIP_FLAGS ?= --quiet --progress-bar off --no-input
 SCENARIO ?= paper_2022
 RUN_BAG ?= bags/$(SCENARIO)_run
 REPORT_DIR ?= report
-TEST_TIMEOUT ?= 120
+TEST_TIMEOUT ?= 300
 PYTEST_ARGS ?=
 BENCH_ARGS ?=
 

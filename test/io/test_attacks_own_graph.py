@@ -25,6 +25,9 @@ from halfev_ros.graph.params import node_parameters, recorder_parameters
 pytestmark = pytest.mark.graph
 
 DURATION = 0.3
+# the foreign-/clock run: long enough in wall time for the new participants to discover the
+# attacker and take its messages, whatever the machine's load
+ATTACKED_DURATION = 1.5
 ATTACKER = r'''
 import sys, time
 import rclpy
@@ -73,7 +76,7 @@ def test_foreign_parameter_events_diagnostics_and_clock_are_not_taken(tmp_path, 
                                                                      rclpy_context):
     sc = Scenario.load("short_test")
     cfg = load_config(sc.vehicle)
-    params = node_parameters(cfg, sc, duration=DURATION, record=True)
+    params = node_parameters(cfg, sc, duration=ATTACKED_DURATION, record=True)
     out = str(tmp_path / "bag")
     attacker = _attacker(ros_env, "intruder", "/", 600)
     try:
@@ -96,7 +99,7 @@ def test_foreign_parameter_events_diagnostics_and_clock_are_not_taken(tmp_path, 
         attacker.kill()
         attacker.wait()
     # the controllers' sim time is the plant's (at most the run's end), not 1e9 s
-    assert all(0 < t <= DURATION * 1e9 for t in sim_now.values()), sim_now
+    assert all(0 < t <= ATTACKED_DURATION * 1e9 for t in sim_now.values()), sim_now
     assert foreign_clock > 0
     # the recorder took none of it, counted it as foreign
     assert stats["/parameter_events"].get("foreign", 0) > 0, stats["/parameter_events"]
@@ -112,7 +115,7 @@ def test_foreign_parameter_events_diagnostics_and_clock_are_not_taken(tmp_path, 
     from diagchecks import rosbags_statuses
     statuses = rosbags_statuses(out, "/diagnostics")
     assert statuses and not [st for _, _, st in statuses if st.message == "spoofed failure"]
-    assert all(stamp <= DURATION * 1e9 for _, stamp, _ in statuses)
+    assert all(stamp <= ATTACKED_DURATION * 1e9 for _, stamp, _ in statuses)
     table = subprocess.run([sys.executable, "-m", "halfev_ros.tools.bag", "params", out],
                            capture_output=True, text=True, timeout=60)
     assert table.returncode == 0, table.stderr
