@@ -4,16 +4,19 @@
 a re-run (``halfev-launch --inputs-from BAG``).
 
 Recorded: every accepted change of a vehicle node's parameter (``ros2 param set
-/speed_pi kp 30.0``, a fault parameter of the plant), with the sim time of that
-vehicle's plant when the node accepted it, as YAML under the custom_data key
+/speed_pi kp 30.0``, a fault parameter of the plant), with the sim time the node
+changed it at: the node's sim clock (the stamp of its ``/parameter_events`` message,
+which the recorder logs at that time too), for the plant (which keeps no sim clock)
+the time of its latest ``/clock``; as YAML under the custom_data key
 ``halfev.parameter_changes`` of the bag's ``metadata.yaml``. The MCAP file is not
 touched, so every reader opens the bag as before.
 
-Re-applied: each change at the first look of the running graph at or after its
-sim time (the graph's monitor looks every ``graph.inprocess.POLL_PERIOD`` of wall
-time), so a re-run follows the recorded changes to within that period, not tick
-for tick. A run with one process per node records none (its nodes are not in
-the launcher's process); a re-run there says that it does not re-apply them.
+Re-applied: each change at the speed-loop tick of its sim time (the first at or after
+it), right after that tick's topics went out, from the vehicle's plant (its
+``on_speed_tick``), with the node's sim clock at that tick: the re-run's bag holds
+the same change times in its metadata and on its ``/parameter_events``, and a re-run
+of a re-run keeps them. A run with one process per node records none (its nodes are
+not in the launcher's process); a re-run there says that it does not re-apply them.
 """
 
 import array
@@ -41,6 +44,20 @@ def _plant_of(graph, ns):
     return None
 
 
+def _sim_clock(node):
+    """``node``'s clock if it runs on sim time (``use_sim_time``), else None."""
+    clock = node.get_clock()
+    return clock if getattr(clock, "ros_time_is_active", False) else None
+
+
+def _change_time(node, plant):
+    """The sim time [s] of a change ``node`` accepts now: its sim clock (the stamp of the
+    change on ``/parameter_events``), the plant's latest ``/clock`` for the plant."""
+    clock = _sim_clock(node)
+    ns = clock.now().nanoseconds if clock is not None else plant.speed_tick_ns
+    return ns / 1e9
+
+
 class ChangeLog:
     """Keeps the accepted parameter changes of every vehicle node of ``graph``."""
 
@@ -58,7 +75,7 @@ class ChangeLog:
     def _on_set(self, node, plant, params):
         fqn = node.get_fully_qualified_name()
         # a re-applied change keeps its recorded time, so re-runs of re-runs do not drift
-        t = plant.plant.time if self.replaying_t is None else self.replaying_t
+        t = _change_time(node, plant) if self.replaying_t is None else self.replaying_t
         for p in params:
             self.changes.append({"t": float(t), "node": fqn, "name": p.name,
                                  "value": _plain(p.value)})
@@ -92,35 +109,52 @@ def describe(changes):
 
 
 class ChangeSchedule:
-    """Sets the recorded changes on the nodes of ``graph`` as their sim times pass."""
+    """Sets the recorded changes on the nodes of ``graph`` at the speed-loop ticks of their
+    sim times (the plants' ``on_speed_tick``); ``report(change, reason)`` is called for a
+    change its node refuses."""
 
-    def __init__(self, graph, changes, log=None):
+    def __init__(self, graph, changes, log=None, report=None):
+        from rclpy.clock_type import ClockType
         from rclpy.parameter import Parameter
-        self.Parameter = Parameter
+        from rclpy.time import Time
+        self.Parameter, self.Time, self.ROS_TIME = Parameter, Time, ClockType.ROS_TIME
         self.graph = graph
         self.log = log
         self.nodes = {n.get_fully_qualified_name(): n for n in graph.nodes}
-        self.pending = [c for c in changes if c["node"] in self.nodes]
-        self.missing = [c for c in changes if c["node"] not in self.nodes]
-
-    def apply_due(self):
-        """Set every pending change whose sim time the node's plant has reached; returns the
-        results of rclpy's set_parameters (a refused change is reported by the caller)."""
-        refused = []
-        for change in list(self.pending):
-            node = self.nodes[change["node"]]
-            plant = _plant_of(self.graph, node.get_namespace())
-            if plant is None or plant.plant.time + 1e-12 < change["t"]:
+        self.pending = {}   # {id(plant): [(t ns, change)] in time order}
+        self.missing = []
+        self.report = report
+        for change in changes:
+            node = self.nodes.get(change["node"])
+            plant = _plant_of(graph, node.get_namespace()) if node is not None else None
+            if plant is None:
+                self.missing.append(change)
                 continue
-            self.pending.remove(change)
+            self.pending.setdefault(id(plant), []).append((round(change["t"] * 1e9), change))
+            plant.on_speed_tick = self._on_speed_tick
+        for due in self.pending.values():
+            due.sort(key=lambda item: item[0])
+
+    def _on_speed_tick(self, plant):
+        due = self.pending.get(id(plant))
+        while due and due[0][0] <= plant.speed_tick_ns:
+            _, change = due.pop(0)
+            self._apply(change, plant.speed_tick_ns)
+        if not due:
+            plant.on_speed_tick = None
+
+    def _apply(self, change, t_ns):
+        node = self.nodes[change["node"]]
+        clock = _sim_clock(node)
+        if clock is not None:   # the /clock of this tick is on its way to the node: its time
+            clock.set_ros_time_override(self.Time(nanoseconds=t_ns, clock_type=self.ROS_TIME))
+        if self.log is not None:   # the tick's time (an older bag's time between two ticks)
+            self.log.replaying_t = t_ns / 1e9
+        try:
+            result = node.set_parameters([self.Parameter(change["name"],
+                                                         value=change["value"])])[0]
+        finally:
             if self.log is not None:
-                self.log.replaying_t = change["t"]
-            try:
-                result = node.set_parameters([self.Parameter(change["name"],
-                                                             value=change["value"])])[0]
-            finally:
-                if self.log is not None:
-                    self.log.replaying_t = None
-            if not result.successful:
-                refused.append((change, result.reason))
-        return refused
+                self.log.replaying_t = None
+        if not result.successful and self.report is not None:
+            self.report(change, result.reason)

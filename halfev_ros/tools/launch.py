@@ -409,17 +409,17 @@ def report_graph(graph, failed):
 
 
 def follow_changes(graph, changes, tty, log, lines=None):
-    """The graph's progress callback: re-apply the recorded parameter changes as their sim
-    times pass (see graph.changes), and the progress line on a terminal."""
-    schedule = ChangeSchedule(graph, changes, log)
+    """The graph's progress callback (the progress line on a terminal); the recorded parameter
+    changes are re-applied at the ticks of their sim times (see graph.changes)."""
+    def refused(change, reason):
+        print(f"{PROG}: recorded change refused: {describe([change])}: {reason}",
+              file=sys.stderr)
+    schedule = ChangeSchedule(graph, changes, log, refused)
     if schedule.missing:
         print(f"{PROG}: recorded changes of nodes this run does not have, not applied: "
               f"{describe(schedule.missing)}", file=sys.stderr)
 
     def progress(plants, wall):
-        for change, reason in schedule.apply_due():
-            print(f"{PROG}: recorded change refused: {describe([change])}: {reason}",
-                  file=sys.stderr)
         if tty or lines is not None:
             progress_line(plants, wall, lines)
     return progress

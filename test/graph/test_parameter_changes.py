@@ -4,8 +4,10 @@
 
 A gain set through the parameter API while ``halfev-launch --record`` runs
 (``ros2 param set /pc/speed_pi kp 30.0``, here the same service call) lands in the
-bag's custom_data with the sim time it took effect; ``--inputs-from`` that bag says
-it re-applies it, at that sim time, and its own bag records it at the same time.
+bag's custom_data with the sim time it took effect, the time its ``/parameter_events``
+message carries and is logged at; ``--inputs-from`` that bag says it re-applies it, at
+the tick of that sim time, and its own bag records it at the same time, exactly, in its
+metadata and on its ``/parameter_events``.
 """
 
 import subprocess
@@ -38,20 +40,26 @@ print("successful" if fut.result().results[0].successful else "refused")
 """
 
 
-def _check_parameter_events(path, t_set):
-    """The change is on the bag's /parameter_events too (rosbags reads it): from /pc/speed_pi,
-    stamped and logged in sim time near the time the launcher saw it take effect; events of
-    nodes outside /pc (the setter) are not in this vehicle's bag."""
+def _events(path):
+    """[(log time ns, stamp ns)] of the changes on the bag's /parameter_events (rosbags reads
+    it), checked to be the one change of kp from /pc/speed_pi; events of nodes outside /pc
+    (the setter) are not in this vehicle's bag."""
     from msgchecks import rosbags_messages
     events = rosbags_messages(path, ["/parameter_events"])["/parameter_events"]
     assert {m.node.rsplit("/", 1)[0] for _, m in events} == {NS}
     changed = [(t, m, p) for t, m in events for p in m.changed_parameters]
     assert [(m.node, p.name, p.value.type, p.value.double_value) for _, m, p in changed] == \
         [(f"{NS}/speed_pi", "kp", 3, 30.0)]
-    t_log, msg, _ = changed[0]
-    stamp = msg.stamp.sec + msg.stamp.nanosec * 1e-9
-    # use_sim_time: sim seconds (the launcher polls every 0.5 s of wall time), not ~1.8e9 s
-    assert abs(stamp - t_set) < 1.0 and abs(t_log * 1e-9 - t_set) < 1.0, (stamp, t_log, t_set)
+    return [(t, m.stamp.sec * 1_000_000_000 + m.stamp.nanosec) for t, m, _ in changed]
+
+
+def _check_parameter_events(path, t_set):
+    """The change on /parameter_events is stamped and logged in sim time (use_sim_time: sim
+    seconds, not ~1.8e9 s) at the time the metadata gives, exactly; halfev-bag params
+    shows it."""
+    (t_log, stamp), = _events(path)
+    t_ns = round(t_set * 1e9)
+    assert (t_log, stamp) == (t_ns, t_ns), (t_log, stamp, t_set)
     table = subprocess.run([sys.executable, "-m", "halfev_ros.tools.bag", "params", path],
                            capture_output=True, text=True, timeout=60)
     assert table.returncode == 0, table.stderr
@@ -89,3 +97,5 @@ def test_run_time_gain_is_recorded_and_reapplied(ros_env, tmp_path):
     assert "re-applying the parameter changes" in rerun.stdout
     again = recorded_changes(bag.custom_data(second))
     assert again == changes, f"re-run recorded {again} ({time.monotonic() - t0:.1f} s)"
+    _check_parameter_events(second, changes[0]["t"])
+    assert _events(second) == _events(first)

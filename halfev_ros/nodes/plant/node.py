@@ -93,6 +93,10 @@ class PlantNode(HalfevNode):
         self.started = False
         self.paused = False
         self.start = None
+        # called with the plant after each speed-loop tick's topics went out (a re-run's
+        # recorded parameter changes, graph.changes); sim time [ns] of that tick's /clock
+        self.on_speed_tick = None
+        self.speed_tick_ns = 0
 
     def configure(self):
         v = self.values
@@ -227,7 +231,10 @@ class PlantNode(HalfevNode):
         values = p.state_values()
         if self.paced is not None:
             self.paced.round_trip.probe(k)
+        self.speed_tick_ns = p.time_ns
         self.sensors.speed_loop(values)
+        if self.on_speed_tick is not None:
+            self.on_speed_tick(self)
         return True
 
     # ---- parameters and diagnostics -----------------------------------------------------

@@ -18,12 +18,13 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from halfev_ros import contract
 from halfev_ros.io import bag
+from halfev_ros.io.cdr.message import clock_time_ns
 import halfev_ros.nodes.recorder.params as recorder_params
 from halfev_ros.nodes import run_end
 from halfev_ros.nodes.pinning import (OwnNodes, ProducerPins, diagnostics_claims,
                                       parameter_event_claims)
-from halfev_ros.nodes.recorder.stamping import (NS_PER_S, DropCounts, SimClock, TopicStats,
-                                                arrival_callback, clock_callback,
+from halfev_ros.nodes.recorder.stamping import (CLOCK_BYTES, NS_PER_S, DropCounts, SimClock,
+                                                TopicStats, arrival_callback, clock_callback,
                                                 latest_clock_callback, tick_callback)
 from halfev_ros.nodes.recorder.writing import BagSink
 
@@ -127,17 +128,25 @@ class Recorder(Node):
         """``/parameter_events`` and ``/diagnostics``: only the messages of this graph's own
         nodes, each speaking for its publisher (:class:`OwnNodes`), at the latest ``/clock``
         time of their arrival; ``/parameter_events`` of the nodes directly in this
-        namespace (other vehicles' are passed over, ``other_nodes``)."""
+        namespace (other vehicles' are passed over, ``other_nodes``), each at its stamp when
+        that is a sim time up to the arrival's (the sim time the node changed the parameter:
+        the same as the bag's ``halfev.parameter_changes``; the plant's stamps are wall time)."""
         clock, cid = self._sim_clock, stats.cid
+        events = stats.name == PARAMETER_EVENTS
 
         def handle(data, t_ns):
             if self.closed:
                 return
             stats.received += 1
+            if events:
+                # a ParameterEvent starts with its stamp, laid out as a Clock message
+                stamp = clock_time_ns(data) if len(data) >= CLOCK_BYTES else None
+                if stamp is not None and 0 <= stamp <= t_ns:
+                    t_ns = stamp
             write(cid, t_ns, data)
         skip = None
         claims = diagnostics_claims
-        if stats.name == PARAMETER_EVENTS:
+        if events:
             namespace = self.get_namespace()
             claims = parameter_event_claims
 

@@ -13,7 +13,7 @@ the latest ``/clock`` received. Each callback counts the message and hands
 ``(channel, log time, bytes)`` to the writer, unless the recorder is closed.
 ``/parameter_events`` and ``/diagnostics`` go through the recorder's
 :class:`halfev_ros.nodes.pinning.OwnNodes` (this graph's nodes only), stamped at the
-latest ``/clock`` of their arrival.
+latest ``/clock`` of their arrival (a parameter event of a sim-time node at its own stamp).
 
 Tick topics reach these callbacks through their pinned producer
 (:mod:`halfev_ros.nodes.pinning`): another publisher's messages are not
