@@ -9,10 +9,16 @@ a run of this launch. :func:`discard_refused_bags` removes each such bag directo
 launch created it, new or empty: ``record_plan`` checks that) once its recorder is closed,
 and returns the lines that say so. A directory holding anything a recorder does not write
 is left alone and named.
+
+Before that, :func:`refuse_a_taken_namespace` looks at the ROS graph before anything
+starts: a node of a name this launch would start (another graph in the same domain and
+namespace) refuses the launch at once, with nothing started and nothing recorded.
 """
 
 import os
 import shutil
+
+from halfev_ros.errors import UserError
 
 # What a recorder writes into its bag directory: the MCAP file(s) and metadata.yaml.
 BAG_FILES = (".mcap", "metadata.yaml")
@@ -35,3 +41,79 @@ def discard_refused_bags(recs, why):
         lines.append(f"{path}: removed, the launch was refused at its start (the bag held no "
                      f"run of this launch)")
     return lines
+
+
+# The pre-start look at the ROS graph (:func:`refuse_a_taken_namespace`).
+LOOK_POLL = 0.05     # s between two looks
+LOOK_SETTLE = 0.5    # s the node list must hold still before the namespaces count as free
+LOOK_LIMIT = 10.0    # s at most for the list to settle
+
+
+class NamespaceTaken(UserError):
+    """Another graph runs in a namespace of this launch (exit status 1, nothing started)."""
+
+    exit_code = 1
+
+
+def taken_names(seen, wanted):
+    """The fully qualified names of ``wanted`` that the graph's node list ``seen``
+    ([(name, namespace)]) holds."""
+    have = {f"{ns.rstrip('/')}/{name}" for name, ns in seen}
+    return sorted(f for f in wanted if f in have)
+
+
+def refuse_a_taken_namespace(wanted, should_stop=None, grace=None):
+    """Before any node of the launch exists: raise NamespaceTaken when the ROS graph holds a
+    node of a name the launch will start (``wanted``: fully qualified names), i.e. another
+    graph runs in this ROS domain and namespace. Its readers would stall that graph's
+    writers while this one starts, and its start would be refused later anyway.
+
+    The look lasts until the node list has held still for LOOK_SETTLE (discovery of the
+    graph that is there), at most LOOK_LIMIT; a name seen waits up to ``grace`` [s]
+    (default graph.lifecycle.TWIN_GRACE) to go away (a process killed a moment ago stays
+    in the graph until its DDS lease ends). ``should_stop()`` True: KeyboardInterrupt."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+    from halfev_ros.graph.lifecycle import TWIN_GRACE
+    grace = TWIN_GRACE if grace is None else grace
+    context = Context()
+    rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = rclpy.create_node("halfev_launch_look", context=context,
+                                 start_parameter_services=False)
+        try:
+            taken = _look(node, set(wanted), should_stop, grace)
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+    if taken:
+        raise NamespaceTaken(
+            f"node(s) {', '.join(taken)} run already in ROS domain "
+            f"{os.environ.get('ROS_DOMAIN_ID', '0')}: another simulation runs in this ROS "
+            "domain and namespace; use another ROS_DOMAIN_ID or --namespace (nothing started, "
+            "nothing recorded)")
+
+
+def _look(node, wanted, should_stop, grace):
+    import time
+    start = time.monotonic()
+    last, still_since, taken_since = None, start, None
+    while True:
+        if should_stop is not None and should_stop():
+            raise KeyboardInterrupt
+        now = time.monotonic()
+        seen = sorted(node.get_node_names_and_namespaces())
+        if seen != last:
+            last, still_since = seen, now
+        taken = taken_names(seen, wanted)
+        if not taken:
+            taken_since = None
+            if now - still_since >= LOOK_SETTLE or now - start > LOOK_LIMIT:
+                return []
+        else:
+            taken_since = taken_since or now
+            if now - taken_since > grace:
+                return taken
+        time.sleep(LOOK_POLL)

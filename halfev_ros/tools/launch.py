@@ -50,11 +50,11 @@ from halfev_ros.graph.inprocess import InProcessGraph
 from halfev_ros.graph.inputs import inputs_from_bag
 from halfev_ros import contract
 from halfev_ros.graph.external import DEFAULT_TIMEOUT as DEFAULT_EXTERNAL_TIMEOUT, ExternalNodes
-from halfev_ros.graph.params import node_fqn, node_parameters, recorder_parameters
+from halfev_ros.graph.params import graph_nodes, node_fqn, node_parameters, recorder_parameters
 from halfev_ros.graph.changes import ChangeLog, ChangeSchedule, describe, recorded_changes
 from halfev_ros.graph.summary import format_bag_summary
 from halfev_ros.graph.progress import PlantProgress, ProgressLines
-from halfev_ros.graph.refused import discard_refused_bags
+from halfev_ros.graph.refused import discard_refused_bags, refuse_a_taken_namespace
 from halfev_ros.graph.processes import (EXIT_INTERRUPTED, PROCESS_START_DELAY, StopOnSignal,
                                         run_processes)
 from halfev_ros.io.foxglove import DEFAULT_ADDRESS, parse_address
@@ -497,9 +497,16 @@ def main(argv=None):
         foxglove_settle(args, vehicles)
         recs = record_plan(args, configs, scenario, vehicles)
         changes = load_changes(args)
+        # another graph in a namespace of this one: refused before anything starts
+        refuse_a_taken_namespace([node_fqn(ns, n) for ns, params in vehicles
+                                  for n in graph_nodes(params)]
+                                 + [node_fqn(ns, "recorder") for ns, _ in recs])
         bridge = start_foxglove(args)
     except (UserError, OSError) as exc:
         return fail(PROG, exc)
+    except KeyboardInterrupt:
+        print(f"\n{PROG}: interrupted before the start", file=sys.stderr)
+        return EXIT_INTERRUPTED
     tty = sys.stderr.isatty() and not args.quiet
     # not on a terminal: a progress line every 10 s of wall time
     lines = ProgressLines(PROG) if not (tty or args.quiet) else None

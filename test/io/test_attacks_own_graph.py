@@ -155,13 +155,16 @@ def test_progress_monitor_takes_no_spoofed_plant_status(ros_env):
         attacker.wait()
 
 
-@pytest.mark.xfail(strict=False, reason="after merging the external-role handshake the second "
-                   "launch's plant sometimes starts before the first graph's publishers are "
-                   "seen (both runs then drop each other's messages as foreign); open in issue 21")
+# The refusal of a launch into a taken namespace: before anything starts (the usual case),
+# or, if the other graph was not in view yet, the plant's start removes the bag.
+REFUSED_EARLY = "(nothing started, nothing recorded)"
+REFUSED_LATE = ": removed, the launch was refused at its start"
+
+
 def test_a_launch_refused_at_its_start_leaves_no_bag(ros_env, tmp_path):
-    """Two launches in one namespace: the second one's plant refuses the start (a second
-    producer on its tick topics), and its bag, which holds only the first graph's traffic,
-    is removed with a line that says so; nothing opens as a run of that launch."""
+    """Two launches in one namespace: the second one is refused (the graph already holds
+    nodes of its names; before it starts anything, so its readers do not stall the running
+    graph), and leaves no bag: nothing opens as a run of that launch."""
     from pathlib import Path
     repo = Path(__file__).resolve().parents[2]
     launch = [sys.executable, "-m", "halfev_ros.tools.launch", "--namespace", "/tw",
@@ -184,7 +187,8 @@ def test_a_launch_refused_at_its_start_leaves_no_bag(ros_env, tmp_path):
         first.wait()
     assert second.returncode == 1, second.stderr[-3000:]
     assert "another simulation runs in this ROS domain and namespace" in second.stderr
-    assert f"{out}: removed, the launch was refused at its start" in second.stderr
+    assert REFUSED_EARLY in second.stderr or f"{out}{REFUSED_LATE}" in second.stderr, \
+        second.stderr[-3000:]
     assert not out.exists()
 
 
@@ -213,6 +217,7 @@ def test_processes_launch_refused_by_a_twin_node_name_leaves_no_bag(ros_env, tmp
                             env=ros_env, stderr=subprocess.DEVNULL)
     out = tmp_path / "bag"
     try:
+        _wait_for_node(ros_env, "/ptw", "commutation")   # it runs before the launch starts
         run = subprocess.run([sys.executable, "-m", "halfev_ros.tools.launch", "--processes",
                               "--namespace", "/ptw", "--scenario", "short_test", "--duration",
                               "0.2", "--record", str(out)], env=ros_env, cwd=repo,
@@ -221,6 +226,23 @@ def test_processes_launch_refused_by_a_twin_node_name_leaves_no_bag(ros_env, tmp
         twin.send_signal(2)
         twin.wait(timeout=60)
     assert run.returncode == 1, run.stderr[-3000:]
-    assert "/ptw/commutation run twice in ROS domain" in run.stderr, run.stderr[-3000:]
-    assert f"{out}: removed, the launch was refused at its start" in run.stderr
+    assert "/ptw/commutation run" in run.stderr, run.stderr[-3000:]
+    assert REFUSED_EARLY in run.stderr or f"{out}{REFUSED_LATE}" in run.stderr, run.stderr[-3000:]
     assert not out.exists()
+
+
+WAIT_FOR_NODE = """
+import sys, time, rclpy
+rclpy.init()
+node = rclpy.create_node("test_look")
+end = time.monotonic() + float(sys.argv[3])
+while (sys.argv[2], sys.argv[1]) not in node.get_node_names_and_namespaces():
+    assert time.monotonic() < end, "no such node"
+    time.sleep(0.05)
+"""
+
+
+def _wait_for_node(env, ns, name, timeout=120):
+    """Until a plain rclpy process sees node ``ns/name`` in the graph (bounded)."""
+    subprocess.run([sys.executable, "-c", WAIT_FOR_NODE, ns, name, str(timeout)], env=env,
+                   check=True, timeout=timeout + 60)
