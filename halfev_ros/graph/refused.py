@@ -43,9 +43,13 @@ def discard_refused_bags(recs, why):
     return lines
 
 
-# The pre-start look at the ROS graph (:func:`refuse_a_taken_namespace`).
+# The pre-start look at the ROS graph (:func:`refuse_a_taken_namespace`). A participant
+# that is there is found once the discovery of our look's participant reaches it: at once on
+# an idle machine, seconds on a loaded one (measured: a twin missed after a 0.5 s look while a
+# suite ran), so the look lasts LOOK_MIN at least and until the node list held still LOOK_SETTLE.
 LOOK_POLL = 0.05     # s between two looks
-LOOK_SETTLE = 0.5    # s the node list must hold still before the namespaces count as free
+LOOK_MIN = 2.0       # s the look lasts at least
+LOOK_SETTLE = 1.0    # s the node list must hold still before the namespaces count as free
 LOOK_LIMIT = 10.0    # s at most for the list to settle
 
 
@@ -68,10 +72,11 @@ def refuse_a_taken_namespace(wanted, should_stop=None, grace=None):
     graph runs in this ROS domain and namespace. Its readers would stall that graph's
     writers while this one starts, and its start would be refused later anyway.
 
-    The look lasts until the node list has held still for LOOK_SETTLE (discovery of the
-    graph that is there), at most LOOK_LIMIT; a name seen waits up to ``grace`` [s]
-    (default graph.lifecycle.TWIN_GRACE) to go away (a process killed a moment ago stays
-    in the graph until its DDS lease ends). ``should_stop()`` True: KeyboardInterrupt."""
+    The look lasts LOOK_MIN at least and until the node list has held still for LOOK_SETTLE
+    (discovery of the graph that is there), at most LOOK_LIMIT; a name seen waits up to
+    ``grace`` [s] (default graph.lifecycle.TWIN_GRACE) to go away (a process killed a
+    moment ago stays in the graph until its DDS lease ends). ``should_stop()`` True:
+    KeyboardInterrupt."""
     import rclpy
     from rclpy.context import Context
     from rclpy.signals import SignalHandlerOptions
@@ -110,7 +115,8 @@ def _look(node, wanted, should_stop, grace):
         taken = taken_names(seen, wanted)
         if not taken:
             taken_since = None
-            if now - still_since >= LOOK_SETTLE or now - start > LOOK_LIMIT:
+            if (now - still_since >= LOOK_SETTLE and now - start >= LOOK_MIN) \
+                    or now - start > LOOK_LIMIT:
                 return []
         else:
             taken_since = taken_since or now

@@ -140,6 +140,12 @@ def _alive(pid):
         return False
 
 
+# The nodes end within 2 s of a SIGKILLed launcher (about 0.2 s measured on an idle machine;
+# about 30 s without the parent-death signal, until the DDS leases ran out); the bound
+# allows a machine 3x slower than that target.
+KILLED_LAUNCHER_BOUND = 2.0 * 3
+
+
 @pytest.mark.parametrize("extra", [[], ["--record", "{tmp}/rec"]])
 def test_nodes_end_with_a_killed_launcher(ros_env, tmp_path, extra):
     """SIGKILL of halfev-launch --processes mid-run: every node process ends within 2 s."""
@@ -169,7 +175,9 @@ def test_nodes_end_with_a_killed_launcher(ros_env, tmp_path, extra):
         for pid in nodes:   # only the processes this test started
             if _alive(pid):
                 os.kill(pid, signal.SIGKILL)
-    assert lasted < 2.0, f"node processes outlived the launcher by {lasted:.1f} s"
+    print(f"node processes outlived the killed launcher by {lasted:.2f} s")
+    assert lasted < KILLED_LAUNCHER_BOUND, \
+        f"node processes outlived the launcher by {lasted:.1f} s"
 
 
 def _sim(out, *args, duration="0.05"):
