@@ -205,7 +205,10 @@ class InProcessGraph:
         if self.failed():
             for plant in self.plants:  # no further tick: e.g. a recorder that cannot write
                 plant.stop(plant.exit_code)
-        self.drain()
+        # refused at its start: nothing of this run is in flight, and spinning on would let
+        # the controllers answer the other graph's ticks (its readers then hold them up)
+        if self.refused_at_start() is None:
+            self.drain()
         return self.failed()
 
     def drain(self, quiet=DRAIN_QUIET, limit=DRAIN_LIMIT):

@@ -20,7 +20,7 @@ from halfev_ros.io import bag
 
 REPO = Path(__file__).resolve().parents[2]
 NS = "/pc"
-# The setter waits this long [s] after the service is up, so the change falls in the run.
+# The setter waits for this sim time [s] on /clock, so the change falls in the run.
 SET_AFTER = 1.0
 TIMEOUT = 300
 
@@ -28,11 +28,19 @@ SETTER = f"""
 import time, rclpy
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 rclpy.init()
 node = rclpy.create_node("pc_setter")
 cli = node.create_client(SetParameters, "{NS}/speed_pi/set_parameters")
 assert cli.wait_for_service(timeout_sec={TIMEOUT})
-time.sleep({SET_AFTER})
+sim = [0.0]
+node.create_subscription(Clock, "/clock", lambda m: sim.__setitem__(0, m.clock.sec + 1e-9 *
+                         m.clock.nanosec), QoSProfile(depth=1,
+                                                      reliability=ReliabilityPolicy.BEST_EFFORT))
+end = time.monotonic() + {TIMEOUT}
+while sim[0] < {SET_AFTER} and time.monotonic() < end:   # the run is on
+    rclpy.spin_once(node, timeout_sec=0.1)
 req = SetParameters.Request(parameters=[Parameter("kp", value=30.0).to_parameter_msg()])
 fut = cli.call_async(req)
 rclpy.spin_until_future_complete(node, fut, timeout_sec=60)

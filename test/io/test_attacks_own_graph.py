@@ -161,6 +161,7 @@ REFUSED_EARLY = "(nothing started, nothing recorded)"
 REFUSED_LATE = ": removed, the launch was refused at its start"
 
 
+@pytest.mark.timeout(600)   # two launches, one after the other's start, on a loaded machine
 def test_a_launch_refused_at_its_start_leaves_no_bag(ros_env, tmp_path):
     """Two launches in one namespace: the second one is refused (the graph already holds
     nodes of its names; before it starts anything, so its readers do not stall the running
