@@ -25,9 +25,10 @@ from halfev_ros.graph.params import node_parameters, recorder_parameters
 pytestmark = pytest.mark.graph
 
 DURATION = 0.3
-# the foreign-/clock run: long enough in wall time for the new participants to discover the
-# attacker and take its messages, whatever the machine's load
+# the foreign-/clock run, and the plant's settle time before tick 0: the new participants
+# discover the attacker and take its messages then, whatever the machine's load
 ATTACKED_DURATION = 1.5
+ATTACKED_SETTLE = 3.0
 ATTACKER = r'''
 import sys, time
 import rclpy
@@ -76,7 +77,8 @@ def test_foreign_parameter_events_diagnostics_and_clock_are_not_taken(tmp_path, 
                                                                      rclpy_context):
     sc = Scenario.load("short_test")
     cfg = load_config(sc.vehicle)
-    params = node_parameters(cfg, sc, duration=ATTACKED_DURATION, record=True)
+    params = node_parameters(cfg, sc, duration=ATTACKED_DURATION, record=True,
+                             start_delay=ATTACKED_SETTLE)
     out = str(tmp_path / "bag")
     attacker = _attacker(ros_env, "intruder", "/", 600)
     try:
@@ -111,7 +113,7 @@ def test_foreign_parameter_events_diagnostics_and_clock_are_not_taken(tmp_path, 
                for p in m.changed_parameters]
     assert not [c for c in changed if c[2] == 1e12], changed
     assert got["/parameter_events"], "the graph's own declarations are recorded"
-    assert max(m.clock.sec for _, m in got["/clock"]) < 1
+    assert max(m.clock.sec + m.clock.nanosec * 1e-9 for _, m in got["/clock"]) <= ATTACKED_DURATION
     from diagchecks import rosbags_statuses
     statuses = rosbags_statuses(out, "/diagnostics")
     assert statuses and not [st for _, _, st in statuses if st.message == "spoofed failure"]
