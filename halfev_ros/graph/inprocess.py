@@ -13,7 +13,7 @@ last.
 
 import time
 
-from halfev_ros.graph.lifecycle import bring_up_in_process
+from halfev_ros.graph.lifecycle import bring_up_in_process, take_down_user
 from halfev_ros.graph.params import graph_nodes
 from halfev_ros.graph.simtime import share_clock_subscription
 
@@ -44,6 +44,17 @@ def _node_classes():
             "commutation": CommutationNode}
 
 
+def _managed(nodes, roles):
+    """{fqn: (node, role)} of the managed (lifecycle) nodes among the user's ``nodes``."""
+    from rclpy.lifecycle import LifecycleNode
+    out = {}
+    for node in nodes:
+        if isinstance(node, LifecycleNode):
+            fqn = node.get_fully_qualified_name()
+            out[fqn] = (node, roles.get(fqn, node.get_name()))
+    return out
+
+
 class InProcessGraph:
     """All nodes of all vehicles in one rclpy context and one EventsExecutor.
 
@@ -53,9 +64,12 @@ class InProcessGraph:
     (``halfev-launch`` only sets a flag, :meth:`request_stop`, so no callback such as
     the recorder's bag write is interrupted half-way). ``external``: a
     :class:`halfev_ros.graph.external.ExternalNodes` waited for before the bring-up.
-    ``user_nodes``: plain rclpy nodes of the user's in ``context``, in the roles the
+    ``user_nodes``: rclpy nodes of the user's in ``context``, in the roles the
     vehicles' ``external_roles`` leave out (:mod:`halfev_ros.testing`); they spin on the
-    same executor, are not brought up and are left to their owner to destroy.
+    same executor and are left to their owner to destroy. A plain node is used as it is;
+    a managed one (``rclpy.lifecycle.LifecycleNode``, unconfigured; ``user_roles``
+    {fully qualified name: role}) is configured and activated in its role's place of the
+    bring-up, and :meth:`take_down_user` deactivates, cleans up and shuts it down.
     """
 
     def _check_stop(self):
@@ -63,7 +77,7 @@ class InProcessGraph:
             raise KeyboardInterrupt
 
     def __init__(self, vehicles, record_params=None, context=None, external=None,
-                 user_nodes=()):
+                 user_nodes=(), user_roles=None):
         import rclpy
         from rclpy.experimental import EventsExecutor
         from rclpy.task import Future
@@ -77,6 +91,7 @@ class InProcessGraph:
         self.plants = []
         self.recorders = []
         self.user_nodes = list(user_nodes)
+        self.user_managed = _managed(self.user_nodes, user_roles or {})
         try:
             for node in self.user_nodes:
                 self.executor.add_node(node)
@@ -85,7 +100,8 @@ class InProcessGraph:
             share_clock_subscription(self.nodes + self.recorders)   # one /clock reader
             if external:   # the user's nodes in the roles left out (graph.external)
                 external.wait(self._check_stop)
-            bring_up_in_process(self.nodes, external.managed if external else None)
+            bring_up_in_process(self.nodes, external.managed if external else None,
+                                self.user_managed)
         except Exception:
             self.shutdown()
             raise
@@ -119,6 +135,12 @@ class InProcessGraph:
             rec = Recorder(namespace=ns, context=self.context, parameter_overrides=_overrides(rp))
             self.recorders.append(rec)
             self.executor.add_node(rec)
+
+    def take_down_user(self):
+        """Deactivate, clean up and shut down the user's managed nodes (once); one line per
+        failed transition."""
+        user, self.user_managed = self.user_managed, {}
+        return take_down_user(user)
 
     def failed(self):
         return [n for n in self.nodes + self.recorders if n.exit_code]

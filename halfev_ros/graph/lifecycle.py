@@ -58,16 +58,24 @@ def activation_order(names, roles=None):
     return sorted(names, key=lambda fqn: rank.get(roles.get(fqn, node_name(fqn)), -1))
 
 
-def bring_up_in_process(nodes, external=None):
+def bring_up_in_process(nodes, external=None, user=None):
     """Configure every node, then activate them in :func:`activation_order`; the nodes share
     one executor that is not spinning (the waits need none). ``external``: {fqn: role} of
     the user's managed nodes (configured already), activated through their lifecycle
-    services in their role's place of the order. Raises BringUpError."""
+    services in their role's place of the order. ``user``: {fqn: (node, role)} of the
+    user's managed nodes in this process (rclpy LifecycleNode objects, unconfigured),
+    configured first and activated in their role's place through their transitions.
+    Raises BringUpError."""
     by_name = {n.get_fully_qualified_name(): n for n in nodes}
     external = dict(external or {})
-    steps = [("configure", by_name[f].trigger_configure, f) for f in by_name]
-    steps += [("activate", by_name[f].trigger_activate if f in by_name else None, f)
-              for f in activation_order(list(by_name) + list(external), external)]
+    user = dict(user or {})
+    roles = {**external, **{f: role for f, (_, role) in user.items()}}
+    steps = [("configure", _user_trigger(f, node, role, "configure"), f)
+             for f, (node, role) in user.items()]
+    steps += [("configure", by_name[f].trigger_configure, f) for f in by_name]
+    steps += [("activate", by_name[f].trigger_activate if f in by_name else
+               _user_trigger(f, *user[f], "activate") if f in user else None, f)
+              for f in activation_order(list(by_name) + list(external) + list(user), roles)]
     from halfev_ros.nodes.common import SUCCESS
     manager = LifecycleManager(list(external)) if external else None
     try:
@@ -77,11 +85,71 @@ def bring_up_in_process(nodes, external=None):
             manager.close()
 
 
+# The transitions that take a user's managed node down at the end of a run, in order.
+TAKE_DOWN = ("deactivate", "cleanup", "shutdown")
+
+
+def _user_trigger(fqn, node, role, transition):
+    """The step of ``transition`` of the user's managed ``node`` (in ``role``): it raises
+    BringUpError (exit status 1) naming the node and the transition when the node's
+    callback returns FAILURE or ERROR (or raises)."""
+    def step():
+        from rclpy.lifecycle import TransitionCallbackReturn
+        try:
+            code = getattr(node, f"trigger_{transition}")()
+        except Exception as exc:  # noqa: BLE001 - the user's callback: reported, one line
+            raise _user_failed(fqn, role, transition,
+                               f"raised {type(exc).__name__}: {exc}") from None
+        if code != TransitionCallbackReturn.SUCCESS:
+            raise _user_failed(fqn, role, transition,
+                               f"its on_{transition} returned {code.name}")
+        return _USER_OK
+    return step
+
+
+_USER_OK = object()
+
+
+def _user_failed(fqn, role, transition, why):
+    error = BringUpError(f"your managed node {fqn} ({role} role): {transition} failed: {why}",
+                         transition)
+    error.exit_code = 1   # the user's node, not our input
+    return error
+
+
+def take_down_user(user):
+    """Deactivate, clean up and shut down the user's managed nodes ``user`` ({fqn: (node,
+    role)}) in this process, as far as each goes; returns one line per failed transition
+    (the node and the transition named)."""
+    from rclpy.lifecycle import TransitionCallbackReturn
+    lines = []
+    for fqn, (node, role) in user.items():
+        for transition in TAKE_DOWN:
+            state = node._state_machine.current_state[1]
+            if transition == "deactivate" and state != "active" or \
+                    transition == "cleanup" and state != "inactive" or \
+                    state in ("finalized",):
+                continue
+            try:
+                code = getattr(node, f"trigger_{transition}")()
+            except Exception as exc:  # noqa: BLE001 - the user's callback
+                code, why = None, f"raised {type(exc).__name__}: {exc}"
+            else:
+                why = f"its on_{transition} returned {code.name}"
+            if code != TransitionCallbackReturn.SUCCESS:
+                lines.append(str(_user_failed(fqn, role, transition, why)))
+                break
+    return lines
+
+
 def _run_steps(steps, by_name, manager, SUCCESS):
     for transition, trigger, fqn in steps:
         if trigger is None:   # the user's managed node, through its services
             manager.wait_for_services()
             manager.transition(fqn, transition, ACTIVATE_LIMIT)
+            continue
+        if fqn not in by_name:   # the user's managed node in this process: it raises
+            trigger()
             continue
         node = by_name[fqn]
         node.log_transition_errors = False   # the launcher reports it, once

@@ -99,6 +99,8 @@ def node_parameters(config, scenario, mode="lockstep", duration=0.0, rate=1.0, r
     for node in nodes[1:]:
         # paced: every node knows the pace, so a tick input's validity is in wall time
         out[node].update(mode=mode, rate=float(rate), extra_subscribers=extra)
+        # its activation counts the readers the user's roles need (contract.readers)
+        out[node].update(external_roles=list(external))
     for node in nodes:
         out[node][USE_SIM_TIME] = not (node == "plant" and publish_clock)
     return out

@@ -58,14 +58,21 @@ class PlantProgress:
         self.foreign_notes = []   # one line per foreign publisher
         self._own = None
 
+    def start(self):
+        """Subscribe now (before the nodes start: their every status is heard)."""
+        if self._ros is None:
+            self._start()
+
     def _start(self):
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
         from diagnostic_msgs.msg import DiagnosticArray
         from halfev_ros.nodes.guard import DIAGNOSTICS_QOS
         context = Context()
-        rclpy.init(args=[], context=context)
+        # signals are the launcher's (StopOnSignal): this reader only listens
+        rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
         node = rclpy.create_node("launch_progress", context=context,
                                  start_parameter_services=False)
         from rclpy.serialization import deserialize_message

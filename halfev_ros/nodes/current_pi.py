@@ -57,7 +57,9 @@ class CurrentPINode(HalfevNode):
         self.i_ref = 0.0
         self.pub = self.create_publisher(Float64, "duty", TICK_QOS)
         self._publish = held_publish(self, self.pub, "duty")
-        self.ready = OutputsMatched(self, {"duty": self.pub}, v["extra_subscribers"])
+        self.ready = OutputsMatched(self, {"duty": self.pub}, v["extra_subscribers"],
+                                    settings={"traction": v["reference_topic"] ==
+                                              "traction_ref"})
         self.pins = ProducerPins(self, self.lockstep)
         self.pins.subscribe(UInt8MultiArray, "hall", self.on_hall)
         self.pins.subscribe(Float64MultiArray, "phase_currents", self.on_currents)
@@ -73,6 +75,11 @@ class CurrentPINode(HalfevNode):
         if topic == self.reference_topic:
             return self.ticks.tick // self.ratio + 1
         return None
+
+    def answer_output(self, topic):
+        """The method that sends this node's answer (a duty): the speed loop's next tick
+        begins after the last duty of the period (the second-answer time rule)."""
+        return "_publish" if topic == self.reference_topic else None
 
     @property
     def tick(self):

@@ -34,6 +34,7 @@ _WITH_INFO = inspect.Signature([
     inspect.Parameter("data", inspect.Parameter.POSITIONAL_ONLY),
     inspect.Parameter("info", inspect.Parameter.POSITIONAL_ONLY)])
 UNKNOWN = "an unknown node"
+_NEVER = object()   # a pin no gid equals: every message takes the checked path
 VALIDITY_PERIODS = 2.0   # a tick input is valid for two periods of its loop (paced mode)
 
 
@@ -111,20 +112,45 @@ class ProducerPins:
         pins = self
         max_age = self.max_age_ns if self.validity is not None else None
         time_ns = time.time_ns
+        checked = None   # a user's producer: (gid, check(info) -> False to drop the message)
+
+        def take(data, info, seq):
+            nonlocal expected
+            if seq != expected and not pins._gap(topic, expected, seq):
+                if seq > expected:
+                    expected = seq + 1   # counted once: go on from here
+                return
+            expected = seq + 1
+            if max_age is not None and time_ns() - info["source_timestamp"] > max_age[topic]:
+                pins.report.count("stale", topic)
+                return
+            if checked is not None and not checked[1](info):
+                return
+            handle(data)
 
         def callback(*args):
-            nonlocal pin, expected, handle
+            nonlocal pin, expected, checked
             data, info = args[0] if len(args) == 1 else args
             gid = info["publisher_gid"]["data"]
             seq = info["publication_sequence_number"]
             if gid != pin:
+                # a user's producer takes this rare path on every message (its checks need
+                # the MessageInfo); our own producers keep the plain path below
+                if checked is not None and gid == checked[0]:
+                    take(data, info, seq)
+                    return
                 if pin is not None or not pins._admit(topic, producer, gid):
                     pins._reject(topic, gid)
                     return
                 pin = gid
                 expected = seq
                 pins.first_seq[topic] = seq
-                handle = pins._conformance(topic, producer, handle)
+                check = pins._conformance(topic, producer)
+                if check is not None:
+                    checked = (gid, check)
+                    pin = _NEVER
+                    take(data, info, seq)
+                    return
             if seq != expected and not pins._gap(topic, expected, seq):
                 if seq > expected:
                     expected = seq + 1   # counted once: go on from here
@@ -138,32 +164,75 @@ class ProducerPins:
         return callback
 
     # ---- the rare paths ----------------------------------------------------------------
-    def _conformance(self, topic, producer, handle):
-        """``handle``, checked when the pinned producer of ``topic`` is not ours (a node of
-        the user's in the producer's role): lockstep allows it one answer per tick of the
-        role's loop, so a message beyond the node's ``answers_allowed(topic)`` (the ticks
-        begun so far) is a second answer in one tick and stops the run. Our own producers
-        keep the unchecked ``handle`` (no cost on the hot path)."""
+    def _conformance(self, topic, producer):
+        """The check of each message of ``topic`` when its pinned producer is not ours (a
+        node of the user's in the producer's role), or None (ours: no cost on the hot path).
+
+        Lockstep allows the role one answer per tick of its loop. Message ``c`` (counted
+        from 1) is a second answer in one tick when it is beyond the node's
+        ``answers_allowed(topic)`` (the ticks begun so far), or when it was sent (its DDS
+        source timestamp) before this node had sent its own message of the tick before
+        (``answer_output(topic)``: the name of the node's method that sends it, e.g. the
+        plant's tick): the producer's next tick cannot have begun before that message, so
+        an answer sent earlier belongs to a tick it had answered already. The time rule
+        reads one clock: the host's (the graph on one machine, as LOCALHOST discovery
+        keeps it). A driver that plays a fixed sequence (a replay, no ``wheel_state``
+        subscription) may publish ahead and is not checked."""
         allowed = getattr(self.node, "answers_allowed", None)
         name = self.pinned.get(topic, (None, UNKNOWN))[1]
         own = f"{self.node.get_namespace().rstrip('/')}/{producer}"
         if not self.lockstep or allowed is None or name == own or allowed(topic) is None:
-            return handle
+            return None
+        role = contract.ROLES[contract.producer_role(topic)]
+        if role.name == "driver" and not self._subscribes(name, "wheel_state"):
+            return None
+        sent = self._stamp_answers(topic)
         count = 0
         node = self.node
 
-        def checked(data):
+        def check(info):
             nonlocal count
             count += 1
+            if node.finished:
+                return False
             limit = allowed(topic)
-            if count > limit and not node.finished:
-                role = contract.ROLES[contract.producer_role(topic)]
-                node.fail(f"conformance: {name} answered twice in {role.loop}-loop tick "
-                          f"{limit - 1} on {self._full_name(topic)} (message {count}, "
-                          f"{limit} ticks begun); the {role.name} role expects {role.answers}")
-                return
-            handle(data)
-        return checked
+            if count > limit:
+                why = f"message {count}, {limit} ticks begun"
+                tick = limit - 1
+            elif sent is not None and count == limit and count > 1 and \
+                    info["source_timestamp"] < sent[0]:
+                why = (f"message {count}, sent before {node.get_fully_qualified_name()} "
+                       f"had answered tick {count - 2}")
+                tick = count - 2
+            else:
+                return True
+            node.fail(f"conformance: {name} answered twice in {role.loop}-loop tick {tick} on "
+                      f"{self._full_name(topic)} ({why}); the {role.name} role expects "
+                      f"{role.answers}")
+            return False
+        return check
+
+    def _stamp_answers(self, topic):
+        """[wall time ns] of the node's latest message that lets the producer of ``topic``
+        begin its next tick, kept up to date from now on; None when the node names none."""
+        output = getattr(self.node, "answer_output", None)
+        method = output(topic) if output is not None else None
+        if method is None:
+            return None
+        sent = [0]
+        inner = getattr(self.node, method)
+        time_ns = time.time_ns
+
+        def stamped(*args, **kwargs):
+            sent[0] = time_ns()   # before the message goes out: no answer to it is older
+            return inner(*args, **kwargs)
+        setattr(self.node, method, stamped)
+        return sent
+
+    def _subscribes(self, name, topic):
+        """Does the node ``name`` (fully qualified) subscribe ``topic`` (graph view now)?"""
+        return any(f"{ep.node_namespace.rstrip('/')}/{ep.node_name}" == name
+                   for ep in self.node.get_subscriptions_info_by_topic(self._full_name(topic)))
 
     def _full_name(self, topic):
         return self.node.resolve_topic_name(topic)

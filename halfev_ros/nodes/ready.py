@@ -8,8 +8,12 @@ delivers to matched readers: in lockstep a first message published too early
 is lost for that reader (e.g. a recorder). So a controller's ``activate``
 transition waits, for at most ``activate_timeout`` seconds, until the
 writer-side match count of each of its outputs (``get_subscription_count()``)
-reaches the topic's consumers in the contract plus ``extra_subscribers`` (1
-with a recorder), and fails naming the unmatched topic otherwise. The
+reaches the topic's readers plus ``extra_subscribers`` (1 with a recorder), and
+fails naming the unmatched topic otherwise. The readers are the roles that need
+the topic under the run's parameters (:func:`halfev_ros.contract.readers`, the
+rule of the plant's start handshake): a role played by a node of the user's
+(``external_roles``) counts only with the inputs it needs (behind an external
+speed_pi, traction_ref has current_pi alone). The
 launcher configures every node (all subscriptions exist), activates the
 controllers and only then the plant, whose first tick is the first message of
 the run: no first message is lost.
@@ -37,24 +41,42 @@ from halfev_ros.nodes.pinning import tick_io_schema
 POLL = 0.005   # s between two looks at the match counts
 
 
-def expected_readers(topic, extra):
-    return len(contract.CONSUMERS.get(topic, ())) + extra
+def readers_of(topic, settings=None, external=()):
+    """The graph's readers (role names) of ``topic`` under ``settings`` ({feedback, overlap,
+    traction}), the roles in ``external`` played by the user's nodes."""
+    return contract.readers(topic, settings, tuple(external))
+
+
+def expected_readers(topic, extra, settings=None, external=()):
+    return len(readers_of(topic, settings, external)) + extra
 
 
 class OutputsMatched:
     """The activation check of a node whose ``publishers`` ({topic: publisher}) must reach
-    their readers; ``extra``: readers expected beyond the graph's own consumers."""
+    their readers; ``extra``: readers expected beyond the graph's own; ``settings``: the
+    run's input-selecting parameters the node knows (e.g. ``{"traction": True}``); the
+    node's ``external_roles`` name the roles the user's nodes play."""
 
-    def __init__(self, node, publishers, extra=0):
+    def __init__(self, node, publishers, extra=0, settings=None):
         self.node = node
         self.publishers = publishers
         self.extra = extra
+        self.settings = settings
+        self.external = tuple(getattr(node, "external_roles", ()))
+        self.expected = {topic: expected_readers(topic, extra, settings, self.external)
+                         for topic in publishers}
+
+    def readers(self, topic):
+        return readers_of(topic, self.settings, self.external)
 
     def missing(self):
         """{topic: (matched readers, expected)} of the outputs still short of readers."""
-        return {topic: (pub.get_subscription_count(), expected_readers(topic, self.extra))
+        return {topic: (pub.get_subscription_count(), self.expected[topic])
                 for topic, pub in self.publishers.items()
-                if pub.get_subscription_count() < expected_readers(topic, self.extra)}
+                if pub.get_subscription_count() < self.expected[topic]}
+
+    def _named(self, topic):
+        return [f"{r} (yours)" if r in self.external else r for r in self.readers(topic)]
 
     def wait(self, timeout):
         """Return once nothing is missing; TransitionError after ``timeout`` [s]."""
@@ -71,7 +93,7 @@ class OutputsMatched:
                     "outputs not matched to their readers within "
                     f"{timeout:g} s (activate_timeout): " + "; ".join(
                         f"{ns}/{topic} has {n}/{want} readers ("
-                        f"{', '.join(contract.CONSUMERS.get(topic, ())) or '-'}"
+                        f"{', '.join(self._named(topic)) or '-'}"
                         f"{' + extra_subscribers' if self.extra else ''})"
                         for topic, (n, want) in missing.items()))
             time.sleep(POLL)

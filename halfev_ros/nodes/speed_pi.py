@@ -69,7 +69,8 @@ class SpeedPINode(HalfevNode):
         self.v_ref = 0.0
         self.pub = self.create_publisher(Float64, "current_ref", TICK_QOS)
         self._publish = held_publish(self, self.pub, "current_ref")
-        self.ready = OutputsMatched(self, {"current_ref": self.pub}, v["extra_subscribers"])
+        self.ready = OutputsMatched(self, {"current_ref": self.pub}, v["extra_subscribers"],
+                                    settings={"traction": bool(self.limiter)})
         self.pins = ProducerPins(self, self.lockstep)
         on_feedback = self.on_vehicle_speed if self.vehicle_feedback else self.on_wheel_speed
         self.pins.subscribe(Float64, self.feedback_topic, on_feedback)
@@ -84,6 +85,18 @@ class SpeedPINode(HalfevNode):
     def tick(self):
         """Lockstep ticks answered so far."""
         return self.ticks.tick
+
+    def answers_allowed(self, topic):
+        """Conformance of a user's driver upstream (:class:`halfev_ros.nodes.pinning.
+        ProducerPins`): ``speed_ref`` messages allowed so far, one per speed tick begun (the
+        plant begins at most one beyond those answered here). A user's traction node is
+        checked by current_pi, its other reader (one line per misbehaviour)."""
+        return self.ticks.tick + 1 if topic == "speed_ref" else None
+
+    def answer_output(self, topic):
+        """The method that sends this node's current_ref: the driver's next tick begins
+        after it (the second-answer time rule)."""
+        return "_publish" if topic == "speed_ref" else None
 
     def activate(self):
         self.ready.wait(self.values["activate_timeout"])

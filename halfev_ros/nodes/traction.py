@@ -34,7 +34,7 @@ class _InputsReady(OutputsMatched):
     own start check counts only speed_pi among the readers of the speeds."""
 
     def __init__(self, node, publishers, extra, subscriptions):
-        super().__init__(node, publishers, extra)
+        super().__init__(node, publishers, extra, settings={"traction": True})
         self.subscriptions = subscriptions
 
     def missing(self):
@@ -125,6 +125,11 @@ class TractionNode(HalfevNode):
         """Conformance of a user's node upstream: ``current_ref`` messages allowed so far, one
         per speed tick begun (at most one beyond those answered here)."""
         return self.ticks.tick + 1 if topic == "current_ref" else None
+
+    def answer_output(self, topic):
+        """The method that sends this node's traction_ref: the next speed tick begins after it
+        (:meth:`halfev_ros.nodes.pinning.ProducerPins._conformance`)."""
+        return "_publish" if topic == "current_ref" else None
 
     @property
     def tick(self):

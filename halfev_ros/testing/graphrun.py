@@ -274,7 +274,9 @@ def _spin(config, params, rec, ns, context, user, start_timeout, wall_limit):
            "last_tick": None}
     try:
         graph = InProcessGraph([(ns, params)], [(ns, rec)], context=context,
-                               user_nodes=list(user.values()))
+                               user_nodes=list(user.values()),
+                               user_roles={n.get_fully_qualified_name(): role
+                                           for role, n in user.items()})
     except BringUpError as exc:
         if exc.exit_code == 2:
             raise
@@ -298,7 +300,12 @@ def _spin(config, params, rec, ns, context, user, start_timeout, wall_limit):
         if failed:
             out["exit_status"] = max([out["exit_status"]] + [n.exit_code for n in failed])
         out["sim_time"] = plant.tick * plant.plant.dt
+        down = graph.take_down_user()   # the user's managed nodes: deactivate .. shutdown
+        if down:
+            out["failures"] += down
+            out["exit_status"] = max(out["exit_status"], 1)
     finally:
+        graph.take_down_user()
         graph.shutdown()   # closes the bag
     return out
 

@@ -358,23 +358,29 @@ def progress_text(plants, wall):
 
 
 def launch_processes(vehicles, recs, tty, wall_limit, external=None, lines=None):
-    # each plant's sim time and the RTF, from its diagnostics
-    monitor = PlantProgress([ns for ns, _ in vehicles]) if tty or lines else None
+    # each plant's sim time and the RTF, and every node's last status, from /diagnostics:
+    # started before the nodes, so it hears the final status of a node that fails (its reason,
+    # e.g. a user's node breaking its role's contract, is the launcher's line then)
+    monitor = PlantProgress([ns for ns, _ in vehicles])
+    monitor.start()
     warnings = []
     try:
         code, message = run_processes(vehicles, recs, tty, wall_limit,
-                                      monitor.text if monitor is not None else None,
+                                      monitor.text if tty or lines else None,
                                       external=external, lines=lines)
     finally:
-        if monitor is not None:
-            monitor.drain()                 # the statuses the nodes sent as they stopped
-            warnings = monitor.warnings()   # the nodes' last statuses on /diagnostics
-            monitor.close()
+        monitor.drain()                 # the statuses the nodes sent as they stopped
+        warnings = monitor.warnings()   # the nodes' last statuses on /diagnostics
+        monitor.close()
     if tty:
         sys.stderr.write("\n")
     for node, level, text in warnings:
-        print(f"{PROG}: warning: {node} reported {level} on /diagnostics: {text}",
-              file=sys.stderr)
+        if level == "ERROR" and code not in (0, EXIT_INTERRUPTED):
+            # the node failed: its reason, as the in-process graph reports it
+            print(f"{PROG}: node {node} failed: {text}", file=sys.stderr)
+        elif tty or lines:
+            print(f"{PROG}: warning: {node} reported {level} on /diagnostics: {text}",
+                  file=sys.stderr)
     print(f"{PROG}: {message}", file=sys.stderr if code else sys.stdout)
     return code
 

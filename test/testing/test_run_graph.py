@@ -307,3 +307,33 @@ def test_run_graph_inits_and_shuts_down_the_default_context_for_callables():
             run.close()
         assert not rclpy.ok()
         assert not os.path.exists(run.bag)   # the temporary bag is gone
+
+
+def _twice_node(role):
+    """The user's node of test/tools/user_nodes/twice_node.py (no halfev_ros import) that
+    answers tick 5 of its role twice."""
+    import importlib.util
+    path = os.path.join(os.path.dirname(__file__), os.pardir, "tools", "user_nodes",
+                        "twice_node.py")
+    spec = importlib.util.spec_from_file_location("twice_node", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.make_node
+
+
+@pytest.mark.parametrize("role, topic, loop", [
+    ("driver", "speed_ref", "speed"), ("speed_pi", "current_ref", "speed"),
+    ("traction", "traction_ref", "speed"), ("current_pi", "duty", "current"),
+    ("commutation", "gates", "current")])
+def test_a_second_answer_in_one_tick_is_found_in_every_role(halfev_graph, tmp_path, role,
+                                                            topic, loop):
+    sets = ["traction.enabled=true"] if role == "traction" else []
+    make = _twice_node(role)
+    run = halfev_graph("short_test", nodes={role: lambda ns: make(role, ns)}, set=sets,
+                       duration=0.05, record=tmp_path / "bag")
+    assert run.exit_status == 1, run.failures
+    line, = [f for f in run.failures if "answered twice" in f]
+    assert f"/twice_{role} answered twice in {loop}-loop tick 5 on /{topic}" in line, line
+    assert f"the {role} role expects one {topic} per {loop} tick" in line, line
+    run.close()   # the bag is closed and readable
+    assert len(run.topic(topic)[1]) >= 6

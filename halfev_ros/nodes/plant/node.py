@@ -140,6 +140,16 @@ class PlantNode(HalfevNode):
             self._held = None
             self.publish_tick(code)
 
+    def answers_allowed(self, topic):
+        """Conformance of a user's commutation node (:class:`halfev_ros.nodes.pinning.
+        ProducerPins`): ``gates`` allowed so far, one per tick published."""
+        return self.tick + 1 if topic == "gates" else None
+
+    def answer_output(self, topic):
+        """The method that begins a tick (publishes its sensors): a gates message sent before
+        it cannot answer that tick (the second-answer time rule)."""
+        return "publish_tick" if topic == "gates" else None
+
     def deactivate(self):
         """Pause: no further tick (a start handshake still waiting is dropped)."""
         self.paused = True
