@@ -337,3 +337,96 @@ def test_a_second_answer_in_one_tick_is_found_in_every_role(halfev_graph, tmp_pa
     assert f"the {role} role expects one {topic} per {loop} tick" in line, line
     run.close()   # the bag is closed and readable
     assert len(run.topic(topic)[1]) >= 6
+
+
+def _managed_speed_node(namespace="/", fail=None):
+    """A managed (rclpy.lifecycle) speed controller written from the topic contract alone:
+    unconfigured when made; on_configure creates its publisher and its subscriptions to
+    vehicle_speed and speed_ref (reliable, KEEP_ALL); it answers one current_ref per speed
+    tick while active. ``fail``: the transition whose callback returns FAILURE."""
+    from collections import deque
+    from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Float64
+
+    qos = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_ALL,
+                     reliability=ReliabilityPolicy.RELIABLE)
+
+    class ManagedSpeedController(LifecycleNode):
+        def __init__(self):
+            super().__init__("managed_speed_controller", namespace=namespace)
+            self.transitions = []
+            self.answered = 0
+
+        def _result(self, name):
+            self.transitions.append(name)
+            return (TransitionCallbackReturn.FAILURE if name == fail
+                    else TransitionCallbackReturn.SUCCESS)
+
+        def on_configure(self, state):
+            self.queues = {"vehicle_speed": deque(), "speed_ref": deque()}
+            self.pub = self.create_lifecycle_publisher(Float64, "current_ref", qos)
+            self.subs = [self.create_subscription(Float64, name, self._on(name), qos)
+                         for name in self.queues]
+            return self._result("configure")
+
+        def on_activate(self, state):
+            super().on_activate(state)   # activates the lifecycle publisher
+            return self._result("activate")
+
+        def on_deactivate(self, state):
+            super().on_deactivate(state)
+            return self._result("deactivate")
+
+        def on_cleanup(self, state):
+            self.destroy_lifecycle_publisher(self.pub)
+            for sub in self.subs:
+                self.destroy_subscription(sub)
+            return self._result("cleanup")
+
+        def on_shutdown(self, state):
+            return self._result("shutdown")
+
+        def _on(self, name):
+            def cb(msg):
+                self.queues[name].append(msg.data)
+                while all(self.queues.values()):
+                    v_ref, v = self.queues["speed_ref"].popleft(), \
+                        self.queues["vehicle_speed"].popleft()
+                    self.pub.publish(Float64(data=30.0 * (v_ref - v)))
+                    self.answered += 1
+            return cb
+
+    return ManagedSpeedController()
+
+
+def test_a_managed_node_is_brought_up_and_down_by_run_graph(halfev_graph):
+    made = []
+
+    def make(ns):
+        made.append(_managed_speed_node(ns))
+        return made[-1]
+
+    run = halfev_graph("short_test", nodes={"speed_pi": make}, namespace="/ev",
+                       duration=DURATION)
+    assert run.exit_status == 0, run.failures
+    node, = made
+    assert node.transitions == ["configure", "activate", "deactivate", "cleanup", "shutdown"]
+    _, current_ref = run.topic("current_ref")
+    _, speed_ref = run.topic("speed_ref")
+    v = run.topic("plant_state")[1]["vehicle_speed"][:len(speed_ref)]
+    assert len(current_ref) == node.answered == int(round(DURATION * 1000))
+    assert np.array_equal(current_ref, 30.0 * (speed_ref - v))
+
+
+@pytest.mark.parametrize("transition", ["configure", "activate", "deactivate"])
+def test_a_managed_node_s_failed_transition_is_named(halfev_graph, transition):
+    node = _managed_speed_node(fail=transition)
+    try:
+        run = halfev_graph("short_test", nodes={"speed_pi": node}, duration=0.02)
+    finally:
+        node.destroy_node()
+    assert run.exit_status == 1
+    line, = [f for f in run.failures if transition in f]
+    assert line.startswith(f"your managed node /managed_speed_controller (speed_pi role): "
+                           f"{transition} failed: its on_{transition} returned FAILURE"), line
