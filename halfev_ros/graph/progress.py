@@ -37,6 +37,10 @@ def progress_text(latest, namespaces):
     return " | ".join(parts) + tail + "  "
 
 
+# Statuses the monitor's reader holds between two spins (a few per node and second).
+READER_DEPTH = 1000
+
+
 class PlantProgress:
     """A small rclpy node that keeps the latest ``diagnostics`` of each vehicle's plant.
 
@@ -80,8 +84,13 @@ class PlantProgress:
         self._own = OwnNodes(node, D.TOPIC, self, diagnostics_claims,
                              lambda data, _stamp: self.on_diagnostics(
                                  deserialize_message(bytes(data), DiagnosticArray)))
-        node.create_subscription(DiagnosticArray, D.TOPIC, self._own.callback, DIAGNOSTICS_QOS,
-                                 raw=True)
+        # a deep reader history: spun only now and then, it must still hold each node's last
+        # status when the graph stops (every node sends one then)
+        from rclpy.qos import QoSProfile
+        qos = QoSProfile(depth=READER_DEPTH, history=DIAGNOSTICS_QOS.history,
+                         reliability=DIAGNOSTICS_QOS.reliability,
+                         durability=DIAGNOSTICS_QOS.durability)
+        node.create_subscription(DiagnosticArray, D.TOPIC, self._own.callback, qos, raw=True)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         self._ros = (context, node, executor)

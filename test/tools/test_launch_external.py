@@ -250,3 +250,69 @@ def test_check_of_the_built_in_speed_pi_started_by_hand(tmp_path, ros_env):
     assert "conformance of /speed_pi in the speed_pi role (200 of 200" in res.stdout
     assert "answers per tick: min 1, max 1; exactly one in 200 of 200 ticks" in res.stdout
     assert "verdict: conforms" in res.stdout
+
+
+@pytest.mark.parametrize("processes", [False, True])
+def test_a_managed_node_of_yours_is_configured_and_activated(tmp_path, ros_env, processes):
+    """A LifecycleNode written from the docs alone, started unconfigured: the launcher
+    configures it, activates it in the speed_pi role's place, and its answers drive the run."""
+    user = start_user_node("managed_speed_controller.py", env=ros_env)
+    out = tmp_path / "run"
+    try:
+        res = launch("--scenario", "short_test", "--duration", "0.2", "--external", "speed_pi",
+                     "--record", str(out), *(["--processes"] if processes else []),
+                     env=ros_env)
+    finally:
+        stop(user)
+    assert res.returncode == 0, (res.stdout[-2000:], res.stderr[-3000:])
+    assert "configuring your managed node /managed_speed_controller" in res.stdout
+    ref = bag.read_arrays(out, "/speed_ref").data
+    v = bag.read_arrays(out, "/vehicle_speed").data
+    i_ref = bag.read_arrays(out, "/current_ref").data
+    assert i_ref.shape == (200,)
+    np.testing.assert_array_equal(i_ref, 30.0 * (ref - v))
+
+
+def test_external_speed_pi_behind_traction_control_needs_no_traction_ref_reader(tmp_path,
+                                                                                ros_env):
+    """Our traction node's activation counts the readers the roles need (contract.readers):
+    a user's speed_pi that reads only vehicle_speed and speed_ref is no traction_ref reader."""
+    out = tmp_path / "run"
+    user = start_user_node("speed_controller.py", env=ros_env)
+    try:
+        res = launch("--scenario", "short_test", "--duration", "0.2", "--external", "speed_pi",
+                     "--set", "traction.enabled=true",
+                     "--record", str(out), env=ros_env)
+    finally:
+        stop(user)
+    assert res.returncode == 0, (res.stdout[-2000:], res.stderr[-3000:])
+    counts = {t["name"]: t["count"] for t in bag.info(out)["topics"]}
+    assert counts["/traction_ref"] == counts["/current_ref"] == 200
+
+
+@pytest.mark.parametrize("script, args, role, words", [
+    ("misbehaving_controller.py", ("twice",), "speed_pi",
+     ("node /current_pi failed: conformance: /bad_speed_controller answered twice",
+      "speed-loop tick 5", "/current_ref", "one current_ref per speed tick")),
+    ("twice_node.py", ("traction",), "traction",
+     ("node /current_pi failed: conformance: /twice_traction answered twice",
+      "speed-loop tick 5", "/traction_ref", "one traction_ref per speed tick")),
+])
+@pytest.mark.parametrize("processes", [False, True])
+def test_a_second_answer_gives_one_launcher_line_in_one_process_and_with_processes(
+        tmp_path, ros_env, script, args, role, words, processes):
+    out = tmp_path / "run"
+    user = start_user_node(script, *args, env=ros_env)
+    sets = ["--set", "traction.enabled=true"] if role == "traction" else []
+    try:
+        res = launch("--scenario", "short_test", "--duration", "0.05", "--external", role,
+                     *sets, "--record", str(out), *(["--processes"] if processes else []),
+                     env=ros_env)
+    finally:
+        stop(user)
+    assert res.returncode == 1, (res.stdout[-2000:], res.stderr[-2000:])
+    launcher = [ln for ln in lines_with(res.stderr, *words) if ln.startswith("halfev-launch:")]
+    assert len(launcher) == 1, res.stderr[-3000:]
+    assert "Traceback" not in res.stderr
+    counts = {t["name"]: t["count"] for t in bag.info(out)["topics"]}   # closed, readable
+    assert counts["/vehicle_speed"] > 5
