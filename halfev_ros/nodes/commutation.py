@@ -94,10 +94,11 @@ class CommutationNode(HalfevNode):
         current tick begun (at most one beyond those answered here)."""
         return self.ticks.tick + 1 if topic == "duty" else None
 
-    def answer_output(self, topic):
-        """The method that sends this node's gates: the next current tick begins after them
-        (:meth:`halfev_ros.nodes.pinning.ProducerPins._conformance`)."""
-        return "_publish" if topic == "duty" else None
+    def answer_floor(self, topic):
+        """The input of a user's current_pi's tick that this node reads too: no duty of tick
+        n is older than the n-th ``hall`` (:meth:`halfev_ros.nodes.pinning.ProducerPins.
+        _conformance`)."""
+        return "hall" if topic == "duty" else None
 
     @property
     def tick(self):

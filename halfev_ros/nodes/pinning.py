@@ -22,6 +22,7 @@ EventsExecutor hands it the ``(data, info)`` tuple as one argument. The
 callback here accepts both.
 """
 
+from collections import deque
 import inspect
 import time
 
@@ -85,6 +86,7 @@ class ProducerPins:
         self.pinned = {}      # topic -> (gid bytes, producer name)
         self.first_seq = {}   # topic -> sequence number of the producer's first message here
         self.foreign = {}     # topic -> {gid bytes: publisher name}
+        self._stampers = {}   # topic -> want_stamps(fn): its messages' source times to fn
         self.report = node.guard if report is None else report
         if report is None:
             node.guard.pins = self
@@ -108,11 +110,13 @@ class ProducerPins:
         """The subscription callback of ``topic`` (its producer: the node name ``producer``)
         that hands the bytes of the pinned producer's messages to ``handle(data)``."""
         pin = None
+        real = None      # the pinned producer's gid (``pin`` is _NEVER on the checked path)
         expected = 0
         pins = self
         max_age = self.max_age_ns if self.validity is not None else None
         time_ns = time.time_ns
-        checked = None   # a user's producer: (gid, check(info) -> False to drop the message)
+        checked = None   # a user's producer: check(info) -> False to drop the message
+        stamp = None     # stamp(info): the source times of this topic, for a check elsewhere
 
         def take(data, info, seq):
             nonlocal expected
@@ -124,30 +128,31 @@ class ProducerPins:
             if max_age is not None and time_ns() - info["source_timestamp"] > max_age[topic]:
                 pins.report.count("stale", topic)
                 return
-            if checked is not None and not checked[1](info):
+            if stamp is not None:
+                stamp(info)
+            if checked is not None and not checked(info):
                 return
             handle(data)
 
         def callback(*args):
-            nonlocal pin, expected, checked
+            nonlocal pin, real, expected, checked
             data, info = args[0] if len(args) == 1 else args
             gid = info["publisher_gid"]["data"]
             seq = info["publication_sequence_number"]
             if gid != pin:
-                # a user's producer takes this rare path on every message (its checks need
-                # the MessageInfo); our own producers keep the plain path below
-                if checked is not None and gid == checked[0]:
+                # the checked path (a user's producer, or source times wanted) takes this rare
+                # branch on every message; our own producers keep the plain path below
+                if real is not None and gid == real:
                     take(data, info, seq)
                     return
                 if pin is not None or not pins._admit(topic, producer, gid):
                     pins._reject(topic, gid)
                     return
-                pin = gid
+                pin = real = gid
                 expected = seq
                 pins.first_seq[topic] = seq
-                check = pins._conformance(topic, producer)
-                if check is not None:
-                    checked = (gid, check)
+                checked = pins._conformance(topic, producer)
+                if checked is not None or stamp is not None:
                     pin = _NEVER
                     take(data, info, seq)
                     return
@@ -160,6 +165,17 @@ class ProducerPins:
                 pins.report.count("stale", topic)
                 return
             handle(data)
+
+        def want_stamps(fn):
+            """From now on ``fn(info)`` for every taken message (the checked path); returns
+            the messages taken before."""
+            nonlocal stamp, pin
+            stamp = fn
+            if real is None:
+                return 0
+            pin = _NEVER
+            return expected - pins.first_seq[topic]
+        self._stampers[topic] = want_stamps
         callback.__signature__ = _WITH_INFO
         return callback
 
@@ -168,16 +184,21 @@ class ProducerPins:
         """The check of each message of ``topic`` when its pinned producer is not ours (a
         node of the user's in the producer's role), or None (ours: no cost on the hot path).
 
-        Lockstep allows the role one answer per tick of its loop. Message ``c`` (counted
-        from 1) is a second answer in one tick when it is beyond the node's
-        ``answers_allowed(topic)`` (the ticks begun so far), or when it was sent (its DDS
-        source timestamp) before this node had sent its own message of the tick before
-        (``answer_output(topic)``: the name of the node's method that sends it, e.g. the
-        plant's tick): the producer's next tick cannot have begun before that message, so
-        an answer sent earlier belongs to a tick it had answered already. The time rule
-        reads one clock: the host's (the graph on one machine, as LOCALHOST discovery
-        keeps it). A driver that plays a fixed sequence (a replay, no ``wheel_state``
-        subscription) may publish ahead and is not checked."""
+        Lockstep allows the role one answer per tick of its loop. Message ``n`` (counted
+        from 1: tick n - 1's answer) is a second answer in one tick when
+
+        - it is beyond the node's ``answers_allowed(topic)`` (the ticks begun so far); or
+        - it was sent (its DDS source timestamp) before the n-th message of
+          ``answer_floor(topic)``, an input of the producer's tick n - 1 that this node
+          reads too (e.g. the commutation node: ``hall`` for a user's current_pi): no answer
+          to tick n - 1 can be older than its input; or
+        - (without such an input) it was sent before this node's own message that lets the
+          producer's tick n - 1 begin (``answer_output(topic)``: the name of the method that
+          sends it, e.g. the plant's tick).
+
+        The time rules read one clock, the host's (the graph on one machine, as LOCALHOST
+        discovery keeps it). A driver that plays a fixed sequence (a replay, no
+        ``wheel_state`` subscription) may publish ahead and is not checked."""
         allowed = getattr(self.node, "answers_allowed", None)
         name = self.pinned.get(topic, (None, UNKNOWN))[1]
         own = f"{self.node.get_namespace().rstrip('/')}/{producer}"
@@ -186,9 +207,19 @@ class ProducerPins:
         role = contract.ROLES[contract.producer_role(topic)]
         if role.name == "driver" and not self._subscribes(name, "wheel_state"):
             return None
-        sent = self._stamp_answers(topic)
-        count = 0
         node = self.node
+        where = self._full_name(topic)
+
+        def fail(n, why, tick):
+            if node.finished:
+                return
+            node.fail(f"conformance: {name} answered twice in {role.loop}-loop tick {tick} on "
+                      f"{where} (message {n}, {why}); the {role.name} role expects "
+                      f"{role.answers}")
+
+        floor = self._floor(topic, fail)
+        sent = None if floor is not None else self._stamp_answers(topic)
+        count = 0
 
         def check(info):
             nonlocal count
@@ -197,20 +228,49 @@ class ProducerPins:
                 return False
             limit = allowed(topic)
             if count > limit:
-                why = f"message {count}, {limit} ticks begun"
-                tick = limit - 1
-            elif sent is not None and count == limit and count > 1 and \
+                fail(count, f"{limit} ticks begun", limit - 1)
+                return False
+            if floor is not None:
+                return floor(count, info["source_timestamp"])
+            if sent is not None and count == limit and count > 1 and \
                     info["source_timestamp"] < sent[0]:
-                why = (f"message {count}, sent before {node.get_fully_qualified_name()} "
-                       f"had answered tick {count - 2}")
-                tick = count - 2
-            else:
-                return True
-            node.fail(f"conformance: {name} answered twice in {role.loop}-loop tick {tick} on "
-                      f"{self._full_name(topic)} ({why}); the {role.name} role expects "
-                      f"{role.answers}")
-            return False
+                fail(count, f"sent before tick {count - 1} could begin", count - 2)
+                return False
+            return True
         return check
+
+    def _floor(self, topic, fail):
+        """``floor(n, sent_ns)`` -> False when message ``n`` of ``topic`` was sent before the
+        n-th message of the node's ``answer_floor(topic)`` (checked at once, or when that
+        message comes); None when the node names no such input."""
+        choose = getattr(self.node, "answer_floor", None)
+        source = choose(topic) if choose is not None else None
+        if source is None or source not in self._stampers:
+            return None
+        inputs = deque()    # source times [ns] of the input's messages not compared yet
+        pending = deque()   # (n, sent ns) of answers whose input has not come yet
+
+        def compare(n, sent_ns, input_ns):
+            if n > 1 and input_ns is not None and sent_ns < input_ns:
+                fail(n, f"sent before the input of tick {n - 1} ({self._full_name(source)} "
+                        f"message {n})", n - 2)
+                return False
+            return True
+
+        def on_input(info):
+            inputs.append(info["source_timestamp"])
+            while pending and inputs:
+                n, sent_ns = pending.popleft()
+                compare(n, sent_ns, inputs.popleft())
+
+        def floor(n, sent_ns):
+            if inputs and not pending:
+                return compare(n, sent_ns, inputs.popleft())
+            pending.append((n, sent_ns))
+            return True   # compared when the input comes (the run stops then if need be)
+        # the input's messages taken before now: their times are unknown (not compared)
+        inputs.extend([None] * self._stampers[source](on_input))
+        return floor
 
     def _stamp_answers(self, topic):
         """[wall time ns] of the node's latest message that lets the producer of ``topic``

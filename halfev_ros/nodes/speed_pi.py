@@ -93,10 +93,11 @@ class SpeedPINode(HalfevNode):
         checked by current_pi, its other reader (one line per misbehaviour)."""
         return self.ticks.tick + 1 if topic == "speed_ref" else None
 
-    def answer_output(self, topic):
-        """The method that sends this node's current_ref: the driver's next tick begins
-        after it (the second-answer time rule)."""
-        return "_publish" if topic == "speed_ref" else None
+    def answer_floor(self, topic):
+        """The input of a user's driver's tick that this node reads too: the plant publishes
+        the feedback speed before wheel_state, so no speed_ref of tick n is older than the
+        n-th feedback speed (:meth:`halfev_ros.nodes.pinning.ProducerPins._conformance`)."""
+        return self.feedback_topic if topic == "speed_ref" else None
 
     def activate(self):
         self.ready.wait(self.values["activate_timeout"])

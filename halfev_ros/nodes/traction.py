@@ -126,10 +126,11 @@ class TractionNode(HalfevNode):
         per speed tick begun (at most one beyond those answered here)."""
         return self.ticks.tick + 1 if topic == "current_ref" else None
 
-    def answer_output(self, topic):
-        """The method that sends this node's traction_ref: the next speed tick begins after it
-        (:meth:`halfev_ros.nodes.pinning.ProducerPins._conformance`)."""
-        return "_publish" if topic == "current_ref" else None
+    def answer_floor(self, topic):
+        """The input of a user's speed_pi's tick that this node reads too: no current_ref of
+        tick n is older than the n-th ``wheel_speed`` (the plant publishes it before the
+        other speed-loop topics; :meth:`halfev_ros.nodes.pinning.ProducerPins._conformance`)."""
+        return "wheel_speed" if topic == "current_ref" else None
 
     @property
     def tick(self):

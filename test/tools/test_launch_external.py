@@ -44,6 +44,12 @@ def launch(*args, env, timeout=LAUNCH_TIMEOUT):
                           capture_output=True, text=True, timeout=timeout)
 
 
+def told(res):
+    """The launcher's own lines and the nodes' errors (for a failed assertion)."""
+    return "\n".join(ln for ln in (res.stdout + res.stderr).splitlines()
+                     if ln.startswith("halfev-launch:") or "[ERROR]" in ln or "[WARN]" in ln)
+
+
 def lines_with(text, *words):
     return [ln for ln in text.splitlines() if all(w in ln for w in words)]
 
@@ -264,7 +270,7 @@ def test_a_managed_node_of_yours_is_configured_and_activated(tmp_path, ros_env, 
                      env=ros_env)
     finally:
         stop(user)
-    assert res.returncode == 0, (res.stdout[-2000:], res.stderr[-3000:])
+    assert res.returncode == 0, told(res)
     assert "configuring your managed node /managed_speed_controller" in res.stdout
     ref = bag.read_arrays(out, "/speed_ref").data
     v = bag.read_arrays(out, "/vehicle_speed").data
@@ -285,7 +291,7 @@ def test_external_speed_pi_behind_traction_control_needs_no_traction_ref_reader(
                      "--record", str(out), env=ros_env)
     finally:
         stop(user)
-    assert res.returncode == 0, (res.stdout[-2000:], res.stderr[-3000:])
+    assert res.returncode == 0, told(res)
     counts = {t["name"]: t["count"] for t in bag.info(out)["topics"]}
     assert counts["/traction_ref"] == counts["/current_ref"] == 200
 
@@ -310,9 +316,9 @@ def test_a_second_answer_gives_one_launcher_line_in_one_process_and_with_process
                      env=ros_env)
     finally:
         stop(user)
-    assert res.returncode == 1, (res.stdout[-2000:], res.stderr[-2000:])
+    assert res.returncode == 1, told(res)
     launcher = [ln for ln in lines_with(res.stderr, *words) if ln.startswith("halfev-launch:")]
-    assert len(launcher) == 1, res.stderr[-3000:]
+    assert len(launcher) == 1, told(res)
     assert "Traceback" not in res.stderr
     counts = {t["name"]: t["count"] for t in bag.info(out)["topics"]}   # closed, readable
     assert counts["/vehicle_speed"] > 5

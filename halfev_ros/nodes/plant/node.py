@@ -19,7 +19,7 @@ clock origin (the paused time counts as no overrun).
 """
 
 import numpy as np
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64, Float64MultiArray
 
 from halfev_ros.config.faults import FaultSchedule, check_state
 from halfev_ros.config.params import TIMEOUT_MAX, TIMEOUT_MIN, Spec, loop_ratio
@@ -124,6 +124,11 @@ class PlantNode(HalfevNode):
         self._warm_up()
         self.pins = ProducerPins(self, self.lockstep)
         self.pins.subscribe(Float64MultiArray, "gates", self.on_gates)
+        # a user's commutation node: duty (its tick's input, from current_pi) is read here
+        # too, only for its source times (no gates of tick n is older than the n-th duty)
+        self.duty_floor = self.lockstep and "commutation" in self.external_roles
+        if self.duty_floor:
+            self.pins.subscribe(Float64, "duty", lambda _data: None)
         self.start = None
 
     def activate(self):
@@ -147,8 +152,12 @@ class PlantNode(HalfevNode):
 
     def answer_output(self, topic):
         """The method that begins a tick (publishes its sensors): a gates message sent before
-        it cannot answer that tick (the second-answer time rule)."""
+        it cannot answer that tick (the second-answer time rule without ``duty``)."""
         return "publish_tick" if topic == "gates" else None
+
+    def answer_floor(self, topic):
+        """With a user's commutation node: no gates of tick n is older than the n-th duty."""
+        return "duty" if topic == "gates" and self.duty_floor else None
 
     def deactivate(self):
         """Pause: no further tick (a start handshake still waiting is dropped)."""
