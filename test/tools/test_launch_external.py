@@ -7,6 +7,7 @@ The users' nodes are the scripts in ``test/tools/user_nodes``.
 """
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -296,19 +297,24 @@ def test_external_speed_pi_behind_traction_control_needs_no_traction_ref_reader(
     assert counts["/traction_ref"] == counts["/current_ref"] == 200
 
 
-@pytest.mark.parametrize("script, args, role, words", [
-    ("misbehaving_controller.py", ("twice",), "speed_pi",
-     ("node /current_pi failed: conformance: /bad_speed_controller answered twice",
-      "speed-loop tick 5", "/current_ref", "one current_ref per speed tick")),
-    ("twice_node.py", ("traction",), "traction",
-     ("node /current_pi failed: conformance: /twice_traction answered twice",
-      "speed-loop tick 5", "/traction_ref", "one traction_ref per speed tick")),
-])
-@pytest.mark.parametrize("processes", [False, True])
-def test_a_second_answer_gives_one_launcher_line_in_one_process_and_with_processes(
-        tmp_path, ros_env, script, args, role, words, processes):
+# role: (the node that reads the role's output and finds the second answer, output, loop)
+TWICE = {"driver": ("/speed_pi", "speed_ref", "speed"),
+         "speed_pi": ("/current_pi", "current_ref", "speed"),
+         "traction": ("/current_pi", "traction_ref", "speed"),
+         "current_pi": ("/commutation", "duty", "current"),
+         "commutation": ("/plant", "gates", "current")}
+
+
+@pytest.mark.parametrize("role, processes", [(role, False) for role in TWICE]
+                         + [("speed_pi", True), ("commutation", True)])
+def test_a_second_answer_in_one_tick_stops_the_run_with_one_launcher_line(tmp_path, ros_env,
+                                                                          role, processes):
+    """Every role: a user's node (test/tools/user_nodes/twice_node.py) that answers tick 5
+    twice stops the run, exit status 1, with one line naming the node, the topic, the tick and
+    what the role expects; with --processes the same line (the failed node's last status)."""
+    reader, topic, loop = TWICE[role]
     out = tmp_path / "run"
-    user = start_user_node(script, *args, env=ros_env)
+    user = start_user_node("twice_node.py", role, env=ros_env)
     sets = ["--set", "traction.enabled=true"] if role == "traction" else []
     try:
         res = launch("--scenario", "short_test", "--duration", "0.05", "--external", role,
@@ -317,8 +323,17 @@ def test_a_second_answer_gives_one_launcher_line_in_one_process_and_with_process
     finally:
         stop(user)
     assert res.returncode == 1, told(res)
-    launcher = [ln for ln in lines_with(res.stderr, *words) if ln.startswith("halfev-launch:")]
-    assert len(launcher) == 1, told(res)
+    line, = [ln for ln in res.stderr.splitlines()
+             if ln.startswith("halfev-launch:") and "answered twice" in ln]
+    found = re.match(rf"halfev-launch: node {reader} failed: conformance: /twice_{role} answered "
+                     rf"twice in {loop}-loop tick (\d+) on /{topic} \(message (\d+), ", line)
+    assert found, line
+    # the second answer of tick 5; in another process than the reader, a second answer sent
+    # after the next tick's input (a node descheduled between its two publishes) is found at
+    # a later tick, when the node's answers fall behind their inputs
+    tick, message = map(int, found.groups())
+    assert tick >= 5 and message == tick + 2, line
+    assert f"the {role} role expects one {topic} per {loop} tick" in line
     assert "Traceback" not in res.stderr
     counts = {t["name"]: t["count"] for t in bag.info(out)["topics"]}   # closed, readable
-    assert counts["/vehicle_speed"] > 5
+    assert counts[f"/{topic}"] >= 6
