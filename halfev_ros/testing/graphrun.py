@@ -211,7 +211,10 @@ def run_graph(scenario, *, nodes=None, duration=None, set=None, vehicle=None, re
     :param scenario: a scenario name in config/scenarios, a YAML path or a Scenario
     :param nodes: {role: node}: ``role`` one of :data:`ROLES`; ``node`` an rclpy ``Node``
         (made by the caller in the default context, in ``namespace``) or a callable
-        ``make(namespace) -> Node``; it replaces our node in that role
+        ``make(namespace) -> Node``; it replaces our node in that role. A managed node
+        (``rclpy.lifecycle.LifecycleNode``, unconfigured) is configured and activated in its
+        role's place before tick 0 and deactivated, cleaned up and shut down after the run;
+        a failed transition fails the run (``exit_status`` 1) naming node and transition
     :param duration: sim time [s], default the scenario's
     :param set: parameter overrides, ``["speed_pi.kp=50", ...]`` or ``{"speed_pi.kp": 50}``
     :param vehicle: vehicle name or YAML path (default the scenario's)
