@@ -399,3 +399,27 @@ def test_a_destroyed_node_leaves_the_ros_graph_with_its_lifecycle_services(rclpy
     finally:
         probe.destroy_node()
         rclpy.try_shutdown(context=other)
+
+
+@pytest.mark.parametrize("topic, settings, external, readers", [
+    ("traction_ref", {"traction": True}, (), ("speed_pi", "current_pi")),
+    # a user's speed_pi need not read traction_ref (its anti-windup is ours only)
+    ("traction_ref", {"traction": True}, ("speed_pi",), ("current_pi",)),
+    ("current_ref", {"traction": True}, ("speed_pi",), ("traction",)),
+    ("current_ref", {}, (), ("current_pi",)),
+    ("duty", {}, ("commutation",), ("commutation",)),
+    ("speed_ref", {}, ("driver",), ("speed_pi",)),
+])
+def test_activation_counts_the_readers_the_roles_need(topic, settings, external, readers):
+    """A controller's activation waits for contract.readers under the run's settings and
+    external roles (the rule of the plant's start handshake), plus the recorder."""
+    from halfev_ros.nodes.ready import expected_readers, readers_of
+    assert sorted(readers_of(topic, settings, external)) == sorted(readers)
+    assert expected_readers(topic, 1, settings, external) == len(readers) + 1
+
+
+def test_node_parameters_give_every_controller_the_external_roles():
+    config = load_config("half_ev", {"traction": {"enabled": True}})
+    params = node_parameters(config, Scenario.load("short_test"), external=("speed_pi",))
+    for node in ("driver", "traction", "current_pi", "commutation"):
+        assert params[node]["external_roles"] == ["speed_pi"]
