@@ -193,8 +193,6 @@ class HalfevNode(RunTransitions, LifecycleNode):
             self.values[key] = P.check_value(key, self.schema[key], value, where)
         if "current_loop_rate" in self.values:
             P.check_rates(self.values, where)
-        if "activate_timeout" in self.schema:   # a controller: its activation counts readers
-            self.external_roles = self._declare_external_roles()
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.steady_clock = Clock(clock_type=STEADY)
         self.done = rclpy.task.Future()
@@ -203,23 +201,6 @@ class HalfevNode(RunTransitions, LifecycleNode):
         self.run_end_watch = (run_end.RunEndWatch(self, self.stop)
                               if self.values.get("exit_on_run_end") else None)
         self._base_entities = self._entities()   # the watch's timer outlives a cleanup
-
-    def _declare_external_roles(self):
-        """The controller's ``external_roles`` (the roles played by nodes of the user's):
-        its activation waits for the readers those roles need, not our nodes' readers."""
-        from halfev_ros import contract
-        self.declare_parameter("external_roles", [""], ParameterDescriptor(
-            name="external_roles", read_only=True, description=(
-                "The roles played by nodes of the user's (halfev-launch --external): "
-                "activation waits for the readers of the outputs that the roles need under "
-                "the run's parameters (contract.readers), not for our nodes' readers")))
-        roles = tuple(n for n in self.get_parameter("external_roles").value if n)
-        unknown = [r for r in roles if r not in contract.ROLES]
-        if unknown:
-            raise P.ConfigError(f"node {self.get_fully_qualified_name()} parameters: "
-                                f"external_roles: unknown role(s) {', '.join(unknown)} "
-                                f"(roles: {', '.join(contract.ROLE_NAMES)})")
-        return roles
 
     def declare_parameter(self, name, value=None, descriptor=None, ignore_override=False):
         if name.startswith(ROS_OWN_PREFIXES) and self.has_parameter(name):

@@ -33,7 +33,7 @@ from halfev_ros.nodes.guard import InputGuard
 from halfev_ros.nodes.lockstep import Lockstep
 from halfev_ros.nodes.backpressure import held_publish
 from halfev_ros.nodes.pinning import ProducerPins
-from halfev_ros.nodes.ready import OutputsMatched, controller_schema
+from halfev_ros.nodes.ready import OutputsMatched, controller_schema, declare_external_roles
 
 
 class CommutationNode(HalfevNode):
@@ -44,6 +44,7 @@ class CommutationNode(HalfevNode):
     def __init__(self, **kwargs):
         super().__init__("commutation", controller_schema(),
                          **kwargs)
+        self.external_roles = declare_external_roles(self)   # readers at activation
 
     def configure(self):
         v = self.values

@@ -25,7 +25,7 @@ from halfev_ros.nodes.decode import header_stamp_ns
 from halfev_ros.nodes.guard import InputGuard
 from halfev_ros.nodes.backpressure import held_publish
 from halfev_ros.nodes.pinning import ProducerPins, tick_io_schema
-from halfev_ros.nodes.ready import OutputsMatched, lifecycle_schema
+from halfev_ros.nodes.ready import OutputsMatched, lifecycle_schema, declare_external_roles
 
 DRIVER_PARAMS = {
     "scenario": Spec(str, "paper_2022", "", "Scenario name in config/scenarios or a YAML path",
@@ -49,6 +49,7 @@ class DriverNode(HalfevNode):
 
     def __init__(self, **kwargs):
         super().__init__("driver", DRIVER_PARAMS, **kwargs)
+        self.external_roles = declare_external_roles(self)   # readers at activation
 
     def configure(self):
         replay = bool(self.values["reference_bag"])

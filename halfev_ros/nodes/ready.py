@@ -100,6 +100,25 @@ class OutputsMatched:
             missing = self.missing()
 
 
+def declare_external_roles(node):
+    """Declare a controller's ``external_roles`` (the roles played by nodes of the user's);
+    returns them. Its activation waits for the readers those roles need."""
+    from rcl_interfaces.msg import ParameterDescriptor
+    from halfev_ros.config.params import ConfigError
+    node.declare_parameter("external_roles", [""], ParameterDescriptor(
+        name="external_roles", read_only=True, description=(
+            "The roles played by nodes of the user's (halfev-launch --external): activation "
+            "waits for the readers of the outputs that the roles need under the run's "
+            "parameters (contract.readers), not for our nodes' readers")))
+    roles = tuple(n for n in node.get_parameter("external_roles").value if n)
+    unknown = [r for r in roles if r not in contract.ROLES]
+    if unknown:
+        raise ConfigError(f"node {node.get_fully_qualified_name()} parameters: external_roles: "
+                          f"unknown role(s) {', '.join(unknown)} (roles: "
+                          f"{', '.join(contract.ROLE_NAMES)})")
+    return roles
+
+
 def ready_spec():
     return Spec(int, 0, "", "Readers expected on each output beyond the graph's own consumers "
                 "(1 with a recorder); activation waits until they are matched",

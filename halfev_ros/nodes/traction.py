@@ -26,7 +26,7 @@ from halfev_ros.nodes.decode import _deserialized, float64_data
 from halfev_ros.nodes.guard import InputGuard
 from halfev_ros.nodes.lockstep import Lockstep
 from halfev_ros.nodes.pinning import ProducerPins
-from halfev_ros.nodes.ready import OutputsMatched, controller_schema
+from halfev_ros.nodes.ready import OutputsMatched, controller_schema, declare_external_roles
 
 
 class _InputsReady(OutputsMatched):
@@ -86,6 +86,7 @@ class TractionNode(HalfevNode):
     def __init__(self, **kwargs):
         super().__init__("traction", controller_schema(),
                          **kwargs)
+        self.external_roles = declare_external_roles(self)   # readers at activation
 
     def configure(self):
         v = self.values
