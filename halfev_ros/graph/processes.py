@@ -254,14 +254,15 @@ def _check(procs, record):
 
 
 def run_processes(vehicles, record_params, tty, wall_limit=None, progress=None, external=None,
-                  lines=None):
+                  lines=None, poll=None):
     """One process per node until every plant completed or a signal asks to stop.
     Returns (exit status, message); 130 (:data:`EXIT_INTERRUPTED`) when interrupted.
 
     ``tty``: write a progress line to stderr, ``progress()`` -> text to show in it (e.g.
     the sim time); ``wall_limit`` [s] of wall time; ``lines``
     (:class:`halfev_ros.graph.progress.ProgressLines`, not on a terminal): that text as a
-    line every 10 s.
+    line every 10 s. ``poll()`` is called every :data:`POLL_PERIOD` (e.g. a monitor that
+    takes the nodes' statuses while their publishers are still in the graph).
     """
     tmp = tempfile.mkdtemp(prefix="halfev_launch_")
     procs = []
@@ -277,6 +278,8 @@ def run_processes(vehicles, record_params, tty, wall_limit=None, progress=None, 
             t0 = time.monotonic()
             while stop.requested is None:
                 time.sleep(POLL_PERIOD)
+                if poll is not None:
+                    poll()
                 outcome = _check(procs, bool(record_params))
                 if outcome is not None:
                     return outcome

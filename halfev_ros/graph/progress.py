@@ -56,6 +56,7 @@ class PlantProgress:
         self.latest = {}   # plant fully qualified name -> its latest key-values (a dict)
         self.levels = {}   # node fully qualified name -> (level, message) of its latest status
         self.received = 0  # statuses taken, of any node
+        self.arrived = 0   # messages that arrived (taken, held or foreign)
         self._ros = None   # (context, node, executor) once started
         self._hardware = {D.hardware_id(ns) for ns in self.namespaces}
         self.foreign = {}  # "topic" -> messages not taken (not from the node they speak for)
@@ -90,7 +91,13 @@ class PlantProgress:
         qos = QoSProfile(depth=READER_DEPTH, history=DIAGNOSTICS_QOS.history,
                          reliability=DIAGNOSTICS_QOS.reliability,
                          durability=DIAGNOSTICS_QOS.durability)
-        node.create_subscription(DiagnosticArray, D.TOPIC, self._own.callback, qos, raw=True)
+        take = self._own.callback
+
+        def arrived(*args):
+            self.arrived += 1   # every message, taken or not (drain waits for the last)
+            take(*args)
+        arrived.__signature__ = take.__signature__   # rclpy hands it the MessageInfo too
+        node.create_subscription(DiagnosticArray, D.TOPIC, arrived, qos, raw=True)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         self._ros = (context, node, executor)
@@ -147,9 +154,11 @@ class PlantProgress:
         import time
         executor, end = self._ros[2], time.monotonic() + limit
         while time.monotonic() < end:
-            received = self.received
+            arrived = self.arrived
             executor.spin_once(timeout_sec=0.05)
-            if self.received == received:
+            if self._own is not None and self._own.held:
+                self._own.service()
+            if self.arrived == arrived:
                 break
 
     def close(self):

@@ -367,7 +367,9 @@ def launch_processes(vehicles, recs, tty, wall_limit, external=None, lines=None)
     try:
         code, message = run_processes(vehicles, recs, tty, wall_limit,
                                       monitor.text if tty or lines else None,
-                                      external=external, lines=lines)
+                                      external=external, lines=lines,
+                                      # statuses taken as they come, named by live nodes
+                                      poll=monitor.text)
     finally:
         monitor.drain()                 # the statuses the nodes sent as they stopped
         warnings = monitor.warnings()   # the nodes' last statuses on /diagnostics
