@@ -323,16 +323,18 @@ def test_a_second_answer_in_one_tick_stops_the_run_with_one_launcher_line(tmp_pa
     finally:
         stop(user)
     assert res.returncode == 1, told(res)
-    line, = [ln for ln in res.stderr.splitlines()
+    lines = [ln for ln in res.stderr.splitlines()
              if ln.startswith("halfev-launch:") and "answered twice" in ln]
+    assert len(lines) == 1, told(res)
+    line = lines[0]
     found = re.match(rf"halfev-launch: node {reader} failed: conformance: /twice_{role} answered "
                      rf"twice in {loop}-loop tick (\d+) on /{topic} \(message (\d+), ", line)
-    assert found, line
+    assert found, told(res)
     # the second answer of tick 5; in another process than the reader, a second answer sent
     # after the next tick's input (a node descheduled between its two publishes) is found at
     # a later tick, when the node's answers fall behind their inputs
     tick, message = map(int, found.groups())
-    assert tick >= 5 and message == tick + 2, line
+    assert tick >= 5 and message == tick + 2, told(res)
     assert f"the {role} role expects one {topic} per {loop} tick" in line
     assert "Traceback" not in res.stderr
     counts = {t["name"]: t["count"] for t in bag.info(out)["topics"]}   # closed, readable
