@@ -314,7 +314,10 @@ def test_a_second_answer_in_one_tick_stops_the_run_with_one_launcher_line(tmp_pa
     what the role expects; with --processes the same line (the failed node's last status)."""
     reader, topic, loop = TWICE[role]
     out = tmp_path / "run"
-    user = start_user_node("twice_node.py", role, env=ros_env)
+    # a name of its own per case: no node of an earlier case can be taken for it
+    name = f"twice_{role}" + ("_p" if processes else "")
+    user = start_user_node("twice_node.py", role, "--ros-args", "-r", f"__node:={name}",
+                           env=ros_env)
     sets = ["--set", "traction.enabled=true"] if role == "traction" else []
     try:
         res = launch("--scenario", "short_test", "--duration", "0.05", "--external", role,
@@ -327,7 +330,7 @@ def test_a_second_answer_in_one_tick_stops_the_run_with_one_launcher_line(tmp_pa
              if ln.startswith("halfev-launch:") and "answered twice" in ln]
     assert len(lines) == 1, told(res)
     line = lines[0]
-    found = re.match(rf"halfev-launch: node {reader} failed: conformance: /twice_{role} answered "
+    found = re.match(rf"halfev-launch: node {reader} failed: conformance: /{name} answered "
                      rf"twice in {loop}-loop tick (\d+) on /{topic} \(message (\d+), ", line)
     assert found, told(res)
     # the second answer of tick 5; in another process than the reader, a second answer sent
