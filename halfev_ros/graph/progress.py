@@ -37,6 +37,10 @@ def progress_text(latest, namespaces):
     return " | ".join(parts) + tail + "  "
 
 
+# Statuses the monitor's reader holds between two spins (a few per node and second).
+READER_DEPTH = 1000
+
+
 class PlantProgress:
     """A small rclpy node that keeps the latest ``diagnostics`` of each vehicle's plant.
 
@@ -52,20 +56,28 @@ class PlantProgress:
         self.latest = {}   # plant fully qualified name -> its latest key-values (a dict)
         self.levels = {}   # node fully qualified name -> (level, message) of its latest status
         self.received = 0  # statuses taken, of any node
+        self.arrived = 0   # messages that arrived (taken, held or foreign)
         self._ros = None   # (context, node, executor) once started
         self._hardware = {D.hardware_id(ns) for ns in self.namespaces}
         self.foreign = {}  # "topic" -> messages not taken (not from the node they speak for)
         self.foreign_notes = []   # one line per foreign publisher
         self._own = None
 
+    def start(self):
+        """Subscribe now (before the nodes start: their every status is heard)."""
+        if self._ros is None:
+            self._start()
+
     def _start(self):
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
         from diagnostic_msgs.msg import DiagnosticArray
         from halfev_ros.nodes.guard import DIAGNOSTICS_QOS
         context = Context()
-        rclpy.init(args=[], context=context)
+        # signals are the launcher's (StopOnSignal): this reader only listens
+        rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
         node = rclpy.create_node("launch_progress", context=context,
                                  start_parameter_services=False)
         from rclpy.serialization import deserialize_message
@@ -73,8 +85,19 @@ class PlantProgress:
         self._own = OwnNodes(node, D.TOPIC, self, diagnostics_claims,
                              lambda data, _stamp: self.on_diagnostics(
                                  deserialize_message(bytes(data), DiagnosticArray)))
-        node.create_subscription(DiagnosticArray, D.TOPIC, self._own.callback, DIAGNOSTICS_QOS,
-                                 raw=True)
+        # a deep reader history: spun only now and then, it must still hold each node's last
+        # status when the graph stops (every node sends one then)
+        from rclpy.qos import QoSProfile
+        qos = QoSProfile(depth=READER_DEPTH, history=DIAGNOSTICS_QOS.history,
+                         reliability=DIAGNOSTICS_QOS.reliability,
+                         durability=DIAGNOSTICS_QOS.durability)
+        take = self._own.callback
+
+        def arrived(*args):
+            self.arrived += 1   # every message, taken or not (drain waits for the last)
+            take(*args)
+        arrived.__signature__ = take.__signature__   # rclpy hands it the MessageInfo too
+        node.create_subscription(DiagnosticArray, D.TOPIC, arrived, qos, raw=True)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         self._ros = (context, node, executor)
@@ -131,9 +154,11 @@ class PlantProgress:
         import time
         executor, end = self._ros[2], time.monotonic() + limit
         while time.monotonic() < end:
-            received = self.received
+            arrived = self.arrived
             executor.spin_once(timeout_sec=0.05)
-            if self.received == received:
+            if self._own is not None and self._own.held:
+                self._own.service()
+            if self.arrived == arrived:
                 break
 
     def close(self):

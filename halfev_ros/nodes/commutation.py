@@ -33,7 +33,7 @@ from halfev_ros.nodes.guard import InputGuard
 from halfev_ros.nodes.lockstep import Lockstep
 from halfev_ros.nodes.backpressure import held_publish
 from halfev_ros.nodes.pinning import ProducerPins
-from halfev_ros.nodes.ready import OutputsMatched, controller_schema
+from halfev_ros.nodes.ready import OutputsMatched, controller_schema, declare_external_roles
 
 
 class CommutationNode(HalfevNode):
@@ -44,6 +44,7 @@ class CommutationNode(HalfevNode):
     def __init__(self, **kwargs):
         super().__init__("commutation", controller_schema(),
                          **kwargs)
+        self.external_roles = declare_external_roles(self)   # readers at activation
 
     def configure(self):
         v = self.values
@@ -93,6 +94,12 @@ class CommutationNode(HalfevNode):
         """Conformance of a user's node upstream: ``duty`` messages allowed so far, one per
         current tick begun (at most one beyond those answered here)."""
         return self.ticks.tick + 1 if topic == "duty" else None
+
+    def answer_floor(self, topic):
+        """The input of a user's current_pi's tick that this node reads too: no duty of tick
+        n is older than the n-th ``hall`` (:meth:`halfev_ros.nodes.pinning.ProducerPins.
+        _conformance`)."""
+        return "hall" if topic == "duty" else None
 
     @property
     def tick(self):

@@ -27,7 +27,7 @@ from halfev_ros.nodes.guard import InputGuard
 from halfev_ros.nodes.lockstep import Lockstep
 from halfev_ros.nodes.backpressure import held_publish
 from halfev_ros.nodes.pinning import ProducerPins
-from halfev_ros.nodes.ready import OutputsMatched, controller_schema
+from halfev_ros.nodes.ready import OutputsMatched, controller_schema, declare_external_roles
 
 
 class CurrentPINode(HalfevNode):
@@ -38,6 +38,7 @@ class CurrentPINode(HalfevNode):
     def __init__(self, **kwargs):
         super().__init__("current_pi", controller_schema(),
                          **kwargs)
+        self.external_roles = declare_external_roles(self)   # readers at activation
 
     def configure(self):
         v = self.values
@@ -57,7 +58,9 @@ class CurrentPINode(HalfevNode):
         self.i_ref = 0.0
         self.pub = self.create_publisher(Float64, "duty", TICK_QOS)
         self._publish = held_publish(self, self.pub, "duty")
-        self.ready = OutputsMatched(self, {"duty": self.pub}, v["extra_subscribers"])
+        self.ready = OutputsMatched(self, {"duty": self.pub}, v["extra_subscribers"],
+                                    settings={"traction": v["reference_topic"] ==
+                                              "traction_ref"})
         self.pins = ProducerPins(self, self.lockstep)
         self.pins.subscribe(UInt8MultiArray, "hall", self.on_hall)
         self.pins.subscribe(Float64MultiArray, "phase_currents", self.on_currents)
@@ -73,6 +76,11 @@ class CurrentPINode(HalfevNode):
         if topic == self.reference_topic:
             return self.ticks.tick // self.ratio + 1
         return None
+
+    def answer_output(self, topic):
+        """The method that sends this node's answer (a duty): the speed loop's next tick
+        begins after the last duty of the period (the second-answer time rule)."""
+        return "_publish" if topic == self.reference_topic else None
 
     @property
     def tick(self):

@@ -31,7 +31,7 @@ from halfev_ros.nodes.guard import InputGuard
 from halfev_ros.nodes.lockstep import Lockstep
 from halfev_ros.nodes.backpressure import held_publish
 from halfev_ros.nodes.pinning import ProducerPins
-from halfev_ros.nodes.ready import OutputsMatched, controller_schema
+from halfev_ros.nodes.ready import OutputsMatched, controller_schema, declare_external_roles
 
 
 class SpeedPINode(HalfevNode):
@@ -42,6 +42,7 @@ class SpeedPINode(HalfevNode):
     def __init__(self, **kwargs):
         super().__init__("speed_pi", controller_schema(),
                          **kwargs)
+        self.external_roles = declare_external_roles(self)   # readers at activation
 
     def configure(self):
         v = self.values
@@ -69,7 +70,8 @@ class SpeedPINode(HalfevNode):
         self.v_ref = 0.0
         self.pub = self.create_publisher(Float64, "current_ref", TICK_QOS)
         self._publish = held_publish(self, self.pub, "current_ref")
-        self.ready = OutputsMatched(self, {"current_ref": self.pub}, v["extra_subscribers"])
+        self.ready = OutputsMatched(self, {"current_ref": self.pub}, v["extra_subscribers"],
+                                    settings={"traction": bool(self.limiter)})
         self.pins = ProducerPins(self, self.lockstep)
         on_feedback = self.on_vehicle_speed if self.vehicle_feedback else self.on_wheel_speed
         self.pins.subscribe(Float64, self.feedback_topic, on_feedback)
@@ -84,6 +86,19 @@ class SpeedPINode(HalfevNode):
     def tick(self):
         """Lockstep ticks answered so far."""
         return self.ticks.tick
+
+    def answers_allowed(self, topic):
+        """Conformance of a user's driver upstream (:class:`halfev_ros.nodes.pinning.
+        ProducerPins`): ``speed_ref`` messages allowed so far, one per speed tick begun (the
+        plant begins at most one beyond those answered here). A user's traction node is
+        checked by current_pi, its other reader (one line per misbehaviour)."""
+        return self.ticks.tick + 1 if topic == "speed_ref" else None
+
+    def answer_floor(self, topic):
+        """The input of a user's driver's tick that this node reads too: the plant publishes
+        the feedback speed before wheel_state, so no speed_ref of tick n is older than the
+        n-th feedback speed (:meth:`halfev_ros.nodes.pinning.ProducerPins._conformance`)."""
+        return self.feedback_topic if topic == "speed_ref" else None
 
     def activate(self):
         self.ready.wait(self.values["activate_timeout"])

@@ -26,7 +26,7 @@ from halfev_ros.nodes.decode import _deserialized, float64_data
 from halfev_ros.nodes.guard import InputGuard
 from halfev_ros.nodes.lockstep import Lockstep
 from halfev_ros.nodes.pinning import ProducerPins
-from halfev_ros.nodes.ready import OutputsMatched, controller_schema
+from halfev_ros.nodes.ready import OutputsMatched, controller_schema, declare_external_roles
 
 
 class _InputsReady(OutputsMatched):
@@ -34,7 +34,7 @@ class _InputsReady(OutputsMatched):
     own start check counts only speed_pi among the readers of the speeds."""
 
     def __init__(self, node, publishers, extra, subscriptions):
-        super().__init__(node, publishers, extra)
+        super().__init__(node, publishers, extra, settings={"traction": True})
         self.subscriptions = subscriptions
 
     def missing(self):
@@ -86,6 +86,7 @@ class TractionNode(HalfevNode):
     def __init__(self, **kwargs):
         super().__init__("traction", controller_schema(),
                          **kwargs)
+        self.external_roles = declare_external_roles(self)   # readers at activation
 
     def configure(self):
         v = self.values
@@ -125,6 +126,12 @@ class TractionNode(HalfevNode):
         """Conformance of a user's node upstream: ``current_ref`` messages allowed so far, one
         per speed tick begun (at most one beyond those answered here)."""
         return self.ticks.tick + 1 if topic == "current_ref" else None
+
+    def answer_floor(self, topic):
+        """The input of a user's speed_pi's tick that this node reads too: no current_ref of
+        tick n is older than the n-th ``wheel_speed`` (the plant publishes it before the
+        other speed-loop topics; :meth:`halfev_ros.nodes.pinning.ProducerPins._conformance`)."""
+        return "wheel_speed" if topic == "current_ref" else None
 
     @property
     def tick(self):

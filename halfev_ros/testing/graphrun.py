@@ -209,7 +209,10 @@ def run_graph(scenario, *, nodes=None, duration=None, set=None, vehicle=None, re
     :param scenario: a scenario name in config/scenarios, a YAML path or a Scenario
     :param nodes: {role: node}: ``role`` one of :data:`ROLES`; ``node`` an rclpy ``Node``
         (made by the caller in the default context, in ``namespace``) or a callable
-        ``make(namespace) -> Node``; it replaces our node in that role
+        ``make(namespace) -> Node``; it replaces our node in that role. A managed node
+        (``rclpy.lifecycle.LifecycleNode``, unconfigured) is configured and activated in its
+        role's place before tick 0 and deactivated, cleaned up and shut down after the run;
+        a failed transition fails the run (``exit_status`` 1) naming node and transition
     :param duration: sim time [s], default the scenario's
     :param set: parameter overrides, ``["speed_pi.kp=50", ...]`` or ``{"speed_pi.kp": 50}``
     :param vehicle: vehicle name or YAML path (default the scenario's)
@@ -272,7 +275,9 @@ def _spin(config, params, rec, ns, context, user, start_timeout, wall_limit):
            "last_tick": None}
     try:
         graph = InProcessGraph([(ns, params)], [(ns, rec)], context=context,
-                               user_nodes=list(user.values()))
+                               user_nodes=list(user.values()),
+                               user_roles={n.get_fully_qualified_name(): role
+                                           for role, n in user.items()})
     except BringUpError as exc:
         if exc.exit_code == 2:
             raise
@@ -296,7 +301,12 @@ def _spin(config, params, rec, ns, context, user, start_timeout, wall_limit):
         if failed:
             out["exit_status"] = max([out["exit_status"]] + [n.exit_code for n in failed])
         out["sim_time"] = plant.tick * plant.plant.dt
+        down = graph.take_down_user()   # the user's managed nodes: deactivate .. shutdown
+        if down:
+            out["failures"] += down
+            out["exit_status"] = max(out["exit_status"], 1)
     finally:
+        graph.take_down_user()
         graph.shutdown()   # closes the bag
     return out
 

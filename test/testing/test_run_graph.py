@@ -307,3 +307,126 @@ def test_run_graph_inits_and_shuts_down_the_default_context_for_callables():
             run.close()
         assert not rclpy.ok()
         assert not os.path.exists(run.bag)   # the temporary bag is gone
+
+
+def _twice_node(role):
+    """The user's node of test/tools/user_nodes/twice_node.py (no halfev_ros import) that
+    answers tick 5 of its role twice."""
+    import importlib.util
+    path = os.path.join(os.path.dirname(__file__), os.pardir, "tools", "user_nodes",
+                        "twice_node.py")
+    spec = importlib.util.spec_from_file_location("twice_node", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.make_node
+
+
+@pytest.mark.parametrize("role, topic, loop", [
+    ("driver", "speed_ref", "speed"), ("speed_pi", "current_ref", "speed"),
+    ("traction", "traction_ref", "speed"), ("current_pi", "duty", "current"),
+    ("commutation", "gates", "current")])
+def test_a_second_answer_in_one_tick_is_found_in_every_role(halfev_graph, tmp_path, role,
+                                                            topic, loop):
+    sets = ["traction.enabled=true"] if role == "traction" else []
+    make = _twice_node(role)
+    run = halfev_graph("short_test", nodes={role: lambda ns: make(role, ns)}, set=sets,
+                       duration=0.05, record=tmp_path / "bag")
+    assert run.exit_status == 1, run.failures
+    line, = [f for f in run.failures if "answered twice" in f]
+    assert f"/twice_{role} answered twice in {loop}-loop tick 5 on /{topic}" in line, line
+    assert f"the {role} role expects one {topic} per {loop} tick" in line, line
+    run.close()   # the bag is closed and readable
+    assert len(run.topic(topic)[1]) >= 6
+
+
+def _managed_speed_node(namespace="/", fail=None):
+    """A managed (rclpy.lifecycle) speed controller written from the topic contract alone:
+    unconfigured when made; on_configure creates its publisher and its subscriptions to
+    vehicle_speed and speed_ref (reliable, KEEP_ALL); it answers one current_ref per speed
+    tick while active. ``fail``: the transition whose callback returns FAILURE."""
+    from collections import deque
+    from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Float64
+
+    qos = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_ALL,
+                     reliability=ReliabilityPolicy.RELIABLE)
+
+    class ManagedSpeedController(LifecycleNode):
+        def __init__(self):
+            super().__init__("managed_speed_controller", namespace=namespace)
+            self.transitions = []
+            self.answered = 0
+
+        def _result(self, name):
+            self.transitions.append(name)
+            return (TransitionCallbackReturn.FAILURE if name == fail
+                    else TransitionCallbackReturn.SUCCESS)
+
+        def on_configure(self, state):
+            self.queues = {"vehicle_speed": deque(), "speed_ref": deque()}
+            self.pub = self.create_lifecycle_publisher(Float64, "current_ref", qos)
+            self.subs = [self.create_subscription(Float64, name, self._on(name), qos)
+                         for name in self.queues]
+            return self._result("configure")
+
+        def on_activate(self, state):
+            super().on_activate(state)   # activates the lifecycle publisher
+            return self._result("activate")
+
+        def on_deactivate(self, state):
+            super().on_deactivate(state)
+            return self._result("deactivate")
+
+        def on_cleanup(self, state):
+            self.destroy_lifecycle_publisher(self.pub)
+            for sub in self.subs:
+                self.destroy_subscription(sub)
+            return self._result("cleanup")
+
+        def on_shutdown(self, state):
+            return self._result("shutdown")
+
+        def _on(self, name):
+            def cb(msg):
+                self.queues[name].append(msg.data)
+                while all(self.queues.values()):
+                    v_ref, v = self.queues["speed_ref"].popleft(), \
+                        self.queues["vehicle_speed"].popleft()
+                    self.pub.publish(Float64(data=30.0 * (v_ref - v)))
+                    self.answered += 1
+            return cb
+
+    return ManagedSpeedController()
+
+
+def test_a_managed_node_is_brought_up_and_down_by_run_graph(halfev_graph):
+    made = []
+
+    def make(ns):
+        made.append(_managed_speed_node(ns))
+        return made[-1]
+
+    run = halfev_graph("short_test", nodes={"speed_pi": make}, namespace="/ev",
+                       duration=DURATION)
+    assert run.exit_status == 0, run.failures
+    node, = made
+    assert node.transitions == ["configure", "activate", "deactivate", "cleanup", "shutdown"]
+    _, current_ref = run.topic("current_ref")
+    _, speed_ref = run.topic("speed_ref")
+    v = run.topic("plant_state")[1]["vehicle_speed"][:len(speed_ref)]
+    assert len(current_ref) == node.answered == int(round(DURATION * 1000))
+    assert np.array_equal(current_ref, 30.0 * (speed_ref - v))
+
+
+@pytest.mark.parametrize("transition", ["configure", "activate", "deactivate"])
+def test_a_managed_node_s_failed_transition_is_named(halfev_graph, transition):
+    node = _managed_speed_node(fail=transition)
+    try:
+        run = halfev_graph("short_test", nodes={"speed_pi": node}, duration=0.02)
+    finally:
+        node.destroy_node()
+    assert run.exit_status == 1
+    line, = [f for f in run.failures if transition in f]
+    assert line.startswith(f"your managed node /managed_speed_controller (speed_pi role): "
+                           f"{transition} failed: its on_{transition} returned FAILURE"), line

@@ -7,6 +7,7 @@ The users' nodes are the scripts in ``test/tools/user_nodes``.
 """
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -42,6 +43,12 @@ def stop(proc):
 def launch(*args, env, timeout=LAUNCH_TIMEOUT):
     return subprocess.run([os.path.join(sys.prefix, "bin", "halfev-launch"), *args], env=env,
                           capture_output=True, text=True, timeout=timeout)
+
+
+def told(res):
+    """The launcher's own lines and the nodes' errors (for a failed assertion)."""
+    return "\n".join(ln for ln in (res.stdout + res.stderr).splitlines()
+                     if ln.startswith("halfev-launch:") or "[ERROR]" in ln or "[WARN]" in ln)
 
 
 def lines_with(text, *words):
@@ -250,3 +257,88 @@ def test_check_of_the_built_in_speed_pi_started_by_hand(tmp_path, ros_env):
     assert "conformance of /speed_pi in the speed_pi role (200 of 200" in res.stdout
     assert "answers per tick: min 1, max 1; exactly one in 200 of 200 ticks" in res.stdout
     assert "verdict: conforms" in res.stdout
+
+
+@pytest.mark.parametrize("processes", [False, True])
+def test_a_managed_node_of_yours_is_configured_and_activated(tmp_path, ros_env, processes):
+    """A LifecycleNode written from the docs alone, started unconfigured: the launcher
+    configures it, activates it in the speed_pi role's place, and its answers drive the run."""
+    user = start_user_node("managed_speed_controller.py", env=ros_env)
+    out = tmp_path / "run"
+    try:
+        res = launch("--scenario", "short_test", "--duration", "0.2", "--external", "speed_pi",
+                     "--record", str(out), *(["--processes"] if processes else []),
+                     env=ros_env)
+    finally:
+        stop(user)
+    assert res.returncode == 0, told(res)
+    assert "configuring your managed node /managed_speed_controller" in res.stdout
+    ref = bag.read_arrays(out, "/speed_ref").data
+    v = bag.read_arrays(out, "/vehicle_speed").data
+    i_ref = bag.read_arrays(out, "/current_ref").data
+    assert i_ref.shape == (200,)
+    np.testing.assert_array_equal(i_ref, 30.0 * (ref - v))
+
+
+def test_external_speed_pi_behind_traction_control_needs_no_traction_ref_reader(tmp_path,
+                                                                                ros_env):
+    """Our traction node's activation counts the readers the roles need (contract.readers):
+    a user's speed_pi that reads only vehicle_speed and speed_ref is no traction_ref reader."""
+    out = tmp_path / "run"
+    user = start_user_node("speed_controller.py", env=ros_env)
+    try:
+        res = launch("--scenario", "short_test", "--duration", "0.2", "--external", "speed_pi",
+                     "--set", "traction.enabled=true",
+                     "--record", str(out), env=ros_env)
+    finally:
+        stop(user)
+    assert res.returncode == 0, told(res)
+    counts = {t["name"]: t["count"] for t in bag.info(out)["topics"]}
+    assert counts["/traction_ref"] == counts["/current_ref"] == 200
+
+
+# role: (the node that reads the role's output and finds the second answer, output, loop)
+TWICE = {"driver": ("/speed_pi", "speed_ref", "speed"),
+         "speed_pi": ("/current_pi", "current_ref", "speed"),
+         "traction": ("/current_pi", "traction_ref", "speed"),
+         "current_pi": ("/commutation", "duty", "current"),
+         "commutation": ("/plant", "gates", "current")}
+
+
+@pytest.mark.parametrize("role, processes", [(role, False) for role in TWICE]
+                         + [("speed_pi", True), ("commutation", True)])
+def test_a_second_answer_in_one_tick_stops_the_run_with_one_launcher_line(tmp_path, ros_env,
+                                                                          role, processes):
+    """Every role: a user's node (test/tools/user_nodes/twice_node.py) that answers tick 5
+    twice stops the run, exit status 1, with one line naming the node, the topic, the tick and
+    what the role expects; with --processes the same line (the failed node's last status)."""
+    reader, topic, loop = TWICE[role]
+    out = tmp_path / "run"
+    # a name of its own per case: no node of an earlier case can be taken for it
+    name = f"twice_{role}" + ("_p" if processes else "")
+    user = start_user_node("twice_node.py", role, "--ros-args", "-r", f"__node:={name}",
+                           env=ros_env)
+    sets = ["--set", "traction.enabled=true"] if role == "traction" else []
+    try:
+        res = launch("--scenario", "short_test", "--duration", "0.05", "--external", role,
+                     *sets, "--record", str(out), *(["--processes"] if processes else []),
+                     env=ros_env)
+    finally:
+        stop(user)
+    assert res.returncode == 1, told(res)
+    lines = [ln for ln in res.stderr.splitlines()
+             if ln.startswith("halfev-launch:") and "answered twice" in ln]
+    assert len(lines) == 1, told(res)
+    line = lines[0]
+    found = re.match(rf"halfev-launch: node {reader} failed: conformance: /{name} answered "
+                     rf"twice in {loop}-loop tick (\d+) on /{topic} \(message (\d+), ", line)
+    assert found, told(res)
+    # the second answer of tick 5; in another process than the reader, a second answer sent
+    # after the next tick's input (a node descheduled between its two publishes) is found at
+    # a later tick, when the node's answers fall behind their inputs
+    tick, message = map(int, found.groups())
+    assert tick >= 5 and message == tick + 2, told(res)
+    assert f"the {role} role expects one {topic} per {loop} tick" in line
+    assert "Traceback" not in res.stderr
+    counts = {t["name"]: t["count"] for t in bag.info(out)["topics"]}   # closed, readable
+    assert counts[f"/{topic}"] >= 6
