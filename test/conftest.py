@@ -84,6 +84,18 @@ def _tools_dir():
 
 
 TOOLS_DIR = _tools_dir()
+
+
+def tool(name):
+    """The console script ``name`` (``halfev-sim``, ...) of the tested install: the
+    interpreter's ``bin`` (a venv), ``<prefix>/lib/halfev_ros`` (colcon)."""
+    return os.path.join(TOOLS_DIR or os.path.dirname(sys.executable), name)
+
+
+def node_executable(name):
+    """The node executable ``name`` of the tested install (what ``ros2 run halfev_ros
+    <name>`` starts): ``<prefix>/lib/halfev_ros/<name>``."""
+    return os.path.join(PACKAGE_PREFIX or sys.prefix, 'lib', 'halfev_ros', name)
 if PACKAGE_PREFIX is not None:
     os.environ['AMENT_PREFIX_PATH'] = _prepend_path(
         os.environ.get('AMENT_PREFIX_PATH'), PACKAGE_PREFIX)

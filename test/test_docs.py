@@ -45,6 +45,8 @@ REWRITES = (
     ("python -m halfev_ros.tools.sample_bag --out", "--duration", SHORT_S),
     ("halfev-soak", "--duration", "4"),
     ("halfev-soak", "--sample", "2"),
+    # half the documented pace: the 4 s run is mostly start-up, on a machine the suite loads
+    ("halfev-soak", "--rate", "0.01"),
 )
 BLOCK_TIMEOUT_S = 240
 MARKER = re.compile(r"<!--\s*docs-test:\s*(skip|instead:)\s*(.*?)\s*-->")

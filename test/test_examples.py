@@ -12,10 +12,11 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
+from conftest import tool
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "my_speed_controller"
 NAME = "my_speed_controller"
-BIN = Path(sys.executable).parent
+BIN = Path(tool("halfev-sim")).parent
 # The example's own suite runs two graph runs (1.5 s and 1.2 s of sim time) in a child.
 EXAMPLE_TIMEOUT = 300
 
@@ -49,7 +50,8 @@ def test_the_example_is_an_ament_python_package_whose_node_imports_nothing_of_ou
 
 @pytest.mark.timeout(EXAMPLE_TIMEOUT)
 def test_the_examples_tests_pass_with_the_fixture_of_the_installed_plugin(ros_env):
-    proc = subprocess.run([str(BIN / "pytest"), "-q", "-p", "no:cacheprovider", "test"],
+    pytest_script = Path(sys.executable).parent / "pytest"
+    proc = subprocess.run([str(pytest_script), "-q", "-p", "no:cacheprovider", "test"],
                           cwd=EXAMPLE, env=_env(ros_env), capture_output=True, text=True,
                           timeout=EXAMPLE_TIMEOUT - 10)
     out = proc.stdout + proc.stderr

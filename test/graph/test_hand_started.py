@@ -11,7 +11,6 @@ node derives its feedforward gain, initial integrals and steady start itself.
 import os
 import signal
 import subprocess
-import sys
 import time
 
 import pytest
@@ -22,8 +21,9 @@ from halfev_ros.config.scenario import Scenario
 from halfev_ros.graph.params import node_parameters
 from halfev_ros.io import bag
 from halfev_ros.resources import config_dir
+from conftest import tool, node_executable
 
-LIB = os.path.join(sys.prefix, "lib", "halfev_ros")
+LIB = os.path.dirname(node_executable("plant"))
 NS = "/car9"
 SHIPPED = ("half_ev", "half_ev_peak", "three_wheeler", "bldc_drive_paper2")
 START_TIMEOUT = 240.0   # s: node processes start slowly on a loaded machine
@@ -186,7 +186,7 @@ def test_nodes_started_by_hand_record_the_launch_bag(tmp_path, ros_env, rclpy_co
         outputs += _stop([recorder])
     assert all("Traceback" not in o for o in outputs), outputs
     launched = tmp_path / "launched"
-    proc = subprocess.run([os.path.join(sys.prefix, "bin", "halfev-launch"), "--scenario",
+    proc = subprocess.run([tool("halfev-launch"), "--scenario",
                            "short_test", "--duration", str(RUN_S), "--record", str(launched)]
                           + (["--params", str(extra)] if overlay else []),
                           env=ros_env, capture_output=True, text=True, timeout=600)

@@ -9,7 +9,6 @@ import os
 from pathlib import Path
 import re
 import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -19,6 +18,7 @@ from halfev_ros.sim import runner
 from halfev_ros.sim.controller import LawError
 from halfev_ros.testing import controller_node
 from halfev_ros.testing.graphrun import load_inputs
+from conftest import tool
 
 DURATION = 0.2   # s of sim time: 200 speed ticks, 2000 current ticks
 DOC = Path(__file__).resolve().parents[2] / "docs" / "testing.md"
@@ -285,7 +285,7 @@ def test_a_failing_law_fails_its_node_and_stops_the_graph(halfev_graph, role, na
 
 
 def _sim(args, env, timeout=300):
-    return subprocess.run([os.path.join(os.path.dirname(sys.executable), "halfev-sim"),
+    return subprocess.run([tool("halfev-sim"),
                            "--scenario", "short_test", *args], env=env, capture_output=True,
                           text=True, timeout=timeout)
 

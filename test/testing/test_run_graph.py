@@ -5,7 +5,6 @@ a Python law offline and in the graph (the same trajectory bit for bit)."""
 
 import os
 import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -15,6 +14,7 @@ from halfev_ros.sim import runner
 from halfev_ros.sim.summary import summary
 from halfev_ros.testing import ROLES, controller_node, run_graph
 from halfev_ros.testing.graphrun import load_inputs
+from conftest import tool
 
 DURATION = 0.2   # s of sim time: 200 speed ticks, 2000 current ticks
 
@@ -271,7 +271,7 @@ def _write_law_module(tmp_path):
 def test_halfev_sim_runs_a_law_of_the_user(tmp_path):
     env = _write_law_module(tmp_path)
     out = tmp_path / "out"
-    proc = subprocess.run([os.path.join(os.path.dirname(sys.executable), "halfev-sim"),
+    proc = subprocess.run([tool("halfev-sim"),
                            "--scenario", "short_test", "--duration", str(DURATION),
                            "--controller", "speed_pi=my_law:VehicleSpeedPI", "--out", str(out),
                            "--format", "npz"], env=env, capture_output=True, text=True,
@@ -285,7 +285,7 @@ def test_halfev_sim_runs_a_law_of_the_user(tmp_path):
                       ("speed_pi=my_law:Nope", "has no 'Nope'"),
                       ("speed=my_law:VehicleSpeedPI", "role 'speed' cannot take"),
                       ("speed_pi", "expected ROLE=pkg.module:Class")):
-        proc = subprocess.run([os.path.join(os.path.dirname(sys.executable), "halfev-sim"),
+        proc = subprocess.run([tool("halfev-sim"),
                                "--scenario", "short_test", "--duration", "0.01",
                                "--controller", bad], env=env, capture_output=True, text=True,
                               timeout=120)

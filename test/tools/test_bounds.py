@@ -9,7 +9,6 @@ Each refusal is one line on stderr naming the input, exit status 2, no traceback
 import os
 import signal
 import subprocess
-import sys
 import textwrap
 import tracemalloc
 from pathlib import Path
@@ -19,8 +18,9 @@ import pytest
 from halfev_ros.config.params import ConfigError
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.sim.sweep.spec import SpecError, load_spec, parse_spec
+from conftest import tool as tool_path
 
-BIN = Path(sys.executable).parent
+BIN = Path(tool_path("halfev-sim")).parent
 
 
 def _bomb(levels=9):

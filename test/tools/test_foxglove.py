@@ -11,7 +11,6 @@ from pathlib import Path
 import socket
 import struct
 import subprocess
-import sys
 import time
 
 import pytest
@@ -22,9 +21,10 @@ websockets = pytest.importorskip("websockets")
 from halfev_ros import contract  # noqa: E402
 from halfev_ros.io import bag  # noqa: E402
 from halfev_ros.io.foxglove import FoxgloveError, parse_address  # noqa: E402
+from conftest import tool  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
-BIN = Path(sys.executable).parent
+BIN = Path(tool("halfev-sim")).parent
 SUBPROTOCOL = "foxglove.sdk.v1"
 SPEED_LOOP = [t.name for t in contract.TOPICS if t.rate == "speed loop" and
               not t.name.startswith("/")]

@@ -6,7 +6,6 @@ ours) in a role's place; a node that breaks the role's contract stops the run wi
 The users' nodes are the scripts in ``test/tools/user_nodes``.
 """
 
-import os
 import re
 import signal
 import subprocess
@@ -17,6 +16,7 @@ import numpy as np
 import pytest
 
 from halfev_ros.io import bag
+from conftest import tool, node_executable
 
 USER_NODES = Path(__file__).resolve().parent / "user_nodes"
 LAUNCH_TIMEOUT = 400   # s: the machine running the suite may be slow; no timing is asserted
@@ -41,7 +41,7 @@ def stop(proc):
 
 
 def launch(*args, env, timeout=LAUNCH_TIMEOUT):
-    return subprocess.run([os.path.join(sys.prefix, "bin", "halfev-launch"), *args], env=env,
+    return subprocess.run([tool("halfev-launch"), *args], env=env,
                           capture_output=True, text=True, timeout=timeout)
 
 
@@ -80,7 +80,7 @@ def test_a_speed_controller_written_from_the_docs_runs_in_the_graph(tmp_path, ro
     assert np.abs(integral).max() < 120
     np.testing.assert_allclose(i_ref, np.clip(60.0 * err + integral, -120, 120), rtol=1e-9,
                                atol=1e-9)
-    rep = subprocess.run([os.path.join(sys.prefix, "bin", "halfev-report"), str(out), "--out",
+    rep = subprocess.run([tool("halfev-report"), str(out), "--out",
                           str(tmp_path / "report"), "--no-figures"], env=ros_env,
                          capture_output=True, text=True, timeout=300)
     assert rep.returncode == 0, rep.stderr[-2000:]
@@ -129,19 +129,19 @@ def test_a_node_that_breaks_the_role_stops_the_run_with_one_line(tmp_path, ros_e
 def test_replay_drives_a_graph_started_with_external_driver_bit_for_bit(tmp_path, ros_env):
     """``halfev-replay BAG --inputs-only`` in the driver's place: the run records the replayed
     speed_ref bit for bit, and (same references, same graph) the trajectory of halfev-sim."""
-    sim = subprocess.run([os.path.join(sys.prefix, "bin", "halfev-sim"), "--scenario",
+    sim = subprocess.run([tool("halfev-sim"), "--scenario",
                           "short_test", "--format", "mcap", "--no-current-signals", "--out",
                           str(tmp_path / "sim")], env=ros_env, capture_output=True, text=True,
                          timeout=300)
     assert sim.returncode == 0, sim.stderr[-2000:]
     source = tmp_path / "sim" / "bag"
     out = tmp_path / "run"
-    graph = subprocess.Popen([os.path.join(sys.prefix, "bin", "halfev-launch"), "--scenario",
+    graph = subprocess.Popen([tool("halfev-launch"), "--scenario",
                               "short_test", "--external", "driver", "--external-timeout", "200",
                               "--record", str(out)], env=ros_env, stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True)
     try:
-        replay = subprocess.run([os.path.join(sys.prefix, "bin", "halfev-replay"), str(source),
+        replay = subprocess.run([tool("halfev-replay"), str(source),
                                  "--inputs-only", "--subscribers", "2",
                                  "--wait-for-subscribers", "200"], env=ros_env,
                                 capture_output=True, text=True, timeout=LAUNCH_TIMEOUT)
@@ -207,7 +207,7 @@ def test_processes_namespace_and_a_managed_node_of_yours(tmp_path, ros_env):
                  "--record", str(tmp_path / "run"), "--write-params", str(params), env=ros_env,
                  timeout=120)
     assert res.returncode == 0, res.stderr
-    node = subprocess.Popen([os.path.join(sys.prefix, "lib", "halfev_ros", "speed_pi"),
+    node = subprocess.Popen([node_executable("speed_pi"),
                              "--ros-args", "-r", "__ns:=/ev1", "--params-file", str(params),
                              "-p", "autostart:=false"], env=ros_env, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
@@ -245,7 +245,7 @@ def test_check_of_the_built_in_speed_pi_started_by_hand(tmp_path, ros_env):
     res = launch("--scenario", "short_test", "--external", "speed_pi", "--write-params",
                  str(params), env=ros_env, timeout=120)
     assert res.returncode == 0, res.stderr
-    node = subprocess.Popen([os.path.join(sys.prefix, "lib", "halfev_ros", "speed_pi"),
+    node = subprocess.Popen([node_executable("speed_pi"),
                              "--ros-args", "--params-file", str(params)], env=ros_env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:

@@ -17,15 +17,15 @@ import select
 import shutil
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import tool
 
 ROOT = Path(__file__).resolve().parents[2]
-BIN = Path(sys.executable).parent
+BIN = Path(tool("halfev-sim")).parent
 SAMPLE = ROOT / "bags" / "paper_2022_sample"
 
 

@@ -7,13 +7,13 @@ options before it reads the bag and leaving no stale files in a reused ``--out``
 
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from conftest import tool
 
 ROOT = Path(__file__).resolve().parents[2]
-BIN = Path(sys.executable).parent
+BIN = Path(tool("halfev-sim")).parent
 SAMPLE = ROOT / "bags" / "paper_2022_sample"
 MCAP = "paper_2022_sample_0.mcap"
 

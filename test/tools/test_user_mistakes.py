@@ -10,13 +10,13 @@ as its console script, the way a user starts it.
 
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from conftest import tool as tool_path
 
 ROOT = Path(__file__).resolve().parents[2]
-BIN = Path(sys.executable).parent
+BIN = Path(tool_path("halfev-sim")).parent
 SAMPLE = str(ROOT / "bags" / "paper_2022_sample")
 
 MISTAKES = [
