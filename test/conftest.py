@@ -74,12 +74,25 @@ def _package_prefix():
 PACKAGE_PREFIX = _package_prefix()
 
 
+def _install_prefix():
+    """The tested install's prefix: the imported package's, else the one the ament index
+    names (colcon test imports the source tree, the install is on AMENT_PREFIX_PATH)."""
+    if PACKAGE_PREFIX is not None:
+        return PACKAGE_PREFIX
+    try:
+        from ament_index_python.packages import get_package_prefix
+        return get_package_prefix('halfev_ros')
+    except Exception:  # noqa: BLE001 - not indexed: the interpreter's own prefix
+        return sys.prefix
+
+
 def _tools_dir():
     """Where the tested install's ``halfev-*`` console scripts are when that is not the
     interpreter's ``bin``: ``<prefix>/lib/halfev_ros`` of a colcon install."""
-    if PACKAGE_PREFIX is None or os.path.isfile(os.path.join(PACKAGE_PREFIX, 'bin', 'halfev-sim')):
+    prefix = _install_prefix()
+    if os.path.isfile(os.path.join(prefix, 'bin', 'halfev-sim')):
         return None
-    lib = os.path.join(PACKAGE_PREFIX, 'lib', 'halfev_ros')
+    lib = os.path.join(prefix, 'lib', 'halfev_ros')
     return lib if os.path.isfile(os.path.join(lib, 'halfev-sim')) else None
 
 
@@ -87,15 +100,22 @@ TOOLS_DIR = _tools_dir()
 
 
 def tool(name):
-    """The console script ``name`` (``halfev-sim``, ...) of the tested install: the
-    interpreter's ``bin`` (a venv), ``<prefix>/lib/halfev_ros`` (colcon)."""
-    return os.path.join(TOOLS_DIR or os.path.dirname(sys.executable), name)
+    """The console script ``name`` (``halfev-sim``, ...) of the tested install: in its
+    prefix's ``bin`` (a venv) or ``lib/halfev_ros`` (colcon), else the interpreter's."""
+    prefix = _install_prefix()
+    for where in (TOOLS_DIR, os.path.join(prefix, 'bin'),
+                  os.path.join(prefix, 'lib', 'halfev_ros')):
+        if where and os.path.isfile(os.path.join(where, name)):
+            return os.path.join(where, name)
+    return os.path.join(os.path.dirname(sys.executable), name)
 
 
 def node_executable(name):
     """The node executable ``name`` of the tested install (what ``ros2 run halfev_ros
     <name>`` starts): ``<prefix>/lib/halfev_ros/<name>``."""
-    return os.path.join(PACKAGE_PREFIX or sys.prefix, 'lib', 'halfev_ros', name)
+    return os.path.join(_install_prefix(), 'lib', 'halfev_ros', name)
+
+
 if PACKAGE_PREFIX is not None:
     os.environ['AMENT_PREFIX_PATH'] = _prepend_path(
         os.environ.get('AMENT_PREFIX_PATH'), PACKAGE_PREFIX)
