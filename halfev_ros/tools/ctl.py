@@ -354,14 +354,37 @@ def _available(graph, fqn, all_of_them=False):
                       GetAvailableTransitions.Request()).available_transitions
 
 
+# Discovery of every managed node (no NODE given): the list must hold still this long [s],
+# and an empty graph is taken as empty after EMPTY_WAIT [s] (both within --timeout).
+SETTLE = 1.0
+EMPTY_WAIT = 3.0
+
+
+def _managed_nodes(graph):
+    """The managed nodes (with a ``get_state`` service) once discovery has settled: the
+    list unchanged for SETTLE, or still empty after EMPTY_WAIT (a fresh process sees the
+    graph bit by bit, slower on a loaded machine)."""
+    import time
+    start = time.monotonic()
+    seen, since = None, start
+    while True:
+        graph.spin(0.1)
+        managed = [n for n in graph.nodes() if graph.has_service(n, "get_state")]
+        now = time.monotonic()
+        if managed != seen:
+            seen, since = managed, now
+        if now - start >= graph.timeout or (
+                managed and now - since >= SETTLE) or (
+                not managed and now - start >= min(EMPTY_WAIT, graph.timeout)):
+            return managed
+
+
 def lifecycle_get(graph, fqn, args, out):
     if fqn is not None:
         state = _state(graph, fqn)
         out.write(f"{state.label} [{state.id}]\n")
         return 0
-    graph.spin(min(graph.timeout, 1.0))   # discovery of the graph's nodes
-    managed = [n for n in graph.nodes() if graph.has_service(n, "get_state")]
-    for name in managed:
+    for name in _managed_nodes(graph):
         state = _state(graph, name)
         out.write(f"{name}: {state.label} [{state.id}]\n")
     return 0

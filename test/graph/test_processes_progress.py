@@ -138,8 +138,9 @@ def test_in_process_launch_writes_progress_lines_off_a_terminal(ros_env, capfd):
     from halfev_ros.graph.progress import ProgressLines
     from halfev_ros.tools import launch
 
+    # the launcher looks at the run every 0.5 s of wall time: the run outlasts a few looks
     params = node_parameters(load_config("half_ev"), Scenario.load("paper_2022"),
-                             duration=0.3)
+                             duration=2.0)
     out = io.StringIO()
     lines = ProgressLines("halfev-launch", period=0.01, stream=out)   # due whatever the speed
     code = launch.launch_in_process([("/pl_run", params)], [], False, 300, lines=lines)

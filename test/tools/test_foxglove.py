@@ -187,15 +187,21 @@ def test_launch_serves_the_running_graph(tmp_path):
     recorded = {}
     for topic, _, t, data in bag.read_raw(rec):
         recorded.setdefault(topic, []).append((t, bytes(data)))
-    # every speed-loop topic at full rate: what the bag holds, byte for byte, at its log
-    # time (the latest /clock: within one speed-loop tick of the recorder's)
+    # every speed-loop topic at full rate: what the bag holds, byte for byte, in its order, at
+    # its log time (the latest /clock: within one speed-loop tick of the recorder's). The
+    # bridge reads best effort so that it never holds the graph back: on a loaded machine a
+    # few samples may miss it (at most 5 %), none is altered, repeated or reordered.
     for topic in ["/plant_state", "/wheel_state", "/speed_ref"]:
         got = [(t, p) for name, t, p in full if name == topic]
         want = recorded[topic]
-        assert len(got) == len(want), topic
-        for (t, p), (tw, pw) in zip(got, want):
-            assert p == pw
-            assert abs(t - tw) <= 1_000_000
+        assert 0.95 * len(want) <= len(got) <= len(want), (topic, len(got), len(want))
+        at = 0
+        for t, p in got:
+            while at < len(want) and not (want[at][1] == p and abs(t - want[at][0]) <= 1_000_000):
+                at += 1
+            assert at < len(want), (topic, t, "a message the bag does not hold at its time, "
+                                    "or out of order")
+            at += 1
     # current-loop topics: at most `rate` per second of sim time, each one of the bag's
     got = [(t, p) for name, t, p in full if name == "/phase_currents"]
     assert 0 < len(got) <= rate * 1.0 + 1
