@@ -31,6 +31,8 @@ from pathlib import Path
 
 import pytest
 
+from conftest import TOOLS_DIR
+
 ROOT = Path(__file__).resolve().parents[1]
 PAGES = ["README.md"] + sorted(str(p.relative_to(ROOT)) for p in (ROOT / "docs").glob("*.md"))
 COMMANDS = ("halfev-", "python", "python3", "python3.11", "make", "ros2", "colcon", "cd",
@@ -194,6 +196,8 @@ def workdirs(tmp_path_factory):
 def _env(workdir):
     env = dict(os.environ)
     env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
+    if TOOLS_DIR is not None:   # colcon: the tools are console scripts in lib/halfev_ros
+        env["PATH"] = f"{TOOLS_DIR}{os.pathsep}{env['PATH']}"
     env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_HOME=str(workdir / "ros_home"),
                MPLBACKEND="Agg", PYTHONUNBUFFERED="1")
     return env

@@ -299,7 +299,8 @@ class SoftCurrentPI(CurrentPI):
         super().reset(params)
         self.kp *= 0.5
 ''')
-    return dict(os.environ, PYTHONPATH=str(tmp_path))
+    return dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [str(tmp_path)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
 
 
 def test_halfev_sim_runs_laws_of_several_roles(tmp_path, law_env):

@@ -264,7 +264,8 @@ def test_bad_arguments_are_one_clear_error(tmp_path, halfev_graph):
 
 def _write_law_module(tmp_path):
     (tmp_path / "my_law.py").write_text(LAW_SOURCE)
-    env = dict(os.environ, PYTHONPATH=str(tmp_path))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [str(tmp_path)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
     return env
 
 
