@@ -103,9 +103,8 @@ def tool(name):
     """The console script ``name`` (``halfev-sim``, ...) of the tested install: in its
     prefix's ``bin`` (a venv) or ``lib/halfev_ros`` (colcon), else the interpreter's."""
     prefix = _install_prefix()
-    for where in (TOOLS_DIR, os.path.join(prefix, 'bin'),
-                  os.path.join(prefix, 'lib', 'halfev_ros')):
-        if where and os.path.isfile(os.path.join(where, name)):
+    for where in (os.path.join(prefix, 'bin'), os.path.join(prefix, 'lib', 'halfev_ros')):
+        if os.path.isfile(os.path.join(where, name)):
             return os.path.join(where, name)
     return os.path.join(os.path.dirname(sys.executable), name)
 
