@@ -21,8 +21,7 @@ import os
 import sys
 import xml.etree.ElementTree as ET
 
-from setuptools import find_packages
-from setuptools import setup
+from setuptools import find_packages, setup
 
 try:  # setuptools >= 70.1 ships bdist_wheel itself
     from setuptools.command.bdist_wheel import bdist_wheel as _bdist_wheel

@@ -13,11 +13,10 @@ a consumer pairs messages of several topics by their order of arrival on each
 topic (the n-th ``hall`` belongs with the n-th ``phase_currents``).
 """
 
-from dataclasses import dataclass
 import importlib
+from dataclasses import dataclass
 
 from halfev_ros.model.plant.layout import PLANT_STATE, PLANT_STATE_LABELS  # noqa: F401
-
 
 # The ``duty`` that opens the bridge: all six switches off, the motor freewheels through the
 # diodes. Duty 0 is an active command (both legs at 50 %: the pair shorted to 0 V on average,

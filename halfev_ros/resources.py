@@ -26,7 +26,7 @@ def _source_tree():
     return None
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def share_dir():
     """The directory holding ``package.xml``, ``config/`` and ``bags/`` of this package."""
     src = _source_tree()

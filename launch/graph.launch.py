@@ -25,13 +25,21 @@ import shutil
 import sys
 import tempfile
 
-from launch import LaunchDescription
-from launch.actions import (DeclareLaunchArgument, EmitEvent, ExecuteProcess, LogInfo,
-                            OpaqueFunction, RegisterEventHandler, TimerAction)
+from launch.actions import (
+    DeclareLaunchArgument,
+    EmitEvent,
+    ExecuteProcess,
+    LogInfo,
+    OpaqueFunction,
+    RegisterEventHandler,
+    TimerAction,
+)
 from launch.event_handlers import OnProcessExit, OnShutdown
 from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+
+from launch import LaunchDescription
 
 ARGUMENTS = (
     ("scenario", "paper_2022", "scenario name in config/scenarios or a YAML path"),
@@ -51,8 +59,13 @@ SIGTERM_AFTER = 20.0
 
 def _graph(context):
     """The node actions of the graph, from the launch arguments' values."""
-    from halfev_ros.graph.params import graph_nodes, node_parameters, recorder_parameters
-    from halfev_ros.graph.params import node_fqn, write_params_file
+    from halfev_ros.graph.params import (
+        graph_nodes,
+        node_fqn,
+        node_parameters,
+        recorder_parameters,
+        write_params_file,
+    )
     from halfev_ros.graph.processes import PROCESS_START_DELAY, RECORDER_DRAIN
     from halfev_ros.tools.runargs import load_run_inputs
 

@@ -27,6 +27,7 @@ package get the ``graph`` marker (registered in setup.cfg) here, so that
 """
 
 import atexit
+import contextlib
 import os
 import shutil
 import sys
@@ -281,10 +282,8 @@ def no_leftover_processes(_subreaper):
             break
         time.sleep(0.1)
     for pid in left:
-        try:
+        with contextlib.suppress(OSError):
             os.kill(pid, signal.SIGKILL)
-        except OSError:
-            pass
     if left:
         pytest.fail('process(es) started by this test outlived it (killed now): '
                     + '; '.join(f'pid {p}: {c[:200]}' for p, c in sorted(left.items())),

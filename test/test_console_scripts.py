@@ -18,6 +18,7 @@ graph from the params file ``halfev-bench --write-params`` writes (the way
 duration; the controllers, the driver and the recorder serve until SIGINT.
 """
 
+import contextlib
 import dataclasses
 import shutil
 import signal
@@ -178,18 +179,16 @@ def test_console_script_runs(name, ros_env, tmp_path):
 
 
 def _start(name, env, tmp, params):
-    out = open(tmp / f"{name}.out", "w+", encoding="utf-8")
-    err = open(tmp / f"{name}.err", "w+", encoding="utf-8")
+    out = open(tmp / f"{name}.out", "w+", encoding="utf-8")  # noqa: SIM115 - closed by its owner
+    err = open(tmp / f"{name}.err", "w+", encoding="utf-8")  # noqa: SIM115 - closed by its owner
     proc = subprocess.Popen(_command(name, env, tmp, params), env=env, cwd=tmp,
                             stdout=out, stderr=err, text=True)
     return proc, out, err
 
 
 def _wait(proc, timeout):
-    try:
+    with contextlib.suppress(subprocess.TimeoutExpired):  # the caller kills it
         proc.wait(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        pass  # the caller kills it
 
 
 def _output(files):

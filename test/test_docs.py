@@ -30,7 +30,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from conftest import TOOLS_DIR
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -3,14 +3,17 @@
 """Repository hygiene: ruff finds nothing, every Python file carries the licence header.
 
 ruff reads its settings from the top-level ruff.toml (line length 99 like
-ament_flake8, pycodestyle and pyflakes rules). The header is the two lines of
-``HEADER``, first in the file or right after a shebang line.
+ament_flake8; pycodestyle, pyflakes, import order, bugbear, pyupgrade and
+simplify rules). The header is the two lines of ``HEADER``, first in the file
+or right after a shebang line.
 """
 
 import ast
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 HEADER = (
@@ -91,3 +94,62 @@ def test_graph_marker_list_names_existing_tests():
         if names is not None:
             stale += [f"{module}::{name}" for name in sorted(names - _test_functions(found[0]))]
     assert not stale, "conftest.GRAPH_TESTS names tests that do not exist: " + ", ".join(stale)
+
+
+
+# Packages under the type check: every public function annotated, mypy (mypy.ini) clean.
+# Numba kernels (decorated with the project's jit helpers) may stay unannotated.
+TYPED_PACKAGES = ("contract.py", "config", "io", "sim", "nodes", "graph", "tools")
+UNTYPED_DECORATORS = {"njit", "jit", "kernel", "vectorize", "overload"}
+
+
+def _unannotated(path):
+    """``file:line name`` of every public function or method of ``path`` lacking annotations."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    missing = []
+
+    def decorator_names(node):
+        calls = (d.func if isinstance(d, ast.Call) else d for d in node.decorator_list)
+        return {getattr(d, "attr", getattr(d, "id", "")) for d in calls}
+
+    def visit(body, public_scope):
+        for node in body:
+            if isinstance(node, ast.ClassDef):
+                visit(node.body, public_scope and not node.name.startswith("_"))
+            elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                public = not node.name.startswith("_") or node.name == "__init__"
+                if not (public_scope and public) or decorator_names(node) & UNTYPED_DECORATORS:
+                    continue
+                args = node.args.posonlyargs + node.args.args + node.args.kwonlyargs
+                args += [a for a in (node.args.vararg, node.args.kwarg) if a is not None]
+                named = [a for a in args if a.arg not in ("self", "cls")]
+                if any(a.annotation is None for a in named) or (
+                        node.returns is None and node.name != "__init__"):
+                    missing.append(f"{path.relative_to(REPO)}:{node.lineno} {node.name}")
+
+    visit(tree.body, True)
+    return missing
+
+
+@pytest.mark.parametrize("package", TYPED_PACKAGES)
+def test_public_functions_are_annotated(package):
+    top = REPO / "halfev_ros" / package
+    assert top.exists(), top
+    missing = [m for path in sorted(top.rglob("*.py") if top.is_dir() else [top])
+               for m in _unannotated(path)]
+    assert not missing, f"{len(missing)} public functions lack annotations:\n" + "\n".join(missing)
+
+
+@pytest.fixture(scope="module")
+def mypy_cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("mypy_cache")
+
+
+@pytest.mark.parametrize("package", TYPED_PACKAGES)
+def test_mypy_finds_nothing(package, mypy_cache):
+    # follow_imports=silent (mypy.ini): each package answers for its own modules only
+    result = subprocess.run(
+        [sys.executable, "-m", "mypy", "--config-file", str(REPO / "mypy.ini"),
+         "--cache-dir", str(mypy_cache), "-p", "halfev_ros." + package.removesuffix(".py")],
+        cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, f"mypy found problems:\n{result.stdout}{result.stderr}"

@@ -12,12 +12,12 @@ import ast
 import importlib.metadata
 import json
 import os
-from pathlib import Path
 import shutil
 import subprocess
 import sys
 import textwrap
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import pytest
 
@@ -71,11 +71,10 @@ def _setup_py_constant(name):
 @pytest.fixture(scope='module')
 def prefix():
     """Install prefix of halfev_ros according to the ament index."""
-    from ament_index_python.packages import get_package_prefix
-    from ament_index_python.packages import PackageNotFoundError
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
     try:
         return Path(get_package_prefix(PACKAGE))
-    except (PackageNotFoundError, EnvironmentError) as exc:
+    except (OSError, PackageNotFoundError) as exc:
         pytest.fail(
             f'{PACKAGE} is not in the ament index ({exc}); AMENT_PREFIX_PATH='
             f"{os.environ.get('AMENT_PREFIX_PATH')!r}. Install it first: "

@@ -2,8 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """Packaging of the example speed controller as an ament_python package (colcon or pip)."""
 
-from setuptools import find_packages
-from setuptools import setup
+from setuptools import find_packages, setup
 
 PACKAGE_NAME = 'my_speed_controller'
 

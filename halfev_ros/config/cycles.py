@@ -13,10 +13,10 @@ import csv
 import math
 from pathlib import Path
 
+import numpy as np
+
 from halfev_ros.errors import UserError
 from halfev_ros.resources import config_dir
-
-import numpy as np
 
 TIME_COLUMN = "time_s"
 SPEED_COLUMN = "speed_mps"

@@ -13,8 +13,15 @@ imports here.
 
 import numpy as np
 
-from halfev_ros.config.params import (OVERLAP_PLANT_KEYS, SHARED, Spec, load_config, node_fqn,
-                                      read_yaml, section_matches)
+from halfev_ros.config.params import (
+    OVERLAP_PLANT_KEYS,
+    SHARED,
+    Spec,
+    load_config,
+    node_fqn,
+    read_yaml,
+    section_matches,
+)
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.model.control.speed import feedforward_gain
 from halfev_ros.model.plant import kernel as K

@@ -49,12 +49,12 @@ Several active faults of one kind: the one that started last wins
 Run-time faults (parameters) act on top of the scheduled ones.
 """
 
-from dataclasses import dataclass, field
 import math
+from dataclasses import dataclass, field
 
+from halfev_ros.config.params import ConfigError
 from halfev_ros.model.offline import state_in_bounds
 from halfev_ros.model.plant.layout import N_PHASES, N_PHYSICAL, Y_IA, Y_V, Y_W
-from halfev_ros.config.params import ConfigError
 
 _T_EPS = 1e-9   # s, tolerance of the time windows (tick times are whole nanoseconds)
 KINDS = ("hall_stuck", "hall_invalid", "current_sensor", "dc_sag", "road")

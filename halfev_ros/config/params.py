@@ -16,9 +16,10 @@ types, units and ranges and raises :class:`ConfigError` naming the file and
 key on any problem. No ROS imports here.
 """
 
-from dataclasses import dataclass, field, replace
+import contextlib
 import math
 import os
+from dataclasses import dataclass, field, replace
 
 import yaml
 
@@ -299,9 +300,8 @@ def check_value(key, spec, value, where):
     elif t is str:
         if not isinstance(value, str):
             raise ConfigError(f"{where}: {key} must be a string, got {value!r}")
-    elif t is bool:
-        if not isinstance(value, bool):
-            raise ConfigError(f"{where}: {key} must be true or false, got {value!r}")
+    elif t is bool and not isinstance(value, bool):
+        raise ConfigError(f"{where}: {key} must be true or false, got {value!r}")
     if spec.choices and value not in spec.choices:
         raise ConfigError(f"{where}: {key} must be one of {list(spec.choices)}, got {value!r}")
     unit = f" {spec.unit}" if spec.unit else ""
@@ -562,9 +562,7 @@ def parse_set(items):
             raise ConfigError(f"--set {item!r}: the value is not a YAML scalar ({exc})"
                               .replace("\n", " ")) from None
         if isinstance(value, str):
-            try:  # YAML 1.1 reads 1e-5 (no dot) as a string
+            with contextlib.suppress(ValueError):  # YAML 1.1 reads 1e-5 (no dot) as a string
                 value = float(value)
-            except ValueError:
-                pass
         out.setdefault(node, {})[key] = value
     return out

@@ -27,9 +27,9 @@ shape in :mod:`halfev_ros.config.faults`). No ROS imports here.
 """
 
 import bisect
-from dataclasses import dataclass
 import math
 import os
+from dataclasses import dataclass
 
 import numpy as np
 import yaml

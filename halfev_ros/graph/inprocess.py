@@ -11,12 +11,12 @@ subscribed, the controllers activated once their outputs are matched, the plants
 last.
 """
 
+import contextlib
 import time
 
 from halfev_ros.graph.lifecycle import bring_up_in_process, take_down_user
 from halfev_ros.graph.params import graph_nodes
 from halfev_ros.graph.simtime import share_clock_subscription
-
 
 # How often the spin checks for completion, prints progress and enforces the wall limit [s].
 POLL_PERIOD = 0.5
@@ -263,10 +263,8 @@ class InProcessGraph:
                 pass
             node.destroy_node()
         for node in getattr(self, "user_nodes", []):
-            try:
+            with contextlib.suppress(Exception):  # already removed
                 self.executor.remove_node(node)
-            except Exception:  # noqa: BLE001 - already removed
-                pass
         self.nodes = []
         self.recorders = []
         self.user_nodes = []

@@ -58,7 +58,7 @@ def inputs_from_bag(path, overrides, extra_files, namespaces=None):
                           "its metadata (record it with halfev-launch --record or halfev-sim)")
     scenario = Scenario(load_yaml(text), f"{path} (recorded scenario)", text)
     # load_config reads files: hand it the recorded parameters as one
-    tmp = tempfile.NamedTemporaryFile("w", suffix=".yaml", prefix="halfev_params_", delete=False)
+    tmp = tempfile.NamedTemporaryFile("w", suffix=".yaml", prefix="halfev_params_", delete=False)  # noqa: SIM115 - closed by its owner
     try:
         tmp.write(_any_namespace(params))
         tmp.close()

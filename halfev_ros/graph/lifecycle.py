@@ -309,6 +309,7 @@ def main(argv=None):
     transition label (configure, activate, deactivate, cleanup, shutdown) or ``get``."""
     import argparse
     import sys
+
     from halfev_ros.rosenv import apply_safe_defaults
     ap = argparse.ArgumentParser(prog="python -m halfev_ros.graph.lifecycle",
                                  description=main.__doc__.split("\n\n")[0])

@@ -19,6 +19,7 @@ process group, so a Ctrl-C on the terminal reaches the launcher alone and not
 every node at once in the middle of a tick.
 """
 
+import contextlib
 import ctypes
 import os
 import shutil
@@ -31,8 +32,8 @@ import time
 
 from halfev_ros.errors import EXIT_INTERRUPTED, UserError  # noqa: F401 - importers' name
 from halfev_ros.graph.lifecycle import BringUpError, LifecycleManager
-from halfev_ros.graph.refused import discard_refused_bags
 from halfev_ros.graph.params import graph_nodes, node_fqn, write_params_file
+from halfev_ros.graph.refused import discard_refused_bags
 
 # Plant settle time [s] after its graph is connected: other processes' writers may match
 # a moment after this one's (node_parameters' start_delay for a run with processes).
@@ -104,10 +105,9 @@ def _end_with_the_launcher():
     The nodes have process groups of their own, so a launcher killed outright would
     otherwise leave its graph running, and that graph would block the next one in the
     same domain and namespace."""
-    try:
+    # not Linux: the teardown paths still stop the nodes
+    with contextlib.suppress(OSError, AttributeError):
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
-    except (OSError, AttributeError):  # not Linux: the teardown paths still stop the nodes
-        pass
 
 
 def start_node(node, ns, params_file, **popen_kwargs):

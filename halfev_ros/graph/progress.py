@@ -70,10 +70,11 @@ class PlantProgress:
 
     def _start(self):
         import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
-        from diagnostic_msgs.msg import DiagnosticArray
+
         from halfev_ros.nodes.guard import DIAGNOSTICS_QOS
         context = Context()
         # signals are the launcher's (StopOnSignal): this reader only listens
@@ -81,6 +82,7 @@ class PlantProgress:
         node = rclpy.create_node("launch_progress", context=context,
                                  start_parameter_services=False)
         from rclpy.serialization import deserialize_message
+
         from halfev_ros.nodes.pinning import OwnNodes, diagnostics_claims
         self._own = OwnNodes(node, D.TOPIC, self, diagnostics_claims,
                              lambda data, _stamp: self.on_diagnostics(

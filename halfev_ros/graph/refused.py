@@ -80,6 +80,7 @@ def refuse_a_taken_namespace(wanted, should_stop=None, grace=None):
     import rclpy
     from rclpy.context import Context
     from rclpy.signals import SignalHandlerOptions
+
     from halfev_ros.graph.lifecycle import TWIN_GRACE
     grace = TWIN_GRACE if grace is None else grace
     context = Context()

@@ -13,8 +13,13 @@ import math
 import numpy as np
 
 from halfev_ros.io import bag
-from halfev_ros.sim.summary import (add_duty_saturation, add_energy_figures, format_summary,
-                                    scenario_spans, tracking_metrics)
+from halfev_ros.sim.summary import (
+    add_duty_saturation,
+    add_energy_figures,
+    format_summary,
+    scenario_spans,
+    tracking_metrics,
+)
 
 M_PER_KM = 1000.0
 

@@ -57,11 +57,10 @@ def atomic_file(path, mode="w", encoding="utf-8"):
     """``open(path, mode)`` that publishes the file only when the block ends without error."""
     if "b" in mode:
         encoding = None
-    with atomic_path(path) as tmp:
-        with open(tmp, mode, encoding=encoding) as fh:
-            yield fh
-            fh.flush()
-            os.fsync(fh.fileno())
+    with atomic_path(path) as tmp, open(tmp, mode, encoding=encoding) as fh:
+        yield fh
+        fh.flush()
+        os.fsync(fh.fileno())
 
 
 class LockedError(OSError):

@@ -183,6 +183,7 @@ def serve_bag(view, path, rate=1.0, current_rate=0.0, start_offset=0.0, should_s
     times the recorded pace (log time stays the recorded sim time); current-loop topics
     at most ``current_rate`` per second of log time (0: all). Returns the messages sent."""
     import time
+
     from halfev_ros.io import bag
     clock = clock or time.monotonic
     decimate = Decimator(current_rate)

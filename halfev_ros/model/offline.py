@@ -24,9 +24,26 @@ from halfev_ros.model.control.traction import traction_sample
 from halfev_ros.model.jit import njit
 from halfev_ros.model.plant.kernel import advance_work, evaluate, sensor_hall
 from halfev_ros.model.plant.layout import (
-    AUX_DC_CURRENT, AUX_DC_POWER, AUX_FZ_FRONT, AUX_MOTOR_TORQUE_MEAN, AUX_SLIP, AUX_TIRE_FORCE,
-    E_DC, ENV_VDC, N_PHASES, N_PHYSICAL,
-    N_WS_ROWS, NWORK, Y_IA, Y_IB, Y_IC, Y_TORQUE_INT, Y_TORQUE_MARK, Y_V, Y_W)
+    AUX_DC_CURRENT,
+    AUX_DC_POWER,
+    AUX_FZ_FRONT,
+    AUX_MOTOR_TORQUE_MEAN,
+    AUX_SLIP,
+    AUX_TIRE_FORCE,
+    E_DC,
+    ENV_VDC,
+    N_PHASES,
+    N_PHYSICAL,
+    N_WS_ROWS,
+    NWORK,
+    Y_IA,
+    Y_IB,
+    Y_IC,
+    Y_TORQUE_INT,
+    Y_TORQUE_MARK,
+    Y_V,
+    Y_W,
+)
 
 N_GATES = 2 * N_PHASES
 

@@ -69,10 +69,9 @@ asphalt), not by rolling resistance; 0.02 gives slopes under 1.2 degrees.
 The value is kept as the CLI default only to reproduce the paper.
 """
 
-from dataclasses import dataclass
 import math
+from dataclasses import dataclass
 from typing import NamedTuple
-
 
 BRAKING_CASES = ("rear", "front", "all")
 FACING = ("uphill", "downhill")

@@ -39,8 +39,12 @@ import traceback
 
 import rclpy
 import rclpy.task
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
@@ -227,7 +231,7 @@ class HalfevNode(RunTransitions, LifecycleNode):
         """Destroy what :meth:`configure` created (the lifecycle services stay)."""
         kinds = zip(self._entities(), self._base_entities,
                     (self.destroy_publisher, self.destroy_subscription, self.destroy_timer,
-                     self.destroy_client, self.destroy_service))
+                     self.destroy_client, self.destroy_service), strict=False)
         for now, base, destroy in kinds:
             for entity in now:
                 if entity not in base:
@@ -433,6 +437,7 @@ def warm_up_compiled():
     """Compile (or load from the cache) the controllers' kernels before any message arrives,
     so no first-call compile stalls a lockstep tick."""
     import numpy as np
+
     from halfev_ros.model.control.commutation import decode_gates
     from halfev_ros.model.control.pi import PIController, current_pi_sample, pi_step
     p = PIController(1.0, 1.0, -1.0, 1.0, 1.0, kb=1.0).p

@@ -25,13 +25,17 @@ from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
 from halfev_ros.config.params import tick_period_ns
 from halfev_ros.contract import OPEN_BRIDGE
 from halfev_ros.io.cdr.topics import duty_from_bytes, gates_bytes, hall_code_from_bytes
-from halfev_ros.model.control.commutation import (N_OVERLAP_STATE, decode_gates, overlap_gates,
-                                                  overlap_parameters)
-from halfev_ros.nodes.common import (HalfevNode, TICK_QOS, main_for)
+from halfev_ros.model.control.commutation import (
+    N_OVERLAP_STATE,
+    decode_gates,
+    overlap_gates,
+    overlap_parameters,
+)
+from halfev_ros.nodes.backpressure import held_publish
+from halfev_ros.nodes.common import TICK_QOS, HalfevNode, main_for
 from halfev_ros.nodes.decode import float64_data, uint8_data
 from halfev_ros.nodes.guard import InputGuard
 from halfev_ros.nodes.lockstep import Lockstep
-from halfev_ros.nodes.backpressure import held_publish
 from halfev_ros.nodes.pinning import ProducerPins
 from halfev_ros.nodes.ready import OutputsMatched, controller_schema, declare_external_roles
 

@@ -13,8 +13,12 @@ the caller rejects the message through its guard and goes on.
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
 
-from halfev_ros.io.cdr.message import (ARRAY_FROM_BYTES, float64_from_bytes,
-                                       header_stamp_ns_from_bytes, uint8_triple_from_bytes)
+from halfev_ros.io.cdr.message import (
+    ARRAY_FROM_BYTES,
+    float64_from_bytes,
+    header_stamp_ns_from_bytes,
+    uint8_triple_from_bytes,
+)
 
 
 def _deserialized(data, msg_type):

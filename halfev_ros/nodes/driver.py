@@ -20,12 +20,12 @@ from std_msgs.msg import Float64
 from halfev_ros.config.params import Spec
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.io.cdr.message import float64_bytes
-from halfev_ros.nodes.common import HalfevNode, TICK_QOS, main_for, mode_spec
+from halfev_ros.nodes.backpressure import held_publish
+from halfev_ros.nodes.common import TICK_QOS, HalfevNode, main_for, mode_spec
 from halfev_ros.nodes.decode import header_stamp_ns
 from halfev_ros.nodes.guard import InputGuard
-from halfev_ros.nodes.backpressure import held_publish
 from halfev_ros.nodes.pinning import ProducerPins, tick_io_schema
-from halfev_ros.nodes.ready import OutputsMatched, lifecycle_schema, declare_external_roles
+from halfev_ros.nodes.ready import OutputsMatched, declare_external_roles, lifecycle_schema
 
 DRIVER_PARAMS = {
     "scenario": Spec(str, "paper_2022", "", "Scenario name in config/scenarios or a YAML path",
@@ -72,8 +72,8 @@ class DriverNode(HalfevNode):
         self.pins.update_validity()
 
     def _load_reference(self):
-        from halfev_ros.io import bag
         from halfev_ros.config.params import ConfigError
+        from halfev_ros.io import bag
         path = self.values["reference_bag"]
         try:
             types = bag.topic_types(path)

@@ -118,6 +118,7 @@ def main(argv=None):
     import rclpy
     from rclpy.experimental import EventsExecutor
     from rclpy.signals import SignalHandlerOptions
+
     from halfev_ros.errors import UserError
     try:
         view = LiveView(args.host, args.port, [(t, ty) for t, ty, _ in

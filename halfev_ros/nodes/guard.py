@@ -29,6 +29,7 @@ are counted by kind: ``foreign`` (another publisher than the pinned producer),
 outputs that waited for a stalled reader (:mod:`halfev_ros.nodes.backpressure`).
 """
 
+import contextlib
 import math
 import time
 
@@ -40,7 +41,6 @@ from halfev_ros.io import diagnostics as D
 from halfev_ros.io.cdr.topics import phase_currents_from_bytes
 from halfev_ros.nodes.decode import float64_array_data
 from halfev_ros.nodes.qos import event_publisher
-
 
 LOG_PERIOD = 2.0   # s between two log messages about the same kind of message and topic
 PUBLISH_PERIOD = 1.0     # s of wall time between two statuses when nothing changes
@@ -268,7 +268,5 @@ class InputGuard:
         self._last_published = now
         msg = DiagnosticArray(status=[self.status()])
         msg.header.stamp = self.stamp()
-        try:
+        with contextlib.suppress(Exception):  # the node or its context is gone: nothing to tell
             self.diag_pub.publish(msg)
-        except Exception:  # noqa: BLE001 - the node or its context is gone: nothing to tell
-            pass

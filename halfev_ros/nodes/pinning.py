@@ -22,9 +22,9 @@ EventsExecutor hands it the ``(data, info)`` tuple as one argument. The
 callback here accepts both.
 """
 
-from collections import deque
 import inspect
 import time
+from collections import deque
 
 from halfev_ros import contract
 from halfev_ros.nodes.backpressure import output_timeout_spec
@@ -491,6 +491,7 @@ def diagnostics_claims(data):
     None if unreadable or a status is not one of this package's (``halfev/...``)."""
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.serialization import deserialize_message
+
     from halfev_ros.io import diagnostics as D
     try:
         msg = deserialize_message(bytes(data), DiagnosticArray)

@@ -104,6 +104,7 @@ def declare_external_roles(node):
     """Declare a controller's ``external_roles`` (the roles played by nodes of the user's);
     returns them. Its activation waits for the readers those roles need."""
     from rcl_interfaces.msg import ParameterDescriptor
+
     from halfev_ros.config.params import ConfigError
     node.declare_parameter("external_roles", [""], ParameterDescriptor(
         name="external_roles", read_only=True, description=(

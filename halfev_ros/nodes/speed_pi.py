@@ -25,11 +25,11 @@ from halfev_ros.config.params import loop_ratio, tick_period_ns
 from halfev_ros.io.cdr.message import float64_bytes, float64_from_bytes
 from halfev_ros.model.control.pi import P_MAX, P_MIN
 from halfev_ros.model.control.speed import SpeedLoop
-from halfev_ros.nodes.common import (HalfevNode, TICK_QOS, main_for)
+from halfev_ros.nodes.backpressure import held_publish
+from halfev_ros.nodes.common import TICK_QOS, HalfevNode, main_for
 from halfev_ros.nodes.decode import float64_data
 from halfev_ros.nodes.guard import InputGuard
 from halfev_ros.nodes.lockstep import Lockstep
-from halfev_ros.nodes.backpressure import held_publish
 from halfev_ros.nodes.pinning import ProducerPins
 from halfev_ros.nodes.ready import OutputsMatched, controller_schema, declare_external_roles
 

@@ -21,7 +21,7 @@ from halfev_ros.io.cdr.message import float64_bytes, float64_from_bytes
 from halfev_ros.model.control.pi import P_MAX
 from halfev_ros.model.control.traction import TractionControl
 from halfev_ros.nodes.backpressure import held_publish
-from halfev_ros.nodes.common import (HalfevNode, TICK_QOS, main_for)
+from halfev_ros.nodes.common import TICK_QOS, HalfevNode, main_for
 from halfev_ros.nodes.decode import _deserialized, float64_data
 from halfev_ros.nodes.guard import InputGuard
 from halfev_ros.nodes.lockstep import Lockstep

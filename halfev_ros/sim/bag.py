@@ -98,8 +98,8 @@ import math
 import numpy as np
 import yaml
 
-from halfev_ros.io import bag, cdr
 from halfev_ros import contract
+from halfev_ros.io import bag, cdr
 
 SOURCE = "halfev-sim"
 PARAMS_KEY = "halfev.params_yaml"

@@ -10,26 +10,30 @@ reference and the speed PI, then runs the current-loop ticks in compiled code
 is its command line; the node graph is checked against it.
 """
 
-from dataclasses import dataclass, field
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from halfev_ros.contract import PLANT_STATE_LABELS
 from halfev_ros.config.derived import initial_conditions
 from halfev_ros.config.faults import DivergenceError, FaultSchedule, check_state
 from halfev_ros.config.params import ConfigError, loop_ratio
 from halfev_ros.config.scenario import Scenario
-from halfev_ros.sim.controller import hall_of_code, laws_of, new_law, role_law_params
-from halfev_ros.model.plant import kernel as K
-from halfev_ros.model.control.commutation import (N_OVERLAP_STATE, decode_gates, overlap_gates,
-                                                  overlap_parameters)
+from halfev_ros.contract import PLANT_STATE_LABELS
+from halfev_ros.model.control.commutation import (
+    N_OVERLAP_STATE,
+    decode_gates,
+    overlap_gates,
+    overlap_parameters,
+)
 from halfev_ros.model.control.pi import current_controller, current_pi_sample
 from halfev_ros.model.control.speed import SpeedLoop, feedforward_gain
 from halfev_ros.model.control.traction import TractionControl
 from halfev_ros.model.offline import N_GATES, run_current_ticks, run_speed_ticks
+from halfev_ros.model.plant import kernel as K
 from halfev_ros.model.plant.layout import AUX_FZ_FRONT, AUX_SLIP, AUX_TIRE_FORCE, N_PHASES
 from halfev_ros.model.plant.system import Plant
+from halfev_ros.sim.controller import hall_of_code, laws_of, new_law, role_law_params
 
 COL = {name: i for i, name in enumerate(PLANT_STATE_LABELS)}
 

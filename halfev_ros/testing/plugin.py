@@ -24,6 +24,7 @@ def halfev_graph():
     apply_safe_defaults()   # DDS on this host unless the user chose a discovery range
     import rclpy
     from rclpy.signals import SignalHandlerOptions
+
     from halfev_ros.testing import run_graph
     own = not rclpy.ok()
     if own:

@@ -336,7 +336,7 @@ def param_dump(graph, fqn, args, out):
     import yaml
     names = _names(graph, fqn)
     values = [python_value(v) for v in _values(graph, fqn, names)] if names else []
-    data = {fqn: {"ros__parameters": nested(zip(names, values))}}
+    data = {fqn: {"ros__parameters": nested(zip(names, values, strict=False))}}
     out.write(yaml.dump(data, default_flow_style=False) + "\n")
     return 0
 
@@ -348,7 +348,7 @@ def _state(graph, fqn):
 
 
 def _available(graph, fqn, all_of_them=False):
-    from lifecycle_msgs.srv import GetAvailableTransitions   # the type of both services
+    from lifecycle_msgs.srv import GetAvailableTransitions  # the type of both services
     service = "get_transition_graph" if all_of_them else "get_available_transitions"
     return graph.call(GetAvailableTransitions, fqn, service,
                       GetAvailableTransitions.Request()).available_transitions

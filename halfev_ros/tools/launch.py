@@ -43,27 +43,40 @@ import time
 
 import yaml
 
+from halfev_ros import contract
 from halfev_ros.config.params import ConfigError, parse_set
 from halfev_ros.errors import UserError
-from halfev_ros.io import bag
+from halfev_ros.graph.changes import ChangeLog, ChangeSchedule, describe, recorded_changes
+from halfev_ros.graph.external import DEFAULT_TIMEOUT as DEFAULT_EXTERNAL_TIMEOUT
+from halfev_ros.graph.external import ExternalNodes
 from halfev_ros.graph.inprocess import InProcessGraph
 from halfev_ros.graph.inputs import inputs_from_bag
-from halfev_ros import contract
-from halfev_ros.graph.external import DEFAULT_TIMEOUT as DEFAULT_EXTERNAL_TIMEOUT, ExternalNodes
 from halfev_ros.graph.params import graph_nodes, node_fqn, node_parameters, recorder_parameters
-from halfev_ros.graph.changes import ChangeLog, ChangeSchedule, describe, recorded_changes
-from halfev_ros.graph.summary import format_bag_summary
+from halfev_ros.graph.processes import (
+    EXIT_INTERRUPTED,
+    PROCESS_START_DELAY,
+    StopOnSignal,
+    run_processes,
+)
 from halfev_ros.graph.progress import PlantProgress, ProgressLines
 from halfev_ros.graph.refused import discard_refused_bags, refuse_a_taken_namespace
-from halfev_ros.graph.processes import (EXIT_INTERRUPTED, PROCESS_START_DELAY, StopOnSignal,
-                                        run_processes)
+from halfev_ros.graph.summary import format_bag_summary
+from halfev_ros.io import bag
 from halfev_ros.io.foxglove import DEFAULT_ADDRESS, parse_address
 from halfev_ros.model.plant.kernel import Y_V
 from halfev_ros.nodes.foxglove_bridge import DEFAULT_CURRENT_RATE
 from halfev_ros.rosenv import apply_safe_defaults
 from halfev_ros.tools.runargs import (
-    MAX_NAMESPACE_CHARS, RATE_MAX, RATE_MIN, ToolParser, check_duration, check_positive,
-    check_range, fail, load_run_inputs)
+    MAX_NAMESPACE_CHARS,
+    RATE_MAX,
+    RATE_MIN,
+    ToolParser,
+    check_duration,
+    check_positive,
+    check_range,
+    fail,
+    load_run_inputs,
+)
 
 PROG = "halfev-launch"
 MPS_TO_KMH = 3.6

@@ -13,7 +13,14 @@ import re
 import sys
 
 from halfev_ros.config.params import (
-    ROOT, ConfigError, load_config, load_configs, loop_ratio, parse_set, tick_period_ns)
+    ROOT,
+    ConfigError,
+    load_config,
+    load_configs,
+    loop_ratio,
+    parse_set,
+    tick_period_ns,
+)
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.errors import UserError
 

@@ -30,7 +30,8 @@ def _parse_window(text):
     try:
         a, b = (float(x) for x in text.split(":"))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"--window {text!r}: expected T0:T1 in s, e.g. 0:0.5")
+        raise argparse.ArgumentTypeError(
+            f"--window {text!r}: expected T0:T1 in s, e.g. 0:0.5") from None
     if not (math.isfinite(a) and math.isfinite(b)) or b <= a:
         raise argparse.ArgumentTypeError(f"--window {text!r}: expected T0 < T1 (s)")
     return a, b

@@ -36,7 +36,13 @@ from halfev_ros.sim.controller import load_law_class, parse_controllers
 from halfev_ros.sim.runner import run, write_npz
 from halfev_ros.sim.summary import format_summary, summary
 from halfev_ros.tools.runargs import (
-    ToolParser, check_duration, check_positive, fail, layout_of, load_run_inputs)
+    ToolParser,
+    check_duration,
+    check_positive,
+    fail,
+    layout_of,
+    load_run_inputs,
+)
 
 PROG = "halfev-sim"
 # A first stretch of the run slower than this [s] of wall time is (almost always) the

@@ -34,8 +34,14 @@ from halfev_ros import contract
 from halfev_ros.config.params import ConfigError, load_config, loop_ratio
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.graph.params import node_parameters, recorder_parameters
-from halfev_ros.graph.processes import (EXIT_INTERRUPTED, PROCESS_START_DELAY, StopOnSignal,
-                                        raise_interrupt, start_graph, stop_graph)
+from halfev_ros.graph.processes import (
+    EXIT_INTERRUPTED,
+    PROCESS_START_DELAY,
+    StopOnSignal,
+    raise_interrupt,
+    start_graph,
+    stop_graph,
+)
 from halfev_ros.io import diagnostics
 from halfev_ros.rosenv import apply_safe_defaults
 from halfev_ros.tools.runargs import RATE_MAX, RATE_MIN, ToolParser
@@ -81,6 +87,7 @@ class _DiagnosticsMonitor:
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.context import Context
         from rclpy.experimental import EventsExecutor
+
         from halfev_ros.nodes.guard import DIAGNOSTICS_QOS
         self.rclpy = rclpy
         self.context = Context()

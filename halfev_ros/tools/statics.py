@@ -27,8 +27,8 @@ Examples::
 import argparse
 import json
 import math
-from pathlib import Path
 import sys
+from pathlib import Path
 
 import yaml
 

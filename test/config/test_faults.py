@@ -11,18 +11,18 @@ no-load speed ``Vdc / (2 Ke)`` and the tire presets' peak friction.
 
 import numpy as np
 import pytest
+from diagchecks import last_status, rosbags_statuses
 
-from halfev_ros.io import bag
 from halfev_ros import contract
 from halfev_ros.config import faults
-from halfev_ros.graph.inprocess import InProcessGraph
-from halfev_ros.graph.params import node_parameters, recorder_parameters
-from halfev_ros.sim import runner as sim
-from halfev_ros.model.control.commutation import HIGH_PHASE, LOW_PHASE, pair_current
 from halfev_ros.config.params import ConfigError, load_config
 from halfev_ros.config.scenario import Scenario
+from halfev_ros.graph.inprocess import InProcessGraph
+from halfev_ros.graph.params import node_parameters, recorder_parameters
+from halfev_ros.io import bag
+from halfev_ros.model.control.commutation import HIGH_PHASE, LOW_PHASE, pair_current
+from halfev_ros.sim import runner as sim
 from halfev_ros.tools.launch import rejected_notes
-from diagchecks import last_status, rosbags_statuses
 
 ROADS = ("dry", "wet", "snow", "ice")
 COL = {name: i for i, name in enumerate(contract.PLANT_STATE_LABELS)}
@@ -188,7 +188,8 @@ def test_current_offset_biases_the_measured_pair_current_by_sector(cfg):
     )
     state = res.state
     k = np.arange(len(res.t)) * 10  # first current tick of each speed tick
-    measured = np.array([pair_current(int(h), *c) for h, c in zip(res.hall[k], res.currents[k])])
+    measured = np.array([pair_current(int(h), *c)
+                         for h, c in zip(res.hall[k], res.currents[k], strict=True)])
     true = state[:, COL["pair_current"]]
     bias = measured - true
     # expectation from I = (i_high - i_low)/2: +offset/2 where a is high, -offset/2 where low
@@ -215,7 +216,8 @@ def test_current_gain_error_scales_the_regulated_current(cfg):
         ),
     )
     k = np.arange(len(res.t)) * 10
-    measured = np.array([pair_current(int(h), *c) for h, c in zip(res.hall[k], res.currents[k])])
+    measured = np.array([pair_current(int(h), *c)
+                         for h, c in zip(res.hall[k], res.currents[k], strict=True)])
     true = res.state[:, COL["pair_current"]]
     m = _window(res, 0.06, 0.3)
     assert np.allclose(measured[m], 1.25 * true[m], rtol=1e-9, atol=1e-9)
@@ -513,10 +515,12 @@ def test_each_vehicles_bag_keeps_every_status_told_apart_by_hardware_id(tmp_path
 def test_fault_injected_through_the_parameter_service(tmp_path, rclpy_context):
     """``ros2 param set /plant fault_road ice`` during a run: the road changes from the next
     speed tick."""
-    from rcl_interfaces.msg import Parameter as ParamMsg, ParameterType, ParameterValue
+    import rclpy
+    from rcl_interfaces.msg import Parameter as ParamMsg
+    from rcl_interfaces.msg import ParameterType, ParameterValue
     from rcl_interfaces.srv import SetParameters
     from rosgraph_msgs.msg import Clock
-    import rclpy
+
     from halfev_ros.nodes.common import TICK_QOS
 
     sc = _write_scenario(tmp_path, [], 0.3)

@@ -14,9 +14,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from halfev_ros.tools import sim as sim_tool
 from halfev_ros.config.params import ConfigError, load_config
 from halfev_ros.config.scenario import Scenario
+from halfev_ros.tools import sim as sim_tool
 
 REPO = Path(__file__).resolve().parents[2]
 VEHICLE = yaml.safe_load((REPO / "config" / "half_ev.yaml").read_text(encoding="utf-8"))

@@ -15,14 +15,14 @@ import sys
 import numpy as np
 import pytest
 
-from halfev_ros.io import bag
 from halfev_ros import contract
+from halfev_ros.config.params import load_config
+from halfev_ros.config.scenario import Scenario
 from halfev_ros.graph.inprocess import InProcessGraph
 from halfev_ros.graph.inputs import inputs_from_bag
 from halfev_ros.graph.params import node_parameters, recorder_parameters
+from halfev_ros.io import bag
 from halfev_ros.sim import runner as sim
-from halfev_ros.config.params import load_config
-from halfev_ros.config.scenario import Scenario
 
 
 def _run_graph(tmp_path, rclpy_context, scenario="short_test", duration=0.2, namespaces=("/",),
@@ -33,7 +33,8 @@ def _run_graph(tmp_path, rclpy_context, scenario="short_test", duration=0.2, nam
                                      publish_clock=(i == 0)))
                 for i, ns in enumerate(namespaces)]
     outs = [str(tmp_path / f"{name}_{i}") for i in range(len(namespaces))]
-    recs = [(ns, recorder_parameters(cfg, sc, out)) for ns, out in zip(namespaces, outs)]
+    recs = [(ns, recorder_parameters(cfg, sc, out))
+            for ns, out in zip(namespaces, outs, strict=True)]
     graph = InProcessGraph(vehicles, recs, context=rclpy_context)
     try:
         failed = graph.spin(wall_limit=240)
@@ -129,7 +130,7 @@ def _assert_messages_equal_offline_bag(out, ns, res, offline_dir):
     graph = list(bag.read_raw(out, names))
     offline = list(bag.read_raw(offline_dir, names))
     assert len(graph) == len(offline) == 2 * len(res.t)
-    for (topic, _, t_ns, data), ref in zip(graph, offline):
+    for (topic, _, t_ns, data), ref in zip(graph, offline, strict=False):
         assert (topic, t_ns, bytes(data)) == (ref[0], ref[2], bytes(ref[3])), (topic, t_ns)
 
 
@@ -138,7 +139,7 @@ def test_two_runs_identical_and_two_vehicles_do_not_cross_talk(tmp_path, rclpy_c
     # two vehicles in one graph: if any message leaked between namespaces the
     # pairing by order would break and the data would differ from the offline run
     _, _, outs, _ = _run_graph(tmp_path, rclpy_context, namespaces=("/car1", "/car2"))
-    for ns, out in zip(("/car1", "/car2"), outs):
+    for ns, out in zip(("/car1", "/car2"), outs, strict=False):
         _assert_equal_to_offline(out, ns, offline_short)
         # the frame ids carry the namespace (car1/odom, car1/base_link)
         _assert_messages_equal_offline_bag(out, ns, offline_short, tmp_path / f"offline{ns}")
@@ -158,6 +159,7 @@ def test_two_runs_identical_and_two_vehicles_do_not_cross_talk(tmp_path, rclpy_c
 
 def test_runtime_parameter_validation(rclpy_context):
     from rclpy.parameter import Parameter
+
     from halfev_ros.nodes.speed_pi import SpeedPINode
     node = SpeedPINode(context=rclpy_context)
     node.trigger_configure()   # the PI exists from configure on
@@ -179,6 +181,7 @@ def test_runtime_parameter_validation(rclpy_context):
 def test_missing_node_stops_lockstep_start_with_its_name(rclpy_context):
     from rclpy.experimental import EventsExecutor
     from rclpy.parameter import Parameter
+
     from halfev_ros.nodes.plant import PlantNode
     # a namespace of its own: nodes of earlier graphs may linger in the DDS graph view
     node = PlantNode(namespace="/lonely_plant", context=rclpy_context, parameter_overrides=[
@@ -202,6 +205,7 @@ def test_missing_node_stops_lockstep_start_with_its_name(rclpy_context):
 def test_plant_waits_for_the_overlap_commutation_as_a_phase_currents_reader(rclpy_context):
     from rclpy.experimental import EventsExecutor
     from rclpy.parameter import Parameter
+
     from halfev_ros.nodes.plant import PlantNode
     node = PlantNode(namespace="/lonely_overlap", context=rclpy_context, parameter_overrides=[
         Parameter("scenario", value="short_test"), Parameter("start_timeout", value=0.3),
@@ -276,6 +280,7 @@ def _ros2_run_path(node):
 
 def test_ros2_run_executables_start_with_params(ros_env, rclpy_context):
     import time
+
     from halfev_ros.resources import config_dir
     params_file = os.path.join(config_dir(), "half_ev.yaml")
     exe = _ros2_run_path("current_pi")
@@ -374,7 +379,7 @@ def test_graph_equals_offline_with_overlapping_commutation(tmp_path, rclpy_conte
     _assert_equal_to_offline(out, "/", res)
     table = np.zeros(6)
     acted = 0
-    for code, u, g in zip(res.hall, res.duty, res.gates):
+    for code, u, g in zip(res.hall, res.duty, res.gates, strict=False):
         decode_gates(int(code), u, table)
         acted += not np.array_equal(table, g)
     assert acted > 50, acted   # measured: 85 ticks, at nearly every one of the 91 commutations

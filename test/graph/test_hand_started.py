@@ -14,6 +14,7 @@ import subprocess
 import time
 
 import pytest
+from conftest import node_executable, tool
 
 from halfev_ros.config.derived import DERIVED
 from halfev_ros.config.params import load_config
@@ -21,7 +22,6 @@ from halfev_ros.config.scenario import Scenario
 from halfev_ros.graph.params import node_parameters
 from halfev_ros.io import bag
 from halfev_ros.resources import config_dir
-from conftest import tool, node_executable
 
 LIB = os.path.dirname(node_executable("plant"))
 NS = "/car9"
@@ -68,7 +68,8 @@ def _get_parameters(context, fqn, names, deadline):
         future = client.call_async(GetParameters.Request(names=list(names)))
         executor.spin_until_future_complete(future, timeout_sec=60.0)
         assert future.done(), f"{fqn}: get_parameters did not answer"
-        return dict(zip(names, (parameter_value_to_python(v) for v in future.result().values)))
+        values = (parameter_value_to_python(v) for v in future.result().values)
+        return dict(zip(names, values, strict=True))
     finally:
         executor.remove_node(node)
         node.destroy_node()
@@ -196,7 +197,8 @@ def test_nodes_started_by_hand_record_the_launch_bag(tmp_path, ros_env, rclpy_co
     assert len(by_hand["/current_ref"]) == round(RUN_S * 1000)
     for topic in by_launch:
         assert len(by_hand[topic]) == len(by_launch[topic]), topic
-    differ = {topic: [i for i, (a, b) in enumerate(zip(by_hand[topic], by_launch[topic]))
-                      if not _same_message(a, b)][:3] for topic in by_launch}
+    pairs = {topic: zip(by_hand[topic], by_launch[topic], strict=True) for topic in by_launch}
+    differ = {topic: [i for i, (a, b) in enumerate(pairs[topic]) if not _same_message(a, b)][:3]
+              for topic in by_launch}
     differ = {topic: first for topic, first in differ.items() if first}
     assert not differ, f"topics differing (first message index): {differ}"

@@ -58,7 +58,8 @@ def _interrupt(proc):
     except subprocess.TimeoutExpired:
         os.killpg(proc.pid, signal.SIGKILL)
         out, err = proc.communicate()
-        raise AssertionError(f"still running {STOP_TIMEOUT} s after SIGINT: {err[-3000:]}")
+        raise AssertionError(
+            f"still running {STOP_TIMEOUT} s after SIGINT: {err[-3000:]}") from None
     return proc.returncode, out, err
 
 

@@ -65,7 +65,7 @@ def test_paced_run_efficiencies_are_integrated_energies_within_one(tmp_path):
     dt_i = 1.0 / cfg["current_pi"]["current_loop_rate"]
     resistance = cfg["plant"]["phase_resistance"]
     ends = [g["start_s"] for g in s["segments"][1:]] + [sc.duration]
-    for seg, end in zip(s["segments"], ends):
+    for seg, end in zip(s["segments"], ends, strict=False):
         trac, regen = seg["traction_efficiency"], seg["regeneration_efficiency"]
         eff = trac if trac is not None else regen
         assert eff is not None and 0.0 < eff <= 1.0, seg

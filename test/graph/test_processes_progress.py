@@ -83,6 +83,7 @@ def test_monitor_receives_diagnostics_over_dds_and_closes(rclpy_context):
     (every second), here sent until it arrives."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
+
     from halfev_ros.nodes.guard import DIAGNOSTICS_QOS
 
     node = rclpy.create_node("plant", namespace="/pp_dds", context=rclpy_context)
@@ -105,6 +106,7 @@ def test_monitor_receives_diagnostics_over_dds_and_closes(rclpy_context):
 
 def test_progress_lines_come_every_ten_seconds_of_wall_time_only():
     import io
+
     from halfev_ros.graph.progress import LINE_PERIOD, ProgressLines
     now = [100.0]
     out = io.StringIO()
@@ -132,6 +134,7 @@ def test_in_process_launch_writes_progress_lines_off_a_terminal(ros_env, capfd):
     """A real in-process run with a short line period: lines with the sim time and RTF,
     each one line (no carriage return)."""
     import io
+
     from halfev_ros.config.params import load_config
     from halfev_ros.config.scenario import Scenario
     from halfev_ros.graph.params import node_parameters

@@ -17,17 +17,18 @@ import time
 
 import numpy as np
 import pytest
-
-from halfev_ros.io import bag
-from halfev_ros.graph.inprocess import InProcessGraph
-from halfev_ros.graph.params import node_parameters
-from halfev_ros.tools import bag as bag_cli, launch, report
-from halfev_ros.sim import runner as sim
 from spinning import spin as _spin
-from halfev_ros.tools import sim as sim_tool
+
 from halfev_ros.config.faults import DivergenceError
 from halfev_ros.config.params import load_config
 from halfev_ros.config.scenario import Scenario
+from halfev_ros.graph.inprocess import InProcessGraph
+from halfev_ros.graph.params import node_parameters
+from halfev_ros.io import bag
+from halfev_ros.sim import runner as sim
+from halfev_ros.tools import bag as bag_cli
+from halfev_ros.tools import launch, report
+from halfev_ros.tools import sim as sim_tool
 
 GOOD_SCENARIO = """scenario:
   name: t
@@ -290,6 +291,7 @@ def _diag_listener(probe, node_fqn):
     """The statuses of node ``node_fqn`` on /diagnostics, as they arrive: dicts with
     ``level`` (int), ``message``, ``hardware_id`` and the key-values read back."""
     from diagnostic_msgs.msg import DiagnosticArray
+
     from halfev_ros.io import diagnostics as D
     from halfev_ros.nodes.guard import DIAGNOSTICS_QOS
 
@@ -309,8 +311,9 @@ def _diag_listener(probe, node_fqn):
 def test_commutation_rejects_bad_hall_and_duty_and_keeps_running(rclpy_context):
     from rclpy.parameter import Parameter
     from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
-    from halfev_ros.nodes.commutation import CommutationNode
+
     from halfev_ros.nodes.common import TICK_QOS
+    from halfev_ros.nodes.commutation import CommutationNode
 
     node = _up(CommutationNode(
         context=rclpy_context,
@@ -363,8 +366,9 @@ def test_commutation_rejects_bad_hall_and_duty_and_keeps_running(rclpy_context):
 
 def test_lockstep_rejection_keeps_the_pairing(rclpy_context):
     from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
-    from halfev_ros.nodes.commutation import CommutationNode
+
     from halfev_ros.nodes.common import TICK_QOS
+    from halfev_ros.nodes.commutation import CommutationNode
 
     node = _up(CommutationNode(context=rclpy_context, namespace="/rb_lock"))
     probe, ex = _probe(rclpy_context, "/rb_lock")
@@ -411,8 +415,9 @@ def test_lockstep_rejection_keeps_the_pairing(rclpy_context):
 def test_overlap_commutation_pairs_three_inputs_and_rejects_bad_currents(rclpy_context):
     from rclpy.parameter import Parameter
     from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
-    from halfev_ros.nodes.commutation import CommutationNode
+
     from halfev_ros.nodes.common import TICK_QOS
+    from halfev_ros.nodes.commutation import CommutationNode
 
     node = _up(CommutationNode(context=rclpy_context, namespace="/rb_overlap",
                                parameter_overrides=[Parameter("overlap", value=True)]))
@@ -454,8 +459,9 @@ def test_overlap_commutation_pairs_three_inputs_and_rejects_bad_currents(rclpy_c
 def test_current_pi_rejects_bad_currents_and_reference(rclpy_context):
     from rclpy.parameter import Parameter
     from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
-    from halfev_ros.nodes.current_pi import CurrentPINode
+
     from halfev_ros.nodes.common import TICK_QOS
+    from halfev_ros.nodes.current_pi import CurrentPINode
 
     node = _up(CurrentPINode(
         context=rclpy_context,
@@ -501,6 +507,7 @@ def test_current_pi_rejects_bad_currents_and_reference(rclpy_context):
 
 def _paced_plant(context, ns, **extra):
     from rclpy.parameter import Parameter
+
     from halfev_ros.nodes.plant import PlantNode
 
     values = {
@@ -520,6 +527,7 @@ def _paced_plant(context, ns, **extra):
 
 def test_plant_rejects_unsafe_gates_and_keeps_running(rclpy_context):
     from std_msgs.msg import Float64MultiArray
+
     from halfev_ros.nodes.common import TICK_QOS
 
     node = _paced_plant(rclpy_context, "/rb_gates", publish_clock=False)
@@ -551,6 +559,7 @@ def test_plant_rejects_unsafe_gates_and_keeps_running(rclpy_context):
 
 def test_runtime_parameter_changes_to_invalid_values_are_refused(rclpy_context):
     from rclpy.parameter import Parameter
+
     from halfev_ros.nodes.commutation import CommutationNode
     from halfev_ros.nodes.current_pi import CurrentPINode
 
@@ -596,6 +605,7 @@ def test_runtime_parameter_changes_to_invalid_values_are_refused(rclpy_context):
 def test_paced_plant_opens_the_switches_when_commands_stop(rclpy_context):
     """A commutation that stops answering: within two current-loop periods every switch opens."""
     from std_msgs.msg import Float64MultiArray, UInt8MultiArray
+
     from halfev_ros.model.control.commutation import decode_gates
     from halfev_ros.nodes.common import TICK_QOS
 

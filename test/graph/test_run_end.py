@@ -10,8 +10,12 @@ import pytest
 
 from halfev_ros.config.params import load_config
 from halfev_ros.config.scenario import Scenario
-from halfev_ros.graph.params import (graph_nodes, node_parameters, recorder_parameters,
-                                     write_params_file)
+from halfev_ros.graph.params import (
+    graph_nodes,
+    node_parameters,
+    recorder_parameters,
+    write_params_file,
+)
 from halfev_ros.graph.processes import executable
 from halfev_ros.io import bag
 

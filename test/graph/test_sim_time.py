@@ -7,7 +7,7 @@ import yaml
 
 from halfev_ros.config.params import load_config
 from halfev_ros.config.scenario import Scenario
-from halfev_ros.graph.params import (node_parameters, recorder_parameters, write_params_file)
+from halfev_ros.graph.params import node_parameters, recorder_parameters, write_params_file
 
 
 def test_every_node_but_the_clock_owner_uses_sim_time(tmp_path):
@@ -36,6 +36,7 @@ def _info(gid, seq):
 def test_in_process_nodes_share_one_clock_reader(rclpy_context):
     import rclpy
     from rclpy.parameter import Parameter
+
     from halfev_ros.graph.simtime import share_clock_subscription
     sim = [Parameter("use_sim_time", value=True)]
     nodes = [rclpy.create_node(f"st{i}", context=rclpy_context, parameter_overrides=sim)

@@ -216,6 +216,7 @@ def test_one_byte_flip_in_a_message_index_is_found_and_repaired(tmp_path):
 def test_new_bags_carry_a_data_section_crc_that_covers_the_indexes(tmp_path):
     from mcap.records import DataEnd
     from mcap.stream_reader import StreamReader
+
     from halfev_ros.io.cdr.message import float64_bytes, float64_from_bytes
     out = tmp_path / "new"
     with bag.BagWriter(out, chunk_size=4096) as w:
@@ -337,10 +338,8 @@ def test_read_only_directory_and_a_file_in_the_way(tmp_path, ros_env):
     a_file.write_text("not a directory")
     cases = [(a_file / "run", "errno 20"), (a_file, "exists")]
     with contextlib.ExitStack() as stack:
-        try:
+        with contextlib.suppress(pytest.skip.Exception):
             cases.append((stack.enter_context(_read_only_dir(tmp_path)) / "run", "errno 30"))
-        except pytest.skip.Exception:
-            pass
         for out, words in cases:
             r = _launch(ros_env, out, duration=0.05)
             assert r.returncode == 2 and str(out) in r.stderr and words in r.stderr, r.stderr
@@ -365,6 +364,7 @@ def test_recorder_process_stops_by_itself_when_the_disk_is_full(tmp_path, ros_en
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from std_msgs.msg import Float64MultiArray
+
     from halfev_ros.nodes.recorder.node import LOCKSTEP_QOS
     ns = f"/full_{os.getpid()}"
     with _small_fs(tmp_path) as (small, limit):
@@ -422,6 +422,7 @@ def test_gain_ranges_in_the_schema(node, key, value, words):
 @pytest.mark.graph
 def test_gains_and_timeouts_refused_at_start_and_at_run_time(rclpy_context):
     from rclpy.parameter import Parameter
+
     from halfev_ros.nodes.current_pi import CurrentPINode
     from halfev_ros.nodes.plant import PlantNode
     from halfev_ros.nodes.speed_pi import SpeedPINode

@@ -130,6 +130,7 @@ def test_progress_monitor_takes_no_spoofed_plant_status(ros_env):
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from rclpy.context import Context
+
     from halfev_ros.graph.progress import PlantProgress
     from halfev_ros.nodes.guard import DIAGNOSTICS_QOS
     attacker = _attacker(ros_env, "intruder", "/pg", 120)
@@ -217,6 +218,7 @@ def test_processes_launch_refused_by_a_twin_node_name_leaves_no_bag(ros_env, tmp
     """--processes: a node of the same name already runs in the namespace; the bring-up is
     refused before any transition and the bag its recorder started is removed."""
     from pathlib import Path
+
     from halfev_ros.graph.processes import executable
     repo = Path(__file__).resolve().parents[2]
     twin = subprocess.Popen(executable("commutation") + ["--ros-args", "-r", "__ns:=/ptw"],

@@ -13,9 +13,8 @@ import numpy as np
 import pytest
 import yaml
 
-
-from halfev_ros.io import bag, cdr
 from halfev_ros import contract
+from halfev_ros.io import bag, cdr
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
@@ -52,7 +51,7 @@ def _write_sample(path, compression="zstd", chunk_size=bag.DEFAULT_CHUNK_SIZE, n
         w.write_batch("/ev/hall", t_fast, cdr.uint8_multiarray(hall))
         layout = cdr.MultiArrayLayout.labelled(labels)
         w.write_batch("/ev/plant_state", t_slow, cdr.float64_multiarray(state, layout))
-        for t, v in zip(t_slow, speed):  # the one-message path
+        for t, v in zip(t_slow, speed, strict=False):  # the one-message path
             w.write("/clock", int(t), cdr.clock_bytes(int(t)))
             w.write("/ev/wheel_speed", int(t), cdr.float64_bytes(float(v)))
     return dict(currents=currents, hall=hall, speed=speed, state=state, t_fast=t_fast,
@@ -248,9 +247,9 @@ def test_writer_refuses_non_empty_dir_and_bad_args(tmp_path):
         bag.BagWriter(tmp_path / "old")
     with pytest.raises(bag.BagError, match="unknown compression"):
         bag.BagWriter(tmp_path / "new", compression="gzip")
-    with bag.BagWriter(tmp_path / "ok") as w:
-        with pytest.raises(bag.BagError, match="add_topic first"):
-            w.write("/missing", 0, b"")
+    with bag.BagWriter(tmp_path / "ok") as w, \
+            pytest.raises(bag.BagError, match="add_topic first"):
+        w.write("/missing", 0, b"")
 
 
 def test_read_arrays_sorts_overlapping_chunks(tmp_path):

@@ -62,6 +62,6 @@ def test_rosbag2_compression_fields_would_decompress_twice(tmp_path):
     info.update(compression_format="zstd", compression_mode="FILE")
     with open(wrong / "metadata.yaml", "w", encoding="utf-8") as f:
         yaml.safe_dump({"rosbag2_bagfile_information": info}, f)
-    with pytest.raises(Exception, match="(?i)zstandard|decompress|frame"):
-        with Reader(wrong) as reader:
-            list(reader.messages())
+    with pytest.raises(Exception, match="(?i)zstandard|decompress|frame"), \
+            Reader(wrong) as reader:
+        list(reader.messages())

@@ -13,22 +13,25 @@ import struct
 
 import numpy as np
 import pytest
-from rclpy.serialization import deserialize_message, serialize_message
 from nav_msgs.msg import Odometry
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import BatteryState, JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, UInt8MultiArray
 
-from halfev_ros.io import cdr
-from halfev_ros.model.plant import kernel as K
-from halfev_ros.model.control.commutation import pair_current
-from halfev_ros.model.control.pi import current_pi_sample, pi_step
-from halfev_ros.model.plant.system import Plant
-from halfev_ros.io.cdr import topics as T
-from halfev_ros.io.cdr.message import (float64_from_bytes, float64_six_from_bytes,
-                                       float64_triple_from_bytes)
-from halfev_ros.nodes import decode
 from halfev_ros.config.params import load_config
 from halfev_ros.config.scenario import Scenario
+from halfev_ros.io import cdr
+from halfev_ros.io.cdr import topics as T
+from halfev_ros.io.cdr.message import (
+    float64_from_bytes,
+    float64_six_from_bytes,
+    float64_triple_from_bytes,
+)
+from halfev_ros.model.control.commutation import pair_current
+from halfev_ros.model.control.pi import current_pi_sample, pi_step
+from halfev_ros.model.plant import kernel as K
+from halfev_ros.model.plant.system import Plant
+from halfev_ros.nodes import decode
 from halfev_ros.sim.runner import initial_conditions
 
 
@@ -208,6 +211,7 @@ def test_checked_tick_refuses_unsafe_duties_and_leaves_the_state(plant, duties, 
 def test_lockstep_plant_node_applies_safe_gates_and_opens_the_switches_otherwise(rclpy_context):
     """The plant node's per-tick path, without middleware: gates bytes in, state out."""
     from rclpy.parameter import Parameter
+
     from halfev_ros.nodes.plant import PlantNode
     node = PlantNode(context=rclpy_context, namespace="/hot_plant", parameter_overrides=[
         Parameter("scenario", value="short_test"), Parameter("duration", value=0.01)])

@@ -13,12 +13,12 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
+from halfev_ros.config.params import load_config
 from halfev_ros.model.plant import chassis as CH
 from halfev_ros.model.plant import kernel as K
 from halfev_ros.model.plant import layout
 from halfev_ros.model.plant import tire as T
 from halfev_ros.model.plant.system import Plant, steady_state
-from halfev_ros.config.params import load_config
 
 # Reference car, docs/model.md sec. 6
 M, G, LF, LR, H = 600.0, 9.81, 1.0, 1.2, 0.55
@@ -114,7 +114,8 @@ def test_plant_outputs_satisfy_the_load_transfer_formula():
     aux = plant.state_values()
     slots = (layout.AUX_SLIP, layout.AUX_TIRE_FORCE, layout.AUX_FZ_FRONT, layout.AUX_FZ_REAR,
              layout.AUX_DRAG, layout.AUX_LIFT, layout.AUX_ACCELERATION)
-    col = dict(zip(("slip", "tire_force", "fvf", "fvr", "drag", "lift", "acc"), aux[list(slots)]))
+    names = ("slip", "tire_force", "fvf", "fvr", "drag", "lift", "acc")
+    col = dict(zip(names, aux[list(slots)], strict=True))
     assert col["slip"] == pytest.approx(0.03 / 1.03, rel=1e-12)
     ground = M * col["acc"] + col["drag"] + M * G * math.sin(slope)
     fvf_model = (M * G * math.cos(slope) * LR - H * ground) / L - col["lift"] * LR / L

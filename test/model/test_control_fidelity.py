@@ -14,8 +14,12 @@ from halfev_ros.config.params import load_config
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.io import bag
 from halfev_ros.model.control import commutation
-from halfev_ros.model.control.commutation import (decode_gates, incoming_current, pair_current,
-                                                  torque_current)
+from halfev_ros.model.control.commutation import (
+    decode_gates,
+    incoming_current,
+    pair_current,
+    torque_current,
+)
 from halfev_ros.model.control.pi import PIController, current_pi_sample, pi_step
 from halfev_ros.model.control.speed import SpeedLoop, ramp_feedforward_gain
 from halfev_ros.model.plant import kernel as K
@@ -204,7 +208,8 @@ def test_overlap_runs_alike_on_every_path_of_the_offline_runner():
     table = np.zeros(6)
     window = (clean.current_t >= 0.03) & (clean.current_t < 0.07)
     acted = 0
-    for code, u, g in zip(clean.hall[window], clean.duty[window], clean.gates[window]):
+    for code, u, g in zip(clean.hall[window], clean.duty[window], clean.gates[window],
+                          strict=True):
         decode_gates(int(code), u, table)
         acted += not np.array_equal(table, g)
     assert acted > 20, acted   # measured: 37 ticks, one per commutation in the window

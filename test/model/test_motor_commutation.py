@@ -13,11 +13,11 @@ import math
 import numpy as np
 import pytest
 
-from halfev_ros.model.control import commutation as C
-from halfev_ros.model.plant import motor as M
-from halfev_ros.model.plant import layout as L
-from halfev_ros.model.plant.system import Plant
 from halfev_ros.config.params import load_config
+from halfev_ros.model.control import commutation as C
+from halfev_ros.model.plant import layout as L
+from halfev_ros.model.plant import motor as M
+from halfev_ros.model.plant.system import Plant
 
 TWO_PI = 2.0 * math.pi
 DEG = math.pi / 180.0
@@ -134,7 +134,7 @@ def test_hall_code_changes_exactly_at_sector_edges():
 
 def test_hall_codes_are_gray_and_each_bit_is_high_for_180_degrees():
     codes = [TABLE[s][0] for s in range(1, 7)]
-    for a, b in zip(codes, codes[1:] + codes[:1]):
+    for a, b in zip(codes, codes[1:] + codes[:1], strict=False):
         assert bin(a ^ b).count("1") == 1, f"{a:03b} -> {b:03b} changes more than one bit"
     theta = (np.arange(3600) + 0.5) * TWO_PI / 3600
     bits = np.array([[(C.hall_code(t, 0.0) >> (2 - j)) & 1 for j in range(3)] for t in theta])
@@ -180,7 +180,7 @@ def test_commutation_table_drives_flat_tops():
 @pytest.mark.parametrize("u", [-1.0, -0.37, 0.0, 0.25, 1.0])
 def test_decode_gates_duties_and_line_voltage(u):
     vdc = 300.0
-    for sector, (code, high, low) in TABLE.items():
+    for code, high, low in TABLE.values():
         g = gates_of(code, u)
         off = 3 - high - low
         assert np.all((g >= 0.0) & (g <= 1.0))
@@ -248,7 +248,7 @@ def bench():
 def test_plant_mean_torque_sign_in_every_sector_at_low_speed(bench, u):
     # 2 rad/s (line EMF 5.2 V << |u|*Vdc = 90 V): in 20 ms the rotor turns 0.04 rad mech = 27 deg
     # electrical, so starting 10 deg into a sector it stays on the sector's table row.
-    for sector, (code, high, low) in TABLE.items():
+    for sector, (code, _high, _low) in TABLE.items():
         plant = Plant(bench)
         plant.y[L.Y_THETA] = ((60 * (sector - 1) + 10) * DEG) / bench["pole_pairs"]
         plant.y[L.Y_W] = 2.0

@@ -22,16 +22,16 @@ import numpy as np
 import pytest
 
 from halfev_ros import contract
-from halfev_ros.sim import runner as sim
-from halfev_ros.model.plant import kernel as K
-from halfev_ros.model.plant import layout as L
-from halfev_ros.model.plant.inverter import conduction
+from halfev_ros.config.params import load_config
+from halfev_ros.config.scenario import Scenario
 from halfev_ros.model.control.commutation import decode_gates
 from halfev_ros.model.control.pi import current_controller
 from halfev_ros.model.offline import run_current_ticks
+from halfev_ros.model.plant import kernel as K
+from halfev_ros.model.plant import layout as L
+from halfev_ros.model.plant.inverter import conduction
 from halfev_ros.model.plant.system import Plant
-from halfev_ros.config.params import load_config
-from halfev_ros.config.scenario import Scenario
+from halfev_ros.sim import runner as sim
 
 # Reference car and motor, docs/model.md sec. 6
 M, G, LF, LR, H = 600.0, 9.81, 1.0, 1.2, 0.55
@@ -290,7 +290,7 @@ def test_plant_state_labels_name_the_values_evaluate_fills():
     plant.y[L.Y_W] = 70.0
     plant.y[L.Y_V] = 19.0
     plant.y[L.Y_X] = 123.0
-    get = dict(zip(plant.state_labels, plant.state_values()))
+    get = dict(zip(plant.state_labels, plant.state_values(), strict=False))
     assert (get["wheel_speed"], get["vehicle_speed"], get["position"]) == (70.0, 19.0, 123.0)
     assert (get["slope"], get["wind_speed"]) == (math.radians(2.0), 3.0)
     assert get["emf_ab"] == get["emf_a"] - get["emf_b"]

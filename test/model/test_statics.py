@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from halfev_ros.tools import statics as cli
 from halfev_ros.model import statics
+from halfev_ros.tools import statics as cli
 
 # Paper 2 (Sateesh et al. 2017) vehicle.
 M, G, L, L1, H = 300.0, 9.81, 2.6, 1.6, 0.8

@@ -14,15 +14,15 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from halfev_ros.contract import PLANT_STATE_LABELS
-from halfev_ros.model.plant import kernel as K
-from halfev_ros.model.plant import layout as L
-from halfev_ros.model.control.pi import current_controller, speed_controller
-from halfev_ros.model.offline import run_current_ticks
-from halfev_ros.model.statics import normal_reactions
-from halfev_ros.model.plant.system import Plant, steady_state
 from halfev_ros.config.params import load_config, loop_ratio
 from halfev_ros.config.scenario import Scenario
+from halfev_ros.contract import PLANT_STATE_LABELS
+from halfev_ros.model.control.pi import current_controller, speed_controller
+from halfev_ros.model.offline import run_current_ticks
+from halfev_ros.model.plant import kernel as K
+from halfev_ros.model.plant import layout as L
+from halfev_ros.model.plant.system import Plant, steady_state
+from halfev_ros.model.statics import normal_reactions
 
 KMH = 1.0 / 3.6
 
@@ -105,7 +105,7 @@ def test_plant_api_labels_values_and_joints(vals):
     plant.y[L.Y_THETA] = 0.1 / vals["gear_ratio"]   # sector 1: A high, B low
     values = plant.state_values()
     assert len(values) == len(labels)
-    get = dict(zip(labels, values))
+    get = dict(zip(labels, values, strict=False))
     assert get["wheel_speed_rear_left"] == pytest.approx(40.0)
     assert get["wheel_speed_rear_right"] == pytest.approx(42.0)
     assert get["wheel_speed_front"] == pytest.approx(39.0)
@@ -144,12 +144,9 @@ def test_loads_held_at_rest_on_a_slope_match_statics(vals, slope_deg):
         return plant.state_values()[labels.index("acceleration")]
 
     # the rear-wheel creep speed at which the tire forces hold the vehicle (V = 0, dV/dt = 0)
-    if slope_deg == 0.0:
-        w_hold = 0.0
-    else:
-        w_hold = brentq(accel, -0.5, 0.5, xtol=1e-15)
+    w_hold = 0.0 if slope_deg == 0.0 else brentq(accel, -0.5, 0.5, xtol=1e-15)
     accel(w_hold)
-    get = dict(zip(labels, plant.state_values()))
+    get = dict(zip(labels, plant.state_values(), strict=False))
     assert abs(get["acceleration"]) < 1e-9
     expect = normal_reactions(vals["mass"], vals["cog_to_front"] + vals["cog_to_rear"],
                               vals["cog_to_front"], vals["cog_height"], slope, vals["gravity"])
@@ -222,7 +219,7 @@ def test_coast_down_matches_drag_and_rolling(vals):
     gates = np.zeros(6)
     times = np.arange(0.0, 10.01, 0.5)
     speeds = [plant.y[L.Y_V]]
-    for a, b in zip(times[:-1], times[1:]):
+    for a, b in zip(times[:-1], times[1:], strict=False):
         K.advance(plant.y, plant.p, plant.env, gates, a, b - a)
         speeds.append(plant.y[L.Y_V])
     # the back-EMF stays below the bus: no current

@@ -51,7 +51,7 @@ def test_on_ice_the_slip_passes_the_peak_without_and_holds_the_target_with(ice_r
     fz = float(off.column("normal_load_front").mean())
     _, peak_slip = peak(off.config["plant"]["tire_model"], "ice", fz)
     assert abs(off.column("slip")).max() > 5 * peak_slip      # the wheel spins up
-    assert TARGET < peak_slip
+    assert peak_slip > TARGET
     late = on.t >= 0.5
     assert np.abs(on.column("slip")[late] - TARGET).max() < BAND
     # the limited reference is what current_pi got; the speed PI asked for more

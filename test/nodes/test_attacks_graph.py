@@ -21,6 +21,8 @@ import time
 
 import numpy as np
 import pytest
+from spinning import probe as _probe
+from spinning import spin
 
 from halfev_ros.config.params import load_config
 from halfev_ros.config.scenario import Scenario
@@ -29,7 +31,6 @@ from halfev_ros.graph.params import node_parameters, recorder_parameters
 from halfev_ros.io import bag
 from halfev_ros.io.cdr import topics as T
 from halfev_ros.sim import runner as sim
-from spinning import probe as _probe, spin
 
 _RUNS = itertools.count()
 DURATION = 1.0   # s of sim time of the lockstep runs here (the attacks land during them)
@@ -236,6 +237,7 @@ def _spin(ex, seconds, until=None):
 
 def _node(kind, context, ns, **values):
     from rclpy.parameter import Parameter
+
     from halfev_ros.graph.inprocess import _node_classes
     overrides = [Parameter(k, value=v) for k, v in values.items()]
     if kind in ("plant", "driver"):
@@ -289,6 +291,7 @@ def test_malformed_bytes_are_rejected_counted_and_the_node_goes_on(rclpy_context
 def _status_listener(probe, node_fqn):
     """The statuses of node ``node_fqn`` on /diagnostics, as they arrive."""
     from diagnostic_msgs.msg import DiagnosticArray
+
     from halfev_ros.nodes.guard import DIAGNOSTICS_QOS
     seen = []
     name = "halfev" + node_fqn
@@ -335,6 +338,7 @@ def test_a_gap_in_the_producers_sequence_stops_the_lockstep_naming_topic_and_pro
 
 def test_paced_inputs_older_than_their_validity_are_dropped_never_applied(rclpy_context):
     from std_msgs.msg import Float64, UInt8MultiArray
+
     from halfev_ros.nodes.common import TICK_QOS
     # validity 1000 current-loop periods at the pace 1: 100 ms
     node = _node("commutation", rclpy_context, "/stale", mode="paced", input_validity=1000.0)
@@ -364,6 +368,7 @@ def test_paced_inputs_older_than_their_validity_are_dropped_never_applied(rclpy_
 
 def test_paced_fail_safe_ticks_after_the_start_up_fail_the_run(rclpy_context):
     from std_msgs.msg import Float64MultiArray
+
     from halfev_ros.nodes.common import TICK_QOS
     node = _node("plant", rclpy_context, "/failsafe", mode="paced", rate=0.05, duration=0.02,
                  start_timeout=0.2)
@@ -411,6 +416,7 @@ def test_paced_recorder_stamps_tick_topics_by_arrival_and_counts_what_was_publis
 def test_a_second_publisher_of_a_plant_sensor_at_the_start_is_refused(tmp_path, rclpy_context):
     import rclpy
     from std_msgs.msg import UInt8MultiArray
+
     from halfev_ros.nodes.common import TICK_QOS
     intruder = rclpy.create_node("intruder", context=rclpy_context)
     intruder.create_publisher(UInt8MultiArray, "hall", TICK_QOS)

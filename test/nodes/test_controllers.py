@@ -14,8 +14,8 @@ the n-th message of every input topic forms tick n, for any order of arrival.
 import numpy as np
 import pytest
 
-from halfev_ros.model.control.pi import PIController, current_controller, speed_controller
 from halfev_ros.config.params import load_config
+from halfev_ros.model.control.pi import PIController, current_controller, speed_controller
 from halfev_ros.nodes.lockstep import Lockstep
 
 ROUND = 1e-12  # a handful of float additions of O(1) numbers
@@ -34,7 +34,7 @@ def test_unsaturated_pi_is_kp_e_plus_sum_ki_dt_e():
     errors = [0.3, -0.2, 0.5, 0.0, 1.0]
     outs, _ = run(pi, errors)
     integral = 0.0
-    for e, u in zip(errors, outs):
+    for e, u in zip(errors, outs, strict=False):
         # the output at sample k uses the integral of samples 0..k-1
         assert u == pytest.approx(2.0 * e + integral, abs=ROUND)
         integral += 10.0 * 0.1 * e
@@ -173,7 +173,7 @@ def test_lockstep_pairs_the_nth_messages_whatever_the_order_of_arrival(seed):
         # a tick runs as soon as both of its messages are there, and only then
         assert pairing.tick == len(ticks) == min(n_hall, n_duty)
         assert pairing.lengths() == (n_hall - len(ticks), n_duty - len(ticks))
-    assert ticks == list(zip(hall, duty))
+    assert ticks == list(zip(hall, duty, strict=False))
     assert pairing.pending() == {}
 
 
@@ -254,7 +254,7 @@ def test_lockstep_pairs_three_topics_whatever_the_order_of_arrival(seed):
         # a tick runs as soon as all three of its messages are there, and only then
         assert pairing.tick == len(ticks) == min(seen.values())
         assert pairing.lengths() == tuple(seen[t] - len(ticks) for t in values)
-    assert ticks == list(zip(*values.values()))
+    assert ticks == list(zip(*values.values(), strict=False))
     assert pairing.pending() == {}
 
 

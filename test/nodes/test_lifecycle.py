@@ -11,6 +11,8 @@ import time
 
 import numpy as np
 import pytest
+from spinning import probe as _probe
+from spinning import spin as _spin
 
 from halfev_ros.config.params import load_config
 from halfev_ros.config.scenario import Scenario
@@ -19,7 +21,6 @@ from halfev_ros.graph.params import node_parameters, recorder_parameters
 from halfev_ros.io import bag
 from halfev_ros.io.cdr import topics as T
 from halfev_ros.sim import runner as sim
-from spinning import probe as _probe, spin as _spin
 
 pytestmark = pytest.mark.graph
 
@@ -29,6 +30,7 @@ LIFECYCLE_SERVICES = ("change_state", "get_state", "get_available_states",
 
 def _node(kind, context, ns, **values):
     from rclpy.parameter import Parameter
+
     from halfev_ros.graph.inprocess import _node_classes
     overrides = [Parameter(k, value=v) for k, v in values.items()]
     return _node_classes()[kind](context=context, namespace=ns, parameter_overrides=overrides)
@@ -57,6 +59,7 @@ def test_inactive_commutation_and_current_pi_open_every_switch(rclpy_context):
     six switches off; the PI neither acts nor integrates then, and starts again from
     integral 0."""
     from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
+
     from halfev_ros.nodes.common import SUCCESS, TICK_QOS
     ns = "/lc_safe"
     com = _node("commutation", rclpy_context, ns, activate_timeout=20.0)
@@ -344,6 +347,7 @@ def test_a_lost_transition_answer_is_taken_from_the_nodes_state(ros_env, monkeyp
     transition happened, its answer never comes. The launcher then reads the node's state
     instead of waiting out the whole limit."""
     from rclpy.task import Future
+
     from halfev_ros.graph import lifecycle
     from halfev_ros.graph.lifecycle import LifecycleManager
     from halfev_ros.graph.processes import executable

@@ -43,9 +43,10 @@ def _publisher_qos(probe, topic, ns, timeout=20.0):
 
 
 def test_event_publisher_takes_overrides_as_another_node_sees_them(rclpy_context):
+    import rclpy
     from rclpy.parameter import Parameter
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
-    import rclpy
+
     from halfev_ros.nodes.commutation import CommutationNode
     key = "qos_overrides./diagnostics.publisher."
     node = CommutationNode(namespace="/car7", context=rclpy_context, parameter_overrides=[
@@ -80,6 +81,7 @@ def test_event_publisher_takes_overrides_as_another_node_sees_them(rclpy_context
 
 def test_lockstep_override_is_refused_in_process(rclpy_context):
     from rclpy.parameter import Parameter
+
     from halfev_ros.nodes.commutation import CommutationNode
     node = CommutationNode(namespace="/car9", context=rclpy_context, parameter_overrides=[
         Parameter("qos_overrides./car9/gates.publisher.reliability", value="best_effort")])
@@ -121,6 +123,7 @@ def test_clock_readers_of_use_sim_time_do_not_count_as_reliable(rclpy_context):
     import rclpy
     from rclpy.parameter import Parameter
     from rosgraph_msgs.msg import Clock
+
     from halfev_ros.nodes.common import TICK_QOS
     topic = f"/qos_clock_{os.getpid()}"
     owner = rclpy.create_node("clock_owner", context=rclpy_context)

@@ -13,7 +13,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
 import rclpy  # noqa: E402
@@ -21,10 +20,12 @@ from rclpy.experimental import EventsExecutor  # noqa: E402
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
-from halfev_ros.io import bag, cdr
 from halfev_ros import contract
-  # noqa: E402
+from halfev_ros.io import bag, cdr
+
+# noqa: E402
 from halfev_ros.nodes.recorder import LOCKSTEP_QOS, Recorder
+
   # noqa: E402
 
 
@@ -72,9 +73,9 @@ def _publish(pub, data, spin=None):
 
 
 def test_round_trip_in_process(ros, tmp_path):
+    from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import BatteryState, JointState
     from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
-    from rosgraph_msgs.msg import Clock
     ns = _namespace()
     out = tmp_path / "rec"
     start = 2.0
@@ -125,7 +126,7 @@ def test_round_trip_in_process(ros, tmp_path):
                 send("plant_state", cdr.float64_multiarray_bytes(
                     np.arange(len(contract.PLANT_STATE_LABELS)) + k, layout))
                 # Stamped with the latest /clock: wait until that clock has arrived.
-                assert _spin_until(ex, lambda: rec.stats()["/clock"]["received"] == k + 1)
+                assert _spin_until(ex, lambda k=k: rec.stats()["/clock"]["received"] == k + 1)
                 send("extra", cdr.float64_bytes(-1.0 * k))
         assert _spin_until(ex, lambda: received() == sent)
     finally:

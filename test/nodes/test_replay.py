@@ -11,7 +11,6 @@ import time
 
 import pytest
 
-
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
 import rclpy  # noqa: E402
@@ -19,10 +18,13 @@ from rclpy.experimental import EventsExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
 from halfev_ros.io import bag, cdr
-  # noqa: E402
+
+# noqa: E402
 from halfev_ros.nodes import replay
-  # noqa: E402
+
+# noqa: E402
 from halfev_ros.nodes.recorder import LOCKSTEP_QOS
+
   # noqa: E402
 
 

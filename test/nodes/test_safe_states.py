@@ -15,13 +15,13 @@ import time
 
 import numpy as np
 import pytest
+from test_lifecycle import _operate
 
 from halfev_ros.config.params import load_config
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.graph.inprocess import InProcessGraph
 from halfev_ros.graph.params import node_parameters, recorder_parameters
 from halfev_ros.io import bag
-from test_lifecycle import _operate
 
 pytestmark = pytest.mark.graph
 

@@ -105,7 +105,7 @@ def test_efficiency_is_the_energy_quotient_of_an_independent_integration():
     s = summary(res)
     plant = res.config["plant"]
     ends = [g["start_s"] for g in s["segments"][1:]] + [res.duration]
-    for seg, end in zip(s["segments"], ends):
+    for seg, end in zip(s["segments"], ends, strict=False):
         assert seg["traction_efficiency"] is not None, seg["name"]
         # DC = mechanical + copper (+ magnetic): the quotient is below 1 by the copper share
         m = (res.current_t >= seg["start_s"]) & (res.current_t < end)

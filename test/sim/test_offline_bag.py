@@ -8,9 +8,9 @@ arrays, message by message.
 """
 
 import os
-from pathlib import Path
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,10 +18,11 @@ import yaml
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-from halfev_ros.io import bag
-from halfev_ros import contract
-from halfev_ros.sim import bag as offline_bag
 from msgchecks import check_dc_bus, check_odometry
+
+from halfev_ros import contract
+from halfev_ros.io import bag
+from halfev_ros.sim import bag as offline_bag
 
 CURRENT_TOPICS = ("hall", "phase_currents", "duty", "gates")
 SPEED_TOPICS = ("/clock", "wheel_speed", "vehicle_speed", "wheel_state", "dc_bus", "odom",
@@ -35,9 +36,9 @@ def _full(name):
 
 @pytest.fixture(scope="module")
 def result():
-    from halfev_ros.sim import runner as sim
     from halfev_ros.config.params import load_config
     from halfev_ros.config.scenario import Scenario
+    from halfev_ros.sim import runner as sim
     scenario = Scenario.load("short_test")
     return sim.run(load_config(scenario.vehicle), scenario, duration=0.2)
 
@@ -280,9 +281,9 @@ def test_bad_options(result, tmp_path):
 
 
 def test_without_current_signals(tmp_path):
-    from halfev_ros.sim import runner as sim
     from halfev_ros.config.params import load_config
     from halfev_ros.config.scenario import Scenario
+    from halfev_ros.sim import runner as sim
     scenario = Scenario.load("short_test")
     res = sim.run(load_config(scenario.vehicle), scenario, duration=0.05, record_current=False)
     counts = offline_bag.write_bag(res, tmp_path / "slow", namespace="/")
@@ -292,9 +293,9 @@ def test_without_current_signals(tmp_path):
 def test_regeneration_and_namespace_frames(tmp_path):
     """Braking: the bus is charged (current > 0, CHARGING); under /ev1 every frame id has the
     ev1/ prefix. Read back by rosbags."""
-    from halfev_ros.sim import runner as sim
     from halfev_ros.config.params import load_config
     from halfev_ros.config.scenario import Scenario
+    from halfev_ros.sim import runner as sim
     path = tmp_path / "brake.yaml"
     path.write_text(yaml.safe_dump({"scenario": {
         "name": "brake_check", "vehicle": "half_ev", "initial": {"speed_kmh": 60.0},
@@ -318,9 +319,9 @@ def test_regeneration_and_namespace_frames(tmp_path):
 def test_dc_bus_voltage_follows_a_scheduled_sag(result, tmp_path):
     """A dc_sag event of the scenario shows on dc_bus.voltage over its ticks, as in the graph
     (the plant's schedule: active from the tick at its start, up to the tick before its end)."""
-    from halfev_ros.sim import runner as sim
     from halfev_ros.config.params import load_config
     from halfev_ros.config.scenario import Scenario
+    from halfev_ros.sim import runner as sim
     path = tmp_path / "sag.yaml"
     path.write_text(yaml.safe_dump({"scenario": {
         "name": "sag", "initial": {"speed_kmh": 60.0}, "road": "dry",

@@ -15,10 +15,10 @@ import math
 import numpy as np
 import pytest
 
-from halfev_ros.sim import runner as sim
-from halfev_ros.model.plant import kernel as K
 from halfev_ros.config.params import load_config
 from halfev_ros.config.scenario import Scenario
+from halfev_ros.model.plant import kernel as K
+from halfev_ros.sim import runner as sim
 from halfev_ros.units import KMH_PER_MPS
 
 M, G, J, LC, R = 600.0, 9.81, 1.5, 0.3e-3, 0.28
@@ -76,7 +76,7 @@ def test_speed_error_after_settling(run):
         err_kmh = np.abs(v[m] - run.speed_ref[m]) * KMH_PER_MPS
         assert err_kmh.max() < 0.05, f"{seg.name}: vehicle speed error {err_kmh.max():.3f} km/h"
         lead_kmh = (vw[m] - v[m]) * KMH_PER_MPS
-        assert 0.0 < lead_kmh.min() and lead_kmh.max() < 1.0, f"{seg.name}: wheel lead"
+        assert lead_kmh.min() > 0.0 and lead_kmh.max() < 1.0, f"{seg.name}: wheel lead"
 
 
 def mf89_force(slip, fz, ratio):

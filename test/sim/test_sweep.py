@@ -56,7 +56,7 @@ def grid_sweep(tmp_path_factory):
 def test_grid_rows_equal_halfev_sim_runs(grid_sweep, tmp_path, capsys):
     spec_path, out = grid_sweep
     table = read_results(out)
-    assert sorted(zip(table["speed_pi.kp"], table["speed_pi.ki"])) == [
+    assert sorted(zip(table["speed_pi.kp"], table["speed_pi.ki"], strict=False)) == [
         (40.0, 300.0), (40.0, 400.0), (60.0, 300.0), (60.0, 400.0)]
     assert table["point"] == [0, 1, 2, 3] and set(table["status"]) == {"ok"}
     for i in range(4):
@@ -138,6 +138,7 @@ def test_a_point_that_kills_its_worker_is_a_failed_row(tmp_path, monkeypatch, pe
     with the killer runs again alone and keeps its row."""
     import dask
     import distributed  # noqa: F401 - its config defaults loaded before the set() below
+
     from halfev_ros.sim.sweep import executor as executor_mod
     real = executor_mod.run_points
 
@@ -151,9 +152,9 @@ def test_a_point_that_kills_its_worker_is_a_failed_row(tmp_path, monkeypatch, pe
     spec = parse_spec({"base": {"scenario": "short_test", "duration": 0.05},
                        "grid": {"speed_pi.kp": [40.0, 60.0]}}, "dying")
     out = str(tmp_path / "out")
-    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
-        with dask_client(workers=1) as client:
-            outcome = execute(prepare(spec, out), client)
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}), \
+            dask_client(workers=1) as client:
+        outcome = execute(prepare(spec, out), client)
     rows = {r["speed_pi.kp"]: r for r in outcome.rows}
     assert (outcome.ran, outcome.failed) == (2, 1)
     assert rows[40.0]["status"] == "ok"

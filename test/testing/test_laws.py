@@ -6,19 +6,19 @@ offline (halfev_ros.sim.runner) give the same trajectory bit for bit; a law that
 answers garbage stops the run with one line, offline, in halfev-sim and in the graph."""
 
 import os
-from pathlib import Path
 import re
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import tool
 
 from halfev_ros.config.params import ConfigError
 from halfev_ros.sim import runner
 from halfev_ros.sim.controller import LawError
 from halfev_ros.testing import controller_node
 from halfev_ros.testing.graphrun import load_inputs
-from conftest import tool
 
 DURATION = 0.2   # s of sim time: 200 speed ticks, 2000 current ticks
 DOC = Path(__file__).resolve().parents[2] / "docs" / "testing.md"

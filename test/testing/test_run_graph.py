@@ -8,13 +8,13 @@ import subprocess
 
 import numpy as np
 import pytest
+from conftest import tool
 
 from halfev_ros.config.params import ConfigError
 from halfev_ros.sim import runner
 from halfev_ros.sim.summary import summary
 from halfev_ros.testing import ROLES, controller_node, run_graph
 from halfev_ros.testing.graphrun import load_inputs
-from conftest import tool
 
 DURATION = 0.2   # s of sim time: 200 speed ticks, 2000 current ticks
 
@@ -73,6 +73,7 @@ def _plain_speed_node(inputs, gain=40.0, answers=True, namespace="/", repeat=1):
     ``inputs`` (reliable, KEEP_ALL), pairs the n-th message of each, and answers
     P control on the vehicle speed error plus a fixed offset on current_ref."""
     from collections import deque
+
     from rclpy.node import Node
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Float64
@@ -125,7 +126,7 @@ def test_run_graph_of_our_nodes_equals_halfev_sim(offline, halfev_graph):
     # the same tracking_metrics as halfev-sim on the same trajectory
     ours, sims = run.summary["segments"], summary(offline)["segments"]
     assert [s["name"] for s in ours] == [s["name"] for s in sims]
-    for a, b in zip(ours, sims):
+    for a, b in zip(ours, sims, strict=False):
         assert a["max_abs_speed_error_kmh"] == pytest.approx(b["max_abs_speed_error_kmh"],
                                                              rel=1e-12)
     assert 0 < run.startup_s < run.wall_time_s
@@ -146,7 +147,7 @@ def test_a_plain_rclpy_node_plays_speed_pi(halfev_graph):
     v = run.topic("plant_state")[1]["vehicle_speed"][:len(speed_ref)]
     assert len(current_ref) == answered == int(round(DURATION * 1000))
     # the n-th answer is the law on the n-th inputs: recomputed from the recorded ones
-    assert np.array_equal(current_ref, [law(r, s) for r, s in zip(speed_ref, v)])
+    assert np.array_equal(current_ref, [law(r, s) for r, s in zip(speed_ref, v, strict=False)])
     # and it drives the plant: the vehicle stays near its 60 km/h reference
     assert np.max(np.abs(v - speed_ref)) * 3.6 < 1.0
 
@@ -346,6 +347,7 @@ def _managed_speed_node(namespace="/", fail=None):
     vehicle_speed and speed_ref (reliable, KEEP_ALL); it answers one current_ref per speed
     tick while active. ``fail``: the transition whose callback returns FAILURE."""
     from collections import deque
+
     from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Float64

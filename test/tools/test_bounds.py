@@ -6,6 +6,7 @@ count, durations, rates, cycle times, namespaces, ramps (issue 21 item 7).
 Each refusal is one line on stderr naming the input, exit status 2, no traceback.
 """
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -14,11 +15,11 @@ import tracemalloc
 from pathlib import Path
 
 import pytest
+from conftest import tool as tool_path
 
 from halfev_ros.config.params import ConfigError
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.sim.sweep.spec import SpecError, load_spec, parse_spec
-from conftest import tool as tool_path
 
 BIN = Path(tool_path("halfev-sim")).parent
 
@@ -124,10 +125,8 @@ def test_sweep_cli_cap_and_interrupt(tmp_path):
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         # the point checks of 10**6 points take minutes: interrupt them once they started
-        try:
+        with contextlib.suppress(subprocess.TimeoutExpired):
             proc.wait(timeout=8)
-        except subprocess.TimeoutExpired:
-            pass
         assert proc.returncode is None, "the 10**6 points were built in 8 s: test too weak"
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=5)

@@ -36,7 +36,7 @@ def _refused(proc, *words):
 
 
 def test_param_and_lifecycle_verbs_on_a_node_process(ros_env, tmp_path):
-    log = open(tmp_path / "node.log", "w")
+    log = open(tmp_path / "node.log", "w")  # noqa: SIM115 - closed by its owner
     node = subprocess.Popen(executable("speed_pi") + ["--ros-args", "-r", f"__ns:={NS}"],
                             env=ros_env, stdout=log, stderr=subprocess.STDOUT)
     try:

@@ -7,21 +7,22 @@ file, and the address rules."""
 import asyncio
 import json
 import os
-from pathlib import Path
 import socket
 import struct
 import subprocess
 import time
+from pathlib import Path
 
 import pytest
 
 pytest.importorskip("foxglove")
 websockets = pytest.importorskip("websockets")
 
+from conftest import tool  # noqa: E402
+
 from halfev_ros import contract  # noqa: E402
 from halfev_ros.io import bag  # noqa: E402
 from halfev_ros.io.foxglove import FoxgloveError, parse_address  # noqa: E402
-from conftest import tool  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 BIN = Path(tool("halfev-sim")).parent
@@ -55,7 +56,7 @@ async def _client(url, seconds, out, stop_after=None, slow=0.0, connect_s=60.0):
         while time.monotonic() < end:
             try:
                 m = await asyncio.wait_for(ws.recv(), 0.5)
-            except asyncio.TimeoutError:
+            except TimeoutError:
                 continue
             except websockets.ConnectionClosed:
                 break
@@ -207,7 +208,7 @@ def test_launch_serves_the_running_graph(tmp_path):
     assert 0 < len(got) <= rate * 1.0 + 1
     payloads = {p for _, p in recorded["/phase_currents"]}
     assert all(p in payloads for _, p in got)
-    assert all(0 <= t <= 1_000_000_000 for _, t, _ in full if not _ == "/diagnostics")
+    assert all(0 <= t <= 1_000_000_000 for _, t, _ in full if _ != "/diagnostics")
     # the recorder lost nothing
     counts = {t["topic_metadata"]["name"]: t["message_count"]
               for t in bag.read_metadata(rec)["topics_with_message_count"]}

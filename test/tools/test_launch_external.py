@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import node_executable, tool
 
 from halfev_ros.io import bag
-from conftest import tool, node_executable
 
 USER_NODES = Path(__file__).resolve().parent / "user_nodes"
 LAUNCH_TIMEOUT = 400   # s: the machine running the suite may be slow; no timing is asserted

@@ -111,6 +111,7 @@ def test_activation_wait_ends_when_the_node_is_stopped():
     processes died with the launcher) gives up as soon as SIGTERM stopped it, instead of
     holding its process for the whole activate_timeout."""
     import threading
+
     from halfev_ros.nodes.common import TransitionError
     from halfev_ros.nodes.ready import OutputsMatched
     node = _StoppingNode()

@@ -9,10 +9,10 @@ arrays and the scenario file, not through the report's own helpers.
 import io
 import json
 import os
-from pathlib import Path
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,8 +21,8 @@ import yaml
 ROOT = Path(__file__).resolve().parents[2]
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-from halfev_ros.io import bag, cdr  # noqa: E402
 from halfev_ros import contract  # noqa: E402
+from halfev_ros.io import bag, cdr  # noqa: E402
 from halfev_ros.tools.report import cli, common, draw, source  # noqa: E402
 
 SAMPLE = ROOT / "bags" / "paper_2022_sample"
@@ -97,7 +97,7 @@ def test_summary_matches_independent_computation(full_report, arrays):
     assert [g["name"] for g in s["segments"]] == [
         "accelerate dry", "decelerate dry", "accelerate wet", "decelerate wet",
         "accelerate wet 2", "slope wet"]
-    for i, (g, kind) in enumerate(zip(s["segments"], kinds)):
+    for i, (g, kind) in enumerate(zip(s["segments"], kinds, strict=False)):
         m = (t >= 12.0 * i) & (t < 12.0 * (i + 1))
         err = np.abs(v[m] - ref[m]) * 3.6
         assert g["mean_abs_speed_error_kmh"] == pytest.approx(err.mean(), rel=1e-12)
@@ -316,9 +316,10 @@ def test_minimal_bag_without_scenario(capsys, tmp_path):
 
 def test_offline_run_energy_agrees_with_simulation(capsys, tmp_path):
     """The report's trapezoid energy of a 1 kHz log is close to the plant's own integral."""
-    from halfev_ros.sim import bag as offline_bag, runner as sim
     from halfev_ros.config.params import load_config
     from halfev_ros.config.scenario import Scenario
+    from halfev_ros.sim import bag as offline_bag
+    from halfev_ros.sim import runner as sim
     scenario = Scenario.load("short_test")
     res = sim.run(load_config(scenario.vehicle), scenario, duration=0.2)
     offline_bag.write_bag(res, tmp_path / "b", namespace="/car")
@@ -336,9 +337,10 @@ def test_odometry_in_summary_and_csv(capsys, tmp_path):
     """The summary's distance comes from odom; it agrees with the trapezoidal integral of
     vehicle_speed (1 kHz trapezoids against the plant's RK4 position: within 1e-6 m), and
     the CSV export tabulates odom and dc_bus in the message's sign convention."""
-    from halfev_ros.sim import bag as offline_bag, runner as sim
     from halfev_ros.config.params import load_config
     from halfev_ros.config.scenario import Scenario
+    from halfev_ros.sim import bag as offline_bag
+    from halfev_ros.sim import runner as sim
     scenario = Scenario.load("short_test")
     res = sim.run(load_config(scenario.vehicle), scenario, duration=0.3, record_current=False)
     offline_bag.write_bag(res, tmp_path / "b", namespace="/car")

@@ -264,7 +264,8 @@ def test_wltc_phases_in_the_summary(capsys, tmp_path):
     s = json.loads((tmp_path / "o" / "summary.json").read_text())
     phases = s["segments"][0]["phases"]
     assert [p["name"] for p in phases] == ["Low", "Medium", "High", "Extra High"]
-    for p, (a, b) in zip(phases, ((0, 589), (589, 1022), (1022, 1477), (1477, 1800))):
+    bounds = ((0, 589), (589, 1022), (1022, 1477), (1477, 1800))
+    for p, (a, b) in zip(phases, bounds, strict=True):
         m = (t >= a) & (t < b)
         assert p["distance_m"] == pytest.approx(np.trapezoid(v[m], t[m]), rel=1e-12)
         assert p["mean_abs_speed_error_kmh"] == 0.0

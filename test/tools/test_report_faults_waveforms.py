@@ -17,7 +17,8 @@ import pytest
 from halfev_ros.config.params import load_config
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.io import bag
-from halfev_ros.sim import bag as offline_bag, runner
+from halfev_ros.sim import bag as offline_bag
+from halfev_ros.sim import runner
 from halfev_ros.sim.summary import Span, add_duty_saturation, saturation_share, summary
 from halfev_ros.tools.report import cli, three_wheeler, waveforms
 from halfev_ros.tools.report.log import open_log
@@ -81,7 +82,7 @@ def test_report_marks_the_scenario_fault_windows(faults_bag, tmp_path, capsys):
     got = [(f["name"], f["kind"], f["start_s"], f["end_s"]) for f in s["faults"]]
     assert [g[:2] for g in got] == [e[:2] for e in expected]
     # windows start and end on speed-loop ticks (1 ms); the last one is cut by the log end
-    for (_, _, t0, t1), (_, _, e0, e1) in zip(got, expected):
+    for (_, _, t0, t1), (_, _, e0, e1) in zip(got, expected, strict=False):
         assert t0 == pytest.approx(e0, abs=1.1e-3) and t1 == pytest.approx(e1, abs=1.1e-3)
     duty = bag.read_arrays(faults_bag, "/duty").data.reshape(-1)
     assert s["duty_saturation_share"] == pytest.approx(float(np.mean(np.abs(duty) >= 1.0 - 1e-9)))

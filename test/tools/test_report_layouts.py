@@ -20,13 +20,14 @@ import pytest
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-from halfev_ros.io import bag  # noqa: E402
-from halfev_ros.sim import bag as offline_bag, runner as sim  # noqa: E402
-from halfev_ros.tools.report import cli, common, figures, motor_bench, three_wheeler  # noqa: E402
-from halfev_ros.tools.report.log import open_log  # noqa: E402
 from halfev_ros.config.params import load_config  # noqa: E402
 from halfev_ros.config.scenario import Scenario  # noqa: E402
+from halfev_ros.io import bag  # noqa: E402
+from halfev_ros.sim import bag as offline_bag  # noqa: E402
+from halfev_ros.sim import runner as sim
 from halfev_ros.sim.summary import summary  # noqa: E402
+from halfev_ros.tools.report import cli, common, figures, motor_bench, three_wheeler  # noqa: E402
+from halfev_ros.tools.report.log import open_log  # noqa: E402
 from halfev_ros.tools.report.summary import summarize  # noqa: E402
 
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -129,7 +130,7 @@ def test_three_wheeler_summary_matches_arrays(report_3w, bag_3w):
     a = _columns(bag_3w)
     t = a["t"]
     assert [g["name"] for g in s["segments"]] == ["accelerate", "slope", "level"]
-    for g, start, end in zip(s["segments"], EDGES_3W[:-1], EDGES_3W[1:]):
+    for g, start, end in zip(s["segments"], EDGES_3W[:-1], EDGES_3W[1:], strict=False):
         m = (t >= start) & (t < end)
         err = np.abs(a["vehicle_speed"][m] - a["ref"][m]) * 3.6
         assert g["mean_abs_speed_error_kmh"] == pytest.approx(err.mean(), rel=1e-12)
@@ -222,7 +223,8 @@ def test_bench_summary_matches_own_scan(report_bench, bag_bench):
     assert s["viscous_friction_Nms"] == B_BENCH and s["wheel_radius_m"] == 1.0
     segs = s["segments"]
     assert [g["name"] for g in segs] == ["speed step", "load step"]
-    for g, (start, end, load, step) in zip(segs, ((0.0, 1.5, 1.0, 60.0), (1.5, 3.0, 3.0, 0.0))):
+    expected = ((0.0, 1.5, 1.0, 60.0), (1.5, 3.0, 3.0, 0.0))
+    for g, (start, end, load, step) in zip(segs, expected, strict=True):
         m = (t >= start) & (t < end)
         ts, ws, tes = t[m], w[m], te[m]
         band = 0.02 * (step if step else 60.0)
@@ -301,11 +303,11 @@ def test_report_and_offline_summary_agree_on_one_run(tmp_path):
     offline = summary(res)["segments"]
     reported = summarize(open_log(tmp_path / "bag"))["segments"]
     assert [g["name"] for g in reported] == [g["name"] for g in offline] == ["hold", "up", "down"]
-    for a, b in zip(offline, reported):
+    for a, b in zip(offline, reported, strict=False):
         assert a["start_s"] == b["start_s"] and a["road"] == b["road"]
         for key in TRACKING:
             assert math.isfinite(a[key]) and b[key] == pytest.approx(a[key], rel=1e-12, abs=1e-15)
     # past the ramps' final speed: the same; a hold has no overshoot (0.0 offline, null reported)
     assert offline[0]["overshoot_kmh"] == 0.0 and reported[0]["overshoot_kmh"] is None
-    for a, b in zip(offline[1:], reported[1:]):
+    for a, b in zip(offline[1:], reported[1:], strict=False):
         assert b["overshoot_kmh"] == pytest.approx(a["overshoot_kmh"], rel=1e-12, abs=1e-15)

@@ -4,7 +4,6 @@
 from the halfev_ros pytest plugin)."""
 
 import numpy as np
-
 from my_speed_controller.speed_controller import SpeedController
 
 KMH_PER_MPS = 3.6

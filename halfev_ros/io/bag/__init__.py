@@ -29,19 +29,40 @@ halfev bags).
 
 from halfev_ros.io.bag.arrays import ARRAY_TYPES, TopicArrays, read_arrays
 from halfev_ros.io.bag.base import (
-    COMPRESSIONS, DEFAULT_CHUNK_INTERVAL, DEFAULT_CHUNK_SIZE, MAGIC, BagError,
-    BagIncompleteError, BagStorageError, NotMcapError)
-from halfev_ros.io.bag.events import (
-    PARAMETER_EVENTS, format_parameter_changes, parameter_changes)
+    COMPRESSIONS,
+    DEFAULT_CHUNK_INTERVAL,
+    DEFAULT_CHUNK_SIZE,
+    MAGIC,
+    BagError,
+    BagIncompleteError,
+    BagStorageError,
+    NotMcapError,
+)
+from halfev_ros.io.bag.events import PARAMETER_EVENTS, format_parameter_changes, parameter_changes
 from halfev_ros.io.bag.export import csv_columns, export_csv
 from halfev_ros.io.bag.integrity import BagCorruptError, Damage
 from halfev_ros.io.bag.metadata import (
-    DEFAULT_QOS, MCAP_METADATA_NAME, SCENARIO_NAME_KEY, SCENARIO_TEXT_KEY, qos_profile,
-    read_metadata)
+    DEFAULT_QOS,
+    MCAP_METADATA_NAME,
+    SCENARIO_NAME_KEY,
+    SCENARIO_TEXT_KEY,
+    qos_profile,
+    read_metadata,
+)
 from halfev_ros.io.bag.msgdefs import message_definition, type_description_hash
 from halfev_ros.io.bag.reader import (
-    RecordedScenario, custom_data, format_info, info, mcap_path, read_messages, read_raw,
-    read_scenario, read_summary, scan, topic_types)
+    RecordedScenario,
+    custom_data,
+    format_info,
+    info,
+    mcap_path,
+    read_messages,
+    read_raw,
+    read_scenario,
+    read_summary,
+    scan,
+    topic_types,
+)
 from halfev_ros.io.bag.recover import RecoverResult, recover
 from halfev_ros.io.bag.writer import BagWriter
 

@@ -142,7 +142,7 @@ def _payloads(bag, topic):
                 rows.append(chunk[offs[:, None] + MESSAGE_HEAD_SIZE + np.arange(size[0])])
             else:
                 rows.extend(chunk[o + MESSAGE_HEAD_SIZE:o + MESSAGE_HEAD_SIZE + s][None, :]
-                            for o, s in zip(offs, size))
+                            for o, s in zip(offs, size, strict=False))
     t = np.concatenate(times) if times else np.zeros(0, dtype=np.int64)
     return type_name, t, rows
 

@@ -52,7 +52,7 @@ def format_parameter_changes(rows):
     head = ("sim time [s]", "node", "parameter", "new value")
     body = [(f"{r['t']:.6f}", r["node"], r["name"], repr(r["value"])) for r in rows]
     widths = [max(len(row[i]) for row in [head] + body) for i in range(4)]
-    lines = ["  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip()
+    lines = ["  ".join(c.ljust(w) for c, w in zip(row, widths, strict=False)).rstrip()
              for row in [head] + body]
     lines.insert(1, "  ".join("-" * w for w in widths))
     return "\n".join(lines)

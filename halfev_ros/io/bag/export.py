@@ -46,6 +46,6 @@ def export_csv(bag, topics, out):
     with atomic_file(out, "w") as f:   # the file appears whole or not at all
         w = csv.writer(f)
         w.writerow(header)
-        for t, row in zip(times, table):
+        for t, row in zip(times, table, strict=False):
             w.writerow([f"{t / 1e9:.9f}"] + ["" if np.isnan(v) else repr(float(v)) for v in row])
     return int(times.shape[0])

@@ -18,7 +18,7 @@ import importlib.util
 import os
 import sys
 
-from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.base import Nodetype
 
 from halfev_ros.io.bag.base import BagError
@@ -51,7 +51,7 @@ def _full_name(type_name):
     raise BagError(f"message type {type_name!r} is not of the form pkg/msg/Name")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _load(type_name):
     """``(.msg text, {type: field descriptions})`` of one type, parsed by rosbags."""
     pkg, kind, name = type_name.split("/")

@@ -13,7 +13,11 @@ from typing import NamedTuple
 from halfev_ros.io.bag import integrity
 from halfev_ros.io.bag.base import MAGIC, BagError, BagIncompleteError, NotMcapError
 from halfev_ros.io.bag.metadata import (
-    MCAP_METADATA_NAME, SCENARIO_NAME_KEY, SCENARIO_TEXT_KEY, read_metadata)
+    MCAP_METADATA_NAME,
+    SCENARIO_NAME_KEY,
+    SCENARIO_TEXT_KEY,
+    read_metadata,
+)
 
 
 def mcap_path(bag):
@@ -48,7 +52,7 @@ def open_reader(bag, decode=False):
     from mcap.exceptions import McapError
     from mcap.reader import make_reader
     path = mcap_path(bag)
-    f = open(path, "rb")
+    f = open(path, "rb")  # noqa: SIM115 - closed by its owner
     factories = []
     if decode:
         from mcap_ros2.decoder import DecoderFactory

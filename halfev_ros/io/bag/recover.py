@@ -11,6 +11,7 @@ is as before and ``recover`` can run again. A recover holds a lock on the bag
 folder: a second one on the same bag is refused at once (one line), not raced.
 """
 
+import contextlib
 import os
 from typing import NamedTuple
 
@@ -21,8 +22,16 @@ from halfev_ros.io.atomic import LockedError, exclusive_lock
 from halfev_ros.io.bag.base import MAGIC, BagError, BagStorageError, NotMcapError
 from halfev_ros.io.bag.integrity import Damage, find_damage, summary_is_sound
 from halfev_ros.io.bag.metadata import (
-    DEFAULT_QOS, MCAP_METADATA_NAME, Topic, dump_yaml, metadata_dict, metadata_path,
-    offered_qos, read_metadata, write_metadata)
+    DEFAULT_QOS,
+    MCAP_METADATA_NAME,
+    Topic,
+    dump_yaml,
+    metadata_dict,
+    metadata_path,
+    offered_qos,
+    read_metadata,
+    write_metadata,
+)
 from halfev_ros.io.bag.msgdefs import type_description_hash
 from halfev_ros.io.bag.reader import info, is_complete, mcap_path, read_summary
 from halfev_ros.io.bag.writer import McapWriter
@@ -196,10 +205,8 @@ def _check_magic(path):
 
 
 def _remove(path):
-    try:
+    with contextlib.suppress(FileNotFoundError):
         os.unlink(path)
-    except FileNotFoundError:
-        pass
 
 
 def _damage(path):

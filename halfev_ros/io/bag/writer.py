@@ -24,6 +24,7 @@ Compression is mcap's: zstd at the zstandard library's default level (3), lz4,
 or none. All times are integer nanoseconds.
 """
 
+import contextlib
 import errno
 import importlib.util
 import os
@@ -37,10 +38,23 @@ from mcap.opcode import Opcode
 from mcap.writer import CompressionType, Writer
 
 from halfev_ros.io.bag.base import (
-    COMPRESSIONS, DEFAULT_CHUNK_INTERVAL, DEFAULT_CHUNK_SIZE, LIBRARY, MESSAGE_FIXED_SIZE,
-    PROFILE, BagError, BagStorageError)
+    COMPRESSIONS,
+    DEFAULT_CHUNK_INTERVAL,
+    DEFAULT_CHUNK_SIZE,
+    LIBRARY,
+    MESSAGE_FIXED_SIZE,
+    PROFILE,
+    BagError,
+    BagStorageError,
+)
 from halfev_ros.io.bag.metadata import (
-    DEFAULT_QOS, MCAP_METADATA_NAME, Topic, metadata_dict, qos_yaml, write_metadata)
+    DEFAULT_QOS,
+    MCAP_METADATA_NAME,
+    Topic,
+    metadata_dict,
+    qos_yaml,
+    write_metadata,
+)
 from halfev_ros.io.bag.msgdefs import message_definition, type_description_hash
 
 # Message record head: opcode, length, channel, sequence, log time, publish time.
@@ -152,7 +166,7 @@ class McapWriter:
         self._lost = {}          # channel id -> messages counted but not in the file
         ctype = compression_type(compression)
         try:
-            self._file = open(path, "wb")
+            self._file = open(path, "wb")  # noqa: SIM115 - closed by its owner
         except OSError as exc:
             raise BagStorageError(path, exc, "create") from None
         # The data-section CRC lets readers check the whole file in one pass.
@@ -196,10 +210,8 @@ class McapWriter:
     def _abandon(self):
         """Close the file after a storage error (what the OS took stays on disk)."""
         self._writer = None
-        try:
+        with contextlib.suppress(OSError):  # the buffered tail cannot be written either
             self._file.close()
-        except OSError:
-            pass  # the buffered tail cannot be written either
 
     def written_counts(self):
         """Messages per channel id handed to the file (all counted ones unless it failed)."""

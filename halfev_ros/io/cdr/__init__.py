@@ -17,12 +17,24 @@ This package re-exports the names of the first three, so ``cdr.float64(...)`` an
 :mod:`~halfev_ros.io.cdr.topics`.
 """
 
-from halfev_ros.io.cdr.layout import (EMPTY_LAYOUT, ENCAPSULATION, FixedLayout,  # noqa: F401
-                                      MultiArrayLayout, battery_current, battery_state_layout,
-                                      header_fields, joint_state_layout, odometry_layout,
-                                      power_supply_status)
-from halfev_ros.io.cdr.message import (clock_bytes, clock_time_ns, float64_bytes,  # noqa: F401
-                                       float64_multiarray_bytes, serialize,
-                                       uint8_multiarray_bytes)
-from halfev_ros.io.cdr.series import (clock, float64, float64_multiarray,  # noqa: F401
-                                      uint8_multiarray)
+from halfev_ros.io.cdr.layout import (  # noqa: F401
+                                      EMPTY_LAYOUT,
+                                      ENCAPSULATION,
+                                      FixedLayout,
+                                      MultiArrayLayout,
+                                      battery_current,
+                                      battery_state_layout,
+                                      header_fields,
+                                      joint_state_layout,
+                                      odometry_layout,
+                                      power_supply_status,
+)
+from halfev_ros.io.cdr.message import (  # noqa: F401
+                                      clock_bytes,
+                                      clock_time_ns,
+                                      float64_bytes,
+                                      float64_multiarray_bytes,
+                                      serialize,
+                                      uint8_multiarray_bytes,
+)
+from halfev_ros.io.cdr.series import clock, float64, float64_multiarray, uint8_multiarray  # noqa: F401

@@ -59,7 +59,7 @@ class MultiArrayLayout:
         """Layout with one dim per value: ``dim[i].label`` names ``data[i]`` (size 1, stride 1)."""
         return cls(dims=[(label, 1, 1) for label in labels])
 
-    @functools.lru_cache(maxsize=64)
+    @functools.lru_cache(maxsize=64)  # noqa: B019 - few layouts, all module-level constants
     def prefix(self, count, element_align):
         """Bytes before the data elements: header, layout, data length and alignment padding.
 
@@ -154,7 +154,7 @@ class FixedLayout:
             raise ValueError(f"expected {len(slots)} slot values ({', '.join(self.slots)}), "
                              f"got {len(values)}")
         buf = bytearray(template)
-        for (st, offset), value in zip(slots, values):
+        for (st, offset), value in zip(slots, values, strict=False):
             st.pack_into(buf, offset, value)
         return bytes(buf)
 

@@ -32,9 +32,14 @@ header fields): one C call per message, cheaper than a Python wrapper.
 import functools
 
 from halfev_ros.io.cdr.layout import ENCAPSULATION
-from halfev_ros.io.cdr.message import (FLOAT64, FLOAT64_ARRAY, float64_from_bytes,
-                                       float64_six_from_bytes, float64_triple_from_bytes,
-                                       uint8_multiarray_bytes)
+from halfev_ros.io.cdr.message import (
+    FLOAT64,
+    FLOAT64_ARRAY,
+    float64_from_bytes,
+    float64_six_from_bytes,
+    float64_triple_from_bytes,
+    uint8_multiarray_bytes,
+)
 
 
 def hall_bits(code):

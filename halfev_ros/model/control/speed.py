@@ -37,9 +37,20 @@ ends and the PI overshoots on the way back. With vehicle feedback there is no la
 
 import numpy as np
 
-from halfev_ros.model.control.pi import (MODE_CLAMPING, P_KB, P_KI, P_KP, P_DT, P_MAX,
-                                         P_MIN, P_MODE, PIController, S_INTEGRAL, pi_step,
-                                         pi_step_ff)
+from halfev_ros.model.control.pi import (
+    MODE_CLAMPING,
+    P_DT,
+    P_KB,
+    P_KI,
+    P_KP,
+    P_MAX,
+    P_MIN,
+    P_MODE,
+    S_INTEGRAL,
+    PIController,
+    pi_step,
+    pi_step_ff,
+)
 from halfev_ros.model.jit import njit
 
 FEEDBACK = {"wheel": 0, "vehicle": 1}
@@ -67,10 +78,7 @@ def speed_pi_sample(pi_state, pi_p, sp, ss, v_ref, w, v):
     """One speed-loop sample: the pair-current reference [A] for the vehicle-speed reference
     ``v_ref`` [m/s] from the wheel speed ``w`` [rad/s] or the vehicle speed ``v`` [m/s]."""
     r = sp[SP_RADIUS]
-    if sp[SP_FEEDBACK] == FEEDBACK_VEHICLE:
-        error = (v_ref - v) / r
-    else:
-        error = v_ref / r - w
+    error = (v_ref - v) / r if sp[SP_FEEDBACK] == FEEDBACK_VEHICLE else v_ref / r - w
     gain = sp[SP_FF_GAIN]
     if gain == 0.0:
         return pi_step(pi_state, pi_p, error)
@@ -90,10 +98,7 @@ def speed_pi_demand(pi_state, pi_p, sp, ss, v_ref, w, v):
     cut the integrator holds until the speed is near ``v_ref`` (module docstring)."""
     r = sp[SP_RADIUS]
     measured = v if sp[SP_FEEDBACK] == FEEDBACK_VEHICLE else w * r
-    if sp[SP_FEEDBACK] == FEEDBACK_VEHICLE:
-        error = (v_ref - v) / r
-    else:
-        error = v_ref / r - w
+    error = (v_ref - v) / r if sp[SP_FEEDBACK] == FEEDBACK_VEHICLE else v_ref / r - w
     integrated = error
     if ss[SS_GOVERNED] != 0.0:
         if (v_ref - measured) * ss[SS_GOV_SIGN] > GOVERNOR_BAND:

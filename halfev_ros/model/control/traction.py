@@ -32,8 +32,15 @@ import numpy as np
 
 from halfev_ros.model.control.pi import PIController, pi_step
 from halfev_ros.model.jit import njit
-from halfev_ros.model.plant.tire import (BCDE_B, BCDE_C, BCDE_E, TIRE_MODELS, TIRE_PACEJKA89,
-                                         tire_coefficients, tire_force)
+from halfev_ros.model.plant.tire import (
+    BCDE_B,
+    BCDE_C,
+    BCDE_E,
+    TIRE_MODELS,
+    TIRE_PACEJKA89,
+    tire_coefficients,
+    tire_force,
+)
 
 # Layout of the traction parameter vector: wheel radius r [m], fixed target slip s* [1]
 # (0: estimated), the slip's speed floor v_min [m/s], the target's share of the estimated

@@ -25,9 +25,41 @@ import math
 
 from halfev_ros.model.jit import njit
 from halfev_ros.model.plant.layout import (
-    ENV_COS_SLOPE, ENV_SIN_SLOPE, ENV_TIRE, ENV_WIND, M_DRAG, M_DV, M_DW, M_FRR, M_FTX, M_FZF,
-    M_FZR, M_LIFT, M_MRR, M_SLIP, N_ENV_TIRE, P_AREA, P_B, P_CX, P_CZ, P_G, P_H, P_J, P_LF,
-    P_LR, P_MASS, P_MURR, P_R, P_RHO, P_TIRE, P_VEPS, P_VRR, Y_FZ_MEMO, Y_V, Y_W)
+    ENV_COS_SLOPE,
+    ENV_SIN_SLOPE,
+    ENV_TIRE,
+    ENV_WIND,
+    M_DRAG,
+    M_DV,
+    M_DW,
+    M_FRR,
+    M_FTX,
+    M_FZF,
+    M_FZR,
+    M_LIFT,
+    M_MRR,
+    M_SLIP,
+    N_ENV_TIRE,
+    P_AREA,
+    P_B,
+    P_CX,
+    P_CZ,
+    P_G,
+    P_H,
+    P_J,
+    P_LF,
+    P_LR,
+    P_MASS,
+    P_MURR,
+    P_R,
+    P_RHO,
+    P_TIRE,
+    P_VEPS,
+    P_VRR,
+    Y_FZ_MEMO,
+    Y_V,
+    Y_W,
+)
 from halfev_ros.model.plant.tire import slip_ratio, tire_force
 
 

@@ -153,7 +153,7 @@ class Tire:
 
     def __init__(self, model="pacejka89", road="dry", slip_velocity_eps=0.5):
         self.model = model
-        self.model_id = TIRE_MODELS[model] if model in TIRE_MODELS else None
+        self.model_id = TIRE_MODELS.get(model)
         self.coeffs = tire_coefficients(model, road)
         self.v_eps = float(slip_velocity_eps)
 

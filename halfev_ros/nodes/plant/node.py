@@ -34,8 +34,11 @@ from halfev_ros.nodes.pinning import ProducerPins, tick_io_schema
 from halfev_ros.nodes.plant.faults import FAULT_PARAMS, FaultParameters
 from halfev_ros.nodes.plant.paced import PacedLoop
 from halfev_ros.nodes.plant.publishing import SensorPublishers
-from halfev_ros.nodes.plant.start import (StartHandshake, declare_external_roles,
-                                          declare_wait_for_ready)
+from halfev_ros.nodes.plant.start import (
+    StartHandshake,
+    declare_external_roles,
+    declare_wait_for_ready,
+)
 from halfev_ros.sim.runner import initial_conditions
 
 PLANT_NODE_PARAMS = {

@@ -17,8 +17,14 @@ from sensor_msgs.msg import BatteryState, JointState
 from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
 
 from halfev_ros import contract
-from halfev_ros.io.cdr.layout import (MultiArrayLayout, battery_current, battery_state_layout,
-                                      joint_state_layout, odometry_layout, power_supply_status)
+from halfev_ros.io.cdr.layout import (
+    MultiArrayLayout,
+    battery_current,
+    battery_state_layout,
+    joint_state_layout,
+    odometry_layout,
+    power_supply_status,
+)
 from halfev_ros.io.cdr.message import clock_bytes, float64_bytes
 from halfev_ros.io.cdr.topics import hall_bytes, phase_currents_bytes
 from halfev_ros.model.plant import kernel as K

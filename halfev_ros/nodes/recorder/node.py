@@ -16,16 +16,28 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+import halfev_ros.nodes.recorder.params as recorder_params
 from halfev_ros import contract
 from halfev_ros.io import bag
 from halfev_ros.io.cdr.message import clock_time_ns
-import halfev_ros.nodes.recorder.params as recorder_params
 from halfev_ros.nodes import run_end
-from halfev_ros.nodes.pinning import (OwnNodes, ProducerPins, diagnostics_claims,
-                                      parameter_event_claims)
-from halfev_ros.nodes.recorder.stamping import (CLOCK_BYTES, NS_PER_S, DropCounts, SimClock,
-                                                TopicStats, arrival_callback, clock_callback,
-                                                latest_clock_callback, tick_callback)
+from halfev_ros.nodes.pinning import (
+    OwnNodes,
+    ProducerPins,
+    diagnostics_claims,
+    parameter_event_claims,
+)
+from halfev_ros.nodes.recorder.stamping import (
+    CLOCK_BYTES,
+    NS_PER_S,
+    DropCounts,
+    SimClock,
+    TopicStats,
+    arrival_callback,
+    clock_callback,
+    latest_clock_callback,
+    tick_callback,
+)
 from halfev_ros.nodes.recorder.writing import BagSink
 
 # The contract's lockstep QoS: nothing may be dropped between producer and recorder.

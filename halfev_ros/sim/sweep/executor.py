@@ -8,14 +8,14 @@ the others to Dask one task per distinct point and writes each row as its
 task finishes. A failed task (even a lost worker) is a failed row.
 """
 
-from collections import deque
-from contextlib import contextmanager
-from dataclasses import dataclass
 import json
 import logging
 import os
 import time
 import uuid
+from collections import deque
+from contextlib import contextmanager
+from dataclasses import dataclass
 
 from halfev_ros.config.yamlsafe import load_yaml
 from halfev_ros.errors import UserError
@@ -228,7 +228,7 @@ def execute(plan, client, progress=None):
             fut.release()
             if fut.key in retries and alone:
                 retry_next()
-            for point, part in zip(chunk, parts):
+            for point, part in zip(chunk, parts, strict=False):
                 plan.table.add(row_of(plan, point, part))
                 failed += part["status"] != OK
             done += len(chunk)

@@ -95,7 +95,7 @@ def run_metrics(res, band_kmh):
     held_error = (regulated - res.speed_ref) * KMH_PER_MPS
     # summary() leaves out segments the run did not reach: pair them by start time
     by_start = {g["start_s"]: g for g in s["segments"]}
-    for seg, name in zip(res.scenario.segments, segment_names(res.scenario)):
+    for seg, name in zip(res.scenario.segments, segment_names(res.scenario), strict=False):
         g = by_start.get(seg.start, {})
         for key in SUMMARY_SEGMENT_KEYS:
             out[f"seg.{name}.{key}"] = _value(g.get(key))

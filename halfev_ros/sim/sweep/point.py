@@ -8,10 +8,10 @@ so a worker needs only the package installed. It never raises: a diverged or
 failed run is a row with its reason.
 """
 
-from dataclasses import dataclass
 import os
 import shutil
 import time
+from dataclasses import dataclass
 
 from halfev_ros.config.faults import DivergenceError
 from halfev_ros.sim.controller import laws_of_spec

@@ -8,11 +8,11 @@ gives ``n`` samples drawn once from its seed, crossed with every grid point
 :func:`halfev_ros.config.params.load_config` before anything runs.
 """
 
-from dataclasses import dataclass
 import hashlib
 import itertools
 import json
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.stats import qmc, truncnorm
@@ -66,7 +66,7 @@ def samples(spec, base_config):
         out = []
         for row in z:
             point = {}
-            for key, dev in zip(keys, row):
+            for key, dev in zip(keys, row, strict=False):
                 node, name = key.split(".", 1)
                 nominal = base_config[node][name]
                 scale = 1.0 + spec.tolerances[key] / 100.0 * dev
@@ -78,7 +78,8 @@ def samples(spec, base_config):
         u = qmc.LatinHypercube(d=len(keys), rng=gen).random(spec.n)
     else:
         u = gen.random((spec.n, len(keys)))
-    return [{k: _cast(k, _unit_to_range(x, spec.ranges[k]), where) for k, x in zip(keys, row)}
+    return [{k: _cast(k, _unit_to_range(x, spec.ranges[k]), where)
+             for k, x in zip(keys, row, strict=True)}
             for row in u]
 
 
@@ -89,7 +90,7 @@ def point_values(spec, base_config):
     out = []
     for combo in itertools.product(*(spec.grid[k] for k in grid_keys)):
         for s in sampled:
-            out.append({**dict(zip(grid_keys, combo)), **s})
+            out.append({**dict(zip(grid_keys, combo, strict=False)), **s})
     return out
 
 

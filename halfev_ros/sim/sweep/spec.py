@@ -17,14 +17,14 @@ The points are the grid's points crossed with the samples. docs/sweep.md
 describes every key. Any problem raises :class:`SpecError` naming the key.
 """
 
-from dataclasses import dataclass, field
 import json
 import math
 import os
+from dataclasses import dataclass, field
 
 import yaml
 
-from halfev_ros.config.params import ConfigError, NODE_SPECS, load_config, node_schema, read_yaml
+from halfev_ros.config.params import NODE_SPECS, ConfigError, load_config, node_schema, read_yaml
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.errors import UserError
 from halfev_ros.io.atomic import atomic_file

@@ -70,7 +70,7 @@ class ResultsTable:
         path = self.csv_path
         if os.path.isfile(path):
             self._read_existing(path)
-        self._fh = open(path, "a", encoding="utf-8", newline="")
+        self._fh = open(path, "a", encoding="utf-8", newline="")  # noqa: SIM115 - closed by its owner
         self._writer = csv.writer(self._fh)
         # a new file, or one a run left before its header line was complete
         if os.path.getsize(path) == 0:
@@ -96,7 +96,8 @@ class ResultsTable:
                 if len(fields) != len(self.columns):
                     continue
                 try:
-                    row = {c: _parse(self.types[c], f) for c, f in zip(self.columns, fields)}
+                    row = {c: _parse(self.types[c], f)
+                           for c, f in zip(self.columns, fields, strict=False)}
                 except ValueError:
                     continue
                 self.by_hash[row["hash"]] = row

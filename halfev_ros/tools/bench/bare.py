@@ -15,9 +15,19 @@ import tempfile
 import time
 
 from halfev_ros.tools.bench.common import (
-    CURRENT_TOPICS, GRAPH_RATE, LOG_TAIL, PROG, RESULT_TAG, SPEED_TOPICS, STANDINS, BenchError,
-    bench_command, expected_messages,
-    spin_until_done, tail)
+    CURRENT_TOPICS,
+    GRAPH_RATE,
+    LOG_TAIL,
+    PROG,
+    RESULT_TAG,
+    SPEED_TOPICS,
+    STANDINS,
+    BenchError,
+    bench_command,
+    expected_messages,
+    spin_until_done,
+    tail,
+)
 
 # A stand-in process that is not the plant idles in slices of this length [s].
 IDLE_SLICE = 0.5
@@ -102,6 +112,7 @@ def role_standin(args):
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
     from rclpy.task import Future
+
     from halfev_ros.tools.bench.standins import make_standin
     rclpy.init(args=[])
     node = None
@@ -154,7 +165,7 @@ def run_bare_processes(ns, ticks, warmup, ratio, wall_limit):
         except subprocess.TimeoutExpired:
             raise BenchError(f"bare per-process run: plant stand-in did not finish within "
                              f"{wall_limit + PROCESS_MARGIN:g} s") from None
-        for p, name in zip(procs[:-1], STANDINS[::-1]):
+        for p, name in zip(procs[:-1], STANDINS[::-1], strict=False):
             if p.poll() is not None:
                 raise BenchError(f"bare per-process run: stand-in {name} exited early "
                                  f"(status {p.returncode}): {tail(logs[name], LOG_TAIL)}")

@@ -41,10 +41,15 @@ import sys
 import time
 
 from halfev_ros.config.params import ConfigError
-from halfev_ros.tools.output import quiet_broken_pipe
 from halfev_ros.tools.bench.common import (
-    EXIT_INTERRUPTED, PROG, STANDINS, load_inputs, prepare_environment)
+    EXIT_INTERRUPTED,
+    PROG,
+    STANDINS,
+    load_inputs,
+    prepare_environment,
+)
 from halfev_ros.tools.bench.report import Report, print_report
+from halfev_ros.tools.output import quiet_broken_pipe
 
 
 def bench(args):

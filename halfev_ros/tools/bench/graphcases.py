@@ -15,8 +15,21 @@ import tempfile
 
 from halfev_ros.tools.bench.bare import recorded_count, run_bare_in_process
 from halfev_ros.tools.bench.common import (
-    BARE_RATIO, GRAPH_RATE, PROG, RESULT_TAG, SPEED_RATE, BenchError, bench_command, bench_ns,
-    expected_messages, foreign_nodes, load_inputs, spin_until_done, tail, vm_hwm_mb)
+    BARE_RATIO,
+    GRAPH_RATE,
+    PROG,
+    RESULT_TAG,
+    SPEED_RATE,
+    BenchError,
+    bench_command,
+    bench_ns,
+    expected_messages,
+    foreign_nodes,
+    load_inputs,
+    spin_until_done,
+    tail,
+    vm_hwm_mb,
+)
 
 # Warm-up runs (untimed) load compiled code and DDS once per kind of case.
 WARM_BARE_SPEED_TICKS = 10           # speed-loop ticks of the bare warm-up
@@ -43,6 +56,7 @@ class _Foxglove:
     def __init__(self, names):
         import subprocess
         import sys
+
         from halfev_ros.graph.foxglove import BridgeProcess
         from halfev_ros.nodes.foxglove_bridge import DEFAULT_CURRENT_RATE
         self.bridge = BridgeProcess("127.0.0.1", 0, names, DEFAULT_CURRENT_RATE)

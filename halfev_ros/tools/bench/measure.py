@@ -2,8 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """What ``halfev-bench`` measures, in the order it runs: the figures for the report."""
 
-from halfev_ros.tools.bench.common import (
-    GRAPH_RATE, BenchError, load_inputs, progress)
+from halfev_ros.tools.bench.common import GRAPH_RATE, BenchError, load_inputs, progress
 from halfev_ros.tools.bench.graphcases import bare_case, graph_case, run_inproc_child
 from halfev_ros.tools.bench.multiprocess import measure_processes
 

@@ -17,12 +17,30 @@ from typing import NamedTuple
 from halfev_ros.config.params import ConfigError
 from halfev_ros.graph.params import node_parameters, recorder_parameters, write_params_file
 from halfev_ros.graph.processes import (
-    EXIT_INTERRUPTED, PROCESS_START_DELAY, executable, run_processes, stop_processes)
+    EXIT_INTERRUPTED,
+    PROCESS_START_DELAY,
+    executable,
+    run_processes,
+    stop_processes,
+)
 from halfev_ros.tools.bench.bare import run_bare_processes
 from halfev_ros.tools.bench.common import (
-    BARE_RATIO, CURRENT_TOPICS, PROG, SPEED_TOPICS, BenchError, RssSampler, bench_command,
-    bench_ns, captured_output, expected_messages, load_inputs, parse_run_complete, progress, tail,
-    LOG_TAIL)
+    BARE_RATIO,
+    CURRENT_TOPICS,
+    LOG_TAIL,
+    PROG,
+    SPEED_TOPICS,
+    BenchError,
+    RssSampler,
+    bench_command,
+    bench_ns,
+    captured_output,
+    expected_messages,
+    load_inputs,
+    parse_run_complete,
+    progress,
+    tail,
+)
 
 # The controllers process idles in slices of this length between failure checks [s].
 IDLE_SLICE = 0.5
@@ -134,11 +152,12 @@ def role_controllers(args, ros_args):
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
     from rclpy.task import Future
+
+    from halfev_ros.graph.lifecycle import BringUpError, bring_up_in_process
     from halfev_ros.nodes.commutation import CommutationNode
     from halfev_ros.nodes.current_pi import CurrentPINode
     from halfev_ros.nodes.driver import DriverNode
     from halfev_ros.nodes.speed_pi import SpeedPINode
-    from halfev_ros.graph.lifecycle import BringUpError, bring_up_in_process
     rclpy.init(args=[sys.argv[0]] + ros_args)
     nodes = []
     try:
@@ -247,7 +266,7 @@ def _graph_rounds(rep, fig, s, scen, veh, limit):
         try:
             rtf, runs = process_rtf(
                 label, s["process_method"],
-                lambda d: run_graph_processes(scen, veh, d, record, limit), s)
+                lambda d, record=record: run_graph_processes(scen, veh, d, record, limit), s)
         except BenchError as exc:
             rep.error(label, exc)
             fig.failed.add(key)

@@ -57,7 +57,7 @@ def median(values):
 
 def paired_ratio(numerators, denominators):
     """Median over rounds of numerator/denominator measured in the same round."""
-    return median([ratio(a, b) for a, b in zip(numerators, denominators)])
+    return median([ratio(a, b) for a, b in zip(numerators, denominators, strict=False)])
 
 
 def ratio(a, b):

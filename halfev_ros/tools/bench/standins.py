@@ -11,13 +11,12 @@ the benchmark imports it only once the environment is prepared.
 import time
 
 import rclpy.task
+from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
-from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import BatteryState, JointState
-from std_msgs.msg import (Float64, Float64MultiArray, Header, MultiArrayDimension,
-                          UInt8MultiArray)
+from std_msgs.msg import Float64, Float64MultiArray, Header, MultiArrayDimension, UInt8MultiArray
 
 from halfev_ros import contract
 from halfev_ros.nodes.common import TICK_QOS
@@ -98,7 +97,7 @@ class BarePlant(Node):
     def _own_needs(self):
         pubs = [p for p, _ in self.speed_out] + [self.p_hall, self.p_cur]
         return [(p, len(contract.CONSUMERS.get(name, ())) + self.extra)
-                for p, name in zip(pubs, self.topics)]
+                for p, name in zip(pubs, self.topics, strict=False)]
 
     def _try_start(self):
         now = time.monotonic()

@@ -16,8 +16,7 @@ import subprocess
 import sys
 import tempfile
 
-from halfev_ros.tools.bench.common import (PROG, RESULT_TAG, BenchError, bench_ns, progress,
-                                           tail)
+from halfev_ros.tools.bench.common import PROG, RESULT_TAG, BenchError, bench_ns, progress, tail
 
 SCENARIO = "short_test"
 WARM_DURATION = 0.01   # s of sim time of the untimed warm-up run

@@ -15,6 +15,7 @@ import sys
 
 from halfev_ros.io import bag
 from halfev_ros.io.atomic import atomic_file
+from halfev_ros.tools.output import quiet_broken_pipe
 from halfev_ros.tools.report.common import DEFAULT_OUT, FIGURES, LAYOUTS, Progress, ReportError
 from halfev_ros.tools.report.figures import figure_plan, write_figures
 from halfev_ros.tools.report.format import format_summary
@@ -23,7 +24,6 @@ from halfev_ros.tools.report.precheck import check_options, remove_stale
 from halfev_ros.tools.report.source import check_bag
 from halfev_ros.tools.report.summary import summarize
 from halfev_ros.tools.report.tables import write_csv
-from halfev_ros.tools.output import quiet_broken_pipe
 from halfev_ros.tools.runargs import ToolParser
 
 

@@ -26,8 +26,8 @@ import yaml
 from halfev_ros.io import bag
 from halfev_ros.tools.report import stored
 from halfev_ros.tools.report.common import ReportError, step_of
-from halfev_ros.tools.report.drive import tracked_reference
 from halfev_ros.tools.report.draw import binned_mean, plot, segment_marks
+from halfev_ros.tools.report.drive import tracked_reference
 from halfev_ros.tools.report.faults import fault_marks
 from halfev_ros.tools.report.markers import draw_marks
 from halfev_ros.units import KMH_PER_MPS, RPM_PER_RAD_S
@@ -136,7 +136,7 @@ def check_comparable(logs, force):
 
 
 def make_runs(logs, summaries):
-    runs = [Run(i, log, s) for i, (log, s) in enumerate(zip(logs, summaries))]
+    runs = [Run(i, log, s) for i, (log, s) in enumerate(zip(logs, summaries, strict=False))]
     keys = differing_keys([r.keys for r in runs])
     for r in runs:
         r.differs = {k: r.keys.get(k) for k in keys}
@@ -197,9 +197,9 @@ def comparison_dict(runs, keys, table, force):
         "differing_keys": keys,
         "aligned_on_time": bool(force),
         "rows": [{"segment": seg, "metric": metric,
-                  "values": dict(zip([r.letter for r in runs], values)),
+                  "values": dict(zip([r.letter for r in runs], values, strict=False)),
                   "differences": {f"{r.letter}-{runs[0].letter}": d
-                                  for r, d in zip(runs[1:], diffs)}}
+                                  for r, d in zip(runs[1:], diffs, strict=False)}}
                  for seg, metric, values, diffs in table],
     }
 
@@ -233,7 +233,7 @@ def format_comparison(runs, keys, table):
     for row in [head] + body:
         lines.append("  ".join(c[:widths[0]].ljust(widths[0]) if i == 0 else
                                c.ljust(w) if i == 1 else c.rjust(w)
-                               for i, (c, w) in enumerate(zip(row, widths))).rstrip())
+                               for i, (c, w) in enumerate(zip(row, widths, strict=True))).rstrip())
     return "\n".join(lines)
 
 
@@ -406,7 +406,7 @@ def write_overlays(runs, out_dir, window=None, progress=None, force=False):
             continue
         fig = Figure(figsize=(13, 3.6 * len(panels) + 0.5), layout="constrained")
         axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
-        for i, (ax, panel) in enumerate(zip(axes, panels)):
+        for i, (ax, panel) in enumerate(zip(axes, panels, strict=False)):
             panel(ax, runs, window)
             _finish(ax, runs, window, names=i == 0)
         axes[-1].set_xlabel("time [s]")
@@ -423,6 +423,7 @@ def write_overlays(runs, out_dir, window=None, progress=None, force=False):
 
 def _operating_points(runs, out_dir, window, name, span):
     from matplotlib.figure import Figure
+
     from halfev_ros.tools.report.drive import MAX_POINTS
     from halfev_ros.tools.report.figures import place_legend
     fig = Figure(figsize=(10, 6), layout="constrained")

@@ -10,7 +10,8 @@ sim time), and how many statuses the bag holds. A bag without the topic (the
 offline runner's, or one recorded before it was a DiagnosticArray) gives none.
 """
 
-from halfev_ros.io import bag, diagnostics as D
+from halfev_ros.io import bag
+from halfev_ros.io import diagnostics as D
 
 ARRAY_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
 

@@ -26,7 +26,7 @@ def pieces(t):
     dt = np.diff(t)
     cut = np.flatnonzero(dt > 10.0 * np.median(dt)) + 1
     edges = [0, *cut.tolist(), t.size]
-    return [slice(a, b) for a, b in zip(edges[:-1], edges[1:])]
+    return [slice(a, b) for a, b in zip(edges[:-1], edges[1:], strict=False)]
 
 
 def _envelope(t, y, points):

@@ -64,7 +64,7 @@ def _from_scenario(log, end):
     x = np.zeros(log.t.shape) if x is None else x
     schedule = FaultSchedule(log.scenario.events)
     open_at, out = {}, []
-    for t, xi in zip(log.t.tolist(), x.tolist()):
+    for t, xi in zip(log.t.tolist(), x.tolist(), strict=False):
         # the Hall code only matters for what a stuck code reads, not for the window
         for item in schedule.update(t, xi, lambda: 0):
             key = (item["name"], item["kind"])

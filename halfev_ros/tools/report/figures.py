@@ -82,7 +82,7 @@ def write_figures(log, out_dir, window=None, progress=None):
     for key, panels in single:
         fig = Figure(figsize=(12.5, 3.6 * len(panels) + 0.4), layout="constrained")
         axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
-        for ax, panel in zip(axes, panels):
+        for ax, panel in zip(axes, panels, strict=False):
             panel(ax, log, window)
             _finish(ax, window, log)
         axes[-1].set_xlabel("time [s]")
@@ -92,7 +92,7 @@ def write_figures(log, out_dir, window=None, progress=None):
     for key, title, panels, size in pages:
         fig = Figure(figsize=size, layout="constrained")
         axes = fig.subplots((len(panels) + 1) // 2, 2, sharex=True).reshape(-1)
-        for ax, panel in zip(axes, panels):
+        for ax, panel in zip(axes, panels, strict=False):
             panel(ax, log, window)
             _finish(ax, window, log)
         if len(panels) % 2:

@@ -12,11 +12,22 @@ import math
 import numpy as np
 
 from halfev_ros.sim.summary import J_PER_WH, integrate
-from halfev_ros.tools.report.common import (SETTLE_BAND, STEADY_S, add_current_loop_figures,
-                                            add_log_energy_figures, finite, max_abs)
+from halfev_ros.tools.report.common import (
+    SETTLE_BAND,
+    STEADY_S,
+    add_current_loop_figures,
+    add_log_energy_figures,
+    finite,
+    max_abs,
+)
 from halfev_ros.tools.report.draw import plot, segment_marks
-from halfev_ros.tools.report.panels import (panel_currents, panel_duty, panel_emf,
-                                            panel_energy, panel_power)
+from halfev_ros.tools.report.panels import (
+    panel_currents,
+    panel_duty,
+    panel_emf,
+    panel_energy,
+    panel_power,
+)
 from halfev_ros.units import RPM_PER_RAD_S
 
 TORQUE_MEAN_S = 0.02                # motor bench: running-mean window of the drawn torque, s
@@ -52,7 +63,7 @@ def bench_segments(log):
                  s.load_torque) for s in log.scenario.segments]
         w_before = log.scenario.initial_speed / r
     out = []
-    for name, start, end, kind, w0, w1, load in segs:
+    for name, start, end, kind, _w0, w1, load in segs:
         m = (t >= start) & (t < end)
         prev, w_before = w_before, w1
         if not m.any():

@@ -50,6 +50,6 @@ def read_odometry(path, topics, step):
         rows.append((t_ns,) + fields[1:])
     if not rows:
         return None
-    t_ns, frames, children, x, v = zip(*rows)
+    t_ns, frames, children, x, v = zip(*rows, strict=False)
     return Odometry(topic, np.asarray(t_ns, dtype=np.int64) / 1e9, np.asarray(x, dtype=float),
                     np.asarray(v, dtype=float), frames[0], children[0])

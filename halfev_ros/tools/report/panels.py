@@ -11,13 +11,28 @@ series of :class:`~halfev_ros.tools.report.log.Log` ``log``, zoomed to ``window`
 import numpy as np
 
 from halfev_ros.sim.summary import J_PER_WH
-from halfev_ros.tools.report.drive import (panel_current_tracking, panel_dc_voltage,
-                                           panel_normal_loads, panel_road_load,
-                                           panel_speed_error)
-from halfev_ros.tools.report.draw import (binned_mean, no_data, partial, partial_note, plot,
-                                          plot_with_mean, segment_marks)
-from halfev_ros.tools.report.waveforms import (hall_emf_period, many_periods, period_inset,
-                                               summarized_phases)
+from halfev_ros.tools.report.draw import (
+    binned_mean,
+    no_data,
+    partial,
+    partial_note,
+    plot,
+    plot_with_mean,
+    segment_marks,
+)
+from halfev_ros.tools.report.drive import (
+    panel_current_tracking,
+    panel_dc_voltage,
+    panel_normal_loads,
+    panel_road_load,
+    panel_speed_error,
+)
+from halfev_ros.tools.report.waveforms import (
+    hall_emf_period,
+    many_periods,
+    period_inset,
+    summarized_phases,
+)
 from halfev_ros.units import KMH_PER_MPS
 
 

@@ -8,8 +8,11 @@ import yaml
 
 from halfev_ros.config.cycles import cycle_phases
 from halfev_ros.sim.summary import SETTLE_S, Span, integrate, tracking_metrics
-from halfev_ros.tools.report.common import (add_current_loop_figures, add_log_energy_figures,
-                                            max_abs)
+from halfev_ros.tools.report.common import (
+    add_current_loop_figures,
+    add_log_energy_figures,
+    max_abs,
+)
 from halfev_ros.tools.report.diagnostics import node_statuses
 from halfev_ros.tools.report.motor_bench import summarize_bench
 from halfev_ros.tools.report.three_wheeler import add_three_wheeler
@@ -94,7 +97,7 @@ def add_cycle_phases(log, out):
         return
     by_name = {g["name"]: g for g in out["segments"]}
     t, v = log.t, log.column("vehicle_speed")
-    for seg, cycle in zip(log.scenario.segments, _segment_cycles(log)):
+    for seg, cycle in zip(log.scenario.segments, _segment_cycles(log), strict=False):
         g = by_name.get(seg.name)
         phases = cycle_phases(cycle) if cycle and seg.kind == "cycle" else ()
         if g is None or not phases:

@@ -11,7 +11,6 @@ from halfev_ros.io import bag
 from halfev_ros.io.atomic import atomic_path
 from halfev_ros.tools.report.common import ReportError, step_of
 
-
 ODOMETRY_FIELDS = ("position.x", "position.y", "position.z", "orientation.x", "orientation.y",
                    "orientation.z", "orientation.w", "linear.x", "linear.y", "linear.z",
                    "angular.x", "angular.y", "angular.z")

@@ -9,10 +9,15 @@ Figures defined in docs/report.md ("three_wheeler").
 import numpy as np
 
 from halfev_ros.tools.report.common import WHEELS_3W, max_abs
-from halfev_ros.tools.report.drive import panel_dc_voltage, panel_speed_error
 from halfev_ros.tools.report.draw import plot, segment_marks
-from halfev_ros.tools.report.panels import (panel_currents, panel_duty, panel_emf,
-                                            panel_energy, panel_power)
+from halfev_ros.tools.report.drive import panel_dc_voltage, panel_speed_error
+from halfev_ros.tools.report.panels import (
+    panel_currents,
+    panel_duty,
+    panel_emf,
+    panel_energy,
+    panel_power,
+)
 from halfev_ros.units import KMH_PER_MPS, RPM_PER_RAD_S
 
 

@@ -103,7 +103,7 @@ def _curve_panel(ax, data, model):
         coeffs = tire_coefficients(model, road)
         fz_lo, fz_hi = (float(np.percentile(d["fz_samples"], q)) for q in (5, 95))
 
-        def mu(fz):
+        def mu(fz, coeffs=coeffs):
             return np.asarray([tire_force(TIRE_MODELS[model], s, fz, coeffs)
                                for s in grid]) / fz
 

@@ -69,9 +69,10 @@ def _bins(t, y, window, points=MAX_POINTS):
                else np.zeros(tp.size, dtype=np.int64))
         starts = np.flatnonzero(np.r_[True, idx[1:] != idx[:-1]])
         counts = np.diff(np.r_[starts, tp.size])
-        values = [tp[starts]] + [f(x[p], starts) for f, x in zip(reducers, per_sample)]
+        values = [tp[starts]] + [f(x[p], starts)
+                                 for f, x in zip(reducers, per_sample, strict=True)]
         values[3] = np.sqrt(values[3] / counts)
-        for col, v in zip(cols, values):
+        for col, v in zip(cols, values, strict=False):
             col += [v, [np.nan]]
     if not parts:
         return (t,) * 5

@@ -77,7 +77,7 @@ def levels(x):
     index[~np.isfinite(x)] = -1
     centres = np.array([np.median(x[index == i]) if np.any(index == i) else math.nan
                         for i in range(edges.size - 1)])
-    labels = [f"{a:.3g}-{b:.3g}" for a, b in zip(edges[:-1], edges[1:])]
+    labels = [f"{a:.3g}-{b:.3g}" for a, b in zip(edges[:-1], edges[1:], strict=False)]
     return centres, labels, index
 
 

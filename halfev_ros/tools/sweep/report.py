@@ -15,13 +15,13 @@ import os
 
 import numpy as np
 
+import halfev_ros.tools.sweep.figures as figures
 from halfev_ros.errors import UserError
 from halfev_ros.io.atomic import atomic_file
 from halfev_ros.sim.sweep.executor import SPEC_COPY
 from halfev_ros.sim.sweep.point import OK
 from halfev_ros.sim.sweep.spec import MAX_POINTS, load_spec
 from halfev_ros.sim.sweep.table import HEAD_COLUMNS, TAIL_COLUMNS, read_results
-import halfev_ros.tools.sweep.figures as figures
 
 # the ranking metric when --metric is not given, the first of these the table has
 DEFAULT_METRICS = ("mean_abs_speed_error_kmh", "Wh_per_km", "energy_net_Wh")

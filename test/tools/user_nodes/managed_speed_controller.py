@@ -7,8 +7,8 @@ on_configure subscribes vehicle_speed and speed_ref and creates the current_ref 
 (reliable, KEEP_ALL); while active it answers each speed tick once (P control, 30 A per m/s).
 """
 
-from collections import deque
 import sys
+from collections import deque
 
 import rclpy
 from rclpy.executors import ExternalShutdownException

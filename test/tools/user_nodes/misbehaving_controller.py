@@ -9,9 +9,9 @@ best_effort: a best-effort publisher. Otherwise like speed_controller.py (P cont
 vehicle_speed and speed_ref).
 """
 
-from collections import deque
 import sys
 import time
+from collections import deque
 
 import rclpy
 from rclpy.executors import ExternalShutdownException

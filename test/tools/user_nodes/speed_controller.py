@@ -7,8 +7,8 @@ Reads vehicle_speed and speed_ref (m/s), answers each speed-loop tick with one c
 ``python speed_controller.py [--ros-args ...]``; exits at SIGINT.
 """
 
-from collections import deque
 import sys
+from collections import deque
 
 import rclpy
 from rclpy.executors import ExternalShutdownException

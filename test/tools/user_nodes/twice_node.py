@@ -10,8 +10,8 @@ speed_pi: P control on the vehicle speed; traction: current_ref passed on; curre
 namespace)`` gives the node for an executor of the caller's.
 """
 
-from collections import deque
 import sys
+from collections import deque
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
