@@ -60,33 +60,29 @@ TOPICS = (
         "sensor_msgs/msg/JointState",
         "plant",
         "speed loop",
-        "wheels: position rad, velocity rad/s, effort = drive torque N m; stamp = sim time",
+        "wheels: position rad, velocity rad/s, effort = motor torque N m; sim-time stamp",
     ),
     Topic(
         "dc_bus",
         "sensor_msgs/msg/BatteryState",
         "plant",
         "speed loop",
-        "voltage V, current A (DC link, negative while the motor draws power, as the message "
-        "defines: the negative of plant_state dc_current), power_supply_status DISCHARGING / "
-        "CHARGING / NOT_CHARGING by its sign; frame <prefix>base_link",
+        "voltage V; current A, negative while the motor draws power (-dc_current); "
+        "status by its sign",
     ),
     Topic(
         "odom",
         "nav_msgs/msg/Odometry",
         "plant",
         "speed loop",
-        "REP-105 odometry along the road: frame <prefix>odom, child <prefix>base_link, "
-        "position.x = plant_state position m, twist.linear.x = vehicle speed m/s; stamp = "
-        "sim time",
+        "REP-105, along the road: position.x m, twist.linear.x m/s; sim-time stamp",
     ),
     Topic(
         "plant_state",
         "std_msgs/msg/Float64MultiArray",
         "plant",
         "speed loop",
-        "labelled values, layout.dim[i].label names data[i]; dc_current and dc_power are "
-        "positive while the motor draws power (dc_bus.current has the opposite sign)",
+        "labelled values: layout.dim[i].label names data[i] (PLANT_STATE_LABELS)",
     ),
     Topic(
         "speed_ref", "std_msgs/msg/Float64", "driver", "speed loop", "vehicle speed reference, m/s"
@@ -116,8 +112,7 @@ OPTIONAL_TOPICS = (
         "std_msgs/msg/Float64",
         "traction",
         "speed loop",
-        "pair current reference limited by traction control, A (current_pi's input then, "
-        "and speed_pi's anti-windup: its integrator learns what passed)",
+        "pair current reference limited by traction control, A (traction.enabled)",
     ),
 )
 
@@ -128,18 +123,14 @@ EVENT_TOPICS = (
         "diagnostic_msgs/msg/DiagnosticArray",
         "every node",
         "1 Hz and on change",
-        "one status per node: name halfev<node's full name>, hardware_id the vehicle "
-        "namespace, level OK / WARN / ERROR with the reason, key-values: rejected inputs per "
-        "topic and kind, fail-safe ticks, active faults, every fault (plant: tick, sim time, "
-        "real-time factor)",
+        "one status per node: OK / WARN / ERROR with the reason, counts as key-values",
     ),
     Topic(
         "faults",
         "diagnostic_msgs/msg/DiagnosticArray",
         "plant",
         "on change",
-        "one status per injected fault start (WARN) or end (OK), the fault's fields as "
-        "key-values; stamp = sim time of the transition",
+        "one status per fault start (WARN) or end (OK), its fields as key-values",
     ),
 )
 
@@ -326,3 +317,41 @@ def roles_table():
         lines.append(f"| `{r.name}` | {ins} | {r.selects} | {outs} | {r.loop} loop | "
                      f"{TICK_QOS_TEXT} | {r.answers} |")
     return "\n".join(lines) + "\n"
+
+
+# ---- the README's topic table: generated from the contract, between these markers --------
+TOPIC_TABLE_BEGIN = "<!-- topic-table: begin -->"
+TOPIC_TABLE_END = "<!-- topic-table: end -->"
+
+
+def topics_table():
+    """The markdown table of every topic (``TOPICS``, ``OPTIONAL_TOPICS``, ``EVENT_TOPICS``)."""
+    lines = ["| topic | type | from | rate | content |", "|---|---|---|---|---|"]
+    for t in TOPICS + OPTIONAL_TOPICS + EVENT_TOPICS:
+        lines.append(f"| `{t.name}` | {t.type} | {t.source} | {t.rate} | {t.content} |")
+    return "\n".join(lines) + "\n"
+
+
+def with_topics_table(text):
+    """``text`` (a markdown page) with :func:`topics_table` between the topic-table markers;
+    ValueError when the page lacks them."""
+    head, sep, rest = text.partition(TOPIC_TABLE_BEGIN + "\n")
+    _, sep2, tail = rest.partition(TOPIC_TABLE_END)
+    if not (sep and sep2):
+        raise ValueError(f"no {TOPIC_TABLE_BEGIN} ... {TOPIC_TABLE_END} lines in the page")
+    return head + sep + topics_table() + sep2 + tail
+
+
+if __name__ == "__main__":   # python -m halfev_ros.contract README.md: rewrite its table
+    import os
+    import sys
+
+    for page in sys.argv[1:]:
+        with open(page, encoding="utf-8") as fh:
+            old = fh.read()
+        new = with_topics_table(old)
+        if new != old:   # a temporary name, then renamed: the page is never half written
+            with open(page + ".tmp", "w", encoding="utf-8") as fh:
+                fh.write(new)
+            os.replace(page + ".tmp", page)
+            print(f"{page}: topic table rewritten")

@@ -2,7 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """package.xml against the code: every ROS package the package uses is an exec_depend, every
 library of requirements.txt has its rosdep key in package.xml, and the keys rosdep does not
-know are the documented skip-keys (package.xml comment and README)."""
+know are the documented skip-keys (package.xml comment and docs/install.md)."""
 
 import ast
 import re
@@ -137,9 +137,9 @@ def test_keys_without_a_rosdep_rule_are_the_documented_skip_keys():
     comment = re.search(r"SKIP-KEYS:([^>]*)-->", text)
     assert comment, "package.xml: the SKIP-KEYS comment is missing"
     assert tuple(comment.group(1).split()) == SKIP_KEYS
-    readme = (REPO / "README.md").read_text()
+    readme = (REPO / "docs" / "install.md").read_text()
     command = re.search(r'--skip-keys "([^"]*)"', readme)
-    assert command, "README.md: no rosdep --skip-keys command"
+    assert command, "docs/install.md: no rosdep --skip-keys command"
     assert tuple(command.group(1).split()) == SKIP_KEYS
     _, deps = _manifest()
     assert all(k in deps for k in SKIP_KEYS)

@@ -6,8 +6,8 @@ Open loop, so that no controller enters the comparison: the half vehicle starts 
 motion at 60 km/h on a dry road and the commutation decoder applies the steady duty + 0.1
 for 0.3 s (3000 current-loop ticks; the pair current rises to about 80 A, the vehicle
 accelerates). Each scheme runs at three steps (50, 25, 12.5 us) against full RK4 (``rk4``,
-every stage evaluates every force) at 2.5 us. README "Integration" quotes these figures
-(docs/model.md sec. 8).
+every stage evaluates every force) at 2.5 us. docs/configuration.md "Integration" quotes
+these figures (docs/model.md sec. 8).
 
 * ``rk4_midpoint_forces`` (default) is second order in the mechanical coupling: its rotor
   angle error falls by about 4 per halving and equals full RK4's (whose error is then the
@@ -100,7 +100,8 @@ def test_step_forces_stay_first_order(runs):
 
 
 def test_default_step_accuracy_bounds(runs):
-    """The bounds README "Integration" states for 25 us (the measured figures with margin)."""
+    """The bounds docs/configuration.md "Integration" states for 25 us (the measured figures
+    with margin)."""
     e = errors(runs, "rk4_midpoint_forces", 25e-6)
     old = errors(runs, "rk4_step_forces", 25e-6)
     assert e["theta"] < 5e-7
