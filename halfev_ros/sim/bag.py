@@ -2,95 +2,15 @@
 # SPDX-License-Identifier: Apache-2.0
 """The offline runner's trajectory as a rosbag2 MCAP bag, in the recorder's format.
 
-:func:`write_bag` turns a :class:`halfev_ros.sim.Result` into the same bag the
-recorder node writes from the running graph: the same topics and types (the
-topic contract), the same log-time rule, the same ``custom_data`` keys. One
-reader (``halfev-report``, ``halfev-replay``, ``halfev-bag``, ``ros2 bag``)
-therefore serves both.
-
-Topics, under ``namespace`` (the root namespace by default, as halfev-launch;
-``/clock`` stays global):
-
-==================  ============================  ==============================================
-topic               type                          content
-==================  ============================  ==============================================
-``/clock``          rosgraph_msgs/Clock           sim time of the speed-loop tick
-``hall``            std_msgs/UInt8MultiArray      ``[HA, HB, HC]`` from the packed code
-                                                  ``4*HA + 2*HB + HC``
-``phase_currents``  std_msgs/Float64MultiArray    ``[ia, ib, ic]``, A
-``duty``            std_msgs/Float64              current-PI command ``u`` in [-1, 1]
-``gates``           std_msgs/Float64MultiArray    ``[S1, S2, S3, S1', S2', S3']`` duties
-``wheel_speed``     std_msgs/Float64              wheel angular speed, rad/s
-``vehicle_speed``   std_msgs/Float64              vehicle speed, m/s
-``wheel_state``     sensor_msgs/JointState        ``front_wheel``: position rad (see below),
-                                                  velocity rad/s, effort = motor torque N m
-``dc_bus``          sensor_msgs/BatteryState      voltage = plant ``dc_voltage`` V, current =
-                                                  ``-dc_current`` A (negative when drawing),
-                                                  power_supply_status by its sign
-``odom``            nav_msgs/Odometry             position.x = ``position`` m, twist.linear.x
-                                                  = ``vehicle_speed`` m/s (planar, see below)
-``plant_state``     std_msgs/Float64MultiArray    ``contract.PLANT_STATE_LABELS`` as
-                                                  ``layout.dim[i].label``
-``speed_ref``       std_msgs/Float64              vehicle speed reference, m/s
-``current_ref``     std_msgs/Float64              pair current reference, A
-==================  ============================  ==============================================
-
-``hall``, ``phase_currents``, ``duty`` and ``gates`` are current-loop topics
-and are written only when the run kept the current-loop signals
-(``result.currents is not None``); the others are speed-loop topics.
-
-Log time (integer nanoseconds, sim time): the n-th message of a current-loop
-topic is logged at ``n * T_c`` and the n-th message of a speed-loop topic at
-``n * T_s``, with ``T_c = 1e9 / current_loop_rate`` ns and ``T_s = T_c *
-(current_loop_rate / speed_loop_rate)`` ns, exactly as the recorder stamps
-tick topics (the offline run starts at sim time 0). ``/clock`` carries the
-same time as its log time, and the header stamps of ``wheel_state``,
-``dc_bus`` and ``odom`` equal their log time.
-
-``dc_bus`` and ``odom`` are the plant node's messages byte for byte
-(:func:`battery_state`, :func:`odometry`: the same fixed layouts and
-roundings): frame ids ``<prefix>base_link`` (``dc_bus``, ``odom``'s child
-frame) and ``<prefix>odom`` with the prefix of ``namespace``
-(:func:`halfev_ros.contract.frame_prefix`); ``wheel_state`` has an empty
-frame id, as in the graph. The bus voltage is the configured ``dc_voltage``,
-sagged while a scheduled ``dc_sag`` event of the scenario is active
-(:func:`bus_voltage`: the plant's fault schedule replayed over the speed ticks); a fault
-injected through a parameter at run time exists only in the graph.
-
-Odometry is planar along the road (the contract's choice, README "Nodes and
-topics"): ``odom`` x runs forward along the road from the start position, z
-along the road's normal, so the pose is (position, 0, 0) with the identity
-orientation on a slope too (the slope is plant_state ``slope``), the twist is
-the vehicle speed along the body's x axis, angular velocity zero; all-zero
-covariances: a simulated ground truth, exact.
-
-Wheel angle: the :class:`~halfev_ros.sim.Result` does not keep the rotor angle
-per tick, so ``wheel_state.position`` is the trapezoidal integral of the
-speed-loop wheel speed from the initial angle (``result.meta["y0"]``); it
-differs from the plant's RK4 angle by the integration error of 1 kHz
-trapezoids (about 1.5e-5 rad after the first 12 s of ``paper_2022``).
-A ``Result`` that carries a per-tick ``theta`` array [rad] is used as is.
-
-Sample logs (:func:`write_sample_bag`) are the exception to "every tick":
-outside a few full-rate windows the current-loop topics are left out and the
-speed-loop topics keep every N-th tick only; log times stay the true sim
-times, so readers that use log time (the report, replay timing) are
-unaffected, but pairing messages by their index does not hold across a gap.
-
-``custom_data``: ``halfev.scenario`` (name), ``halfev.scenario_yaml`` (the
-scenario file text), ``halfev.params_yaml`` (the merged parameters in
-params-file shape), ``halfev.source`` = ``halfev-sim``, the loop rates, start
-time, namespace and log-time rule like the recorder, and for sample logs
-``halfev.full_rate_windows`` (``t0:t1, ...`` in s) and
-``halfev.speed_decimation`` (N).
-
-Writing uses the vectorised encoders of :mod:`halfev_ros.io.cdr` (including the fixed-layout
-JointState, BatteryState and Odometry encoders) and
-:meth:`halfev_ros.io.bag.BagWriter.write_batch`, interleaving all topics in short
-blocks of sim time so that every MCAP chunk covers a short span of log time.
-
-The command line that runs a scenario and writes its bag (the sample logs in
-``bags/``) is :mod:`halfev_ros.tools.sample_bag`.
+:func:`write_bag` turns a :class:`halfev_ros.sim.Result` into the bag the recorder node
+writes from the running graph: the topics and types of the topic contract
+(:mod:`halfev_ros.contract`, written there only) under ``namespace``, the recorder's
+log-time rule (the n-th message of a loop's topic at n loop periods of sim time) and its
+``custom_data`` keys, so one reader serves both. The current-loop topics are written only
+when the run kept them (``result.currents is not None``); ``dc_bus`` and ``odom`` are the
+plant node's messages byte for byte. Log times, frames, odometry, the wheel angle, sample
+logs and ``custom_data``: docs/bags.md, "Bags from the offline runner". The command line
+that writes the sample logs of ``bags/`` is :mod:`halfev_ros.tools.sample_bag`.
 """
 
 import math
