@@ -22,8 +22,9 @@ Fixtures: ``ros_env`` (environment for child processes) and
 ``rclpy_context`` (an initialised private rclpy context for in-process nodes).
 
 Marker: tests that start ROS nodes, DDS participants or processes of the
-package get the ``graph`` marker (registered in setup.cfg) here, so that
-``pytest -m "not graph"`` runs the fast unit tests alone.
+package carry the ``graph`` marker (registered in setup.cfg), set by their module, so
+that ``pytest -m "not graph"`` runs the fast unit tests alone; a test that asks for a
+fixture above without it stops the session at collection.
 """
 
 import atexit
@@ -164,56 +165,24 @@ def rclpy_context():
             rclpy.shutdown(context=context)
 
 
-# A test that requests one of these fixtures starts DDS participants or processes.
+# A test that requests one of these fixtures starts DDS participants or processes: it must
+# carry the ``graph`` marker, set by its module (``pytestmark = pytest.mark.graph``, or
+# ``@pytest.mark.graph`` on the test in a module of mostly unit tests).
 GRAPH_FIXTURES = frozenset({'ros_env', 'rclpy_context', 'halfev_graph'})
-
-# Tests that start rclpy or processes of the package without those fixtures:
-# test module file name -> names of its test functions, or None for all of them.
-# test/test_lint.py checks that every name here is still a test of that module.
-GRAPH_TESTS = {
-    'test_bag.py': {'test_cli_info_recover_export'},
-    'test_run_graph.py': {'test_halfev_sim_runs_a_law_of_the_user',
-                          'test_run_graph_inits_and_shuts_down_the_default_context_for_callables'},
-    'test_docs.py': {'test_documented_commands_run'},  # every command of the docs, as a process
-    'test_user_mistakes.py': None,  # every tool as its console script
-    'test_offline_bag.py': {'test_command_line'},
-    'test_recorder.py': None,  # its module fixture `ros` calls rclpy.init()
-    'test_replay.py': {
-        'test_replay_node_schedule_from_bag',
-        'test_replay_publishes_in_order_with_clock',
-        'test_cli_errors_without_traceback',
-    },
-    'test_report.py': {'test_command_line_has_no_traceback'},
-    'test_statics.py': {'test_cli_process_exit_code_and_no_traceback'},
-    # Dask worker processes, and an in-process node graph (--verify-graph)
-    'test_sweep.py': {
-        'test_grid_rows_equal_halfev_sim_runs',
-        'test_resume_skips_every_done_point',
-        'test_diverging_point_is_a_failed_row_with_its_reason',
-        'test_report_figures_best_points_and_verify_graph',
-        'test_bench_function_reports_its_figures',
-    },
-}
-
-
-def _starts_graph(item):
-    """Return True when the test ``item`` starts ROS nodes, DDS or processes."""
-    if GRAPH_FIXTURES.intersection(getattr(item, 'fixturenames', ())):
-        return True
-    module = os.path.basename(str(item.path))
-    if module not in GRAPH_TESTS:
-        return False
-    names = GRAPH_TESTS[module]
-    function = getattr(item, 'originalname', None) or item.name
-    return names is None or function in names
 
 
 @pytest.hookimpl(tryfirst=True)  # before `-m` deselects by marker
 def pytest_collection_modifyitems(config, items):
-    """Add the ``graph`` marker to every test that starts a node graph or process."""
-    for item in items:
-        if _starts_graph(item):
-            item.add_marker(pytest.mark.graph)
+    """Refuse the session when a test asks for a graph fixture without the ``graph`` marker:
+    ``-m "not graph"`` would start ROS processes otherwise."""
+    unmarked = [item.nodeid for item in items
+                if GRAPH_FIXTURES.intersection(getattr(item, 'fixturenames', ()))
+                and item.get_closest_marker('graph') is None]
+    if unmarked:
+        raise pytest.UsageError(
+            'tests that use ' + ', '.join(sorted(GRAPH_FIXTURES)) + ' need the graph marker '
+            '(pytestmark = pytest.mark.graph in the module, or @pytest.mark.graph): '
+            + ', '.join(unmarked[:10]) + (' ...' if len(unmarked) > 10 else ''))
 
 
 # --- no test leaves a process behind ----------------------------------------------------

@@ -202,6 +202,7 @@ def _env(workdir):
     return env
 
 
+@pytest.mark.graph
 @pytest.mark.parametrize("block", ALL_BLOCKS, ids=[b.id for b in ALL_BLOCKS])
 def test_documented_commands_run(block, workdirs):
     script, skipped = script_of(block)

@@ -48,6 +48,7 @@ def test_the_example_is_an_ament_python_package_whose_node_imports_nothing_of_ou
         assert not found, f"{module} imports {found}"
 
 
+@pytest.mark.graph
 @pytest.mark.timeout(EXAMPLE_TIMEOUT)
 def test_the_examples_tests_pass_with_the_fixture_of_the_installed_plugin(ros_env):
     pytest_script = Path(sys.executable).parent / "pytest"
@@ -59,6 +60,7 @@ def test_the_examples_tests_pass_with_the_fixture_of_the_installed_plugin(ros_en
     assert "2 passed" in out, out[-2000:]
 
 
+@pytest.mark.graph
 def test_the_examples_law_runs_offline_in_halfev_sim(ros_env, tmp_path):
     proc = subprocess.run([str(BIN / "halfev-sim"), "--scenario", "short_test", "--duration",
                            "0.2", "--controller", f"speed_pi={NAME}.law:SpeedPI", "--json"],

@@ -9,6 +9,7 @@ or right after a shebang line.
 """
 
 import ast
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -66,35 +67,20 @@ def test_copyright_headers():
         + "\n".join(HEADER) + "\n(after a shebang line if any):\n  " + "\n  ".join(missing))
 
 
-def _test_functions(module_path):
-    tree = ast.parse(module_path.read_text(encoding="utf-8"))
-    return {node.name for node in ast.walk(tree)
-            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))
-            and node.name.startswith("test")}
+# What in a test module's source starts ROS nodes, DDS participants or the package's
+# processes: rclpy, the install's console scripts and node executables, a run of the graph.
+STARTS_GRAPH = re.compile(r"\bimport rclpy\b|\bfrom rclpy\b|\btool\(|\bnode_executable\(|"
+                          r"\brun_graph\(|\bhalfev_graph\b|\bros_env\b|\brclpy_context\b")
 
 
-def _graph_tests():
-    """conftest.GRAPH_TESTS, read from the file (a literal), whatever pytest's import mode."""
-    tree = ast.parse((REPO / "test" / "conftest.py").read_text(encoding="utf-8"))
-    for node in tree.body:
-        if isinstance(node, ast.Assign) and [getattr(t, "id", "") for t in node.targets] == [
-                "GRAPH_TESTS"]:
-            return ast.literal_eval(node.value)
-    raise AssertionError("test/conftest.py has no literal GRAPH_TESTS = {...}")
-
-
-def test_graph_marker_list_names_existing_tests():
-    # A renamed test would silently lose its `graph` marker and slow down `-m "not graph"`.
-    stale = []
-    for module, names in _graph_tests().items():
-        found = sorted((REPO / "test").rglob(module))  # test modules live in subfolders
-        if len(found) != 1:
-            stale.append(module)
-            continue
-        if names is not None:
-            stale += [f"{module}::{name}" for name in sorted(names - _test_functions(found[0]))]
-    assert not stale, "conftest.GRAPH_TESTS names tests that do not exist: " + ", ".join(stale)
-
+def test_modules_that_start_graphs_carry_the_graph_marker():
+    # `-m "not graph"` must run no ROS process: a module that starts one marks its tests
+    # (pytestmark = pytest.mark.graph, or @pytest.mark.graph on the tests that do)
+    unmarked = [str(p.relative_to(REPO)) for p in sorted((REPO / "test").rglob("test_*.py"))
+                if STARTS_GRAPH.search(text := p.read_text(encoding="utf-8"))
+                and "pytest.mark.graph" not in text]
+    assert not unmarked, "test modules that start ROS nodes or processes without the graph " \
+                         "marker: " + ", ".join(unmarked)
 
 
 # Packages under the type check: every public function annotated, mypy (mypy.ini) clean.

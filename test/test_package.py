@@ -193,6 +193,7 @@ def _fake_node_site(tmp_path, node, exit_code):
     return site
 
 
+@pytest.mark.graph
 def test_node_executable_runs_main_with_all_arguments(prefix, ros_env, tmp_path):
     node = 'plant'
     path = _node_executable(prefix, node)
@@ -213,6 +214,7 @@ def test_node_executable_runs_main_with_all_arguments(prefix, ros_env, tmp_path)
             'the launcher must use the Python of its own install prefix')
 
 
+@pytest.mark.graph
 def test_shim_reports_a_missing_interpreter(prefix, ros_env, tmp_path):
     path = _node_executable(prefix, 'plant')
     if not _is_shim(path):
@@ -335,6 +337,7 @@ def test_rosenv_prepends_sys_prefix_and_sets_a_private_ros_home():
     assert home.is_dir() and home.stat().st_uid == os.getuid()
 
 
+@pytest.mark.graph
 def test_rosenv_does_not_load_rclpy(ros_env):
     code = 'import sys, halfev_ros.rosenv; print("rclpy" in sys.modules)'
     out = subprocess.run([sys.executable, '-c', code], env=ros_env,

@@ -368,6 +368,7 @@ def _write_scenario(tmp_path, events, duration):
     return Scenario.load(str(path))
 
 
+@pytest.mark.graph
 def test_graph_with_faults_matches_offline_and_logs_the_faults(tmp_path, rclpy_context):
     sc = _write_scenario(tmp_path, GRAPH_EVENTS, 0.05)
     cfg = load_config("half_ev")
@@ -432,6 +433,7 @@ def _check_plant_statuses(out, transitions):
     assert float(last.values["sim_time"]) == pytest.approx(0.05)
 
 
+@pytest.mark.graph
 def test_more_than_twenty_faults_are_all_reported(tmp_path, rclpy_context):
     """25 faults active at once: every start is on ``faults``, and the plant's last status on
     /diagnostics lists all 25 (WARN, names in start order), nothing cut off."""
@@ -452,6 +454,7 @@ def test_more_than_twenty_faults_are_all_reported(tmp_path, rclpy_context):
     assert last.message == f"{n} active fault(s): " + ", ".join(names)
 
 
+@pytest.mark.graph
 def test_a_failed_node_reports_error_with_its_reason(tmp_path, rclpy_context):
     """A diverged state stops the plant: its last status on /diagnostics (recorded, read by
     rosbags) is ERROR with the failure, as it stops; the others are not ERROR."""
@@ -477,6 +480,7 @@ def test_a_failed_node_reports_error_with_its_reason(tmp_path, rclpy_context):
     assert all(st.level < 2 for _, _, st in statuses if st.name != f"halfev{NS}/plant")
 
 
+@pytest.mark.graph
 def test_each_vehicles_bag_keeps_every_status_told_apart_by_hardware_id(tmp_path, rclpy_context):
     """Two vehicles: /diagnostics is shared, so each recorder records both vehicles' statuses
     (hardware_id /fv1 or /fv2); the report of a bag summarises its own vehicle's nodes."""
@@ -512,6 +516,7 @@ def test_each_vehicles_bag_keeps_every_status_told_apart_by_hardware_id(tmp_path
             "1 active fault(s): dc_sag")
 
 
+@pytest.mark.graph
 def test_fault_injected_through_the_parameter_service(tmp_path, rclpy_context):
     """``ros2 param set /plant fault_road ice`` during a run: the road changes from the next
     speed tick."""

@@ -105,6 +105,7 @@ SECTIONS = ["/**", "/*", "plant", "/**/plant", "/*/plant", "/car9/plant", "car9/
             "/a/b/plant", "/**/b/plant", "/a/**", "/car9/*", "/**/speed_pi"]
 
 
+@pytest.mark.graph   # an rclpy context and node
 @pytest.mark.parametrize("ns", ["/", "/car9", "/a/b"])
 def test_section_rules_are_rcls(tmp_path, ns):
     """Which sections rcl applies to a node in ``ns``: each section sets a parameter of its

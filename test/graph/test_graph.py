@@ -24,6 +24,8 @@ from halfev_ros.graph.params import node_parameters, recorder_parameters
 from halfev_ros.io import bag
 from halfev_ros.sim import runner as sim
 
+pytestmark = pytest.mark.graph  # every test here starts ROS nodes or processes
+
 
 def _run_graph(tmp_path, rclpy_context, scenario="short_test", duration=0.2, namespaces=("/",),
                overrides=None, name="bag"):

@@ -23,6 +23,8 @@ from halfev_ros.graph.params import node_parameters
 from halfev_ros.io import bag
 from halfev_ros.resources import config_dir
 
+pytestmark = pytest.mark.graph  # every test here starts ROS nodes or processes
+
 LIB = os.path.dirname(node_executable("plant"))
 NS = "/car9"
 SHIPPED = ("half_ev", "half_ev_peak", "three_wheeler", "bldc_drive_paper2")

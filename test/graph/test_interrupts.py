@@ -16,8 +16,12 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from halfev_ros.errors import EXIT_INTERRUPTED
 from halfev_ros.io import bag
+
+pytestmark = pytest.mark.graph  # every test here starts ROS nodes or processes
 
 REPO = Path(__file__).resolve().parents[2]
 SAMPLE_BAG = str(REPO / "bags" / "paper_2022_sample")

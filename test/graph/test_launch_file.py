@@ -46,6 +46,7 @@ def test_launch_file_is_installed_with_its_arguments():
     assert {name for name, _, _ in declared} == ARGUMENTS
 
 
+@pytest.mark.graph
 @pytest.mark.timeout(600)
 def test_ros2_launch_runs_the_graph_and_shuts_it_down_at_the_run_end(ros_env, tmp_path):
     if importlib.util.find_spec("launch_ros") is None:

@@ -15,8 +15,12 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from halfev_ros.graph.changes import recorded_changes
 from halfev_ros.io import bag
+
+pytestmark = pytest.mark.graph  # every test here starts ROS nodes or processes
 
 REPO = Path(__file__).resolve().parents[2]
 NS = "/pc"

@@ -5,6 +5,8 @@ read from the plants' statuses on ``/diagnostics`` (no tick topic)."""
 
 import time
 
+import pytest
+
 from halfev_ros.graph.progress import PlantProgress, progress_text
 from halfev_ros.io import diagnostics as D
 
@@ -47,6 +49,7 @@ def test_root_namespace_has_no_label_and_no_rtf_before_the_start():
     assert text.startswith("t   0.000 s") and "RTF" not in text
 
 
+@pytest.mark.graph
 def test_plant_diagnostics_carry_its_sim_time_and_rtf(rclpy_context):
     """A short in-process run: the plant's own diagnostics give the line its figures."""
     from halfev_ros.config.params import load_config
@@ -78,6 +81,7 @@ def test_plant_diagnostics_carry_its_sim_time_and_rtf(rclpy_context):
         graph.shutdown()
 
 
+@pytest.mark.graph
 def test_monitor_receives_diagnostics_over_dds_and_closes(rclpy_context):
     """Nothing is latched on /diagnostics: the monitor takes the next status a plant sends
     (every second), here sent until it arrives."""
@@ -130,6 +134,7 @@ def test_progress_lines_come_every_ten_seconds_of_wall_time_only():
     assert lines.due()
 
 
+@pytest.mark.graph
 def test_in_process_launch_writes_progress_lines_off_a_terminal(ros_env, capfd):
     """A real in-process run with a short line period: lines with the sim time and RTF,
     each one line (no carriage return)."""

@@ -213,6 +213,7 @@ def _node(node, args, env):
     )
 
 
+@pytest.mark.graph
 def test_nodes_started_alone_refuse_bad_parameters(tmp_path, ros_env):
     ros_env["PYTHONPATH"] = os.pathsep.join(
         p for p in (os.getcwd(), ros_env.get("PYTHONPATH")) if p
@@ -308,6 +309,7 @@ def _diag_listener(probe, node_fqn):
     return seen
 
 
+@pytest.mark.graph
 def test_commutation_rejects_bad_hall_and_duty_and_keeps_running(rclpy_context):
     from rclpy.parameter import Parameter
     from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
@@ -364,6 +366,7 @@ def test_commutation_rejects_bad_hall_and_duty_and_keeps_running(rclpy_context):
         probe.destroy_node()
 
 
+@pytest.mark.graph
 def test_lockstep_rejection_keeps_the_pairing(rclpy_context):
     from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
 
@@ -412,6 +415,7 @@ def test_lockstep_rejection_keeps_the_pairing(rclpy_context):
         probe.destroy_node()
 
 
+@pytest.mark.graph
 def test_overlap_commutation_pairs_three_inputs_and_rejects_bad_currents(rclpy_context):
     from rclpy.parameter import Parameter
     from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
@@ -456,6 +460,7 @@ def test_overlap_commutation_pairs_three_inputs_and_rejects_bad_currents(rclpy_c
         probe.destroy_node()
 
 
+@pytest.mark.graph
 def test_current_pi_rejects_bad_currents_and_reference(rclpy_context):
     from rclpy.parameter import Parameter
     from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
@@ -525,6 +530,7 @@ def _paced_plant(context, ns, **extra):
     ))
 
 
+@pytest.mark.graph
 def test_plant_rejects_unsafe_gates_and_keeps_running(rclpy_context):
     from std_msgs.msg import Float64MultiArray
 
@@ -557,6 +563,7 @@ def test_plant_rejects_unsafe_gates_and_keeps_running(rclpy_context):
         probe.destroy_node()
 
 
+@pytest.mark.graph
 def test_runtime_parameter_changes_to_invalid_values_are_refused(rclpy_context):
     from rclpy.parameter import Parameter
 
@@ -602,6 +609,7 @@ def test_runtime_parameter_changes_to_invalid_values_are_refused(rclpy_context):
 
 
 # ---- faults of the graph ----------------------------------------------------------------------
+@pytest.mark.graph
 def test_paced_plant_opens_the_switches_when_commands_stop(rclpy_context):
     """A commutation that stops answering: within two current-loop periods every switch opens."""
     from std_msgs.msg import Float64MultiArray, UInt8MultiArray
@@ -680,6 +688,7 @@ def test_divergence_stops_the_offline_run_with_a_diagnostic(capsys):
     _no_traceback(out.err)
 
 
+@pytest.mark.graph
 def test_divergence_stops_the_graph_at_the_same_tick(rclpy_context):
     """The plant checks the state before publishing a speed-loop tick: nothing diverged goes
     out."""
@@ -719,6 +728,7 @@ def _environ(pid):
         return dict(item.split(b"=", 1) for item in fh.read().split(b"\0") if b"=" in item)
 
 
+@pytest.mark.graph
 def test_killed_controller_is_named_and_the_bag_stays_readable(tmp_path, ros_env):
     import threading
 
@@ -826,6 +836,7 @@ LOOPBACK_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
 """
 
 
+@pytest.mark.graph
 def test_node_process_opens_only_dds_udp_sockets(tmp_path, ros_env):
     """No TCP, no raw sockets; with the loopback profile of docs/robustness.md every DDS port
     (7400 + 250 * domain and up) is bound to 127.0.0.1."""

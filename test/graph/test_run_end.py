@@ -19,6 +19,8 @@ from halfev_ros.graph.params import (
 from halfev_ros.graph.processes import executable
 from halfev_ros.io import bag
 
+pytestmark = pytest.mark.graph  # every test here starts ROS nodes or processes
+
 DURATION = 0.02   # s of sim time: 20 speed-loop ticks
 
 

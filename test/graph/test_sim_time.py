@@ -3,6 +3,7 @@
 """use_sim_time in the graph's parameters: every node but the /clock owner, the recorder too;
 in one process the sim-time nodes share one /clock reader."""
 
+import pytest
 import yaml
 
 from halfev_ros.config.params import load_config
@@ -33,6 +34,7 @@ def _info(gid, seq):
             "publication_sequence_number": seq, "source_timestamp": 0}
 
 
+@pytest.mark.graph
 def test_in_process_nodes_share_one_clock_reader(rclpy_context):
     import rclpy
     from rclpy.parameter import Parameter

@@ -380,6 +380,7 @@ def test_recover_without_metadata_yaml_uses_mcap_copy(tmp_path):
     assert bag.read_scenario(bad).name == "hill"
 
 
+@pytest.mark.graph
 def test_cli_info_recover_export(tmp_path):
     path = tmp_path / "run"
     _write_sample(path, n=200)

@@ -208,6 +208,7 @@ def test_checked_tick_refuses_unsafe_duties_and_leaves_the_state(plant, duties, 
     assert np.array_equal(y, plant.y) and np.all(gates == 7.0)
 
 
+@pytest.mark.graph
 def test_lockstep_plant_node_applies_safe_gates_and_opens_the_switches_otherwise(rclpy_context):
     """The plant node's per-tick path, without middleware: gates bytes in, state out."""
     from rclpy.parameter import Parameter

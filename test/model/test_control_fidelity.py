@@ -285,6 +285,7 @@ def test_torque_current_follows_the_torque_through_commutation():
     assert seen >= 2
 
 
+@pytest.mark.graph
 def test_graph_equals_offline_with_feedforward_wheel_feedback_and_torque_current(
         tmp_path, rclpy_context):
     """The paths off the default (the default graph: test/graph/test_graph.py)."""

@@ -370,6 +370,7 @@ def test_cli_binary_file(tmp_path, capsys):
     assert str(path) in capsys.readouterr().err
 
 
+@pytest.mark.graph
 def test_cli_process_exit_code_and_no_traceback(tmp_path):
     env = dict(os.environ, PYTHONPATH=str(REPO), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                ROS_HOME=str(tmp_path / "ros_home"))

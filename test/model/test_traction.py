@@ -95,6 +95,7 @@ def test_limiter_passes_small_slip_and_limits_both_directions():
     assert spin == pytest.approx(expected) and lock == pytest.approx(-expected)
 
 
+@pytest.mark.graph
 def test_graph_with_traction_equals_offline(tmp_path, rclpy_context):
     from halfev_ros.graph.inprocess import InProcessGraph
     from halfev_ros.graph.params import node_parameters, recorder_parameters

@@ -32,6 +32,8 @@ from halfev_ros.io import bag
 from halfev_ros.io.cdr import topics as T
 from halfev_ros.sim import runner as sim
 
+pytestmark = pytest.mark.graph  # every test here starts ROS nodes or processes
+
 _RUNS = itertools.count()
 DURATION = 1.0   # s of sim time of the lockstep runs here (the attacks land during them)
 

@@ -42,6 +42,7 @@ def _publisher_qos(probe, topic, ns, timeout=20.0):
     raise AssertionError(f"no publisher of {topic} from {ns}/commutation")
 
 
+@pytest.mark.graph
 def test_event_publisher_takes_overrides_as_another_node_sees_them(rclpy_context):
     import rclpy
     from rclpy.parameter import Parameter
@@ -79,6 +80,7 @@ def test_event_publisher_takes_overrides_as_another_node_sees_them(rclpy_context
             n.destroy_node()
 
 
+@pytest.mark.graph
 def test_lockstep_override_is_refused_in_process(rclpy_context):
     from rclpy.parameter import Parameter
 
@@ -92,6 +94,7 @@ def test_lockstep_override_is_refused_in_process(rclpy_context):
         node.destroy_node()
 
 
+@pytest.mark.graph
 @pytest.mark.parametrize("node,args,topic", [
     ("plant", ["-p", "qos_overrides./phase_currents.publisher.reliability:=best_effort"],
      "/phase_currents"),
@@ -107,6 +110,7 @@ def test_lockstep_override_refused_at_start_exit_2(ros_env, node, args, topic):
     assert "KEEP_ALL" in run.stderr and "Traceback" not in run.stderr
 
 
+@pytest.mark.graph
 def test_bad_event_override_value_is_a_clear_error(ros_env):
     run = subprocess.run([sys.executable, "-c", RUN_NODE.format("commutation"), "--ros-args",
                           "-p", "autostart:=true", "-p",
@@ -117,6 +121,7 @@ def test_bad_event_override_value_is_a_clear_error(ros_env):
     assert "Traceback" not in run.stderr
 
 
+@pytest.mark.graph
 def test_clock_readers_of_use_sim_time_do_not_count_as_reliable(rclpy_context):
     """The plant's start waits for the recorder's reliable /clock reader; the best-effort
     readers of nodes under use_sim_time must not stand in for it."""

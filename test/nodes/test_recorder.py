@@ -26,6 +26,8 @@ from halfev_ros.io import bag, cdr
 # noqa: E402
 from halfev_ros.nodes.recorder import LOCKSTEP_QOS, Recorder
 
+pytestmark = pytest.mark.graph  # every test here starts ROS nodes or processes
+
   # noqa: E402
 
 

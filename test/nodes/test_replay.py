@@ -80,6 +80,7 @@ def test_topic_selection_and_remaps():
         replay.parse_remaps(["/a=/b"])
 
 
+@pytest.mark.graph
 def test_replay_node_schedule_from_bag(ros, tmp_path):
     ns = f"/r{os.getpid()}"
     _make_bag(tmp_path / "b", ns, n=50)
@@ -98,6 +99,7 @@ def test_replay_node_schedule_from_bag(ros, tmp_path):
     assert bag.read_scenario(tmp_path / "b") == bag.RecordedScenario("ramp", "v: 3\n")
 
 
+@pytest.mark.graph
 def test_replay_publishes_in_order_with_clock(ros, tmp_path):
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float64
@@ -137,6 +139,7 @@ def test_replay_publishes_in_order_with_clock(ros, tmp_path):
     assert got["wheel"] == pytest.approx([-1.0 * k for k in range(n)])
 
 
+@pytest.mark.graph
 def test_cli_errors_without_traceback(tmp_path):
     env = dict(os.environ)
     code = "import sys; from halfev_ros.tools.replay import main; sys.exit(main(sys.argv[1:]))"

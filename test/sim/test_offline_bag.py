@@ -352,6 +352,7 @@ def test_default_sample_windows():
     assert offline_bag.default_sample_windows(Scenario.load("short_test")) == [(0.0, 0.5)]
 
 
+@pytest.mark.graph
 def test_command_line(tmp_path):
     env = dict(os.environ)
     out = tmp_path / "cli"

@@ -53,6 +53,7 @@ def grid_sweep(tmp_path_factory):
     return spec_path, out
 
 
+@pytest.mark.graph
 def test_grid_rows_equal_halfev_sim_runs(grid_sweep, tmp_path, capsys):
     spec_path, out = grid_sweep
     table = read_results(out)
@@ -87,6 +88,7 @@ def test_grid_rows_equal_halfev_sim_runs(grid_sweep, tmp_path, capsys):
         table["seg.accelerate.mean_abs_speed_error_kmh"]
 
 
+@pytest.mark.graph
 def test_resume_skips_every_done_point(grid_sweep, capsys):
     spec_path, out = grid_sweep
     plan = prepare(load_spec(spec_path), out)
@@ -107,6 +109,7 @@ def test_resume_skips_every_done_point(grid_sweep, capsys):
     assert "holds the results of another spec" in capsys.readouterr().err
 
 
+@pytest.mark.graph
 def test_diverging_point_is_a_failed_row_with_its_reason(tmp_path):
     # the cascade's clamps keep every gain bounded; an inductance far too small for the
     # 25 us integration step makes the plant itself diverge within milliseconds
@@ -290,6 +293,7 @@ def test_settling_time_and_pareto_front():
     assert list(pareto_front(a, b)) == [0, 1, 2]
 
 
+@pytest.mark.graph
 def test_report_figures_best_points_and_verify_graph(grid_sweep, tmp_path, capfd):
     _, out = grid_sweep
     rep = tmp_path / "report"
@@ -339,6 +343,7 @@ def test_progress_line():
     assert "ETA 0 s" in line and "1 failed" in line and line.endswith("\n")
 
 
+@pytest.mark.graph
 def test_bench_function_reports_its_figures():
     from halfev_ros.sim.sweep.bench import throughput
     fig = throughput(points=2, workers=(1, 2), duration=0.05, repeat=1)

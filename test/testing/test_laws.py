@@ -145,6 +145,7 @@ GRAPH_CASES = [
 ]
 
 
+@pytest.mark.graph
 @pytest.mark.parametrize("laws, sets", [c[1:] for c in GRAPH_CASES],
                          ids=[c[0] for c in GRAPH_CASES])
 def test_graph_and_offline_give_the_same_trajectory(halfev_graph, laws, sets):
@@ -267,6 +268,7 @@ def test_a_failing_law_stops_the_offline_run_with_one_line(role, name, says, tic
     _check_line(str(err.value), role, name, says, tick)
 
 
+@pytest.mark.graph
 @pytest.mark.parametrize("role, name, says, tick",
                          [c for c in BAD_CASES if c[1] in ("RaisesInStep", "RaisesInReset",
                                                            "FiveGates", "NoneDriver")],

@@ -16,6 +16,8 @@ from halfev_ros.sim.summary import summary
 from halfev_ros.testing import ROLES, controller_node, run_graph
 from halfev_ros.testing.graphrun import load_inputs
 
+pytestmark = pytest.mark.graph  # every test here starts ROS nodes or processes
+
 DURATION = 0.2   # s of sim time: 200 speed ticks, 2000 current ticks
 
 # A speed law as a user writes it from docs/testing.md (plain Python, no halfev_ros import).

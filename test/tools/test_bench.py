@@ -14,6 +14,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.graph  # every test here starts ROS nodes or processes
+
 ROOT = Path(__file__).resolve().parents[2]
 
 # Tiny sizes: one round, a few hundred ticks per run, two scale points.

@@ -7,6 +7,7 @@ import io
 import shutil
 import subprocess
 
+import pytest
 import yaml
 
 from halfev_ros.config import params as P
@@ -35,6 +36,7 @@ def _refused(proc, *words):
         assert word in lines[0], (word, lines[0])
 
 
+@pytest.mark.graph
 def test_param_and_lifecycle_verbs_on_a_node_process(ros_env, tmp_path):
     log = open(tmp_path / "node.log", "w")  # noqa: SIM115 - closed by its owner
     node = subprocess.Popen(executable("speed_pi") + ["--ros-args", "-r", f"__ns:={NS}"],

@@ -121,6 +121,7 @@ def small_bag(tmp_path_factory):
     return out / "bag"
 
 
+@pytest.mark.graph   # runs the tools as processes
 def test_replay_serves_the_bag(small_bag):
     port = _free_port()
     proc = subprocess.Popen([str(BIN / "halfev-replay"), str(small_bag), "--foxglove",
@@ -154,6 +155,7 @@ def test_replay_serves_the_bag(small_bag):
     assert [d.label for d in msg.layout.dim] == list(contract.PLANT_STATE_LABELS)
 
 
+@pytest.mark.graph   # runs the tools as processes
 def test_launch_serves_the_running_graph(tmp_path):
     """A lockstep run with two clients: one reading everything, one reading slowly (10 ms a
     message) and vanishing after 100 messages; the run completes, the bag is whole, and

@@ -21,7 +21,7 @@ from halfev_ros.io import bag
 USER_NODES = Path(__file__).resolve().parent / "user_nodes"
 LAUNCH_TIMEOUT = 400   # s: the machine running the suite may be slow; no timing is asserted
 # whole graph runs beside a user's process: beyond the suite's default per-test limit
-pytestmark = pytest.mark.timeout(900)
+pytestmark = [pytest.mark.graph, pytest.mark.timeout(900)]
 
 
 def start_user_node(script, *args, env):

@@ -147,6 +147,7 @@ def _alive(pid):
 KILLED_LAUNCHER_BOUND = 2.0 * 3
 
 
+@pytest.mark.graph
 @pytest.mark.parametrize("extra", [[], ["--record", "{tmp}/rec"]])
 def test_nodes_end_with_a_killed_launcher(ros_env, tmp_path, extra):
     """SIGKILL of halfev-launch --processes mid-run: every node process ends within 2 s."""

@@ -277,6 +277,7 @@ def test_corrupt_chunk_is_a_clear_error(capsys, tmp_path):
     assert code == 2 and err.startswith("halfev-report: ") and err.count("\n") == 1, err
 
 
+@pytest.mark.graph
 def test_command_line_has_no_traceback(tmp_path):
     cut = _truncated_copy(tmp_path)
     env = dict(os.environ)

@@ -37,6 +37,7 @@ def _one_line(proc, *fragments):
     ("speed_pi.kpx=1", "speed_pi.kpx: unknown parameter"),
     ("speed_pi.kp=-5", "kp must be >= 0"),
 ])
+@pytest.mark.graph   # runs the tools as processes
 def test_set_errors_name_the_set_argument(item, fragment):
     proc = _cli("halfev-sim", "--scenario", "short_test", "--duration", "0.01", "--set", item)
     line = _one_line(proc, f"--set {item!r}: ", fragment)
@@ -49,6 +50,7 @@ def _copy(tmp_path, name="bag"):
     return folder
 
 
+@pytest.mark.graph   # runs the tools as processes
 @pytest.mark.parametrize("size", [8, 30])
 def test_bag_cut_at_its_start_names_the_file(tmp_path, size):
     folder = _copy(tmp_path)
@@ -62,6 +64,7 @@ def test_bag_cut_at_its_start_names_the_file(tmp_path, size):
     assert not (tmp_path / "x.csv").exists()
 
 
+@pytest.mark.graph   # runs the tools as processes
 def test_flipped_closing_magic_fails_info_export_and_scenario(tmp_path):
     folder = _copy(tmp_path)
     mcap = folder / MCAP
@@ -76,6 +79,7 @@ def test_flipped_closing_magic_fails_info_export_and_scenario(tmp_path):
     assert _cli("halfev-bag", "info", folder).returncode == 0
 
 
+@pytest.mark.graph   # runs the tools as processes
 def test_scenario_of_a_damaged_bag_exits_non_zero(tmp_path):
     """A bag whose chunk fails its CRC: ``halfev-bag scenario`` says so (the scenario text in
     metadata.yaml is still there, but the recording it describes is damaged)."""
@@ -89,6 +93,7 @@ def test_scenario_of_a_damaged_bag_exits_non_zero(tmp_path):
     assert "halfev-bag recover" in proc.stderr and "Traceback" not in proc.stderr
 
 
+@pytest.mark.graph   # runs the tools as processes
 def test_bag_info_into_a_closed_pipe_is_not_an_error():
     """``halfev-bag info BAG | head``: the reader went away before the output was written."""
     proc = subprocess.Popen([str(BIN / "halfev-bag"), "info", str(SAMPLE)],
@@ -117,6 +122,7 @@ def test_report_checks_window_and_csv_before_reading_the_bag(tmp_path, monkeypat
     assert not out.exists()
 
 
+@pytest.mark.graph   # runs the tools as processes
 def test_report_rerun_leaves_no_stale_files(tmp_path):
     """A second report into the same --out removes the files of the first that it does not
     write again (here the CSV of a topic no longer asked for); other files stay."""

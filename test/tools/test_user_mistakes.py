@@ -15,6 +15,8 @@ from pathlib import Path
 import pytest
 from conftest import tool as tool_path
 
+pytestmark = pytest.mark.graph  # every test here starts ROS nodes or processes
+
 ROOT = Path(__file__).resolve().parents[2]
 BIN = Path(tool_path("halfev-sim")).parent
 SAMPLE = str(ROOT / "bags" / "paper_2022_sample")

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.graph  # every test here starts ROS nodes or processes
+
 REPO = Path(__file__).resolve().parents[2]
 SAMPLE_BAG = str(REPO / "bags" / "paper_2022_sample")
 LAUNCH = ("halfev_ros.tools.launch",)
