@@ -19,12 +19,14 @@ import os
 import shutil
 import signal
 import tempfile
+from collections.abc import Iterable, Iterator
+from typing import IO, Any
 
 # Prefix of every temporary name: a leftover of a killed tool is recognisable (and ignored).
 TEMP_PREFIX = ".halfev-partial-"
 
 
-def temp_path(path):
+def temp_path(path: str | os.PathLike[str]) -> str:
     """A temporary name in the folder of ``path`` (same file system, hence an atomic rename)."""
     folder, name = os.path.split(os.path.abspath(path))
     return os.path.join(folder, f"{TEMP_PREFIX}{os.getpid()}-{name}")
@@ -39,7 +41,7 @@ def _remove(path):
 
 
 @contextlib.contextmanager
-def atomic_path(path):
+def atomic_path(path: str | os.PathLike[str]) -> Iterator[str]:
     """Yield a temporary path to write ``path``'s content to (file or folder); on success it
     is renamed to ``path`` (replacing a file there), on any exception it is removed."""
     tmp = temp_path(path)
@@ -53,7 +55,8 @@ def atomic_path(path):
 
 
 @contextlib.contextmanager
-def atomic_file(path, mode="w", encoding="utf-8"):
+def atomic_file(path: str | os.PathLike[str], mode: str = "w",
+                encoding: str | None = "utf-8") -> Iterator[IO[Any]]:
     """``open(path, mode)`` that publishes the file only when the block ends without error."""
     if "b" in mode:
         encoding = None
@@ -68,7 +71,7 @@ class LockedError(OSError):
 
 
 @contextlib.contextmanager
-def exclusive_lock(lock_path):
+def exclusive_lock(lock_path: str | os.PathLike[str]) -> Iterator[None]:
     """Hold an exclusive ``flock`` on ``lock_path`` for the block; raises :class:`LockedError`
     at once if another process holds it. A folder is locked itself (nothing is added to it);
     a file is created if missing (the empty file stays). The lock ends with the process, so
@@ -97,14 +100,14 @@ class OutputFolder:
     the folder as it was.
     """
 
-    def __init__(self, folder, names):
+    def __init__(self, folder: str, names: Iterable[str]) -> None:
         self.folder, self.names = folder, tuple(names)
         self.staging = tempfile.mkdtemp(prefix=TEMP_PREFIX, dir=folder)
 
-    def stage(self, name):
+    def stage(self, name: str) -> str:
         return os.path.join(self.staging, name)
 
-    def commit(self):
+    def commit(self) -> None:
         old = os.path.join(self.staging, ".old")
         os.mkdir(old)
         # Ctrl-C or SIGTERM waits for the few renames: the folder never holds half a set
@@ -121,13 +124,13 @@ class OutputFolder:
             signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
         self.discard()
 
-    def discard(self):
+    def discard(self) -> None:
         shutil.rmtree(self.staging, ignore_errors=True)
 
-    def __enter__(self):
+    def __enter__(self) -> "OutputFolder":
         return self
 
-    def __exit__(self, exc_type, *_):
+    def __exit__(self, exc_type: type[BaseException] | None, *_: object) -> None:
         if exc_type is None:
             self.commit()
         else:

@@ -25,6 +25,8 @@ fields as key-values; :func:`fault_event` reads one back.
 """
 
 import math
+from collections.abc import Iterable, Mapping
+from typing import Any
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 LEVEL_NAMES = ("OK", "WARN", "ERROR", "STALE")
@@ -36,24 +38,24 @@ _INPUT_WORDS = {"rejected": "rejected", "foreign": "from a foreign publisher",
                 "lost": "lost", "repeated": "repeated", "stale": "stale"}
 
 
-def status_name(node_fqn):
+def status_name(node_fqn: str) -> str:
     """``halfev/ev1/plant`` of the node ``/ev1/plant``."""
     return PREFIX + (node_fqn if node_fqn.startswith("/") else "/" + node_fqn)
 
 
-def node_of(name):
+def node_of(name: str) -> str | None:
     """The node's fully qualified name of a status ``name`` of this package, else None."""
     if not name.startswith(PREFIX + "/"):
         return None
     return name[len(PREFIX):]
 
 
-def hardware_id(namespace):
+def hardware_id(namespace: str) -> str:
     """The vehicle namespace as ``hardware_id``: ``/ev1``, ``/`` for the root."""
     return "/" + namespace.strip("/")
 
 
-def status_level(payload, failure=None):
+def status_level(payload: Mapping[str, Any], failure: object = None) -> tuple[int, str]:
     """``(level, message)`` of a node whose diagnostics payload is ``payload``.
 
     ERROR: the node failed (``failure``, its reason: a lockstep partner missing or a
@@ -91,7 +93,7 @@ def status_level(payload, failure=None):
     return OK, "ok"
 
 
-def text(value):
+def text(value: object) -> str:
     """A key-value's string: floats exactly (``repr`` reads back to the same float); numpy
     scalars as the Python number they hold."""
     if hasattr(value, "item") and callable(value.item) and not isinstance(value, str):
@@ -105,7 +107,7 @@ def text(value):
     return str(value)
 
 
-def key_values(payload, prefix=""):
+def key_values(payload: Mapping[str, Any], prefix: str = "") -> list[tuple[str, str]]:
     """``[(key, string)]`` of a nested mapping: ``a.b`` for mappings, ``a.1`` ... ``a.N``
     for the items of a list (an empty list or mapping gives no key), in mapping order."""
     out = []
@@ -147,10 +149,10 @@ def _lists(tree):
     return out
 
 
-def unflatten(pairs, numbers=True):
+def unflatten(pairs: Iterable[tuple[str, str]], numbers: bool = True) -> Any:
     """The nested mapping of ``[(key, string)]`` (:func:`key_values` read back); values
     that read as numbers become int or float when ``numbers``."""
-    tree = {}
+    tree: dict[str, Any] = {}
     for key, value in pairs:
         node = tree
         parts = key.split(".")
@@ -163,14 +165,14 @@ def unflatten(pairs, numbers=True):
     return _lists(tree)
 
 
-def input_counts(payload):
+def input_counts(payload: Mapping[str, Any]) -> list[tuple[str, str, int]]:
     """``[(kind, topic, n)]`` of the input counters in ``payload`` (non-zero only)."""
     return [(kind, topic, n) for kind in INPUT_KINDS
             for topic, n in sorted((payload.get(kind) or {}).items()) if n]
 
 
 # ---- the faults topic ----------------------------------------------------------------------
-def fault_status(item):
+def fault_status(item: Mapping[str, Any]) -> tuple[int, str, str, list[tuple[str, str]]]:
     """``(level, name suffix, message, [(key, string)])`` of one fault transition ``item``
     (:meth:`halfev_ros.config.faults.FaultSchedule.update`: ``t`` [s], ``x`` [m],
     ``state`` start or end, ``name``, ``kind``, ``source`` and the fault's settings)."""
@@ -181,7 +183,7 @@ def fault_status(item):
     return WARN if start else OK, f"faults/{item.get('name')}", message, key_values(item)
 
 
-def fault_event(pairs):
+def fault_event(pairs: Iterable[tuple[str, str]]) -> dict[str, Any] | None:
     """One fault transition from its key-values: the fields as written, ``t`` and ``x``
     (and the other numbers) as numbers; None without ``state``, ``name`` or ``t``."""
     item = dict(pairs)

@@ -15,10 +15,23 @@ view has no authentication).
 """
 
 import ipaddress
+import os
 import threading
+from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING, Any
 
 from halfev_ros.errors import UserError
 from halfev_ros.io.bag.msgdefs import message_definition
+
+if TYPE_CHECKING:   # the SDK is imported when a view starts, not with this module
+    from foxglove.websocket import (
+        ChannelView,
+        Client,
+        ClientChannel,
+        Parameter,
+        PlaybackControlRequest,
+        PlaybackState,
+    )
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8765
@@ -31,7 +44,7 @@ class FoxgloveError(UserError):
     """A bad ``--foxglove`` address, or the server cannot start (port in use)."""
 
 
-def parse_address(text, option="--foxglove"):
+def parse_address(text: object, option: str = "--foxglove") -> tuple[str, int]:
     """``(host, port)`` of ``[HOST:]PORT``; :class:`FoxgloveError` unless the host is a
     loopback address (``127.0.0.1``, ``::1``, ``localhost``) and 0 <= port <= 65535
     (0: any free port)."""
@@ -60,56 +73,64 @@ def parse_address(text, option="--foxglove"):
 
 
 class _Listener:
-    """The SDK's server listener: notes the first subscription."""
+    """The SDK's server listener (``foxglove.websocket.ServerListener``): notes the first
+    subscription, ignores the rest."""
 
-    def __init__(self, event):
+    def __init__(self, event: threading.Event) -> None:
         self.event = event
 
-    def on_subscribe(self, client, channel):
+    def on_subscribe(self, client: Client, channel: ChannelView) -> None:
         self.event.set()
 
-    def on_unsubscribe(self, client, channel):
+    def on_unsubscribe(self, client: Client, channel: ChannelView) -> None:
         pass
 
-    def on_client_advertise(self, client, channel):
+    def on_client_advertise(self, client: Client, channel: ClientChannel) -> None:
         pass
 
-    def on_client_unadvertise(self, client, client_channel_id):
+    def on_client_unadvertise(self, client: Client, client_channel_id: int) -> None:
         pass
 
-    def on_message_data(self, client, client_channel_id, data):
+    def on_message_data(self, client: Client, client_channel_id: int, data: bytes) -> None:
         pass
 
-    def on_get_parameters(self, client, param_names, request_id=None):
+    def on_get_parameters(self, client: Client, param_names: list[str],
+                          request_id: str | None = None) -> list[Parameter]:
         return []
 
-    def on_set_parameters(self, client, parameters, request_id=None):
+    def on_set_parameters(self, client: Client, parameters: list[Parameter],
+                          request_id: str | None = None) -> list[Parameter]:
         return []
 
-    def on_parameters_subscribe(self, param_names):
+    def on_parameters_subscribe(self, param_names: list[str]) -> None:
         pass
 
-    def on_parameters_unsubscribe(self, param_names):
+    def on_parameters_unsubscribe(self, param_names: list[str]) -> None:
         pass
 
-    def on_connection_graph_subscribe(self):
+    def on_connection_graph_subscribe(self) -> None:
         pass
 
-    def on_connection_graph_unsubscribe(self):
+    def on_connection_graph_unsubscribe(self) -> None:
         pass
+
+    def on_playback_control_request(self, playback_control_request: PlaybackControlRequest
+                                    ) -> PlaybackState | None:
+        return None   # never asked: the server does not offer playback control
 
 
 class LiveView:
     """A Foxglove WebSocket server with one channel per topic (ros2msg schema, cdr)."""
 
-    def __init__(self, host=DEFAULT_HOST, port=DEFAULT_PORT, topics=(), name="halfev_ros",
-                 listen=False):
+    def __init__(self, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT,
+                 topics: Iterable[tuple[str, str]] = (), name: str = "halfev_ros",
+                 listen: bool = False) -> None:
         """``topics``: ``[(topic, type)]`` advertised from the start (a channel added while
         a client connects can miss that client's subscription: add them all here)."""
         import foxglove
         self._foxglove = foxglove
         self._context = foxglove.Context()
-        self._channels = {}
+        self._channels: dict[str, Any] = {}
         for topic, type_name in topics:
             self.add_topic(topic, type_name)
         # with ``listen``: set when a client subscribes to a channel (a replay waits for it
@@ -128,10 +149,10 @@ class LiveView:
         self.host, self.port = host, self.server.port
 
     @property
-    def address(self):
+    def address(self) -> str:
         return f"ws://{self.host}:{self.port}"
 
-    def add_topic(self, topic, type_name):
+    def add_topic(self, topic: str, type_name: str) -> None:
         """Advertise ``topic`` of ROS type ``pkg/msg/Name`` (once)."""
         if topic in self._channels:
             return
@@ -141,11 +162,11 @@ class LiveView:
         self._channels[topic] = fg.Channel(topic, schema=schema, message_encoding="cdr",
                                            context=self._context)
 
-    def log(self, topic, cdr_bytes, log_time_ns):
+    def log(self, topic: str, cdr_bytes: bytes | bytearray | memoryview, log_time_ns: int) -> None:
         """Send one CDR message of ``topic`` (added first) with its log time [ns]."""
         self._channels[topic].log(bytes(cdr_bytes), log_time=int(log_time_ns))
 
-    def close(self):
+    def close(self) -> None:
         for ch in self._channels.values():
             ch.close()
         self._channels.clear()
@@ -156,11 +177,11 @@ class Decimator:
     """Keeps at most ``rate`` messages per second of log time of a topic (the first one, then
     the first at or after each ``1/rate`` s); ``rate`` 0 keeps every message."""
 
-    def __init__(self, rate_hz):
+    def __init__(self, rate_hz: float) -> None:
         self.period_ns = int(round(1e9 / rate_hz)) if rate_hz > 0 else 0
-        self._next = {}
+        self._next: dict[str, int] = {}
 
-    def keep(self, topic, t_ns):
+    def keep(self, topic: str, t_ns: int) -> bool:
         if not self.period_ns:
             return True
         due = self._next.get(topic)
@@ -170,14 +191,16 @@ class Decimator:
         return True
 
 
-def current_loop(topic):
+def current_loop(topic: str) -> bool:
     """True for a current-loop tick topic (``/car1/phase_currents``), served decimated."""
     from halfev_ros.contract import TICK_LOOP
     return TICK_LOOP.get(topic.rsplit("/", 1)[-1]) == "current"
 
 
-def serve_bag(view, path, rate=1.0, current_rate=0.0, start_offset=0.0, should_stop=None,
-              clock=None):
+def serve_bag(view: LiveView, path: str | os.PathLike[str], rate: float = 1.0,
+              current_rate: float = 0.0, start_offset: float = 0.0,
+              should_stop: Callable[[], bool] | None = None,
+              clock: Callable[[], float] | None = None) -> int:
     """Send the messages of bag ``path`` to ``view`` (made with the bag's topics,
     ``bag.topic_types(path).items()``) in log-time order, paced at ``rate``
     times the recorded pace (log time stays the recorded sim time); current-loop topics
@@ -187,7 +210,8 @@ def serve_bag(view, path, rate=1.0, current_rate=0.0, start_offset=0.0, should_s
     from halfev_ros.io import bag
     clock = clock or time.monotonic
     decimate = Decimator(current_rate)
-    t0_log = wall0 = None
+    t0_log: int | None = None
+    wall0 = 0.0
     sent = 0
     start_ns = None
     for topic, _, t_ns, data in bag.read_raw(path):

@@ -13,8 +13,9 @@ import struct
 from typing import NamedTuple
 
 import numpy as np
+import numpy.typing as npt
 
-from halfev_ros.io.bag.base import MESSAGE_FIXED_SIZE, MESSAGE_HEAD_SIZE, BagError
+from halfev_ros.io.bag.base import MESSAGE_FIXED_SIZE, MESSAGE_HEAD_SIZE, BagError, BagPath
 from halfev_ros.io.bag.reader import read_summary
 
 ARRAY_TYPES = ("std_msgs/msg/Float64", "std_msgs/msg/Float64MultiArray",
@@ -42,7 +43,7 @@ class TopicArrays(NamedTuple):
     labels: tuple
 
     @property
-    def time(self):
+    def time(self) -> npt.NDArray[np.float64]:
         """Log times in seconds."""
         return self.time_ns * 1e-9
 
@@ -162,7 +163,7 @@ def _multiarray_values(topic, type_name, raw):
     return labels, data.reshape(raw.shape[0], count)
 
 
-def read_arrays(bag, topic):
+def read_arrays(bag: BagPath, topic: str) -> TopicArrays:
     """Fast numeric read of one topic as :class:`TopicArrays` (log-time order).
 
     Supported types: :data:`ARRAY_TYPES`. Float64 gives ``(n,)`` values, Clock

@@ -3,6 +3,7 @@
 """What every part of the bag package shares: the error type and the file constants."""
 
 import errno
+import os
 
 from halfev_ros import __version__
 from halfev_ros.errors import UserError
@@ -37,7 +38,7 @@ class BagStorageError(BagError):
     written before stays recoverable with ``halfev-bag recover``.
     """
 
-    def __init__(self, path, exc, what="write"):
+    def __init__(self, path: str | os.PathLike[str], exc: OSError, what: str = "write") -> None:
         self.path = path
         self.errno = exc.errno
         code = errno.errorcode.get(exc.errno, "?") if exc.errno else "?"
@@ -47,3 +48,7 @@ class BagStorageError(BagError):
 
 class NotMcapError(BagError):
     """The file is not an MCAP file at all (wrong magic or unreadable header)."""
+
+
+# A bag argument: its folder (or, where a function says so, its storage file).
+BagPath = str | os.PathLike[str]

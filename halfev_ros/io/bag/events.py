@@ -10,6 +10,10 @@ time (``ros2 param set /speed_pi kp 30.0``) is one ``changed_parameters`` entry.
 offline runner's bags have no such topic (no nodes run there).
 """
 
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from halfev_ros.io.bag.base import BagPath
 from halfev_ros.io.bag.reader import read_messages, topic_types
 
 PARAMETER_EVENTS = "/parameter_events"
@@ -21,7 +25,7 @@ _VALUE_FIELDS = {1: "bool_value", 2: "integer_value", 3: "double_value", 4: "str
                  8: "double_array_value", 9: "string_array_value"}
 
 
-def parameter_value(value):
+def parameter_value(value: Any) -> Any:   # a decoded message of any field type
     """The Python value of a decoded rcl_interfaces/msg/ParameterValue (None: not set)."""
     field = _VALUE_FIELDS.get(int(value.type))
     if field is None:
@@ -30,7 +34,7 @@ def parameter_value(value):
     return list(got) if field.endswith("_array_value") else got
 
 
-def parameter_changes(bag_dir):
+def parameter_changes(bag_dir: BagPath) -> list[dict[str, Any]]:
     """``[{"t": log time s, "stamp": event stamp s, "node", "name", "value"}]``: every
     changed parameter in the bag's ``/parameter_events``, in log-time order (empty when the
     bag has no such topic)."""
@@ -45,7 +49,7 @@ def parameter_changes(bag_dir):
     return rows
 
 
-def format_parameter_changes(rows):
+def format_parameter_changes(rows: Sequence[Mapping[str, Any]]) -> str:
     """A text table of :func:`parameter_changes` rows: sim time, node, parameter, new value."""
     if not rows:
         return "no run-time parameter changes recorded"

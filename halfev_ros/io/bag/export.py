@@ -3,15 +3,17 @@
 """Numeric topics of a bag to CSV, one row per distinct log time (sample and hold)."""
 
 import csv
+import os
+from collections.abc import Iterable
 
 import numpy as np
 
 from halfev_ros.io.atomic import atomic_file
-from halfev_ros.io.bag.arrays import read_arrays
-from halfev_ros.io.bag.base import BagError
+from halfev_ros.io.bag.arrays import TopicArrays, read_arrays
+from halfev_ros.io.bag.base import BagError, BagPath
 
 
-def csv_columns(topic, arrays):
+def csv_columns(topic: str, arrays: TopicArrays) -> list[str]:
     """CSV column names of one topic's ``TopicArrays`` (labels where the layout has them)."""
     if arrays.data.ndim == 1:
         return [topic]
@@ -20,7 +22,7 @@ def csv_columns(topic, arrays):
     return [f"{topic}[{i}]" for i in range(arrays.data.shape[1])]
 
 
-def export_csv(bag, topics, out):
+def export_csv(bag: BagPath, topics: Iterable[str], out: str | os.PathLike[str]) -> int:
     """Write the numeric topics to a CSV file, one row per distinct log time.
 
     Each column holds the latest value of its topic at or before the row's time

@@ -24,9 +24,11 @@ byte offset, log-time range and topics.
 import os
 import struct
 import zlib
-from typing import NamedTuple
+from collections.abc import Iterable
+from typing import IO, NamedTuple
 
 import numpy as np
+from mcap.summary import Summary
 
 from halfev_ros.io.bag.base import MAGIC, BagError
 
@@ -43,7 +45,7 @@ _MSG_CHANNEL_AT, _MSG_LOG_AT = 9, 15
 _CRC_BLOCK = 16 << 20                                # bytes per crc32 call
 NS_PER_S = 1e9
 
-_VERIFIED = {}   # real path -> file identity that passed
+_VERIFIED: dict[str, tuple[int, int, int, int]] = {}   # real path -> identity that passed
 
 
 class Damage(NamedTuple):
@@ -55,7 +57,7 @@ class Damage(NamedTuple):
     topics: tuple    # topics with messages in it (() if unknown)
     reason: str
 
-    def describe(self):
+    def describe(self) -> str:
         where = f"bytes {self.offset}-{self.offset + self.length}"
         if self.topics or self.end_ns:
             where += (f", log time {self.start_ns / NS_PER_S:.6f}-{self.end_ns / NS_PER_S:.6f} s"
@@ -66,7 +68,8 @@ class Damage(NamedTuple):
 class BagCorruptError(BagError):
     """A complete bag whose CRCs or indexes do not match: ``damage`` lists the bad parts."""
 
-    def __init__(self, path, damage, bag=None):
+    def __init__(self, path: str | os.PathLike[str], damage: Iterable[Damage],
+                 bag: str | os.PathLike[str] | None = None) -> None:
         self.path = path
         self.damage = list(damage)
         head = f"{path}: corrupt, {len(self.damage)} damaged part(s): "
@@ -104,7 +107,7 @@ _SUMMARY_DAMAGE = "summary section CRC mismatch (chunk indexes, statistics)"
 _FOOTER_DAMAGE = "footer damaged"
 
 
-def summary_is_sound(damage):
+def summary_is_sound(damage: list[Damage] | None) -> bool:
     """Whether the summary (chunk indexes) can locate the chunks despite ``damage``."""
     return damage is not None and not any(
         d.reason in (_SUMMARY_DAMAGE, _FOOTER_DAMAGE) for d in damage)
@@ -143,7 +146,7 @@ def _decompress(comp, data, size):
     return data
 
 
-def chunk_records(rec, uncompressed_size):
+def chunk_records(rec: bytes, uncompressed_size: int) -> bytes:
     """Uncompressed records of a chunk record ``rec`` (bytes, from its opcode on).
 
     :raises ValueError: with the reason when the chunk is damaged.
@@ -224,7 +227,7 @@ def _chunk_damage(f, summary, indexes=True):
     return out
 
 
-def find_damage(f, summary):
+def find_damage(f: IO[bytes], summary: Summary) -> list[Damage]:
     """Every :class:`Damage` of the open complete MCAP file ``f`` (``[]`` if sound)."""
     size = os.fstat(f.fileno()).st_size
     footer = _footer(f, size)
@@ -243,7 +246,8 @@ def find_damage(f, summary):
     return damage
 
 
-def check(path, summary, f, bag=None):
+def check(path: str | os.PathLike[str], summary: Summary, f: IO[bytes],
+          bag: str | os.PathLike[str] | None = None) -> None:
     """Raise :class:`BagCorruptError` if the open complete file ``f`` at ``path`` is damaged."""
     st = os.fstat(f.fileno())
     key = os.path.realpath(path)

@@ -3,7 +3,8 @@
 """rosbag2's ``metadata.yaml`` (format version 9), offered QoS profiles and custom_data keys."""
 
 import os
-from typing import NamedTuple
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any, NamedTuple
 
 import yaml
 
@@ -36,7 +37,8 @@ COMPRESSION_MODE = ""
 _INFINITE = {"sec": 9223372036, "nsec": 854775807}
 
 
-def qos_profile(reliability="reliable", history="keep_all", depth=0, durability="volatile"):
+def qos_profile(reliability: str = "reliable", history: str = "keep_all", depth: int = 0,
+                durability: str = "volatile") -> dict[str, Any]:
     """One offered QoS profile as rosbag2 (metadata version 9) stores it."""
     return {
         "history": history,
@@ -63,7 +65,9 @@ class Topic(NamedTuple):
     type_hash: str
 
 
-def metadata_dict(file_name, topics, counts, start, end, custom_data):
+def metadata_dict(file_name: str, topics: Sequence[Topic], counts: Mapping[str, int],
+                  start: int | None, end: int | None,
+                  custom_data: Mapping[str, object] | None) -> dict[str, Any]:
     """``metadata.yaml`` content (rosbag2 version 9) for one storage file.
 
     :param topics: :class:`Topic` entries; ``counts`` maps their names to message counts.
@@ -103,22 +107,22 @@ class _PlainDumper(yaml.SafeDumper):
         return True
 
 
-def dump_yaml(data):
+def dump_yaml(data: object) -> str:
     """YAML text as rosbag2 reads it: block style, keys in order, no aliases."""
     return yaml.dump(data, Dumper=_PlainDumper, sort_keys=False, default_flow_style=False,
                      allow_unicode=True, width=1 << 20)
 
 
-def qos_yaml(qos):
+def qos_yaml(qos: Iterable[Mapping[str, Any]]) -> str:
     """The ``offered_qos_profiles`` channel metadata string of a list of QoS profiles."""
     return dump_yaml([dict(q) for q in qos])
 
 
-def metadata_path(bag_dir):
+def metadata_path(bag_dir: str | os.PathLike[str]) -> str:
     return os.path.join(bag_dir, METADATA_FILE)
 
 
-def write_metadata(bag_dir, data):
+def write_metadata(bag_dir: str | os.PathLike[str], data: object) -> None:
     """Replace ``metadata.yaml`` atomically: a reader never sees half a file."""
     path = metadata_path(bag_dir)
     tmp = path + ".tmp"
@@ -132,7 +136,7 @@ def write_metadata(bag_dir, data):
         raise
 
 
-def read_metadata(bag_dir):
+def read_metadata(bag_dir: str | os.PathLike[str]) -> dict[str, Any]:
     """The ``rosbag2_bagfile_information`` map of ``metadata.yaml`` (``{}`` if missing)."""
     path = metadata_path(os.fspath(bag_dir))
     if not os.path.isfile(path):
@@ -171,7 +175,7 @@ def _check_shape(path, info):
             raise BagError(f"{path}: 'relative_file_paths' must list file names, got {name!r}")
 
 
-def offered_qos(meta):
+def offered_qos(meta: Mapping[str, Any]) -> dict[str, Any]:
     """``{topic: offered_qos_profiles}`` of a metadata map, for the topics that list any."""
     out = {}
     for entry in meta.get("topics_with_message_count") or []:

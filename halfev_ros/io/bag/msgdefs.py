@@ -84,7 +84,7 @@ def _dependencies(type_name):
     return sorted(deps)
 
 
-def message_definition(type_name):
+def message_definition(type_name: str) -> str:
     """Full ``ros2msg`` text of ``type_name`` with its dependencies, as rosbag2 stores it."""
     root = _full_name(type_name)
     seen = set()
@@ -114,7 +114,7 @@ def _closure(root):
     return types
 
 
-def type_description_hash(type_name):
+def type_description_hash(type_name: str) -> str:
     """``RIHS01_...`` hash of ``type_name`` from its installed ``.msg`` files, or ``""``."""
     root = _full_name(type_name)
     try:

@@ -8,10 +8,11 @@ decodes CDR messages from the ``ros2msg`` schemas stored in the bag.
 
 import os
 import struct
-from typing import NamedTuple
+from collections.abc import Iterable, Iterator, Mapping
+from typing import IO, TYPE_CHECKING, Any, NamedTuple
 
 from halfev_ros.io.bag import integrity
-from halfev_ros.io.bag.base import MAGIC, BagError, BagIncompleteError, NotMcapError
+from halfev_ros.io.bag.base import MAGIC, BagError, BagIncompleteError, BagPath, NotMcapError
 from halfev_ros.io.bag.metadata import (
     MCAP_METADATA_NAME,
     SCENARIO_NAME_KEY,
@@ -19,8 +20,12 @@ from halfev_ros.io.bag.metadata import (
     read_metadata,
 )
 
+if TYPE_CHECKING:   # mcap is imported where a bag is read
+    from mcap.reader import McapReader
+    from mcap.summary import Summary
 
-def mcap_path(bag):
+
+def mcap_path(bag: BagPath) -> str:
     """The MCAP file of a bag directory (or ``bag`` itself if it is an ``.mcap`` file)."""
     bag = os.fspath(bag)
     if os.path.isfile(bag):
@@ -47,7 +52,7 @@ def mcap_path(bag):
     return files[0]
 
 
-def open_reader(bag, decode=False):
+def open_reader(bag: BagPath, decode: bool = False) -> tuple["McapReader", IO[bytes]]:
     """``(mcap reader, open file)`` of a bag; ``decode`` adds the mcap_ros2 decoder."""
     from mcap.exceptions import McapError
     from mcap.reader import make_reader
@@ -65,7 +70,7 @@ def open_reader(bag, decode=False):
                            "expected a rosbag2 bag directory or an .mcap file") from None
 
 
-def read_summary(bag, verify=True):
+def read_summary(bag: BagPath, verify: bool = True) -> tuple["Summary", IO[bytes]]:
     """``(summary, open file)`` of a complete bag; a clear error names ``recover`` otherwise.
 
     ``verify`` checks the file's CRCs and message indexes first (once per file
@@ -131,7 +136,7 @@ def _read_error(bag, exc):
                     f"try: halfev-bag recover {bag}")
 
 
-def is_complete(path):
+def is_complete(path: str | os.PathLike[str]) -> bool:
     """Whether the MCAP file at ``path`` has its summary and closing magic."""
     try:
         summary, f = read_summary(path, verify=False)
@@ -143,7 +148,7 @@ def is_complete(path):
         return f.read() == MAGIC and summary is not None
 
 
-def custom_data(bag_dir):
+def custom_data(bag_dir: BagPath) -> dict[str, str]:
     """The bag's ``custom_data`` map (from metadata.yaml, else the MCAP metadata record)."""
     data = read_metadata(bag_dir).get("custom_data") or {}
     if data:
@@ -166,20 +171,21 @@ class RecordedScenario(NamedTuple):
     text: str
 
 
-def read_scenario(bag_dir):
+def read_scenario(bag_dir: BagPath) -> RecordedScenario:
     """The :class:`RecordedScenario` in the bag's custom_data (empty strings if none)."""
     data = custom_data(bag_dir)
     return RecordedScenario(data.get(SCENARIO_NAME_KEY, ""), data.get(SCENARIO_TEXT_KEY, ""))
 
 
-def topic_types(bag):
+def topic_types(bag: BagPath) -> dict[str, str]:
     """``{topic: type}`` of the bag's channels."""
     summary, f = read_summary(bag)
     f.close()
     return {ch.topic: summary.schemas[ch.schema_id].name for ch in summary.channels.values()}
 
 
-def read_raw(bag, topics=None, start_ns=None, end_ns=None):
+def read_raw(bag: BagPath, topics: Iterable[str] | None = None, start_ns: int | None = None,
+             end_ns: int | None = None) -> Iterator[tuple[str, str, int, bytes]]:
     """Yield ``(topic, type, log_time_ns, cdr_bytes)`` in log-time order."""
     from mcap.exceptions import McapError
     from mcap.reader import make_reader
@@ -191,12 +197,14 @@ def read_raw(bag, topics=None, start_ns=None, end_ns=None):
             for schema, channel, message in reader.iter_messages(
                     topics=list(topics) if topics is not None else None,
                     start_time=start_ns, end_time=end_ns, log_time_order=True):
-                yield channel.topic, schema.name, message.log_time, message.data
+                name = schema.name if schema is not None else ""   # a schemaless channel
+                yield channel.topic, name, message.log_time, message.data
         except (McapError, struct.error, EOFError, ValueError) as exc:
             raise _read_error(bag, exc) from None
 
 
-def read_messages(bag_dir, topics=None):
+def read_messages(bag_dir: BagPath, topics: Iterable[str] | None = None
+                  ) -> Iterator[tuple[str, str, int, Any]]:
     """Yield ``(topic, type, log_time_ns, msg)`` in log-time order, decoded by mcap_ros2.
 
     ``msg`` is a dynamic object with the ROS field names (``msg.data``,
@@ -209,12 +217,13 @@ def read_messages(bag_dir, topics=None):
         try:
             for schema, channel, message, decoded in reader.iter_decoded_messages(
                     topics=list(topics) if topics is not None else None, log_time_order=True):
-                yield channel.topic, schema.name, message.log_time, decoded
+                name = schema.name if schema is not None else ""
+                yield channel.topic, name, message.log_time, decoded
         except (McapError, struct.error, EOFError, ValueError) as exc:
             raise _read_error(bag_dir, exc) from None
 
 
-def info(bag):
+def info(bag: BagPath) -> dict[str, Any]:
     """Summary of a complete bag as a dict (topics with type and count, times in ns)."""
     summary, f = read_summary(bag)
     f.close()
@@ -258,7 +267,7 @@ def _size_text(n):
         n /= 1024.0
 
 
-def format_info(data):
+def format_info(data: Mapping[str, Any]) -> str:
     """``ros2 bag info``-style text for the dict returned by :func:`info`."""
     lines = [
         f"Files:             {', '.join(data['files'])}",
@@ -287,7 +296,7 @@ def format_info(data):
     return "\n".join(lines)
 
 
-def scan(bag):
+def scan(bag: BagPath) -> tuple[dict[str, int], bool, str]:
     """Count the messages readable front to back, without indexes (works on killed recordings).
 
     :returns: ``(counts, complete, stopped)``: messages per topic, whether the
@@ -296,7 +305,8 @@ def scan(bag):
     from mcap.records import Channel, DataEnd, Footer, Message
     from mcap.stream_reader import StreamReader
     path = mcap_path(bag)
-    names, counts = {}, {}
+    names: dict[int, str] = {}
+    counts: dict[str, int] = {}
     stopped = "end of file"
     with open(path, "rb") as f:
         try:

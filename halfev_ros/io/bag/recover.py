@@ -19,7 +19,7 @@ import yaml
 
 from halfev_ros.config.yamlsafe import load_yaml
 from halfev_ros.io.atomic import LockedError, exclusive_lock
-from halfev_ros.io.bag.base import MAGIC, BagError, BagStorageError, NotMcapError
+from halfev_ros.io.bag.base import MAGIC, BagError, BagPath, BagStorageError, NotMcapError
 from halfev_ros.io.bag.integrity import Damage, find_damage, summary_is_sound
 from halfev_ros.io.bag.metadata import (
     DEFAULT_QOS,
@@ -132,15 +132,15 @@ class _Copy:
                 f.seek(ci.chunk_start_offset)
                 n = len(self.dropped)
                 try:
-                    rec = next(StreamReader(f, skip_magic=True, emit_chunks=True).records)
-                    if not isinstance(rec, Chunk):
+                    chunk = next(StreamReader(f, skip_magic=True, emit_chunks=True).records)
+                    if not isinstance(chunk, Chunk):
                         raise ValueError("no chunk record at the indexed offset")
                 except Exception as exc:  # noqa: BLE001 - the chunk's framing is damaged
                     self.dropped.append(Damage(ci.chunk_start_offset, ci.chunk_length,
                                                ci.message_start_time, ci.message_end_time, (),
                                                f"{type(exc).__name__}: {exc}"))
                 else:
-                    self.chunk(rec, ci.chunk_start_offset)
+                    self.chunk(chunk, ci.chunk_start_offset)
                 if len(self.dropped) > n:
                     topics = tuple(sorted(names.get(c, str(c)) for c in ci.message_index_offsets))
                     self.dropped[-1] = self.dropped[-1]._replace(length=ci.chunk_length,
@@ -218,7 +218,7 @@ def _damage(path):
         return summary, find_damage(f, summary)
 
 
-def recover(bag_dir, compression="zstd"):
+def recover(bag_dir: BagPath, compression: str = "zstd") -> RecoverResult:
     """Make a killed or damaged recording readable again; never destroys data.
 
     A killed recording (no summary) is read front to back with a stream reader

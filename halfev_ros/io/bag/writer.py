@@ -30,9 +30,12 @@ import importlib.util
 import os
 import struct
 import time
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 import mcap.writer as mcap
 import numpy as np
+import numpy.typing as npt
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.writer import CompressionType, Writer
@@ -45,6 +48,7 @@ from halfev_ros.io.bag.base import (
     MESSAGE_FIXED_SIZE,
     PROFILE,
     BagError,
+    BagPath,
     BagStorageError,
 )
 from halfev_ros.io.bag.metadata import (
@@ -68,7 +72,7 @@ _COMPRESSION = {"zstd": (CompressionType.ZSTD, "zstandard"),
                 "none": (CompressionType.NONE, None)}
 
 
-def compression_type(compression):
+def compression_type(compression: str | None) -> CompressionType:
     """mcap's :class:`CompressionType` for ``"zstd"``, ``"lz4"`` or ``"none"``."""
     key = "none" if compression in ("", None) else compression
     if key not in _COMPRESSION:
@@ -85,10 +89,10 @@ class _MessageIndex:
 
     __slots__ = ("channel_id", "times", "offsets")
 
-    def __init__(self, channel_id):
+    def __init__(self, channel_id: int) -> None:
         self.channel_id = channel_id
-        self.times = []
-        self.offsets = []
+        self.times: list[int] = []
+        self.offsets: list[int] = []
 
     def write(self, stream):
         """The MESSAGE_INDEX record, as ``mcap.records.MessageIndex.write`` but in one array."""
@@ -109,12 +113,13 @@ class _Chunk:
     def __init__(self):
         self.reset()
 
-    def reset(self):
+    def reset(self) -> None:
         self.buf = bytearray()
-        self.message_indices = {}   # channel id -> _MessageIndex
+        self.message_indices: dict[int, _MessageIndex] = {}   # channel id -> _MessageIndex
         self.message_start_time = 0
         self.message_end_time = 0
-        self.wall_start = None      # time.monotonic() of the first message, None if empty
+        # time.monotonic() of the first message, None if empty
+        self.wall_start: float | None = None
 
     @property
     def count(self):
@@ -156,36 +161,39 @@ class McapWriter:
     :meth:`close` raises it. The file then ends with the last chunk the OS took.
     """
 
-    def __init__(self, path, compression="zstd", chunk_size=DEFAULT_CHUNK_SIZE,
-                 chunk_interval=DEFAULT_CHUNK_INTERVAL):
+    def __init__(self, path: str, compression: str | None = "zstd",
+                 chunk_size: int = DEFAULT_CHUNK_SIZE,
+                 chunk_interval: float = DEFAULT_CHUNK_INTERVAL) -> None:
         self.path = path
         self.chunk_size = int(chunk_size)
         self._span_ns = int(chunk_interval * 1e9)
         self._wall_span = float(chunk_interval)
-        self.error = None        # BagStorageError once the file system refused a write
-        self._lost = {}          # channel id -> messages counted but not in the file
+        self.error: BagStorageError | None = None   # once the file system refused a write
+        self._lost: dict[int, int] = {}   # channel id -> messages counted but not in the file
         ctype = compression_type(compression)
         try:
             self._file = open(path, "wb")  # noqa: SIM115 - closed by its owner
         except OSError as exc:
             raise BagStorageError(path, exc, "create") from None
         # The data-section CRC lets readers check the whole file in one pass.
-        self._writer = Writer(self._file, chunk_size=self.chunk_size, compression=ctype,
-                              enable_data_crcs=True)
+        self._writer: Writer | None = Writer(self._file, chunk_size=self.chunk_size,
+                                             compression=ctype, enable_data_crcs=True)
         # mcap 1.6 keeps its chunk builder and statistics private; the fast path
         # fills the chunk and the counts are handed over at close.
-        if not all(hasattr(self._writer, a) for a in _WRITER_PRIVATE):
-            self._writer.finish()
+        writer = self._writer
+        if not all(hasattr(writer, a) for a in _WRITER_PRIVATE):
+            writer.finish()
             raise BagError(f"mcap {mcap.__version__}: its Writer lacks {_WRITER_PRIVATE}; "
                            "install the mcap version of requirements.txt")
-        self._chunk = self._writer._Writer__chunk_builder = _Chunk()
-        self._schema_ids = {}    # (name, encoding, data) -> id
-        self._seq = {}           # channel id -> next sequence number
-        self.counts = {}         # channel id -> messages written
+        # checked above: mcap's private chunk builder, replaced by the fast path's
+        self._chunk = writer._Writer__chunk_builder = _Chunk()  # type: ignore[attr-defined]
+        self._schema_ids: dict[tuple[str, str, bytes], int] = {}   # (name, encoding, data) -> id
+        self._seq: dict[int, int] = {}      # channel id -> next sequence number
+        self.counts: dict[int, int] = {}    # channel id -> messages written
         self.message_count = 0
-        self.start_time = None
-        self.end_time = None
-        self._writer.start(PROFILE, LIBRARY)
+        self.start_time: int | None = None
+        self.end_time: int | None = None
+        writer.start(PROFILE, LIBRARY)
         self._flush()
         if self.error is not None:
             self._abandon()
@@ -196,6 +204,7 @@ class McapWriter:
         if self.error is not None:
             self._drop_chunk()
             return
+        assert self._writer is not None   # abandoned only with an error, returned above
         try:
             self._writer.flush()
         except OSError as exc:
@@ -213,30 +222,35 @@ class McapWriter:
         with contextlib.suppress(OSError):  # the buffered tail cannot be written either
             self._file.close()
 
-    def written_counts(self):
+    def written_counts(self) -> dict[int, int]:
         """Messages per channel id handed to the file (all counted ones unless it failed)."""
         return {c: n - self._lost.get(c, 0) for c, n in self.counts.items()}
 
-    def add_schema(self, name, encoding, data):
+    def add_schema(self, name: str, encoding: str, data: bytes) -> int:
         key = (name, encoding, data)
         if key not in self._schema_ids:
+            assert self._writer is not None, "schema added after close"
             self._schema_ids[key] = self._writer.register_schema(name, encoding, data)
         return self._schema_ids[key]
 
-    def add_channel(self, topic, schema_id, message_encoding="cdr", metadata=None):
+    def add_channel(self, topic: str, schema_id: int, message_encoding: str = "cdr",
+                    metadata: Mapping[str, str] | None = None) -> int:
+        assert self._writer is not None, "channel added after close"
         cid = self._writer.register_channel(topic, message_encoding, schema_id,
                                             dict(metadata or {}))
         self._seq[cid] = 0
         self.counts[cid] = 0
         return cid
 
-    def add_metadata(self, name, mapping):
+    def add_metadata(self, name: str, mapping: Mapping[str, str]) -> None:
         """A metadata record, between chunks and handed to the OS at once."""
         self._flush()
+        assert self._writer is not None, "metadata added after close"
         self._writer.add_metadata(name, dict(mapping))
         self._flush()
 
-    def write(self, cid, log_time, data, publish_time=None):
+    def write(self, cid: int, log_time: int, data: bytes,
+              publish_time: int | None = None) -> None:
         """Append one message; close the chunk if it is full or old enough."""
         seq = self._seq[cid]
         self._seq[cid] = seq + 1
@@ -261,9 +275,10 @@ class McapWriter:
             chunk.message_start_time = log_time
         elif log_time > chunk.message_end_time:
             chunk.message_end_time = log_time
-        if log_time < self.start_time:
+        # both set with the first message above (no narrowing check on the hot path)
+        if log_time < self.start_time:  # type: ignore[operator]
             self.start_time = log_time
-        elif log_time > self.end_time:
+        elif log_time > self.end_time:  # type: ignore[operator]
             self.end_time = log_time
         if (len(buf) >= self.chunk_size or log_time - chunk.message_start_time >= self._span_ns
                 or time.monotonic() - chunk.wall_start >= self._wall_span):
@@ -289,7 +304,7 @@ class McapWriter:
         self._seq[cid] = seq0 + len(times)
         return recs.tobytes()
 
-    def write_batch(self, cid, log_times, payloads):
+    def write_batch(self, cid: int, log_times: npt.ArrayLike, payloads: npt.ArrayLike) -> None:
         """Append many messages of one channel: ``payloads`` is an ``(n, size)`` uint8 array."""
         log_times = np.ascontiguousarray(log_times, dtype=np.uint64).reshape(-1)
         payloads = np.ascontiguousarray(payloads, dtype=np.uint8)
@@ -327,13 +342,13 @@ class McapWriter:
                 if self.error is not None:
                     raise self.error
 
-    def flush_if_due(self):
+    def flush_if_due(self) -> None:
         """Close the open chunk if it has been open longer than the chunk interval (wall time)."""
         wall = self._chunk.wall_start
         if wall is not None and time.monotonic() - wall >= self._wall_span:
             self._flush()
 
-    def close(self):
+    def close(self) -> None:
         """Last chunk, summary (statistics with the fast path's counts), footer.
 
         :raises BagStorageError: if any write failed (then the file has no summary).
@@ -343,7 +358,7 @@ class McapWriter:
                 raise self.error
             return
         if self.error is None:
-            stats = self._writer._Writer__statistics
+            stats = self._writer._Writer__statistics  # type: ignore[attr-defined]  # private, checked at start
             stats.message_count = self.message_count
             stats.channel_message_counts.update(self.counts)
             stats.message_start_time = self.start_time or 0
@@ -375,8 +390,10 @@ class BagWriter:
     after each new topic and at close.
     """
 
-    def __init__(self, path_dir, compression="zstd", chunk_size=DEFAULT_CHUNK_SIZE,
-                 chunk_interval=DEFAULT_CHUNK_INTERVAL, metadata=None):
+    def __init__(self, path_dir: BagPath, compression: str | None = "zstd",
+                 chunk_size: int = DEFAULT_CHUNK_SIZE,
+                 chunk_interval: float = DEFAULT_CHUNK_INTERVAL,
+                 metadata: Mapping[str, object] | None = None) -> None:
         path_dir = os.path.abspath(os.fspath(path_dir))
         if os.path.exists(path_dir) and not os.path.isdir(path_dir):
             raise BagStorageError(path_dir, FileExistsError(
@@ -396,9 +413,9 @@ class BagWriter:
         self.path = path_dir
         self.file_name = os.path.basename(path_dir.rstrip(os.sep)) + "_0.mcap"
         self.custom_data = {str(k): str(v) for k, v in (metadata or {}).items()}
-        self._topics = {}   # name -> Topic
-        self._cids = {}     # name -> channel id
-        self._names = {}    # channel id -> name
+        self._topics: dict[str, Topic] = {}   # name -> Topic
+        self._cids: dict[str, int] = {}       # name -> channel id
+        self._names: dict[int, str] = {}      # channel id -> name
         self._closed = False
         self._mcap = McapWriter(os.path.join(path_dir, self.file_name), compression,
                                 chunk_size, chunk_interval)
@@ -409,23 +426,25 @@ class BagWriter:
             self._mcap._abandon()
             raise self.error
 
-    def __enter__(self):
+    def __enter__(self) -> "BagWriter":
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
     @property
-    def topics(self):
+    def topics(self) -> list[str]:
         """Names of the topics added so far."""
         return list(self._topics)
 
     @property
-    def error(self):
+    def error(self) -> BagStorageError | None:
         """The :class:`BagStorageError` that stopped the recording, or ``None``."""
         return self._mcap.error
 
-    def add_topic(self, name, type_name, qos=None, definition=None):
+    def add_topic(self, name: str, type_name: str,
+                  qos: Sequence[Mapping[str, Any]] | None = None,
+                  definition: str | None = None) -> int:
         """Declare a topic; returns its channel id (also accepted by :meth:`write`).
 
         :param name: absolute topic name, e.g. ``/ev/hall``.
@@ -457,11 +476,13 @@ class BagWriter:
             raise BagError(f"topic {topic!r} was not added to bag {self.path!r}; "
                            "call add_topic first") from None
 
-    def write(self, topic, log_time_ns, cdr_bytes, publish_time_ns=None):
+    def write(self, topic: str | int, log_time_ns: int, cdr_bytes: bytes,
+              publish_time_ns: int | None = None) -> None:
         """Write one serialized message (``bytes``) at ``log_time_ns`` (int ns)."""
         self._mcap.write(self._cid(topic), int(log_time_ns), cdr_bytes, publish_time_ns)
 
-    def write_batch(self, topic, log_times_ns, payloads):
+    def write_batch(self, topic: str | int, log_times_ns: npt.ArrayLike,
+                    payloads: npt.ArrayLike) -> None:
         """Write many messages of one topic at once.
 
         :param log_times_ns: ``(n,)`` int ns, non-decreasing.
@@ -469,16 +490,16 @@ class BagWriter:
         """
         self._mcap.write_batch(self._cid(topic), log_times_ns, payloads)
 
-    def flush_if_due(self):
+    def flush_if_due(self) -> None:
         """Close the open chunk if it is older than ``chunk_interval`` (call when idle)."""
         self._mcap.flush_if_due()
 
-    def fast_writer(self):
+    def fast_writer(self) -> Callable[..., None]:
         """The unchecked per-message write ``f(channel_id, log_time_ns: int, data: bytes)``
         for hot loops; ``channel_id`` is what :meth:`add_topic` returned."""
         return self._mcap.write
 
-    def counts(self):
+    def counts(self) -> dict[str, int]:
         """Messages written so far, per topic name (without those a storage error lost)."""
         return {self._names[c]: n for c, n in self._mcap.written_counts().items()}
 
@@ -494,7 +515,7 @@ class BagWriter:
         except OSError as exc:
             m.error = BagStorageError(os.path.join(self.path, "metadata.yaml"), exc)
 
-    def close(self):
+    def close(self) -> None:
         """Finish the MCAP file (summary, indexes, footer) and write the final metadata.yaml.
 
         :raises BagStorageError: if the file system refused a write at any time.

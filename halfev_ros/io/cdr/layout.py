@@ -18,8 +18,11 @@ import is needed here.
 
 import functools
 import struct
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR little endian, options 0
 
@@ -39,7 +42,7 @@ class MultiArrayLayout:
     header up to the first data element (including the data length field).
     """
 
-    def __init__(self, dims=(), data_offset=0):
+    def __init__(self, dims: Iterable[tuple[str, int, int]] = (), data_offset: int = 0) -> None:
         self.dims = tuple((str(label), int(size), int(stride)) for label, size, stride in dims)
         self.data_offset = int(data_offset)
         body = bytearray()
@@ -55,12 +58,12 @@ class MultiArrayLayout:
         self._body = bytes(body)
 
     @classmethod
-    def labelled(cls, labels):
+    def labelled(cls, labels: Iterable[str]) -> "MultiArrayLayout":
         """Layout with one dim per value: ``dim[i].label`` names ``data[i]`` (size 1, stride 1)."""
         return cls(dims=[(label, 1, 1) for label in labels])
 
     @functools.lru_cache(maxsize=64)  # noqa: B019 - few layouts, all module-level constants
-    def prefix(self, count, element_align):
+    def prefix(self, count: int, element_align: int) -> bytes:
         """Bytes before the data elements: header, layout, data length and alignment padding.
 
         :param count: number of data elements in every message.
@@ -88,15 +91,15 @@ class FixedLayout:
     makes one message (the plant node's speed-loop topics). Padding is zero.
     """
 
-    def __init__(self):
+    def __init__(self) -> None:
         self._body = bytearray()
-        self.slots = {}  # name -> (offset in message incl. header, numpy dtype)
-        self._one = None
+        self.slots: dict[str, tuple[int, np.dtype]] = {}  # name -> (offset incl. header, dtype)
+        self._one: tuple[bytes, list[tuple[struct.Struct, int]]] | None = None
 
     def _align(self, n):
         self._body += b"\x00" * ((-len(self._body)) % n)
 
-    def value(self, kind, default=0, name=None):
+    def value(self, kind: str, default: float = 0, name: str | None = None) -> None:
         """Append one primitive (``kind``: i4 u4 f4 f8 u1); a ``name`` makes it a
         per-message slot, else ``default`` is the same in every message."""
         self._align(_ALIGN[kind])
@@ -104,12 +107,12 @@ class FixedLayout:
             self.slots[name] = (_HDR + len(self._body), np.dtype("<" + kind))
         self._body += struct.pack(_FORMAT[kind], default)
 
-    def string(self, text):
+    def string(self, text: str) -> None:
         raw = text.encode("utf-8") + b"\x00"
         self.value("u4", len(raw))
         self._body += raw
 
-    def sequence(self, kind, names):
+    def sequence(self, kind: str, names: Sequence[str]) -> None:
         """A sequence of ``len(names)`` primitives, each a named slot."""
         self.value("u4", len(names))
         # Fast-CDR aligns the element array even when it is empty.
@@ -117,22 +120,22 @@ class FixedLayout:
         for name in names:
             self.value(kind, 0, name)
 
-    def string_sequence(self, texts):
+    def string_sequence(self, texts: Sequence[str]) -> None:
         self.value("u4", len(texts))
         for text in texts:
             self.string(text)
 
-    def array(self, kind, count, default=0):
+    def array(self, kind: str, count: int, default: float = 0) -> None:
         """A fixed-size array (``kind[count]`` in the .msg: no length field) of one
         ``default`` value in every message, e.g. a covariance."""
         for _ in range(count):
             self.value(kind, default)
 
     @property
-    def template(self):
+    def template(self) -> bytes:
         return ENCAPSULATION + bytes(self._body)
 
-    def encode(self, n, values):
+    def encode(self, n: int, values: Mapping[str, npt.ArrayLike]) -> npt.NDArray[np.uint8]:
         """``(n, size)`` uint8 rows; ``values`` maps slot name to an ``(n,)`` array."""
         template = np.frombuffer(self.template, dtype=np.uint8)
         out = np.empty((n, template.size), dtype=np.uint8)
@@ -143,7 +146,7 @@ class FixedLayout:
             out[:, offset:offset + dtype.itemsize] = col.view(np.uint8).reshape(n, dtype.itemsize)
         return out
 
-    def encode_one(self, *values):
+    def encode_one(self, *values: float) -> bytes:
         """One serialized message: ``values`` fill every slot, in the order the slots were
         added."""
         if self._one is None:
@@ -159,7 +162,7 @@ class FixedLayout:
         return bytes(buf)
 
 
-def header_fields(layout, frame_id=""):
+def header_fields(layout: FixedLayout, frame_id: str = "") -> None:
     """A ``std_msgs/Header``: slots ``stamp.sec`` and ``stamp.nanosec``, a fixed frame id."""
     layout.value("i4", 0, "stamp.sec")
     layout.value("u4", 0, "stamp.nanosec")
@@ -178,7 +181,7 @@ def _joint_state_layout(names, with_position):
     return layout
 
 
-def joint_state_layout(names, with_position=True):
+def joint_state_layout(names: Iterable[str], with_position: bool = True) -> FixedLayout:
     """``sensor_msgs/msg/JointState`` with the fixed joint ``names``: slots ``stamp.*``,
     ``position[i]`` (unless ``with_position`` is false: an empty array), ``velocity[i]``,
     ``effort[i]``."""
@@ -189,7 +192,8 @@ def joint_state_layout(names, with_position=True):
 STATUS_UNKNOWN, STATUS_CHARGING, STATUS_DISCHARGING, STATUS_NOT_CHARGING = 0, 1, 2, 3
 
 
-def battery_current(dc_current):
+def battery_current(dc_current: float | np.floating[Any] | npt.NDArray[np.floating[Any]]
+                    ) -> np.float32 | npt.NDArray[np.float32]:
     """``BatteryState.current`` [A] (float32) of the DC-link current drawn ``dc_current`` [A]
     (positive while the motor draws power): its negative, as the message counts a discharging
     battery negative. Adding +0.0 after the rounding makes no current (or one below float32's
@@ -202,7 +206,8 @@ def battery_current(dc_current):
     return (-np.asarray(dc_current, dtype=np.float64)).astype(np.float32) + zero
 
 
-def power_supply_status(current):
+def power_supply_status(current: float | np.floating[Any] | npt.NDArray[np.floating[Any]]
+                        ) -> int | npt.NDArray[np.uint8]:
     """``power_supply_status`` of the float32 ``BatteryState.current`` ``current`` [A]:
     DISCHARGING below zero, CHARGING above, NOT_CHARGING at exactly zero, UNKNOWN for NaN.
 
@@ -215,16 +220,16 @@ def power_supply_status(current):
         c = float(current)
         return (STATUS_DISCHARGING if c < 0.0 else STATUS_CHARGING if c > 0.0
                 else STATUS_NOT_CHARGING if c == 0.0 else STATUS_UNKNOWN)
-    c = np.asarray(current, dtype=np.float32)
-    out = np.full(c.shape, STATUS_UNKNOWN, dtype=np.uint8)
-    out[c < 0] = STATUS_DISCHARGING
-    out[c > 0] = STATUS_CHARGING
-    out[c == 0] = STATUS_NOT_CHARGING
+    arr = np.asarray(current, dtype=np.float32)
+    out = np.full(arr.shape, STATUS_UNKNOWN, dtype=np.uint8)
+    out[arr < 0] = STATUS_DISCHARGING
+    out[arr > 0] = STATUS_CHARGING
+    out[arr == 0] = STATUS_NOT_CHARGING
     return out
 
 
 @functools.lru_cache(maxsize=16)
-def battery_state_layout(frame_id="", present=True):
+def battery_state_layout(frame_id: str = "", present: bool = True) -> FixedLayout:
     """``sensor_msgs/msg/BatteryState`` of a DC bus: slots ``stamp.*``, ``voltage``,
     ``current`` (:func:`battery_current`) and ``power_supply_status``
     (:func:`power_supply_status`); ``header.frame_id`` is ``frame_id``.
@@ -254,7 +259,7 @@ def battery_state_layout(frame_id="", present=True):
 
 
 @functools.lru_cache(maxsize=16)
-def odometry_layout(frame_id, child_frame_id):
+def odometry_layout(frame_id: str, child_frame_id: str) -> FixedLayout:
     """``nav_msgs/msg/Odometry`` of a vehicle on a straight road: slots ``stamp.*``,
     ``position.x`` [m] and ``linear.x`` [m/s]; every other value is fixed.
 

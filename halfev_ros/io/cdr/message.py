@@ -12,8 +12,10 @@ machine); the caller then takes a general path, e.g. rclpy's deserializer
 """
 
 import struct
+from collections.abc import Sequence
+from typing import Literal
 
-from halfev_ros.io.cdr.layout import EMPTY_LAYOUT, ENCAPSULATION
+from halfev_ros.io.cdr.layout import EMPTY_LAYOUT, ENCAPSULATION, MultiArrayLayout
 
 FLOAT64 = struct.Struct("<4sd")         # encapsulation, data
 CLOCK = struct.Struct("<4siI")          # encapsulation, sec, nanosec
@@ -31,12 +33,12 @@ _ARRAY_HEAD = {n: FLOAT64_ARRAY[n].pack(ENCAPSULATION, 0, 0, n, 0, *([0.0] * n))
 UINT8_TRIPLE_HEAD = ENCAPSULATION + struct.pack("<III", 0, 0, 3)
 
 
-def float64_bytes(value):
+def float64_bytes(value: float) -> bytes:
     """One serialized ``std_msgs/msg/Float64`` as bytes."""
     return FLOAT64.pack(ENCAPSULATION, value)
 
 
-def float64_from_bytes(data):
+def float64_from_bytes(data: bytes) -> float | None:
     """``data`` of a serialized little-endian ``std_msgs/msg/Float64``, else None."""
     try:
         head, value = FLOAT64.unpack(data)
@@ -45,10 +47,11 @@ def float64_from_bytes(data):
     return value if head == ENCAPSULATION else None
 
 
-def float64_multiarray_bytes(values, layout=EMPTY_LAYOUT):
+def float64_multiarray_bytes(values: Sequence[float],
+                             layout: MultiArrayLayout = EMPTY_LAYOUT) -> bytes:
     """One serialized ``std_msgs/msg/Float64MultiArray`` as bytes (``values`` is its data)."""
-    values = [float(v) for v in values]
-    return layout.prefix(len(values), 8) + struct.pack(f"<{len(values)}d", *values)
+    floats = [float(v) for v in values]
+    return layout.prefix(len(floats), 8) + struct.pack(f"<{len(floats)}d", *floats)
 
 
 def _array_decoder(n):
@@ -70,12 +73,13 @@ float64_six_from_bytes = _array_decoder(6)
 ARRAY_FROM_BYTES = {3: float64_triple_from_bytes, 6: float64_six_from_bytes}
 
 
-def uint8_multiarray_bytes(values, layout=EMPTY_LAYOUT):
+def uint8_multiarray_bytes(values: Sequence[int],
+                           layout: MultiArrayLayout = EMPTY_LAYOUT) -> bytes:
     """One serialized ``std_msgs/msg/UInt8MultiArray`` as bytes (``values`` is its data)."""
     return layout.prefix(len(values), 1) + bytes(int(v) for v in values)
 
 
-def uint8_triple_from_bytes(data):
+def uint8_triple_from_bytes(data: bytes) -> bytes | None:
     """The three values of a serialized ``std_msgs/msg/UInt8MultiArray`` with an empty layout
     (a bytes object), else None. Between processes Fast DDS pads the 19-byte message to a
     multiple of 4 bytes: the 20-byte form is read too."""
@@ -84,21 +88,21 @@ def uint8_triple_from_bytes(data):
     return None
 
 
-def clock_bytes(time_ns):
+def clock_bytes(time_ns: int) -> bytes:
     """One serialized ``rosgraph_msgs/msg/Clock`` for a sim time in integer nanoseconds."""
     sec, nanosec = divmod(int(time_ns), 1_000_000_000)
     return CLOCK.pack(ENCAPSULATION, sec, nanosec)
 
 
-def clock_time_ns(data):
+def clock_time_ns(data: bytes) -> int:
     """Sim time in nanoseconds carried by one serialized ``rosgraph_msgs/msg/Clock``."""
-    order = "little" if data[1] & 1 else "big"
+    order: Literal["little", "big"] = "little" if data[1] & 1 else "big"
     sec = int.from_bytes(data[4:8], order, signed=True)
     nanosec = int.from_bytes(data[8:12], order)
     return sec * 1_000_000_000 + nanosec
 
 
-def header_stamp_ns_from_bytes(data):
+def header_stamp_ns_from_bytes(data: bytes) -> int | None:
     """Header stamp [ns] of a serialized little-endian message that starts with a
     ``std_msgs/Header`` (e.g. ``sensor_msgs/msg/JointState``), else None."""
     if len(data) >= 12 and data[:4] == ENCAPSULATION:
@@ -121,7 +125,7 @@ def _cdr_string(data, pos):
     return data[pos + 4:pos + 3 + n].decode("utf-8"), pos + 4 + n
 
 
-def odometry_from_bytes(data):
+def odometry_from_bytes(data: bytes) -> tuple[int, str, str, float, float] | None:
     """``(stamp_ns, frame_id, child_frame_id, position_x, linear_x)`` of a serialized
     little-endian ``nav_msgs/msg/Odometry`` (m, m/s), else None (another byte order, a
     truncated message)."""
@@ -139,7 +143,7 @@ def odometry_from_bytes(data):
     return sec * 1_000_000_000 + nanosec, frame, child, x, vx
 
 
-def serialize(msg):
+def serialize(msg: object) -> bytes:
     """Serialize any ROS message object with rclpy (needs a ROS 2 Python install)."""
     from rclpy.serialization import serialize_message
     return serialize_message(msg)

@@ -12,8 +12,9 @@ rows are the serialized messages (the wire format of
 """
 
 import numpy as np
+import numpy.typing as npt
 
-from halfev_ros.io.cdr.layout import EMPTY_LAYOUT, ENCAPSULATION
+from halfev_ros.io.cdr.layout import EMPTY_LAYOUT, ENCAPSULATION, MultiArrayLayout
 
 
 def _rows(values, dtype):
@@ -33,7 +34,7 @@ def _with_prefix(prefix, payload):
     return out
 
 
-def float64(values):
+def float64(values: npt.ArrayLike) -> npt.NDArray[np.uint8]:
     """Encode ``std_msgs/msg/Float64`` messages.
 
     :param values: 1-D array of ``data`` values, one per message (any unit).
@@ -44,7 +45,8 @@ def float64(values):
     return _with_prefix(ENCAPSULATION, body)
 
 
-def float64_multiarray(values, layout=EMPTY_LAYOUT):
+def float64_multiarray(values: npt.ArrayLike,
+                       layout: MultiArrayLayout = EMPTY_LAYOUT) -> npt.NDArray[np.uint8]:
     """Encode ``std_msgs/msg/Float64MultiArray`` messages with a fixed layout.
 
     :param values: ``(n, k)`` array, row i is ``data`` of message i (1-D means k = 1).
@@ -56,7 +58,8 @@ def float64_multiarray(values, layout=EMPTY_LAYOUT):
     return _with_prefix(layout.prefix(data.shape[1], 8), body)
 
 
-def uint8_multiarray(values, layout=EMPTY_LAYOUT):
+def uint8_multiarray(values: npt.ArrayLike,
+                     layout: MultiArrayLayout = EMPTY_LAYOUT) -> npt.NDArray[np.uint8]:
     """Encode ``std_msgs/msg/UInt8MultiArray`` messages with a fixed layout.
 
     :param values: ``(n, k)`` array of integers 0..255, row i is ``data`` of message i.
@@ -70,7 +73,7 @@ def uint8_multiarray(values, layout=EMPTY_LAYOUT):
     return _with_prefix(layout.prefix(data.shape[1], 1), data)
 
 
-def clock(time_ns):
+def clock(time_ns: npt.ArrayLike) -> npt.NDArray[np.uint8]:
     """Encode ``rosgraph_msgs/msg/Clock`` messages.
 
     :param time_ns: 1-D array of sim times in integer nanoseconds (>= 0).

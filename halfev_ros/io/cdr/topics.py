@@ -42,7 +42,7 @@ from halfev_ros.io.cdr.message import (
 )
 
 
-def hall_bits(code):
+def hall_bits(code: int) -> list[int]:
     """[HA, HB, HC] of the packed Hall code ``4*HA + 2*HB + HC`` (0..7)."""
     return [(code >> 2) & 1, (code >> 1) & 1, code & 1]
 
