@@ -19,13 +19,20 @@ of a re-run keeps them. A run with one process per node records none (its nodes 
 not in the launcher's process); a re-run there says that it does not re-apply them.
 """
 
+from __future__ import annotations
+
 import array
 import os
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
 from halfev_ros.config.yamlsafe import load_yaml
 from halfev_ros.io.bag.metadata import read_metadata, write_metadata
+
+if TYPE_CHECKING:
+    from halfev_ros.graph.inprocess import InProcessGraph
 
 CHANGES_KEY = "halfev.parameter_changes"
 
@@ -61,9 +68,9 @@ def _change_time(node, plant):
 class ChangeLog:
     """Keeps the accepted parameter changes of every vehicle node of ``graph``."""
 
-    def __init__(self, graph):
-        self.changes = []   # [{"t": sim s, "node": fqn, "name": ..., "value": ...}]
-        self.replaying_t = None   # sim time of a recorded change being re-applied
+    def __init__(self, graph: InProcessGraph) -> None:
+        self.changes: list[dict[str, Any]] = []   # [{"t": sim s, "node": fqn, "name", "value"}]
+        self.replaying_t: float | None = None   # sim time of a recorded change re-applied
         recorders = {id(r) for r in graph.recorders}
         for node in graph.nodes:
             plant = _plant_of(graph, node.get_namespace())
@@ -80,7 +87,7 @@ class ChangeLog:
             self.changes.append({"t": float(t), "node": fqn, "name": p.name,
                                  "value": _plain(p.value)})
 
-    def write(self, recs):
+    def write(self, recs: Iterable[tuple[str, Mapping[str, Any]]]) -> None:
         """Add the changes of each recorded vehicle to its bag (``recs``: [(namespace,
         recorder parameters)], the bags closed)."""
         for ns, params in recs:
@@ -96,14 +103,14 @@ class ChangeLog:
             write_metadata(path, {"rosbag2_bagfile_information": info})
 
 
-def recorded_changes(custom):
+def recorded_changes(custom: Mapping[str, str]) -> list[dict[str, Any]]:
     """The changes stored in a bag's custom_data map, in sim-time order."""
     text = custom.get(CHANGES_KEY, "")
     changes = load_yaml(text) if text else []
     return sorted(changes or [], key=lambda c: c["t"])
 
 
-def describe(changes):
+def describe(changes: Iterable[Mapping[str, Any]]) -> str:
     return ", ".join(f"{c['node']} {c['name']}={c['value']!r} at {c['t']:.3f} s"
                      for c in changes)
 
@@ -113,7 +120,9 @@ class ChangeSchedule:
     sim times (the plants' ``on_speed_tick``); ``report(change, reason)`` is called for a
     change its node refuses."""
 
-    def __init__(self, graph, changes, log=None, report=None):
+    def __init__(self, graph: InProcessGraph, changes: Sequence[Mapping[str, Any]],
+                 log: ChangeLog | None = None,
+                 report: Callable[[Mapping[str, Any], str], None] | None = None) -> None:
         from rclpy.clock_type import ClockType
         from rclpy.parameter import Parameter
         from rclpy.time import Time
@@ -121,8 +130,9 @@ class ChangeSchedule:
         self.graph = graph
         self.log = log
         self.nodes = {n.get_fully_qualified_name(): n for n in graph.nodes}
-        self.pending = {}   # {id(plant): [(t ns, change)] in time order}
-        self.missing = []
+        # {id(plant): [(t ns, change)] in time order}
+        self.pending: dict[int, list[tuple[int, Mapping[str, Any]]]] = {}
+        self.missing: list[Mapping[str, Any]] = []
         self.report = report
         for change in changes:
             node = self.nodes.get(change["node"])

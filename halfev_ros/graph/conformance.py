@@ -16,6 +16,8 @@ activated first. rclpy is imported inside the functions.
 import statistics
 import sys
 import time
+from collections.abc import Mapping
+from typing import IO, Any
 
 from halfev_ros import contract
 from halfev_ros.errors import UserError
@@ -27,7 +29,7 @@ SETTLE = 0.005   # s: after a tick's first answer, the time a second answer gets
 HALL_CYCLE = ((1, 0, 1), (1, 0, 0), (1, 1, 0), (0, 1, 0), (0, 1, 1), (0, 0, 1))
 
 
-def scripted_input(topic, n, ratio, dt):
+def scripted_input(topic: str, n: int, ratio: int, dt: float) -> Any:   # a message or None
     """The message of ``topic`` for tick ``n`` of the scripted run (None: no message this
     tick; the speed loop's reference reaches a current-loop role every ``ratio`` ticks)."""
     from builtin_interfaces.msg import Time
@@ -69,7 +71,8 @@ def _qos_text(ep):
 class Check:
     """The scripted run against the user's node of ``role`` in vehicle ``(ns, params)``."""
 
-    def __init__(self, vehicle, role, timeout):
+    def __init__(self, vehicle: tuple[str, Mapping[str, Mapping[str, Any]]], role: str,
+                 timeout: float) -> None:
         self.ns, self.params = vehicle
         self.role = role
         self.timeout = timeout
@@ -85,7 +88,7 @@ class Check:
                        if t in contract.needed_inputs(role, self.settings)]
         self.outputs = contract.ROLES[role].outputs
 
-    def run(self, out):
+    def run(self, out: IO[str]) -> int:
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
@@ -159,7 +162,7 @@ class Check:
     def _graph_view(self, node, fqn):
         """{topic: QoS text} of the node's subscriptions and publications on the role's
         topics ('-' for none)."""
-        view = {"subscribes": {}, "publishes": {}}
+        view: dict[str, dict[str, str | None]] = {"subscribes": {}, "publishes": {}}
         for topic in contract.ROLES[self.role].inputs:
             eps = [ep for ep in node.get_subscriptions_info_by_topic(full_name(self.ns, topic))
                    if f"{ep.node_namespace.rstrip('/')}/{ep.node_name}" == fqn]
@@ -230,7 +233,8 @@ class Check:
         return 0 if not problems else 1
 
 
-def run_check(prog, vehicle, role, timeout, out=None):
+def run_check(prog: str, vehicle: tuple[str, Mapping[str, Mapping[str, Any]]], role: str,
+              timeout: float, out: IO[str] | None = None) -> int:
     """``--check``: the report on stdout; exit status 0 (conforms) or 1."""
     out = out if out is not None else sys.stdout
     try:

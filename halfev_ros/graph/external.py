@@ -17,6 +17,8 @@ topics of the contract's types. rclpy is imported inside the methods.
 
 import sys
 import time
+from collections.abc import Callable, Iterable, Mapping
+from typing import IO, Any
 
 from halfev_ros import contract
 from halfev_ros.errors import UserError
@@ -35,19 +37,19 @@ class ConformanceError(UserError):
     exit_code = 1
 
 
-def settings_of(params):
+def settings_of(params: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
     """The input-selecting settings of one vehicle's ``node_parameters``."""
     return {"feedback": params["speed_pi"]["feedback"],
             "overlap": bool(params["commutation"]["overlap"]),
             "traction": bool(params["plant"].get("traction", False))}
 
 
-def external_of(params):
+def external_of(params: Mapping[str, Mapping[str, Any]]) -> tuple[str, ...]:
     """The roles played by the user's nodes in one vehicle's ``node_parameters``."""
     return tuple(r for r in params["plant"].get("external_roles", ()) if r)
 
 
-def full_name(ns, topic):
+def full_name(ns: str, topic: str) -> str:
     return topic if topic.startswith("/") else f"{ns.rstrip('/')}/{topic}"
 
 
@@ -55,7 +57,7 @@ def _typed(names):
     return ", ".join(f"{t} ({contract.TOPIC_BY_NAME[t].type})" for t in names)
 
 
-def expectation(role, settings):
+def expectation(role: str, settings: Mapping[str, Any]) -> str:
     """What a node in ``role``'s place must do, in words (one line)."""
     ins = contract.needed_inputs(role, settings, external=True)
     outs = contract.ROLES[role].outputs
@@ -69,22 +71,23 @@ class ExternalNodes:
     """Finds the user's node of every external role of ``vehicles`` ([(namespace,
     node_parameters)]) and configures the managed ones."""
 
-    def __init__(self, vehicles, timeout=DEFAULT_TIMEOUT, out=None):
+    def __init__(self, vehicles: Iterable[tuple[str, Mapping[str, Mapping[str, Any]]]],
+                 timeout: float = DEFAULT_TIMEOUT, out: IO[str] | None = None) -> None:
         self.timeout = timeout
         self.out = out if out is not None else sys.stdout
         self.wanted = [(ns, role, settings_of(params)) for ns, params in vehicles
                        for role in external_of(params)]
-        self.found = {}      # (ns, role) -> fully qualified node name
-        self.managed = {}    # fqn -> role: the launcher activates these
+        self.found: dict[tuple[str, str], str] = {}   # (ns, role) -> fully qualified name
+        self.managed: dict[str, str] = {}   # fqn -> role: the launcher activates these
 
-    def __bool__(self):
+    def __bool__(self) -> bool:
         return bool(self.wanted)
 
-    def describe(self):
+    def describe(self) -> str:
         return "; ".join(f"{role} in {ns}: a node that will {expectation(role, s)}"
                          for ns, role, s in self.wanted)
 
-    def wait(self, check=None):
+    def wait(self, check: Callable[[], None] | None = None) -> None:
         """Return once every external role has its node; ConformanceError for a node on
         the role's topics with the wrong type or QoS, or when none appears in time."""
         if not self.wanted:
@@ -100,7 +103,7 @@ class ExternalNodes:
                                  start_parameter_services=False)
         try:
             end = time.monotonic() + self.timeout
-            configured = set()
+            configured: set[str] = set()
             while True:
                 missing = []
                 for ns, role, settings in self.wanted:
@@ -156,6 +159,7 @@ class ExternalNodes:
             if not names:
                 return None, f"no publisher of {full} yet ({expectation(role, settings)})"
             owners = names if owners is None else owners & names
+        assert owners is not None   # every role has an output
         if len(owners) != 1:
             return None, f"more than one node publishes {', '.join(outputs)}: {sorted(owners)}"
         fqn = next(iter(owners))

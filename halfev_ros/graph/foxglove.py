@@ -10,6 +10,7 @@ import os
 import subprocess
 import sys
 import threading
+from collections.abc import Iterable
 
 from halfev_ros.graph.processes import _end_with_the_launcher
 from halfev_ros.io.foxglove import FoxgloveError
@@ -20,7 +21,8 @@ START_TIMEOUT_S = 20.0      # wall time for the bridge to say it serves (imports
 class BridgeProcess:
     """A running bridge: :attr:`address` (``ws://HOST:PORT``), :meth:`stop`."""
 
-    def __init__(self, host, port, namespaces, current_rate):
+    def __init__(self, host: str, port: int, namespaces: Iterable[str],
+                 current_rate: float) -> None:
         cmd = [sys.executable, "-m", "halfev_ros.nodes.foxglove_bridge", "--host", host,
                "--port", str(port), "--current-rate", repr(float(current_rate))]
         for ns in namespaces:
@@ -28,13 +30,15 @@ class BridgeProcess:
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                      text=True, process_group=0,
                                      preexec_fn=_end_with_the_launcher, env=dict(os.environ))
+        assert self.proc.stdout is not None and self.proc.stderr is not None   # PIPE, above
+        stdout, self._stderr = self.proc.stdout, self.proc.stderr
         # the bridge's stderr is drained (a full pipe would stop it), its last lines kept
-        self.errors = []
-        self._drain_thread = None
+        self.errors: list[str] = []
+        self._drain_thread: threading.Thread | None = None
         drain = self._drain_thread = threading.Thread(target=self._drain, daemon=True)
         drain.start()
-        line = []
-        reader = threading.Thread(target=lambda: line.append(self.proc.stdout.readline()),
+        line: list[str] = []
+        reader = threading.Thread(target=lambda: line.append(stdout.readline()),
                                   daemon=True)
         reader.start()
         reader.join(START_TIMEOUT_S)
@@ -47,13 +51,13 @@ class BridgeProcess:
                                 f"--foxglove {host}:{port}: the bridge did not start within "
                                 f"{START_TIMEOUT_S:g} s")
         self.address = text.split()[1]
-        threading.Thread(target=self.proc.stdout.read, daemon=True).start()
+        threading.Thread(target=stdout.read, daemon=True).start()
 
     def _drain(self):
-        for text in self.proc.stderr:
+        for text in self._stderr:
             self.errors = (self.errors + [text.rstrip()])[-20:]
 
-    def stop(self):
+    def stop(self) -> list[str]:
         """End the bridge (SIGTERM, then SIGKILL after 3 s); returns its last stderr lines
         (``served: TOPIC N, ...`` among them)."""
         if self.proc.poll() is None:

@@ -11,12 +11,22 @@ subscribed, the controllers activated once their outputs are matched, the plants
 last.
 """
 
+from __future__ import annotations
+
 import contextlib
 import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 from halfev_ros.graph.lifecycle import bring_up_in_process, take_down_user
 from halfev_ros.graph.params import graph_nodes
 from halfev_ros.graph.simtime import share_clock_subscription
+
+if TYPE_CHECKING:   # rclpy is imported where a graph starts
+    from rclpy.context import Context
+    from rclpy.node import Node
+
+    from halfev_ros.graph.external import ExternalNodes
 
 # How often the spin checks for completion, prints progress and enforces the wall limit [s].
 POLL_PERIOD = 0.5
@@ -76,8 +86,11 @@ class InProcessGraph:
         if self.stop_requested:
             raise KeyboardInterrupt
 
-    def __init__(self, vehicles, record_params=None, context=None, external=None,
-                 user_nodes=(), user_roles=None):
+    def __init__(self, vehicles: Iterable[tuple[str, Mapping[str, Mapping[str, Any]]]],
+                 record_params: Iterable[tuple[str, Mapping[str, Any]]] | None = None,
+                 context: Context | None = None, external: ExternalNodes | None = None,
+                 user_nodes: Iterable[Node] = (),
+                 user_roles: Mapping[str, str] | None = None) -> None:
         import rclpy
         from rclpy.experimental import EventsExecutor
         from rclpy.task import Future
@@ -86,17 +99,18 @@ class InProcessGraph:
         self.stop_requested = False
         self.context = self._own_context() if context is None else context
         self.executor = EventsExecutor(context=self.context)
-        self.wake = Future()
-        self.nodes = []
-        self.plants = []
-        self.recorders = []
+        self.wake: Future[str] = Future()
+        self.nodes: list[Any] = []       # our nodes (halfev_ros.nodes), all vehicles
+        self.plants: list[Any] = []      # their plants
+        self.recorders: list[Any] = []   # halfev_ros.nodes.recorder.Recorder
         self.user_nodes = list(user_nodes)
         self.user_managed = _managed(self.user_nodes, user_roles or {})
         try:
             for node in self.user_nodes:
                 self.executor.add_node(node)
-                if hasattr(getattr(node, "done", None), "add_done_callback"):   # a LawNode
-                    node.done.add_done_callback(self._node_done)
+                done: Any = getattr(node, "done", None)   # a LawNode's Future
+                if hasattr(done, "add_done_callback"):
+                    done.add_done_callback(self._node_done)
             self._add_vehicles(vehicles)
             self._add_recorders(record_params or ())
             share_clock_subscription(self.nodes + self.recorders)   # one /clock reader
@@ -138,13 +152,13 @@ class InProcessGraph:
             self.recorders.append(rec)
             self.executor.add_node(rec)
 
-    def take_down_user(self):
+    def take_down_user(self) -> list[str]:
         """Deactivate, clean up and shut down the user's managed nodes (once); one line per
         failed transition."""
         user, self.user_managed = self.user_managed, {}
         return take_down_user(user)
 
-    def failed(self):
+    def failed(self) -> list[Node]:
         """Our nodes and recorders that failed, and the user's nodes that say so (a LawNode:
         ``exit_code`` and ``failure``)."""
         return [n for n in self.nodes + self.recorders + self.user_nodes
@@ -154,7 +168,7 @@ class InProcessGraph:
         if (all(p.finished for p in self.plants) or self.failed()) and not self.wake.done():
             self.wake.set_result("done")
 
-    def notes(self):
+    def notes(self) -> list[str]:
         """Lines for the end of the run: messages dropped before a node (foreign publishers,
         losses, stale inputs, held-back outputs) and the fail-safe ticks of paced plants."""
         from halfev_ros.nodes.guard import KINDS
@@ -175,14 +189,14 @@ class InProcessGraph:
                     lines.append(f"{plant.get_fully_qualified_name()}: {text}")
         return lines
 
-    def refused_at_start(self):
+    def refused_at_start(self) -> str | None:
         """The reason if a plant refused its start (its run never began), else None."""
         for plant in self.plants:
             if not plant.started and plant.failure:
                 return plant.failure
         return None
 
-    def request_stop(self):
+    def request_stop(self) -> None:
         """Stop the run soon (safe from a signal handler: only sets a flag and wakes the spin)."""
         self.stop_requested = True
         for plant in self.plants:
@@ -190,7 +204,8 @@ class InProcessGraph:
         if not self.wake.done():
             self.wake.set_result("stop")
 
-    def spin(self, progress=None, wall_limit=None, poll=POLL_PERIOD):
+    def spin(self, progress: Callable[[Sequence[Any], float], None] | None = None,
+             wall_limit: float | None = None, poll: float = POLL_PERIOD) -> list[Node]:
         """Run until every plant finished, a node failed or a stop was requested.
 
         Returns the failed nodes. The EventsExecutor only returns from a spin when
@@ -202,7 +217,7 @@ class InProcessGraph:
         import rclpy
         from rclpy.clock import Clock, ClockType
         t0 = time.monotonic()
-        timeout = []
+        timeout: list[float] = []
 
         def check():
             if all(p.finished for p in self.plants) or self.failed() or self.stop_requested:
@@ -238,7 +253,7 @@ class InProcessGraph:
             self.drain()
         return self.failed()
 
-    def drain(self, quiet=DRAIN_QUIET, limit=DRAIN_LIMIT):
+    def drain(self, quiet: float = DRAIN_QUIET, limit: float = DRAIN_LIMIT) -> None:
         """Keep spinning until the recorders have taken every message in flight."""
         if not self.recorders:
             return
@@ -252,7 +267,7 @@ class InProcessGraph:
                 return
             last = counts
 
-    def shutdown(self):
+    def shutdown(self) -> None:
         for rec in self.recorders:
             rec.close()
         for node in getattr(self, "nodes", []) + getattr(self, "recorders", []):
@@ -270,6 +285,6 @@ class InProcessGraph:
         self.user_nodes = []
         if getattr(self, "executor", None) is not None:
             self.executor.shutdown(timeout_sec=EXECUTOR_SHUTDOWN)
-            self.executor = None
+            self.executor = None  # type: ignore[assignment]  # shut down, never spun again
         if self.own_context:
             self.rclpy.try_shutdown(context=self.context)

@@ -4,10 +4,19 @@
 
 import os
 import tempfile
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import yaml
 
-from halfev_ros.config.params import NODE_SPECS, ROOT, ConfigError, load_config, load_configs
+from halfev_ros.config.params import (
+    NODE_SPECS,
+    ROOT,
+    Config,
+    ConfigError,
+    load_config,
+    load_configs,
+)
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.config.yamlsafe import load_yaml
 from halfev_ros.io import bag
@@ -20,7 +29,7 @@ NS_PER_S = 1e9
 SPAN_TOLERANCE = 0.01
 
 
-def recorded_duration(path, data, rate):
+def recorded_duration(path: str, data: Mapping[str, Any], rate: float) -> float:
     """Sim time [s] the recorded ``speed_ref`` covers: its message count at the speed-loop
     ``rate`` [Hz] (the shortest when the bag holds several vehicles). Refuses a bag with
     fewer references than its log time spans (a sample bag, decimated or windowed): the
@@ -39,7 +48,9 @@ def recorded_duration(path, data, rate):
     return duration
 
 
-def inputs_from_bag(path, overrides, extra_files, namespaces=None):
+def inputs_from_bag(path: str, overrides: Mapping[str, Mapping[str, Any]] | None,
+                    extra_files: Sequence[str], namespaces: Sequence[str] | None = None
+                    ) -> tuple[Config | dict[str, Config], Scenario, float]:
     """(config, scenario, recorded duration [s]) of a bag: the scenario file and the merged
     parameters stored in its metadata, then ``extra_files`` and ``overrides`` on top (e.g.
     other gains). With ``namespaces`` (the re-run's vehicles) ``config`` is {namespace:

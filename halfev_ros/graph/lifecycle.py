@@ -12,9 +12,17 @@ standard lifecycle services ``change_state`` / ``get_state``
 (:class:`LifecycleManager`). rclpy is imported inside the functions.
 """
 
+from __future__ import annotations
+
 import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 from halfev_ros.errors import UserError
+
+if TYPE_CHECKING:   # rclpy is imported where a graph starts
+    from rclpy.client import Client
+    from rclpy.lifecycle import LifecycleNode
 
 # Controllers first, the consumer of each output before its producer; the plant last.
 ACTIVATION_ORDER = ("commutation", "current_pi", "traction", "speed_pi", "driver", "plant")
@@ -40,17 +48,17 @@ class BringUpError(UserError):
     """A node refused a lifecycle transition: configure (bad parameters, exit status 2) or
     activate (outputs without their readers, exit status 1)."""
 
-    def __init__(self, message, transition):
+    def __init__(self, message: str, transition: str) -> None:
         super().__init__(message)
         self.transition = transition
         self.exit_code = 2 if transition == "configure" else 1
 
 
-def node_name(fqn):
+def node_name(fqn: str) -> str:
     return fqn.rsplit("/", 1)[-1]
 
 
-def activation_order(names, roles=None):
+def activation_order(names: Iterable[str], roles: Mapping[str, str] | None = None) -> list[str]:
     """``names`` (fully qualified) sorted for activation: ACTIVATION_ORDER, then the rest;
     ``roles`` ({fqn: role}) ranks a user's node (another name) as the role it plays."""
     rank = {n: i for i, n in enumerate(ACTIVATION_ORDER)}
@@ -58,7 +66,8 @@ def activation_order(names, roles=None):
     return sorted(names, key=lambda fqn: rank.get(roles.get(fqn, node_name(fqn)), -1))
 
 
-def bring_up_in_process(nodes, external=None, user=None):
+def bring_up_in_process(nodes: Iterable[Any], external: Mapping[str, str] | None = None,
+                        user: Mapping[str, tuple[LifecycleNode, str]] | None = None) -> None:
     """Configure every node, then activate them in :func:`activation_order`; the nodes share
     one executor that is not spinning (the waits need none). ``external``: {fqn: role} of
     the user's managed nodes (configured already), activated through their lifecycle
@@ -117,7 +126,7 @@ def _user_failed(fqn, role, transition, why):
     return error
 
 
-def take_down_user(user):
+def take_down_user(user: Mapping[str, tuple[LifecycleNode, str]]) -> list[str]:
     """Deactivate, clean up and shut down the user's managed nodes ``user`` ({fqn: (node,
     role)}) in this process, as far as each goes; returns one line per failed transition
     (the node and the transition named)."""
@@ -166,7 +175,7 @@ class LifecycleManager:
     """Lifecycle service clients of node processes ``fqns`` (fully qualified names), on a
     context and executor of their own in the launcher's process."""
 
-    def __init__(self, fqns):
+    def __init__(self, fqns: Sequence[str]) -> None:
         import rclpy
         from lifecycle_msgs.srv import ChangeState, GetState
         from rclpy.context import Context
@@ -178,11 +187,13 @@ class LifecycleManager:
                                       start_parameter_services=False)
         self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self.change = {f: self.node.create_client(ChangeState, f"{f}/change_state")
-                       for f in fqns}
-        self.get = {f: self.node.create_client(GetState, f"{f}/get_state") for f in fqns}
+        self.change: dict[str, Client] = {
+            f: self.node.create_client(ChangeState, f"{f}/change_state") for f in fqns}
+        self.get: dict[str, Client] = {
+            f: self.node.create_client(GetState, f"{f}/get_state") for f in fqns}
 
-    def wait_for_services(self, timeout=SERVICE_TIMEOUT, check=None):
+    def wait_for_services(self, timeout: float = SERVICE_TIMEOUT,
+                          check: Callable[[], None] | None = None) -> None:
         """Wait until every node offers its lifecycle services; ``check()`` is called while
         waiting (it may raise, e.g. when a node process died). Raises BringUpError."""
         end = time.monotonic() + timeout
@@ -209,7 +220,7 @@ class LifecycleManager:
 
     def _twins(self):
         """The managed nodes whose name the graph holds more than once."""
-        seen = {}
+        seen: dict[str, int] = {}
         for name, ns in self.node.get_node_names_and_namespaces():
             fqn = f"{ns.rstrip('/')}/{name}"
             seen[fqn] = seen.get(fqn, 0) + 1
@@ -274,7 +285,8 @@ class LifecycleManager:
         response = future.result()
         return response is not None and response.success
 
-    def transition(self, fqn, label, timeout, check=None):
+    def transition(self, fqn: str, label: str, timeout: float,
+                   check: Callable[[], None] | None = None) -> None:
         """Run the transition ``label`` (``configure``, ``activate``, ...) of ``fqn``;
         raises BringUpError naming the node and the transition when it fails."""
         from lifecycle_msgs.srv import GetState
@@ -284,7 +296,9 @@ class LifecycleManager:
             where = f" (it stays {state.current_state.label})" if state is not None else ""
             raise BringUpError(f"{what} failed{where}; the node's log says why", label)
 
-    def bring_up(self, fqns, activate_timeout, check=None, external=None):
+    def bring_up(self, fqns: Sequence[str], activate_timeout: float,
+                 check: Callable[[], None] | None = None,
+                 external: Mapping[str, str] | None = None) -> None:
         """configure every node of ``fqns``, then activate them in :func:`activation_order`;
         ``external`` ({fqn: role}): the user's managed nodes (configured), activated in
         their role's place."""
@@ -295,7 +309,7 @@ class LifecycleManager:
         for fqn in activation_order(list(fqns) + list(external), external):
             self.transition(fqn, "activate", limit, check)
 
-    def close(self):
+    def close(self) -> None:
         import rclpy
         self.executor.remove_node(self.node)
         self.executor.shutdown(timeout_sec=1.0)
@@ -303,7 +317,7 @@ class LifecycleManager:
         rclpy.try_shutdown(context=self.context)
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     """``python -m halfev_ros.graph.lifecycle NODE STEP...``: drive a node's lifecycle from
     a shell without the ros2 command line (as ``ros2 lifecycle set/get`` do). A STEP is a
     transition label (configure, activate, deactivate, cleanup, shutdown) or ``get``."""
@@ -312,7 +326,7 @@ def main(argv=None):
 
     from halfev_ros.rosenv import apply_safe_defaults
     ap = argparse.ArgumentParser(prog="python -m halfev_ros.graph.lifecycle",
-                                 description=main.__doc__.split("\n\n")[0])
+                                 description=(main.__doc__ or "").split("\n\n")[0])
     ap.add_argument("node", help="fully qualified node name, e.g. /car1/current_pi")
     ap.add_argument("steps", nargs="+", metavar="STEP",
                     help="configure | activate | deactivate | cleanup | shutdown | get")

@@ -8,12 +8,15 @@ from a params file (:func:`write_params_file`).
 """
 
 import os
+from collections.abc import Iterable, Mapping
+from typing import Any
 
 import yaml
 
 from halfev_ros import contract
 from halfev_ros.config.derived import derived_values
-from halfev_ros.config.params import node_fqn
+from halfev_ros.config.params import Config, node_fqn
+from halfev_ros.config.scenario import Scenario
 from halfev_ros.io.bag import PARAMETER_EVENTS
 from halfev_ros.sim.bag import PARAMS_KEY, SOURCE_KEY
 
@@ -26,7 +29,7 @@ GRAPH_NODES = ("plant", "driver", "speed_pi", "current_pi", "commutation")
 TRACTION_NODE = "traction"
 
 
-def graph_nodes(params):
+def graph_nodes(params: Mapping[str, Mapping[str, Any]]) -> tuple[str, ...]:
     """The nodes of one vehicle's ``node_parameters`` that the graph starts, in start order
     (traction when on; not the roles the plant's ``external_roles`` names)."""
     external = set(params.get("plant", {}).get("external_roles", ()))
@@ -44,9 +47,12 @@ def _scenario_reference(scenario):
     return scenario.name
 
 
-def node_parameters(config, scenario, mode="lockstep", duration=0.0, rate=1.0, record=False,
-                    publish_clock=True, start_delay=0.0, command_timeout=10.0, reference_bag="",
-                    reference_topic="", managed=True, external=()):
+def node_parameters(config: Config, scenario: Scenario, mode: str = "lockstep",
+                    duration: float = 0.0, rate: float = 1.0, record: bool = False,
+                    publish_clock: bool = True, start_delay: float = 0.0,
+                    command_timeout: float = 10.0, reference_bag: str = "",
+                    reference_topic: str = "", managed: bool = True,
+                    external: Iterable[str] = ()) -> dict[str, dict[str, Any]]:
     """{node: {param: value}} for one vehicle of the graph.
 
     ``duration`` [s] of sim time (0: the scenario's), ``rate`` sim seconds per
@@ -102,8 +108,9 @@ def node_parameters(config, scenario, mode="lockstep", duration=0.0, rate=1.0, r
     return out
 
 
-def recorder_parameters(config, scenario, output, compression="zstd", mode="lockstep",
-                        rate=1.0):
+def recorder_parameters(config: Config, scenario: Scenario, output: str,
+                        compression: str = "zstd", mode: str = "lockstep",
+                        rate: float = 1.0) -> dict[str, Any]:
     """The recorder's parameters: bag ``output`` directory, loop rates [Hz] and the
     metadata that lets a later run start from the bag (``graph.inputs``). A paced run
     (``mode``, ``rate`` sim seconds per wall second) is stamped by arrival."""
@@ -129,7 +136,7 @@ def recorder_parameters(config, scenario, output, compression="zstd", mode="lock
     return out
 
 
-def write_params_file(path, ns, params):
+def write_params_file(path: str, ns: str, params: Mapping[str, Mapping[str, Any]]) -> None:
     """Params file (``--params-file``) with the node sections of one vehicle under ``ns``."""
     data = {node_fqn(ns, node): {"ros__parameters": vals} for node, vals in params.items()}
     with open(path, "w", encoding="utf-8") as fh:

@@ -19,6 +19,8 @@ process group, so a Ctrl-C on the terminal reaches the launcher alone and not
 every node at once in the middle of a tick.
 """
 
+from __future__ import annotations
+
 import contextlib
 import ctypes
 import os
@@ -29,11 +31,17 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from halfev_ros.errors import EXIT_INTERRUPTED, UserError  # noqa: F401 - importers' name
 from halfev_ros.graph.lifecycle import BringUpError, LifecycleManager
 from halfev_ros.graph.params import graph_nodes, node_fqn, write_params_file
 from halfev_ros.graph.refused import discard_refused_bags
+
+if TYPE_CHECKING:
+    from halfev_ros.graph.external import ExternalNodes
+    from halfev_ros.graph.progress import ProgressLines
 
 # Plant settle time [s] after its graph is connected: other processes' writers may match
 # a moment after this one's (node_parameters' start_delay for a run with processes).
@@ -46,7 +54,7 @@ RECORDER_DRAIN = 1.0
 STOP_GRACE = 10.0
 
 
-def executable(node):
+def executable(node: str) -> list[str]:
     """How ``ros2 run halfev_ros <node>`` starts ``node``: the ament index prefix's lib/ entry
     (from a source tree without one: the node module)."""
     try:
@@ -62,7 +70,7 @@ def executable(node):
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
-def raise_interrupt():
+def raise_interrupt() -> NoReturn:
     """An ``on_signal`` of :class:`StopOnSignal`: SIGTERM (or an ignored SIGINT) interrupts
     like Ctrl-C does."""
     raise KeyboardInterrupt
@@ -110,7 +118,7 @@ def _end_with_the_launcher():
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
 
 
-def start_node(node, ns, params_file, **popen_kwargs):
+def start_node(node: str, ns: str, params_file: str, **popen_kwargs: Any) -> subprocess.Popen:
     """Start ``node`` in namespace ``ns`` with its parameters from ``params_file``, in a
     process group of its own (the launcher alone takes the terminal's Ctrl-C), ended when
     the launcher dies."""
@@ -120,7 +128,10 @@ def start_node(node, ns, params_file, **popen_kwargs):
     return subprocess.Popen(executable(node) + args, **popen_kwargs)
 
 
-def start_graph(tmp, vehicles, record_params=(), should_stop=None, external=None):
+def start_graph(tmp: str, vehicles: Sequence[tuple[str, Mapping[str, Mapping[str, Any]]]],
+                record_params: Iterable[tuple[str, Mapping[str, Any]]] | None = (),
+                should_stop: Callable[[], bool] | None = None,
+                external: ExternalNodes | None = None) -> list[tuple[str, subprocess.Popen]]:
     """Start the recorders, then every vehicle's nodes, with params files in ``tmp``, and
     bring the nodes up (:func:`bring_up`).
 
@@ -132,7 +143,7 @@ def start_graph(tmp, vehicles, record_params=(), should_stop=None, external=None
     when a node refused a transition or died). ``external``: a
     :class:`halfev_ros.graph.external.ExternalNodes` waited for before the bring-up.
     """
-    procs = []
+    procs: list[tuple[str, subprocess.Popen]] = []
     try:
         for i, (ns, rp) in enumerate(record_params or ()):
             path = os.path.join(tmp, f"recorder_{i}.yaml")
@@ -150,7 +161,10 @@ def start_graph(tmp, vehicles, record_params=(), should_stop=None, external=None
     return procs
 
 
-def bring_up(procs, vehicles, should_stop=None, external=None):
+def bring_up(procs: Sequence[tuple[str, subprocess.Popen]],
+             vehicles: Iterable[tuple[str, Mapping[str, Mapping[str, Any]]]],
+             should_stop: Callable[[], bool] | None = None,
+             external: ExternalNodes | None = None) -> None:
     """Configure and activate the managed node processes of ``procs`` through their lifecycle
     services (the recorders are plain nodes, subscribed from their start); the user's
     managed nodes of ``external`` (configured by its wait) are activated in their role's
@@ -184,14 +198,14 @@ def _is_recorder(label):
     return label.rsplit("/", 1)[-1] == "recorder"
 
 
-def stop_graph(procs, grace=STOP_GRACE):
+def stop_graph(procs: Sequence[tuple[str, subprocess.Popen]], grace: float = STOP_GRACE) -> None:
     """The one teardown of a graph ``[(label, Popen)]``: every node but the recorders, then
     the recorders, so each bag is closed after the last message reached it."""
     stop_processes([p for label, p in procs if not _is_recorder(label)], grace)
     stop_processes([p for label, p in procs if _is_recorder(label)], grace)
 
 
-def stop_processes(procs, grace=STOP_GRACE):
+def stop_processes(procs: Sequence[subprocess.Popen], grace: float = STOP_GRACE) -> None:
     """SIGINT (a clean ROS shutdown) to every live process, then wait up to ``grace`` [s]
     for all of them together; kill what has not exited by then."""
     for p in procs:
@@ -253,8 +267,11 @@ def _check(procs, record):
     return None
 
 
-def run_processes(vehicles, record_params, tty, wall_limit=None, progress=None, external=None,
-                  lines=None, poll=None):
+def run_processes(vehicles: Sequence[tuple[str, Mapping[str, Mapping[str, Any]]]],
+                  record_params: Sequence[tuple[str, Mapping[str, Any]]] | None, tty: bool,
+                  wall_limit: float | None = None, progress: Callable[[], str] | None = None,
+                  external: ExternalNodes | None = None, lines: ProgressLines | None = None,
+                  poll: Callable[[], None] | None = None) -> tuple[int, str]:
     """One process per node until every plant completed or a signal asks to stop.
     Returns (exit status, message); 130 (:data:`EXIT_INTERRUPTED`) when interrupted.
 
@@ -265,7 +282,7 @@ def run_processes(vehicles, record_params, tty, wall_limit=None, progress=None, 
     takes the nodes' statuses while their publishers are still in the graph).
     """
     tmp = tempfile.mkdtemp(prefix="halfev_launch_")
-    procs = []
+    procs: list[tuple[str, subprocess.Popen]] = []
     with StopOnSignal() as stop:
         try:
             try:

@@ -14,11 +14,23 @@ a spoofed plant status (another node publishing ``halfev/plant``) moves no progr
 line and is counted as foreign (:meth:`PlantProgress.warnings` says so).
 """
 
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import IO, TYPE_CHECKING, Any
+
 from halfev_ros.graph.params import node_fqn
 from halfev_ros.io import diagnostics as D
 
+if TYPE_CHECKING:   # rclpy is imported where the progress starts
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
 
-def progress_text(latest, namespaces):
+    from halfev_ros.nodes.pinning import OwnNodes
+
+
+def progress_text(latest: Mapping[str, Mapping[str, Any]], namespaces: Sequence[str]) -> str:
     """Each plant's sim time and the first one's real-time factor, for the progress line.
 
     ``latest``: {plant fully qualified name: its latest diagnostics (dict)}.
@@ -51,19 +63,22 @@ class PlantProgress:
     # Callbacks taken per text() call at most: diagnostics come once a second per node.
     SPINS = 20
 
-    def __init__(self, namespaces):
+    def __init__(self, namespaces: Iterable[str]) -> None:
         self.namespaces = list(namespaces)
-        self.latest = {}   # plant fully qualified name -> its latest key-values (a dict)
-        self.levels = {}   # node fully qualified name -> (level, message) of its latest status
+        self.latest: dict[str, Any] = {}   # plant fully qualified name -> its latest key-values
+        # node fully qualified name -> (level, message) of its latest status
+        self.levels: dict[str, tuple[int, str]] = {}
         self.received = 0  # statuses taken, of any node
         self.arrived = 0   # messages that arrived (taken, held or foreign)
-        self._ros = None   # (context, node, executor) once started
+        # (context, node, executor) once started
+        self._ros: tuple[Context, Node, SingleThreadedExecutor] | None = None
         self._hardware = {D.hardware_id(ns) for ns in self.namespaces}
-        self.foreign = {}  # "topic" -> messages not taken (not from the node they speak for)
-        self.foreign_notes = []   # one line per foreign publisher
-        self._own = None
+        # "topic" -> messages not taken (not from the node they speak for)
+        self.foreign: dict[str, int] = {}
+        self.foreign_notes: list[str] = []   # one line per foreign publisher
+        self._own: OwnNodes | None = None   # once started
 
-    def start(self):
+    def start(self) -> None:
         """Subscribe now (before the nodes start: their every status is heard)."""
         if self._ros is None:
             self._start()
@@ -98,13 +113,14 @@ class PlantProgress:
         def arrived(*args):
             self.arrived += 1   # every message, taken or not (drain waits for the last)
             take(*args)
-        arrived.__signature__ = take.__signature__   # rclpy hands it the MessageInfo too
+        # rclpy reads the signature to hand it the MessageInfo too
+        arrived.__signature__ = take.__signature__  # type: ignore[attr-defined]
         node.create_subscription(DiagnosticArray, D.TOPIC, arrived, qos, raw=True)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         self._ros = (context, node, executor)
 
-    def on_diagnostics(self, msg):
+    def on_diagnostics(self, msg: Any) -> None:   # a diagnostic_msgs/msg/DiagnosticArray
         """Keep the latest status of each node of this graph's namespaces (every node
         publishes on ``/diagnostics``; other graphs' and other packages' statuses are left
         out), and each plant's key-values."""
@@ -118,13 +134,13 @@ class PlantProgress:
                 self.latest[name] = D.unflatten((kv.key, kv.value) for kv in status.values)
 
     # the OwnNodes report: what it did not take
-    def count(self, kind, topic, n=1):
+    def count(self, kind: str, topic: str, n: int = 1) -> None:
         self.foreign[topic] = self.foreign.get(topic, 0) + n
 
-    def fault(self, text):
+    def fault(self, text: str) -> None:
         self.foreign_notes.append(text)
 
-    def warnings(self):
+    def warnings(self) -> list[tuple[str, str, str]]:
         """``[(node, level name, message)]`` of the nodes whose latest status is not OK, and
         a ``(topic, "FOREIGN", ...)`` line per topic with messages not taken."""
         out = [(name, D.LEVEL_NAMES[min(level, D.STALE)], message)
@@ -134,10 +150,11 @@ class PlantProgress:
                         + "; ".join(self.foreign_notes)))
         return out
 
-    def text(self):
+    def text(self) -> str:
         """The progress text now (``run_processes``' ``progress`` callback)."""
         if self._ros is None:
             self._start()
+        assert self._ros is not None
         executor = self._ros[2]
         if self._own is not None and self._own.held:
             self._own.service()
@@ -148,7 +165,7 @@ class PlantProgress:
                 break
         return progress_text(self.latest, self.namespaces)
 
-    def drain(self, limit=2.0):
+    def drain(self, limit: float = 2.0) -> None:
         """Take every status that has arrived (at most ``limit`` [s]): the last ones the
         nodes sent as they stopped."""
         if self._ros is None:
@@ -163,7 +180,7 @@ class PlantProgress:
             if self.arrived == arrived:
                 break
 
-    def close(self):
+    def close(self) -> None:
         if self._ros is None:
             return
         import rclpy
@@ -184,7 +201,8 @@ class ProgressLines:
     <text>, <wall> s wall`` every :data:`LINE_PERIOD` seconds of wall time, none in between
     (a terminal gets the line over itself instead)."""
 
-    def __init__(self, prog, period=LINE_PERIOD, stream=None, clock=None):
+    def __init__(self, prog: str, period: float = LINE_PERIOD, stream: IO[str] | None = None,
+                 clock: Callable[[], float] | None = None) -> None:
         import sys
         import time
         self.prog = prog
@@ -194,10 +212,10 @@ class ProgressLines:
         self.t0 = self.clock()
         self.next = self.t0 + period
 
-    def due(self):
+    def due(self) -> bool:
         return self.clock() >= self.next
 
-    def write(self, text):
+    def write(self, text: str) -> bool:
         """Write ``text`` as a line when one is due; returns whether it did."""
         now = self.clock()
         if now < self.next:

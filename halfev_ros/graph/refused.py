@@ -17,6 +17,8 @@ namespace) refuses the launch at once, with nothing started and nothing recorded
 
 import os
 import shutil
+from collections.abc import Callable, Iterable, Mapping
+from typing import Any
 
 from halfev_ros.errors import UserError
 
@@ -24,7 +26,8 @@ from halfev_ros.errors import UserError
 BAG_FILES = (".mcap", "metadata.yaml")
 
 
-def discard_refused_bags(recs, why):
+def discard_refused_bags(recs: Iterable[tuple[str, Mapping[str, Any]]] | None,
+                         why: object) -> list[str]:
     """Remove the bag directories of ``recs`` ([(namespace, recorder parameters)]) of a
     launch refused at its start (``why``: the refusal); returns one line per bag."""
     lines = []
@@ -59,14 +62,15 @@ class NamespaceTaken(UserError):
     exit_code = 1
 
 
-def taken_names(seen, wanted):
+def taken_names(seen: Iterable[tuple[str, str]], wanted: Iterable[str]) -> list[str]:
     """The fully qualified names of ``wanted`` that the graph's node list ``seen``
     ([(name, namespace)]) holds."""
     have = {f"{ns.rstrip('/')}/{name}" for name, ns in seen}
     return sorted(f for f in wanted if f in have)
 
 
-def refuse_a_taken_namespace(wanted, should_stop=None, grace=None):
+def refuse_a_taken_namespace(wanted: Iterable[str], should_stop: Callable[[], bool] | None = None,
+                             grace: float | None = None) -> None:
     """Before any node of the launch exists: raise NamespaceTaken when the ROS graph holds a
     node of a name the launch will start (``wanted``: fully qualified names), i.e. another
     graph runs in this ROS domain and namespace. Its readers would stall that graph's

@@ -9,9 +9,12 @@ own columns) and ``speed_ref``.
 """
 
 import math
+from typing import Any
 
 import numpy as np
 
+from halfev_ros.config.params import Config
+from halfev_ros.config.scenario import Scenario
 from halfev_ros.io import bag
 from halfev_ros.sim.summary import (
     add_duty_saturation,
@@ -28,7 +31,8 @@ def _topic(ns, name):
     return f"{ns.rstrip('/')}/{name}"
 
 
-def bag_summary(path, ns, config, scenario, wall_time):
+def bag_summary(path: str, ns: str, config: Config, scenario: Scenario,
+                wall_time: float) -> dict[str, Any]:
     """halfev-sim's summary dict for the bag ``path`` of the vehicle in namespace ``ns``;
     ``wall_time`` [s] of the run (for the real-time factor)."""
     state = bag.read_arrays(path, _topic(ns, "plant_state"))
@@ -68,7 +72,8 @@ def bag_summary(path, ns, config, scenario, wall_time):
     return out
 
 
-def format_bag_summary(path, ns, config, scenario, wall_time):
+def format_bag_summary(path: str, ns: str, config: Config, scenario: Scenario,
+                       wall_time: float) -> str:
     """The text table of :func:`bag_summary` (vehicle layouts; a motor bench has no road
     speed to track: one line naming the bag)."""
     if config["plant"]["vehicle_layout"] == "motor_bench":

@@ -14,6 +14,8 @@ and a client that goes away is forgotten. Only loopback addresses are served (th
 view has no authentication).
 """
 
+from __future__ import annotations
+
 import ipaddress
 import os
 import threading

@@ -6,6 +6,8 @@ Reading needs no ROS installation: ``mcap`` reads the file and ``mcap_ros2``
 decodes CDR messages from the ``ros2msg`` schemas stored in the bag.
 """
 
+from __future__ import annotations
+
 import os
 import struct
 from collections.abc import Iterable, Iterator, Mapping
@@ -52,7 +54,7 @@ def mcap_path(bag: BagPath) -> str:
     return files[0]
 
 
-def open_reader(bag: BagPath, decode: bool = False) -> tuple["McapReader", IO[bytes]]:
+def open_reader(bag: BagPath, decode: bool = False) -> tuple[McapReader, IO[bytes]]:
     """``(mcap reader, open file)`` of a bag; ``decode`` adds the mcap_ros2 decoder."""
     from mcap.exceptions import McapError
     from mcap.reader import make_reader
@@ -70,7 +72,7 @@ def open_reader(bag: BagPath, decode: bool = False) -> tuple["McapReader", IO[by
                            "expected a rosbag2 bag directory or an .mcap file") from None
 
 
-def read_summary(bag: BagPath, verify: bool = True) -> tuple["Summary", IO[bytes]]:
+def read_summary(bag: BagPath, verify: bool = True) -> tuple[Summary, IO[bytes]]:
     """``(summary, open file)`` of a complete bag; a clear error names ``recover`` otherwise.
 
     ``verify`` checks the file's CRCs and message indexes first (once per file
