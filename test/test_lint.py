@@ -139,3 +139,22 @@ def test_mypy_finds_nothing(package, mypy_cache):
          "--cache-dir", str(mypy_cache), "-p", "halfev_ros." + package.removesuffix(".py")],
         cwd=REPO, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, f"mypy found problems:\n{result.stdout}{result.stderr}"
+
+
+# Packages whose module docstrings say purpose and invariants only, the rest in docs/.
+SHORT_DOCSTRING_PACKAGES = ("io", "graph", "testing")
+MAX_MODULE_DOCSTRING_LINES = 15
+
+
+@pytest.mark.parametrize("package", SHORT_DOCSTRING_PACKAGES)
+def test_module_docstrings_are_short(package):
+    long = []
+    for path in sorted((REPO / "halfev_ros" / package).rglob("*.py")):
+        body = ast.parse(path.read_text(encoding="utf-8")).body
+        if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant) \
+                and isinstance(body[0].value.value, str):
+            lines = body[0].end_lineno - body[0].lineno + 1
+            if lines > MAX_MODULE_DOCSTRING_LINES:
+                long.append(f"{path.relative_to(REPO)}: {lines} lines")
+    assert not long, (f"module docstrings over {MAX_MODULE_DOCSTRING_LINES} lines (move the "
+                      "details to docs/):\n" + "\n".join(long))

@@ -3,20 +3,12 @@
 """Parameters changed at run time in an in-process graph: recorded in the bag, re-applied by
 a re-run (``halfev-launch --inputs-from BAG``).
 
-Recorded: every accepted change of a vehicle node's parameter (``ros2 param set
-/speed_pi kp 30.0``, a fault parameter of the plant), with the sim time the node
-changed it at: the node's sim clock (the stamp of its ``/parameter_events`` message,
-which the recorder logs at that time too), for the plant (which keeps no sim clock)
-the time of its latest ``/clock``; as YAML under the custom_data key
-``halfev.parameter_changes`` of the bag's ``metadata.yaml``. The MCAP file is not
-touched, so every reader opens the bag as before.
-
-Re-applied: each change at the speed-loop tick of its sim time (the first at or after
-it), right after that tick's topics went out, from the vehicle's plant (its
-``on_speed_tick``), with the node's sim clock at that tick: the re-run's bag holds
-the same change times in its metadata and on its ``/parameter_events``, and a re-run
-of a re-run keeps them. A run with one process per node records none (its nodes are
-not in the launcher's process); a re-run there says that it does not re-apply them.
+:class:`ChangeLog` keeps every accepted change of a vehicle node's parameter with the
+sim time the node changed it at and writes them into the bag's ``metadata.yaml``
+(custom_data ``halfev.parameter_changes``; the MCAP file is not touched).
+:class:`ChangeSchedule` re-applies each at the speed-loop tick of its sim time, with the
+node's sim clock at that tick, so a re-run's bag holds the same change times. Details:
+docs/launch.md, "Parameters changed at run time".
 """
 
 from __future__ import annotations

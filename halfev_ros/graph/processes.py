@@ -3,20 +3,11 @@
 """The graph with one process per node, each started the way ``ros2 run`` starts it.
 
 ``halfev-launch --processes`` runs :func:`run_processes`; ``halfev-soak`` and
-``halfev-bench`` start the same processes (:func:`start_graph`) and stop them
-with the one teardown, :func:`stop_graph` (:func:`stop_processes`).
-
-The nodes start unconfigured; :func:`start_graph` then brings them up through
-their standard lifecycle services (:class:`halfev_ros.graph.lifecycle.LifecycleManager`:
-configure all, activate the controllers, the plants last), and says which node and
-transition failed (configure: exit status 2, activate: 1) or which node died.
-
-Interrupts: under :class:`StopOnSignal` a SIGINT or SIGTERM only sets a flag,
-also where the shell ignores SIGINT (a background job of a script), and the
-run loop then stops the graph: the nodes first, the recorders last, so every
-bag is closed with what was published. The node processes run in their own
-process group, so a Ctrl-C on the terminal reaches the launcher alone and not
-every node at once in the middle of a tick.
+``halfev-bench`` start the same processes (:func:`start_graph`: unconfigured, then
+brought up through their lifecycle services) and stop them with the one teardown,
+:func:`stop_graph`: the nodes first, the recorders last, so every bag is closed with
+what was published. Signals only set a flag (:class:`StopOnSignal`); each node has a
+process group of its own. Details: docs/launch.md, "One process per node".
 """
 
 from __future__ import annotations

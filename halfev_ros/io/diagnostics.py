@@ -2,26 +2,12 @@
 # SPDX-License-Identifier: Apache-2.0
 """What the nodes say on ``/diagnostics`` and ``faults`` (diagnostic_msgs), without ROS.
 
-Every node of the graph publishes one ``diagnostic_msgs/DiagnosticStatus`` in a
-``DiagnosticArray`` on the absolute topic ``/diagnostics``, where
-diagnostic_aggregator, rqt_robot_monitor and Foxglove look:
-
-* ``header.stamp``: the sim time, for every node (one clock): the plant stamps its own
-  sim time, the other nodes their ``use_sim_time`` clock (the plant's ``/clock``);
-* ``name``: ``halfev`` + the node's fully qualified name (``halfev/ev1/plant``,
-  ``halfev/plant`` in the root namespace). Every vehicle's nodes publish on the
-  same topic, so the namespace is part of the name: two vehicles' plants are two
-  statuses, not one that flips between them;
-* ``hardware_id``: the vehicle namespace (``/ev1``, ``/`` for the root);
-* ``level`` and ``message``: :func:`status_level`, the one rule;
-* ``values``: the node's counters and figures flattened by :func:`key_values`
-  (``rejected.gates = 4``, ``latency_ms.p99 = 0.41``, one key per list item:
-  ``faults.1``, ``faults.2``, ...), every value a string; :func:`unflatten` turns
-  them back into the nested mapping with numbers.
-
-The plant's ``faults`` topic carries one status per fault start or end
-(:func:`fault_status`): level WARN at the start, OK at the end, the event's
-fields as key-values; :func:`fault_event` reads one back.
+One status per node: ``name`` ``halfev`` + the node's fully qualified name,
+``hardware_id`` the vehicle namespace, the sim time as stamp; ``level`` and ``message``
+from :func:`status_level` (the one rule), ``values`` the node's counters flattened by
+:func:`key_values` (:func:`unflatten` reads them back). The plant's ``faults`` topic:
+one status per fault start or end (:func:`fault_status`, :func:`fault_event`). The
+fields in full: docs/robustness.md, "The statuses on the wire".
 """
 
 import math

@@ -2,29 +2,11 @@
 # SPDX-License-Identifier: Apache-2.0
 """rosbag2-compatible MCAP bags: writing, reading, inspection and crash recovery.
 
-A bag is a directory holding ``metadata.yaml`` (rosbag2 format version 9) and
-one MCAP file ``<dir name>_0.mcap`` with the ``ros2`` profile: schemas in
-``ros2msg`` encoding carrying the full concatenated message definition, CDR
-messages, channel metadata ``offered_qos_profiles`` and ``topic_type_hash``,
-exactly as ``ros2 bag record -s mcap`` writes them, so ``ros2 bag``, Foxglove,
-``rosbags`` and ``mcap_ros2`` all read these bags.
-
-The package imports no ROS middleware: the offline runner writes bags with it
-and analysis machines read bags with it. Its parts:
-
-``writer``    :class:`BagWriter` (and the MCAP file writer under it)
-``reader``    storage file, summary, raw and decoded messages, scenario, ``info``, ``scan``
-``arrays``    :func:`read_arrays`: all messages of a numeric topic at once, with numpy
-``metadata``  ``metadata.yaml``, offered QoS profiles, custom_data keys
-``msgdefs``   message definitions and type hashes
-``integrity`` CRC and index checks of complete files (:class:`BagCorruptError`)
-``recover``   :func:`recover` for killed or damaged recordings
-``export``    CSV export
-``events``    run-time parameter changes (``/parameter_events``) of a graph bag
-
-The names below are the package's public API (``from halfev_ros.io import bag;
-bag.BagWriter``). All times are integer nanoseconds (log time = sim time for
-halfev bags).
+A bag is a directory with ``metadata.yaml`` (rosbag2 version 9) and one MCAP file
+``<dir name>_0.mcap`` (``ros2`` profile, ``ros2msg`` schemas, CDR messages), as
+``ros2 bag record -s mcap`` writes it. No ROS middleware is imported. The names below
+are the public API (``bag.BagWriter``); all times are integer nanoseconds (log time =
+sim time for halfev bags). The layout and the modules: docs/bags.md.
 """
 
 from halfev_ros.io.bag.arrays import ARRAY_TYPES, TopicArrays, read_arrays

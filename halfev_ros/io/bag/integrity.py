@@ -2,23 +2,11 @@
 # SPDX-License-Identifier: Apache-2.0
 """Integrity of a complete MCAP file: summary, data-section and chunk CRCs, message indexes.
 
-MCAP protects its parts with CRC-32 (zlib's): each chunk carries the CRC of
-its uncompressed records, the DataEnd record the CRC of the whole data
-section (from the magic to DataEnd; 0 if the writer did not compute it), and
-the footer the CRC of the summary section. Message indexes (the records
-after each chunk that :func:`read_arrays` follows) are covered by the data
-section CRC only.
-
-:func:`check` is called whenever a halfev tool opens a complete bag. When the
-file has a data-section CRC (bags written since this check exists), one
-``zlib.crc32`` pass over the file bytes proves the data section sound
-(about 0.1 s CPU for a 115 MB bag); otherwise (older bags, other writers)
-every chunk is decompressed and its CRC and message indexes are checked
-(about 0.6 s CPU for a 115 MB bag, docs/bags.md "Integrity"). A file that
-passed is remembered by identity (device, inode, size, mtime) so a tool that
-opens it many times checks it once.
-Any damage raises :class:`BagCorruptError` listing each bad part with its
-byte offset, log-time range and topics.
+:func:`check` runs whenever a halfev tool opens a complete bag: one CRC pass over the
+data section when the file has its CRC, else every chunk's CRC and message index; a
+file that passed is remembered by identity (device, inode, size, mtime). Any damage
+raises :class:`BagCorruptError` listing each bad part with its byte offset, log-time
+range and topics. What each CRC covers and the costs: docs/bags.md, "Integrity".
 """
 
 import os

@@ -2,26 +2,11 @@
 # SPDX-License-Identifier: Apache-2.0
 """Writing bags: one rosbag2 MCAP file through ``mcap.writer.Writer``, plus metadata.yaml.
 
-mcap's Writer lays out the file: header, schemas and channels, metadata
-records and their index, chunk compression and CRCs, chunk and message
-indexes, statistics, the summary section and the footer. Two things are added
-here:
-
-* Chunks bounded in time as well as size. MCAP keeps the open chunk in memory,
-  so a killed writer loses it; a chunk is closed (``Writer.flush()``) when it
-  holds ``chunk_size`` bytes, spans ``chunk_interval`` s of log time or has been
-  open ``chunk_interval`` s of wall time, and a SIGKILL then loses at most about
-  ``chunk_interval`` of the log. ``recover`` turns what is left into a bag.
-* A fast way into the open chunk. ``Writer.add_message`` costs about 5 us per
-  message in Python, too slow for the 10 kHz graph's recorder and for the
-  offline bags (millions of messages). :class:`McapWriter` packs message records
-  straight into the chunk buffer (one ``struct.pack``, or one numpy array per
-  batch) and hands the Writer a chunk with the same interface as its own chunk
-  builder; the Writer compresses, indexes and writes it. docs/performance.md
-  ("Bag writing") has the timings.
-
-Compression is mcap's: zstd at the zstandard library's default level (3), lz4,
-or none. All times are integer nanoseconds.
+mcap's Writer lays out the file; added here: chunks closed by size, by log-time span
+and by wall time (``chunk_interval``: what a SIGKILL can lose at most), and a fast path
+that packs message records straight into the open chunk (:class:`McapWriter`).
+Compression is mcap's (zstd, lz4, none); all times are integer nanoseconds. Details:
+docs/bags.md, "The writer"; timings: docs/performance.md, "Bag writing".
 """
 
 import contextlib

@@ -2,19 +2,11 @@
 # SPDX-License-Identifier: Apache-2.0
 """CDR encoding of the contract's messages without ROS: fixed layouts, series, single messages.
 
-* :mod:`~halfev_ros.io.cdr.layout`: the wire format (encapsulation, alignment) and the
-  parts of a message that never change (:class:`MultiArrayLayout`, :class:`FixedLayout`,
-  :func:`joint_state_layout`, :func:`battery_state_layout`, :func:`odometry_layout`);
-* :mod:`~halfev_ros.io.cdr.series`: a whole series of messages at once (numpy), for the
-  offline bags;
-* :mod:`~halfev_ros.io.cdr.message`: one message of a standard type, encoders and fast
-  decoders;
-* :mod:`~halfev_ros.io.cdr.topics`: the graph's hot topics by name (``hall_bytes``,
-  ``gates_from_bytes``, ...), what the nodes use per tick.
-
-This package re-exports the names of the first three, so ``cdr.float64(...)`` and
-``cdr.clock_bytes(t)`` keep working; the per-topic names are imported from
-:mod:`~halfev_ros.io.cdr.topics`.
+:mod:`~halfev_ros.io.cdr.layout` (wire format, fixed layouts), :mod:`~halfev_ros.io.cdr.series`
+(a series at once, numpy), :mod:`~halfev_ros.io.cdr.message` (one message) are re-exported
+here (``cdr.float64(...)``, ``cdr.clock_bytes(t)``); the graph's hot topics by name are in
+:mod:`~halfev_ros.io.cdr.topics`. Encoders give rclpy's bytes with zero padding.
+Details: docs/topics.md, "Raw CDR on the hot path".
 """
 
 from halfev_ros.io.cdr.layout import (  # noqa: F401

@@ -2,31 +2,13 @@
 # SPDX-License-Identifier: Apache-2.0
 """The hot topics of the contract, one serialized message at a time, in the contract's words.
 
-The graph's own publishers send these topics as raw CDR bytes with an empty
-``MultiArrayLayout`` (:mod:`halfev_ros.contract`), so the per-tick path builds
-no message objects:
-
-============== =============================== ============================================
-topic          encoder                         decoder (None: not the fast form)
-============== =============================== ============================================
-hall           ``hall_bytes(code)``            ``hall_code_from_bytes(data)`` (codes 1..6)
-phase_currents ``phase_currents_bytes(ia, ib,  ``phase_currents_from_bytes(data)``
-               ic)``
-duty           ``duty_bytes(u)``               ``duty_from_bytes(data)``
-gates          ``gates_bytes(s1, s2, s3, s1_,  ``gates_from_bytes(data)``
-               s2_, s3_)``
-Float64 topics ``float64_bytes(x)``            ``float64_from_bytes(data)``
-============== =============================== ============================================
-
-``hall`` is decoded with one dictionary lookup (:data:`HALL_CODE`), which
-also holds the 20-byte form a 19-byte message takes between processes (Fast
-DDS pads a payload to a multiple of 4 bytes). Only the six valid codes are in
-it: 000, 111 and other layouts take the caller's checked path. The triples
-and sixes are one :mod:`struct` unpack. The values carried are the exact
-doubles, so lockstep results are unchanged bit for bit.
-
-Encoders are bound struct packers (:func:`functools.partial` over the fixed
-header fields): one C call per message, cheaper than a Python wrapper.
+The graph's own publishers send ``hall``, ``phase_currents``, ``duty``, ``gates`` and the
+Float64 topics as raw CDR with an empty ``MultiArrayLayout``, so the per-tick path builds
+no message objects: ``<topic>_bytes(...)`` encodes (one bound ``struct`` packer),
+``<topic>_from_bytes(data)`` decodes, None when the bytes are not the fast form (the
+caller's checked path takes those). The values are the exact doubles: lockstep results
+are unchanged bit for bit. The table and the Hall lookup: docs/topics.md, "Raw CDR on the
+hot path".
 """
 
 import functools
