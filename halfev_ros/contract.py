@@ -324,7 +324,7 @@ TOPIC_TABLE_BEGIN = "<!-- topic-table: begin -->"
 TOPIC_TABLE_END = "<!-- topic-table: end -->"
 
 
-def topics_table():
+def topics_table() -> str:
     """The markdown table of every topic (``TOPICS``, ``OPTIONAL_TOPICS``, ``EVENT_TOPICS``)."""
     lines = ["| topic | type | from | rate | content |", "|---|---|---|---|---|"]
     for t in TOPICS + OPTIONAL_TOPICS + EVENT_TOPICS:
@@ -332,7 +332,7 @@ def topics_table():
     return "\n".join(lines) + "\n"
 
 
-def with_topics_table(text):
+def with_topics_table(text: str) -> str:
     """``text`` (a markdown page) with :func:`topics_table` between the topic-table markers;
     ValueError when the page lacks them."""
     head, sep, rest = text.partition(TOPIC_TABLE_BEGIN + "\n")
