@@ -63,6 +63,8 @@
   <test_depend>python3-pytest-timeout</test_depend>
   <!-- test/test_lint.py runs ruff; rosdep installs it with pip -->
   <test_depend>python3-ruff-pip</test_depend>
+  <!-- and mypy (settings in mypy.ini) -->
+  <test_depend>python3-mypy</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

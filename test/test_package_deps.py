@@ -24,6 +24,7 @@ ROSDEP_KEYS = {
     "pytest": "python3-pytest",
     "pytest-timeout": "python3-pytest-timeout",
     "ruff": "python3-ruff-pip",
+    "mypy": "python3-mypy",
     "setuptools": "python3-setuptools",
     # no key in the rosdistro index: listed under these names, skipped (SKIP_KEYS)
     "mcap": "python3-mcap",
