@@ -15,30 +15,55 @@ the summary table lists the per-segment figures of every run and their differenc
 the first run (text, ``comparison.json``, ``comparison.csv``).
 """
 
+from __future__ import annotations
+
 import csv
 import json
 import math
 import os
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Protocol, TypeGuard
 
 import numpy as np
 import yaml
 
 from halfev_ros.io import bag
 from halfev_ros.tools.report import stored
-from halfev_ros.tools.report.common import ReportError, step_of
+from halfev_ros.tools.report.common import (
+    FloatArray,
+    Progress,
+    ReportError,
+    Summary,
+    Window,
+    step_of,
+)
 from halfev_ros.tools.report.draw import binned_mean, plot, segment_marks
 from halfev_ros.tools.report.drive import tracked_reference
 from halfev_ros.tools.report.faults import fault_marks
+from halfev_ros.tools.report.log import Log
 from halfev_ros.tools.report.markers import draw_marks
 from halfev_ros.units import KMH_PER_MPS, RPM_PER_RAD_S
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
 
 COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown",
           "tab:pink", "tab:gray", "tab:olive", "tab:cyan")
 MAX_LEGEND_KEYS = 4             # differing keys named in a legend entry, then "+N more"
 SEGMENT_SKIP = ("start_s", "end_s", "slope_deg")   # span fields, not figures
+Keys = dict[str, Any]           # stored parameter and scenario values by dotted key
+# (segment, metric, [value per run], [value - first run's, per later run])
+Row = tuple[str, str, list[Any], list[Any]]
+Series = tuple[FloatArray, FloatArray]
 
 
-def run_letter(i):
+class Panel(Protocol):
+    """Draws one overlay panel of all runs on ``ax``."""
+
+    def __call__(self, ax: Axes, runs: list[Run], window: Window | None) -> None: ...
+
+
+def run_letter(i: int) -> str:
     """``A``, ``B``, ... ``Z``, ``AA``: the name of the i-th run (from 0)."""
     s = ""
     i += 1
@@ -48,7 +73,7 @@ def run_letter(i):
     return s
 
 
-def _flatten(data, prefix, out):
+def _flatten(data: object, prefix: str, out: Keys) -> None:
     if isinstance(data, dict):
         for k, v in data.items():
             _flatten(v, f"{prefix}{k}.", out)
@@ -59,10 +84,10 @@ def _flatten(data, prefix, out):
         out[prefix[:-1]] = data
 
 
-def stored_keys(custom):
+def stored_keys(custom: Mapping[str, str]) -> Keys:
     """``{key: value}`` of a bag's stored parameters (``node.parameter``; a ``/**`` key by
     its name) and scenario (``scenario.…``, list items numbered from 1)."""
-    out = {}
+    out: Keys = {}
     try:
         params = yaml.safe_load(custom.get(stored.PARAMS_KEY, "") or "null")
     except yaml.YAMLError:
@@ -82,16 +107,16 @@ def stored_keys(custom):
     return out
 
 
-def differing_keys(key_sets):
+def differing_keys(key_sets: Sequence[Keys]) -> list[str]:
     """The keys whose values differ between the runs' ``{key: value}`` mappings (a key a
     run lacks counts as a difference), sorted; descriptions are left out."""
-    keys = sorted(set().union(*key_sets))
+    keys = sorted(set[str]().union(*key_sets))
     missing = object()
     return [k for k in keys if not k.endswith("description")
             and len({repr(ks.get(k, missing)) for ks in key_sets}) > 1]
 
 
-def _value_text(v):
+def _value_text(v: object) -> str:
     if v is None:
         return "(unset)"
     return f"{v:g}" if isinstance(v, float) else str(v)
@@ -101,16 +126,16 @@ class Run:
     """One run of a comparison: its letter, log, summary and its values of the keys that
     differ between the runs."""
 
-    def __init__(self, index, log, summary):
+    def __init__(self, index: int, log: Log, summary: Summary) -> None:
         self.letter = run_letter(index)
         self.log = log
         self.summary = summary
         self.color = COLORS[index % len(COLORS)]
         self.keys = stored_keys(log.custom)
-        self.differs = {}
+        self.differs: Keys = {}
         self.name = os.path.basename(os.path.normpath(log.path))
 
-    def label(self):
+    def label(self) -> str:
         """Legend entry: ``A: speed_pi.kp = 40`` (the first keys that differ)."""
         items = [f"{k} = {_value_text(v)}" for k, v in self.differs.items()]
         if len(items) > MAX_LEGEND_KEYS:
@@ -118,7 +143,7 @@ class Run:
         return f"{self.letter}: " + (", ".join(items) if items else self.name)
 
 
-def check_comparable(logs, force):
+def check_comparable(logs: Sequence[Log], force: bool) -> None:
     """:class:`ReportError` unless the logs are of one scenario and one layout (or
     ``force``)."""
     first = logs[0]
@@ -135,7 +160,8 @@ def check_comparable(logs, force):
                               "to align them on time")
 
 
-def make_runs(logs, summaries):
+def make_runs(logs: Sequence[Log], summaries: Iterable[Summary]) -> tuple[list[Run], list[str]]:
+    """The :class:`Run` of each log and the keys whose values differ between them."""
     runs = [Run(i, log, s) for i, (log, s) in enumerate(zip(logs, summaries, strict=False))]
     keys = differing_keys([r.keys for r in runs])
     for r in runs:
@@ -144,14 +170,14 @@ def make_runs(logs, summaries):
 
 
 # ---- the summary table ---------------------------------------------------------------------
-def _number(v):
+def _number(v: object) -> TypeGuard[float]:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
-def _rows_of(summary):
+def _rows_of(summary: Summary) -> dict[tuple[str, str], Any]:
     """``{(segment, metric): value}`` of a summary: per segment its figures, per cycle
     phase (``segment / phase``) its figures, and the whole run's (segment ``run``)."""
-    out = {}
+    out: dict[tuple[str, str], Any] = {}
     for g in summary.get("segments", []):
         for k, v in g.items():
             if k not in SEGMENT_SKIP and (v is None or _number(v)):
@@ -167,11 +193,11 @@ def _rows_of(summary):
     return out
 
 
-def comparison_table(runs):
+def comparison_table(runs: Sequence[Run]) -> list[Row]:
     """``[(segment, metric, [value per run], [value - first run's, per later run])]``; a
     value is None where a run lacks it."""
     per_run = [_rows_of(r.summary) for r in runs]
-    order = []
+    order: list[tuple[str, str]] = []
     for rows in per_run:
         for key in rows:
             if key not in order:
@@ -185,7 +211,9 @@ def comparison_table(runs):
     return table
 
 
-def comparison_dict(runs, keys, table, force):
+def comparison_dict(runs: Sequence[Run], keys: list[str], table: list[Row],
+                    force: bool) -> Summary:
+    """The comparison as JSON data (``comparison.json``, ``--json``)."""
     return {
         "runs": [{"run": r.letter, "bag": r.log.path, "scenario": r.log.scenario_name or None,
                   "layout": r.log.layout, "differs": r.differs,
@@ -204,7 +232,7 @@ def comparison_dict(runs, keys, table, force):
     }
 
 
-def _cell(v):
+def _cell(v: object) -> str:
     if v is None:
         return "-"
     if isinstance(v, float) and not math.isfinite(v):
@@ -212,7 +240,7 @@ def _cell(v):
     return f"{v:.6g}" if isinstance(v, float) else str(v)
 
 
-def format_comparison(runs, keys, table):
+def format_comparison(runs: Sequence[Run], keys: list[str], table: list[Row]) -> str:
     """The comparison as text: the runs and what differs, then the per-segment table."""
     lines = [f"comparison of {len(runs)} runs of {runs[0].log.scenario_name or '(no scenario)'}"
              f" (layout {runs[0].log.layout})"]
@@ -237,7 +265,8 @@ def format_comparison(runs, keys, table):
     return "\n".join(lines)
 
 
-def write_table(out_dir, runs, keys, table, force):
+def write_table(out_dir: str, runs: Sequence[Run], keys: list[str], table: list[Row],
+                force: bool) -> list[str]:
     """``comparison.json`` and ``comparison.csv`` into ``out_dir``; returns their paths."""
     data = comparison_dict(runs, keys, table, force)
     paths = []
@@ -262,7 +291,7 @@ def write_table(out_dir, runs, keys, table, force):
 
 
 # ---- the overlay figures -------------------------------------------------------------------
-def _span(runs, window):
+def _span(runs: Sequence[Run], window: Window | None) -> Window:
     if window is not None:
         return window
     lo = min(float(r.log.t[0]) for r in runs)
@@ -270,7 +299,8 @@ def _span(runs, window):
     return lo, hi
 
 
-def plot_mean(ax, t, y, window, label, color, **kw):
+def plot_mean(ax: Axes, t: FloatArray, y: FloatArray, window: Window | None, label: str,
+              color: str, **kw: Any) -> int:
     """``y`` as a line, or its mean per time bin when it is dense (the envelopes of a
     rippling series of two runs would cover each other)."""
     tm, ym = binned_mean(t, y, window)
@@ -281,10 +311,11 @@ def plot_mean(ax, t, y, window, label, color, **kw):
     return tm.size
 
 
-def _overlay(quantity, ylabel, title, mean=False):
+def _overlay(quantity: Callable[[Log], Series | None], ylabel: str, title: str,
+             mean: bool = False) -> Panel:
     """A panel drawing ``quantity(log) -> (t, y) or None`` of every run in its colour
     (``mean``: a rippling series, drawn as its mean per time bin)."""
-    def panel(ax, runs, window):
+    def panel(ax: Axes, runs: list[Run], window: Window | None) -> None:
         for r in runs:
             got = quantity(r.log)
             if got is not None:
@@ -295,11 +326,12 @@ def _overlay(quantity, ylabel, title, mean=False):
     return panel
 
 
-def _plot_line(ax, t, y, window, label, color):
+def _plot_line(ax: Axes, t: FloatArray, y: FloatArray, window: Window | None, label: str,
+               color: str) -> int:
     return plot(ax, t, y, window, label, color=color)
 
 
-def _speed(ax, runs, window):
+def _speed(ax: Axes, runs: list[Run], window: Window | None) -> None:
     for r in runs:
         plot(ax, r.log.t, r.log.column("vehicle_speed") * KMH_PER_MPS, window, r.label(),
              color=r.color)
@@ -311,13 +343,13 @@ def _speed(ax, runs, window):
     ax.set_title("Vehicle speed")
 
 
-def _speed_error(log):
+def _speed_error(log: Log) -> Series | None:
     if log.speed_ref is None:
         return None
     return log.t, (log.column("vehicle_speed") - log.speed_ref) * KMH_PER_MPS
 
 
-def _current(ax, runs, window):
+def _current(ax: Axes, runs: list[Run], window: Window | None) -> None:
     for r in runs:
         plot_mean(ax, r.log.t, r.log.column("pair_current"), window, r.label(), r.color)
         ref = tracked_reference(r.log)
@@ -328,7 +360,7 @@ def _current(ax, runs, window):
     ax.set_title("Measured pair current (solid, mean per bin) and its reference (dotted)")
 
 
-def _duty(ax, runs, window):
+def _duty(ax: Axes, runs: list[Run], window: Window | None) -> None:
     for r in runs:
         if "duty" not in r.log.fast:
             continue
@@ -342,18 +374,18 @@ def _duty(ax, runs, window):
     ax.set_title("Current-PI command (duty)")
 
 
-def _dc_voltage(log):
+def _dc_voltage(log: Log) -> Series | None:
     return log.dc_voltage
 
 
-def _energy(log):
+def _energy(log: Log) -> Series:
     p = log.column("dc_power")
     t = log.t
     e = np.concatenate(([0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * np.diff(t)))) / 3600.0
     return t, e
 
 
-PANELS = {
+PANELS: dict[str, list[Panel]] = {
     "speed": [_speed, _overlay(_speed_error, "v - v_ref [km/h]",
                                "Speed error (positive: faster than the reference)")],
     "slip": [_overlay(lambda log: (log.t, log.column("slip")), "slip ratio [1]",
@@ -374,7 +406,7 @@ PANELS = {
 }
 
 
-def _finish(ax, runs, window, names=False):
+def _finish(ax: Axes, runs: list[Run], window: Window | None, names: bool = False) -> None:
     from halfev_ros.tools.report.figures import place_legend
     lo, hi = _span(runs, window)
     first = runs[0].log
@@ -389,7 +421,8 @@ def _finish(ax, runs, window, names=False):
     place_legend(ax)
 
 
-def write_overlays(runs, out_dir, window=None, progress=None, force=False):
+def write_overlays(runs: list[Run], out_dir: str, window: Window | None = None,
+                   progress: Progress | None = None, force: bool = False) -> list[str]:
     """The overlay PNG files into ``out_dir``; returns their paths."""
     import matplotlib
     matplotlib.use("Agg")
@@ -421,7 +454,8 @@ def write_overlays(runs, out_dir, window=None, progress=None, force=False):
     return paths
 
 
-def _operating_points(runs, out_dir, window, name, span):
+def _operating_points(runs: list[Run], out_dir: str, window: Window | None, name: str,
+                      span: str) -> str:
     from matplotlib.figure import Figure
 
     from halfev_ros.tools.report.drive import MAX_POINTS
@@ -444,8 +478,11 @@ def _operating_points(runs, out_dir, window, name, span):
     ax.grid(True, alpha=0.3)
     ax.set_title("Operating points on the motor's torque-speed plane", fontsize=9)
     place_legend(ax)
-    for h in ax.get_legend().legend_handles:
-        h.set_markersize(8)
+    from matplotlib.lines import Line2D
+    legend = ax.get_legend()
+    for h in legend.legend_handles if legend is not None else []:
+        if isinstance(h, Line2D):       # the markers of the points, larger in the legend
+            h.set_markersize(8)
     fig.suptitle(f"{name}: operating points{span}", fontsize=10)
     path = os.path.join(out_dir, "operating_points.png")
     fig.savefig(path, dpi=110)

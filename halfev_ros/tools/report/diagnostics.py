@@ -10,20 +10,26 @@ sim time), and how many statuses the bag holds. A bag without the topic (the
 offline runner's, or one recorded before it was a DiagnosticArray) gives none.
 """
 
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
 from halfev_ros.io import bag
 from halfev_ros.io import diagnostics as D
+
+if TYPE_CHECKING:
+    from halfev_ros.tools.report.log import Log
 
 ARRAY_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
 
 
-def node_statuses(log):
+def node_statuses(log: "Log") -> list[dict[str, Any]]:
     """``[{node, level, message, worst_level, worst_since_s, worst_message, statuses}]`` of
     the bag's vehicle's nodes, in node order (levels as OK / WARN / ERROR / STALE)."""
     topic = D.TOPIC
     if bag.topic_types(log.path).get(topic) != ARRAY_TYPE:
         return []
     hardware = D.hardware_id(log.topics.namespace)
-    nodes = {}
+    nodes: dict[str, dict[str, Any]] = {}
     for _, _, t_ns, msg in bag.read_messages(log.path, [topic]):
         for st in msg.status:
             node = D.node_of(st.name)
@@ -42,7 +48,7 @@ def node_statuses(log):
             for _, e in sorted(nodes.items())]
 
 
-def format_statuses(statuses):
+def format_statuses(statuses: Sequence[dict[str, Any]]) -> list[str]:
     """Text lines for the nodes that reported anything but OK (empty when all were OK)."""
     lines = []
     for s in statuses:

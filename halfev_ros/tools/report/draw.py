@@ -2,14 +2,24 @@
 # SPDX-License-Identifier: Apache-2.0
 """Drawing long series on a time axis: window slices, gaps, min/max envelopes, marks."""
 
-import numpy as np
+from __future__ import annotations
 
-from halfev_ros.tools.report.common import coverage
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+
+from halfev_ros.tools.report.common import FloatArray, Window, coverage
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
+    from halfev_ros.tools.report.log import Log
 
 MAX_POINTS = 6000                   # points per drawn line before drawing the envelope
 
 
-def window_slice(t, window):
+def window_slice(t: FloatArray, window: Window | None) -> slice:
     """Index slice of sorted ``t`` covering ``window`` plus one sample either side."""
     if window is None:
         return slice(0, t.size)
@@ -18,7 +28,7 @@ def window_slice(t, window):
     return slice(i0, i1)
 
 
-def pieces(t):
+def pieces(t: FloatArray) -> list[slice]:
     """Slices of ``t`` split at gaps longer than ten typical steps (e.g. between the
     full-rate windows of a sample log)."""
     if t.size < 3:
@@ -29,7 +39,7 @@ def pieces(t):
     return [slice(a, b) for a, b in zip(edges[:-1], edges[1:], strict=False)]
 
 
-def _envelope(t, y, points):
+def _envelope(t: FloatArray, y: FloatArray, points: int) -> tuple[FloatArray, FloatArray]:
     """Min/max of ``y`` per time bin (``points // 2`` bins), as a drawable zig-zag."""
     nb = max(points // 2, 1)
     span = t[-1] - t[0]
@@ -43,7 +53,8 @@ def _envelope(t, y, points):
     return np.repeat(tb, 2), np.column_stack([lo, hi]).reshape(-1)
 
 
-def drawable(t, y, window=None, points=MAX_POINTS):
+def drawable(t: npt.ArrayLike, y: npt.ArrayLike, window: Window | None = None,
+             points: int = MAX_POINTS) -> tuple[FloatArray, FloatArray]:
     """``(t, y)`` to draw for ``window``: sliced, NaN between sample windows, and the
     min/max envelope when there are more than ``points`` samples."""
     t = np.asarray(t, dtype=np.float64)
@@ -54,26 +65,31 @@ def drawable(t, y, window=None, points=MAX_POINTS):
         return t, y
     parts = pieces(t)
     share = max(points // max(len(parts), 1), 64)
-    ts, ys = [], []
+    nan = np.full(1, np.nan)
+    ts: list[FloatArray] = []
+    ys: list[FloatArray] = []
     for p in parts:
         a, b = _envelope(t[p], y[p], share)
-        ts += [a, [np.nan]]
-        ys += [b, [np.nan]]
+        ts += [a, nan]
+        ys += [b, nan]
     return np.concatenate(ts[:-1]), np.concatenate(ys[:-1])
 
 
-def plot(ax, t, y, window, label, **kw):
+def plot(ax: Axes, t: npt.ArrayLike, y: npt.ArrayLike, window: Window | None, label: str | None,
+         **kw: Any) -> int:
+    """Draw ``y(t)`` (:func:`drawable`) on ``ax``; returns the number of points drawn."""
     tt, yy = drawable(t, y, window)
     if tt.size:
         ax.plot(tt, yy, label=label, linewidth=kw.pop("linewidth", 1.0), **kw)
     return tt.size
 
 
-def no_data(ax, text):
+def no_data(ax: Axes, text: str) -> None:
+    """Write ``text`` in the middle of an empty panel."""
     ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", color="0.4")
 
 
-def partial(log, name, window):
+def partial(log: Log, name: str, window: Window | None) -> bool:
     """True when the current-loop series ``name`` covers under half of the shown time span."""
     t = log.fast[name][0]
     lo, hi = window if window is not None else (log.t[0], log.t[-1])
@@ -81,7 +97,7 @@ def partial(log, name, window):
     return inside.size > 1 and coverage(inside) < 0.5 * (hi - lo)
 
 
-def partial_note(ax, top=True):
+def partial_note(ax: Axes, top: bool = True) -> None:
     """Say that the current-loop series covers part of the span only (upper right, or lower
     right when an inset takes the upper right)."""
     ax.text(0.99, 0.98 if top else 0.02,
@@ -90,7 +106,8 @@ def partial_note(ax, top=True):
             va="top" if top else "bottom")
 
 
-def segment_marks(ax, log, window, names=False):
+def segment_marks(ax: Axes, log: Log, window: Window | None, names: bool = False) -> None:
+    """A vertical line at the start of every scenario segment in ``window`` (and its name)."""
     for name, start, *_ in log.segments():
         if window is not None and not (window[0] <= start <= window[1]):
             continue
@@ -101,7 +118,8 @@ def segment_marks(ax, log, window, names=False):
                     va="top", ha="left", color="0.35", rotation=0)
 
 
-def binned_mean(t, y, window=None, points=MAX_POINTS // 4):
+def binned_mean(t: npt.ArrayLike, y: npt.ArrayLike, window: Window | None = None,
+                points: int = MAX_POINTS // 4) -> tuple[FloatArray, FloatArray]:
     """``(t, mean)`` of ``y`` per time bin (about ``points`` bins over the shown span; NaN
     between sample windows), for a dense series whose envelope is a solid band."""
     t = np.asarray(t, dtype=np.float64)
@@ -112,7 +130,9 @@ def binned_mean(t, y, window=None, points=MAX_POINTS // 4):
         return np.zeros(0), np.zeros(0)
     parts = pieces(t)
     nb = max(points // max(len(parts), 1), 16)
-    ts, ys = [], []
+    nan = np.full(1, np.nan)
+    ts: list[FloatArray] = []
+    ys: list[FloatArray] = []
     for p in parts:
         tp, yp = t[p], y[p]
         span = tp[-1] - tp[0]
@@ -122,14 +142,15 @@ def binned_mean(t, y, window=None, points=MAX_POINTS // 4):
         starts = np.flatnonzero(np.r_[True, idx[1:] != idx[:-1]])
         counts = np.diff(np.r_[starts, tp.size])
         ends = np.r_[tp[starts[1:]], tp[-1]]
-        ts += [0.5 * (tp[starts] + ends), [np.nan]]
-        ys += [np.add.reduceat(yp, starts) / counts, [np.nan]]
+        ts += [0.5 * (tp[starts] + ends), nan]
+        ys += [np.add.reduceat(yp, starts) / counts, nan]
     if not ts:
         return np.zeros(0), np.zeros(0)
     return np.concatenate(ts[:-1]), np.concatenate(ys[:-1])
 
 
-def plot_with_mean(ax, t, y, window, label, color, **kw):
+def plot_with_mean(ax: Axes, t: npt.ArrayLike, y: npt.ArrayLike, window: Window | None,
+                   label: str, color: str, **kw: Any) -> int:
     """``y`` as a line; when it is dense enough to be drawn as its min/max envelope (a
     band, e.g. the commutation ripple of a current), the band pale and the mean per time
     bin as the line."""

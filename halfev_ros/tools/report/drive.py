@@ -7,17 +7,27 @@ torque-speed plane (``operating_points.png``).
 Panels take ``(ax, log, window)`` as those of :mod:`.panels`.
 """
 
+from __future__ import annotations
+
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from halfev_ros.tools.report.draw import no_data, plot, plot_with_mean, segment_marks
 from halfev_ros.units import KMH_PER_MPS, RPM_PER_RAD_S
 
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+    from halfev_ros.tools.report.common import FloatArray, Window
+    from halfev_ros.tools.report.log import Log
+
 MAX_POINTS = 20000          # operating points drawn (evenly thinned)
 
 
-def panel_speed_error(ax, log, window):
+def panel_speed_error(ax: Axes, log: Log, window: Window | None) -> None:
     if log.speed_ref is None:
         no_data(ax, "the bag has no speed_ref: no speed error")
     else:
@@ -32,7 +42,7 @@ def panel_speed_error(ax, log, window):
     ax.set_title("Speed error (positive: faster than the reference)")
 
 
-def tracked_reference(log):
+def tracked_reference(log: Log) -> tuple[str, FloatArray] | None:
     """``(name, series)`` of the pair-current reference current_pi tracks: traction_ref
     when the traction node ran, else current_ref; None without either."""
     if log.traction_ref is not None:
@@ -42,7 +52,7 @@ def tracked_reference(log):
     return None
 
 
-def panel_current_tracking(ax, log, window):
+def panel_current_tracking(ax: Axes, log: Log, window: Window | None) -> None:
     ref = tracked_reference(log)
     plot_with_mean(ax, log.t, log.column("pair_current"), window, "measured pair current i",
                    "tab:blue")
@@ -56,7 +66,7 @@ def panel_current_tracking(ax, log, window):
     ax.set_title("Pair-current reference and measured pair current (speed loop)")
 
 
-def panel_normal_loads(ax, log, window):
+def panel_normal_loads(ax: Axes, log: Log, window: Window | None) -> None:
     for label, text in (("normal_load_front", "front axle Fz,f (driven)"),
                         ("normal_load_rear", "rear axle Fz,r")):
         if label in log.state:
@@ -66,7 +76,7 @@ def panel_normal_loads(ax, log, window):
     ax.set_title("Normal loads of the half vehicle")
 
 
-def grade_force(log):
+def grade_force(log: Log) -> FloatArray | None:
     """Grade resistance ``m g sin(slope)`` [N] at each ``t``, None without the mass stored."""
     mass, g = log.plant_param("mass"), log.plant_param("gravity")
     if "slope" not in log.state or not isinstance(mass, (int, float)):
@@ -75,7 +85,7 @@ def grade_force(log):
     return float(mass) * float(g) * np.sin(log.column("slope"))
 
 
-def panel_road_load(ax, log, window):
+def panel_road_load(ax: Axes, log: Log, window: Window | None) -> None:
     shown = 0
     for label, text, style in (("tire_force", "tire force Fx (driven wheel)", "-"),
                                ("drag_force", "aerodynamic drag", "--"),
@@ -93,7 +103,7 @@ def panel_road_load(ax, log, window):
     ax.set_title("Tire force and road-load forces")
 
 
-def panel_dc_voltage(ax, log, window):
+def panel_dc_voltage(ax: Axes, log: Log, window: Window | None) -> None:
     if log.dc_voltage is None:
         no_data(ax, "the bag has no dc_bus topic")
     else:
@@ -111,7 +121,7 @@ def panel_dc_voltage(ax, log, window):
     ax.set_title("DC-bus voltage")
 
 
-def voltage_limit(log, speeds):
+def voltage_limit(log: Log, speeds: FloatArray) -> FloatArray | None:
     """Largest motor torque [N m] the bus can drive at rotor speeds ``speeds`` [rad/s] in
     six-step (two phases in series on Vdc: ``i = (Vdc - 2 Ke w) / (2 Rs)``, ``Te = 2 Ke i``),
     or None without the stored Ke, Rs, Vdc."""
@@ -122,7 +132,7 @@ def voltage_limit(log, speeds):
     return 2.0 * ke * (vdc - 2.0 * ke * np.abs(speeds)) / (2.0 * rs)
 
 
-def draw_operating_points(fig, log, window=None):
+def draw_operating_points(fig: Figure, log: Log, window: Window | None = None) -> bool:
     """Operating points (rotor speed, motor torque) of the speed-loop samples in
     ``window``, with the six-step voltage limit and the current limit's torque."""
     ax = fig.subplots(1, 1)

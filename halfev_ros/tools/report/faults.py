@@ -12,12 +12,23 @@ over the logged time and position, with the schedule the plant uses. Run-time
 (parameter) faults are known from the topic only.
 """
 
+from __future__ import annotations
+
 import json
+from collections.abc import Iterator
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from halfev_ros.config.faults import FaultSchedule
 from halfev_ros.io import bag, diagnostics
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
+    from halfev_ros.tools.report.log import Log
+
+Window = tuple[str, str, float, float]      # (name, kind, start_s, end_s)
 
 # the message types of ``faults`` this reader knows
 ARRAY_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
@@ -26,7 +37,7 @@ STRING_TYPE = "std_msgs/msg/String"
 FAULT_COLOR = "tab:red"
 
 
-def _announcements(log, topic, type_name):
+def _announcements(log: Log, topic: str, type_name: str) -> Iterator[Any]:
     """The fault transitions on ``topic`` (dicts, or None for a message that is none)."""
     for _, _, _, msg in bag.read_messages(log.path, [topic]):
         if type_name == STRING_TYPE:
@@ -39,10 +50,12 @@ def _announcements(log, topic, type_name):
             yield diagnostics.fault_event((kv.key, kv.value) for kv in status.values)
 
 
-def _from_topic(log, topic, end, type_name=ARRAY_TYPE):
+def _from_topic(log: Log, topic: str, end: float,
+                type_name: str = ARRAY_TYPE) -> list[Window]:
     """Windows from the start/end announcements on ``topic``; a fault still active at the
     end of the log ends there."""
-    open_at, out = {}, []
+    open_at: dict[tuple[str, str, str], float] = {}
+    out: list[Window] = []
     for item in _announcements(log, topic, type_name):
         try:
             key = (item["name"], item["kind"], item.get("source", ""))
@@ -58,12 +71,14 @@ def _from_topic(log, topic, end, type_name=ARRAY_TYPE):
     return sorted(out, key=lambda w: w[2])
 
 
-def _from_scenario(log, end):
+def _from_scenario(log: Log, end: float) -> list[Window]:
     """Windows of the stored scenario's events, replayed at the ``plant_state`` samples."""
     x = log.state.get("position")
     x = np.zeros(log.t.shape) if x is None else x
+    assert log.scenario is not None     # fault_windows replays a stored scenario only
     schedule = FaultSchedule(log.scenario.events)
-    open_at, out = {}, []
+    open_at: dict[tuple[str, str], float] = {}
+    out: list[Window] = []
     for t, xi in zip(log.t.tolist(), x.tolist(), strict=False):
         # the Hall code only matters for what a stuck code reads, not for the window
         for item in schedule.update(t, xi, lambda: 0):
@@ -76,19 +91,19 @@ def _from_scenario(log, end):
     return sorted(out, key=lambda w: w[2])
 
 
-def fault_windows(log):
+def fault_windows(log: Log) -> list[Window]:
     """``[(name, kind, start_s, end_s)]`` of the faults active during the log."""
     end = float(log.t[-1])
     topic = log.topics.find("faults")
     type_name = bag.topic_types(log.path).get(topic) if topic is not None else None
-    if type_name in (ARRAY_TYPE, STRING_TYPE):
+    if topic is not None and type_name in (ARRAY_TYPE, STRING_TYPE):
         return _from_topic(log, topic, end, type_name)
     if log.scenario is None or not log.scenario.events:
         return []
     return _from_scenario(log, end)
 
 
-def fault_marks(ax, log, window):
+def fault_marks(ax: Axes, log: Log, window: tuple[float, float] | None) -> None:
     """Shade every fault window on a time axis and name it along the top of the panel."""
     lo, hi = window if window is not None else (log.t[0], log.t[-1])
     labelled = False

@@ -3,10 +3,13 @@
 """The PNG figures of ``halfev-report``: which panels go into which file per layout
 (:func:`figure_plan`) and drawing them (:func:`write_figures`)."""
 
+from __future__ import annotations
+
 import os
+from typing import TYPE_CHECKING
 
 from halfev_ros.io.atomic import atomic_path
-from halfev_ros.tools.report.common import FIGURES, step_of
+from halfev_ros.tools.report.common import FIGURES, Panel, Progress, Window, step_of
 from halfev_ros.tools.report.drive import draw_operating_points
 from halfev_ros.tools.report.faults import fault_marks
 from halfev_ros.tools.report.markers import draw_marks
@@ -15,8 +18,18 @@ from halfev_ros.tools.report.panels import PANELS
 from halfev_ros.tools.report.three_wheeler import PANELS_3W
 from halfev_ros.tools.report.traction import draw_traction, has_traction
 
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure as FigureType
 
-def figure_plan(layout):
+    from halfev_ros.tools.report.log import Log
+
+# (file stem, panels) drawn one below the other; (file stem, title, panels, size [in])
+Plan = tuple[list[tuple[str, list[Panel]]],
+             list[tuple[str, str, list[Panel], tuple[float, float]]]]
+
+
+def figure_plan(layout: str) -> Plan:
     """The figures of a layout: ``(single, pages)``, ``single`` a list of ``(file stem,
     panels)`` drawn one below the other, ``pages`` a list of ``(file stem, title, panels,
     figure size in inches)`` drawn two per row."""
@@ -39,7 +52,7 @@ def figure_plan(layout):
     return [(key, PANELS[key]) for key in FIGURES], [("overview", "overview", flat, (15, 14))]
 
 
-def place_legend(ax, fontsize=8):
+def place_legend(ax: Axes, fontsize: float = 8) -> None:
     """The legend of ``ax`` to the right of the panel, where it covers neither the data nor
     the segment and marker labels."""
     if ax.get_legend_handles_labels()[0]:
@@ -47,7 +60,7 @@ def place_legend(ax, fontsize=8):
                   fontsize=fontsize, frameon=False)
 
 
-def _finish(ax, window, log):
+def _finish(ax: Axes, window: Window | None, log: Log) -> None:
     fault_marks(ax, log, window)
     draw_marks(ax, log.marks, window, float(log.t[0]), float(log.t[-1]))
     ax.grid(True, alpha=0.3)
@@ -60,7 +73,8 @@ def _finish(ax, window, log):
     place_legend(ax)
 
 
-def write_figures(log, out_dir, window=None, progress=None):
+def write_figures(log: Log, out_dir: str, window: Window | None = None,
+                  progress: Progress | None = None) -> list[str]:
     """Write the PNG figures into ``out_dir``; returns their paths."""
     import matplotlib
     matplotlib.use("Agg")
@@ -71,7 +85,7 @@ def write_figures(log, out_dir, window=None, progress=None):
     span = f", t = {window[0]:g} to {window[1]:g} s" if window is not None else ""
     paths = []
 
-    def save(fig, file_name):
+    def save(fig: FigureType, file_name: str) -> None:
         path = os.path.join(out_dir, file_name)
         with atomic_path(path) as tmp:
             fig.savefig(tmp, dpi=110, format=os.path.splitext(file_name)[1][1:] or None)

@@ -2,16 +2,18 @@
 # SPDX-License-Identifier: Apache-2.0
 """The summary dict of ``halfev-report`` as a text table (:func:`format_summary`)."""
 
+from typing import Any
+
 from halfev_ros.sim.summary import SETTLE_S, format_duty_saturation
 from halfev_ros.tools.report.common import SETTLE_BAND, STEADY_S, WHEELS_3W
 from halfev_ros.tools.report.diagnostics import format_statuses
 
 
-def _fmt(x, spec):
+def _fmt(x: object, spec: str) -> str:
     return "-" if x is None else format(x, spec)
 
 
-def format_summary(s):
+def format_summary(s: dict[str, Any]) -> str:
     """The summary dict as a text table."""
     text = _format_bench(s) if s.get("layout") == "motor_bench" else _format_vehicle(s)
     if s.get("faults"):

@@ -5,13 +5,15 @@
 import math
 import os
 import struct
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
 from halfev_ros.io import bag
 from halfev_ros.sim.summary import Span, scenario_spans
 from halfev_ros.tools.report import stored
-from halfev_ros.tools.report.common import ReportError, step_of
+from halfev_ros.tools.report.common import FloatArray, Progress, ReportError, step_of
 from halfev_ros.tools.report.faults import fault_windows
 from halfev_ros.tools.report.markers import run_marks
 from halfev_ros.tools.report.odom import read_odometry
@@ -24,7 +26,7 @@ FAST_TOPICS = ("phase_currents", "duty", "hall")   # current-loop series, when t
 BATTERY_TYPE = "sensor_msgs/msg/BatteryState"
 
 
-def _battery_voltage(data):
+def _battery_voltage(data: bytes) -> float | None:
     """``voltage`` [V] of a CDR sensor_msgs/BatteryState (header, then float32 voltage),
     None when the bytes are too short or not little-endian CDR."""
     if len(data) < 20 or not data[1] & 1:
@@ -48,7 +50,8 @@ class Log:
     ``odom`` topic, or None. ``faults`` lists the fault windows ``(name, kind, start, end)``.
     """
 
-    def __init__(self, path, namespace=None, progress=None, layout=None):
+    def __init__(self, path: str | os.PathLike[str], namespace: str | None = None,
+                 progress: Progress | None = None, layout: str | None = None) -> None:
         self.path = os.fspath(path)
         step = step_of(progress)
         check_bag(self.path)
@@ -62,7 +65,7 @@ class Log:
         self.current_ref = self._at_state_times("current_ref", step)
         # traction control's limited reference (current_pi's input then), None without it
         self.traction_ref = self._at_state_times("traction_ref", step)
-        self.fast = {}
+        self.fast: dict[str, tuple[FloatArray, FloatArray]] = {}
         for name in FAST_TOPICS:
             topic = self.topics.find(name)
             if topic is None:
@@ -78,20 +81,23 @@ class Log:
         # run-time parameter changes and lifecycle transitions (markers.run_marks)
         self.marks = run_marks(self.path)
         self.scenario_name = self.custom.get(bag.SCENARIO_NAME_KEY, "")
-        self.warnings = []
+        self.warnings: list[str] = []
         self._sections = stored.param_sections(self.custom)
         self.scenario = stored.stored_scenario(self.custom, self.path, self.warnings)
         self.wheel_radius = stored.wheel_radius(self._sections, self.warnings)
         self.duty_limit = (stored.duty_limit(self.custom, self.warnings) if "duty" in self.fast
                            else None)
         self.layout = stored.vehicle_layout(self.state, layout, self._sections, self.warnings)
-        self.viscous_friction = None
+        self.viscous_friction: float | None = None
         if self.layout == "motor_bench":
             self.viscous_friction = stored.bench_friction(self._sections, self.scenario,
                                                           self.warnings)
         self.faults = fault_windows(self)
+        # the motor bench's per-segment figures (motor_bench.bench_segments), once computed
+        self.bench_items: list[dict[str, Any]] | None = None
 
-    def _plant_state(self, step):
+    def _plant_state(self, step: Callable[[str], None]
+                     ) -> tuple[FloatArray, dict[str, FloatArray]]:
         """``(t, {label: column})`` of the ``plant_state`` topic."""
         ps = self.topics.find("plant_state", required=True)
         step(f"reading {ps}")
@@ -105,13 +111,14 @@ class Log:
                               f"labels of contract.PLANT_STATE_LABELS, got {list(labels)}")
         return a.time, {label: a.data[:, i] for i, label in enumerate(labels)}
 
-    def _dc_voltage(self, step):
+    def _dc_voltage(self, step: Callable[[str], None]) -> tuple[FloatArray, FloatArray] | None:
         """``(t, voltage)`` of the ``dc_bus`` topic (sensor_msgs/BatteryState), or None."""
         topic = self.topics.find("dc_bus")
         if topic is None or bag.topic_types(self.path).get(topic) != BATTERY_TYPE:
             return None
         step(f"reading {topic}")
-        t, v = [], []
+        t: list[int] = []
+        v: list[float] = []
         for _, _, t_ns, data in bag.read_raw(self.path, [topic]):
             volts = _battery_voltage(data)
             if volts is not None:
@@ -121,7 +128,7 @@ class Log:
             return None
         return np.asarray(t, dtype=np.int64) / 1e9, np.asarray(v, dtype=np.float64)
 
-    def _at_state_times(self, name, step):
+    def _at_state_times(self, name: str, step: Callable[[str], None]) -> FloatArray | None:
         """Scalar topic ``name`` sampled at ``t`` (NaN before its first message), or None."""
         topic = self.topics.find(name)
         if topic is None:
@@ -136,15 +143,15 @@ class Log:
         out[ok] = np.asarray(arr.data, dtype=np.float64).reshape(-1)[idx[ok] - 1]
         return out
 
-    def node_param(self, node, name):
+    def node_param(self, node: str, name: str) -> Any:
         """Parameter ``name`` of ``node`` stored in the bag (its section or ``/**``), or None."""
         return stored.plant_param(stored.param_sections(self.custom, node), name)
 
-    def plant_param(self, name):
+    def plant_param(self, name: str) -> Any:
         """A plant parameter stored in the bag (``plant`` or ``/**`` section), or ``None``."""
         return stored.plant_param(self._sections, name)
 
-    def load_torque(self):
+    def load_torque(self) -> FloatArray | None:
         """Load torque [N m] of the scenario segment at each ``t`` (motor bench), or ``None``
         without a stored scenario."""
         if self.scenario is None:
@@ -154,7 +161,7 @@ class Log:
         idx = np.clip(np.searchsorted(starts, self.t, side="right") - 1, 0, len(segs) - 1)
         return np.array([s.load_torque for s in segs])[idx]
 
-    def column(self, label):
+    def column(self, label: str) -> FloatArray:
         """A ``plant_state`` column by label; :class:`ReportError` if the bag lacks it."""
         try:
             return self.state[label]
@@ -162,7 +169,7 @@ class Log:
             raise ReportError(f"plant_state has no {label!r} label; labels: "
                               f"{', '.join(self.state)}") from None
 
-    def segments(self):
+    def segments(self) -> list[Span]:
         """The :class:`~halfev_ros.sim.summary.Span` of every scenario segment, or one span
         of the whole log when the bag stores no scenario."""
         if self.scenario is None:
@@ -171,7 +178,8 @@ class Log:
         return scenario_spans(self.scenario)
 
 
-def open_log(path, namespace=None, progress=None, layout=None):
+def open_log(path: str | os.PathLike[str], namespace: str | None = None,
+             progress: Progress | None = None, layout: str | None = None) -> Log:
     """:class:`Log` of ``path``; any failure to decode it becomes a :class:`ReportError`.
 
     ``layout`` (half_ev, three_wheeler, motor_bench) overrides the layout stored in the bag.

@@ -7,7 +7,10 @@ Speeds in rad/s (``plant_state.wheel_speed`` is the rotor speed, the reference
 ``speed_ref / r``), torques in N m; figures defined in docs/report.md ("motor_bench").
 """
 
+from __future__ import annotations
+
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -30,10 +33,23 @@ from halfev_ros.tools.report.panels import (
 )
 from halfev_ros.units import RPM_PER_RAD_S
 
+if TYPE_CHECKING:
+
+    from matplotlib.axes import Axes
+
+    from halfev_ros.tools.report.common import FloatArray, Panel, Summary, Window
+    from halfev_ros.tools.report.log import Log
+
 TORQUE_MEAN_S = 0.02                # motor bench: running-mean window of the drawn torque, s
 
 
-def settling_time(t, w, target, band, start):
+def _rpm(w: float | None) -> float | None:
+    """``w`` [rad/s] in rpm, None for None."""
+    return None if w is None else w * RPM_PER_RAD_S
+
+
+def settling_time(t: FloatArray, w: FloatArray, target: float, band: float,
+                  start: float) -> float | None:
     """Time [s] from ``start`` to the first sample of ``(t, w)`` after which
     ``abs(w - target) <= band`` holds to the last sample; 0.0 when it holds throughout,
     ``None`` when the last sample is outside the band."""
@@ -46,7 +62,7 @@ def settling_time(t, w, target, band, start):
     return float(t[k] - start)
 
 
-def bench_segments(log):
+def bench_segments(log: Log) -> list[Summary]:
     """Step-response figures per scenario segment of a motor-bench log (see the module
     docstring); a list of dicts, speeds in rad/s, torques in N m."""
     t = log.t
@@ -69,7 +85,7 @@ def bench_segments(log):
         if not m.any():
             continue
         ts, ws, tes = t[m], w[m], te[m]
-        item = {"name": name, "start_s": start, "end_s": end, "kind": kind,
+        item: Summary = {"name": name, "start_s": start, "end_s": end, "kind": kind,
                 "load_torque_Nm": load, "speed_ref_rad_s": finite(w1),
                 "speed_step_rad_s": None, "settling_band_rad_s": None, "settling_time_s": None,
                 "overshoot_rad_s": None, "overshoot_pct": None}
@@ -107,7 +123,7 @@ def bench_segments(log):
     return out
 
 
-def summarize_bench(log):
+def summarize_bench(log: Log) -> Summary:
     """Summary of a motor-bench log: step response, torques, currents and energy."""
     t = log.t
     w = log.column("wheel_speed")
@@ -123,7 +139,7 @@ def summarize_bench(log):
         "viscous_friction_Nms": log.viscous_friction,
         "segments": bench_segments(log),
         "peak_speed_rad_s": max_abs(w),
-        "peak_speed_rpm": max_abs(w) * RPM_PER_RAD_S,
+        "peak_speed_rpm": _rpm(max_abs(w)),
         "peak_pair_current_A": max_abs(log.column("pair_current")),
         "peak_dc_current_A": max_abs(log.column("dc_current")),
         "peak_motor_torque_Nm": max_abs(log.column("motor_torque")),
@@ -136,7 +152,7 @@ def summarize_bench(log):
     return out
 
 
-def running_mean(t, y, span):
+def running_mean(t: FloatArray, y: FloatArray, span: float) -> FloatArray:
     """Mean of ``y`` over ``[t - span/2, t + span/2]`` (clipped to the log) at every ``t``,
     from the trapezoidal integral; ``span`` in s."""
     t = np.asarray(t, dtype=np.float64)
@@ -153,14 +169,14 @@ def running_mean(t, y, span):
     return out
 
 
-def _bench_items(log):
+def _bench_items(log: Log) -> list[Summary]:
     """:func:`bench_segments` of ``log``, computed once per log."""
-    if getattr(log, "_bench", None) is None:
-        log._bench = bench_segments(log)
-    return log._bench
+    if log.bench_items is None:
+        log.bench_items = bench_segments(log)
+    return log.bench_items
 
 
-def panel_bench_speed(ax, log, window):
+def panel_bench_speed(ax: Axes, log: Log, window: Window | None) -> None:
     t = log.t
     plot(ax, t, log.column("wheel_speed"), window, "rotor speed ω", linewidth=1.3)
     if log.speed_ref is not None:
@@ -183,13 +199,13 @@ def panel_bench_speed(ax, log, window):
                     ha="left", va="bottom", clip_on=True)
     segment_marks(ax, log, window, names=window is None)
     ax.set_ylabel("speed [rad/s]")
-    rpm = ax.secondary_yaxis("right", functions=(lambda x: x * RPM_PER_RAD_S,
-                                                 lambda x: x / RPM_PER_RAD_S))
+    rpm = ax.secondary_yaxis("right", functions=(lambda x: np.multiply(x, RPM_PER_RAD_S),
+                                                 lambda x: np.divide(x, RPM_PER_RAD_S)))
     rpm.set_ylabel("speed [rpm]")
     ax.set_title("Speed response")
 
 
-def panel_bench_torque(ax, log, window):
+def panel_bench_torque(ax: Axes, log: Log, window: Window | None) -> None:
     t = log.t
     te = log.column("motor_torque")
     plot(ax, t, te, window, "Te (speed-loop samples)", color="tab:blue", linewidth=0.6,
@@ -208,7 +224,7 @@ def panel_bench_torque(ax, log, window):
     ax.set_title("Electromagnetic torque and load torque")
 
 
-def panel_pair_current(ax, log, window):
+def panel_pair_current(ax: Axes, log: Log, window: Window | None) -> None:
     plot(ax, log.t, log.column("pair_current"), window, "pair current i (conducting phases)")
     if log.current_ref is not None:
         plot(ax, log.t, log.current_ref, window, "reference i* (speed-PI output)", color="k",
@@ -218,7 +234,7 @@ def panel_pair_current(ax, log, window):
     ax.set_title("Pair current and its reference")
 
 
-PANELS_BENCH = {
+PANELS_BENCH: dict[str, list[Panel]] = {
     "speed": [panel_bench_speed],
     "torque": [panel_bench_torque],
     "currents": [panel_currents],

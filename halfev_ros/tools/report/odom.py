@@ -2,12 +2,17 @@
 # SPDX-License-Identifier: Apache-2.0
 """The ``odom`` topic (nav_msgs/Odometry) as arrays for the report (:func:`read_odometry`)."""
 
-from typing import NamedTuple
+import os
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
 from halfev_ros.io import bag
 from halfev_ros.io.cdr.message import odometry_from_bytes
+
+if TYPE_CHECKING:
+    from halfev_ros.tools.report.source import Topics
 
 
 class Odometry(NamedTuple):
@@ -20,12 +25,12 @@ class Odometry(NamedTuple):
     frame_id: str
     child_frame_id: str
 
-    def distance(self):
+    def distance(self) -> float:
         """Distance travelled over the log [m]: the last position less the first."""
         return float(self.x[-1] - self.x[0])
 
 
-def _general_rows(path, topic):
+def _general_rows(path: str | os.PathLike[str], topic: str) -> list[tuple[Any, ...]]:
     """The same fields through the general decoder (another writer's byte order)."""
     rows = []
     for _, _, t_ns, m in bag.read_messages(path, [topic]):
@@ -34,14 +39,15 @@ def _general_rows(path, topic):
     return rows
 
 
-def read_odometry(path, topics, step):
+def read_odometry(path: str | os.PathLike[str], topics: "Topics",
+                  step: Callable[[str], None]) -> Odometry | None:
     """:class:`Odometry` of the bag's ``odom`` topic, or None when it has none (bags written
     before the topic existed) or it is empty. ``topics``: :class:`~.source.Topics`."""
     topic = topics.find("odom")
     if topic is None:
         return None
     step(f"reading {topic}")
-    rows = []
+    rows: list[tuple[Any, ...]] = []
     for _, _, t_ns, data in bag.read_raw(path, [topic]):
         fields = odometry_from_bytes(data)
         if fields is None:

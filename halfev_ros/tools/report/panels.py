@@ -8,6 +8,10 @@ series of :class:`~halfev_ros.tools.report.log.Log` ``log``, zoomed to ``window`
 (``(T0, T1)`` s, or None for the whole log).
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from halfev_ros.sim.summary import J_PER_WH
@@ -35,8 +39,14 @@ from halfev_ros.tools.report.waveforms import (
 )
 from halfev_ros.units import KMH_PER_MPS
 
+if TYPE_CHECKING:
 
-def panel_speed(ax, log, window):
+    from matplotlib.axes import Axes
+
+    from halfev_ros.tools.report.common import FloatArray, Panel, Window
+    from halfev_ros.tools.report.log import Log
+
+def panel_speed(ax: Axes, log: Log, window: Window | None) -> None:
     t = log.t
     plot(ax, t, log.column("vehicle_speed") * KMH_PER_MPS, window, "vehicle speed v")
     plot(ax, t, log.column("wheel_speed") * log.wheel_radius * KMH_PER_MPS, window,
@@ -49,14 +59,14 @@ def panel_speed(ax, log, window):
     ax.set_title("Vehicle and wheel speed")
 
 
-def panel_slip(ax, log, window):
+def panel_slip(ax: Axes, log: Log, window: Window | None) -> None:
     plot(ax, log.t, log.column("slip"), window, "slip ratio λ")
     segment_marks(ax, log, window)
     ax.set_ylabel("slip ratio [1]")
     ax.set_title("Longitudinal slip of the driven wheel")
 
 
-def panel_torque(ax, log, window):
+def panel_torque(ax: Axes, log: Log, window: Window | None) -> None:
     plot(ax, log.t, log.column("motor_torque"), window, "motor torque Te")
     if "tire_force" in log.state:
         plot(ax, log.t, log.column("tire_force") * log.wheel_radius, window,
@@ -66,7 +76,7 @@ def panel_torque(ax, log, window):
     ax.set_title("Motor torque")
 
 
-def panel_currents(ax, log, window):
+def panel_currents(ax: Axes, log: Log, window: Window | None) -> None:
     shown, long_span = 0, False
     if "phase_currents" in log.fast:
         tc, ic = log.fast["phase_currents"]
@@ -88,7 +98,7 @@ def panel_currents(ax, log, window):
     ax.set_title("Phase currents (current loop) and DC-link current (speed loop)")
 
 
-def panel_emf(ax, log, window):
+def panel_emf(ax: Axes, log: Log, window: Window | None) -> None:
     phases = np.column_stack([log.column(f"emf_{k}") for k in "abc"]) if all(
         f"emf_{k}" in log.state for k in "abc") else None
     if phases is not None and many_periods(log.t, phases[:, 0], window):
@@ -113,7 +123,7 @@ def panel_emf(ax, log, window):
     ax.set_title("Back-EMF (plant_state, speed loop)")
 
 
-def _hall_emf(log, window):
+def _hall_emf(log: Log, window: Window | None) -> tuple[FloatArray, FloatArray] | None:
     """One period of Eab and ea at the current-loop samples (:func:`hall_emf_period`), or
     None without ``hall`` samples or the stored Ke."""
     ke = log.plant_param("emf_constant")
@@ -121,16 +131,16 @@ def _hall_emf(log, window):
         return None
     offset = log.plant_param("hall_offset")
     th, bits = log.fast["hall"]
-    bits = np.asarray(bits, dtype=np.int64).reshape(th.size, -1)
-    if bits.shape[1] != 3:
+    b = np.asarray(bits, dtype=np.int64).reshape(th.size, -1)
+    if b.shape[1] != 3:
         return None
-    codes = 4 * bits[:, 0] + 2 * bits[:, 1] + bits[:, 2]
+    codes = 4 * b[:, 0] + 2 * b[:, 1] + b[:, 2]
     rotor = log.column("motor_speed" if "motor_speed" in log.state else "wheel_speed")
     return hall_emf_period(th, codes, log.t, rotor, float(ke),
                            float(offset) if isinstance(offset, (int, float)) else 0.0, window)
 
 
-def panel_duty(ax, log, window):
+def panel_duty(ax: Axes, log: Log, window: Window | None) -> None:
     shown = 0
     if "duty" in log.fast:
         td, u = log.fast["duty"]
@@ -157,17 +167,17 @@ def panel_duty(ax, log, window):
     ax.set_title("Current-PI command (duty)")
 
 
-def _energy_series(log):
+def _energy_series(log: Log) -> tuple[FloatArray, ...]:
     t = log.t
     p = log.column("dc_power")
 
-    def cumulative(y):
+    def cumulative(y: FloatArray) -> FloatArray:
         return np.concatenate(([0.0], np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))) / J_PER_WH
 
     return t, p, cumulative(p), cumulative(np.maximum(p, 0.0)), cumulative(np.maximum(-p, 0.0))
 
 
-def panel_power(ax, log, window):
+def panel_power(ax: Axes, log: Log, window: Window | None) -> None:
     t, p, *_ = _energy_series(log)
     plot(ax, t, p / 1000.0, window, "DC power P = Vdc·i_dc")
     ax.axhline(0.0, color="0.6", linewidth=0.6)
@@ -176,7 +186,7 @@ def panel_power(ax, log, window):
     ax.set_title("DC-bus power (positive: drawn from the bus)")
 
 
-def panel_energy(ax, log, window):
+def panel_energy(ax: Axes, log: Log, window: Window | None) -> None:
     t, _, net, drawn, regen = _energy_series(log)
     plot(ax, t, net, window, "net")
     plot(ax, t, drawn, window, "drawn", linestyle="--")
@@ -186,7 +196,7 @@ def panel_energy(ax, log, window):
     ax.set_title("Cumulative DC energy")
 
 
-PANELS = {
+PANELS: dict[str, list[Panel]] = {
     "speed": [panel_speed, panel_speed_error],
     "slip": [panel_slip],
     "torque": [panel_torque],

@@ -10,6 +10,7 @@ are removed once it is complete (other files of the folder are left alone).
 """
 
 import os
+from collections.abc import Iterable, Sequence
 
 from halfev_ros.io import bag
 from halfev_ros.io.atomic import atomic_file
@@ -21,7 +22,8 @@ from halfev_ros.tools.report.tables import DECODED_TYPES
 MANIFEST = ".halfev-report-files"
 
 
-def check_options(path, namespace, window, csv_topics, out):
+def check_options(path: str | os.PathLike[str], namespace: str | None,
+                  window: tuple[float, float] | None, csv_topics: Sequence[str], out: str) -> None:
     """:class:`ReportError` for an option the bag or the file system cannot satisfy."""
     path = os.fspath(path)
     if os.path.exists(out) and not os.path.isdir(out):
@@ -50,7 +52,7 @@ def check_options(path, namespace, window, csv_topics, out):
                               f"spans {t0:.3f} to {t1:.3f} s")
 
 
-def remove_stale(out, written):
+def remove_stale(out: str, written: Iterable[str]) -> None:
     """Remove the files of the earlier report in ``out`` that this one did not write (paths
     ``written``), and list this report's files for the next one."""
     names = {os.path.basename(p) for p in written}

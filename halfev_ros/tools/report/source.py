@@ -3,12 +3,13 @@
 """Opening a bag for the report: checks with a fix in the message, and topic lookup."""
 
 import os
+from collections.abc import Mapping
 
 from halfev_ros.io import bag
 from halfev_ros.tools.report.common import ReportError
 
 
-def check_bag(path):
+def check_bag(path: str | os.PathLike[str]) -> str:
     """The bag's MCAP file path; :class:`ReportError` if it is missing, not a bag or truncated."""
     path = os.fspath(path)
     if not os.path.exists(path):
@@ -38,11 +39,11 @@ def check_bag(path):
 class Topics:
     """Finds a contract topic (``plant_state``) among the bag's topics (``/car1/plant_state``)."""
 
-    def __init__(self, types, namespace=None):
+    def __init__(self, types: Mapping[str, str], namespace: str | None = None) -> None:
         self.types = dict(types)
         self.namespace = (namespace or "").rstrip("/")
 
-    def check_namespace(self, option="--namespace"):
+    def check_namespace(self, option: str = "--namespace") -> None:
         """:class:`ReportError` unless some topic of the bag lies under the namespace (a
         namespace given by the user must not silently fall back to another one)."""
         prefix = self.namespace + "/"
@@ -52,7 +53,7 @@ class Topics:
         raise ReportError(f"{option} {self.namespace or '/'!r}: the bag has no topic under it; "
                           f"its namespaces: {', '.join(spaces) or 'none'}")
 
-    def find(self, name, required=False):
+    def find(self, name: str, required: bool = False) -> str | None:
         """Full name of topic ``name`` (relative or absolute), or ``None`` if absent."""
         if name.startswith("/") and name in self.types:
             return name

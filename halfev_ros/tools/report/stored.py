@@ -6,11 +6,19 @@ The report finds its segments, ``wheel_radius``, ``vehicle_layout`` and the benc
 ``viscous_friction`` there; what is missing becomes a warning and a default.
 """
 
+from collections.abc import Collection, Mapping
+from typing import TYPE_CHECKING, Any, TypeGuard
+
 import yaml
 
 from halfev_ros.config.yamlsafe import load_yaml
 from halfev_ros.io import bag
 from halfev_ros.tools.report.common import LAYOUTS, WHEELS_3W, ReportError
+
+if TYPE_CHECKING:
+    from halfev_ros.config.scenario import Scenario
+
+Sections = list[Mapping[str, Any]]     # stored parameter mappings, first one wins
 
 PARAMS_KEY = "halfev.params_yaml"   # written by halfev_ros.sim.bag
 # plant_state labels a three_wheeler log has
@@ -19,14 +27,14 @@ WHEEL_LABELS = tuple([f"{q}_{w}" for w, _ in WHEELS_3W
                      + ["normal_load_front", "normal_load_rear_left", "normal_load_rear_right"])
 
 
-def _is_number(x):
+def _is_number(x: object) -> TypeGuard[float]:
     return isinstance(x, (int, float)) and not isinstance(x, bool)
 
 
-def param_sections(custom, node="plant"):
+def param_sections(custom: Mapping[str, str], node: str = "plant") -> Sections:
     """Parameter mappings stored in the bag (``node`` and ``/**`` sections): the params
     YAML first, then the scenario text."""
-    out = []
+    out: Sections = []
     for key in (PARAMS_KEY, bag.SCENARIO_TEXT_KEY):
         try:
             data = load_yaml(custom.get(key, "") or "null")
@@ -42,7 +50,7 @@ def param_sections(custom, node="plant"):
     return out
 
 
-def plant_param(sections, name):
+def plant_param(sections: Sections, name: str) -> Any:
     """The first stored value of plant parameter ``name`` in ``sections``, or ``None``."""
     for values in sections:
         if values.get(name) is not None:
@@ -50,7 +58,7 @@ def plant_param(sections, name):
     return None
 
 
-def duty_limit(custom, warnings):
+def duty_limit(custom: Mapping[str, str], warnings: list[str]) -> float:
     """``current_pi.duty_limit`` stored in the bag, else its default (a warning)."""
     u = plant_param(param_sections(custom, "current_pi"), "duty_limit")
     if _is_number(u) and u > 0:
@@ -62,7 +70,8 @@ def duty_limit(custom, warnings):
     return u
 
 
-def stored_scenario(custom, path, warnings):
+def stored_scenario(custom: Mapping[str, str], path: str, warnings: list[str]
+                    ) -> "Scenario | None":
     """The :class:`Scenario` stored in the bag, or ``None`` (a warning when unusable)."""
     text = custom.get(bag.SCENARIO_TEXT_KEY, "")
     if not text:
@@ -77,7 +86,7 @@ def stored_scenario(custom, path, warnings):
         return None
 
 
-def wheel_radius(sections, warnings):
+def wheel_radius(sections: Sections, warnings: list[str]) -> float:
     """r_eff [m]: the first positive stored ``wheel_radius``, else the default (a warning)."""
     for values in sections:
         r = values.get("wheel_radius")
@@ -89,7 +98,8 @@ def wheel_radius(sections, warnings):
     return r
 
 
-def vehicle_layout(labels, override, sections, warnings):
+def vehicle_layout(labels: Collection[str], override: str | None, sections: Sections,
+                   warnings: list[str]) -> str:
     """The vehicle layout: ``override``, else the stored ``vehicle_layout``, else guessed
     from the ``plant_state`` ``labels`` (per-wheel labels: three_wheeler; else half_ev)."""
     has_wheels = all(x in labels for x in WHEEL_LABELS)
@@ -120,7 +130,8 @@ def vehicle_layout(labels, override, sections, warnings):
     return layout
 
 
-def bench_friction(sections, scenario, warnings):
+def bench_friction(sections: Sections, scenario: "Scenario | None",
+                   warnings: list[str]) -> float | None:
     """The motor bench's viscous friction B [N m s/rad], or ``None``; warns about what the
     bench figures lack (B, or the scenario with the load torques)."""
     b = plant_param(sections, "viscous_friction")

@@ -9,16 +9,18 @@ import yaml
 from halfev_ros.config.cycles import cycle_phases
 from halfev_ros.sim.summary import SETTLE_S, Span, integrate, tracking_metrics
 from halfev_ros.tools.report.common import (
+    Summary,
     add_current_loop_figures,
     add_log_energy_figures,
     max_abs,
 )
 from halfev_ros.tools.report.diagnostics import node_statuses
+from halfev_ros.tools.report.log import Log
 from halfev_ros.tools.report.motor_bench import summarize_bench
 from halfev_ros.tools.report.three_wheeler import add_three_wheeler
 
 
-def summarize(log):
+def summarize(log: Log) -> Summary:
     """The summary dict of ``log``; its keys depend on ``log.layout``."""
     if log.layout == "motor_bench":
         out = summarize_bench(log)
@@ -32,7 +34,7 @@ def summarize(log):
     return out
 
 
-def summarize_vehicle(log):
+def summarize_vehicle(log: Log) -> Summary:
     """Summary of a vehicle log (half_ev, and the common part of three_wheeler)."""
     t = log.t
     slip = log.column("slip")
@@ -52,7 +54,7 @@ def summarize_vehicle(log):
     elif position is not None:
         distance = float(position[-1] - position[0])
         distance_source = "plant_state.position"
-    out = {
+    out: Summary = {
         "bag": log.path,
         "scenario": log.scenario_name or None,
         "source": log.custom.get("halfev.source") or None,
@@ -79,17 +81,19 @@ def summarize_vehicle(log):
     return out
 
 
-def _segment_cycles(log):
+def _segment_cycles(log: Log) -> list[str | None]:
     """The ``cycle`` key of every segment of the stored scenario (None where none)."""
     try:
-        data = yaml.safe_load(log.scenario.text) if log.scenario is not None else None
+        if log.scenario is None:
+            return []
+        data = yaml.safe_load(log.scenario.text)
         segs = data["scenario"]["segments"]
         return [seg.get("cycle") if isinstance(seg, dict) else None for seg in segs]
     except (yaml.YAMLError, KeyError, TypeError):
         return []
 
 
-def add_cycle_phases(log, out):
+def add_cycle_phases(log: Log, out: Summary) -> None:
     """Per phase of each drive-cycle segment (WLTC Low/Medium/High/Extra High, UDDS phases
     1 and 2, :data:`halfev_ros.config.cycles.CYCLE_PHASES`): the tracking figures, the
     distance [m], the net DC energy [Wh] and Wh/km, as ``segments[i]["phases"]``."""

@@ -4,12 +4,17 @@
 
 import math
 import os
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from halfev_ros.io import bag
 from halfev_ros.io.atomic import atomic_path
-from halfev_ros.tools.report.common import ReportError, step_of
+from halfev_ros.tools.report.common import Progress, ReportError, Window, step_of
+
+if TYPE_CHECKING:
+    from halfev_ros.tools.report.log import Log
 
 ODOMETRY_FIELDS = ("position.x", "position.y", "position.z", "orientation.x", "orientation.y",
                    "orientation.z", "orientation.w", "linear.x", "linear.y", "linear.z",
@@ -18,7 +23,7 @@ DECODED_TYPES = ("sensor_msgs/msg/JointState", "sensor_msgs/msg/BatteryState",
                  "nav_msgs/msg/Odometry")
 
 
-def _odometry_values(msg):
+def _odometry_values(msg: Any) -> list[float]:
     """The values of :data:`ODOMETRY_FIELDS` (pose in the odom frame, twist in the child's)."""
     p, q = msg.pose.pose.position, msg.pose.pose.orientation
     lin, ang = msg.twist.twist.linear, msg.twist.twist.angular
@@ -54,7 +59,7 @@ def _decoded_table(path, topic, type_name):
             np.asarray(rows, dtype=np.float64).reshape(len(times), len(header or [])))
 
 
-def csv_file_name(topic, namespace):
+def csv_file_name(topic: str, namespace: str | None) -> str:
     """``phase_currents.csv`` for ``/car1/phase_currents`` (namespace dropped), ``clock.csv``."""
     base = topic
     if namespace and topic.startswith(namespace.rstrip("/") + "/"):
@@ -62,7 +67,8 @@ def csv_file_name(topic, namespace):
     return base.strip("/").replace("/", "_") + ".csv"
 
 
-def write_csv(log, names, out_dir, window=None, progress=None):
+def write_csv(log: "Log", names: Sequence[str], out_dir: str, window: Window | None = None,
+              progress: Progress | None = None) -> list[tuple[str, int]]:
     """Write one CSV per topic of ``names``; returns ``[(path, rows)]``."""
     step = step_of(progress)
     written = []

@@ -6,6 +6,10 @@ per-wheel summary figures and panels, and the shading of the inclined segments.
 Figures defined in docs/report.md ("three_wheeler").
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from halfev_ros.tools.report.common import WHEELS_3W, max_abs
@@ -20,8 +24,14 @@ from halfev_ros.tools.report.panels import (
 )
 from halfev_ros.units import KMH_PER_MPS, RPM_PER_RAD_S
 
+if TYPE_CHECKING:
 
-def add_three_wheeler(log, out):
+    from matplotlib.axes import Axes
+
+    from halfev_ros.tools.report.common import FloatArray, Panel, Summary, Window
+    from halfev_ros.tools.report.log import Log
+
+def add_three_wheeler(log: Log, out: Summary) -> None:
     """Per-wheel figures of a three_wheeler log, added to the vehicle summary ``out``."""
     t = log.t
     by_name = {g["name"]: g for g in out["segments"]}
@@ -44,17 +54,18 @@ def add_three_wheeler(log, out):
                                     for w, _ in WHEELS_3W}
     out["min_normal_load_N"] = {w: float(np.min(_normal_load(log, w))) for w, _ in WHEELS_3W}
     if "motor_speed" in log.state:
-        out["peak_motor_speed_rpm"] = max_abs(log.column("motor_speed")) * RPM_PER_RAD_S
+        peak = max_abs(log.column("motor_speed"))
+        out["peak_motor_speed_rpm"] = None if peak is None else peak * RPM_PER_RAD_S
     if "motor_shaft_torque" in log.state:
         out["peak_motor_shaft_torque_Nm"] = max_abs(log.column("motor_shaft_torque"))
 
 
-def _normal_load(log, wheel):
+def _normal_load(log: Log, wheel: str) -> FloatArray:
     """Normal load [N] of one three_wheeler wheel (the front one is ``normal_load_front``)."""
     return log.column("normal_load_front" if wheel == "front" else f"normal_load_{wheel}")
 
 
-def _segment_shading(ax, log, window):
+def _segment_shading(ax: Axes, log: Log, window: Window | None) -> None:
     """Shade the inclined segments and name every segment, with its road and slope, on a
     time axis along the top of the panel (clear of the data and the legend)."""
     if log.scenario is None:
@@ -80,21 +91,22 @@ def _segment_shading(ax, log, window):
     top.tick_params(length=0, pad=2)
 
 
-def _shaded(panel):
+def _shaded(panel: Panel) -> Panel:
     """``panel`` followed by the segment shading (three_wheeler figures)."""
-    def draw(ax, log, window):
+    def draw(ax: Axes, log: Log, window: Window | None) -> None:
         panel(ax, log, window)
         _segment_shading(ax, log, window)
     draw.__name__ = panel.__name__
     return draw
 
 
-def _per_wheel(ax, log, window, quantity, scale=1.0):
+def _per_wheel(ax: Axes, log: Log, window: Window | None, quantity: str,
+               scale: float = 1.0) -> None:
     """One line per wheel of plant_state ``<quantity>_<wheel>``. On a straight road the
     rear wheels are equal: one line then, named for both (a second one on top would hide
     the first, also when dashed, as a dense series is drawn as its envelope). The front
     wheel is drawn broad and pale beneath the rear ones."""
-    def series(w):
+    def series(w: str) -> FloatArray:
         return _normal_load(log, w) if quantity == "normal_load" else log.column(
             f"{quantity}_{w}")
 
@@ -110,7 +122,7 @@ def _per_wheel(ax, log, window, quantity, scale=1.0):
         plot(ax, log.t, series(w) * scale, window, text, **style)
 
 
-def panel_speed_3w(ax, log, window):
+def panel_speed_3w(ax: Axes, log: Log, window: Window | None) -> None:
     t, r = log.t, log.wheel_radius
     plot(ax, t, log.column("vehicle_speed") * KMH_PER_MPS, window, "vehicle speed v")
     plot(ax, t, log.column("wheel_speed") * r * KMH_PER_MPS, window,
@@ -125,14 +137,14 @@ def panel_speed_3w(ax, log, window):
     ax.set_title("Vehicle and wheel speed")
 
 
-def panel_slip_3w(ax, log, window):
+def panel_slip_3w(ax: Axes, log: Log, window: Window | None) -> None:
     _per_wheel(ax, log, window, "slip")
     segment_marks(ax, log, window)
     ax.set_ylabel("slip ratio [1]")
     ax.set_title("Longitudinal slip per wheel")
 
 
-def panel_torque_3w(ax, log, window):
+def panel_torque_3w(ax: Axes, log: Log, window: Window | None) -> None:
     t, r = log.t, log.wheel_radius
     plot(ax, t, log.column("motor_torque"), window, "motor torque at the carrier G·Te")
     plot(ax, t, log.column("tire_force") * r, window, "rear tire torque (Fx,rl + Fx,rr)·r",
@@ -145,7 +157,7 @@ def panel_torque_3w(ax, log, window):
     ax.set_title("Motor torque (through the gear and the differential)")
 
 
-def panel_tire_forces(ax, log, window):
+def panel_tire_forces(ax: Axes, log: Log, window: Window | None) -> None:
     _per_wheel(ax, log, window, "tire_force")
     ax.axhline(0.0, color="0.6", linewidth=0.6)
     segment_marks(ax, log, window)
@@ -153,34 +165,34 @@ def panel_tire_forces(ax, log, window):
     ax.set_title("Horizontal (longitudinal) tire forces")
 
 
-def panel_normal_loads(ax, log, window):
+def panel_normal_loads(ax: Axes, log: Log, window: Window | None) -> None:
     _per_wheel(ax, log, window, "normal_load")
     segment_marks(ax, log, window)
     ax.set_ylabel("normal load Fz [N]")
     ax.set_title("Vertical tire forces (normal loads)")
 
 
-def panel_velocity(ax, log, window):
+def panel_velocity(ax: Axes, log: Log, window: Window | None) -> None:
     plot(ax, log.t, log.column("vehicle_speed"), window, "vehicle velocity V")
     if log.speed_ref is not None:
         plot(ax, log.t, log.speed_ref, window, "reference", color="k", linestyle=":",
               linewidth=1.2)
     segment_marks(ax, log, window)
     ax.set_ylabel("velocity [m/s]")
-    kmh = ax.secondary_yaxis("right", functions=(lambda x: x * KMH_PER_MPS,
-                                                 lambda x: x / KMH_PER_MPS))
+    kmh = ax.secondary_yaxis("right", functions=(lambda x: np.multiply(x, KMH_PER_MPS),
+                                                 lambda x: np.divide(x, KMH_PER_MPS)))
     kmh.set_ylabel("velocity [km/h]")
     ax.set_title("Vehicle velocity")
 
 
-def panel_wheel_rpm(ax, log, window):
+def panel_wheel_rpm(ax: Axes, log: Log, window: Window | None) -> None:
     _per_wheel(ax, log, window, "wheel_rpm")
     segment_marks(ax, log, window)
     ax.set_ylabel("wheel speed [rpm]")
     ax.set_title("Wheel speed per wheel")
 
 
-PANELS_3W = {
+PANELS_3W: dict[str, list[Panel]] = {
     "speed": [_shaded(panel_speed_3w), _shaded(panel_speed_error)],
     "slip": [_shaded(panel_slip_3w)],
     "torque": [_shaded(panel_torque_3w)],

@@ -12,16 +12,30 @@ road of each sample is the one whose peak friction is nearest to the logged
 is drawn as the utilised friction Fx/Fz, each operating point at its own normal load.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from halfev_ros.model.plant.tire import ROADS, TIRE_MODELS, peak, tire_coefficients, tire_force
+
+if TYPE_CHECKING:
+    from typing import Any
+
+    import numpy.typing as npt
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+    from halfev_ros.tools.report.common import Window
+    from halfev_ros.tools.report.log import Log
 
 MAX_POINTS = 4000           # operating points drawn per road
 ROAD_COLORS = {"dry": "tab:brown", "wet": "tab:blue", "snow": "tab:gray", "ice": "tab:cyan"}
 DEFAULT_TIRE_MODEL = "pacejka89"
 
 
-def has_traction(log):
+def has_traction(log: Log) -> bool:
     """True when the log can draw the traction figure: layout half_ev (one driven tire
     whose load is normal_load_front; the three-wheeler's common slots are axle totals of
     two tires) with slip and tire_force."""
@@ -29,12 +43,12 @@ def has_traction(log):
             and "normal_load_front" in log.state)
 
 
-def _tire_model(log):
+def _tire_model(log: Log) -> str:
     model = log.plant_param("tire_model")
     return model if model in TIRE_MODELS else DEFAULT_TIRE_MODEL
 
 
-def road_of_samples(log, model, fz):
+def road_of_samples(log: Log, model: str, fz: float) -> npt.NDArray[np.object_]:
     """Road name per sample, from ``road_peak_mu`` (all ``dry`` when it is not logged)."""
     mu = log.state.get("road_peak_mu")
     if mu is None:
@@ -44,7 +58,7 @@ def road_of_samples(log, model, fz):
     return np.array(ROADS, dtype=object)[idx]
 
 
-def traction_data(log, window=None):
+def traction_data(log: Log, window: Window | None = None) -> dict[str, dict[str, Any]]:
     """{road: dict(t, slip, force, fz, peak_slip, peak_mu)} of the samples in ``window``."""
     model = _tire_model(log)
     keep = np.ones(log.t.shape, dtype=bool)
@@ -70,12 +84,12 @@ def traction_data(log, window=None):
     return out
 
 
-def _thin(n):
+def _thin(n: int) -> int:
     """Index step that keeps at most MAX_POINTS of ``n`` samples."""
     return max(n // MAX_POINTS, 1)
 
 
-def _slip_panel(ax, data):
+def _slip_panel(ax: Axes, data: dict[str, dict[str, Any]]) -> None:
     t_all = np.sort(np.concatenate([d["t"] for d in data.values()]))
     for road, d in data.items():
         color = ROAD_COLORS.get(road, "k")
@@ -92,7 +106,7 @@ def _slip_panel(ax, data):
     ax.set_title("driven wheel slip and the road's peak slip (+-)", fontsize=9)
 
 
-def _curve_panel(ax, data, model):
+def _curve_panel(ax: Axes, data: dict[str, dict[str, Any]], model: str) -> None:
     """Every operating point at its own normal load: the utilised friction Fx/Fz against
     the slip, over the road's curve Fx(s, Fz)/Fz drawn at the loads the points had (the
     band spans their 5-95 % range of Fz; the line is at the median)."""
@@ -123,7 +137,7 @@ def _curve_panel(ax, data, model):
                  "its own normal load", fontsize=9)
 
 
-def _limit_panel(ax, log, window):
+def _limit_panel(ax: Axes, log: Log, window: Window | None) -> None:
     """speed_pi's demand ``current_ref`` and the traction control's ``traction_ref`` [A]."""
     keep = np.ones(log.t.shape, dtype=bool)
     if window is not None:
@@ -133,14 +147,15 @@ def _limit_panel(ax, log, window):
     if log.current_ref is not None:
         ax.plot(t[::k], log.current_ref[keep][::k], "-", color="tab:gray", lw=1.0,
                 label="current_ref (speed_pi's demand)")
-    ax.plot(t[::k], log.traction_ref[keep][::k], "-", color="tab:red", lw=1.0,
-            label="traction_ref (after traction control)")
+    if log.traction_ref is not None:
+        ax.plot(t[::k], log.traction_ref[keep][::k], "-", color="tab:red", lw=1.0,
+                label="traction_ref (after traction control)")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("pair current [A]")
     ax.set_title("current reference before and after traction control", fontsize=9)
 
 
-def draw_traction(fig, log, window=None):
+def draw_traction(fig: Figure, log: Log, window: Window | None = None) -> bool:
     """The panels into the matplotlib ``fig``; returns False when there is nothing to draw."""
     data = traction_data(log, window)
     if not data:

@@ -10,9 +10,22 @@ with each phase on its own line. Zoomed in (``--window``) to a few periods the
 phases are drawn as lines, as before.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from halfev_ros.tools.report.draw import MAX_POINTS, pieces, window_slice
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+    from typing import Any
+
+    import numpy.typing as npt
+    from matplotlib.axes import Axes
+
+    from halfev_ros.tools.report.common import FloatArray, Window
 
 MAX_PERIODS = 30        # electrical periods in a span above which the span is summarized
 # inset axes, fraction of the panel (x, y, w, h): right of the panel, below its legend, so
@@ -21,7 +34,7 @@ INSET_BOUNDS = (1.09, 0.0, 0.24, 0.52)
 INSET_SEARCH = 2000     # samples either side of the middle searched for the inset's period
 
 
-def rising_edges(y):
+def rising_edges(y: npt.ArrayLike) -> npt.NDArray[np.int64]:
     """Indices where ``y`` goes above half its typical amplitude after having been below
     minus half of it: one per electrical period of a phase waveform (six-step currents
     rest at zero for a third of the period, so plain zero crossings would count twice).
@@ -41,14 +54,15 @@ def rising_edges(y):
     return idx[1:][(lv[1:] == 1) & (lv[:-1] == -1)]
 
 
-def many_periods(t, y, window):
+def many_periods(t: npt.ArrayLike, y: npt.ArrayLike, window: Window | None) -> bool:
     """True when phase ``y`` sampled at ``t`` goes through more than :data:`MAX_PERIODS`
     electrical periods in ``window`` (None: all of ``t``)."""
     sl = window_slice(np.asarray(t, dtype=np.float64), window)
     return rising_edges(np.asarray(y)[sl]).size > MAX_PERIODS
 
 
-def _bins(t, y, window, points=MAX_POINTS):
+def _bins(t: FloatArray, y: FloatArray, window: Window | None,
+          points: int = MAX_POINTS) -> tuple[FloatArray, ...]:
     """Per time bin of ``y`` (rows: samples, columns: phases), all phases together: the
     bin start times, the low and the high, the RMS and the amplitude (largest ``|y|``);
     NaN between the pieces of a gapped series."""
@@ -61,7 +75,7 @@ def _bins(t, y, window, points=MAX_POINTS):
     reducers = (np.minimum.reduceat, np.maximum.reduceat, np.add.reduceat, np.maximum.reduceat)
     parts = pieces(t) if t.size else []
     nb = max(points // (2 * max(len(parts), 1)), 16)
-    cols = [[] for _ in range(5)]
+    cols: list[list[FloatArray]] = [[] for _ in range(5)]
     for p in parts:
         tp = t[p]
         span = tp[-1] - tp[0]
@@ -73,13 +87,14 @@ def _bins(t, y, window, points=MAX_POINTS):
                                  for f, x in zip(reducers, per_sample, strict=True)]
         values[3] = np.sqrt(values[3] / counts)
         for col, v in zip(cols, values, strict=False):
-            col += [v, [np.nan]]
+            col += [v, np.full(1, np.nan)]
     if not parts:
         return (t,) * 5
     return tuple(np.concatenate(col[:-1]) for col in cols)
 
 
-def summarized_phases(ax, t, y, window, names, level):
+def summarized_phases(ax: Axes, t: FloatArray, y: FloatArray, window: Window | None,
+                      names: Sequence[str], level: str) -> int:
     """Over a long span: the range of the phases ``y`` per time bin as a band, and their
     ``level`` per bin as a line, ``"rms"`` (currents) or ``"amplitude"`` (EMF: largest
     ``|y|``); returns the bins drawn."""
@@ -96,7 +111,7 @@ def summarized_phases(ax, t, y, window, names, level):
     return tb.size
 
 
-def _finest_run(t):
+def _finest_run(t: FloatArray) -> slice:
     """Slice of the longest run of ``t`` sampled at its finest step (a sample log is
     decimated between its full-rate windows; a period there would be aliased)."""
     dt = np.diff(t)
@@ -107,7 +122,7 @@ def _finest_run(t):
     return slice(int(starts[k]), int(stops[k]) + 1)
 
 
-def _one_period(t, y, window):
+def _one_period(t: FloatArray, y: FloatArray, window: Window | None) -> slice | None:
     """Slice of one electrical period of phase column 0 of ``y``, in the middle of the
     longest finest-sampled run of ``window``; None when there is no whole period."""
     t = np.asarray(t, dtype=np.float64)
@@ -126,8 +141,10 @@ def _one_period(t, y, window):
     return slice(int(edges[k]), int(edges[k + 1]) + 1)
 
 
-def period_inset(ax, t, y, window, names, unit, colors=None, marker=None, period=None,
-                 note=None):
+def period_inset(ax: Axes, t: FloatArray, y: FloatArray, window: Window | None,
+                 names: Sequence[str], unit: str, colors: Sequence[str] | None = None,
+                 marker: str | None = None, period: slice | None = None,
+                 note: str | None = None) -> Axes | None:
     """Inset of one electrical period of the phases ``y`` (columns named ``names``) in
     ``window`` with each phase as a line; nothing when no whole period is found.
     ``period``: the slice of that period when the caller found it; ``note``: what the
@@ -140,7 +157,7 @@ def period_inset(ax, t, y, window, names, unit, colors=None, marker=None, period
     inset = ax.inset_axes(INSET_BOUNDS)
     tt = (t[sl] - t[sl][0]) * 1e3
     for i, name in enumerate(names):
-        kw = {"color": colors[i]} if colors else {}
+        kw: dict[str, Any] = {"color": colors[i]} if colors else {}
         inset.plot(tt, y[sl, i], linewidth=0.9, label=name, marker=marker, markersize=2, **kw)
     inset.set_title(f"one electrical period at t = {t[sl][0]:.3f} s"
                     + (f"\n{note}" if note else ""), fontsize=7)
@@ -160,7 +177,7 @@ for _k, _code in enumerate((0b100, 0b110, 0b010, 0b011, 0b001, 0b101)):
 del _k, _code
 
 
-def hall_angle(t, codes):
+def hall_angle(t: FloatArray, codes: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
     """Electrical angle ``theta_e + hall_offset`` [rad, unwrapped] at the Hall edges:
     ``(edge times, angles)``; an edge is placed halfway between the last sample of a
     sector and the first of the next (forward or backward by one sector; an invalid code
@@ -183,7 +200,9 @@ def hall_angle(t, codes):
     return np.asarray(times), np.asarray(angles)
 
 
-def hall_emf_period(th, codes, t_speed, w_m, ke, hall_offset, window):
+def hall_emf_period(th: npt.ArrayLike, codes: npt.ArrayLike, t_speed: FloatArray,
+                    w_m: FloatArray, ke: float, hall_offset: float,
+                    window: Window | None) -> tuple[FloatArray, FloatArray] | None:
     """One electrical period of the back-EMF at the current-loop samples, from the Hall
     edges (current loop) and the rotor speed: ``(t, columns Eab and ea [V])`` or None.
 
@@ -218,7 +237,7 @@ def hall_emf_period(th, codes, t_speed, w_m, ke, hall_offset, window):
     return t, np.column_stack([ea - eb, ea])
 
 
-def headroom(ax, share=0.75):
+def headroom(ax: Axes, share: float = 0.75) -> None:
     """Raise the top of the y axis so that an inset in the upper part of the panel clears
     the data."""
     lo, hi = ax.get_ylim()
