@@ -39,6 +39,7 @@ import argparse
 import math
 import sys
 import time
+from collections.abc import Callable, Sequence
 
 from halfev_ros.config.params import ConfigError
 from halfev_ros.tools.bench.common import (
@@ -52,7 +53,7 @@ from halfev_ros.tools.bench.report import Report, print_report
 from halfev_ros.tools.output import quiet_broken_pipe
 
 
-def bench(args):
+def bench(args: argparse.Namespace) -> int:
     """The whole benchmark: measure, then print the report. Returns the exit status."""
     from halfev_ros.tools.bench.measure import measure, settings
     s = settings(args)
@@ -64,7 +65,7 @@ def bench(args):
     return 1 if rep.errors else 0
 
 
-def write_params(args):
+def write_params(args: argparse.Namespace) -> int:
     """``--write-params FILE``: the params file of one vehicle's graph, for node-by-node starts."""
     from halfev_ros.graph.params import node_parameters, write_params_file
     from halfev_ros.graph.processes import PROCESS_START_DELAY
@@ -78,8 +79,8 @@ def write_params(args):
     return 0
 
 
-def _positive(kind):
-    def parse(text):
+def _positive(kind: type[int] | type[float]) -> Callable[[str], float]:
+    def parse(text: str) -> float:
         try:
             value = kind(text)
         except ValueError:
@@ -90,7 +91,7 @@ def _positive(kind):
     return parse
 
 
-def _add_run_size_options(ap):
+def _add_run_size_options(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--quick", action="store_true",
                     help="short runs, 1 repeat, fewer scale points (< 1 min)")
     ap.add_argument("--repeats", type=_positive(int), default=None,
@@ -124,7 +125,7 @@ def _add_run_size_options(ap):
                     help="give up on one run after this many wall seconds")
 
 
-def _add_role_options(ap):
+def _add_role_options(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--write-params", metavar="FILE", default=None,
                     help="write the params file of one vehicle's graph (for ros2 run style "
                          "starts) and exit")
@@ -147,8 +148,9 @@ def _add_role_options(ap):
     ap.add_argument("--settle", type=float, default=0.0, help=argparse.SUPPRESS)
 
 
-def build_parser():
-    ap = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0],
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``halfev-bench`` (and of its child processes' roles)."""
+    ap = argparse.ArgumentParser(prog=PROG, description=(__doc__ or "").split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter,
                                  epilog="Figures and targets are explained in "
                                         "docs/performance.md.")
@@ -157,7 +159,7 @@ def build_parser():
     return ap
 
 
-def run_role(args, ros_args):
+def run_role(args: argparse.Namespace, ros_args: Sequence[str]) -> int:
     """One part of the benchmark in this process (a child the benchmark started).
 
     Each role imports only what it runs: a stand-in process starts without the model.
@@ -173,9 +175,10 @@ def run_role(args, ros_args):
 
 
 @quiet_broken_pipe
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``halfev-bench``; the exit status: 0 ok, 1 a measurement failed, 2 bad input."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    ros_args = []
+    ros_args: list[str] = []
     if "--ros-args" in argv:  # the controllers role takes node arguments like any ROS executable
         i = argv.index("--ros-args")
         argv, ros_args = argv[:i], argv[i:]

@@ -8,11 +8,21 @@ import re
 import sys
 import threading
 import time
+from collections.abc import Callable, Iterable, Iterator, MutableMapping
+from typing import TYPE_CHECKING, Any
 
 import halfev_ros
 from halfev_ros import contract
 from halfev_ros.errors import UserError
 from halfev_ros.rosenv import apply_safe_defaults
+
+if TYPE_CHECKING:
+    from rclpy.context import Context
+    from rclpy.executors import Executor
+    from rclpy.task import Future
+
+    from halfev_ros.config.params import Config
+    from halfev_ros.config.scenario import Scenario
 
 PROG = "halfev-bench"
 # Loop rates [Hz] of the multi-process runs; GRAPH_RATE also stamps the bare pattern's recorder.
@@ -40,12 +50,17 @@ LOG_TAIL = 5
 # Exit status of a benchmark stopped by Ctrl-C (128 + SIGINT).
 EXIT_INTERRUPTED = 130
 
+# The run sizes of measure.settings; a case of graphcases (JSON to a child) and its result.
+Settings = dict[str, Any]
+Case = dict[str, Any]
+Result = dict[str, Any]
+
 
 class BenchError(UserError, RuntimeError):
     """A measurement could not be taken; the message says which and why."""
 
 
-def prepare_environment(env=os.environ):
+def prepare_environment(env: MutableMapping[str, str] = os.environ) -> MutableMapping[str, str]:
     """DDS-safe defaults, a private ROS_HOME, a domain id and an importable package for
     children."""
     apply_safe_defaults(env)
@@ -64,14 +79,14 @@ def prepare_environment(env=os.environ):
     return env
 
 
-def bench_ns(name):
+def bench_ns(name: str) -> str:
     """Namespace of the benchmark's graphs: under a prefix of this benchmark run (set once by the
     parent, inherited by its children), so that other graphs in the same domain cannot mix in."""
     prefix = os.environ.setdefault(NS_ENV, f"/halfev_bench_{os.getpid()}")
     return f"{prefix}/{name}"
 
 
-def foreign_nodes(context, wait=1.0):
+def foreign_nodes(context: "Context", wait: float = 1.0) -> list[str]:
     """Nodes of other programs in this ROS domain (outside the benchmark's namespace prefix)."""
     from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
@@ -90,7 +105,7 @@ def foreign_nodes(context, wait=1.0):
         probe.destroy_node()
 
 
-def vm_hwm_mb(pid="self"):
+def vm_hwm_mb(pid: int | str = "self") -> float | None:
     """Peak resident set size (VmHWM) of a process in MB, or None when it is gone."""
     try:
         with open(f"/proc/{pid}/status", encoding="ascii") as fh:
@@ -102,9 +117,9 @@ def vm_hwm_mb(pid="self"):
     return None
 
 
-def descendants(root):
+def descendants(root: int) -> list[int]:
     """Process ids of every descendant of ``root`` (from /proc)."""
-    children = {}
+    children: dict[int, list[int]] = {}
     for entry in os.listdir("/proc"):
         if not entry.isdigit():
             continue
@@ -127,13 +142,13 @@ class RssSampler:
     """Samples the VmHWM of every descendant process while a run goes on; ``total_mb`` sums
     the peaks."""
 
-    def __init__(self, period=0.2):
+    def __init__(self, period: float = 0.2) -> None:
         self.period = period
-        self.peaks = {}
+        self.peaks: dict[int, float] = {}
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="rss_sampler", daemon=True)
 
-    def _loop(self):
+    def _loop(self) -> None:
         me = os.getpid()
         while not self._stop.is_set():
             for pid in descendants(me):
@@ -142,21 +157,22 @@ class RssSampler:
                     self.peaks[pid] = max(mb, self.peaks.get(pid, 0.0))
             self._stop.wait(self.period)
 
-    def __enter__(self):
+    def __enter__(self) -> "RssSampler":
         self._thread.start()
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         self._stop.set()
         self._thread.join()
 
     @property
-    def total_mb(self):
+    def total_mb(self) -> float:
+        """The sum of the peaks [MB] of every process sampled."""
         return sum(self.peaks.values())
 
 
 @contextlib.contextmanager
-def captured_output(path):
+def captured_output(path: str) -> Iterator[None]:
     """Send this process's stdout/stderr (and so its children's) to ``path`` for the block."""
     sys.stdout.flush()
     sys.stderr.flush()
@@ -175,7 +191,8 @@ def captured_output(path):
             os.close(f)
 
 
-def tail(path, lines=12):
+def tail(path: str, lines: int = 12) -> str:
+    """The last ``lines`` lines of the text file ``path`` ("" when it cannot be read)."""
     try:
         with open(path, encoding="utf-8", errors="replace") as fh:
             return "".join(fh.readlines()[-lines:]).rstrip()
@@ -183,20 +200,21 @@ def tail(path, lines=12):
         return ""
 
 
-def parse_run_complete(text, where):
+def parse_run_complete(text: str, where: str) -> tuple[float, float]:
     """(sim s, wall s) of the plant's "run complete" log line; wall from the real-time factor
     (three significant digits more than the rounded wall figure)."""
     found = RUN_COMPLETE.findall(text)
     if not found:
         raise BenchError(f"{where}: no 'run complete' line from the plant in its log output")
-    sim, wall, rtf = found[-1]
-    sim, wall = float(sim), float(wall)
+    sim_text, wall_text, rtf = found[-1]
+    sim, wall = float(sim_text), float(wall_text)
     if rtf != "inf" and float(rtf) > 0:
         wall = sim / float(rtf)
     return sim, wall
 
 
-def expected_messages(n_ticks, ratio, publish_clock=True, final_row=False):
+def expected_messages(n_ticks: int, ratio: int, publish_clock: bool = True,
+                      final_row: bool = False) -> int:
     """Messages the graph publishes in ``n_ticks`` current-loop ticks, per the contract's loops;
     ``final_row``: a completed run's plant publishes its end-of-run plant_state row too."""
     n_speed = n_ticks // ratio
@@ -204,14 +222,16 @@ def expected_messages(n_ticks, ratio, publish_clock=True, final_row=False):
     return n_ticks * len(CURRENT_TOPICS) + n_speed * len(speed) + (1 if final_row else 0)
 
 
-def rate_overrides(current_rate, speed_rate):
+def rate_overrides(current_rate: float, speed_rate: float) -> dict[str, dict[str, float]]:
     """Overrides setting both loop rates for every node (each node reads its own keys)."""
     from halfev_ros.config.params import NODE_SPECS
     return {node: {"current_loop_rate": float(current_rate), "speed_loop_rate": float(speed_rate)}
             for node in NODE_SPECS}
 
 
-def load_inputs(scenario_name, vehicle, current_rate=GRAPH_RATE, speed_rate=SPEED_RATE):
+def load_inputs(scenario_name: str, vehicle: str | None, current_rate: float = GRAPH_RATE,
+                speed_rate: float = SPEED_RATE) -> tuple["Config", "Scenario"]:
+    """The config (both loop rates set) and the scenario of a benchmark run."""
     from halfev_ros.config.params import load_config
     from halfev_ros.config.scenario import Scenario
     scenario = Scenario.load(scenario_name)
@@ -219,11 +239,13 @@ def load_inputs(scenario_name, vehicle, current_rate=GRAPH_RATE, speed_rate=SPEE
     return config, scenario
 
 
-def bench_command(*args):
+def bench_command(*args: object) -> list[str]:
+    """The command line of a benchmark child: ``python -m halfev_ros.tools.bench ARGS``."""
     return [sys.executable, "-m", "halfev_ros.tools.bench"] + [str(a) for a in args]
 
 
-def spin_until_done(executor, futures, wall_limit, failed=lambda: None):
+def spin_until_done(executor: "Executor", futures: Iterable["Future"], wall_limit: float,
+                    failed: Callable[[], str | None] = lambda: None) -> None:
     """Spin (with timeouts: EventsExecutor must not spin unbounded) until every future is done."""
     t_end = time.monotonic() + wall_limit
     for fut in futures:
@@ -236,6 +258,6 @@ def spin_until_done(executor, futures, wall_limit, failed=lambda: None):
             executor.spin_until_future_complete(fut, timeout_sec=SPIN_SLICE)
 
 
-def progress(text):
+def progress(text: str) -> None:
     """A progress line on stderr (the report goes to stdout)."""
     print(f"{PROG}: {text}", file=sys.stderr, flush=True)

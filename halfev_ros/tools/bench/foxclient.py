@@ -7,14 +7,19 @@ many messages it read."""
 import asyncio
 import json
 import sys
+from collections.abc import Sequence
 
 SUBPROTOCOL = "foxglove.sdk.v1"
 
 
-async def read_all(url):
+async def read_all(url: str) -> int:
+    """Subscribe to every channel the Foxglove bridge at ``url`` advertises and read until it
+    closes; returns the number of data (binary) messages read."""
     import websockets
     n = 0
-    async with websockets.connect(url, subprotocols=[SUBPROTOCOL], max_size=None) as ws:
+    from websockets.typing import Subprotocol
+    async with websockets.connect(url, subprotocols=[Subprotocol(SUBPROTOCOL)],
+                                  max_size=None) as ws:
         sid = 0
         while True:
             try:
@@ -33,7 +38,8 @@ async def read_all(url):
                 n += 1
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
+    """``foxclient URL``: read the bridge at URL, print the message count."""
     argv = sys.argv[1:] if argv is None else argv
     print(f"read {asyncio.run(read_all(argv[0]))} messages", flush=True)
     return 0

@@ -6,12 +6,15 @@ In-process cases run in a fresh child (``--role inproc``), all cases of a sectio
 interleaved over the rounds; the child prints one result line per case.
 """
 
+import argparse
 import json
 import os
 import shutil
 import subprocess
 import sys
 import tempfile
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
 from halfev_ros.tools.bench.bare import recorded_count, run_bare_in_process
 from halfev_ros.tools.bench.common import (
@@ -31,6 +34,10 @@ from halfev_ros.tools.bench.common import (
     vm_hwm_mb,
 )
 
+if TYPE_CHECKING:
+    from halfev_ros.graph.inprocess import InProcessGraph
+    from halfev_ros.tools.bench.common import Case, Result
+
 # Warm-up runs (untimed) load compiled code and DDS once per kind of case.
 WARM_BARE_SPEED_TICKS = 10           # speed-loop ticks of the bare warm-up
 WARM_GRAPH_DURATION = 0.02           # sim seconds of the graph warm-up
@@ -40,8 +47,9 @@ CHILD_SPARE_LIMITS = 2
 CHILD_MARGIN = 60.0
 
 
-def graph_case(label, scen, veh, current_rate, record, duration, limit, vehicles=1,
-               foxglove=False):
+def graph_case(label: str, scen: str, veh: str | None, current_rate: float, record: bool,
+               duration: float, limit: float, vehicles: int = 1,
+               foxglove: bool = False) -> "Case":
     """An in-process case of the full graph: ``current_rate`` [Hz] with a 1 kHz speed loop,
     ``duration`` [s] of sim time, ``limit`` [s] of wall time; ``foxglove``: the Foxglove
     bridge of ``halfev-launch --foxglove`` runs with a client reading every channel."""
@@ -53,7 +61,7 @@ def graph_case(label, scen, veh, current_rate, record, duration, limit, vehicles
 class _Foxglove:
     """The bridge process and a reading client process, for a bench case."""
 
-    def __init__(self, names):
+    def __init__(self, names: Sequence[str]) -> None:
         import subprocess
         import sys
 
@@ -63,7 +71,8 @@ class _Foxglove:
         self.client = subprocess.Popen([sys.executable, "-m", "halfev_ros.tools.bench.foxclient",
                                         self.bridge.address], stdout=subprocess.DEVNULL)
 
-    def stop(self):
+    def stop(self) -> None:
+        """Stop the bridge, then its client (killed when it does not end)."""
         self.bridge.stop()
         try:
             self.client.wait(10.0)
@@ -72,13 +81,13 @@ class _Foxglove:
             self.client.wait()
 
 
-def bare_case(label, ticks, warmup, record, limit):
+def bare_case(label: str, ticks: int, warmup: int, record: bool, limit: float) -> "Case":
     """An in-process case of the bare stand-ins."""
     return dict(label=label, kind="bare", ticks=ticks, warmup=warmup, ratio=BARE_RATIO,
                 record=record, wall_limit=limit)
 
 
-def _graph_failures(graph):
+def _graph_failures(graph: "InProcessGraph") -> str | None:
     """The failed nodes of ``graph`` as one line, or None."""
     bad = graph.failed()
     if not bad:
@@ -86,8 +95,9 @@ def _graph_failures(graph):
     return "; ".join(f"{n.get_fully_qualified_name()}: {n.failure}" for n in bad)
 
 
-def run_graph_in_process(scenario_name, vehicle, current_rate, speed_rate, vehicles, duration,
-                         record, wall_limit, foxglove=False):
+def run_graph_in_process(scenario_name: str, vehicle: str | None, current_rate: float,
+                         speed_rate: float, vehicles: int, duration: float, record: bool,
+                         wall_limit: float, foxglove: bool = False) -> "Result":
     """One lockstep run of the real graph (``graph.inprocess.InProcessGraph``).
 
     Returns a dict: ticks/s per vehicle, real-time factor, published and recorded message
@@ -140,7 +150,7 @@ def run_graph_in_process(scenario_name, vehicle, current_rate, speed_rate, vehic
     return out
 
 
-def run_case_once(case):
+def run_case_once(case: "Case") -> "Result":
     """One run of an in-process case: {"ticks_per_s", "rtf", "published", "recorded"}."""
     if case["kind"] == "bare":
         tps, pub, rec = run_bare_in_process(bench_ns("bare"), case["ticks"], case["warmup"],
@@ -152,7 +162,7 @@ def run_case_once(case):
                                 case.get("foxglove", False))
 
 
-def _report_foreign_nodes():
+def _report_foreign_nodes() -> None:
     """Print the nodes of other programs in this domain as a result line labelled ``_domain``."""
     import rclpy
     from rclpy.context import Context
@@ -165,9 +175,9 @@ def _report_foreign_nodes():
         rclpy.try_shutdown(context=context)
 
 
-def _warm_up(cases):
+def _warm_up(cases: Sequence["Case"]) -> None:
     """Load compiled code and warm DDS once per kind of case, untimed."""
-    warm = {
+    warm: dict[str, Callable[[Case], object]] = {
         "bare": lambda c: run_bare_in_process(bench_ns("bare"), WARM_BARE_SPEED_TICKS * c["ratio"],
                                               0, c["ratio"], False, WARM_BARE_LIMIT),
         "graph": lambda c: run_graph_in_process(c["scenario"], c["vehicle"], GRAPH_RATE,
@@ -182,7 +192,7 @@ def _warm_up(cases):
             print(f"{PROG}: warm-up of the {kind} runs failed: {exc}", file=sys.stderr)
 
 
-def _run_rounds(cases, rounds):
+def _run_rounds(cases: Sequence["Case"], rounds: int) -> dict[str, "Result"]:
     """{label: result} of ``rounds`` rounds over ``cases``; a failed case stops with its error."""
     results = {c["label"]: {"label": c["label"], "ticks_per_s": [], "rtf": [], "published": 0,
                             "recorded": 0} for c in cases}
@@ -205,7 +215,7 @@ def _run_rounds(cases, rounds):
     return results
 
 
-def role_inproc(args):
+def role_inproc(args: argparse.Namespace) -> int:
     """Run the in-process cases of ``--spec`` (JSON ``{"rounds", "cases", "check_domain"}``).
 
     One run of every case per round, so that slow drifts of the machine's load hit all
@@ -224,7 +234,8 @@ def role_inproc(args):
     return 0
 
 
-def run_inproc_child(cases, rounds, wall_limit, check_domain=False):
+def run_inproc_child(cases: Sequence["Case"], rounds: int, wall_limit: float,
+                     check_domain: bool = False) -> dict[str, "Result"]:
     """Run in-process cases in a fresh child process, ``rounds`` interleaved rounds.
 
     A child of its own keeps the measured process free of earlier runs: its peak RSS is that of
@@ -246,7 +257,7 @@ def run_inproc_child(cases, rounds, wall_limit, check_domain=False):
             except subprocess.TimeoutExpired:
                 raise BenchError(f"in-process benchmark child did not finish: "
                                  f"{tail(path)}") from None
-        results = {}
+        results: dict[str, Result] = {}
         for line in proc.stdout.splitlines():
             if line.startswith(RESULT_TAG):
                 r = json.loads(line[len(RESULT_TAG):])

@@ -2,9 +2,24 @@
 # SPDX-License-Identifier: Apache-2.0
 """What ``halfev-bench`` measures, in the order it runs: the figures for the report."""
 
-from halfev_ros.tools.bench.common import GRAPH_RATE, BenchError, load_inputs, progress
+import argparse
+from typing import TYPE_CHECKING, Any
+
+from halfev_ros.tools.bench.common import (
+    GRAPH_RATE,
+    BenchError,
+    Case,
+    Result,
+    Settings,
+    load_inputs,
+    progress,
+)
 from halfev_ros.tools.bench.graphcases import bare_case, graph_case, run_inproc_child
-from halfev_ros.tools.bench.multiprocess import measure_processes
+from halfev_ros.tools.bench.multiprocess import ProcessFigures, measure_processes
+
+if TYPE_CHECKING:
+    from halfev_ros.config.scenario import Scenario
+    from halfev_ros.tools.bench.report import Report
 
 # Sim seconds of the untimed offline run that loads the compiled code.
 OFFLINE_WARM_UP = 0.01
@@ -17,21 +32,24 @@ REDUCED_RATE = 5000
 class Measurements:
     """The results of every section, as the report reads them."""
 
-    def __init__(self, scenario):
+    def __init__(self, scenario: "Scenario") -> None:
         self.scenario = scenario
-        self.main_cases, self.main, self.foreign = [], {}, []
-        self.proc = None                   # multiprocess.ProcessFigures
-        self.offline = {}                  # {record_current: [RTF per round]}
-        self.scale_cases, self.scale = [], {}
-        self.sweep = None                  # sim.sweep.bench.throughput figures
-        self.startup = None                # bench.startup figures of run_graph
+        self.main_cases: list[Case] = []
+        self.main: dict[str, Result] = {}
+        self.foreign: list[str] = []
+        self.proc = ProcessFigures()       # measure() sets the measured ones
+        self.offline: dict[bool, list[float]] = {}     # {record_current: [RTF per round]}
+        self.scale_cases: list[Case] = []
+        self.scale: dict[str, Result] = {}
+        self.sweep: dict[str, Any] | None = None   # sim.sweep.bench.throughput figures
+        self.startup: dict[str, Any] | None = None   # bench.startup figures of run_graph
 
 
-def settings(args):
+def settings(args: argparse.Namespace) -> Settings:
     """Run sizes of ``--quick`` and of the full benchmark; explicit options win."""
     quick = args.quick
 
-    def pick(value, quick_value, full_value):
+    def pick(value: Any, quick_value: Any, full_value: Any) -> Any:
         return value if value is not None else (quick_value if quick else full_value)
 
     s = {
@@ -53,7 +71,8 @@ def settings(args):
     return s
 
 
-def child_results(rep, what, cases, rounds, limit, check_domain=False):
+def child_results(rep: "Report", what: str, cases: list[Case], rounds: int, limit: float,
+                  check_domain: bool = False) -> dict[str, Result]:
     """{label: result} of ``cases`` run in a child; a failure is noted in ``rep`` and the
     cases get empty results."""
     try:
@@ -70,7 +89,7 @@ def child_results(rep, what, cases, rounds, limit, check_domain=False):
     return res
 
 
-def main_cases(s, scen, veh, limit):
+def main_cases(s: Settings, scen: str, veh: str, limit: float) -> list[Case]:
     """Sections 1 and 2 in one process, bare and graph cases alternating."""
     bare_ticks, warmup, sim = s["bare_ticks"], s["bare_warmup"], s["sim_time"]
     return [
@@ -84,7 +103,7 @@ def main_cases(s, scen, veh, limit):
     ]
 
 
-def scale_cases(s, scen, veh, limit):
+def scale_cases(s: Settings, scen: str, veh: str, limit: float) -> list[Case]:
     """Section 6: ``scale_ticks`` ticks per run, over the rates and the vehicle counts."""
     ticks = s["scale_ticks"]
     cases = [graph_case(f"scale_rate_{fc / 1000:g}k", scen, veh, fc, False, ticks / fc, limit)
@@ -94,10 +113,11 @@ def scale_cases(s, scen, veh, limit):
     return cases
 
 
-def measure_offline(rep, s, scen, veh, scenario):
+def measure_offline(rep: "Report", s: Settings, scen: str, veh: str,
+                    scenario: "Scenario") -> dict[bool, list[float]]:
     """{record_current: [RTF per round]} of the offline runner."""
     progress("offline runner")
-    offline = {}
+    offline: dict[bool, list[float]] = {}
     try:
         from halfev_ros.sim import runner as sim
         config, _ = load_inputs(scen, veh)
@@ -111,7 +131,8 @@ def measure_offline(rep, s, scen, veh, scenario):
     return offline
 
 
-def measure(rep, s, args, scenario):
+def measure(rep: "Report", s: Settings, args: argparse.Namespace,
+            scenario: "Scenario") -> Measurements:
     """Every measurement (progress on stderr); failures are noted in ``rep``."""
     limit, scen, veh, rounds = args.wall_limit, args.scenario, args.vehicle, s["repeats"]
     m = Measurements(scenario)
@@ -132,7 +153,7 @@ def measure(rep, s, args, scenario):
     return m
 
 
-def measure_sweep(rep):
+def measure_sweep(rep: "Report") -> dict[str, Any] | None:
     """Sweep throughput with 1 and 2 Dask workers (section 7), or None when it failed."""
     from halfev_ros.sim.sweep.bench import throughput
     progress(f"sweep runs: {SWEEP_POINTS} short_test points on 1 and 2 workers")

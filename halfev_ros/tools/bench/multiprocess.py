@@ -7,12 +7,15 @@ once the graph is connected); ``--process-method diff`` takes the difference of 
 and a short run (:func:`slope`) so that start-up and first-tick costs cancel out.
 """
 
+import argparse
+import functools
 import os
 import shutil
 import subprocess
 import sys
 import tempfile
-from typing import NamedTuple
+from collections.abc import Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, NamedTuple, TypeVar
 
 from halfev_ros.config.params import ConfigError
 from halfev_ros.graph.params import node_parameters, recorder_parameters, write_params_file
@@ -42,6 +45,11 @@ from halfev_ros.tools.bench.common import (
     tail,
 )
 
+if TYPE_CHECKING:
+    from halfev_ros.config.params import Config
+    from halfev_ros.tools.bench.common import Settings
+    from halfev_ros.tools.bench.report import Report
+
 # The controllers process idles in slices of this length between failure checks [s].
 IDLE_SLICE = 0.5
 # The split's plant may take this long beyond the wall limit [s] (start-up of two processes).
@@ -67,7 +75,8 @@ class SplitRun(NamedTuple):
     rss_mb: float
 
 
-def _bag_counts(out_dir, config, sim, ns, log_text, duration):
+def _bag_counts(out_dir: str, config: "Config", sim: float, ns: str, log_text: str,
+                duration: float) -> tuple[int, int, str]:
     """(published, recorded, note) of a recorded multi-process run of ``sim`` seconds."""
     from halfev_ros.io.bag import read_metadata
     meta = read_metadata(out_dir)
@@ -89,7 +98,8 @@ def _bag_counts(out_dir, config, sim, ns, log_text, duration):
     return published, recorded, note
 
 
-def run_graph_processes(scenario_name, vehicle, duration, record, wall_limit):
+def run_graph_processes(scenario_name: str, vehicle: str | None, duration: float, record: bool,
+                        wall_limit: float) -> ProcessRun:
     """One ``graph.processes.run_processes`` run of ``duration`` [s] sim: a :class:`ProcessRun`."""
     config, scenario = load_inputs(scenario_name, vehicle)
     tmp = tempfile.mkdtemp(prefix="halfev_bench_proc_")
@@ -110,7 +120,9 @@ def run_graph_processes(scenario_name, vehicle, duration, record, wall_limit):
             raise BenchError(f"halfev-launch --processes (recorder {'on' if record else 'off'}, "
                              f"{duration:g} s): {message}; last output:\n{tail(log)}")
         sim, wall = parse_run_complete(text, "halfev-launch --processes")
-        published, recorded, note = None, None, ""
+        published: int | None = None
+        recorded: int | None = None
+        note = ""
         if record:
             published, recorded, note = _bag_counts(out_dir, config, sim, ns, text, duration)
         return ProcessRun(sim, wall, published, recorded, rss.total_mb, note)
@@ -118,7 +130,8 @@ def run_graph_processes(scenario_name, vehicle, duration, record, wall_limit):
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def records_note(counts, ns, n_ticks, ratio, log_text, duration):
+def records_note(counts: Mapping[str, int], ns: str, n_ticks: int, ratio: int, log_text: str,
+                 duration: float) -> str:
     """Which topics of a recorded multi-process run came short, with the recorder's own summary."""
     short = []
     for name in CURRENT_TOPICS + SPEED_TOPICS:
@@ -132,7 +145,7 @@ def records_note(counts, ns, n_ticks, ratio, log_text, duration):
             + ("; recorder: " + " | ".join(summary) if summary else ""))
 
 
-def slope(short, long, what):
+def slope(short: tuple[float, float], long: tuple[float, float], what: str) -> float:
     """Real-time factor from a short and a long run: their difference removes the first-tick costs
     (lazy loading of compiled code, first deliveries) that both runs share."""
     (sim1, wall1), (sim2, wall2) = short, long
@@ -143,7 +156,7 @@ def slope(short, long, what):
     return (sim2 - sim1) / (wall2 - wall1)
 
 
-def role_controllers(args, ros_args):
+def role_controllers(args: argparse.Namespace, ros_args: Sequence[str]) -> int:
     """Driver, speed PI, current PI and commutation nodes in one process on one EventsExecutor.
 
     Node parameters and namespace come from ``--ros-args`` like any node's.
@@ -158,7 +171,7 @@ def role_controllers(args, ros_args):
     from halfev_ros.nodes.current_pi import CurrentPINode
     from halfev_ros.nodes.driver import DriverNode
     from halfev_ros.nodes.speed_pi import SpeedPINode
-    rclpy.init(args=[sys.argv[0]] + ros_args)
+    rclpy.init(args=[sys.argv[0], *ros_args])
     nodes = []
     try:
         for cls in (DriverNode, SpeedPINode, CurrentPINode, CommutationNode):
@@ -189,7 +202,8 @@ def role_controllers(args, ros_args):
         rclpy.try_shutdown()
 
 
-def _wait_split(procs, wall_limit, clog, plog):
+def _wait_split(procs: Sequence["subprocess.Popen[bytes]"], wall_limit: float, clog: str,
+                plog: str) -> None:
     """Wait for the split's plant (``procs[1]``); BenchError when either process failed."""
     controllers, plant = procs
     try:
@@ -205,13 +219,14 @@ def _wait_split(procs, wall_limit, clog, plog):
                          f"{tail(plog, LOG_TAIL)}")
 
 
-def run_two_process_split(scenario_name, vehicle, duration, wall_limit):
+def run_two_process_split(scenario_name: str, vehicle: str | None, duration: float,
+                          wall_limit: float) -> SplitRun:
     """Plant alone in one process (its installed executable), all controllers in another:
     a :class:`SplitRun`."""
     config, scenario = load_inputs(scenario_name, vehicle)
     tmp = tempfile.mkdtemp(prefix="halfev_bench_split_")
     ns = bench_ns("car1")
-    procs = []
+    procs: list[subprocess.Popen[bytes]] = []
     try:
         params = os.path.join(tmp, "car1.yaml")
         write_params_file(params, ns, node_parameters(config, scenario, "lockstep", duration,
@@ -234,7 +249,16 @@ def run_two_process_split(scenario_name, vehicle, duration, wall_limit):
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def process_rtf(label, method, run, s):
+Run = TypeVar("Run", ProcessRun, SplitRun)
+
+
+def _graph_run(scen: str, veh: str | None, record: bool, limit: float,
+               duration: float) -> ProcessRun:
+    return run_graph_processes(scen, veh, duration, record, limit)
+
+
+def process_rtf(label: str, method: str, run: Callable[[float], Run],
+                s: "Settings") -> tuple[float, list[Run]]:
     """RTF of one multi-process measurement by ``method``; returns (rtf, the runs)."""
     if method == "single":
         out = run(s["process_time"])
@@ -248,16 +272,17 @@ def process_rtf(label, method, run, s):
 class ProcessFigures:
     """What :func:`measure_processes` collects over the rounds."""
 
-    def __init__(self):
-        self.rtf = {k: [] for k in ("off", "on", "split")}   # per round
-        self.bare = []                  # ticks/s of the bare stand-ins per process, per round
+    def __init__(self) -> None:
+        self.rtf: dict[str, list[float]] = {k: [] for k in ("off", "on", "split")}  # per round
+        self.bare: list[float] = []     # ticks/s of the bare stand-ins per process, per round
         self.published = self.recorded = 0
-        self.notes = []
+        self.notes: list[str] = []
         self.rss_processes = self.rss_split = 0.0            # largest summed peak RSS [MB]
-        self.failed = set()
+        self.failed: set[str] = set()
 
 
-def _graph_rounds(rep, fig, s, scen, veh, limit):
+def _graph_rounds(rep: "Report", fig: ProcessFigures, s: "Settings", scen: str, veh: str | None,
+                  limit: float) -> None:
     """One round of the graph per process, recorder off and on."""
     for key, record in (("off", False), ("on", True)):
         if key in fig.failed:
@@ -266,7 +291,7 @@ def _graph_rounds(rep, fig, s, scen, veh, limit):
         try:
             rtf, runs = process_rtf(
                 label, s["process_method"],
-                lambda d, record=record: run_graph_processes(scen, veh, d, record, limit), s)
+                functools.partial(_graph_run, scen, veh, record, limit), s)
         except BenchError as exc:
             rep.error(label, exc)
             fig.failed.add(key)
@@ -275,13 +300,14 @@ def _graph_rounds(rep, fig, s, scen, veh, limit):
         for r in runs:
             fig.rss_processes = max(fig.rss_processes, r.rss_mb)
             if record:
-                fig.published += r.published
-                fig.recorded += r.recorded
+                fig.published += r.published or 0
+                fig.recorded += r.recorded or 0
                 if r.note:
                     fig.notes.append(r.note)
 
 
-def measure_processes(rep, s, scen, veh, limit):
+def measure_processes(rep: "Report", s: "Settings", scen: str, veh: str | None,
+                      limit: float) -> ProcessFigures:
     """Rounds of: bare stand-ins per process, graph per process (recorder off, on),
     two-process split. Returns a :class:`ProcessFigures`."""
     fig = ProcessFigures()

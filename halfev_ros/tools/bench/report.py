@@ -10,8 +10,16 @@ import os
 import statistics
 import sys
 import time
+from collections.abc import Iterable, Sequence
+from typing import TYPE_CHECKING, TypeVar
 
-from halfev_ros.tools.bench.common import GRAPH_RATE, PROG, progress
+from halfev_ros.tools.bench.common import GRAPH_RATE, PROG, Settings, progress
+
+if TYPE_CHECKING:
+    from halfev_ros.tools.bench.measure import Measurements
+
+Figure = float | None              # a figure of the report (None: not measured)
+F = TypeVar("F", bound=Figure)
 
 # Targets: (figure, comparison, threshold, text).
 TARGETS = (
@@ -50,22 +58,26 @@ THOUSANDS, TENS = 1000, 10
 US_PER_S = 1e6
 
 
-def median(values):
+def median(values: Iterable[float | None]) -> float:
+    """Median of the finite ``values``, NaN without any."""
     values = [v for v in values if v is not None and math.isfinite(v)]
     return statistics.median(values) if values else float("nan")
 
 
-def paired_ratio(numerators, denominators):
+def paired_ratio(numerators: Iterable[float | None],
+                 denominators: Iterable[float | None]) -> float:
     """Median over rounds of numerator/denominator measured in the same round."""
     return median([ratio(a, b) for a, b in zip(numerators, denominators, strict=False)])
 
 
-def ratio(a, b):
-    ok = a is not None and b is not None and math.isfinite(a) and math.isfinite(b) and b > 0
-    return a / b if ok else float("nan")
+def ratio(a: float | None, b: float | None) -> float:
+    """``a / b``, NaN when either is missing or not finite or ``b <= 0``."""
+    if a is None or b is None or not (math.isfinite(a) and math.isfinite(b) and b > 0):
+        return float("nan")
+    return a / b
 
 
-def fmt(value):
+def fmt(value: Figure) -> str:
     """A figure as text: integers as they are, floats to a sensible precision, missing as nan."""
     if isinstance(value, bool) or value is None:
         return "nan"
@@ -80,38 +92,42 @@ def fmt(value):
     return f"{value:.3f}"
 
 
-def runs_text(values):
+def runs_text(values: Sequence[Figure]) -> str:
+    """``runs: 1.0, 2.0`` of the per-round values."""
     return "runs: " + ", ".join(fmt(v) for v in values) if values else "no runs"
 
 
 class Report:
     """Figures (printed as ``name: value`` at the end), report lines and failures."""
 
-    def __init__(self):
-        self.figures = {}
-        self.errors = []
+    def __init__(self) -> None:
+        self.figures: dict[str, Figure] = {}
+        self.errors: list[str] = []
         self.published = 0
         self.recorded = 0
 
     @staticmethod
-    def section(title):
+    def section(title: str) -> None:
+        """Print the heading of a section."""
         print(f"\n== {title} ==", flush=True)
 
     @staticmethod
-    def line(text):
+    def line(text: str) -> None:
+        """Print one line of a section."""
         print("  " + text, flush=True)
 
-    def set(self, name, value):
+    def set(self, name: str, value: F) -> F:
+        """Keep figure ``name`` for the end of the report; returns ``value``."""
         self.figures[name] = value
         return value
 
-    def error(self, what, exc):
+    def error(self, what: str, exc: object) -> None:
         """Note a failed measurement (listed at the end of the report; progress on stderr now)."""
         text = str(exc) or repr(exc)
         self.errors.append(f"{what}: {text}")
         progress(f"FAILED {what}: {text.splitlines()[0]}")
 
-    def count(self, label, published, recorded):
+    def count(self, label: str, published: int, recorded: int) -> None:
         """Recorder check of one kind of run: messages published by the graph vs written to
         the bag."""
         self.set(f"{label}_published", published)
@@ -123,7 +139,8 @@ class Report:
 
 
 
-def print_header(s, m):
+def print_header(s: Settings, m: "Measurements") -> None:
+    """The first lines: the run sizes, the domain and what else uses it."""
     print(f"{PROG}: {s['repeats']} round(s), ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}, "
           f"discovery range "
           f"{os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') or '(ROS_LOCALHOST_ONLY)'}, "
@@ -136,7 +153,8 @@ def print_header(s, m):
               "free domain")
 
 
-def section_bare(rep, s, m):
+def section_bare(rep: Report, s: Settings, m: "Measurements") -> None:
+    """Section 1: the bare stand-ins' ticks/s."""
     rep.section("1. bare middleware limit (stand-ins with empty callbacks; "
                 "10 current ticks per speed tick)")
     for label, text in (("bare_one_process", "one process"),
@@ -153,7 +171,8 @@ def section_bare(rep, s, m):
     rep.line(f"every stand-in its own process: {fmt(tps)} ticks/s  ({runs_text(bare)})")
 
 
-def section_graph_in_process(rep, m):
+def section_graph_in_process(rep: Report, m: "Measurements") -> None:
+    """Section 2: the in-process graph against its bare case."""
     rep.section("2. full graph, lockstep, one process "
                 "(graph.inprocess.InProcessGraph, reference fidelity)")
     for case in m.main_cases:
@@ -180,7 +199,8 @@ def section_graph_in_process(rep, m):
             rep.count(label, r["published"], r["recorded"])
 
 
-def section_processes(rep, s, m):
+def section_processes(rep: Report, s: Settings, m: "Measurements") -> None:
+    """Section 3: one process per node."""
     rep.section("3. full graph, lockstep, one process per node (graph.processes.run_processes)")
     proc = m.proc
     timing = ("timing: the plant's 'run complete' wall time (from its start, once the graph is "
@@ -205,7 +225,8 @@ def section_processes(rep, s, m):
             rep.line(f"    {note}")
 
 
-def section_split(rep, m):
+def section_split(rep: Report, m: "Measurements") -> None:
+    """The two-process split: the plant in one process, the controllers in another."""
     rep.section("two-process split (plant in one process, driver + speed_pi + current_pi + "
                 "commutation in another)")
     split = m.proc.rtf["split"]
@@ -217,7 +238,8 @@ def section_split(rep, m):
              f"(five stand-in processes)  (RTF {runs_text(split)}; timing as in section 3)")
 
 
-def section_offline(rep, s, m):
+def section_offline(rep: Report, s: Settings, m: "Measurements") -> None:
+    """Section 4: the offline runner."""
     rep.section("4. offline runner (sim.run, no middleware)")
     duration = s["offline_time"] if s["offline_time"] is not None else m.scenario.duration
     for record, label in ((False, "offline_rtf"), (True, "offline_rtf_record_current")):
@@ -227,7 +249,8 @@ def section_offline(rep, s, m):
                  f"of {m.scenario.name})")
 
 
-def section_memory(rep, m):
+def section_memory(rep: Report, m: "Measurements") -> None:
+    """Section 5: peak resident memory."""
     rep.section("5. peak memory and recorder counts")
     rss = rep.set("peak_rss_mb",
                   m.main["graph_lockstep_recorder_on"].get("vmhwm_mb") or float("nan"))
@@ -245,7 +268,8 @@ def section_memory(rep, m):
              f"dropped {dropped}")
 
 
-def section_scaling(rep, s, m):
+def section_scaling(rep: Report, s: Settings, m: "Measurements") -> None:
+    """Section 6: rates and vehicle counts."""
     rep.section(f"6. scaling (lockstep, one process, recorder off, {s['scale_ticks']} ticks "
                 "per run)")
     for case in m.scale_cases:
@@ -269,7 +293,8 @@ def section_scaling(rep, s, m):
                  f"{fmt(hwm)} MB")
 
 
-def section_sweep(rep, m):
+def section_sweep(rep: Report, m: "Measurements") -> None:
+    """Section 7: sweep throughput."""
     if m.sweep is None:
         return
     from halfev_ros.sim.sweep.bench import format_throughput
@@ -284,7 +309,8 @@ def section_sweep(rep, m):
             rep.set(f"sweep_{key}", m.sweep[key])
 
 
-def section_targets(rep):
+def section_targets(rep: Report) -> None:
+    """The targets, each met or not."""
     rep.section("targets (ratios measured in this run)")
     missed = 0
     for name, op, threshold, text in TARGETS:
@@ -298,7 +324,8 @@ def section_targets(rep):
     rep.set("targets_missed", missed)
 
 
-def section_figures(rep, t_begin):
+def section_figures(rep: Report, t_begin: float) -> None:
+    """Every figure as ``name: value``, then the failures."""
     rep.set("bench_wall_s", time.monotonic() - t_begin)
     if rep.errors:
         rep.section("failed measurements")
@@ -310,7 +337,7 @@ def section_figures(rep, t_begin):
     sys.stdout.flush()
 
 
-def print_report(rep, s, m, t_begin):
+def print_report(rep: Report, s: Settings, m: "Measurements", t_begin: float) -> None:
     """Every section, in order; the figures they set are printed last."""
     print_header(s, m)
     section_bare(rep, s, m)

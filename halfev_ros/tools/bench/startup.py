@@ -15,8 +15,12 @@ import statistics
 import subprocess
 import sys
 import tempfile
+from typing import TYPE_CHECKING, Any
 
 from halfev_ros.tools.bench.common import PROG, RESULT_TAG, BenchError, bench_ns, progress, tail
+
+if TYPE_CHECKING:
+    from halfev_ros.tools.bench.report import Report
 
 SCENARIO = "short_test"
 WARM_DURATION = 0.01   # s of sim time of the untimed warm-up run
@@ -24,7 +28,8 @@ RUN_DURATION = 0.2     # s of sim time of a timed run (a short test's; less with
 FIGURES = ("startup_s", "overhead_s", "beyond_sim_s", "wall_s")
 
 
-def measure_startup(rep, repeats, wall_limit, duration=RUN_DURATION):
+def measure_startup(rep: "Report", repeats: int, wall_limit: float,
+                    duration: float = RUN_DURATION) -> dict[str, Any] | None:
     """{figure: [value per run]} of :data:`FIGURES` for runs of ``duration`` [s] of sim
     time, or None when the child failed."""
     progress(f"test API start-up: {repeats} short run_graph run(s) of {duration:g} s")
@@ -48,7 +53,7 @@ def measure_startup(rep, repeats, wall_limit, duration=RUN_DURATION):
         os.unlink(path)
 
 
-def section_startup(rep, figures):
+def section_startup(rep: "Report", figures: dict[str, Any] | None) -> None:
     """The report lines and figures of section 8."""
     if figures is None:
         return
@@ -63,13 +68,13 @@ def section_startup(rep, figures):
              f"whole call {med['wall_s']:.2f} s (medians of {len(figures['wall_s'])} run(s))")
 
 
-def child(repeats, duration):
+def child(repeats: int, duration: float) -> int:
     """The runs of :func:`measure_startup`, in this process; prints one result line."""
     from halfev_ros.testing import run_graph
     ns = bench_ns("startup")
     warm = run_graph(SCENARIO, duration=WARM_DURATION, namespace=ns)
     warm.close()
-    out = {k: [] for k in FIGURES}
+    out: dict[str, list[float]] = {k: [] for k in FIGURES}
     for _ in range(repeats):
         run = run_graph(SCENARIO, duration=duration, namespace=ns)
         run.close()
