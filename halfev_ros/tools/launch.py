@@ -36,10 +36,13 @@ Exit status: 0 when every plant completed its run, 1 when a node failed or
 died (the message names it), 2 for bad input, 130 when interrupted.
 """
 
+import argparse
 import os
 import re
 import sys
 import time
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
@@ -78,6 +81,17 @@ from halfev_ros.tools.runargs import (
     load_run_inputs,
 )
 
+if TYPE_CHECKING:
+    from halfev_ros.config.params import Config
+    from halfev_ros.config.scenario import Scenario
+    from halfev_ros.graph.foxglove import BridgeProcess
+    from halfev_ros.nodes.plant.node import PlantNode
+
+# [(namespace, {node: its parameters})] of the vehicles; [(namespace, recorder parameters)]
+Vehicles = list[tuple[str, dict[str, dict[str, Any]]]]
+Recorders = list[tuple[str, dict[str, Any]]]
+Change = dict[str, Any]          # a recorded parameter change (graph.changes)
+
 PROG = "halfev-launch"
 MPS_TO_KMH = 3.6
 DEFAULT_SCENARIO = "paper_2022"
@@ -90,8 +104,9 @@ RECORDED_SLACK = 1e-9
 EXTERNAL_COMMAND_TIMEOUT = 15.0
 
 
-def parse_args(argv):
-    ap = ToolParser(prog=PROG, description=__doc__.split("\n\n")[0])
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    """The options of ``halfev-launch`` (see ``--help``)."""
+    ap = ToolParser(prog=PROG, description=(__doc__ or "").split("\n\n")[0])
     ap.add_argument("--scenario", default=None,
                     help=f"scenario name in config/scenarios or a YAML path (default "
                          f"{DEFAULT_SCENARIO}; with --inputs-from: the recorded one)")
@@ -149,7 +164,7 @@ def parse_args(argv):
     return ap.parse_args(argv)
 
 
-def external_roles(args):
+def external_roles(args: argparse.Namespace) -> tuple[str, ...]:
     """The roles of ``--external`` (checked against the contract), as a tuple."""
     if args.external is None:
         return ()
@@ -171,7 +186,7 @@ def external_roles(args):
 FOXGLOVE_SETTLE_S = 3.0
 
 
-def foxglove_settle(args, vehicles):
+def foxglove_settle(args: argparse.Namespace, vehicles: Vehicles) -> None:
     """With ``--foxglove``: the plants start :data:`FOXGLOVE_SETTLE_S` after connecting."""
     if args.foxglove is not None:
         for _, params in vehicles:
@@ -179,7 +194,7 @@ def foxglove_settle(args, vehicles):
                                                  FOXGLOVE_SETTLE_S)
 
 
-def start_foxglove(args):
+def start_foxglove(args: argparse.Namespace) -> "BridgeProcess | None":
     """The Foxglove bridge of ``--foxglove`` (None without the option)."""
     if args.foxglove is None:
         return None
@@ -191,7 +206,7 @@ def start_foxglove(args):
     return bridge
 
 
-def check_args(args):
+def check_args(args: argparse.Namespace) -> None:
     """Refuse contradictory or out-of-range options before anything starts."""
     if args.rate is not None:
         if args.mode != "paced":
@@ -222,12 +237,12 @@ def check_args(args):
     namespaces(args)
 
 
-def namespaces(args):
+def namespaces(args: argparse.Namespace) -> list[str]:
     """The vehicles' namespaces ("/" for one vehicle without one); refuses names ROS does not
     take and a namespace given twice."""
     if args.vehicles:
         return [f"/car{i + 1}" for i in range(args.vehicles)]
-    out = []
+    out: list[str] = []
     for name in args.namespace or [""]:
         ns = "/" + name.strip("/")
         if len(ns) > MAX_NAMESPACE_CHARS:
@@ -242,7 +257,8 @@ def namespaces(args):
     return out
 
 
-def load_inputs(args):
+def load_inputs(args: argparse.Namespace
+                ) -> tuple[dict[str, "Config"], "Scenario", float | None]:
     """({namespace: config}, scenario, duration [s] or None) of the run: from a recorded bag
     or from the named files."""
     if args.inputs_from:
@@ -263,7 +279,8 @@ def load_inputs(args):
     return configs, scenario, args.duration
 
 
-def build_vehicles(args, configs, scenario, duration, managed=True):
+def build_vehicles(args: argparse.Namespace, configs: dict[str, "Config"], scenario: "Scenario",
+                   duration: float | None, managed: bool = True) -> Vehicles:
     """[(namespace, node parameters)] of every vehicle (``configs``: {namespace: config});
     the first one publishes /clock. ``managed`` False: for nodes started by hand
     (``--write-params``)."""
@@ -274,7 +291,7 @@ def build_vehicles(args, configs, scenario, duration, managed=True):
                           "is false; --set traction.enabled=true turns it on)")
     # another process's writers may match a moment after this one's: the plant settles
     delay = PROCESS_START_DELAY if (args.processes or roles or not managed) else 0.0
-    vehicles = []
+    vehicles: Vehicles = []
     for i, ns in enumerate(namespaces(args)):
         vehicles.append((ns, node_parameters(
             configs[ns], scenario, args.mode, duration or 0.0, args.rate, bool(args.record),
@@ -293,7 +310,8 @@ TIMED_INPUTS = ("speed_pi", "traction", "current_pi", "commutation")
 DEFAULT_INPUT_TIMEOUT = 10.0   # s, the nodes' input_timeout default (nodes.common.timeout_spec)
 
 
-def stagger_timeouts(params, config, roles):
+def stagger_timeouts(params: dict[str, dict[str, Any]], config: "Config",
+                     roles: Sequence[str]) -> None:
     """A user's node that stops answering is named by the node that reads its output: the
     nodes further down wait twice as long for their inputs, so they do not fail first."""
     settings = contract.role_settings(config)
@@ -305,13 +323,13 @@ def stagger_timeouts(params, config, roles):
                                                              DEFAULT_INPUT_TIMEOUT))
 
 
-def write_params(args, vehicles, recs):
+def write_params(args: argparse.Namespace, vehicles: Vehicles, recs: Recorders) -> int:
     """``--write-params FILE``: every vehicle's node sections (the recorders' too with
     --record), keyed by the nodes' full names; an existing file is not overwritten."""
     path = args.write_params
     if os.path.exists(path):
         raise ConfigError(f"--write-params {path!r}: exists; choose a new file name")
-    sections = {}
+    sections: dict[str, dict[str, Any]] = {}
     for ns, params in vehicles:
         for node, values in params.items():
             sections[node_fqn(ns, node)] = {"ros__parameters": values}
@@ -329,11 +347,12 @@ def write_params(args, vehicles, recs):
     return 0
 
 
-def record_plan(args, configs, scenario, vehicles):
+def record_plan(args: argparse.Namespace, configs: dict[str, "Config"], scenario: "Scenario",
+                vehicles: Vehicles) -> Recorders:
     """[(namespace, recorder parameters)]: one bag per vehicle, in a subdirectory when several."""
     if not args.record:
         return []
-    plans = []
+    plans: Recorders = []
     for ns, _ in vehicles:
         sub = ns.strip("/")
         out = args.record if len(vehicles) == 1 else os.path.join(args.record, sub)
@@ -346,7 +365,8 @@ def record_plan(args, configs, scenario, vehicles):
     return plans
 
 
-def progress_line(plants, wall, lines=None):
+def progress_line(plants: Sequence["PlantNode"], wall: float,
+                  lines: ProgressLines | None = None) -> None:
     """One stderr line over itself: every plant's sim time and speed, and the RTF; with
     ``lines`` (a non-terminal) that text as a line of its own every 10 s instead."""
     if lines is not None:
@@ -357,7 +377,7 @@ def progress_line(plants, wall, lines=None):
     sys.stderr.flush()
 
 
-def progress_text(plants, wall):
+def progress_text(plants: Sequence["PlantNode"], wall: float) -> str:
     """Every plant's sim time and speed, and the real-time factor of the first."""
     parts = []
     for p in plants:
@@ -370,7 +390,10 @@ def progress_text(plants, wall):
     return " | ".join(parts) + f"  RTF {rtf:5.3f}x "
 
 
-def launch_processes(vehicles, recs, tty, wall_limit, external=None, lines=None):
+def launch_processes(vehicles: Vehicles, recs: Recorders, tty: bool, wall_limit: float | None,
+                     external: ExternalNodes | None = None,
+                     lines: ProgressLines | None = None) -> int:
+    """Run the graph with one process per node; returns the exit status."""
     # each plant's sim time and the RTF, and every node's last status, from /diagnostics:
     # started before the nodes, so it hears the final status of a node that fails (its reason,
     # e.g. a user's node breaking its role's contract, is the launcher's line then)
@@ -400,7 +423,7 @@ def launch_processes(vehicles, recs, tty, wall_limit, external=None, lines=None)
     return code
 
 
-def rejected_notes(graph):
+def rejected_notes(graph: InProcessGraph) -> list[str]:
     """Lines for the inputs the nodes rejected (docs/robustness.md: each replaced by its
     safe value), as their statuses on /diagnostics count them (``rejected.<topic>``)."""
     lines = []
@@ -412,7 +435,7 @@ def rejected_notes(graph):
     return lines
 
 
-def report_graph(graph, failed):
+def report_graph(graph: InProcessGraph, failed: Sequence[Any]) -> int:
     """Exit status and the closing lines of an in-process run."""
     if graph.stop_requested:
         print(f"{PROG}: interrupted, shutting down (the log is closed)", file=sys.stderr)
@@ -429,10 +452,12 @@ def report_graph(graph, failed):
     return 0
 
 
-def follow_changes(graph, changes, tty, log, lines=None):
+def follow_changes(graph: InProcessGraph, changes: Sequence[Change], tty: bool,
+                   log: ChangeLog | None, lines: ProgressLines | None = None
+                   ) -> Callable[[Sequence["PlantNode"], float], None]:
     """The graph's progress callback (the progress line on a terminal); the recorded parameter
     changes are re-applied at the ticks of their sim times (see graph.changes)."""
-    def refused(change, reason):
+    def refused(change: Change, reason: str) -> None:
         print(f"{PROG}: recorded change refused: {describe([change])}: {reason}",
               file=sys.stderr)
     schedule = ChangeSchedule(graph, changes, log, refused)
@@ -440,19 +465,22 @@ def follow_changes(graph, changes, tty, log, lines=None):
         print(f"{PROG}: recorded changes of nodes this run does not have, not applied: "
               f"{describe(schedule.missing)}", file=sys.stderr)
 
-    def progress(plants, wall):
+    def progress(plants: Sequence["PlantNode"], wall: float) -> None:
         if tty or lines is not None:
             progress_line(plants, wall, lines)
     return progress
 
 
-def launch_in_process(vehicles, recs, tty, wall_limit, changes=(), external=None, lines=None):
-    graph = None
-    log = None
+def launch_in_process(vehicles: Vehicles, recs: Recorders, tty: bool, wall_limit: float | None,
+                      changes: Sequence[Change] = (), external: ExternalNodes | None = None,
+                      lines: ProgressLines | None = None) -> int:
+    """Run the graph in this process on one executor; returns the exit status."""
+    graph: InProcessGraph | None = None
+    log: ChangeLog | None = None
 
     # SIGINT/SIGTERM only set a flag, so no callback (e.g. the recorder's bag write)
     # is interrupted half-way; before the graph exists they interrupt as usual
-    def request_stop():
+    def request_stop() -> None:
         if graph is None:
             raise KeyboardInterrupt
         graph.request_stop()
@@ -485,7 +513,7 @@ def launch_in_process(vehicles, recs, tty, wall_limit, changes=(), external=None
                 log.write(recs)
 
 
-def load_changes(args):
+def load_changes(args: argparse.Namespace) -> list[Change]:
     """The parameter changes a re-run applies: those recorded in the --inputs-from bag."""
     if not args.inputs_from:
         return []
@@ -501,7 +529,8 @@ def load_changes(args):
     return changes
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``halfev-launch``; returns the exit status (see the module docstring)."""
     args = parse_args(argv)
     apply_safe_defaults()
     try:
@@ -549,7 +578,8 @@ def main(argv=None):
     return code
 
 
-def print_summaries(recs, configs, scenario, wall):
+def print_summaries(recs: Recorders, configs: dict[str, "Config"], scenario: "Scenario",
+                    wall: float) -> None:
     """halfev-sim's summary table of every recorded vehicle (``wall`` [s]: the launch's wall
     time, start-up included); without a recording, where to get one."""
     if not recs:

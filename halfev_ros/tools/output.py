@@ -11,9 +11,13 @@ end silently with status 0, as ``head`` asked for no more.
 import functools
 import os
 import sys
+from collections.abc import Callable
+from typing import ParamSpec
+
+P = ParamSpec("P")
 
 
-def _drop_stdout():
+def _drop_stdout() -> None:
     """Point stdout at /dev/null, so the flush at interpreter exit cannot fail again."""
     try:
         devnull = os.open(os.devnull, os.O_WRONLY)
@@ -23,10 +27,10 @@ def _drop_stdout():
         pass
 
 
-def quiet_broken_pipe(main):
+def quiet_broken_pipe(main: Callable[P, int]) -> Callable[P, int]:
     """``main`` returning its exit code, or 0 when the reader of stdout went away."""
     @functools.wraps(main)
-    def wrapped(*args, **kwargs):
+    def wrapped(*args: P.args, **kwargs: P.kwargs) -> int:
         try:
             code = main(*args, **kwargs)
             sys.stdout.flush()

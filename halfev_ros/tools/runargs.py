@@ -11,6 +11,8 @@ import argparse
 import math
 import re
 import sys
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any, NoReturn, overload
 
 from halfev_ros.config.params import (
     ROOT,
@@ -24,6 +26,9 @@ from halfev_ros.config.params import (
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.errors import UserError
 
+if TYPE_CHECKING:
+    from halfev_ros.config.params import Config
+
 # argparse takes only "-5" and "-.5" for values; "-1e-3" or "-5:-1" would be read as an
 # option. No option of these tools starts with a digit, so any "-<digit>" is a value.
 _NEGATIVE_VALUE = re.compile(r"^-\.?\d")
@@ -33,21 +38,23 @@ class ToolParser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are one line (``prog: message``, exit 2) and that takes
     negative numbers of any shape as values."""
 
-    def __init__(self, *args, **kwargs):
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self._negative_number_matcher = _NEGATIVE_VALUE
 
-    def error(self, message):
+    def error(self, message: str) -> NoReturn:
+        """Exit with status 2 after one line ``prog: message``."""
         self.exit(UserError.exit_code, f"{self.prog}: {message} (see {self.prog} --help)\n")
 
 
-def check_positive(option, value, unit="s"):
+def check_positive(option: str, value: float | None, unit: str = "s") -> None:
     """Refuse a value that is not a finite number > 0 (None: not given, accepted)."""
     if value is not None and not (math.isfinite(value) and value > 0):
         raise ConfigError(f"{option} must be a positive number of {unit}, got {value:g}")
 
 
-def check_range(option, value, low, high, unit="s"):
+def check_range(option: str, value: float | None, low: float, high: float,
+                unit: str = "s") -> None:
     """Refuse a value outside [low, high] (None: not given, accepted)."""
     check_positive(option, value, unit)
     if value is not None and not low <= value <= high:
@@ -65,7 +72,8 @@ MAX_NAMESPACE_CHARS = 100
 DURATION_SLACK_S = 1e-9
 
 
-def check_duration(duration, scenario, config, option="--duration"):
+def check_duration(duration: float | None, scenario: Scenario, config: "Config",
+                   option: str = "--duration") -> None:
     """Refuse a run duration [s] shorter than one speed-loop tick or past the scenario's end
     (the references end there: a longer run would hold the last one, unasked)."""
     if duration is None:
@@ -82,11 +90,12 @@ def check_duration(duration, scenario, config, option="--duration"):
                           "or a scenario with more segments")
 
 
-def layout_of(config):
+def layout_of(config: "Config") -> str:
+    """The vehicle layout of ``config`` (plant.vehicle_layout)."""
     return str(config["plant"]["vehicle_layout"])
 
 
-def check_scenario_vehicle(scenario, config, vehicle):
+def check_scenario_vehicle(scenario: Scenario, config: "Config", vehicle: str) -> None:
     """Refuse a scenario run on a vehicle of another layout than the one it declares
     (``vehicle:`` in the scenario file): its references and limits are made for it."""
     want = layout_of(load_config(scenario.vehicle))
@@ -97,7 +106,9 @@ def check_scenario_vehicle(scenario, config, vehicle):
             f"{want}); vehicle {vehicle!r} has layout {got}: choose a scenario of that layout")
 
 
-def load_configs_with_sets(vehicle, sets, params_files=(), namespaces=(ROOT,)):
+def load_configs_with_sets(vehicle: str, sets: Sequence[str] | None,
+                           params_files: Sequence[str] = (),
+                           namespaces: Sequence[str] = (ROOT,)) -> dict[str, "Config"]:
     """``load_configs`` with the ``--set`` overrides ``sets``; a value the checks refuse is
     blamed on its ``--set`` argument, not on the vehicle file it overrides."""
     # the files alone first: their errors name them
@@ -119,7 +130,18 @@ def load_configs_with_sets(vehicle, sets, params_files=(), namespaces=(ROOT,)):
         raise exc from None
 
 
-def load_run_inputs(scenario_name, vehicle=None, sets=None, params_files=(), namespaces=None):
+@overload
+def load_run_inputs(scenario_name: str, vehicle: str | None = None,
+                    sets: Sequence[str] | None = None, params_files: Sequence[str] | None = (),
+                    namespaces: None = None) -> tuple["Config", Scenario]: ...
+@overload
+def load_run_inputs(scenario_name: str, vehicle: str | None, sets: Sequence[str] | None,
+                    params_files: Sequence[str] | None,
+                    namespaces: Sequence[str]) -> tuple[dict[str, "Config"], Scenario]: ...
+def load_run_inputs(scenario_name: str, vehicle: str | None = None,
+                    sets: Sequence[str] | None = None, params_files: Sequence[str] | None = (),
+                    namespaces: Sequence[str] | None = None
+                    ) -> tuple["Config | dict[str, Config]", Scenario]:
     """(config, scenario) of a run: the scenario file, then its vehicle (or ``vehicle``, which
     must have the same layout), params files and ``--set`` overrides on top. With
     ``namespaces`` (the vehicles of a graph) ``config`` is {namespace: Config}: each section
@@ -133,7 +155,7 @@ def load_run_inputs(scenario_name, vehicle=None, sets=None, params_files=(), nam
     return (configs if namespaces else configs[ROOT]), scenario
 
 
-def fail(prog, exc):
+def fail(prog: str, exc: BaseException) -> int:
     """Print a user error as the one line of a tool; returns its exit status."""
     print(f"{prog}: {exc}", file=sys.stderr)
     return getattr(exc, "exit_code", UserError.exit_code)
