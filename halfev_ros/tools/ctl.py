@@ -32,8 +32,11 @@ not have, a value or transition refused (one line on stderr naming it); 1 when
 a node did not answer within ``--timeout`` or a transition failed in the node.
 """
 
+import argparse
 import difflib
 import sys
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any, TextIO
 
 from halfev_ros.errors import UserError
 from halfev_ros.rosenv import apply_safe_defaults
@@ -53,8 +56,9 @@ class TransitionFailed(UserError):
     exit_code = 1
 
 
-def parse_args(argv):
-    ap = ToolParser(prog=PROG, description=__doc__.split("\n\n")[0])
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    """The command line of ``halfev-ctl`` (see ``--help``)."""
+    ap = ToolParser(prog=PROG, description=(__doc__ or "").split("\n\n")[0])
     ap.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT,
                     help=f"longest wait for the node and each answer [s] (default "
                          f"{DEFAULT_TIMEOUT:g})")
@@ -88,14 +92,16 @@ def parse_args(argv):
                          "order (the plant last)")
     v.add_argument("nodes", nargs="+", metavar="NODE")
     for sub in (param, life):
-        sub.error = ap.error
+        # a subcommand's mistake prints as the top parser's one line
+        sub.error = ap.error  # type: ignore[method-assign]
     args = ap.parse_args(argv)
     if not (args.timeout > 0):
         ap.error(f"--timeout must be a positive number of s, got {args.timeout:g}")
     return args
 
 
-def absolute(name):
+def absolute(name: str) -> str:
+    """``/name`` of a node name given with or without its leading slash."""
     return "/" + name.strip("/")
 
 
@@ -109,10 +115,10 @@ GET_LABELS = {1: "Boolean value is:", 2: "Integer value is:", 3: "Double value i
               7: "Integer values are:", 8: "Double values are:", 9: "String values are:"}
 
 
-def python_value(msg):
+def python_value(msg: Any) -> object:
     """The Python value of a ``rcl_interfaces/ParameterValue`` (lists for arrays)."""
     from rclpy.parameter import parameter_value_to_python
-    value = parameter_value_to_python(msg)
+    value: Any = parameter_value_to_python(msg)
     if hasattr(value, "tolist"):
         value = value.tolist()
     elif isinstance(value, (tuple, bytes)) or type(value).__name__ == "array":
@@ -120,11 +126,11 @@ def python_value(msg):
     return value
 
 
-def _is_int(v):
+def _is_int(v: object) -> bool:
     return isinstance(v, int) and not isinstance(v, bool)
 
 
-def typed_value(text, type_id, name):
+def typed_value(text: str, type_id: int, name: str) -> Any:
     """``rcl_interfaces/ParameterValue`` of the command-line ``text`` for a parameter of the
     declared type ``type_id`` (0: none declared, the YAML type is taken)."""
     import yaml
@@ -141,7 +147,7 @@ def typed_value(text, type_id, name):
                                                          for v in value):
         value = [float(v) for v in value]
     msg = ParameterValue()
-    checks = {
+    checks: dict[int, tuple[Callable[[Any], bool], str]] = {
         1: (lambda v: isinstance(v, bool), "bool_value"),
         2: (_is_int, "integer_value"),
         3: (lambda v: isinstance(v, float), "double_value"),
@@ -169,9 +175,9 @@ def typed_value(text, type_id, name):
     return msg
 
 
-def nested(names_values):
+def nested(names_values: Iterable[tuple[str, object]]) -> dict[str, Any]:
     """``{a: {b: v}}`` of dotted names ``a.b`` (the shape of a params file)."""
-    out = {}
+    out: dict[str, Any] = {}
     for name, value in names_values:
         parts = name.split(".")
         d = out
@@ -185,7 +191,7 @@ def nested(names_values):
 class Graph:
     """One small rclpy node of this command: the graph's names and the service calls."""
 
-    def __init__(self, timeout):
+    def __init__(self, timeout: float) -> None:
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
@@ -198,21 +204,24 @@ class Graph:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
 
-    def close(self):
+    def close(self) -> None:
+        """Destroy the node and shut its context down."""
         import rclpy
         self.executor.shutdown(timeout_sec=0.5)
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
 
-    def spin(self, seconds):
+    def spin(self, seconds: float) -> None:
+        """Let discovery and callbacks run for ``seconds``."""
         from rclpy.task import Future
         self.executor.spin_until_future_complete(Future(), timeout_sec=seconds)
 
-    def nodes(self):
+    def nodes(self) -> list[str]:
+        """Full names of the nodes in the graph, sorted."""
         return sorted(f"{ns.rstrip('/')}/{name}"
                       for name, ns in self.node.get_node_names_and_namespaces())
 
-    def find(self, fqn, service=None):
+    def find(self, fqn: str, service: str | None = None) -> None:
         """Wait (up to the timeout) until ``fqn`` is in the graph (with ``service``, one of
         its services); else UserError naming the nodes there are."""
         import time
@@ -225,14 +234,15 @@ class Graph:
                 break
             self.spin(0.1)
         if fqn in names:   # a node, but not a managed one (or not a parameter server)
-            kind = "parameter" if "parameter" in service else "managed (lifecycle)"
+            kind = "parameter" if "parameter" in (service or "") else "managed (lifecycle)"
             raise UserError(f"node {fqn} has no {service} service (not a {kind} node?)")
         close = difflib.get_close_matches(fqn, names, n=1)
         hint = (f"did you mean {close[0]}?" if close else
                 "nodes in the graph: " + (", ".join(names) if names else "none"))
         raise UserError(f"node {fqn} not found in ROS domain {_domain()} ({hint})")
 
-    def has_service(self, fqn, service):
+    def has_service(self, fqn: str, service: str) -> bool:
+        """Whether node ``fqn`` offers ``fqn/service`` (False once it left the graph)."""
         ns, name = fqn.rsplit("/", 1)
         try:
             services = self.node.get_service_names_and_types_by_node(name, ns or "/")
@@ -240,10 +250,10 @@ class Graph:
             return False
         return any(s == f"{fqn}/{service}" for s, _ in services)
 
-    def call(self, srv_type, fqn, service, request):
+    def call(self, srv_type: Any, fqn: str, service: str, request: Any) -> Any:
         """The answer of the service ``fqn/service``; NoAnswer after the timeout."""
         import time
-        client = self.node.create_client(srv_type, f"{fqn}/{service}")
+        client: Any = self.node.create_client(srv_type, f"{fqn}/{service}")
         try:
             end = time.monotonic() + self.timeout
             while not client.service_is_ready():
@@ -262,25 +272,25 @@ class Graph:
             self.node.destroy_client(client)
 
 
-def _domain():
+def _domain() -> str:
     import os
     return os.environ.get("ROS_DOMAIN_ID", "0")
 
 
 # ---- param verbs --------------------------------------------------------------------------
-def _names(graph, fqn):
+def _names(graph: Graph, fqn: str) -> list[str]:
     from rcl_interfaces.srv import ListParameters
     return sorted(graph.call(ListParameters, fqn, "list_parameters",
                              ListParameters.Request()).result.names)
 
 
-def _describe(graph, fqn, names):
+def _describe(graph: Graph, fqn: str, names: Iterable[str]) -> Any:
     from rcl_interfaces.srv import DescribeParameters
     return graph.call(DescribeParameters, fqn, "describe_parameters",
                       DescribeParameters.Request(names=list(names))).descriptors
 
 
-def _known(graph, fqn, name):
+def _known(graph: Graph, fqn: str, name: str) -> None:
     """Refuse a parameter ``name`` the node does not have (one line, a close name)."""
     names = _names(graph, fqn)
     if name not in names:
@@ -289,9 +299,10 @@ def _known(graph, fqn, name):
         raise UserError(f"node {fqn} has no parameter {name!r}{hint}")
 
 
-def param_list(graph, fqn, args, out):
+def param_list(graph: Graph, fqn: str, args: argparse.Namespace, out: TextIO) -> int:
+    """``param list NODE [--param-type]``."""
     names = _names(graph, fqn)
-    types = {}
+    types: dict[str, str] = {}
     if args.param_type and names:
         types = {d.name: TYPE_NAMES.get(d.type, str(d.type)) for d in _describe(graph, fqn, names)}
     for name in names:
@@ -299,13 +310,14 @@ def param_list(graph, fqn, args, out):
     return 0
 
 
-def _values(graph, fqn, names):
+def _values(graph: Graph, fqn: str, names: Iterable[str]) -> Any:
     from rcl_interfaces.srv import GetParameters
     return graph.call(GetParameters, fqn, "get_parameters",
                       GetParameters.Request(names=list(names))).values
 
 
-def param_get(graph, fqn, args, out):
+def param_get(graph: Graph, fqn: str, args: argparse.Namespace, out: TextIO) -> int:
+    """``param get NODE NAME [--hide-type]``."""
     _known(graph, fqn, args.name)
     (msg,) = _values(graph, fqn, [args.name])
     if msg.type == 0:
@@ -316,7 +328,8 @@ def param_get(graph, fqn, args, out):
     return 0
 
 
-def param_set(graph, fqn, args, out):
+def param_set(graph: Graph, fqn: str, args: argparse.Namespace, out: TextIO) -> int:
+    """``param set NODE NAME VALUE`` (VALUE in YAML, taken as the declared type)."""
     from rcl_interfaces.msg import Parameter
     from rcl_interfaces.srv import SetParameters
     _known(graph, fqn, args.name)
@@ -332,7 +345,8 @@ def param_set(graph, fqn, args, out):
     return 0
 
 
-def param_dump(graph, fqn, args, out):
+def param_dump(graph: Graph, fqn: str, args: argparse.Namespace, out: TextIO) -> int:
+    """``param dump NODE``: every parameter as a params file."""
     import yaml
     names = _names(graph, fqn)
     values = [python_value(v) for v in _values(graph, fqn, names)] if names else []
@@ -342,12 +356,12 @@ def param_dump(graph, fqn, args, out):
 
 
 # ---- lifecycle verbs ----------------------------------------------------------------------
-def _state(graph, fqn):
+def _state(graph: Graph, fqn: str) -> Any:
     from lifecycle_msgs.srv import GetState
     return graph.call(GetState, fqn, "get_state", GetState.Request()).current_state
 
 
-def _available(graph, fqn, all_of_them=False):
+def _available(graph: Graph, fqn: str, all_of_them: bool = False) -> Any:
     from lifecycle_msgs.srv import GetAvailableTransitions  # the type of both services
     service = "get_transition_graph" if all_of_them else "get_available_transitions"
     return graph.call(GetAvailableTransitions, fqn, service,
@@ -360,13 +374,14 @@ SETTLE = 1.0
 EMPTY_WAIT = 3.0
 
 
-def _managed_nodes(graph):
+def _managed_nodes(graph: Graph) -> list[str]:
     """The managed nodes (with a ``get_state`` service) once discovery has settled: the
     list unchanged for SETTLE, or still empty after EMPTY_WAIT (a fresh process sees the
     graph bit by bit, slower on a loaded machine)."""
     import time
     start = time.monotonic()
-    seen, since = None, start
+    seen: list[str] | None = None
+    since = start
     while True:
         graph.spin(0.1)
         managed = [n for n in graph.nodes() if graph.has_service(n, "get_state")]
@@ -379,7 +394,8 @@ def _managed_nodes(graph):
             return managed
 
 
-def lifecycle_get(graph, fqn, args, out):
+def lifecycle_get(graph: Graph, fqn: str | None, args: argparse.Namespace, out: TextIO) -> int:
+    """``lifecycle get [NODE]`` (every managed node without NODE)."""
     if fqn is not None:
         state = _state(graph, fqn)
         out.write(f"{state.label} [{state.id}]\n")
@@ -390,7 +406,8 @@ def lifecycle_get(graph, fqn, args, out):
     return 0
 
 
-def lifecycle_set(graph, fqn, args, out):
+def lifecycle_set(graph: Graph, fqn: str, args: argparse.Namespace, out: TextIO) -> int:
+    """``lifecycle set NODE TRANSITION`` (a label or an id)."""
     from lifecycle_msgs.srv import ChangeState
     available = [t.transition for t in _available(graph, fqn)]
     chosen = next((t for t in available if t.label == args.transition), None) or next(
@@ -410,7 +427,8 @@ def lifecycle_set(graph, fqn, args, out):
     return 0
 
 
-def lifecycle_list(graph, fqn, args, out):
+def lifecycle_list(graph: Graph, fqn: str, args: argparse.Namespace, out: TextIO) -> int:
+    """``lifecycle list NODE [--all]``."""
     for t in _available(graph, fqn, args.all):
         out.write(f"- {t.transition.label} [{t.transition.id}]\n\tStart: {t.start_state.label}"
                   f"\n\tGoal: {t.goal_state.label}\n")
@@ -421,7 +439,7 @@ def lifecycle_list(graph, fqn, args, out):
 UP_ACTIVATE_TIMEOUT = 60.0
 
 
-def lifecycle_up(fqns, out):
+def lifecycle_up(fqns: Sequence[str], out: TextIO) -> int:
     """Configure every node of ``fqns``, then activate them in halfev-launch's order."""
     from halfev_ros.graph.lifecycle import LifecycleManager, activation_order
     manager = LifecycleManager(fqns)
@@ -435,7 +453,8 @@ def lifecycle_up(fqns, out):
     return 0
 
 
-VERBS = {
+Verb = Callable[[Graph, str, argparse.Namespace, TextIO], int]
+VERBS: dict[tuple[str, str], tuple[Verb, str]] = {
     ("param", "list"): (param_list, "list_parameters"),
     ("param", "get"): (param_get, "get_parameters"),
     ("param", "set"): (param_set, "set_parameters"),
@@ -446,7 +465,8 @@ VERBS = {
 }
 
 
-def main(argv=None, out=None):
+def main(argv: Sequence[str] | None = None, out: TextIO | None = None) -> int:
+    """Run ``halfev-ctl``; returns the exit status (the module docstring's)."""
     args = parse_args(argv)
     out = out or sys.stdout
     apply_safe_defaults()
@@ -464,8 +484,9 @@ def main(argv=None, out=None):
     graph = None
     try:
         graph = Graph(args.timeout)
-        if fqn is not None:
-            graph.find(fqn, service)
+        if fqn is None:   # only ``lifecycle get`` takes no NODE: every managed node
+            return lifecycle_get(graph, None, args, out)
+        graph.find(fqn, service)
         return verb(graph, fqn, args, out)
     except UserError as exc:
         print(f"{PROG}: {exc}", file=sys.stderr)
