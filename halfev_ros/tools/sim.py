@@ -17,6 +17,7 @@ On a terminal it shows the run's progress; the first run after an install
 compiles the model kernels (about 30 s), later runs load them from a cache.
 """
 
+import argparse
 import contextlib
 import json
 import math
@@ -25,6 +26,8 @@ import shutil
 import sys
 import threading
 import time
+from collections.abc import Iterator, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -44,6 +47,11 @@ from halfev_ros.tools.runargs import (
     load_run_inputs,
 )
 
+if TYPE_CHECKING:
+    from halfev_ros.config.params import Config
+    from halfev_ros.config.scenario import Scenario
+    from halfev_ros.sim.runner import Result
+
 PROG = "halfev-sim"
 # A first stretch of the run slower than this [s] of wall time is (almost always) the
 # compile of the model kernels: say so once.
@@ -62,12 +70,13 @@ BYTES_PER_SPEED_TICK = 8 * 32
 BYTES_PER_CURRENT_TICK = 8 * (1 + 3 + 1 + 6)
 
 
-def load_run_inputs_of(args):
+def load_run_inputs_of(args: argparse.Namespace) -> tuple["Config", "Scenario"]:
+    """(config, scenario) of the command line's scenario, vehicle, --set and --params."""
     return load_run_inputs(args.scenario, args.vehicle, args.set, args.params)
 
 
-def _parser():
-    ap = ToolParser(prog=PROG, description=__doc__.split("\n\n")[0])
+def _parser() -> ToolParser:
+    ap = ToolParser(prog=PROG, description=(__doc__ or "").split("\n\n")[0])
     ap.add_argument("--scenario", default="paper_2022",
                     help="scenario name in config/scenarios or a YAML path (default paper_2022)")
     ap.add_argument("--vehicle", default=None,
@@ -93,13 +102,13 @@ def _parser():
     return ap
 
 
-def load_controller(texts):
+def load_controller(texts: Sequence[str] | None) -> dict[str, type] | None:
     """{role: law class} of the ``--controller`` options; ConfigError when one is not a law."""
     laws = {role: load_law_class(target) for role, target in parse_controllers(texts).items()}
     return laws or None
 
 
-def check_out(path):
+def check_out(path: str | None) -> None:
     """Create the output directory and check what it holds (before the run, so a bad path
     costs no run time and nothing is written): new, empty, or one earlier run's outputs."""
     if path is None:
@@ -119,7 +128,7 @@ def check_out(path):
 
 
 @contextlib.contextmanager
-def out_lock(path):
+def out_lock(path: str | None) -> Iterator[None]:
     """Hold --out for this run: a second halfev-sim on the same folder is refused."""
     if path is None:
         yield
@@ -132,7 +141,7 @@ def out_lock(path):
                         "choose another directory") from None
 
 
-def remove_leftovers(path):
+def remove_leftovers(path: str | None) -> None:
     """Remove what a killed run left under temporary names (no other run holds the lock)."""
     if path is None:
         return
@@ -145,7 +154,7 @@ def remove_leftovers(path):
                 os.unlink(target)
 
 
-def check_memory(config, duration, record_current):
+def check_memory(config: "Config", duration: float, record_current: bool) -> None:
     """Refuse a run whose recording would not fit in memory (before it is allocated)."""
     vals = config["plant"]
     n_speed = duration * vals["speed_loop_rate"]
@@ -163,7 +172,7 @@ def check_memory(config, duration, record_current):
                         f"({have / 1e9:.1f} GB){hint}")
 
 
-def json_safe(value):
+def json_safe(value: Any) -> Any:
     """``value`` with every non-finite float as None (JSON has no NaN: null)."""
     if isinstance(value, dict):
         return {k: json_safe(v) for k, v in value.items()}
@@ -178,20 +187,20 @@ class Progress:
     """The run's progress on stderr (a terminal only), and a one-time notice when the first
     stretch is slow because the model kernels are being compiled."""
 
-    def __init__(self, total, tty):
+    def __init__(self, total: float, tty: bool) -> None:
         self.total, self.tty = total, tty
         self.t0 = time.monotonic()
         self.calls = 0
         self.timer = threading.Timer(COMPILE_NOTICE_S, self._compile_notice)
         self.timer.daemon = True
 
-    def _compile_notice(self):
+    def _compile_notice(self) -> None:
         sys.stderr.write(("\n" if self.tty else "") + f"{PROG}: compiling the model kernels (a "
                          "first run after an install takes about 30 s; later runs load them "
                          "from the cache)\n")
         sys.stderr.flush()
 
-    def __call__(self, t, _index):
+    def __call__(self, t: float, _index: int) -> None:
         self.calls += 1
         if self.calls == 1:
             self.timer.start()
@@ -203,18 +212,19 @@ class Progress:
                              f"{time.monotonic() - self.t0:6.1f} s wall ")
             sys.stderr.flush()
 
-    def close(self):
+    def close(self) -> None:
+        """Stop the compile notice's timer and end the progress line."""
         self.timer.cancel()
         if self.tty and self.calls:
             sys.stderr.write("\n")
 
 
-def bench_table(res):
+def bench_table(res: "Result", config: "Config") -> str:
     """The motor-bench summary as text: per segment the rotor speed (rad/s) against its
-    reference, the steady torque against the load, and the peaks."""
+    reference, the steady torque against the load, and the peaks (``config``: the run's)."""
     t, w = res.t, res.column("wheel_speed")
     te = res.column("motor_torque")
-    r = float(res.config["plant"]["wheel_radius"])
+    r = float(config["plant"]["wheel_radius"])
     lines = [f"scenario {res.scenario.name} (motor bench): {res.duration:.2f} s, real-time "
              f"factor {res.duration / res.wall_time if res.wall_time > 0 else math.nan:.1f}x",
              f"{'segment':<18} {'w_ref':>8} {'w_end':>8} {'max|e|':>8} {'T_load':>7} "
@@ -234,7 +244,7 @@ def bench_table(res):
     return "\n".join(lines)
 
 
-def write_outputs(res, s, out, fmt):
+def write_outputs(res: "Result", s: dict[str, Any], out: str, fmt: str) -> None:
     """Write the outputs into a staging folder in ``out``, then swap them in as one set."""
     with OutputFolder(out, OUTPUTS) as folder:
         if fmt in ("npz", "both"):
@@ -246,7 +256,8 @@ def write_outputs(res, s, out, fmt):
             json.dump(json_safe(s), fh, indent=2, allow_nan=False)
 
 
-def _run(args, config, scenario, controller=None):
+def _run(args: argparse.Namespace, config: "Config", scenario: "Scenario",
+         controller: dict[str, type] | None = None) -> tuple["Result", dict[str, Any]]:
     duration = args.duration or scenario.duration
     check_memory(config, duration, not args.no_current_signals)
     progress = Progress(duration, sys.stderr.isatty())
@@ -261,7 +272,9 @@ def _run(args, config, scenario, controller=None):
     return res, s
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``halfev-sim``; returns the exit status (0 ok, 1 the model diverged, 2 bad input,
+    130 interrupted)."""
     args = _parser().parse_args(argv)
     try:
         check_positive("--duration", args.duration)
@@ -287,7 +300,7 @@ def main(argv=None):
     if args.json:
         print(json.dumps(json_safe(s), indent=2))
     elif layout_of(config) == "motor_bench":
-        print(bench_table(res))
+        print(bench_table(res, config))
     else:
         print(format_summary(s))
     return 0
