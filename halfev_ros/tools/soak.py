@@ -23,12 +23,16 @@ Exit status: 0 when the run completed and the bag is complete, 1 otherwise,
 ``/diagnostics``; DDS stays on loopback unless the user chose a discovery range.
 """
 
+import argparse
 import math
 import os
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 from halfev_ros import contract
 from halfev_ros.config.params import ConfigError, load_config, loop_ratio
@@ -45,6 +49,9 @@ from halfev_ros.graph.processes import (
 from halfev_ros.io import diagnostics
 from halfev_ros.rosenv import apply_safe_defaults
 from halfev_ros.tools.runargs import RATE_MAX, RATE_MIN, ToolParser
+
+if TYPE_CHECKING:
+    from halfev_ros.config.params import Config
 
 PROG = "halfev-soak"
 NAMESPACE = "/"
@@ -66,7 +73,7 @@ KIB_PER_MIB = 1024
 DOMAIN_IDS = 100
 
 
-def rss_kib(pid):
+def rss_kib(pid: int) -> int | None:
     """Resident set size of process ``pid`` [KiB], or None when it has exited."""
     try:
         with open(f"/proc/{pid}/status", encoding="ascii") as fh:
@@ -82,7 +89,7 @@ class _DiagnosticsMonitor:
     """A small rclpy node that keeps the latest status of every node of the soak's graph
     (its key-values as a nested dict, :func:`halfev_ros.io.diagnostics.unflatten`)."""
 
-    def __init__(self, namespace):
+    def __init__(self, namespace: str) -> None:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.context import Context
@@ -93,39 +100,40 @@ class _DiagnosticsMonitor:
         self.context = Context()
         rclpy.init(args=[], context=self.context)
         self.node = rclpy.create_node("soak_monitor", namespace=namespace, context=self.context)
-        self.latest = {}
+        self.latest: dict[str, dict[str, Any]] = {}
         self.hardware_id = diagnostics.hardware_id(namespace)
         self.node.create_subscription(DiagnosticArray, diagnostics.TOPIC, self._on_diag,
                                       DIAGNOSTICS_QOS)
         self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
 
-    def _on_diag(self, msg):
+    def _on_diag(self, msg: Any) -> None:
         for status in msg.status:
             name = diagnostics.node_of(status.name)
             if name is not None and status.hardware_id == self.hardware_id:
                 self.latest[name] = diagnostics.unflatten((kv.key, kv.value)
                                                           for kv in status.values)
 
-    def spin(self, seconds):
+    def spin(self, seconds: float) -> None:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             self.executor.spin_once(timeout_sec=min(0.1, max(end - time.monotonic(), 0.001)))
 
-    def close(self):
+    def close(self) -> None:
         self.executor.remove_node(self.node)
         self.node.destroy_node()
         self.rclpy.try_shutdown(context=self.context)
 
 
-def bag_completeness(path, namespace, n_ticks, ratio):
+def bag_completeness(path: str, namespace: str, n_ticks: int, ratio: int
+                     ) -> tuple[dict[str, tuple[int, int]], bool]:
     """Read every message of the bag back.
 
     Returns ({tick topic: (messages in the bag, expected)}, whether all match).
     """
     from halfev_ros.io import bag
     ns = namespace.rstrip("/")
-    names = {}
+    names: dict[str, int] = {}
     for t in contract.TOPICS:
         name = t.name if t.name.startswith("/") else f"{ns}/{t.name}"
         names[name] = n_ticks if contract.TICK_LOOP[t.name] == "current" else n_ticks // ratio
@@ -138,8 +146,9 @@ def bag_completeness(path, namespace, n_ticks, ratio):
     return counts, all(g == e for g, e in counts.values())
 
 
-def parse_args(argv):
-    ap = ToolParser(prog=PROG, description=__doc__.split("\n\n")[0])
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    """The options of ``halfev-soak`` (see ``--help``)."""
+    ap = ToolParser(prog=PROG, description=(__doc__ or "").split("\n\n")[0])
     ap.add_argument("--duration", type=float, default=600.0, help="wall time of the run [s]")
     ap.add_argument("--rate", type=float, default=0.1,
                     help="sim seconds per wall second (paced)")
@@ -152,7 +161,7 @@ def parse_args(argv):
     return ap.parse_args(argv)
 
 
-def load_inputs(args):
+def load_inputs(args: argparse.Namespace) -> tuple["Config", Scenario]:
     """(config, scenario) of the soak; ConfigError for bad options."""
     for key in ("duration", "rate", "sample"):
         v = getattr(args, key)
@@ -171,7 +180,7 @@ def load_inputs(args):
 class Plan:
     """The run's length: whole speed-loop ticks that fit ``rate * duration`` of sim time."""
 
-    def __init__(self, plant, rate, duration):
+    def __init__(self, plant: Mapping[str, Any], rate: float, duration: float) -> None:
         self.ratio = loop_ratio(plant)
         self.current_rate = plant["current_loop_rate"]             # [Hz]
         speed_dt = self.ratio / self.current_rate                  # [s]
@@ -180,7 +189,8 @@ class Plan:
         self.n_ticks = n_speed * self.ratio                        # current-loop ticks
 
 
-def graph_parameters(config, scenario, plan, rate, out):
+def graph_parameters(config: "Config", scenario: Scenario, plan: Plan, rate: float,
+                     out: str) -> tuple[dict[str, dict[str, Any]], dict[str, Any]]:
     """(node parameters, recorder parameters) of the paced, recorded run."""
     params = node_parameters(config, scenario, mode="paced", duration=plan.sim_s, rate=rate,
                              record=True, start_delay=PROCESS_START_DELAY)
@@ -194,7 +204,7 @@ def graph_parameters(config, scenario, plan, rate, out):
     return params, rec
 
 
-def wait_for_start(monitor, plant):
+def wait_for_start(monitor: _DiagnosticsMonitor, plant: "subprocess.Popen[Any]") -> None:
     """Spin until the plant ticks (connected, compiled, first diagnostics out)."""
     wait_end = time.monotonic() + START_WAIT
     while plant.poll() is None and time.monotonic() < wait_end and \
@@ -202,17 +212,24 @@ def wait_for_start(monitor, plant):
         monitor.spin(START_POLL)
 
 
-def _row(wall, d, current_rate, rss, names):
+def _mib(kib: int | None) -> float:
+    """KiB in MiB; NaN for a process whose RSS was never read (it had exited)."""
+    return math.nan if kib is None else kib / KIB_PER_MIB
+
+
+def _row(wall: float, d: Mapping[str, Any], current_rate: float,
+         rss: Mapping[str, int | None], names: Sequence[str]) -> str:
     lat = d.get("latency_ms", {})
     nan = float("nan")
     sim_t = d.get("tick", 0) / current_rate
     return (f"{wall:7.0f} {sim_t:8.2f} {lat.get('mean', nan):9.3f} {lat.get('p99', nan):7.2f} "
             f"{lat.get('max', nan):7.2f} {d.get('overrun_ticks', 0):8d} "
             f"{d.get('failsafe_ticks', 0):8d}  "
-            + " ".join(f"{rss[n] / KIB_PER_MIB:.1f}" for n in names))
+            + " ".join(f"{_mib(rss[n]):.1f}" for n in names))
 
 
-def sample(monitor, procs, plan, args, rss):
+def sample(monitor: _DiagnosticsMonitor, procs: Sequence[tuple[str, "subprocess.Popen[Any]"]],
+           plan: Plan, args: argparse.Namespace, rss: dict[str, int | None]) -> bool:
     """Print one row per ``--sample`` period until the plant exits; ``rss`` is updated."""
     names = [n for n, _ in procs]
     plant = dict(procs)["plant"]
@@ -235,11 +252,15 @@ def sample(monitor, procs, plan, args, rss):
     return plant.poll() == 0
 
 
-def run_graph(tmp, params, rec, plan, args):
+def run_graph(tmp: str, params: dict[str, dict[str, Any]], rec: dict[str, Any], plan: Plan,
+              args: argparse.Namespace) -> tuple[bool, dict[str, Any], dict[str, int | None],
+                                                 dict[str, int | None]]:
     """Run and watch the graph. Returns (plant completed, last plant diagnostics,
     {node: RSS at the start [KiB]}, {node: RSS at the end [KiB]})."""
-    procs, monitor = [], None
-    start_rss, last_rss = {}, {}
+    procs: list[tuple[str, subprocess.Popen[Any]]] = []
+    monitor: _DiagnosticsMonitor | None = None
+    start_rss: dict[str, int | None] = {}
+    last_rss: dict[str, int | None] = {}
     try:
         procs = [(label.rsplit("/", 1)[-1], p)
                  for label, p in start_graph(tmp, [(NAMESPACE, params)], [(NAMESPACE, rec)])]
@@ -262,7 +283,8 @@ def run_graph(tmp, params, rec, plan, args):
     return plant_ok, final, start_rss, last_rss
 
 
-def report(out, plan, plant_ok, final, start_rss, last_rss):
+def report(out: str, plan: Plan, plant_ok: bool, final: Mapping[str, Any],
+           start_rss: Mapping[str, int | None], last_rss: Mapping[str, int | None]) -> int:
     """Print the RSS growth, the latency and the bag's completeness; returns the exit status."""
     print("RSS (KiB) start -> end:")
     for n, s in start_rss.items():
@@ -281,7 +303,9 @@ def report(out, plan, plant_ok, final, start_rss, last_rss):
     return 0 if complete and plant_ok else 1
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``halfev-soak``; returns the exit status (0 complete, 1 incomplete or failed,
+    2 bad input, 130 interrupted)."""
     args = parse_args(argv)
     apply_safe_defaults()
     # a private DDS domain unless the user chose one: another graph on this host in the same
