@@ -18,12 +18,13 @@ be written (recover on a full disk); the message says which and what to do.
 import argparse
 import json
 import sys
+from collections.abc import Sequence
 
 from halfev_ros.io import bag
 from halfev_ros.tools.output import quiet_broken_pipe
 
 
-def _info(ns):
+def _info(ns: argparse.Namespace) -> int:
     try:
         data = bag.info(ns.bag)
     except bag.BagIncompleteError as exc:
@@ -40,7 +41,7 @@ def _info(ns):
     return 0
 
 
-def _recover(ns):
+def _recover(ns: argparse.Namespace) -> int:
     result = bag.recover(ns.bag, compression=ns.compression)
     if not result.recovered:
         print(f"{ns.bag}: already complete ({result.message_count} messages); nothing to do")
@@ -54,7 +55,7 @@ def _recover(ns):
     return 0
 
 
-def _export(ns):
+def _export(ns: argparse.Namespace) -> int:
     topics = [t.strip() for t in ns.topics.split(",") if t.strip()]
     if not topics:
         print("error: --topics needs at least one topic", file=sys.stderr)
@@ -64,7 +65,7 @@ def _export(ns):
     return 0
 
 
-def _scenario(ns):
+def _scenario(ns: argparse.Namespace) -> int:
     _, f = bag.read_summary(ns.bag)   # a damaged or incomplete bag is said so, exit 2
     f.close()
     sc = bag.read_scenario(ns.bag)
@@ -77,7 +78,7 @@ def _scenario(ns):
     return 0
 
 
-def _params(ns):
+def _params(ns: argparse.Namespace) -> int:
     rows = bag.parameter_changes(ns.bag)
     if ns.json:
         print(json.dumps(rows, indent=2, default=str))
@@ -87,8 +88,9 @@ def _params(ns):
 
 
 @quiet_broken_pipe
-def main(argv=None):
-    parser = argparse.ArgumentParser(prog="halfev-bag", description=__doc__.split("\n")[0])
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``halfev-bag``; returns the exit status (0 ok, 2 a missing or broken bag)."""
+    parser = argparse.ArgumentParser(prog="halfev-bag", description=(__doc__ or "").split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("info", help="topics, types, counts and duration (like ros2 bag info)")
     p.add_argument("bag")

@@ -6,8 +6,10 @@ Options mirror the replay node's ROS parameters (``ros2 run halfev_ros replay
 --ros-args -p bag:=DIR ...``); ROS arguments after them are passed on.
 """
 
+import argparse
 import os
 import sys
+from collections.abc import Sequence
 
 from rclpy.parameter import Parameter
 
@@ -20,9 +22,9 @@ from halfev_ros.tools.runargs import ToolParser
 WAIT_DEFAULT = 2.0
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     """``halfev-replay BAG [--rate R] [--loop] ...``: the same as ROS parameters."""
-    parser = ToolParser(prog="halfev-replay", description=__doc__.split("\n\n")[0])
+    parser = ToolParser(prog="halfev-replay", description=(__doc__ or "").split("\n\n")[0])
     parser.add_argument("bag", help="bag directory")
     parser.add_argument("--rate", type=float, default=1.0, help="speed factor (default 1)")
     parser.add_argument("--loop", action="store_true", help="replay again at the end")
@@ -72,7 +74,7 @@ def main(argv=None):
     if ns.foxglove is not None:
         return replay_foxglove(ns, parser)
 
-    def names(text):
+    def names(text: str) -> list[str]:
         return [t for t in (s.strip() for s in text.split(",")) if t] or [""]
 
     overrides = [
@@ -85,10 +87,10 @@ def main(argv=None):
         Parameter("wait_for_subscribers", value=ns.wait_for_subscribers),
         Parameter("subscribers", value=ns.subscribers),
     ]
-    return run_replay(overrides, args=[sys.argv[0]] + ros_args)
+    return run_replay(overrides, args=[sys.argv[0], *ros_args])
 
 
-def replay_foxglove(ns, parser):
+def replay_foxglove(ns: argparse.Namespace, parser: ToolParser) -> int:
     """``halfev-replay BAG --foxglove [HOST:]PORT``: the bag served to Foxglove (log time =
     the recorded sim time), once a client subscribes (up to --wait-for-subscribers s)."""
     from halfev_ros.io import bag

@@ -18,6 +18,7 @@ import math
 import os
 import sys
 import time
+from collections.abc import Sequence
 
 from halfev_ros.errors import UserError
 from halfev_ros.io import bag
@@ -26,7 +27,7 @@ from halfev_ros.sim import bag as offline_bag
 PROG = "python -m halfev_ros.tools.sample_bag"
 
 
-def _parse_window(text):
+def _parse_window(text: str) -> tuple[float, float]:
     try:
         a, b = (float(x) for x in text.split(":"))
     except ValueError:
@@ -37,7 +38,7 @@ def _parse_window(text):
     return a, b
 
 
-def _parser():
+def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog=PROG,
         description="Run the offline simulation and write its trajectory as a rosbag2 MCAP bag.")
@@ -94,7 +95,8 @@ def _write(args, target, scenario, result):
     return offline_bag.write_bag(result, target, args.compression, args.namespace)
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
+    """Write the bag the arguments ask for; returns the exit status (0 ok, 2 a user error)."""
     args = _parser().parse_args(argv)
     target = args.out or args.sample
     try:

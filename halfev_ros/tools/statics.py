@@ -28,7 +28,9 @@ import argparse
 import json
 import math
 import sys
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import yaml
 
@@ -63,12 +65,12 @@ class InputError(UserError):
     """A user error reported as one line on stderr with exit code 2."""
 
 
-def available_vehicles():
+def available_vehicles() -> list[str]:
     """Names of the vehicle params files (``config/<name>.yaml``)."""
     return known_names(config_dir(), ".yaml")
 
 
-def resolve_vehicle(vehicle):
+def resolve_vehicle(vehicle: str) -> Path:
     """Path of the params file for a vehicle name or a path to a YAML file."""
     path = Path(vehicle)
     if path.suffix in (".yaml", ".yml") or len(path.parts) > 1:
@@ -84,7 +86,7 @@ def resolve_vehicle(vehicle):
         f"({known}) or a path to a .yaml params file")
 
 
-def load_vehicle(path):
+def load_vehicle(path: Path) -> dict[str, float]:
     """Read and validate the vehicle geometry of a params file.
 
     Returns a dict with ``mass`` (kg), ``cog_to_front``, ``cog_to_rear``,
@@ -137,12 +139,13 @@ def load_vehicle(path):
     return values
 
 
-def _slope_entry(slope):
+def _slope_entry(slope: float) -> dict[str, Any]:
     return {"slope_rad": slope, "slope_deg": math.degrees(slope),
             "grade_percent": statics.grade_percent(slope)}
 
 
-def _parking_entry(friction, veh, braking, facing):
+def _parking_entry(friction: float, veh: Mapping[str, float], braking: str,
+                   facing: str) -> dict[str, Any]:
     """Gradeability of one braking case as a JSON-ready dict."""
     geometry = (veh["wheelbase"], veh["cog_to_front"], veh["cog_height"])
     tip = statics.tip_over_slope(*geometry, facing=facing)
@@ -156,7 +159,7 @@ def _parking_entry(friction, veh, braking, facing):
     return {"slides": True, "tips_first": False, **_slope_entry(slope)}
 
 
-def _reaction_entry(veh, slope):
+def _reaction_entry(veh: Mapping[str, float], slope: float) -> dict[str, Any]:
     r = statics.normal_reactions(veh["mass"], veh["wheelbase"], veh["cog_to_front"],
                                  veh["cog_height"], slope=slope, g=veh["gravity"])
     expected = veh["mass"] * veh["gravity"] * math.cos(slope)
@@ -166,7 +169,8 @@ def _reaction_entry(veh, slope):
             "residual_N": statics.reaction_sum_residual(r, veh["mass"], slope, veh["gravity"])}
 
 
-def compute(vehicle_name, path, veh, slope_deg, friction):
+def compute(vehicle_name: str, path: Path, veh: Mapping[str, float], slope_deg: float,
+            friction: float) -> dict[str, Any]:
     """All results as one JSON-ready dict (angles in rad and deg, forces in N)."""
     slope = math.radians(slope_deg)
     try:
@@ -195,12 +199,12 @@ def compute(vehicle_name, path, veh, slope_deg, friction):
     }
 
 
-def _fmt_slope(entry):
+def _fmt_slope(entry: Mapping[str, Any]) -> str:
     mark = " (tips)" if entry["tips_first"] else ""
     return f"{entry['slope_deg']:.3f}{mark}"
 
 
-def format_text(res):
+def format_text(res: Mapping[str, Any]) -> str:
     """Human-readable report of :func:`compute`'s result."""
     v = res["vehicle"]
     lines = [
@@ -250,7 +254,7 @@ def format_text(res):
     return "\n".join(lines)
 
 
-def _nonnegative_float(text):
+def _nonnegative_float(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
@@ -260,7 +264,7 @@ def _nonnegative_float(text):
     return value
 
 
-def _slope_deg(text):
+def _slope_deg(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
@@ -270,7 +274,8 @@ def _slope_deg(text):
     return value
 
 
-def build_parser():
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``halfev-statics`` (see ``--help``)."""
     parser = ToolParser(
         prog=PROG,
         description="Normal reactions and parking gradeability of the three-wheeler "
@@ -291,13 +296,13 @@ def build_parser():
 
 
 @quiet_broken_pipe
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit code (0 ok, 2 usage or input error)."""
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:   # argparse has printed usage or help already
-        return exc.code
+        return exc.code if isinstance(exc.code, int) else InputError.exit_code
     try:
         path = resolve_vehicle(args.vehicle)
         veh = load_vehicle(path)

@@ -14,6 +14,7 @@ points already done. docs/sweep.md is the guide.
 """
 
 import sys
+from collections.abc import Sequence
 
 from halfev_ros.errors import UserError
 from halfev_ros.tools.output import quiet_broken_pipe
@@ -22,7 +23,8 @@ PROG = "halfev-sweep"
 
 
 @quiet_broken_pipe
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``halfev-sweep`` (its ``report`` and ``bench`` subcommands too); the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         if argv and argv[0] == "report":

@@ -4,13 +4,16 @@
 
 import argparse
 import json
+from collections.abc import Sequence
 
 from halfev_ros.errors import UserError
 from halfev_ros.sim.sweep.bench import format_throughput, throughput
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(prog="halfev-sweep bench", description=__doc__.split("\n\n")[0])
+def main(argv: Sequence[str] | None = None) -> int:
+    """``halfev-sweep bench``: sweep throughput with 1 and 2 workers; the exit status."""
+    ap = argparse.ArgumentParser(prog="halfev-sweep bench",
+                                 description=(__doc__ or "").split("\n\n")[0])
     ap.add_argument("--scenario", default="short_test", help="scenario of every point")
     ap.add_argument("--points", type=int, default=32, help="points per sweep (default 32)")
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2],

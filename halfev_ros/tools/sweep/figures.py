@@ -9,12 +9,16 @@ statistics and counted in the titles.
 
 import math
 import os
+from collections.abc import Iterable, Mapping
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from halfev_ros.io.atomic import atomic_path
 
 # an axis with at most this many distinct values is grouped by value, else binned
+FloatArray = npt.NDArray[np.float64]
 MAX_LEVELS = 15
 # bins of an axis with more distinct values (equal counts: quantile edges)
 BINS = 10
@@ -30,7 +34,7 @@ _METRIC_UNITS = (("_kmh", "km/h"), ("_Wh", "Wh"), ("_Nm", "N m"), ("_A", "A"), (
                  ("slip", "1"))
 
 
-def metric_label(name):
+def metric_label(name: str) -> str:
     """``name [unit]`` of a metric column (``max_abs_speed_error_kmh [km/h]``)."""
     for suffix, unit in _METRIC_UNITS:
         if name.endswith(suffix):
@@ -38,7 +42,7 @@ def metric_label(name):
     return name
 
 
-def axis_label(key):
+def axis_label(key: str) -> str:
     """``key [unit]`` of a sweep axis ``node.parameter`` (the parameter's unit, ``1`` for a
     number without one), else ``key``."""
     from halfev_ros.config.params import NODE_SPECS, SHARED
@@ -49,14 +53,14 @@ def axis_label(key):
     return f"{key} [{spec.unit or '1'}]"
 
 
-def _plt():
+def _plt() -> Any:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     return plt
 
 
-def numeric(values):
+def numeric(values: Iterable[Any]) -> FloatArray | None:
     """A float array of ``values``, or None when they are not numbers (e.g. a string axis)."""
     try:
         return np.array([math.nan if v is None else float(v) for v in values])
@@ -64,7 +68,7 @@ def numeric(values):
         return None
 
 
-def levels(x):
+def levels(x: FloatArray) -> tuple[FloatArray, list[str], npt.NDArray[np.int64]]:
     """(centres, labels, group index per point) of an axis: its values, or quantile bins."""
     finite = x[np.isfinite(x)]
     uniq = np.unique(finite)
@@ -81,7 +85,8 @@ def levels(x):
     return centres, labels, index
 
 
-def metric_vs_axis(path, x, y, ok, axis, metric):
+def metric_vs_axis(path: str, x: FloatArray, y: FloatArray, ok: npt.NDArray[np.bool_],
+                   axis: str, metric: str) -> None:
     """Median of ``metric`` per value (or bin) of ``axis``, with the spread over the others:
     the inter-quartile band and the min-max band."""
     plt = _plt()
@@ -115,7 +120,7 @@ def metric_vs_axis(path, x, y, ok, axis, metric):
     plt.close(fig)
 
 
-def _cells(xa, xb, y, ok):
+def _cells(xa: FloatArray, xb: FloatArray, y: FloatArray, ok: npt.NDArray[np.bool_]) -> Any:
     """Median of ``y`` per (a, b) cell; NaN where no point of the cell succeeded."""
     ca, la, ia = levels(xa)
     cb, lb, ib = levels(xb)
@@ -131,7 +136,8 @@ def _cells(xa, xb, y, ok):
     return grid, tried, la, lb
 
 
-def heatmap(path, xa, xb, y, ok, axis_a, axis_b, metric):
+def heatmap(path: str, xa: FloatArray, xb: FloatArray, y: FloatArray, ok: npt.NDArray[np.bool_],
+            axis_a: str, axis_b: str, metric: str) -> None:
     """Median of ``metric`` over the other axes in each cell of (``axis_a``, ``axis_b``);
     an 'x' marks a cell where every point failed."""
     plt = _plt()
@@ -160,7 +166,7 @@ def heatmap(path, xa, xb, y, ok, axis_a, axis_b, metric):
     plt.close(fig)
 
 
-def pareto_front(a, b):
+def pareto_front(a: FloatArray, b: FloatArray) -> npt.NDArray[np.int_]:
     """Indices of the points no other point beats in both ``a`` and ``b`` (lower is better),
     sorted by ``a``."""
     idx = np.flatnonzero(np.isfinite(a) & np.isfinite(b))
@@ -173,7 +179,8 @@ def pareto_front(a, b):
     return np.array(front, dtype=int)
 
 
-def pareto(path, a, b, ok, metric_a, metric_b, labels):
+def pareto(path: str, a: FloatArray, b: FloatArray, ok: npt.NDArray[np.bool_], metric_a: str,
+           metric_b: str, labels: Mapping[int, str]) -> npt.NDArray[np.int_]:
     """All successful points in (``metric_a``, ``metric_b``), the Pareto front highlighted
     and ``labels`` ({point index: text}) written beside their points."""
     plt = _plt()

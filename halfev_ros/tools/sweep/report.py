@@ -12,6 +12,8 @@ lockstep and checks each equals the offline run bit for bit (exit 1 if not).
 import argparse
 import csv
 import os
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -27,8 +29,9 @@ from halfev_ros.sim.sweep.table import HEAD_COLUMNS, TAIL_COLUMNS, read_results
 DEFAULT_METRICS = ("mean_abs_speed_error_kmh", "Wh_per_km", "energy_net_Wh")
 
 
-def _parse(argv):
-    ap = argparse.ArgumentParser(prog="halfev-sweep report", description=__doc__.split("\n\n")[0])
+def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(prog="halfev-sweep report",
+                                 description=(__doc__ or "").split("\n\n")[0])
     ap.add_argument("dir", help="output folder of a sweep")
     ap.add_argument("--out", default=None, help="folder of the figures (default DIR/report)")
     ap.add_argument("--metric", default=None,
@@ -69,9 +72,17 @@ def _choose(args, table, axes):
     return metric, pair, num_axes, heat
 
 
-def best_points(table, metric, k):
+def _numbers(table: Mapping[str, Sequence[Any]], name: str) -> figures.FloatArray:
+    """Column ``name`` as floats; UserError when it holds something else."""
+    y = figures.numeric(table[name])
+    if y is None:
+        raise UserError(f"report: column {name!r} holds values that are not numbers")
+    return y
+
+
+def best_points(table: Mapping[str, Sequence[Any]], metric: str, k: int) -> list[int]:
     """Row indices of the ``k`` successful points with the lowest finite ``metric``."""
-    y = figures.numeric(table[metric])
+    y = _numbers(table, metric)
     ok = np.array([s == OK for s in table["status"]]) & np.isfinite(y)
     idx = np.flatnonzero(ok)
     return [int(i) for i in idx[np.argsort(y[idx], kind="stable")][:k]]
@@ -84,19 +95,19 @@ def _describe(table, i, axes):
 
 def _figures(out, table, axes, metric, pair, num_axes, heat, labels):
     ok = np.array([s == OK for s in table["status"]])
-    y = figures.numeric(table[metric])
+    y = _numbers(table, metric)
     made = []
     for a in num_axes:
         name = f"metric_vs_{a}.png"
-        figures.metric_vs_axis(os.path.join(out, name), figures.numeric(table[a]), y, ok, a,
+        figures.metric_vs_axis(os.path.join(out, name), _numbers(table, a), y, ok, a,
                                metric)
         made.append(name)
     if len(heat) == 2:
-        figures.heatmap(os.path.join(out, "heatmap.png"), figures.numeric(table[heat[0]]),
-                        figures.numeric(table[heat[1]]), y, ok, heat[0], heat[1], metric)
+        figures.heatmap(os.path.join(out, "heatmap.png"), _numbers(table, heat[0]),
+                        _numbers(table, heat[1]), y, ok, heat[0], heat[1], metric)
         made.append("heatmap.png")
-    front = figures.pareto(os.path.join(out, "pareto.png"), figures.numeric(table[pair[0]]),
-                           figures.numeric(table[pair[1]]), ok, pair[0], pair[1], labels)
+    front = figures.pareto(os.path.join(out, "pareto.png"), _numbers(table, pair[0]),
+                           _numbers(table, pair[1]), ok, pair[0], pair[1], labels)
     made.append("pareto.png")
     return made, front
 
@@ -130,7 +141,8 @@ def _markdown(table, axes, metric, pair, best, front, made):
     return "\n".join(lines) + "\n"
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
+    """``halfev-sweep report DIR``: figures, best points and a markdown report; exit status."""
     args = _parse(argv)
     if args.best < 1 or args.verify_graph < 0:
         raise UserError("report: --best must be >= 1 and --verify-graph >= 0")

@@ -6,6 +6,8 @@ import argparse
 import os
 import sys
 import time
+from collections.abc import Sequence
+from typing import TextIO
 
 from halfev_ros.errors import UserError
 from halfev_ros.sim.sweep.executor import dask_client, execute, prepare
@@ -20,13 +22,13 @@ PROGRESS_INTERVAL = 0.2
 class Progress:
     """``points done / total, rate, ETA, failures`` on one redrawn line of a terminal."""
 
-    def __init__(self, stream, skipped=0):
+    def __init__(self, stream: TextIO, skipped: int = 0) -> None:
         self.stream = stream
         self.skipped = skipped
         self.t0 = time.monotonic()
         self.shown = 0.0
 
-    def __call__(self, done, total, failed):
+    def __call__(self, done: int, total: int, failed: int) -> None:
         now = time.monotonic()
         if done < total and now - self.shown < PROGRESS_INTERVAL:
             return
@@ -40,14 +42,14 @@ class Progress:
         self.stream.flush()
 
 
-def _duration(seconds):
+def _duration(seconds: float) -> str:
     if seconds == float("inf"):
         return "?"
     minutes, sec = divmod(int(round(seconds)), 60)
     return f"{minutes}:{sec:02d}" if minutes else f"{sec} s"
 
 
-def _parse(argv):
+def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog=PROG_NAME, description="Parameter sweeps and Monte Carlo "
                                  "runs of the offline runner, on a Dask cluster (docs/sweep.md).",
                                  epilog="subcommands: 'halfev-sweep report DIR', "
@@ -75,7 +77,8 @@ def _parse(argv):
     return args
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
+    """``halfev-sweep SPEC``: run (or resume) a sweep; the exit status."""
     args = _parse(argv)
     spec = load_spec(args.spec, args.max_points)
     out = args.out or f"sweep_{spec.name}"

@@ -12,8 +12,11 @@ import math
 import os
 import sys
 import tempfile
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any, TextIO
 
 import numpy as np
+import numpy.typing as npt
 
 from halfev_ros.sim.runner import run
 from halfev_ros.sim.sweep.metrics import run_metrics
@@ -22,13 +25,20 @@ from halfev_ros.sim.sweep.points import build_points
 # wall-time limit [s] of one graph run
 WALL_LIMIT = 1800.0
 
+if TYPE_CHECKING:
+    from halfev_ros.config.params import Config
+    from halfev_ros.config.scenario import Scenario
+    from halfev_ros.sim.sweep.points import Point
+    from halfev_ros.sim.sweep.spec import SweepSpec
 
-def _same(a, b):
+
+def _same(a: object, b: object) -> bool:
     return a == b or (isinstance(a, float) and isinstance(b, float)
                       and math.isnan(a) and math.isnan(b))
 
 
-def graph_plant_state(config, scenario, duration, bag_dir, controller=None):
+def graph_plant_state(config: "Config", scenario: "Scenario", duration: float, bag_dir: str,
+                      controller: Mapping[str, type] | None = None) -> npt.NDArray[np.float64]:
     """The ``plant_state`` array a lockstep in-process graph run records; with
     ``controller`` ({role: law class}) those laws in their roles."""
     from halfev_ros.rosenv import apply_safe_defaults
@@ -51,7 +61,8 @@ def graph_plant_state(config, scenario, duration, bag_dir, controller=None):
     return bag.read_arrays(bag_dir, "/plant_state").data
 
 
-def _law_plant_state(config, scenario, duration, bag_dir, controller):
+def _law_plant_state(config: "Config", scenario: "Scenario", duration: float, bag_dir: str,
+                     controller: Mapping[str, type]) -> npt.NDArray[np.float64]:
     from halfev_ros.testing import controller_node
     from halfev_ros.testing.graphrun import run_config
     nodes = {role: controller_node(cls, role) for role, cls in controller.items()}
@@ -62,14 +73,18 @@ def _law_plant_state(config, scenario, duration, bag_dir, controller):
     return np.column_stack(list(run.topic("plant_state")[1].values()))
 
 
-def verify_point(spec, point, row, duration, work_dir):
+def verify_point(spec: "SweepSpec", point: "Point", row: Mapping[str, Any],
+                 duration: float | None, work_dir: str) -> tuple[bool, str]:
     """(equal, message) of one point: graph vs offline, and offline vs the row."""
     sweep_duration = spec.duration or spec.scenario.duration
     duration = duration or sweep_duration
     from halfev_ros.sim.controller import laws_of_spec
     law = laws_of_spec(spec.controller)
     res = run(point.config, spec.scenario, duration, record_current=True, controller=law)
-    state = graph_plant_state(point.config, spec.scenario, duration,
+    from halfev_ros.config.params import Config
+    config = point.config
+    assert isinstance(config, Config)      # points.Point holds a validated Config
+    state = graph_plant_state(config, spec.scenario, duration,
                               os.path.join(work_dir, f"point_{point.index}"), law)
     expected = res.published_state   # the tick rows and the end-of-run row, as published
     if state.shape != expected.shape or not np.array_equal(state, expected):
@@ -85,7 +100,8 @@ def verify_point(spec, point, row, duration, work_dir):
     return True, f"graph equals the offline run and the row ({duration:g} s)"
 
 
-def verify_rows(spec, rows, duration=None, stream=sys.stdout):
+def verify_rows(spec: "SweepSpec", rows: Sequence[Mapping[str, Any]],
+                duration: float | None = None, stream: TextIO = sys.stdout) -> int:
     """Verify every row; prints one line per point, returns 0 if all are equal, else 1."""
     by_hash = {p.hash: p for p in build_points(spec)}
     bad = 0
