@@ -2,34 +2,15 @@
 # SPDX-License-Identifier: Apache-2.0
 """``halfev-ctl``: a running graph's parameters and lifecycle states from the shell.
 
-    halfev-ctl param list NODE [--param-type]
-    halfev-ctl param get NODE NAME [--hide-type]
-    halfev-ctl param set NODE NAME VALUE
-    halfev-ctl param dump NODE
-    halfev-ctl lifecycle get [NODE]
-    halfev-ctl lifecycle set NODE TRANSITION
-    halfev-ctl lifecycle list NODE [--all]
-    halfev-ctl lifecycle up NODE [NODE ...]
+    halfev-ctl param list|get|set|dump NODE ...
+    halfev-ctl lifecycle get [NODE] | set NODE TRANSITION | list NODE | up NODE ...
 
 The verbs, arguments and output lines are those of ``ros2 param`` and ``ros2
-lifecycle`` (ros2cli), so either command can be used; this one needs only the
-rclpy of the venv. It calls each node's standard parameter services
-(``list_parameters``, ``get_parameters``, ``set_parameters``,
-``describe_parameters``) and lifecycle services (``get_state``,
-``change_state``, ``get_available_transitions``, ``get_transition_graph``).
-``lifecycle up`` (no ros2cli verb) brings a graph of managed nodes up the way
-``halfev-launch`` does: it waits for every node's services, configures them
-all, then activates them controllers first, the plant last.
-
-``param set`` reads VALUE as YAML (``40.0``, ``true``, ``[1, 2]``, text) and
-converts it to the parameter's declared type where the meaning is plain: an
-integer for a double parameter (``kp 40``) is taken as 40.0 (``ros2 param set``
-refuses it). NODE is a fully qualified name (``/car1/speed_pi``; a leading
-``/`` is added).
-
-Exit status: 0 done; 2 for a node not in the graph, a parameter the node does
-not have, a value or transition refused (one line on stderr naming it); 1 when
-a node did not answer within ``--timeout`` or a transition failed in the node.
+lifecycle`` over the nodes' standard services; only the venv's rclpy is needed.
+``param set`` reads VALUE as YAML, in the parameter's declared type. Exit status: 0
+done; 2 a node, parameter, value or transition refused (one line naming it); 1 no
+answer within ``--timeout`` or a transition failed in the node. Every verb and
+conversion: docs/tools.md ("halfev-ctl").
 """
 
 import argparse

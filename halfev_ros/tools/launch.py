@@ -4,36 +4,16 @@
 
     halfev-launch --scenario paper_2022 [--vehicle half_ev] [--mode lockstep|paced]
                   [--rate X] [--processes] [--namespace car1 ...] [--duration S]
-                  [--params FILE] [--record DIR] [--quiet]
-                  [--external ROLE[,ROLE...] [--external-timeout S] [--check]]
-                  [--write-params FILE]
+                  [--params FILE] [--record DIR] [--external ROLE[,ROLE...]] ...
 
-Default: every node in one process on one EventsExecutor (fastest).
-``--processes``: each node its own process started the way ``ros2 run``
-starts it (``<prefix>/lib/halfev_ros/<node> --ros-args ...``), so the graph can
-spread over cores or hosts. Several ``--namespace`` values run several
-vehicles side by side; each has its own topics, the first one's plant
-publishes ``/clock``. Unless the user chose a discovery range,
-``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` keeps DDS on this machine.
-
-Progress: on a terminal one stderr line over itself; elsewhere (CI, a log file)
-one line every 10 s of wall time with each plant's sim time and the real-time
-factor; ``--quiet``: neither.
-
-With ``--record`` the run ends with the summary table ``halfev-sim`` prints,
-from each vehicle's bag. Ctrl-C, SIGINT or SIGTERM (also where a script's
-background job ignores SIGINT) stop the graph through the one teardown of
-``graph.processes`` (nodes first, the recorders last: the bags are closed).
-
-``--external speed_pi`` leaves that role's node out (roles: driver, speed_pi,
-traction, current_pi, commutation; their contract in docs/roles.md) and waits
-for a node of the user's on the role's topics; ``--check`` tries such a node
-alone with a short scripted run and prints a conformance report.
-``--write-params FILE`` writes the params file for starting the nodes by hand
-and exits.
-
-Exit status: 0 when every plant completed its run, 1 when a node failed or
-died (the message names it), 2 for bad input, 130 when interrupted.
+Default: every node in one process on one EventsExecutor; ``--processes``: each node
+its own process, as ``ros2 run`` starts it. Several ``--namespace`` values run several
+vehicles (the first one's plant publishes ``/clock``). Invariants: DDS stays on this
+host unless the user chose a discovery range; a stop (Ctrl-C, SIGINT, SIGTERM) goes
+through the one teardown of ``graph.processes`` (nodes first, recorders last, the bags
+closed). Exit status: 0 every plant completed, 1 a node failed or died, 2 bad input,
+130 interrupted. Every option, progress, ``--external``/``--check`` and
+``--write-params``: docs/tools.md ("halfev-launch").
 """
 
 import argparse

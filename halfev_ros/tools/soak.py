@@ -5,22 +5,13 @@
     halfev-soak [--duration 600] [--rate 0.1] [--scenario paper_2022] [--vehicle NAME]
                 [--out DIR] [--sample 30] [--keep]
 
-Starts the graph the way ``halfev-launch --processes --mode paced --record``
-does, for ``--duration`` seconds of wall time (``rate * duration`` seconds of
-sim time; the scenario's last segment is held when the run is longer than the
-scenario), and reports:
-
-* the resident memory (VmRSS) of every node process at the start and at the
-  end, and its growth;
-* the plant's round-trip latency (``hall`` published -> ``gates`` answering
-  it arrives, from the plant's status on ``/diagnostics``) over time: mean, p99 and max
-  per sample period, plus overrun and fail-safe tick counts;
-* whether the bag reads back complete: every tick topic holds exactly one
-  message per tick of its loop.
-
-Exit status: 0 when the run completed and the bag is complete, 1 otherwise,
-2 for bad input. The soak's own monitor joins the ROS graph only to read
-``/diagnostics``; DDS stays on loopback unless the user chose a discovery range.
+It runs the graph as ``halfev-launch --processes --mode paced --record`` for
+``--duration`` s of wall time and reports every node's resident memory (start, end,
+growth), the plant's round-trip latency over time (from its ``/diagnostics``) and
+whether the bag reads back complete (one message per tick on every tick topic).
+Exit status: 0 the run completed and the bag is complete, 1 otherwise, 2 bad input.
+DDS stays on loopback unless the user chose a discovery range. Details:
+docs/tools.md ("halfev-soak"); measured runs: docs/robustness.md ("Soak").
 """
 
 import argparse

@@ -2,26 +2,14 @@
 # SPDX-License-Identifier: Apache-2.0
 """``halfev-statics``: normal reactions and parking gradeability of a vehicle.
 
-Reads the vehicle geometry from a ROS 2 params file (``plant:
-ros__parameters:`` keys ``mass``, ``cog_to_front``, ``cog_to_rear``,
-``cog_height``, ``gravity``; wheelbase = cog_to_front + cog_to_rear) and
-prints, for the three-wheeler of paper 2:
+Reads the vehicle geometry (``plant:`` ``mass``, ``cog_to_front``, ``cog_to_rear``,
+``cog_height``, ``gravity``) from a params file and prints the normal reactions on a
+level road and at ``--slope`` (checked against m g cos(slope)) and the largest slope
+the parked three-wheeler holds per braking case and road friction (``--json``: one
+JSON document). Exit status: 0 ok, 2 a usage or input error (one line, no
+traceback). Examples and every output: docs/tools.md ("halfev-statics").
 
-- the normal reactions on a level road and at ``--slope``, with the check
-  Wf + 2 Wr = m g cos(slope);
-- the largest slope the parked vehicle holds with rear, front or all-wheel
-  braking at ``--friction`` (default: the paper's 0.02), facing uphill and
-  downhill;
-- the same gradeability over typical road friction values.
-
-``--json`` prints the same content as one JSON document. Exit codes: 0 on
-success, 2 on a usage or input error (message on stderr, no traceback).
-
-Examples::
-
-    halfev-statics --vehicle three_wheeler
     halfev-statics --vehicle three_wheeler --slope 10 --friction 0.8 --json
-    halfev-statics --vehicle ./my_vehicle.yaml
 """
 
 import argparse

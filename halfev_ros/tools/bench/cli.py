@@ -2,37 +2,17 @@
 # SPDX-License-Identifier: Apache-2.0
 """``halfev-bench``: throughput of the node graph measured against the bare middleware limit.
 
-    halfev-bench [--quick] [--repeats N] [--scenario NAME] [--vehicle NAME]
-                 [--sim-time S] [--process-time S] [--bare-ticks N] [--offline-time S]
-                 [--rates HZ ...] [--vehicles N ...] [--wall-limit S]
+    halfev-bench [--quick] [--repeats N] [--scenario NAME] [--vehicle NAME] ...
     halfev-bench --write-params FILE [--namespace /car1] [--scenario NAME] [--record]
 
-All figures come from one run on one machine, medians over ``--repeats``:
-
-1. bare middleware limit: stand-in nodes with empty callbacks exchange the
-   graph's messages (same topics, types, QoS, subscribers, executor) in
-   lockstep: one process, one process plus the real recorder, one process per
-   stand-in;
-2. the full node graph in lockstep in one process (10 kHz / 1 kHz, recorder
-   off and on; 5 kHz / 1 kHz with the recorder);
-3. the full graph with one process per node (``halfev-launch --processes``)
-   and a two-process split (plant alone, all controllers together);
-4. the offline runner ``halfev-sim``;
-5. peak memory and recorded versus published message counts;
-6. scaling with the current-loop rate and the number of vehicles;
-7. parameter-sweep throughput with 1 and 2 Dask workers (``halfev-sweep``;
-   the full run, or ``--quick --sweep``);
-8. start-up of a short run of the test API (``halfev_ros.testing.run_graph``, 0.2 s
-   of sim time or ``--sim-time`` when shorter).
-
-The output is human-readable sections followed by one ``name: value`` line per
-figure and PASS/MISS against the performance targets. ``docs/performance.md``
-explains every figure. Exit status: 0 when every measurement ran (targets
-missed or not), 1 when a measurement failed, 2 for bad input.
-
-Every process started here keeps DDS on this host unless the user chose a
-discovery range, logs to a temporary ``ROS_HOME`` and uses ``ROS_DOMAIN_ID``
-from the environment or one derived from the process id.
+All figures come from one run on one machine, medians over ``--repeats``, in eight
+sections (bare limit, graph in one process, one process per node, offline runner,
+memory, scaling, sweep, test API start-up), then one ``name: value`` line per figure
+and PASS/MISS against the targets. Exit status: 0 every measurement ran (targets
+met or not), 1 a measurement failed, 2 bad input. Every process started here keeps
+DDS on this host unless the user chose a range, logs to a temporary ``ROS_HOME`` and
+uses ``ROS_DOMAIN_ID`` from the environment or one derived from the process id.
+Sections: docs/tools.md ("halfev-bench"); every figure: docs/performance.md.
 """
 
 import argparse
