@@ -39,6 +39,15 @@ def pieces(t: FloatArray) -> list[slice]:
     return [slice(a, b) for a, b in zip(edges[:-1], edges[1:], strict=False)]
 
 
+def _windowed(t: npt.ArrayLike, y: npt.ArrayLike,
+              window: Window | None) -> tuple[FloatArray, FloatArray]:
+    """``t`` and ``y`` as floats, sliced to ``window`` (:func:`window_slice`)."""
+    tf = np.asarray(t, dtype=np.float64)
+    yf = np.asarray(y, dtype=np.float64)
+    sl = window_slice(tf, window)
+    return tf[sl], yf[sl]
+
+
 def _envelope(t: FloatArray, y: FloatArray, points: int) -> tuple[FloatArray, FloatArray]:
     """Min/max of ``y`` per time bin (``points // 2`` bins), as a drawable zig-zag."""
     nb = max(points // 2, 1)
@@ -57,10 +66,7 @@ def drawable(t: npt.ArrayLike, y: npt.ArrayLike, window: Window | None = None,
              points: int = MAX_POINTS) -> tuple[FloatArray, FloatArray]:
     """``(t, y)`` to draw for ``window``: sliced, NaN between sample windows, and the
     min/max envelope when there are more than ``points`` samples."""
-    t = np.asarray(t, dtype=np.float64)
-    y = np.asarray(y, dtype=np.float64)
-    sl = window_slice(t, window)
-    t, y = t[sl], y[sl]
+    t, y = _windowed(t, y, window)
     if not t.size:
         return t, y
     parts = pieces(t)
@@ -122,10 +128,7 @@ def binned_mean(t: npt.ArrayLike, y: npt.ArrayLike, window: Window | None = None
                 points: int = MAX_POINTS // 4) -> tuple[FloatArray, FloatArray]:
     """``(t, mean)`` of ``y`` per time bin (about ``points`` bins over the shown span; NaN
     between sample windows), for a dense series whose envelope is a solid band."""
-    t = np.asarray(t, dtype=np.float64)
-    y = np.asarray(y, dtype=np.float64)
-    sl = window_slice(t, window)
-    t, y = t[sl], y[sl]
+    t, y = _windowed(t, y, window)
     if t.size <= points:
         return np.zeros(0), np.zeros(0)
     parts = pieces(t)

@@ -34,7 +34,6 @@ from halfev_ros.tools.report.panels import (
 from halfev_ros.units import RPM_PER_RAD_S
 
 if TYPE_CHECKING:
-
     from matplotlib.axes import Axes
 
     from halfev_ros.tools.report.common import FloatArray, Panel, Summary, Window

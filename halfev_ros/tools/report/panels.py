@@ -40,7 +40,6 @@ from halfev_ros.tools.report.waveforms import (
 from halfev_ros.units import KMH_PER_MPS
 
 if TYPE_CHECKING:
-
     from matplotlib.axes import Axes
 
     from halfev_ros.tools.report.common import FloatArray, Panel, Window

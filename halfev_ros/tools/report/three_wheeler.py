@@ -25,7 +25,6 @@ from halfev_ros.tools.report.panels import (
 from halfev_ros.units import KMH_PER_MPS, RPM_PER_RAD_S
 
 if TYPE_CHECKING:
-
     from matplotlib.axes import Axes
 
     from halfev_ros.tools.report.common import FloatArray, Panel, Summary, Window
@@ -137,11 +136,19 @@ def panel_speed_3w(ax: Axes, log: Log, window: Window | None) -> None:
     ax.set_title("Vehicle and wheel speed")
 
 
-def panel_slip_3w(ax: Axes, log: Log, window: Window | None) -> None:
-    _per_wheel(ax, log, window, "slip")
-    segment_marks(ax, log, window)
-    ax.set_ylabel("slip ratio [1]")
-    ax.set_title("Longitudinal slip per wheel")
+def _wheel_panel(quantity: str, ylabel: str, title: str, zero_line: bool = False) -> Panel:
+    """A panel of ``<quantity>_<wheel>`` per wheel (:func:`_per_wheel`)."""
+    def panel(ax: Axes, log: Log, window: Window | None) -> None:
+        _per_wheel(ax, log, window, quantity)
+        if zero_line:
+            ax.axhline(0.0, color="0.6", linewidth=0.6)
+        segment_marks(ax, log, window)
+        ax.set_ylabel(ylabel)
+        ax.set_title(title)
+    return panel
+
+
+panel_slip_3w = _wheel_panel("slip", "slip ratio [1]", "Longitudinal slip per wheel")
 
 
 def panel_torque_3w(ax: Axes, log: Log, window: Window | None) -> None:
@@ -157,19 +164,12 @@ def panel_torque_3w(ax: Axes, log: Log, window: Window | None) -> None:
     ax.set_title("Motor torque (through the gear and the differential)")
 
 
-def panel_tire_forces(ax: Axes, log: Log, window: Window | None) -> None:
-    _per_wheel(ax, log, window, "tire_force")
-    ax.axhline(0.0, color="0.6", linewidth=0.6)
-    segment_marks(ax, log, window)
-    ax.set_ylabel("longitudinal force Fx [N]")
-    ax.set_title("Horizontal (longitudinal) tire forces")
+panel_tire_forces = _wheel_panel("tire_force", "longitudinal force Fx [N]",
+                                 "Horizontal (longitudinal) tire forces", zero_line=True)
 
 
-def panel_normal_loads(ax: Axes, log: Log, window: Window | None) -> None:
-    _per_wheel(ax, log, window, "normal_load")
-    segment_marks(ax, log, window)
-    ax.set_ylabel("normal load Fz [N]")
-    ax.set_title("Vertical tire forces (normal loads)")
+panel_normal_loads = _wheel_panel("normal_load", "normal load Fz [N]",
+                                  "Vertical tire forces (normal loads)")
 
 
 def panel_velocity(ax: Axes, log: Log, window: Window | None) -> None:

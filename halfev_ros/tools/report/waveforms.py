@@ -122,18 +122,27 @@ def _finest_run(t: FloatArray) -> slice:
     return slice(int(starts[k]), int(stops[k]) + 1)
 
 
-def _one_period(t: FloatArray, y: FloatArray, window: Window | None) -> slice | None:
-    """Slice of one electrical period of phase column 0 of ``y``, in the middle of the
-    longest finest-sampled run of ``window``; None when there is no whole period."""
-    t = np.asarray(t, dtype=np.float64)
+def _search_span(t: FloatArray, window: Window | None) -> tuple[int, int] | None:
+    """Samples ``[a, b)`` searched for one period: up to :data:`INSET_SEARCH` either side of
+    the middle of the longest finest-sampled run in ``window`` (the amplitude there sets
+    the threshold); None with fewer than 3 samples in ``window``."""
     sl = window_slice(t, window)
     if sl.stop - sl.start < 3:
         return None
     run = _finest_run(t[sl])
     a, b = sl.start + run.start, sl.start + run.stop
-    # a few thousand samples about the middle: the amplitude there sets the threshold
     mid = (a + b) // 2
-    a, b = max(a, mid - INSET_SEARCH), min(b, mid + INSET_SEARCH)
+    return max(a, mid - INSET_SEARCH), min(b, mid + INSET_SEARCH)
+
+
+def _one_period(t: FloatArray, y: FloatArray, window: Window | None) -> slice | None:
+    """Slice of one electrical period of phase column 0 of ``y``, in the middle of the
+    longest finest-sampled run of ``window``; None when there is no whole period."""
+    t = np.asarray(t, dtype=np.float64)
+    span = _search_span(t, window)
+    if span is None:
+        return None
+    a, b = span
     edges = rising_edges(y[a:b, 0]) + a
     if edges.size < 2:
         return None
@@ -213,13 +222,10 @@ def hall_emf_period(th: npt.ArrayLike, codes: npt.ArrayLike, t_speed: FloatArray
     from halfev_ros.model.plant.motor import trapezoid
 
     th = np.asarray(th, dtype=np.float64)
-    sl = window_slice(th, window)
-    if sl.stop - sl.start < 3:
+    span = _search_span(th, window)
+    if span is None:
         return None
-    run = _finest_run(th[sl])
-    a, b = sl.start + run.start, sl.start + run.stop
-    mid = (a + b) // 2
-    a, b = max(a, mid - INSET_SEARCH), min(b, mid + INSET_SEARCH)
+    a, b = span
     te, ang = hall_angle(th[a:b], np.asarray(codes)[a:b])
     if te.size < 8:
         return None

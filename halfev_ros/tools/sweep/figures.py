@@ -53,6 +53,14 @@ def axis_label(key: str) -> str:
     return f"{key} [{spec.unit or '1'}]"
 
 
+def _save(plt: Any, fig: Any, path: str) -> None:
+    """Lay ``fig`` out, write it to ``path`` (temp name + rename) and close it."""
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format=os.path.splitext(path)[1][1:] or None)
+    plt.close(fig)
+
+
 def _plt() -> Any:
     import matplotlib
     matplotlib.use("Agg")
@@ -114,10 +122,7 @@ def metric_vs_axis(path: str, x: FloatArray, y: FloatArray, ok: npt.NDArray[np.b
     ax.set_ylabel(metric_label(metric))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format=os.path.splitext(path)[1][1:] or None)
-    plt.close(fig)
+    _save(plt, fig, path)
 
 
 def _cells(xa: FloatArray, xb: FloatArray, y: FloatArray, ok: npt.NDArray[np.bool_]) -> Any:
@@ -160,10 +165,7 @@ def heatmap(path: str, xa: FloatArray, xb: FloatArray, y: FloatArray, ok: npt.ND
     ax.set_ylabel(axis_label(axis_b))
     ax.set_title(f"{metric} over {axis_a} and {axis_b}\n(x: every point of the cell failed)",
                  fontsize=10)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format=os.path.splitext(path)[1][1:] or None)
-    plt.close(fig)
+    _save(plt, fig, path)
 
 
 def pareto_front(a: FloatArray, b: FloatArray) -> npt.NDArray[np.int_]:
@@ -201,8 +203,5 @@ def pareto(path: str, a: FloatArray, b: FloatArray, ok: npt.NDArray[np.bool_], m
                  fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format=os.path.splitext(path)[1][1:] or None)
-    plt.close(fig)
+    _save(plt, fig, path)
     return front
