@@ -131,3 +131,12 @@ def test_report_rerun_leaves_no_stale_files(tmp_path):
     assert (out / "hall.csv").is_file() and (out / "summary.json").is_file()
     assert (out / "notes.txt").read_text() == "mine"
     assert not [p for p in out.iterdir() if p.name.startswith(".halfev-partial")]
+
+
+def test_sweep_report_names_a_metric_column_that_holds_text():
+    from halfev_ros.errors import UserError
+    from halfev_ros.tools.sweep.report import best_points
+    table = {"status": ["ok", "ok", "failed"], "m": [2.0, 1.0, 0.5], "note": ["a", "b", "c"]}
+    assert best_points(table, "m", 2) == [1, 0]      # the failed point is left out
+    with pytest.raises(UserError, match="column 'note' holds values that are not numbers"):
+        best_points(table, "note", 1)
