@@ -21,7 +21,7 @@ import os
 import re
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import yaml
@@ -70,7 +70,7 @@ if TYPE_CHECKING:
 # [(namespace, {node: its parameters})] of the vehicles; [(namespace, recorder parameters)]
 Vehicles = list[tuple[str, dict[str, dict[str, Any]]]]
 Recorders = list[tuple[str, dict[str, Any]]]
-Change = dict[str, Any]          # a recorded parameter change (graph.changes)
+Change = Mapping[str, Any]       # a recorded parameter change (graph.changes)
 
 PROG = "halfev-launch"
 MPS_TO_KMH = 3.6
@@ -493,7 +493,7 @@ def launch_in_process(vehicles: Vehicles, recs: Recorders, tty: bool, wall_limit
                 log.write(recs)
 
 
-def load_changes(args: argparse.Namespace) -> list[Change]:
+def load_changes(args: argparse.Namespace) -> Sequence[Change]:
     """The parameter changes a re-run applies: those recorded in the --inputs-from bag."""
     if not args.inputs_from:
         return []

@@ -110,7 +110,7 @@ def add_current_loop_figures(log: "Log", out: Summary) -> None:
         out["current_loop_samples"] = int(tc.size)
         out["current_loop_coverage_s"] = coverage(tc)
     out["duty_saturation_share"] = None
-    if "duty" in log.fast:
+    if "duty" in log.fast and log.duty_limit is not None:   # the log sets both or neither
         td, u = log.fast["duty"]
         out["duty_saturation_share"] = add_duty_saturation(
             out["segments"], td, u, log.duty_limit, log.segments(), missing=None)

@@ -56,6 +56,6 @@ def read_odometry(path: str | os.PathLike[str], topics: "Topics",
         rows.append((t_ns,) + fields[1:])
     if not rows:
         return None
-    t_ns, frames, children, x, v = zip(*rows, strict=False)
-    return Odometry(topic, np.asarray(t_ns, dtype=np.int64) / 1e9, np.asarray(x, dtype=float),
-                    np.asarray(v, dtype=float), frames[0], children[0])
+    times, frames, children, xs, vs = zip(*rows, strict=False)
+    return Odometry(topic, np.asarray(times, dtype=np.int64) / 1e9, np.asarray(xs, dtype=float),
+                    np.asarray(vs, dtype=float), frames[0], children[0])

@@ -4,6 +4,7 @@
 
 import os
 from collections.abc import Mapping
+from typing import Literal, overload
 
 from halfev_ros.io import bag
 from halfev_ros.tools.report.common import ReportError
@@ -53,6 +54,10 @@ class Topics:
         raise ReportError(f"{option} {self.namespace or '/'!r}: the bag has no topic under it; "
                           f"its namespaces: {', '.join(spaces) or 'none'}")
 
+    @overload
+    def find(self, name: str, required: Literal[True]) -> str: ...
+    @overload
+    def find(self, name: str, required: bool = False) -> str | None: ...
     def find(self, name: str, required: bool = False) -> str | None:
         """Full name of topic ``name`` (relative or absolute), or ``None`` if absent."""
         if name.startswith("/") and name in self.types:

@@ -94,8 +94,9 @@ def wheel_radius(sections: Sections, warnings: list[str]) -> float:
             return float(r)
     from halfev_ros.config.params import SHARED
     r = SHARED["wheel_radius"].default
+    assert isinstance(r, float)          # the spec's default is a length in m
     warnings.append(f"the bag stores no wheel_radius; using the default {r} m for r*w")
-    return r
+    return float(r)
 
 
 def vehicle_layout(labels: Collection[str], override: str | None, sections: Sections,
