@@ -2,43 +2,24 @@
 # SPDX-License-Identifier: Apache-2.0
 """``halfev-bench``: throughput of the node graph measured against the bare middleware limit.
 
-    halfev-bench [--quick] [--repeats N] [--scenario NAME] [--vehicle NAME]
-                 [--sim-time S] [--process-time S] [--bare-ticks N] [--offline-time S]
-                 [--rates HZ ...] [--vehicles N ...] [--wall-limit S]
+    halfev-bench [--quick] [--repeats N] [--scenario NAME] [--vehicle NAME] ...
     halfev-bench --write-params FILE [--namespace /car1] [--scenario NAME] [--record]
 
-All figures come from one run on one machine, medians over ``--repeats``:
-
-1. bare middleware limit: stand-in nodes with empty callbacks exchange the
-   graph's messages (same topics, types, QoS, subscribers, executor) in
-   lockstep: one process, one process plus the real recorder, one process per
-   stand-in;
-2. the full node graph in lockstep in one process (10 kHz / 1 kHz, recorder
-   off and on; 5 kHz / 1 kHz with the recorder);
-3. the full graph with one process per node (``halfev-launch --processes``)
-   and a two-process split (plant alone, all controllers together);
-4. the offline runner ``halfev-sim``;
-5. peak memory and recorded versus published message counts;
-6. scaling with the current-loop rate and the number of vehicles;
-7. parameter-sweep throughput with 1 and 2 Dask workers (``halfev-sweep``;
-   the full run, or ``--quick --sweep``);
-8. start-up of a short run of the test API (``halfev_ros.testing.run_graph``, 0.2 s
-   of sim time or ``--sim-time`` when shorter).
-
-The output is human-readable sections followed by one ``name: value`` line per
-figure and PASS/MISS against the performance targets. ``docs/performance.md``
-explains every figure. Exit status: 0 when every measurement ran (targets
-missed or not), 1 when a measurement failed, 2 for bad input.
-
-Every process started here keeps DDS on this host unless the user chose a
-discovery range, logs to a temporary ``ROS_HOME`` and uses ``ROS_DOMAIN_ID``
-from the environment or one derived from the process id.
+All figures come from one run on one machine, medians over ``--repeats``, in eight
+sections (bare limit, graph in one process, one process per node, offline runner,
+memory, scaling, sweep, test API start-up), then one ``name: value`` line per figure
+and PASS/MISS against the targets. Exit status: 0 every measurement ran (targets
+met or not), 1 a measurement failed, 2 bad input. Every process started here keeps
+DDS on this host unless the user chose a range, logs to a temporary ``ROS_HOME`` and
+uses ``ROS_DOMAIN_ID`` from the environment or one derived from the process id.
+Sections: docs/tools.md ("halfev-bench"); every figure: docs/performance.md.
 """
 
 import argparse
 import math
 import sys
 import time
+from collections.abc import Callable, Sequence
 
 from halfev_ros.config.params import ConfigError
 from halfev_ros.tools.bench.common import (
@@ -52,7 +33,7 @@ from halfev_ros.tools.bench.report import Report, print_report
 from halfev_ros.tools.output import quiet_broken_pipe
 
 
-def bench(args):
+def bench(args: argparse.Namespace) -> int:
     """The whole benchmark: measure, then print the report. Returns the exit status."""
     from halfev_ros.tools.bench.measure import measure, settings
     s = settings(args)
@@ -64,7 +45,7 @@ def bench(args):
     return 1 if rep.errors else 0
 
 
-def write_params(args):
+def write_params(args: argparse.Namespace) -> int:
     """``--write-params FILE``: the params file of one vehicle's graph, for node-by-node starts."""
     from halfev_ros.graph.params import node_parameters, write_params_file
     from halfev_ros.graph.processes import PROCESS_START_DELAY
@@ -78,8 +59,8 @@ def write_params(args):
     return 0
 
 
-def _positive(kind):
-    def parse(text):
+def _positive(kind: type[int] | type[float]) -> Callable[[str], float]:
+    def parse(text: str) -> float:
         try:
             value = kind(text)
         except ValueError:
@@ -90,7 +71,7 @@ def _positive(kind):
     return parse
 
 
-def _add_run_size_options(ap):
+def _add_run_size_options(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--quick", action="store_true",
                     help="short runs, 1 repeat, fewer scale points (< 1 min)")
     ap.add_argument("--repeats", type=_positive(int), default=None,
@@ -124,7 +105,7 @@ def _add_run_size_options(ap):
                     help="give up on one run after this many wall seconds")
 
 
-def _add_role_options(ap):
+def _add_role_options(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--write-params", metavar="FILE", default=None,
                     help="write the params file of one vehicle's graph (for ros2 run style "
                          "starts) and exit")
@@ -147,8 +128,9 @@ def _add_role_options(ap):
     ap.add_argument("--settle", type=float, default=0.0, help=argparse.SUPPRESS)
 
 
-def build_parser():
-    ap = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0],
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``halfev-bench`` (and of its child processes' roles)."""
+    ap = argparse.ArgumentParser(prog=PROG, description=(__doc__ or "").split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter,
                                  epilog="Figures and targets are explained in "
                                         "docs/performance.md.")
@@ -157,7 +139,7 @@ def build_parser():
     return ap
 
 
-def run_role(args, ros_args):
+def run_role(args: argparse.Namespace, ros_args: Sequence[str]) -> int:
     """One part of the benchmark in this process (a child the benchmark started).
 
     Each role imports only what it runs: a stand-in process starts without the model.
@@ -173,9 +155,10 @@ def run_role(args, ros_args):
 
 
 @quiet_broken_pipe
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``halfev-bench``; the exit status: 0 ok, 1 a measurement failed, 2 bad input."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    ros_args = []
+    ros_args: list[str] = []
     if "--ros-args" in argv:  # the controllers role takes node arguments like any ROS executable
         i = argv.index("--ros-args")
         argv, ros_args = argv[:i], argv[i:]
