@@ -16,7 +16,7 @@ from __future__ import annotations
 import contextlib
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
 from halfev_ros.graph.lifecycle import bring_up_in_process, take_down_user
 from halfev_ros.graph.params import graph_nodes
@@ -63,6 +63,17 @@ def _managed(nodes, roles):
             fqn = node.get_fully_qualified_name()
             out[fqn] = (node, roles.get(fqn, node.get_name()))
     return out
+
+
+class FailedNode(Protocol):
+    """A node that ended its run with a failure (ours, or a user's that says so)."""
+
+    exit_code: int
+    failure: str | None
+
+    def get_name(self) -> str: ...
+
+    def get_fully_qualified_name(self) -> str: ...
 
 
 class InProcessGraph:
@@ -158,10 +169,10 @@ class InProcessGraph:
         user, self.user_managed = self.user_managed, {}
         return take_down_user(user)
 
-    def failed(self) -> list[Node]:
+    def failed(self) -> list[FailedNode]:
         """Our nodes and recorders that failed, and the user's nodes that say so (a LawNode:
         ``exit_code`` and ``failure``)."""
-        return [n for n in self.nodes + self.recorders + self.user_nodes
+        return [cast(FailedNode, n) for n in self.nodes + self.recorders + self.user_nodes
                 if getattr(n, "exit_code", 0)]
 
     def _node_done(self, _future):
@@ -205,7 +216,7 @@ class InProcessGraph:
             self.wake.set_result("stop")
 
     def spin(self, progress: Callable[[Sequence[Any], float], None] | None = None,
-             wall_limit: float | None = None, poll: float = POLL_PERIOD) -> list[Node]:
+             wall_limit: float | None = None, poll: float = POLL_PERIOD) -> list[FailedNode]:
         """Run until every plant finished, a node failed or a stop was requested.
 
         Returns the failed nodes. The EventsExecutor only returns from a spin when

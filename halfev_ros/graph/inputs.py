@@ -5,7 +5,7 @@
 import os
 import tempfile
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, overload
 
 import yaml
 
@@ -48,6 +48,14 @@ def recorded_duration(path: str, data: Mapping[str, Any], rate: float) -> float:
     return duration
 
 
+@overload
+def inputs_from_bag(path: str, overrides: Mapping[str, Mapping[str, Any]] | None,
+                    extra_files: Sequence[str], namespaces: None = None
+                    ) -> tuple[Config, Scenario, float]: ...
+@overload
+def inputs_from_bag(path: str, overrides: Mapping[str, Mapping[str, Any]] | None,
+                    extra_files: Sequence[str], namespaces: Sequence[str]
+                    ) -> tuple[dict[str, Config], Scenario, float]: ...
 def inputs_from_bag(path: str, overrides: Mapping[str, Mapping[str, Any]] | None,
                     extra_files: Sequence[str], namespaces: Sequence[str] | None = None
                     ) -> tuple[Config | dict[str, Config], Scenario, float]:

@@ -262,7 +262,7 @@ def run_processes(vehicles: Sequence[tuple[str, Mapping[str, Mapping[str, Any]]]
                   record_params: Sequence[tuple[str, Mapping[str, Any]]] | None, tty: bool,
                   wall_limit: float | None = None, progress: Callable[[], str] | None = None,
                   external: ExternalNodes | None = None, lines: ProgressLines | None = None,
-                  poll: Callable[[], None] | None = None) -> tuple[int, str]:
+                  poll: Callable[[], object] | None = None) -> tuple[int, str]:
     """One process per node until every plant completed or a signal asks to stop.
     Returns (exit status, message); 130 (:data:`EXIT_INTERRUPTED`) when interrupted.
 
