@@ -44,7 +44,7 @@ def _scenario_reference(scenario):
     return scenario.name
 
 
-def node_parameters(config, scenario, mode="lockstep", duration=0.0, rate=1.0, record=False,
+def node_parameters(config, scenario, mode="lockstep", duration=0.0, *, rate=1.0, record=False,
                     publish_clock=True, start_delay=0.0, command_timeout=10.0, reference_bag="",
                     reference_topic="", managed=True, external=()):
     """{node: {param: value}} for one vehicle of the graph.

@@ -14,6 +14,7 @@ order, so the graph in lockstep reproduces these loops bit for bit.
 """
 
 import math
+from collections import namedtuple
 
 import numpy as np
 
@@ -47,49 +48,74 @@ from halfev_ros.model.plant.layout import (
 
 N_GATES = 2 * N_PHASES
 
+# The argument groups of the compiled entry points (numba passes a named tuple of arrays by
+# reference to each array: grouping costs nothing per tick).
+# The plant's kernel arrays (``system.Plant``: y, p, env, aux, dc_mark_ns, dc_mark_energy).
+PlantArrays = namedtuple("PlantArrays", "y p env aux mark_t mark_e")
+# A PI's state and parameter vectors (``pi.current_controller``, ``speed.SpeedLoop.pi``).
+PiArrays = namedtuple("PiArrays", "state p")
+# The speed loop's vectors beyond its PI (``speed.SpeedLoop``: sp, state).
+SpeedArrays = namedtuple("SpeedArrays", "pi sp ss")
+# Traction control (``traction.TractionControl``): on or off, its PI and its vector tp.
+TractionArrays = namedtuple("TractionArrays", "enabled pi tp")
+# Current-loop signals: per current tick the Hall code, phase currents [A], duty and gates,
+# written only when ``record``.
+CurrentRecord = namedtuple("CurrentRecord", "hall currents duty gates record")
+# Per speed tick: the speed reference [m/s] (an input), the plant_state row, the speed PI's
+# and the traction control's current references [A] (outputs).
+SpeedRecord = namedtuple("SpeedRecord", "speed_ref state current_ref traction_ref")
+# The divergence bounds (``state_in_bounds``): wheel radius [m], current [A], speed [m/s].
+Bounds = namedtuple("Bounds", "radius max_current max_speed")
+
+
+def plant_arrays(plant):
+    """The :class:`PlantArrays` of a ``system.Plant`` (views: the calls update the plant)."""
+    return PlantArrays(plant.y, plant.p, plant.env, plant.aux, plant.dc_mark_ns,
+                       plant.dc_mark_energy)
+
 
 @njit(cache=True, error_model="numpy")
-def run_current_ticks(y, p, env, pi_state, pi_p, current_ref, k0, n, period_ns,
-                      rec_hall, rec_currents, rec_duty, rec_gates, rec_offset, record,
+def _work():
+    """The work arrays of the current-loop ticks: gates, up, lo, ws, conn."""
+    return (np.empty(N_GATES), np.empty(N_PHASES), np.empty(N_PHASES),
+            np.empty((N_WS_ROWS, NWORK)), np.zeros(N_PHASES, dtype=np.bool_))
+
+
+@njit(cache=True, error_model="numpy")
+def run_current_ticks(plant, cpi, current_ref, k0, n, period_ns, rec, rec_offset,
                       op=None, os=None):
     """Run ``n`` current-loop ticks from tick ``k0`` at a fixed pair-current reference [A].
 
-    With ``record`` the Hall code, the phase currents published at the start
-    of each tick, the command u and the gates are written at
-    ``rec_offset + j``. With ``op`` and ``os`` (the ``OP_*`` parameters and ``OS_*``
-    state of ``commutation.overlap_gates``) the commutation is the overlap law's.
+    ``plant`` is a :class:`PlantArrays`, ``cpi`` the current PI's :class:`PiArrays`. With
+    ``rec.record`` the Hall code, the phase currents published at the start of each tick,
+    the command u and the gates go to ``rec`` (a :class:`CurrentRecord`) at
+    ``rec_offset + j``. With ``op`` and ``os`` (the ``OP_*`` parameters and ``OS_*`` state
+    of ``commutation.overlap_gates``) the commutation is the overlap law's.
     """
-    gates = np.empty(N_GATES)
-    up = np.empty(N_PHASES)
-    lo = np.empty(N_PHASES)
-    ws = np.empty((N_WS_ROWS, NWORK))
-    conn = np.zeros(N_PHASES, dtype=np.bool_)
-    _current_ticks(y, p, env, pi_state, pi_p, current_ref, k0, n, period_ns, rec_hall,
-                   rec_currents, rec_duty, rec_gates, rec_offset, record, gates, up, lo, ws, conn,
-                   op, os)
+    _current_ticks(plant, cpi, current_ref, k0, n, period_ns, rec, rec_offset, _work(), op, os)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _current_ticks(y, p, env, pi_state, pi_p, current_ref, k0, n, period_ns, rec_hall,
-                   rec_currents, rec_duty, rec_gates, rec_offset, record, gates, up, lo, ws, conn,
-                   op, os):
+def _current_ticks(plant, cpi, current_ref, k0, n, period_ns, rec, rec_offset, work, op, os):
+    y, p, env = plant.y, plant.p, plant.env
+    gates, up, lo, ws, conn = work
     dt = period_ns / 1e9
     for j in range(n):
         k = k0 + j
         code = sensor_hall(y, p)
-        u = current_pi_sample(pi_state, pi_p, code, y[Y_IA], y[Y_IB], y[Y_IC], current_ref)
+        u = current_pi_sample(cpi.state, cpi.p, code, y[Y_IA], y[Y_IB], y[Y_IC], current_ref)
         if op is None:   # (resolved at compile time: one specialisation each)
             decode_gates(code, u, gates)
         else:   # the measured currents are the plant's (no sensor fault on this path)
             overlap_gates(code, u, y[Y_IA], y[Y_IB], y[Y_IC], gates, op, os)
-        if record:
+        if rec.record:
             m = rec_offset + j
-            rec_hall[m] = code
+            rec.hall[m] = code
             for i in range(N_PHASES):
-                rec_currents[m, i] = y[Y_IA + i]
-            rec_duty[m] = u
+                rec.currents[m, i] = y[Y_IA + i]
+            rec.duty[m] = u
             for i in range(N_GATES):
-                rec_gates[m, i] = gates[i]
+                rec.gates[m, i] = gates[i]
         advance_work(y, p, env, gates, (k * period_ns) / 1e9, dt, up, lo, ws, conn)
 
 
@@ -131,45 +157,43 @@ def state_in_bounds(y, radius, max_current, max_speed):
 
 
 @njit(cache=True, error_model="numpy")
-def run_speed_ticks(y, p, env, aux, mark_t, mark_e, spi_state, spi_p, sp, ss, tc, tci_state,
-                    tci_p, tp, cpi_state, cpi_p, v_ref, radius, j0, j1, ratio, period_ns, state,
-                    iref, tref, rec_hall, rec_currents, rec_duty, rec_gates, record, max_current,
-                    max_speed, op=None, os=None):
-    """Speed-loop ticks ``j0`` .. ``j1 - 1`` in one environment: per speed tick the plant_state
-    row ``state[j]``, the speed loop (``speed.speed_pi_sample`` with its vectors ``sp``,
-    ``ss``) on ``v_ref[j]`` [m/s] (current reference into ``iref[j]``) and ``ratio``
-    current-loop ticks. With ``tc`` the traction control (``traction.traction_sample``
-    with its vectors ``tci_state``, ``tci_p``, ``tp``) limits the reference (into
-    ``tref[j]``) before the current loop. With ``op`` and ``os`` (None: the six-step
-    decoder) the commutation is ``commutation.overlap_gates`` with these parameters and
-    state.
+def run_speed_ticks(plant, speed, traction, cpi, span, ratio, period_ns, srec, crec, bounds,
+                    op=None, os=None):
+    """Speed-loop ticks ``span`` = (j0, j1): j0 .. j1 - 1, in one environment, ``ratio`` current ticks of
+    ``period_ns`` [ns] each: per speed tick the plant_state row ``srec.state[j]``, the speed
+    loop (``speed.speed_pi_sample`` with ``speed``, a :class:`SpeedArrays`) on
+    ``srec.speed_ref[j]`` [m/s] (current reference into ``srec.current_ref[j]``) and the
+    current-loop ticks (``cpi``, ``crec`` as in :func:`run_current_ticks`). With
+    ``traction.enabled`` the traction control (``traction.traction_sample``) limits the
+    reference (into ``srec.traction_ref[j]``) before the current loop. With ``op`` and
+    ``os`` (None: the six-step decoder) the commutation is ``commutation.overlap_gates``.
 
-    :returns: -1, or the first speed tick after whose current ticks the state left its bounds
-        (:func:`state_in_bounds`; the caller reports it).
+    :returns: -1, or the first speed tick after whose current ticks the state left its
+        ``bounds`` (:func:`state_in_bounds`; the caller reports it).
     """
-    gates = np.empty(N_GATES)
-    up = np.empty(N_PHASES)
-    lo = np.empty(N_PHASES)
-    ws = np.empty((N_WS_ROWS, NWORK))
-    conn = np.zeros(N_PHASES, dtype=np.bool_)
+    y, aux = plant.y, plant.aux
+    spi, tpi = speed.pi, traction.pi
+    work = _work()
+    j0, j1 = span
     for j in range(j0, j1):
         k0 = j * ratio
-        speed_tick_values(y, p, env, aux, k0 * period_ns, mark_t, mark_e)
+        speed_tick_values(y, plant.p, plant.env, aux, k0 * period_ns, plant.mark_t, plant.mark_e)
         for i in range(aux.shape[0]):
-            state[j, i] = aux[i]
-        if tc:   # the speed PI integrates what traction control passed
-            i_ref = speed_pi_demand(spi_state, spi_p, sp, ss, v_ref[j], y[Y_W], y[Y_V])
-            iref[j] = i_ref
-            i_ref = traction_sample(tci_state, tci_p, tp, i_ref, y[Y_W], y[Y_V], aux[AUX_SLIP],
-                                    aux[AUX_TIRE_FORCE], aux[AUX_FZ_FRONT])
-            tref[j] = i_ref
-            speed_pi_settle(spi_state, spi_p, sp, ss, i_ref)
+            srec.state[j, i] = aux[i]
+        if traction.enabled:   # the speed PI integrates what traction control passed
+            i_ref = speed_pi_demand(spi.state, spi.p, speed.sp, speed.ss, srec.speed_ref[j],
+                                    y[Y_W], y[Y_V])
+            srec.current_ref[j] = i_ref
+            i_ref = traction_sample(tpi.state, tpi.p, traction.tp, i_ref, y[Y_W], y[Y_V],
+                                    aux[AUX_SLIP], aux[AUX_TIRE_FORCE], aux[AUX_FZ_FRONT])
+            srec.traction_ref[j] = i_ref
+            speed_pi_settle(spi.state, spi.p, speed.sp, speed.ss, i_ref)
         else:
-            i_ref = speed_pi_sample(spi_state, spi_p, sp, ss, v_ref[j], y[Y_W], y[Y_V])
-            iref[j] = i_ref
-        _current_ticks(y, p, env, cpi_state, cpi_p, i_ref, k0, ratio, period_ns, rec_hall,
-                       rec_currents, rec_duty, rec_gates, k0 if record else 0, record, gates, up,
-                       lo, ws, conn, op, os)
-        if not state_in_bounds(y, radius, max_current, max_speed):
+            i_ref = speed_pi_sample(spi.state, spi.p, speed.sp, speed.ss, srec.speed_ref[j],
+                                    y[Y_W], y[Y_V])
+            srec.current_ref[j] = i_ref
+        _current_ticks(plant, cpi, i_ref, k0, ratio, period_ns, crec,
+                       k0 if crec.record else 0, work, op, os)
+        if not state_in_bounds(y, bounds.radius, bounds.max_current, bounds.max_speed):
             return j
     return -1

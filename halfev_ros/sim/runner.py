@@ -29,7 +29,18 @@ from halfev_ros.model.control.commutation import (
 from halfev_ros.model.control.pi import current_controller, current_pi_sample
 from halfev_ros.model.control.speed import SpeedLoop, feedforward_gain
 from halfev_ros.model.control.traction import TractionControl
-from halfev_ros.model.offline import N_GATES, run_current_ticks, run_speed_ticks
+from halfev_ros.model.offline import (
+    N_GATES,
+    Bounds,
+    CurrentRecord,
+    PiArrays,
+    SpeedArrays,
+    SpeedRecord,
+    TractionArrays,
+    plant_arrays,
+    run_current_ticks,
+    run_speed_ticks,
+)
 from halfev_ros.model.plant import kernel as K
 from halfev_ros.model.plant.layout import AUX_FZ_FRONT, AUX_SLIP, AUX_TIRE_FORCE, N_PHASES
 from halfev_ros.model.plant.system import Plant
@@ -110,6 +121,9 @@ class _Recording:
         self.currents = np.zeros((n_cur, N_PHASES))
         self.duty = np.zeros(n_cur)
         self.gates = np.zeros((n_cur, N_GATES))
+        # the compiled calls' views of the same arrays
+        self.current = CurrentRecord(self.hall, self.currents, self.duty, self.gates, record)
+        self.speed = SpeedRecord(self.speed_ref, self.state, self.current_ref, self.traction_ref)
 
 
 class _Loop:
@@ -161,6 +175,15 @@ class _Loop:
                                            vals["phase_inductance"], vals["pole_pairs"],
                                            self.period_ns / 1e9, vals["dc_voltage"]),
                         np.zeros(N_OVERLAP_STATE))
+        # the argument groups of the compiled calls (views of the arrays above; the plant's
+        # are taken at each call: its environment vector changes)
+        self.cpi_arrays = PiArrays(self.cpi.state, self.cpi.p)
+        self.speed_arrays = SpeedArrays(PiArrays(self.spi.state, self.spi.p), self.speed.sp,
+                                        self.speed.state)
+        self.traction_arrays = TractionArrays(self.traction is not None,
+                                              PiArrays(self._tc.pi.state, self._tc.pi.p),
+                                              self._tc.tp)
+        self.bounds = Bounds(self.radius, self.max_current, self.max_speed)
 
     def _new_laws(self, classes):
         """{role: sim.controller.Law} of the user's law classes, reset with their params."""
@@ -189,8 +212,7 @@ class _Loop:
         """No faults: the speed ticks from ``j`` up to the next segment start (or ``j_end``)
         in one compiled call, the driver's references one scenario call per speed tick;
         returns the next speed tick."""
-        plant, spi, cpi, scenario = self.plant, self.spi, self.cpi, self.scenario
-        speed = self.speed
+        plant, scenario = self.plant, self.scenario
         segment = scenario.segment_index(self.tick_time(j))
         jj = j
         while jj < j_end:
@@ -199,13 +221,9 @@ class _Loop:
                 break
             rec.speed_ref[jj] = scenario.speed_ref(t_j)
             jj += 1
-        bad_at = run_speed_ticks(plant.y, plant.p, plant.env, plant.aux, plant.dc_mark_ns,
-                                 plant.dc_mark_energy, spi.state, spi.p, speed.sp, speed.state,
-                                 self.traction is not None, self._tc.pi.state, self._tc.pi.p,
-                                 self._tc.tp, cpi.state, cpi.p, rec.speed_ref, self.radius, j,
-                                 jj, self.n_ratio, self.period_ns, rec.state, rec.current_ref,
-                                 rec.traction_ref, rec.hall, rec.currents, rec.duty, rec.gates,
-                                 rec.record, self.max_current, self.max_speed, *self.law)
+        bad_at = run_speed_ticks(plant_arrays(plant), self.speed_arrays, self.traction_arrays,
+                                 self.cpi_arrays, (j, jj), self.n_ratio, self.period_ns,
+                                 rec.speed, rec.current, self.bounds, *self.law)
         if bad_at >= 0:
             jj = bad_at + 1
         plant.tick_index = jj * self.n_ratio
@@ -248,13 +266,10 @@ class _Loop:
         if self.current_law is not None or self.commutation_law is not None:
             _law_current_ticks(self, i_ref, k0, rec)
         elif self.sensor is None:
-            run_current_ticks(plant.y, plant.p, plant.env, self.cpi.state, self.cpi.p, i_ref, k0,
-                              n, self.period_ns, rec.hall, rec.currents, rec.duty, rec.gates,
-                              k0 if rec.record else 0, rec.record, *self.law)
+            run_current_ticks(plant_arrays(plant), self.cpi_arrays, i_ref, k0, n, self.period_ns,
+                              rec.current, k0 if rec.record else 0, *self.law)
         else:
-            _faulted_current_ticks(plant, self.cpi, self.sensor, i_ref, k0, n, self.period_ns,
-                                   rec.hall, rec.currents, rec.duty, rec.gates, rec.record,
-                                   *self.law)
+            _faulted_current_ticks(self, i_ref, k0, rec)
         plant.tick_index = (j + 1) * n
         return j + 1
 
@@ -322,8 +337,7 @@ def _result(loop, rec, n_speed, labels, wall):
     return res
 
 
-def _faulted_current_ticks(plant, cpi, sensor, i_ref, k0, n, period_ns, hall, cur, duty, gates,
-                           rec, op=None, os=None):
+def _faulted_current_ticks(loop, i_ref, k0, rec):
     """The current-loop ticks of one speed tick while a sensor fault is active.
 
     The same compiled functions as :func:`run_current_ticks`, called from
@@ -332,10 +346,13 @@ def _faulted_current_ticks(plant, cpi, sensor, i_ref, k0, n, period_ns, hall, cu
     Recorded Hall codes and currents are the reported ones; with ``op`` and ``os``
     the overlap law commutes on them too, as the commutation node does.
     """
+    plant, cpi, sensor, (op, os) = loop.plant, loop.cpi, loop.sensor, loop.law
+    hall, cur, duty, gates = rec.hall, rec.currents, rec.duty, rec.gates
     y, p, env = plant.y, plant.p, plant.env
     g = np.empty(N_GATES)
+    period_ns = loop.period_ns
     dt = period_ns / 1e9
-    for jj in range(n):
+    for jj in range(loop.n_ratio):
         k = k0 + jj
         code = sensor.code(K.sensor_hall(y, p))
         ia, ib, ic = sensor.currents(y[K.Y_IA], y[K.Y_IB], y[K.Y_IC])
@@ -344,7 +361,7 @@ def _faulted_current_ticks(plant, cpi, sensor, i_ref, k0, n, period_ns, hall, cu
             decode_gates(code, u, g)
         else:
             overlap_gates(code, u, ia, ib, ic, g, op, os)
-        if rec:
+        if rec.record:
             hall[k] = code
             cur[k, 0] = ia
             cur[k, 1] = ib

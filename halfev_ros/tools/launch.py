@@ -277,9 +277,9 @@ def build_vehicles(args, configs, scenario, duration, managed=True):
     vehicles = []
     for i, ns in enumerate(namespaces(args)):
         vehicles.append((ns, node_parameters(
-            configs[ns], scenario, args.mode, duration or 0.0, args.rate, bool(args.record),
-            publish_clock=(i == 0), start_delay=delay, reference_bag=ref_bag,
-            managed=managed, external=roles,
+            configs[ns], scenario, args.mode, duration or 0.0, rate=args.rate,
+            record=bool(args.record), publish_clock=(i == 0), start_delay=delay,
+            reference_bag=ref_bag, managed=managed, external=roles,
             # a user's node that stalls is named by its consumer's watchdog (input_timeout,
             # 10 s), before the plant's own wait for gates gives up
             command_timeout=EXTERNAL_COMMAND_TIMEOUT if roles else 10.0)))

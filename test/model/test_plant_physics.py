@@ -26,7 +26,7 @@ from halfev_ros.config.params import load_config
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.model.control.commutation import decode_gates
 from halfev_ros.model.control.pi import current_controller
-from halfev_ros.model.offline import run_current_ticks
+from halfev_ros.model.offline import CurrentRecord, PiArrays, plant_arrays, run_current_ticks
 from halfev_ros.model.plant import kernel as K
 from halfev_ros.model.plant import layout as L
 from halfev_ros.model.plant.inverter import conduction
@@ -139,12 +139,13 @@ def run_closed_current_loop(mode, w, i_ref, settle_periods=3, periods=2):
     cpi = current_controller(cfg["current_pi"], plant.dt)
     cpi.reset((2 * RS * i_ref + 2 * KE * w) / VDC)   # start near the steady command
     rec_i = np.zeros(1, dtype=np.int64)
-    rec = (rec_i, np.zeros((1, 3)), np.zeros(1), np.zeros((1, 6)), 0, False)
-    run_current_ticks(plant.y, plant.p, plant.env, cpi.state, cpi.p, i_ref, 0, settle_periods * n,
-                      plant.period_ns, *rec)
+    rec = CurrentRecord(rec_i, np.zeros((1, 3)), np.zeros(1), np.zeros((1, 6)), False)
+    pi = PiArrays(cpi.state, cpi.p)
+    run_current_ticks(plant_arrays(plant), pi, i_ref, 0, settle_periods * n, plant.period_ns,
+                      rec, 0)
     y0 = plant.y.copy()
-    run_current_ticks(plant.y, plant.p, plant.env, cpi.state, cpi.p, i_ref, settle_periods * n,
-                      periods * n, plant.period_ns, *rec)
+    run_current_ticks(plant_arrays(plant), pi, i_ref, settle_periods * n, periods * n,
+                      plant.period_ns, rec, 0)
     return bench_mean_torque(y0, plant.y, periods * n * plant.dt), y0, plant.y.copy()
 
 

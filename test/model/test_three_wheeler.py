@@ -18,7 +18,7 @@ from halfev_ros.config.params import load_config, loop_ratio
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.contract import PLANT_STATE_LABELS
 from halfev_ros.model.control.pi import current_controller, speed_controller
-from halfev_ros.model.offline import run_current_ticks
+from halfev_ros.model.offline import CurrentRecord, PiArrays, plant_arrays, run_current_ticks
 from halfev_ros.model.plant import kernel as K
 from halfev_ros.model.plant import layout as L
 from halfev_ros.model.plant.system import Plant, steady_state
@@ -66,8 +66,9 @@ def closed_loop(config, scenario, duration=None, y0=None):
         plant.set_environment(road, slope, wind, load)
         rows[j] = plant.state_values()
         i_ref = spi.update(scenario.speed_ref(t[j]) / r - plant.y[L.Y_W])
-        run_current_ticks(plant.y, plant.p, plant.env, cpi.state, cpi.p, i_ref, k0, n_ratio,
-                          plant.period_ns, dummy_i, dummy_c, dummy_d, dummy_g, 0, False)
+        run_current_ticks(plant_arrays(plant), PiArrays(cpi.state, cpi.p), i_ref, k0, n_ratio,
+                          plant.period_ns, CurrentRecord(dummy_i, dummy_c, dummy_d, dummy_g, False),
+                          0)
         plant.tick_index = k0 + n_ratio
     assert np.all(np.isfinite(rows))
     return t, rows, labels, plant

@@ -338,10 +338,12 @@ def _stage(y, h, k, tmp, n_extra):
 
 
 @njit(cache=True, error_model="numpy")
-def _rk4(y, p, env, a, conn, n_conn, h, out, k1, k2, k3, k4, tmp, mech):
-    """One classical RK4 step of ``h`` [s] into ``out``. Scheme ``rk4_step_forces`` evaluates
+def _rk4(y, p, env, a, conn, n_conn, h, out, stages, mech):
+    """One classical RK4 step of ``h`` [s] into ``out``; ``stages`` holds the work vectors
+    (k1, k2, k3, k4, tmp). Scheme ``rk4_step_forces`` evaluates
     the road forces at the first stage only and holds them over the step; scheme
     ``rk4_midpoint_forces`` evaluates them at the second stage (module docstring)."""
+    k1, k2, k3, k4, tmp = stages
     scheme = p[P_SCHEME]
     full = scheme == SCHEME_RK4
     n_extra = _n_extra(p)
@@ -397,11 +399,7 @@ def _advance_fixed(y, p, env, up, lo, duration, h_max, ws, conn):
     h = duration / n
     a = ws[WS_STEP, 0:N_PHASES]
     y1 = ws[WS_Y1]
-    k1 = ws[WS_K1]
-    k2 = ws[WS_K2]
-    k3 = ws[WS_K3]
-    k4 = ws[WS_K4]
-    tmp = ws[WS_TMP]
+    stages = (ws[WS_K1], ws[WS_K2], ws[WS_K3], ws[WS_K4], ws[WS_TMP])
     mech = ws[WS_STEP, WS_MECH:WS_MECH + NMECH]
     vdc = env[ENV_VDC]
     n_state = Y_EXTRA + _n_extra(p)
@@ -409,14 +407,14 @@ def _advance_fixed(y, p, env, up, lo, duration, h_max, ws, conn):
         left = h
         for _split in range(N_PHASES + 1):   # at most one split per phase
             n_conn = conduction(y, p, up, lo, vdc, p[P_POLES] * y[Y_THETA], y[Y_W], a, conn)
-            _rk4(y, p, env, a, conn, n_conn, left, y1, k1, k2, k3, k4, tmp, mech)
+            _rk4(y, p, env, a, conn, n_conn, left, y1, stages, mech)
             # a freewheeling current that reaches zero inside the step: split the step there
             crossed, frac = first_zero_crossing(y, y1, up, lo, conn)
             done = left
             if crossed >= 0:
                 done = left * frac
                 if done > 0.0:
-                    _rk4(y, p, env, a, conn, n_conn, done, y1, k1, k2, k3, k4, tmp, mech)
+                    _rk4(y, p, env, a, conn, n_conn, done, y1, stages, mech)
                 y1[Y_IA + crossed] = 0.0
                 conn[crossed] = False
             _project_currents(y1, conn)
