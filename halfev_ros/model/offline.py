@@ -159,14 +159,15 @@ def state_in_bounds(y, radius, max_current, max_speed):
 @njit(cache=True, error_model="numpy")
 def run_speed_ticks(plant, speed, traction, cpi, span, ratio, period_ns, srec, crec, bounds,
                     op=None, os=None):
-    """Speed-loop ticks ``span`` = (j0, j1): j0 .. j1 - 1, in one environment, ``ratio`` current ticks of
-    ``period_ns`` [ns] each: per speed tick the plant_state row ``srec.state[j]``, the speed
-    loop (``speed.speed_pi_sample`` with ``speed``, a :class:`SpeedArrays`) on
-    ``srec.speed_ref[j]`` [m/s] (current reference into ``srec.current_ref[j]``) and the
-    current-loop ticks (``cpi``, ``crec`` as in :func:`run_current_ticks`). With
-    ``traction.enabled`` the traction control (``traction.traction_sample``) limits the
-    reference (into ``srec.traction_ref[j]``) before the current loop. With ``op`` and
-    ``os`` (None: the six-step decoder) the commutation is ``commutation.overlap_gates``.
+    """Speed-loop ticks j0 .. j1 - 1 (``span`` = (j0, j1)) in one environment, ``ratio``
+    current ticks of ``period_ns`` [ns] each: per speed tick the plant_state row
+    ``srec.state[j]``, the speed loop (``speed.speed_pi_sample`` with ``speed``, a
+    :class:`SpeedArrays`) on ``srec.speed_ref[j]`` [m/s] (current reference into
+    ``srec.current_ref[j]``) and the current-loop ticks (``cpi``, ``crec`` as in
+    :func:`run_current_ticks`). With ``traction.enabled`` the traction control
+    (``traction.traction_sample``) limits the reference (into ``srec.traction_ref[j]``)
+    before the current loop. With ``op`` and ``os`` (None: the six-step decoder) the
+    commutation is ``commutation.overlap_gates``.
 
     :returns: -1, or the first speed tick after whose current ticks the state left its
         ``bounds`` (:func:`state_in_bounds`; the caller reports it).
@@ -177,7 +178,8 @@ def run_speed_ticks(plant, speed, traction, cpi, span, ratio, period_ns, srec, c
     j0, j1 = span
     for j in range(j0, j1):
         k0 = j * ratio
-        speed_tick_values(y, plant.p, plant.env, aux, k0 * period_ns, plant.mark_t, plant.mark_e)
+        speed_tick_values(y, plant.p, plant.env, aux, k0 * period_ns, plant.mark_t,
+                          plant.mark_e)
         for i in range(aux.shape[0]):
             srec.state[j, i] = aux[i]
         if traction.enabled:   # the speed PI integrates what traction control passed

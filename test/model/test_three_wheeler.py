@@ -59,6 +59,7 @@ def closed_loop(config, scenario, duration=None, y0=None):
     dummy_c = np.zeros((1, 3))
     dummy_d = np.zeros(1)
     dummy_g = np.zeros((1, 6))
+    record = CurrentRecord(dummy_i, dummy_c, dummy_d, dummy_g, False)
     r = vals["wheel_radius"]
     for j in range(n_speed):
         k0 = j * n_ratio
@@ -67,8 +68,7 @@ def closed_loop(config, scenario, duration=None, y0=None):
         rows[j] = plant.state_values()
         i_ref = spi.update(scenario.speed_ref(t[j]) / r - plant.y[L.Y_W])
         run_current_ticks(plant_arrays(plant), PiArrays(cpi.state, cpi.p), i_ref, k0, n_ratio,
-                          plant.period_ns, CurrentRecord(dummy_i, dummy_c, dummy_d, dummy_g, False),
-                          0)
+                          plant.period_ns, record, 0)
         plant.tick_index = k0 + n_ratio
     assert np.all(np.isfinite(rows))
     return t, rows, labels, plant
