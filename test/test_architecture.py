@@ -4,11 +4,13 @@
 
 Layers, lowest first (a module may import its own layer and those below):
 
-    model  ->  contract, errors, resources, rosenv  ->  config  ->  io  ->  sim
-           ->  nodes  ->  graph  ->  tools, testing
+    model  ->  contract, errors, resources, rosenv  ->  config  ->  io, laws
+           ->  sim, nodes  ->  graph  ->  tools, testing
 
 ``model`` imports nothing of the package outside itself (no ROS, no ament, no
-contract); nothing imports a tool, except the modules of that same tool.
+contract); the offline runner (sim) and the node graph (nodes) stand side by side on
+the model, neither imports the other; nothing imports a tool, except the modules of
+that same tool.
 Every import is counted, including those inside functions.
 """
 
@@ -30,12 +32,15 @@ LAYERS = {
     "__init__": 1,
     "config": 2,
     "io": 3,
+    "laws": 3,      # a role's law as a Python class: run by sim and by nodes alike
     "sim": 4,
-    "nodes": 5,
-    "graph": 6,
-    "tools": 7,
-    "testing": 7,   # the public test API: builds on the graph, no tool imports it
+    "nodes": 4,
+    "graph": 5,
+    "tools": 6,
+    "testing": 6,   # the public test API: builds on the graph, no tool imports it
 }
+# packages of one layer that must not import each other
+SIDE_BY_SIDE = ({"sim", "nodes"}, {"io", "laws"})
 ROS_MODULES = (
     "rclpy",
     "ament_index_python",
@@ -81,9 +86,13 @@ def _imports(name, path):
                 yield f"{mod}.{alias.name}"
 
 
-def _layer(name):
+def _top(name):
     parts = name.split(".")
-    return LAYERS[parts[1]] if len(parts) > 1 else LAYERS["__init__"]
+    return parts[1] if len(parts) > 1 else "__init__"
+
+
+def _layer(name):
+    return LAYERS[_top(name)]
 
 
 MODULES = dict(_modules())
@@ -107,6 +116,9 @@ def test_imports_run_one_way():
     for src, dst in _internal_edges():
         if _layer(dst) > _layer(src):
             wrong.append(f"{src} imports {dst}")
+        pair = {_top(src), _top(dst)}
+        if len(pair) == 2 and pair in SIDE_BY_SIDE:
+            wrong.append(f"{src} imports {dst} (side by side on one layer)")
         if (
             dst.startswith("halfev_ros.tools.")
             and dst not in SHARED_TOOL_MODULES

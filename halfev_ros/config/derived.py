@@ -11,8 +11,6 @@ its own (:mod:`halfev_ros.nodes.common`), so a graph wired by hand with
 imports here.
 """
 
-import numpy as np
-
 from halfev_ros.config.params import (
     OVERLAP_PLANT_KEYS,
     SHARED,
@@ -24,8 +22,7 @@ from halfev_ros.config.params import (
 )
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.model.control.speed import feedforward_gain
-from halfev_ros.model.plant import kernel as K
-from halfev_ros.model.plant.system import steady_state
+from halfev_ros.model.plant.system import initial_conditions
 
 # The parameters each node derives when its start-up parameters do not give them
 # (``feedforward_gain`` also when given as 0, its documented "derive it"): start values, and
@@ -48,37 +45,6 @@ DERIVE_FROM = {
                     "the node's last --params-file with a plant section, else the "
                     "scenario's vehicle", read_only=True),
 }
-
-
-def initial_conditions(plant, scenario, feedback="wheel"):
-    """(state vector, speed-PI integral [A], current-PI integral [duty]) for the scenario's
-    start.
-
-    "Steady motion at V*" means the cascade's own equilibrium, which depends on
-    the speed the loop regulates (``speed_pi.feedback``): with ``vehicle`` the
-    vehicle runs at ``V*`` and the driven wheel leads it by the traction slip;
-    with ``wheel`` the loop holds the wheel at ``w = V*/r``, so the vehicle runs
-    at ``V*(1 - slip)``, found by a fixed-point iteration on the steady state
-    (converges in a few steps: the slip barely changes).
-
-    :param plant: validated ``plant`` parameters
-    :param feedback: ``wheel`` or ``vehicle``, the speed loop's feedback
-    """
-    road, slope, wind, load = scenario.initial_environment()
-    v_star = scenario.initial_speed
-    if v_star <= 0:
-        return np.zeros(K.NY), 0.0, 0.0
-    if plant["vehicle_layout"] == "motor_bench" or feedback == "vehicle":
-        return steady_state(plant, v_star, road, slope, wind, load)
-    w_target = v_star / plant["wheel_radius"]
-    v = v_star
-    for _ in range(20):
-        y0, i0, u0 = steady_state(plant, v, road, slope, wind, load)
-        ratio = w_target / y0[K.Y_W]
-        if abs(ratio - 1.0) < 1e-13:
-            break
-        v *= ratio
-    return y0, i0, u0
 
 
 def derived_values(config, scenario):

@@ -172,7 +172,7 @@ def input_counts(payload):
 # ---- the faults topic ----------------------------------------------------------------------
 def fault_status(item):
     """``(level, name suffix, message, [(key, string)])`` of one fault transition ``item``
-    (:meth:`halfev_ros.config.faults.FaultSchedule.update`: ``t`` [s], ``x`` [m],
+    (:meth:`halfev_ros.model.faults.FaultSchedule.update`: ``t`` [s], ``x`` [m],
     ``state`` start or end, ``name``, ``kind``, ``source`` and the fault's settings)."""
     start = item.get("state") == "start"
     t, x = float(item.get("t", math.nan)), float(item.get("x", math.nan))

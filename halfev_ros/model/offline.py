@@ -23,6 +23,7 @@ from halfev_ros.model.control.pi import current_pi_sample
 from halfev_ros.model.control.speed import speed_pi_demand, speed_pi_sample, speed_pi_settle
 from halfev_ros.model.control.traction import traction_sample
 from halfev_ros.model.jit import njit
+from halfev_ros.model.plant.inverter import N_GATES
 from halfev_ros.model.plant.kernel import advance_work, evaluate, sensor_hall
 from halfev_ros.model.plant.layout import (
     AUX_DC_CURRENT,
@@ -45,8 +46,6 @@ from halfev_ros.model.plant.layout import (
     Y_V,
     Y_W,
 )
-
-N_GATES = 2 * N_PHASES
 
 # The argument groups of the compiled entry points (numba passes a named tuple of arrays by
 # reference to each array: grouping costs nothing per tick).
@@ -145,7 +144,7 @@ def speed_tick_values(y, p, env, aux, t_ns, mark_t, mark_e):
 
 @njit(cache=True, error_model="numpy")
 def state_in_bounds(y, radius, max_current, max_speed):
-    """The test of ``faults.check_state``: finite state, currents and speeds within bounds."""
+    """The test of ``model.faults.check_state``: finite state, currents and speeds in bounds."""
     for k in range(N_PHYSICAL):
         v = y[k]
         if not -math.inf < v < math.inf:

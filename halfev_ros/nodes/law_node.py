@@ -1,6 +1,6 @@
 # Copyright 2026 halfev_ros contributors
 # SPDX-License-Identifier: Apache-2.0
-"""A node around a Python law (:mod:`halfev_ros.sim.controller`): the same class offline
+"""A node around a Python law (:mod:`halfev_ros.laws`): the same class offline
 and in the graph, in any role of :data:`halfev_ros.contract.ROLES`.
 
 A plain rclpy node (not managed), as a user's own node would be: it subscribes
@@ -11,7 +11,7 @@ period), calls the law's ``step`` with the decoded values and publishes its
 answer on the role's output, one per tick. The offline runner calls the law
 with the same values in the same order, so graph and offline give the same
 trajectory. A law that raises or answers what the role cannot take fails the
-node with the one line of :class:`halfev_ros.sim.controller.LawError` and it
+node with the one line of :class:`halfev_ros.laws.LawError` and it
 answers no more: the run stops (``failure``, ``exit_code``, ``done``).
 """
 
@@ -23,8 +23,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
 
 from halfev_ros.config.params import loop_ratio
+from halfev_ros.laws import LAW_ROLES, LawError, hall_inputs, new_law
 from halfev_ros.nodes.common import TICK_QOS
-from halfev_ros.sim.controller import LAW_ROLES, LawError, hall_inputs, new_law
 
 
 def _float(msg):
@@ -78,7 +78,7 @@ def _inputs(role, values):
 
 class LawNode(Node):
     """The role ``role`` played by an instance of the law class ``cls``, reset with
-    ``params`` (:func:`halfev_ros.sim.controller.role_law_params`)."""
+    ``params`` (:func:`halfev_ros.laws.role_law_params`)."""
 
     def __init__(self, cls, params, role="speed_pi", **kwargs):
         super().__init__(role, **kwargs)

@@ -185,7 +185,7 @@ def bus_voltage(result):
     at each speed tick's time and position, as the plant node and the offline runner update
     it before they sample the tick's environment; a scalar when the scenario has no events.
     """
-    from halfev_ros.config.faults import FaultSchedule
+    from halfev_ros.model.faults import FaultSchedule
     nominal = float(result.config["plant"]["dc_voltage"])
     events = getattr(result.scenario, "events", ())
     if not events:

@@ -15,11 +15,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from halfev_ros.config.derived import initial_conditions
-from halfev_ros.config.faults import DivergenceError, FaultSchedule, check_state
 from halfev_ros.config.params import ConfigError, loop_ratio
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.contract import PLANT_STATE_LABELS
+from halfev_ros.laws import hall_of_code, laws_of, new_law, role_law_params
 from halfev_ros.model.control.commutation import (
     N_OVERLAP_STATE,
     decode_gates,
@@ -29,6 +28,7 @@ from halfev_ros.model.control.commutation import (
 from halfev_ros.model.control.pi import current_controller, current_pi_sample
 from halfev_ros.model.control.speed import SpeedLoop, feedforward_gain
 from halfev_ros.model.control.traction import TractionControl
+from halfev_ros.model.faults import DivergenceError, FaultSchedule, check_state
 from halfev_ros.model.offline import (
     N_GATES,
     Bounds,
@@ -43,8 +43,7 @@ from halfev_ros.model.offline import (
 )
 from halfev_ros.model.plant import kernel as K
 from halfev_ros.model.plant.layout import AUX_FZ_FRONT, AUX_SLIP, AUX_TIRE_FORCE, N_PHASES
-from halfev_ros.model.plant.system import Plant
-from halfev_ros.sim.controller import hall_of_code, laws_of, new_law, role_law_params
+from halfev_ros.model.plant.system import Plant, initial_conditions
 
 COL = {name: i for i, name in enumerate(PLANT_STATE_LABELS)}
 
@@ -152,7 +151,7 @@ class _Loop:
         # sets them)
         self.spi.reset(self.i0)
         self.cpi.reset(self.u0)
-        # laws of the user's (sim.controller) in place of the built-in ones
+        # laws of the user's (halfev_ros.laws) in place of the built-in ones
         self.laws = self._new_laws(laws_of(controller))
         self.speed_law = self.laws.get("speed_pi")
         self.traction_law = self.laws.get("traction")
@@ -186,7 +185,7 @@ class _Loop:
         self.bounds = Bounds(self.radius, self.max_current, self.max_speed)
 
     def _new_laws(self, classes):
-        """{role: sim.controller.Law} of the user's law classes, reset with their params."""
+        """{role: laws.Law} of the user's law classes, reset with their params."""
         if "traction" in classes and self.traction is None:
             raise ConfigError("controller traction=...: traction is off in this run "
                               "(set traction.enabled=true)")
@@ -291,7 +290,7 @@ def run(config, scenario, duration=None, record_current=True, progress=None, con
     :param duration: sim time [s], default the scenario's duration
     :param record_current: keep the current-loop signals (hall, currents, duty, gates)
     :param progress: optional callable(t, result_so_far_index) called about 10 times
-    :param controller: a speed_pi law class (:mod:`halfev_ros.sim.controller`), or
+    :param controller: a speed_pi law class (:mod:`halfev_ros.laws`), or
         {role: class} (any role of contract.ROLES), in place of the built-in laws; such a run
         goes tick by tick from Python (slower: the current loop too with a current_pi or
         commutation law); without one the compiled path is untouched

@@ -8,7 +8,7 @@ The public API (docs/testing.md, "Testing your own node"):
   rclpy nodes in the roles you name (:data:`ROLES`), and returns a :class:`GraphRun`
   (``run.topic(name)``, ``run.summary``, ``run.exit_status``);
 * :func:`controller_node` wraps a Python law (``reset(params)``, ``step(inputs)``;
-  :mod:`halfev_ros.sim.controller`) into a node for ``run_graph``; ``halfev-sim
+  :mod:`halfev_ros.laws`) into a node for ``run_graph``; ``halfev-sim
   --controller`` runs the same class offline;
 * the pytest plugin (:mod:`halfev_ros.testing.plugin`, registered through the
   ``pytest11`` entry point) gives the fixture ``halfev_graph``, which is

@@ -75,9 +75,9 @@ def load_inputs(scenario, vehicle=None, set=None):
 
 
 def role_params(config, scenario, role):
-    """The parameters a law in ``role`` gets (:func:`halfev_ros.sim.controller.role_law_params`:
+    """The parameters a law in ``role`` gets (:func:`halfev_ros.laws.role_law_params`:
     the ones ``halfev-sim --controller`` resets it with)."""
-    from halfev_ros.sim.controller import role_law_params
+    from halfev_ros.laws import role_law_params
     return role_law_params(role, config, scenario)
 
 

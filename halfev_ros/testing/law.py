@@ -1,8 +1,8 @@
 # Copyright 2026 halfev_ros contributors
 # SPDX-License-Identifier: Apache-2.0
-""":func:`controller_node`: a Python law (:mod:`halfev_ros.sim.controller`) as a graph node."""
+""":func:`controller_node`: a Python law (:mod:`halfev_ros.laws`) as a graph node."""
 
-from halfev_ros.sim.controller import LAW_ROLES, check_law_class
+from halfev_ros.laws import LAW_ROLES, check_law_class
 
 
 class _LawNodeFactory:

@@ -7,7 +7,7 @@ model and controllers at the same rates as the node graph
 (:mod:`halfev_ros.sim.runner`) and writes the trajectory plus a one-screen
 summary (for the motor_bench layout: the bench's step-response table).
 ``--controller ROLE=pkg.module:Class`` runs a Python law of the user's in place
-of the built-in one of any role (:mod:`halfev_ros.sim.controller`; repeated, or
+of the built-in one of any role (:mod:`halfev_ros.laws`; repeated, or
 ``ROLE=...,ROLE=...``, for several); a law that does not load is refused (status 2),
 one that raises or answers garbage stops the run with one line (status 1).
 ``--out DIR`` must be new, empty, or hold one earlier run's outputs: those are
@@ -28,11 +28,11 @@ import time
 
 import numpy as np
 
-from halfev_ros.config.faults import DivergenceError
 from halfev_ros.config.params import loop_ratio
 from halfev_ros.errors import EXIT_INTERRUPTED, UserError
 from halfev_ros.io.atomic import TEMP_PREFIX, LockedError, OutputFolder, exclusive_lock
-from halfev_ros.sim.controller import load_law_class, parse_controllers
+from halfev_ros.laws import load_law_class, parse_controllers
+from halfev_ros.model.faults import DivergenceError
 from halfev_ros.sim.runner import run, write_npz
 from halfev_ros.sim.summary import format_summary, summary
 from halfev_ros.tools.runargs import (

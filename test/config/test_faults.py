@@ -21,6 +21,7 @@ from halfev_ros.graph.inprocess import InProcessGraph
 from halfev_ros.graph.params import node_parameters, recorder_parameters
 from halfev_ros.io import bag
 from halfev_ros.model.control.commutation import HIGH_PHASE, LOW_PHASE, pair_current
+from halfev_ros.model.faults import FaultSchedule, check_state
 from halfev_ros.sim import runner as sim
 from halfev_ros.tools.launch import rejected_notes
 
@@ -103,7 +104,7 @@ def test_schedule_time_and_position_windows():
         "t",
         ROADS,
     )
-    fs = faults.FaultSchedule(evs, nominal_vdc=300.0)
+    fs = FaultSchedule(evs, nominal_vdc=300.0)
     seen = []
     for j in range(10):
         t = j * 1e-3
@@ -128,7 +129,7 @@ def test_schedule_time_and_position_windows():
 
 
 def test_current_faults_compose_and_manual_faults_override():
-    fs = faults.FaultSchedule(
+    fs = FaultSchedule(
         faults.parse_events(
             [
                 {"fault": "current_sensor", "at": 0.0, "phase": "all", "gain": 2.0},
@@ -159,14 +160,14 @@ def test_current_faults_compose_and_manual_faults_override():
 
 def test_check_state_names_what_diverged():
     y = np.zeros(23)
-    assert faults.check_state(y, 0.28, 6000.0, 150.0) is None
+    assert check_state(y, 0.28, 6000.0, 150.0) is None
     y[1] = 7000.0
-    assert "phase current b" in faults.check_state(y, 0.28, 6000.0, 150.0)
+    assert "phase current b" in check_state(y, 0.28, 6000.0, 150.0)
     y[1] = 0.0
     y[4] = 1000.0  # 280 m/s at the rim
-    assert "wheel speed" in faults.check_state(y, 0.28, 6000.0, 150.0)
+    assert "wheel speed" in check_state(y, 0.28, 6000.0, 150.0)
     y[4] = float("nan")
-    assert "non-finite" in faults.check_state(y, 0.28, 6000.0, 150.0)
+    assert "non-finite" in check_state(y, 0.28, 6000.0, 150.0)
 
 
 # ---- each fault's effect in the offline runner ---------------------------------------------

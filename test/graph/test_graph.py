@@ -22,6 +22,7 @@ from halfev_ros.graph.inprocess import InProcessGraph
 from halfev_ros.graph.inputs import inputs_from_bag
 from halfev_ros.graph.params import node_parameters, recorder_parameters
 from halfev_ros.io import bag
+from halfev_ros.model.plant.inverter import SHOOT_THROUGH_MARGIN
 from halfev_ros.sim import runner as sim
 
 
@@ -89,7 +90,7 @@ def test_graph_contract_tracking_and_equivalence(tmp_path, rclpy_context, offlin
     assert np.all(np.abs(duty) <= 1.0)
     gates = bag.read_arrays(out, "/gates").data
     assert gates.shape[1] == 6 and np.all((gates >= 0) & (gates <= 1))
-    assert np.all(gates[:, :3] + gates[:, 3:] <= 1.0 + 1e-12)  # no shoot-through
+    assert np.all(gates[:, :3] + gates[:, 3:] <= 1.0 + SHOOT_THROUGH_MARGIN)  # no shoot-through
     state = bag.read_arrays(out, "/plant_state")
     assert state.labels == contract.PLANT_STATE_LABELS
     # log times follow the ticks exactly

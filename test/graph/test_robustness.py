@@ -19,12 +19,12 @@ import numpy as np
 import pytest
 from spinning import spin as _spin
 
-from halfev_ros.config.faults import DivergenceError
 from halfev_ros.config.params import load_config
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.graph.inprocess import InProcessGraph
 from halfev_ros.graph.params import node_parameters
 from halfev_ros.io import bag
+from halfev_ros.model.faults import DivergenceError
 from halfev_ros.sim import runner as sim
 from halfev_ros.tools import bag as bag_cli
 from halfev_ros.tools import launch, report

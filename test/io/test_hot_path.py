@@ -30,9 +30,8 @@ from halfev_ros.io.cdr.message import (
 from halfev_ros.model.control.commutation import pair_current
 from halfev_ros.model.control.pi import current_pi_sample, pi_step
 from halfev_ros.model.plant import kernel as K
-from halfev_ros.model.plant.system import Plant
+from halfev_ros.model.plant.system import Plant, initial_conditions
 from halfev_ros.nodes import decode
-from halfev_ros.sim.runner import initial_conditions
 
 
 def test_fast_decoders_read_rclpy_messages_and_refuse_other_layouts():

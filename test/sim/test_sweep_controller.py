@@ -1,6 +1,6 @@
 # Copyright 2026 halfev_ros contributors
 # SPDX-License-Identifier: Apache-2.0
-"""A sweep's ``base.controller``: every point runs the user's Python law (sim.controller),
+"""A sweep's ``base.controller``: every point runs the user's Python law (halfev_ros.laws),
 the spec refuses a law that does not load, and the point hash tells the law apart."""
 
 import math

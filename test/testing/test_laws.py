@@ -15,8 +15,8 @@ import pytest
 from conftest import tool
 
 from halfev_ros.config.params import ConfigError
+from halfev_ros.laws import LawError
 from halfev_ros.sim import runner
-from halfev_ros.sim.controller import LawError
 from halfev_ros.testing import controller_node
 from halfev_ros.testing.graphrun import load_inputs
 
@@ -77,7 +77,7 @@ class ScenarioDriver:
 
 
 def test_the_docs_table_names_every_roles_inputs_and_output():
-    from halfev_ros.sim.controller import LAW_ROLES
+    from halfev_ros.laws import LAW_ROLES
     rows = {m.group(1): m.group(0) for m in re.finditer(r"^\| `(\w+)` \| (?:speed|current) \|.*$",
                                                           DOC.read_text(encoding="utf-8"), re.M)}
     assert set(rows) == set(LAW_ROLES)

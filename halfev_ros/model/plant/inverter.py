@@ -23,8 +23,26 @@ from halfev_ros.model.jit import njit
 from halfev_ros.model.plant.layout import N_PHASES, P_KE, Y_IA
 from halfev_ros.model.plant.motor import phase_shapes
 
-SHOOT_THROUGH_MARGIN = 1e-12   # upper + lower duty above 1 + this: the leg is opened
+# upper + lower duty of a leg may exceed 1 by rounding only: above 1 + this it is
+# shoot-through (the plant opens the leg, the plant node and a law's check refuse the gates)
+SHOOT_THROUGH_MARGIN = 1e-12
 EVENTS_PER_PERIOD = 1 + 4 * N_PHASES   # carrier start, then 4 switching instants per leg
+N_GATES = 2 * N_PHASES                 # [S1, S2, S3, S1', S2', S3']: upper then lower switches
+
+
+def gates_problem(d):
+    """None when the six duties ``d`` [S1, S2, S3, S1', S2', S3'] are safe, else what is
+    wrong with them in words: their number, a duty not finite or outside [0, 1], or
+    shoot-through (upper + lower duty > 1 + :data:`SHOOT_THROUGH_MARGIN` on a leg).
+    Plain Python: one call per tick in the plant node."""
+    if len(d) != N_GATES:
+        return f"expected {N_GATES} duties, got {len(d)}"
+    if sum(d) * 0.0 != 0.0 or min(d) < 0.0 or max(d) > 1.0:   # NaN/inf: a non-finite sum
+        return f"duties must be finite and in [0, 1], got {list(d)}"
+    limit = 1.0 + SHOOT_THROUGH_MARGIN
+    if d[0] + d[3] > limit or d[1] + d[4] > limit or d[2] + d[5] > limit:
+        return f"shoot-through (upper + lower duty > 1 on a leg) in {list(d)}"
+    return None
 
 
 @njit(cache=True, error_model="numpy")
@@ -35,7 +53,7 @@ def _leg_fractions(y, up, lo, a, conn):
     for k in range(N_PHASES):
         u = up[k]
         d = lo[k]
-        if u + d > 1.0 + 1e-12:  # shoot-through is refused: the leg is opened
+        if u + d > 1.0 + SHOOT_THROUGH_MARGIN:  # shoot-through is refused: the leg is opened
             u = 0.0
             d = 0.0
         off = 1.0 - u - d
@@ -169,7 +187,7 @@ def first_zero_crossing(y0, y1, up, lo, conn):
     frac = 1.0
     for k in range(N_PHASES):
         s_on = up[k] + lo[k]
-        if s_on > 1.0 + 1e-12:
+        if s_on > 1.0 + SHOOT_THROUGH_MARGIN:
             s_on = 0.0
         if conn[k] and s_on < 1.0:
             i0 = y0[Y_IA + k]

@@ -68,6 +68,7 @@ from halfev_ros.model.plant.drivetrain import (
     three_wheeler_rates,
 )
 from halfev_ros.model.plant.inverter import (
+    SHOOT_THROUGH_MARGIN,
     carrier_switch_states,
     conduction,
     first_zero_crossing,
@@ -485,7 +486,8 @@ def advance_checked(y, p, env, gates, t0, duration, s1, s2, s3, s1n, s2n, s3n):
     if not (0.0 <= s1 <= 1.0 and 0.0 <= s2 <= 1.0 and 0.0 <= s3 <= 1.0
             and 0.0 <= s1n <= 1.0 and 0.0 <= s2n <= 1.0 and 0.0 <= s3n <= 1.0):
         return -1
-    if s1 + s1n > 1.0 + 1e-12 or s2 + s2n > 1.0 + 1e-12 or s3 + s3n > 1.0 + 1e-12:
+    limit = 1.0 + SHOOT_THROUGH_MARGIN
+    if s1 + s1n > limit or s2 + s2n > limit or s3 + s3n > limit:
         return -2
     gates[0] = s1
     gates[1] = s2

@@ -250,6 +250,39 @@ def _three_wheeler_steady(vals, p, y, speed, road, slope, wind):
 THREE_WHEELER_WHEELS = ("front_wheel", "rear_left_wheel", "rear_right_wheel")
 
 
+def initial_conditions(vals, scenario, feedback="wheel"):
+    """(state vector, speed-PI integral [A], current-PI integral [duty]) for the scenario's
+    start.
+
+    "Steady motion at V*" means the cascade's own equilibrium, which depends on
+    the speed the loop regulates (``speed_pi.feedback``): with ``vehicle`` the
+    vehicle runs at ``V*`` and the driven wheel leads it by the traction slip;
+    with ``wheel`` the loop holds the wheel at ``w = V*/r``, so the vehicle runs
+    at ``V*(1 - slip)``, found by a fixed-point iteration on the steady state
+    (converges in a few steps: the slip barely changes).
+
+    :param vals: validated ``plant`` parameters
+    :param scenario: its ``initial_speed`` [m/s] and ``initial_environment()`` (road, slope
+        [rad], wind [m/s], load torque [N m]) give the start (``config.scenario.Scenario``)
+    :param feedback: ``wheel`` or ``vehicle``, the speed loop's feedback
+    """
+    road, slope, wind, load = scenario.initial_environment()
+    v_star = scenario.initial_speed
+    if v_star <= 0:
+        return np.zeros(K.NY), 0.0, 0.0
+    if vals["vehicle_layout"] == "motor_bench" or feedback == "vehicle":
+        return steady_state(vals, v_star, road, slope, wind, load)
+    w_target = v_star / vals["wheel_radius"]
+    v = v_star
+    for _ in range(20):
+        y0, i0, u0 = steady_state(vals, v, road, slope, wind, load)
+        ratio = w_target / y0[K.Y_W]
+        if abs(ratio - 1.0) < 1e-13:
+            break
+        v *= ratio
+    return y0, i0, u0
+
+
 class Plant:
     """Inverter + motor + wheel + chassis, advanced one current-loop tick at a time.
 

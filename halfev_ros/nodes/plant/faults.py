@@ -3,16 +3,16 @@
 """The plant's run-time fault parameters (``fault_*``) as manual faults of the schedule.
 
 Each parameter takes effect at the next speed-loop tick
-(:class:`halfev_ros.config.faults.FaultSchedule`); ``ros2 param set /plant
+(:class:`halfev_ros.model.faults.FaultSchedule`); ``ros2 param set /plant
 fault_road ice`` puts the driven wheel on ice until it is set back to none.
 """
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
-from halfev_ros.config.faults import PHASES
 from halfev_ros.config.params import Spec
 from halfev_ros.io import diagnostics as D
+from halfev_ros.model.faults import PHASES
 from halfev_ros.model.plant.tire import ROADS
 from halfev_ros.nodes.common import TICK_QOS
 from halfev_ros.nodes.qos import event_publisher

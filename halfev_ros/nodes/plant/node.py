@@ -21,12 +21,13 @@ clock origin (the paused time counts as no overrun).
 import numpy as np
 from std_msgs.msg import Float64, Float64MultiArray
 
-from halfev_ros.config.faults import FaultSchedule, check_state
 from halfev_ros.config.params import TIMEOUT_MAX, TIMEOUT_MIN, Spec, loop_ratio
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.io.cdr.topics import gates_from_bytes
+from halfev_ros.model.faults import FaultSchedule, check_state
 from halfev_ros.model.plant import kernel as K
-from halfev_ros.model.plant.system import Plant
+from halfev_ros.model.plant.inverter import N_GATES, gates_problem
+from halfev_ros.model.plant.system import Plant, initial_conditions
 from halfev_ros.nodes.common import HalfevNode, main_for, mode_spec
 from halfev_ros.nodes.decode import float64_array_data
 from halfev_ros.nodes.guard import InputGuard
@@ -39,7 +40,6 @@ from halfev_ros.nodes.plant.start import (
     declare_external_roles,
     declare_wait_for_ready,
 )
-from halfev_ros.sim.runner import initial_conditions
 
 PLANT_NODE_PARAMS = {
     "mode": mode_spec(),
@@ -78,9 +78,6 @@ PLANT_NODE_PARAMS = {
     # run-time fault injection; each takes effect at the next speed-loop tick
     **FAULT_PARAMS,
 }
-LEGS = ((0, 3), (1, 4), (2, 5))   # (upper, lower) switch of phases a, b, c in ``gates``
-N_SWITCHES = 2 * len(LEGS)
-SHOOT_THROUGH_TOLERANCE = 1e-12   # upper + lower duty of a leg may exceed 1 by rounding only
 WATCH_PERIOD = 0.25               # s, lockstep command watchdog
 WATCH_LATE = 1.0                  # s, a watchdog check later than this restarts the wait
 
@@ -121,8 +118,8 @@ class PlantNode(HalfevNode):
         self.fault_params.apply(v)
         self.limits = (v["wheel_radius"], v["divergence_current"], v["divergence_speed"])
         self.tick = 0
-        self.gates_in = np.zeros(N_SWITCHES)
-        self.open_gates = np.zeros(N_SWITCHES)
+        self.gates_in = np.zeros(N_GATES)
+        self.open_gates = np.zeros(N_GATES)
         self.paced = None if self.lockstep else PacedLoop(self)
         self.started = False
         self.paused = False
@@ -342,18 +339,10 @@ class PlantNode(HalfevNode):
 
     def _checked_gates(self, data):
         """The tick's six duties, or all switches open (counted, reported) if they are unsafe."""
-        d = float64_array_data(data, N_SWITCHES)
-        reason = None
-        if d is None:
-            reason = "malformed message"
-        elif len(d) != N_SWITCHES:
-            reason = f"expected {N_SWITCHES} duties, got {len(d)}"
-        elif sum(d) * 0.0 != 0.0 or min(d) < 0.0 or max(d) > 1.0:  # NaN/inf: a non-finite sum
-            reason = f"duties must be finite and in [0, 1], got {list(d)}"
-        elif max(d[upper] + d[lower] for upper, lower in LEGS) > 1.0 + SHOOT_THROUGH_TOLERANCE:
-            reason = f"shoot-through (upper + lower duty > 1 on a leg) in {list(d)}"
-        if reason is not None:
-            self.guard.reject("gates", reason + ": all switches opened")
+        d = float64_array_data(data, N_GATES)
+        problem = "malformed message" if d is None else gates_problem(d)
+        if problem is not None:
+            self.guard.reject("gates", problem + ": all switches opened")
             return self.open_gates
         g = self.gates_in
         g[:] = d

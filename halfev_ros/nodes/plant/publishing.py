@@ -107,7 +107,7 @@ class SensorPublishers:
         self.phase_currents(phase_currents_bytes(ia, ib, ic))
 
     def faulted_current_loop(self, sensor):
-        """What the faulted sensors report (:class:`halfev_ros.config.faults.SensorFault`;
+        """What the faulted sensors report (:class:`halfev_ros.model.faults.SensorFault`;
         the same expressions as the offline runner's)."""
         p = self.plant
         self.hall(hall_bytes(sensor.code(p.hall_code())))

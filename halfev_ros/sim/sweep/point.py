@@ -13,8 +13,8 @@ import shutil
 import time
 from dataclasses import dataclass
 
-from halfev_ros.config.faults import DivergenceError
-from halfev_ros.sim.controller import laws_of_spec
+from halfev_ros.laws import laws_of_spec
+from halfev_ros.model.faults import DivergenceError
 from halfev_ros.sim.runner import run
 from halfev_ros.sim.sweep.metrics import run_metrics
 
@@ -30,7 +30,7 @@ class PointTask:
     metrics: tuple            # metric columns to keep
     settling_band_kmh: float
     bag_dir: str = None       # write the run's bag there (a path the worker can write)
-    controller: str = None    # "role=pkg.module:Class": a law (sim.controller), imported on
+    controller: str = None    # "role=pkg.module:Class": a law (halfev_ros.laws), imported on
                               # the worker
 
 

@@ -75,7 +75,7 @@ class SweepSpec:
     bags: bool = False
     settling_band_kmh: float = DEFAULT_SETTLING_BAND_KMH
     raw: dict = field(default_factory=dict)         # the spec as read, paths made absolute
-    controller: str = None             # "role=pkg.module:Class", a law (sim.controller)
+    controller: str = None             # "role=pkg.module:Class", a law (halfev_ros.laws)
 
     @property
     def point_count(self):
@@ -296,7 +296,7 @@ def _parse_controller(value, where):
     place of the built-in ones; each class must import here. Returns the canonical text."""
     if value is None:
         return None
-    from halfev_ros.sim.controller import load_law_class, parse_controllers
+    from halfev_ros.laws import load_law_class, parse_controllers
     if isinstance(value, dict) and value:
         value = ",".join(f"{k}={v}" for k, v in value.items())
     if not isinstance(value, str):

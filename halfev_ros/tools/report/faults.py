@@ -4,7 +4,7 @@
 
 A graph run announces every fault start and end on the ``faults`` topic
 (diagnostic_msgs/DiagnosticArray, one status per transition with the fields of
-:class:`halfev_ros.config.faults.FaultSchedule` as key-values,
+:class:`halfev_ros.model.faults.FaultSchedule` as key-values,
 :func:`halfev_ros.io.diagnostics.fault_event`; bags of earlier versions carry
 them as std_msgs/String JSON, read too); a bag without it (the offline runner
 writes none) gets its windows by replaying the stored scenario's ``events:``
@@ -16,8 +16,8 @@ import json
 
 import numpy as np
 
-from halfev_ros.config.faults import FaultSchedule
 from halfev_ros.io import bag, diagnostics
+from halfev_ros.model.faults import FaultSchedule
 
 # the message types of ``faults`` this reader knows
 ARRAY_TYPE = "diagnostic_msgs/msg/DiagnosticArray"

@@ -66,7 +66,7 @@ def verify_point(spec, point, row, duration, work_dir):
     """(equal, message) of one point: graph vs offline, and offline vs the row."""
     sweep_duration = spec.duration or spec.scenario.duration
     duration = duration or sweep_duration
-    from halfev_ros.sim.controller import laws_of_spec
+    from halfev_ros.laws import laws_of_spec
     law = laws_of_spec(spec.controller)
     res = run(point.config, spec.scenario, duration, record_current=True, controller=law)
     state = graph_plant_state(point.config, spec.scenario, duration,

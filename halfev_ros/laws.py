@@ -47,6 +47,7 @@ import numbers
 from halfev_ros.config.params import OVERLAP_PLANT_KEYS, ConfigError, loop_ratio, tick_period_ns
 from halfev_ros.contract import ROLE_NAMES
 from halfev_ros.errors import UserError
+from halfev_ros.model.plant.inverter import N_GATES, gates_problem
 
 # Every role's law: the keys of one tick's ``inputs`` (commutation: ``phase_currents`` with
 # the overlap law only), its output and its loop.
@@ -63,9 +64,6 @@ LAW_ROLES = {
                     "output": "gates", "loop": "current"},
 }
 assert tuple(sorted(LAW_ROLES)) == tuple(sorted(ROLE_NAMES))
-N_GATES = 6
-# upper + lower duty of a leg may exceed 1 by rounding only (as the plant checks it)
-SHOOT_THROUGH_TOLERANCE = 1e-12
 
 
 class LawError(UserError):
@@ -151,8 +149,8 @@ def role_law_params(role, config, scenario):
     and in the graph alike): :func:`law_params` of the role's section and what the built-in
     node is given besides (the steady start's integrals, the feedforward gain, the machine
     constants, the reference topic; the driver: the scenario's name and reference)."""
-    from halfev_ros.config.derived import initial_conditions
     from halfev_ros.model.control.speed import feedforward_gain
+    from halfev_ros.model.plant.system import initial_conditions
     section = dict(config[role])
     _, i0, u0 = initial_conditions(config["plant"], scenario, config["speed_pi"]["feedback"])
     if role == "speed_pi":
@@ -229,9 +227,7 @@ def _gates(value):
     if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != N_GATES:
         return None
     g = [_scalar(x) for x in value]
-    if any(x is None or not 0.0 <= x <= 1.0 for x in g):
-        return None
-    if any(g[i] + g[i + 3] > 1.0 + SHOOT_THROUGH_TOLERANCE for i in range(3)):
+    if any(x is None for x in g) or gates_problem(g) is not None:
         return None
     return g
 
