@@ -79,7 +79,7 @@ class Segment:
         return float(np.interp(tau, self.cycle_t, self.cycle_v))
 
 
-def _number(seg, key, where, unit_scale=1.0, default=None, positive=False, nonneg=False):
+def _number(seg, key, where, default=None, positive=False, nonneg=False):
     for k, scale in ((key, 1.0), (key + "_kmh", MPS_PER_KMH), (key + "_deg", DEG)):
         if k in seg:
             v = seg[k]

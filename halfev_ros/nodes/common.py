@@ -30,7 +30,6 @@ exit_on_run_end:=true`` it exits once its vehicle's plant has ended the run
 """
 
 import difflib
-import math
 import os
 import signal
 import sys
@@ -64,10 +63,6 @@ from halfev_ros.rosenv import apply_safe_defaults
 TICK_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_ALL,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
-# Latched status topics (e.g. the recorder's readiness).
-LATCHED_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 MODES = ("lockstep", "paced")
 STEADY = ClockType.STEADY_TIME
@@ -599,6 +594,3 @@ def flush_publishers(node, timeout=FLUSH_TIMEOUT):
             continue
     return done
 
-
-def is_finite_all(values):
-    return all(math.isfinite(v) for v in values)

@@ -410,18 +410,3 @@ def default_sample_windows(scenario, span=0.5):
 SAMPLE_DECIMATION = 10
 SAMPLE_CHUNK_SIZE = 4 * 2**20
 SAMPLE_CHUNK_INTERVAL = 30.0
-
-
-def write_sample_bag(result, bag_dir, windows=None, speed_decimation=SAMPLE_DECIMATION):
-    """A small sample log of ``result``, a few MB for a 72 s run.
-
-    Inside ``windows`` (default :func:`default_sample_windows`) every topic is
-    at full rate; outside them the current-loop topics are dropped and the
-    speed-loop topics keep every ``speed_decimation``-th tick (100 Hz at the
-    default 1 kHz speed loop). zstd in chunks of up to 4 MiB and 30 s.
-    Returns ``{topic: message count}``.
-    """
-    if windows is None:
-        windows = default_sample_windows(result.scenario)
-    return write_bag(result, bag_dir, "zstd", windows=windows, speed_decimation=speed_decimation,
-                     chunk_size=SAMPLE_CHUNK_SIZE, chunk_interval=SAMPLE_CHUNK_INTERVAL)

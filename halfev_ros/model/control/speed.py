@@ -56,7 +56,6 @@ from halfev_ros.model.jit import njit
 FEEDBACK = {"wheel": 0, "vehicle": 1}
 GOVERNOR_BAND = 0.1   # m/s: a cut holds the integrator until the speed is this close
 FEEDBACK_VEHICLE = FEEDBACK["vehicle"]
-FEEDFORWARD = ("none", "ramp")
 
 # Layout of the speed-loop parameter vector: wheel radius r [m], FEEDBACK value,
 # feedforward gain G_ff [A s^2/m] (0: none), sample period dt [s], the slope's lag

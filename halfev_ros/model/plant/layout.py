@@ -67,7 +67,6 @@ Y_TORQUE_INT = 23     # int Te dt [N m s]: integrated in every layout
 Y_TORQUE_MARK = 24    # Y_TORQUE_INT at the last plant_state row (not integrated)
 Y_HELD_VALID = 25     # 1.0 once Y_HELD.. hold a step's midpoint forces (not integrated)
 Y_HELD = 26           # start of the held road forces, NMECH values (not integrated)
-N_INTEGRATED = 18
 ENERGY_NAMES = ("dc", "copper", "viscous", "aero", "rolling_front", "rolling_rear",
                 "tire_slip", "potential", "load", "regenerated", "drawn")
 
