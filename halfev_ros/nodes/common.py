@@ -593,4 +593,3 @@ def flush_publishers(node, timeout=FLUSH_TIMEOUT):
         except Exception:  # noqa: BLE001 - a publisher already destroyed has nothing to flush
             continue
     return done
-
