@@ -2,41 +2,15 @@
 # SPDX-License-Identifier: Apache-2.0
 """A role's control law as a plain Python class, run offline in place of the built-in one.
 
-A *law* is any class with two methods (docs/testing.md, "The same controller offline")::
-
-    class MySpeedController:
-        def reset(self, params):      # once before the first tick: the role's parameters
-            ...
-        def step(self, inputs):       # once per tick of the role's loop -> the role's output
-            return current_ref_A
-
-Every role of :data:`halfev_ros.contract.ROLES` takes one; :data:`LAW_ROLES` lists per role
-the keys of ``inputs``, the output and the loop (docs/testing.md gives units and params):
-
-- ``driver`` (speed loop): ``time`` [s], ``position`` [rad], ``velocity`` [rad/s], ``effort``
-  [N m] of ``wheel_state`` (tuples, one value per wheel) -> ``speed_ref`` [m/s]; params: the
-  driver section, ``dt``, ``scenario`` (its name) and ``speed_ref`` (the scenario's reference,
-  a callable t [s] -> m/s);
-- ``speed_pi``: ``speed_ref`` [m/s], ``vehicle_speed`` [m/s], ``wheel_speed`` [rad/s] ->
-  ``current_ref`` [A]; params: the speed_pi section (``feedforward_gain`` resolved), the steady
-  start's ``initial_integral`` [A], ``dt``;
-- ``traction`` (with ``traction.enabled``): ``current_ref`` [A], ``wheel_speed`` [rad/s],
-  ``vehicle_speed`` [m/s] -> ``traction_ref`` [A];
-- ``current_pi`` (current loop): ``hall`` (HA, HB, HC), ``hall_code`` (4 HA + 2 HB + HC),
-  ``phase_currents`` (ia, ib, ic) [A], ``current_ref`` [A] (the reference it follows: the
-  latest speed-loop one, traction_ref with traction control) -> ``duty`` in [-1, 1] or NaN
-  (:data:`halfev_ros.contract.OPEN_BRIDGE`); params: the current_pi section,
-  ``initial_integral``, ``reference_topic``, ``dt``;
-- ``commutation`` (current loop): ``hall``, ``hall_code``, ``duty`` (and ``phase_currents``
-  with ``commutation.overlap``) -> the six ``gates`` [S1, S2, S3, S1', S2', S3'] in [0, 1]
-  without shoot-through; params: the commutation section, the plant's machine constants, ``dt``.
-
-``halfev-sim --controller ROLE=pkg.module:Class`` and a sweep's ``base.controller`` run
-laws in the offline runner (:mod:`halfev_ros.sim.runner`);
-``halfev_ros.testing.controller_node`` wraps the same class into a node for the graph.
-Both call it through :class:`Law` with the same values in the same order, so both give the
-same trajectory. A law that raises or answers what its role cannot take stops the run with
-one :class:`LawError` line (exit status 1); one that does not load is a ConfigError (2).
+A *law* is any class with ``reset(params)`` (once, the role's parameters) and
+``step(inputs)`` (once per tick of the role's loop, returns the role's output); every
+role of :data:`halfev_ros.contract.ROLES` takes one and :data:`LAW_ROLES` lists per role
+the keys of ``inputs``, the output and the loop (docs/testing.md, "The same controller
+offline", gives units and params). The offline runner (:mod:`halfev_ros.sim.runner`) and
+the graph (``halfev_ros.testing.controller_node``) both call it through :class:`Law` with
+the same values in the same order, so both give the same trajectory. A law that raises or
+answers what its role cannot take stops the run with one :class:`LawError` line (exit
+status 1); one that does not load is a ConfigError (2). More: docs/modules.md, "laws.py".
 """
 
 import importlib

@@ -2,28 +2,11 @@
 # SPDX-License-Identifier: Apache-2.0
 """Scenarios as data: a timeline of segments with speed reference, road, slope and wind.
 
-File shape (``config/scenarios/<name>.yaml``)::
-
-    scenario:
-      name: paper_2022
-      vehicle: half_ev          # default vehicle file
-      initial: {speed_kmh: 60}  # steady motion at this speed (0: at rest)
-      wind_kmh: 10              # defaults for every segment ...
-      road: dry
-      slope_deg: 0
-      segments:
-        - {duration: 12, ramp_kmh: [60, 80], ramp_time: 8, road: wet, slope_deg: 3}
-        - {duration: 10, hold_kmh: 80}
-        - {cycle: udds}         # a drive cycle file; duration defaults to the cycle's
-
-Speed forms per segment: ``hold`` / ``hold_kmh``, ``ramp`` / ``ramp_kmh``
-(``[from, to]``, linear over ``ramp_time`` from the segment start, then
-held), ``cycle`` (a name in ``config/cycles`` or a CSV path, time_s,speed_mps).
-Units: plain keys are SI (m/s, rad, s); ``_kmh`` and ``_deg`` suffixes convert.
-The head wind ``wind``/``wind_kmh`` is positive against the motion. A motor
-bench segment may set ``load_torque`` [N m]. An optional top-level ``events:``
-list schedules faults (sensor faults, DC-bus sags, low-friction road patches;
-shape in :mod:`halfev_ros.config.faults`). No ROS imports here.
+A scenario file (``config/scenarios/<name>.yaml``) names a default vehicle, the
+initial speed, per-segment speed forms (``hold``, ``ramp``, ``cycle``), road, slope,
+wind and (motor bench) load torque, and optional fault ``events:``
+(:mod:`halfev_ros.config.faults`). Plain keys are SI; ``_kmh`` and ``_deg`` suffixes
+convert. File shape and keys: docs/modules.md, "config/scenario.py". No ROS imports.
 """
 
 import bisect

@@ -2,71 +2,14 @@
 # SPDX-License-Identifier: Apache-2.0
 """Statics of the parked three-wheeler: normal reactions and gradeability.
 
-The vehicle of paper 2 (Sateesh et al. 2017, docs/model.md sec. 7) has one front
-wheel and two rear wheels side by side. Seen from the side it is a planar
-rigid body on two contact lines, so its normal reactions follow from statics
-alone. Symbols and units used throughout:
-
-    m   mass, kg                       g   gravitational acceleration, m/s^2
-    L   wheelbase, m                   l1  CoG to front axle, m
-    l2  = L - l1, CoG to rear axle, m  h   CoG height above the road, m
-    t   road slope, rad; positive when the vehicle faces uphill (front wheel
-        higher than the rear wheels), negative when it faces downhill
-    Wf  normal reaction of the front wheel, N
-    Wr  normal reaction of EACH rear wheel, N (both rear wheels carry the same)
-    f   static tire-road friction coefficient of the braked wheels, 1
-
-Derivation (used by every function below). Axes: x along the road towards
-the front of the vehicle, z normal to the road. Gravity acts at the CoG, which
-sits l2 ahead of the rear contact line and h above the road, with components
-(-m g sin t, -m g cos t). Brake friction forces act in the road plane at the
-contacts: Ff on the front wheel, Fr in total on the two rear wheels.
-
-    x:  Ff + Fr - m g sin t = 0
-    z:  Wf + 2 Wr - m g cos t = 0
-    moment about the rear contact line (in-plane forces there have no arm):
-        Wf L - m g cos t * l2 + m g sin t * h = 0
-
-hence
-
-    Wf = m g (l2 cos t - h sin t) / L
-    Wr = m g (l1 cos t + h sin t) / (2 L)
-
-and Wf + 2 Wr = m g cos t. These are docs/model.md's incline formulas; at t = 0
-they reduce to its level ones, Wf = m g l2 / L and Wr = m g l1 / (2 L). The
-normal reactions do not depend on which wheels brake, because the brake
-forces lie in the road plane and the moment is taken about a point on it.
-
-A braked wheel holds while its friction force stays below f times its normal
-reaction; unbraked wheels carry no tangential force. Facing uphill:
-
-    rear only:   m g sin t <= f * 2 Wr = f m g (l1 cos t + h sin t) / L
-                 tan t (L - f h) <= f l1   ->  tan t = f l1 / (L - f h)
-    front only:  m g sin t <= f * Wf = f m g (l2 cos t - h sin t) / L
-                 tan t (L + f h) <= f l2   ->  tan t = f l2 / (L + f h)
-    all three:   m g sin t <= f m g cos t  ->  tan t = f
-
-These agree with docs/model.md sec. 7. Facing downhill the weight pulls the vehicle
-forwards and the load moves onto the front wheel; the same balance with the
-slope magnitude gives the formulas above with h replaced by -h.
-
-Two limits of validity, both checked or reported here:
-
-- If L - f h <= 0 (rear braking facing uphill, or front braking facing
-  downhill) the braked wheels gain load faster than the weight's downhill
-  component grows: they never slide, and only tipping limits the slope.
-- The vehicle tips over backwards when Wf reaches zero, tan t = l2 / h
-  facing uphill, and forwards when Wr reaches zero, tan t = l1 / h facing
-  downhill. The sliding limit exceeds the tip-over limit for f > l2 / h
-  (rear or all-wheel braking, uphill) and for f > l1 / h (front or all-wheel
-  braking, downhill); for the paper's vehicle that is f > 1.25 and f > 2,
-  above any tire-road friction in :data:`ROAD_FRICTION`.
-
-About the paper's value f = 0.02: paper 2 uses its rolling-resistance
-coefficient f_r = 0.02 in the parking formulas. A braked wheel that does not
-turn is held by static tire-road adhesion, roughly 0.1 (ice) to 0.9 (dry
-asphalt), not by rolling resistance; 0.02 gives slopes under 1.2 degrees.
-The value is kept as the CLI default only to reproduce the paper.
+The vehicle of paper 2 (Sateesh et al. 2017, docs/model.md sec. 7) seen from the side is a
+planar rigid body on two contact lines, so its normal reactions follow from statics
+alone: ``Wf = m g (l2 cos t - h sin t) / L`` and, per rear wheel, ``Wr = m g (l1 cos t
++ h sin t) / (2 L)``. A braked wheel holds while its friction stays below ``f`` times its
+normal reaction; the slope limits for rear, front and all-wheel braking and the
+tip-over limits follow. The paper's f = 0.02 (its rolling-resistance coefficient) is
+kept as the CLI default only to reproduce the paper. Derivation, symbols and the limits
+of validity: docs/modules.md, "statics.py".
 """
 
 import math

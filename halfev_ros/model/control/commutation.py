@@ -2,35 +2,12 @@
 # SPDX-License-Identifier: Apache-2.0
 """Hall sensors and the six-step (120-degree) commutation law.
 
-Hall code ``HA HB HC`` through sectors 1..6 (theta_e in 0-60, ..., 300-360 deg)
-is 100, 110, 010, 011, 001, 101; 000 and 111 are invalid. In each sector the
-phase on its +1 flat top of ``F`` is driven high and the phase on its -1 flat
-top low (docs/model.md sec. 2):
-
-    sector  Hall  high  low
-    1       100   A     B
-    2       110   A     C
-    3       010   B     C
-    4       011   B     A
-    5       001   C     A
-    6       101   C     B
-
-The command ``u`` in [-1, 1] is applied as complementary PWM on both
-conducting legs: the high leg's upper switch at duty (1+u)/2, the low leg's at
-(1-u)/2, so the pair sees ``u*Vdc`` on average. ``u < 0`` brakes and
-regenerates. The third leg has both switches off. ``u = 0`` is not "off": both
-legs switch at 50 %, the pair sees 0 V and its back-EMF drives a braking current
-through the low-resistance loop. ``u`` NaN is the open-bridge command: all six
-switches off, the motor freewheels through the diodes (it brakes only while its
-line back-EMF exceeds the DC voltage and the diodes rectify into the bus).
-
-Hall codes are packed as ``4*HA + 2*HB + HC``.
-
-:func:`overlap_gates` is the decoder with overlapping commutation (the outgoing leg
-PWM-ed while its current lasts, against the commutation torque dip at high back-EMF);
-it needs the measured phase currents. The runs use it with ``commutation.overlap``
-(the commutation node then reads ``phase_currents`` too), else :func:`decode_gates`
-(docs/model.md sec. 5).
+Hall codes are packed as ``4*HA + 2*HB + HC``; sectors 1..6 read 100, 110, 010, 011,
+001, 101, and 000 and 111 are invalid (all switches open). The command ``u`` in [-1, 1]
+is complementary PWM on the two conducting legs (the pair sees ``u*Vdc``), NaN the
+open bridge. :func:`decode_gates` is the six-step decoder, :func:`overlap_gates` the
+overlapping commutation on the measured currents (``commutation.overlap``). The sector
+table and the law: docs/model.md sec. 2 and 5, docs/modules.md, "commutation.py".
 """
 
 import math

@@ -2,37 +2,14 @@
 # SPDX-License-Identifier: Apache-2.0
 """Speed loop: the speed PI with its feedback choice and the reference feedforward.
 
-docs/model.md sec. 5. Per speed-loop sample with period ``dt`` [s]:
-
-    feedback wheel:    e_k = v_ref,k / r - w_k          (driven wheel speed [rad/s])
-    feedback vehicle:  e_k = (v_ref,k - V_k) / r        (vehicle speed [m/s]: the free rear
-                                                         wheel rolls at it, so it is its sensor)
-    feedforward ramp:  a_k = (v_ref,k - v_ref,k-1) / dt,  s_k = s_k-1 + dt/(tau + dt)*(a_k - s_k-1)
-                       i_ff,k = G_ff * s_k
-    i_ref,k = clip(Kp*e_k + I_k + i_ff,k)               (``pi.pi_step_ff``)
-
-``G_ff`` [A s^2/m] is the pair current that gives the ramp's inertial torque at one
-m/s^2: ``(J/r + m*r) / (2*Kt)`` on the half vehicle (sec. 1, 4), so the integrator no
-longer has to wind up to carry the ramp and does not overshoot when the ramp ends. The
-slope comes from successive references (backward difference): deterministic, so the
-offline runner and the lockstep graph agree bit for bit. ``G_ff = 0`` is the plain PI.
-
-Behind a downstream limiter (traction control, which may pass less than ``i_ref``), the
-sample splits in two: :func:`speed_pi_demand` gives ``i_ref,k`` and keeps ``e_k`` and the
-unlimited sum ``v_k``; :func:`speed_pi_settle` then integrates with the current ``a_k``
-that actually went on (``traction_ref``) in place of the PI's own limit: clamping skips
-the step while ``v_k`` is beyond ``a_k`` and ``e_k`` drives it further out,
-back-calculation adds ``Kb*(a_k - v_k)``. With ``a_k = i_ref,k`` this is the plain
-sample, step for step; with the limiter cutting, the integrator does not wind up on
-current that never reached the motor. A cut also holds the integrator (error 0) until the
-measured speed is within ``GOVERNOR_BAND`` of the reference: the P part alone carries the
-approach (first order, no overshoot), since the tuned PI (half_ev: damping about 0.35)
-would otherwise integrate the whole approach from the limit and pass the reference by
-km/h (brake_limit on dry: 2.75 km/h below 20 km/h instead of 0.12).
-With wheel feedback the slope goes through a first-order lag ``tau`` (``feedforward_lag``):
-the driven wheel leads the vehicle by the slip ``m*a/C_x`` (sec. 3), which takes about
-``tau = V*m/C_x`` to build up and to fall; without the lag the wheel dips when the ramp
-ends and the PI overshoots on the way back. With vehicle feedback there is no lag.
+Per speed-loop sample of period ``dt`` [s] the error is taken on the wheel speed or the
+vehicle speed (``feedback``), the ramp feedforward ``G_ff`` [A s^2/m] adds the pair
+current of the reference's inertial torque (``G_ff = 0``: the plain PI), and behind a
+downstream limiter (traction control) the sample splits into :func:`speed_pi_demand`
+and :func:`speed_pi_settle` so the integrator does not wind up on current that never
+reached the motor. The slope comes from successive references: deterministic, offline
+and lockstep graph agree bit for bit. Equations: docs/model.md sec. 5 and
+docs/modules.md, "speed.py".
 """
 
 import numpy as np

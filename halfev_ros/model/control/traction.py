@@ -2,28 +2,12 @@
 # SPDX-License-Identifier: Apache-2.0
 """Traction control: a slip PI that limits the pair-current reference (docs/model.md sec. 5).
 
-Between the speed PI and the current PI, per speed-loop sample of period ``dt`` [s]:
-
-    slip      lambda = (w*r - V) / max(|w*r|, |V|, v_min)    (the tire's slip ratio, sec. 3)
-    s         = lambda while the demand i_d >= 0 (traction), -lambda while it brakes
-    limit     i_lim = clip(Kp*(s* - s) + I, 0, i_max)        (PI with clamping, ``pi_step``)
-    output    i = sign(i_d) * min(|i_d|, i_lim)
-
-``s*`` is the target slip (below the tire's peak, where the force still grows with slip).
-Away from the limit ``s < s*``, the integrator stays at ``i_max`` and the demand passes
-unchanged; when the wheel spins up (or locks under regenerative braking) the limit falls
-until the slip sits at the target. The wheel speed ``w`` [rad/s] and the vehicle speed
-``V`` [m/s] (the free rear wheel's) are the speed loop's own measurements.
-
-Default target (``target_slip`` 0): a share ``q`` (``target_share``) of the road's peak
-slip, estimated per sample from the measured slip ``s_m``, tire force ``F_m`` and front
-load ``Fz`` (``plant_state``). Every road's '89 curve is the dry one scaled by the road's
-peak ratio ``rho`` in force and in slip, ``F_road(s) = rho*F_dry(s/rho)`` (b1, b2 scaled,
-docs/model.md sec. 3), so the road's peak slip is ``rho*s_peak,dry(Fz)``; ``rho`` is the
-scale whose curve passes through the measured point (``rho*F_dry(s_m/rho) = F_m``, found
-by bisection on [RHO_MIN, 1]: that is increasing in ``rho``). Where the tire is still
-linear the point fits every scale and the estimate is 1 (dry, the grippiest road): the
-target then lies beyond any slip met. ``s* = q*rho*s_peak,dry(Fz)``.
+Between the speed PI and the current PI, per speed-loop sample: the slip ratio of the
+speed loop's own measurements is held at a target slip ``s*`` below the tire's peak by a
+clamped PI limit on ``|i|``; away from the limit the demand passes unchanged. The default
+target is a share of the road's peak slip, estimated per sample from the measured slip,
+tire force and front load (bisection on the road's scale ``rho``). Equations and the
+estimate: docs/modules.md, "traction.py".
 """
 
 import math

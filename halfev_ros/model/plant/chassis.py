@@ -2,23 +2,11 @@
 # SPDX-License-Identifier: Apache-2.0
 """Half-vehicle (bicycle) chassis: aerodynamics, rolling resistance, slope, load transfer.
 
-Longitudinal motion (docs/model.md sec. 4; paper 1 sec. 2.2-3)::
-
-    Mv*dVv/dt = Ftx - Faex - Frr_rear - Mv*g*sin(slope)
-    Faex = 0.5*rho*Cx*S*(Vv + Va)*|Vv + Va|        drag, Va head wind [m/s]
-    Faez = 0.5*rho*Cz*S*(Vv + Va)^2                lift, unloads the axles
-
-Normal loads with load transfer (lf, lr CoG to axles, l = lf + lr, h CoG height)::
-
-    Fvf = (Mv*g*cos(slope)*lr - h*(Mv*dVv/dt + Faex + Mv*g*sin(slope)))/l - Faez*lr/l
-    Fvr = Mv*g*cos(slope) - Faez - Fvf
-
-With the equation of motion, ``Mv*dVv/dt + Faex + Mv*g*sin(slope) = Ftx - Frr_rear``:
-the transfer is set by the ground forces. ``Ftx`` depends on ``Fvf`` and
-``Frr_rear = c_rr*Fvr``, so the load is implicit; :func:`front_normal_load`
-solves it instead of dropping the inertial term (a Newton step, exact for a
-tire force proportional to the load, then secant steps to a relative change
-below 1e-12 for Pacejka '89).
+Longitudinal motion with drag, lift, rear rolling resistance and grade, and the normal
+loads with load transfer (docs/model.md sec. 4; paper 1 sec. 2.2-3). The front load is
+implicit in the tire force: :func:`front_normal_load` solves it (a Newton step, then
+secant steps to a relative change below 1e-12 for Pacejka '89). Equations:
+docs/modules.md, "chassis.py".
 """
 
 import math

@@ -3,57 +3,13 @@
 """Three-wheeler drivetrain and axle loads (layout ``three_wheeler``, paper 2, docs/model.md
 sec. 7).
 
-One free front wheel, two driven rear wheels. The motor (the kernel's
-inverter + BLDC electrical model) drives the differential carrier through a
-reduction gear of ratio ``G`` (motor speed / carrier speed); an ideal open
-differential splits the carrier torque equally between the two rear half
-shafts. Shafts and gears are rigid and lossless apart from the motor's viscous
-friction. Symbols and units (SI)::
-
-    G     gear ratio, 1                  Jm   motor rotor inertia, kg m^2
-    Js    drive shaft + carrier inertia at carrier speed, kg m^2
-    Jw    inertia of EACH wheel, kg m^2  r    wheel radius, m
-    Bm    motor viscous friction, N m s/rad
-    wc    carrier speed, rad/s           wd   half the rear speed difference, rad/s
-    wl = wc - wd, wr = wc + wd           rear left / right wheel speeds, rad/s
-    wf    front wheel speed, rad/s       V    vehicle speed, m/s
-    Te    motor electromagnetic torque (at the motor shaft), N m
-
-Referred to the carrier, the motor is an ideal gear away: its speed is
-``G*wc``, its electrical angle ``p*G*theta_c``, its back-EMF
-``Ke*G*wc*F`` and its torque on the carrier ``G*Te``; its inertia and friction
-appear as ``G^2*Jm`` and ``G^2*Bm``. The kernel therefore runs the unchanged
-motor equations with the carrier-referred constants ``G*Ke``, ``G*Kt``,
-``G*p`` (see :func:`carrier_referred`).
-
-Equations of motion (Lagrange, with the kinetic energy
-``1/2*(G^2 Jm + Js)*wc^2 + 1/2*Jw*(wl^2 + wr^2 + wf^2) + 1/2*m*V^2``)::
-
-    (G^2 Jm + Js + 2 Jw) dwc/dt = G*Te - G^2 Bm wc - r (Fxl + Fxr) - (Mrl + Mrr)
-    2 Jw dwd/dt                 = r (Fxl - Fxr) + (Mrl - Mrr)
-    Jw dwf/dt                   = -r Fxf - Mrf
-    m dV/dt                     = Fxf + Fxl + Fxr - Faex - m g sin(slope)
-
-Each tire force ``Fxk`` is the Magic Formula force (:mod:`.tire`) at the
-wheel's regularised slip ``slip_ratio(r*wk, V, v_eps)`` and normal load; the
-rolling resistance acts on every wheel as a torque
-``Mrk = f_r*Fzk*r*tanh(r*wk/v_rr)`` (smooth through standstill). An open
-differential transmits the same torque to both sides, so on a symmetric road
-``wd`` stays at zero and both rear wheels turn at the same speed.
-
-Normal loads (docs/model.md sec. 7 incline formulas with the longitudinal load
-transfer of the acceleration and drag, and the aerodynamic lift at the
-CoG); ``l1`` CoG to front axle, ``l2`` CoG to rear axle, ``L = l1 + l2``::
-
-    Fzf = (m g cos(t) l2 - h (m dV/dt + Faex + m g sin(t))) / L - Faez l2 / L
-        = N l2 / L - (h / L) (Fxf + Fxl + Fxr),        N = m g cos(t) - Faez
-    Fzl = Fzr = (N - Fzf) / 2
-
-The longitudinal model has no roll, so both rear wheels carry the same load.
-At rest held on a slope (tire forces summing to ``m g sin(t)``) this gives
-paper 2's ``Wf = m g (l2 cos t - h sin t)/L`` and ``Wr = m g (l1 cos t + h sin
-t)/(2 L)``. The tire forces depend on the loads, so the loads are implicit:
-:func:`axle_loads_and_forces` solves them.
+One free front wheel, two driven rear wheels: the motor drives the differential carrier
+through a gear of ratio ``G``, an ideal open differential splits the carrier torque
+equally. Referred to the carrier the motor runs the unchanged motor equations with the
+carrier-referred constants ``G*Ke``, ``G*Kt``, ``G*p`` (:func:`carrier_referred`). The
+tire forces depend on the normal loads, so the loads are implicit:
+:func:`axle_loads_and_forces` solves them. Symbols, equations of motion and loads:
+docs/modules.md, "drivetrain.py".
 """
 
 import math

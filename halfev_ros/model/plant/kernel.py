@@ -2,56 +2,15 @@
 # SPDX-License-Identifier: Apache-2.0
 """The plant kernel: inverter + BLDC motor + wheel/tire + chassis, integrated per control tick.
 
-The state ``y``, parameter ``p`` and environment ``env`` vectors are laid out in
-:mod:`.layout` (state: phase currents, wheel angle and speed, vehicle speed and
-distance, energy integrals, and the three-wheeler's extra wheel states); their
-names stay importable from here for the kernel's users (``K.NY``, ``K.Y_W``, ...).
-
-Electrical model (docs/model.md sec. 1-2). The inverter (:mod:`.inverter`) sets
-which phases conduct and each connected phase's terminal voltage ``a_k*Vdc``; the
-star point follows from the connected set C (the sum of connected currents is 0)::
-
-    v_n = sum_{k in C} (a_k*Vdc - e_k) / |C|
-    Lc*di_k/dt = a_k*Vdc - Rs*i_k - e_k - v_n        (k in C; 0 for a floating phase)
-    i_dc = sum_{k in C} a_k*i_k                      (upper switches and upper diodes)
-
-When a freewheeling current reaches zero inside a step, the step is split at
-the crossing (linear interpolation of the current), the current is set to
-exactly zero and the phase floats for the rest of the step. After every step
-``ia + ib + ic`` is projected back to zero on the connected phases, so the
-sum cannot drift over millions of commutations.
-
-Mechanics of each layout: ``half_ev`` in :mod:`.chassis` (docs/model.md sec. 3-4),
-``three_wheeler`` in :mod:`.drivetrain` (sec. 7; there ``theta_m`` and ``w`` are the
-differential carrier's angle and speed and the motor constants in ``p`` are
-carrier-referred, so the electrical equations are the same code for every layout),
-and ``motor_bench``, the motor on a test bench, here: ``J*dw/dt = Te - T_load - B*w``
-with the load torque from the environment. The three-wheeler's four extra states are
-integrated only in that layout (loop bounds ``_n_extra``), so the other layouts
-execute exactly the arithmetic they did without them.
-
-Integration (docs/model.md sec. 8): classical RK4 with a fixed step of at most
-``integration_step`` (averaged inverter) or at most min(integration_step,
-1/(20*f_pwm)) between the carrier events (switching inverter, :func:`.inverter.pwm_events`).
-The conduction pattern is fixed within a step; all is deterministic.
-
-Scheme ``rk4_midpoint_forces`` (default) evaluates the road forces (tire force with the
-implicit load transfer, aero, rolling) once per step at the second stage and holds them
-over all four: ``k1`` is formed with the previous step's forces (kept in the state,
-``Y_HELD``), the midpoint state ``y + h/2*k1`` gives the forces, ``k1``'s mechanical and
-energy rates are formed again with them. The force integral is the midpoint rule, so the
-mechanical coupling is second order at the cost of one force evaluation per step.
-``rk4_step_forces`` holds the first stage's forces (first order in the coupling); full
-RK4 (``rk4``) evaluates them at every stage, the reference scheme. Measured figures:
-docs/model.md sec. 8 (test/test_integration_order.py).
-
-Compilation: the right-hand side, the mechanics dispatch with the half-vehicle
-mechanics, and the conduction decision are inlined by numba (``inline="always"``); the
-smaller pieces they call (phase-current rates, power rates, the held-force rates, the
-inverter's leg and diode decisions, the zero-crossing search) are plain compiled calls,
-which measured faster than forcing numba's IR inlining on them (by about 15 % per tick
-on the paper scenario).
-Neither changes a result: no fast-math, so every float operation keeps its order.
+The vectors are laid out in :mod:`.layout` (their names stay importable from here,
+``K.NY``, ``K.Y_W``, ...). Per step the inverter sets which phases conduct, the star
+point follows from the connected set, a freewheeling current that reaches zero splits
+the step, and ``ia + ib + ic`` is projected back to zero after every step. Integration
+is classical RK4 with a fixed step (split at the carrier events with the switching
+inverter); scheme ``rk4_midpoint_forces`` (default) holds the road forces of the second
+stage over the step. No fast-math: every float operation keeps its order, so runs are
+deterministic. Equations, schemes and compilation notes: docs/model.md sec. 1-2, 8 and
+docs/modules.md, "kernel.py".
 """
 
 import math

@@ -5,25 +5,9 @@ the mechanical work vector, the step work array and the ``plant_state`` outputs.
 
 The compiled kernel (:mod:`.kernel`, :mod:`.inverter`, the mechanics in :mod:`.chassis` and
 :mod:`.drivetrain`) indexes its arrays only through these constants; numba freezes them into
-the machine code as integer literals. The equations behind each slot are in docs/model.md.
-
-State vector ``y`` (SI units, docs/model.md sec. 8)::
-
-    0..2  ia, ib, ic           phase currents [A]
-    3     theta_m              wheel (= rotor) angle [rad]; three_wheeler: carrier angle
-    4     w                    wheel speed [rad/s]; three_wheeler: carrier speed
-    5     Vv                   vehicle speed [m/s]
-    6     x                    distance travelled [m]
-    7..17 energy integrals [J] (``E_*``), integrated with the state
-    18    last front load [N]  start value of the load iteration only (not integrated)
-    19    wd                   half the rear speed difference [rad/s] (three_wheeler)
-    20    theta_d              its angle [rad] (three_wheeler)
-    21    wf                   front wheel speed [rad/s] (three_wheeler)
-    22    theta_f              front wheel angle [rad] (three_wheeler)
-    23    int Te dt            motor torque integral [N m s] (integrated in every layout)
-    24    its value at the last plant_state row [N m s] (the mean torque's mark)
-    25    1 when 26..47 hold a step's midpoint road forces (scheme rk4_midpoint_forces)
-    26..47 the last step's road forces (``M_*`` layout), that scheme's predictor
+the machine code as integer literals. The state vector's slots (SI units) are listed in
+docs/model.md sec. 8 and docs/modules.md, "layout.py"; the equations behind each slot
+are in docs/model.md.
 """
 
 # ---- parameter vector p ---------------------------------------------------------------------

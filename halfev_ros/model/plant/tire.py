@@ -2,27 +2,11 @@
 # SPDX-License-Identifier: Apache-2.0
 """Longitudinal tire force: slip ratio and Pacejka's Magic Formula (docs/model.md sec. 3).
 
-Slip ratio (paper 1, eq. 22-23), ``Vw = r_eff*w`` wheel circumferential speed,
-``Vv`` vehicle speed [m/s]::
-
-    traction (|Vw| >= |Vv|): lambda = (Vw - Vv) / |Vw|
-    braking  (|Vw| <  |Vv|): lambda = (Vw - Vv) / |Vv|
-
-Both cases are one formula, ``lambda = (Vw - Vv) / max(|Vw|, |Vv|, v_eps)``,
-which is continuous across ``Vw = Vv`` (lambda = 0 from both sides). The
-regularisation ``v_eps`` [m/s] bounds the denominator near standstill, where
-the textbook definition divides by zero: below ``v_eps`` the slip grows
-linearly with the speed difference instead of jumping to +-1, which keeps the
-wheel equation integrable from rest. It changes nothing above ``v_eps``.
-
-Two Magic Formula forms are supported (docs/model.md sec. 3):
-
-* Pacejka '89 (``pacejka89``), ``Fz`` in kN, slip in percent ``k = 100*lambda``::
-
-      C = b0;  D = (b1*Fz + b2)*Fz;  B = (b3*Fz^2 + b4*Fz)*exp(-b5*Fz)/(C*D)
-      E = b6*Fz^2 + b7*Fz + b8;    Fx = D*sin(C*atan(B*k - E*(B*k - atan(B*k))))  [N]
-
-* constant coefficients (``bcde``): ``Fx = Fz*D*sin(C*atan(B*l - E*(B*l - atan(B*l))))``.
+The slip ratio is one formula for traction and braking, ``(Vw - Vv) / max(|Vw|, |Vv|,
+v_eps)``, continuous across ``Vw = Vv`` and regularised below ``v_eps`` [m/s] so the
+wheel equation stays integrable from rest. Two Magic Formula forms: Pacejka '89
+(``pacejka89``, ``Fz`` in kN, slip in percent) and constant coefficients (``bcde``).
+Formulas: docs/modules.md, "tire.py".
 """
 
 import math

@@ -2,18 +2,11 @@
 # SPDX-License-Identifier: Apache-2.0
 """A sweep spec: the base run, the axes and the metrics to keep, checked before anything runs.
 
-The smallest spec (axis keys are ``node.key`` as in ``halfev-sim --set``)::
-
-    base: {scenario: short_test}
-    grid:
-      speed_pi.kp: [40, 60]
-      speed_pi.ki: [300, 400]
-
-Axis blocks: ``grid`` (lists of values, or ``{start, stop, num[, scale]}``),
-and at most one sampled block, ``random`` or ``latin_hypercube``
-(``{seed, n, axes: {key: [low, high] | {low, high[, scale]}}}``) or
-``monte_carlo`` (``{seed, n, tolerance_pct: {key: percent}[, distribution]}``).
-The points are the grid's points crossed with the samples. docs/sweep.md
+The smallest spec is ``base: {scenario: short_test}`` with a ``grid:`` of ``node.key``
+axes (as in ``halfev-sim --set``), e.g. ``speed_pi.kp: [40, 60]``. Axis blocks: ``grid``
+(lists, or ``{start, stop, num[, scale]}``) and at most one sampled block, ``random`` or
+``latin_hypercube`` (``{seed, n, axes: ...}``) or ``monte_carlo`` (``{seed, n,
+tolerance_pct: ...}``); the points are the grid's crossed with the samples. docs/sweep.md
 describes every key. Any problem raises :class:`SpecError` naming the key.
 """
 
