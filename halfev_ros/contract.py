@@ -14,7 +14,9 @@ topic (the n-th ``hall`` belongs with the n-th ``phase_currents``).
 """
 
 import importlib
+from collections.abc import Collection, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 from halfev_ros.model.plant.layout import PLANT_STATE, PLANT_STATE_LABELS  # noqa: F401
 
@@ -151,7 +153,7 @@ ODOM_FRAME = "odom"
 BASE_FRAME = "base_link"
 
 
-def frame_prefix(namespace):
+def frame_prefix(namespace: str | None) -> str:
     """Frame-id prefix of the vehicle in ``namespace``: the namespace without its leading
     slash plus ``/`` (``/ev1`` -> ``ev1/``), empty in the root namespace (tf2 frame ids do
     not start with a slash)."""
@@ -159,13 +161,13 @@ def frame_prefix(namespace):
     return f"{ns}/" if ns else ""
 
 
-def frame_id(namespace, frame):
+def frame_id(namespace: str | None, frame: str) -> str:
     """The frame id of ``frame`` (``ODOM_FRAME``, ``BASE_FRAME``) of the vehicle in
     ``namespace``: ``ev1/odom`` in ``/ev1``, ``odom`` in ``/``."""
     return frame_prefix(namespace) + frame
 
 
-def msg_class(type_name):
+def msg_class(type_name: str) -> type:
     """Import and return the message class for ``pkg/msg/Name``."""
     pkg, kind, name = type_name.split("/")
     return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
@@ -196,7 +198,7 @@ CONSUMERS = {
 }
 
 
-def consumers(topic, overlap=False):
+def consumers(topic: str, overlap: bool = False) -> tuple[str, ...]:
     """The graph's readers of ``topic``; with ``overlap`` (``commutation.overlap``, the
     overlapping-commutation law) the commutation node reads ``phase_currents`` too."""
     readers = CONSUMERS.get(topic, ())
@@ -267,20 +269,21 @@ ROLE_NAMES = tuple(ROLES)
 DEFAULT_SETTINGS = {"feedback": "wheel", "overlap": False, "traction": False}
 
 
-def role_settings(config):
+def role_settings(config: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
     """The input-selecting settings of a run's parameters (a ``Config`` or its sections)."""
     return {"feedback": config["speed_pi"]["feedback"],
             "overlap": bool(config["commutation"]["overlap"]),
             "traction": bool(config["traction"]["enabled"])}
 
 
-def graph_roles(settings=None):
+def graph_roles(settings: Mapping[str, Any] | None = None) -> tuple[str, ...]:
     """The roles of a graph under ``settings`` (traction only when enabled)."""
     s = {**DEFAULT_SETTINGS, **(settings or {})}
     return tuple(r for r in ROLE_NAMES if r != "traction" or s["traction"])
 
 
-def needed_inputs(role, settings=None, external=False):
+def needed_inputs(role: str, settings: Mapping[str, Any] | None = None,
+                  external: bool = False) -> tuple[str, ...]:
     """The topics ``role`` reads under ``settings`` ({feedback, overlap, traction}); an
     ``external`` driver (the user's, e.g. a replay) needs none."""
     s = {**DEFAULT_SETTINGS, **(settings or {})}
@@ -299,7 +302,8 @@ def needed_inputs(role, settings=None, external=False):
     raise KeyError(f"unknown role {role!r} (roles: {', '.join(ROLE_NAMES)})")
 
 
-def readers(topic, settings=None, external=()):
+def readers(topic: str, settings: Mapping[str, Any] | None = None,
+            external: Collection[str] = ()) -> tuple[str, ...]:
     """The roles (and ``plant``) of the graph that read ``topic`` under ``settings``;
     ``external``: the roles played by the user's nodes."""
     if topic == "gates":
@@ -308,7 +312,7 @@ def readers(topic, settings=None, external=()):
                  if topic in needed_inputs(r, settings, r in external))
 
 
-def producer_role(topic):
+def producer_role(topic: str) -> str | None:
     """The role whose output ``topic`` is, or None (the plant's sensors, events)."""
     for role in ROLES.values():
         if topic in role.outputs:
@@ -316,7 +320,7 @@ def producer_role(topic):
     return None
 
 
-def roles_table():
+def roles_table() -> str:
     """The markdown table of the roles (docs/roles.md holds it; a test keeps them equal)."""
     lines = ["| role | inputs (all it may read) | needed inputs, by parameter | outputs | "
              "loop | QoS | lockstep rule |", "|---|---|---|---|---|---|---|"]

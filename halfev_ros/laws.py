@@ -17,11 +17,16 @@ import importlib
 import inspect
 import math
 import numbers
+from collections.abc import Iterable, Mapping
+from typing import TYPE_CHECKING, Any
 
 from halfev_ros.config.params import OVERLAP_PLANT_KEYS, ConfigError, loop_ratio, tick_period_ns
 from halfev_ros.contract import ROLE_NAMES
 from halfev_ros.errors import UserError
 from halfev_ros.model.plant.inverter import N_GATES, gates_problem
+
+if TYPE_CHECKING:
+    from halfev_ros.config.scenario import Scenario
 
 # Every role's law: the keys of one tick's ``inputs`` (commutation: ``phase_currents`` with
 # the overlap law only), its output and its loop.
@@ -47,7 +52,7 @@ class LawError(UserError):
     exit_code = 1
 
 
-def parse_controller(text):
+def parse_controller(text: str | None) -> tuple[str, str]:
     """``ROLE=pkg.module:Class`` -> (role, "pkg.module:Class"); ConfigError when malformed."""
     role, sep, target = (text or "").partition("=")
     if not sep or not role or ":" not in target:
@@ -59,7 +64,7 @@ def parse_controller(text):
     return role, target
 
 
-def parse_controllers(texts):
+def parse_controllers(texts: str | Iterable[str] | None) -> dict[str, str]:
     """{role: "pkg.module:Class"} of ``ROLE=pkg.module:Class`` texts, each may list several
     comma-separated (``speed_pi=a.b:C,driver=d.e:F``); ConfigError on a malformed one or a
     role given twice."""
@@ -73,7 +78,7 @@ def parse_controllers(texts):
     return out
 
 
-def load_law_class(target):
+def load_law_class(target: str) -> type:
     """Import ``pkg.module:Class``; ConfigError naming what is missing."""
     module_name, _, name = target.partition(":")
     try:
@@ -88,7 +93,7 @@ def load_law_class(target):
     return cls
 
 
-def check_law_class(cls, what=None):
+def check_law_class(cls: object, what: str | None = None) -> type:
     """Refuse a class without the law's ``reset(params)`` and ``step(inputs)``."""
     what = what or getattr(cls, "__name__", repr(cls))
     if not inspect.isclass(cls):
@@ -100,11 +105,12 @@ def check_law_class(cls, what=None):
     return cls
 
 
-def _speed_dt(section):
+def _speed_dt(section: Mapping[str, Any]) -> float:
     return loop_ratio(section) * tick_period_ns(section) / 1e9
 
 
-def law_params(role, section, initial_integral=None):
+def law_params(role: str, section: Mapping[str, Any],
+               initial_integral: float | None = None) -> dict[str, Any]:
     """The ``params`` a law of ``role`` gets at ``reset``: the role's parameters as the
     built-in node has them (``section``; speed_pi: the feedforward gain resolved), the steady
     start's ``initial_integral`` [A] (speed_pi) and ``dt`` [s], the period of its loop."""
@@ -118,7 +124,8 @@ def law_params(role, section, initial_integral=None):
     return out
 
 
-def role_law_params(role, config, scenario):
+def role_law_params(role: str, config: Mapping[str, Mapping[str, Any]],
+                    scenario: Scenario) -> dict[str, Any]:
     """The ``params`` of a law of ``role`` in a run of ``config`` and ``scenario`` (offline
     and in the graph alike): :func:`law_params` of the role's section and what the built-in
     node is given besides (the steady start's integrals, the feedforward gain, the machine
@@ -142,7 +149,7 @@ def role_law_params(role, config, scenario):
     return out
 
 
-def laws_of(controller):
+def laws_of(controller: type | Mapping[str, type] | None) -> dict[str, type]:
     """``{role: class}`` of a runner's ``controller`` argument: None, a class (speed_pi) or
     a mapping role -> class."""
     if controller is None:
@@ -155,26 +162,26 @@ def laws_of(controller):
     return {role: check_law_class(cls) for role, cls in laws.items()}
 
 
-def laws_of_spec(text):
+def laws_of_spec(text: str | None) -> dict[str, type] | None:
     """{role: class} of ``ROLE=pkg.module:Class[,ROLE=...]`` (None: no law)."""
     if not text:
         return None
     return {role: load_law_class(target) for role, target in parse_controllers(text).items()}
 
 
-def hall_inputs(bits):
+def hall_inputs(bits: Iterable[int]) -> tuple[tuple[int, int, int], int]:
     """(``hall`` (HA, HB, HC), ``hall_code`` 4 HA + 2 HB + HC) of the three Hall bits."""
     a, b, c = (int(x) for x in bits)
     return (a, b, c), 4 * a + 2 * b + c
 
 
-def hall_of_code(code):
+def hall_of_code(code: int) -> tuple[tuple[int, int, int], int]:
     """(``hall``, ``hall_code``) of a packed Hall code 0..7 (the plant publishes its bits)."""
     code = int(code)
     return ((code >> 2) & 1, (code >> 1) & 1, code & 1), code
 
 
-def _number(value):
+def _number(value: Any) -> float | None:
     """``value`` as a float if it is a real number (not a string, None or a sequence)."""
     if isinstance(value, numbers.Real) and not isinstance(value, bool):
         return float(value)
@@ -183,25 +190,25 @@ def _number(value):
     return None
 
 
-def _scalar(value, finite=True):
+def _scalar(value: object, finite: bool = True) -> float | None:
     x = _number(value)
     if x is None or (finite and not math.isfinite(x)):
         return None
     return x
 
 
-def _duty(value):
+def _duty(value: object) -> float | None:
     u = _scalar(value, finite=False)
     if u is None or not (u != u or -1.0 <= u <= 1.0):   # NaN: the open bridge
         return None
     return u
 
 
-def _gates(value):
+def _gates(value: Any) -> list[float] | None:
     if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != N_GATES:
         return None
-    g = [_scalar(x) for x in value]
-    if any(x is None for x in g) or gates_problem(g) is not None:
+    g = [x for x in (_scalar(v) for v in value) if x is not None]   # finite numbers only
+    if len(g) != N_GATES or gates_problem(g) is not None:
         return None
     return g
 
@@ -219,7 +226,7 @@ OUTPUTS = {
 }
 
 
-def _one_line(exc):
+def _one_line(exc: BaseException) -> str:
     text = " ".join(str(exc).split())
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
@@ -232,7 +239,7 @@ class Law:
     raises :class:`LawError` with one line naming the law, the role, the tick and sim time.
     """
 
-    def __init__(self, cls, role, params, period_ns):
+    def __init__(self, cls: type, role: str, params: Mapping[str, Any], period_ns: int):
         self.role, self.period_ns = role, int(period_ns)
         self.name = getattr(cls, "__name__", repr(cls))
         self.tick = 0
@@ -248,13 +255,13 @@ class Law:
             raise LawError(f"controller {self.name} (role {role}): reset() raised "
                            f"{_one_line(exc)}") from None
 
-    def _where(self):
+    def _where(self) -> str:
         loop = LAW_ROLES[self.role]["loop"]
         t = self.tick * self.period_ns / 1e9
         return (f"controller {self.name} (role {self.role}) at {loop} tick {self.tick} "
                 f"(t = {t:.6f} s)")
 
-    def step(self, inputs):
+    def step(self, inputs: Mapping[str, Any]) -> Any:
         """The law's answer to one tick's ``inputs``, checked (a float; gates: a list of 6)."""
         try:
             value = self.law.step(inputs)
@@ -270,13 +277,13 @@ class Law:
         return out
 
 
-def law_period_ns(role, section):
+def law_period_ns(role: str, section: Mapping[str, Any]) -> int:
     """The period [ns] of the loop of ``role`` (its ticks' spacing in sim time)."""
     period = tick_period_ns(section)
     return period * loop_ratio(section) if LAW_ROLES[role]["loop"] == "speed" else period
 
 
-def new_law(cls, params, role="speed_pi"):
+def new_law(cls: type, params: Mapping[str, Any], role: str = "speed_pi") -> Law:
     """A :class:`Law` of the class ``cls`` in ``role``, reset with ``params`` (which hold the
     loop rates, as every section does)."""
     return Law(cls, role, params, law_period_ns(role, params))

@@ -99,7 +99,7 @@ def test_graph_marker_list_names_existing_tests():
 
 # Packages under the type check: every public function annotated, mypy (mypy.ini) clean.
 # Numba kernels (decorated with the project's jit helpers) may stay unannotated.
-TYPED_PACKAGES = ("contract.py", "config", "io", "sim", "nodes", "graph", "tools")
+TYPED_PACKAGES = ("contract.py", "laws.py", "config", "io", "sim", "nodes", "graph", "tools")
 UNTYPED_DECORATORS = {"njit", "jit", "kernel", "vectorize", "overload"}
 
 

@@ -11,9 +11,11 @@ published; see ``config/cycles/README.md`` for their sources and licences.
 
 import csv
 import math
+import os
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 
 from halfev_ros.errors import UserError
 from halfev_ros.resources import config_dir
@@ -26,21 +28,21 @@ class CycleError(UserError, ValueError):
     """A drive cycle file is missing or malformed; the message names file and line."""
 
 
-def cycle_dirs():
+def cycle_dirs() -> list[Path]:
     """The directory of the shipped drive cycles (``config/cycles``)."""
     return [Path(config_dir("cycles"))]
 
 
-def available_cycles():
+def available_cycles() -> list[str]:
     """Sorted names of the shipped drive cycles (file stems of ``*.csv``)."""
-    names = set()
+    names: set[str] = set()
     for d in cycle_dirs():
         if d.is_dir():
             names.update(p.stem for p in d.glob("*.csv"))
     return sorted(names)
 
 
-def cycle_path(name_or_path):
+def cycle_path(name_or_path: str | os.PathLike[str]) -> Path:
     """Path of a cycle given by name (``"udds"``) or by a path to a CSV file."""
     path = Path(name_or_path)
     if path.suffix == ".csv" or len(path.parts) > 1:
@@ -64,7 +66,10 @@ def _parse_float(path, lineno, column, text):
                          f"got {text!r}") from None
 
 
-def load_cycle(name_or_path):
+Cycle = tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]   # (t [s], v [m/s])
+
+
+def load_cycle(name_or_path: str | os.PathLike[str]) -> Cycle:
     """Load a drive cycle.
 
     Args:
@@ -102,7 +107,8 @@ def load_cycle(name_or_path):
             raise CycleError(f"{path}:{header_line}: header has no column {column!r} "
                              f"(found {','.join(header)}; expected {TIME_COLUMN},{SPEED_COLUMN})")
     it, iv = header.index(TIME_COLUMN), header.index(SPEED_COLUMN)
-    t, v = [], []
+    t: list[float] = []
+    v: list[float] = []
     for lineno, row in content[1:]:
         if len(row) != len(header):
             raise CycleError(f"{path}:{lineno}: expected {len(header)} columns "
@@ -125,7 +131,8 @@ def load_cycle(name_or_path):
     return np.asarray(t, dtype=float), np.asarray(v, dtype=float)
 
 
-def cycle_speed(t_query, t, v):
+def cycle_speed(t_query: float | npt.NDArray[np.float64], t: npt.NDArray[np.float64],
+                v: npt.NDArray[np.float64]) -> float | npt.NDArray[np.float64]:
     """Speed of the cycle at time(s) ``t_query``, m/s, by linear interpolation.
 
     Before the first sample the first speed holds, after the last sample the
@@ -136,7 +143,7 @@ def cycle_speed(t_query, t, v):
     return float(result) if np.ndim(result) == 0 else result
 
 
-def cycle_distance(t, v):
+def cycle_distance(t: npt.ArrayLike, v: npt.ArrayLike) -> float:
     """Distance driven over the cycle, m (trapezoidal integral of v over t)."""
     t = np.asarray(t, dtype=float)
     v = np.asarray(v, dtype=float)
@@ -154,7 +161,7 @@ CYCLE_PHASES = {
 }
 
 
-def cycle_phases(name_or_path):
+def cycle_phases(name_or_path: str | os.PathLike[str]) -> tuple[tuple[str, float, float], ...]:
     """The phases ``((name, start s, end s), ...)`` of a shipped cycle named (or whose file
     stem is) ``name_or_path``; empty for a cycle without defined phases."""
     return CYCLE_PHASES.get(Path(str(name_or_path)).stem, ())

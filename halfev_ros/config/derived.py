@@ -11,6 +11,9 @@ its own (:mod:`halfev_ros.nodes.common`), so a graph wired by hand with
 imports here.
 """
 
+from collections.abc import Iterable, Mapping
+from typing import Any
+
 from halfev_ros.config.params import (
     OVERLAP_PLANT_KEYS,
     SHARED,
@@ -47,7 +50,8 @@ DERIVE_FROM = {
 }
 
 
-def derived_values(config, scenario):
+def derived_values(config: Mapping[str, Mapping[str, Any]],
+                   scenario: Scenario) -> dict[str, dict[str, Any]]:
     """{node: {parameter: value}} of the :data:`DERIVED` parameters for ``config`` (validated
     node sections, ``config[node]``) and ``scenario``."""
     speed_pi, plant = config["speed_pi"], config["plant"]
@@ -68,7 +72,8 @@ def derived_values(config, scenario):
     }
 
 
-def node_derived_values(node, values, namespace="/", params_files=()):
+def node_derived_values(node: str, values: Mapping[str, Any], namespace: str = "/",
+                        params_files: Iterable[str] = ()) -> dict[str, Any]:
     """The :data:`DERIVED` parameters of ``node`` started on its own with ``values`` (its
     start-up parameters over the schema's defaults) in ``namespace``: the other nodes'
     sections (the plant's data, speed_pi's feedback, commutation.overlap,
@@ -89,7 +94,7 @@ def node_derived_values(node, values, namespace="/", params_files=()):
     return derived_values(sections, scenario)[node]
 
 
-def _vehicle_file(params_files, namespace):
+def _vehicle_file(params_files: Iterable[str], namespace: str) -> str | None:
     """The last of ``params_files`` that has a plant section for ``namespace``, or None."""
     plant = node_fqn(namespace, "plant")
     for path in reversed(list(params_files)):

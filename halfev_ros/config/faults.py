@@ -10,6 +10,8 @@ run-time side (which faults are active, what the sensors report) is
 """
 
 import math
+from collections.abc import Collection
+from typing import Any
 
 from halfev_ros.config.params import ConfigError
 from halfev_ros.model.faults import PHASES, Event
@@ -45,7 +47,7 @@ def _num(ev, key, where, default=None, lo=None, hi=None, positive=False):
     return v
 
 
-def parse_event(ev, where, roads):
+def parse_event(ev: Any, where: str, roads: Collection[str]) -> Event:
     """Validate one event mapping; returns an :class:`Event`.
 
     :param roads: the road surface names accepted by the ``road`` kind
@@ -110,7 +112,7 @@ def _code(v, where, valid):
     return v
 
 
-def parse_events(items, where, roads):
+def parse_events(items: Any, where: str, roads: Collection[str]) -> tuple[Event, ...]:
     """Validate a scenario's ``events:`` list; returns a tuple of :class:`Event`."""
     if items is None:
         return ()

@@ -19,7 +19,9 @@ key on any problem. No ROS imports here.
 import contextlib
 import math
 import os
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import yaml
 
@@ -40,14 +42,14 @@ class Spec:
     default: object
     unit: str = ""
     description: str = ""
-    min: float = None           # inclusive lower bound
-    max: float = None           # inclusive upper bound
+    min: float | None = None    # inclusive lower bound
+    max: float | None = None    # inclusive upper bound
     positive: bool = False      # strictly > 0
     choices: tuple = ()
     read_only: bool = False     # structural: cannot change at run time
 
 
-def _f(default, unit, description, **kw):
+def _f(default: float, unit: str, description: str, **kw: Any) -> Spec:
     return Spec(float, default, unit, description, **kw)
 
 
@@ -150,7 +152,7 @@ TIMEOUT_MIN = 1e-3           # s: one speed-loop tick at 1 kHz; a shorter wait c
 TIMEOUT_MAX = 86400.0        # s: one day
 
 
-def timeout_spec(default, description, **kw):
+def timeout_spec(default: float, description: str, **kw: Any) -> Spec:
     """A wall-time timeout [s] within ``TIMEOUT_MIN`` .. ``TIMEOUT_MAX``."""
     return Spec(float, default, "s", description, min=TIMEOUT_MIN, max=TIMEOUT_MAX,
                 positive=True, **kw)
@@ -241,7 +243,7 @@ COMMUTATION = {
     **{key: replace(PLANT[key], description=PLANT[key].description + " (the overlap law's; "
                     "halfev-launch passes the plant's)") for key in OVERLAP_PLANT_KEYS},
 }
-DRIVER = {}
+DRIVER: dict[str, Spec] = {}
 
 NODE_SPECS = {
     "plant": PLANT,
@@ -255,7 +257,7 @@ NODE_SPECS = {
 ROS_OWN = {"use_sim_time", "qos_overrides", "start_type_description_service"}
 
 
-def resolve_config_file(name_or_path, kind="vehicle"):
+def resolve_config_file(name_or_path: str, kind: str = "vehicle") -> str:
     """Path of a vehicle (config/<name>.yaml) or scenario (config/scenarios/<name>.yaml)."""
     if os.path.sep in name_or_path or name_or_path.endswith((".yaml", ".yml")):
         if not os.path.isfile(name_or_path):
@@ -270,7 +272,7 @@ def resolve_config_file(name_or_path, kind="vehicle"):
     return path
 
 
-def read_yaml(path):
+def read_yaml(path: str) -> Any:
     try:
         with open(path, encoding="utf-8") as fh:
             data = load_yaml(fh)
@@ -285,7 +287,7 @@ def read_yaml(path):
     return data
 
 
-def check_value(key, spec, value, where):
+def check_value(key: str, spec: Spec, value: Any, where: str) -> Any:
     """Validate one value against its spec; returns it converted (int -> float where needed)."""
     t = spec.type
     if t is float:
@@ -314,7 +316,7 @@ def check_value(key, spec, value, where):
     return value
 
 
-def _section(data, node, path):
+def _section(data: Mapping[str, Any], node: str, path: str) -> dict[str, Any]:
     sec = data.get(node)
     if sec is None:
         return {}
@@ -327,21 +329,21 @@ def _section(data, node, path):
 class Config:
     """Validated parameters of every node, plus where they came from."""
     source: str
-    nodes: dict = field(default_factory=dict)
+    nodes: dict[str, dict[str, Any]] = field(default_factory=dict)
 
-    def __getitem__(self, node):
+    def __getitem__(self, node: str) -> dict[str, Any]:
         return self.nodes[node]
 
     @property
-    def vehicle_layout(self):
+    def vehicle_layout(self) -> str:
         return self.nodes["plant"]["vehicle_layout"]
 
-    def params_file_dict(self):
+    def params_file_dict(self) -> dict[str, dict[str, dict[str, Any]]]:
         """The merged parameters in params-file shape (for --params-file of child processes)."""
         return {node: {"ros__parameters": dict(vals)} for node, vals in self.nodes.items()}
 
 
-def node_schema(node):
+def node_schema(node: str) -> dict[str, Spec]:
     """Full schema (shared + node-specific) of ``node``."""
     return {**SHARED, **NODE_SPECS[node]}
 
@@ -349,12 +351,12 @@ def node_schema(node):
 ROOT = "/"
 
 
-def node_fqn(ns, node):
+def node_fqn(ns: str, node: str) -> str:
     """Fully qualified name of ``node`` in namespace ``ns`` ("" or "/" for the root)."""
     return f"{ns.rstrip('/')}/{node}" if ns not in ("", ROOT) else f"/{node}"
 
 
-def _match_tokens(pattern, name):
+def _match_tokens(pattern: list[str], name: list[str]) -> bool:
     if not pattern:
         return not name
     if pattern[0] == "**":
@@ -362,7 +364,7 @@ def _match_tokens(pattern, name):
     return bool(name) and pattern[0] in ("*", name[0]) and _match_tokens(pattern[1:], name[1:])
 
 
-def section_matches(key, fqn):
+def section_matches(key: object, fqn: str) -> bool:
     """True when the params-file section ``key`` applies to the node ``fqn``, as rcl reads
     it: a name without a leading ``/`` is absolute from the root (``plant`` is ``/plant``
     only), ``*`` stands for one name, ``**`` for any number (``/**`` every node,
@@ -371,14 +373,15 @@ def section_matches(key, fqn):
     return _match_tokens(pattern, fqn.strip("/").split("/"))
 
 
-def _sections(data, path):
+def _sections(data: Any, path: str) -> list[tuple[str, dict[str, Any]]]:
     """[(section key, {param: value})] of a params file, in file order."""
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: expected a mapping of node sections (params-file shape)")
     return [(key, _section(data, key, path)) for key in data]
 
 
-def _check_sections(sections, path, namespaces):
+def _check_sections(sections: list[tuple[str, dict[str, Any]]], path: str,
+                    namespaces: Sequence[str]) -> None:
     """Refuse a section that applies to no node of the run's vehicles (``namespaces``)."""
     fqns = [node_fqn(ns, node) for ns in namespaces for node in NODE_SPECS]
     for key, _ in sections:
@@ -389,7 +392,8 @@ def _check_sections(sections, path, namespaces):
                               f"'/**/<node>' to apply in any namespace")
 
 
-def _merge_sections(data, path, ns=ROOT, namespaces=None):
+def _merge_sections(data: Any, path: str, ns: str = ROOT,
+                    namespaces: Sequence[str] | None = None) -> dict[str, Any]:
     """{node: {key: value}} of the vehicle in namespace ``ns``: every section that applies
     to the node (:func:`section_matches`), in file order, a later one over an earlier one
     (rcl's order: ``/**`` first, then ``/**/plant``, gives the plant's own values).
@@ -401,8 +405,8 @@ def _merge_sections(data, path, ns=ROOT, namespaces=None):
     sections = _sections(data, path)
     if namespaces is not None:
         _check_sections(sections, path, namespaces)
-    merged = {node: {} for node in NODE_SPECS}
-    wildcard = set()
+    merged: dict[str, Any] = {node: {} for node in NODE_SPECS}
+    wildcard: set[str] = set()
     for key, vals in sections:
         hits = [node for node in NODE_SPECS if section_matches(key, node_fqn(ns, node))]
         for node in hits:
@@ -416,16 +420,17 @@ def _merge_sections(data, path, ns=ROOT, namespaces=None):
 WILDCARD_KEYS = "__wildcard_keys__"
 
 
-def validate_nodes(raw, path, strict=True):
+def validate_nodes(raw: Mapping[str, Any], path: str,
+                   strict: bool = True) -> dict[str, dict[str, Any]]:
     """Validate ``raw`` {node: {key: value}} against the schema; fill defaults; cross-checks.
     ``strict``: refuse a parameter the node does not declare (else it is left out)."""
-    nodes = {}
+    nodes: dict[str, dict[str, Any]] = {}
     wildcard = raw.get(WILDCARD_KEYS, set())
     for node, vals in raw.items():
         if node == WILDCARD_KEYS:
             continue
         schema = node_schema(node)
-        out = {k: s.default for k, s in schema.items()}
+        out: dict[str, Any] = {k: s.default for k, s in schema.items()}
         for key, value in vals.items():
             if key in ROS_OWN:
                 continue
@@ -445,7 +450,7 @@ def validate_nodes(raw, path, strict=True):
     return nodes
 
 
-def check_rates(vals, where):
+def check_rates(vals: Mapping[str, Any], where: str) -> None:
     """Loop-rate consistency: integer-ns current period, speed rate dividing the current rate."""
     fc = vals["current_loop_rate"]
     fs = vals["speed_loop_rate"]
@@ -463,8 +468,9 @@ def check_rates(vals, where):
                           f"period (1/current_loop_rate = {1.0 / fc} s)")
 
 
-def load_config(vehicle="half_ev", overrides=None, extra_files=(), namespace=ROOT,
-                check_sections=True):
+def load_config(vehicle: str = "half_ev", overrides: Mapping[str, Mapping[str, Any]] | None = None,
+                extra_files: Iterable[str] = (), namespace: str = ROOT,
+                check_sections: bool = True) -> Config:
     """Load and validate a vehicle file, then optional params files and ``overrides``, for the
     vehicle in ``namespace`` (the offline runner's is the root).
 
@@ -480,8 +486,10 @@ def load_config(vehicle="half_ev", overrides=None, extra_files=(), namespace=ROO
         namespace]
 
 
-def load_configs(vehicle="half_ev", overrides=None, extra_files=(), namespaces=(ROOT,),
-                 check_sections=True):
+def load_configs(vehicle: str = "half_ev",
+                 overrides: Mapping[str, Mapping[str, Any]] | None = None,
+                 extra_files: Iterable[str] = (), namespaces: Iterable[str] = (ROOT,),
+                 check_sections: bool = True) -> dict[str, Config]:
     """{namespace: Config} of the vehicles of one run: each file's sections apply to the
     nodes they name (rcl's rules, :func:`section_matches`), so ``/car2/speed_pi`` sets the
     speed PI of ``/car2`` only; a section naming no node of ``namespaces`` is refused."""
@@ -504,9 +512,10 @@ def load_configs(vehicle="half_ev", overrides=None, extra_files=(), namespaces=(
             for ns, raw in merged.items()}
 
 
-def _merge_files(files, ns, namespaces):
-    raw = {node: {} for node in NODE_SPECS}
-    wildcard = set()
+def _merge_files(files: list[tuple[str, Any]], ns: str,
+                 namespaces: Sequence[str] | None) -> dict[str, Any]:
+    raw: dict[str, Any] = {node: {} for node in NODE_SPECS}
+    wildcard: set[str] = set()
     for path, data in files:
         more = _merge_sections(data, path, ns, namespaces)
         wildcard |= more.pop(WILDCARD_KEYS)
@@ -516,7 +525,7 @@ def _merge_files(files, ns, namespaces):
     return raw
 
 
-def _override_target(target, namespaces):
+def _override_target(target: str, namespaces: Sequence[str] | None) -> tuple[str | None, str]:
     """(namespace or None for every vehicle, node) of an override key ``node`` or
     ``/ns/node``; refuses an unknown node and a namespace of no vehicle (``namespaces``)."""
     ns, _, node = str(target).rpartition("/")
@@ -532,20 +541,20 @@ def _override_target(target, namespaces):
     return ns, node
 
 
-def loop_ratio(vals):
+def loop_ratio(vals: Mapping[str, Any]) -> int:
     """Current-loop ticks per speed-loop tick."""
     return int(round(vals["current_loop_rate"] / vals["speed_loop_rate"]))
 
 
-def tick_period_ns(vals):
+def tick_period_ns(vals: Mapping[str, Any]) -> int:
     """Current-loop period in integer nanoseconds (the sim-time quantum)."""
     return int(round(1e9 / vals["current_loop_rate"]))
 
 
-def parse_set(items):
+def parse_set(items: Iterable[str] | None) -> dict[str, dict[str, Any]]:
     """``[vehicle.]node.key=value`` overrides -> {node or /vehicle/node: {key: value}} (values
     parsed as YAML scalars); ``car2.speed_pi.kp=20`` sets the speed PI of ``/car2`` only."""
-    out = {}
+    out: dict[str, dict[str, Any]] = {}
     for item in items or ():
         lhs, eq, rhs = item.partition("=")
         parts = lhs.split(".")

@@ -13,8 +13,10 @@ import bisect
 import math
 import os
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import yaml
 
 from halfev_ros.config.faults import parse_events
@@ -47,10 +49,10 @@ class Segment:
     v0: float = 0.0       # m/s
     v1: float = 0.0       # m/s
     ramp_time: float = 0.0
-    cycle_t: np.ndarray = None
-    cycle_v: np.ndarray = None
+    cycle_t: npt.NDArray[np.float64] | None = None   # s, a cycle's time from its start
+    cycle_v: npt.NDArray[np.float64] | None = None   # m/s
 
-    def speed(self, t):
+    def speed(self, t: float) -> float:
         """Reference vehicle speed [m/s] at absolute time ``t`` inside the segment."""
         tau = t - self.start
         if self.kind == "hold":
@@ -59,6 +61,7 @@ class Segment:
             if tau >= self.ramp_time:
                 return self.v1
             return self.v0 + (self.v1 - self.v0) * (tau / self.ramp_time)
+        assert self.cycle_t is not None and self.cycle_v is not None   # kind "cycle": both set
         return float(np.interp(tau, self.cycle_t, self.cycle_v))
 
 
@@ -163,7 +166,7 @@ def _segment(seg, where, i, start, defaults):
 class Scenario:
     """A validated scenario: speed reference and environment as functions of sim time."""
 
-    def __init__(self, data, source="<dict>", text=None):
+    def __init__(self, data: Any, source: str = "<dict>", text: str | None = None):
         where = source
         if not isinstance(data, dict) or not isinstance(data.get("scenario"), dict):
             raise ConfigError(f"{where}: expected a top-level 'scenario:' mapping")
@@ -206,7 +209,7 @@ class Scenario:
         self._last = 0   # the segment found last: runs ask for the same one many times in a row
 
     @classmethod
-    def load(cls, name_or_path):
+    def load(cls, name_or_path: str) -> "Scenario":
         """Load a scenario by name (config/scenarios) or path; ConfigError on any user error.
 
         The path is only opened and read, never passed to a shell.
@@ -228,7 +231,7 @@ class Scenario:
             raise ConfigError(f"{path}: scenario.vehicle: {exc}") from None
         return scenario
 
-    def segment_index(self, t):
+    def segment_index(self, t: float) -> int:
         """Index of the segment holding sim time ``t`` [s] (clipped to the first and last)."""
         starts = self._starts
         i = self._last
@@ -239,17 +242,17 @@ class Scenario:
         self._last = i
         return i
 
-    def segment_at(self, t):
+    def segment_at(self, t: float) -> Segment:
         return self.segments[self.segment_index(t)]
 
-    def speed_ref(self, t):
+    def speed_ref(self, t: float) -> float:
         """Vehicle speed reference [m/s] at sim time ``t`` [s]."""
         return self.segment_at(t).speed(t)
 
-    def environment(self, t):
+    def environment(self, t: float) -> tuple[str, float, float, float]:
         """(road, slope [rad], head wind [m/s], load torque [N m]) at sim time ``t``."""
         s = self.segment_at(t)
         return s.road, s.slope, s.wind, s.load_torque
 
-    def initial_environment(self):
+    def initial_environment(self) -> tuple[str, float, float, float]:
         return self.environment(0.0)

@@ -13,6 +13,8 @@ refuses a document above :data:`MAX_NODES` while composing it, before any
 object is built; the text itself is refused above :data:`MAX_BYTES`.
 """
 
+from typing import IO, Any
+
 import yaml
 
 # Bytes of YAML text accepted (the shipped files are a few kB; a bag's metadata some 100 kB).
@@ -36,7 +38,8 @@ class _BoundedLoader(yaml.SafeLoader):
 
     def compose_node(self, parent, index):
         node = super().compose_node(parent, index)
-        if id(node) in self._weight:          # an alias: its size was counted with its anchor
+        # None: nothing to compose; an alias: its size was counted with its anchor
+        if node is None or id(node) in self._weight:
             return node
         weight = 1
         if isinstance(node, yaml.SequenceNode):
@@ -53,7 +56,8 @@ class _BoundedLoader(yaml.SafeLoader):
         return node
 
 
-def load_yaml(source, max_bytes=MAX_BYTES, max_nodes=MAX_NODES):
+def load_yaml(source: str | bytes | IO[str], max_bytes: int = MAX_BYTES,
+              max_nodes: int = MAX_NODES) -> Any:
     """The Python data of YAML ``source`` (str, bytes or a text file), bounded.
 
     Raises :class:`YAMLLimitError` (a ``yaml.YAMLError``) for text over ``max_bytes``,
