@@ -94,8 +94,12 @@ The command line that runs a scenario and writes its bag (the sample logs in
 """
 
 import math
+import os
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 import yaml
 
 from halfev_ros import contract
@@ -107,17 +111,25 @@ SOURCE_KEY = "halfev.source"
 WINDOWS_KEY = "halfev.full_rate_windows"
 DECIMATION_KEY = "halfev.speed_decimation"
 DEFAULT_NAMESPACE = "/"
+Ticks = npt.NDArray[np.int64]      # header stamps or log times, integer ns
+Rows = npt.NDArray[np.uint8]       # one serialized message per row
+Windows = Sequence[tuple[float, float]]   # (t0, t1) sim-time windows [s], ends included
+
+if TYPE_CHECKING:
+    from halfev_ros.config.scenario import Scenario
+    from halfev_ros.sim.runner import Result
 
 # Sim time written per block of write_batch calls: short enough that chunks
 # stay close to time order, long enough that per-call overhead is negligible.
 _BLOCK_S = 0.05
 
-def _stamp_values(time_ns):
+def _stamp_values(time_ns: npt.ArrayLike) -> dict[str, Any]:
     t = np.asarray(time_ns, dtype=np.int64)
     return {"stamp.sec": t // 1_000_000_000, "stamp.nanosec": t % 1_000_000_000}
 
 
-def joint_state(time_ns, names, position, velocity, effort):
+def joint_state(time_ns: Ticks, names: Sequence[str], position: npt.ArrayLike | None,
+                velocity: npt.ArrayLike | None, effort: npt.ArrayLike | None) -> Rows:
     """Encode ``sensor_msgs/msg/JointState`` messages with fixed joint names.
 
     :param time_ns: ``(n,)`` header stamps, integer ns.
@@ -137,7 +149,8 @@ def joint_state(time_ns, names, position, velocity, effort):
     return layout.encode(n, values)
 
 
-def battery_state(time_ns, voltage, dc_current, frame_id="", present=True):
+def battery_state(time_ns: Ticks, voltage: float | npt.ArrayLike, dc_current: npt.ArrayLike,
+                  frame_id: str = "", present: bool = True) -> Rows:
     """Encode ``sensor_msgs/msg/BatteryState`` messages of the DC bus.
 
     The layout is :func:`halfev_ros.io.cdr.battery_state_layout`; ``current`` is
@@ -160,7 +173,8 @@ def battery_state(time_ns, voltage, dc_current, frame_id="", present=True):
     return layout.encode(n, values)
 
 
-def odometry(time_ns, position, speed, namespace=DEFAULT_NAMESPACE):
+def odometry(time_ns: Ticks, position: npt.ArrayLike, speed: npt.ArrayLike,
+             namespace: str = DEFAULT_NAMESPACE) -> Rows:
     """Encode ``nav_msgs/msg/Odometry`` messages of a vehicle on the road.
 
     The layout is :func:`halfev_ros.io.cdr.odometry_layout` with the REP-105 frames of
@@ -179,7 +193,7 @@ def odometry(time_ns, position, speed, namespace=DEFAULT_NAMESPACE):
     return layout.encode(n, values)
 
 
-def bus_voltage(result):
+def bus_voltage(result: Result) -> float | npt.NDArray[np.float64]:
     """DC bus voltage [V] per speed tick of ``result``: ``dc_voltage``, or the sagged value
     while a scheduled ``dc_sag`` event is active. The scenario's fault schedule is replayed
     at each speed tick's time and position, as the plant node and the offline runner update
@@ -201,7 +215,7 @@ def bus_voltage(result):
     return out
 
 
-def hall_bits(codes):
+def hall_bits(codes: npt.ArrayLike) -> npt.NDArray[np.uint8]:
     """``(n, 3)`` uint8 ``[HA, HB, HC]`` from packed codes ``4*HA + 2*HB + HC``."""
     codes = np.asarray(codes, dtype=np.int64).reshape(-1)
     if codes.size and (codes.min() < 0 or codes.max() > 7):
@@ -209,7 +223,7 @@ def hall_bits(codes):
     return np.stack([(codes >> 2) & 1, (codes >> 1) & 1, codes & 1], axis=1).astype(np.uint8)
 
 
-def wheel_angle(result):
+def wheel_angle(result: Result) -> npt.NDArray[np.float64]:
     """Wheel angle per speed tick, rad (see the module docstring)."""
     theta = getattr(result, "theta", None)
     if theta is not None:
@@ -221,7 +235,7 @@ def wheel_angle(result):
     return theta0 + np.concatenate(([0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * dt)))
 
 
-def _periods_ns(result):
+def _periods_ns(result: Result) -> tuple[int, int]:
     plant = result.config["plant"]
     current_ns = int(round(1e9 / plant["current_loop_rate"]))
     ratio = int(round(plant["current_loop_rate"] / plant["speed_loop_rate"]))
@@ -257,7 +271,7 @@ def _topic(namespace, name):
 def _window_ticks(windows, n, period_ns):
     """Sorted indices of the ticks ``k`` (``k < n``, tick time ``k * period_ns``) that lie
     inside any of ``windows``, a list of ``(t0, t1)`` in s with both ends included."""
-    spans = []
+    spans: list[list[int]] = []   # [k0, k1) per window, merged
     for t0, t1 in sorted(windows):
         if not (math.isfinite(t0) and math.isfinite(t1)) or t1 <= t0:
             raise ValueError(f"window {t0}:{t1}: expected T0:T1 with T0 < T1, in s")
@@ -274,7 +288,9 @@ def _window_ticks(windows, n, period_ns):
     return np.concatenate([np.arange(a, b, dtype=np.int64) for a, b in spans])
 
 
-def encode_result(result, namespace=DEFAULT_NAMESPACE, windows=None, speed_decimation=1):
+def encode_result(result: Result, namespace: str = DEFAULT_NAMESPACE,
+                  windows: Windows | None = None,
+                  speed_decimation: int = 1) -> dict[str, tuple[str, Ticks, Rows]]:
     """All messages of ``result`` as ``{topic: (type, log_times_ns, payload_rows)}``.
 
     :param windows: ``None`` keeps every current-loop tick; a list of
@@ -318,7 +334,7 @@ def encode_result(result, namespace=DEFAULT_NAMESPACE, windows=None, speed_decim
         "wheel_speed": cdr.float64(w),
         "vehicle_speed": cdr.float64(col["vehicle_speed"]),
         "wheel_state": wheel_msgs,
-        "dc_bus": battery_state(t_speed, vdc if np.ndim(vdc) == 0 else vdc[ticks],
+        "dc_bus": battery_state(t_speed, vdc if isinstance(vdc, float) else vdc[ticks],
                                 col["dc_current"], base_frame),
         "odom": odometry(t_speed, col["position"], col["vehicle_speed"], namespace),
         "plant_state": cdr.float64_multiarray(_with_final(result, state), layout),
@@ -328,30 +344,33 @@ def encode_result(result, namespace=DEFAULT_NAMESPACE, windows=None, speed_decim
     times = {name: t_speed for name in out}
     if getattr(result, "final_state", None) is not None:   # the end of the run's row
         times["plant_state"] = np.append(t_speed, n_speed * speed_ns)
-    if result.currents is not None:
-        n_cur = len(result.duty)
+    signals = result.current_signals()
+    if signals is not None:
+        n_cur = len(signals.duty)
         ticks = (np.arange(n_cur, dtype=np.int64) if windows is None
                  else _window_ticks(windows, n_cur, current_ns))
         t_cur = ticks * current_ns
-        out["hall"] = cdr.uint8_multiarray(hall_bits(result.hall[ticks]))
-        out["phase_currents"] = cdr.float64_multiarray(result.currents[ticks])
-        out["duty"] = cdr.float64(result.duty[ticks])
-        out["gates"] = cdr.float64_multiarray(result.gates[ticks])
+        out["hall"] = cdr.uint8_multiarray(hall_bits(signals.hall[ticks]))
+        out["phase_currents"] = cdr.float64_multiarray(signals.currents[ticks])
+        out["duty"] = cdr.float64(signals.duty[ticks])
+        out["gates"] = cdr.float64_multiarray(signals.gates[ticks])
         for name in ("hall", "phase_currents", "duty", "gates"):
             times[name] = t_cur
     return {_topic(namespace, name): (contract.TOPIC_BY_NAME[name].type, times[name], rows)
             for name, rows in out.items()}
 
 
-def _with_final(result, state):
+def _with_final(result: Result, state: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     """``state`` rows and, when the run has one, its end-of-run plant_state row."""
     final = getattr(result, "final_state", None)
     return state if final is None else np.vstack([state, final[None, :]])
 
 
-def write_bag(result, bag_dir, compression="zstd", namespace=DEFAULT_NAMESPACE, windows=None,
-              speed_decimation=1, chunk_size=bag.DEFAULT_CHUNK_SIZE,
-              chunk_interval=bag.DEFAULT_CHUNK_INTERVAL, progress=None):
+def write_bag(result: Result, bag_dir: str | os.PathLike[str], compression: str = "zstd",
+              namespace: str = DEFAULT_NAMESPACE, windows: Windows | None = None,
+              speed_decimation: int = 1, chunk_size: int = bag.DEFAULT_CHUNK_SIZE,
+              chunk_interval: float = bag.DEFAULT_CHUNK_INTERVAL,
+              progress: Callable[[float], object] | None = None) -> dict[str, int]:
     """Write ``result`` (a :class:`halfev_ros.sim.Result`) as a bag directory ``bag_dir``.
 
     :param compression: MCAP chunk compression, ``zstd``, ``lz4`` or ``none``.
@@ -396,7 +415,7 @@ def write_bag(result, bag_dir, compression="zstd", namespace=DEFAULT_NAMESPACE, 
         return writer.counts()
 
 
-def default_sample_windows(scenario, span=0.5):
+def default_sample_windows(scenario: Scenario, span: float = 0.5) -> list[tuple[float, float]]:
     """Current-loop windows of a sample log: the first ``span`` s and ``span`` s
     centred on the start of the first decelerating ramp (if any), in s."""
     windows = [(0.0, span)]

@@ -10,12 +10,16 @@ reference and the speed PI, then runs the current-loop ticks in compiled code
 is its command line; the node graph is checked against it.
 """
 
+import os
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import Any, NamedTuple
 
 import numpy as np
+import numpy.typing as npt
 
-from halfev_ros.config.params import ConfigError, loop_ratio
+from halfev_ros.config.params import Config, ConfigError, loop_ratio
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.contract import PLANT_STATE_LABELS
 from halfev_ros.laws import hall_of_code, laws_of, new_law, role_law_params
@@ -46,51 +50,71 @@ from halfev_ros.model.plant.layout import AUX_FZ_FRONT, AUX_SLIP, AUX_TIRE_FORCE
 from halfev_ros.model.plant.system import Plant, initial_conditions
 
 COL = {name: i for i, name in enumerate(PLANT_STATE_LABELS)}
+F64 = npt.NDArray[np.float64]
+
+
+class CurrentSignals(NamedTuple):
+    """A run's current-loop signals, one row per current tick."""
+    t: F64                          # s
+    hall: npt.NDArray[np.int64]     # packed Hall codes
+    currents: F64                   # A, [ia, ib, ic]
+    duty: F64
+    gates: F64                      # [S1, S2, S3, S1', S2', S3']
 
 
 @dataclass
 class Result:
     """Trajectory of one run. Speed-loop arrays have one row per speed tick (time ``t``)."""
     scenario: Scenario
-    config: object
-    t: np.ndarray                       # s, speed-loop tick times
-    state: np.ndarray                   # plant_state values per speed tick
-    speed_ref: np.ndarray               # m/s
-    current_ref: np.ndarray             # A, the speed PI's
-    energy: dict                        # J, integrals at the end of the run
-    y_final: np.ndarray
-    current_t: np.ndarray = None        # s, current-loop tick times
-    hall: np.ndarray = None             # packed Hall codes
-    currents: np.ndarray = None         # A, [ia, ib, ic] per current tick
-    duty: np.ndarray = None
-    gates: np.ndarray = None
+    config: Config
+    t: F64                              # s, speed-loop tick times
+    state: F64                          # plant_state values per speed tick
+    speed_ref: F64                      # m/s
+    current_ref: F64                    # A, the speed PI's
+    energy: dict[str, float]            # J, integrals at the end of the run
+    y_final: F64
+    current_t: F64 | None = None        # s, current-loop tick times
+    hall: npt.NDArray[np.int64] | None = None   # packed Hall codes
+    currents: F64 | None = None         # A, [ia, ib, ic] per current tick
+    duty: F64 | None = None
+    gates: F64 | None = None
     wall_time: float = 0.0
-    meta: dict = field(default_factory=dict)
-    labels: tuple = PLANT_STATE_LABELS  # names of the state columns (Plant.state_labels)
-    traction_ref: np.ndarray = None     # A, the traction control's (when enabled)
+    meta: dict[str, Any] = field(default_factory=dict)
+    labels: tuple[str, ...] = PLANT_STATE_LABELS  # names of the state columns
+    traction_ref: F64 | None = None     # A, the traction control's (when enabled)
     # plant_state values at the end of the run (time ``duration``): the last speed-loop
     # period's means (dc_power, ...), which no tick row holds; the plant publishes it last
-    final_state: np.ndarray = None
+    final_state: F64 | None = None
+
+    def current_signals(self) -> CurrentSignals | None:
+        """(current_t, hall, currents, duty, gates) when the run kept the current-loop
+        signals (``record_current``), else None."""
+        if (self.current_t is None or self.hall is None or self.currents is None
+                or self.duty is None or self.gates is None):
+            return None
+        return CurrentSignals(self.current_t, self.hall, self.currents, self.duty, self.gates)
 
     @property
-    def published_state(self):
+    def published_state(self) -> F64:
         """The plant_state rows the plant publishes (and a bag holds): every speed tick's and,
         when the run has one, the end-of-run row."""
         if self.final_state is None:
             return self.state
         return np.vstack([self.state, self.final_state[None, :]])
 
-    def column(self, name):
+    def column(self, name: str) -> F64:
+        """The plant_state column ``name`` (one value per speed tick)."""
         if self.labels is PLANT_STATE_LABELS:
             return self.state[:, COL[name]]
         return self.state[:, self.labels.index(name)]
 
     @property
-    def duration(self):
+    def duration(self) -> float:
+        """Sim time [s] the run covers (its speed ticks' span plus one period)."""
         return self.t[-1] + (self.t[1] - self.t[0] if len(self.t) > 1 else 0.0)
 
 
-def speed_pi_values(config):
+def speed_pi_values(config: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
     """The speed_pi parameters of ``config`` with the feedforward gain resolved
     (``speed.feedforward_gain``), as the graph passes them to the node."""
     values = dict(config["speed_pi"])
@@ -98,7 +122,7 @@ def speed_pi_values(config):
     return values
 
 
-def traction_values(config):
+def traction_values(config: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
     """The traction parameters of ``config`` with the plant's tire model (the estimated
     target's curve), as the graph passes them to the node."""
     values = dict(config["traction"])
@@ -168,7 +192,7 @@ class _Loop:
         # state zero at the first tick as in the commutation node
         # (op, os) of the compiled calls, or (None, None): the six-step decoder, compiled
         # without the law
-        self.law = (None, None)
+        self.law: tuple[F64, F64] | tuple[None, None] = (None, None)
         if config["commutation"]["overlap"]:
             self.law = (overlap_parameters(vals["emf_constant"], vals["phase_resistance"],
                                            vals["phase_inductance"], vals["pole_pairs"],
@@ -284,7 +308,9 @@ class _Loop:
                 f"state [ia, ib, ic, theta, w, V, x] = {y[K.Y_IA:K.Y_X + 1].tolist()}")
 
 
-def run(config, scenario, duration=None, record_current=True, progress=None, controller=None):
+def run(config: Config, scenario: Scenario, duration: float | None = None,
+        record_current: bool = True, progress: Callable[[float, int], object] | None = None,
+        controller: type | Mapping[str, type] | None = None) -> Result:
     """Simulate ``scenario`` with ``config``; returns a :class:`Result`.
 
     :param duration: sim time [s], default the scenario's duration
@@ -410,10 +436,13 @@ def _law_current_ticks(loop, i_ref, k0, rec):
         K.advance(y, p, env, g, (k * period_ns) / 1e9, dt)
 
 
-def write_npz(res, path):
-    arrays = {"t": res.t, "plant_state": res.state, "speed_ref": res.speed_ref,
-              "current_ref": res.current_ref, "plant_state_labels": np.array(res.labels)}
-    if res.currents is not None:
-        arrays.update(current_t=res.current_t, hall=res.hall.astype(np.uint8),
-                      phase_currents=res.currents, duty=res.duty, gates=res.gates)
-    np.savez_compressed(path, **arrays)
+def write_npz(res: Result, path: str | os.PathLike[str]) -> None:
+    """The arrays of ``res`` as a compressed ``.npz`` file at ``path``."""
+    arrays: dict[str, npt.NDArray[Any]] = {
+        "t": res.t, "plant_state": res.state, "speed_ref": res.speed_ref,
+        "current_ref": res.current_ref, "plant_state_labels": np.array(res.labels)}
+    signals = res.current_signals()
+    if signals is not None:
+        arrays.update(current_t=signals.t, hall=signals.hall.astype(np.uint8),
+                      phase_currents=signals.currents, duty=signals.duty, gates=signals.gates)
+    np.savez_compressed(path, **arrays)  # type: ignore[arg-type]  # numpy's stub: allow_pickle

@@ -7,12 +7,21 @@ arrays; the offline summary here and ``halfev-report`` (from a bag) both use it.
 """
 
 import math
-from typing import NamedTuple
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
+import numpy.typing as npt
 
 from halfev_ros.model.plant import kernel as K
 from halfev_ros.units import KMH_PER_MPS
+
+if TYPE_CHECKING:
+    from halfev_ros.config.scenario import Scenario
+    from halfev_ros.sim.runner import Result
+
+F64 = npt.NDArray[np.float64]
+SpanFigures = dict[tuple[str, float], dict[str, Any]]   # {(span name, start [s]): figures}
 
 SETTLE_S = 1.0      # s after the end of a ramp before the settled speed errors count
 J_PER_WH = 3600.0
@@ -33,14 +42,14 @@ class Span(NamedTuple):
     slope_deg: float    # degrees, uphill positive
 
 
-def scenario_spans(scenario):
+def scenario_spans(scenario: Scenario) -> list[Span]:
     """The :class:`Span` of every segment of ``scenario``."""
     return [Span(s.name, s.start, s.start + s.duration, s.kind, s.v0, s.v1,
                  s.ramp_time if s.kind == "ramp" else 0.0, s.road, math.degrees(s.slope))
             for s in scenario.segments]
 
 
-def integrate(y, t):
+def integrate(y: npt.ArrayLike, t: npt.ArrayLike) -> float:
     """Trapezoidal integral of samples ``y`` at times ``t`` (any spacing)."""
     y = np.asarray(y, dtype=np.float64)
     t = np.asarray(t, dtype=np.float64)
@@ -49,7 +58,8 @@ def integrate(y, t):
     return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
 
 
-def energy_figures(t, dc_power, torque_mean, motor_speed, spans):
+def energy_figures(t: F64, dc_power: F64, torque_mean: F64, motor_speed: F64,
+                   spans: Sequence[Span]) -> tuple[dict[str, Any], SpanFigures]:
     """DC energies [Wh] and efficiencies of ``plant_state`` rows, whole run and per span.
 
     Row j holds the means over the speed-loop period ending at ``t[j]`` (dc_power and
@@ -83,18 +93,19 @@ def energy_figures(t, dc_power, torque_mean, motor_speed, spans):
     e_mech = np.zeros_like(e_dc)
     if t.size > 1:
         e_mech[1:] = tq[1:] * 0.5 * (w[1:] + w[:-1]) * span[1:]
-    out = {"energy_drawn_Wh": float(np.sum(np.maximum(e_dc, 0.0))) / J_PER_WH,
+    out: dict[str, Any] = {"energy_drawn_Wh": float(np.sum(np.maximum(e_dc, 0.0))) / J_PER_WH,
            "energy_regenerated_Wh": float(np.sum(np.maximum(-e_dc, 0.0))) / J_PER_WH,
            "energy_net_Wh": float(np.sum(e_dc)) / J_PER_WH}
-    per = {}
+    per: SpanFigures = {}
     sums = {"traction": [0.0, 0.0], "regeneration": [0.0, 0.0]}
     for sp in spans:
         # log times in s from ns (bag) or from ticks (runner) may differ in the last bit at
         # a segment boundary: a margin far below any tick period
         m = (t > sp.start + BOUNDARY_S) & (t <= sp.end + BOUNDARY_S)
         dc, mech = float(np.sum(e_dc[m])), float(np.sum(e_mech[m]))
-        item = {"energy_net_Wh": dc / J_PER_WH, "traction_efficiency": None,
-                "regeneration_efficiency": None}
+        item: dict[str, float | None] = {"energy_net_Wh": dc / J_PER_WH,
+                                         "traction_efficiency": None,
+                                         "regeneration_efficiency": None}
         if dc > 0.0 and mech > 0.0:
             item["traction_efficiency"] = mech / dc
             sums["traction"][0] += mech
@@ -109,7 +120,8 @@ def energy_figures(t, dc_power, torque_mean, motor_speed, spans):
     return out, per
 
 
-def add_energy_figures(out, t, dc_power, torque_mean, motor_speed, spans):
+def add_energy_figures(out: dict[str, Any], t: F64, dc_power: F64, torque_mean: F64,
+                       motor_speed: F64, spans: Sequence[Span]) -> dict[str, Any]:
     """:func:`energy_figures` into the summary ``out`` (its ``segments`` items from
     :func:`tracking_metrics` over ``spans``: their ``energy_net_Wh`` and efficiencies)."""
     figures, per = energy_figures(t, dc_power, torque_mean, motor_speed, spans)
@@ -128,8 +140,10 @@ def _overshoot(span, v):
     return None
 
 
-def tracking_metrics(t, speed, wheel_speed, speed_ref, slip, spans, settle=SETTLE_S,
-                     dc_power=None, missing=math.nan, no_overshoot=0.0, span_fields=False):
+def tracking_metrics(t: F64, speed: F64, wheel_speed: F64, speed_ref: F64, slip: F64,
+                     spans: Sequence[Span], settle: float = SETTLE_S, dc_power: F64 | None = None,
+                     missing: float | None = math.nan, no_overshoot: float | None = 0.0,
+                     span_fields: bool = False) -> list[dict[str, Any]]:
     """Tracking figures per span: a list of dicts (speeds errors in km/h).
 
     Per span with samples (``start <= t < end``): ``mean_abs_speed_error_kmh`` and
@@ -186,7 +200,7 @@ def tracking_metrics(t, speed, wheel_speed, speed_ref, slip, spans, settle=SETTL
     return out
 
 
-def saturation_share(values, limit):
+def saturation_share(values: npt.ArrayLike, limit: float) -> float:
     """Share of the samples ``values`` with ``|value|`` at ``limit`` (within
     :data:`SATURATION_TOLERANCE`), NaN without samples."""
     values = np.asarray(values, dtype=np.float64).reshape(-1)
@@ -195,7 +209,8 @@ def saturation_share(values, limit):
     return float(np.mean(np.abs(values) >= limit * (1.0 - SATURATION_TOLERANCE)))
 
 
-def add_duty_saturation(segments, t, duty, limit, spans, missing=math.nan):
+def add_duty_saturation(segments: list[dict[str, Any]], t: F64, duty: F64, limit: float,
+                        spans: Sequence[Span], missing: float | None = math.nan) -> float | None:
     """Add ``duty_saturation_share`` (share of the current-loop ticks with ``|u|`` at the
     duty limit) to every item of ``segments`` (from :func:`tracking_metrics` over ``spans``);
     returns the share over all ticks. Without duty samples in a span its share is
@@ -215,7 +230,7 @@ def add_duty_saturation(segments, t, duty, limit, spans, missing=math.nan):
     return missing if missing is None and not math.isfinite(share) else share
 
 
-def segment_metrics(res, settle=SETTLE_S):
+def segment_metrics(res: Result, settle: float = SETTLE_S) -> list[dict[str, Any]]:
     """Per-segment tracking figures (km/h) and peaks of an offline :class:`.runner.Result`."""
     r = res.config["plant"]["wheel_radius"]
     return tracking_metrics(res.t, res.column("vehicle_speed"), res.column("wheel_speed") * r,
@@ -223,11 +238,11 @@ def segment_metrics(res, settle=SETTLE_S):
                             settle)
 
 
-def summary(res):
+def summary(res: Result) -> dict[str, Any]:
     """One-run figures: tracking per segment, peaks, energy (:func:`energy_figures` of the
     plant_state rows and the end-of-run row, as a bag of the run holds them)."""
     dist = float(res.y_final[K.Y_X] - res.meta["y0"][K.Y_X])
-    out = {
+    out: dict[str, Any] = {
         "scenario": res.scenario.name,
         "duration_s": float(res.duration),
         "distance_m": dist,
@@ -244,7 +259,7 @@ def summary(res):
         state = np.vstack([state, res.final_state[None, :]])
     labels = list(res.labels)
 
-    def column(name):
+    def column(name: str) -> F64:
         return state[:, labels.index(name)]
 
     add_energy_figures(out, t, column("dc_power"), column("motor_torque_mean"),
@@ -260,7 +275,7 @@ def summary(res):
     return out
 
 
-def format_summary(s):
+def format_summary(s: Mapping[str, Any]) -> str:
     """The offline summary dict as a text table."""
     lines = [f"scenario {s['scenario']}: {s['duration_s']:.1f} s, "
              f"{s['distance_m'] / 1000:.3f} km, real-time factor {s['real_time_factor']:.1f}x"]
@@ -288,7 +303,7 @@ def format_summary(s):
     return "\n".join(lines)
 
 
-def format_efficiencies(s):
+def format_efficiencies(s: Mapping[str, Any]) -> str:
     """One line: the traction and regeneration efficiencies of a summary (integrated
     energies of the motoring and the regenerating segments, :func:`energy_figures`)."""
     def value(x):
@@ -299,7 +314,7 @@ def format_efficiencies(s):
             f"{value(s.get('regeneration_efficiency'))}")
 
 
-def format_duty_saturation(s):
+def format_duty_saturation(s: Mapping[str, Any]) -> str:
     """One line: the share of current-loop ticks with the duty at its limit, whole run and
     per segment (summary keys ``duty_saturation_share``)."""
     def pct(x):
