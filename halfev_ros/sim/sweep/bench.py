@@ -14,19 +14,22 @@ compares the sweep's wall time with the points' own time on the worker.
 import os
 import tempfile
 import time
+from collections.abc import Iterable, Mapping
+from typing import Any
 
 from halfev_ros.sim.sweep.executor import dask_client, execute, prepare
 from halfev_ros.sim.sweep.point import PointTask, run_point
-from halfev_ros.sim.sweep.spec import parse_spec
+from halfev_ros.sim.sweep.spec import SweepSpec, parse_spec
 
 # sim time [s] of the warm-up point each worker runs before the clock starts
 WARMUP_DURATION = 0.01
 
 
-def bench_spec(scenario="short_test", points=32, duration=None):
+def bench_spec(scenario: str = "short_test", points: int = 32,
+               duration: float | None = None) -> SweepSpec:
     """A grid of ``points`` distinct speed-PI gains on ``scenario``."""
     kp = [40.0 + 40.0 * i / max(points - 1, 1) for i in range(points)]
-    base = {"scenario": scenario}
+    base: dict[str, Any] = {"scenario": scenario}
     if duration is not None:
         base["duration"] = duration
     return parse_spec({"base": base, "grid": {"speed_pi.kp": kp}}, f"bench ({scenario})")
@@ -71,7 +74,8 @@ def _on_cluster(spec, n_workers, out_dir, repeat):
         return best
 
 
-def throughput(scenario="short_test", points=32, workers=(1, 2), duration=None, repeat=2):
+def throughput(scenario: str = "short_test", points: int = 32, workers: Iterable[int] = (1, 2),
+               duration: float | None = None, repeat: int = 2) -> dict[str, Any]:
     """Sweep throughput figures (a dict; see the module docstring).
 
     :param points: points per sweep (the same grid for every worker count)
@@ -81,7 +85,9 @@ def throughput(scenario="short_test", points=32, workers=(1, 2), duration=None, 
         machine only ever slows a pass down)
     """
     spec = bench_spec(scenario, points, duration)
-    out = {"scenario": scenario, "points": points, "repeat": repeat, "workers": {}}
+    w: dict[int, dict[str, Any]] = {}
+    out: dict[str, Any] = {"scenario": scenario, "points": points, "repeat": repeat,
+                           "workers": w}
     with tempfile.TemporaryDirectory(prefix="halfev_sweep_bench_") as tmp:
         out["bare_point_s"] = _bare(prepare(spec, os.path.join(tmp, "bare")), repeat)
         for n in workers:
@@ -89,7 +95,6 @@ def throughput(scenario="short_test", points=32, workers=(1, 2), duration=None, 
             in_points = sum(r["wall_time_s"] for r in o.rows)
             out["workers"][n] = {"wall_s": o.wall_time, "points_per_s": points / o.wall_time,
                                  "point_time_s": in_points, "failed": o.failed}
-    w = out["workers"]
     if 1 in w:
         per_point = w[1]["wall_s"] / points
         out["overhead_pct"] = 100.0 * (per_point - out["bare_point_s"]) / out["bare_point_s"]
@@ -102,7 +107,7 @@ def throughput(scenario="short_test", points=32, workers=(1, 2), duration=None, 
     return out
 
 
-def format_throughput(fig):
+def format_throughput(fig: Mapping[str, Any]) -> str:
     lines = [f"sweep throughput, {fig['points']} points of {fig['scenario']}: bare point "
              f"{fig['bare_point_s'] * 1e3:.1f} ms"]
     for n, w in fig["workers"].items():

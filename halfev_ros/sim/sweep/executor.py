@@ -14,15 +14,17 @@ import os
 import time
 import uuid
 from collections import deque
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass
+from typing import Any
 
 from halfev_ros.config.yamlsafe import load_yaml
 from halfev_ros.errors import UserError
 from halfev_ros.sim.sweep.metrics import select_metrics
 from halfev_ros.sim.sweep.point import FAILED, OK, PointTask, run_points
-from halfev_ros.sim.sweep.points import build_points
-from halfev_ros.sim.sweep.spec import SpecError, dump_spec, split_key
+from halfev_ros.sim.sweep.points import Point, build_points
+from halfev_ros.sim.sweep.spec import SpecError, SweepSpec, dump_spec, split_key
 from halfev_ros.sim.sweep.table import ResultsTable
 
 SPEC_COPY = "spec.yaml"
@@ -41,12 +43,12 @@ class SchedulerError(UserError):
 @dataclass
 class Plan:
     """A validated sweep bound to its output folder."""
-    spec: object
+    spec: SweepSpec
     out_dir: str
-    points: list
-    metrics: list
+    points: list[Point]
+    metrics: list[str]
     table: ResultsTable
-    todo: list                 # points to run, one per distinct hash, in sweep order
+    todo: list[Point]          # points to run, one per distinct hash, in sweep order
     skipped: int               # points whose row an earlier run wrote
 
 
@@ -56,7 +58,7 @@ class Outcome:
     skipped: int
     ran: int
     failed: int
-    rows: list
+    rows: list[dict[str, Any]]
     wall_time: float
 
 
@@ -72,7 +74,7 @@ def _check_out_dir(spec, out_dir):
                         f"--out, or the same spec to resume")
 
 
-def prepare(spec, out_dir, retry_failed=False):
+def prepare(spec: SweepSpec, out_dir: str, retry_failed: bool = False) -> Plan:
     """Validate every point, open the results table and find the points still to run."""
     metrics = select_metrics(spec.metrics, spec.scenario, spec.source)
     points = build_points(spec)
@@ -91,19 +93,19 @@ def prepare(spec, out_dir, retry_failed=False):
     return Plan(spec, out_dir, points, metrics, table, todo, skipped)
 
 
-def bag_dir(out_dir, point):
+def bag_dir(out_dir: str, point: Point) -> str:
     name = f"point_{point.index:05d}_{point.hash[:12]}"
     return os.path.abspath(os.path.join(out_dir, "bags", name))
 
 
-def task_of(plan, point):
+def task_of(plan: Plan, point: Point) -> PointTask:
     spec = plan.spec
     bag = bag_dir(plan.out_dir, point) if spec.bags else None
     return PointTask(point.hash, point.config, spec.duration, tuple(plan.metrics),
                      spec.settling_band_kmh, bag, spec.controller)
 
 
-def row_of(plan, point, part):
+def row_of(plan: Plan, point: Point, part: Mapping[str, Any]) -> dict[str, Any]:
     """A full table row: a failed point has NaN metrics."""
     row = {"point": point.index, "hash": point.hash, **point.values}
     row.update({m: float("nan") for m in plan.metrics})
@@ -111,7 +113,7 @@ def row_of(plan, point, part):
     return row
 
 
-def default_workers():
+def default_workers() -> int:
     """One single-threaded worker per core this process may use."""
     try:
         return len(os.sched_getaffinity(0))
@@ -120,7 +122,7 @@ def default_workers():
 
 
 @contextmanager
-def dask_client(workers=None, scheduler=None):
+def dask_client(workers: int | None = None, scheduler: str | None = None) -> Iterator[Any]:
     """A ``distributed.Client``: of ``scheduler`` (an address) or of a new LocalCluster."""
     from distributed import Client, LocalCluster
     if scheduler:
@@ -162,7 +164,7 @@ def _failed_part(exc):
     return {"status": FAILED, "error": reason, "bag": "", "wall_time_s": float("nan")}
 
 
-def chunk_size(plan, n_workers):
+def chunk_size(plan: Plan, n_workers: int) -> int:
     """Points per Dask task: short points are grouped so that a task runs about
     TASK_TICKS current-loop ticks, keeping at least TASKS_PER_WORKER tasks per worker
     (the last tasks of a sweep still spread over every worker)."""
@@ -174,7 +176,8 @@ def chunk_size(plan, n_workers):
     return min(by_size, by_count)
 
 
-def execute(plan, client, progress=None):
+def execute(plan: Plan, client: Any,
+            progress: Callable[[int, int, int], object] | None = None) -> Outcome:
     """Run the plan's points on ``client``; every finished task's points are rows at once.
 
     A task whose worker died (``KilledWorker``: a segfault, the OOM killer) may have died
@@ -183,9 +186,10 @@ def execute(plan, client, progress=None):
     from distributed import KilledWorker, as_completed
     t0 = time.perf_counter()
     failed = done = 0
-    points, futures = {}, []
-    alone = deque()      # points of killed tasks, to run one by one
-    retries = set()      # keys of the single-point retries
+    points: dict[str, list[Point]] = {}
+    futures: list[Any] = []
+    alone: deque[Point] = deque()   # points of killed tasks, to run one by one
+    retries: set[str] = set()        # keys of the single-point retries
     if plan.todo:
         # the scenario goes with every task (a few kB pickled, at most 30 kB for a drive
         # cycle): scattered data lives only on the workers, so a worker that dies takes it
@@ -200,7 +204,7 @@ def execute(plan, client, progress=None):
                                 key=f"halfev-points-{chunk[0].hash[:16]}-{token}")
             points[fut.key] = chunk
             futures.append(fut)
-    pending = as_completed(futures) if futures else None
+    pending: Any = as_completed(futures) if futures else None
 
     def retry_next():
         point = alone.popleft()

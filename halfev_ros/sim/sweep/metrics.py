@@ -12,12 +12,19 @@ Segment metrics are named ``seg.<segment name>.<metric>``.
 
 import fnmatch
 import re
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 
 from halfev_ros.sim.summary import saturation_share, summary
 from halfev_ros.sim.sweep.spec import SpecError
 from halfev_ros.units import KMH_PER_MPS
+
+if TYPE_CHECKING:
+    from halfev_ros.config.scenario import Scenario
+    from halfev_ros.sim.runner import Result
 
 # per-segment figures of summary()["segments"]
 SUMMARY_SEGMENT_KEYS = ("mean_abs_speed_error_kmh", "max_abs_speed_error_kmh",
@@ -33,20 +40,20 @@ RUN_KEYS = ("mean_abs_speed_error_kmh", "max_abs_speed_error_kmh", "peak_current
             "current_ref_saturation_share")
 
 
-def segment_names(scenario):
+def segment_names(scenario: Scenario) -> list[str]:
     """Column-safe segment names (runs of other characters than letters, digits, '-' and '_'
     become '_'), made unique with their 1-based position when repeated."""
     names = [re.sub(r"[^0-9A-Za-z_-]+", "_", s.name) for s in scenario.segments]
     return [n if names.count(n) == 1 else f"{n}_{i + 1}" for i, n in enumerate(names)]
 
 
-def metric_names(scenario):
+def metric_names(scenario: Scenario) -> list[str]:
     """Every metric column a run of ``scenario`` yields, in table order."""
     out = [f"seg.{name}.{key}" for name in segment_names(scenario) for key in SEGMENT_KEYS]
     return out + list(SUMMARY_KEYS) + list(RUN_KEYS)
 
 
-def select_metrics(patterns, scenario, where):
+def select_metrics(patterns: Sequence[str], scenario: Scenario, where: str) -> list[str]:
     """The metric columns matched by ``patterns`` (``fnmatch`` globs; none: all)."""
     names = metric_names(scenario)
     if not patterns:
@@ -61,7 +68,8 @@ def select_metrics(patterns, scenario, where):
     return [n for n in names if n in keep]
 
 
-def settling_time(t, error_kmh, start, end, band_kmh):
+def settling_time(t: npt.NDArray[np.float64], error_kmh: npt.NDArray[np.float64], start: float,
+                  end: float, band_kmh: float) -> float:
     """Time [s] from ``start`` after which ``|error_kmh|`` stays within ``band_kmh`` up to
     ``end``; 0 if it never leaves the band, NaN if it is outside at the end."""
     m = (t >= start) & (t < end)
@@ -81,7 +89,7 @@ def _value(x):
     return float("nan") if x is None else float(x)
 
 
-def run_metrics(res, band_kmh):
+def run_metrics(res: Result, band_kmh: float) -> dict[str, float]:
     """{metric name: value} of one :class:`~halfev_ros.sim.runner.Result` (every metric)."""
     s = summary(res)
     out = {}

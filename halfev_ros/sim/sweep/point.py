@@ -11,8 +11,12 @@ failed run is a row with its reason.
 import os
 import shutil
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Any
 
+from halfev_ros.config.params import Config
+from halfev_ros.config.scenario import Scenario
 from halfev_ros.laws import laws_of_spec
 from halfev_ros.model.faults import DivergenceError
 from halfev_ros.sim.runner import run
@@ -25,24 +29,24 @@ OK, DIVERGED, FAILED = "ok", "diverged", "failed"
 class PointTask:
     """What a worker needs for one point (the scenario travels separately, once per worker)."""
     hash: str
-    config: object            # halfev_ros.config.params.Config
-    duration: float           # s of sim time, None: the scenario's
-    metrics: tuple            # metric columns to keep
+    config: Config
+    duration: float | None    # s of sim time, None: the scenario's
+    metrics: tuple[str, ...]  # metric columns to keep
     settling_band_kmh: float
-    bag_dir: str = None       # write the run's bag there (a path the worker can write)
-    controller: str = None    # "role=pkg.module:Class": a law (halfev_ros.laws), imported on
-                              # the worker
+    bag_dir: str | None = None    # write the run's bag there (a path the worker can write)
+    controller: str | None = None   # "role=pkg.module:Class": a law (halfev_ros.laws),
+                                    # imported on the worker
 
 
-def _one_line(exc):
+def _one_line(exc: BaseException) -> str:
     text = " ".join(str(exc).split())
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
-def run_point(task, scenario):
+def run_point(task: PointTask, scenario: Scenario) -> dict[str, Any]:
     """The row part a run yields: status, error, metrics, wall_time_s [s], bag."""
     wall0 = time.perf_counter()
-    row = {"status": OK, "error": "", "bag": ""}
+    row: dict[str, Any] = {"status": OK, "error": "", "bag": ""}
     try:
         res = run(task.config, scenario, task.duration, record_current=True,
                   controller=laws_of_spec(task.controller))
@@ -63,7 +67,7 @@ def run_point(task, scenario):
     return row
 
 
-def run_points(tasks, scenario):
+def run_points(tasks: Iterable[PointTask], scenario: Scenario) -> list[dict[str, Any]]:
     """:func:`run_point` for each of ``tasks`` in turn (one Dask task for several short
     points: the task overhead is paid once)."""
     return [run_point(task, scenario) for task in tasks]

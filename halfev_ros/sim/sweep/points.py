@@ -13,13 +13,15 @@ import itertools
 import json
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.stats import qmc, truncnorm
 
 from halfev_ros import __version__
-from halfev_ros.config.params import ConfigError, load_config
-from halfev_ros.sim.sweep.spec import SpecError, overrides_of, split_key
+from halfev_ros.config.params import Config, ConfigError, load_config
+from halfev_ros.config.scenario import Scenario
+from halfev_ros.sim.sweep.spec import SpecError, SweepSpec, overrides_of, split_key
 
 # 3 standard deviations fill the tolerance band of a normal Monte Carlo axis
 NORMAL_SIGMAS_PER_TOLERANCE = 3.0
@@ -29,8 +31,8 @@ NORMAL_SIGMAS_PER_TOLERANCE = 3.0
 class Point:
     """One run of the sweep."""
     index: int
-    values: dict          # {"node.key": value} of the axes, as validated
-    config: object        # halfev_ros.config.params.Config
+    values: dict[str, Any]   # {"node.key": value} of the axes, as validated
+    config: Config
     hash: str             # content hash of the resolved inputs (see :func:`point_hash`)
 
 
@@ -50,7 +52,7 @@ def _unit_to_range(u, rng):
     return rng.low + (rng.high - rng.low) * u
 
 
-def samples(spec, base_config):
+def samples(spec: SweepSpec, base_config: Config) -> list[dict[str, Any]]:
     """The sampled block's values: a list of ``spec.n`` {"node.key": value} (or [{}])."""
     if spec.sampled is None:
         return [{}]
@@ -83,7 +85,7 @@ def samples(spec, base_config):
             for row in u]
 
 
-def point_values(spec, base_config):
+def point_values(spec: SweepSpec, base_config: Config) -> list[dict[str, Any]]:
     """Every point's axis values in sweep order."""
     grid_keys = list(spec.grid)
     sampled = samples(spec, base_config)
@@ -94,7 +96,7 @@ def point_values(spec, base_config):
     return out
 
 
-def cycle_digests(scenario):
+def cycle_digests(scenario: Scenario) -> list[str]:
     """sha256 of the samples of every drive-cycle segment, in segment order: a cycle is named
     in the scenario text but its speeds live in a CSV file, which may change on its own."""
     out = []
@@ -107,7 +109,7 @@ def cycle_digests(scenario):
     return out
 
 
-def point_hash(spec, config):
+def point_hash(spec: SweepSpec, config: Config) -> str:
     """sha256 of what decides a point's row: package version, scenario text, the samples of
     its drive cycles, the resolved parameters of every node, the duration and the settling
     band."""
@@ -124,7 +126,7 @@ def _describe(values):
     return ", ".join(f"{k}={v!r}" for k, v in values.items())
 
 
-def build_points(spec):
+def build_points(spec: SweepSpec) -> list[Point]:
     """All points of ``spec``, each validated; :class:`SpecError` on the first bad one."""
     base_over = overrides_of(spec.fixed)
     base_config = load_config(spec.vehicle, base_over, spec.params)

@@ -13,11 +13,20 @@ describes every key. Any problem raises :class:`SpecError` naming the key.
 import json
 import math
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import yaml
 
-from halfev_ros.config.params import NODE_SPECS, ConfigError, load_config, node_schema, read_yaml
+from halfev_ros.config.params import (
+    NODE_SPECS,
+    ConfigError,
+    Spec,
+    load_config,
+    node_schema,
+    read_yaml,
+)
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.errors import UserError
 from halfev_ros.io.atomic import atomic_file
@@ -54,24 +63,24 @@ class SweepSpec:
     name: str
     scenario: Scenario
     vehicle: str
-    params: tuple                      # absolute paths of extra params files
-    fixed: dict                        # {"node.key": value} applied to every point
-    duration: float                    # s of sim time, None: the scenario's
-    grid: dict                         # {"node.key": [values]}
-    sampled: str = None                # one of SAMPLED_BLOCKS or None
-    seed: int = None
+    params: tuple[str, ...]            # absolute paths of extra params files
+    fixed: dict[str, Any]              # {"node.key": value} applied to every point
+    duration: float | None             # s of sim time, None: the scenario's
+    grid: dict[str, list[Any]]         # {"node.key": [values]}
+    sampled: str | None = None         # one of SAMPLED_BLOCKS or None
+    seed: int | None = None
     n: int = 0
-    ranges: dict = field(default_factory=dict)      # random / latin_hypercube axes
-    tolerances: dict = field(default_factory=dict)  # monte_carlo: {"node.key": percent}
+    ranges: dict[str, Range] = field(default_factory=dict)       # random / latin_hypercube
+    tolerances: dict[str, float] = field(default_factory=dict)   # monte_carlo: percent
     distribution: str = "uniform"
-    metrics: tuple = ()                # patterns of the metric columns to keep, () = all
+    metrics: tuple[str, ...] = ()      # patterns of the metric columns to keep, () = all
     bags: bool = False
     settling_band_kmh: float = DEFAULT_SETTLING_BAND_KMH
-    raw: dict = field(default_factory=dict)         # the spec as read, paths made absolute
-    controller: str = None             # "role=pkg.module:Class", a law (halfev_ros.laws)
+    raw: dict[str, Any] = field(default_factory=dict)   # the spec as read, paths absolute
+    controller: str | None = None      # "role=pkg.module:Class", a law (halfev_ros.laws)
 
     @property
-    def point_count(self):
+    def point_count(self) -> int:
         """Points of the sweep: the product of the grid axes' lengths times the samples."""
         count = max(self.n, 1)
         for values in self.grid.values():
@@ -79,16 +88,16 @@ class SweepSpec:
         return count
 
     @property
-    def axes(self):
+    def axes(self) -> tuple[str, ...]:
         """Axis keys in column order: grid axes first, then the sampled ones."""
         return tuple(self.grid) + tuple(self.ranges) + tuple(self.tolerances)
 
-    def canonical(self):
+    def canonical(self) -> str:
         """The spec as canonical JSON text (what an output directory remembers)."""
         return json.dumps(self.raw, sort_keys=True, default=str)
 
 
-def split_key(key, where):
+def split_key(key: str, where: str) -> tuple[str, str, Spec]:
     """``"node.key"`` -> (node, key, Spec) after checking both names against the schema."""
     if not isinstance(key, str) or "." not in key:
         raise SpecError(f"{where}: axis {key!r}: expected node.key, e.g. speed_pi.kp")
@@ -103,7 +112,7 @@ def split_key(key, where):
     return node, name, schema[name]
 
 
-def yaml_number(value):
+def yaml_number(value: Any) -> Any:
     """A string YAML 1.1 did not read as a number (``1e-5``, no dot) as the float it spells,
     as ``--set`` does; anything else unchanged."""
     if isinstance(value, str):
@@ -311,7 +320,8 @@ def _local_path(name, spec_dir):
     return name
 
 
-def parse_spec(data, source="<dict>", spec_dir=".", max_points=MAX_POINTS):
+def parse_spec(data: Any, source: str = "<dict>", spec_dir: str = ".",
+               max_points: int = MAX_POINTS) -> SweepSpec:
     """Parse and check a spec mapping; raises :class:`SpecError` on the first problem, and on
     a sweep of more than ``max_points`` points (counted before any point is built)."""
     where = source
@@ -360,16 +370,16 @@ def _check_base(spec, where):
         raise SpecError(f"{where}: base: {exc}") from None
 
 
-def overrides_of(values):
+def overrides_of(values: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
     """{"node.key": value} -> {node: {key: value}} (the shape of ``load_config`` overrides)."""
-    out = {}
+    out: dict[str, dict[str, Any]] = {}
     for key, value in values.items():
         node, name = key.split(".", 1)
         out.setdefault(node, {})[name] = value
     return out
 
 
-def load_spec(path, max_points=MAX_POINTS):
+def load_spec(path: str, max_points: int = MAX_POINTS) -> SweepSpec:
     """Read and check the spec file ``path`` (at most ``max_points`` points)."""
     if not os.path.isfile(path):
         raise SpecError(f"sweep spec {path!r}: no such file")
@@ -380,7 +390,7 @@ def load_spec(path, max_points=MAX_POINTS):
     return parse_spec(data, path, os.path.dirname(os.path.abspath(path)), max_points)
 
 
-def dump_spec(spec, path):
+def dump_spec(spec: SweepSpec, path: str) -> None:
     """Write the spec as read (paths made absolute) to ``path`` (:func:`load_spec` reads it)."""
     with atomic_file(path) as fh:
         yaml.safe_dump(spec.raw, fh, sort_keys=False)

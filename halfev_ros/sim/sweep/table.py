@@ -13,6 +13,8 @@ import csv
 import math
 import os
 import time
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any, TextIO
 
 import pyarrow as pa
 import pyarrow.csv as pacsv
@@ -42,7 +44,7 @@ def _parse(kind, text):
 class ResultsTable:
     """Rows of one sweep, keyed by point hash (the latest row of a hash wins)."""
 
-    def __init__(self, out_dir, axis_types, metrics):
+    def __init__(self, out_dir: str, axis_types: Mapping[str, type], metrics: Sequence[str]):
         """:param axis_types: {"node.key": python type of the parameter}, in column order"""
         self.out_dir = out_dir
         self.types = {"point": int, "hash": str, "status": str, "error": str}
@@ -50,32 +52,32 @@ class ResultsTable:
         self.types.update({m: float for m in metrics})
         self.types.update({"wall_time_s": float, "bag": str})
         self.columns = list(self.types)
-        self.by_hash = {}
-        self._fh = None
-        self._writer = None
+        self.by_hash: dict[str, dict[str, Any]] = {}
+        self._fh: TextIO | None = None
+        self._writer: Any = None   # a csv writer on _fh while open
         self._parquet_at = 0.0
         self._dirty = False
 
     @property
-    def csv_path(self):
+    def csv_path(self) -> str:
         return os.path.join(self.out_dir, CSV_NAME)
 
     @property
-    def parquet_path(self):
+    def parquet_path(self) -> str:
         return os.path.join(self.out_dir, PARQUET_NAME)
 
-    def open(self):
+    def open(self) -> "ResultsTable":
         """Read back the rows of an earlier run, then open the CSV for appending."""
         os.makedirs(self.out_dir, exist_ok=True)
         path = self.csv_path
         if os.path.isfile(path):
             self._read_existing(path)
-        self._fh = open(path, "a", encoding="utf-8", newline="")  # noqa: SIM115 - closed by its owner
-        self._writer = csv.writer(self._fh)
+        fh = open(path, "a", encoding="utf-8", newline="")  # noqa: SIM115 - closed by its owner
+        self._fh, self._writer = fh, csv.writer(fh)
         # a new file, or one a run left before its header line was complete
         if os.path.getsize(path) == 0:
             self._writer.writerow(self.columns)
-            self._fh.flush()
+            fh.flush()
         return self
 
     def _read_existing(self, path):
@@ -102,8 +104,10 @@ class ResultsTable:
                     continue
                 self.by_hash[row["hash"]] = row
 
-    def add(self, row):
-        """Append one finished row (a dict with every column)."""
+    def add(self, row: dict[str, Any]) -> None:
+        """Append one finished row (a dict with every column); the table is open."""
+        if self._fh is None:
+            raise RuntimeError("ResultsTable.add before open()")
         self._writer.writerow([row.get(c, "") for c in self.columns])
         self._fh.flush()
         self.by_hash[row["hash"]] = row
@@ -123,12 +127,12 @@ class ResultsTable:
         os.replace(tmp, self.parquet_path)
         self._dirty = False
 
-    def close(self, points):
+    def close(self, points: Iterable[Any]) -> list[dict[str, Any]]:
         """Final write of both files: one row per point of ``points`` that has one, in order."""
         if self._fh is not None:
             self._fh.close()
             self._fh = None
-        rows = []
+        rows: list[dict[str, Any]] = []
         for p in points:
             row = self.by_hash.get(p.hash)
             if row is not None:
@@ -143,7 +147,7 @@ class ResultsTable:
         return rows
 
 
-def read_results(out_dir):
+def read_results(out_dir: str) -> dict[str, list[Any]]:
     """{column: list of values} of a sweep's results (the Parquet file, else the CSV)."""
     parquet = os.path.join(out_dir, PARQUET_NAME)
     if os.path.isfile(parquet):
