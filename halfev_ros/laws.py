@@ -13,6 +13,8 @@ answers what its role cannot take stops the run with one :class:`LawError` line 
 status 1); one that does not load is a ConfigError (2). More: docs/modules.md, "laws.py".
 """
 
+from __future__ import annotations
+
 import importlib
 import inspect
 import math

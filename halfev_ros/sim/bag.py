@@ -93,6 +93,8 @@ The command line that runs a scenario and writes its bag (the sample logs in
 ``bags/``) is :mod:`halfev_ros.tools.sample_bag`.
 """
 
+from __future__ import annotations
+
 import math
 import os
 from collections.abc import Callable, Sequence

@@ -6,6 +6,8 @@
 arrays; the offline summary here and ``halfev-report`` (from a bag) both use it.
 """
 
+from __future__ import annotations
+
 import math
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any, NamedTuple

@@ -10,6 +10,8 @@ whole-run tracking errors.
 Segment metrics are named ``seg.<segment name>.<metric>``.
 """
 
+from __future__ import annotations
+
 import fnmatch
 import re
 from collections.abc import Sequence
