@@ -57,6 +57,7 @@ ROS_MODULES = (
 # helpers shared by the tools, not tools themselves
 SHARED_TOOL_MODULES = ("halfev_ros.tools.output", "halfev_ros.tools.runargs")
 MAX_FUNCTION_LINES = 80
+MAX_POSITIONAL = 12   # more: group them (named tuples for the compiled entry points)
 MAX_MODULE_LINES = 600
 
 
@@ -176,10 +177,15 @@ def test_modules_and_functions_stay_small(name):
     assert n_lines <= MAX_MODULE_LINES, (
         f"{path.name}: {n_lines} lines (at most {MAX_MODULE_LINES})"
     )
-    long = []
+    long, wide = [], []
     for node in ast.walk(ast.parse(text)):
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
             n = node.end_lineno - node.lineno + 1
             if n > MAX_FUNCTION_LINES:
                 long.append(f"{node.name} ({n} lines)")
+            n_pos = len(node.args.posonlyargs) + len(node.args.args)
+            if n_pos > MAX_POSITIONAL:
+                wide.append(f"{node.name} ({n_pos})")
     assert not long, f"{name}: functions over {MAX_FUNCTION_LINES} lines: {', '.join(long)}"
+    assert not wide, (f"{name}: functions with more than {MAX_POSITIONAL} positional "
+                      f"parameters: {', '.join(wide)}")
