@@ -85,7 +85,7 @@ def test_modules_that_start_graphs_carry_the_graph_marker():
 
 # Packages under the type check: every public function annotated, mypy (mypy.ini) clean.
 # Numba kernels (decorated with the project's jit helpers) may stay unannotated.
-TYPED_PACKAGES = ("contract.py", "config", "io", "sim", "nodes", "graph", "tools")
+TYPED_PACKAGES = ("contract.py", "laws.py", "config", "io", "sim", "nodes", "graph", "tools")
 UNTYPED_DECORATORS = {"njit", "jit", "kernel", "vectorize", "overload"}
 
 

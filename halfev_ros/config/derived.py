@@ -11,7 +11,8 @@ its own (:mod:`halfev_ros.nodes.common`), so a graph wired by hand with
 imports here.
 """
 
-import numpy as np
+from collections.abc import Iterable, Mapping
+from typing import Any
 
 from halfev_ros.config.params import (
     OVERLAP_PLANT_KEYS,
@@ -24,8 +25,7 @@ from halfev_ros.config.params import (
 )
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.model.control.speed import feedforward_gain
-from halfev_ros.model.plant import kernel as K
-from halfev_ros.model.plant.system import steady_state
+from halfev_ros.model.plant.system import initial_conditions
 
 # The parameters each node derives when its start-up parameters do not give them
 # (``feedforward_gain`` also when given as 0, its documented "derive it"): start values, and
@@ -50,38 +50,8 @@ DERIVE_FROM = {
 }
 
 
-def initial_conditions(plant, scenario, feedback="wheel"):
-    """(state vector, speed-PI integral [A], current-PI integral [duty]) for the scenario's
-    start.
-
-    "Steady motion at V*" means the cascade's own equilibrium, which depends on
-    the speed the loop regulates (``speed_pi.feedback``): with ``vehicle`` the
-    vehicle runs at ``V*`` and the driven wheel leads it by the traction slip;
-    with ``wheel`` the loop holds the wheel at ``w = V*/r``, so the vehicle runs
-    at ``V*(1 - slip)``, found by a fixed-point iteration on the steady state
-    (converges in a few steps: the slip barely changes).
-
-    :param plant: validated ``plant`` parameters
-    :param feedback: ``wheel`` or ``vehicle``, the speed loop's feedback
-    """
-    road, slope, wind, load = scenario.initial_environment()
-    v_star = scenario.initial_speed
-    if v_star <= 0:
-        return np.zeros(K.NY), 0.0, 0.0
-    if plant["vehicle_layout"] == "motor_bench" or feedback == "vehicle":
-        return steady_state(plant, v_star, road, slope, wind, load)
-    w_target = v_star / plant["wheel_radius"]
-    v = v_star
-    for _ in range(20):
-        y0, i0, u0 = steady_state(plant, v, road, slope, wind, load)
-        ratio = w_target / y0[K.Y_W]
-        if abs(ratio - 1.0) < 1e-13:
-            break
-        v *= ratio
-    return y0, i0, u0
-
-
-def derived_values(config, scenario):
+def derived_values(config: Mapping[str, Mapping[str, Any]],
+                   scenario: Scenario) -> dict[str, dict[str, Any]]:
     """{node: {parameter: value}} of the :data:`DERIVED` parameters for ``config`` (validated
     node sections, ``config[node]``) and ``scenario``."""
     speed_pi, plant = config["speed_pi"], config["plant"]
@@ -102,7 +72,8 @@ def derived_values(config, scenario):
     }
 
 
-def node_derived_values(node, values, namespace="/", params_files=()):
+def node_derived_values(node: str, values: Mapping[str, Any], namespace: str = "/",
+                        params_files: Iterable[str] = ()) -> dict[str, Any]:
     """The :data:`DERIVED` parameters of ``node`` started on its own with ``values`` (its
     start-up parameters over the schema's defaults) in ``namespace``: the other nodes'
     sections (the plant's data, speed_pi's feedback, commutation.overlap,
@@ -123,7 +94,7 @@ def node_derived_values(node, values, namespace="/", params_files=()):
     return derived_values(sections, scenario)[node]
 
 
-def _vehicle_file(params_files, namespace):
+def _vehicle_file(params_files: Iterable[str], namespace: str) -> str | None:
     """The last of ``params_files`` that has a plant section for ``namespace``, or None."""
     plant = node_fqn(namespace, "plant")
     for path in reversed(list(params_files)):

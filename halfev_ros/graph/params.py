@@ -48,7 +48,7 @@ def _scenario_reference(scenario):
 
 
 def node_parameters(config: Config, scenario: Scenario, mode: str = "lockstep",
-                    duration: float = 0.0, rate: float = 1.0, record: bool = False,
+                    duration: float = 0.0, *, rate: float = 1.0, record: bool = False,
                     publish_clock: bool = True, start_delay: float = 0.0,
                     command_timeout: float = 10.0, reference_bag: str = "",
                     reference_topic: str = "", managed: bool = True,

@@ -160,7 +160,7 @@ def input_counts(payload: Mapping[str, Any]) -> list[tuple[str, str, int]]:
 # ---- the faults topic ----------------------------------------------------------------------
 def fault_status(item: Mapping[str, Any]) -> tuple[int, str, str, list[tuple[str, str]]]:
     """``(level, name suffix, message, [(key, string)])`` of one fault transition ``item``
-    (:meth:`halfev_ros.config.faults.FaultSchedule.update`: ``t`` [s], ``x`` [m],
+    (:meth:`halfev_ros.model.faults.FaultSchedule.update`: ``t`` [s], ``x`` [m],
     ``state`` start or end, ``name``, ``kind``, ``source`` and the fault's settings)."""
     start = item.get("state") == "start"
     t, x = float(item.get("t", math.nan)), float(item.get("x", math.nan))

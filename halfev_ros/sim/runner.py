@@ -10,16 +10,19 @@ reference and the speed PI, then runs the current-loop ticks in compiled code
 is its command line; the node graph is checked against it.
 """
 
+import os
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import Any, NamedTuple
 
 import numpy as np
+import numpy.typing as npt
 
-from halfev_ros.config.derived import initial_conditions
-from halfev_ros.config.faults import DivergenceError, FaultSchedule, check_state
-from halfev_ros.config.params import ConfigError, loop_ratio
+from halfev_ros.config.params import Config, ConfigError, loop_ratio
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.contract import PLANT_STATE_LABELS
+from halfev_ros.laws import hall_of_code, laws_of, new_law, role_law_params
 from halfev_ros.model.control.commutation import (
     N_OVERLAP_STATE,
     decode_gates,
@@ -29,58 +32,89 @@ from halfev_ros.model.control.commutation import (
 from halfev_ros.model.control.pi import current_controller, current_pi_sample
 from halfev_ros.model.control.speed import SpeedLoop, feedforward_gain
 from halfev_ros.model.control.traction import TractionControl
-from halfev_ros.model.offline import N_GATES, run_current_ticks, run_speed_ticks
+from halfev_ros.model.faults import DivergenceError, FaultSchedule, check_state
+from halfev_ros.model.offline import (
+    N_GATES,
+    Bounds,
+    CurrentRecord,
+    PiArrays,
+    SpeedArrays,
+    SpeedRecord,
+    TractionArrays,
+    plant_arrays,
+    run_current_ticks,
+    run_speed_ticks,
+)
 from halfev_ros.model.plant import kernel as K
 from halfev_ros.model.plant.layout import AUX_FZ_FRONT, AUX_SLIP, AUX_TIRE_FORCE, N_PHASES
-from halfev_ros.model.plant.system import Plant
-from halfev_ros.sim.controller import hall_of_code, laws_of, new_law, role_law_params
+from halfev_ros.model.plant.system import Plant, initial_conditions
 
 COL = {name: i for i, name in enumerate(PLANT_STATE_LABELS)}
+F64 = npt.NDArray[np.float64]
+
+
+class CurrentSignals(NamedTuple):
+    """A run's current-loop signals, one row per current tick."""
+    t: F64                          # s
+    hall: npt.NDArray[np.int64]     # packed Hall codes
+    currents: F64                   # A, [ia, ib, ic]
+    duty: F64
+    gates: F64                      # [S1, S2, S3, S1', S2', S3']
 
 
 @dataclass
 class Result:
     """Trajectory of one run. Speed-loop arrays have one row per speed tick (time ``t``)."""
     scenario: Scenario
-    config: object
-    t: np.ndarray                       # s, speed-loop tick times
-    state: np.ndarray                   # plant_state values per speed tick
-    speed_ref: np.ndarray               # m/s
-    current_ref: np.ndarray             # A, the speed PI's
-    energy: dict                        # J, integrals at the end of the run
-    y_final: np.ndarray
-    current_t: np.ndarray = None        # s, current-loop tick times
-    hall: np.ndarray = None             # packed Hall codes
-    currents: np.ndarray = None         # A, [ia, ib, ic] per current tick
-    duty: np.ndarray = None
-    gates: np.ndarray = None
+    config: Config
+    t: F64                              # s, speed-loop tick times
+    state: F64                          # plant_state values per speed tick
+    speed_ref: F64                      # m/s
+    current_ref: F64                    # A, the speed PI's
+    energy: dict[str, float]            # J, integrals at the end of the run
+    y_final: F64
+    current_t: F64 | None = None        # s, current-loop tick times
+    hall: npt.NDArray[np.int64] | None = None   # packed Hall codes
+    currents: F64 | None = None         # A, [ia, ib, ic] per current tick
+    duty: F64 | None = None
+    gates: F64 | None = None
     wall_time: float = 0.0
-    meta: dict = field(default_factory=dict)
-    labels: tuple = PLANT_STATE_LABELS  # names of the state columns (Plant.state_labels)
-    traction_ref: np.ndarray = None     # A, the traction control's (when enabled)
+    meta: dict[str, Any] = field(default_factory=dict)
+    labels: tuple[str, ...] = PLANT_STATE_LABELS  # names of the state columns
+    traction_ref: F64 | None = None     # A, the traction control's (when enabled)
     # plant_state values at the end of the run (time ``duration``): the last speed-loop
     # period's means (dc_power, ...), which no tick row holds; the plant publishes it last
-    final_state: np.ndarray = None
+    final_state: F64 | None = None
+
+    def current_signals(self) -> CurrentSignals | None:
+        """(current_t, hall, currents, duty, gates) when the run kept the current-loop
+        signals (``record_current``), else None."""
+        if (self.current_t is None or self.hall is None or self.currents is None
+                or self.duty is None or self.gates is None):
+            return None
+        return CurrentSignals(self.current_t, self.hall, self.currents, self.duty, self.gates)
 
     @property
-    def published_state(self):
+    def published_state(self) -> F64:
         """The plant_state rows the plant publishes (and a bag holds): every speed tick's and,
         when the run has one, the end-of-run row."""
         if self.final_state is None:
             return self.state
         return np.vstack([self.state, self.final_state[None, :]])
 
-    def column(self, name):
+    def column(self, name: str) -> F64:
+        """The plant_state column ``name`` (one value per speed tick)."""
         if self.labels is PLANT_STATE_LABELS:
             return self.state[:, COL[name]]
         return self.state[:, self.labels.index(name)]
 
     @property
-    def duration(self):
+    def duration(self) -> float:
+        """Sim time [s] the run covers (its speed ticks' span plus one period)."""
         return self.t[-1] + (self.t[1] - self.t[0] if len(self.t) > 1 else 0.0)
 
 
-def speed_pi_values(config):
+def speed_pi_values(config: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
     """The speed_pi parameters of ``config`` with the feedforward gain resolved
     (``speed.feedforward_gain``), as the graph passes them to the node."""
     values = dict(config["speed_pi"])
@@ -88,7 +122,7 @@ def speed_pi_values(config):
     return values
 
 
-def traction_values(config):
+def traction_values(config: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
     """The traction parameters of ``config`` with the plant's tire model (the estimated
     target's curve), as the graph passes them to the node."""
     values = dict(config["traction"])
@@ -110,6 +144,9 @@ class _Recording:
         self.currents = np.zeros((n_cur, N_PHASES))
         self.duty = np.zeros(n_cur)
         self.gates = np.zeros((n_cur, N_GATES))
+        # the compiled calls' views of the same arrays
+        self.current = CurrentRecord(self.hall, self.currents, self.duty, self.gates, record)
+        self.speed = SpeedRecord(self.speed_ref, self.state, self.current_ref, self.traction_ref)
 
 
 class _Loop:
@@ -138,7 +175,7 @@ class _Loop:
         # sets them)
         self.spi.reset(self.i0)
         self.cpi.reset(self.u0)
-        # laws of the user's (sim.controller) in place of the built-in ones
+        # laws of the user's (halfev_ros.laws) in place of the built-in ones
         self.laws = self._new_laws(laws_of(controller))
         self.speed_law = self.laws.get("speed_pi")
         self.traction_law = self.laws.get("traction")
@@ -155,15 +192,24 @@ class _Loop:
         # state zero at the first tick as in the commutation node
         # (op, os) of the compiled calls, or (None, None): the six-step decoder, compiled
         # without the law
-        self.law = (None, None)
+        self.law: tuple[F64, F64] | tuple[None, None] = (None, None)
         if config["commutation"]["overlap"]:
             self.law = (overlap_parameters(vals["emf_constant"], vals["phase_resistance"],
                                            vals["phase_inductance"], vals["pole_pairs"],
                                            self.period_ns / 1e9, vals["dc_voltage"]),
                         np.zeros(N_OVERLAP_STATE))
+        # the argument groups of the compiled calls (views of the arrays above; the plant's
+        # are taken at each call: its environment vector changes)
+        self.cpi_arrays = PiArrays(self.cpi.state, self.cpi.p)
+        self.speed_arrays = SpeedArrays(PiArrays(self.spi.state, self.spi.p), self.speed.sp,
+                                        self.speed.state)
+        self.traction_arrays = TractionArrays(self.traction is not None,
+                                              PiArrays(self._tc.pi.state, self._tc.pi.p),
+                                              self._tc.tp)
+        self.bounds = Bounds(self.radius, self.max_current, self.max_speed)
 
     def _new_laws(self, classes):
-        """{role: sim.controller.Law} of the user's law classes, reset with their params."""
+        """{role: laws.Law} of the user's law classes, reset with their params."""
         if "traction" in classes and self.traction is None:
             raise ConfigError("controller traction=...: traction is off in this run "
                               "(set traction.enabled=true)")
@@ -189,8 +235,7 @@ class _Loop:
         """No faults: the speed ticks from ``j`` up to the next segment start (or ``j_end``)
         in one compiled call, the driver's references one scenario call per speed tick;
         returns the next speed tick."""
-        plant, spi, cpi, scenario = self.plant, self.spi, self.cpi, self.scenario
-        speed = self.speed
+        plant, scenario = self.plant, self.scenario
         segment = scenario.segment_index(self.tick_time(j))
         jj = j
         while jj < j_end:
@@ -199,13 +244,9 @@ class _Loop:
                 break
             rec.speed_ref[jj] = scenario.speed_ref(t_j)
             jj += 1
-        bad_at = run_speed_ticks(plant.y, plant.p, plant.env, plant.aux, plant.dc_mark_ns,
-                                 plant.dc_mark_energy, spi.state, spi.p, speed.sp, speed.state,
-                                 self.traction is not None, self._tc.pi.state, self._tc.pi.p,
-                                 self._tc.tp, cpi.state, cpi.p, rec.speed_ref, self.radius, j,
-                                 jj, self.n_ratio, self.period_ns, rec.state, rec.current_ref,
-                                 rec.traction_ref, rec.hall, rec.currents, rec.duty, rec.gates,
-                                 rec.record, self.max_current, self.max_speed, *self.law)
+        bad_at = run_speed_ticks(plant_arrays(plant), self.speed_arrays, self.traction_arrays,
+                                 self.cpi_arrays, (j, jj), self.n_ratio, self.period_ns,
+                                 rec.speed, rec.current, self.bounds, *self.law)
         if bad_at >= 0:
             jj = bad_at + 1
         plant.tick_index = jj * self.n_ratio
@@ -248,13 +289,10 @@ class _Loop:
         if self.current_law is not None or self.commutation_law is not None:
             _law_current_ticks(self, i_ref, k0, rec)
         elif self.sensor is None:
-            run_current_ticks(plant.y, plant.p, plant.env, self.cpi.state, self.cpi.p, i_ref, k0,
-                              n, self.period_ns, rec.hall, rec.currents, rec.duty, rec.gates,
-                              k0 if rec.record else 0, rec.record, *self.law)
+            run_current_ticks(plant_arrays(plant), self.cpi_arrays, i_ref, k0, n, self.period_ns,
+                              rec.current, k0 if rec.record else 0, *self.law)
         else:
-            _faulted_current_ticks(plant, self.cpi, self.sensor, i_ref, k0, n, self.period_ns,
-                                   rec.hall, rec.currents, rec.duty, rec.gates, rec.record,
-                                   *self.law)
+            _faulted_current_ticks(self, i_ref, k0, rec)
         plant.tick_index = (j + 1) * n
         return j + 1
 
@@ -270,13 +308,15 @@ class _Loop:
                 f"state [ia, ib, ic, theta, w, V, x] = {y[K.Y_IA:K.Y_X + 1].tolist()}")
 
 
-def run(config, scenario, duration=None, record_current=True, progress=None, controller=None):
+def run(config: Config, scenario: Scenario, duration: float | None = None,
+        record_current: bool = True, progress: Callable[[float, int], object] | None = None,
+        controller: type | Mapping[str, type] | None = None) -> Result:
     """Simulate ``scenario`` with ``config``; returns a :class:`Result`.
 
     :param duration: sim time [s], default the scenario's duration
     :param record_current: keep the current-loop signals (hall, currents, duty, gates)
     :param progress: optional callable(t, result_so_far_index) called about 10 times
-    :param controller: a speed_pi law class (:mod:`halfev_ros.sim.controller`), or
+    :param controller: a speed_pi law class (:mod:`halfev_ros.laws`), or
         {role: class} (any role of contract.ROLES), in place of the built-in laws; such a run
         goes tick by tick from Python (slower: the current loop too with a current_pi or
         commutation law); without one the compiled path is untouched
@@ -322,8 +362,7 @@ def _result(loop, rec, n_speed, labels, wall):
     return res
 
 
-def _faulted_current_ticks(plant, cpi, sensor, i_ref, k0, n, period_ns, hall, cur, duty, gates,
-                           rec, op=None, os=None):
+def _faulted_current_ticks(loop, i_ref, k0, rec):
     """The current-loop ticks of one speed tick while a sensor fault is active.
 
     The same compiled functions as :func:`run_current_ticks`, called from
@@ -332,10 +371,13 @@ def _faulted_current_ticks(plant, cpi, sensor, i_ref, k0, n, period_ns, hall, cu
     Recorded Hall codes and currents are the reported ones; with ``op`` and ``os``
     the overlap law commutes on them too, as the commutation node does.
     """
+    plant, cpi, sensor, (op, os) = loop.plant, loop.cpi, loop.sensor, loop.law
+    hall, cur, duty, gates = rec.hall, rec.currents, rec.duty, rec.gates
     y, p, env = plant.y, plant.p, plant.env
     g = np.empty(N_GATES)
+    period_ns = loop.period_ns
     dt = period_ns / 1e9
-    for jj in range(n):
+    for jj in range(loop.n_ratio):
         k = k0 + jj
         code = sensor.code(K.sensor_hall(y, p))
         ia, ib, ic = sensor.currents(y[K.Y_IA], y[K.Y_IB], y[K.Y_IC])
@@ -344,7 +386,7 @@ def _faulted_current_ticks(plant, cpi, sensor, i_ref, k0, n, period_ns, hall, cu
             decode_gates(code, u, g)
         else:
             overlap_gates(code, u, ia, ib, ic, g, op, os)
-        if rec:
+        if rec.record:
             hall[k] = code
             cur[k, 0] = ia
             cur[k, 1] = ib
@@ -394,10 +436,13 @@ def _law_current_ticks(loop, i_ref, k0, rec):
         K.advance(y, p, env, g, (k * period_ns) / 1e9, dt)
 
 
-def write_npz(res, path):
-    arrays = {"t": res.t, "plant_state": res.state, "speed_ref": res.speed_ref,
-              "current_ref": res.current_ref, "plant_state_labels": np.array(res.labels)}
-    if res.currents is not None:
-        arrays.update(current_t=res.current_t, hall=res.hall.astype(np.uint8),
-                      phase_currents=res.currents, duty=res.duty, gates=res.gates)
-    np.savez_compressed(path, **arrays)
+def write_npz(res: Result, path: str | os.PathLike[str]) -> None:
+    """The arrays of ``res`` as a compressed ``.npz`` file at ``path``."""
+    arrays: dict[str, npt.NDArray[Any]] = {
+        "t": res.t, "plant_state": res.state, "speed_ref": res.speed_ref,
+        "current_ref": res.current_ref, "plant_state_labels": np.array(res.labels)}
+    signals = res.current_signals()
+    if signals is not None:
+        arrays.update(current_t=signals.t, hall=signals.hall.astype(np.uint8),
+                      phase_currents=signals.currents, duty=signals.duty, gates=signals.gates)
+    np.savez_compressed(path, **arrays)  # type: ignore[arg-type]  # numpy's stub: allow_pickle

@@ -2,56 +2,15 @@
 # SPDX-License-Identifier: Apache-2.0
 """The plant kernel: inverter + BLDC motor + wheel/tire + chassis, integrated per control tick.
 
-The state ``y``, parameter ``p`` and environment ``env`` vectors are laid out in
-:mod:`.layout` (state: phase currents, wheel angle and speed, vehicle speed and
-distance, energy integrals, and the three-wheeler's extra wheel states); their
-names stay importable from here for the kernel's users (``K.NY``, ``K.Y_W``, ...).
-
-Electrical model (docs/model.md sec. 1-2). The inverter (:mod:`.inverter`) sets
-which phases conduct and each connected phase's terminal voltage ``a_k*Vdc``; the
-star point follows from the connected set C (the sum of connected currents is 0)::
-
-    v_n = sum_{k in C} (a_k*Vdc - e_k) / |C|
-    Lc*di_k/dt = a_k*Vdc - Rs*i_k - e_k - v_n        (k in C; 0 for a floating phase)
-    i_dc = sum_{k in C} a_k*i_k                      (upper switches and upper diodes)
-
-When a freewheeling current reaches zero inside a step, the step is split at
-the crossing (linear interpolation of the current), the current is set to
-exactly zero and the phase floats for the rest of the step. After every step
-``ia + ib + ic`` is projected back to zero on the connected phases, so the
-sum cannot drift over millions of commutations.
-
-Mechanics of each layout: ``half_ev`` in :mod:`.chassis` (docs/model.md sec. 3-4),
-``three_wheeler`` in :mod:`.drivetrain` (sec. 7; there ``theta_m`` and ``w`` are the
-differential carrier's angle and speed and the motor constants in ``p`` are
-carrier-referred, so the electrical equations are the same code for every layout),
-and ``motor_bench``, the motor on a test bench, here: ``J*dw/dt = Te - T_load - B*w``
-with the load torque from the environment. The three-wheeler's four extra states are
-integrated only in that layout (loop bounds ``_n_extra``), so the other layouts
-execute exactly the arithmetic they did without them.
-
-Integration (docs/model.md sec. 8): classical RK4 with a fixed step of at most
-``integration_step`` (averaged inverter) or at most min(integration_step,
-1/(20*f_pwm)) between the carrier events (switching inverter, :func:`.inverter.pwm_events`).
-The conduction pattern is fixed within a step; all is deterministic.
-
-Scheme ``rk4_midpoint_forces`` (default) evaluates the road forces (tire force with the
-implicit load transfer, aero, rolling) once per step at the second stage and holds them
-over all four: ``k1`` is formed with the previous step's forces (kept in the state,
-``Y_HELD``), the midpoint state ``y + h/2*k1`` gives the forces, ``k1``'s mechanical and
-energy rates are formed again with them. The force integral is the midpoint rule, so the
-mechanical coupling is second order at the cost of one force evaluation per step.
-``rk4_step_forces`` holds the first stage's forces (first order in the coupling); full
-RK4 (``rk4``) evaluates them at every stage, the reference scheme. Measured figures:
-docs/model.md sec. 8 (test/test_integration_order.py).
-
-Compilation: the right-hand side, the mechanics dispatch with the half-vehicle
-mechanics, and the conduction decision are inlined by numba (``inline="always"``); the
-smaller pieces they call (phase-current rates, power rates, the held-force rates, the
-inverter's leg and diode decisions, the zero-crossing search) are plain compiled calls,
-which measured faster than forcing numba's IR inlining on them (by about 15 % per tick
-on the paper scenario).
-Neither changes a result: no fast-math, so every float operation keeps its order.
+The vectors are laid out in :mod:`.layout` (their names stay importable from here,
+``K.NY``, ``K.Y_W``, ...). Per step the inverter sets which phases conduct, the star
+point follows from the connected set, a freewheeling current that reaches zero splits
+the step, and ``ia + ib + ic`` is projected back to zero after every step. Integration
+is classical RK4 with a fixed step (split at the carrier events with the switching
+inverter); scheme ``rk4_midpoint_forces`` (default) holds the road forces of the second
+stage over the step. No fast-math: every float operation keeps its order, so runs are
+deterministic. Equations, schemes and compilation notes: docs/model.md sec. 1-2, 8 and
+docs/modules.md, "kernel.py".
 """
 
 import math
@@ -68,6 +27,7 @@ from halfev_ros.model.plant.drivetrain import (
     three_wheeler_rates,
 )
 from halfev_ros.model.plant.inverter import (
+    SHOOT_THROUGH_MARGIN,
     carrier_switch_states,
     conduction,
     first_zero_crossing,
@@ -338,10 +298,12 @@ def _stage(y, h, k, tmp, n_extra):
 
 
 @njit(cache=True, error_model="numpy")
-def _rk4(y, p, env, a, conn, n_conn, h, out, k1, k2, k3, k4, tmp, mech):
-    """One classical RK4 step of ``h`` [s] into ``out``. Scheme ``rk4_step_forces`` evaluates
+def _rk4(y, p, env, a, conn, n_conn, h, out, stages, mech):
+    """One classical RK4 step of ``h`` [s] into ``out``; ``stages`` holds the work vectors
+    (k1, k2, k3, k4, tmp). Scheme ``rk4_step_forces`` evaluates
     the road forces at the first stage only and holds them over the step; scheme
     ``rk4_midpoint_forces`` evaluates them at the second stage (module docstring)."""
+    k1, k2, k3, k4, tmp = stages
     scheme = p[P_SCHEME]
     full = scheme == SCHEME_RK4
     n_extra = _n_extra(p)
@@ -397,11 +359,7 @@ def _advance_fixed(y, p, env, up, lo, duration, h_max, ws, conn):
     h = duration / n
     a = ws[WS_STEP, 0:N_PHASES]
     y1 = ws[WS_Y1]
-    k1 = ws[WS_K1]
-    k2 = ws[WS_K2]
-    k3 = ws[WS_K3]
-    k4 = ws[WS_K4]
-    tmp = ws[WS_TMP]
+    stages = (ws[WS_K1], ws[WS_K2], ws[WS_K3], ws[WS_K4], ws[WS_TMP])
     mech = ws[WS_STEP, WS_MECH:WS_MECH + NMECH]
     vdc = env[ENV_VDC]
     n_state = Y_EXTRA + _n_extra(p)
@@ -409,14 +367,14 @@ def _advance_fixed(y, p, env, up, lo, duration, h_max, ws, conn):
         left = h
         for _split in range(N_PHASES + 1):   # at most one split per phase
             n_conn = conduction(y, p, up, lo, vdc, p[P_POLES] * y[Y_THETA], y[Y_W], a, conn)
-            _rk4(y, p, env, a, conn, n_conn, left, y1, k1, k2, k3, k4, tmp, mech)
+            _rk4(y, p, env, a, conn, n_conn, left, y1, stages, mech)
             # a freewheeling current that reaches zero inside the step: split the step there
             crossed, frac = first_zero_crossing(y, y1, up, lo, conn)
             done = left
             if crossed >= 0:
                 done = left * frac
                 if done > 0.0:
-                    _rk4(y, p, env, a, conn, n_conn, done, y1, k1, k2, k3, k4, tmp, mech)
+                    _rk4(y, p, env, a, conn, n_conn, done, y1, stages, mech)
                 y1[Y_IA + crossed] = 0.0
                 conn[crossed] = False
             _project_currents(y1, conn)
@@ -487,7 +445,8 @@ def advance_checked(y, p, env, gates, t0, duration, s1, s2, s3, s1n, s2n, s3n):
     if not (0.0 <= s1 <= 1.0 and 0.0 <= s2 <= 1.0 and 0.0 <= s3 <= 1.0
             and 0.0 <= s1n <= 1.0 and 0.0 <= s2n <= 1.0 and 0.0 <= s3n <= 1.0):
         return -1
-    if s1 + s1n > 1.0 + 1e-12 or s2 + s2n > 1.0 + 1e-12 or s3 + s3n > 1.0 + 1e-12:
+    limit = 1.0 + SHOOT_THROUGH_MARGIN
+    if s1 + s1n > limit or s2 + s2n > limit or s3 + s3n > limit:
         return -2
     gates[0] = s1
     gates[1] = s2

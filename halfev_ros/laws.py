@@ -2,51 +2,33 @@
 # SPDX-License-Identifier: Apache-2.0
 """A role's control law as a plain Python class, run offline in place of the built-in one.
 
-A *law* is any class with two methods (docs/testing.md, "The same controller offline")::
-
-    class MySpeedController:
-        def reset(self, params):      # once before the first tick: the role's parameters
-            ...
-        def step(self, inputs):       # once per tick of the role's loop -> the role's output
-            return current_ref_A
-
-Every role of :data:`halfev_ros.contract.ROLES` takes one; :data:`LAW_ROLES` lists per role
-the keys of ``inputs``, the output and the loop (docs/testing.md gives units and params):
-
-- ``driver`` (speed loop): ``time`` [s], ``position`` [rad], ``velocity`` [rad/s], ``effort``
-  [N m] of ``wheel_state`` (tuples, one value per wheel) -> ``speed_ref`` [m/s]; params: the
-  driver section, ``dt``, ``scenario`` (its name) and ``speed_ref`` (the scenario's reference,
-  a callable t [s] -> m/s);
-- ``speed_pi``: ``speed_ref`` [m/s], ``vehicle_speed`` [m/s], ``wheel_speed`` [rad/s] ->
-  ``current_ref`` [A]; params: the speed_pi section (``feedforward_gain`` resolved), the steady
-  start's ``initial_integral`` [A], ``dt``;
-- ``traction`` (with ``traction.enabled``): ``current_ref`` [A], ``wheel_speed`` [rad/s],
-  ``vehicle_speed`` [m/s] -> ``traction_ref`` [A];
-- ``current_pi`` (current loop): ``hall`` (HA, HB, HC), ``hall_code`` (4 HA + 2 HB + HC),
-  ``phase_currents`` (ia, ib, ic) [A], ``current_ref`` [A] (the reference it follows: the
-  latest speed-loop one, traction_ref with traction control) -> ``duty`` in [-1, 1] or NaN
-  (:data:`halfev_ros.contract.OPEN_BRIDGE`); params: the current_pi section,
-  ``initial_integral``, ``reference_topic``, ``dt``;
-- ``commutation`` (current loop): ``hall``, ``hall_code``, ``duty`` (and ``phase_currents``
-  with ``commutation.overlap``) -> the six ``gates`` [S1, S2, S3, S1', S2', S3'] in [0, 1]
-  without shoot-through; params: the commutation section, the plant's machine constants, ``dt``.
-
-``halfev-sim --controller ROLE=pkg.module:Class`` and a sweep's ``base.controller`` run
-laws in the offline runner (:mod:`halfev_ros.sim.runner`);
-``halfev_ros.testing.controller_node`` wraps the same class into a node for the graph.
-Both call it through :class:`Law` with the same values in the same order, so both give the
-same trajectory. A law that raises or answers what its role cannot take stops the run with
-one :class:`LawError` line (exit status 1); one that does not load is a ConfigError (2).
+A *law* is any class with ``reset(params)`` (once, the role's parameters) and
+``step(inputs)`` (once per tick of the role's loop, returns the role's output); every
+role of :data:`halfev_ros.contract.ROLES` takes one and :data:`LAW_ROLES` lists per role
+the keys of ``inputs``, the output and the loop (docs/testing.md, "The same controller
+offline", gives units and params). The offline runner (:mod:`halfev_ros.sim.runner`) and
+the graph (``halfev_ros.testing.controller_node``) both call it through :class:`Law` with
+the same values in the same order, so both give the same trajectory. A law that raises or
+answers what its role cannot take stops the run with one :class:`LawError` line (exit
+status 1); one that does not load is a ConfigError (2). More: docs/modules.md, "laws.py".
 """
+
+from __future__ import annotations
 
 import importlib
 import inspect
 import math
 import numbers
+from collections.abc import Iterable, Mapping
+from typing import TYPE_CHECKING, Any
 
 from halfev_ros.config.params import OVERLAP_PLANT_KEYS, ConfigError, loop_ratio, tick_period_ns
 from halfev_ros.contract import ROLE_NAMES
 from halfev_ros.errors import UserError
+from halfev_ros.model.plant.inverter import N_GATES, gates_problem
+
+if TYPE_CHECKING:
+    from halfev_ros.config.scenario import Scenario
 
 # Every role's law: the keys of one tick's ``inputs`` (commutation: ``phase_currents`` with
 # the overlap law only), its output and its loop.
@@ -63,9 +45,6 @@ LAW_ROLES = {
                     "output": "gates", "loop": "current"},
 }
 assert tuple(sorted(LAW_ROLES)) == tuple(sorted(ROLE_NAMES))
-N_GATES = 6
-# upper + lower duty of a leg may exceed 1 by rounding only (as the plant checks it)
-SHOOT_THROUGH_TOLERANCE = 1e-12
 
 
 class LawError(UserError):
@@ -75,7 +54,7 @@ class LawError(UserError):
     exit_code = 1
 
 
-def parse_controller(text):
+def parse_controller(text: str | None) -> tuple[str, str]:
     """``ROLE=pkg.module:Class`` -> (role, "pkg.module:Class"); ConfigError when malformed."""
     role, sep, target = (text or "").partition("=")
     if not sep or not role or ":" not in target:
@@ -87,7 +66,7 @@ def parse_controller(text):
     return role, target
 
 
-def parse_controllers(texts):
+def parse_controllers(texts: str | Iterable[str] | None) -> dict[str, str]:
     """{role: "pkg.module:Class"} of ``ROLE=pkg.module:Class`` texts, each may list several
     comma-separated (``speed_pi=a.b:C,driver=d.e:F``); ConfigError on a malformed one or a
     role given twice."""
@@ -101,7 +80,7 @@ def parse_controllers(texts):
     return out
 
 
-def load_law_class(target):
+def load_law_class(target: str) -> type:
     """Import ``pkg.module:Class``; ConfigError naming what is missing."""
     module_name, _, name = target.partition(":")
     try:
@@ -116,7 +95,7 @@ def load_law_class(target):
     return cls
 
 
-def check_law_class(cls, what=None):
+def check_law_class(cls: object, what: str | None = None) -> type:
     """Refuse a class without the law's ``reset(params)`` and ``step(inputs)``."""
     what = what or getattr(cls, "__name__", repr(cls))
     if not inspect.isclass(cls):
@@ -128,11 +107,12 @@ def check_law_class(cls, what=None):
     return cls
 
 
-def _speed_dt(section):
+def _speed_dt(section: Mapping[str, Any]) -> float:
     return loop_ratio(section) * tick_period_ns(section) / 1e9
 
 
-def law_params(role, section, initial_integral=None):
+def law_params(role: str, section: Mapping[str, Any],
+               initial_integral: float | None = None) -> dict[str, Any]:
     """The ``params`` a law of ``role`` gets at ``reset``: the role's parameters as the
     built-in node has them (``section``; speed_pi: the feedforward gain resolved), the steady
     start's ``initial_integral`` [A] (speed_pi) and ``dt`` [s], the period of its loop."""
@@ -146,13 +126,14 @@ def law_params(role, section, initial_integral=None):
     return out
 
 
-def role_law_params(role, config, scenario):
+def role_law_params(role: str, config: Mapping[str, Mapping[str, Any]],
+                    scenario: Scenario) -> dict[str, Any]:
     """The ``params`` of a law of ``role`` in a run of ``config`` and ``scenario`` (offline
     and in the graph alike): :func:`law_params` of the role's section and what the built-in
     node is given besides (the steady start's integrals, the feedforward gain, the machine
     constants, the reference topic; the driver: the scenario's name and reference)."""
-    from halfev_ros.config.derived import initial_conditions
     from halfev_ros.model.control.speed import feedforward_gain
+    from halfev_ros.model.plant.system import initial_conditions
     section = dict(config[role])
     _, i0, u0 = initial_conditions(config["plant"], scenario, config["speed_pi"]["feedback"])
     if role == "speed_pi":
@@ -170,7 +151,7 @@ def role_law_params(role, config, scenario):
     return out
 
 
-def laws_of(controller):
+def laws_of(controller: type | Mapping[str, type] | None) -> dict[str, type]:
     """``{role: class}`` of a runner's ``controller`` argument: None, a class (speed_pi) or
     a mapping role -> class."""
     if controller is None:
@@ -183,26 +164,26 @@ def laws_of(controller):
     return {role: check_law_class(cls) for role, cls in laws.items()}
 
 
-def laws_of_spec(text):
+def laws_of_spec(text: str | None) -> dict[str, type] | None:
     """{role: class} of ``ROLE=pkg.module:Class[,ROLE=...]`` (None: no law)."""
     if not text:
         return None
     return {role: load_law_class(target) for role, target in parse_controllers(text).items()}
 
 
-def hall_inputs(bits):
+def hall_inputs(bits: Iterable[int]) -> tuple[tuple[int, int, int], int]:
     """(``hall`` (HA, HB, HC), ``hall_code`` 4 HA + 2 HB + HC) of the three Hall bits."""
     a, b, c = (int(x) for x in bits)
     return (a, b, c), 4 * a + 2 * b + c
 
 
-def hall_of_code(code):
+def hall_of_code(code: int) -> tuple[tuple[int, int, int], int]:
     """(``hall``, ``hall_code``) of a packed Hall code 0..7 (the plant publishes its bits)."""
     code = int(code)
     return ((code >> 2) & 1, (code >> 1) & 1, code & 1), code
 
 
-def _number(value):
+def _number(value: Any) -> float | None:
     """``value`` as a float if it is a real number (not a string, None or a sequence)."""
     if isinstance(value, numbers.Real) and not isinstance(value, bool):
         return float(value)
@@ -211,27 +192,25 @@ def _number(value):
     return None
 
 
-def _scalar(value, finite=True):
+def _scalar(value: object, finite: bool = True) -> float | None:
     x = _number(value)
     if x is None or (finite and not math.isfinite(x)):
         return None
     return x
 
 
-def _duty(value):
+def _duty(value: object) -> float | None:
     u = _scalar(value, finite=False)
     if u is None or not (u != u or -1.0 <= u <= 1.0):   # NaN: the open bridge
         return None
     return u
 
 
-def _gates(value):
+def _gates(value: Any) -> list[float] | None:
     if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != N_GATES:
         return None
-    g = [_scalar(x) for x in value]
-    if any(x is None or not 0.0 <= x <= 1.0 for x in g):
-        return None
-    if any(g[i] + g[i + 3] > 1.0 + SHOOT_THROUGH_TOLERANCE for i in range(3)):
+    g = [x for x in (_scalar(v) for v in value) if x is not None]   # finite numbers only
+    if len(g) != N_GATES or gates_problem(g) is not None:
         return None
     return g
 
@@ -249,7 +228,7 @@ OUTPUTS = {
 }
 
 
-def _one_line(exc):
+def _one_line(exc: BaseException) -> str:
     text = " ".join(str(exc).split())
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
@@ -262,7 +241,7 @@ class Law:
     raises :class:`LawError` with one line naming the law, the role, the tick and sim time.
     """
 
-    def __init__(self, cls, role, params, period_ns):
+    def __init__(self, cls: type, role: str, params: Mapping[str, Any], period_ns: int):
         self.role, self.period_ns = role, int(period_ns)
         self.name = getattr(cls, "__name__", repr(cls))
         self.tick = 0
@@ -278,13 +257,13 @@ class Law:
             raise LawError(f"controller {self.name} (role {role}): reset() raised "
                            f"{_one_line(exc)}") from None
 
-    def _where(self):
+    def _where(self) -> str:
         loop = LAW_ROLES[self.role]["loop"]
         t = self.tick * self.period_ns / 1e9
         return (f"controller {self.name} (role {self.role}) at {loop} tick {self.tick} "
                 f"(t = {t:.6f} s)")
 
-    def step(self, inputs):
+    def step(self, inputs: Mapping[str, Any]) -> Any:
         """The law's answer to one tick's ``inputs``, checked (a float; gates: a list of 6)."""
         try:
             value = self.law.step(inputs)
@@ -300,13 +279,13 @@ class Law:
         return out
 
 
-def law_period_ns(role, section):
+def law_period_ns(role: str, section: Mapping[str, Any]) -> int:
     """The period [ns] of the loop of ``role`` (its ticks' spacing in sim time)."""
     period = tick_period_ns(section)
     return period * loop_ratio(section) if LAW_ROLES[role]["loop"] == "speed" else period
 
 
-def new_law(cls, params, role="speed_pi"):
+def new_law(cls: type, params: Mapping[str, Any], role: str = "speed_pi") -> Law:
     """A :class:`Law` of the class ``cls`` in ``role``, reset with ``params`` (which hold the
     loop rates, as every section does)."""
     return Law(cls, role, params, law_period_ns(role, params))
