@@ -16,7 +16,7 @@ topic (the n-th ``hall`` belongs with the n-th ``phase_currents``).
 import importlib
 from collections.abc import Collection, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 from halfev_ros.model.plant.layout import PLANT_STATE, PLANT_STATE_LABELS  # noqa: F401
 
@@ -260,7 +260,13 @@ ROLE_NAMES = tuple(ROLES)
 DEFAULT_SETTINGS = {"feedback": "wheel", "overlap": False, "traction": False}
 
 
-def role_settings(config: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
+class NodeSections(Protocol):
+    """Parameters by node: a ``config.Config`` or a plain ``{node: {name: value}}``."""
+
+    def __getitem__(self, node: str, /) -> Mapping[str, Any]: ...
+
+
+def role_settings(config: NodeSections) -> dict[str, Any]:
     """The input-selecting settings of a run's parameters (a ``Config`` or its sections)."""
     return {"feedback": config["speed_pi"]["feedback"],
             "overlap": bool(config["commutation"]["overlap"]),

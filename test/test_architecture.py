@@ -68,11 +68,22 @@ def _modules():
         yield "halfev_ros" + "".join("." + p for p in parts), path
 
 
-def _imports(name, path):
-    """Absolute names of everything ``path`` (module ``name``) imports."""
+def _checker_only(tree):
+    """The import statements under ``if TYPE_CHECKING:``: read by the type checker only."""
+    return {id(n) for block in ast.walk(tree) if isinstance(block, ast.If)
+            and getattr(block.test, "id", getattr(block.test, "attr", "")) == "TYPE_CHECKING"
+            for stmt in block.body for n in ast.walk(stmt)}
+
+
+def _imports(name, path, runtime=False):
+    """Absolute names of everything ``path`` (module ``name``) imports; with ``runtime``,
+    only what it imports when it runs (not the type checker's imports)."""
     tree = ast.parse(path.read_text(encoding="utf-8"))
     package = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
+    skip = _checker_only(tree) if runtime else set()
     for node in ast.walk(tree):
+        if id(node) in skip:
+            continue
         if isinstance(node, ast.Import):
             for alias in node.names:
                 yield alias.name
@@ -99,9 +110,9 @@ def _layer(name):
 MODULES = dict(_modules())
 
 
-def _internal_edges():
+def _internal_edges(runtime=False):
     for name, path in MODULES.items():
-        for target in _imports(name, path):
+        for target in _imports(name, path, runtime):
             if target.startswith("halfev_ros.") and target in MODULES and target != name:
                 yield name, target
 
@@ -144,8 +155,9 @@ def test_model_knows_nothing_of_ros_or_the_package_above_it():
 
 
 def test_no_import_cycles():
+    # a cycle is one at run time: the checker's imports under TYPE_CHECKING make none
     graph = {}
-    for src, dst in _internal_edges():
+    for src, dst in _internal_edges(runtime=True):
         graph.setdefault(src, set()).add(dst)
     state, cycles = {}, []
 

@@ -24,6 +24,7 @@ from halfev_ros.config.params import (
     section_matches,
 )
 from halfev_ros.config.scenario import Scenario
+from halfev_ros.contract import NodeSections
 from halfev_ros.model.control.speed import feedforward_gain
 from halfev_ros.model.plant.system import initial_conditions
 
@@ -50,7 +51,7 @@ DERIVE_FROM = {
 }
 
 
-def derived_values(config: Mapping[str, Mapping[str, Any]],
+def derived_values(config: NodeSections,
                    scenario: Scenario) -> dict[str, dict[str, Any]]:
     """{node: {parameter: value}} of the :data:`DERIVED` parameters for ``config`` (validated
     node sections, ``config[node]``) and ``scenario``."""

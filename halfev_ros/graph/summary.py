@@ -47,7 +47,7 @@ def bag_summary(path: str, ns: str, config: Config, scenario: Scenario,
     r = float(config["plant"]["wheel_radius"])
     dist = float(every["position"][-1] - every["position"][0]) if n else 0.0
     duration = float(t[-1] - t[0]) + 1.0 / float(config["plant"]["speed_loop_rate"]) if n else 0.0
-    out = {
+    out: dict[str, Any] = {
         "scenario": scenario.name,
         "duration_s": duration,
         "distance_m": dist,

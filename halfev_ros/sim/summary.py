@@ -142,7 +142,7 @@ def _overshoot(span, v):
     return None
 
 
-def tracking_metrics(t: F64, speed: F64, wheel_speed: F64, speed_ref: F64, slip: F64,
+def tracking_metrics(t: F64, speed: F64, wheel_speed: F64, speed_ref: F64 | None, slip: F64,
                      spans: Sequence[Span], settle: float = SETTLE_S, dc_power: F64 | None = None,
                      missing: float | None = math.nan, no_overshoot: float | None = 0.0,
                      span_fields: bool = False) -> list[dict[str, Any]]:
