@@ -103,8 +103,9 @@ class Check:
         executor.add_node(node)
         arrivals = []
         try:
-            pubs: dict[str, Any] = {t: node.create_publisher(contract.msg_class(contract.TOPIC_BY_NAME[t].type),
-                                             t, TICK_QOS) for t in self.inputs}
+            pubs: dict[str, Any] = {
+                t: node.create_publisher(contract.msg_class(contract.TOPIC_BY_NAME[t].type),
+                                         t, TICK_QOS) for t in self.inputs}
             for topic in self.outputs:
                 node.create_subscription(contract.msg_class(contract.TOPIC_BY_NAME[topic].type),
                                          topic, lambda _m: arrivals.append(time.monotonic()),
