@@ -9,6 +9,7 @@ Options mirror the replay node's ROS parameters (``ros2 run halfev_ros replay
 import argparse
 import os
 import sys
+import time
 from collections.abc import Sequence
 
 from rclpy.parameter import Parameter
@@ -20,6 +21,7 @@ from halfev_ros.tools.runargs import ToolParser
 
 # Default wait for subscribers [s]: longer than DDS discovery takes on one host.
 WAIT_DEFAULT = 2.0
+CLIENT_DRAIN_S = 2.0   # wall time [s] the served clients get for the queued tail before the end
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -114,6 +116,9 @@ def replay_foxglove(ns: argparse.Namespace, parser: ToolParser) -> int:
             sent = serve_bag(view, ns.bag, ns.rate, ns.current_rate, ns.start_offset)
             if not ns.loop:
                 break
+        # the server sends from its own queue: closing at once would drop what a client
+        # has not yet been sent (the bag's last messages on a loaded machine)
+        time.sleep(CLIENT_DRAIN_S)
         print(f"halfev-replay: served {sent} messages", flush=True)
     except KeyboardInterrupt:
         print("halfev-replay: interrupted", file=sys.stderr)
