@@ -6,7 +6,7 @@ The speed PI's ramp feedforward gain, both PI's initial integrals (the steady
 start at the scenario's initial speed) and the plant's steady start (the speed
 the loop regulates). One computation for the launcher
 (:mod:`halfev_ros.graph.params`), the offline runner and each node started on
-its own (:mod:`halfev_ros.nodes.common`), so a graph wired by hand with
+its own (:mod:`halfev_ros.nodes.base`), so a graph wired by hand with
 ``config/<vehicle>.yaml`` runs the controller ``halfev-launch`` runs. No ROS
 imports here.
 """

@@ -91,7 +91,7 @@ class Check:
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
 
-        from halfev_ros.nodes.common import TICK_QOS
+        from halfev_ros.nodes.qos import TICK_QOS
         context = Context()
         rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
         node = rclpy.create_node("halfev_check", namespace=self.ns, context=context,

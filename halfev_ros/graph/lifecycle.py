@@ -76,7 +76,7 @@ def bring_up_in_process(nodes, external=None, user=None):
     steps += [("activate", by_name[f].trigger_activate if f in by_name else
                _user_trigger(f, *user[f], "activate") if f in user else None, f)
               for f in activation_order(list(by_name) + list(external) + list(user), roles)]
-    from halfev_ros.nodes.common import SUCCESS
+    from halfev_ros.nodes.base import SUCCESS
     manager = LifecycleManager(list(external)) if external else None
     try:
         _run_steps(steps, by_name, manager, SUCCESS)

@@ -27,13 +27,16 @@ import signal
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 
 from halfev_ros.errors import EXIT_INTERRUPTED, UserError  # noqa: F401 - importers' name
 from halfev_ros.graph.lifecycle import BringUpError, LifecycleManager
 from halfev_ros.graph.params import graph_nodes, node_fqn, write_params_file
 from halfev_ros.graph.refused import discard_refused_bags
+from halfev_ros.nodes.signals import (  # noqa: F401 - importers' names
+    StopOnSignal,
+    raise_interrupt,
+)
 
 # Plant settle time [s] after its graph is connected: other processes' writers may match
 # a moment after this one's (node_parameters' start_delay for a run with processes).
@@ -57,43 +60,6 @@ def executable(node):
     except Exception:  # noqa: BLE001 - not installed: run from the source tree
         pass
     return [sys.executable, "-m", f"halfev_ros.nodes.{node}"]
-
-
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
-
-
-def raise_interrupt():
-    """An ``on_signal`` of :class:`StopOnSignal`: SIGTERM (or an ignored SIGINT) interrupts
-    like Ctrl-C does."""
-    raise KeyboardInterrupt
-
-
-class StopOnSignal:
-    """Context manager: SIGINT and SIGTERM set :attr:`requested` (the signal number) instead
-    of interrupting whatever runs (a bag write, a node starting). ``on_signal()`` is called
-    in the handler too (it may raise, e.g. KeyboardInterrupt before a graph exists).
-    Outside the main thread (where Python cannot take signals) it does nothing."""
-
-    def __init__(self, on_signal=None):
-        self.requested = None
-        self.on_signal = on_signal
-        self._previous = {}
-
-    def _handle(self, signum, frame):
-        self.requested = signum
-        if self.on_signal is not None:
-            self.on_signal()
-
-    def __enter__(self):
-        if threading.current_thread() is threading.main_thread():
-            for sig in STOP_SIGNALS:
-                self._previous[sig] = signal.signal(sig, self._handle)
-        return self
-
-    def __exit__(self, *exc):
-        for sig, handler in self._previous.items():
-            signal.signal(sig, handler)
-        return False
 
 
 PR_SET_PDEATHSIG = 1  # prctl(2) option: a signal for this process when its parent dies

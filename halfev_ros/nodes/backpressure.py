@@ -13,10 +13,11 @@ stops with an error naming the topic and its readers.
 """
 
 import time
+from collections.abc import Callable
+from typing import Any
 
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-
-from halfev_ros.nodes.common import raw_publish
+from rclpy.publisher import Publisher
 
 WARN_AFTER = 2.0      # s of waiting before the first "waiting for" message
 WARN_PERIOD = 5.0     # s between two such messages
@@ -51,6 +52,18 @@ def named_readers(node, topic, tries=10, pause=0.1):
         time.sleep(pause)
         who = readers(node, topic)
     return who
+
+
+def raw_publish(publisher: Publisher) -> Callable[[Any], None]:
+    """A function publishing serialized bytes on ``publisher`` with the least Python overhead.
+
+    ``Publisher.publish`` type-checks every call; the graph's hot path only
+    sends bytes, so it calls the handle's ``publish_raw`` directly where this
+    rclpy has it (nodes are destroyed only after spinning has stopped).
+    """
+    handle = getattr(publisher, "handle", None)
+    fast = getattr(handle, "publish_raw", None)
+    return fast if callable(fast) else publisher.publish
 
 
 def held_publish(node, publisher, topic):

@@ -19,129 +19,110 @@ passes). In lockstep the n-th ``hall``, ``duty`` and ``phase_currents`` then for
 in paced mode the latest currents go with each ``hall``.
 """
 
+import functools
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
 import numpy as np
 from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
 
 from halfev_ros.config.params import tick_period_ns
 from halfev_ros.contract import OPEN_BRIDGE
-from halfev_ros.io.cdr.topics import duty_from_bytes, gates_bytes, hall_code_from_bytes
+from halfev_ros.io.cdr.topics import duty_from_bytes, gates_bytes
 from halfev_ros.model.control.commutation import (
     N_OVERLAP_STATE,
     decode_gates,
     overlap_gates,
     overlap_parameters,
 )
-from halfev_ros.nodes.backpressure import held_publish
-from halfev_ros.nodes.common import TICK_QOS, HalfevNode, main_for
-from halfev_ros.nodes.decode import float64_data, uint8_data
-from halfev_ros.nodes.guard import InputGuard
-from halfev_ros.nodes.lockstep import Lockstep
-from halfev_ros.nodes.pinning import ProducerPins
-from halfev_ros.nodes.ready import OutputsMatched, controller_schema, declare_external_roles
+from halfev_ros.nodes.decode import float64_data
+from halfev_ros.nodes.process import main_for
+from halfev_ros.nodes.tick import Input, TickNode, hall_decoder
 
 
-class CommutationNode(HalfevNode):
+class CommutationNode(TickNode):
+    """Six-step (or overlapping) commutation of the duty by the Hall code."""
+
     node_name = "commutation"
-    schema_name = "commutation"
+    output = ("gates", Float64MultiArray)
     safe_output = "all six switches off"
+    safe_bytes = gates_bytes(*(0.0,) * 6)
 
-    def __init__(self, **kwargs):
-        super().__init__("commutation", controller_schema(),
-                         **kwargs)
-        self.external_roles = declare_external_roles(self)   # readers at activation
-
-    def configure(self):
-        v = self.values
-        self.lockstep = v["mode"] == "lockstep"
+    def configure_law(self, v: Mapping[str, Any]) -> None:
         self.overlap = v["overlap"]
-        if self.overlap:   # tick n: the n-th hall, duty and phase_currents
-            self.ticks = Lockstep(self.step_overlap, ("hall", "duty", "phase_currents"))
-            self.put_currents = self.ticks.input("phase_currents")
+        if self.overlap:
             self.op = overlap_parameters(v["emf_constant"], v["phase_resistance"],
                                          v["phase_inductance"], v["pole_pairs"],
                                          tick_period_ns(v) / 1e9, v["dc_voltage"])
             self.os = np.zeros(N_OVERLAP_STATE)   # the law's state: zero at the first tick
-            self.currents = (0.0, 0.0, 0.0)
-            # compile (or load) before the first tick, so no tick waits for it
-            overlap_gates(4, 0.0, 0.0, 0.0, 0.0, np.zeros(6), self.op,
+        self.gates = np.zeros(6)
+
+    def stepper(self) -> Callable[..., None]:
+        return self.step_overlap if self.overlap else self.step
+
+    def warm_up(self) -> None:
+        if self.overlap:
+            overlap_gates(4, 0.0, 0.0, 0.0, 0.0, np.zeros(6), self.op.copy(),
                           np.zeros(N_OVERLAP_STATE))
         else:
-            self.ticks = Lockstep(self.step, ("hall", "duty"))
-        self.put_hall, self.put_duty = self.ticks.input("hall"), self.ticks.input("duty")
-        self.guard = InputGuard(self)
-        self.code = 0
-        self.u = OPEN_BRIDGE   # paced: the bridge stays open until a duty arrives
-        self.gates = np.zeros(6)
-        self.pub = self.create_publisher(Float64MultiArray, "gates", TICK_QOS)
-        self._publish = held_publish(self, self.pub, "gates")
-        self.ready = OutputsMatched(self, {"gates": self.pub}, self.values["extra_subscribers"])
-        self.pins = ProducerPins(self, self.lockstep)
-        self.pins.subscribe(UInt8MultiArray, "hall", self.on_hall)
-        self.pins.subscribe(Float64, "duty", self.on_duty)
-        if self.overlap:
-            self.pins.subscribe(Float64MultiArray, "phase_currents", self.on_currents)
-        if self.lockstep:
-            self.guard.watch(self.ticks, self._missing, self.values["input_timeout"])
+            decode_gates(4, 0.0, np.zeros(6))
 
-    def activate(self):
-        self.ready.wait(self.values["activate_timeout"])
-        if self.overlap and self.activations:   # the ticks while inactive went unseen
+    def tick_inputs(self) -> Sequence[Input]:
+        # tick n: the n-th hall and duty (and phase_currents with overlap); paced: each hall
+        # with the latest duty (the bridge open until one arrives) and currents
+        inputs = [Input("hall", UInt8MultiArray, hall_decoder(self.guard), trigger=True),
+                  Input("duty", Float64, self._duty, initial=OPEN_BRIDGE)]
+        if self.overlap:
+            inputs.append(Input("phase_currents", Float64MultiArray, self.guard.phase_currents,
+                                initial=(0.0, 0.0, 0.0)))
+        return inputs
+
+    def step(self, code: int, u: float) -> None:
+        """One tick: the six switch duties of (Hall code, duty) on ``gates`` (inactive: all
+        off)."""
+        if self.active:
+            gates = self.gates
+            decode_gates(code, u, gates)
+            self.publish(gates_bytes(*gates.tolist()))
+        else:
+            self.answer_safe()
+
+    def step_overlap(self, code: int, u: float, currents: tuple[float, float, float]) -> None:
+        """One tick with the overlap law: the six switch duties of (Hall code, duty, phase
+        currents [A]) on ``gates`` (inactive: all off)."""
+        if self.active:
+            gates = self.gates
+            ia, ib, ic = currents
+            overlap_gates(code, u, ia, ib, ic, gates, self.op, self.os)
+            self.publish(gates_bytes(*gates.tolist()))
+        else:
+            self.answer_safe()
+
+    def reactivate(self) -> None:
+        if self.overlap:   # the ticks while inactive went unseen
             self.os[:] = 0.0
 
-    def deactivate(self):
+    def deactivate(self) -> None:
         self.gates[:] = 0.0   # every switch off until activated again
 
-    def on_values_changed(self, values):
-        self.pins.update_validity()
-
-    def answers_allowed(self, topic):
+    def answers_allowed(self, topic: str) -> int | None:
         """Conformance of a user's node upstream: ``duty`` messages allowed so far, one per
         current tick begun (at most one beyond those answered here)."""
         return self.ticks.tick + 1 if topic == "duty" else None
 
-    def answer_floor(self, topic):
+    def answer_floor(self, topic: str) -> str | None:
         """The input of a user's current_pi's tick that this node reads too: no duty of tick
         n is older than the n-th ``hall`` (:meth:`halfev_ros.nodes.pinning.ProducerPins.
         _conformance`)."""
         return "hall" if topic == "duty" else None
 
-    @property
-    def tick(self):
-        """Lockstep ticks answered so far."""
-        return self.ticks.tick
-
-    def _missing(self):
-        if not self.ticks.ready("hall"):
-            return "hall", "plant"
-        if self.overlap and not self.ticks.ready("phase_currents"):
-            return "phase_currents", "plant"
-        return "duty", "current_pi"
-
-    # receive -> decode (one lookup or unpack; anything else through the guard, which applies
-    # the safe value and counts the rejection) -> the tick's pairing, or the latest value (paced)
-    def on_hall(self, data):
-        code = hall_code_from_bytes(data)
-        if code is None:
-            code = self.guard.hall_code(uint8_data(data))
-        if self.lockstep:
-            self.put_hall(code)
-            return
-        self.code = code
-        if self.overlap:
-            self.step_overlap(code, self.u, self.currents)
-        else:
-            self.step(code, self.u)
-
-    def on_duty(self, data):
+    def _duty(self, data: bytes) -> float:
         u = duty_from_bytes(data)
         if u is None or not -1.0 <= u <= 1.0:   # (NaN fails the comparison too)
             u = self._unusual_duty(data)
-        if self.lockstep:
-            self.put_duty(u)
-        else:
-            self.u = u
+        return u
 
-    def _unusual_duty(self, data):
+    def _unusual_duty(self, data: bytes) -> float:
         """NaN: the open-bridge command, taken as sent; anything else that is not a duty in
         [-1, 1] is rejected (counted, WARN) and opens the bridge as well."""
         u = float64_data(data)
@@ -149,37 +130,8 @@ class CommutationNode(HalfevNode):
             return OPEN_BRIDGE
         return self.guard.scalar(u, "duty", OPEN_BRIDGE, -1.0, 1.0)
 
-    def on_currents(self, data):
-        currents = self.guard.phase_currents(data)
-        if self.lockstep:
-            self.put_currents(currents)
-        else:
-            self.currents = currents
 
-    def step(self, code, u):
-        """One tick: the six switch duties of (Hall code, duty) on ``gates`` (inactive: all
-        off)."""
-        gates = self.gates
-        if self.active:
-            decode_gates(code, u, gates)
-        else:
-            self.inactive_ticks += 1
-        self._publish(gates_bytes(*gates.tolist()))
-
-    def step_overlap(self, code, u, currents):
-        """One tick with the overlap law: the six switch duties of (Hall code, duty, phase
-        currents [A]) on ``gates`` (inactive: all off)."""
-        gates = self.gates
-        if self.active:
-            ia, ib, ic = currents
-            overlap_gates(code, u, ia, ib, ic, gates, self.op, self.os)
-        else:
-            self.inactive_ticks += 1
-        self._publish(gates_bytes(*gates.tolist()))
-
-
-def main(args=None):
-    return main_for(CommutationNode, args)
+main = functools.partial(main_for, CommutationNode)   # the node executable's main(args=None)
 
 
 if __name__ == "__main__":

@@ -21,10 +21,13 @@ from halfev_ros.config.params import Spec
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.io.cdr.message import float64_bytes
 from halfev_ros.nodes.backpressure import held_publish
-from halfev_ros.nodes.common import TICK_QOS, HalfevNode, main_for, mode_spec
+from halfev_ros.nodes.base import HalfevNode
 from halfev_ros.nodes.decode import header_stamp_ns
 from halfev_ros.nodes.guard import InputGuard
+from halfev_ros.nodes.parameters import mode_spec
 from halfev_ros.nodes.pinning import ProducerPins, tick_io_schema
+from halfev_ros.nodes.process import main_for
+from halfev_ros.nodes.qos import TICK_QOS
 from halfev_ros.nodes.ready import OutputsMatched, declare_external_roles, lifecycle_schema
 
 DRIVER_PARAMS = {

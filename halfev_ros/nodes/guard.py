@@ -32,6 +32,8 @@ outputs that waited for a stalled reader (:mod:`halfev_ros.nodes.backpressure`).
 import contextlib
 import math
 import time
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any, Protocol
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -41,6 +43,9 @@ from halfev_ros.io import diagnostics as D
 from halfev_ros.io.cdr.topics import phase_currents_from_bytes
 from halfev_ros.nodes.decode import float64_array_data
 from halfev_ros.nodes.qos import event_publisher
+
+if TYPE_CHECKING:
+    from halfev_ros.nodes.base import HalfevNode
 
 LOG_PERIOD = 2.0   # s between two log messages about the same kind of message and topic
 PUBLISH_PERIOD = 1.0     # s of wall time between two statuses when nothing changes
@@ -56,7 +61,32 @@ KINDS = {"foreign": "from a foreign publisher, dropped", "lost": "lost (sequence
          "held_back": "held back by a stalled reader, sent late"}
 
 
-def _expects(topic):
+class WaitingInputs(Protocol):
+    """What the lockstep watchdog reads of a node's pairing (:class:`~halfev_ros.nodes.
+    lockstep.Lockstep`): the ticks run and the values waiting for their partners."""
+
+    @property
+    def tick(self) -> int: ...
+
+    def lengths(self) -> tuple[int, ...]: ...
+
+    def pending(self) -> dict[str, int]: ...
+
+
+class Producers(Protocol):
+    """What the guard reads of a node's pinned producers (:class:`~halfev_ros.nodes.pinning.
+    ProducerPins`): to name a producer and to report them on ``/diagnostics``."""
+
+    pinned: dict[str, tuple[bytes, str]]
+
+    def publishers_of(self, topic: str) -> dict[bytes, str]: ...
+
+    def foreign_names(self, topic: str) -> list[str]: ...
+
+    def diagnostics(self) -> dict[str, Any]: ...
+
+
+def _expects(topic: str) -> str:
     """What the role producing ``topic`` answers, for the watchdog's line ('' for none)."""
     from halfev_ros import contract
     role = contract.producer_role(topic)
@@ -64,15 +94,18 @@ def _expects(topic):
 
 
 class InputGuard:
-    def __init__(self, node):
+    """Checks of one node's inputs, its rejection counts and faults, its ``/diagnostics``."""
+
+    def __init__(self, node: "HalfevNode") -> None:
         self.node = node
-        self.rejected = {}
-        self.dropped = {}      # kind -> {topic: messages}, see the module docstring
-        self.faults = []
-        self.pins = None       # the node's ProducerPins, if any
-        self._logged = {}      # (kind, topic) -> monotonic time [s] of its last log message
+        self.rejected: dict[str, int] = {}
+        self.dropped: dict[str, dict[str, int]] = {}   # kind -> {topic: messages}, see above
+        self.faults: list[str] = []
+        self.pins: Producers | None = None   # the node's pinned producers (attach_pins)
+        self._logged: dict[tuple[str, str], float] = {}   # (kind, topic) -> its last log [s]
         self._dirty = False
-        self.extra = None      # optional callable -> dict of node fields for every diagnostics
+        # optional callable -> dict of node fields for every diagnostics
+        self.extra: Callable[[], dict[str, Any]] | None = None
         self._last_published = -math.inf   # monotonic time [s] of the last status
         self.diag_pub = event_publisher(node, DiagnosticArray, D.TOPIC, DIAGNOSTICS_QOS)
         # a callback without arguments: rclpy hands a TimerInfo to one that takes one
@@ -83,15 +116,20 @@ class InputGuard:
             # the last status (ERROR with the reason when the node failed) goes out as it stops
             done.add_done_callback(lambda _future: self.publish_diagnostics(force=True))
 
+    def attach_pins(self, pins: Producers) -> None:
+        """The node's pinned producers: counted here, named by the watchdog, reported."""
+        self.pins = pins
+
     # ---- checks -------------------------------------------------------------------------
-    def reject(self, topic, reason):
+    def reject(self, topic: str, reason: str) -> None:
+        """A rejected message of ``topic`` (its safe value applied): counted, logged."""
         self.rejected[topic] = self.rejected.get(topic, 0) + 1
         self._dirty = True
         if self._log_due(("rejected", topic)):
             self.node.get_logger().warning(f"rejected a '{topic}' message: {reason} (safe value "
                                            f"applied; {self.rejected[topic]} so far)")
 
-    def count(self, kind, topic, n=1):
+    def count(self, kind: str, topic: str, n: int = 1) -> None:
         """``n`` messages of ``topic`` dropped before the node (``kind``: foreign, lost, ...)."""
         per_topic = self.dropped.setdefault(kind, {})
         per_topic[topic] = per_topic.get(topic, 0) + n
@@ -100,7 +138,7 @@ class InputGuard:
             self.node.get_logger().warning(f"'{topic}': {n} message(s) {KINDS.get(kind, kind)} "
                                            f"({per_topic[topic]} so far)")
 
-    def _log_due(self, key):
+    def _log_due(self, key: tuple[str, str]) -> bool:
         """At most one message per ``key`` every LOG_PERIOD [s] (a flood must not cost a log
         call per message: rclpy's own throttle inspects the caller's frame every time)."""
         now = time.monotonic()
@@ -109,24 +147,24 @@ class InputGuard:
         self._logged[key] = now
         return True
 
-    def mark(self):
+    def mark(self) -> None:
         """Something worth a fresh diagnostics message happened (e.g. a fault cleared)."""
         self._dirty = True
 
-    def fault(self, text):
+    def fault(self, text: str) -> None:
         """A fault of the run: kept (every one goes out on ``/diagnostics``) and logged."""
         self.faults.append(text)
         self._dirty = True
         self.node.get_logger().error(text)
 
-    def error_throttled(self, key, text):
+    def error_throttled(self, key: str, text: str) -> None:
         """Log ``text`` as an error at most once per LOG_PERIOD for ``key`` (a repeated event
         whose every occurrence the node counts itself); marks a change."""
         self._dirty = True
         if self._log_due(("error", key)):
             self.node.get_logger().error(text)
 
-    def hall_code(self, d):
+    def hall_code(self, d: Sequence[int] | None) -> int:
         """Packed Hall code of [HA, HB, HC]; 0 (invalid: all switches off) if malformed."""
         if d is None:
             self.reject("hall", "malformed message")
@@ -140,17 +178,18 @@ class InputGuard:
                         "switches off")
         return code
 
-    def phase_currents(self, data):
+    def phase_currents(self, data: bytes) -> tuple[float, float, float]:
         """(ia, ib, ic) [A] of a ``phase_currents`` message: one unpack of the usual layout,
         anything else (another layout, a non-finite value) through :meth:`vector`, which
         applies the safe zeros and counts the rejection."""
         currents = phase_currents_from_bytes(data)
         if currents is None or (currents[0] + currents[1] + currents[2]) * 0.0 != 0.0:
-            currents = self.vector(float64_array_data(data, 3), "phase_currents", 3,
-                                   (0.0, 0.0, 0.0))
+            d = self.vector(float64_array_data(data, 3), "phase_currents", 3, (0.0, 0.0, 0.0))
+            return d[0], d[1], d[2]
         return currents
 
-    def vector(self, d, topic, n, safe):
+    def vector(self, d: Sequence[float] | None, topic: str, n: int, safe: Sequence[float],
+               ) -> Sequence[float]:
         """``d`` if it holds ``n`` finite values, else ``safe`` (counted and reported)."""
         if d is None:
             self.reject(topic, "malformed message")
@@ -164,7 +203,8 @@ class InputGuard:
             return safe
         return d
 
-    def scalar(self, x, topic, safe, lo=-math.inf, hi=math.inf):
+    def scalar(self, x: float | None, topic: str, safe: float, lo: float = -math.inf,
+               hi: float = math.inf) -> float:
         """``x`` if finite and within [lo, hi], else ``safe`` (counted and reported)."""
         if x is None:
             self.reject(topic, "malformed message")
@@ -177,7 +217,8 @@ class InputGuard:
     # ---- lockstep watchdog ---------------------------------------------------------------
     WATCH_PERIOD = 0.25  # s
 
-    def watch(self, queues, missing, timeout):
+    def watch(self, queues: WaitingInputs, missing: Callable[[], tuple[str, str]],
+              timeout: float) -> None:
         """Stop the node if inputs wait longer than ``timeout`` [s] for their partner.
 
         Nothing is noted per message: every input either lengthens a queue or
@@ -188,16 +229,16 @@ class InputGuard:
         self._queues = queues
         self._missing = missing
         self._timeout = timeout
-        self._seen = None
-        self._since = None
-        self._checked = None
+        self._seen: tuple[int, tuple[int, ...]] | None = None
+        self._since = 0.0
+        self._checked: float | None = None
         self.node.create_timer(self.WATCH_PERIOD, self._check, clock=self.node.steady_clock)
 
-    def _check(self):
+    def _check(self) -> None:
         if self.node.finished:
             return
         now = self.node.now_steady()
-        seen = (getattr(self.node, "tick", 0), self._queues.lengths())
+        seen = (self._queues.tick, self._queues.lengths())
         late = self._checked is not None and now - self._checked > 4 * self.WATCH_PERIOD
         self._checked = now
         if seen != self._seen or late or not self._queues.pending():
@@ -206,26 +247,27 @@ class InputGuard:
             return
         if now - self._since > self._timeout:
             topic, producer = self._missing()
-            tick = getattr(self.node, "tick", "?")
+            tick = self._queues.tick
             self.node.fail(f"lockstep: no '{topic}' message from {self._producer(topic, producer)}"
                            f" for tick {tick} within {self._timeout:g} s (input_timeout; "
                            f"waiting inputs: {self._queues.pending()})" + _expects(topic))
 
-    def _producer(self, topic, producer):
+    def _producer(self, topic: str, producer: str) -> str:
         """The producer to name: the pinned one (a user's node in its role's place), else the
         topic's publisher in the graph, else the contract's node."""
         pins = self.pins
         if pins is not None:
             if topic in pins.pinned:
                 return f"node {pins.pinned[topic][1]}"
-            names = sorted(set(pins._publishers(topic).values()))
+            names = sorted(set(pins.publishers_of(topic).values()))
             if names:
                 return "node " + ", ".join(names)
         return f"node '{producer}'"
 
-    def diagnostics(self):
+    def diagnostics(self) -> dict[str, Any]:
         """The diagnostics payload now (a dict; every fault, none left out)."""
-        out = {"node": self.node.get_fully_qualified_name(), "rejected": dict(self.rejected),
+        out: dict[str, Any] = {"node": self.node.get_fully_qualified_name(),
+                               "rejected": dict(self.rejected),
                "faults": list(self.faults)}
         out.update({kind: dict(per_topic) for kind, per_topic in self.dropped.items()})
         if self.pins is not None:
@@ -237,7 +279,7 @@ class InputGuard:
             out.update(self.extra())
         return out
 
-    def status(self):
+    def status(self) -> DiagnosticStatus:
         """The node's ``diagnostic_msgs/DiagnosticStatus`` now."""
         payload = self.diagnostics()
         level, message = D.status_level(payload, getattr(self.node, "failure", None))
@@ -247,7 +289,7 @@ class InputGuard:
             message=message, hardware_id=D.hardware_id(node.get_namespace()),
             values=[KeyValue(key=k, value=v) for k, v in D.key_values(payload)])
 
-    def stamp(self):
+    def stamp(self) -> Time:
         """The sim time now: every ``/diagnostics`` stamp of the graph is on one clock. The
         plant (no ``use_sim_time``: it makes the sim time) gives its own (``sim_stamp``),
         the other nodes their clock under ``use_sim_time`` (the plant's ``/clock``)."""
@@ -257,7 +299,7 @@ class InputGuard:
         except Exception:  # noqa: BLE001 - a node being destroyed: no stamp
             return Time()
 
-    def publish_diagnostics(self, force=False):
+    def publish_diagnostics(self, force: bool = False) -> None:
         """Publish the status when something changed (at most every PUBLISH_MIN_GAP) and
         every PUBLISH_PERIOD anyway; ``force``: now."""
         now = time.monotonic()

@@ -23,7 +23,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
 
 from halfev_ros.config.params import loop_ratio
-from halfev_ros.nodes.common import TICK_QOS
+from halfev_ros.nodes.qos import TICK_QOS
 from halfev_ros.sim.controller import LAW_ROLES, LawError, hall_inputs, new_law
 
 

@@ -25,10 +25,37 @@ callback here accepts both.
 import inspect
 import time
 from collections import deque
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+
+from rclpy.node import Node
+from rclpy.subscription import Subscription
 
 from halfev_ros import contract
 from halfev_ros.nodes.backpressure import output_timeout_spec
-from halfev_ros.nodes.common import TICK_QOS
+from halfev_ros.nodes.qos import TICK_QOS
+
+if TYPE_CHECKING:
+    from halfev_ros.config.params import Spec
+    from halfev_ros.nodes.base import HalfevNode
+
+Handle = Callable[[Any], None]
+
+
+class Report(Protocol):
+    """Where dropped messages are counted and faults told (a node's guard)."""
+
+    def count(self, kind: str, topic: str, n: int = 1) -> None: ...
+
+    def fault(self, text: str) -> None: ...
+
+
+@runtime_checkable
+class Ticking(Protocol):
+    """A node that counts its ticks (named when a message is lost)."""
+
+    @property
+    def tick(self) -> int: ...
 
 # rclpy looks at the callback's signature to decide whether it takes the MessageInfo
 _WITH_INFO = inspect.Signature([
@@ -39,7 +66,7 @@ _NEVER = object()   # a pin no gid equals: every message takes the checked path
 VALIDITY_PERIODS = 2.0   # a tick input is valid for two periods of its loop (paced mode)
 
 
-def tick_io_schema():
+def tick_io_schema() -> dict[str, "Spec"]:
     """The parameters of every node with tick inputs and outputs: the pace and an input's
     validity (paced mode), the longest wait for a stalled reader."""
     from halfev_ros.config.params import Spec
@@ -54,23 +81,24 @@ def tick_io_schema():
     }
 
 
-def paced_validity(node):
+def paced_validity(node: "HalfevNode") -> Callable[[str], float]:
     """``validity(topic)`` [s] of wall time under the parameter values of the paced ``node``."""
-    def validity(topic):
+    def validity(topic: str) -> float:
         values = node.values
         loop_rate = values[contract.TICK_LOOP[topic] + "_loop_rate"]
         return values["input_validity"] / (loop_rate * values["rate"])
     return validity
 
 
-def gid_hex(gid):
+def gid_hex(gid: Any) -> str:
+    """The hex form of a publisher gid (any bytes-like)."""
     return bytes(gid).hex()
 
 
 class ProducerPins:
     """The pinned producers of one node's tick subscriptions.
 
-    :param node: the :class:`halfev_ros.nodes.common.HalfevNode` (its ``guard`` counts).
+    :param node: the :class:`halfev_ros.nodes.base.HalfevNode` (its ``guard`` counts).
     :param lockstep: a sequence gap stops the run; otherwise (paced) it is counted as lost
         and a message older than its validity (:func:`paced_validity`) is dropped.
     :param report: where drops are counted and faults told (``count(kind, topic, n)``,
@@ -78,20 +106,22 @@ class ProducerPins:
     :param validity: False: no age limit in paced mode either (e.g. a recorder).
     """
 
-    def __init__(self, node, lockstep, report=None, validity=True):
+    def __init__(self, node: "HalfevNode", lockstep: bool, report: Report | None = None,
+                 validity: bool = True) -> None:
         self.node = node
         self.lockstep = lockstep
         self.validity = None if lockstep or not validity else paced_validity(node)
-        self.max_age_ns = {}  # topic -> ns, paced mode only
-        self.pinned = {}      # topic -> (gid bytes, producer name)
-        self.first_seq = {}   # topic -> sequence number of the producer's first message here
-        self.foreign = {}     # topic -> {gid bytes: publisher name}
-        self._stampers = {}   # topic -> want_stamps(fn): its messages' source times to fn
-        self.report = node.guard if report is None else report
+        self.max_age_ns: dict[str, int] = {}  # topic -> ns, paced mode only
+        self.pinned: dict[str, tuple[bytes, str]] = {}   # topic -> (gid, producer name)
+        self.first_seq: dict[str, int] = {}   # topic -> sequence number of the first message
+        self.foreign: dict[str, dict[bytes, str]] = {}   # topic -> {gid: publisher name}
+        # topic -> want_stamps(fn): its messages' source times to fn
+        self._stampers: dict[str, Callable[[Callable[[Any], None]], int]] = {}
+        self.report: Report = node.guard if report is None else report
         if report is None:
-            node.guard.pins = self
+            node.guard.attach_pins(self)
 
-    def subscribe(self, msg_type, topic, handle):
+    def subscribe(self, msg_type: type, topic: str, handle: Handle) -> Subscription:
         """Subscribe ``handle(data)`` to the tick topic ``topic`` through its pinned producer."""
         producer = contract.TOPIC_BY_NAME[topic].source
         self.update_validity()
@@ -99,52 +129,35 @@ class ProducerPins:
                                              self.callback(topic, producer, handle),
                                              TICK_QOS, raw=True)
 
-    def update_validity(self):
+    def update_validity(self) -> None:
         """Re-read the validity of every topic (paced mode: the rate may change at run time)."""
         if self.validity is None:
             return
         for topic in contract.TICK_LOOP:
             self.max_age_ns[topic] = int(self.validity(topic) * 1e9)
 
-    def callback(self, topic, producer, handle):
+    def callback(self, topic: str, producer: str, handle: Handle) -> Callable[..., None]:
         """The subscription callback of ``topic`` (its producer: the node name ``producer``)
         that hands the bytes of the pinned producer's messages to ``handle(data)``."""
-        pin = None
-        real = None      # the pinned producer's gid (``pin`` is _NEVER on the checked path)
+        pin: object = None
+        real: object = None   # the pinned producer's gid (``pin`` is _NEVER on the checked path)
         expected = 0
         pins = self
         max_age = self.max_age_ns if self.validity is not None else None
         time_ns = time.time_ns
-        checked = None   # a user's producer: check(info) -> False to drop the message
-        stamp = None     # stamp(info): the source times of this topic, for a check elsewhere
+        checked: Callable[[Any], bool] | None = None   # a user's producer: False: drop it
+        # stamp(info): the source times of this topic, for a check elsewhere
+        stamp: Callable[[Any], None] | None = None
 
-        def take(data, info, seq):
-            nonlocal expected
-            if seq != expected and not pins._gap(topic, expected, seq):
-                if seq > expected:
-                    expected = seq + 1   # counted once: go on from here
-                return
-            expected = seq + 1
-            if max_age is not None and time_ns() - info["source_timestamp"] > max_age[topic]:
-                pins.report.count("stale", topic)
-                return
-            if stamp is not None:
-                stamp(info)
-            if checked is not None and not checked(info):
-                return
-            handle(data)
-
-        def callback(*args):
+        def callback(*args: Any) -> None:
             nonlocal pin, real, expected, checked
             data, info = args[0] if len(args) == 1 else args
             gid = info["publisher_gid"]["data"]
             seq = info["publication_sequence_number"]
-            if gid != pin:
-                # the checked path (a user's producer, or source times wanted) takes this rare
-                # branch on every message; our own producers keep the plain path below
-                if real is not None and gid == real:
-                    take(data, info, seq)
-                    return
+            # the checked path (a user's producer, or source times wanted) takes this rare
+            # branch on every message; our own producers keep the plain path
+            slow = gid != pin
+            if slow and (real is None or gid != real):
                 if pin is not None or not pins._admit(topic, producer, gid):
                     pins._reject(topic, gid)
                     return
@@ -152,10 +165,10 @@ class ProducerPins:
                 expected = seq
                 pins.first_seq[topic] = seq
                 checked = pins._conformance(topic, producer)
-                if checked is not None or stamp is not None:
+                if checked is None and stamp is None:
+                    slow = False
+                else:
                     pin = _NEVER
-                    take(data, info, seq)
-                    return
             if seq != expected and not pins._gap(topic, expected, seq):
                 if seq > expected:
                     expected = seq + 1   # counted once: go on from here
@@ -164,9 +177,14 @@ class ProducerPins:
             if max_age is not None and time_ns() - info["source_timestamp"] > max_age[topic]:
                 pins.report.count("stale", topic)
                 return
+            if slow:
+                if stamp is not None:
+                    stamp(info)
+                if checked is not None and not checked(info):
+                    return
             handle(data)
 
-        def want_stamps(fn):
+        def want_stamps(fn: Callable[[Any], None]) -> int:
             """From now on ``fn(info)`` for every taken message (the checked path); returns
             the messages taken before."""
             nonlocal stamp, pin
@@ -176,11 +194,11 @@ class ProducerPins:
             pin = _NEVER
             return expected - pins.first_seq[topic]
         self._stampers[topic] = want_stamps
-        callback.__signature__ = _WITH_INFO
+        callback.__signature__ = _WITH_INFO  # type: ignore[attr-defined]  # read by rclpy
         return callback
 
     # ---- the rare paths ----------------------------------------------------------------
-    def _conformance(self, topic, producer):
+    def _conformance(self, topic: str, producer: str) -> Callable[[Any], bool] | None:
         """The check of each message of ``topic`` when its pinned producer is not ours (a
         node of the user's in the producer's role), or None (ours: no cost on the hot path).
 
@@ -239,7 +257,8 @@ class ProducerPins:
             return True
         return check
 
-    def _floor(self, topic, fail):
+    def _floor(self, topic: str, fail: Callable[[int, str, int], None],
+               ) -> Callable[[int, int], bool] | None:
         """``floor(n, sent_ns)`` -> False when message ``n`` of ``topic`` was sent before the
         n-th message of the node's ``answer_floor(topic)`` (checked at once, or when that
         message comes); None when the node names no such input."""
@@ -272,7 +291,7 @@ class ProducerPins:
         inputs.extend([None] * self._stampers[source](on_input))
         return floor
 
-    def _stamp_answers(self, topic):
+    def _stamp_answers(self, topic: str) -> list[int] | None:
         """[wall time ns] of the node's latest message that lets the producer of ``topic``
         begin its next tick, kept up to date from now on; None when the node names none."""
         output = getattr(self.node, "answer_output", None)
@@ -283,21 +302,21 @@ class ProducerPins:
         inner = getattr(self.node, method)
         time_ns = time.time_ns
 
-        def stamped(*args, **kwargs):
+        def stamped(*args: Any, **kwargs: Any) -> Any:
             sent[0] = time_ns()   # before the message goes out: no answer to it is older
             return inner(*args, **kwargs)
         setattr(self.node, method, stamped)
         return sent
 
-    def _subscribes(self, name, topic):
+    def _subscribes(self, name: str, topic: str) -> bool:
         """Does the node ``name`` (fully qualified) subscribe ``topic`` (graph view now)?"""
         return any(f"{ep.node_namespace.rstrip('/')}/{ep.node_name}" == name
                    for ep in self.node.get_subscriptions_info_by_topic(self._full_name(topic)))
 
-    def _full_name(self, topic):
+    def _full_name(self, topic: str) -> str:
         return self.node.resolve_topic_name(topic)
 
-    def _publishers(self, topic):
+    def publishers_of(self, topic: str) -> dict[bytes, str]:
         """{gid bytes: "namespace/name"} of the topic's publishers in the graph now."""
         out = {}
         for ep in self.node.get_publishers_info_by_topic(self._full_name(topic)):
@@ -307,11 +326,11 @@ class ProducerPins:
             out[bytes(ep.endpoint_gid)] = f"{ns}/{ep.node_name}"
         return out
 
-    def _admit(self, topic, producer, gid):
+    def _admit(self, topic: str, producer: str, gid: Any) -> bool:
         """Pin ``gid`` as the producer of ``topic``? (Its first message.)"""
         if gid in self.foreign.get(topic, ()):
             return False
-        pubs = self._publishers(topic)
+        pubs = self.publishers_of(topic)
         own_ns = self.node.get_namespace().rstrip("/")
         expected = f"{own_ns}/{producer}"
         name = pubs.get(bytes(gid), UNKNOWN)
@@ -328,17 +347,17 @@ class ProducerPins:
                                     f"(gid {gid_hex(gid)})")
         return True
 
-    def _reject(self, topic, gid):
+    def _reject(self, topic: str, gid: Any) -> None:
         known = self.foreign.setdefault(topic, {})
         if gid not in known:
-            name = self._publishers(topic).get(bytes(gid), UNKNOWN)
+            name = self.publishers_of(topic).get(bytes(gid), UNKNOWN)
             known[gid] = name
             pinned = self.pinned.get(topic, (None, "?"))[1]
             self.report.fault(f"'{topic}': rejecting messages from a second publisher, "
                                   f"{name} (gid {gid_hex(gid)}); the producer is {pinned}")
         self.report.count("foreign", topic)
 
-    def _gap(self, topic, expected, seq):
+    def _gap(self, topic: str, expected: int, seq: int) -> bool:
         """A gap (or repeat) in the producer's sequence numbers; True to take the message."""
         name = self.pinned[topic][1]
         if seq < expected:
@@ -349,26 +368,26 @@ class ProducerPins:
         if self.lockstep:
             if self.node.finished:
                 return False   # the run has stopped already
-            tick = getattr(self.node, "tick", "?")
+            tick = self.node.tick if isinstance(self.node, Ticking) else "?"
             self.node.fail(f"lockstep: {lost} '{topic}' message(s) from {name} lost before "
                            f"tick {tick} (sequence number {seq}, expected {expected})")
             return False
         return True
 
-    def foreign_names(self, topic):
+    def foreign_names(self, topic: str) -> list[str]:
         """The foreign publishers of ``topic`` seen so far; names that had not reached this
         node when their first message came are looked up again."""
         known = self.foreign.get(topic, {})
         if UNKNOWN in known.values():
-            pubs = self._publishers(topic)
+            pubs = self.publishers_of(topic)
             for gid, name in known.items():
                 if name == UNKNOWN:
                     known[gid] = pubs.get(bytes(gid), UNKNOWN)
         return sorted(set(known.values()))
 
-    def diagnostics(self):
+    def diagnostics(self) -> dict[str, Any]:
         """The producers and foreign publishers per topic (for ``diagnostics``)."""
-        out = {"producers": {t: name for t, (_, name) in self.pinned.items()}}
+        out: dict[str, Any] = {"producers": {t: name for t, (_, name) in self.pinned.items()}}
         foreign = {t: self.foreign_names(t) for t in self.foreign}
         if foreign:
             out["foreign_publishers"] = foreign
@@ -409,25 +428,28 @@ class OwnNodes:
         (``handle`` not called, nothing counted as foreign); None: no such rule.
     """
 
-    def __init__(self, node, topic, report, claims, handle, stamp=lambda: None, skip=None):
+    def __init__(self, node: Node, topic: str, report: Report,
+                 claims: Callable[[Any], list[str] | None], handle: Callable[[Any, Any], None],
+                 stamp: Callable[[], Any] = lambda: None,
+                 skip: Callable[[str], bool] | None = None) -> None:
         self.node, self.topic, self.report = node, topic, report
         self.claims, self.handle, self.stamp, self.skip = claims, handle, stamp, skip
-        self.names = {}       # gid bytes -> fully qualified node name of the publisher
-        self.held = []        # (monotonic time, gid, data, stamp) of unnamed publishers
-        self.named = set()    # foreign publishers named in the log already
+        self.names: dict[bytes, str] = {}   # gid -> fully qualified node name of the publisher
+        self.held: list[tuple[float, bytes, Any, Any]] = []   # (time, gid, data, stamp)
+        self.named: set[bytes] = set()      # foreign publishers named in the log already
         self.foreign = 0
         self.skipped = 0      # messages of other vehicles' nodes passed over
 
-        def callback(*args):
+        def callback(*args: Any) -> None:
             data, info = args[0] if len(args) == 1 else args
             gid = bytes(info["publisher_gid"]["data"])
             if self.held:
                 self.service()
             self._decide(gid, data, self.stamp(), time.monotonic())
-        callback.__signature__ = _WITH_INFO
+        callback.__signature__ = _WITH_INFO  # type: ignore[attr-defined]  # read by rclpy
         self.callback = callback   # the subscription callback (raw, with the MessageInfo)
 
-    def _name(self, gid):
+    def _name(self, gid: bytes) -> str | None:
         name = self.names.get(gid)
         if name is None:
             for ep in self.node.get_publishers_info_by_topic(self.topic):
@@ -438,7 +460,7 @@ class OwnNodes:
             name = self.names.get(gid)
         return name
 
-    def _decide(self, gid, data, stamp, since):
+    def _decide(self, gid: bytes, data: Any, stamp: Any, since: float) -> None:
         name = self._name(gid)
         if name is None:
             if len(self.held) < HOLD_MAX and time.monotonic() - since < HOLD_TIME:
@@ -461,13 +483,13 @@ class OwnNodes:
             return
         self.handle(data, stamp)
 
-    def service(self):
+    def service(self) -> None:
         """Decide the held messages whose publisher's name has arrived (or is overdue)."""
         held, self.held = self.held, []
         for since, gid, data, stamp in held:
             self._decide(gid, data, stamp, since)
 
-    def _foreign(self, gid, name, why):
+    def _foreign(self, gid: bytes, name: str, why: str) -> None:
         self.foreign += 1
         if gid not in self.named:
             self.named.add(gid)
@@ -476,7 +498,7 @@ class OwnNodes:
         self.report.count("foreign", self.topic)
 
 
-def parameter_event_claims(data):
+def parameter_event_claims(data: Any) -> list[str] | None:
     """[node] a serialized rcl_interfaces/msg/ParameterEvent speaks for; None if unreadable."""
     from rcl_interfaces.msg import ParameterEvent
     from rclpy.serialization import deserialize_message
@@ -486,7 +508,7 @@ def parameter_event_claims(data):
         return None
 
 
-def diagnostics_claims(data):
+def diagnostics_claims(data: Any) -> list[str] | None:
     """The nodes (fully qualified) the statuses of a serialized DiagnosticArray speak for;
     None if unreadable or a status is not one of this package's (``halfev/...``)."""
     from diagnostic_msgs.msg import DiagnosticArray

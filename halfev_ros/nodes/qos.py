@@ -20,12 +20,22 @@ message naming the topic (exit status 2).
 
 import copy
 
-from rclpy.qos import QoSPolicyKind, ReliabilityPolicy
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSPolicyKind,
+    QoSProfile,
+    ReliabilityPolicy,
+)
 from rclpy.qos_overriding_options import InvalidQosOverridesError, QoSOverridingOptions
 
 from halfev_ros import contract
 from halfev_ros.config import params as P
 
+# Lockstep pairs messages by order: every tick topic is reliable and keeps all samples.
+TICK_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_ALL,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
 PREFIX = "qos_overrides."
 # The policies an event publisher lets a start-up parameter set.
 EVENT_POLICIES = (QoSPolicyKind.HISTORY, QoSPolicyKind.DEPTH, QoSPolicyKind.RELIABILITY,

@@ -34,8 +34,9 @@ import time
 
 from halfev_ros import contract
 from halfev_ros.config.params import Spec, timeout_spec
-from halfev_ros.nodes.common import TransitionError, mode_spec
-from halfev_ros.nodes.common import timeout_spec as input_timeout_spec
+from halfev_ros.nodes.base import TransitionError
+from halfev_ros.nodes.parameters import mode_spec
+from halfev_ros.nodes.parameters import timeout_spec as input_timeout_spec
 from halfev_ros.nodes.pinning import tick_io_schema
 
 POLL = 0.005   # s between two looks at the match counts

@@ -36,7 +36,7 @@ from halfev_ros import contract
 from halfev_ros.errors import EXIT_INTERRUPTED
 from halfev_ros.io import bag
 from halfev_ros.io.cdr.message import clock_bytes
-from halfev_ros.nodes.common import fit_override
+from halfev_ros.nodes.parameters import fit_override
 
 INPUT_TOPICS = tuple(t.name for t in contract.TOPICS if t.source == "driver")
 

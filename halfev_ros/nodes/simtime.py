@@ -16,7 +16,7 @@ The reader takes ``/clock`` only from its producer, a plant (:func:`pinned_clock
 rule of :class:`halfev_ros.nodes.pinning.ProducerPins`): another publisher's clock (a foreign
 node, a second simulation) never sets the nodes' sim time; its messages are counted as
 ``foreign`` on ``/diagnostics`` (the first of the nodes with a status) and it is named in
-the log. A node process (:func:`halfev_ros.nodes.common.main_for`) gets the same reader,
+the log. A node process (:func:`halfev_ros.nodes.process.main_for`) gets the same reader,
 for itself.
 
 It uses two attributes of rclpy 9's ``Node``/``TimeSource`` (``_time_source``,

@@ -11,33 +11,36 @@ the speed loop; the law is ``model.control.traction``. Lockstep pairs the n-th
 0 A; activated again the slip PI starts unrestricted as at the first activation.
 """
 
+import copy
+import functools
 import struct
+from collections.abc import Mapping, Sequence
+from typing import Any
 
+from rclpy.publisher import Publisher
+from rclpy.subscription import Subscription
 from std_msgs.msg import Float64, Float64MultiArray
 
-from halfev_ros.config.params import loop_ratio, tick_period_ns
 from halfev_ros.io.cdr.layout import MultiArrayLayout
-from halfev_ros.io.cdr.message import float64_bytes, float64_from_bytes
+from halfev_ros.io.cdr.message import float64_bytes
 from halfev_ros.model.control.pi import P_MAX
 from halfev_ros.model.control.traction import TractionControl
-from halfev_ros.nodes.backpressure import held_publish
-from halfev_ros.nodes.common import TICK_QOS, HalfevNode, main_for
-from halfev_ros.nodes.decode import _deserialized, float64_data
-from halfev_ros.nodes.guard import InputGuard
-from halfev_ros.nodes.lockstep import Lockstep
-from halfev_ros.nodes.pinning import ProducerPins
-from halfev_ros.nodes.ready import OutputsMatched, controller_schema, declare_external_roles
+from halfev_ros.nodes.decode import _deserialized
+from halfev_ros.nodes.process import main_for
+from halfev_ros.nodes.ready import OutputsMatched
+from halfev_ros.nodes.tick import Input, TickNode, scalar_decoder, speed_loop_period
 
 
 class _InputsReady(OutputsMatched):
     """Ready once the output is matched and every input sees its producer: the plant's
     own start check counts only speed_pi among the readers of the speeds."""
 
-    def __init__(self, node, publishers, extra, subscriptions):
+    def __init__(self, node: TickNode, publishers: Mapping[str, Publisher], extra: int,
+                 subscriptions: Mapping[str, Subscription]) -> None:
         super().__init__(node, publishers, extra, settings={"traction": True})
         self.subscriptions = subscriptions
 
-    def missing(self):
+    def missing(self) -> dict[str, tuple[int, int]]:
         out = super().missing()
         for topic, sub in self.subscriptions.items():
             if sub.get_publisher_count() < 1:
@@ -53,12 +56,12 @@ class PlantStateReader:
     """The :data:`MEASURED` values of a serialized ``plant_state``: the labelled layout of the
     first message is kept, and a message with the same layout bytes is read in place."""
 
-    def __init__(self):
-        self.prefix = None
-        self.index = None
+    def __init__(self) -> None:
+        self.prefix: bytes | None = None
+        self.index: tuple[int, ...] = ()
         self.count = 0
 
-    def __call__(self, data):
+    def __call__(self, data: bytes) -> tuple[float, ...] | None:
         """The (slip, tire force [N], front load [N]) of ``data``, or None if malformed or
         without those labels."""
         data = bytes(data)
@@ -78,141 +81,78 @@ class PlantStateReader:
         return tuple(float(msg.data[i]) for i in self.index)
 
 
-class TractionNode(HalfevNode):
+class TractionNode(TickNode):
+    """The slip limiter of speed_pi's current reference (``TractionControl``)."""
+
     node_name = "traction"
-    schema_name = "traction"
+    output = ("traction_ref", Float64)
     safe_output = "traction_ref 0 A"
 
-    def __init__(self, **kwargs):
-        super().__init__("traction", controller_schema(),
-                         **kwargs)
-        self.external_roles = declare_external_roles(self)   # readers at activation
-
-    def configure(self):
-        v = self.values
-        self.control = TractionControl(v, loop_ratio(v) * tick_period_ns(v) / 1e9,
-                                       v["wheel_radius"])
-        self.control.update(0.0, 0.0, 0.0)   # compile (or load) before the first tick
-        self.control = TractionControl(v, loop_ratio(v) * tick_period_ns(v) / 1e9,
-                                       v["wheel_radius"])
-        self.lockstep = v["mode"] == "lockstep"
-        # tick n: the n-th wheel_speed, current_ref and plant_state, and the n-th vehicle_speed
-        # (held, ratio 1)
-        self.ticks = Lockstep(self._tick, ("wheel_speed", "current_ref", "plant_state"),
-                              held=("vehicle_speed", 1, self._take_vehicle_speed))
-        self.put_wheel_speed = self.ticks.input("wheel_speed")
-        self.put_vehicle_speed = self.ticks.input("vehicle_speed")
-        self.put_current_ref = self.ticks.input("current_ref")
-        self.put_plant_state = self.ticks.input("plant_state")
+    def configure_law(self, v: Mapping[str, Any]) -> None:
+        self.control = TractionControl(v, speed_loop_period(v), v["wheel_radius"])
         self.read_state = PlantStateReader()
-        self.guard = InputGuard(self)
-        self.w = self.v = 0.0
-        self.measured = (0.0, 0.0, 0.0)
-        self.pub = self.create_publisher(Float64, "traction_ref", TICK_QOS)
-        self._publish = held_publish(self, self.pub, "traction_ref")
-        self.pins = ProducerPins(self, self.lockstep)
-        subs = {"wheel_speed": self.pins.subscribe(Float64, "wheel_speed", self.on_wheel_speed),
-                "vehicle_speed": self.pins.subscribe(Float64, "vehicle_speed",
-                                                     self.on_vehicle_speed),
-                "current_ref": self.pins.subscribe(Float64, "current_ref", self.on_current_ref),
-                "plant_state": self.pins.subscribe(Float64MultiArray, "plant_state",
-                                                   self.on_plant_state)}
-        # the recorder takes traction_ref once it sees this publisher (an optional topic)
-        self.ready = _InputsReady(self, {"traction_ref": self.pub}, v["extra_subscribers"], subs)
-        if self.lockstep:
-            self.guard.watch(self.ticks, self._missing, v["input_timeout"])
+        self.v = 0.0
 
-    def answers_allowed(self, topic):
+    def warm_up(self) -> None:
+        copy.deepcopy(self.control).update(0.0, 0.0, 0.0)
+
+    def tick_inputs(self) -> Sequence[Input]:
+        # tick n: the n-th wheel_speed, current_ref and plant_state, and the n-th
+        # vehicle_speed (held, ratio 1); paced: each current_ref with the latest of the others
+        g = self.guard
+        return (Input("wheel_speed", Float64, scalar_decoder(g, "wheel_speed"), initial=0.0),
+                Input("vehicle_speed", Float64, scalar_decoder(g, "vehicle_speed"),
+                      take=self._take_vehicle_speed),
+                Input("current_ref", Float64, scalar_decoder(g, "current_ref"), trigger=True),
+                Input("plant_state", Float64MultiArray, self._plant_state,
+                      initial=(0.0, 0.0, 0.0)))
+
+    def step(self, w: float, demand: float, measured: tuple[float, ...]) -> None:
+        """One speed-loop tick: wheel speed w [rad/s], demand [A], the plant_state
+        measurements (slip, tire force [N], front load [N]); the latest vehicle speed."""
+        if self.active:
+            self.publish(float64_bytes(self.control.update(demand, w, self.v, *measured)))
+        else:
+            self.answer_safe()
+
+    def make_ready(self, publisher: Publisher, subscriptions: Mapping[str, Subscription],
+                   ) -> OutputsMatched:
+        # the recorder takes traction_ref once it sees this publisher (an optional topic)
+        return _InputsReady(self, {"traction_ref": publisher}, self.values["extra_subscribers"],
+                            subscriptions)
+
+    def answers_allowed(self, topic: str) -> int | None:
         """Conformance of a user's node upstream: ``current_ref`` messages allowed so far, one
         per speed tick begun (at most one beyond those answered here)."""
         return self.ticks.tick + 1 if topic == "current_ref" else None
 
-    def answer_floor(self, topic):
+    def answer_floor(self, topic: str) -> str | None:
         """The input of a user's speed_pi's tick that this node reads too: no current_ref of
         tick n is older than the n-th ``wheel_speed`` (the plant publishes it before the
         other speed-loop topics; :meth:`halfev_ros.nodes.pinning.ProducerPins._conformance`)."""
         return "wheel_speed" if topic == "current_ref" else None
 
-    @property
-    def tick(self):
-        """Lockstep ticks answered so far."""
-        return self.ticks.tick
+    def reactivate(self) -> None:
+        # the slip PI unrestricted again, as at the first activation
+        self.control.pi.reset(self.control.pi.p[P_MAX])
 
-    def activate(self):
-        self.ready.wait(self.values["activate_timeout"])
-        if self.activations:   # the slip PI unrestricted again, as at the first activation
-            self.control.pi.reset(self.control.pi.p[P_MAX])
-
-    def on_values_changed(self, v):
-        self.pins.update_validity()
+    def retune(self, v: Mapping[str, Any]) -> None:
         self.control.configure(v)
         self.control.pi.p[P_MAX] = v["current_limit"]
 
-    def _missing(self):
-        if not self.ticks.ready("wheel_speed"):
-            return "wheel_speed", "plant"
-        if not self.ticks.ready("vehicle_speed"):
-            return "vehicle_speed", "plant"
-        if not self.ticks.ready("plant_state"):
-            return "plant_state", "plant"
-        return "current_ref", "speed_pi"
-
-    def _scalar(self, data, topic):
-        x = float64_from_bytes(data)
-        return self.guard.scalar(float64_data(data) if x is None else x, topic, 0.0)
-
-    def on_wheel_speed(self, data):
-        w = self._scalar(data, "wheel_speed")
-        if self.lockstep:
-            self.put_wheel_speed(w)
-        else:
-            self.w = w
-
-    def on_vehicle_speed(self, data):
-        v = self._scalar(data, "vehicle_speed")
-        if self.lockstep:
-            self.put_vehicle_speed(v)
-        else:
-            self.v = v
-
-    def on_plant_state(self, data):
+    def _plant_state(self, data: bytes) -> tuple[float, ...]:
         values = self.read_state(data)
         if values is None or not all(x * 0.0 == 0.0 for x in values):
             self.guard.reject("plant_state", "expected the labelled, finite values "
                               f"{list(MEASURED)}: no slip estimate this tick")
             values = (0.0, 0.0, 0.0)   # no point to fit: the estimate says dry
-        if self.lockstep:
-            self.put_plant_state(values)
-        else:
-            self.measured = values
+        return values
 
-    def on_current_ref(self, data):
-        demand = self._scalar(data, "current_ref")
-        if self.lockstep:
-            self.put_current_ref(demand)
-        else:
-            self.step(demand, self.w, self.v)
-
-    def _take_vehicle_speed(self, v):
+    def _take_vehicle_speed(self, v: float) -> None:
         self.v = v
 
-    def _tick(self, w, demand, measured):
-        self.measured = measured
-        self.step(demand, w, self.v)
 
-    def step(self, demand, w, v):
-        """One speed-loop tick: demand [A], wheel speed w [rad/s], vehicle speed v [m/s];
-        the latest plant_state measurements."""
-        if self.active:
-            i_ref = self.control.update(demand, w, v, *self.measured)
-        else:
-            i_ref = 0.0
-            self.inactive_ticks += 1
-        self._publish(float64_bytes(i_ref))
-
-
-def main(args=None):
-    return main_for(TractionNode, args)
+main = functools.partial(main_for, TractionNode)   # the node executable's main(args=None)
 
 
 if __name__ == "__main__":

@@ -4,7 +4,7 @@
 
 halfev-launch makes no transition once the run has begun, so one then comes from
 outside (``ros2 lifecycle set``, a user's manager). :class:`RunTransitions` (a base of
-:class:`halfev_ros.nodes.common.HalfevNode`) logs it as a WARN naming the transition,
+:class:`halfev_ros.nodes.base.HalfevNode`) logs it as a WARN naming the transition,
 tick and sim time, lists it in the node's status (``transitions.N``) and reports the
 ticks answered inactive (``inactive_ticks``, ``inactive_output``).
 """

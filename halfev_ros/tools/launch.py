@@ -290,7 +290,7 @@ def build_vehicles(args, configs, scenario, duration, managed=True):
 
 # Our lockstep controllers with an input timeout (the plant's is its command_timeout).
 TIMED_INPUTS = ("speed_pi", "traction", "current_pi", "commutation")
-DEFAULT_INPUT_TIMEOUT = 10.0   # s, the nodes' input_timeout default (nodes.common.timeout_spec)
+DEFAULT_INPUT_TIMEOUT = 10.0   # s, the nodes' input_timeout default (nodes/parameters.py)
 
 
 def stagger_timeouts(params, config, roles):

@@ -521,7 +521,7 @@ def test_fault_injected_through_the_parameter_service(tmp_path, rclpy_context):
     from rcl_interfaces.srv import SetParameters
     from rosgraph_msgs.msg import Clock
 
-    from halfev_ros.nodes.common import TICK_QOS
+    from halfev_ros.nodes.qos import TICK_QOS
 
     sc = _write_scenario(tmp_path, [], 0.3)
     cfg = load_config("half_ev")

@@ -312,8 +312,8 @@ def test_commutation_rejects_bad_hall_and_duty_and_keeps_running(rclpy_context):
     from rclpy.parameter import Parameter
     from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
 
-    from halfev_ros.nodes.common import TICK_QOS
     from halfev_ros.nodes.commutation import CommutationNode
+    from halfev_ros.nodes.qos import TICK_QOS
 
     node = _up(CommutationNode(
         context=rclpy_context,
@@ -367,8 +367,8 @@ def test_commutation_rejects_bad_hall_and_duty_and_keeps_running(rclpy_context):
 def test_lockstep_rejection_keeps_the_pairing(rclpy_context):
     from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
 
-    from halfev_ros.nodes.common import TICK_QOS
     from halfev_ros.nodes.commutation import CommutationNode
+    from halfev_ros.nodes.qos import TICK_QOS
 
     node = _up(CommutationNode(context=rclpy_context, namespace="/rb_lock"))
     probe, ex = _probe(rclpy_context, "/rb_lock")
@@ -416,8 +416,8 @@ def test_overlap_commutation_pairs_three_inputs_and_rejects_bad_currents(rclpy_c
     from rclpy.parameter import Parameter
     from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
 
-    from halfev_ros.nodes.common import TICK_QOS
     from halfev_ros.nodes.commutation import CommutationNode
+    from halfev_ros.nodes.qos import TICK_QOS
 
     node = _up(CommutationNode(context=rclpy_context, namespace="/rb_overlap",
                                parameter_overrides=[Parameter("overlap", value=True)]))
@@ -460,8 +460,8 @@ def test_current_pi_rejects_bad_currents_and_reference(rclpy_context):
     from rclpy.parameter import Parameter
     from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
 
-    from halfev_ros.nodes.common import TICK_QOS
     from halfev_ros.nodes.current_pi import CurrentPINode
+    from halfev_ros.nodes.qos import TICK_QOS
 
     node = _up(CurrentPINode(
         context=rclpy_context,
@@ -528,7 +528,7 @@ def _paced_plant(context, ns, **extra):
 def test_plant_rejects_unsafe_gates_and_keeps_running(rclpy_context):
     from std_msgs.msg import Float64MultiArray
 
-    from halfev_ros.nodes.common import TICK_QOS
+    from halfev_ros.nodes.qos import TICK_QOS
 
     node = _paced_plant(rclpy_context, "/rb_gates", publish_clock=False)
     probe, ex = _probe(rclpy_context, "/rb_gates")
@@ -607,7 +607,7 @@ def test_paced_plant_opens_the_switches_when_commands_stop(rclpy_context):
     from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 
     from halfev_ros.model.control.commutation import decode_gates
-    from halfev_ros.nodes.common import TICK_QOS
+    from halfev_ros.nodes.qos import TICK_QOS
 
     node = _paced_plant(
         rclpy_context, "/rb_failsafe", duration=0.1, rate=0.02, publish_clock=False

@@ -261,7 +261,7 @@ MALFORMED = b"\x00\x01\x00\x00\x05"
     ("plant", "gates")])
 def test_malformed_bytes_are_rejected_counted_and_the_node_goes_on(rclpy_context, kind, topic):
     from halfev_ros import contract
-    from halfev_ros.nodes.common import TICK_QOS
+    from halfev_ros.nodes.qos import TICK_QOS
     ns = f"/mal_{kind}_{topic}"
     node = _node(kind, rclpy_context, ns)
     probe, ex = _probe(rclpy_context, ns)
@@ -318,7 +318,7 @@ def test_a_gap_in_the_producers_sequence_stops_the_lockstep_naming_topic_and_pro
     node = _node("commutation", rclpy_context, "/gap")
     try:
         gates = []
-        node._publish = gates.append
+        node.publish = gates.append
         hall, duty = _tick_callback(node, "hall"), _tick_callback(node, "duty")
         # as the EventsExecutor calls it (one tuple) and as the other executors do (two args)
         hall((T.hall_bytes(4), _info(1, 1)))
@@ -339,14 +339,14 @@ def test_a_gap_in_the_producers_sequence_stops_the_lockstep_naming_topic_and_pro
 def test_paced_inputs_older_than_their_validity_are_dropped_never_applied(rclpy_context):
     from std_msgs.msg import Float64, UInt8MultiArray
 
-    from halfev_ros.nodes.common import TICK_QOS
+    from halfev_ros.nodes.qos import TICK_QOS
     # validity 1000 current-loop periods at the pace 1: 100 ms
     node = _node("commutation", rclpy_context, "/stale", mode="paced", input_validity=1000.0)
     probe, ex = _probe(rclpy_context, "/stale")
     ex.add_node(node)
     try:
         gates = []
-        node._publish = gates.append
+        node.publish = gates.append
         hall = probe.create_publisher(UInt8MultiArray, "hall", TICK_QOS)
         duty = probe.create_publisher(Float64, "duty", TICK_QOS)
         assert _spin(ex, 10, lambda: hall.get_subscription_count()
@@ -359,7 +359,7 @@ def test_paced_inputs_older_than_their_validity_are_dropped_never_applied(rclpy_
         hall.publish(UInt8MultiArray(data=[1, 0, 0]))
         time.sleep(0.3)          # the node stalls: both are older than 100 ms when it looks
         assert _spin(ex, 2, lambda: node.guard.dropped.get("stale", {}) == {"duty": 1, "hall": 1})
-        assert len(gates) == 1 and node.u == 0.5   # the stale command was never applied
+        assert len(gates) == 1 and node.latest("duty") == 0.5   # the stale one never applied
     finally:
         ex.remove_node(node)
         node.destroy_node()
@@ -369,7 +369,7 @@ def test_paced_inputs_older_than_their_validity_are_dropped_never_applied(rclpy_
 def test_paced_fail_safe_ticks_after_the_start_up_fail_the_run(rclpy_context):
     from std_msgs.msg import Float64MultiArray
 
-    from halfev_ros.nodes.common import TICK_QOS
+    from halfev_ros.nodes.qos import TICK_QOS
     node = _node("plant", rclpy_context, "/failsafe", mode="paced", rate=0.05, duration=0.02,
                  start_timeout=0.2)
     probe, ex = _probe(rclpy_context, "/failsafe")
@@ -417,7 +417,7 @@ def test_a_second_publisher_of_a_plant_sensor_at_the_start_is_refused(tmp_path, 
     import rclpy
     from std_msgs.msg import UInt8MultiArray
 
-    from halfev_ros.nodes.common import TICK_QOS
+    from halfev_ros.nodes.qos import TICK_QOS
     intruder = rclpy.create_node("intruder", context=rclpy_context)
     intruder.create_publisher(UInt8MultiArray, "hall", TICK_QOS)
     graph, _ = _graph(tmp_path, rclpy_context)

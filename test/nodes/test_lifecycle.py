@@ -60,7 +60,8 @@ def test_inactive_commutation_and_current_pi_open_every_switch(rclpy_context):
     integral 0."""
     from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
 
-    from halfev_ros.nodes.common import SUCCESS, TICK_QOS
+    from halfev_ros.nodes.base import SUCCESS
+    from halfev_ros.nodes.qos import TICK_QOS
     ns = "/lc_safe"
     com = _node("commutation", rclpy_context, ns, activate_timeout=20.0)
     cpi = _node("current_pi", rclpy_context, ns, activate_timeout=20.0, speed_loop_rate=10000.0,
@@ -115,7 +116,7 @@ def test_inactive_commutation_and_current_pi_open_every_switch(rclpy_context):
 
 
 def test_activation_fails_naming_the_output_without_its_reader(rclpy_context):
-    from halfev_ros.nodes.common import FAILURE, SUCCESS
+    from halfev_ros.nodes.base import FAILURE, SUCCESS
     node = _node("commutation", rclpy_context, "/lc_nobody", activate_timeout=0.2)
     try:
         assert node.trigger_configure() == SUCCESS

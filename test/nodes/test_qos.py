@@ -124,7 +124,7 @@ def test_clock_readers_of_use_sim_time_do_not_count_as_reliable(rclpy_context):
     from rclpy.parameter import Parameter
     from rosgraph_msgs.msg import Clock
 
-    from halfev_ros.nodes.common import TICK_QOS
+    from halfev_ros.nodes.qos import TICK_QOS
     topic = f"/qos_clock_{os.getpid()}"
     owner = rclpy.create_node("clock_owner", context=rclpy_context)
     pub = owner.create_publisher(Clock, topic, TICK_QOS)

@@ -112,7 +112,7 @@ def test_activation_wait_ends_when_the_node_is_stopped():
     holding its process for the whole activate_timeout."""
     import threading
 
-    from halfev_ros.nodes.common import TransitionError
+    from halfev_ros.nodes.base import TransitionError
     from halfev_ros.nodes.ready import OutputsMatched
     node = _StoppingNode()
     wait = OutputsMatched(node, {"duty": _Unmatched()}, extra=1)

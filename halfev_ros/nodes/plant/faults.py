@@ -14,8 +14,7 @@ from halfev_ros.config.faults import PHASES
 from halfev_ros.config.params import Spec
 from halfev_ros.io import diagnostics as D
 from halfev_ros.model.plant.tire import ROADS
-from halfev_ros.nodes.common import TICK_QOS
-from halfev_ros.nodes.qos import event_publisher
+from halfev_ros.nodes.qos import TICK_QOS, event_publisher
 
 FAULT_PARAMS = {
     "fault_hall": Spec(str, "none", "", "Hall sensor fault: none, stuck (code frozen when set) or "

@@ -27,9 +27,10 @@ from halfev_ros.config.scenario import Scenario
 from halfev_ros.io.cdr.topics import gates_from_bytes
 from halfev_ros.model.plant import kernel as K
 from halfev_ros.model.plant.system import Plant
-from halfev_ros.nodes.common import HalfevNode, main_for, mode_spec
+from halfev_ros.nodes.base import HalfevNode
 from halfev_ros.nodes.decode import float64_array_data
 from halfev_ros.nodes.guard import InputGuard
+from halfev_ros.nodes.parameters import mode_spec
 from halfev_ros.nodes.pinning import ProducerPins, tick_io_schema
 from halfev_ros.nodes.plant.faults import FAULT_PARAMS, FaultParameters
 from halfev_ros.nodes.plant.paced import PacedLoop
@@ -39,6 +40,7 @@ from halfev_ros.nodes.plant.start import (
     declare_external_roles,
     declare_wait_for_ready,
 )
+from halfev_ros.nodes.process import main_for
 from halfev_ros.sim.runner import initial_conditions
 
 PLANT_NODE_PARAMS = {
@@ -128,7 +130,6 @@ class PlantNode(HalfevNode):
         self.paused = False
         self._held = None             # lockstep pause: (Hall code,) of the tick held back
         self.wall_start = None
-        self._warm_up()
         self.pins = ProducerPins(self, self.lockstep)
         self.pins.subscribe(Float64MultiArray, "gates", self.on_gates)
         # a user's commutation node: duty (its tick's input, from current_pi) is read here
@@ -178,7 +179,7 @@ class PlantNode(HalfevNode):
         if self.paced is not None:
             self.paced.pause()
 
-    def _warm_up(self):
+    def warm_up(self) -> None:
         """Compile (or load) the kernel before the run, on a copy of the state."""
         p = self.plant
         K.advance(p.y.copy(), p.p, p.env, self.open_gates, 0.0, p.dt)

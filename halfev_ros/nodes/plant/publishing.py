@@ -29,7 +29,7 @@ from halfev_ros.io.cdr.message import clock_bytes, float64_bytes
 from halfev_ros.io.cdr.topics import hall_bytes, phase_currents_bytes
 from halfev_ros.model.plant import kernel as K
 from halfev_ros.nodes.backpressure import held_publish
-from halfev_ros.nodes.common import TICK_QOS
+from halfev_ros.nodes.qos import TICK_QOS
 
 SENSOR_TYPES = {
     "hall": UInt8MultiArray,

@@ -35,7 +35,6 @@ from halfev_ros.nodes.recorder.stamping import (
     TopicStats,
     arrival_callback,
     clock_callback,
-    latest_clock_callback,
     tick_callback,
 )
 from halfev_ros.nodes.recorder.writing import BagSink
@@ -131,13 +130,13 @@ class Recorder(Node):
         if stats.name in (PARAMETER_EVENTS, DIAGNOSTICS):
             return self._own_nodes_callback(stats, write)
         if base == "/clock":   # (pinned to its producer like the tick topics)
-            return clock_callback(self, stats, write, self._sim_clock)
+            return clock_callback(self, stats, write, self._sim_clock, sets_clock=True)
         if base in contract.TICK_LOOP:
             if self._log_time == "arrival":
                 return arrival_callback(self, stats, write, self._sim_clock, self._pace)
             rate = self._rates[contract.TICK_LOOP[base]]
             return tick_callback(self, stats, write, self._start_ns, rate)
-        return latest_clock_callback(self, stats, write, self._sim_clock)
+        return clock_callback(self, stats, write, self._sim_clock)
 
     def _own_nodes_callback(self, stats, write):
         """``/parameter_events`` and ``/diagnostics``: only the messages of this graph's own

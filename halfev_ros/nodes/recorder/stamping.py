@@ -21,10 +21,13 @@ recorded, and the producer's sequence numbers say how many it published.
 """
 
 import time
+from collections.abc import Callable
+from typing import Any
 
 from halfev_ros.io.cdr.message import clock_time_ns
 
 NS_PER_S = 1_000_000_000
+Write = Callable[[int, int, bytes], None]   # write(channel id, log time [ns], bytes)
 
 
 LOG_TIMES = ("count", "arrival")
@@ -109,31 +112,18 @@ def arrival_callback(recorder, stats, write, clock, pace):
     return callback
 
 
-def clock_callback(recorder, stats, write, clock):
-    """``/clock``: stamped with its own time, which becomes the latest sim time."""
+def clock_callback(recorder: Any, stats: Any, write: Write, clock: Any,
+                   sets_clock: bool = False) -> Callable[[bytes], None]:
+    """Stamped with the latest ``/clock`` time; ``sets_clock`` (``/clock`` itself): with its
+    own time, which becomes the latest sim time (malformed: as it came, the clock unchanged)."""
     cid = stats.cid
 
-    def callback(data):
+    def callback(data: bytes) -> None:
         if recorder.closed:
             return
         stats.received += 1
-        if len(data) < CLOCK_BYTES:   # malformed: recorded as it came, the clock unchanged
-            write(cid, clock.ns, data)
-            return
-        t = clock_time_ns(data)
-        clock.ns = t
-        clock.wall_ns = time.monotonic_ns()
-        write(cid, t, data)
-    return callback
-
-
-def latest_clock_callback(recorder, stats, write, clock):
-    """Any other topic: stamped with the latest ``/clock`` time."""
-    cid = stats.cid
-
-    def callback(data):
-        if recorder.closed:
-            return
-        stats.received += 1
+        if sets_clock and len(data) >= CLOCK_BYTES:
+            clock.ns = clock_time_ns(data)
+            clock.wall_ns = time.monotonic_ns()
         write(cid, clock.ns, data)
     return callback

@@ -19,7 +19,7 @@ from sensor_msgs.msg import BatteryState, JointState
 from std_msgs.msg import Float64, Float64MultiArray, Header, MultiArrayDimension, UInt8MultiArray
 
 from halfev_ros import contract
-from halfev_ros.nodes.common import TICK_QOS
+from halfev_ros.nodes.qos import TICK_QOS
 
 # The bare plant's start-up check period, longest connect wait and longest wait for
 # one tick's gates [s].
