@@ -15,7 +15,7 @@ with ``-p exit_on_run_end:=true`` it exits once its vehicle's plant has ended th
 
 import time
 import traceback
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import rclpy.task
@@ -97,13 +97,13 @@ class HalfevNode(RunTransitions, LifecycleNode):
             P.check_rates(self.values, where)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.steady_clock = Clock(clock_type=STEADY)
-        self.done = rclpy.task.Future()
+        self.done: rclpy.task.Future[int] = rclpy.task.Future()
         self.failure: str | None = None
         self.run_end_watch = (run_end.RunEndWatch(self, self.stop)
                               if self.values.get("exit_on_run_end") else None)
         self._base_entities = self._entities()   # the watch's timer outlives a cleanup
 
-    def declare_parameter(self, name: str, value: Any = None,  # type: ignore[override]  # rclpy's: untyped
+    def declare_parameter(self, name: str, value: Any = None,
                           descriptor: ParameterDescriptor | None = None,
                           ignore_override: bool = False) -> Parameter:
         if name.startswith(ROS_OWN_PREFIXES) and self.has_parameter(name):
@@ -132,9 +132,10 @@ class HalfevNode(RunTransitions, LifecycleNode):
 
     def _destroy_configured(self) -> None:
         """Destroy what :meth:`configure` created (the lifecycle services stay)."""
-        kinds = zip(self._entities(), self._base_entities,
-                    (self.destroy_publisher, self.destroy_subscription, self.destroy_timer,
-                     self.destroy_client, self.destroy_service), strict=False)
+        destroyers: tuple[Callable[[Any], Any], ...] = (
+            self.destroy_publisher, self.destroy_subscription, self.destroy_timer,
+            self.destroy_client, self.destroy_service)
+        kinds = zip(self._entities(), self._base_entities, destroyers, strict=False)
         for now, base, destroy in kinds:
             for entity in now:
                 if entity not in base:
@@ -260,7 +261,7 @@ class HalfevNode(RunTransitions, LifecycleNode):
         if overrides is None:
             return  # another rclpy layout: the schema's defaults apply
         given = {key: p.value for key, p in overrides.items() if key in self.schema}
-        missing = [key for key in DERIVED.get(self.schema_name, ())
+        missing = [key for key in DERIVED.get(self.schema_name or "", ())
                    if given.get(key) is None or (key == "feedforward_gain" and not given[key])]
         if not missing:
             return

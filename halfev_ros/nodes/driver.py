@@ -65,7 +65,7 @@ class DriverNode(HalfevNode):
         self.ready = OutputsMatched(self, {"speed_ref": self.pub},
                                     self.values["extra_subscribers"])
         self._publish = held_publish(self, self.pub, "speed_ref")
-        self.pins = ProducerPins(self, self.values["mode"] == "lockstep")
+        self.pins = ProducerPins(self, self.values["mode"] == "lockstep", self.guard)
         self.pins.subscribe(JointState, "wheel_state", self.on_wheel_state)
 
     def activate(self):
@@ -110,6 +110,7 @@ class DriverNode(HalfevNode):
                                   "repeated")
                 value = self.value
             else:
+                assert self.scenario is not None   # not a replay: the scenario's reference
                 value = self.scenario.speed_ref(t_ns / 1e9)
         self.value = value
         self.tick += 1

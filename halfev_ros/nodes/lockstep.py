@@ -136,7 +136,7 @@ class Lockstep:
         """Three or more per-tick topics: a tick runs once each of their queues holds a value
         (and, every ``ratio``-th tick, the slower topic's)."""
         per_tick = [self.queues[n] for n in self.topics]
-        held_topic, ratio, take = self._held if self._held is not None else (None, 0, None)
+        held_topic, ratio, take = self._held if self._held is not None else ("", 1, _same)
         held = self.queues.get(held_topic)
         step = self._step
         pairing = self

@@ -33,11 +33,12 @@ from rclpy.subscription import Subscription
 
 from halfev_ros import contract
 from halfev_ros.nodes.backpressure import output_timeout_spec
+from halfev_ros.nodes.base import HalfevNode
+from halfev_ros.nodes.guard import InputGuard
 from halfev_ros.nodes.qos import TICK_QOS
 
 if TYPE_CHECKING:
     from halfev_ros.config.params import Spec
-    from halfev_ros.nodes.base import HalfevNode
 
 Handle = Callable[[Any], None]
 
@@ -81,7 +82,7 @@ def tick_io_schema() -> dict[str, "Spec"]:
     }
 
 
-def paced_validity(node: "HalfevNode") -> Callable[[str], float]:
+def paced_validity(node: HalfevNode) -> Callable[[str], float]:
     """``validity(topic)`` [s] of wall time under the parameter values of the paced ``node``."""
     def validity(topic: str) -> float:
         values = node.values
@@ -98,28 +99,30 @@ def gid_hex(gid: Any) -> str:
 class ProducerPins:
     """The pinned producers of one node's tick subscriptions.
 
-    :param node: the :class:`halfev_ros.nodes.base.HalfevNode` (its ``guard`` counts).
+    :param node: the subscribing node (a :class:`halfev_ros.nodes.base.HalfevNode` for
+        lockstep and the paced validity).
     :param lockstep: a sequence gap stops the run; otherwise (paced) it is counted as lost
         and a message older than its validity (:func:`paced_validity`) is dropped.
     :param report: where drops are counted and faults told (``count(kind, topic, n)``,
-        ``fault(text)``); default the node's guard.
+        ``fault(text)``): the node's guard, which then names and reports the producers.
     :param validity: False: no age limit in paced mode either (e.g. a recorder).
     """
 
-    def __init__(self, node: "HalfevNode", lockstep: bool, report: Report | None = None,
-                 validity: bool = True) -> None:
+    def __init__(self, node: Node, lockstep: bool, report: Report, validity: bool = True,
+                 ) -> None:
         self.node = node
         self.lockstep = lockstep
-        self.validity = None if lockstep or not validity else paced_validity(node)
+        self.validity = (paced_validity(node) if validity and not lockstep
+                         and isinstance(node, HalfevNode) else None)
         self.max_age_ns: dict[str, int] = {}  # topic -> ns, paced mode only
         self.pinned: dict[str, tuple[bytes, str]] = {}   # topic -> (gid, producer name)
         self.first_seq: dict[str, int] = {}   # topic -> sequence number of the first message
         self.foreign: dict[str, dict[bytes, str]] = {}   # topic -> {gid: publisher name}
         # topic -> want_stamps(fn): its messages' source times to fn
         self._stampers: dict[str, Callable[[Callable[[Any], None]], int]] = {}
-        self.report: Report = node.guard if report is None else report
-        if report is None:
-            node.guard.attach_pins(self)
+        self.report = report
+        if isinstance(report, InputGuard):
+            report.attach_pins(self)
 
     def subscribe(self, msg_type: type, topic: str, handle: Handle) -> Subscription:
         """Subscribe ``handle(data)`` to the tick topic ``topic`` through its pinned producer."""
@@ -217,15 +220,16 @@ class ProducerPins:
         The time rules read one clock, the host's (the graph on one machine, as LOCALHOST
         discovery keeps it). A driver that plays a fixed sequence (a replay, no
         ``wheel_state`` subscription) may publish ahead and is not checked."""
-        allowed = getattr(self.node, "answers_allowed", None)
+        node = self.node
+        allowed = getattr(node, "answers_allowed", None)
         name = self.pinned.get(topic, (None, UNKNOWN))[1]
-        own = f"{self.node.get_namespace().rstrip('/')}/{producer}"
-        if not self.lockstep or allowed is None or name == own or allowed(topic) is None:
+        own = f"{node.get_namespace().rstrip('/')}/{producer}"
+        if not self.lockstep or not isinstance(node, HalfevNode) or allowed is None or \
+                name == own or allowed(topic) is None:
             return None
         role = contract.ROLES[contract.producer_role(topic)]
         if role.name == "driver" and not self._subscribes(name, "wheel_state"):
             return None
-        node = self.node
         where = self._full_name(topic)
 
         def fail(n, why, tick):
@@ -266,8 +270,10 @@ class ProducerPins:
         source = choose(topic) if choose is not None else None
         if source is None or source not in self._stampers:
             return None
-        inputs = deque()    # source times [ns] of the input's messages not compared yet
-        pending = deque()   # (n, sent ns) of answers whose input has not come yet
+        # source times [ns] of the input's messages not compared yet
+        inputs: deque[int | None] = deque()
+        # (n, sent ns) of answers whose input has not come yet
+        pending: deque[tuple[int, int]] = deque()
 
         def compare(n, sent_ns, input_ns):
             if n > 1 and input_ns is not None and sent_ns < input_ns:
@@ -365,11 +371,12 @@ class ProducerPins:
             return False
         lost = seq - expected
         self.report.count("lost", topic, lost)
-        if self.lockstep:
-            if self.node.finished:
+        node = self.node
+        if self.lockstep and isinstance(node, HalfevNode):
+            if node.finished:
                 return False   # the run has stopped already
-            tick = self.node.tick if isinstance(self.node, Ticking) else "?"
-            self.node.fail(f"lockstep: {lost} '{topic}' message(s) from {name} lost before "
+            tick = node.tick if isinstance(node, Ticking) else "?"
+            node.fail(f"lockstep: {lost} '{topic}' message(s) from {name} lost before "
                            f"tick {tick} (sequence number {seq}, expected {expected})")
             return False
         return True

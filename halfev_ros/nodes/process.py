@@ -13,6 +13,7 @@ that lags still gets the last samples.
 import sys
 import time
 from collections.abc import Sequence
+from typing import Protocol
 
 import rclpy
 from rclpy.executors import Executor, ExternalShutdownException
@@ -28,6 +29,14 @@ from halfev_ros.nodes.simtime import share_clock_subscription
 from halfev_ros.rosenv import apply_safe_defaults
 
 
+class NodeClass(Protocol):
+    """A node class :func:`main_for` runs: its name (for messages) and its constructor."""
+
+    node_name: str
+
+    def __call__(self) -> HalfevNode: ...
+
+
 def spin_node(node: HalfevNode, executor: Executor | None = None, poll: float = 0.2) -> None:
     """Spin ``node`` until it finishes or rclpy shuts down (EventsExecutor, always with a
     timeout)."""
@@ -41,7 +50,7 @@ def spin_node(node: HalfevNode, executor: Executor | None = None, poll: float = 
         ex.remove_node(node)
 
 
-def main_for(node_cls: type[HalfevNode], args: Sequence[str] | None = None) -> int:
+def main_for(node_cls: NodeClass, args: Sequence[str] | None = None) -> int:
     """The ``main()`` of one node: init, run, clean shutdown, exit code (2 for bad parameters).
 
     The node waits unconfigured for its lifecycle services, or with ``autostart`` configures
@@ -67,7 +76,7 @@ class _NodeStopper:
         self.node.stop(self.node.exit_code)
 
 
-def _main_for(node_cls: type[HalfevNode], args: Sequence[str] | None,
+def _main_for(node_cls: NodeClass, args: Sequence[str] | None,
               stopper: _NodeStopper) -> int:
     apply_safe_defaults()
     try:

@@ -111,7 +111,8 @@ def pinned_clock(node, report, handle):
                 return
             pin = gid
         handle(data)
-    callback.__signature__ = inspect.Signature([
+    # rclpy reads the signature to hand the MessageInfo over
+    callback.__signature__ = inspect.Signature([  # type: ignore[attr-defined]
         inspect.Parameter("data", inspect.Parameter.POSITIONAL_ONLY),
         inspect.Parameter("info", inspect.Parameter.POSITIONAL_ONLY)])
     return callback

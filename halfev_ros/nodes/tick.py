@@ -122,7 +122,7 @@ class TickNode(HalfevNode):
         topic, msg_type = self.output
         self.pub: Publisher = self.create_publisher(msg_type, topic, TICK_QOS)
         self.publish = held_publish(self, self.pub, topic)
-        self.pins = ProducerPins(self, self.lockstep)
+        self.pins = ProducerPins(self, self.lockstep, self.guard)
         callbacks = self._lockstep_callbacks(inputs) if self.lockstep else \
             self._paced_callbacks(inputs, per_tick, step)
         self.input_subscriptions = {i.topic: self.pins.subscribe(i.msg_type, i.topic,

@@ -10,10 +10,23 @@ ticks answered inactive (``inactive_ticks``, ``inactive_output``).
 """
 
 
-class RunTransitions:
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from rclpy.lifecycle import LifecycleNode as _Node
+else:
+    _Node = object
+
+
+class RunTransitions(_Node):
     """The bookkeeping of transitions during the run (a mix-in of the managed nodes)."""
 
-    def run_under_way(self):
+    inactive_ticks: int
+    finished: bool
+    run_transitions: list[str]
+    safe_output: str
+
+    def run_under_way(self) -> bool:
         """True once the run has begun for this node: the plant started, a lockstep tick or
         an inactive tick was answered, or the sim clock left 0. halfev-launch makes no
         transition then, so one now comes from outside (``ros2 lifecycle``, a user's
@@ -21,12 +34,12 @@ class RunTransitions:
         if getattr(self, "started", False) or getattr(self, "tick", 0) or self.inactive_ticks:
             return True
         try:
-            return self.get_parameter("use_sim_time").value and \
+            return bool(self.get_parameter("use_sim_time").value) and \
                 self.get_clock().now().nanoseconds > 0
         except Exception:  # noqa: BLE001 - a node without the parameter or a clock
             return False
 
-    def where_in_run(self):
+    def where_in_run(self) -> str:
         """``tick N`` (and the sim time) for the log."""
         tick = getattr(self, "tick", None)
         t = getattr(self, "sim_time", None)
@@ -38,7 +51,7 @@ class RunTransitions:
         out = f"tick {tick}" if isinstance(tick, int) else "the run under way"
         return out + (f", t = {t:.4f} s" if t is not None else "")
 
-    def _note_transition(self, label, consequence):
+    def _note_transition(self, label: str, consequence: str) -> bool:
         """A transition during the run is named in the log (WARN) and in the node's
         ``/diagnostics`` status (``transitions.N``, WARN; recorded in the bag); returns
         whether the run was under way."""
@@ -54,10 +67,10 @@ class RunTransitions:
             guard.publish_diagnostics(force=True)
         return True
 
-    def lifecycle_diagnostics(self):
+    def lifecycle_diagnostics(self) -> dict[str, Any]:
         """The node's lifecycle fields of ``/diagnostics``: ``inactive_ticks`` (ticks
         answered with the safe output) and ``transitions`` during the run."""
-        out = {}
+        out: dict[str, Any] = {}
         if self.inactive_ticks:
             out["inactive_ticks"] = self.inactive_ticks
             out["inactive_output"] = self.safe_output

@@ -130,7 +130,7 @@ class PlantNode(HalfevNode):
         self.paused = False
         self._held = None             # lockstep pause: (Hall code,) of the tick held back
         self.wall_start = None
-        self.pins = ProducerPins(self, self.lockstep)
+        self.pins = ProducerPins(self, self.lockstep, self.guard)
         self.pins.subscribe(Float64MultiArray, "gates", self.on_gates)
         # a user's commutation node: duty (its tick's input, from current_pi) is read here
         # too, only for its source times (no gates of tick n is older than the n-th duty)
@@ -295,11 +295,11 @@ class PlantNode(HalfevNode):
             self._watch_tick, self._watch_checked, self._last_gates_wall = self.tick, now, now
             self.create_timer(WATCH_PERIOD, self._watch_commands, clock=self.steady_clock)
             self.publish_tick()
-        else:
+        elif self.paced is not None:
             self.paced.start(now)
 
     def on_gates(self, data):
-        if not self.lockstep:
+        if self.paced is not None:   # paced
             self.paced.on_gates(self._checked_gates(data))
             return
         if self.finished:
@@ -381,7 +381,7 @@ class PlantNode(HalfevNode):
         """The last tick ran: publish the end's plant_state, log the run's figures and stop."""
         # the environment stays the last tick's (as the offline runner's final row)
         self.sensors.final_state(self.plant.state_values())
-        wall = self.now_steady() - self.wall_start
+        wall = self.now_steady() - (self.wall_start or self.now_steady())
         sim = self.tick * self.plant.dt
         extra = ""
         if self.paced is not None:

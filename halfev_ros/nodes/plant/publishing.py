@@ -11,7 +11,7 @@ defines it), ``odom`` (REP-105 frames behind the namespace's frame prefix) and
 back by a stalled reader (:func:`halfev_ros.nodes.backpressure.held_publish`).
 """
 
-from nav_msgs.msg import Odometry
+from nav_msgs.msg import Odometry  # type: ignore[import-untyped]  # a ROS wheel: no types
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import BatteryState, JointState
 from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray

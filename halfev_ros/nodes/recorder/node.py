@@ -8,6 +8,7 @@ import sys
 import tempfile
 import threading
 import time
+from typing import Any
 
 import rclpy
 from rclpy.clock import Clock, ClockType
@@ -78,11 +79,11 @@ class Recorder(Node):
         # tick topics only from their producer (a foreign publisher's messages are not logged)
         self.drops = DropCounts(self.get_logger())
         self._pins = ProducerPins(self, False, self.drops, validity=False)
-        self._bases = {}         # resolved name -> name under the namespace
-        self._topics = {}        # resolved name -> TopicStats
-        self._subs = []
-        self._own = {}           # resolved name -> OwnNodes (/parameter_events, /diagnostics)
-        self._pending = []       # requested names whose type is not known yet
+        self._bases: dict[str, str] = {}      # resolved name -> name under the namespace
+        self._topics: dict[str, TopicStats] = {}   # resolved name -> its counts
+        self._subs: list[Any] = []
+        self._own: dict[str, OwnNodes] = {}   # resolved name -> /parameter_events, /diagnostics
+        self._pending: list[str] = []         # requested names whose type is not known yet
         self.closed = False
         self._final_counts = {}
         self._lock = threading.Lock()

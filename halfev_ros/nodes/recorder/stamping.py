@@ -92,7 +92,7 @@ def arrival_callback(recorder, stats, write, clock, pace):
     per wall second), from the latest ``/clock``."""
     cid = stats.cid
     monotonic_ns = time.monotonic_ns
-    first_wall = []
+    first_wall: list[int] = []
 
     def callback(data):
         if recorder.closed:

@@ -10,6 +10,7 @@ dropped) and the thread writes; a growing backlog is warned about.
 import collections
 import threading
 import time
+from typing import Any
 
 BACKLOG_WARNING_PERIOD = 5.0   # s between two backlog warnings at most
 IDLE_SLEEP = 0.0005            # s, writer thread poll when the queue is empty
@@ -21,7 +22,7 @@ class BagSink:
     def __init__(self, writer, threaded, backlog_limit, logger):
         self.writer = writer
         self.logger = logger
-        self.queue = collections.deque()
+        self.queue: collections.deque[Any] = collections.deque()
         self._backlog_limit = int(backlog_limit)
         self._last_warning = 0.0
         self._stop = threading.Event()
