@@ -14,24 +14,29 @@ stops with an error naming the topic and its readers.
 
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
 from rclpy.publisher import Publisher
+
+if TYPE_CHECKING:
+    from halfev_ros.config.params import Spec
+    from halfev_ros.nodes.base import HalfevNode
 
 WARN_AFTER = 2.0      # s of waiting before the first "waiting for" message
 WARN_PERIOD = 5.0     # s between two such messages
 RETRY_SLEEP = 0.001   # s between two attempts when the middleware does not block itself
 
 
-def output_timeout_spec():
+def output_timeout_spec() -> "Spec":
     from halfev_ros.config.params import Spec
     return Spec(float, 10.0, "s", "Longest wall-time wait for the readers of an output whose "
                 "queue is full (a stalled reader) before the run stops", positive=True,
                 max=3600.0)
 
 
-def readers(node, topic):
+def readers(node: Node, topic: str) -> list[str]:
     """"namespace/name" of the readers of ``topic`` in the graph now."""
     full = node.resolve_topic_name(topic)
     names = set()
@@ -43,7 +48,7 @@ def readers(node, topic):
     return sorted(names)
 
 
-def named_readers(node, topic, tries=10, pause=0.1):
+def named_readers(node: Node, topic: str, tries: int = 10, pause: float = 0.1) -> list[str]:
     """:func:`readers`, looked up again for a moment while a name has not reached us."""
     who = readers(node, topic)
     for _ in range(tries):
@@ -66,12 +71,13 @@ def raw_publish(publisher: Publisher) -> Callable[[Any], None]:
     return fast if callable(fast) else publisher.publish
 
 
-def held_publish(node, publisher, topic):
+def held_publish(node: "HalfevNode", publisher: Publisher, topic: str,
+                 ) -> Callable[[Any], None]:
     """A raw publish function for ``publisher`` (topic ``topic`` of ``node``) that waits for a
     stalled reader instead of raising (see the module docstring)."""
     fast = raw_publish(publisher)
 
-    def publish(data):
+    def publish(data: Any) -> None:
         try:
             fast(data)
         except _rclpy.RCLError:
@@ -79,7 +85,8 @@ def held_publish(node, publisher, topic):
     return publish
 
 
-def wait_and_publish(node, fast, topic, data):
+def wait_and_publish(node: "HalfevNode", fast: Callable[[Any], None], topic: str, data: Any,
+                     ) -> None:
     """Retry ``fast(data)`` until it goes out, the node stops or ``output_timeout`` passes."""
     t0 = time.monotonic()
     next_warning = t0 + WARN_AFTER

@@ -16,7 +16,7 @@ with ``-p exit_on_run_end:=true`` it exits once its vehicle's plant has ended th
 import time
 import traceback
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import rclpy.task
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
@@ -37,6 +37,9 @@ from halfev_ros.nodes.parameters import (
     start_up_overrides,
 )
 from halfev_ros.nodes.transitions import RunTransitions
+
+if TYPE_CHECKING:
+    from halfev_ros.nodes.guard import InputGuard
 
 STEADY = ClockType.STEADY_TIME
 SUCCESS = TransitionCallbackReturn.SUCCESS
@@ -63,6 +66,7 @@ class HalfevNode(RunTransitions, LifecycleNode):
     node_name = ""      # the node's default name (also its main()'s message prefix)
     schema_name: str | None = None  # key of params.NODE_SPECS
     safe_output = "its safe output"   # what an inactive node answers every tick with
+    guard: "InputGuard"   # its input checks and /diagnostics, made by configure
 
     def __init__(self, name: str, extra_schema: Mapping[str, P.Spec] | None = None,
                  **kwargs: Any) -> None:

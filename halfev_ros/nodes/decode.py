@@ -10,6 +10,9 @@ Bytes that do not deserialize (malformed CDR, a truncated message) give None:
 the caller rejects the message through its guard and goes on.
 """
 
+from collections.abc import Sequence
+from typing import Any
+
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64, Float64MultiArray, UInt8MultiArray
 
@@ -21,7 +24,7 @@ from halfev_ros.io.cdr.message import (
 )
 
 
-def _deserialized(data, msg_type):
+def _deserialized(data: Any, msg_type: type) -> Any:
     """The message of ``data``, or None if the bytes do not deserialize."""
     try:
         return deserialize_message(data, msg_type)
@@ -29,7 +32,7 @@ def _deserialized(data, msg_type):
         return None
 
 
-def float64_data(data):
+def float64_data(data: Any) -> float | None:
     """``data`` of a serialized ``std_msgs/msg/Float64`` (None if malformed)."""
     value = float64_from_bytes(data)
     if value is not None:
@@ -38,7 +41,7 @@ def float64_data(data):
     return None if msg is None else msg.data
 
 
-def uint8_data(data):
+def uint8_data(data: Any) -> Sequence[int] | None:
     """``data`` of a serialized ``std_msgs/msg/UInt8MultiArray`` (a bytes-like sequence of
     ints; None if malformed)."""
     values = uint8_triple_from_bytes(data)
@@ -48,7 +51,7 @@ def uint8_data(data):
     return None if msg is None else bytes(msg.data)
 
 
-def float64_array_data(data, n):
+def float64_array_data(data: Any, n: int) -> tuple[float, ...] | None:
     """``data`` of a serialized ``std_msgs/msg/Float64MultiArray`` (a tuple); the fast path
     for an empty layout with ``n`` values, any length otherwise; None if malformed."""
     fast = ARRAY_FROM_BYTES.get(n)
@@ -59,7 +62,7 @@ def float64_array_data(data, n):
     return None if msg is None else tuple(msg.data)
 
 
-def header_stamp_ns(data, msg_type):
+def header_stamp_ns(data: Any, msg_type: type) -> int | None:
     """Header stamp [ns] of a serialized ``msg_type`` that starts with a ``std_msgs/Header``
     (None if malformed)."""
     t_ns = header_stamp_ns_from_bytes(data)

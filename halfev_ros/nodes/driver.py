@@ -14,6 +14,9 @@ the last reference would keep driving with nobody giving it. A recorded referenc
 (``reference_bag``) keeps its count meanwhile, so it stays aligned with the ticks.
 """
 
+from collections.abc import Mapping, Sequence
+from typing import Any
+
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
@@ -50,11 +53,11 @@ class DriverNode(HalfevNode):
     schema_name = "driver"
     safe_output = "speed_ref 0 m/s"
 
-    def __init__(self, **kwargs):
+    def __init__(self, **kwargs: Any) -> None:
         super().__init__("driver", DRIVER_PARAMS, **kwargs)
         self.external_roles = declare_external_roles(self)   # readers at activation
 
-    def configure(self):
+    def configure(self) -> None:
         replay = bool(self.values["reference_bag"])
         self.scenario = None if replay else Scenario.load(self.values["scenario"])
         self.recorded = self._load_reference() if replay else None
@@ -68,10 +71,10 @@ class DriverNode(HalfevNode):
         self.pins = ProducerPins(self, self.values["mode"] == "lockstep", self.guard)
         self.pins.subscribe(JointState, "wheel_state", self.on_wheel_state)
 
-    def activate(self):
+    def activate(self) -> None:
         self.ready.wait(self.values["activate_timeout"])
 
-    def on_values_changed(self, values):
+    def on_values_changed(self, values: Mapping[str, Any]) -> None:
         self.pins.update_validity()
 
     def _load_reference(self):
@@ -96,7 +99,8 @@ class DriverNode(HalfevNode):
                                f"({topic})")
         return values
 
-    def on_wheel_state(self, data):
+    def on_wheel_state(self, data: bytes) -> None:
+        """One speed tick: the reference answering this ``wheel_state`` message."""
         if self.recorded is not None:
             if self.tick >= len(self.recorded):
                 self.fail(f"reference_bag: the recording ends after {len(self.recorded)} "
@@ -120,7 +124,7 @@ class DriverNode(HalfevNode):
         self._publish(float64_bytes(value))
 
 
-def main(args=None):
+def main(args: Sequence[str] | None = None) -> int:
     return main_for(DriverNode, args)
 
 

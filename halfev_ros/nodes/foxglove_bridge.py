@@ -22,6 +22,8 @@ bridge dies the graph runs on.
 import argparse
 import signal
 import sys
+from collections.abc import Sequence
+from typing import Any
 
 from halfev_ros import contract
 from halfev_ros.io.cdr.message import clock_time_ns, header_stamp_ns_from_bytes
@@ -33,7 +35,7 @@ SPEED_DEPTH = 1000              # speed-loop history: a burst the bridge catches
 STAMPED = {"sensor_msgs/msg/JointState", "sensor_msgs/msg/BatteryState", "nav_msgs/msg/Odometry"}
 
 
-def served_topics(namespaces):
+def served_topics(namespaces: Sequence[str]) -> list[tuple[str, str, str]]:
     """``[(topic, type, loop)]`` the bridge serves: ``loop`` is ``"speed"``, ``"current"``
     or ``"event"``."""
     out = [("/clock", "rosgraph_msgs/msg/Clock", "speed"),
@@ -51,7 +53,7 @@ def served_topics(namespaces):
 class Bridge:
     """The subscriptions of :func:`served_topics` feeding a :class:`LiveView`."""
 
-    def __init__(self, view, namespaces, current_rate):
+    def __init__(self, view: Any, namespaces: Sequence[str], current_rate: float) -> None:
         import rclpy
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         self.view = view
@@ -59,7 +61,7 @@ class Bridge:
         # current-loop subscriptions on a node no executor spins: taken on the timer only
         self.poll_node = rclpy.create_node("halfev_foxglove_bridge_poll")
         self.clock_ns = 0
-        self.counts = {}           # messages served per topic
+        self.counts: dict[str, int] = {}           # messages served per topic
         self.decimate = Decimator(current_rate)
         self.polled = []
         for topic, type_name, loop in served_topics(namespaces):
@@ -102,12 +104,13 @@ class Bridge:
             if self.decimate.keep(topic, self.clock_ns):
                 self.view.log(topic, got[0], self.clock_ns)
 
-    def destroy(self):
+    def destroy(self) -> None:
+        """Destroy the bridge's nodes."""
         self.poll_node.destroy_node()
         self.node.destroy_node()
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="halfev-foxglove-bridge",
                                  description=__doc__.split("\n\n")[0])
     ap.add_argument("--host", default=DEFAULT_HOST)

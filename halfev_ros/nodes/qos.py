@@ -20,6 +20,8 @@ message naming the topic (exit status 2).
 
 import copy
 
+from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
@@ -44,14 +46,14 @@ EVENT_POLICIES = (QoSPolicyKind.HISTORY, QoSPolicyKind.DEPTH, QoSPolicyKind.RELI
 EXTRA_TICK_TOPICS = ("odom",)
 
 
-def lockstep_topics():
+def lockstep_topics() -> tuple[str, ...]:
     """Names (relative, or absolute for ``/clock``) of every topic lockstep pairs by order."""
     names = [t.name for t in contract.TOPICS + contract.OPTIONAL_TOPICS]
     names += [n for n in contract.TICK_LOOP if n not in names]
     return tuple(names) + tuple(n for n in EXTRA_TICK_TOPICS if n not in names)
 
 
-def event_publisher(node, msg_type, topic, qos):
+def event_publisher(node: Node, msg_type: type, topic: str, qos: QoSProfile) -> Publisher:
     """``node.create_publisher`` for an event topic, its QoS open to start-up overrides.
 
     A policy value rclpy cannot read (``reliability:=maybe``) is a ConfigError naming the
@@ -68,7 +70,7 @@ def event_publisher(node, msg_type, topic, qos):
                             f"{PREFIX}{resolved}.publisher.*: {exc}") from None
 
 
-def override_topic(name):
+def override_topic(name: str) -> str | None:
     """The topic of a ``qos_overrides.<topic>.<publisher|subscription>[_id].<policy>``
     parameter name (None for another name)."""
     if not name.startswith(PREFIX):
@@ -77,7 +79,7 @@ def override_topic(name):
     return parts[0] if len(parts) == 3 else None
 
 
-def refuse_lockstep_qos_overrides(node):
+def refuse_lockstep_qos_overrides(node: Node) -> None:
     """Raise ConfigError if a start-up ``qos_overrides.*`` parameter of ``node`` names a
     lockstep tick topic (its resolved name, or its name under the root namespace)."""
     overrides = getattr(node, "_parameter_overrides", None)
@@ -99,7 +101,7 @@ def refuse_lockstep_qos_overrides(node):
             "topics (diagnostics, faults)")
 
 
-def reliable_subscription_count(node, publisher, topic):
+def reliable_subscription_count(node: Node, publisher: Publisher, topic: str) -> int:
     """Reliable readers of ``node``'s ``publisher`` on ``topic`` (resolved name), the ones
     that take every sample. rclpy's time source of a node under ``use_sim_time`` reads
     ``/clock`` best effort; it must not stand in for the recorder's reliable reader. Counted

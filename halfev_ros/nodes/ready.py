@@ -31,6 +31,11 @@ that safe output (its integrators are reset, nothing wound up while inactive).
 """
 
 import time
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.publisher import Publisher
 
 from halfev_ros import contract
 from halfev_ros.config.params import Spec, timeout_spec
@@ -42,13 +47,16 @@ from halfev_ros.nodes.pinning import tick_io_schema
 POLL = 0.005   # s between two looks at the match counts
 
 
-def readers_of(topic, settings=None, external=()):
+def readers_of(topic: str, settings: Mapping[str, Any] | None = None,
+               external: Iterable[str] = ()) -> tuple[str, ...]:
     """The graph's readers (role names) of ``topic`` under ``settings`` ({feedback, overlap,
     traction}), the roles in ``external`` played by the user's nodes."""
     return contract.readers(topic, settings, tuple(external))
 
 
-def expected_readers(topic, extra, settings=None, external=()):
+def expected_readers(topic: str, extra: int, settings: Mapping[str, Any] | None = None,
+                     external: Iterable[str] = ()) -> int:
+    """How many readers an output of ``topic`` waits for: the graph's and ``extra``."""
     return len(readers_of(topic, settings, external)) + extra
 
 
@@ -58,7 +66,8 @@ class OutputsMatched:
     run's input-selecting parameters the node knows (e.g. ``{"traction": True}``); the
     node's ``external_roles`` name the roles the user's nodes play."""
 
-    def __init__(self, node, publishers, extra=0, settings=None):
+    def __init__(self, node: Node, publishers: Mapping[str, Publisher], extra: int = 0,
+                 settings: Mapping[str, Any] | None = None) -> None:
         self.node = node
         self.publishers = publishers
         self.extra = extra
@@ -67,19 +76,20 @@ class OutputsMatched:
         self.expected = {topic: expected_readers(topic, extra, settings, self.external)
                          for topic in publishers}
 
-    def readers(self, topic):
+    def readers(self, topic: str) -> tuple[str, ...]:
+        """The roles reading ``topic`` in this run."""
         return readers_of(topic, self.settings, self.external)
 
-    def missing(self):
+    def missing(self) -> dict[str, tuple[int, int]]:
         """{topic: (matched readers, expected)} of the outputs still short of readers."""
         return {topic: (pub.get_subscription_count(), self.expected[topic])
                 for topic, pub in self.publishers.items()
                 if pub.get_subscription_count() < self.expected[topic]}
 
-    def _named(self, topic):
+    def _named(self, topic: str) -> list[str]:
         return [f"{r} (yours)" if r in self.external else r for r in self.readers(topic)]
 
-    def wait(self, timeout):
+    def wait(self, timeout: float) -> None:
         """Return once nothing is missing; TransitionError after ``timeout`` [s]."""
         end = time.monotonic() + timeout
         missing = self.missing()
@@ -101,7 +111,7 @@ class OutputsMatched:
             missing = self.missing()
 
 
-def declare_external_roles(node):
+def declare_external_roles(node: Node) -> tuple[str, ...]:
     """Declare a controller's ``external_roles`` (the roles played by nodes of the user's);
     returns them. Its activation waits for the readers those roles need."""
     from rcl_interfaces.msg import ParameterDescriptor
@@ -121,23 +131,23 @@ def declare_external_roles(node):
     return roles
 
 
-def ready_spec():
+def ready_spec() -> Spec:
     return Spec(int, 0, "", "Readers expected on each output beyond the graph's own consumers "
                 "(1 with a recorder); activation waits until they are matched",
                 min=0, max=16, read_only=True)
 
 
-def activate_timeout_spec():
+def activate_timeout_spec() -> Spec:
     return timeout_spec(60.0, "Longest wait of the activate transition for the outputs to "
                         "match their readers (then it fails naming the topic)")
 
 
-def lifecycle_schema():
+def lifecycle_schema() -> dict[str, Spec]:
     """The activation parameters every controller declares."""
     return {"extra_subscribers": ready_spec(), "activate_timeout": activate_timeout_spec()}
 
 
-def controller_schema():
+def controller_schema() -> dict[str, Spec]:
     """The node parameters of a lockstep controller beyond its config section: mode, input
     timeout, the activation parameters and the tick-input checks."""
     return {"mode": mode_spec(), "input_timeout": input_timeout_spec(), **lifecycle_schema(),

@@ -23,6 +23,8 @@ import os
 import sys
 import tempfile
 import time
+from collections.abc import Iterable, Iterator, Sequence
+from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -45,12 +47,12 @@ _NS_PER_S = 1_000_000_000
 DRAIN_TIMEOUT = 120.0
 
 
-def is_input_topic(name):
+def is_input_topic(name: str) -> bool:
     """True for the graph's input topics (matched by base name, any namespace)."""
     return name.rsplit("/", 1)[-1] in INPUT_TOPICS
 
 
-def parse_remaps(items):
+def parse_remaps(items: Iterable[str]) -> dict[str, str]:
     """``["old:=new", ...]`` to ``{old: new}``; raises ValueError naming the bad item."""
     out = {}
     for item in items:
@@ -61,7 +63,8 @@ def parse_remaps(items):
     return out
 
 
-def select_topics(available, topics=(), exclude=(), inputs_only=False):
+def select_topics(available: Iterable[str], topics: Iterable[str] = (),
+                  exclude: Iterable[str] = (), inputs_only: bool = False) -> list[str]:
     """Topics of ``available`` to replay, in sorted order; raises ValueError for unknown names."""
     for name in list(topics) + list(exclude):
         if name not in available:
@@ -73,7 +76,9 @@ def select_topics(available, topics=(), exclude=(), inputs_only=False):
     return chosen
 
 
-def plan(messages, rate=1.0, start_offset=0.0, first_ns=None, clock_rate=0.0):
+def plan(messages: Iterable[tuple[str, int, bytes]], rate: float = 1.0,
+         start_offset: float = 0.0, first_ns: int | None = None, clock_rate: float = 0.0,
+         ) -> Iterator[tuple[float, str, int, bytes]]:
     """Yield ``(due_s, topic, log_time_ns, data)``: when each message is due, relative to
     the start of the replay, in wall seconds.
 
@@ -122,7 +127,7 @@ def _qos_from_profiles(profiles):
 class Replay(Node):
     """Publish a bag's messages with their recorded timing; see the module docstring."""
 
-    def __init__(self, **kwargs):
+    def __init__(self, **kwargs: Any) -> None:
         super().__init__("replay", **kwargs)
 
         def d(name, default, text, **kw):
@@ -192,7 +197,8 @@ class Replay(Node):
             f"replaying {len(self.topics)} topics of {self.bag_path} at rate {self.rate}"
             + (", looping" if self.loop else ""))
 
-    def plan(self):
+    def plan(self) -> Iterator[tuple[float, str, int, bytes]]:
+        """The bag's messages, each with the time it is due (:func:`plan`)."""
         """The replay schedule of one pass: ``(due_s, topic, log_time_ns, data)`` tuples."""
         raw = ((topic, t, d) for topic, _, t, d in bag.read_raw(self.bag_path, self.topics))
         return plan(raw, self.rate, self.start_offset, self.first_ns, self.clock_rate)
@@ -220,7 +226,7 @@ class Replay(Node):
                     return  # interrupted: run() sees the context and stops
                 time.sleep(0.001)
 
-    def run(self):
+    def run(self) -> int:
         """Replay (blocking) until the end of the bag, or forever with ``loop``; returns the
         number of messages published. Stops early when the context is shut down."""
         if self.wait_for_subscribers > 0:
@@ -258,12 +264,13 @@ class Replay(Node):
                     f"{DRAIN_TIMEOUT:g} s; a slow one may miss the last messages")
 
 
-def run_replay(param_overrides=None, args=None):
+def run_replay(param_overrides: Sequence[Any] | None = None,
+               args: Sequence[str] | None = None) -> int:
     """Run the replay node until its log is played; returns the exit status: 0, 2 for a bad
     parameter or bag, 130 when interrupted (Ctrl-C)."""
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("ROS_HOME", os.path.join(tempfile.gettempdir(), "halfev_ros_home"))
-    rclpy.init(args=args)
+    rclpy.init(args=None if args is None else list(args))
     node = None
     signalled = False
     try:
@@ -289,7 +296,7 @@ def run_replay(param_overrides=None, args=None):
     return 0
 
 
-def main(args=None):
+def main(args: Sequence[str] | None = None) -> int:
     """``ros2 run halfev_ros replay --ros-args -p bag:=DIR ...``"""
     return run_replay(args=args)
 

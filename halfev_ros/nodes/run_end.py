@@ -13,7 +13,10 @@ leaves). A plant not yet started is waited for. Nothing of the tick path runs
 here.
 """
 
+from collections.abc import Callable
+
 from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
 
 # How often the graph is looked at [s].
 WATCH_PERIOD = 0.5
@@ -23,7 +26,7 @@ DESCRIPTION = ("End this node when the plant of its namespace has ended its run 
                "ROS graph after being seen): for graphs started node by node")
 
 
-def plant_fqn(namespace):
+def plant_fqn(namespace: str) -> str:
     """``/car1/plant`` of the namespace ``/car1`` (``/plant`` in the root namespace)."""
     return namespace.rstrip("/") + "/plant"
 
@@ -31,7 +34,7 @@ def plant_fqn(namespace):
 class RunEndWatch:
     """Calls ``on_end()`` once when the plant of ``node``'s namespace has left the graph."""
 
-    def __init__(self, node, on_end):
+    def __init__(self, node: Node, on_end: Callable[[], None]) -> None:
         self.node = node
         self.on_end = on_end
         self.plant = plant_fqn(node.get_namespace())
@@ -41,13 +44,15 @@ class RunEndWatch:
         self.timer = node.create_timer(WATCH_PERIOD, self.look,
                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
 
-    def plant_present(self):
+    def plant_present(self) -> bool:
+        """Is the plant of the namespace in the ROS graph now?"""
         ns, name = self.plant.rsplit("/", 1)
         ns = ns or "/"
         return any(n == name and s == ns
                    for n, s in self.node.get_node_names_and_namespaces())
 
-    def look(self):
+    def look(self) -> None:
+        """One look at the graph (a steady timer's callback)."""
         if self.ended:
             return
         if self.plant_present():

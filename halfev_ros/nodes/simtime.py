@@ -23,17 +23,22 @@ It uses two attributes of rclpy 9's ``Node``/``TimeSource`` (``_time_source``,
 ``_clock_sub``); under another rclpy layout it changes nothing.
 """
 
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from rclpy.node import Node
+
 from halfev_ros.io.cdr.message import clock_time_ns
 
 
-def _time_source(node):
+def _time_source(node: Node) -> Any:
     ts = getattr(node, "_time_source", None)
     if ts is None or not hasattr(ts, "_clock_sub") or not hasattr(ts, "_last_time_set"):
         return None
     return ts
 
 
-def share_clock_subscription(nodes):
+def share_clock_subscription(nodes: Sequence[Node]) -> int:
     """Read ``/clock`` once for every node of ``nodes`` with sim time active (on the first
     one); returns how many of rclpy's subscriptions were replaced (0: nothing changed)."""
     from rclpy.clock_type import ClockType
@@ -46,9 +51,9 @@ def share_clock_subscription(nodes):
     if not active:
         return 0
     sources = [ts for _, ts in active]
-    clocks = [n.get_clock() for n, _ in active]
+    clocks: list[Any] = [n.get_clock() for n, _ in active]   # ROSClocks under sim time
 
-    def on_clock(data):
+    def on_clock(data: Any) -> None:
         if len(data) < 12:
             return   # not a Clock message: the clocks keep their time
         now = Time(nanoseconds=clock_time_ns(data), clock_type=ClockType.ROS_TIME)
@@ -72,7 +77,7 @@ def share_clock_subscription(nodes):
     return len(active)
 
 
-def _clock_publishers(node):
+def _clock_publishers(node: Node) -> dict[bytes, str]:
     """{gid bytes: "namespace/name"} of the ``/clock`` publishers whose names are known."""
     out = {}
     for ep in node.get_publishers_info_by_topic("/clock"):
@@ -81,7 +86,8 @@ def _clock_publishers(node):
     return out
 
 
-def pinned_clock(node, report, handle):
+def pinned_clock(node: Node, report: "ClockReport", handle: Callable[[Any], None],
+                 ) -> Callable[..., None]:
     """The raw ``/clock`` callback (with MessageInfo) of ``node`` that hands the bytes of
     one publisher's messages to ``handle(data)``: the first publisher that the ROS graph
     shows as a node named ``plant`` (any namespace: one plant of the graph publishes the
@@ -93,7 +99,7 @@ def pinned_clock(node, report, handle):
     pin = None
     named = set()
 
-    def callback(*args):
+    def callback(*args: Any) -> None:
         nonlocal pin
         data, info = args[0] if len(args) == 1 else args
         gid = bytes(info["publisher_gid"]["data"])
@@ -123,19 +129,21 @@ class ClockReport:
     input guard at that time (its ``/diagnostics`` status then says WARN), else the log of
     ``host``."""
 
-    def __init__(self, nodes, host):
+    def __init__(self, nodes: Sequence[Node], host: Node) -> None:
         self.nodes, self.host = nodes, host
 
-    def _guard(self):
-        return next((n.guard for n in self.nodes if getattr(n, "guard", None) is not None),
-                    None)
+    def _guard(self) -> Any:
+        return next((getattr(n, "guard", None) for n in self.nodes
+                     if getattr(n, "guard", None) is not None), None)
 
-    def count(self, kind, topic, n=1):
+    def count(self, kind: str, topic: str, n: int = 1) -> None:
+        """``n`` messages of ``topic`` dropped (``kind``), on the first guard."""
         guard = self._guard()
         if guard is not None:
             guard.count(kind, topic, n)
 
-    def fault(self, text):
+    def fault(self, text: str) -> None:
+        """A fault told on the first guard (else the host's log)."""
         guard = self._guard()
         text += " (its time is not taken: the sim time stays the plant's)"
         if guard is not None:
@@ -144,7 +152,7 @@ class ClockReport:
             self.host.get_logger().warning(text)
 
 
-def _host(nodes):
+def _host(nodes: Sequence[Node]) -> Node:
     """The node to carry the reader: one without a lifecycle (the recorder) if there is
     one, since a managed node's cleanup destroys what it created after its start."""
     plain = [n for n in nodes if not hasattr(n, "trigger_configure")]

@@ -7,8 +7,12 @@ Each parameter takes effect at the next speed-loop tick
 fault_road ice`` puts the driven wheel on ice until it is set back to none.
 """
 
+from collections.abc import Iterable, Mapping
+from typing import Any
+
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
 
 from halfev_ros.config.faults import PHASES
 from halfev_ros.config.params import Spec
@@ -33,7 +37,7 @@ FAULT_PARAMS = {
 }
 
 
-def manual_faults(values):
+def manual_faults(values: Mapping[str, Any]) -> dict[str, dict[str, Any] | None]:
     """``{fault kind: settings or None}`` that the ``fault_*`` parameters in ``values`` ask for."""
     hall = values["fault_hall"]
     current = None
@@ -55,20 +59,21 @@ class FaultParameters:
     """Applies the ``fault_*`` parameters to ``schedule`` (only the kinds that changed) and
     announces every fault start and end on the ``faults`` topic."""
 
-    def __init__(self, node, schedule):
+    def __init__(self, node: Node, schedule: Any) -> None:
         self.node = node
         self.schedule = schedule
-        self.applied = {}
+        self.applied: dict[str, dict[str, Any] | None] = {}
         # every transition reaches a reader that is there (KEEP_ALL), none is overwritten
         self.pub = event_publisher(node, DiagnosticArray, "faults", TICK_QOS)
 
-    def apply(self, values):
+    def apply(self, values: Mapping[str, Any]) -> None:
+        """Apply the ``fault_*`` values that changed to the schedule."""
         for kind, settings in manual_faults(values).items():
             if self.applied.get(kind) != settings:
                 self.schedule.set_manual(kind, settings)
                 self.applied[kind] = settings
 
-    def announce(self, changes):
+    def announce(self, changes: Iterable[Any]) -> None:
         """Publish fault starts and ends: one ``DiagnosticArray`` per transition, its one
         status WARN at a start and OK at an end, the fields (sim time ``t`` [s], position
         ``x`` [m], ``state``, ``name``, ``kind``, ``source``, settings) as key-values

@@ -18,7 +18,11 @@ quiet and the plant's own command watchdog holds; a paced plant resumes on a new
 clock origin (the paused time counts as no overrun).
 """
 
+from collections.abc import Mapping, Sequence
+from typing import Any
+
 import numpy as np
+import numpy.typing as npt
 from std_msgs.msg import Float64, Float64MultiArray
 
 from halfev_ros.config.faults import FaultSchedule, check_state
@@ -91,19 +95,19 @@ class PlantNode(HalfevNode):
     node_name = "plant"
     schema_name = "plant"
 
-    def __init__(self, **kwargs):
+    def __init__(self, **kwargs: Any) -> None:
         super().__init__("plant", PLANT_NODE_PARAMS, **kwargs)
         self.wait_for_ready = declare_wait_for_ready(self)
         self.external_roles = declare_external_roles(self)
         self.started = False
         self.paused = False
-        self.start = None
+        self.start: StartHandshake | None = None
         # called with the plant after each speed-loop tick's topics went out (a re-run's
         # recorded parameter changes, graph.changes); sim time [ns] of that tick's /clock
         self.on_speed_tick = None
         self.speed_tick_ns = 0
 
-    def configure(self):
+    def configure(self) -> None:
         v = self.values
         self.scenario = Scenario.load(v["scenario"])
         self.plant = Plant(v)
@@ -128,8 +132,8 @@ class PlantNode(HalfevNode):
         self.paced = None if self.lockstep else PacedLoop(self)
         self.started = False
         self.paused = False
-        self._held = None             # lockstep pause: (Hall code,) of the tick held back
-        self.wall_start = None
+        self._held: tuple[int] | None = None   # lockstep pause: the held tick's (Hall code,)
+        self.wall_start: float | None = None
         self.pins = ProducerPins(self, self.lockstep, self.guard)
         self.pins.subscribe(Float64MultiArray, "gates", self.on_gates)
         # a user's commutation node: duty (its tick's input, from current_pi) is read here
@@ -139,7 +143,7 @@ class PlantNode(HalfevNode):
             self.pins.subscribe(Float64, "duty", lambda _data: None)
         self.start = None
 
-    def activate(self):
+    def activate(self) -> None:
         """First time: the start handshake, then the run; later: resume the paused run."""
         self.paused = False
         if not self.started:
@@ -153,21 +157,21 @@ class PlantNode(HalfevNode):
             self._held = None
             self.publish_tick(code)
 
-    def answers_allowed(self, topic):
+    def answers_allowed(self, topic: str) -> int | None:
         """Conformance of a user's commutation node (:class:`halfev_ros.nodes.pinning.
         ProducerPins`): ``gates`` allowed so far, one per tick published."""
         return self.tick + 1 if topic == "gates" else None
 
-    def answer_output(self, topic):
+    def answer_output(self, topic: str) -> str | None:
         """The method that begins a tick (publishes its sensors): a gates message sent before
         it cannot answer that tick (the second-answer time rule without ``duty``)."""
         return "publish_tick" if topic == "gates" else None
 
-    def answer_floor(self, topic):
+    def answer_floor(self, topic: str) -> str | None:
         """With a user's commutation node: no gates of tick n is older than the n-th duty."""
         return "duty" if topic == "gates" and self.duty_floor else None
 
-    def deactivate(self):
+    def deactivate(self) -> None:
         """Pause: no further tick (a start handshake still waiting is dropped)."""
         self.paused = True
         if not self.started:
@@ -187,25 +191,26 @@ class PlantNode(HalfevNode):
         p.hall()
 
     @property
-    def gates(self):
+    def gates(self) -> npt.NDArray[np.float64]:
         """Paced: the latest accepted six switch duties (applied from the next tick on)."""
         return self.paced.gates if self.paced is not None else self.open_gates
 
     @property
-    def gates_tick(self):
+    def gates_tick(self) -> int:
         """Paced: the tick of the latest gates (-1: none yet)."""
         return self.paced.gates_tick if self.paced is not None else -1
 
     @property
-    def failsafe_ticks(self):
+    def failsafe_ticks(self) -> int:
         """Paced: ticks run with all switches open for want of gates."""
         return self.paced.failsafe_ticks if self.paced is not None else 0
 
     @property
-    def sim_time(self):
+    def sim_time(self) -> float:
+        """The sim time of the current tick [s]."""
         return self.plant.time
 
-    def sim_stamp(self):
+    def sim_stamp(self) -> Any:
         """The sim time of the current tick as a ``builtin_interfaces/Time`` (the stamp of
         the plant's ``/diagnostics``, the clock of ``/clock``)."""
         from builtin_interfaces.msg import Time
@@ -213,7 +218,7 @@ class PlantNode(HalfevNode):
         return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
     # ---- one tick's sensors ------------------------------------------------------------
-    def publish_tick(self, code=None):
+    def publish_tick(self, code: int | None = None) -> bool:
         """Publish the sensors of the current tick (and the speed-loop topics on its ticks);
         False if the state diverged (the run is stopped, nothing published).
 
@@ -261,7 +266,7 @@ class PlantNode(HalfevNode):
         return True
 
     # ---- parameters and diagnostics -----------------------------------------------------
-    def on_values_changed(self, values):
+    def on_values_changed(self, values: Mapping[str, Any]) -> None:
         self.pins.update_validity()
         if self.paced is not None:
             self.paced.set_rate(values["rate"], self.started)
@@ -284,7 +289,7 @@ class PlantNode(HalfevNode):
         return out
 
     # ---- the run ------------------------------------------------------------------------
-    def _begin(self, now):
+    def _begin(self, now: float) -> None:
         """The graph is connected: start the run (lockstep: publish tick 0)."""
         self.started = True
         self.wall_start = now
@@ -298,7 +303,8 @@ class PlantNode(HalfevNode):
         elif self.paced is not None:
             self.paced.start(now)
 
-    def on_gates(self, data):
+    def on_gates(self, data: bytes) -> None:
+        """A ``gates`` message: the answer of tick k (lockstep), or the latest (paced)."""
         if self.paced is not None:   # paced
             self.paced.on_gates(self._checked_gates(data))
             return
@@ -377,7 +383,7 @@ class PlantNode(HalfevNode):
                       f"within {self.values['command_timeout']:g} s (upstream: duty from "
                       "current_pi, current_ref from speed_pi, speed_ref from driver)")
 
-    def finish(self):
+    def finish(self) -> None:
         """The last tick ran: publish the end's plant_state, log the run's figures and stop."""
         # the environment stays the last tick's (as the offline runner's final row)
         self.sensors.final_state(self.plant.state_values())
@@ -399,5 +405,5 @@ class PlantNode(HalfevNode):
         self.stop(0)
 
 
-def main(args=None):
+def main(args: Sequence[str] | None = None) -> int:
     return main_for(PlantNode, args)

@@ -13,8 +13,10 @@ fewest ever outstanding and skipped.
 """
 
 import time
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 STALE_TICKS = 2            # current-loop periods without gates before the fail-safe
 MAX_BATCH = 1000           # ticks caught up per timer call at most
@@ -24,21 +26,21 @@ LATENCY_WINDOW = 1.0       # s of wall time over which a latency report is taken
 class RoundTrip:
     """Round-trip latency of the speed-loop ticks' halls to the gates answering them."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self.gates_count = 0          # gates messages received
         self._lag = 1 << 62           # halls never answered (estimated)
         self._probe_tick = -1
         self._probe_wall = 0.0
-        self._recent = []             # s, round trips since the last report
+        self._recent: list[float] = []             # s, round trips since the last report
         self._max = 0.0
         self._n = 0
 
-    def probe(self, tick):
+    def probe(self, tick: int) -> None:
         """The hall of ``tick`` goes out now."""
         self._probe_tick = tick
         self._probe_wall = time.monotonic()
 
-    def answered(self, tick):
+    def answered(self, tick: int) -> None:
         """A gates message arrived while the plant is at ``tick``."""
         n = self.gates_count
         self.gates_count = n + 1
@@ -54,7 +56,7 @@ class RoundTrip:
             if lat > self._max:
                 self._max = lat
 
-    def report(self):
+    def report(self) -> dict[str, float] | None:
         """``latency_ms`` since the last report (None if nothing was measured)."""
         lat = sorted(self._recent)
         self._recent = []
@@ -68,7 +70,7 @@ class RoundTrip:
 class PacedLoop:
     """The paced run of the plant ``node``: its timer callback, the latest gates, counters."""
 
-    def __init__(self, node):
+    def __init__(self, node: Any) -> None:
         self.node = node
         self.gates = np.zeros_like(node.open_gates)
         self.gates_tick = -1          # tick whose command ``gates`` holds
@@ -76,8 +78,9 @@ class PacedLoop:
         self.failsafe_ticks = 0
         self.startup_failsafe = 0     # of which before the first gates arrived (start-up)
         self.failsafe_entries = 0     # times the fail-safe was entered after commands had flowed
-        self.entry_ticks = []         # the tick of each of those entries
-        self._latency = None          # the latest latency report, and when it was made [s]
+        self.entry_ticks: list[int] = []         # the tick of each of those entries
+        # the latest latency report, and when it was made [s]
+        self._latency: dict[str, float] | None = None
         self._latency_at = -LATENCY_WINDOW
         self._failsafe = False
         self.round_trip = RoundTrip()
@@ -85,36 +88,36 @@ class PacedLoop:
         self.tick0 = 0
         self.rate = node.values["rate"]
 
-    def start(self, now):
+    def start(self, now: float) -> None:
         self.wall0, self.tick0 = now, 0
         self.rate = self.node.values["rate"]
         node = self.node
         self.timer = node.create_timer(node.plant.dt / self.rate, self.run_due,
                                        clock=node.steady_clock)
 
-    def pause(self):
+    def pause(self) -> None:
         """No further tick until :meth:`resume` (the plant is deactivated)."""
         self.timer.cancel()
 
-    def resume(self, now):
+    def resume(self, now: float) -> None:
         """Tick again from ``now`` [s]: the schedule starts over, the pause is no overrun."""
         self.wall0, self.tick0 = now, self.node.tick
         self.timer.reset()
 
-    def set_rate(self, rate, started):
+    def set_rate(self, rate: float, started: bool) -> None:
         if started and rate != self.rate:
             # a new rate counts from now, so the tick schedule does not jump
             self.wall0 = self.node.now_steady()
             self.tick0 = self.node.tick
         self.rate = rate
 
-    def on_gates(self, gates):
+    def on_gates(self, gates: npt.NDArray[np.float64]) -> None:
         """The latest (checked) gates: applied from the next tick on."""
         self.gates[:] = gates
         self.gates_tick = self.node.tick
         self.round_trip.answered(self.node.tick)
 
-    def run_due(self):
+    def run_due(self) -> None:
         """Run the ticks that are due by now (timer callback)."""
         node = self.node
         if node.finished:
@@ -155,7 +158,7 @@ class PacedLoop:
         self._failsafe = stale
         return node.open_gates if stale else self.gates
 
-    def failsafe_verdict(self, n_ticks):
+    def failsafe_verdict(self, n_ticks: int) -> tuple[int, str]:
         """(level, text) on the run's fail-safe ticks after the start-up: level 0 none, 1 a
         warning (any), 2 an error (more than the plant's ``failsafe_error_share``)."""
         after = self.failsafe_ticks - self.startup_failsafe
@@ -168,7 +171,7 @@ class PacedLoop:
             return 0, text
         return (2 if share > limit else 1), text
 
-    def diagnostics(self):
+    def diagnostics(self) -> dict[str, Any]:
         """The paced figures of the plant's status: overruns, fail-safe ticks and entries
         (``failsafe_entry_ticks``: the tick of every entry, space-separated, none left out),
         and ``latency_ms`` over the latest window of LATENCY_WINDOW [s] with samples (the

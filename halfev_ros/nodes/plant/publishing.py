@@ -11,6 +11,10 @@ defines it), ``odom`` (REP-105 frames behind the namespace's frame prefix) and
 back by a stalled reader (:func:`halfev_ros.nodes.backpressure.held_publish`).
 """
 
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
 from nav_msgs.msg import Odometry  # type: ignore[import-untyped]  # a ROS wheel: no types
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import BatteryState, JointState
@@ -30,6 +34,9 @@ from halfev_ros.io.cdr.topics import hall_bytes, phase_currents_bytes
 from halfev_ros.model.plant import kernel as K
 from halfev_ros.nodes.backpressure import held_publish
 from halfev_ros.nodes.qos import TICK_QOS
+
+if TYPE_CHECKING:
+    from halfev_ros.nodes.base import HalfevNode
 
 SENSOR_TYPES = {
     "hall": UInt8MultiArray,
@@ -56,7 +63,7 @@ class SensorPublishers:
     are the current-loop ones.
     """
 
-    def __init__(self, node, plant, publish_clock=True):
+    def __init__(self, node: "HalfevNode", plant: Any, publish_clock: bool = True) -> None:
         self.plant = plant
         self.pub = {name: node.create_publisher(msg_type, name, TICK_QOS)
                     for name, msg_type in SENSOR_TYPES.items()}
@@ -77,7 +84,7 @@ class SensorPublishers:
             raise RuntimeError(f"plant_state: {len(labels)} labels for {len(plant.aux)} values")
         self._state_prefix = MultiArrayLayout.labelled(labels).prefix(len(labels), 8)
 
-    def speed_loop(self, values):
+    def speed_loop(self, values: npt.NDArray[np.float64]) -> None:
         """The speed-loop topics of the current state; ``values``: the plant_state values."""
         p, raw = self.plant, self.raw
         t_ns = p.time_ns
@@ -95,18 +102,18 @@ class SensorPublishers:
                                                  values[VEHICLE_SPEED]))
         raw["plant_state"](self._state_prefix + values.tobytes())
 
-    def final_state(self, values):
+    def final_state(self, values: npt.NDArray[np.float64]) -> None:
         """``plant_state`` alone at the end of the run: its last speed-loop period (dc_power,
         motor_torque_mean), which no tick row holds. No sensor topic: no controller tick."""
         self.raw["plant_state"](self._state_prefix + values.tobytes())
 
-    def current_loop(self, code):
+    def current_loop(self, code: int) -> None:
         """``hall`` (the Hall ``code`` 0..7) and ``phase_currents`` of the current state."""
         self.hall(hall_bytes(code))
         ia, ib, ic = self.plant.y[CURRENTS].tolist()
         self.phase_currents(phase_currents_bytes(ia, ib, ic))
 
-    def faulted_current_loop(self, sensor):
+    def faulted_current_loop(self, sensor: Any) -> None:
         """What the faulted sensors report (:class:`halfev_ros.config.faults.SensorFault`;
         the same expressions as the offline runner's)."""
         p = self.plant

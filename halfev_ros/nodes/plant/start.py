@@ -19,8 +19,12 @@ connected, or after ``start_timeout`` anyway.
 (``autostart``), in any order.
 """
 
+from collections.abc import Callable, Iterable
+from typing import Any
+
 from lifecycle_msgs.srv import GetState
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
 
 from halfev_ros import contract
 from halfev_ros.nodes.qos import reliable_subscription_count
@@ -30,7 +34,7 @@ COMMAND_TOPICS = ("speed_ref", "current_ref", "duty", "gates")
 POLL = 0.02   # s between two looks at the graph
 
 
-def declare_external_roles(node):
+def declare_external_roles(node: Node) -> list[str]:
     """Declare the plant's ``external_roles`` parameter; returns the roles it names."""
     node.declare_parameter(
         "external_roles", [""],
@@ -46,7 +50,7 @@ def declare_external_roles(node):
     return roles
 
 
-def declare_wait_for_ready(node):
+def declare_wait_for_ready(node: Node) -> list[str]:
     """Declare the plant's ``wait_for_ready`` parameter; returns the names it holds."""
     node.declare_parameter(
         "wait_for_ready", list(CONTROLLERS),
@@ -61,13 +65,14 @@ class ActiveStates:
     """The lifecycle state of the managed nodes ``names`` of ``node``'s namespace, asked on
     their ``get_state`` services (one request in flight per node) until each is active."""
 
-    def __init__(self, node, names):
+    def __init__(self, node: Node, names: Iterable[str]) -> None:
         ns = node.get_namespace().rstrip("/")
-        self.clients = {n: node.create_client(GetState, f"{ns}/{n}/get_state") for n in names}
-        self.pending = {}
-        self.active = set()
+        self.clients: dict[str, Any] = {n: node.create_client(GetState, f"{ns}/{n}/get_state")
+                                        for n in names}
+        self.pending: dict[str, Any] = {}   # name -> the get_state request in flight
+        self.active: set[str] = set()
 
-    def poll(self):
+    def poll(self) -> list[str]:
         """Ask again; returns the names not (yet) known to be active."""
         for name, client in self.clients.items():
             if name in self.active:
@@ -91,7 +96,7 @@ class StartHandshake:
     counted on the writer side); ``now`` is the node's steady time [s].
     """
 
-    def __init__(self, node, begin):
+    def __init__(self, node: Any, begin: Callable[[float], None]) -> None:
         self.node = node
         self.begin = begin
         values = node.values
@@ -109,15 +114,15 @@ class StartHandshake:
         self._connected_at = None
         self._timer = node.create_timer(POLL, self._try_start, clock=node.steady_clock)
 
-    def cancel(self):
+    def cancel(self) -> None:
         """Stop waiting (the plant was deactivated before its run began)."""
         self._timer.cancel()
 
-    def readers(self, name):
+    def readers(self, name: str) -> tuple[str, ...]:
         """The roles that read ``name`` in this run (the ones the start waits for)."""
         return contract.readers(name, self.settings, self.external)
 
-    def expected_edges(self):
+    def expected_edges(self) -> list[Any]:
         """(topic, publishers needed, subscribers needed) of the graph around this plant."""
         edges = []
         for name in contract.PLANT_OUTPUTS:
@@ -128,7 +133,7 @@ class StartHandshake:
             edges.append((name, 1, len(self.readers(name)) + self.extra))
         return edges
 
-    def missing_edges(self):
+    def missing_edges(self) -> list[Any]:
         """What the lockstep start still waits for (empty when the graph is complete).
 
         Own outputs are checked on the writer side (matched readers), the other
@@ -162,7 +167,7 @@ class StartHandshake:
                            "wait_for_ready parameter)")
         return missing
 
-    def foreign_publishers(self):
+    def foreign_publishers(self) -> list[str]:
         """Lockstep needs exactly one producer per tick topic (the commands and this plant's
         own sensors): more means a second simulation, or a foreign node, shares this ROS
         domain and namespace."""

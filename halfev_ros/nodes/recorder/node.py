@@ -8,6 +8,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Sequence
 from typing import Any
 
 import rclpy
@@ -61,7 +62,7 @@ def _contract_type(base_name):
 class Recorder(Node):
     """Record topics to ``output`` (a new bag directory); see the package docstring."""
 
-    def __init__(self, **kwargs):
+    def __init__(self, **kwargs: Any) -> None:
         super().__init__("recorder", **kwargs)
         recorder_params.declare(self)
         p = recorder_params.read(self)
@@ -73,7 +74,7 @@ class Recorder(Node):
                                      chunk_size=p["chunk_size"],
                                      chunk_interval=p["chunk_interval"], metadata=custom)
         self.exit_code = 0       # 2 once a storage error stopped the recording
-        self.failure = None      # its message
+        self.failure: str | None = None      # its message
         self._sim_clock = SimClock(self._start_ns)
         self._log_time, self._pace = p["log_time"], p["rate"]
         # tick topics only from their producer (a foreign publisher's messages are not logged)
@@ -85,7 +86,7 @@ class Recorder(Node):
         self._own: dict[str, OwnNodes] = {}   # resolved name -> /parameter_events, /diagnostics
         self._pending: list[str] = []         # requested names whose type is not known yet
         self.closed = False
-        self._final_counts = {}
+        self._final_counts: dict[str, dict[str, Any]] = {}
         self._lock = threading.Lock()
         self._sink = BagSink(self._writer, p["writer_thread"], p["backlog_warning"],
                              self.get_logger())
@@ -252,17 +253,17 @@ class Recorder(Node):
         if self.failure is not None:
             return
         self.exit_code = exc.exit_code
-        self.failure = (f"recording stopped: {exc}; what was written is kept, make it "
-                        f"readable with: halfev-bag recover {self._writer.path}")
-        self.get_logger().error(self.failure)
+        self.failure = failure = (f"recording stopped: {exc}; what was written is kept, make "
+                                  f"it readable with: halfev-bag recover {self._writer.path}")
+        self.get_logger().error(failure)
 
     # -- results ----------------------------------------------------------------
     @property
-    def bag_path(self):
+    def bag_path(self) -> str:
         """The bag directory being written."""
         return self._writer.path
 
-    def stats(self):
+    def stats(self) -> dict[str, dict[str, Any]]:
         """``{topic: {"received", "written", "lost", "type"}}`` so far; tick topics also
         ``published`` (by the producer's sequence numbers) and ``foreign`` (not recorded)."""
         written = self._final_counts if self.closed else self._writer.counts()
@@ -271,10 +272,11 @@ class Recorder(Node):
             out[name] = {"type": s.type, "received": s.received, "written": written.get(name, 0),
                          "lost": s.lost}
             base = self._bases.get(name)
-            if base in self._pins.first_seq:
+            if base is not None and base in self._pins.first_seq:
                 out[name]["published"] = (self._pins.first_seq[base] - 1 + s.received
                                           + self.drops.get("lost", base))
-            foreign = self.drops.get("foreign", base) or self.drops.get("foreign", name)
+            foreign = ((self.drops.get("foreign", base) if base is not None else 0)
+                       or self.drops.get("foreign", name))
             if foreign:
                 out[name]["foreign"] = foreign
             skipped = s.skipped + (self._own[name].skipped if name in self._own else 0)
@@ -282,7 +284,7 @@ class Recorder(Node):
                 out[name]["other_nodes"] = skipped
         return out
 
-    def close(self):
+    def close(self) -> None:
         """Stop recording, finish the bag (summary and metadata) and log the counts."""
         with self._lock:
             if self.closed:
@@ -333,11 +335,11 @@ class Recorder(Node):
                         + ", ".join(self._pending))
 
 
-def main(args=None):
+def main(args: Sequence[str] | None = None) -> int:
     # Keep DDS traffic on this machine and ROS logs out of the home directory unless told.
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("ROS_HOME", os.path.join(tempfile.gettempdir(), "halfev_ros_home"))
-    rclpy.init(args=args)
+    rclpy.init(args=None if args is None else list(args))
     try:
         node = Recorder()
     except (ValueError, OSError, bag.BagError) as exc:

@@ -3,8 +3,11 @@
 """The recorder's parameters: declared with descriptors, read and checked once at start."""
 
 import re
+from collections.abc import Mapping
+from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.node import Node
 
 from halfev_ros.io import bag
 from halfev_ros.nodes import run_end
@@ -26,7 +29,7 @@ def _int_range(lo, hi):
     return [IntegerRange(from_value=lo, to_value=hi, step=0)]
 
 
-def declare(node):
+def declare(node: Node) -> None:
     """Declare the recorder's parameters on ``node``."""
     def d(name, default, text, **kw):
         node.declare_parameter(name, default, ParameterDescriptor(description=text, **kw))
@@ -64,7 +67,7 @@ def declare(node):
       integer_range=_int_range(1, 1 << 30))
 
 
-def read(node):
+def read(node: Node) -> dict[str, Any]:
     """The parameter values of ``node`` as a dict; raises ValueError for a bad value."""
     p = {n: node.get_parameter(n).value for n in NAMES}
     p["topics"] = [t for t in (p["topics"] or []) if t]
@@ -85,7 +88,7 @@ def read(node):
     return p
 
 
-def custom_data(p, namespace):
+def custom_data(p: Mapping[str, Any], namespace: str) -> dict[str, str]:
     """The bag's ``custom_data``: rates, start time, namespace, scenario and the user's items."""
     custom = {
         "halfev.current_loop_rate": repr(p["current_loop_rate"]),

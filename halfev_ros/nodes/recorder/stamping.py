@@ -38,7 +38,7 @@ class TopicStats:
     """One recorded topic: name, type, bag channel id, messages received and lost."""
     __slots__ = ("name", "type", "cid", "received", "lost", "last_ns", "skipped")
 
-    def __init__(self, name, type_name, cid):
+    def __init__(self, name: str, type_name: str, cid: int) -> None:
         self.name, self.type, self.cid = name, type_name, cid
         self.received = 0
         self.lost = 0
@@ -51,30 +51,34 @@ class SimClock:
     monotonic wall time [ns] it arrived (None before the first one)."""
     __slots__ = ("ns", "wall_ns")
 
-    def __init__(self, start_ns):
+    def __init__(self, start_ns: int) -> None:
         self.ns = start_ns
-        self.wall_ns = None
+        self.wall_ns: int | None = None
 
 
 class DropCounts:
     """What the recorder's producer pins drop, by kind and topic (``foreign``, ``lost``)."""
 
-    def __init__(self, logger):
+    def __init__(self, logger: Any) -> None:
         self.logger = logger
-        self.by_kind = {}
+        self.by_kind: dict[str, dict[str, int]] = {}
 
-    def count(self, kind, topic, n=1):
+    def count(self, kind: str, topic: str, n: int = 1) -> None:
+        """``n`` messages of ``topic`` dropped (``kind``)."""
         per_topic = self.by_kind.setdefault(kind, {})
         per_topic[topic] = per_topic.get(topic, 0) + n
 
-    def fault(self, text):
+    def fault(self, text: str) -> None:
+        """A fault of the pins, logged (the recorder goes on)."""
         self.logger.warning(text + " (not recorded)")
 
-    def get(self, kind, topic):
+    def get(self, kind: str, topic: str) -> int:
+        """Messages of ``topic`` dropped as ``kind`` so far."""
         return self.by_kind.get(kind, {}).get(topic, 0)
 
 
-def tick_callback(recorder, stats, write, start_ns, rate):
+def tick_callback(recorder: Any, stats: TopicStats, write: Write, start_ns: int, rate: float,
+                  ) -> Callable[[bytes], None]:
     """Tick topic of ``rate`` [Hz]: the n-th message (n from 0) at ``start_ns + n / rate``."""
     period, cid = NS_PER_S / rate, stats.cid
 
@@ -87,7 +91,8 @@ def tick_callback(recorder, stats, write, start_ns, rate):
     return callback
 
 
-def arrival_callback(recorder, stats, write, clock, pace):
+def arrival_callback(recorder: Any, stats: TopicStats, write: Write, clock: SimClock,
+                     pace: float) -> Callable[[bytes], None]:
     """Tick topic in a paced run: stamped at its arrival in sim time (``pace``: sim seconds
     per wall second), from the latest ``/clock``."""
     cid = stats.cid
@@ -112,7 +117,7 @@ def arrival_callback(recorder, stats, write, clock, pace):
     return callback
 
 
-def clock_callback(recorder: Any, stats: Any, write: Write, clock: Any,
+def clock_callback(recorder: Any, stats: TopicStats, write: Write, clock: SimClock,
                    sets_clock: bool = False) -> Callable[[bytes], None]:
     """Stamped with the latest ``/clock`` time; ``sets_clock`` (``/clock`` itself): with its
     own time, which becomes the latest sim time (malformed: as it came, the clock unchanged)."""

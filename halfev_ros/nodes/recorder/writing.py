@@ -10,6 +10,7 @@ dropped) and the thread writes; a growing backlog is warned about.
 import collections
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 BACKLOG_WARNING_PERIOD = 5.0   # s between two backlog warnings at most
@@ -19,7 +20,7 @@ IDLE_SLEEP = 0.0005            # s, writer thread poll when the queue is empty
 class BagSink:
     """The per-message write path into ``writer`` (a :class:`halfev_ros.io.bag.BagWriter`)."""
 
-    def __init__(self, writer, threaded, backlog_limit, logger):
+    def __init__(self, writer: Any, threaded: bool, backlog_limit: int, logger: Any) -> None:
         self.writer = writer
         self.logger = logger
         self.queue: collections.deque[Any] = collections.deque()
@@ -31,7 +32,7 @@ class BagSink:
             self.thread = threading.Thread(target=self._run, name="bag_writer", daemon=True)
             self.thread.start()
 
-    def write_function(self):
+    def write_function(self) -> Callable[[int, int, bytes], None]:
         """``f(cid, t, data)``: write one message (or queue it for the thread)."""
         if self.thread is None:
             return self.writer.fast_writer()
@@ -52,7 +53,7 @@ class BagSink:
                 continue
             write(cid, t, data)
 
-    def service(self):
+    def service(self) -> None:
         """Periodic upkeep: close due chunks (node thread) or warn about a backlog."""
         if self.thread is None:
             self.writer.flush_if_due()
@@ -64,7 +65,7 @@ class BagSink:
             self.logger.warning(f"bag writer is {backlog} messages behind; "
                                 "they are queued in memory, not dropped")
 
-    def stop(self):
+    def stop(self) -> None:
         """Write what is queued and stop the thread."""
         if self.thread is not None:
             self._stop.set()
