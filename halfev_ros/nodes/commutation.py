@@ -11,12 +11,7 @@ replaced by it. In lockstep the n-th ``hall`` and n-th ``duty`` form tick n; in 
 each ``hall`` message is answered with the latest duty. Inactive (lifecycle), every
 tick is answered with all six switches off.
 
-With ``overlap`` (overlapping commutation, ``commutation.overlap_gates``) the node also
-reads ``phase_currents``: the outgoing leg is PWM-ed while its current lasts, from the
-measured currents and the machine constants (``emf_constant``, ``phase_resistance``,
-``phase_inductance``, ``pole_pairs``, ``dc_voltage``: the plant's, which halfev-launch
-passes). In lockstep the n-th ``hall``, ``duty`` and ``phase_currents`` then form tick n;
-in paced mode the latest currents go with each ``hall``.
+Details: docs/nodes.md.
 """
 
 import functools

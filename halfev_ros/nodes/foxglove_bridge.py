@@ -12,11 +12,7 @@ and ``/diagnostics`` are served at full rate; the current-loop topics (``hall``,
 of sim time and per wall second (the latest message each time). Log time: the message's
 header stamp where it has one, else the latest ``/clock`` (both sim time).
 
-The bridge never holds the graph up: it reads BEST_EFFORT (a reliable writer does not
-wait for a best-effort reader, and the lockstep handshake does not count it), takes the
-current-loop topics from a one-message history on a timer instead of per message, and
-the SDK drops the oldest queued message of a client that reads too slowly. When the
-bridge dies the graph runs on.
+Details: docs/nodes.md.
 """
 
 import argparse

@@ -13,20 +13,7 @@ change. The status's key-values flatten the payload of :meth:`InputGuard.diagnos
 
 (``rejected.gates = 3``, ``faults.1 = ...``; every fault text, none left out).
 
-Safe values: ``hall`` malformed -> code 000 (commutation opens every
-switch, the current PI sees a zero pair current); a well-formed but invalid
-Hall code (000, 111) is counted and passed on, with the same effect;
-``phase_currents`` malformed or non-finite -> [0, 0, 0]; ``duty`` outside
-[-1, 1] or non-finite -> 0; ``current_ref``, ``wheel_speed``, ``speed_ref``
-non-finite -> 0; ``gates`` of wrong length, outside [0, 1], non-finite or with
-shoot-through (upper + lower duty > 1 on a leg) -> all switches open. A message
-whose bytes do not deserialize at all (malformed CDR) is rejected the same way.
-
-Messages dropped before they reach the node (:mod:`halfev_ros.nodes.pinning`)
-are counted by kind: ``foreign`` (another publisher than the pinned producer),
-``lost`` (a gap in the producer's sequence numbers), ``repeated`` and ``stale``
-(paced: older than its validity); they take no tick. ``held_back`` counts
-outputs that waited for a stalled reader (:mod:`halfev_ros.nodes.backpressure`).
+Details: docs/nodes.md.
 """
 
 import contextlib

@@ -13,13 +13,7 @@ once in the log, and it never occupies a tick. The pinned producer's
 gap is a lost message and stops the run naming topic and producer; in paced
 mode it is counted (``lost``).
 
-In paced mode a message older than its validity (``max_age`` [s] of wall time
-from its DDS source timestamp) is dropped before the node sees it and counted
-(``stale``), so a backlog is never applied late.
-
-rclpy hands a two-argument callback ``(data, MessageInfo)``; the rclpy 9.1
-EventsExecutor hands it the ``(data, info)`` tuple as one argument. The
-callback here accepts both.
+Details: docs/nodes.md.
 """
 
 import inspect

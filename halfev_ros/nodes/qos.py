@@ -8,14 +8,7 @@ set at start-up the standard ROS 2 way::
 
     --ros-args -p "qos_overrides./diagnostics.publisher.reliability:=best_effort"
 
-(the topic is the fully resolved name: ``/car1/diagnostics`` in namespace
-``/car1``). The tick topics of the contract (``contract.TOPICS`` with ``/clock``,
-``contract.OPTIONAL_TOPICS``, and ``odom``) must stay reliable with KEEP_ALL
-history: lockstep pairs their messages by order, so a sample dropped or
-overwritten by another QoS would pair the wrong ticks. An override for one of
-them would be ignored silently by rclpy (those publishers declare no override
-parameters), so :func:`refuse_lockstep_qos_overrides` refuses it at start with a
-message naming the topic (exit status 2).
+Details: docs/nodes.md.
 """
 
 import copy

@@ -2,32 +2,13 @@
 # SPDX-License-Identifier: Apache-2.0
 """Activation of a controller: it goes active once its outputs reach their readers.
 
-The graph view (``count_subscribers``) of one participant does not prove that
-another participant's writer has matched a reader, and a reliable writer only
-delivers to matched readers: in lockstep a first message published too early
-is lost for that reader (e.g. a recorder). So a controller's ``activate``
-transition waits, for at most ``activate_timeout`` seconds, until the
-writer-side match count of each of its outputs (``get_subscription_count()``)
-reaches the topic's readers plus ``extra_subscribers`` (1 with a recorder), and
-fails naming the unmatched topic otherwise. The readers are the roles that need
-the topic under the run's parameters (:func:`halfev_ros.contract.readers`, the
-rule of the plant's start handshake): a role played by a node of the user's
-(``external_roles``) counts only with the inputs it needs (behind an external
-speed_pi, traction_ref has current_pi alone). The
-launcher configures every node (all subscriptions exist), activates the
-controllers and only then the plant, whose first tick is the first message of
-the run: no first message is lost.
-
-The wait needs no spinning: DDS matches endpoints on its own threads, so a
-launcher may call the transitions of nodes that share one executor from its
-own thread, and a node process may wait inside its ``change_state`` service.
-
-An inactive (configured) controller still answers every lockstep input, with
-its safe output (commutation: every switch off; current_pi: duty NaN, the
-open bridge;
-speed_pi, traction: current reference 0; driver: speed reference 0), so the
-pairing of the ticks never breaks; activated again it starts bumpless from
-that safe output (its integrators are reset, nothing wound up while inactive).
+A reliable writer only delivers to matched readers, so a controller's ``activate`` waits
+(at most ``activate_timeout`` s) until the writer-side match count of each output reaches
+the topic's readers under the run's parameters (:func:`halfev_ros.contract.readers`, roles
+of the user's counted with the inputs they need) plus ``extra_subscribers``, and fails
+naming the unmatched topic otherwise. The wait needs no spinning. An inactive controller
+still answers every lockstep input with its safe output, so the ticks' pairing never breaks;
+activated again it starts bumpless. Details: docs/nodes.md.
 """
 
 import time

@@ -13,10 +13,7 @@ from the log like any other topic, so sim-time nodes follow the recording.
 If the bag has no ``/clock`` (or it is excluded), ``clock_rate`` > 0 makes the
 replay publish a synthesized ``/clock`` at that rate of log time.
 
-``inputs_only`` replays only the graph's input topics (``speed_ref``, the
-driver's output in the contract), to drive a live graph with a recorded
-reference; :func:`halfev_ros.io.bag.read_scenario` gives the scenario stored in
-the bag.
+Details: docs/nodes.md.
 """
 
 import os

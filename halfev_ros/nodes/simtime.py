@@ -12,15 +12,7 @@ reads the 8 bytes of sim time and sets every node's clock: the same times, one
 callback, no message object (about 25 us per tick). Node processes keep
 rclpy's own (one per process).
 
-The reader takes ``/clock`` only from its producer, a plant (:func:`pinned_clock`, the
-rule of :class:`halfev_ros.nodes.pinning.ProducerPins`): another publisher's clock (a foreign
-node, a second simulation) never sets the nodes' sim time; its messages are counted as
-``foreign`` on ``/diagnostics`` (the first of the nodes with a status) and it is named in
-the log. A node process (:func:`halfev_ros.nodes.process.main_for`) gets the same reader,
-for itself.
-
-It uses two attributes of rclpy 9's ``Node``/``TimeSource`` (``_time_source``,
-``_clock_sub``); under another rclpy layout it changes nothing.
+Details: docs/nodes.md.
 """
 
 from collections.abc import Callable, Sequence

@@ -2,21 +2,13 @@
 # SPDX-License-Identifier: Apache-2.0
 """Speed PI node: wheel or vehicle speed vs reference -> ``current_ref``.
 
-The reference is the driver's vehicle speed ``speed_ref`` [m/s], tracked as
-the wheel speed ``w_ref = v_ref / wheel_radius`` [rad/s] against
-``wheel_speed`` (``feedback: wheel``) or as the vehicle speed against
-``vehicle_speed`` (``feedback: vehicle``: the free rear wheel's speed). The ramp
-feedforward takes the reference's slope from successive ``speed_ref`` values
-(``model.control.speed``). Output: the pair-current reference [A], limited to
-+-current_limit. The node subscribes to its role's inputs only
-(:func:`halfev_ros.contract.needed_inputs`): the feedback speed (``wheel_speed`` or
-``vehicle_speed``) and ``speed_ref``. Lockstep pairs the n-th feedback speed with the
-n-th ``speed_ref``; paced mode answers every feedback speed with the latest reference. Behind
-traction control (``limiter_topic: traction_ref``) the integrator step of tick n waits for the
-n-th ``traction_ref``, the current that went on (``speed.speed_pi_settle``): lockstep pairs it
-with tick n + 1, paced mode takes it as it comes. Inactive
-(lifecycle), every tick is answered with 0 A and nothing integrates; activated again the PI
-starts from integral 0 and the ramp feedforward from a fresh reference slope.
+The reference is the driver's vehicle speed ``speed_ref`` [m/s], tracked as the wheel speed
+``v_ref / wheel_radius`` [rad/s] against ``wheel_speed`` (``feedback: wheel``) or as the
+vehicle speed against ``vehicle_speed`` (``feedback: vehicle``), with ramp feedforward
+(``model.control.speed``); output limited to +-current_limit [A]. Lockstep pairs the n-th
+feedback speed with the n-th ``speed_ref``; behind traction control the integrator step of
+tick n waits for the n-th ``traction_ref`` (paired with tick n + 1). Inactive: 0 A, nothing
+integrates; activated again from integral 0. Details: docs/nodes.md.
 """
 
 import copy

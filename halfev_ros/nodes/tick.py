@@ -9,7 +9,7 @@ the paced path at configure time, so no callback asks for the mode. Lockstep: th
 message of each per-tick input forms tick n (:mod:`halfev_ros.nodes.lockstep`); paced:
 each input keeps its latest value and the ``trigger`` input runs the step with them.
 The watchdog names the first input still missing and its producer from the contract
-(:data:`halfev_ros.contract.TOPIC_BY_NAME`). Synchronisation rules: docs/synchronisation.md.
+(:data:`halfev_ros.contract.TOPIC_BY_NAME`). Details: docs/nodes.md.
 """
 
 from collections.abc import Callable, Mapping, Sequence

@@ -7,15 +7,7 @@ plant to k+1 in one compiled call and publishes the sensors of k+1; the
 speed-loop ticks also check the state, update the faults and the
 environment and publish the speed-loop topics.
 
-Lifecycle: ``configure`` builds the plant at the scenario's initial state with its
-publishers and the ``gates`` subscription; the first ``activate`` starts the start
-handshake (:mod:`halfev_ros.nodes.plant.start`) and then the run; ``deactivate``
-pauses it (lockstep: the gates of the tick in flight are applied, the next tick is
-held back; paced: the tick timer stops) and ``activate`` resumes it where it stood.
-During a pause no tick reaches the controllers and none of their inputs waits for a
-partner, so their lockstep watchdogs (which act only on an input left waiting) stay
-quiet and the plant's own command watchdog holds; a paced plant resumes on a new wall-
-clock origin (the paused time counts as no overrun).
+Details: docs/nodes.md.
 """
 
 from collections.abc import Mapping, Sequence

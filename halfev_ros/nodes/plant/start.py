@@ -14,9 +14,7 @@ service (a controller goes active only once its outputs reach their readers,
 simulation in the same domain and namespace) is refused. Paced mode starts once
 connected, or after ``start_timeout`` anyway.
 
-``halfev-launch`` activates the controllers itself before the plant and passes
-``wait_for_ready: []``; the default list serves nodes brought up by hand
-(``autostart``), in any order.
+Details: docs/nodes.md.
 """
 
 from collections.abc import Callable, Iterable

@@ -2,22 +2,14 @@
 # SPDX-License-Identifier: Apache-2.0
 """Log times of the recorded messages: the per-topic subscription callbacks.
 
-The contract's topics carry no header stamp, so the recorder stamps them in
-sim time. Lockstep (``log_time: count``): the n-th message of a tick topic at
-``start + n / rate`` (exact: nothing is lost, or the run stops). Paced
-(``log_time: arrival``): a tick topic at its arrival, the latest ``/clock``
-time plus the wall time since that ``/clock`` arrived times the pace (never
-earlier than the topic's previous message), so a lost message leaves a gap
-instead of squeezing the rest. ``/clock`` at its own time, any other topic at
-the latest ``/clock`` received. Each callback counts the message and hands
+The contract's topics carry no header stamp, so the recorder stamps them in sim time:
+lockstep (``log_time: count``) the n-th message of a tick topic at ``start + n / rate``;
+paced (``log_time: arrival``) at its arrival, from the latest ``/clock`` and the wall time
+since, never earlier than the topic's previous message. ``/clock`` at its own time, any
+other topic at the latest ``/clock``. Each callback counts the message and hands
 ``(channel, log time, bytes)`` to the writer, unless the recorder is closed.
-``/parameter_events`` and ``/diagnostics`` go through the recorder's
-:class:`halfev_ros.nodes.pinning.OwnNodes` (this graph's nodes only), stamped at the
-latest ``/clock`` of their arrival (a parameter event of a sim-time node at its own stamp).
 
-Tick topics reach these callbacks through their pinned producer
-(:mod:`halfev_ros.nodes.pinning`): another publisher's messages are not
-recorded, and the producer's sequence numbers say how many it published.
+Details: docs/nodes.md.
 """
 
 import time
