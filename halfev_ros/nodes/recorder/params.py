@@ -11,6 +11,7 @@ from rclpy.node import Node
 
 from halfev_ros.io import bag
 from halfev_ros.nodes import run_end
+from halfev_ros.nodes.recorder.stamping import LOG_TIMES
 
 NAMES = ("output", "topics", "regex", "compression", "current_loop_rate", "speed_loop_rate",
          "start_time", "scenario_name", "scenario_text", "custom_data", "chunk_size",
@@ -78,7 +79,7 @@ def read(node: Node) -> dict[str, Any]:
     if p["compression"] not in bag.COMPRESSIONS:
         raise ValueError(f"parameter 'compression' must be one of "
                          f"{', '.join(bag.COMPRESSIONS)}, got {p['compression']!r}")
-    if p["log_time"] not in ("count", "arrival"):
+    if p["log_time"] not in LOG_TIMES:
         raise ValueError(f"parameter 'log_time' must be count or arrival, got {p['log_time']!r}")
     if p["regex"]:
         try:
