@@ -125,9 +125,9 @@ class TickNode(HalfevNode):
         self.pins = ProducerPins(self, self.lockstep, self.guard)
         callbacks = self._lockstep_callbacks(inputs) if self.lockstep else \
             self._paced_callbacks(inputs, per_tick, step)
-        self.input_subscriptions = {i.topic: self.pins.subscribe(i.msg_type, i.topic,
-                                                                  callbacks[i.topic])
-                              for i in inputs}
+        self.input_subscriptions = {
+            i.topic: self.pins.subscribe(i.msg_type, i.topic, callbacks[i.topic])
+            for i in inputs}
         self.ready = self.make_ready(self.pub, self.input_subscriptions)
         if self.lockstep:
             self.guard.watch(self.ticks, self._missing, v["input_timeout"])
