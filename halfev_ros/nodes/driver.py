@@ -14,6 +14,9 @@ the last reference would keep driving with nobody giving it. A recorded referenc
 (``reference_bag``) keeps its count meanwhile, so it stays aligned with the ticks.
 """
 
+from collections.abc import Mapping, Sequence
+from typing import Any
+
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
@@ -21,10 +24,13 @@ from halfev_ros.config.params import Spec
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.io.cdr.message import float64_bytes
 from halfev_ros.nodes.backpressure import held_publish
-from halfev_ros.nodes.common import TICK_QOS, HalfevNode, main_for, mode_spec
+from halfev_ros.nodes.base import HalfevNode
 from halfev_ros.nodes.decode import header_stamp_ns
 from halfev_ros.nodes.guard import InputGuard
+from halfev_ros.nodes.parameters import mode_spec
 from halfev_ros.nodes.pinning import ProducerPins, tick_io_schema
+from halfev_ros.nodes.process import main_for
+from halfev_ros.nodes.qos import TICK_QOS
 from halfev_ros.nodes.ready import OutputsMatched, declare_external_roles, lifecycle_schema
 
 DRIVER_PARAMS = {
@@ -47,11 +53,11 @@ class DriverNode(HalfevNode):
     schema_name = "driver"
     safe_output = "speed_ref 0 m/s"
 
-    def __init__(self, **kwargs):
+    def __init__(self, **kwargs: Any) -> None:
         super().__init__("driver", DRIVER_PARAMS, **kwargs)
         self.external_roles = declare_external_roles(self)   # readers at activation
 
-    def configure(self):
+    def configure(self) -> None:
         replay = bool(self.values["reference_bag"])
         self.scenario = None if replay else Scenario.load(self.values["scenario"])
         self.recorded = self._load_reference() if replay else None
@@ -62,13 +68,13 @@ class DriverNode(HalfevNode):
         self.ready = OutputsMatched(self, {"speed_ref": self.pub},
                                     self.values["extra_subscribers"])
         self._publish = held_publish(self, self.pub, "speed_ref")
-        self.pins = ProducerPins(self, self.values["mode"] == "lockstep")
+        self.pins = ProducerPins(self, self.values["mode"] == "lockstep", self.guard)
         self.pins.subscribe(JointState, "wheel_state", self.on_wheel_state)
 
-    def activate(self):
+    def activate(self) -> None:
         self.ready.wait(self.values["activate_timeout"])
 
-    def on_values_changed(self, values):
+    def on_values_changed(self, values: Mapping[str, Any]) -> None:
         self.pins.update_validity()
 
     def _load_reference(self):
@@ -93,7 +99,8 @@ class DriverNode(HalfevNode):
                                f"({topic})")
         return values
 
-    def on_wheel_state(self, data):
+    def on_wheel_state(self, data: bytes) -> None:
+        """One speed tick: the reference answering this ``wheel_state`` message."""
         if self.recorded is not None:
             if self.tick >= len(self.recorded):
                 self.fail(f"reference_bag: the recording ends after {len(self.recorded)} "
@@ -107,6 +114,7 @@ class DriverNode(HalfevNode):
                                   "repeated")
                 value = self.value
             else:
+                assert self.scenario is not None   # not a replay: the scenario's reference
                 value = self.scenario.speed_ref(t_ns / 1e9)
         self.value = value
         self.tick += 1
@@ -116,7 +124,7 @@ class DriverNode(HalfevNode):
         self._publish(float64_bytes(value))
 
 
-def main(args=None):
+def main(args: Sequence[str] | None = None) -> int:
     return main_for(DriverNode, args)
 
 

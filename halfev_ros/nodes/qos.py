@@ -8,24 +8,29 @@ set at start-up the standard ROS 2 way::
 
     --ros-args -p "qos_overrides./diagnostics.publisher.reliability:=best_effort"
 
-(the topic is the fully resolved name: ``/car1/diagnostics`` in namespace
-``/car1``). The tick topics of the contract (``contract.TOPICS`` with ``/clock``,
-``contract.OPTIONAL_TOPICS``, and ``odom``) must stay reliable with KEEP_ALL
-history: lockstep pairs their messages by order, so a sample dropped or
-overwritten by another QoS would pair the wrong ticks. An override for one of
-them would be ignored silently by rclpy (those publishers declare no override
-parameters), so :func:`refuse_lockstep_qos_overrides` refuses it at start with a
-message naming the topic (exit status 2).
+Details: docs/nodes.md.
 """
 
 import copy
 
-from rclpy.qos import QoSPolicyKind, ReliabilityPolicy
+from rclpy.node import Node
+from rclpy.publisher import Publisher
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSPolicyKind,
+    QoSProfile,
+    ReliabilityPolicy,
+)
 from rclpy.qos_overriding_options import InvalidQosOverridesError, QoSOverridingOptions
 
 from halfev_ros import contract
 from halfev_ros.config import params as P
 
+# Lockstep pairs messages by order: every tick topic is reliable and keeps all samples.
+TICK_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_ALL,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
 PREFIX = "qos_overrides."
 # The policies an event publisher lets a start-up parameter set.
 EVENT_POLICIES = (QoSPolicyKind.HISTORY, QoSPolicyKind.DEPTH, QoSPolicyKind.RELIABILITY,
@@ -34,14 +39,14 @@ EVENT_POLICIES = (QoSPolicyKind.HISTORY, QoSPolicyKind.DEPTH, QoSPolicyKind.RELI
 EXTRA_TICK_TOPICS = ("odom",)
 
 
-def lockstep_topics():
+def lockstep_topics() -> tuple[str, ...]:
     """Names (relative, or absolute for ``/clock``) of every topic lockstep pairs by order."""
     names = [t.name for t in contract.TOPICS + contract.OPTIONAL_TOPICS]
     names += [n for n in contract.TICK_LOOP if n not in names]
     return tuple(names) + tuple(n for n in EXTRA_TICK_TOPICS if n not in names)
 
 
-def event_publisher(node, msg_type, topic, qos):
+def event_publisher(node: Node, msg_type: type, topic: str, qos: QoSProfile) -> Publisher:
     """``node.create_publisher`` for an event topic, its QoS open to start-up overrides.
 
     A policy value rclpy cannot read (``reliability:=maybe``) is a ConfigError naming the
@@ -58,7 +63,7 @@ def event_publisher(node, msg_type, topic, qos):
                             f"{PREFIX}{resolved}.publisher.*: {exc}") from None
 
 
-def override_topic(name):
+def override_topic(name: str) -> str | None:
     """The topic of a ``qos_overrides.<topic>.<publisher|subscription>[_id].<policy>``
     parameter name (None for another name)."""
     if not name.startswith(PREFIX):
@@ -67,7 +72,7 @@ def override_topic(name):
     return parts[0] if len(parts) == 3 else None
 
 
-def refuse_lockstep_qos_overrides(node):
+def refuse_lockstep_qos_overrides(node: Node) -> None:
     """Raise ConfigError if a start-up ``qos_overrides.*`` parameter of ``node`` names a
     lockstep tick topic (its resolved name, or its name under the root namespace)."""
     overrides = getattr(node, "_parameter_overrides", None)
@@ -89,7 +94,7 @@ def refuse_lockstep_qos_overrides(node):
             "topics (diagnostics, faults)")
 
 
-def reliable_subscription_count(node, publisher, topic):
+def reliable_subscription_count(node: Node, publisher: Publisher, topic: str) -> int:
     """Reliable readers of ``node``'s ``publisher`` on ``topic`` (resolved name), the ones
     that take every sample. rclpy's time source of a node under ``use_sim_time`` reads
     ``/clock`` best effort; it must not stand in for the recorder's reliable reader. Counted

@@ -2,52 +2,42 @@
 # SPDX-License-Identifier: Apache-2.0
 """Activation of a controller: it goes active once its outputs reach their readers.
 
-The graph view (``count_subscribers``) of one participant does not prove that
-another participant's writer has matched a reader, and a reliable writer only
-delivers to matched readers: in lockstep a first message published too early
-is lost for that reader (e.g. a recorder). So a controller's ``activate``
-transition waits, for at most ``activate_timeout`` seconds, until the
-writer-side match count of each of its outputs (``get_subscription_count()``)
-reaches the topic's readers plus ``extra_subscribers`` (1 with a recorder), and
-fails naming the unmatched topic otherwise. The readers are the roles that need
-the topic under the run's parameters (:func:`halfev_ros.contract.readers`, the
-rule of the plant's start handshake): a role played by a node of the user's
-(``external_roles``) counts only with the inputs it needs (behind an external
-speed_pi, traction_ref has current_pi alone). The
-launcher configures every node (all subscriptions exist), activates the
-controllers and only then the plant, whose first tick is the first message of
-the run: no first message is lost.
-
-The wait needs no spinning: DDS matches endpoints on its own threads, so a
-launcher may call the transitions of nodes that share one executor from its
-own thread, and a node process may wait inside its ``change_state`` service.
-
-An inactive (configured) controller still answers every lockstep input, with
-its safe output (commutation: every switch off; current_pi: duty NaN, the
-open bridge;
-speed_pi, traction: current reference 0; driver: speed reference 0), so the
-pairing of the ticks never breaks; activated again it starts bumpless from
-that safe output (its integrators are reset, nothing wound up while inactive).
+A reliable writer only delivers to matched readers, so a controller's ``activate`` waits
+(at most ``activate_timeout`` s) until the writer-side match count of each output reaches
+the topic's readers under the run's parameters (:func:`halfev_ros.contract.readers`, roles
+of the user's counted with the inputs they need) plus ``extra_subscribers``, and fails
+naming the unmatched topic otherwise. The wait needs no spinning. An inactive controller
+still answers every lockstep input with its safe output, so the ticks' pairing never breaks;
+activated again it starts bumpless. Details: docs/nodes.md.
 """
 
 import time
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.publisher import Publisher
 
 from halfev_ros import contract
 from halfev_ros.config.params import Spec, timeout_spec
-from halfev_ros.nodes.common import TransitionError, mode_spec
-from halfev_ros.nodes.common import timeout_spec as input_timeout_spec
+from halfev_ros.nodes.base import TransitionError
+from halfev_ros.nodes.parameters import mode_spec
+from halfev_ros.nodes.parameters import timeout_spec as input_timeout_spec
 from halfev_ros.nodes.pinning import tick_io_schema
 
 POLL = 0.005   # s between two looks at the match counts
 
 
-def readers_of(topic, settings=None, external=()):
+def readers_of(topic: str, settings: Mapping[str, Any] | None = None,
+               external: Iterable[str] = ()) -> tuple[str, ...]:
     """The graph's readers (role names) of ``topic`` under ``settings`` ({feedback, overlap,
     traction}), the roles in ``external`` played by the user's nodes."""
     return contract.readers(topic, settings, tuple(external))
 
 
-def expected_readers(topic, extra, settings=None, external=()):
+def expected_readers(topic: str, extra: int, settings: Mapping[str, Any] | None = None,
+                     external: Iterable[str] = ()) -> int:
+    """How many readers an output of ``topic`` waits for: the graph's and ``extra``."""
     return len(readers_of(topic, settings, external)) + extra
 
 
@@ -57,7 +47,8 @@ class OutputsMatched:
     run's input-selecting parameters the node knows (e.g. ``{"traction": True}``); the
     node's ``external_roles`` name the roles the user's nodes play."""
 
-    def __init__(self, node, publishers, extra=0, settings=None):
+    def __init__(self, node: Node, publishers: Mapping[str, Publisher], extra: int = 0,
+                 settings: Mapping[str, Any] | None = None) -> None:
         self.node = node
         self.publishers = publishers
         self.extra = extra
@@ -66,19 +57,20 @@ class OutputsMatched:
         self.expected = {topic: expected_readers(topic, extra, settings, self.external)
                          for topic in publishers}
 
-    def readers(self, topic):
+    def readers(self, topic: str) -> tuple[str, ...]:
+        """The roles reading ``topic`` in this run."""
         return readers_of(topic, self.settings, self.external)
 
-    def missing(self):
+    def missing(self) -> dict[str, tuple[int, int]]:
         """{topic: (matched readers, expected)} of the outputs still short of readers."""
         return {topic: (pub.get_subscription_count(), self.expected[topic])
                 for topic, pub in self.publishers.items()
                 if pub.get_subscription_count() < self.expected[topic]}
 
-    def _named(self, topic):
+    def _named(self, topic: str) -> list[str]:
         return [f"{r} (yours)" if r in self.external else r for r in self.readers(topic)]
 
-    def wait(self, timeout):
+    def wait(self, timeout: float) -> None:
         """Return once nothing is missing; TransitionError after ``timeout`` [s]."""
         end = time.monotonic() + timeout
         missing = self.missing()
@@ -100,7 +92,7 @@ class OutputsMatched:
             missing = self.missing()
 
 
-def declare_external_roles(node):
+def declare_external_roles(node: Node) -> tuple[str, ...]:
     """Declare a controller's ``external_roles`` (the roles played by nodes of the user's);
     returns them. Its activation waits for the readers those roles need."""
     from rcl_interfaces.msg import ParameterDescriptor
@@ -120,23 +112,23 @@ def declare_external_roles(node):
     return roles
 
 
-def ready_spec():
+def ready_spec() -> Spec:
     return Spec(int, 0, "", "Readers expected on each output beyond the graph's own consumers "
                 "(1 with a recorder); activation waits until they are matched",
                 min=0, max=16, read_only=True)
 
 
-def activate_timeout_spec():
+def activate_timeout_spec() -> Spec:
     return timeout_spec(60.0, "Longest wait of the activate transition for the outputs to "
                         "match their readers (then it fails naming the topic)")
 
 
-def lifecycle_schema():
+def lifecycle_schema() -> dict[str, Spec]:
     """The activation parameters every controller declares."""
     return {"extra_subscribers": ready_spec(), "activate_timeout": activate_timeout_spec()}
 
 
-def controller_schema():
+def controller_schema() -> dict[str, Spec]:
     """The node parameters of a lockstep controller beyond its config section: mode, input
     timeout, the activation parameters and the tick-input checks."""
     return {"mode": mode_spec(), "input_timeout": input_timeout_spec(), **lifecycle_schema(),
