@@ -270,6 +270,7 @@ class HalfevNode(RunTransitions, LifecycleNode):
         if not missing:
             return
         values = {key: given.get(key, spec.default) for key, spec in self.schema.items()}
+        assert self.schema_name is not None   # set by every node class before its schema
         derived = node_derived_values(self.schema_name, values, self.get_namespace(),
                                       STARTUP_PARAMS_FILES)
         for key in missing:

@@ -83,8 +83,8 @@ class Bridge:
                 self.clock_ns = clock_time_ns(data)
                 t = self.clock_ns
             elif stamped:
-                t = header_stamp_ns_from_bytes(data)
-                t = self.clock_ns if t is None else t
+                stamp = header_stamp_ns_from_bytes(data)
+                t = self.clock_ns if stamp is None else stamp
             else:
                 t = self.clock_ns
             self.view.log(topic, data, t)

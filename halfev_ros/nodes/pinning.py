@@ -221,7 +221,10 @@ class ProducerPins:
         if not self.lockstep or not isinstance(node, HalfevNode) or allowed is None or \
                 name == own or allowed(topic) is None:
             return None
-        role = contract.ROLES[contract.producer_role(topic)]
+        role_name = contract.producer_role(topic)
+        if role_name is None:   # not a role's output: nothing to answer for
+            return None
+        role = contract.ROLES[role_name]
         if role.name == "driver" and not self._subscribes(name, "wheel_state"):
             return None
         where = self._full_name(topic)
@@ -521,4 +524,5 @@ def diagnostics_claims(data: Any) -> list[str] | None:
     except Exception:  # noqa: BLE001
         return None
     nodes = [D.node_of(st.name) for st in msg.status]
-    return None if not nodes or None in nodes else nodes
+    named = [n for n in nodes if n is not None]
+    return named if named and len(named) == len(nodes) else None

@@ -180,7 +180,7 @@ class Replay(Node):
         if not self.topics:
             raise ValueError(f"no topics of bag {self.bag_path!r} are selected for replay")
         self.clock_rate = float(get("clock_rate")) if "/clock" not in self.topics else 0.0
-        self._pubs = {}
+        self._pubs: dict[str, Any] = {}
         for name in self.topics:
             out = remaps.get(name, name)
             self._pubs[name] = self.create_publisher(contract.msg_class(types[name]), out,

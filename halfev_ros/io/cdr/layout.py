@@ -19,7 +19,7 @@ import is needed here.
 import functools
 import struct
 from collections.abc import Iterable, Mapping, Sequence
-from typing import Any
+from typing import Any, SupportsFloat
 
 import numpy as np
 import numpy.typing as npt
@@ -146,7 +146,7 @@ class FixedLayout:
             out[:, offset:offset + dtype.itemsize] = col.view(np.uint8).reshape(n, dtype.itemsize)
         return out
 
-    def encode_one(self, *values: float) -> bytes:
+    def encode_one(self, *values: SupportsFloat) -> bytes:
         """One serialized message: ``values`` fill every slot, in the order the slots were
         added."""
         if self._one is None:

@@ -86,7 +86,7 @@ class Recorder(Node):
         self._own: dict[str, OwnNodes] = {}   # resolved name -> /parameter_events, /diagnostics
         self._pending: list[str] = []         # requested names whose type is not known yet
         self.closed = False
-        self._final_counts: dict[str, dict[str, Any]] = {}
+        self._final_counts: dict[str, int] = {}
         self._lock = threading.Lock()
         self._sink = BagSink(self._writer, p["writer_thread"], p["backlog_warning"],
                              self.get_logger())
