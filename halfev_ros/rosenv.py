@@ -2,8 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """Environment defaults that keep halfev_ros processes on this machine.
 
-The command-line tools and the launcher call :func:`apply_safe_defaults`
-before they start rclpy or spawn node processes, so that
+The tools and the launcher call :func:`apply_safe_defaults` before rclpy or node processes start:
 
 * DDS discovery stays on the loopback interface unless the user chose a
   discovery range, and simulations of several users on one host or subnet do
@@ -14,8 +13,7 @@ before they start rclpy or spawn node processes, so that
 * ROS's log files go to a private temporary directory unless ``ROS_HOME`` or
   ``ROS_LOG_DIR`` says otherwise.
 
-This module must not import rclpy: the environment has to be right before the
-ROS client library is loaded.
+It must not import rclpy: the environment has to be right before rclpy loads.
 """
 
 import os

@@ -142,14 +142,17 @@ def test_mypy_finds_nothing(package, mypy_cache):
 
 
 # Packages whose module docstrings say purpose and invariants only, the rest in docs/.
-SHORT_DOCSTRING_PACKAGES = ("io", "graph", "testing")
+SHORT_DOCSTRING_PACKAGES = ("model", "contract.py", "config", "io", "laws.py", "sim", "nodes",
+                            "graph", "tools", "testing", "rosenv.py", "resources.py", "errors.py",
+                            "units.py", "__init__.py")
 MAX_MODULE_DOCSTRING_LINES = 15
 
 
 @pytest.mark.parametrize("package", SHORT_DOCSTRING_PACKAGES)
 def test_module_docstrings_are_short(package):
     long = []
-    for path in sorted((REPO / "halfev_ros" / package).rglob("*.py")):
+    top = REPO / "halfev_ros" / package
+    for path in sorted(top.rglob("*.py") if top.is_dir() else [top]):
         body = ast.parse(path.read_text(encoding="utf-8")).body
         if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant) \
                 and isinstance(body[0].value.value, str):

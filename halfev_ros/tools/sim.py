@@ -13,8 +13,7 @@ one that raises or answers garbage stops the run with one line (status 1).
 ``--out DIR`` must be new, empty, or hold one earlier run's outputs: those are
 replaced as a whole once the new run is complete (written under temporary
 names, then renamed), so DIR never mixes two runs; Ctrl-C leaves it as it was.
-On a terminal it shows the run's progress; the first run after an install
-compiles the model kernels (about 30 s), later runs load them from a cache.
+The first run after an install compiles the model kernels (about 30 s, then cached).
 """
 
 import argparse

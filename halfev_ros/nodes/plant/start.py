@@ -12,9 +12,7 @@ topic (e.g. a recorder), and the managed nodes named in
 service (a controller goes active only once its outputs reach their readers,
 :mod:`halfev_ros.nodes.ready`); a second producer of a command topic (another
 simulation in the same domain and namespace) is refused. Paced mode starts once
-connected, or after ``start_timeout`` anyway.
-
-Details: docs/nodes.md.
+connected, or after ``start_timeout`` anyway. Details: docs/nodes.md.
 """
 
 from collections.abc import Callable, Iterable
