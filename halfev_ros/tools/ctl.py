@@ -351,8 +351,8 @@ def _available(graph: Graph, fqn: str, all_of_them: bool = False) -> Any:
 
 # Discovery of every managed node (no NODE given): the list must hold still this long [s],
 # and an empty graph is taken as empty after EMPTY_WAIT [s] (both within --timeout).
-SETTLE = 1.0
-EMPTY_WAIT = 3.0
+SETTLE = 1.5
+EMPTY_WAIT = 6.0
 
 
 def _managed_nodes(graph: Graph) -> list[str]:

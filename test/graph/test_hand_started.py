@@ -67,8 +67,13 @@ def _get_parameters(context, fqn, names, deadline):
         client = node.create_client(GetParameters, f"{fqn}/get_parameters")
         while not client.wait_for_service(timeout_sec=1.0):
             assert time.monotonic() < deadline, f"{fqn}: no parameter service"
-        future = client.call_async(GetParameters.Request(names=list(names)))
-        executor.spin_until_future_complete(future, timeout_sec=60.0)
+        # a request sent before the server has matched this client's response reader gets
+        # no answer (its response is not delivered): asked again until the deadline
+        for _ in range(6):
+            future = client.call_async(GetParameters.Request(names=list(names)))
+            executor.spin_until_future_complete(future, timeout_sec=10.0)
+            if future.done():
+                break
         assert future.done(), f"{fqn}: get_parameters did not answer"
         values = (parameter_value_to_python(v) for v in future.result().values)
         return dict(zip(names, values, strict=True))
