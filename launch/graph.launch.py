@@ -83,7 +83,7 @@ def _graph(context):
                          "false")
     managed = arg["autostart"] == "false"
     params = node_parameters(config, scenario, arg["mode"], float(arg["duration"] or 0.0),
-                             float(arg["rate"]), bool(record), publish_clock=True,
+                             rate=float(arg["rate"]), record=bool(record), publish_clock=True,
                              start_delay=PROCESS_START_DELAY, managed=managed)
     if record:
         params["recorder"] = recorder_parameters(config, scenario, os.path.abspath(record),
