@@ -71,6 +71,15 @@ class HalfevNode(RunTransitions, LifecycleNode):
     def __init__(self, name: str, extra_schema: Mapping[str, P.Spec] | None = None,
                  **kwargs: Any) -> None:
         super().__init__(name, **kwargs)
+        try:
+            self._set_up(extra_schema)
+        except BaseException:
+            # refused parameters: the half-built node goes before the context is shut down
+            # (left to the garbage collector, its DDS entities outlive the context)
+            self.destroy_node()
+            raise
+
+    def _set_up(self, extra_schema: Mapping[str, P.Spec] | None) -> None:
         self.exit_code = 0
         self.finished = False
         self.configured = False
