@@ -34,6 +34,7 @@ from halfev_ros.graph.external import DEFAULT_TIMEOUT as DEFAULT_EXTERNAL_TIMEOU
 from halfev_ros.graph.external import ExternalNodes
 from halfev_ros.graph.inprocess import InProcessGraph
 from halfev_ros.graph.inputs import inputs_from_bag
+from halfev_ros.graph.namespace_lock import NamespaceLock
 from halfev_ros.graph.params import graph_nodes, node_fqn, node_parameters, recorder_parameters
 from halfev_ros.graph.processes import (
     EXIT_INTERRUPTED,
@@ -527,7 +528,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         foxglove_settle(args, vehicles)
         recs = record_plan(args, configs, scenario, vehicles)
         changes = load_changes(args)
-        # another graph in a namespace of this one: refused before anything starts
+        # another graph in a namespace of this one: refused before anything starts (held
+        # until this process ends)
+        lock = NamespaceLock(ns for ns, _ in vehicles)
         refuse_a_taken_namespace([node_fqn(ns, n) for ns, params in vehicles
                                   for n in graph_nodes(params)]
                                  + [node_fqn(ns, "recorder") for ns, _ in recs])
@@ -555,6 +558,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     print(f"{PROG}: Foxglove {line}", file=sys.stderr)
     if code == 0:
         print_summaries(recs, configs, scenario, time.monotonic() - t0)
+    lock.release()
     return code
 
 

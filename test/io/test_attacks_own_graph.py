@@ -180,19 +180,24 @@ def test_a_launch_refused_at_its_start_leaves_no_bag(ros_env, tmp_path):
     first = subprocess.Popen(launch[:-1] + ["paper_2022", "--duration", "30"], env=ros_env,
                              cwd=repo, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                              text=True)
+    seen = []
     try:
         end = time.monotonic() + 120
         for line in first.stdout:   # its run is on: its plant publishes the tick topics
+            seen.append(line)
             if "starting lockstep run" in line or time.monotonic() > end:
                 break
+        assert first.poll() is None, "the first launch ended early:\n" + "".join(seen)
         out = tmp_path / "second"
         second = subprocess.run(launch + ["--duration", "0.2", "--record", str(out)],
                                 env=ros_env, cwd=repo, capture_output=True, text=True,
                                 timeout=240)
+        alive = first.poll() is None
     finally:
         first.kill()
-        first.wait()
-    assert second.returncode == 1, second.stderr[-3000:]
+        rest, _ = first.communicate()
+    assert second.returncode == 1, (f"first launch alive: {alive}\n" + "".join(seen) + rest
+                                    + "\n--- second:\n" + second.stderr[-3000:])
     assert "another simulation runs in this ROS domain and namespace" in second.stderr
     assert REFUSED_EARLY in second.stderr or f"{out}{REFUSED_LATE}" in second.stderr, \
         second.stderr[-3000:]
