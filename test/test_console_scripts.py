@@ -53,10 +53,6 @@ class Case:
     files: tuple = ()    # (name, text) pairs written into {tmp} before the run
     graph: bool = False  # a node of the one-vehicle graph, started with the others
     until_sigint: bool = False  # a graph node that runs until SIGINT, sent once the plant ends
-    # a paced run on a shared machine: a scheduling stall may make a node drop an input as
-    # older than its validity; the run must then say so (exit 1, the log INCOMPLETE and the
-    # dropped input named) rather than complete (timing is the benchmark's business)
-    paced: bool = False
 
 
 NODE_ARGS = ("--ros-args", "-r", "__ns:={ns}", "--params-file", "{params}")
@@ -79,11 +75,10 @@ CASES = {
     "halfev-statics": Case(("--json",), says='"gradeability'),
     "halfev-bench": Case(("--write-params", "{tmp}/params.yaml", "--namespace", "{ns}",
                           "--duration", "0.02", "--record"), creates=("params.yaml",)),
-    # a slow paced rate: inputs stay valid for 2 loop periods of wall time (40 ms for the
-    # current loop here), so a short scheduling stall drops fewer of them (at 0.02: 10 ms,
-    # 2 dropped-input runs in 13 on the idle machine; at 0.005: none in 8, one in a CI run)
+    # paced: a scheduling stall may make a controller drop an input as older than its
+    # validity and answer no command that tick; the bag still holds every message published
     "halfev-soak": Case(("--duration", "2", "--rate", "0.005", "--sample", "1"),
-                        says="bag complete; plant completed", paced=True),
+                        says="bag complete; plant completed"),
     "halfev-sweep": Case(("{tmp}/one_point.yaml", "--out", "{tmp}/sweep", "--workers", "1"),
                          files=(("one_point.yaml", ONE_POINT_SWEEP),),
                          creates=("sweep/results.csv",), says="1 run, 0 skipped, 0 failed"),
@@ -154,9 +149,6 @@ def _check_result(name, status, out, err, tmp):
     case = CASES[name]
     tail = f"\n--- stdout:\n{out[-3000:]}\n--- stderr:\n{err[-3000:]}"
     assert "Traceback" not in err and "Traceback" not in out, f"{name}: traceback{tail}"
-    if case.paced and status == 1 and "older than their validity" in out + err:
-        assert "INCOMPLETE" in out, f"{name}: a dropped input without the verdict{tail}"
-        return
     assert status == case.status, f"{name}: exit status {status}, expected {case.status}{tail}"
     assert case.says in out + err, f"{name}: output lacks {case.says!r}{tail}"
     missing = [p for p in case.creates if not (Path(tmp) / p).exists()]

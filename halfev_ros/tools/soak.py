@@ -117,10 +117,15 @@ class _DiagnosticsMonitor:
 
 
 def bag_completeness(path: str, namespace: str, n_ticks: int, ratio: int
-                     ) -> tuple[dict[str, tuple[int, int]], bool]:
+                     ) -> tuple[dict[str, tuple[int, int, int]], bool]:
     """Read every message of the bag back.
 
-    Returns ({tick topic: (messages in the bag, expected)}, whether all match).
+    Returns ({tick topic: (messages in the bag, published, ticks)}, whether the bag holds
+    every message published). Published is the producer's count the recorder wrote into
+    the bag as it closed it (by the producer's sequence numbers): in paced mode a
+    controller that drops a stale input answers no command that tick (the plant's
+    fail-safe covers it), which is no loss of the recording. Without that record (the
+    recorder was killed) one message per tick is expected.
     """
     from halfev_ros.io import bag
     ns = namespace.rstrip("/")
@@ -130,11 +135,13 @@ def bag_completeness(path: str, namespace: str, n_ticks: int, ratio: int
         names[name] = n_ticks if contract.TICK_LOOP[t.name] == "current" else n_ticks // ratio
         if t.name == "plant_state":   # the plant's last row: the end of the run
             names[name] += 1
+    recorded = bag.recording_counts(path) or {}
     got = dict.fromkeys(names, 0)
     for topic, _, _, _ in bag.read_raw(path, topics=list(names)):
         got[topic] += 1
-    counts = {name: (got[name], expected) for name, expected in names.items()}
-    return counts, all(g == e for g, e in counts.values())
+    counts = {name: (got[name], recorded.get(name, {}).get("published", ticks), ticks)
+              for name, ticks in names.items()}
+    return counts, all(g == p for g, p, _ in counts.values())
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
@@ -287,8 +294,11 @@ def report(out: str, plan: Plan, plant_ok: bool, final: Mapping[str, Any],
           f"{lat.get('run_n', 0)} samples, {final.get('overrun_ticks', '?')} overrun ticks, "
           f"{final.get('failsafe_ticks', '?')} fail-safe ticks")
     counts, complete = bag_completeness(out, NAMESPACE, plan.n_ticks, plan.ratio)
-    for name, (got, expected) in counts.items():
-        print(f"  {name:<16} {got:9d} / {expected:9d}{'' if got == expected else '  INCOMPLETE'}")
+    print(f"  {'topic':<16} {'in bag':>9} / {'published':>9}")
+    for name, (got, published, ticks) in counts.items():
+        unanswered = f"  ({ticks - published} ticks without one)" if published < ticks else ""
+        print(f"  {name:<16} {got:9d} / {published:9d}"
+              f"{'' if got == published else '  INCOMPLETE'}{unanswered}")
     print(f"bag {'complete' if complete else 'INCOMPLETE'}; "
           f"plant {'completed' if plant_ok else 'did not complete'}")
     return 0 if complete and plant_ok else 1

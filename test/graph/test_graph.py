@@ -83,6 +83,20 @@ def test_graph_contract_tracking_and_equivalence(tmp_path, rclpy_context, offlin
         expected = n_cur if contract.TICK_LOOP[t.name] == "current" else n_speed
         expected += t.name == "plant_state"   # and the end of the run's row
         assert stats[name]["received"] == stats[name]["written"] == expected, name
+    # the recorder's counts, in the bag as it closed it: the messages each producer
+    # published, counted by their sequence numbers, against the bag's own
+    recorded = bag.recording_counts(out)
+    summary, f = bag.read_summary(out)
+    f.close()
+    in_bag = {c.topic: summary.statistics.channel_message_counts.get(c.id, 0)
+              for c in summary.channels.values()}
+    for t in contract.TOPICS:
+        name = _topic("/", t.name)
+        expected = n_cur if contract.TICK_LOOP[t.name] == "current" else n_speed
+        expected += t.name == "plant_state"
+        assert in_bag[name] == expected, name
+        assert recorded[name] == {"received": expected, "written": expected,
+                                  "published": expected}, name
     # value ranges of the contract
     hall = bag.read_arrays(out, "/hall").data
     assert set(np.unique(hall)) <= {0, 1}

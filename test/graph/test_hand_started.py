@@ -34,8 +34,9 @@ RUN_S = 0.05            # s of sim time of the by-hand and launched runs
 NOT_DATA = ("/parameter_events", "/diagnostics", "/rosout")
 
 
-def _stop(procs, timeout=30.0):
-    """SIGINT every process, then wait; returns their output."""
+def _stop(procs, timeout=60.0):
+    """SIGINT every process, then wait; returns their output (a process still running after
+    ``timeout`` is killed, and its output says so)."""
     for proc in procs:
         if proc.poll() is None:
             proc.send_signal(signal.SIGINT)
@@ -45,7 +46,8 @@ def _stop(procs, timeout=30.0):
             out.append(proc.communicate(timeout=timeout)[0])
         except subprocess.TimeoutExpired:
             proc.kill()
-            out.append(proc.communicate()[0])
+            out.append(proc.communicate()[0] + f"\n(killed: still running {timeout:g} s "
+                       "after SIGINT)")
     return out
 
 
@@ -193,6 +195,8 @@ def test_nodes_started_by_hand_record_the_launch_bag(tmp_path, ros_env, rclpy_co
         outputs = _stop(others + [plant])
         outputs += _stop([recorder])
     assert all("Traceback" not in o for o in outputs), outputs
+    # a bag cut short reads back as its complete chunks: the recorder must have closed it
+    assert recorder.returncode == 0 and f"bag {hand} closed" in outputs[-1], outputs[-1]
     launched = tmp_path / "launched"
     proc = subprocess.run([tool("halfev-launch"), "--scenario",
                            "short_test", "--duration", str(RUN_S), "--record", str(launched)]

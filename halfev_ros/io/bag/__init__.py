@@ -26,6 +26,7 @@ from halfev_ros.io.bag.integrity import BagCorruptError, Damage
 from halfev_ros.io.bag.metadata import (
     DEFAULT_QOS,
     MCAP_METADATA_NAME,
+    RECORDING_METADATA_NAME,
     SCENARIO_NAME_KEY,
     SCENARIO_TEXT_KEY,
     qos_profile,
@@ -42,6 +43,7 @@ from halfev_ros.io.bag.reader import (
     read_raw,
     read_scenario,
     read_summary,
+    recording_counts,
     scan,
     topic_types,
 )
@@ -52,10 +54,11 @@ __all__ = [
     "ARRAY_TYPES", "BagCorruptError", "BagError", "BagIncompleteError", "BagStorageError",
     "BagWriter", "COMPRESSIONS", "DEFAULT_CHUNK_INTERVAL", "DEFAULT_CHUNK_SIZE", "DEFAULT_QOS",
     "Damage", "MAGIC", "MCAP_METADATA_NAME", "NotMcapError", "PARAMETER_EVENTS",
-    "RecordedScenario",
+    "RECORDING_METADATA_NAME", "RecordedScenario",
     "RecoverResult", "SCENARIO_NAME_KEY", "SCENARIO_TEXT_KEY", "TopicArrays", "csv_columns",
     "custom_data", "export_csv", "format_info", "format_parameter_changes", "info",
     "mcap_path", "message_definition", "parameter_changes",
     "qos_profile", "read_arrays", "read_messages", "read_metadata", "read_raw",
-    "read_scenario", "read_summary", "recover", "scan", "topic_types", "type_description_hash",
+    "read_scenario", "read_summary", "recording_counts", "recover", "scan", "topic_types",
+    "type_description_hash",
 ]

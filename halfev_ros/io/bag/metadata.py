@@ -17,6 +17,10 @@ SCENARIO_TEXT_KEY = "halfev.scenario_yaml"
 # Name of the MCAP metadata record that mirrors custom_data inside the log, so
 # that a bag whose metadata.yaml is lost can still be recovered with it.
 MCAP_METADATA_NAME = "halfev"
+# MCAP metadata record the recorder writes as it closes the bag: per topic, the messages
+# received, written and (tick topics, by the producer's sequence numbers) published, as
+# JSON objects; a bag without it was not closed by its recorder.
+RECORDING_METADATA_NAME = "halfev.recording"
 
 METADATA_FILE = "metadata.yaml"
 # The ROS 2 distribution of the rclpy and message wheels this package runs on

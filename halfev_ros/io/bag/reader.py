@@ -17,6 +17,7 @@ from halfev_ros.io.bag import integrity
 from halfev_ros.io.bag.base import MAGIC, BagError, BagIncompleteError, BagPath, NotMcapError
 from halfev_ros.io.bag.metadata import (
     MCAP_METADATA_NAME,
+    RECORDING_METADATA_NAME,
     SCENARIO_NAME_KEY,
     SCENARIO_TEXT_KEY,
     read_metadata,
@@ -165,6 +166,32 @@ def custom_data(bag_dir: BagPath) -> dict[str, str]:
     except (BagError, McapError, struct.error, EOFError, ValueError):
         pass  # no readable record: the other readers report what is wrong with the file
     return {}
+
+
+def recording_counts(bag_dir: BagPath) -> dict[str, dict[str, int]] | None:
+    """The recorder's own counts, per topic (``received``, ``written``, tick topics also
+    ``published``), from the record it writes as it closes the bag; None when the bag has
+    none (a recorder killed, or not ours)."""
+    import json
+
+    from mcap.exceptions import McapError
+    reader, f = open_reader(bag_dir)   # BagError naming the bag
+    with f:
+        try:
+            records = [r for r in reader.iter_metadata() if r.name == RECORDING_METADATA_NAME]
+        except (McapError, struct.error, EOFError, ValueError):
+            return None   # no summary to find it by: a bag its recorder did not close
+    if not records:
+        return None
+    out = {}
+    for topic, text in records[-1].metadata.items():
+        try:
+            counts = json.loads(text)
+            out[topic] = {str(k): int(v) for k, v in counts.items()}
+        except (ValueError, TypeError, AttributeError):
+            raise BagError(f"{bag_dir}: record {RECORDING_METADATA_NAME}, topic {topic}: "
+                           f"expected a JSON object of counts, got {text!r}") from None
+    return out
 
 
 class RecordedScenario(NamedTuple):

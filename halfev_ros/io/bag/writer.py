@@ -228,10 +228,17 @@ class McapWriter:
         return cid
 
     def add_metadata(self, name: str, mapping: Mapping[str, str]) -> None:
-        """A metadata record, between chunks and handed to the OS at once."""
+        """A metadata record, between chunks and handed to the OS at once (after a storage
+        error: not written, the error is kept)."""
         self._flush()
+        if self.error is not None:
+            return
         assert self._writer is not None, "metadata added after close"
-        self._writer.add_metadata(name, dict(mapping))
+        try:
+            self._writer.add_metadata(name, dict(mapping))
+        except OSError as exc:
+            self.error = BagStorageError(self.path, exc)
+            return
         self._flush()
 
     def write(self, cid: int, log_time: int, data: bytes,
@@ -499,6 +506,12 @@ class BagWriter:
                 m.end_time, self.custom_data))
         except OSError as exc:
             m.error = BagStorageError(os.path.join(self.path, "metadata.yaml"), exc)
+
+    def add_metadata(self, name: str, mapping: Mapping[str, str]) -> None:
+        """An MCAP metadata record ``name`` (string keys and values), written at once."""
+        if self._closed:
+            raise ValueError(f"{self.path}: metadata {name!r} added after the bag was closed")
+        self._mcap.add_metadata(name, {str(k): str(v) for k, v in mapping.items()})
 
     def close(self) -> None:
         """Finish the MCAP file (summary, indexes, footer) and write the final metadata.yaml.

@@ -2,6 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """The recorder node: subscriptions, graph scans, the bag's summary (see the package)."""
 
+import json
 import os
 import re
 import sys
@@ -291,7 +292,14 @@ class Recorder(Node):
                 return
             self.closed = True
         self._sink.stop()
+        self._final_counts = self._writer.counts()
         try:
+            # the counts go into the bag: a reader tells a message never published (a
+            # controller that dropped a stale input) from one the recording lost
+            self._writer.add_metadata(bag.RECORDING_METADATA_NAME, {
+                name: json.dumps({k: s[k] for k in ("received", "written", "published")
+                                  if k in s}, sort_keys=True)
+                for name, s in self.stats().items()})
             self._writer.close()
         except bag.BagError as exc:
             self._storage_failed(exc)
