@@ -232,9 +232,9 @@ class LifecycleManager:
         the services reach the other one: refused."""
         import os
         raise BringUpError(f"node(s) {', '.join(twins)} run twice in ROS domain "
-                           f"{os.environ.get('ROS_DOMAIN_ID', '0')}: another graph uses "
-                           "this domain and namespace; use another ROS_DOMAIN_ID or "
-                           "--namespace", "start")
+                           f"{os.environ.get('ROS_DOMAIN_ID', '0')}: another simulation "
+                           "runs in this ROS domain and namespace; use another ROS_DOMAIN_ID "
+                           "or --namespace", "start")
 
     def _spin(self, seconds):
         from rclpy.task import Future

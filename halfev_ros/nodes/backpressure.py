@@ -20,6 +20,8 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 
+from halfev_ros.nodes import tap
+
 if TYPE_CHECKING:
     from halfev_ros.config.params import Spec
     from halfev_ros.nodes.base import HalfevNode
@@ -82,7 +84,14 @@ def held_publish(node: "HalfevNode", publisher: Publisher, topic: str,
             fast(data)
         except _rclpy.RCLError:
             wait_and_publish(node, fast, topic, data)
-    return publish
+    sink = tap.sink_for(publisher.topic_name)
+    if sink is None:
+        return publish
+
+    def tapped(data: Any) -> None:   # a live view in this process (nodes.tap)
+        publish(data)
+        sink(data)
+    return tapped
 
 
 def wait_and_publish(node: "HalfevNode", fast: Callable[[Any], None], topic: str, data: Any,

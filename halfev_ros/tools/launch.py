@@ -33,6 +33,7 @@ from halfev_ros.graph.changes import ChangeLog, ChangeSchedule, describe, record
 from halfev_ros.graph.external import DEFAULT_TIMEOUT as DEFAULT_EXTERNAL_TIMEOUT
 from halfev_ros.graph.external import ExternalNodes
 from halfev_ros.graph.inprocess import InProcessGraph
+from halfev_ros.graph.inprocess_view import InProcessView
 from halfev_ros.graph.inputs import inputs_from_bag
 from halfev_ros.graph.namespace_lock import NamespaceLock
 from halfev_ros.graph.params import graph_nodes, node_fqn, node_parameters, recorder_parameters
@@ -49,6 +50,7 @@ from halfev_ros.io import bag
 from halfev_ros.io.foxglove import DEFAULT_ADDRESS, parse_address
 from halfev_ros.model.plant.kernel import Y_V
 from halfev_ros.nodes.foxglove_bridge import DEFAULT_CURRENT_RATE
+from halfev_ros.nodes.plant.start import START_REFUSAL
 from halfev_ros.rosenv import apply_safe_defaults
 from halfev_ros.tools.runargs import (
     MAX_NAMESPACE_CHARS,
@@ -175,14 +177,21 @@ def foxglove_settle(args: argparse.Namespace, vehicles: Vehicles) -> None:
                                                  FOXGLOVE_SETTLE_S)
 
 
-def start_foxglove(args: argparse.Namespace) -> "BridgeProcess | None":
-    """The Foxglove bridge of ``--foxglove`` (None without the option)."""
+def start_foxglove(args: argparse.Namespace) -> "BridgeProcess | InProcessView | None":
+    """The Foxglove live view of ``--foxglove`` (None without the option): with
+    ``--processes`` a bridge process reading the graph; in one process a view fed by the
+    nodes' publish calls (no DDS reader of a tick topic: the graph's writers pay nothing)."""
     if args.foxglove is None:
         return None
-    from halfev_ros.graph.foxglove import BridgeProcess
     host, port = parse_address(args.foxglove)
     check_positive("--foxglove-current-rate", args.foxglove_current_rate)
-    bridge = BridgeProcess(host, port, namespaces(args), args.foxglove_current_rate)
+    bridge: BridgeProcess | InProcessView
+    if args.processes:
+        from halfev_ros.graph.foxglove import BridgeProcess as Process
+        bridge = Process(host, port, namespaces(args), args.foxglove_current_rate)
+    else:
+        bridge = InProcessView(host, port, namespaces(args),
+                               args.foxglove_current_rate).start()
     print(f"{PROG}: Foxglove live view at {bridge.address}", flush=True)
     return bridge
 
@@ -401,6 +410,14 @@ def launch_processes(vehicles: Vehicles, recs: Recorders, tty: bool, wall_limit:
             print(f"{PROG}: warning: {node} reported {level} on /diagnostics: {text}",
                   file=sys.stderr)
     print(f"{PROG}: {message}", file=sys.stderr if code else sys.stdout)
+    # a plant that refused its start (a second producer of its tick topics: another graph
+    # in this namespace, seen only now; or a graph that never connected) ran no tick: its
+    # recorder, stopped with the graph, holds no run of this launch
+    refused = [text for node, level, text in warnings if level == "ERROR"
+               and node.rsplit("/", 1)[-1] == "plant" and text.startswith(START_REFUSAL)]
+    if refused and code == 1:
+        for line in discard_refused_bags(recs, refused[0]):
+            print(f"{PROG}: {line}", file=sys.stderr)
     return code
 
 
@@ -454,8 +471,10 @@ def follow_changes(graph: InProcessGraph, changes: Sequence[Change], tty: bool,
 
 def launch_in_process(vehicles: Vehicles, recs: Recorders, tty: bool, wall_limit: float | None,
                       changes: Sequence[Change] = (), external: ExternalNodes | None = None,
-                      lines: ProgressLines | None = None) -> int:
-    """Run the graph in this process on one executor; returns the exit status."""
+                      lines: ProgressLines | None = None, *,
+                      view: InProcessView | None = None) -> int:
+    """Run the graph in this process on one executor; returns the exit status. ``view``:
+    the in-process Foxglove view (started: the nodes' publish calls feed it)."""
     graph: InProcessGraph | None = None
     log: ChangeLog | None = None
 
@@ -469,6 +488,8 @@ def launch_in_process(vehicles: Vehicles, recs: Recorders, tty: bool, wall_limit
     with StopOnSignal(request_stop):
         try:
             graph = InProcessGraph(vehicles, recs, external=external)
+            if view is not None:   # its event topics, from a node on the graph's executor
+                view.attach(graph)
             log = ChangeLog(graph) if recs else None
             failed = graph.spin(follow_changes(graph, changes, tty, log, lines), wall_limit)
             if tty:
@@ -485,6 +506,8 @@ def launch_in_process(vehicles: Vehicles, recs: Recorders, tty: bool, wall_limit
             return 1
         finally:
             refused = graph.refused_at_start() if graph is not None else None
+            if view is not None:
+                view.detach()
             if graph is not None:
                 graph.shutdown()   # closes the bags
             if refused:   # the bags hold another graph's traffic, no run of this launch
@@ -550,7 +573,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             code = launch_processes(vehicles, recs, tty, args.wall_limit, external, lines)
         else:
             code = launch_in_process(vehicles, recs, tty, args.wall_limit, changes, external,
-                                     lines)
+                                     lines, view=bridge if isinstance(bridge, InProcessView)
+                                     else None)
     finally:
         if bridge is not None:
             for line in bridge.stop():

@@ -239,7 +239,11 @@ def test_processes_launch_refused_by_a_twin_node_name_leaves_no_bag(ros_env, tmp
         twin.send_signal(2)
         twin.wait(timeout=60)
     assert run.returncode == 1, run.stderr[-3000:]
-    assert "/ptw/commutation run" in run.stderr, run.stderr[-3000:]
+    # refused by the look before the start, the bring-up (the twin's name) or, when DDS
+    # discovery reached the twin only later (seconds on a loaded machine), the plant's
+    # start handshake (two publishers of gates)
+    assert "another simulation runs in this ROS domain and namespace" in run.stderr, \
+        run.stderr[-3000:]
     assert REFUSED_EARLY in run.stderr or f"{out}{REFUSED_LATE}" in run.stderr, run.stderr[-3000:]
     assert not out.exists()
 

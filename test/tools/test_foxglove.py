@@ -156,16 +156,20 @@ def test_replay_serves_the_bag(small_bag):
 
 
 @pytest.mark.graph   # runs the tools as processes
-def test_launch_serves_the_running_graph(tmp_path):
+@pytest.mark.parametrize("processes", [False, True], ids=["in_process", "processes"])
+def test_launch_serves_the_running_graph(tmp_path, processes):
     """A lockstep run with two clients: one reading everything, one reading slowly (10 ms a
     message) and vanishing after 100 messages; the run completes, the bag is whole, and
-    what the first client got is what the bag holds, at the bag's sim times."""
+    what the first client got is what the bag holds, at the bag's sim times. In one
+    process the view is fed by the nodes' publish calls, with --processes by the bridge
+    process's readers: the same view."""
     port, rate = _free_port(), 100.0
     rec = tmp_path / "rec"
     env = dict(os.environ, ROS_HOME=str(tmp_path / "ros"))
     proc = subprocess.Popen([str(BIN / "halfev-launch"), "--scenario", "short_test",
                              "--duration", "1.0", "--record", str(rec), "--foxglove",
-                             f"127.0.0.1:{port}", "--foxglove-current-rate", str(rate)],
+                             f"127.0.0.1:{port}", "--foxglove-current-rate", str(rate)]
+                            + (["--processes"] if processes else []),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     full, gone = [], []
 

@@ -28,6 +28,8 @@ from halfev_ros.nodes.qos import reliable_subscription_count
 CONTROLLERS = ("driver", "speed_pi", "current_pi", "commutation")
 COMMAND_TOPICS = ("speed_ref", "current_ref", "duty", "gates")
 POLL = 0.02   # s between two looks at the graph
+# How a refused start's failure begins (the run never began: no tick, nothing of it recorded)
+START_REFUSAL = "lockstep start: "
 
 
 def declare_external_roles(node: Node) -> list[str]:
@@ -188,7 +190,7 @@ class StartHandshake:
         if self.lockstep and not missing:
             foreign = self.foreign_publishers()
             if foreign:
-                self._refuse("lockstep start: " + "; ".join(foreign) + " -- another simulation "
+                self._refuse(START_REFUSAL + "; ".join(foreign) + " -- another simulation "
                              "runs in this ROS domain and namespace; use another ROS_DOMAIN_ID "
                              "or --namespace")
                 return
@@ -196,7 +198,7 @@ class StartHandshake:
             if now - self._since <= start_timeout:
                 return
             if self.lockstep:
-                self._refuse("lockstep start: the graph did not connect within "
+                self._refuse(f"{START_REFUSAL}the graph did not connect within "
                              f"{start_timeout:g} s; missing: " + "; ".join(missing))
                 return
             # paced: run anyway; ticks without commands are fail-safe (switches open)

@@ -59,15 +59,16 @@ def graph_case(label: str, scen: str, veh: str | None, current_rate: float, reco
 
 
 class _Foxglove:
-    """The bridge process and a reading client process, for a bench case."""
+    """The live view ``halfev-launch --foxglove`` serves in one process (fed by the nodes'
+    publish calls) and a reading client process, for a bench case."""
 
     def __init__(self, names: Sequence[str]) -> None:
         import subprocess
         import sys
 
-        from halfev_ros.graph.foxglove import BridgeProcess
+        from halfev_ros.graph.inprocess_view import InProcessView
         from halfev_ros.nodes.foxglove_bridge import DEFAULT_CURRENT_RATE
-        self.bridge = BridgeProcess("127.0.0.1", 0, names, DEFAULT_CURRENT_RATE)
+        self.bridge = InProcessView("127.0.0.1", 0, names, DEFAULT_CURRENT_RATE).start()
         self.client = subprocess.Popen([sys.executable, "-m", "halfev_ros.tools.bench.foxclient",
                                         self.bridge.address], stdout=subprocess.DEVNULL)
 
@@ -120,6 +121,8 @@ def run_graph_in_process(scenario_name: str, vehicle: str | None, current_rate: 
     fox = _Foxglove(names) if foxglove else None
     try:
         graph = InProcessGraph(plan, recs)
+        if fox:
+            fox.bridge.attach(graph)
     except BaseException:
         if fox:
             fox.stop()
@@ -138,6 +141,8 @@ def run_graph_in_process(scenario_name: str, vehicle: str | None, current_rate: 
         plant = graph.plants[0]
         out = {"ticks_per_s": plant.tick / wall, "rtf": plant.tick * plant.plant.dt / wall}
     finally:
+        if fox:
+            fox.bridge.detach()
         graph.shutdown()   # closes the recorders: their counts are final afterwards
         shutil.rmtree(tmp, ignore_errors=True)
         if fox:
