@@ -13,7 +13,7 @@ one, else the latest ``/clock``.
 """
 
 import contextlib
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 from halfev_ros.io.cdr.message import clock_time_ns, header_stamp_ns_from_bytes
@@ -37,6 +37,7 @@ class InProcessView:
         self.failures = 0
         self.first_failure = ""
         self._decimate = Decimator(current_rate)
+        self._counters: dict[str, list[int]] = {}
         self._loops = {t: (ty, loop) for t, ty, loop in self.topics}
         self._node: Any = None
         self._graph: Any = None
@@ -60,38 +61,68 @@ class InProcessView:
         return self._speed_sink(topic, type_name in STAMPED)
 
     def _log(self, topic: str, data: bytes, t_ns: int) -> None:
+        """Send one message (the event topics' path)."""
         if self._stopped:
             return
         try:
             self.view.log(topic, data, t_ns)
         except Exception as exc:  # noqa: BLE001 - a message not served must not stop the run
-            self.failures += 1
-            self.first_failure = self.first_failure or f"{topic}: {exc!r}"
+            self._failed(topic, exc)
             return
         self.counts[topic] = self.counts.get(topic, 0) + 1
 
+    def _failed(self, topic: str, exc: Exception) -> None:
+        self.failures += 1
+        self.first_failure = self.first_failure or f"{topic}: {exc!r}"
+
+    # The tick topics' sinks run on every publish of the graph's hot path: each holds its
+    # channel's log function and its count, no lookup per message (measured: the view
+    # costs the lockstep run ~5 % without a client).
+    def _counted(self, topic: str) -> tuple[Callable[..., None], list[int]]:
+        count = [0]
+        self._counters[topic] = count
+        return self.view.channel_log(topic), count
+
     def _clock_sink(self) -> Sink:
+        log, count = self._counted("/clock")
+
         def sink(data: bytes) -> None:
             if len(data) >= 12:
                 self.clock_ns = clock_time_ns(data)
-            self._log("/clock", data, self.clock_ns)
+            try:
+                log(data, log_time=self.clock_ns)
+                count[0] += 1
+            except Exception as exc:  # noqa: BLE001 - a message not served must not stop the run
+                self._failed("/clock", exc)
         return sink
 
     def _speed_sink(self, topic: str, stamped: bool) -> Sink:
-        if not stamped:
-            return lambda data: self._log(topic, data, self.clock_ns)
+        log, count = self._counted(topic)
 
         def sink(data: bytes) -> None:
-            stamp = header_stamp_ns_from_bytes(data)
-            self._log(topic, data, self.clock_ns if stamp is None else stamp)
+            stamp = header_stamp_ns_from_bytes(data) if stamped else None
+            try:
+                log(data, log_time=self.clock_ns if stamp is None else stamp)
+                count[0] += 1
+            except Exception as exc:  # noqa: BLE001 - a message not served must not stop the run
+                self._failed(topic, exc)
         return sink
 
     def _current_sink(self, topic: str) -> Sink:
-        keep = self._decimate.keep
+        log, count = self._counted(topic)
+        period = self._decimate.period_ns
+        due = [0]
 
-        def sink(data: bytes) -> None:
-            if keep(topic, self.clock_ns):
-                self._log(topic, data, self.clock_ns)
+        def sink(data: bytes) -> None:   # the first message at or after each period
+            t = self.clock_ns
+            if t < due[0]:
+                return
+            due[0] = t + period
+            try:
+                log(data, log_time=t)
+                count[0] += 1
+            except Exception as exc:  # noqa: BLE001 - a message not served must not stop the run
+                self._failed(topic, exc)
         return sink
 
     def attach(self, graph: Any) -> None:
@@ -133,6 +164,9 @@ class InProcessView:
         tap.remove(self)
         self.detach()
         self.view.close()
+        for topic, count in self._counters.items():
+            if count[0]:
+                self.counts[topic] = self.counts.get(topic, 0) + count[0]
         lines = ["served: " + ", ".join(f"{k} {v}" for k, v in sorted(self.counts.items()))]
         if self.failures:
             lines.append(f"halfev-foxglove-bridge: {self.failures} message(s) not served, the "

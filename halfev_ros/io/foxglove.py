@@ -164,6 +164,11 @@ class LiveView:
         self._channels[topic] = fg.Channel(topic, schema=schema, message_encoding="cdr",
                                            context=self._context)
 
+    def channel_log(self, topic: str) -> Callable[..., None]:
+        """The SDK's ``log`` of ``topic``'s channel (called ``(cdr_bytes, log_time=ns)``), for a
+        caller that sends many messages of one topic."""
+        return self._channels[topic].log
+
     def log(self, topic: str, cdr_bytes: bytes | bytearray | memoryview, log_time_ns: int) -> None:
         """Send one CDR message of ``topic`` (added first) with its log time [ns]."""
         self._channels[topic].log(bytes(cdr_bytes), log_time=int(log_time_ns))
