@@ -21,7 +21,9 @@ ROOT = Path(__file__).resolve().parents[2]
 # Tiny sizes: one round, a few hundred ticks per run, two scale points.
 ARGS = ["--quick", "--repeats", "1", "--sim-time", "0.02", "--bare-ticks", "300",
         "--process-time", "0.05", "--process-method", "single", "--offline-time", "0.1",
-        "--rates", "10000", "--vehicles", "2", "--scale-ticks", "200"]
+        "--rates", "10000", "--vehicles", "2", "--scale-ticks", "200",
+        # section 9 times halfev-sim and halfev-report on the whole scenario: a short one
+        "--commands", "--scenario", "short_test"]
 
 FIGURES = [
     "bare_one_process_ticks_per_s", "bare_with_recorder_ticks_per_s", "bare_processes_ticks_per_s",
@@ -47,6 +49,8 @@ FIGURES = [
     "scale_rate_10k_ticks_per_s", "scale_rate_10k_rtf",
     "scale_vehicles_2_ticks_per_s", "scale_vehicles_2_rtf", "scale_vehicles_2_total_ticks_per_s",
     "testing_startup_s", "testing_overhead_s", "testing_beyond_sim_s",
+    "recording_cost_ratio", "sim_command_wall_s", "sim_runner_wall_s", "sim_command_overhead",
+    "sim_output_mb", "report_wall_s", "report_vs_sim",
     "targets_missed", "bench_wall_s",
 ]
 
@@ -74,7 +78,7 @@ def test_quick_tiny_run_prints_every_figure(ros_env):
     out = proc.stdout
     for title in ("1. bare middleware limit", "2. full graph", "3. full graph",
                   "two-process split", "4. offline runner", "5. peak memory", "6. scaling",
-                  "8. test API start-up", "targets", "figures"):
+                  "8. test API start-up", "9. command-line tools", "targets", "figures"):
         assert f"== {title}" in out, title
     figures_part = out.split("== figures ==", 1)[1]
     figures = {}
@@ -91,7 +95,8 @@ def test_quick_tiny_run_prints_every_figure(ros_env):
     # one PASS/MISS line per target, and the count of misses agrees with them
     targets = out.split("== targets", 1)[1].split("==", 2)[1]
     marks = [line.split()[0] for line in targets.splitlines() if line.strip()]
-    assert len(marks) == 10 and set(marks) <= {"PASS", "MISS"}, marks
+    # every target but the sweep's (no --sweep) and vehicles_2_speedup (no one-vehicle run)
+    assert len(marks) == 14 and set(marks) <= {"PASS", "MISS"}, marks
     assert figures["targets_missed"] == marks.count("MISS")
     # recorder counts against independent expectations from the run sizes (1 round)
     # 0.02 s at 10 kHz and at 5 kHz; 300 bare ticks + 30 warm-up ticks; 0.05 s at 10 kHz
@@ -106,6 +111,14 @@ def test_quick_tiny_run_prints_every_figure(ros_env):
     assert (figures["recorder_dropped"]
             == figures["recorder_published"] - figures["recorder_recorded"])
     assert figures["recorder_dropped"] == 0
+    # the ratios of section 9 from its own figures (as printed: 3 significant digits)
+    assert math.isclose(figures["sim_command_overhead"],
+                        figures["sim_command_wall_s"] / figures["sim_runner_wall_s"],
+                        rel_tol=0.02)
+    assert math.isclose(figures["report_vs_sim"],
+                        figures["report_wall_s"] / figures["sim_command_wall_s"], rel_tol=0.02)
+    assert 0 < figures["sim_runner_wall_s"] < figures["sim_command_wall_s"]
+    assert figures["sim_output_mb"] > 0
     # a graph of two vehicles runs both: the total is twice the per-vehicle rate
     assert math.isclose(figures["scale_vehicles_2_total_ticks_per_s"],
                         2 * figures["scale_vehicles_2_ticks_per_s"], rel_tol=0.01)

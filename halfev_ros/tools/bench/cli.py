@@ -5,13 +5,14 @@
     halfev-bench [--quick] [--repeats N] [--scenario NAME] [--vehicle NAME] ...
     halfev-bench --write-params FILE [--namespace /car1] [--scenario NAME] [--record]
 
-All figures come from one run on one machine, medians over ``--repeats``, in eight
+All figures come from one run on one machine, medians over ``--repeats``, in nine
 sections (bare limit, graph in one process, one process per node, offline runner,
-memory, scaling, sweep, test API start-up), then one ``name: value`` line per figure
-and PASS/MISS against the targets. Exit status: 0 every measurement ran (targets
-met or not), 1 a measurement failed, 2 bad input. Every process started here keeps
-DDS on this host unless the user chose a range, logs to a temporary ``ROS_HOME`` and
-uses ``ROS_DOMAIN_ID`` from the environment or one derived from the process id.
+memory, scaling, sweep, test API start-up, command-line tools), then one ``name:
+value`` line per figure and PASS/MISS against the targets. Exit status: 0 every
+measurement ran (targets met or not), 1 a measurement failed, 2 bad input. Every
+process started here keeps DDS on this host unless the user chose a range, logs to a
+temporary ``ROS_HOME`` and uses ``ROS_DOMAIN_ID`` from the environment or one derived
+from the process id.
 Sections: docs/tools.md ("halfev-bench"); every figure: docs/performance.md.
 """
 
@@ -101,6 +102,9 @@ def _add_run_size_options(ap: argparse.ArgumentParser) -> None:
                     help="ticks per scaling run (default 10000, --quick 2000)")
     ap.add_argument("--sweep", action="store_true",
                     help="also measure sweep throughput with --quick (the full run always does)")
+    ap.add_argument("--commands", action="store_true",
+                    help="also time halfev-sim and halfev-report on the scenario with --quick "
+                         "(the full run always does)")
     ap.add_argument("--wall-limit", type=_positive(float), default=300.0,
                     help="give up on one run after this many wall seconds")
 

@@ -43,6 +43,7 @@ class Measurements:
         self.scale: dict[str, Result] = {}
         self.sweep: dict[str, Any] | None = None   # sim.sweep.bench.throughput figures
         self.startup: dict[str, Any] | None = None   # bench.startup figures of run_graph
+        self.commands: dict[str, Any] | None = None  # bench.commands figures
 
 
 def settings(args: argparse.Namespace) -> Settings:
@@ -64,6 +65,7 @@ def settings(args: argparse.Namespace) -> Settings:
         "vehicles": args.vehicles or ([1, 2] if quick else [1, 2, 4]),
         "scale_ticks": pick(args.scale_ticks, 2000, 10000),
         "sweep": args.sweep or not quick,
+        "commands": args.commands or not quick,
     }
     # the short run of the diff method, and the bare warm-up: a tenth, whole speed ticks
     s["short_time"] = min(0.05, s["process_time"] / 4)
@@ -150,6 +152,9 @@ def measure(rep: "Report", s: Settings, args: argparse.Namespace,
     m.startup = measure_startup(rep, rounds, limit, min(RUN_DURATION, s["sim_time"]))
     if s["sweep"]:
         m.sweep = measure_sweep(rep)
+    if s["commands"]:
+        from halfev_ros.tools.bench.commands import measure_commands
+        m.commands = measure_commands(rep, scen, veh, limit)
     return m
 
 

@@ -27,16 +27,25 @@ TARGETS = (
      "lockstep, one process, recorder on, 10k/1k: >= 70 % of the bare-with-recorder limit"),
     ("graph_lockstep_5k_recorder_on_rtf", ">=", 1.0,
      "lockstep, one process, recorder on, 5k/1k: >= 1.0x real time"),
-    ("graph_lockstep_recorder_off_ratio_to_bare", ">=", 0.70,
-     "lockstep, one process, recorder off, 10k/1k: >= 70 % of the bare one-process limit"),
+    ("graph_lockstep_recorder_off_ratio_to_bare", ">=", 0.75,
+     "lockstep, one process, recorder off, 10k/1k: >= 75 % of the bare one-process limit"),
+    ("recording_cost_ratio", ">=", 0.85,
+     "lockstep, one process, 10k/1k: RTF with the recorder >= 85 % of the RTF without"),
     ("graph_processes_recorder_off_ratio_to_bare", ">=", 0.70,
      "lockstep, one process per node, recorder off: >= 70 % of the bare per-process limit"),
     ("graph_lockstep_foxglove_ratio_to_recorder_off", ">=", 0.90,
      "lockstep, one process, with the Foxglove bridge and a client reading every channel: "
      ">= 90 % of the ticks/s without it"),
-    ("offline_rtf", ">=", 20.0, "offline runner (no current-loop signals): >= 20x real time"),
+    ("offline_rtf", ">=", 50.0, "offline runner (no current-loop signals): >= 50x real time"),
     ("offline_rtf_record_current", ">=", 20.0,
      "offline runner (with current-loop signals): >= 20x real time"),
+    ("vehicles_2_speedup", ">=", 1.7,
+     "two vehicles: >= 1.7x the ticks/s in all of one vehicle (on 2 cores)"),
+    ("sim_command_overhead", "<=", 1.5,
+     "halfev-sim: wall time <= 1.5x the runner's own time"),
+    ("sim_output_mb", "<=", 25.0, "halfev-sim: default output <= 25 MB"),
+    ("report_vs_sim", "<=", 1.5,
+     "halfev-report on the halfev-sim bag: wall time <= 1.5x halfev-sim's"),
     ("peak_rss_mb", "<", 400.0, "peak RSS of the in-process graph < 400 MB"),
     ("recorder_dropped", "==", 0, "the recorder drops nothing"),
     ("sweep_speedup_2_vs_1", ">=", 1.8,
@@ -47,8 +56,10 @@ TARGETS = (
      "run_graph, a short run (warm cache): < 3 s of wall time beyond its ticking"),
 )
 # Targets of sections that a run may leave out (--quick without --sweep).
-OPTIONAL_TARGETS = {"sweep_speedup_2_vs_1", "sweep_overhead_pct"}
-COMPARE = {">=": lambda v, t: v >= t, "<": lambda v, t: v < t, "==": lambda v, t: v == t}
+OPTIONAL_TARGETS = {"sweep_speedup_2_vs_1", "sweep_overhead_pct", "sim_command_overhead",
+                    "sim_output_mb", "report_vs_sim", "vehicles_2_speedup"}
+COMPARE = {">=": lambda v, t: v >= t, "<": lambda v, t: v < t, "<=": lambda v, t: v <= t,
+           "==": lambda v, t: v == t}
 # The in-process graph cases measured against a bare case of the same round.
 BARE_OF = {"graph_lockstep_recorder_on": "bare_with_recorder",
            "graph_lockstep_recorder_off": "bare_one_process"}
@@ -197,6 +208,11 @@ def section_graph_in_process(rep: Report, m: "Measurements") -> None:
         rep.line(text + f"  ({runs_text(r['ticks_per_s'])}; {case['duration']:g} s sim each)")
         if case["record"] and r["ticks_per_s"]:
             rep.count(label, r["published"], r["recorded"])
+    on, off = (m.main.get(f"graph_lockstep_recorder_{k}", {}).get("rtf") for k in ("on", "off"))
+    if on and off:
+        q = rep.set("recording_cost_ratio", paired_ratio(on, off))
+        rep.line(f"recording cost: RTF with the recorder {fmt(q)} of the RTF without "
+                 f"({RATIO_ROUNDS})")
 
 
 def section_processes(rep: Report, s: Settings, m: "Measurements") -> None:
@@ -286,6 +302,10 @@ def section_scaling(rep: Report, s: Settings, m: "Measurements") -> None:
             total = rep.set(f"{label}_total_ticks_per_s", tps * n)
             rep.line(f"{n} vehicle(s), 10 kHz / 1 kHz: {fmt(tps)} ticks/s per vehicle "
                      f"({fmt(total)} in all), RTF {fmt(rtf)}")
+    one, two = (rep.figures.get(f"scale_vehicles_{n}_total_ticks_per_s") for n in (1, 2))
+    if one and two:
+        q = rep.set("vehicles_2_speedup", two / one)
+        rep.line(f"two vehicles: {fmt(q)}x the ticks/s in all of one")
     hwm = next((m.scale[c["label"]].get("vmhwm_mb") for c in m.scale_cases
                 if m.scale[c["label"]].get("vmhwm_mb")), None)
     if hwm:
@@ -350,5 +370,7 @@ def print_report(rep: Report, s: Settings, m: "Measurements", t_begin: float) ->
     section_sweep(rep, m)
     from halfev_ros.tools.bench.startup import section_startup
     section_startup(rep, m.startup)
+    from halfev_ros.tools.bench.commands import section_commands
+    section_commands(rep, m.commands)
     section_targets(rep)
     section_figures(rep, t_begin)
