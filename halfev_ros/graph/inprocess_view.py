@@ -38,6 +38,7 @@ class InProcessView:
         self.first_failure = ""
         self._decimate = Decimator(current_rate)
         self._counters: dict[str, list[int]] = {}
+        self._tapped: set[str] = set()   # the tick topics a node of ours publishes
         self._loops = {t: (ty, loop) for t, ty, loop in self.topics}
         self._node: Any = None
         self._graph: Any = None
@@ -51,6 +52,12 @@ class InProcessView:
     def sink(self, topic: str) -> Sink | None:
         """The sink of a tick topic the view serves (the :class:`~halfev_ros.nodes.tap.Tap`
         protocol); None for the others."""
+        made = self._make_sink(topic)
+        if made is not None:
+            self._tapped.add(topic)
+        return made
+
+    def _make_sink(self, topic: str) -> Sink | None:
         type_name, loop = self._loops.get(topic, (None, "event"))
         if loop == "event":
             return None
@@ -127,7 +134,9 @@ class InProcessView:
 
     def attach(self, graph: Any) -> None:
         """Serve the event topics (``/diagnostics``, ``faults``) from a node on the executor
-        of ``graph`` (a :class:`halfev_ros.graph.inprocess.InProcessGraph`)."""
+        of ``graph`` (a :class:`halfev_ros.graph.inprocess.InProcessGraph`), and the tick
+        topics no node of ours publishes (a role played by a node of yours, ``--external``)
+        through readers of that node, as the bridge process reads them."""
         import rclpy
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -142,6 +151,16 @@ class InProcessView:
                                          lambda data, topic=topic: self._log(topic, data,
                                                                              self.clock_ns),
                                          qos, raw=True)
+            elif topic not in self._tapped:
+                forward = self._make_sink(topic)
+                if forward is None:
+                    continue
+                node.create_subscription(contract.msg_class(type_name), topic, forward,
+                                         QoSProfile(depth=1 if loop == "current"
+                                                    else SPEED_DEPTH,
+                                                    history=HistoryPolicy.KEEP_LAST,
+                                                    reliability=ReliabilityPolicy.BEST_EFFORT),
+                                         raw=True)
         graph.executor.add_node(node)
         self._node, self._graph = node, graph
 

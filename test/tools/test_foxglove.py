@@ -222,6 +222,39 @@ def test_launch_serves_the_running_graph(tmp_path, processes):
     assert counts["/plant_state"] == 1001 and counts["/phase_currents"] == 10000
 
 
+@pytest.mark.graph   # runs the tools and a user's node as processes
+def test_in_process_view_serves_a_role_of_yours_too(tmp_path):
+    """In one process the view is fed by our nodes' publish calls; a role played by a node
+    of yours (its own process here: --external speed_pi) publishes current_ref outside
+    them, and the view reads that topic over DDS instead: served every tick."""
+    import signal
+    import sys
+    env = dict(os.environ, ROS_HOME=str(tmp_path / "ros"))
+    user = subprocess.Popen([sys.executable, str(REPO / "test" / "tools" / "user_nodes" /
+                                                 "speed_controller.py")],
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        proc = subprocess.run([str(BIN / "halfev-launch"), "--scenario", "short_test",
+                               "--duration", "0.3", "--external", "speed_pi", "--foxglove",
+                               f"127.0.0.1:{_free_port()}"], env=env, capture_output=True,
+                              text=True, timeout=300)
+    finally:
+        user.send_signal(signal.SIGINT)
+        try:
+            user.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            user.kill()
+            user.wait()
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    served, = [ln for ln in proc.stderr.splitlines() if "Foxglove served:" in ln]
+    counts = dict(item.rsplit(" ", 1) for item in served.split("served: ", 1)[1].split(", "))
+    # 0.3 s: 300 speed-loop ticks; our speed_ref from the publish calls, every one; the
+    # user's current_ref read best effort (never holding the run up): on a loaded machine a
+    # few may miss the reader, as in the bridge process
+    assert counts["/speed_ref"] == "300", served
+    assert 0.95 * 300 <= int(counts["/current_ref"]) <= 300, served
+
+
 def test_layout_file_plots_served_topics():
     layout = json.loads((REPO / "config" / "foxglove" / "halfev.json").read_text())
     served = {"/" + t.name.strip("/") for t in contract.TOPICS + contract.OPTIONAL_TOPICS
