@@ -1,9 +1,11 @@
 # Copyright 2026 halfev_ros contributors
 # SPDX-License-Identifier: Apache-2.0
-"""The Foxglove bridge process of ``halfev-launch --foxglove`` (nodes.foxglove_bridge).
+"""The Foxglove bridge process of ``halfev-launch --processes --foxglove`` (nodes.foxglove_bridge).
 
 Started before the graph, in a process of its own (the graph's processes get no extra
-work), ended with the launcher; its death is reported and the graph runs on.
+work), ended with the launcher; its death is reported and the graph runs on. In one
+process the view is fed by the nodes' publish calls instead (graph.inprocess_view):
+:func:`start_live_view` picks the one of the launch.
 """
 
 import os
@@ -11,9 +13,13 @@ import subprocess
 import sys
 import threading
 from collections.abc import Iterable
+from typing import TYPE_CHECKING
 
 from halfev_ros.graph.processes import _end_with_the_launcher
 from halfev_ros.io.foxglove import FoxgloveError
+
+if TYPE_CHECKING:
+    from halfev_ros.graph.inprocess_view import InProcessView
 
 START_TIMEOUT_S = 20.0      # wall time for the bridge to say it serves (imports, bind)
 
@@ -71,3 +77,15 @@ class BridgeProcess:
             self._drain_thread.join(2.0)
         return list(self.errors)
 
+
+
+def start_live_view(host: str, port: int, namespaces: Iterable[str], current_rate: float, *,
+                    processes: bool) -> "BridgeProcess | InProcessView":
+    """The live view of a launch, serving: with ``processes`` a bridge process reading the
+    graph; in one process a view fed by the nodes' publish calls (started: installed as
+    the process's tap, so the nodes made from now on feed it; no DDS reader of a tick
+    topic, whose writers would pay for it)."""
+    if processes:
+        return BridgeProcess(host, port, namespaces, current_rate)
+    from halfev_ros.graph.inprocess_view import InProcessView
+    return InProcessView(host, port, namespaces, current_rate).start()

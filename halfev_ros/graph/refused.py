@@ -46,6 +46,18 @@ def discard_refused_bags(recs: Iterable[tuple[str, Mapping[str, Any]]] | None,
     return lines
 
 
+def refused_start(statuses: Iterable[tuple[str, str, str]]) -> str | None:
+    """The failure of a plant that refused its start, from the nodes' last statuses
+    ([(node, level, text)]): a second producer of its tick topics (another graph in this
+    namespace, seen only then) or a graph that never connected. It ran no tick."""
+    from halfev_ros.nodes.plant.start import START_REFUSAL
+    for node, level, text in statuses:
+        if level == "ERROR" and node.rsplit("/", 1)[-1] == "plant" \
+                and text.startswith(START_REFUSAL):
+            return text
+    return None
+
+
 # The pre-start look at the ROS graph (:func:`refuse_a_taken_namespace`). A participant
 # that is there is found once the discovery of our look's participant reaches it: at once on
 # an idle machine, seconds on a loaded one (measured: a twin missed after a 0.5 s look while a

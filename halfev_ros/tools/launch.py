@@ -29,9 +29,11 @@ import yaml
 from halfev_ros import contract
 from halfev_ros.config.params import ConfigError, parse_set
 from halfev_ros.errors import UserError
+from halfev_ros.graph import refused as refusal
 from halfev_ros.graph.changes import ChangeLog, ChangeSchedule, describe, recorded_changes
 from halfev_ros.graph.external import DEFAULT_TIMEOUT as DEFAULT_EXTERNAL_TIMEOUT
 from halfev_ros.graph.external import ExternalNodes
+from halfev_ros.graph.foxglove import start_live_view
 from halfev_ros.graph.inprocess import InProcessGraph
 from halfev_ros.graph.inprocess_view import InProcessView
 from halfev_ros.graph.inputs import inputs_from_bag
@@ -44,13 +46,11 @@ from halfev_ros.graph.processes import (
     run_processes,
 )
 from halfev_ros.graph.progress import PlantProgress, ProgressLines
-from halfev_ros.graph.refused import discard_refused_bags, refuse_a_taken_namespace
 from halfev_ros.graph.summary import format_bag_summary
 from halfev_ros.io import bag
 from halfev_ros.io.foxglove import DEFAULT_ADDRESS, parse_address
 from halfev_ros.model.plant.kernel import Y_V
 from halfev_ros.nodes.foxglove_bridge import DEFAULT_CURRENT_RATE
-from halfev_ros.nodes.plant.start import START_REFUSAL
 from halfev_ros.rosenv import apply_safe_defaults
 from halfev_ros.tools.runargs import (
     MAX_NAMESPACE_CHARS,
@@ -185,13 +185,8 @@ def start_foxglove(args: argparse.Namespace) -> "BridgeProcess | InProcessView |
         return None
     host, port = parse_address(args.foxglove)
     check_positive("--foxglove-current-rate", args.foxglove_current_rate)
-    bridge: BridgeProcess | InProcessView
-    if args.processes:
-        from halfev_ros.graph.foxglove import BridgeProcess as Process
-        bridge = Process(host, port, namespaces(args), args.foxglove_current_rate)
-    else:
-        bridge = InProcessView(host, port, namespaces(args),
-                               args.foxglove_current_rate).start()
+    bridge = start_live_view(host, port, namespaces(args), args.foxglove_current_rate,
+                             processes=args.processes)
     print(f"{PROG}: Foxglove live view at {bridge.address}", flush=True)
     return bridge
 
@@ -410,13 +405,9 @@ def launch_processes(vehicles: Vehicles, recs: Recorders, tty: bool, wall_limit:
             print(f"{PROG}: warning: {node} reported {level} on /diagnostics: {text}",
                   file=sys.stderr)
     print(f"{PROG}: {message}", file=sys.stderr if code else sys.stdout)
-    # a plant that refused its start (a second producer of its tick topics: another graph
-    # in this namespace, seen only now; or a graph that never connected) ran no tick: its
-    # recorder, stopped with the graph, holds no run of this launch
-    refused = [text for node, level, text in warnings if level == "ERROR"
-               and node.rsplit("/", 1)[-1] == "plant" and text.startswith(START_REFUSAL)]
+    refused = refusal.refused_start(warnings)   # its recorder, stopped with it, holds no run
     if refused and code == 1:
-        for line in discard_refused_bags(recs, refused[0]):
+        for line in refusal.discard_refused_bags(recs, refused):
             print(f"{PROG}: {line}", file=sys.stderr)
     return code
 
@@ -511,7 +502,7 @@ def launch_in_process(vehicles: Vehicles, recs: Recorders, tty: bool, wall_limit
             if graph is not None:
                 graph.shutdown()   # closes the bags
             if refused:   # the bags hold another graph's traffic, no run of this launch
-                for line in discard_refused_bags(recs, refused):
+                for line in refusal.discard_refused_bags(recs, refused):
                     print(f"{PROG}: {line}", file=sys.stderr)
             elif log is not None:
                 log.write(recs)
@@ -554,7 +545,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         # another graph in a namespace of this one: refused before anything starts (held
         # until this process ends)
         lock = NamespaceLock(ns for ns, _ in vehicles)
-        refuse_a_taken_namespace([node_fqn(ns, n) for ns, params in vehicles
+        refusal.refuse_a_taken_namespace([node_fqn(ns, n) for ns, params in vehicles
                                   for n in graph_nodes(params)]
                                  + [node_fqn(ns, "recorder") for ns, _ in recs])
         bridge = start_foxglove(args)
