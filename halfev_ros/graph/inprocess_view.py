@@ -86,8 +86,7 @@ class InProcessView:
     # channel's log function and its count, no lookup per message (measured: the view
     # costs the lockstep run ~5 % without a client).
     def _counted(self, topic: str) -> tuple[Callable[..., None], list[int]]:
-        count = [0]
-        self._counters[topic] = count
+        count = self._counters.setdefault(topic, [0])   # one per topic: a node reconfigured
         return self.view.channel_log(topic), count
 
     def _clock_sink(self) -> Sink:
