@@ -422,7 +422,8 @@ class OwnNodes:
     :data:`GRAPH_NODE_NAMES`. A foreign message (another node, or one that speaks for
     another node) is counted as ``foreign`` on ``report`` and named once; a message of a
     publisher whose name has not arrived yet is held until it does (at most
-    :data:`HOLD_TIME`), then decided.
+    :data:`HOLD_TIME`), then decided. A message that speaks only for another vehicle's node
+    (``skip``) or a tool's helper (:data:`TOOL_NODE_NAMES`) is passed over on its claim.
 
     :param node: the reading rclpy node (its graph queries); :param topic: resolved name;
     :param report: ``count(kind, topic, n)`` and ``fault(text)``;
@@ -464,7 +465,18 @@ class OwnNodes:
             name = self.names.get(gid)
         return name
 
+    def _passed_over(self, claimed: str) -> bool:
+        """True for a message about another vehicle's node (its own reader takes it) or a
+        helper of the package's tools: not recorded, whoever sent it, so the claim alone
+        decides it (a short-lived tool may leave the graph before its name reaches us)."""
+        return ((self.skip is not None and self.skip(claimed))
+                or claimed.rsplit("/", 1)[-1] in TOOL_NODE_NAMES)
+
     def _decide(self, gid: bytes, data: Any, stamp: Any, since: float) -> None:
+        claimed = self.claims(data)
+        if claimed and all(self._passed_over(c) for c in claimed):
+            self.skipped += 1
+            return
         name = self._name(gid)
         if name is None:
             if len(self.held) < HOLD_MAX and time.monotonic() - since < HOLD_TIME:
@@ -472,16 +484,9 @@ class OwnNodes:
                 return
             self._foreign(gid, "an unknown node", "its node never appeared in the graph")
             return
-        claimed = self.claims(data)
-        if claimed and self.skip is not None and all(self.skip(c) for c in claimed):
-            self.skipped += 1
-            return   # another vehicle's node (its own reader takes it)
         if not claimed or any(c != name for c in claimed):
             self._foreign(gid, name, f"it speaks for {', '.join(claimed or ['nobody'])}")
             return
-        if name.rsplit("/", 1)[-1] in TOOL_NODE_NAMES:
-            self.skipped += 1
-            return   # a helper of the package's tools, speaking for itself
         if name.rsplit("/", 1)[-1] not in GRAPH_NODE_NAMES:
             self._foreign(gid, name, "not a node of this graph")
             return

@@ -92,8 +92,12 @@ def test_inactive_current_pi_opens_the_bridge_and_the_car_only_coasts(tmp_path):
     limit = cfg["speed_pi"]["current_limit"]
     # speed-loop ticks inside the span (plant_state every 10 current ticks)
     s0, s1 = int(math.ceil(k0 / 10)) + 5, k1 // 10   # 5 ms after the bridge opened
-    # inactive: no current beyond what the motor carried at the transition
-    assert np.max(np.abs(i_pair[k0 // 10:s1])) <= np.max(np.abs(i_pair[k0 // 10 - 1])) + 1.0
+    # inactive: no current beyond what the motor carried at the transition, tick by tick
+    # (plant_state comes every 10 ticks: its sample before k0 can be up to 9 ticks old,
+    # on a current still rising with the speed ramp)
+    currents = bag.read_arrays(out, f"{ns}/phase_currents").data
+    at_transition = np.max(np.abs(currents[k0]))
+    assert np.max(np.abs(currents[k0:k1])) <= at_transition + 1.0, at_transition
     # after the activation speed_pi asks the limit to win the lost speed back, to the end.
     # At the limit the current sits about 3 % above it in any run (launch_limit: 621 A for
     # 600 A): the PI on the incoming phase reads about 0 A at each commutation and its
@@ -105,7 +109,6 @@ def test_inactive_current_pi_opens_the_bridge_and_the_car_only_coasts(tmp_path):
     assert np.all(current_ref[-100:] == limit)   # the plateau is the one at the limit
     assert np.max(np.abs(i_pair[a0:a0 + 20])) <= plateau + 1.0, (i_pair[a0:a0 + 20], plateau)
     assert plateau <= 1.05 * limit
-    currents = bag.read_arrays(out, f"{ns}/phase_currents").data
     # the line back-EMF stays below the DC voltage: no diode conducts, the current is gone
     w = st["wheel_speed"][s0:s1]
     assert np.max(2 * cfg["plant"]["emf_constant"] * w) < cfg["plant"]["dc_voltage"]
