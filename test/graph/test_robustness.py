@@ -256,9 +256,15 @@ def test_nodes_started_alone_refuse_bad_parameters(tmp_path, ros_env):
             ["lockstep start", "/int_check/gates"],
         ),
     ]
+    ros_env["PYTHONFAULTHANDLER"] = "1"   # a node that hangs shows where, on SIGABRT
     procs = [(c, _node(c[0], c[1], ros_env)) for c in cases]
     for (node, args, code, words), p in procs:
-        out, err = p.communicate(timeout=120)
+        try:
+            out, err = p.communicate(timeout=120)
+        except subprocess.TimeoutExpired:
+            p.send_signal(signal.SIGABRT)
+            out, err = p.communicate(timeout=30)
+            pytest.fail(f"{node} {args} did not exit in 120 s; its threads:\n{err[-6000:]}")
         assert p.returncode == code, (node, args, err[-2000:])
         for w in words:
             assert w in err, (node, args, err[-2000:])
@@ -536,7 +542,9 @@ def test_plant_rejects_unsafe_gates_and_keeps_running(rclpy_context):
 
     from halfev_ros.nodes.qos import TICK_QOS
 
-    node = _paced_plant(rclpy_context, "/rb_gates", publish_clock=False)
+    # a run long enough (100 s of wall time at most) that a loaded machine's slow start
+    # does not end it before the gates arrive
+    node = _paced_plant(rclpy_context, "/rb_gates", publish_clock=False, duration=5.0)
     probe, ex = _probe(rclpy_context, "/rb_gates")
     ex.add_node(node)
     try:
