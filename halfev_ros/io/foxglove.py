@@ -10,8 +10,9 @@ it decodes a rosbag2 MCAP file. A message's log time is its sim time [ns].
 
 The SDK queues the outgoing messages of each client (``BACKLOG`` messages) and drops the
 oldest when a client reads too slowly: :meth:`LiveView.log` never waits for a client,
-and a client that goes away is forgotten. Only loopback addresses are served (the
-view has no authentication).
+and a client that goes away is forgotten. The server's threads run at the lowest CPU
+priority, so sending never takes the core of the graph that logs. Only loopback
+addresses are served (the view has no authentication).
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8765
 DEFAULT_ADDRESS = f"{DEFAULT_HOST}:{DEFAULT_PORT}"
 BACKLOG = 4096              # outgoing messages queued per client before the oldest is dropped
+NICE = 19                   # the CPU priority of the server's threads (the lowest)
 SUBPROTOCOL = "foxglove.sdk.v1"
 
 
@@ -130,6 +132,7 @@ class LiveView:
         """``topics``: ``[(topic, type)]`` advertised from the start (a channel added while
         a client connects can miss that client's subscription: add them all here)."""
         import foxglove
+        before = _thread_ids()
         self._foxglove = foxglove
         self._context = foxglove.Context()
         self._channels: dict[str, Any] = {}
@@ -149,6 +152,8 @@ class LiveView:
             raise FoxgloveError(f"--foxglove {host}:{port}: the server cannot start ({exc})"
                                 ) from None
         self.host, self.port = host, self.server.port
+        # the threads the server started (named once they run) and the runtime's
+        self.background_threads = _lower_priority((_thread_ids() - before) | server_threads())
 
     @property
     def address(self) -> str:
@@ -178,6 +183,44 @@ class LiveView:
             ch.close()
         self._channels.clear()
         self.server.stop()
+
+
+def _thread_ids() -> set[int]:
+    """The ids of this process's threads (Linux; empty elsewhere)."""
+    try:
+        return {int(t) for t in os.listdir("/proc/self/task")}
+    except OSError:
+        return set()
+
+
+def server_threads() -> set[int]:
+    """The ids of the SDK's runtime threads (named ``tokio-...``; one runtime a process)."""
+    found = set()
+    for tid in _thread_ids():
+        try:
+            with open(f"/proc/self/task/{tid}/comm", encoding="utf-8") as f:
+                if f.read().startswith("tokio-"):
+                    found.add(tid)
+        except OSError:   # ended meanwhile
+            pass
+    return found
+
+
+def _lower_priority(threads: set[int]) -> int:
+    """Give the SDK's server threads the lowest CPU priority (nice 19, per thread on Linux);
+    returns how many. Each message logged wakes a sending thread: at normal priority it
+    often took the core of the thread that logged (a lockstep run's one thread), and a
+    ``log`` call then lasted 100-300 us instead of 3 (measured, 10 % of the calls); at
+    nice 19 the senders run on the core the graph leaves idle. Under a full machine the
+    client then reads late, or loses the oldest messages (``BACKLOG``), never the graph."""
+    lowered = 0
+    for tid in threads:
+        try:
+            os.setpriority(os.PRIO_PROCESS, tid, NICE)
+            lowered += 1
+        except OSError:   # the thread ended, or no such call here
+            pass
+    return lowered
 
 
 class Decimator:

@@ -112,6 +112,23 @@ def test_old_subprotocol_is_refused():
         view.close()
 
 
+def test_server_threads_run_at_the_lowest_priority():
+    """The SDK's sending threads must not take the core of the graph that logs: every one
+    of them runs at nice 19 once a view started (read back from /proc)."""
+    if not os.path.isdir("/proc/self/task"):
+        pytest.skip("no /proc/self/task here")
+    from halfev_ros.io.foxglove import LiveView, server_threads
+    view = LiveView("127.0.0.1", 0, [("/clock", "rosgraph_msgs/msg/Clock")])
+    try:
+        threads = server_threads()
+        assert threads, "no tokio-* thread of the SDK found"
+        assert view.background_threads >= len(threads)
+        assert {os.getpriority(os.PRIO_PROCESS, t) for t in threads} == {19}
+        assert os.getpriority(os.PRIO_PROCESS, 0) == os.nice(0)   # the caller's unchanged
+    finally:
+        view.close()
+
+
 @pytest.fixture(scope="module")
 def small_bag(tmp_path_factory):
     out = tmp_path_factory.mktemp("fx") / "run"
