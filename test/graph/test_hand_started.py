@@ -206,8 +206,8 @@ def test_nodes_started_by_hand_record_the_launch_bag(tmp_path, ros_env, rclpy_co
     by_hand, by_launch = _data(hand), _data(launched)
     assert sorted(by_hand) == sorted(by_launch)
     assert len(by_hand["/current_ref"]) == round(RUN_S * 1000)
-    for topic in by_launch:
-        assert len(by_hand[topic]) == len(by_launch[topic]), topic
+    for topic in by_launch:   # (the recorder's own counts in the message, when short)
+        assert len(by_hand[topic]) == len(by_launch[topic]), (topic, outputs[-1][-3000:])
     pairs = {topic: zip(by_hand[topic], by_launch[topic], strict=True) for topic in by_launch}
     differ = {topic: [i for i, (a, b) in enumerate(pairs[topic]) if not _same_message(a, b)][:3]
               for topic in by_launch}
