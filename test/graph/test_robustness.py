@@ -206,11 +206,23 @@ def test_bag_tool_on_a_file_that_is_not_mcap(tmp_path, capsys):
 def _node(node, args, env):
     return subprocess.Popen(
         [sys.executable, "-m", f"halfev_ros.nodes.{node}", "--ros-args", *args],
-        env=env,
+        env=dict(env, PYTHONFAULTHANDLER="1"),   # a node that hangs shows where, on SIGABRT
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
+
+
+def _communicate(proc, timeout):
+    """``proc.communicate()``; a node still running after ``timeout`` s is sent SIGABRT and
+    the test fails showing its threads' stacks (faulthandler)."""
+    try:
+        return proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.send_signal(signal.SIGABRT)
+        _, err = proc.communicate(timeout=30)
+        pytest.fail(f"{' '.join(proc.args[2:])} did not exit in {timeout:g} s; its "
+                    f"threads:\n{err[-6000:]}")
 
 
 @pytest.mark.graph
@@ -256,15 +268,9 @@ def test_nodes_started_alone_refuse_bad_parameters(tmp_path, ros_env):
             ["lockstep start", "/int_check/gates"],
         ),
     ]
-    ros_env["PYTHONFAULTHANDLER"] = "1"   # a node that hangs shows where, on SIGABRT
     procs = [(c, _node(c[0], c[1], ros_env)) for c in cases]
     for (node, args, code, words), p in procs:
-        try:
-            out, err = p.communicate(timeout=120)
-        except subprocess.TimeoutExpired:
-            p.send_signal(signal.SIGABRT)
-            out, err = p.communicate(timeout=30)
-            pytest.fail(f"{node} {args} did not exit in 120 s; its threads:\n{err[-6000:]}")
+        out, err = _communicate(p, 120)
         assert p.returncode == code, (node, args, err[-2000:])
         for w in words:
             assert w in err, (node, args, err[-2000:])
@@ -879,7 +885,8 @@ def test_node_process_opens_only_dds_udp_sockets(tmp_path, ros_env):
     finally:
         for p in (plain, strict):
             p.send_signal(signal.SIGINT)
-            p.communicate(timeout=30)
+        for p in (plain, strict):
+            _communicate(p, 30)
 
 
 def test_scenario_path_is_never_run_by_a_shell(tmp_path, capsys):
