@@ -118,13 +118,14 @@ def test_server_threads_run_at_the_lowest_priority():
     if not os.path.isdir("/proc/self/task"):
         pytest.skip("no /proc/self/task here")
     from halfev_ros.io.foxglove import LiveView, server_threads
+    caller = os.nice(0)
     view = LiveView("127.0.0.1", 0, [("/clock", "rosgraph_msgs/msg/Clock")])
     try:
         threads = server_threads()
         assert threads, "no tokio-* thread of the SDK found"
         assert view.background_threads >= len(threads)
         assert {os.getpriority(os.PRIO_PROCESS, t) for t in threads} == {19}
-        assert os.getpriority(os.PRIO_PROCESS, 0) == os.nice(0)   # the caller's unchanged
+        assert os.nice(0) == caller   # the caller's own priority unchanged
     finally:
         view.close()
 
