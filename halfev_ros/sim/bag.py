@@ -211,12 +211,13 @@ def _window_ticks(windows, n, period_ns):
 
 
 def encode_result(result: Result, namespace: str = DEFAULT_NAMESPACE,
-                  windows: Windows | None = None,
-                  speed_decimation: int = 1) -> dict[str, tuple[str, Ticks, Rows]]:
+                  windows: Windows | None = None, speed_decimation: int = 1, *,
+                  current_loop: bool = True) -> dict[str, tuple[str, Ticks, Rows]]:
     """All messages of ``result`` as ``{topic: (type, log_times_ns, payload_rows)}``.
 
     :param windows: ``None`` keeps every current-loop tick; a list of
         ``(t0, t1)`` s (ends included) keeps only the current-loop ticks inside them.
+    :param current_loop: False leaves the current-loop topics out even when the run kept them.
     :param speed_decimation: keep every N-th speed-loop tick, counted from
         tick 0 (1: all of them); inside ``windows`` every speed-loop tick is kept.
     """
@@ -266,7 +267,7 @@ def encode_result(result: Result, namespace: str = DEFAULT_NAMESPACE,
     times = {name: t_speed for name in out}
     if getattr(result, "final_state", None) is not None:   # the end of the run's row
         times["plant_state"] = np.append(t_speed, n_speed * speed_ns)
-    signals = result.current_signals()
+    signals = result.current_signals() if current_loop else None
     if signals is not None:
         n_cur = len(signals.duty)
         ticks = (np.arange(n_cur, dtype=np.int64) if windows is None
@@ -292,7 +293,8 @@ def write_bag(result: Result, bag_dir: str | os.PathLike[str], compression: str 
               namespace: str = DEFAULT_NAMESPACE, windows: Windows | None = None,
               speed_decimation: int = 1, chunk_size: int = bag.DEFAULT_CHUNK_SIZE,
               chunk_interval: float = bag.DEFAULT_CHUNK_INTERVAL,
-              progress: Callable[[float], object] | None = None) -> dict[str, int]:
+              progress: Callable[[float], object] | None = None, *,
+              current_loop: bool = True) -> dict[str, int]:
     """Write ``result`` (a :class:`halfev_ros.sim.Result`) as a bag directory ``bag_dir``.
 
     :param compression: MCAP chunk compression, ``zstd``, ``lz4`` or ``none``.
@@ -305,6 +307,7 @@ def write_bag(result: Result, bag_dir: str | os.PathLike[str], compression: str 
     :param chunk_size: MCAP chunk size limit, bytes (larger chunks compress better).
     :param chunk_interval: MCAP chunk log-time span limit, s.
     :param progress: optional callable ``(fraction)`` called while writing.
+    :param current_loop: False writes no current-loop topics even when the run kept them.
     :returns: ``{topic: message count}``.
 
     With the defaults every tick of the run is written. Measured on the
@@ -312,12 +315,14 @@ def write_bag(result: Result, bag_dir: str | os.PathLike[str], compression: str 
     (3.46 M messages, 115 MB with zstd) takes about 2 s of CPU time
     (docs/performance.md, "Bag writing").
     """
-    messages = encode_result(result, namespace, windows, speed_decimation)
+    messages = encode_result(result, namespace, windows, speed_decimation,
+                             current_loop=current_loop)
     custom = _custom_data(result, namespace, windows, speed_decimation)
     block_ns = int(_BLOCK_S * 1e9)
     end_ns = max((int(t[-1]) for _, t, _ in messages.values() if len(t)), default=0)
+    # metadata.yaml at open and close only: a bag written at once, not a recording
     with bag.BagWriter(bag_dir, compression=compression, metadata=custom, chunk_size=chunk_size,
-                       chunk_interval=chunk_interval) as writer:
+                       chunk_interval=chunk_interval, metadata_per_topic=False) as writer:
         # Topics in the contract's order, /clock first, as the recorder adds them.
         for topic, (type_name, _, _) in messages.items():
             writer.add_topic(topic, type_name)

@@ -436,12 +436,13 @@ def _law_current_ticks(loop, i_ref, k0, rec):
         K.advance(y, p, env, g, (k * period_ns) / 1e9, dt)
 
 
-def write_npz(res: Result, path: str | os.PathLike[str]) -> None:
-    """The arrays of ``res`` as a compressed ``.npz`` file at ``path``."""
+def write_npz(res: Result, path: str | os.PathLike[str], *, current_loop: bool = True) -> None:
+    """The arrays of ``res`` as a compressed ``.npz`` file at ``path`` (``current_loop``
+    False: without the current-loop signals even when the run kept them)."""
     arrays: dict[str, npt.NDArray[Any]] = {
         "t": res.t, "plant_state": res.state, "speed_ref": res.speed_ref,
         "current_ref": res.current_ref, "plant_state_labels": np.array(res.labels)}
-    signals = res.current_signals()
+    signals = res.current_signals() if current_loop else None
     if signals is not None:
         arrays.update(current_t=signals.t, hall=signals.hall.astype(np.uint8),
                       phase_currents=signals.currents, duty=signals.duty, gates=signals.gates)

@@ -10,6 +10,8 @@ summary (for the motor_bench layout: the bench's step-response table).
 of the built-in one of any role (:mod:`halfev_ros.laws`; repeated, or
 ``ROLE=...,ROLE=...``, for several); a law that does not load is refused (status 2),
 one that raises or answers garbage stops the run with one line (status 1).
+The outputs hold the speed-loop signals; ``--current-signals`` adds those of every
+current-loop tick (about 4x the size), ``--no-current-signals`` does not keep them at all.
 ``--out DIR`` must be new, empty, or hold one earlier run's outputs: those are
 replaced as a whole once the new run is complete (written under temporary
 names, then renamed), so DIR never mixes two runs; Ctrl-C leaves it as it was.
@@ -26,6 +28,7 @@ import sys
 import threading
 import time
 from collections.abc import Iterator, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -90,8 +93,14 @@ def _parser() -> ToolParser:
                     help="output directory (trajectory.npz, summary.json, bag)")
     ap.add_argument("--format", choices=("npz", "mcap", "both"), default="both",
                     help="trajectory format (mcap: a rosbag2 MCAP bag in OUT/bag)")
-    ap.add_argument("--no-current-signals", action="store_true",
-                    help="do not keep the current-loop signals (less memory, faster)")
+    signals = ap.add_mutually_exclusive_group()
+    signals.add_argument("--current-signals", action="store_true",
+                         help="also write the current-loop signals (hall, phase_currents, duty, "
+                              "gates at every current-loop tick: about 4x the output)")
+    signals.add_argument("--no-current-signals", action="store_true",
+                         help="do not keep the current-loop signals at all (less memory, "
+                              "faster; the summary then has no peak phase current and no "
+                              "duty saturation)")
     ap.add_argument("--json", action="store_true", help="print the summary as JSON")
     ap.add_argument("--controller", action="append", metavar="ROLE=pkg.module:Class",
                     help="run a Python law of your own in place of the built-in one (roles "
@@ -243,16 +252,26 @@ def bench_table(res: "Result", config: "Config") -> str:
     return "\n".join(lines)
 
 
-def write_outputs(res: "Result", s: dict[str, Any], out: str, fmt: str) -> None:
-    """Write the outputs into a staging folder in ``out``, then swap them in as one set."""
-    with OutputFolder(out, OUTPUTS) as folder:
+def write_outputs(res: "Result", s: dict[str, Any], out: str, fmt: str, *,
+                  current_loop: bool = False) -> None:
+    """Write the outputs into a staging folder in ``out``, then swap them in as one set
+    (``current_loop``: with the current-loop signals, when the run kept them).
+
+    The npz is compressed in a thread of its own while the bag is written: zlib and
+    zstd release the GIL, so the two share the machine's cores.
+    """
+    with OutputFolder(out, OUTPUTS) as folder, ThreadPoolExecutor(1) as pool:
+        npz = None
         if fmt in ("npz", "both"):
-            write_npz(res, folder.stage("trajectory.npz"))
+            npz = pool.submit(write_npz, res, folder.stage("trajectory.npz"),
+                              current_loop=current_loop)
         if fmt in ("mcap", "both"):
             from halfev_ros.sim.bag import write_bag
-            write_bag(res, folder.stage("bag"))
+            write_bag(res, folder.stage("bag"), current_loop=current_loop)
         with open(folder.stage(SUMMARY), "w", encoding="utf-8") as fh:
             json.dump(json_safe(s), fh, indent=2, allow_nan=False)
+        if npz is not None:
+            npz.result()   # its error, if any, before the outputs are swapped in
 
 
 def _run(args: argparse.Namespace, config: "Config", scenario: "Scenario",
@@ -267,7 +286,7 @@ def _run(args: argparse.Namespace, config: "Config", scenario: "Scenario",
         progress.close()
     s = summary(res)
     if args.out:
-        write_outputs(res, s, args.out, args.format)
+        write_outputs(res, s, args.out, args.format, current_loop=args.current_signals)
     return res, s
 
 

@@ -29,3 +29,45 @@ def test_motor_bench_prints_the_bench_table_and_writes_strict_json(tmp_path, cap
 def test_vehicle_prints_the_vehicle_table(capsys):
     assert sim.main(["--scenario", "short_test", "--duration", "0.05"]) == 0
     assert "km/h" in capsys.readouterr().out
+
+
+CURRENT_TOPICS = {"/hall", "/phase_currents", "/duty", "/gates"}
+
+
+def test_current_loop_signals_are_summarised_by_default_and_written_on_request(tmp_path, capsys):
+    """By default the outputs hold the speed loop only while the summary still has the
+    current-loop figures; --current-signals writes every current-loop tick as well, and
+    --no-current-signals keeps none (no figures)."""
+    import numpy as np
+
+    from halfev_ros.io import bag
+    runs = {}
+    for name, flags in (("default", []), ("current", ["--current-signals"]),
+                        ("none", ["--no-current-signals"])):
+        out = tmp_path / name
+        assert sim.main(["--scenario", "short_test", "--duration", "0.02", "--out", str(out),
+                         *flags]) == 0
+        capsys.readouterr()
+        topics = set(bag.topic_types(out / "bag"))
+        with np.load(out / "trajectory.npz") as z:
+            arrays = set(z.files)
+        summary = _strict((out / "summary.json").read_text(encoding="utf-8"))
+        runs[name] = (topics, arrays, summary)
+    default, current, none = runs["default"], runs["current"], runs["none"]
+    assert not default[0] & CURRENT_TOPICS and current[0] >= CURRENT_TOPICS
+    assert default[0] == none[0] == current[0] - CURRENT_TOPICS
+    assert "phase_currents" not in default[1] and "phase_currents" in current[1]
+    with np.load(tmp_path / "current" / "trajectory.npz") as z:
+        peak = float(np.max(np.abs(z["phase_currents"])))
+    # the default run's summary is the full run's: the peak over every written tick
+    assert default[2]["peak_phase_current_A"] == current[2]["peak_phase_current_A"] == peak > 0
+    assert default[2]["duty_saturation_share"] == current[2]["duty_saturation_share"]
+    assert "peak_phase_current_A" not in none[2]
+
+
+def test_current_signal_options_exclude_each_other(capsys):
+    import pytest
+    with pytest.raises(SystemExit) as exc:
+        sim.main(["--scenario", "short_test", "--current-signals", "--no-current-signals"])
+    assert exc.value.code == 2
+    assert "not allowed with argument" in capsys.readouterr().err

@@ -11,6 +11,7 @@ docs/bags.md, "The writer"; timings: docs/performance.md, "Bag writing".
 
 import contextlib
 import errno
+import functools
 import importlib.util
 import os
 import struct
@@ -132,7 +133,9 @@ class _Chunk:
         return idx
 
 
+@functools.lru_cache(maxsize=64)
 def _batch_dtype(size):
+    """Record layout of a batch of messages of ``size`` payload bytes (built once per size)."""
     return np.dtype([("op", "u1"), ("len", "<u8"), ("ch", "<u2"), ("seq", "<u4"),
                      ("log", "<u8"), ("pub", "<u8"), ("data", "u1", (size,))])
 
@@ -376,16 +379,18 @@ class BagWriter:
         has been open this long in wall time, s. Bounds what a SIGKILL can lose.
     :param metadata: ``custom_data`` map for ``metadata.yaml`` (string values),
         e.g. ``SCENARIO_NAME_KEY`` and ``SCENARIO_TEXT_KEY``.
+    :param metadata_per_topic: rewrite ``metadata.yaml`` after each new topic (what a
+        recording that may be killed needs); False: at open and close only.
 
     Use :meth:`add_topic` then :meth:`write` (or :meth:`write_batch`), and
-    :meth:`close` (or a ``with`` block). ``metadata.yaml`` is written at open,
-    after each new topic and at close.
+    :meth:`close` (or a ``with`` block).
     """
 
     def __init__(self, path_dir: BagPath, compression: str | None = "zstd",
                  chunk_size: int = DEFAULT_CHUNK_SIZE,
                  chunk_interval: float = DEFAULT_CHUNK_INTERVAL,
-                 metadata: Mapping[str, object] | None = None) -> None:
+                 metadata: Mapping[str, object] | None = None, *,
+                 metadata_per_topic: bool = True) -> None:
         path_dir = os.path.abspath(os.fspath(path_dir))
         if os.path.exists(path_dir) and not os.path.isdir(path_dir):
             raise BagStorageError(path_dir, FileExistsError(
@@ -409,6 +414,7 @@ class BagWriter:
         self._cids: dict[str, int] = {}       # name -> channel id
         self._names: dict[int, str] = {}      # channel id -> name
         self._closed = False
+        self._metadata_per_topic = metadata_per_topic
         self._mcap = McapWriter(os.path.join(path_dir, self.file_name), compression,
                                 chunk_size, chunk_interval)
         if self.custom_data:
@@ -458,7 +464,8 @@ class BagWriter:
         self._topics[name] = Topic(name, type_name, qos, type_hash)
         self._cids[name] = cid
         self._names[cid] = name
-        self._write_metadata()
+        if self._metadata_per_topic:
+            self._write_metadata()
         return cid
 
     def _cid(self, topic):
