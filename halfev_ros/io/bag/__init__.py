@@ -9,7 +9,7 @@ are the public API (``bag.BagWriter``); all times are integer nanoseconds (log t
 sim time for halfev bags). The layout and the modules: docs/bags.md.
 """
 
-from halfev_ros.io.bag.arrays import ARRAY_TYPES, TopicArrays, read_arrays
+from halfev_ros.io.bag.arrays import ARRAY_TYPES, TopicArrays, arrays_of, read_arrays
 from halfev_ros.io.bag.base import (
     COMPRESSIONS,
     DEFAULT_CHUNK_INTERVAL,
@@ -33,6 +33,7 @@ from halfev_ros.io.bag.metadata import (
     read_metadata,
 )
 from halfev_ros.io.bag.msgdefs import message_definition, type_description_hash
+from halfev_ros.io.bag.payloads import Payloads, read_payloads
 from halfev_ros.io.bag.reader import (
     RecordedScenario,
     custom_data,
@@ -53,12 +54,13 @@ from halfev_ros.io.bag.writer import BagWriter
 __all__ = [
     "ARRAY_TYPES", "BagCorruptError", "BagError", "BagIncompleteError", "BagStorageError",
     "BagWriter", "COMPRESSIONS", "DEFAULT_CHUNK_INTERVAL", "DEFAULT_CHUNK_SIZE", "DEFAULT_QOS",
-    "Damage", "MAGIC", "MCAP_METADATA_NAME", "NotMcapError", "PARAMETER_EVENTS",
+    "Damage", "MAGIC", "MCAP_METADATA_NAME", "NotMcapError", "PARAMETER_EVENTS", "Payloads",
     "RECORDING_METADATA_NAME", "RecordedScenario",
-    "RecoverResult", "SCENARIO_NAME_KEY", "SCENARIO_TEXT_KEY", "TopicArrays", "csv_columns",
+    "RecoverResult", "SCENARIO_NAME_KEY", "SCENARIO_TEXT_KEY", "TopicArrays", "arrays_of",
+    "csv_columns",
     "custom_data", "export_csv", "format_info", "format_parameter_changes", "info",
     "mcap_path", "message_definition", "parameter_changes",
-    "qos_profile", "read_arrays", "read_messages", "read_metadata", "read_raw",
+    "qos_profile", "read_arrays", "read_messages", "read_metadata", "read_payloads", "read_raw",
     "read_scenario", "read_summary", "recording_counts", "recover", "scan", "topic_types",
     "type_description_hash",
 ]

@@ -8,25 +8,18 @@ decoded column-wise, which is orders of magnitude faster than decoding one
 message object at a time for the 10 kHz topics.
 """
 
-import os
 import struct
 from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 
-from halfev_ros.io.bag.base import MESSAGE_FIXED_SIZE, MESSAGE_HEAD_SIZE, BagError, BagPath
-from halfev_ros.io.bag.reader import read_summary
+from halfev_ros.io.bag.base import BagError, BagPath
+from halfev_ros.io.bag.payloads import Payloads, read_payloads
 
 ARRAY_TYPES = ("std_msgs/msg/Float64", "std_msgs/msg/Float64MultiArray",
                "std_msgs/msg/UInt8MultiArray", "rosgraph_msgs/msg/Clock")
 
-# Byte offsets inside records, after the 9-byte record head (opcode, length).
-_RECORD_HEAD = 9
-_INDEX_LENGTH_AT = _RECORD_HEAD + 2           # message index: channel id u16, then length
-_INDEX_PAIRS_AT = _INDEX_LENGTH_AT + 4
-_CHUNK_COMPRESSION_AT = _RECORD_HEAD + 8 + 8 + 8 + 4  # start, end, size, crc
-_MESSAGE_LENGTH = slice(1, 9)                  # a message record's length field
 # CDR: 4-byte encapsulation header, then the body (alignment counts from its start).
 _CDR_BODY = 4
 _LITTLE_ENDIAN_FLAG = 1                        # low bit of the encapsulation's second byte
@@ -75,79 +68,6 @@ def _parse_multiarray_head(row):
     return tuple(labels), count, pos + 4
 
 
-def _read_at(f, offset, size, what):
-    f.seek(offset)
-    data = f.read(size)
-    if len(data) != size:
-        raise BagError(f"{f.name}: {what} at byte {offset} is cut short; "
-                       f"run: halfev-bag recover on the bag")
-    return data
-
-
-def _decompress(comp, data, size, path):
-    try:
-        if comp == "zstd":
-            import zstandard
-            return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
-        if comp == "lz4":
-            import lz4.frame
-            return lz4.frame.decompress(data)
-    except ImportError:
-        raise BagError(f"reading {comp} chunks needs the "
-                       f"{'zstandard' if comp == 'zstd' else 'lz4'} Python package") from None
-    if comp:
-        raise BagError(f"{path}: unsupported chunk compression {comp!r}")
-    return data
-
-
-def _chunk_data(f, ci):
-    """The uncompressed records of the chunk that chunk index ``ci`` points to."""
-    rec = _read_at(f, ci.chunk_start_offset, ci.chunk_length, "chunk")
-    pos = _CHUNK_COMPRESSION_AT
-    clen = struct.unpack_from("<I", rec, pos)[0]
-    comp = rec[pos + 4:pos + 4 + clen].decode()
-    pos += 4 + clen
-    dlen = struct.unpack_from("<Q", rec, pos)[0]
-    return np.frombuffer(_decompress(comp, rec[pos + 8:pos + 8 + dlen],
-                                     ci.uncompressed_size, f.name), dtype=np.uint8)
-
-
-def _payloads(bag, topic):
-    """Type, log times and payload rows of one topic, gathered through the message indexes."""
-    summary, f = read_summary(bag)
-    with f:
-        cids = [c.id for c in summary.channels.values() if c.topic == topic]
-        if not cids:
-            raise BagError(f"topic {topic!r} is not in bag {os.fspath(bag)!r}; topics: "
-                           f"{', '.join(sorted(c.topic for c in summary.channels.values()))}")
-        cid = cids[0]
-        type_name = summary.schemas[summary.channels[cid].schema_id].name
-        times, rows = [], []
-        for ci in summary.chunk_indexes:
-            off = ci.message_index_offsets.get(cid)
-            if off is None:
-                continue
-            nbytes = struct.unpack("<I", _read_at(f, off + _INDEX_LENGTH_AT, 4,
-                                                  "message index"))[0]
-            pairs = np.frombuffer(_read_at(f, off + _INDEX_PAIRS_AT, nbytes, "message index"),
-                                  dtype="<u8").reshape(-1, 2)
-            if not len(pairs):
-                continue
-            chunk = _chunk_data(f, ci)
-            offs = pairs[:, 1].astype(np.int64)
-            rec_len = np.ascontiguousarray(
-                chunk[offs[:, None] + np.arange(_MESSAGE_LENGTH.start, _MESSAGE_LENGTH.stop)])
-            size = rec_len.view("<u8").reshape(-1).astype(np.int64) - MESSAGE_FIXED_SIZE
-            times.append(pairs[:, 0].astype(np.int64))
-            if np.all(size == size[0]):
-                rows.append(chunk[offs[:, None] + MESSAGE_HEAD_SIZE + np.arange(size[0])])
-            else:
-                rows.extend(chunk[o + MESSAGE_HEAD_SIZE:o + MESSAGE_HEAD_SIZE + s][None, :]
-                            for o, s in zip(offs, size, strict=False))
-    t = np.concatenate(times) if times else np.zeros(0, dtype=np.int64)
-    return type_name, t, rows
-
-
 def _multiarray_values(topic, type_name, raw):
     """``(labels, (n, k) values)`` of serialized Float64/UInt8 multi-arrays."""
     width, align, dtype = ((8, 8, "<f8") if type_name.endswith("Float64MultiArray")
@@ -169,23 +89,26 @@ def read_arrays(bag: BagPath, topic: str) -> TopicArrays:
     Supported types: :data:`ARRAY_TYPES`. Float64 gives ``(n,)`` values, Clock
     ``(n,)`` sim times in s, the multi-arrays ``(n, k)`` (every message must
     carry the same number of elements). Uses the MCAP indexes, so the bag must
-    be complete (run ``recover`` first on a killed recording).
+    be complete (run ``recover`` first on a killed recording). Several topics:
+    :func:`~.payloads.read_payloads` once, then :func:`arrays_of` for each.
     """
-    type_name, t, rows = _payloads(bag, topic)
+    return arrays_of(topic, read_payloads(bag, [topic])[topic])
+
+
+def arrays_of(topic: str, payloads: Payloads) -> TopicArrays:
+    """:class:`TopicArrays` of the messages ``payloads`` of ``topic`` (see :func:`read_arrays`)."""
+    type_name, t = payloads.type_name, payloads.time_ns
     if type_name not in ARRAY_TYPES:
         raise BagError(f"read_arrays: topic {topic!r} has type {type_name}; supported: "
                        f"{', '.join(ARRAY_TYPES)} (use read_messages for other types)")
-    lengths = {r.shape[1] for r in rows}
-    if len(lengths) > 1:
+    if payloads.rows is None:
+        lengths = {len(b) for b in payloads.blobs or ()}
         raise BagError(f"read_arrays: messages on {topic!r} have different sizes "
                        f"{sorted(lengths)}; "
                        "use read_messages for variable-length data")
-    raw = np.concatenate(rows) if rows else np.zeros((0, _FLOAT64.stop), dtype=np.uint8)
+    raw = payloads.rows if t.size else np.zeros((0, _FLOAT64.stop), dtype=np.uint8)
     if raw.shape[0] and not np.all(raw[:, 1] & _LITTLE_ENDIAN_FLAG):
         raise BagError(f"read_arrays: {topic!r} holds big-endian CDR, which is not supported")
-    order = np.argsort(t, kind="stable") if np.any(np.diff(t) < 0) else None
-    if order is not None:
-        t, raw = t[order], raw[order]
     labels = ()
     if type_name == "std_msgs/msg/Float64":
         data = np.ascontiguousarray(raw[:, _FLOAT64]).view("<f8").reshape(-1)

@@ -2,6 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """rosbag2's ``metadata.yaml`` (format version 9), offered QoS profiles and custom_data keys."""
 
+import copy
 import os
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any, NamedTuple
@@ -140,11 +141,41 @@ def write_metadata(bag_dir: str | os.PathLike[str], data: object) -> None:
         raise
 
 
+# real path of a metadata.yaml -> (its bytes, its checked map): a report reads it some 40
+# times, and parsing the params YAML it embeds costs tens of ms each time
+_PARSED: dict[str, tuple[bytes, dict[str, Any]]] = {}
+
+
+def _file_bytes(path: str) -> bytes | None:
+    try:
+        with open(path, "rb") as f:
+            return f.read()
+    except OSError:
+        return None   # the reading below reports it
+
+
 def read_metadata(bag_dir: str | os.PathLike[str]) -> dict[str, Any]:
-    """The ``rosbag2_bagfile_information`` map of ``metadata.yaml`` (``{}`` if missing)."""
+    """The ``rosbag2_bagfile_information`` map of ``metadata.yaml`` (``{}`` if missing).
+
+    A file is parsed once per process while its bytes stay the same; each call returns
+    a map of its own.
+    """
     path = metadata_path(os.fspath(bag_dir))
     if not os.path.isfile(path):
         return {}
+    key = os.path.realpath(path)
+    raw = _file_bytes(path)
+    known = _PARSED.get(key)
+    if raw is not None and known is not None and known[0] == raw:
+        return copy.deepcopy(known[1])
+    info = _parse_metadata(path)
+    if raw is not None and _file_bytes(path) == raw:   # not replaced while being parsed
+        _PARSED[key] = (raw, copy.deepcopy(info))
+    return info
+
+
+def _parse_metadata(path: str) -> dict[str, Any]:
+    """The checked ``rosbag2_bagfile_information`` map of the file at ``path``."""
     try:
         with open(path, encoding="utf-8") as f:
             data = load_yaml(f) or {}

@@ -73,27 +73,60 @@ def open_reader(bag: BagPath, decode: bool = False) -> tuple[McapReader, IO[byte
                            "expected a rosbag2 bag directory or an .mcap file") from None
 
 
+# real path of a storage file -> (its identity, its summary, where reading it left the file):
+# a report reads the summary of one bag a dozen times
+_SUMMARIES: dict[str, tuple[tuple[int, int, int, int], Summary, int]] = {}
+
+
+def _identity(f: IO[bytes]) -> tuple[int, int, int, int]:
+    """(device, inode, size, mtime) of an open file: a rewritten file has another one."""
+    st = os.fstat(f.fileno())
+    return st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns
+
+
+def _known_summary(path: str) -> tuple[Summary, IO[bytes]] | None:
+    """The summary read earlier from the file at ``path``, with the file opened and
+    positioned as then, if the file is still the same; else None."""
+    known = _SUMMARIES.get(os.path.realpath(path))
+    if known is None:
+        return None
+    f = open(path, "rb")  # noqa: SIM115 - closed by its owner
+    if _identity(f) != known[0]:
+        f.close()
+        return None
+    f.seek(known[2])
+    return known[1], f
+
+
 def read_summary(bag: BagPath, verify: bool = True) -> tuple[Summary, IO[bytes]]:
     """``(summary, open file)`` of a complete bag; a clear error names ``recover`` otherwise.
 
     ``verify`` checks the file's CRCs and message indexes first (once per file
     and process, see :mod:`halfev_ros.io.bag.integrity`) and raises
-    :class:`~halfev_ros.io.bag.integrity.BagCorruptError` on any damage.
+    :class:`~halfev_ros.io.bag.integrity.BagCorruptError` on any damage. The summary
+    of a file is parsed once per process while the file stays the same (identity
+    as in :mod:`~halfev_ros.io.bag.integrity`); callers must not change it.
     """
     from mcap.exceptions import McapError
     _check_ends(bag)
-    reader, f = open_reader(bag)
-    try:
-        summary = reader.get_summary()
-    except (McapError, struct.error, EOFError, ValueError, KeyError) as exc:
-        f.close()
-        raise BagIncompleteError(
-            f"{mcap_path(bag)}: cannot read the MCAP summary ({exc}); "
-            f"if the recorder was killed, run: halfev-bag recover {bag}") from None
-    if summary is None:
-        f.close()
-        raise BagIncompleteError(f"{mcap_path(bag)} has no summary (the writer did not "
-                                 f"finish); run: halfev-bag recover {bag}")
+    known = _known_summary(mcap_path(bag))
+    if known is not None:
+        summary, f = known
+    else:
+        reader, f = open_reader(bag)
+        try:
+            parsed = reader.get_summary()
+        except (McapError, struct.error, EOFError, ValueError, KeyError) as exc:
+            f.close()
+            raise BagIncompleteError(
+                f"{mcap_path(bag)}: cannot read the MCAP summary ({exc}); "
+                f"if the recorder was killed, run: halfev-bag recover {bag}") from None
+        if parsed is None:
+            f.close()
+            raise BagIncompleteError(f"{mcap_path(bag)} has no summary (the writer did not "
+                                     f"finish); run: halfev-bag recover {bag}")
+        summary = parsed
+        _SUMMARIES[os.path.realpath(mcap_path(bag))] = (_identity(f), summary, f.tell())
     if verify:
         pos = f.tell()
         try:

@@ -113,7 +113,9 @@ def header_stamp_ns_from_bytes(data: bytes) -> int | None:
 
 _U4 = struct.Struct("<I")
 _F8 = struct.Struct("<d")
-_POSE_TO_TWIST = 8 * (7 + 36)   # position.x up to twist.linear.x: 7 pose values, 36 covariances
+# BatteryState: the stamp, the frame_id length and 4 more bytes at least
+BATTERY_MIN_SIZE = 20
+POSE_TO_TWIST = 8 * (7 + 36)   # position.x up to twist.linear.x: 7 pose values, 36 covariances
 
 
 def _cdr_string(data, pos):
@@ -137,10 +139,23 @@ def odometry_from_bytes(data: bytes) -> tuple[int, str, str, float, float] | Non
         child, pos = _cdr_string(data, pos)
         pos += (-(pos - 4)) % 8
         (x,) = _F8.unpack_from(data, pos)
-        (vx,) = _F8.unpack_from(data, pos + _POSE_TO_TWIST)
+        (vx,) = _F8.unpack_from(data, pos + POSE_TO_TWIST)
     except (struct.error, ValueError):   # UnicodeDecodeError is a ValueError
         return None
     return sec * 1_000_000_000 + nanosec, frame, child, x, vx
+
+
+def battery_voltage_from_bytes(data: bytes) -> float | None:
+    """``voltage`` [V] of a serialized ``sensor_msgs/msg/BatteryState`` (a header, then
+    float32 voltage), None when the bytes are too short or not little-endian CDR."""
+    if len(data) < BATTERY_MIN_SIZE or not data[1] & 1:
+        return None
+    (n,) = _U4.unpack_from(data, HEADER_STAMP.size)      # frame_id length, after the stamp
+    pos = HEADER_STAMP.size + 4 + n
+    pos += (-(pos - 4)) % 4                        # float32 alignment from the body start
+    if pos + 4 > len(data):
+        return None
+    return struct.unpack_from("<f", data, pos)[0]
 
 
 def serialize(msg: object) -> bytes:

@@ -4,13 +4,14 @@
 
 import math
 import os
-import struct
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from halfev_ros.io import bag
+from halfev_ros.io.cdr.columns import battery_voltage_column
+from halfev_ros.io.cdr.message import battery_voltage_from_bytes
 from halfev_ros.sim.summary import Span, scenario_spans
 from halfev_ros.tools.report import stored
 from halfev_ros.tools.report.common import FloatArray, Progress, ReportError, step_of
@@ -24,19 +25,8 @@ FAST_TOPICS = ("phase_currents", "duty", "hall")   # current-loop series, when t
 
 
 BATTERY_TYPE = "sensor_msgs/msg/BatteryState"
-
-
-def _battery_voltage(data: bytes) -> float | None:
-    """``voltage`` [V] of a CDR sensor_msgs/BatteryState (header, then float32 voltage),
-    None when the bytes are too short or not little-endian CDR."""
-    if len(data) < 20 or not data[1] & 1:
-        return None
-    (n,) = struct.unpack_from("<I", data, 12)      # frame_id length, after the stamp
-    pos = 16 + n
-    pos += (-(pos - 4)) % 4                        # float32 alignment from the body start
-    if pos + 4 > len(data):
-        return None
-    return struct.unpack_from("<f", data, pos)[0]
+# the scalar topics sampled at the plant_state times
+REFERENCES = ("speed_ref", "current_ref", "traction_ref")
 
 
 class Log:
@@ -60,24 +50,26 @@ class Log:
         self.topics = Topics(bag.topic_types(self.path), ns)
         if namespace is not None:
             self.topics.check_namespace()
-        self.t, self.state = self._plant_state(step)
-        self.speed_ref = self._at_state_times("speed_ref", step)
-        self.current_ref = self._at_state_times("current_ref", step)
+        data = self._read_topics()
+        self.t, self.state = self._plant_state(data, step)
+        self.speed_ref = self._at_state_times("speed_ref", data, step)
+        self.current_ref = self._at_state_times("current_ref", data, step)
         # traction control's limited reference (current_pi's input then), None without it
-        self.traction_ref = self._at_state_times("traction_ref", step)
+        self.traction_ref = self._at_state_times("traction_ref", data, step)
         self.fast: dict[str, tuple[FloatArray, FloatArray]] = {}
         for name in FAST_TOPICS:
             topic = self.topics.find(name)
             if topic is None:
                 continue
             step(f"reading {topic}")
-            arr = bag.read_arrays(self.path, topic)
+            arr = bag.arrays_of(topic, data[topic])
             if len(arr.time_ns):
                 self.fast[name] = (arr.time, arr.data)
         # odom (odom.Odometry), None in bags written before the topic existed
-        self.odom = read_odometry(self.path, self.topics, step)
+        self.odom = read_odometry(self.path, self.topics, step, data)
         # dc_bus voltage [V] (t, v) at the speed loop, None without the topic
-        self.dc_voltage = self._dc_voltage(step)
+        self.dc_voltage = self._dc_voltage(data, step)
+        del data
         # run-time parameter changes and lifecycle transitions (markers.run_marks)
         self.marks = run_marks(self.path)
         self.scenario_name = self.custom.get(bag.SCENARIO_NAME_KEY, "")
@@ -96,12 +88,22 @@ class Log:
         # the motor bench's per-segment figures (motor_bench.bench_segments), once computed
         self.bench_items: list[dict[str, Any]] | None = None
 
-    def _plant_state(self, step: Callable[[str], None]
+    def _read_topics(self) -> dict[str, bag.Payloads]:
+        """The messages of every topic the log decodes, read in one pass over the bag (each
+        chunk decompressed once)."""
+        names = ("plant_state", *REFERENCES, *FAST_TOPICS, "odom")
+        wanted = [t for t in (self.topics.find(n) for n in names) if t is not None]
+        dc = self.topics.find("dc_bus")
+        if dc is not None and self.topics.types.get(dc) == BATTERY_TYPE:
+            wanted.append(dc)
+        return bag.read_payloads(self.path, list(dict.fromkeys(wanted)))
+
+    def _plant_state(self, data: dict[str, bag.Payloads], step: Callable[[str], None]
                      ) -> tuple[FloatArray, dict[str, FloatArray]]:
         """``(t, {label: column})`` of the ``plant_state`` topic."""
         ps = self.topics.find("plant_state", required=True)
         step(f"reading {ps}")
-        a = bag.read_arrays(self.path, ps)
+        a = bag.arrays_of(ps, data[ps])
         if not len(a.time_ns):
             raise ReportError(f"topic {ps!r} holds no messages; nothing to report")
         labels = a.labels if len(a.labels) == a.data.shape[1] else ()
@@ -111,30 +113,40 @@ class Log:
                               f"labels of contract.PLANT_STATE_LABELS, got {list(labels)}")
         return a.time, {label: a.data[:, i] for i, label in enumerate(labels)}
 
-    def _dc_voltage(self, step: Callable[[str], None]) -> tuple[FloatArray, FloatArray] | None:
+    def _dc_voltage(self, data: dict[str, bag.Payloads], step: Callable[[str], None]
+                    ) -> tuple[FloatArray, FloatArray] | None:
         """``(t, voltage)`` of the ``dc_bus`` topic (sensor_msgs/BatteryState), or None."""
         topic = self.topics.find("dc_bus")
-        if topic is None or bag.topic_types(self.path).get(topic) != BATTERY_TYPE:
+        if topic is None or topic not in data:
             return None
         step(f"reading {topic}")
+        p = data[topic]
+        volts = battery_voltage_column(p.rows) if p.complete and p.rows is not None else None
+        if volts is not None:
+            return p.time_ns / 1e9, volts
         t: list[int] = []
         v: list[float] = []
-        for _, _, t_ns, data in bag.read_raw(self.path, [topic]):
-            volts = _battery_voltage(data)
-            if volts is not None:
+        # one message at a time: frame ids of different lengths, another byte order, or
+        # messages the indexes do not list (read_raw reads every record of the chunks)
+        messages = (zip(p.time_ns.tolist(), p.messages(), strict=True) if p.complete else
+                    ((t_ns, raw) for _, _, t_ns, raw in bag.read_raw(self.path, [topic])))
+        for t_ns, raw in messages:
+            value = battery_voltage_from_bytes(raw)
+            if value is not None:
                 t.append(t_ns)
-                v.append(volts)
+                v.append(value)
         if not t:
             return None
         return np.asarray(t, dtype=np.int64) / 1e9, np.asarray(v, dtype=np.float64)
 
-    def _at_state_times(self, name: str, step: Callable[[str], None]) -> FloatArray | None:
+    def _at_state_times(self, name: str, data: dict[str, bag.Payloads],
+                        step: Callable[[str], None]) -> FloatArray | None:
         """Scalar topic ``name`` sampled at ``t`` (NaN before its first message), or None."""
         topic = self.topics.find(name)
         if topic is None:
             return None
         step(f"reading {topic}")
-        arr = bag.read_arrays(self.path, topic)
+        arr = bag.arrays_of(topic, data[topic])
         if not len(arr.time_ns):
             return None
         idx = np.searchsorted(arr.time_ns, np.round(self.t * 1e9).astype(np.int64), side="right")

@@ -3,12 +3,13 @@
 """The ``odom`` topic (nav_msgs/Odometry) as arrays for the report (:func:`read_odometry`)."""
 
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
 from halfev_ros.io import bag
+from halfev_ros.io.cdr.columns import odometry_columns
 from halfev_ros.io.cdr.message import odometry_from_bytes
 
 if TYPE_CHECKING:
@@ -39,21 +40,37 @@ def _general_rows(path: str | os.PathLike[str], topic: str) -> list[tuple[Any, .
     return rows
 
 
+def _one_at_a_time(path: str | os.PathLike[str], topic: str,
+                   p: bag.Payloads) -> list[tuple[Any, ...]]:
+    """``(t_ns, frame_id, child_frame_id, x, v)`` per message, decoded one at a time (frame
+    ids that change, messages the indexes do not list, another writer's byte order)."""
+    messages = (zip(p.time_ns.tolist(), p.messages(), strict=True) if p.complete else
+                ((t_ns, data) for _, _, t_ns, data in bag.read_raw(path, [topic])))
+    rows: list[tuple[Any, ...]] = []
+    for t_ns, data in messages:
+        fields = odometry_from_bytes(data)
+        if fields is None:
+            return _general_rows(path, topic)
+        rows.append((t_ns,) + fields[1:])
+    return rows
+
+
 def read_odometry(path: str | os.PathLike[str], topics: "Topics",
-                  step: Callable[[str], None]) -> Odometry | None:
+                  step: Callable[[str], None],
+                  data: Mapping[str, bag.Payloads] | None = None) -> Odometry | None:
     """:class:`Odometry` of the bag's ``odom`` topic, or None when it has none (bags written
-    before the topic existed) or it is empty. ``topics``: :class:`~.source.Topics`."""
+    before the topic existed) or it is empty. ``topics``: :class:`~.source.Topics`;
+    ``data``: the topic's messages when already read (:func:`~halfev_ros.io.bag.read_payloads`)."""
     topic = topics.find("odom")
     if topic is None:
         return None
     step(f"reading {topic}")
-    rows: list[tuple[Any, ...]] = []
-    for _, _, t_ns, data in bag.read_raw(path, [topic]):
-        fields = odometry_from_bytes(data)
-        if fields is None:
-            rows = _general_rows(path, topic)
-            break
-        rows.append((t_ns,) + fields[1:])
+    p = data[topic] if data is not None else bag.read_payloads(path, [topic])[topic]
+    cols = odometry_columns(p.rows) if p.complete and p.rows is not None else None
+    if cols is not None:
+        frame, child, x, v = cols
+        return Odometry(topic, p.time_ns / 1e9, x, v, frame, child)
+    rows = _one_at_a_time(path, topic, p)
     if not rows:
         return None
     times, frames, children, xs, vs = zip(*rows, strict=False)
