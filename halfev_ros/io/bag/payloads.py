@@ -92,31 +92,34 @@ def _index_pairs(f: IO[bytes], offset: int) -> np.ndarray:
                          dtype="<u8").reshape(-1, 2)
 
 
+def _rows_at(chunk: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
+    """``(m, width)`` copy of the bytes of ``chunk`` from each of ``starts``: rows of a
+    window view, so no ``(m, width)`` index array is built (Odometry is 724 bytes)."""
+    if width < 1 or width > chunk.size:
+        return chunk[starts[:, None] + np.arange(width)]   # IndexError if out of the chunk
+    windows = np.ndarray((chunk.size - width + 1, width), np.uint8, chunk, 0, (1, 1))
+    return windows[starts]
+
+
 class _Gathered:
     """What one topic's message indexes point to, chunk by chunk."""
 
     def __init__(self) -> None:
         self.times: list[np.ndarray] = []
-        self.chunks: list[np.ndarray] = []     # chunk start offset of each message
-        self.offsets: list[np.ndarray] = []    # its offset inside the chunk
+        self.chunks: list[tuple[int, int]] = []   # (chunk start offset, its messages)
+        self.offsets: list[np.ndarray] = []    # each message's offset inside its chunk
         self.blocks: list[np.ndarray] = []     # (m, size) rows, or (1, size) per message
 
     def add(self, chunk_start: int, pairs: np.ndarray, chunk: np.ndarray) -> None:
         offs = pairs[:, 1].astype(np.int64)
-        rec_len = np.ascontiguousarray(
-            chunk[offs[:, None] + np.arange(_MESSAGE_LENGTH.start, _MESSAGE_LENGTH.stop)])
+        rec_len = _rows_at(chunk, offs + _MESSAGE_LENGTH.start,
+                           _MESSAGE_LENGTH.stop - _MESSAGE_LENGTH.start)
         size = rec_len.view("<u8").reshape(-1).astype(np.int64) - MESSAGE_FIXED_SIZE
         self.times.append(pairs[:, 0].astype(np.int64))
-        self.chunks.append(np.full(offs.shape, chunk_start, dtype=np.int64))
+        self.chunks.append((chunk_start, offs.size))
         self.offsets.append(offs)
-        if np.all(size == size[0]):
-            # rows of a window view: no (m, size) index array for long messages (Odometry)
-            start = offs + MESSAGE_HEAD_SIZE
-            if size[0] == 0 or start.max() + size[0] > chunk.size:
-                self.blocks.append(chunk[start[:, None] + np.arange(size[0])])
-            else:
-                windows = np.lib.stride_tricks.sliding_window_view(chunk, int(size[0]))
-                self.blocks.append(windows[start])
+        if (size == size[0]).all():
+            self.blocks.append(_rows_at(chunk, offs + MESSAGE_HEAD_SIZE, int(size[0])))
         else:
             self.blocks.extend(chunk[o + MESSAGE_HEAD_SIZE:o + MESSAGE_HEAD_SIZE + s][None, :]
                                for o, s in zip(offs, size, strict=False))
@@ -129,7 +132,8 @@ class _Gathered:
         order = None
         if t.size > 1 and not np.all(np.diff(t) > 0):
             # mcap's reader: log time, then chunk position, then position in the chunk
-            order = np.lexsort((np.concatenate(self.offsets), np.concatenate(self.chunks), t))
+            chunks = np.repeat(*np.array(self.chunks, dtype=np.int64).T)
+            order = np.lexsort((np.concatenate(self.offsets), chunks, t))
             t = t[order]
         complete = expected == t.size
         if len({b.shape[1] for b in self.blocks}) == 1:

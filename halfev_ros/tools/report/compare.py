@@ -22,6 +22,7 @@ import json
 import math
 import os
 from collections.abc import Callable, Iterable, Mapping, Sequence
+from functools import partial
 from typing import TYPE_CHECKING, Any, Protocol, TypeGuard
 
 import numpy as np
@@ -42,10 +43,12 @@ from halfev_ros.tools.report.drive import tracked_reference
 from halfev_ros.tools.report.faults import fault_marks
 from halfev_ros.tools.report.log import Log
 from halfev_ros.tools.report.markers import draw_marks
+from halfev_ros.tools.report.render import Job, render_all
 from halfev_ros.units import KMH_PER_MPS, RPM_PER_RAD_S
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
+    from matplotlib.figure import Figure as FigureType
 
 COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown",
           "tab:pink", "tab:gray", "tab:olive", "tab:cyan")
@@ -421,41 +424,52 @@ def _finish(ax: Axes, runs: list[Run], window: Window | None, names: bool = Fals
     place_legend(ax)
 
 
+def _overlays(runs: list[Run], window: Window | None, panels: list[Panel], title: str
+              ) -> FigureType:
+    """The runs' ``panels`` one below the other on a shared time axis."""
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=(13, 3.6 * len(panels) + 0.5), layout="constrained")
+    axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
+    for i, (ax, panel) in enumerate(zip(axes, panels, strict=False)):
+        panel(ax, runs, window)
+        _finish(ax, runs, window, names=i == 0)
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle(title, fontsize=10)
+    return fig
+
+
 def write_overlays(runs: list[Run], out_dir: str, window: Window | None = None,
-                   progress: Progress | None = None, force: bool = False) -> list[str]:
-    """The overlay PNG files into ``out_dir``; returns their paths."""
+                   progress: Progress | None = None, force: bool = False,
+                   workers: int | None = None) -> list[str]:
+    """The overlay PNG files into ``out_dir``; returns their paths. ``workers``: processes
+    drawing them (:func:`~.render.render_all`; default one per core)."""
     import matplotlib
     matplotlib.use("Agg")
-    from matplotlib.figure import Figure
 
     step = step_of(progress)
     name = runs[0].log.scenario_name or runs[0].name
     span = f", t = {window[0]:g} to {window[1]:g} s" if window is not None else ""
     aligned = ", aligned on time (--force)" if force else ""
+    title = f"{name}: {' vs '.join(r.letter for r in runs)}{span}{aligned}"
+    jobs: list[Job] = [
+        (f"{key}.png", partial(_overlays, runs, window, panels, title), len(panels))
+        for key, panels in PANELS.items()
+        if key != "loads" or all("normal_load_front" in r.log.state and
+                                 "tire_force" in r.log.state for r in runs)]
+    jobs.append(("operating_points.png", partial(_operating_points, runs, window, name, span),
+                 2))
     paths = []
-    for key, panels in PANELS.items():
-        if key == "loads" and not all("normal_load_front" in r.log.state and
-                                      "tire_force" in r.log.state for r in runs):
-            continue
-        fig = Figure(figsize=(13, 3.6 * len(panels) + 0.5), layout="constrained")
-        axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
-        for i, (ax, panel) in enumerate(zip(axes, panels, strict=False)):
-            panel(ax, runs, window)
-            _finish(ax, runs, window, names=i == 0)
-        axes[-1].set_xlabel("time [s]")
-        fig.suptitle(f"{name}: {' vs '.join(r.letter for r in runs)}{span}{aligned}",
-                     fontsize=10)
-        path = os.path.join(out_dir, f"{key}.png")
-        fig.savefig(path, dpi=110)
+    for file_name, png in render_all(jobs, workers):
+        path = os.path.join(out_dir, file_name)
+        with open(path, "wb") as f:
+            f.write(png or b"")
         paths.append(path)
-        step(f"wrote {key}.png")
-    paths.append(_operating_points(runs, out_dir, window, name, span))
-    step("wrote operating_points.png")
+        step(f"wrote {file_name}")
     return paths
 
 
-def _operating_points(runs: list[Run], out_dir: str, window: Window | None, name: str,
-                      span: str) -> str:
+def _operating_points(runs: list[Run], window: Window | None, name: str,
+                      span: str) -> FigureType:
     from matplotlib.figure import Figure
 
     from halfev_ros.tools.report.drive import MAX_POINTS
@@ -484,6 +498,4 @@ def _operating_points(runs: list[Run], out_dir: str, window: Window | None, name
         if isinstance(h, Line2D):       # the markers of the points, larger in the legend
             h.set_markersize(8)
     fig.suptitle(f"{name}: operating points{span}", fontsize=10)
-    path = os.path.join(out_dir, "operating_points.png")
-    fig.savefig(path, dpi=110)
-    return path
+    return fig

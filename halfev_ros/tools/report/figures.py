@@ -6,6 +6,8 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
+from functools import partial
 from typing import TYPE_CHECKING
 
 from halfev_ros.io.atomic import atomic_path
@@ -15,6 +17,7 @@ from halfev_ros.tools.report.faults import fault_marks
 from halfev_ros.tools.report.markers import draw_marks
 from halfev_ros.tools.report.motor_bench import PANELS_BENCH, panel_pair_current
 from halfev_ros.tools.report.panels import PANELS
+from halfev_ros.tools.report.render import Job, render_all
 from halfev_ros.tools.report.three_wheeler import PANELS_3W
 from halfev_ros.tools.report.traction import draw_traction, has_traction
 
@@ -73,59 +76,82 @@ def _finish(ax: Axes, window: Window | None, log: Log) -> None:
     place_legend(ax)
 
 
-def write_figures(log: Log, out_dir: str, window: Window | None = None,
-                  progress: Progress | None = None) -> list[str]:
-    """Write the PNG figures into ``out_dir``; returns their paths."""
+def _stacked(log: Log, window: Window | None, panels: list[Panel], title: str) -> FigureType:
+    """``panels`` one below the other on a shared time axis."""
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=(12.5, 3.6 * len(panels) + 0.4), layout="constrained")
+    axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
+    for ax, panel in zip(axes, panels, strict=False):
+        panel(ax, log, window)
+        _finish(ax, window, log)
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle(title, fontsize=10)
+    return fig
+
+
+def _page(log: Log, window: Window | None, panels: list[Panel], title: str,
+          size: tuple[float, float]) -> FigureType:
+    """``panels`` two per row on a page of ``size`` inches."""
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=size, layout="constrained")
+    axes = fig.subplots((len(panels) + 1) // 2, 2, sharex=True).reshape(-1)
+    for ax, panel in zip(axes, panels, strict=False):
+        panel(ax, log, window)
+        _finish(ax, window, log)
+    if len(panels) % 2:
+        axes[-1].set_visible(False)
+        axes[-2].xaxis.set_tick_params(labelbottom=True)
+    for ax in axes[len(panels) - 2:len(panels)]:
+        ax.set_xlabel("time [s]")
+    fig.suptitle(title, fontsize=12)
+    return fig
+
+
+def _drawn(draw: Callable[[FigureType, Log, Window | None], bool], log: Log,
+           window: Window | None, title: str, size: tuple[float, float]) -> FigureType | None:
+    """The figure ``draw`` fills, or None when it has nothing to draw."""
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=size, layout="constrained")
+    if not draw(fig, log, window):
+        return None
+    fig.suptitle(title, fontsize=10)
+    return fig
+
+
+def figure_jobs(log: Log, window: Window | None = None) -> list[Job]:
+    """The :data:`~.render.Job` of every figure of the log, in the order they are written
+    (cost: the panels drawn)."""
     import matplotlib
     matplotlib.use("Agg")
-    from matplotlib.figure import Figure
-
-    step = step_of(progress)
     name = log.scenario_name or os.path.basename(os.path.normpath(log.path))
     span = f", t = {window[0]:g} to {window[1]:g} s" if window is not None else ""
-    paths = []
+    single, pages = figure_plan(log.layout)
+    jobs: list[Job] = [(f"{key}.png", partial(_stacked, log, window, panels, f"{name}{span}"),
+                        len(panels)) for key, panels in single]
+    jobs += [(f"{key}.png", partial(_page, log, window, panels, f"{name}: {title}{span}", size),
+              len(panels)) for key, title, panels, size in pages]
+    if log.layout != "motor_bench" or "wheel_speed" in log.state:
+        jobs.append(("operating_points.png", partial(
+            _drawn, draw_operating_points, log, window, f"{name}: operating points{span}",
+            (9, 6)), 2))
+    if has_traction(log):
+        jobs.append(("traction.png", partial(_drawn, draw_traction, log, window,
+                                             f"{name}: traction{span}", (12.5, 8)), 4))
+    return jobs
 
-    def save(fig: FigureType, file_name: str) -> None:
+
+def write_figures(log: Log, out_dir: str, window: Window | None = None,
+                  progress: Progress | None = None, workers: int | None = None) -> list[str]:
+    """Write the PNG figures into ``out_dir``; returns their paths. ``workers``: processes
+    drawing them (:func:`~.render.render_all`; default one per core)."""
+    step = step_of(progress)
+    paths = []
+    for file_name, png in render_all(figure_jobs(log, window), workers):
+        if png is None:
+            continue
         path = os.path.join(out_dir, file_name)
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=110, format=os.path.splitext(file_name)[1][1:] or None)
+        with atomic_path(path) as tmp, open(tmp, "wb") as f:
+            f.write(png)
         paths.append(path)
         step(f"wrote {file_name}")
-
-    single, pages = figure_plan(log.layout)
-    for key, panels in single:
-        fig = Figure(figsize=(12.5, 3.6 * len(panels) + 0.4), layout="constrained")
-        axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
-        for ax, panel in zip(axes, panels, strict=False):
-            panel(ax, log, window)
-            _finish(ax, window, log)
-        axes[-1].set_xlabel("time [s]")
-        fig.suptitle(f"{name}{span}", fontsize=10)
-        save(fig, f"{key}.png")
-
-    for key, title, panels, size in pages:
-        fig = Figure(figsize=size, layout="constrained")
-        axes = fig.subplots((len(panels) + 1) // 2, 2, sharex=True).reshape(-1)
-        for ax, panel in zip(axes, panels, strict=False):
-            panel(ax, log, window)
-            _finish(ax, window, log)
-        if len(panels) % 2:
-            axes[-1].set_visible(False)
-            axes[-2].xaxis.set_tick_params(labelbottom=True)
-        for ax in axes[len(panels) - 2:len(panels)]:
-            ax.set_xlabel("time [s]")
-        fig.suptitle(f"{name}: {title}{span}", fontsize=12)
-        save(fig, f"{key}.png")
-
-    if log.layout != "motor_bench" or "wheel_speed" in log.state:
-        fig = Figure(figsize=(9, 6), layout="constrained")
-        if draw_operating_points(fig, log, window):
-            fig.suptitle(f"{name}: operating points{span}", fontsize=10)
-            save(fig, "operating_points.png")
-
-    if has_traction(log):
-        fig = Figure(figsize=(12.5, 8), layout="constrained")
-        if draw_traction(fig, log, window):
-            fig.suptitle(f"{name}: traction{span}", fontsize=10)
-            save(fig, "traction.png")
     return paths
