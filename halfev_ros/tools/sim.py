@@ -7,15 +7,13 @@ model and controllers at the same rates as the node graph
 (:mod:`halfev_ros.sim.runner`) and writes the trajectory plus a one-screen
 summary (for the motor_bench layout: the bench's step-response table).
 ``--controller ROLE=pkg.module:Class`` runs a Python law of the user's in place
-of the built-in one of any role (:mod:`halfev_ros.laws`; repeated, or
-``ROLE=...,ROLE=...``, for several); a law that does not load is refused (status 2),
-one that raises or answers garbage stops the run with one line (status 1).
-The outputs hold the speed-loop signals; ``--current-signals`` adds those of every
-current-loop tick (about 4x the size), ``--no-current-signals`` does not keep them at all.
-``--out DIR`` must be new, empty, or hold one earlier run's outputs: those are
-replaced as a whole once the new run is complete (written under temporary
-names, then renamed), so DIR never mixes two runs; Ctrl-C leaves it as it was.
-The first run after an install compiles the model kernels (about 30 s, then cached).
+of the built-in one of any role (:mod:`halfev_ros.laws`): one that does not load
+is refused (status 2), one that raises or answers garbage stops the run (status 1).
+The outputs hold the speed-loop signals (``--current-signals``: every current-loop
+tick too). ``--out DIR`` must be new, empty, or hold one earlier run's outputs,
+replaced as a whole once the new run is complete (temporary names, then renamed).
+The outputs and their options in full: docs/bags.md. The first run after an install
+compiles the model kernels (about 30 s, then cached).
 """
 
 import argparse
