@@ -78,13 +78,18 @@ def parse_address(text: object, option: str = "--foxglove") -> tuple[str, int]:
 
 class _Listener:
     """The SDK's server listener (``foxglove.websocket.ServerListener``): notes the first
-    subscription, ignores the rest."""
+    subscription and the channels subscribed to, ignores the rest."""
 
-    def __init__(self, event: threading.Event) -> None:
-        self.event = event
+    def __init__(self, event: threading.Event, every: threading.Event,
+                 channels: int) -> None:
+        self.event, self.every, self.channels = event, every, channels
+        self._subscribed: set[int] = set()   # channel ids with a subscription
 
     def on_subscribe(self, client: Client, channel: ChannelView) -> None:
         self.event.set()
+        self._subscribed.add(channel.id)
+        if len(self._subscribed) >= self.channels:
+            self.every.set()
 
     def on_unsubscribe(self, client: Client, channel: ChannelView) -> None:
         pass
@@ -142,11 +147,14 @@ class LiveView:
         # before playing). The SDK calls the listener from its own thread under the GIL;
         # a busy live bridge would hold the clients' subscriptions up, so it listens not
         self.subscribed = threading.Event()
+        # set once every channel advertised from the start has a subscription: a client
+        # subscribes to its channels in one request, which the SDK hands over one by one
+        self.all_subscribed = threading.Event()
+        listener = _Listener(self.subscribed, self.all_subscribed, len(self._channels))
         try:
             self.server = foxglove.start_server(name=name, host=host, port=port,
                                                 context=self._context,
-                                                server_listener=(_Listener(self.subscribed)
-                                                                 if listen else None),
+                                                server_listener=listener if listen else None,
                                                 message_backlog_size=BACKLOG)
         except Exception as exc:  # noqa: BLE001 - the SDK raises its own error types
             raise FoxgloveError(f"--foxglove {host}:{port}: the server cannot start ({exc})"

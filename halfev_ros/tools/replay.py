@@ -21,6 +21,8 @@ from halfev_ros.tools.runargs import ToolParser
 
 # Default wait for subscribers [s]: longer than DDS discovery takes on one host.
 WAIT_DEFAULT = 2.0
+# wall time [s] the first client's other subscriptions get before the replay starts
+SUBSCRIBE_SETTLE_S = 1.0
 CLIENT_DRAIN_S = 2.0   # wall time [s] the served clients get for the queued tail before the end
 
 
@@ -112,7 +114,10 @@ def replay_foxglove(ns: argparse.Namespace, parser: ToolParser) -> int:
     print(f"halfev-replay: serving {ns.bag} to Foxglove at {view.address}", flush=True)
     try:
         while True:
-            view.subscribed.wait(ns.wait_for_subscribers)
+            if view.subscribed.wait(ns.wait_for_subscribers):
+                # the rest of that client's subscriptions: a client that takes some
+                # channels only (Foxglove's panels) starts the replay after this
+                view.all_subscribed.wait(SUBSCRIBE_SETTLE_S)
             sent = serve_bag(view, ns.bag, ns.rate, ns.current_rate, ns.start_offset)
             if not ns.loop:
                 break
