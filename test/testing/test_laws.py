@@ -307,7 +307,8 @@ class SoftCurrentPI(CurrentPI):
 
 def test_halfev_sim_runs_laws_of_several_roles(tmp_path, law_env):
     out = tmp_path / "out"
-    proc = _sim(["--duration", str(DURATION), "--format", "npz", "--out", str(out),
+    proc = _sim(["--duration", str(DURATION), "--format", "npz", "--current-signals",
+                 "--out", str(out),
                  "--controller", "current_pi=my_laws:SoftCurrentPI,commutation=my_laws:SixStep",
                  "--controller", "driver=my_laws:ShortTestDriver"], law_env)
     assert proc.returncode == 0, proc.stderr

@@ -96,7 +96,7 @@ def test_no_node_in_the_role_is_a_bounded_wait_with_one_line(tmp_path, ros_env):
 
 
 @pytest.mark.parametrize("how, words", [
-    ("twice", ("/bad_speed_controller", "answered twice", "speed-loop tick 5", "/current_ref",
+    ("twice", ("/bad_speed_controller", "answered twice", "/current_ref",
                "one current_ref per speed tick")),
     ("never", ("/bad_speed_controller", "'current_ref'", "tick 0", "input_timeout",
                "one current_ref per speed tick")),
@@ -120,6 +120,12 @@ def test_a_node_that_breaks_the_role_stops_the_run_with_one_line(tmp_path, ros_e
     launcher = [ln for ln in lines_with(res.stderr, *words) if ln.startswith("halfev-launch:")]
     assert len(launcher) == 1, res.stderr[-3000:]
     assert "Traceback" not in res.stderr
+    if how == "twice":
+        # the second answer of tick 5 (message 7); a node preempted between its two publish
+        # calls (a loaded machine) sends it after tick 6 began, and then message 8 is the
+        # first that cannot be an answer of its tick
+        assert re.search(r"speed-loop tick (5 .*message 7|6 .*message 8)\b", launcher[0]), \
+            launcher[0]
     info = bag.info(out)   # the bag is closed and readable
     counts = {t["name"]: t["count"] for t in info["topics"]}
     if how in ("twice", "late"):
