@@ -27,6 +27,9 @@ SCENARIO ?= paper_2022
 RUN_BAG ?= bags/$(SCENARIO)_run
 REPORT_DIR ?= report
 TEST_TIMEOUT ?= 300
+# pytest-xdist workers of `make test`: one per core, at most 4 (each runs whole test files,
+# in a ROS domain of its own); 0 runs the tests in the pytest process itself
+TEST_WORKERS ?= $(shell n=$$(nproc 2>/dev/null || echo 1); echo $$(( n > 4 ? 4 : n )))
 PYTEST_ARGS ?=
 BENCH_ARGS ?=
 
@@ -101,7 +104,8 @@ test: $(REQ_STAMP)
 	ros_home=$$(mktemp -d "$${TMPDIR:-/tmp}/halfev_ros_test.XXXXXX"); \
 	trap 'rm -rf "$$ros_home"' EXIT; \
 	ROS_HOME="$$ros_home" ROS_LOG_DIR="$$ros_home/log" \
-	  $(BIN)/pytest -q -p no:cacheprovider --timeout=$(TEST_TIMEOUT) test/ $(PYTEST_ARGS)
+	  $(BIN)/pytest -q -p no:cacheprovider --timeout=$(TEST_TIMEOUT) \
+	    -n $(TEST_WORKERS) --dist loadfile test/ $(PYTEST_ARGS)
 
 bench: $(PKG_STAMP)
 	halfev-bench $(BENCH_ARGS)

@@ -45,9 +45,10 @@
        option, the full command is in README.md, "In a ROS 2 workspace") and pip installs
        them from requirements.txt. mcap, zstandard, lz4: MCAP bags and their chunk
        compression; dask, distributed, pyarrow: the cluster and results table of
-       halfev-sweep; foxglove-sdk: the live view in Foxglove. SKIP-KEYS: python3-mcap
-       python3-zstandard python3-lz4 python3-dask python3-distributed python3-pyarrow
-       python3-foxglove-sdk -->
+       halfev-sweep; foxglove-sdk: the live view in Foxglove; pytest-xdist: `make test` on
+       every core (test_depend below). SKIP-KEYS: python3-mcap python3-zstandard
+       python3-lz4 python3-dask python3-distributed python3-pyarrow python3-foxglove-sdk
+       python3-pytest-xdist -->
   <exec_depend>python3-mcap</exec_depend>
   <exec_depend>python3-zstandard</exec_depend>
   <exec_depend>python3-lz4</exec_depend>
@@ -61,6 +62,7 @@
   <!-- halfev_ros.testing is a pytest plugin: pytest runs with the package -->
   <exec_depend>python3-pytest</exec_depend>
   <test_depend>python3-pytest-timeout</test_depend>
+  <test_depend>python3-pytest-xdist</test_depend>
   <!-- test/test_lint.py runs ruff; rosdep installs it with pip -->
   <test_depend>python3-ruff-pip</test_depend>
   <!-- and mypy (settings in mypy.ini) -->

@@ -7,7 +7,8 @@ Set at import time, before any test module can load rclpy:
 * ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless the caller chose a range,
   so test nodes never talk to other hosts;
 * ``ROS_DOMAIN_ID`` (unless set) derived from the process id, so two test
-  sessions on one machine are unlikely to see each other's topics;
+  sessions on one machine are unlikely to see each other's topics (pytest-xdist
+  worker ``gwN``: the N-th domain after it);
 * ``ROS_HOME`` always replaced by a fresh temporary directory for this test
   session, with ``ROS_LOG_DIR`` inside it, so ROS log files never land in the
   user's home and are removed afterwards;
@@ -40,6 +41,12 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 # Domains 1..100 are valid on Linux for many participants; 0 (the default)
 # is left to interactive use.
 os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
+# pytest-xdist's workers inherit the controller's domain; worker gwN takes the N-th next
+# one, so tests running side by side never see each other's graphs.
+if os.environ.get('PYTEST_XDIST_WORKER', '').startswith('gw'):
+    os.environ['ROS_DOMAIN_ID'] = str(
+        1 + (int(os.environ['ROS_DOMAIN_ID']) - 1 + int(os.environ['PYTEST_XDIST_WORKER'][2:]))
+        % 100)
 
 _SESSION_ROS_HOME = tempfile.mkdtemp(prefix='halfev_ros_test_home_')
 os.environ['ROS_HOME'] = _SESSION_ROS_HOME

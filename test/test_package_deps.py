@@ -23,6 +23,7 @@ ROSDEP_KEYS = {
     "rosbags": "python3-rosbags-pip",
     "pytest": "python3-pytest",
     "pytest-timeout": "python3-pytest-timeout",
+    "pytest-xdist": "python3-pytest-xdist",
     "ruff": "python3-ruff-pip",
     "mypy": "python3-mypy",
     "setuptools": "python3-setuptools",
@@ -37,7 +38,8 @@ ROSDEP_KEYS = {
     "websockets": "python3-websockets",
 }
 SKIP_KEYS = ("python3-mcap", "python3-zstandard", "python3-lz4", "python3-dask",
-             "python3-distributed", "python3-pyarrow", "python3-foxglove-sdk")
+             "python3-distributed", "python3-pyarrow", "python3-foxglove-sdk",
+             "python3-pytest-xdist")
 # rosdep keys of the ROS packages come as ros-kilted-<name> wheels in requirements.txt
 ROS_WHEEL = re.compile(r"^ros-kilted-([a-z0-9-]+)")
 
