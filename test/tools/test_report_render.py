@@ -33,7 +33,12 @@ def _jobs():
         ("none.png", lambda: None, 1)]
 
 
-@pytest.mark.skipif(render.worker_count(2) < 2, reason="one core or no fork")
+def _forks():
+    import multiprocessing
+    return "fork" in multiprocessing.get_all_start_methods() and os.cpu_count() > 1
+
+
+@pytest.mark.skipif(not _forks(), reason="one core or no fork")
 def test_workers_give_the_bytes_of_one_process_in_job_order():
     serial = list(render.render_all(_jobs(), workers=1))
     assert [name for name, _ in serial] == ["f3.png", "f9.png", "f5.png", "none.png"]
@@ -50,7 +55,34 @@ def test_a_failing_job_raises_after_the_figures_before_it(workers):
         next(got)
 
 
-@pytest.mark.skipif(render.worker_count(2) < 2, reason="one core or no fork")
+@pytest.mark.skipif(not _forks(), reason="one core or no fork")
+def test_a_worker_that_dies_leaves_the_rest_to_this_process():
+    parent = os.getpid()
+
+    def dies():
+        if os.getpid() != parent:
+            os._exit(3)   # a worker killed mid-figure
+        return _line(4)
+    jobs = _jobs()[:1] + [("dies.png", dies, 100)] + _jobs()[1:]
+    serial = list(render.render_all(jobs, workers=1))
+    assert list(render.render_all(jobs, workers=2)) == serial
+    assert [name for name, _ in serial] == ["f3.png", "dies.png", "f9.png", "f5.png", "none.png"]
+
+
+def test_no_workers_while_other_threads_run():
+    """Forking a process with other threads can give a child a lock held forever."""
+    import threading
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)
+    other.start()
+    try:
+        assert render.worker_count(8) == 1
+    finally:
+        stop.set()
+        other.join()
+
+
+@pytest.mark.skipif(not _forks(), reason="one core or no fork")
 def test_report_figures_in_workers_equal_those_of_one_process(tmp_path):
     log = open_log(SAMPLE)
     one, two = tmp_path / "one", tmp_path / "two"

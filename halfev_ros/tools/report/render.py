@@ -8,7 +8,7 @@ pure Python work of 0.3 to 2 s each and the figures are independent, so
 share its arrays, nothing is copied or read again). The bytes come back to the caller
 in the order of the jobs, so files are written in the same order as one process would
 write them, and the first failing job raises there, after the figures before it. With
-one core, or where ``fork`` is not available, the jobs run one after the other.
+one core, other threads in the process, or no ``fork``, the jobs run one after the other.
 """
 
 from __future__ import annotations
@@ -16,7 +16,10 @@ from __future__ import annotations
 import io
 import multiprocessing
 import os
+import threading
 from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -49,12 +52,19 @@ def _render(i: int) -> _Result:
 
 def worker_count(jobs: int) -> int:
     """Worker processes for ``jobs`` figures: the cores this process may run on (at most
-    one per job); 1 means drawing in this process."""
-    if "fork" not in multiprocessing.get_all_start_methods():
+    one per job); 1 means drawing in this process, as where ``fork`` is missing or other
+    threads run here (a forked child can inherit a lock one of them held, or crash)."""
+    if "fork" not in multiprocessing.get_all_start_methods() or threading.active_count() > 1:
         return 1
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
         os.cpu_count() or 1)
     return max(1, min(cores, jobs))
+
+
+def _in_process(jobs: Sequence[Job]) -> Iterator[tuple[str, bytes | None]]:
+    for name, make, _ in jobs:
+        fig = make()
+        yield name, None if fig is None else png_bytes(fig)
 
 
 def render_all(jobs: Sequence[Job], workers: int | None = None
@@ -62,30 +72,32 @@ def render_all(jobs: Sequence[Job], workers: int | None = None
     """``(file name, PNG bytes or None)`` of every job, in job order.
 
     ``workers``: processes to draw in (default :func:`worker_count`); the costliest jobs
-    start first. A job's exception is raised when its turn comes.
+    start first. A job's exception is raised when its turn comes. Should a worker die
+    (a signal, a crash), the figures not yet handed back are drawn in this process.
     """
     n = worker_count(len(jobs)) if workers is None else max(1, min(workers, len(jobs)))
     if n < 2:
-        for name, make, _ in jobs:
-            fig = make()
-            yield name, None if fig is None else png_bytes(fig)
+        yield from _in_process(jobs)
         return
     import matplotlib.backends.backend_agg  # noqa: F401 - imported once, not in every worker
     import matplotlib.figure  # noqa: F401
     global _JOBS
     _JOBS = jobs
+    done = 0
+    pool = ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("fork"))
     try:
         order = sorted(range(len(jobs)), key=lambda i: -jobs[i][2])
-        with multiprocessing.get_context("fork").Pool(n) as pool:
-            done: dict[int, _Result] = {}
-            nxt = 0
-            for result in pool.imap_unordered(_render, order):
-                done[result[0]] = result
-                while nxt in done:
-                    _, png, exc = done.pop(nxt)
-                    if exc is not None:
-                        raise exc
-                    yield jobs[nxt][0], png
-                    nxt += 1
+        futures = {i: pool.submit(_render, i) for i in order}
+        for i in range(len(jobs)):
+            try:
+                _, png, exc = futures[i].result()
+            except BrokenProcessPool:
+                break
+            if exc is not None:
+                raise exc
+            yield jobs[i][0], png
+            done = i + 1
     finally:
+        pool.shutdown(wait=True, cancel_futures=True)   # a failure: the rest not drawn
         _JOBS = ()
+    yield from _in_process(jobs[done:])
