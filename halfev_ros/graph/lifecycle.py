@@ -213,6 +213,8 @@ class LifecycleManager:
             if check is not None:
                 check()
             if time.monotonic() > end:
+                if not missing:   # ready, but the name stayed taken twice all the wait
+                    self._refuse_twins(twins)
                 raise BringUpError("lifecycle services (change_state, get_state) of "
                                    f"{', '.join(missing)} did not appear within {timeout:g} s",
                                    "configure")

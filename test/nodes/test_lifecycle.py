@@ -318,12 +318,16 @@ def test_gates_while_paused_with_a_tick_held_are_rejected(rclpy_context):
         plant.destroy_node()
 
 
-def test_launcher_refuses_a_node_name_taken_twice(ros_env, monkeypatch):
+@pytest.mark.parametrize("grace, timeout", [(0.5, 120.0), (None, 8.0)],
+                         ids=["after_the_grace", "wait_shorter_than_the_grace"])
+def test_launcher_refuses_a_node_name_taken_twice(ros_env, monkeypatch, grace, timeout):
     """Another graph in the same domain and namespace: the services could reach its node, so
-    the bring-up stops before any transition (once the name stays taken twice)."""
+    the bring-up stops before any transition (once the name stays taken twice, or at the end
+    of a wait shorter than that grace: the twins are named, not a timeout)."""
     from halfev_ros.graph import lifecycle
     from halfev_ros.graph.lifecycle import BringUpError, LifecycleManager
-    monkeypatch.setattr(lifecycle, "TWIN_GRACE", 0.5)
+    if grace is not None:
+        monkeypatch.setattr(lifecycle, "TWIN_GRACE", grace)
     from halfev_ros.graph.processes import executable
     procs = [subprocess.Popen(executable("commutation") + ["--ros-args", "-r", "__ns:=/lc_twin"],
                               env=ros_env, stderr=subprocess.DEVNULL) for _ in range(2)]
@@ -335,7 +339,7 @@ def test_launcher_refuses_a_node_name_taken_twice(ros_env, monkeypatch):
             manager._spin(0.1)
             names = manager.node.get_node_names_and_namespaces()
         with pytest.raises(BringUpError, match=r"/lc_twin/commutation run twice in ROS domain"):
-            manager.wait_for_services(timeout=120)
+            manager.wait_for_services(timeout=timeout)
     finally:
         manager.close()
         for p in procs:
