@@ -105,7 +105,7 @@ test: $(REQ_STAMP)
 	trap 'rm -rf "$$ros_home"' EXIT; \
 	ROS_HOME="$$ros_home" ROS_LOG_DIR="$$ros_home/log" \
 	  $(BIN)/pytest -q -p no:cacheprovider --timeout=$(TEST_TIMEOUT) \
-	    -n $(TEST_WORKERS) --dist loadfile test/ $(PYTEST_ARGS)
+	    -n $(TEST_WORKERS) --dist loadfile --durations=20 test/ $(PYTEST_ARGS)
 
 bench: $(PKG_STAMP)
 	halfev-bench $(BENCH_ARGS)
