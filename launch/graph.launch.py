@@ -53,6 +53,8 @@ ARGUMENTS = (
 )
 
 
+# the bag's halfev.source: recorded from the graph this file brings up
+LAUNCH_SOURCE = "graph.launch.py"
 # Wall time [s] a node gets after SIGINT before launch sends SIGTERM.
 SIGTERM_AFTER = 20.0
 
@@ -87,7 +89,8 @@ def _graph(context):
                              start_delay=PROCESS_START_DELAY, managed=managed)
     if record:
         params["recorder"] = recorder_parameters(config, scenario, os.path.abspath(record),
-                                                 mode=arg["mode"], rate=float(arg["rate"]))
+                                                 mode=arg["mode"], rate=float(arg["rate"]),
+                                                 source=LAUNCH_SOURCE)
     tmp = tempfile.mkdtemp(prefix="halfev_ros_launch_")
     params_file = os.path.join(tmp, "graph_params.yaml")
     write_params_file(params_file, ns, params)

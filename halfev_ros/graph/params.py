@@ -110,10 +110,11 @@ def node_parameters(config: Config, scenario: Scenario, mode: str = "lockstep",
 
 def recorder_parameters(config: Config, scenario: Scenario, output: str,
                         compression: str = "zstd", mode: str = "lockstep",
-                        rate: float = 1.0) -> dict[str, Any]:
+                        rate: float = 1.0, *, source: str = SOURCE) -> dict[str, Any]:
     """The recorder's parameters: bag ``output`` directory, loop rates [Hz] and the
     metadata that lets a later run start from the bag (``graph.inputs``). A paced run
-    (``mode``, ``rate`` sim seconds per wall second) is stamped by arrival."""
+    (``mode``, ``rate`` sim seconds per wall second) is stamped by arrival; ``source``:
+    what started the graph (the bag's ``halfev.source``)."""
     plant = config["plant"]
     params_yaml = yaml.safe_dump(config.params_file_dict(), sort_keys=False)
     out = {
@@ -123,7 +124,7 @@ def recorder_parameters(config: Config, scenario: Scenario, output: str,
         "speed_loop_rate": float(plant["speed_loop_rate"]),
         "scenario_name": scenario.name,
         "scenario_text": scenario.text,
-        "custom_data": [f"{PARAMS_KEY}={params_yaml}", f"{SOURCE_KEY}={SOURCE}"],
+        "custom_data": [f"{PARAMS_KEY}={params_yaml}", f"{SOURCE_KEY}={source}"],
         "log_time": "arrival" if mode == "paced" else "count",
         "rate": float(rate),
         USE_SIM_TIME: True,   # parameter events and the node clock in sim time

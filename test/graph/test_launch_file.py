@@ -75,3 +75,5 @@ def test_ros2_launch_runs_the_graph_and_shuts_it_down_at_the_run_end(ros_env, tm
     from halfev_ros.config.params import load_config
     n = round(DURATION * load_config("half_ev")["plant"]["speed_loop_rate"])
     assert counts[f"/{ns}/wheel_speed"] == n, counts
+    # the bag says what recorded it
+    assert bag.custom_data(str(out))["halfev.source"] == "graph.launch.py"
