@@ -190,24 +190,6 @@ def pytest_collection_modifyitems(config, items):
             'tests that use ' + ', '.join(sorted(GRAPH_FIXTURES)) + ' need the graph marker '
             '(pytestmark = pytest.mark.graph in the module, or @pytest.mark.graph): '
             + ', '.join(unmarked[:10]) + (' ...' if len(unmarked) > 10 else ''))
-    if os.environ.get('PYTEST_XDIST_WORKER'):
-        _longest_modules_first(items)
-
-
-def _longest_modules_first(items):
-    """Under pytest-xdist (``--dist loadfile``): the modules with the most ``graph`` tests
-    (each starts ROS nodes or processes: seconds apiece) are handed out first and the unit
-    test modules fill the end, so no worker is left with a long module while the others
-    idle. Every worker collects the same order; within a module the order stays."""
-    def module(item):
-        return item.nodeid.split('::')[0]
-    graph_tests = {}
-    first = {}   # module -> its position in the collection
-    for item in items:
-        first.setdefault(module(item), len(first))
-        if item.get_closest_marker('graph') is not None:
-            graph_tests[module(item)] = graph_tests.get(module(item), 0) + 1
-    items.sort(key=lambda item: (-graph_tests.get(module(item), 0), first[module(item)]))
 
 
 # --- no test leaves a process behind ----------------------------------------------------
