@@ -33,7 +33,7 @@ from halfev_ros.io.bag.metadata import (
     read_metadata,
 )
 from halfev_ros.io.bag.msgdefs import message_definition, type_description_hash
-from halfev_ros.io.bag.payloads import Payloads, read_payloads
+from halfev_ros.io.bag.payloads import Payloads, read_payloads, timed_messages
 from halfev_ros.io.bag.reader import (
     RecordedScenario,
     custom_data,
@@ -61,6 +61,6 @@ __all__ = [
     "custom_data", "export_csv", "format_info", "format_parameter_changes", "info",
     "mcap_path", "message_definition", "parameter_changes",
     "qos_profile", "read_arrays", "read_messages", "read_metadata", "read_payloads", "read_raw",
-    "read_scenario", "read_summary", "recording_counts", "recover", "scan", "topic_types",
-    "type_description_hash",
+    "read_scenario", "read_summary", "recording_counts", "recover", "scan", "timed_messages",
+    "topic_types", "type_description_hash",
 ]

@@ -16,16 +16,15 @@ import numpy.typing as npt
 
 from halfev_ros.io.bag.base import BagError, BagPath
 from halfev_ros.io.bag.payloads import Payloads, read_payloads
+from halfev_ros.io.cdr.columns import CDR_BODY, aligned
 
 ARRAY_TYPES = ("std_msgs/msg/Float64", "std_msgs/msg/Float64MultiArray",
                "std_msgs/msg/UInt8MultiArray", "rosgraph_msgs/msg/Clock")
 
-# CDR: 4-byte encapsulation header, then the body (alignment counts from its start).
-_CDR_BODY = 4
 _LITTLE_ENDIAN_FLAG = 1                        # low bit of the encapsulation's second byte
-_FLOAT64 = slice(_CDR_BODY, _CDR_BODY + 8)
-_CLOCK_SEC = slice(_CDR_BODY, _CDR_BODY + 4)
-_CLOCK_NANOSEC = slice(_CDR_BODY + 4, _CDR_BODY + 8)
+_FLOAT64 = slice(CDR_BODY, CDR_BODY + 8)
+_CLOCK_SEC = slice(CDR_BODY, CDR_BODY + 4)
+_CLOCK_NANOSEC = slice(CDR_BODY + 4, CDR_BODY + 8)
 
 
 class TopicArrays(NamedTuple):
@@ -41,28 +40,23 @@ class TopicArrays(NamedTuple):
         return self.time_ns * 1e-9
 
 
-def _align(pos, n):
-    """Padding after ``pos`` (offset in the serialized message) to an ``n``-byte boundary."""
-    return (-(pos - _CDR_BODY)) % n
-
-
 def _parse_multiarray_head(row):
     """(labels, data count, offset of first element) of a serialized multi-array."""
     if row[1] & _LITTLE_ENDIAN_FLAG == 0:
         raise BagError("big-endian CDR is not supported by read_arrays")
     buf = row.tobytes()
-    pos = _CDR_BODY
+    pos = CDR_BODY
     ndims = struct.unpack_from("<I", buf, pos)[0]
     pos += 4
     labels = []
     for _ in range(ndims):
-        pos += _align(pos, 4)
+        pos = aligned(pos, 4)
         n = struct.unpack_from("<I", buf, pos)[0]
         labels.append(buf[pos + 4:pos + 4 + n].rstrip(b"\x00").decode("utf-8", "replace"))
         pos += 4 + n
-        pos += _align(pos, 4)
+        pos = aligned(pos, 4)
         pos += 8  # size, stride
-    pos += _align(pos, 4)
+    pos = aligned(pos, 4)
     pos += 4  # data_offset
     count = struct.unpack_from("<I", buf, pos)[0]
     return tuple(labels), count, pos + 4
@@ -78,7 +72,7 @@ def _multiarray_values(topic, type_name, raw):
     counts = np.ascontiguousarray(raw[:, pos - 4:pos]).view("<u4").reshape(-1)
     if np.any(counts != count):
         raise BagError(f"read_arrays: messages on {topic!r} have different element counts")
-    start = pos + _align(pos, align)
+    start = aligned(pos, align)
     data = np.ascontiguousarray(raw[:, start:start + width * count]).view(dtype)
     return labels, data.reshape(raw.shape[0], count)
 

@@ -12,12 +12,13 @@ the file), so a decoder over them gives what one over :func:`~.reader.read_raw` 
 
 import os
 import struct
+from collections.abc import Iterator
 from typing import IO, Any, NamedTuple
 
 import numpy as np
 
 from halfev_ros.io.bag.base import MESSAGE_FIXED_SIZE, MESSAGE_HEAD_SIZE, BagError, BagPath
-from halfev_ros.io.bag.reader import read_summary
+from halfev_ros.io.bag.reader import read_raw, read_summary
 
 # Byte offsets inside records, after the 9-byte record head (opcode, length).
 _RECORD_HEAD = 9
@@ -46,6 +47,15 @@ class Payloads(NamedTuple):
         if self.rows is None:
             return list(self.blobs or ())
         return [row.tobytes() for row in self.rows]
+
+
+def timed_messages(bag: BagPath, topic: str, payloads: Payloads) -> Iterator[tuple[int, bytes]]:
+    """``(log time ns, bytes)`` of every message of ``topic``, one at a time: from
+    ``payloads`` when the indexes list them all, else read again by
+    :func:`~.reader.read_raw` (which reads every record of the chunks)."""
+    if payloads.complete:
+        return zip(payloads.time_ns.tolist(), payloads.messages(), strict=True)
+    return ((t_ns, data) for _, _, t_ns, data in read_raw(bag, [topic]))
 
 
 def _read_at(f: IO[bytes], offset: int, size: int, what: str) -> bytes:

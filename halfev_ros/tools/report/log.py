@@ -127,10 +127,8 @@ class Log:
         t: list[int] = []
         v: list[float] = []
         # one message at a time: frame ids of different lengths, another byte order, or
-        # messages the indexes do not list (read_raw reads every record of the chunks)
-        messages = (zip(p.time_ns.tolist(), p.messages(), strict=True) if p.complete else
-                    ((t_ns, raw) for _, _, t_ns, raw in bag.read_raw(self.path, [topic])))
-        for t_ns, raw in messages:
+        # messages the indexes do not list
+        for t_ns, raw in bag.timed_messages(self.path, topic, p):
             value = battery_voltage_from_bytes(raw)
             if value is not None:
                 t.append(t_ns)

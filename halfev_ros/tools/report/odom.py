@@ -44,10 +44,8 @@ def _one_at_a_time(path: str | os.PathLike[str], topic: str,
                    p: bag.Payloads) -> list[tuple[Any, ...]]:
     """``(t_ns, frame_id, child_frame_id, x, v)`` per message, decoded one at a time (frame
     ids that change, messages the indexes do not list, another writer's byte order)."""
-    messages = (zip(p.time_ns.tolist(), p.messages(), strict=True) if p.complete else
-                ((t_ns, data) for _, _, t_ns, data in bag.read_raw(path, [topic])))
     rows: list[tuple[Any, ...]] = []
-    for t_ns, data in messages:
+    for t_ns, data in bag.timed_messages(path, topic, p):
         fields = odometry_from_bytes(data)
         if fields is None:
             return _general_rows(path, topic)
