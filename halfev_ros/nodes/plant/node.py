@@ -124,12 +124,13 @@ class PlantNode(HalfevNode):
         self._held: tuple[int] | None = None   # lockstep pause: the held tick's (Hall code,)
         self.wall_start: float | None = None
         self.pins = ProducerPins(self, self.lockstep, self.guard)
-        self.pins.subscribe(Float64MultiArray, "gates", self.on_gates)
+        # {topic: subscription} of the commands read here (the start waits for their matches)
+        self.sub = {"gates": self.pins.subscribe(Float64MultiArray, "gates", self.on_gates)}
         # a user's commutation node: duty (its tick's input, from current_pi) is read here
         # too, only for its source times (no gates of tick n is older than the n-th duty)
         self.duty_floor = self.lockstep and "commutation" in self.external_roles
         if self.duty_floor:
-            self.pins.subscribe(Float64, "duty", lambda _data: None)
+            self.sub["duty"] = self.pins.subscribe(Float64, "duty", lambda _data: None)
         self.start = None
 
     def activate(self) -> None:

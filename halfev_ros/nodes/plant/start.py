@@ -134,7 +134,9 @@ class StartHandshake:
     def missing_edges(self) -> list[Any]:
         """What the lockstep start still waits for (empty when the graph is complete).
 
-        Own outputs are checked on the writer side (matched readers), the other
+        Own outputs are checked on the writer side (matched readers), the commands
+        read here on the reader side too (matched writers: the graph view can show a
+        user's node's writer before its messages would reach this node), the other
         edges from the graph view, and the managed nodes named in ``wait_for_ready``
         must be active (their writers matched their readers).
         """
@@ -144,6 +146,9 @@ class StartHandshake:
         for name, n_pub, n_sub in self.expected_edges():
             full = name if name.startswith("/") else f"{ns}/{name}"
             pubs = node.count_publishers(full)
+            reading = getattr(node, "sub", {}).get(name)
+            if reading is not None:
+                pubs = min(pubs, reading.get_publisher_count())
             own = node.pub.get(name)
             if own is not None:   # /clock: only reliable readers (not use_sim_time's)
                 subs = (reliable_subscription_count(node, own, full) if name == "/clock"
