@@ -27,9 +27,10 @@ SCENARIO ?= paper_2022
 RUN_BAG ?= bags/$(SCENARIO)_run
 REPORT_DIR ?= report
 TEST_TIMEOUT ?= 300
-# pytest-xdist workers of `make test`: one per core, at most 4 (each runs whole test files,
-# in a ROS domain of its own); 0 runs the tests in the pytest process itself
-TEST_WORKERS ?= $(shell n=$$(nproc 2>/dev/null || echo 1); echo $$(( n > 4 ? 4 : n )))
+# pytest-xdist workers of `make test` (each runs whole test files, in a ROS domain of its
+# own); 0, the default, runs the tests in the pytest process itself: on 2 cores two workers
+# take 13 instead of 22 minutes, but the load makes timing-bound graph tests flaky
+TEST_WORKERS ?= 0
 PYTEST_ARGS ?=
 BENCH_ARGS ?=
 
