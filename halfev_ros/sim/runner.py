@@ -437,8 +437,13 @@ def _law_current_ticks(loop, i_ref, k0, rec):
 
 
 def write_npz(res: Result, path: str | os.PathLike[str], *, current_loop: bool = True) -> None:
-    """The arrays of ``res`` as a compressed ``.npz`` file at ``path`` (``current_loop``
-    False: without the current-loop signals even when the run kept them)."""
+    """The arrays of ``res`` as an ``.npz`` file at ``path`` (``current_loop`` False: without
+    the current-loop signals even when the run kept them).
+
+    Compressed only with the current-loop signals (hall codes and gates shrink several
+    times); the speed-loop float64 arrays alone shrink by under 30 % at ten times the write
+    time (paper_2022: 15.0 MB in 0.05 s against 10.6 MB in 0.6 s).
+    """
     arrays: dict[str, npt.NDArray[Any]] = {
         "t": res.t, "plant_state": res.state, "speed_ref": res.speed_ref,
         "current_ref": res.current_ref, "plant_state_labels": np.array(res.labels)}
@@ -446,4 +451,6 @@ def write_npz(res: Result, path: str | os.PathLike[str], *, current_loop: bool =
     if signals is not None:
         arrays.update(current_t=signals.t, hall=signals.hall.astype(np.uint8),
                       phase_currents=signals.currents, duty=signals.duty, gates=signals.gates)
-    np.savez_compressed(path, **arrays)  # type: ignore[arg-type]  # numpy's stub: allow_pickle
+        np.savez_compressed(path, **arrays)  # type: ignore[arg-type]  # numpy's stub: allow_pickle
+    else:
+        np.savez(path, **arrays)  # type: ignore[arg-type]  # numpy's stub: allow_pickle

@@ -89,8 +89,10 @@ def _parser() -> ToolParser:
                     help="sim time [s] (default: the scenario's)")
     ap.add_argument("--out", default=None,
                     help="output directory (trajectory.npz, summary.json, bag)")
-    ap.add_argument("--format", choices=("npz", "mcap", "both"), default="both",
-                    help="trajectory format (mcap: a rosbag2 MCAP bag in OUT/bag)")
+    ap.add_argument("--format", choices=("npz", "mcap", "both"), default="npz",
+                    help="trajectory format (default npz: OUT/trajectory.npz; mcap: a "
+                         "rosbag2 MCAP bag in OUT/bag, for halfev-report, halfev-replay "
+                         "and halfev-bag; both)")
     signals = ap.add_mutually_exclusive_group()
     signals.add_argument("--current-signals", action="store_true",
                          help="also write the current-loop signals (hall, phase_currents, duty, "
@@ -255,8 +257,8 @@ def write_outputs(res: "Result", s: dict[str, Any], out: str, fmt: str, *,
     """Write the outputs into a staging folder in ``out``, then swap them in as one set
     (``current_loop``: with the current-loop signals, when the run kept them).
 
-    The npz is compressed in a thread of its own while the bag is written: zlib and
-    zstd release the GIL, so the two share the machine's cores.
+    With ``--format both`` the npz is written in a thread of its own while the bag is
+    written: zlib and zstd release the GIL, so the two share the machine's cores.
     """
     with OutputFolder(out, OUTPUTS) as folder, ThreadPoolExecutor(1) as pool:
         npz = None

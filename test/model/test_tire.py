@@ -160,13 +160,23 @@ def test_peak_of_pacejka89_presets(road, fz):
     assert f_num / fz == pytest.approx(mu_closed, rel=1e-12)
     assert s_num == pytest.approx(s_closed, abs=1e-7)     # golden search tolerance 1e-11, flat top
     mu, s = T.peak("pacejka89", road, fz)
-    # peak(): bounded search to 1e-10 in slip; the force is flat at the top, so mu is exact
-    # to ~1e-12 while the slip is only determined to ~1e-6 (sqrt of machine precision).
-    assert mu == pytest.approx(mu_closed, rel=1e-10)
-    assert s == pytest.approx(s_closed, abs=1e-6)
+    # peak() solves the same closed form by bisection (this test: brentq to 1e-14)
+    assert mu == pytest.approx(mu_closed, rel=1e-14)
+    assert s == pytest.approx(s_closed, abs=1e-13)
+    assert T.tire_force(T.TIRE_PACEJKA89, s, fz, T.tire_coefficients("pacejka89", road)) \
+        == pytest.approx(mu * fz, rel=1e-14)
     if road == "dry" and fz == 2000.0:
         # docs/model.md: peak mu about 1.1 at 2 kN, near 10-12 % slip
         assert 1.05 < mu < 1.15 and 0.09 < s < 0.13
+
+
+def test_peak_without_a_closed_form_is_refused_by_name():
+    # C <= 1 never reaches sin = 1; E > 1 bends x - E*(x - atan x) back down
+    for c, e in ((1.0, 0.5), (1.9, 1.2), (1.05, 1.0)):
+        with pytest.raises(ValueError, match="tire: .*peak"):
+            T._magic_peak_x(c, e)
+    with pytest.raises(ValueError, match="normal load > 0"):
+        T.peak("pacejka89", "dry", 0.0)
 
 
 def test_pacejka89_peak_slip_scales_with_the_road_ratio():
@@ -192,10 +202,10 @@ def test_peak_of_bcde_presets(road):
     assert f_num / fz == pytest.approx(d, rel=1e-12)
     assert s_num == pytest.approx(s_closed, abs=1e-7)
     mu, s = T.peak("bcde", road, fz)
-    assert mu == pytest.approx(d, rel=1e-10)
-    assert s == pytest.approx(s_closed, abs=1e-6)
+    assert mu == pytest.approx(d, rel=1e-14)
+    assert s == pytest.approx(s_closed, abs=1e-13)
     # Independent of the load for the constant-coefficient form
-    assert T.peak("bcde", road, 1500.0)[1] == pytest.approx(s_closed, abs=1e-6)
+    assert T.peak("bcde", road, 1500.0)[1] == s
 
 
 def test_known_bcde_peak_slips():
@@ -260,3 +270,28 @@ def test_slip_ratio_is_bounded():
     rng = np.random.default_rng(7)
     for vw, vv in rng.uniform(0.0, 40.0, size=(2000, 2)):
         assert -1.0 <= T.slip_ratio(vw, vv, V_EPS) <= 1.0
+
+
+@pytest.mark.parametrize("model", ["pacejka89", "bcde"])
+@pytest.mark.parametrize("road", ["dry", "wet", "snow", "ice"])
+@pytest.mark.parametrize("share", [0.3, 0.95, -0.6])
+def test_slip_for_force_carries_the_force_below_the_peak(model, road, share):
+    fz = 3100.0
+    mu, s_peak = T.peak(model, road, fz)
+    force = share * mu * fz
+    slip = T.slip_for_force(model, road, fz, force)
+    coeffs = T.tire_coefficients(model, road)
+    mid = T.TIRE_MODELS[model]
+    # independent root (scipy's brentq) on the stable side of the peak
+    lo, hi = (0.0, s_peak) if force > 0 else (-s_peak, 0.0)
+    ref = brentq(lambda s: T.tire_force(mid, s, fz, coeffs) - force, lo, hi, xtol=1e-15)
+    assert slip == pytest.approx(ref, abs=1e-14)
+    assert T.tire_force(mid, slip, fz, coeffs) == pytest.approx(force, rel=1e-12)
+    assert 0 < abs(slip) < s_peak and (slip > 0) == (force > 0)
+
+
+def test_slip_for_force_beyond_the_peak_names_the_road():
+    mu, _ = T.peak("pacejka89", "ice", 3000.0)
+    with pytest.raises(ValueError, match=r"road \(ice\) cannot carry"):
+        T.slip_for_force("pacejka89", "ice", 3000.0, -1.01 * mu * 3000.0)
+    assert T.slip_for_force("bcde", "dry", 3000.0, 0.0) == 0.0

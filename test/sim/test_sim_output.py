@@ -46,7 +46,7 @@ def test_current_loop_signals_are_summarised_by_default_and_written_on_request(t
                         ("none", ["--no-current-signals"])):
         out = tmp_path / name
         assert sim.main(["--scenario", "short_test", "--duration", "0.02", "--out", str(out),
-                         *flags]) == 0
+                         "--format", "both", *flags]) == 0
         capsys.readouterr()
         topics = set(bag.topic_types(out / "bag"))
         with np.load(out / "trajectory.npz") as z:
@@ -63,6 +63,26 @@ def test_current_loop_signals_are_summarised_by_default_and_written_on_request(t
     assert default[2]["peak_phase_current_A"] == current[2]["peak_phase_current_A"] == peak > 0
     assert default[2]["duty_saturation_share"] == current[2]["duty_saturation_share"]
     assert "peak_phase_current_A" not in none[2]
+
+
+def test_default_output_is_the_npz_and_the_bag_is_one_option_away(tmp_path, capsys):
+    """Without --format the run writes trajectory.npz and summary.json (no bag: the same
+    data twice); --format mcap writes the bag alone, its data the npz's."""
+    import numpy as np
+
+    from halfev_ros.io import bag
+    base = ["--scenario", "short_test", "--duration", "0.02", "--out"]
+    assert sim.main([*base, str(tmp_path / "default")]) == 0
+    assert sim.main([*base, str(tmp_path / "mcap"), "--format", "mcap"]) == 0
+    capsys.readouterr()
+    assert sorted(p.name for p in (tmp_path / "default").iterdir()
+                  if not p.name.startswith(".")) == ["summary.json", "trajectory.npz"]
+    assert sorted(p.name for p in (tmp_path / "mcap").iterdir()
+                  if not p.name.startswith(".")) == ["bag", "summary.json"]
+    with np.load(tmp_path / "default" / "trajectory.npz") as z:
+        state = z["plant_state"]
+    rows = bag.read_arrays(tmp_path / "mcap" / "bag", "/plant_state")
+    np.testing.assert_array_equal(rows.data[:state.shape[0]], state)
 
 
 def test_current_signal_options_exclude_each_other(capsys):

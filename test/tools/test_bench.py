@@ -50,8 +50,8 @@ FIGURES = [
     "scale_vehicles_2_ticks_per_s", "scale_vehicles_2_rtf", "scale_vehicles_2_total_ticks_per_s",
     "testing_startup_s", "testing_overhead_s", "testing_beyond_sim_s",
     "recording_cost_ratio", "sim_command_wall_s", "sim_runner_wall_s", "sim_command_overhead",
-    "sim_output_mb", "report_wall_s", "report_vs_sim",
-    "targets_missed", "bench_wall_s",
+    "sim_output_mb", "sim_mcap_command_wall_s", "sim_mcap_output_mb", "report_wall_s",
+    "report_vs_sim", "targets_missed", "bench_wall_s",
 ]
 
 
@@ -118,7 +118,8 @@ def test_quick_tiny_run_prints_every_figure(ros_env):
     assert math.isclose(figures["report_vs_sim"],
                         figures["report_wall_s"] / figures["sim_command_wall_s"], rel_tol=0.02)
     assert 0 < figures["sim_runner_wall_s"] < figures["sim_command_wall_s"]
-    assert figures["sim_output_mb"] > 0
+    # the default output is the npz alone; the bag of --format mcap holds more per row
+    assert 0 < figures["sim_output_mb"] < figures["sim_mcap_output_mb"]
     # a graph of two vehicles runs both: the total is twice the per-vehicle rate
     assert math.isclose(figures["scale_vehicles_2_total_ticks_per_s"],
                         2 * figures["scale_vehicles_2_ticks_per_s"], rel_tol=0.01)

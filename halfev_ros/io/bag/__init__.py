@@ -46,6 +46,7 @@ from halfev_ros.io.bag.reader import (
     read_summary,
     recording_counts,
     scan,
+    sim_run_without_bag,
     topic_types,
 )
 from halfev_ros.io.bag.recover import RecoverResult, recover
@@ -61,6 +62,7 @@ __all__ = [
     "custom_data", "export_csv", "format_info", "format_parameter_changes", "info",
     "mcap_path", "message_definition", "parameter_changes",
     "qos_profile", "read_arrays", "read_messages", "read_metadata", "read_payloads", "read_raw",
-    "read_scenario", "read_summary", "recording_counts", "recover", "scan", "timed_messages",
+    "read_scenario", "read_summary", "recording_counts", "recover", "scan", "sim_run_without_bag",
+    "timed_messages",
     "topic_types", "type_description_hash",
 ]

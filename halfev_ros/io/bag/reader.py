@@ -28,6 +28,18 @@ if TYPE_CHECKING:   # mcap is imported where a bag is read
     from mcap.summary import Summary
 
 
+SIM_OUTPUTS = ("trajectory.npz", "summary.json")   # what halfev-sim writes without a bag
+
+
+def sim_run_without_bag(folder: str) -> str:
+    """A hint ("; ...") when ``folder`` holds a ``halfev-sim`` run written without a bag,
+    else ""."""
+    if all(os.path.isfile(os.path.join(folder, f)) for f in SIM_OUTPUTS):
+        return (f"; {folder!r} holds a halfev-sim run written without a bag (halfev-sim "
+                "--format mcap or --format both writes one into OUT/bag)")
+    return ""
+
+
 def mcap_path(bag: BagPath) -> str:
     """The MCAP file of a bag directory (or ``bag`` itself if it is an ``.mcap`` file)."""
     bag = os.fspath(bag)
@@ -44,7 +56,7 @@ def mcap_path(bag: BagPath) -> str:
         subs = sorted(d for d in os.listdir(bag)
                       if os.path.isfile(os.path.join(bag, d, "metadata.yaml")))
         where = (f"; it holds the bags {', '.join(os.path.join(bag, d) for d in subs)}"
-                 if subs else "")
+                 if subs else sim_run_without_bag(bag))
         raise BagError(f"bag {bag!r} has no .mcap file{where}")
     if len(files) > 1:
         raise BagError(f"bag {bag!r} has {len(files)} storage files; only single-file bags "

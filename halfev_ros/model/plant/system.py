@@ -13,7 +13,6 @@ torque) is sampled from the scenario at every speed-loop tick and held.
 import math
 
 import numpy as np
-from scipy.optimize import brentq
 
 from halfev_ros.model.control.commutation import HIGH_PHASE, LOW_PHASE, hall_bits
 from halfev_ros.model.offline import speed_tick_values
@@ -22,7 +21,7 @@ from halfev_ros.model.plant import layout as L
 from halfev_ros.model.plant.chassis import aero_forces
 from halfev_ros.model.plant.drivetrain import carrier_referred
 from halfev_ros.model.plant.layout import PLANT_STATE_LABELS, THREE_WHEELER_STATE
-from halfev_ros.model.plant.tire import TIRE_MODELS, peak, tire_coefficients, tire_force
+from halfev_ros.model.plant.tire import TIRE_MODELS, peak, slip_for_force, tire_coefficients
 
 
 def pack_params(vals):
@@ -169,19 +168,9 @@ def _half_ev_steady(vals, p, y, speed, road, slope, wind):
     b = np.array([drag + c_rr * n_total + grade,
                   n_total * lr / wheelbase + (h / wheelbase) * c_rr * n_total])
     ftx, fvf = np.linalg.solve(a, b)
-    coeffs = tire_coefficients(vals["tire_model"], road)
-    model = TIRE_MODELS[vals["tire_model"]]
-    mu_peak, slip_peak = peak(vals["tire_model"], road, fvf)
-    if ftx > mu_peak * fvf:
+    if abs(ftx) > peak(vals["tire_model"], road, fvf)[0] * fvf:
         raise ValueError(f"no steady state at {speed:.2f} m/s: the road cannot carry {ftx:.0f} N")
-    if abs(ftx) < 1e-9:
-        lam = 0.0
-    elif ftx > 0:
-        lam = brentq(lambda s: tire_force(model, s, fvf, coeffs) - ftx, 0.0, slip_peak,
-                     xtol=1e-15)
-    else:
-        lam = brentq(lambda s: tire_force(model, s, fvf, coeffs) - ftx, -slip_peak, 0.0,
-                     xtol=1e-15)
+    lam = slip_for_force(vals["tire_model"], road, fvf, ftx)
     vw = _wheel_speed_for_slip(speed, lam)
     w = vw / r
     mrr = p[L.P_MURR] * fvf * r * math.tanh(vw / p[L.P_VRR])
@@ -192,16 +181,7 @@ def _half_ev_steady(vals, p, y, speed, road, slope, wind):
 
 def _slip_for_force(vals, road, fz, force):
     """Slip ratio at which the tire on ``road`` carries ``force`` [N] at load ``fz`` [N]."""
-    coeffs = tire_coefficients(vals["tire_model"], road)
-    model = TIRE_MODELS[vals["tire_model"]]
-    mu_peak, slip_peak = peak(vals["tire_model"], road, fz)
-    if abs(force) > mu_peak * fz:
-        raise ValueError(f"no steady state: the road ({road}) cannot carry {force:.0f} N "
-                         f"at a load of {fz:.0f} N")
-    if abs(force) < 1e-9:
-        return 0.0
-    lo, hi = (0.0, slip_peak) if force > 0 else (-slip_peak, 0.0)
-    return brentq(lambda s: tire_force(model, s, fz, coeffs) - force, lo, hi, xtol=1e-15)
+    return slip_for_force(vals["tire_model"], road, fz, force)
 
 
 def _wheel_speed_for_slip(speed, lam):

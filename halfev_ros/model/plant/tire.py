@@ -108,23 +108,87 @@ def tire_force(model, slip, fz, coeffs):
     return magic_bcde(slip, fz, coeffs)
 
 
+def _bisect_rising(rise, lo, hi):
+    """The root of ``rise``, rising on [lo, hi] (``rise(lo) < 0 <= rise(hi)``), to the
+    last bit: the closest float above which ``rise >= 0``."""
+    while True:
+        mid = 0.5 * (lo + hi)
+        if mid in (lo, hi):
+            return hi
+        if rise(mid) < 0.0:
+            lo = mid
+        else:
+            hi = mid
+
+
+def _magic_peak_x(c, e):
+    """``x = B*slip`` at the Magic Formula's peak: the root of ``(1-E)*x + E*atan(x) =
+    tan(pi/(2C))``, where ``sin(C*atan(...))`` reaches 1 (needs ``C > 1`` and ``E <= 1``,
+    true of every preset: the left side then rises monotonically). Bisection to the last
+    bit: it is run once per road and load, and needs no optimisation library at start-up."""
+    if not (c > 1.0 and e <= 1.0):
+        raise ValueError(f"tire: no closed-form peak for C={c}, E={e} (needs C > 1, E <= 1)")
+    target = math.tan(math.pi / (2.0 * c))
+
+    def rise(x):
+        return (1.0 - e) * x + e * math.atan(x) - target
+
+    lo, hi = 0.0, 1.0
+    while rise(hi) < 0.0:
+        if hi > 1e12:   # E = 1: atan(x) stays below pi/2; C > 1 makes the target smaller
+            raise ValueError(f"tire: the peak of C={c}, E={e} is not reached")
+        lo, hi = hi, 2.0 * hi
+    return _bisect_rising(rise, lo, hi)
+
+
 def peak(model, road, fz):
     """(peak friction coefficient, slip ratio at the peak) of ``model`` on ``road`` at load
-    ``fz`` [N].
+    ``fz`` [N] > 0, on the traction side (slip in (0, 1]).
 
-    Found numerically on the traction side (slip in (0, 1]).
+    Closed form: ``D*sin(C*atan(x - E*(x - atan x)))`` peaks at ``D`` where the sine is 1
+    (``_magic_peak_x``); a peak beyond slip 1 gives the force at slip 1.
     """
-    from scipy.optimize import minimize_scalar
+    if not fz > 0.0:
+        raise ValueError(f"tire: the peak needs a normal load > 0, got {fz} N")
+    coeffs = tire_coefficients(model, road)
+    if model == "bcde":
+        b, c, d, e = coeffs[:N_BCDE]
+        slip = _magic_peak_x(c, e) / b
+        mu = d
+    else:
+        fz_kn = 1e-3 * fz
+        c = coeffs[0]
+        d = (coeffs[1] * fz_kn + coeffs[2]) * fz_kn
+        bb = ((coeffs[3] * fz_kn * fz_kn + coeffs[4] * fz_kn) * math.exp(-coeffs[5] * fz_kn)
+              / (c * d))
+        e = coeffs[6] * fz_kn * fz_kn + coeffs[7] * fz_kn + coeffs[8]
+        slip = _magic_peak_x(c, e) / bb / 100.0   # k = 100*slip, in percent
+        mu = d / fz
+    if slip > 1.0:   # still rising at slip 1: the traction side's largest force is there
+        return tire_force(TIRE_MODELS[model], 1.0, fz, coeffs) / fz, 1.0
+    return float(mu), float(slip)
 
+
+def slip_for_force(model, road, fz, force):
+    """Slip ratio at which the tire of ``model`` on ``road`` carries ``force`` [N] at load
+    ``fz`` [N] (negative: braking), on the stable side of the peak; ValueError naming the
+    road when the force is beyond it. The Magic Formula rises monotonically from slip 0 to
+    the peak (odd in the slip), so bisection finds it to the last bit."""
+    mu_peak, slip_peak = peak(model, road, fz)
+    if abs(force) > mu_peak * fz:
+        raise ValueError(f"no steady state: the road ({road}) cannot carry {force:.0f} N "
+                         f"at a load of {fz:.0f} N")
+    if abs(force) < 1e-9:
+        return 0.0
     coeffs = tire_coefficients(model, road)
     mid = TIRE_MODELS[model]
-    grid = np.linspace(1e-4, 1.0, 2001)
-    forces = np.array([tire_force(mid, s, fz, coeffs) for s in grid])
-    i = int(np.argmax(forces))
-    lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
-    res = minimize_scalar(lambda s: -tire_force(mid, s, fz, coeffs), bounds=(lo, hi),
-                          method="bounded", options={"xatol": 1e-10})
-    return -res.fun / fz, float(res.x)
+    size = abs(force)
+
+    def rise(s):
+        return tire_force(mid, s, fz, coeffs) - size
+
+    slip = _bisect_rising(rise, 0.0, slip_peak)
+    return slip if force > 0 else -slip
 
 
 class Tire:

@@ -4,9 +4,10 @@
 
 ``halfev-sim --scenario S --out DIR`` as a user starts it (a new Python process: imports,
 compiled code loaded from the cache, the run, the outputs written) against the runner's
-own wall time (``wall_time_s`` of its summary.json), the size of what it writes by
-default, and ``halfev-report`` on the bag it wrote against the ``halfev-sim`` command.
-One run each after an untimed warm-up of both (the numba cache is filled).
+own wall time (``wall_time_s`` of its summary.json) and the size of what it writes by
+default (``trajectory.npz``), then ``halfev-report`` on the bag of a ``--format mcap`` run
+against the default ``halfev-sim`` command. One run each after an untimed warm-up of
+both (the numba cache is filled).
 """
 
 import json
@@ -59,7 +60,7 @@ def measure_commands(rep: "Report", scenario: str, vehicle: str | None,
     try:
         warm = os.path.join(tmp, "warm")
         _timed(_command("halfev_ros.tools.sim", "--scenario", scenario, *veh, "--duration",
-                        str(WARM_DURATION), "--out", warm), limit)
+                        str(WARM_DURATION), "--out", warm, "--format", "mcap"), limit)
         _timed(_command("halfev_ros.tools.report", os.path.join(warm, "bag"), "--out",
                         os.path.join(tmp, "warm_report")), limit)
         out = os.path.join(tmp, "sim")
@@ -68,7 +69,12 @@ def measure_commands(rep: "Report", scenario: str, vehicle: str | None,
         with open(os.path.join(out, "summary.json"), encoding="utf-8") as f:
             runner = float(json.load(f)["wall_time_s"])
         size = _size(out)
-        report_wall = _timed(_command("halfev_ros.tools.report", os.path.join(out, "bag"),
+        shutil.rmtree(out)
+        bagged = os.path.join(tmp, "sim_mcap")
+        mcap_wall = _timed(_command("halfev_ros.tools.sim", "--scenario", scenario, *veh,
+                                    "--out", bagged, "--format", "mcap"), limit)
+        bag_size = _size(bagged)
+        report_wall = _timed(_command("halfev_ros.tools.report", os.path.join(bagged, "bag"),
                                       "--out", os.path.join(tmp, "report")), limit)
     except (BenchError, OSError, KeyError, ValueError, subprocess.TimeoutExpired) as exc:
         rep.error("command-line tools", exc)
@@ -76,7 +82,8 @@ def measure_commands(rep: "Report", scenario: str, vehicle: str | None,
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return {"scenario": scenario, "sim_wall_s": sim_wall, "runner_wall_s": runner,
-            "output_bytes": size, "report_wall_s": report_wall}
+            "output_bytes": size, "sim_mcap_wall_s": mcap_wall, "mcap_output_bytes": bag_size,
+            "report_wall_s": report_wall}
 
 
 def section_commands(rep: "Report", figures: dict[str, Any] | None) -> None:
@@ -88,8 +95,11 @@ def section_commands(rep: "Report", figures: dict[str, Any] | None) -> None:
     runner = rep.set("sim_runner_wall_s", figures["runner_wall_s"])
     overhead = rep.set("sim_command_overhead", sim / runner if runner > 0 else float("nan"))
     size = rep.set("sim_output_mb", figures["output_bytes"] / MB)
+    mcap = rep.set("sim_mcap_command_wall_s", figures["sim_mcap_wall_s"])
+    mcap_size = rep.set("sim_mcap_output_mb", figures["mcap_output_bytes"] / MB)
     report = rep.set("report_wall_s", figures["report_wall_s"])
     ratio = rep.set("report_vs_sim", report / sim if sim > 0 else float("nan"))
     rep.line(f"halfev-sim: {sim:.2f} s wall, the runner's own {runner:.2f} s "
              f"({overhead:.2f}x); default output {size:.1f} MB")
+    rep.line(f"halfev-sim --format mcap: {mcap:.2f} s wall, {mcap_size:.1f} MB")
     rep.line(f"halfev-report on that bag: {report:.2f} s wall ({ratio:.2f}x halfev-sim)")

@@ -14,7 +14,8 @@ def check_bag(path: str | os.PathLike[str]) -> str:
     """The bag's MCAP file path; :class:`ReportError` if it is missing, not a bag or truncated."""
     path = os.fspath(path)
     if not os.path.exists(path):
-        raise ReportError(f"bag {path!r}: no such file or directory")
+        raise ReportError(f"bag {path!r}: no such file or directory"
+                          f"{bag.sim_run_without_bag(os.path.dirname(path) or '.')}")
     try:
         mcap = bag.mcap_path(path)
     except bag.BagError as exc:
