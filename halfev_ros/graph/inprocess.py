@@ -65,6 +65,26 @@ def _managed(nodes, roles):
     return out
 
 
+def tapped_topics(namespace: str, vehicles: Sequence[tuple[str, Mapping[str, Any]]]
+                  ) -> list[str]:
+    """Resolved names of the tick topics a recorder in ``namespace`` takes from the publish
+    calls of this process: those whose producer is a node of ours of that vehicle (not a
+    role the user's node plays), and ``/clock`` when a plant of ours publishes it."""
+    from halfev_ros import contract
+    roles: tuple[str, ...] = ()
+    clock = False
+    for ns, params in vehicles:
+        ours = graph_nodes(params)
+        if ns == namespace:
+            roles = ours
+        clock = clock or ("plant" in ours and params["plant"].get("publish_clock", True))
+    prefix = namespace.rstrip("/")
+    out = ["/clock"] if clock else []
+    out += [f"{prefix}/{t.name}" for t in contract.TOPICS + contract.OPTIONAL_TOPICS
+            if t.name in contract.TICK_LOOP and not t.name.startswith("/") and t.source in roles]
+    return out
+
+
 class FailedNode(Protocol):
     """A node that ended its run with a failure (ours, or a user's that says so)."""
 
@@ -91,6 +111,9 @@ class InProcessGraph:
     a managed one (``rclpy.lifecycle.LifecycleNode``, unconfigured; ``user_roles``
     {fully qualified name: role}) is configured and activated in its role's place of the
     bring-up, and :meth:`take_down_user` deactivates, cleans up and shuts it down.
+    ``tap_recording``: the recorders take the tick topics of our nodes from their publish
+    calls (:func:`tapped_topics`; the same bag, without a DDS reader per topic); False:
+    through DDS readers, as a recorder in its own process does.
     """
 
     def _check_stop(self):
@@ -101,7 +124,8 @@ class InProcessGraph:
                  record_params: Iterable[tuple[str, Mapping[str, Any]]] | None = None,
                  context: Context | None = None, external: ExternalNodes | None = None,
                  user_nodes: Iterable[Node] = (),
-                 user_roles: Mapping[str, str] | None = None) -> None:
+                 user_roles: Mapping[str, str] | None = None, *,
+                 tap_recording: bool = True) -> None:
         import rclpy
         from rclpy.experimental import EventsExecutor
         from rclpy.task import Future
@@ -122,13 +146,15 @@ class InProcessGraph:
                 done: Any = getattr(node, "done", None)   # a LawNode's Future
                 if hasattr(done, "add_done_callback"):
                     done.add_done_callback(self._node_done)
+            vehicles = list(vehicles)
             self._add_vehicles(vehicles)
-            self._add_recorders(record_params or ())
+            self._add_recorders(record_params or (), vehicles if tap_recording else ())
             share_clock_subscription(self.nodes + self.recorders)   # one /clock reader
             if external:   # the user's nodes in the roles left out (graph.external)
                 external.wait(self._check_stop)
             bring_up_in_process(self.nodes, external.managed if external else None,
                                 self.user_managed)
+            self._check_taps()
         except Exception:
             self.shutdown()
             raise
@@ -154,14 +180,30 @@ class InProcessGraph:
                     self.plants.append(node)
                 self.executor.add_node(node)
 
-    def _add_recorders(self, record_params):
+    def _add_recorders(self, record_params, vehicles):
+        """The recorders, each a tap (:mod:`halfev_ros.nodes.tap`) on the tick topics that
+        our nodes publish in this process (:func:`tapped_topics`), installed before the
+        bring-up configures the nodes and makes their publish functions."""
         if not record_params:
             return
+        from halfev_ros.nodes import tap
         from halfev_ros.nodes.recorder import Recorder
         for ns, rp in record_params:
-            rec = Recorder(namespace=ns, context=self.context, parameter_overrides=_overrides(rp))
+            topics = tapped_topics(ns, vehicles)
+            rec = Recorder(namespace=ns, context=self.context, parameter_overrides=_overrides(rp),
+                           tap_topics=topics)
             self.recorders.append(rec)
+            if topics:
+                tap.install(rec)
             self.executor.add_node(rec)
+
+    def _check_taps(self):
+        """Every tapped topic is fed by a publish function (else it would go unrecorded)."""
+        for rec in self.recorders:
+            lost = rec.untapped()
+            if lost:
+                raise RuntimeError(f"recorder {rec.get_fully_qualified_name()}: no publisher "
+                                   f"of this process feeds {', '.join(lost)}")
 
     def take_down_user(self) -> list[str]:
         """Deactivate, clean up and shut down the user's managed nodes (once); one line per
@@ -279,8 +321,10 @@ class InProcessGraph:
             last = counts
 
     def shutdown(self) -> None:
+        from halfev_ros.nodes import tap
         for rec in self.recorders:
             rec.close()
+            tap.remove(rec)
         for node in getattr(self, "nodes", []) + getattr(self, "recorders", []):
             try:
                 if self.executor is not None:

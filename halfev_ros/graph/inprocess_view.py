@@ -57,6 +57,10 @@ class InProcessView:
             self._tapped.add(topic)
         return made
 
+    def records(self, topic: str) -> bool:
+        """False: a live view is no reader the lockstep waits for (the Tap protocol)."""
+        return False
+
     def _make_sink(self, topic: str) -> Sink | None:
         type_name, loop = self._loops.get(topic, (None, "event"))
         if loop == "event":

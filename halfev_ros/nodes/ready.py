@@ -20,6 +20,7 @@ from rclpy.publisher import Publisher
 
 from halfev_ros import contract
 from halfev_ros.config.params import Spec, timeout_spec
+from halfev_ros.nodes import tap
 from halfev_ros.nodes.base import TransitionError
 from halfev_ros.nodes.parameters import mode_spec
 from halfev_ros.nodes.parameters import timeout_spec as input_timeout_spec
@@ -63,9 +64,10 @@ class OutputsMatched:
 
     def missing(self) -> dict[str, tuple[int, int]]:
         """{topic: (matched readers, expected)} of the outputs still short of readers."""
-        return {topic: (pub.get_subscription_count(), self.expected[topic])
-                for topic, pub in self.publishers.items()
-                if pub.get_subscription_count() < self.expected[topic]}
+        matched = {topic: pub.get_subscription_count() + tap.readers(pub.topic_name)
+                   for topic, pub in self.publishers.items()}   # tap: a recorder in-process
+        return {topic: (n, self.expected[topic]) for topic, n in matched.items()
+                if n < self.expected[topic]}
 
     def _named(self, topic: str) -> list[str]:
         return [f"{r} (yours)" if r in self.external else r for r in self.readers(topic)]

@@ -29,7 +29,7 @@ pytestmark = pytest.mark.graph  # every test here starts ROS nodes or processes
 
 
 def _run_graph(tmp_path, rclpy_context, scenario="short_test", duration=0.2, namespaces=("/",),
-               overrides=None, name="bag"):
+               overrides=None, name="bag", tap_recording=True):
     sc = Scenario.load(scenario)
     cfg = load_config(sc.vehicle, overrides)
     vehicles = [(ns, node_parameters(cfg, sc, duration=duration, record=True,
@@ -38,8 +38,14 @@ def _run_graph(tmp_path, rclpy_context, scenario="short_test", duration=0.2, nam
     outs = [str(tmp_path / f"{name}_{i}") for i in range(len(namespaces))]
     recs = [(ns, recorder_parameters(cfg, sc, out))
             for ns, out in zip(namespaces, outs, strict=True)]
-    graph = InProcessGraph(vehicles, recs, context=rclpy_context)
+    graph = InProcessGraph(vehicles, recs, context=rclpy_context, tap_recording=tap_recording)
     try:
+        if tap_recording:   # no reliable DDS reader of the recorder on a tick topic of ours
+            from rclpy.qos import ReliabilityPolicy
+            for rec in graph.recorders:
+                read = {sub.topic_name for sub in rec.subscriptions
+                        if sub.qos_profile.reliability == ReliabilityPolicy.RELIABLE}
+                assert not read & set(rec.tapped) and "/clock" in rec.tapped, read
         failed = graph.spin(wall_limit=240)
         assert not failed, [n.failure for n in failed]
         stats = [r.stats() for r in graph.recorders]
@@ -172,6 +178,41 @@ def test_two_runs_identical_and_two_vehicles_do_not_cross_talk(tmp_path, rclpy_c
     check_odometry([m for _, m in msgs["/car1/odom"]], column["position"],
                    column["vehicle_speed"], "car1/")
     assert "/clock" in bag.topic_types(outs[0])
+
+
+def _per_topic(out):
+    """{topic: [(log time, bytes)]} of a bag, in its order."""
+    got = {}
+    for topic, _, t_ns, data in bag.read_raw(out):
+        got.setdefault(topic, []).append((t_ns, bytes(data)))
+    return got
+
+
+def test_recording_from_the_publish_calls_equals_recording_through_dds(tmp_path, rclpy_context):
+    """In one process the recorders take our nodes' tick topics from their publish calls
+    (nodes.tap); the bags of two vehicles are those of DDS readers, message for message,
+    with the same counts (received, written, published) and metadata."""
+    names = ("/tap1", "/tap2")
+    _, _, tapped, stats = _run_graph(tmp_path, rclpy_context, duration=0.05, namespaces=names,
+                                     name="tapped")
+    _, _, dds, dds_stats = _run_graph(tmp_path, rclpy_context, duration=0.05, namespaces=names,
+                                      name="dds", tap_recording=False)
+    for ns, a, b, sa, sb in zip(names, tapped, dds, stats, dds_stats, strict=True):
+        got, ref = _per_topic(a), _per_topic(b)
+        assert sorted(got) == sorted(ref)
+        for topic in ref:
+            if topic in ("/diagnostics", "/parameter_events"):
+                continue   # wall-clock stamps and levels: not a tick topic's bytes
+            assert got[topic] == ref[topic], topic
+        def ticks(counts):
+            return {t: c for t, c in counts.items()
+                    if t not in ("/diagnostics", "/parameter_events")}
+        assert ticks(sa) == ticks(sb)
+        assert len(got["/clock"]) == 50 and len(got[f"{ns}/hall"]) == 500
+        assert bag.custom_data(a) == bag.custom_data(b)
+        counts = bag.recording_counts(a)
+        assert ticks(counts) == ticks(bag.recording_counts(b))
+        assert counts[f"{ns}/hall"] == {"received": 500, "written": 500, "published": 500}
 
 
 def test_runtime_parameter_validation(rclpy_context):

@@ -62,7 +62,9 @@ if mode == "stall":
     while True:
         time.sleep(1.0)    # (after SIGCONT) never takes a message again
 pub = node.create_publisher(types[topic], topic, qos)
-while pub.get_subscription_count() < 2 and time.monotonic() < end:   # the node and the recorder
+# the node (the recorder in the graph's process takes our nodes' tick topics from their
+# publish calls, nodes.tap: no reader of its own)
+while pub.get_subscription_count() < 1 and time.monotonic() < end:
     time.sleep(0.002)
 from halfev_ros.io.cdr import topics as T
 data = {"gates": T.gates_bytes(0.8, 0.0, 0.0, 0.0, 0.8, 0.0), "nan": T.duty_bytes(float("nan")),
@@ -136,7 +138,9 @@ def test_foreign_publisher_is_rejected_and_the_run_stays_identical(
         assert not failed, [n.failure for n in failed]
         assert consumer.guard.dropped["foreign"][topic] == count
         assert consumer.guard.rejected == {}
-        assert graph.recorders[0].drops.get("foreign", topic) == count
+        # the recorder takes the topic from our producer's publish calls: never the attacker's
+        rec = graph.recorders[0]
+        assert f"/{topic}" in rec.tapped and rec.drops.get("foreign", topic) == 0
         notes = "\n".join(graph.notes())
         assert f"{count} '{topic}' message(s) from a foreign publisher" in notes
         assert f"/{name}" in notes   # named: what came from whom
@@ -226,7 +230,9 @@ def test_a_reader_stalled_past_the_limit_stops_the_run_naming_it(
                                             output_timeout=1.0)
     assert failed
     text = " ".join(n.failure for n in failed)
-    assert "stalled" in text and "output_timeout" in text and "/recorder" in text
+    # the readers of the topic: the graph's (the recorder takes it from the publish calls)
+    assert "stalled" in text and "output_timeout" in text and "/current_pi" in text
+    assert "/recorder" not in text
     # the stopped process by its node name; when that name has not reached this graph
     # (seen after another stopped reader was killed), by its reader's gid
     assert f"/{name}" in text or "a node of unknown name (gid " in text, text

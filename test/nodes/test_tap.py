@@ -52,13 +52,24 @@ def test_a_tapped_publish_hands_each_message_on_after_publishing_it(rclpy_contex
     node.destroy_node()
 
 
-def test_one_tap_at_a_time():
-    first, second = _Keep(set()), _Keep(set())
-    tap.install(first)
+def test_several_taps_each_get_what_they_want_and_count_as_readers_if_they_record(
+        rclpy_context):
+    node = _node(rclpy_context)
+    view, recorder = _Keep({"/tap/vehicle_speed"}), _Keep({"/tap/vehicle_speed", "/tap/hall"})
+    recorder.records = lambda topic: topic in recorder.wanted
+    view.records = lambda topic: False   # a live view is no reader the lockstep waits for
+    tap.install(view)
+    tap.install(recorder)
+    tap.install(view)   # the same one again: once
     try:
-        tap.install(first)   # the same one again: fine
-        with pytest.raises(RuntimeError, match="installed already"):
-            tap.install(second)
+        assert tap.readers("/tap/vehicle_speed") == 1 and tap.readers("/tap/hall") == 1
+        assert tap.readers("/tap/wheel_speed") == 0
+        pub = node.create_publisher(Float64, "vehicle_speed", 10)
+        held_publish(node, pub, "vehicle_speed")(float64_bytes(4.0))
     finally:
-        tap.remove(first)
-    assert tap.sink_for("/x") is None
+        tap.remove(view)
+        tap.remove(recorder)
+    sent = [("/tap/vehicle_speed", float64_bytes(4.0))]
+    assert view.got == sent and recorder.got == sent
+    assert tap.sink_for("/tap/vehicle_speed") is None and tap.readers("/tap/hall") == 0
+    node.destroy_node()

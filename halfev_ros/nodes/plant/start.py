@@ -23,6 +23,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from halfev_ros import contract
+from halfev_ros.nodes import tap
 from halfev_ros.nodes.qos import reliable_subscription_count
 
 CONTROLLERS = ("driver", "speed_pi", "current_pi", "commutation")
@@ -155,6 +156,7 @@ class StartHandshake:
                         else own.get_subscription_count())
             else:
                 subs = node.count_subscribers(full)
+            subs += tap.readers(full)   # a recorder of this process on the publish calls
             if own is not None and name == "wheel_state" and "driver" in self.external:
                 # an external driver may read the ticks or not: every reader shown is waited for
                 n_sub = max(n_sub, node.count_subscribers(full))

@@ -9,7 +9,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from typing import Any
 
 import rclpy
@@ -61,10 +61,20 @@ def _contract_type(base_name):
 
 
 class Recorder(Node):
-    """Record topics to ``output`` (a new bag directory); see the package docstring."""
+    """Record topics to ``output`` (a new bag directory); see the package docstring.
 
-    def __init__(self, **kwargs: Any) -> None:
+    ``tap_topics``: resolved names of tick topics that nodes of this process publish; the
+    recorder takes them from their publish calls as a :class:`halfev_ros.nodes.tap.Tap`
+    (install it before the nodes are configured) instead of DDS readers, each message as
+    published, stamped and counted the same way (a DDS reader costs its writer about
+    15 us a message). The other topics come through DDS subscriptions.
+    """
+
+    def __init__(self, *, tap_topics: Collection[str] = (), **kwargs: Any) -> None:
         super().__init__("recorder", **kwargs)
+        self._tap_topics = frozenset(tap_topics)
+        self._tap_sinks: dict[str, Any] = {}   # resolved name -> its callback (tapped topics)
+        self.tapped: set[str] = set()          # the tapped topics a publish function feeds
         recorder_params.declare(self)
         p = recorder_params.read(self)
         self._start_ns = int(round(p["start_time"] * NS_PER_S))
@@ -99,6 +109,9 @@ class Recorder(Node):
         # the default list takes an optional topic (traction_ref) once its publisher appears:
         # a recorder started by hand knows nothing of the graph's options
         self._optional = [] if p["topics"] else [t.name for t in contract.OPTIONAL_TOPICS]
+        for name in [n for n in self._optional if self.resolve_topic_name(n) in self._tap_topics]:
+            self._optional.remove(name)   # a node of this process publishes it: taken now
+            self._subscribe(name, None)
         # steady clock: under use_sim_time the node clock stops with the plant, and chunks
         # must still close (bounded loss of a killed recorder) and the graph be re-scanned
         self._timer = self.create_timer(min(0.1, p["chunk_interval"] / 2), self._on_timer,
@@ -202,10 +215,31 @@ class Recorder(Node):
         events = SubscriptionEventCallbacks(message_lost=on_lost)
         callback = self._callback(base, stats)
         self._bases[resolved] = base   # for stats() after the node is gone
+        if resolved in self._tap_topics and base in contract.TICK_LOOP:
+            self._tap_sinks[resolved] = callback   # fed by the publish calls (sink())
+            return
         if base in contract.TICK_LOOP:
             callback = self._pins.callback(base, contract.TOPIC_BY_NAME[base].source, callback)
         self._subs.append(self.create_subscription(
             msg_type, resolved, callback, LOCKSTEP_QOS, raw=True, event_callbacks=events))
+
+    # -- the tap (nodes.tap): tick topics published in this process -----------------
+    def sink(self, topic: str) -> Any:
+        """The callback of a tapped topic (``topic`` resolved), None for the others."""
+        callback = self._tap_sinks.get(topic)
+        if callback is not None:
+            self.tapped.add(topic)
+        return callback
+
+    def records(self, topic: str) -> bool:
+        """Whether this recorder reads ``topic`` through the tap (a reader the lockstep
+        start and the controllers' activation count)."""
+        return topic in self._tap_sinks
+
+    def untapped(self) -> list[str]:
+        """Tapped topics no publish function of this process feeds (nothing would record
+        them): resolved names."""
+        return sorted(set(self._tap_sinks) - self.tapped)
 
     def _scan_graph(self):
         self._last_scan = time.monotonic()
@@ -273,7 +307,10 @@ class Recorder(Node):
             out[name] = {"type": s.type, "received": s.received, "written": written.get(name, 0),
                          "lost": s.lost}
             base = self._bases.get(name)
-            if base is not None and base in self._pins.first_seq:
+            if name in self._tap_sinks:
+                if s.received:   # handed on by each publish call: every one (as a reader's)
+                    out[name]["published"] = s.received
+            elif base is not None and base in self._pins.first_seq:
                 out[name]["published"] = (self._pins.first_seq[base] - 1 + s.received
                                           + self.drops.get("lost", base))
             foreign = ((self.drops.get("foreign", base) if base is not None else 0)
