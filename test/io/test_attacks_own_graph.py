@@ -95,6 +95,7 @@ def test_foreign_parameter_events_diagnostics_and_clock_are_not_taken(tmp_path, 
             foreign_clock = sum(n.guard.dropped.get("foreign", {}).get("/clock", 0)
                                 for n in nodes.values())
             stats = rec.stats()
+            tapped = set(rec.tapped)
         finally:
             graph.shutdown()
     finally:
@@ -106,7 +107,9 @@ def test_foreign_parameter_events_diagnostics_and_clock_are_not_taken(tmp_path, 
     # the recorder took none of it, counted it as foreign
     assert stats["/parameter_events"].get("foreign", 0) > 0, stats["/parameter_events"]
     assert stats["/diagnostics"].get("foreign", 0) > 0, stats["/diagnostics"]
-    assert stats["/clock"].get("foreign", 0) > 0, stats["/clock"]
+    # /clock: the recorder takes it from the plant's publish calls (nodes.tap), so the
+    # attacker's never reach it (the nodes above dropped them as foreign)
+    assert "/clock" in tapped and stats["/clock"].get("foreign", 0) == 0, stats["/clock"]
     from msgchecks import rosbags_messages
     got = rosbags_messages(out, ["/parameter_events", "/clock"])
     changed = [(m.node, p.name, p.value.double_value) for _, m in got["/parameter_events"]

@@ -94,6 +94,9 @@ def test_two_recovers_at_once_keep_the_original(tmp_path, trial):
 
 
 class _Unmatched:
+    """A publisher of /ev/duty that no reader matches (nor a tap in this process)."""
+    topic_name = "/ev/duty"
+
     def get_subscription_count(self):
         return 0
 
