@@ -81,7 +81,7 @@ def tapped_topics(namespace: str, vehicles: Sequence[tuple[str, Mapping[str, Any
     prefix = namespace.rstrip("/")
     out = ["/clock"] if clock else []
     out += [f"{prefix}/{t.name}" for t in contract.TOPICS + contract.OPTIONAL_TOPICS
-            if t.name in contract.TICK_LOOP and not t.name.startswith("/") and t.source in roles]
+            if not t.name.startswith("/") and t.source in roles]   # every one a tick topic
     return out
 
 
@@ -148,7 +148,7 @@ class InProcessGraph:
                     done.add_done_callback(self._node_done)
             vehicles = list(vehicles)
             self._add_vehicles(vehicles)
-            self._add_recorders(record_params or (), vehicles if tap_recording else ())
+            self._add_recorders(record_params or (), vehicles, tap_recording)
             share_clock_subscription(self.nodes + self.recorders)   # one /clock reader
             if external:   # the user's nodes in the roles left out (graph.external)
                 external.wait(self._check_stop)
@@ -180,16 +180,16 @@ class InProcessGraph:
                     self.plants.append(node)
                 self.executor.add_node(node)
 
-    def _add_recorders(self, record_params, vehicles):
-        """The recorders, each a tap (:mod:`halfev_ros.nodes.tap`) on the tick topics that
-        our nodes publish in this process (:func:`tapped_topics`), installed before the
-        bring-up configures the nodes and makes their publish functions."""
+    def _add_recorders(self, record_params, vehicles, tapping):
+        """The recorders; ``tapping``: each a tap (:mod:`halfev_ros.nodes.tap`) on the tick
+        topics that our nodes publish in this process (:func:`tapped_topics`), installed
+        before the bring-up configures the nodes and makes their publish functions."""
         if not record_params:
             return
         from halfev_ros.nodes import tap
         from halfev_ros.nodes.recorder import Recorder
         for ns, rp in record_params:
-            topics = tapped_topics(ns, vehicles)
+            topics = tapped_topics(ns, vehicles) if tapping else []
             rec = Recorder(namespace=ns, context=self.context, parameter_overrides=_overrides(rp),
                            tap_topics=topics)
             self.recorders.append(rec)

@@ -179,11 +179,6 @@ def _half_ev_steady(vals, p, y, speed, road, slope, wind):
     return w, te
 
 
-def _slip_for_force(vals, road, fz, force):
-    """Slip ratio at which the tire on ``road`` carries ``force`` [N] at load ``fz`` [N]."""
-    return slip_for_force(vals["tire_model"], road, fz, force)
-
-
 def _wheel_speed_for_slip(speed, lam):
     """Wheel circumferential speed [m/s] at vehicle speed ``speed`` [m/s] and slip ``lam``
     (lambda = (Vw - V)/max(Vw, V): traction Vw = V/(1 - lambda), braking Vw = V*(1 + lambda))."""
@@ -210,13 +205,13 @@ def _three_wheeler_steady(vals, p, y, speed, road, slope, wind):
     # the front force depends on the front wheel speed through tanh: iterate to a fixed point
     fxf = -mu * fzf * math.tanh(speed / vrr)
     for _ in range(50):
-        vf = _wheel_speed_for_slip(speed, _slip_for_force(vals, road, fzf, fxf))
+        vf = _wheel_speed_for_slip(speed, slip_for_force(vals["tire_model"], road, fzf, fxf))
         new = -mu * fzf * math.tanh(vf / vrr)
         if abs(new - fxf) <= 1e-13 * max(fzf, 1.0):
             break
         fxf = new
     fxr = 0.5 * (ground - fxf)
-    vr = _wheel_speed_for_slip(speed, _slip_for_force(vals, road, fzr, fxr))
+    vr = _wheel_speed_for_slip(speed, slip_for_force(vals["tire_model"], road, fzr, fxr))
     w = vr / r
     mrr = mu * fzr * r * math.tanh(vr / vrr)
     te = 2.0 * (r * fxr + mrr) + p[L.P_B] * w

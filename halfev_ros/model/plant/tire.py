@@ -79,14 +79,20 @@ def pacejka89(slip, fz, b):
     ``b`` = b0..b8 (module docstring, docs/model.md sec. 3). No force without load."""
     if fz <= 0.0:
         return 0.0
+    c, d, bb, e = pacejka89_cdbe(fz, b)
+    bk = bb * (100.0 * slip)   # B*k, k = 100*slip [%]
+    return d * math.sin(c * math.atan(bk - e * (bk - math.atan(bk))))
+
+
+@njit(cache=True, error_model="numpy")
+def pacejka89_cdbe(fz, b):
+    """Pacejka '89 (C, D [N], B [1/%], E) at normal load ``fz`` [N] > 0 from b0..b8."""
     fz_kn = 1e-3 * fz
-    k = 100.0 * slip
     c = b[0]
     d = (b[1] * fz_kn + b[2]) * fz_kn
     bb = (b[3] * fz_kn * fz_kn + b[4] * fz_kn) * math.exp(-b[5] * fz_kn) / (c * d)
     e = b[6] * fz_kn * fz_kn + b[7] * fz_kn + b[8]
-    bk = bb * k
-    return d * math.sin(c * math.atan(bk - e * (bk - math.atan(bk))))
+    return c, d, bb, e
 
 
 @njit(cache=True, error_model="numpy")
@@ -156,12 +162,7 @@ def peak(model, road, fz):
         slip = _magic_peak_x(c, e) / b
         mu = d
     else:
-        fz_kn = 1e-3 * fz
-        c = coeffs[0]
-        d = (coeffs[1] * fz_kn + coeffs[2]) * fz_kn
-        bb = ((coeffs[3] * fz_kn * fz_kn + coeffs[4] * fz_kn) * math.exp(-coeffs[5] * fz_kn)
-              / (c * d))
-        e = coeffs[6] * fz_kn * fz_kn + coeffs[7] * fz_kn + coeffs[8]
+        c, d, bb, e = pacejka89_cdbe(fz, coeffs)
         slip = _magic_peak_x(c, e) / bb / 100.0   # k = 100*slip, in percent
         mu = d / fz
     if slip > 1.0:   # still rising at slip 1: the traction side's largest force is there
