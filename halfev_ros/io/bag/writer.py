@@ -299,8 +299,11 @@ class McapWriter:
         self._seq[cid] = seq0 + len(times)
         return recs.tobytes()
 
-    def write_batch(self, cid: int, log_times: npt.ArrayLike, payloads: npt.ArrayLike) -> None:
-        """Append many messages of one channel: ``payloads`` is an ``(n, size)`` uint8 array."""
+    def write_batch(self, cid: int, log_times: npt.ArrayLike, payloads: npt.ArrayLike,
+                    wall_start: float | None = None) -> None:
+        """Append many messages of one channel: ``payloads`` is an ``(n, size)`` uint8 array;
+        ``wall_start``: the monotonic time [s] the first of them arrived, for the open chunk's
+        age when it starts with them (now when None)."""
         log_times = np.ascontiguousarray(log_times, dtype=np.uint64).reshape(-1)
         payloads = np.ascontiguousarray(payloads, dtype=np.uint8)
         n = log_times.shape[0]
@@ -314,7 +317,7 @@ class McapWriter:
             chunk = self._chunk
             if chunk.wall_start is None:
                 chunk.message_start_time = chunk.message_end_time = int(log_times[done])
-                chunk.wall_start = time.monotonic()
+                chunk.wall_start = time.monotonic() if wall_start is None else wall_start
             room = max(1, (self.chunk_size - len(chunk.buf)) // rec_size)
             # Messages still inside the chunk's log-time span.
             limit = chunk.message_start_time + self._span_ns
@@ -497,6 +500,11 @@ class BagWriter:
         """The unchecked per-message write ``f(channel_id, log_time_ns: int, data: bytes)``
         for hot loops; ``channel_id`` is what :meth:`add_topic` returned."""
         return self._mcap.write
+
+    def fast_batch_writer(self) -> Callable[..., None]:
+        """The unchecked batch write ``f(channel_id, log_times_ns, payloads, wall_start)``
+        of :meth:`write_batch` (``wall_start``: see :meth:`McapWriter.write_batch`)."""
+        return self._mcap.write_batch
 
     def counts(self) -> dict[str, int]:
         """Messages written so far, per topic name (without those a storage error lost)."""

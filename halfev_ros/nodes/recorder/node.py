@@ -2,6 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """The recorder node: subscriptions, graph scans, the bag's summary (see the package)."""
 
+import contextlib
 import json
 import os
 import re
@@ -40,6 +41,7 @@ from halfev_ros.nodes.recorder.stamping import (
     clock_callback,
     tick_callback,
 )
+from halfev_ros.nodes.recorder.tapbuffer import TapBuffer
 from halfev_ros.nodes.recorder.writing import BagSink
 
 # The contract's lockstep QoS: nothing may be dropped between producer and recorder.
@@ -74,6 +76,8 @@ class Recorder(Node):
         super().__init__("recorder", **kwargs)
         self._tap_topics = frozenset(tap_topics)
         self._tap_sinks: dict[str, Any] = {}   # resolved name -> its callback (tapped topics)
+        self._tap_buffers: dict[str, TapBuffer] = {}   # those held for batch writes
+        self._tap_wall = time.monotonic()      # the last flush of the buffers
         self.tapped: set[str] = set()          # the tapped topics a publish function feeds
         recorder_params.declare(self)
         p = recorder_params.read(self)
@@ -216,6 +220,12 @@ class Recorder(Node):
         callback = self._callback(base, stats)
         self._bases[resolved] = base   # for stats() after the node is gone
         if resolved in self._tap_topics and base in contract.TICK_LOOP:
+            if self._log_time == "count":   # held and written in batches (tapbuffer)
+                buffer = TapBuffer(stats, self._start_ns, self._rates[contract.TICK_LOOP[base]],
+                                   self._sink.write_batch_function(),
+                                   self._sink.write_function())
+                self._tap_buffers[resolved] = buffer
+                callback = buffer.sink()
             self._tap_sinks[resolved] = callback   # fed by the publish calls (sink())
             return
         if base in contract.TICK_LOOP:
@@ -265,6 +275,7 @@ class Recorder(Node):
     def _on_timer(self):
         if self.closed:
             return
+        self._flush_taps()
         if self._writer.error is not None:
             self._storage_failed(self._writer.error)
             return
@@ -275,6 +286,16 @@ class Recorder(Node):
         if (self._regex or self._pending or self._optional) and \
                 time.monotonic() - self._last_scan >= self._rescan_period:
             self._scan_graph()
+
+    def _flush_taps(self):
+        """Write the tapped topics' held messages (node thread)."""
+        if not self._tap_buffers:
+            return
+        wall_start, self._tap_wall = self._tap_wall, time.monotonic()
+        # an error is kept as the writer's: _storage_failed reports it
+        with contextlib.suppress(bag.BagError):
+            for buffer in self._tap_buffers.values():
+                buffer.flush(wall_start)
 
     def _on_run_end(self):
         self.run_ended = True   # main() stops spinning and closes the bag
@@ -304,12 +325,13 @@ class Recorder(Node):
         written = self._final_counts if self.closed else self._writer.counts()
         out = {}
         for name, s in self._topics.items():
-            out[name] = {"type": s.type, "received": s.received, "written": written.get(name, 0),
-                         "lost": s.lost}
+            held = self._tap_buffers[name].held() if name in self._tap_buffers else 0
+            out[name] = {"type": s.type, "received": s.received + held,
+                         "written": written.get(name, 0), "lost": s.lost}
             base = self._bases.get(name)
             if name in self._tap_sinks:
-                if s.received:   # handed on by each publish call: every one (as a reader's)
-                    out[name]["published"] = s.received
+                if out[name]["received"]:   # every publish call hands it on (as to a reader)
+                    out[name]["published"] = out[name]["received"]
             elif base is not None and base in self._pins.first_seq:
                 out[name]["published"] = (self._pins.first_seq[base] - 1 + s.received
                                           + self.drops.get("lost", base))
@@ -328,6 +350,9 @@ class Recorder(Node):
             if self.closed:
                 return
             self.closed = True
+        for buffer in self._tap_buffers.values():
+            buffer.close()
+        self._flush_taps()
         self._sink.stop()
         self._final_counts = self._writer.counts()
         try:
