@@ -11,6 +11,7 @@ import io
 import json
 import math
 import os
+import platform
 
 import numpy as np
 import pytest
@@ -164,6 +165,38 @@ def test_a_point_that_kills_its_worker_is_a_failed_row(tmp_path, monkeypatch, pe
     assert rows[60.0]["status"] == "failed" and "KilledWorker" in rows[60.0]["error"]
     assert math.isnan(rows[60.0]["peak_slip"])
     assert sorted(read_results(out)["status"]) == ["failed", "ok"]
+
+
+def _faults_of_points(tasks, scenario):
+    """Minor page faults of the last of two passes over ``tasks`` in this thread (a worker)."""
+    import resource
+
+    from halfev_ros.sim.sweep.point import run_point
+    for _ in range(2):
+        before = resource.getrusage(resource.RUSAGE_THREAD).ru_minflt
+        for task in tasks:
+            run_point(task, scenario)
+    return os.environ.get("MALLOC_TRIM_THRESHOLD_"), \
+        resource.getrusage(resource.RUSAGE_THREAD).ru_minflt - before
+
+
+@pytest.mark.graph
+@pytest.mark.skipif(platform.libc_ver()[0] != "glibc", reason="glibc's malloc tunables")
+def test_a_worker_runs_points_without_mapping_their_arrays_anew(tmp_path, monkeypatch):
+    """Dask starts its workers with MALLOC_TRIM_THRESHOLD_=65536, which fixes glibc's mmap
+    threshold: every larger numpy array of a point was mapped and its pages faulted in
+    anew (about 490 faults a short_test point). The sweep's cluster drops the variable."""
+    from halfev_ros.sim.sweep.point import PointTask
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
+    spec = parse_spec({"base": {"scenario": "short_test"},
+                       "grid": {"speed_pi.kp": [40.0, 50.0, 60.0]}}, "faults")
+    plan = prepare(spec, str(tmp_path / "out"))
+    tasks = [PointTask(p.hash, p.config, spec.duration, (), 0.5) for p in plan.points]
+    with dask_client(workers=1) as client:
+        trim, faults = client.submit(_faults_of_points, tasks, spec.scenario,
+                                     pure=False).result()
+    assert trim is None
+    assert faults < 20 * len(tasks), f"{faults} page faults for {len(tasks)} warm points"
 
 
 @pytest.mark.parametrize("data, words", [

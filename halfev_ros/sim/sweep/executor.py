@@ -121,6 +121,19 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
+# The local cluster's settings for compute-only points:
+# - the workers' statistical profiler samples every thread's stack every 10 ms (one
+#   comparison with halfev-sweep bench, one worker, gave 14 % -> 8 % overhead against the
+#   same point run bare; repeated runs scatter by +-5 %);
+# - Dask starts its workers with MALLOC_TRIM_THRESHOLD_=65536, which also fixes glibc's
+#   mmap threshold: each point's larger numpy arrays are mapped and unmapped anew, about 490
+#   page faults a short_test point on a worker against none without it (a few ms of its
+#   about 60 ms, within the scatter of CPU time a point here). None drops the variable;
+#   one the user set is inherited.
+WORKER_CONFIG = {"distributed.worker.profile.enabled": False,
+                 "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
+
+
 @contextmanager
 def dask_client(workers: int | None = None, scheduler: str | None = None) -> Iterator[Any]:
     """A ``distributed.Client``: of ``scheduler`` (an address) or of a new LocalCluster."""
@@ -144,10 +157,7 @@ def dask_client(workers: int | None = None, scheduler: str | None = None) -> Ite
     # Quiet logs: a failure of a point or of its worker comes back as the point's row, and
     # at shutdown the workers may log harmless closed-connection errors
     import dask
-    # The workers' statistical profiler samples every thread's stack every 10 ms: compute-only
-    # points do not need it (one comparison with halfev-sweep bench, one worker, gave 14 % ->
-    # 8 % overhead against the same point run bare; repeated runs scatter by +-5 %).
-    with dask.config.set({"distributed.worker.profile.enabled": False}):
+    with dask.config.set(WORKER_CONFIG):
         cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
                                processes=True, dashboard_address=":0",
                                silence_logs=logging.CRITICAL)
