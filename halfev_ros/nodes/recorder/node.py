@@ -220,7 +220,9 @@ class Recorder(Node):
         callback = self._callback(base, stats)
         self._bases[resolved] = base   # for stats() after the node is gone
         if resolved in self._tap_topics and base in contract.TICK_LOOP:
-            if self._log_time == "count":   # held and written in batches (tapbuffer)
+            # held and written in batches (tapbuffer); /clock not: each one sets the sim
+            # time that stamps the topics read through DDS (/parameter_events, ...)
+            if self._log_time == "count" and base != "/clock":
                 buffer = TapBuffer(stats, self._start_ns, self._rates[contract.TICK_LOOP[base]],
                                    self._sink.write_batch_function(),
                                    self._sink.write_function())
