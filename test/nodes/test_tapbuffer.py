@@ -99,3 +99,23 @@ def test_held_messages_count_as_received_and_the_chunk_age_starts_at_their_arriv
     assert writer._mcap._chunk.wall_start is None   # closed into the file at once
     writer.close()
     assert bag.read_summary(tmp_path / "b")[0].statistics.message_count == 5
+
+
+def test_a_batch_older_than_the_open_chunk_makes_it_as_old_as_the_batch(tmp_path):
+    # /clock is written as it comes and opens the chunk; the tick topics' batch that joins
+    # it arrived earlier: the chunk's age (what a killed recorder can lose) counts from then
+    writer = bag.BagWriter(str(tmp_path / "b"), chunk_interval=0.5)
+    clock = writer.add_topic("/clock", "rosgraph_msgs/msg/Clock")
+    stats = TopicStats("/ev/a", TYPE, writer.add_topic("/ev/a", TYPE))
+    buffer = TapBuffer(stats, 0, 1000.0, writer.fast_batch_writer(), writer.fast_writer())
+    sink = buffer.sink()
+    for _ in range(3):
+        sink(b"\x00\x01\x00\x00" + bytes(8))
+    writer.fast_writer()(clock, 2_000_000, b"\x00\x01\x00\x00" + bytes(8))
+    writer.flush_if_due()
+    assert writer._mcap._chunk.wall_start is not None   # just opened: not due
+    buffer.flush(time.monotonic() - 1.0)
+    writer.flush_if_due()
+    assert writer._mcap._chunk.wall_start is None   # as old as the batch: closed
+    writer.close()
+    assert bag.read_summary(tmp_path / "b")[0].statistics.message_count == 4

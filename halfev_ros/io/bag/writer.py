@@ -303,7 +303,7 @@ class McapWriter:
                     wall_start: float | None = None) -> None:
         """Append many messages of one channel: ``payloads`` is an ``(n, size)`` uint8 array;
         ``wall_start``: the monotonic time [s] the first of them arrived, for the open chunk's
-        age when it starts with them (now when None)."""
+        age when they are older than what it holds (now when None)."""
         log_times = np.ascontiguousarray(log_times, dtype=np.uint64).reshape(-1)
         payloads = np.ascontiguousarray(payloads, dtype=np.uint8)
         n = log_times.shape[0]
@@ -318,6 +318,8 @@ class McapWriter:
             if chunk.wall_start is None:
                 chunk.message_start_time = chunk.message_end_time = int(log_times[done])
                 chunk.wall_start = time.monotonic() if wall_start is None else wall_start
+            elif wall_start is not None and wall_start < chunk.wall_start:
+                chunk.wall_start = wall_start   # its age counts from its oldest arrival
             room = max(1, (self.chunk_size - len(chunk.buf)) // rec_size)
             # Messages still inside the chunk's log-time span.
             limit = chunk.message_start_time + self._span_ns
