@@ -193,9 +193,12 @@ def test_mid_run_deactivate_and_activate_through_the_services(tmp_path, rclpy_co
     cpi = next(n for n in graph.nodes if n.get_name() == "current_pi")
     marks = {}
 
-    def after(ticks, key):
+    def later(ticks, key):
+        # counted from the first look, made once the previous transition has been answered:
+        # a slow service answer (350 ticks in one CI run) shortens no span
         def condition():
-            if plant.tick >= ticks:
+            start = marks.setdefault(key + "_asked", plant.tick)
+            if plant.tick >= start + ticks:
                 marks.setdefault(key, plant.tick)
                 return True
             return False
@@ -211,9 +214,9 @@ def test_mid_run_deactivate_and_activate_through_the_services(tmp_path, rclpy_co
             return True
         return False
 
-    steps = [(after(600, "off"), f"{ns}/current_pi", "deactivate"),
-             (after(1200, "on"), f"{ns}/current_pi", "activate"),
-             (after(1500, "pause"), f"{ns}/plant", "deactivate"),
+    steps = [(later(500, "off"), f"{ns}/current_pi", "deactivate"),
+             (later(450, "on"), f"{ns}/current_pi", "activate"),
+             (later(200, "pause"), f"{ns}/plant", "deactivate"),
              (pause_seen, f"{ns}/plant", "activate")]
     try:
         operator, answers, ready = _operate(steps)
