@@ -75,14 +75,19 @@ def _end_with_the_launcher():
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
 
 
-def start_node(node: str, ns: str, params_file: str, **popen_kwargs: Any) -> subprocess.Popen:
-    """Start ``node`` in namespace ``ns`` with its parameters from ``params_file``, in a
-    process group of its own (the launcher alone takes the terminal's Ctrl-C), ended when
-    the launcher dies."""
-    args = ["--ros-args", "-r", f"__ns:={ns}", "--params-file", params_file]
+def start_process(argv: Sequence[str], **popen_kwargs: Any) -> subprocess.Popen:
+    """Start ``argv`` in a process group of its own (the launcher alone takes the terminal's
+    Ctrl-C and passes the stop on), ended when the launcher dies."""
     popen_kwargs.setdefault("process_group", 0)
     popen_kwargs.setdefault("preexec_fn", _end_with_the_launcher)
-    return subprocess.Popen(executable(node) + args, **popen_kwargs)
+    return subprocess.Popen(list(argv), **popen_kwargs)
+
+
+def start_node(node: str, ns: str, params_file: str, **popen_kwargs: Any) -> subprocess.Popen:
+    """Start ``node`` in namespace ``ns`` with its parameters from ``params_file``
+    (:func:`start_process`)."""
+    args = ["--ros-args", "-r", f"__ns:={ns}", "--params-file", params_file]
+    return start_process(executable(node) + args, **popen_kwargs)
 
 
 def start_graph(tmp: str, vehicles: Sequence[tuple[str, Mapping[str, Mapping[str, Any]]]],

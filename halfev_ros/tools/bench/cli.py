@@ -119,7 +119,7 @@ def _add_role_options(ap: argparse.ArgumentParser) -> None:
                     help="with --write-params: sim seconds (default: the scenario's)")
     ap.add_argument("--record", action="store_true",
                     help="with --write-params: the plant waits for a recorder on every topic")
-    ap.add_argument("--role", choices=("inproc", "standin", "controllers"),
+    ap.add_argument("--role", choices=("inproc", "vehicle", "standin", "controllers"),
                     help="run one part of the benchmark; 'controllers' runs driver, speed_pi, "
                          "current_pi and commutation in one process, node arguments after "
                          "--ros-args (the others are internal)")
@@ -151,6 +151,9 @@ def run_role(args: argparse.Namespace, ros_args: Sequence[str]) -> int:
     if args.role == "inproc":
         from halfev_ros.tools.bench.graphcases import role_inproc
         return role_inproc(args)
+    if args.role == "vehicle":
+        from halfev_ros.tools.bench.graphcases import role_vehicle
+        return role_vehicle(args)
     if args.role == "standin":
         from halfev_ros.tools.bench.bare import role_standin
         return role_standin(args)

@@ -3,7 +3,9 @@
 """Sections 1, 2 and 6 of ``halfev-bench`` in one process: the cases and their child process.
 
 In-process cases run in a fresh child (``--role inproc``), all cases of a section
-interleaved over the rounds; the child prints one result line per case.
+interleaved over the rounds; the child prints one result line per case. A case of several
+vehicles in processes of their own starts one ``--role vehicle`` child per vehicle
+(:mod:`.vehicleprocs`).
 """
 
 import argparse
@@ -14,7 +16,7 @@ import subprocess
 import sys
 import tempfile
 from collections.abc import Callable, Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from halfev_ros.tools.bench.bare import recorded_count, run_bare_in_process
 from halfev_ros.tools.bench.common import (
@@ -33,6 +35,7 @@ from halfev_ros.tools.bench.common import (
     tail,
     vm_hwm_mb,
 )
+from halfev_ros.tools.bench.vehicleprocs import GO, READY, run_vehicle_processes
 
 if TYPE_CHECKING:
     from halfev_ros.graph.inprocess import InProcessGraph
@@ -49,13 +52,16 @@ CHILD_MARGIN = 60.0
 
 def graph_case(label: str, scen: str, veh: str | None, current_rate: float, record: bool,
                duration: float, limit: float, vehicles: int = 1,
-               foxglove: bool = False) -> "Case":
+               foxglove: bool = False, vehicle_processes: bool = False) -> "Case":
     """An in-process case of the full graph: ``current_rate`` [Hz] with a 1 kHz speed loop,
     ``duration`` [s] of sim time, ``limit`` [s] of wall time; ``foxglove``: the Foxglove
-    bridge of ``halfev-launch --foxglove`` runs with a client reading every channel."""
+    bridge of ``halfev-launch --foxglove`` runs with a client reading every channel;
+    ``vehicle_processes``: each vehicle in a process of its own, as ``halfev-launch`` runs
+    several (:mod:`.vehicleprocs`)."""
     return dict(label=label, kind="graph", scenario=scen, vehicle=veh,
                 current_rate=float(current_rate), speed_rate=SPEED_RATE, vehicles=vehicles,
-                duration=duration, record=record, wall_limit=limit, foxglove=foxglove)
+                duration=duration, record=record, wall_limit=limit, foxglove=foxglove,
+                vehicle_processes=vehicle_processes)
 
 
 class _Foxglove:
@@ -98,23 +104,26 @@ def _graph_failures(graph: "InProcessGraph") -> str | None:
 
 def run_graph_in_process(scenario_name: str, vehicle: str | None, current_rate: float,
                          speed_rate: float, vehicles: int, duration: float, record: bool,
-                         wall_limit: float, foxglove: bool = False) -> "Result":
-    """One lockstep run of the real graph (``graph.inprocess.InProcessGraph``).
+                         wall_limit: float, foxglove: bool = False, *,
+                         first: int = 0) -> "Result":
+    """One lockstep run of the real graph (``graph.inprocess.InProcessGraph``), the vehicles
+    ``car<first + 1>`` on (the one of index 0 publishes ``/clock``).
 
     Returns a dict: ticks/s per vehicle, real-time factor, published and recorded message
-    counts. Wall time runs from the earliest plant start (graph connected) to the first
+    counts, the first vehicle's ``ticks`` and the window ``start``, ``end`` (steady clock
+    [s]). Wall time runs from the earliest plant start (graph connected) to the first
     vehicle's finish.
     """
     from halfev_ros.graph.inprocess import InProcessGraph
     from halfev_ros.graph.params import node_parameters, recorder_parameters
     config, scenario = load_inputs(scenario_name, vehicle, current_rate, speed_rate)
     tmp = tempfile.mkdtemp(prefix="halfev_bench_graph_")
-    names = [bench_ns(f"car{i + 1}") for i in range(vehicles)]
+    names = [bench_ns(f"car{first + i + 1}") for i in range(vehicles)]
     # with the bridge: the launcher's settle time for its discovery (wall time before the
     # timed run; the ticks/s count from the plant's start)
     settle = 3.0 if foxglove else 0.0
     plan = [(ns, node_parameters(config, scenario, "lockstep", duration, record=record,
-                                 publish_clock=(i == 0), start_delay=settle))
+                                 publish_clock=(first + i == 0), start_delay=settle))
             for i, ns in enumerate(names)]
     recs = [(ns, recorder_parameters(config, scenario, os.path.join(tmp, ns.strip("/"))))
             for ns in names] if record else []
@@ -139,7 +148,8 @@ def run_graph_in_process(scenario_name: str, vehicle: str | None, current_rate: 
         graph.drain()
         wall = t_end - t_start
         plant = graph.plants[0]
-        out = {"ticks_per_s": plant.tick / wall, "rtf": plant.tick * plant.plant.dt / wall}
+        out = {"ticks_per_s": plant.tick / wall, "rtf": plant.tick * plant.plant.dt / wall,
+               "ticks": plant.tick, "start": t_start, "end": t_end}
     finally:
         if fox:
             fox.bridge.detach()
@@ -161,6 +171,8 @@ def run_case_once(case: "Case") -> "Result":
         tps, pub, rec = run_bare_in_process(bench_ns("bare"), case["ticks"], case["warmup"],
                                             case["ratio"], case["record"], case["wall_limit"])
         return {"ticks_per_s": tps, "rtf": None, "published": pub, "recorded": rec}
+    if case.get("vehicle_processes") and case["vehicles"] > 1:
+        return run_vehicle_processes(case)
     return run_graph_in_process(case["scenario"], case["vehicle"], case["current_rate"],
                                 case["speed_rate"], case["vehicles"], case["duration"],
                                 case["record"], case["wall_limit"],
@@ -275,4 +287,25 @@ def run_inproc_child(cases: Sequence["Case"], rounds: int, wall_limit: float,
         return results
     finally:
         os.unlink(path)
+
+
+def role_vehicle(args: argparse.Namespace) -> int:
+    """``--role vehicle``: the vehicle ``index`` of a several-vehicle case (``--spec``)."""
+    case = json.loads(args.spec)
+    index = case["index"]
+
+    def run(duration: float, limit: float) -> "Result":
+        return run_graph_in_process(case["scenario"], case["vehicle"], case["current_rate"],
+                                    case["speed_rate"], 1, duration, False, limit,
+                                    first=index)
+    try:
+        run(WARM_GRAPH_DURATION, WARM_GRAPH_LIMIT)   # compiled code and DDS, untimed
+        print(READY, flush=True)
+        if sys.stdin.readline() != GO:
+            return 1
+        result: dict[str, Any] = dict(run(case["duration"], case["wall_limit"]))
+    except Exception as exc:  # noqa: BLE001 - reported to the benchmark, which names it
+        result = {"error": f"{type(exc).__name__}: {exc}"}
+    print(RESULT_TAG + json.dumps(result), flush=True)
+    return 0
 

@@ -110,8 +110,9 @@ def scale_cases(s: Settings, scen: str, veh: str, limit: float) -> list[Case]:
     ticks = s["scale_ticks"]
     cases = [graph_case(f"scale_rate_{fc / 1000:g}k", scen, veh, fc, False, ticks / fc, limit)
              for fc in s["rates"]]
+    # several vehicles as halfev-launch runs them: one process each
     cases += [graph_case(f"scale_vehicles_{n}", scen, veh, GRAPH_RATE, False, ticks / GRAPH_RATE,
-                         limit, vehicles=n) for n in s["vehicles"]]
+                         limit, vehicles=n, vehicle_processes=True) for n in s["vehicles"]]
     return cases
 
 

@@ -309,8 +309,8 @@ def section_scaling(rep: Report, s: Settings, m: "Measurements") -> None:
     hwm = next((m.scale[c["label"]].get("vmhwm_mb") for c in m.scale_cases
                 if m.scale[c["label"]].get("vmhwm_mb")), None)
     if hwm:
-        rep.line(f"peak RSS of the scaling process ({max(s['vehicles'])} vehicles at most): "
-                 f"{fmt(hwm)} MB")
+        rep.line(f"peak RSS of the scaling process (one vehicle; several run in processes "
+                 f"of their own, as halfev-launch runs them): {fmt(hwm)} MB")
 
 
 def section_sweep(rep: Report, m: "Measurements") -> None:

@@ -6,14 +6,14 @@
                   [--rate X] [--processes] [--namespace car1 ...] [--duration S]
                   [--params FILE] [--record DIR] [--external ROLE[,ROLE...]] ...
 
-Default: every node in one process on one EventsExecutor; ``--processes``: each node
-its own process, as ``ros2 run`` starts it. Several ``--namespace`` values run several
-vehicles (the first one's plant publishes ``/clock``). Invariants: DDS stays on this
-host unless the user chose a discovery range; a stop (Ctrl-C, SIGINT, SIGTERM) goes
-through the one teardown of ``graph.processes`` (nodes first, recorders last, the bags
-closed). Exit status: 0 every plant completed, 1 a node failed or died, 2 bad input,
-130 interrupted. Every option, progress, ``--external``/``--check`` and
-``--write-params``: docs/tools.md ("halfev-launch").
+Default: a vehicle's nodes in one process on one EventsExecutor, several vehicles each in
+a process of its own (``--one-process``: all in this one; the first one's plant publishes
+``/clock``); ``--processes``: each node its own process, as ``ros2 run`` starts it.
+Invariants: DDS stays on this host unless the user chose a discovery range; a stop
+(Ctrl-C, SIGINT, SIGTERM) goes through the one teardown of ``graph.processes`` (nodes
+first, recorders last, the bags closed). Exit status: 0 every plant completed, 1 a node
+failed or died, 2 bad input, 130 interrupted. Every option, progress,
+``--external``/``--check`` and ``--write-params``: docs/tools.md ("halfev-launch").
 """
 
 import argparse
@@ -21,7 +21,7 @@ import os
 import re
 import sys
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 import yaml
@@ -30,11 +30,10 @@ from halfev_ros import contract
 from halfev_ros.config.params import ConfigError, parse_set
 from halfev_ros.errors import UserError
 from halfev_ros.graph import refused as refusal
-from halfev_ros.graph.changes import ChangeLog, ChangeSchedule, describe, recorded_changes
+from halfev_ros.graph.changes import describe, recorded_changes
 from halfev_ros.graph.external import DEFAULT_TIMEOUT as DEFAULT_EXTERNAL_TIMEOUT
 from halfev_ros.graph.external import ExternalNodes
 from halfev_ros.graph.foxglove import start_live_view
-from halfev_ros.graph.inprocess import InProcessGraph
 from halfev_ros.graph.inprocess_view import InProcessView
 from halfev_ros.graph.inputs import inputs_from_bag
 from halfev_ros.graph.namespace_lock import NamespaceLock
@@ -42,16 +41,22 @@ from halfev_ros.graph.params import graph_nodes, node_fqn, node_parameters, reco
 from halfev_ros.graph.processes import (
     EXIT_INTERRUPTED,
     PROCESS_START_DELAY,
-    StopOnSignal,
     run_processes,
 )
 from halfev_ros.graph.progress import PlantProgress, ProgressLines
 from halfev_ros.graph.summary import format_bag_summary
 from halfev_ros.io import bag
 from halfev_ros.io.foxglove import DEFAULT_ADDRESS, parse_address
-from halfev_ros.model.plant.kernel import Y_V
 from halfev_ros.nodes.foxglove_bridge import DEFAULT_CURRENT_RATE
 from halfev_ros.rosenv import apply_safe_defaults
+from halfev_ros.tools.launch.inprocess import (
+    PROG,
+    Change,
+    Recorders,
+    Vehicles,
+    launch_in_process,
+)
+from halfev_ros.tools.launch.vehicles import launch_vehicle_processes, one_process_reason
 from halfev_ros.tools.runargs import (
     MAX_NAMESPACE_CHARS,
     RATE_MAX,
@@ -68,15 +73,7 @@ if TYPE_CHECKING:
     from halfev_ros.config.params import Config
     from halfev_ros.config.scenario import Scenario
     from halfev_ros.graph.foxglove import BridgeProcess
-    from halfev_ros.nodes.plant.node import PlantNode
 
-# [(namespace, {node: its parameters})] of the vehicles; [(namespace, recorder parameters)]
-Vehicles = list[tuple[str, dict[str, dict[str, Any]]]]
-Recorders = list[tuple[str, dict[str, Any]]]
-Change = Mapping[str, Any]       # a recorded parameter change (graph.changes)
-
-PROG = "halfev-launch"
-MPS_TO_KMH = 3.6
 DEFAULT_SCENARIO = "paper_2022"
 DEFAULT_RATE = 1.0
 # A ROS namespace: /-separated names of letters, digits and _, none starting with a digit.
@@ -102,6 +99,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                     help="paced mode only: sim seconds per wall second "
                          f"(default {DEFAULT_RATE:g})")
     ap.add_argument("--processes", action="store_true", help="each node in its own process")
+    ap.add_argument("--one-process", action="store_true",
+                    help="several vehicles: all in this process on one executor (default: "
+                         "each vehicle in a process of its own, so they use several cores)")
     ap.add_argument("--namespace", action="append",
                     help="vehicle namespace (repeat for several vehicles)")
     ap.add_argument("--vehicles", type=int, default=None,
@@ -210,6 +210,8 @@ def check_args(args: argparse.Namespace) -> None:
     roles = external_roles(args)
     if args.check and len(roles) != 1:
         raise ConfigError("--check tries one node of yours: give --external ROLE with one role")
+    if args.one_process and args.processes:
+        raise ConfigError("--one-process and --processes contradict each other: give one")
     if args.check and (args.record or args.processes):
         raise ConfigError("--check runs your node alone (no plant, no bag): leave out "
                           "--record and --processes")
@@ -350,31 +352,6 @@ def record_plan(args: argparse.Namespace, configs: dict[str, "Config"], scenario
     return plans
 
 
-def progress_line(plants: Sequence["PlantNode"], wall: float,
-                  lines: ProgressLines | None = None) -> None:
-    """One stderr line over itself: every plant's sim time and speed, and the RTF; with
-    ``lines`` (a non-terminal) that text as a line of its own every 10 s instead."""
-    if lines is not None:
-        if lines.due():
-            lines.write(progress_text(plants, wall))
-        return
-    sys.stderr.write("\r" + progress_text(plants, wall))
-    sys.stderr.flush()
-
-
-def progress_text(plants: Sequence["PlantNode"], wall: float) -> str:
-    """Every plant's sim time and speed, and the real-time factor of the first."""
-    parts = []
-    for p in plants:
-        ns = p.get_namespace()
-        t = p.plant.time
-        v = p.plant.y[Y_V] * MPS_TO_KMH
-        vref = p.scenario.speed_ref(t) * MPS_TO_KMH
-        parts.append(f"{ns if ns != '/' else ''} t {t:7.3f} s  v {v:6.2f} km/h (ref {vref:6.2f})")
-    rtf = plants[0].plant.time / wall if wall > 0 else 0.0
-    return " | ".join(parts) + f"  RTF {rtf:5.3f}x "
-
-
 def launch_processes(vehicles: Vehicles, recs: Recorders, tty: bool, wall_limit: float | None,
                      external: ExternalNodes | None = None,
                      lines: ProgressLines | None = None) -> int:
@@ -410,102 +387,6 @@ def launch_processes(vehicles: Vehicles, recs: Recorders, tty: bool, wall_limit:
         for line in refusal.discard_refused_bags(recs, refused):
             print(f"{PROG}: {line}", file=sys.stderr)
     return code
-
-
-def rejected_notes(graph: InProcessGraph) -> list[str]:
-    """Lines for the inputs the nodes rejected (docs/robustness.md: each replaced by its
-    safe value), as their statuses on /diagnostics count them (``rejected.<topic>``)."""
-    lines = []
-    for node in graph.nodes:
-        guard = getattr(node, "guard", None)
-        for topic, n in sorted(guard.rejected.items() if guard is not None else ()):
-            lines.append(f"{node.get_fully_qualified_name()}: {n} '{topic}' message(s) "
-                         "rejected (malformed, out of range or an invalid Hall code)")
-    return lines
-
-
-def report_graph(graph: InProcessGraph, failed: Sequence[Any]) -> int:
-    """Exit status and the closing lines of an in-process run."""
-    if graph.stop_requested:
-        print(f"{PROG}: interrupted, shutting down (the log is closed)", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    for line in graph.notes() + rejected_notes(graph):   # dropped, rejected, fail-safe
-        print(f"{PROG}: warning: {line}", file=sys.stderr)
-    if failed:
-        for node in failed:
-            print(f"{PROG}: node {node.get_fully_qualified_name()} failed: {node.failure}",
-                  file=sys.stderr)
-        return max(node.exit_code for node in failed)
-    for p in graph.plants:
-        print(f"{PROG}: {p.get_namespace()} plant completed {p.plant.time:.3f} s of sim time")
-    return 0
-
-
-def follow_changes(graph: InProcessGraph, changes: Sequence[Change], tty: bool,
-                   log: ChangeLog | None, lines: ProgressLines | None = None
-                   ) -> Callable[[Sequence["PlantNode"], float], None]:
-    """The graph's progress callback (the progress line on a terminal); the recorded parameter
-    changes are re-applied at the ticks of their sim times (see graph.changes)."""
-    def refused(change: Change, reason: str) -> None:
-        print(f"{PROG}: recorded change refused: {describe([change])}: {reason}",
-              file=sys.stderr)
-    schedule = ChangeSchedule(graph, changes, log, refused)
-    if schedule.missing:
-        print(f"{PROG}: recorded changes of nodes this run does not have, not applied: "
-              f"{describe(schedule.missing)}", file=sys.stderr)
-
-    def progress(plants: Sequence["PlantNode"], wall: float) -> None:
-        if tty or lines is not None:
-            progress_line(plants, wall, lines)
-    return progress
-
-
-def launch_in_process(vehicles: Vehicles, recs: Recorders, tty: bool, wall_limit: float | None,
-                      changes: Sequence[Change] = (), external: ExternalNodes | None = None,
-                      lines: ProgressLines | None = None, *,
-                      view: InProcessView | None = None) -> int:
-    """Run the graph in this process on one executor; returns the exit status. ``view``:
-    the in-process Foxglove view (started: the nodes' publish calls feed it)."""
-    graph: InProcessGraph | None = None
-    log: ChangeLog | None = None
-
-    # SIGINT/SIGTERM only set a flag, so no callback (e.g. the recorder's bag write)
-    # is interrupted half-way; before the graph exists they interrupt as usual
-    def request_stop() -> None:
-        if graph is None:
-            raise KeyboardInterrupt
-        graph.request_stop()
-
-    with StopOnSignal(request_stop):
-        try:
-            graph = InProcessGraph(vehicles, recs, external=external)
-            if view is not None:   # its event topics, from a node on the graph's executor
-                view.attach(graph)
-            log = ChangeLog(graph) if recs else None
-            failed = graph.spin(follow_changes(graph, changes, tty, log, lines), wall_limit)
-            if tty:
-                sys.stderr.write("\n")
-            return report_graph(graph, failed)
-        except KeyboardInterrupt:
-            print(f"\n{PROG}: interrupted, shutting down", file=sys.stderr)
-            return EXIT_INTERRUPTED
-        except UserError as exc:
-            print(f"{PROG}: {exc}", file=sys.stderr)
-            return exc.exit_code
-        except TimeoutError as exc:
-            print(f"{PROG}: {exc}", file=sys.stderr)
-            return 1
-        finally:
-            refused = graph.refused_at_start() if graph is not None else None
-            if view is not None:
-                view.detach()
-            if graph is not None:
-                graph.shutdown()   # closes the bags
-            if refused:   # the bags hold another graph's traffic, no run of this launch
-                for line in refusal.discard_refused_bags(recs, refused):
-                    print(f"{PROG}: {line}", file=sys.stderr)
-            elif log is not None:
-                log.write(recs)
 
 
 def load_changes(args: argparse.Namespace) -> Sequence[Change]:
@@ -560,9 +441,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     t0 = time.monotonic()
     external = ExternalNodes(vehicles, args.external_timeout) if args.external else None
     try:
+        reason = one_process_reason(args, vehicles, changes)
         if args.processes:
             code = launch_processes(vehicles, recs, tty, args.wall_limit, external, lines)
+        elif reason is None:
+            code = launch_vehicle_processes(vehicles, recs, tty, args.wall_limit, lines)
         else:
+            if len(vehicles) > 1 and not args.one_process:
+                print(f"{PROG}: the {len(vehicles)} vehicles run in this process: {reason}")
             code = launch_in_process(vehicles, recs, tty, args.wall_limit, changes, external,
                                      lines, view=bridge if isinstance(bridge, InProcessView)
                                      else None)
@@ -593,6 +479,3 @@ def print_summaries(recs: Recorders, configs: dict[str, "Config"], scenario: "Sc
         print(f"{PROG}: {ns} summary (bag {params['output']}; real-time factor over the "
               f"launch's wall time)\n{text}")
 
-
-if __name__ == "__main__":
-    sys.exit(main())
