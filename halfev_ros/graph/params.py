@@ -137,6 +137,14 @@ def recorder_parameters(config: Config, scenario: Scenario, output: str,
     return out
 
 
+def without_clock(record_params: Mapping[str, Any]) -> dict[str, Any]:
+    """A copy of recorder parameters whose topic list leaves ``/clock`` out (a vehicle whose
+    process does not publish it: the first vehicle's bag holds that clock)."""
+    topics = list(record_params.get("topics") or (
+        [t.name for t in contract.TOPICS + contract.EVENT_TOPICS] + [PARAMETER_EVENTS]))
+    return {**record_params, "topics": [t for t in topics if t != "/clock"]}
+
+
 def write_params_file(path: str, ns: str, params: Mapping[str, Mapping[str, Any]]) -> None:
     """Params file (``--params-file``) with the node sections of one vehicle under ``ns``."""
     data = {node_fqn(ns, node): {"ros__parameters": vals} for node, vals in params.items()}

@@ -3,7 +3,8 @@
 """Several vehicles: each in a process of its own, each bag that of the vehicle alone.
 
 ``halfev-launch --vehicles 2`` runs each vehicle's graph in a child process; a vehicle's
-recorded run must be the one the same vehicle makes alone, bit for bit; a killed vehicle
+recorded topics must be the ones the same vehicle records alone, bit for bit (``/clock`` is
+the first vehicle's, in its bag only); a killed vehicle
 process is named and stops the other one, whose bag is closed; Ctrl-C stops both.
 """
 
@@ -113,9 +114,10 @@ def test_each_vehicle_runs_in_its_own_process_and_records_what_it_records_alone(
             assert a.blobs == b.blobs, name
         compared += 1
     assert compared >= 10
-    # the second vehicle's recorder read the first one's /clock through DDS, every message
-    clock = [t["count"] for t in bag.info(str(two / "car2"))["topics"] if t["name"] == "/clock"]
-    assert clock == [50], clock
+    # /clock is the first vehicle's: its bag has it whole, the second vehicle's none
+    for car, expected in (("car1", [50]), ("car2", [])):
+        clock = [t["count"] for t in bag.info(str(two / car))["topics"] if t["name"] == "/clock"]
+        assert clock == expected, (car, clock)
 
 
 def test_a_killed_vehicle_process_is_named_and_stops_the_other(tmp_path, ros_env):

@@ -23,6 +23,7 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
+from halfev_ros.graph.params import without_clock
 from halfev_ros.graph.processes import (
     EXIT_INTERRUPTED,
     STOP_GRACE,
@@ -56,9 +57,14 @@ def one_process_reason(args: argparse.Namespace, vehicles: Vehicles,
 
 def write_plan(path: str, vehicle: tuple[str, dict[str, dict[str, Any]]],
                recs: Recorders, wall_limit: float | None) -> None:
-    """The child's plan: its vehicle, its recorder (if any) and the wall limit, as JSON."""
-    ns = vehicle[0]
-    plan = {"vehicle": list(vehicle), "recorders": [list(r) for r in recs if r[0] == ns],
+    """The child's plan: its vehicle, its recorder (if any) and the wall limit, as JSON. A
+    vehicle whose plant does not publish ``/clock`` records none: that clock is another
+    process's, whose run starts and ends on its own (its bag has it whole)."""
+    ns, params = vehicle
+    own_clock = params["plant"].get("publish_clock", True)
+    plan = {"vehicle": list(vehicle),
+            "recorders": [[r_ns, rp if own_clock else without_clock(rp)]
+                          for r_ns, rp in recs if r_ns == ns],
             "wall_limit": wall_limit}
     with open(path, "w", encoding="utf-8") as fh:
         json.dump(plan, fh)
