@@ -27,7 +27,7 @@
     pwm_frequency: 10000.0       # Hz (switching inverter)
     tire_model: pacejka89        # pacejka89 | bcde
     slip_velocity_eps: 0.5       # m/s
-    integration_step: 0.000025   # s (RK4, 4 steps per current-loop tick; see docs/configuration.md "Integration")
+    integration_step: 0.00005    # s (RK4, 2 steps per current-loop tick, split at the back-EMF kinks; see docs/configuration.md "Integration")
 
 /**/speed_pi:
   ros__parameters:

@@ -5,13 +5,15 @@
 Open loop, so that no controller enters the comparison: the half vehicle starts in steady
 motion at 60 km/h on a dry road and the commutation decoder applies the steady duty + 0.1
 for 0.3 s (3000 current-loop ticks; the pair current rises to about 80 A, the vehicle
-accelerates). Each scheme runs at three steps (50, 25, 12.5 us) against full RK4 (``rk4``,
+accelerates). Each scheme runs at three steps (100, 50, 25 us) against full RK4 (``rk4``,
 every stage evaluates every force) at 2.5 us. docs/configuration.md "Integration" quotes
 these figures (docs/model.md sec. 8).
 
-* ``rk4_midpoint_forces`` (default) is second order in the mechanical coupling: its rotor
-  angle error falls by about 4 per halving and equals full RK4's (whose error is then the
-  electrical one, at the commutations); ``rk4_step_forces``, kept selectable, only halves.
+* Every step ends at the kinks of the trapezoidal back-EMF, so full RK4 keeps about its
+  fourth order above the floor of the discrete events (about 4e-8 rad of rotor angle for
+  every scheme below 50 us).
+* ``rk4_midpoint_forces`` (default, at 50 us) is second order in the mechanical coupling;
+  ``rk4_step_forces``, kept selectable, is first order.
 """
 
 import math
@@ -25,7 +27,9 @@ from halfev_ros.model.plant import kernel as K
 from halfev_ros.model.plant import layout as L
 from halfev_ros.model.plant.system import Plant, steady_state
 
-STEPS = (50e-6, 25e-6, 12.5e-6)
+STEPS = (100e-6, 50e-6, 25e-6)
+DEFAULT_STEP = 50e-6
+QUADRATURE_PER_STEP = 5   # torque samples per integration step of the mean-torque test
 REFERENCE_STEP = 2.5e-6
 N_TICKS = 3000
 START_SPEED = 60.0 / 3.6    # m/s
@@ -83,14 +87,21 @@ def test_default_scheme_is_midpoint_forces():
 
 def test_midpoint_forces_converge_at_second_order(runs):
     e = [errors(runs, "rk4_midpoint_forces", h) for h in STEPS]
-    assert order(e[0]["theta"], e[1]["theta"], 2.0) > 1.8
-    assert order(e[1]["theta"], e[2]["theta"], 2.0) > 1.8
-    for key in ("w", "v", "pair", "e_dc"):
-        assert order(e[0][key], e[2][key], 4.0) > 1.5, key
-    # what is left is full RK4's own error: the held midpoint forces add nothing visible
-    for h in STEPS:
-        full = errors(runs, "rk4", h)
-        assert errors(runs, "rk4_midpoint_forces", h)["theta"] < 1.2 * full["theta"]
+    for key in ("theta", "w", "v", "e_dc"):
+        assert order(e[0][key], e[1][key], 2.0) > 1.8, key
+    # below 50 us the rotor angle reaches the floor every scheme shares: the held midpoint
+    # forces add nothing visible there
+    full = errors(runs, "rk4", STEPS[2])
+    assert e[2]["theta"] < 1.2 * full["theta"]
+
+
+def test_full_rk4_keeps_its_order_with_the_steps_ended_at_the_emf_kinks(runs):
+    """Without the splits at the kinks RK4 itself was near second order (wheel speed 1.6,
+    vehicle speed 1.4 from 100 to 50 us)."""
+    e = [errors(runs, "rk4", h) for h in STEPS]
+    assert order(e[0]["w"], e[1]["w"], 2.0) > 2.8
+    assert order(e[0]["v"], e[1]["v"], 2.0) > 2.8
+    assert order(e[0]["e_dc"], e[1]["e_dc"], 2.0) > 2.5
 
 
 def test_step_forces_stay_first_order(runs):
@@ -99,30 +110,39 @@ def test_step_forces_stay_first_order(runs):
     assert order(e[0]["theta"], e[2]["theta"], 4.0) < 1.4
 
 
+# What the default had (rk4_midpoint_forces at 25 us, before the steps ended at the EMF
+# kinks): its figures in docs/configuration.md, which the 50 us default must not exceed.
+FORMER_DEFAULT_BOUNDS = {"theta": 3e-7, "w": 3e-6, "v": 1e-6, "pair": 5.1e-4, "e_dc": 1.1e-6}
+
+
 def test_default_step_accuracy_bounds(runs):
-    """The bounds docs/configuration.md "Integration" states for 25 us (the measured figures
-    with margin)."""
-    e = errors(runs, "rk4_midpoint_forces", 25e-6)
-    old = errors(runs, "rk4_step_forces", 25e-6)
-    assert e["theta"] < 5e-7
-    assert e["w"] < 5e-6
-    assert e["v"] < 2e-6
-    assert e["pair"] < 1e-3
-    assert e["e_dc"] < 2e-6
+    """The bounds docs/configuration.md "Integration" states for the default 50 us (the
+    measured figures with margin), each below the former 25 us default's."""
+    assert load_config("half_ev")["plant"]["integration_step"] == DEFAULT_STEP
+    e = errors(runs, "rk4_midpoint_forces", DEFAULT_STEP)
+    old = errors(runs, "rk4_step_forces", DEFAULT_STEP)
+    assert e["theta"] < 1e-7
+    assert e["w"] < 3e-6
+    assert e["v"] < 2e-7
+    assert e["pair"] < 2e-5
+    assert e["e_dc"] < 5e-7
+    for key, bound in FORMER_DEFAULT_BOUNDS.items():
+        assert e[key] < bound, key
     # the rotor angle, the one the Hall edges hang on, ten times closer than the held scheme
     assert e["theta"] < 0.1 * old["theta"]
 
 
 def test_plant_state_mean_torque_is_the_period_mean():
     """plant_state motor_torque_mean against an independent quadrature: the same open-loop
-    drive at 80 km/h advanced one integration step per call, the instantaneous torque
-    sampled at every step and averaged by the trapezoid rule over each speed-loop period."""
+    drive at 80 km/h advanced 10 us per call (a fifth of the integration step, so that the
+    trapezoid rule follows the commutation ripple), the instantaneous torque sampled at
+    every call and averaged by the trapezoid rule over each speed-loop period."""
     vals = dict(load_config("half_ev")["plant"])
     y0, _, u0 = steady_state(vals, 80.0 / 3.6)
     plant = Plant(vals, y0)
     gates = np.zeros(6)
     aux = np.zeros(L.NAUX)
-    step = vals["integration_step"]
+    step = vals["integration_step"] / QUADRATURE_PER_STEP
     n_sub = int(round(plant.dt / step))
     ratio = int(round(vals["current_loop_rate"] / vals["speed_loop_rate"]))
     plant.state_values()

@@ -4,8 +4,8 @@
 
 Longitudinal motion with drag, lift, rear rolling resistance and grade, and the normal
 loads with load transfer (docs/model.md sec. 4; paper 1 sec. 2.2-3). The front load is
-implicit in the tire force: :func:`front_normal_load` solves it (a Newton step, then
-secant steps to a relative change below 1e-12 for Pacejka '89). Equations:
+implicit in the tire force: :func:`front_normal_load` solves it (Newton steps with the
+tire's load slope to an error below 1e-13 of the load). Equations:
 docs/modules.md, "chassis.py".
 """
 
@@ -48,7 +48,7 @@ from halfev_ros.model.plant.layout import (
     Y_V,
     Y_W,
 )
-from halfev_ros.model.plant.tire import slip_ratio, tire_force
+from halfev_ros.model.plant.tire import slip_ratio, tire_force, tire_force_and_load_slope
 
 
 @njit(cache=True, error_model="numpy")
@@ -72,6 +72,12 @@ def static_front_load(mass, g, slope, lf, lr, lift):
     return (mass * g * math.cos(slope) - lift) * lr / (lf + lr)
 
 
+# Newton steps of the load solve: at most this many; one below this fraction of the total
+# load ends it (its square is below 1e-13 of the load).
+NEWTON_STEPS = 30
+NEWTON_ACCEPT = 1e-6
+
+
 @njit(cache=True, error_model="numpy")
 def front_load_and_force(tire_model, coeffs, slip, mass, g, cos_slope, lf, lr, h, lift, c_rr,
                          guess):
@@ -81,39 +87,34 @@ def front_load_and_force(tire_model, coeffs, slip, mass, g, cos_slope, lf, lr, h
     ``c_rr`` is the signed rolling resistance coefficient of the rear axle
     (``Frr_rear = c_rr*Fvr``). The load is kept within [0, Mv*g*cos(slope) - Faez].
     ``guess`` [N] starts the iteration (the previous solution; <= 0: the static load);
-    the result does not depend on it beyond the 1e-12 relative tolerance.
+    the result does not depend on it beyond about 1e-13 of the load (Newton steps).
     """
     wheelbase = lf + lr
     n_total = mass * g * cos_slope - lift
     if n_total <= 0.0:
         return 0.0, 0.0
     k = h / wheelbase
-    # g(F) = F*(1 + k*c_rr) + k*Ftx(F) - (N*lr/l + k*c_rr*N) = 0; the first update uses
-    # dFtx/dF ~ Ftx/F (exact for a load-proportional tire), then secant steps.
+    # g(F) = F*(1 + k*c_rr) + k*Ftx(F) - (N*lr/l + k*c_rr*N) = 0 by Newton steps with the
+    # tire's own load slope; a step below NEWTON_ACCEPT*N leaves an error of the order of
+    # its square (|g''/2g'| is about 2e-5/N): it is taken without a further evaluation
     rhs0 = n_total * lr / wheelbase + k * c_rr * n_total
-    tol = 1e-12 * n_total
+    a = 1.0 + k * c_rr
+    accept = NEWTON_ACCEPT * n_total
     f0 = guess if guess > 0.0 and guess <= n_total else n_total * lr / wheelbase
-    t0 = tire_force(tire_model, slip, f0, coeffs)
-    g0 = f0 * (1.0 + k * c_rr) + k * t0 - rhs0
-    f1 = f0 - g0 / (1.0 + k * c_rr + k * t0 / f0)
-    for _ in range(30):
+    for _ in range(NEWTON_STEPS):
+        t0, s0 = tire_force_and_load_slope(tire_model, slip, f0, coeffs)
+        slope = a + k * s0
+        if slope < 0.5 * a:   # no tire load slope turns the solve back (kept monotone)
+            slope = a
+        f1 = f0 - (f0 * a + k * t0 - rhs0) / slope
         if f1 < 0.0:
             f1 = 0.0
         elif f1 > n_total:
             f1 = n_total
-        if abs(f1 - f0) <= tol:
-            # within tolerance of the last evaluated load: scale its force (Ftx ~ Fz locally)
-            return f1, (t0 * f1 / f0 if f0 > 0.0 else 0.0)
-        t1 = tire_force(tire_model, slip, f1, coeffs)
-        g1 = f1 * (1.0 + k * c_rr) + k * t1 - rhs0
-        if g1 == g0:
-            return f1, t1
-        f2 = f1 - g1 * (f1 - f0) / (g1 - g0)
+        if abs(f1 - f0) <= accept:
+            return f1, t0 + s0 * (f1 - f0)
         f0 = f1
-        g0 = g1
-        t0 = t1
-        f1 = f2
-    return f1, tire_force(tire_model, slip, f1, coeffs)
+    return f0, tire_force(tire_model, slip, f0, coeffs)
 
 
 @njit(cache=True, error_model="numpy")

@@ -347,6 +347,29 @@ def _project_currents(y, conn):
             y[Y_IA + k] -= s
 
 
+# EMF kinks closer than this fraction of a step to its ends are not split at.
+KINK_MARGIN = 1e-3
+SECTOR = math.pi / 3.0   # the phase EMFs kink every 60 electrical degrees (motor.trapezoid)
+INV_SECTOR = 1.0 / SECTOR
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _kink_fraction(y, p, h):
+    """Fraction of the step ``h`` [s] to the next kink of the back-EMFs at the rotor speed
+    of the step's start, or 1.0 (no kink inside the step, or one within KINK_MARGIN of an
+    end): RK4 keeps its order only on a smooth right-hand side."""
+    rate = p[P_POLES] * y[Y_W]   # dtheta_e/dt [rad/s]
+    if rate == 0.0:
+        return 1.0
+    theta_e = p[P_POLES] * y[Y_THETA]
+    x = theta_e - SECTOR * math.floor(theta_e * INV_SECTOR)   # in [0, SECTOR] up to rounding
+    dist = SECTOR - x if rate > 0.0 else x
+    frac = dist / (abs(rate) * h)
+    if frac <= KINK_MARGIN or frac >= 1.0 - KINK_MARGIN:
+        return 1.0
+    return frac
+
+
 @njit(cache=True, error_model="numpy")
 def _advance_fixed(y, p, env, up, lo, duration, h_max, ws, conn):
     """Integrate ``duration`` [s] with switch states/duties ``up``, ``lo`` held constant.
@@ -365,14 +388,16 @@ def _advance_fixed(y, p, env, up, lo, duration, h_max, ws, conn):
     n_state = Y_EXTRA + _n_extra(p)
     for _ in range(n):
         left = h
-        for _split in range(N_PHASES + 1):   # at most one split per phase
+        for _split in range(N_PHASES + 3):   # a split per phase, and at the EMF kinks
             n_conn = conduction(y, p, up, lo, vdc, p[P_POLES] * y[Y_THETA], y[Y_W], a, conn)
-            _rk4(y, p, env, a, conn, n_conn, left, y1, stages, mech)
+            # a kink of the trapezoidal back-EMF inside the step: end the step there
+            step = left * _kink_fraction(y, p, left)
+            _rk4(y, p, env, a, conn, n_conn, step, y1, stages, mech)
             # a freewheeling current that reaches zero inside the step: split the step there
             crossed, frac = first_zero_crossing(y, y1, up, lo, conn)
-            done = left
+            done = step
             if crossed >= 0:
-                done = left * frac
+                done = step * frac
                 if done > 0.0:
                     _rk4(y, p, env, a, conn, n_conn, done, y1, stages, mech)
                 y1[Y_IA + crossed] = 0.0
@@ -387,7 +412,7 @@ def _advance_fixed(y, p, env, up, lo, duration, h_max, ws, conn):
                     y[Y_HELD + i] = mech[i]
                 y[Y_HELD_VALID] = 1.0
             left -= done
-            if crossed < 0 or left <= 0.0:
+            if left <= KINK_MARGIN * h:
                 break
 
 

@@ -22,6 +22,7 @@ from halfev_ros.model.jit import njit
 
 TWO_PI = 2.0 * math.pi
 PHASE_SHIFT = TWO_PI / 3.0
+INV_TWO_PI = 1.0 / TWO_PI
 
 
 @njit(cache=True, error_model="numpy")
@@ -48,8 +49,13 @@ def _trapezoid_wrapped(x):
 
 @njit(cache=True, error_model="numpy")
 def phase_shapes(theta_e):
-    """(F_a, F_b, F_c) at electrical angle ``theta_e`` with one angle wrap for all three."""
-    x = theta_e % TWO_PI
+    """(F_a, F_b, F_c) at electrical angle ``theta_e`` with one angle wrap for all three (by
+    floor, cheaper than a float modulo on the plant's hot path)."""
+    x = theta_e - TWO_PI * math.floor(theta_e * INV_TWO_PI)
+    if x >= TWO_PI:   # rounding at the ends of the period
+        x -= TWO_PI
+    elif x < 0.0:
+        x += TWO_PI
     xb = x - PHASE_SHIFT
     if xb < 0.0:
         xb += TWO_PI

@@ -107,6 +107,45 @@ def magic_bcde(slip, fz, coeffs):
 
 
 @njit(cache=True, error_model="numpy")
+def pacejka89_and_load_slope(slip, fz, b):
+    """(Ftx [N], dFtx/dFz [1]) of :func:`pacejka89` at ``slip`` and ``fz`` [N] (the force
+    bit for bit that of :func:`pacejka89`; the slope by the chain rule through C, D, B, E)."""
+    if fz <= 0.0:
+        return 0.0, 0.0
+    z = 1e-3 * fz
+    c = b[0]
+    d = (b[1] * z + b[2]) * z
+    grow = math.exp(-b[5] * z)
+    bcd = (b[3] * z * z + b[4] * z) * grow
+    bb = bcd / (c * d)
+    e = b[6] * z * z + b[7] * z + b[8]
+    k = 100.0 * slip
+    bk = bb * k
+    at = math.atan(bk)
+    phi = bk - e * (bk - at)
+    psi = math.atan(phi)
+    force = d * math.sin(c * psi)
+    # derivatives with respect to z = Fz [kN]
+    d_z = 2.0 * b[1] * z + b[2]
+    bcd_z = ((2.0 * b[3] * z + b[4]) - b[5] * (b[3] * z * z + b[4] * z)) * grow
+    bb_z = (bcd_z * d - bcd * d_z) / (c * d * d)
+    e_z = 2.0 * b[6] * z + b[7]
+    phi_z = bb_z * k * (1.0 - e + e / (1.0 + bk * bk)) - e_z * (bk - at)
+    force_z = d_z * math.sin(c * psi) + d * math.cos(c * psi) * c * phi_z / (1.0 + phi * phi)
+    return force, 1e-3 * force_z
+
+
+@njit(cache=True, error_model="numpy")
+def tire_force_and_load_slope(model, slip, fz, coeffs):
+    """(Ftx [N], dFtx/dFz [1]) of tire model id ``model``: the constant-coefficient force is
+    proportional to the load."""
+    if model == TIRE_PACEJKA89:
+        return pacejka89_and_load_slope(slip, fz, coeffs)
+    force = magic_bcde(slip, fz, coeffs)
+    return force, (force / fz if fz > 0.0 else 0.0)
+
+
+@njit(cache=True, error_model="numpy")
 def tire_force(model, slip, fz, coeffs):
     """Longitudinal tire force [N] of tire model id ``model`` (TIRE_PACEJKA89 or TIRE_BCDE)."""
     if model == TIRE_PACEJKA89:
