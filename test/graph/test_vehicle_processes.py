@@ -120,45 +120,46 @@ def test_each_vehicle_runs_in_its_own_process_and_records_what_it_records_alone(
         assert clock == expected, (car, clock)
 
 
-def test_a_killed_vehicle_process_is_named_and_stops_the_other(tmp_path, ros_env):
-    out = tmp_path / "bags"
+def _run_and_stop(out, env, stop):
+    """Launch two vehicles for 30 s recording into ``out``, call ``stop(proc)`` once both
+    tick; returns (exit status, stderr)."""
     proc = _start(["--scenario", "paper_2022", "--duration", "30", "--vehicles", "2",
-                   "--quiet", "--record", str(out)], ros_env)
+                   "--quiet", "--record", str(out)], env)
     try:
         _wait_ticking(proc, out)
-        os.kill(_vehicle_processes(proc)[0], signal.SIGKILL)
+        stop(proc)
         _, err = _finish(proc)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
-    assert proc.returncode == 1, err[-3000:]
+    return proc.returncode, err
+
+
+def _plant_states(path):
+    data = bag.info(str(path))   # a closed bag: summary and statistics
+    assert data["duration_ns"] < 30e9
+    return [t["count"] for t in data["topics"] if t["name"].endswith("/plant_state")][0]
+
+
+def test_a_killed_vehicle_process_is_named_and_stops_the_other(tmp_path, ros_env):
+    out = tmp_path / "bags"
+    code, err = _run_and_stop(
+        out, ros_env, lambda proc: os.kill(_vehicle_processes(proc)[0], signal.SIGKILL))
+    assert code == 1, err[-3000:]
     assert "the process of vehicle /car1 was killed (SIGKILL)" in err, err[-3000:]
     assert "stopped /car2 after /car1 failed" in err, err[-3000:]
-    data = bag.info(str(out / "car2"))   # closed by its process: summary and statistics
-    assert [t["count"] for t in data["topics"] if t["name"] == "/car2/plant_state"][0] > 0
-    assert data["duration_ns"] < 30e9
+    assert _plant_states(out / "car2") > 0   # closed by its own process
 
 
 def test_ctrl_c_stops_every_vehicle_and_closes_their_bags(tmp_path, ros_env):
     out = tmp_path / "bags"
-    proc = _start(["--scenario", "paper_2022", "--duration", "30", "--vehicles", "2",
-                   "--quiet", "--record", str(out)], ros_env)
-    try:
-        _wait_ticking(proc, out)
-        os.killpg(proc.pid, signal.SIGINT)   # the terminal's Ctrl-C: the launcher's group
-        _, err = _finish(proc)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-    assert proc.returncode == EXIT_INTERRUPTED, err[-3000:]
+    # the terminal's Ctrl-C: SIGINT to the launcher's process group
+    code, err = _run_and_stop(out, ros_env, lambda proc: os.killpg(proc.pid, signal.SIGINT))
+    assert code == EXIT_INTERRUPTED, err[-3000:]
     assert "Traceback" not in err and "failed" not in err, err[-3000:]
     for car in ("car1", "car2"):
-        data = bag.info(str(out / car))
-        assert data["duration_ns"] < 30e9
-        assert [t["count"] for t in data["topics"]
-                if t["name"] == f"/{car}/plant_state"][0] > 0
+        assert _plant_states(out / car) > 0
 
 
 def _args(**options):
