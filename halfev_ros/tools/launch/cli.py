@@ -448,7 +448,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             code = launch_vehicle_processes(vehicles, recs, tty, args.wall_limit, lines)
         else:
             if len(vehicles) > 1 and not args.one_process:
-                print(f"{PROG}: the {len(vehicles)} vehicles run in this process: {reason}")
+                print(f"{PROG}: the {len(vehicles)} vehicles run in this process: {reason}",
+                      flush=True)
             code = launch_in_process(vehicles, recs, tty, args.wall_limit, changes, external,
                                      lines, view=bridge if isinstance(bridge, InProcessView)
                                      else None)

@@ -91,12 +91,13 @@ def launch_vehicle_processes(vehicles: Vehicles, recs: Recorders, tty: bool,
     interrupted = False
     try:
         with StopOnSignal() as stop:
+            # before the children write: a log through a pipe keeps the order
+            print(f"{PROG}: {len(vehicles)} vehicles, each in a process of its own", flush=True)
             for i, vehicle in enumerate(vehicles):
                 path = os.path.join(tmp, f"vehicle_{i}.json")
                 write_plan(path, vehicle, recs, wall_limit)
                 procs.append((vehicle[0], start_process([sys.executable, "-m", CHILD_MODULE,
                                                          path])))
-            print(f"{PROG}: {len(procs)} vehicles, each in a process of its own")
             t0 = time.monotonic()
             while stop.requested is None:
                 time.sleep(POLL_PERIOD)
