@@ -349,6 +349,8 @@ def _project_currents(y, conn):
 
 # EMF kinks closer than this fraction of a step to its ends are not split at.
 KINK_MARGIN = 1e-3
+# Kinks split at per integration step at most, so that a step always ends its time.
+MAX_KINKS = 2
 SECTOR = math.pi / 3.0   # the phase EMFs kink every 60 electrical degrees (motor.trapezoid)
 INV_SECTOR = 1.0 / SECTOR
 
@@ -388,10 +390,17 @@ def _advance_fixed(y, p, env, up, lo, duration, h_max, ws, conn):
     n_state = Y_EXTRA + _n_extra(p)
     for _ in range(n):
         left = h
-        for _split in range(N_PHASES + 3):   # a split per phase, and at the EMF kinks
+        kinks = 0
+        # a split per phase, MAX_KINKS at the EMF kinks, and the step's last piece
+        for _split in range(N_PHASES + MAX_KINKS + 1):
             n_conn = conduction(y, p, up, lo, vdc, p[P_POLES] * y[Y_THETA], y[Y_W], a, conn)
-            # a kink of the trapezoidal back-EMF inside the step: end the step there
-            step = left * _kink_fraction(y, p, left)
+            # a kink of the trapezoidal back-EMF inside the step: end the step there (beyond
+            # MAX_KINKS in one step, a rotor far faster than any drive, it is integrated over)
+            step = left
+            if kinks < MAX_KINKS:
+                step = left * _kink_fraction(y, p, left)
+                if step < left:
+                    kinks += 1
             _rk4(y, p, env, a, conn, n_conn, step, y1, stages, mech)
             # a freewheeling current that reaches zero inside the step: split the step there
             crossed, frac = first_zero_crossing(y, y1, up, lo, conn)
