@@ -6,7 +6,8 @@
 ignored, which Python inherits) and interrupted the way a terminal's Ctrl-C is (SIGINT to
 its whole process group) while its plant ticks: it must stop the graph, close the bag and
 exit 130 without a traceback or a node reported dead. ``halfev-replay --loop`` plays until
-Ctrl-C and must then exit 130 the same way.
+Ctrl-C and must then exit 130 the same way. A node process whose start drops the interrupt
+(Python ignores one raised in a finalizer) still ends once it has started.
 """
 
 import os
@@ -117,3 +118,35 @@ def test_sigint_ends_replay_loop(ros_env):
             proc.wait()
     _check_clean(status, stdout, stderr)
     assert "interrupted after" in stderr
+
+
+# A node whose start drops a SIGINT: the signal lands in a finalizer (numba's compiler frees
+# its objects while a node starts), where Python prints and ignores the handler's interrupt.
+SWALLOWED_START = """
+import os, signal, sys
+from halfev_ros.nodes.commutation import CommutationNode
+from halfev_ros.nodes.process import main_for
+
+class Finalized:
+    def __del__(self):
+        os.kill(os.getpid(), signal.SIGINT)
+
+class SlowStart(CommutationNode):
+    def __init__(self):
+        Finalized()
+        super().__init__()
+
+sys.exit(main_for(SlowStart, []))
+"""
+
+
+def test_sigint_swallowed_while_a_node_starts_still_ends_it(ros_env):
+    """A node process told to stop while it starts exits (status 0) once it has started,
+    even when Python dropped the interrupt; it does not spin on, waiting for a signal
+    already sent."""
+    ros_env["PYTHONPATH"] = os.pathsep.join(p for p in (str(REPO), ros_env.get("PYTHONPATH"))
+                                            if p)
+    proc = subprocess.run([sys.executable, "-c", SWALLOWED_START], env=ros_env, timeout=60,
+                          capture_output=True, text=True, check=False)
+    assert "Exception ignored" in proc.stderr   # the interrupt was indeed dropped
+    assert proc.returncode == 0, proc.stderr

@@ -113,15 +113,18 @@ def launch_in_process(vehicles: Vehicles, recs: Recorders, tty: bool, wall_limit
     log: ChangeLog | None = None
 
     # SIGINT/SIGTERM only set a flag, so no callback (e.g. the recorder's bag write)
-    # is interrupted half-way; before the graph exists they interrupt as usual
+    # is interrupted half-way; before the graph exists they interrupt as usual (and the flag
+    # is checked once it exists: an interrupt raised in a finalizer is dropped by Python)
     def request_stop() -> None:
         if graph is None:
             raise KeyboardInterrupt
         graph.request_stop()
 
-    with StopOnSignal(request_stop):
+    with StopOnSignal(request_stop) as signals:
         try:
             graph = InProcessGraph(vehicles, recs, external=external)
+            if signals.requested is not None:
+                raise KeyboardInterrupt
             if view is not None:   # its event topics, from a node on the graph's executor
                 view.attach(graph)
             log = ChangeLog(graph) if recs else None
