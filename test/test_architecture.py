@@ -4,7 +4,7 @@
 
 Layers, lowest first (a module may import its own layer and those below):
 
-    model  ->  contract, errors, resources, rosenv  ->  config  ->  io, laws
+    model  ->  contract, errors, procexit, resources, rosenv  ->  config  ->  io, laws
            ->  sim, nodes  ->  graph  ->  tools, testing
 
 ``model`` imports nothing of the package outside itself (no ROS, no ament, no
@@ -28,6 +28,7 @@ LAYERS = {
     "errors": 1,
     "resources": 1,
     "rosenv": 1,
+    "procexit": 1,
     "units": 1,
     "__init__": 1,
     "config": 2,

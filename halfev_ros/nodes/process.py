@@ -26,6 +26,7 @@ from halfev_ros.nodes.parameters import check_params_files, check_unknown_parame
 from halfev_ros.nodes.qos import refuse_lockstep_qos_overrides
 from halfev_ros.nodes.signals import StopOnSignal
 from halfev_ros.nodes.simtime import share_clock_subscription
+from halfev_ros.procexit import collect_once_at_exit
 from halfev_ros.rosenv import apply_safe_defaults
 
 
@@ -56,6 +57,7 @@ def main_for(node_cls: NodeClass, args: Sequence[str] | None = None) -> int:
     The node waits unconfigured for its lifecycle services, or with ``autostart`` configures
     and activates itself first (exit status 2 when configure refuses, 1 when activation
     times out)."""
+    collect_once_at_exit()
     stopper = _NodeStopper()
     with StopOnSignal(stopper):
         return _main_for(node_cls, args, stopper)

@@ -21,6 +21,7 @@ import sys
 from collections.abc import Sequence
 
 from halfev_ros.io import bag
+from halfev_ros.procexit import collect_once_at_exit
 from halfev_ros.tools.output import quiet_broken_pipe
 
 
@@ -90,6 +91,7 @@ def _params(ns: argparse.Namespace) -> int:
 @quiet_broken_pipe
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``halfev-bag``; returns the exit status (0 ok, 2 a missing or broken bag)."""
+    collect_once_at_exit()
     parser = argparse.ArgumentParser(prog="halfev-bag", description=(__doc__ or "").split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("info", help="topics, types, counts and duration (like ros2 bag info)")

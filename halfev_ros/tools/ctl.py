@@ -20,6 +20,7 @@ from collections.abc import Callable, Iterable, Sequence
 from typing import Any, TextIO
 
 from halfev_ros.errors import UserError
+from halfev_ros.procexit import collect_once_at_exit
 from halfev_ros.rosenv import apply_safe_defaults
 from halfev_ros.tools.runargs import ToolParser
 
@@ -448,6 +449,7 @@ VERBS: dict[tuple[str, str], tuple[Verb, str]] = {
 
 def main(argv: Sequence[str] | None = None, out: TextIO | None = None) -> int:
     """Run ``halfev-ctl``; returns the exit status (the module docstring's)."""
+    collect_once_at_exit()
     args = parse_args(argv)
     out = out or sys.stdout
     apply_safe_defaults()

@@ -17,6 +17,7 @@ from rclpy.parameter import Parameter
 from halfev_ros.io.foxglove import DEFAULT_ADDRESS, FoxgloveError, LiveView, parse_address
 from halfev_ros.nodes.foxglove_bridge import DEFAULT_CURRENT_RATE
 from halfev_ros.nodes.replay import INPUT_TOPICS, parse_remaps, run_replay
+from halfev_ros.procexit import collect_once_at_exit
 from halfev_ros.tools.runargs import ToolParser
 
 # Default wait for subscribers [s]: longer than DDS discovery takes on one host.
@@ -28,6 +29,7 @@ CLIENT_DRAIN_S = 2.0   # wall time [s] the served clients get for the queued tai
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``halfev-replay BAG [--rate R] [--loop] ...``: the same as ROS parameters."""
+    collect_once_at_exit()
     parser = ToolParser(prog="halfev-replay", description=(__doc__ or "").split("\n\n")[0])
     parser.add_argument("bag", help="bag directory")
     parser.add_argument("--rate", type=float, default=1.0, help="speed factor (default 1)")

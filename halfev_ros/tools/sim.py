@@ -36,6 +36,7 @@ from halfev_ros.errors import EXIT_INTERRUPTED, UserError
 from halfev_ros.io.atomic import TEMP_PREFIX, LockedError, OutputFolder, exclusive_lock
 from halfev_ros.laws import load_law_class, parse_controllers
 from halfev_ros.model.faults import DivergenceError
+from halfev_ros.procexit import collect_once_at_exit
 from halfev_ros.sim.runner import run, write_npz
 from halfev_ros.sim.summary import format_summary, summary
 from halfev_ros.tools.runargs import (
@@ -293,6 +294,7 @@ def _run(args: argparse.Namespace, config: "Config", scenario: "Scenario",
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``halfev-sim``; returns the exit status (0 ok, 1 the model diverged, 2 bad input,
     130 interrupted)."""
+    collect_once_at_exit()
     args = _parser().parse_args(argv)
     try:
         check_positive("--duration", args.duration)

@@ -38,6 +38,7 @@ from halfev_ros.graph.processes import (
     stop_graph,
 )
 from halfev_ros.io import diagnostics
+from halfev_ros.procexit import collect_once_at_exit
 from halfev_ros.rosenv import apply_safe_defaults
 from halfev_ros.tools.runargs import RATE_MAX, RATE_MIN, ToolParser
 
@@ -307,6 +308,7 @@ def report(out: str, plan: Plan, plant_ok: bool, final: Mapping[str, Any],
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``halfev-soak``; returns the exit status (0 complete, 1 incomplete or failed,
     2 bad input, 130 interrupted)."""
+    collect_once_at_exit()
     args = parse_args(argv)
     apply_safe_defaults()
     # a private DDS domain unless the user chose one: another graph on this host in the same

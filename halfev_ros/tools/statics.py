@@ -25,6 +25,7 @@ import yaml
 from halfev_ros.config.yamlsafe import load_yaml
 from halfev_ros.errors import UserError
 from halfev_ros.model import statics
+from halfev_ros.procexit import collect_once_at_exit
 from halfev_ros.resources import config_dir, known_names
 from halfev_ros.tools.output import quiet_broken_pipe
 from halfev_ros.tools.runargs import ToolParser
@@ -286,6 +287,7 @@ def build_parser() -> argparse.ArgumentParser:
 @quiet_broken_pipe
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit code (0 ok, 2 usage or input error)."""
+    collect_once_at_exit()
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

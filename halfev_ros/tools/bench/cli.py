@@ -23,6 +23,7 @@ import time
 from collections.abc import Callable, Sequence
 
 from halfev_ros.config.params import ConfigError
+from halfev_ros.procexit import collect_once_at_exit
 from halfev_ros.tools.bench.common import (
     EXIT_INTERRUPTED,
     PROG,
@@ -164,6 +165,7 @@ def run_role(args: argparse.Namespace, ros_args: Sequence[str]) -> int:
 @quiet_broken_pipe
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``halfev-bench``; the exit status: 0 ok, 1 a measurement failed, 2 bad input."""
+    collect_once_at_exit()
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_args: list[str] = []
     if "--ros-args" in argv:  # the controllers role takes node arguments like any ROS executable

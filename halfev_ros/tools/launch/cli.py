@@ -48,6 +48,7 @@ from halfev_ros.graph.summary import format_bag_summary
 from halfev_ros.io import bag
 from halfev_ros.io.foxglove import DEFAULT_ADDRESS, parse_address
 from halfev_ros.nodes.foxglove_bridge import DEFAULT_CURRENT_RATE
+from halfev_ros.procexit import collect_once_at_exit
 from halfev_ros.rosenv import apply_safe_defaults
 from halfev_ros.tools.launch.inprocess import (
     PROG,
@@ -407,6 +408,7 @@ def load_changes(args: argparse.Namespace) -> Sequence[Change]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``halfev-launch``; returns the exit status (see the module docstring)."""
+    collect_once_at_exit()
     args = parse_args(argv)
     apply_safe_defaults()
     try:

@@ -17,6 +17,7 @@ from collections.abc import Callable, Sequence
 
 from halfev_ros.io import bag
 from halfev_ros.io.atomic import atomic_file
+from halfev_ros.procexit import collect_once_at_exit
 from halfev_ros.tools.output import quiet_broken_pipe
 from halfev_ros.tools.report.common import (
     DEFAULT_OUT,
@@ -189,6 +190,7 @@ def _single(args: argparse.Namespace, window: Window | None,
 @quiet_broken_pipe
 def main(argv: Sequence[object] | None = None) -> int:
     """Run ``halfev-report``; returns the exit code (0 ok, 2 user error)."""
+    collect_once_at_exit()
     args = _parser().parse_args(None if argv is None else [str(a) for a in argv])
     progress = Progress(1)      # its total is set once the run's options are checked
     try:

@@ -17,6 +17,7 @@ import sys
 from collections.abc import Sequence
 
 from halfev_ros.errors import UserError
+from halfev_ros.procexit import collect_once_at_exit
 from halfev_ros.tools.output import quiet_broken_pipe
 
 PROG = "halfev-sweep"
@@ -25,6 +26,7 @@ PROG = "halfev-sweep"
 @quiet_broken_pipe
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``halfev-sweep`` (its ``report`` and ``bench`` subcommands too); the exit status."""
+    collect_once_at_exit()
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         if argv and argv[0] == "report":
