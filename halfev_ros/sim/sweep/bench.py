@@ -5,7 +5,8 @@
 :func:`throughput` runs the same ``points``-point grid (speed PI gain values)
 on a local cluster of each size, after every worker has run one short warm-up
 point (so numba's compile or cache load is not counted), and as a bare
-reference calls the point function in this process one point after another.
+reference calls the point function in this process one point after another (its passes
+alternate with the 1-worker cluster's).
 The overhead is what a 1-worker sweep spends per point beyond the bare call:
 task dispatch, result transfer and writing the row; ``dispatch_overhead_pct``
 compares the sweep's wall time with the points' own time on the worker.
@@ -40,25 +41,24 @@ def _warm_up(task, scenario):
     return os.getpid()
 
 
-def _bare(plan, repeat):
-    """Seconds per point of the point function called in this process, warm (best of
-    ``repeat`` passes)."""
-    tasks = [PointTask(p.hash, p.config, plan.spec.duration, tuple(plan.metrics),
-                       plan.spec.settling_band_kmh) for p in plan.points]
-    scenario = plan.spec.scenario
-    run_point(PointTask(tasks[0].hash, tasks[0].config, WARMUP_DURATION, (), 0.5), scenario)
-    best = float("inf")
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        for task in tasks:
-            run_point(task, scenario)
-        best = min(best, (time.perf_counter() - t0) / len(tasks))
-    return best
+def _point_tasks(plan):
+    """The plan's points as the tasks the bare reference runs."""
+    return [PointTask(p.hash, p.config, plan.spec.duration, tuple(plan.metrics),
+                      plan.spec.settling_band_kmh) for p in plan.points]
 
 
-def _on_cluster(spec, n_workers, out_dir, repeat):
+def _bare_pass(tasks, scenario):
+    """Seconds per point of one pass of the point function called in this process."""
+    t0 = time.perf_counter()
+    for task in tasks:
+        run_point(task, scenario)
+    return (time.perf_counter() - t0) / len(tasks)
+
+
+def _on_cluster(spec, n_workers, out_dir, repeat, bare=None):
     """The fastest of ``repeat`` runs of the whole sweep on one warm ``n_workers`` cluster
-    (each into a fresh folder, so nothing is skipped)."""
+    (each into a fresh folder, so nothing is skipped). ``bare``: a callable run before each
+    pass (the bare reference's pass), so a load change on the machine reaches both alike."""
     with dask_client(n_workers) as client:
         client.wait_for_workers(n_workers)
         best = None
@@ -68,6 +68,8 @@ def _on_cluster(spec, n_workers, out_dir, repeat):
                 first = plan.points[0]
                 warm = PointTask(first.hash, first.config, WARMUP_DURATION, (), 0.5)
                 client.run(_warm_up, warm, spec.scenario)
+            if bare is not None:
+                bare()
             outcome = execute(plan, client)
             if best is None or outcome.wall_time < best.wall_time:
                 best = outcome
@@ -82,19 +84,31 @@ def throughput(scenario: str = "short_test", points: int = 32, workers: Iterable
     :param workers: the local cluster sizes to measure
     :param duration: sim time [s] of a point, default the scenario's
     :param repeat: passes of every measurement; the fastest counts (load on a shared
-        machine only ever slows a pass down)
+        machine only ever slows a pass down). The bare passes alternate with the 1-worker
+        ones, so the per-point overhead compares passes made side by side
     """
     spec = bench_spec(scenario, points, duration)
     w: dict[int, dict[str, Any]] = {}
     out: dict[str, Any] = {"scenario": scenario, "points": points, "repeat": repeat,
                            "workers": w}
     with tempfile.TemporaryDirectory(prefix="halfev_sweep_bench_") as tmp:
-        out["bare_point_s"] = _bare(prepare(spec, os.path.join(tmp, "bare")), repeat)
+        tasks = _point_tasks(prepare(spec, os.path.join(tmp, "bare")))
+        run_point(PointTask(tasks[0].hash, tasks[0].config, WARMUP_DURATION, (), 0.5),
+                  spec.scenario)
+        bare_passes: list[float] = []
+
+        def bare() -> None:
+            bare_passes.append(_bare_pass(tasks, spec.scenario))
+
         for n in workers:
-            o = _on_cluster(spec, n, os.path.join(tmp, f"w{n}"), repeat)
+            o = _on_cluster(spec, n, os.path.join(tmp, f"w{n}"), repeat,
+                            bare if n == 1 else None)
             in_points = sum(r["wall_time_s"] for r in o.rows)
             out["workers"][n] = {"wall_s": o.wall_time, "points_per_s": points / o.wall_time,
                                  "point_time_s": in_points, "failed": o.failed}
+        if not bare_passes:
+            bare_passes = [_bare_pass(tasks, spec.scenario) for _ in range(repeat)]
+        out["bare_point_s"] = min(bare_passes)
     if 1 in w:
         per_point = w[1]["wall_s"] / points
         out["overhead_pct"] = 100.0 * (per_point - out["bare_point_s"]) / out["bare_point_s"]

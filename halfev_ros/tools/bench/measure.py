@@ -164,7 +164,7 @@ def measure_sweep(rep: "Report") -> dict[str, Any] | None:
     from halfev_ros.sim.sweep.bench import throughput
     progress(f"sweep runs: {SWEEP_POINTS} short_test points on 1 and 2 workers")
     try:
-        return throughput("short_test", points=SWEEP_POINTS, workers=(1, 2), repeat=2)
+        return throughput("short_test", points=SWEEP_POINTS, workers=(1, 2), repeat=3)
     except Exception as exc:  # noqa: BLE001 - a failing sweep is reported; the rest stands
         rep.error("sweep runs", exc)
         return None
