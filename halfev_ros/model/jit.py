@@ -8,8 +8,10 @@ directory is therefore keyed on a hash of every module in this package and its
 subpackages. Every compiled model module imports ``njit`` from here, so the
 directory is set before the first compiled function is defined, and importing
 the model's plain data (e.g. :mod:`.plant.layout`) does not import numba.
+:data:`njit_borrowing` compiles without numba's reference counting (see there).
 """
 
+import functools
 import hashlib
 import os
 
@@ -45,3 +47,9 @@ def _cache_dir():
 
 numba.config.CACHE_DIR = _cache_dir()
 njit = numba.njit
+# ``njit`` without numba's reference-counting runtime (NRT), for the hot functions that only
+# read and write the arrays they are given and return no array (numba refuses an allocation
+# in them when it compiles). The arrays are the caller's, alive for the whole call; with NRT
+# numba puts an atomic increment and decrement around the arrays of every inlined helper,
+# which took a third of the plant's integration time (measured with perf).
+njit_borrowing = functools.partial(numba.njit, _nrt=False)

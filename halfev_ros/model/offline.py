@@ -24,7 +24,7 @@ from halfev_ros.model.control.speed import speed_pi_demand, speed_pi_sample, spe
 from halfev_ros.model.control.traction import traction_sample
 from halfev_ros.model.jit import njit
 from halfev_ros.model.plant.inverter import N_GATES
-from halfev_ros.model.plant.kernel import advance_work, evaluate, sensor_hall
+from halfev_ros.model.plant.kernel import advance_averaged, advance_work, evaluate, sensor_hall
 from halfev_ros.model.plant.layout import (
     AUX_DC_CURRENT,
     AUX_DC_POWER,
@@ -34,10 +34,12 @@ from halfev_ros.model.plant.layout import (
     AUX_TIRE_FORCE,
     E_DC,
     ENV_VDC,
+    INVERTER_AVERAGED,
     N_PHASES,
     N_PHYSICAL,
     N_WS_ROWS,
     NWORK,
+    P_INVERTER,
     Y_IA,
     Y_IB,
     Y_IC,
@@ -115,7 +117,10 @@ def _current_ticks(plant, cpi, current_ref, k0, n, period_ns, rec, rec_offset, w
             rec.duty[m] = u
             for i in range(N_GATES):
                 rec.gates[m, i] = gates[i]
-        advance_work(y, p, env, gates, (k * period_ns) / 1e9, dt, up, lo, ws, conn)
+        if p[P_INVERTER] == INVERTER_AVERAGED:   # called directly: no reference counts
+            advance_averaged(y, p, env, gates, dt, up, lo, ws, conn)
+        else:
+            advance_work(y, p, env, gates, (k * period_ns) / 1e9, dt, up, lo, ws, conn)
 
 
 @njit(cache=True, error_model="numpy")

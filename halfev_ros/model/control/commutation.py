@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from halfev_ros.model.jit import njit
+from halfev_ros.model.jit import njit, njit_borrowing
 
 N_LEGS = 3
 LOWER = N_LEGS   # gates[k]: upper switch of leg k, gates[LOWER + k]: its lower switch
@@ -71,7 +71,7 @@ def hall_from_bits(ha, hb, hc):
     return 4 * ha + 2 * hb + hc
 
 
-@njit(cache=True, error_model="numpy")
+@njit_borrowing(cache=True, error_model="numpy")
 def decode_gates(code, u, gates):
     """Six switch duties ``gates`` = [S1, S2, S3, S1', S2', S3'] in [0, 1].
 

@@ -17,7 +17,7 @@ execute the same machine code and agree bit for bit.
 import numpy as np
 
 from halfev_ros.model.control.commutation import incoming_current, pair_current, torque_current
-from halfev_ros.model.jit import njit
+from halfev_ros.model.jit import njit_borrowing
 
 ANTI_WINDUP = {"clamping": 0, "back_calculation": 1}
 
@@ -39,13 +39,13 @@ S_INTEGRAL = 0
 N_PI_STATE = 1
 
 
-@njit(cache=True, error_model="numpy")
+@njit_borrowing(cache=True, error_model="numpy")
 def pi_step(state, p, error):
     """One PI sample: returns the limited output and advances ``state[S_INTEGRAL]``."""
     return pi_step_ff(state, p, error, 0.0)
 
 
-@njit(cache=True, error_model="numpy")
+@njit_borrowing(cache=True, error_model="numpy")
 def pi_step_ff(state, p, error, feedforward):
     """:func:`pi_step` with ``feedforward`` [output unit] added before the limit; the
     anti-windup acts on the sum."""
@@ -63,7 +63,7 @@ def pi_step_ff(state, p, error, feedforward):
     return u
 
 
-@njit(cache=True, error_model="numpy")
+@njit_borrowing(cache=True, error_model="numpy")
 def current_pi_sample(state, p, code, ia, ib, ic, i_ref):
     """One current-loop sample: the command u for the reference ``i_ref`` [A] and the current
     measured (``p[P_MEASUREMENT]``) in the sector of Hall ``code`` from the phase currents

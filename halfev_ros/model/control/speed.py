@@ -28,7 +28,7 @@ from halfev_ros.model.control.pi import (
     pi_step,
     pi_step_ff,
 )
-from halfev_ros.model.jit import njit
+from halfev_ros.model.jit import njit_borrowing
 
 FEEDBACK = {"wheel": 0, "vehicle": 1}
 GOVERNOR_BAND = 0.1   # m/s: a cut holds the integrator until the speed is this close
@@ -49,7 +49,7 @@ N_SPEED_PARAMS = 5
 N_SPEED_STATE = 10
 
 
-@njit(cache=True, error_model="numpy")
+@njit_borrowing(cache=True, error_model="numpy")
 def speed_pi_sample(pi_state, pi_p, sp, ss, v_ref, w, v):
     """One speed-loop sample: the pair-current reference [A] for the vehicle-speed reference
     ``v_ref`` [m/s] from the wheel speed ``w`` [rad/s] or the vehicle speed ``v`` [m/s]."""
@@ -67,7 +67,7 @@ def speed_pi_sample(pi_state, pi_p, sp, ss, v_ref, w, v):
     return pi_step_ff(pi_state, pi_p, error, gain * ss[SS_SLOPE])
 
 
-@njit(cache=True, error_model="numpy")
+@njit_borrowing(cache=True, error_model="numpy")
 def speed_pi_demand(pi_state, pi_p, sp, ss, v_ref, w, v):
     """:func:`speed_pi_sample` without its integrator step: the pair-current reference [A];
     the step waits in ``ss`` for :func:`speed_pi_settle` with the current applied. After a
@@ -99,7 +99,7 @@ def speed_pi_demand(pi_state, pi_p, sp, ss, v_ref, w, v):
     return min(max(total, pi_p[P_MIN]), pi_p[P_MAX])
 
 
-@njit(cache=True, error_model="numpy")
+@njit_borrowing(cache=True, error_model="numpy")
 def speed_pi_settle(pi_state, pi_p, sp, ss, applied):
     """The integrator step of the waiting :func:`speed_pi_demand` sample, with the current
     ``applied`` [A] that went on downstream (module docstring); nothing without one. A cut

@@ -11,7 +11,7 @@ docs/modules.md, "chassis.py".
 
 import math
 
-from halfev_ros.model.jit import njit
+from halfev_ros.model.jit import njit, njit_borrowing
 from halfev_ros.model.plant.layout import (
     ENV_COS_SLOPE,
     ENV_SIN_SLOPE,
@@ -78,7 +78,7 @@ NEWTON_STEPS = 30
 NEWTON_ACCEPT = 1e-6
 
 
-@njit(cache=True, error_model="numpy")
+@njit_borrowing(cache=True, error_model="numpy")
 def front_load_and_force(tire_model, coeffs, slip, mass, g, cos_slope, lf, lr, h, lift, c_rr,
                          guess):
     """(Fvf [N], Ftx [N]): front normal load with load transfer solved for the current slip,
@@ -117,7 +117,7 @@ def front_load_and_force(tire_model, coeffs, slip, mass, g, cos_slope, lf, lr, h
     return f0, tire_force(tire_model, slip, f0, coeffs)
 
 
-@njit(cache=True, error_model="numpy")
+@njit_borrowing(cache=True, error_model="numpy")
 def front_normal_load(tire_model, coeffs, slip, mass, g, cos_slope, lf, lr, h, lift, c_rr, guess):
     """Front normal load Fvf [N] with load transfer solved (see :func:`front_load_and_force`)."""
     return front_load_and_force(tire_model, coeffs, slip, mass, g, cos_slope, lf, lr, h, lift,
@@ -164,7 +164,7 @@ def half_ev_mechanics(y, p, env, te, out):
     out[M_MRR] = mrr
 
 
-@njit(cache=True, error_model="numpy")
+@njit_borrowing(cache=True, error_model="numpy")
 def half_ev_held_rates(y, p, env, te, mech, dy):
     """dw/dt and dVv/dt into ``dy`` with the road forces held in ``mech`` (the step's first
     stage, scheme ``rk4_step_forces``, or its midpoint, ``rk4_midpoint_forces``): only the

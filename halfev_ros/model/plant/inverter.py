@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from halfev_ros.model.jit import njit
+from halfev_ros.model.jit import njit, njit_borrowing
 from halfev_ros.model.plant.layout import N_PHASES, P_KE, Y_IA
 from halfev_ros.model.plant.motor import phase_shapes
 
@@ -176,7 +176,7 @@ def conduction(y, p, up, lo, vdc, theta_e, w, a, conn):
     return n
 
 
-@njit(cache=True, error_model="numpy")
+@njit_borrowing(cache=True, error_model="numpy")
 def first_zero_crossing(y0, y1, up, lo, conn):
     """(phase, fraction of the step) of the first freewheeling current that reaches zero
     between the states ``y0`` and ``y1`` (linear interpolation); (-1, 1.0) if none does.

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from halfev_ros.model.jit import njit
+from halfev_ros.model.jit import njit, njit_borrowing
 
 TIRE_PACEJKA89 = 0
 TIRE_BCDE = 1
@@ -73,7 +73,7 @@ def slip_ratio(wheel_circumferential_speed, vehicle_speed, v_eps):
     return (wheel_circumferential_speed - vehicle_speed) / den
 
 
-@njit(cache=True, error_model="numpy")
+@njit_borrowing(cache=True, error_model="numpy")
 def pacejka89(slip, fz, b):
     """Pacejka '89 longitudinal force [N] at slip ratio ``slip`` and normal load ``fz`` [N];
     ``b`` = b0..b8 (module docstring, docs/model.md sec. 3). No force without load."""
@@ -84,7 +84,7 @@ def pacejka89(slip, fz, b):
     return d * math.sin(c * math.atan(bk - e * (bk - math.atan(bk))))
 
 
-@njit(cache=True, error_model="numpy")
+@njit_borrowing(cache=True, error_model="numpy")
 def pacejka89_cdbe(fz, b):
     """Pacejka '89 (C, D [N], B [1/%], E) at normal load ``fz`` [N] > 0 from b0..b8."""
     fz_kn = 1e-3 * fz
@@ -95,7 +95,7 @@ def pacejka89_cdbe(fz, b):
     return c, d, bb, e
 
 
-@njit(cache=True, error_model="numpy")
+@njit_borrowing(cache=True, error_model="numpy")
 def magic_bcde(slip, fz, coeffs):
     """Constant-coefficient Magic Formula force [N]:
     ``Fz*D*sin(C*atan(B*l - E*(B*l - atan(B*l))))``."""
@@ -106,7 +106,7 @@ def magic_bcde(slip, fz, coeffs):
         coeffs[BCDE_C] * math.atan(bl - coeffs[BCDE_E] * (bl - math.atan(bl))))
 
 
-@njit(cache=True, error_model="numpy")
+@njit_borrowing(cache=True, error_model="numpy")
 def pacejka89_and_load_slope(slip, fz, b):
     """(Ftx [N], dFtx/dFz [1]) of :func:`pacejka89` at ``slip`` and ``fz`` [N] (the force
     bit for bit that of :func:`pacejka89`; the slope by the chain rule through C, D, B, E)."""
@@ -135,7 +135,7 @@ def pacejka89_and_load_slope(slip, fz, b):
     return force, 1e-3 * force_z
 
 
-@njit(cache=True, error_model="numpy")
+@njit_borrowing(cache=True, error_model="numpy")
 def tire_force_and_load_slope(model, slip, fz, coeffs):
     """(Ftx [N], dFtx/dFz [1]) of tire model id ``model``: the constant-coefficient force is
     proportional to the load."""
@@ -145,7 +145,7 @@ def tire_force_and_load_slope(model, slip, fz, coeffs):
     return force, (force / fz if fz > 0.0 else 0.0)
 
 
-@njit(cache=True, error_model="numpy")
+@njit_borrowing(cache=True, error_model="numpy")
 def tire_force(model, slip, fz, coeffs):
     """Longitudinal tire force [N] of tire model id ``model`` (TIRE_PACEJKA89 or TIRE_BCDE)."""
     if model == TIRE_PACEJKA89:
