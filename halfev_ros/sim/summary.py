@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from halfev_ros.model.plant import kernel as K
+from halfev_ros.model.plant.layout import Y_X
 from halfev_ros.units import KMH_PER_MPS
 
 if TYPE_CHECKING:
@@ -243,7 +243,7 @@ def segment_metrics(res: Result, settle: float = SETTLE_S) -> list[dict[str, Any
 def summary(res: Result) -> dict[str, Any]:
     """One-run figures: tracking per segment, peaks, energy (:func:`energy_figures` of the
     plant_state rows and the end-of-run row, as a bag of the run holds them)."""
-    dist = float(res.y_final[K.Y_X] - res.meta["y0"][K.Y_X])
+    dist = float(res.y_final[Y_X] - res.meta["y0"][Y_X])
     out: dict[str, Any] = {
         "scenario": res.scenario.name,
         "duration_s": float(res.duration),

@@ -26,6 +26,9 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 DPI = 110
+# zlib level of the PNG files: 1 instead of Pillow's 6 encodes a figure about 10 % faster
+# for files about 15 % larger (the same pixels)
+PNG_COMPRESS_LEVEL = 1
 # (file name, what draws the figure: None when it has nothing to show, relative cost)
 Job = tuple[str, "Callable[[], Figure | None]", float]
 # A job's result: (index, PNG bytes or None, the exception it raised or None)
@@ -37,7 +40,7 @@ _JOBS: Sequence[Job] = ()   # the jobs of the running render_all, inherited by t
 def png_bytes(fig: Figure) -> bytes:
     """The PNG file of ``fig`` at the report's resolution."""
     buf = io.BytesIO()
-    fig.savefig(buf, dpi=DPI, format="png")
+    fig.savefig(buf, dpi=DPI, format="png", pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
     return buf.getvalue()
 
 
