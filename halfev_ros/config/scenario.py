@@ -22,7 +22,7 @@ import yaml
 from halfev_ros.config.faults import parse_events
 from halfev_ros.config.params import ConfigError, read_yaml, resolve_config_file
 from halfev_ros.config.yamlsafe import MAX_BYTES
-from halfev_ros.model.plant.tire import ROADS
+from halfev_ros.model.plant.roads import ROADS
 from halfev_ros.units import MPS_PER_KMH
 
 DEG = math.pi / 180.0     # rad per degree

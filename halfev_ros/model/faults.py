@@ -12,7 +12,6 @@ faults reproduces the offline runner bit for bit. Events come from a scenario's
 import math
 from dataclasses import dataclass, field
 
-from halfev_ros.model.offline import state_in_bounds
 from halfev_ros.model.plant.layout import N_PHASES, N_PHYSICAL, Y_IA, Y_V, Y_W
 
 _T_EPS = 1e-9   # s, tolerance of the time windows (tick times are whole nanoseconds)
@@ -207,6 +206,8 @@ def check_state(y, radius, max_current, max_speed):
     wheel speed into a circumferential speed. The decision is the compiled one the offline
     runner makes (:func:`.model.offline.state_in_bounds`); this adds the words.
     """
+    # imported here: the schedule's readers (halfev-report) load no compiled code
+    from halfev_ros.model.offline import state_in_bounds
     if state_in_bounds(y, radius, max_current, max_speed):
         return None
     for k in range(N_PHYSICAL):

@@ -17,7 +17,7 @@ from rclpy.node import Node
 from halfev_ros.config.params import Spec
 from halfev_ros.io import diagnostics as D
 from halfev_ros.model.faults import PHASES
-from halfev_ros.model.plant.tire import ROADS
+from halfev_ros.model.plant.roads import ROADS
 from halfev_ros.nodes.qos import TICK_QOS, event_publisher
 
 FAULT_PARAMS = {

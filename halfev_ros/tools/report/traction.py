@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from halfev_ros.model.plant.tire import ROADS, TIRE_MODELS, peak, tire_coefficients, tire_force
+from halfev_ros.model.plant.roads import ROADS, TIRE_MODELS
 
 if TYPE_CHECKING:
     from typing import Any
@@ -50,6 +50,7 @@ def _tire_model(log: Log) -> str:
 
 def road_of_samples(log: Log, model: str, fz: float) -> npt.NDArray[np.object_]:
     """Road name per sample, from ``road_peak_mu`` (all ``dry`` when it is not logged)."""
+    from halfev_ros.model.plant.tire import peak  # compiled: loaded where it draws
     mu = log.state.get("road_peak_mu")
     if mu is None:
         return np.full(log.t.shape, "dry", dtype=object)
@@ -60,6 +61,7 @@ def road_of_samples(log: Log, model: str, fz: float) -> npt.NDArray[np.object_]:
 
 def traction_data(log: Log, window: Window | None = None) -> dict[str, dict[str, Any]]:
     """{road: dict(t, slip, force, fz, peak_slip, peak_mu)} of the samples in ``window``."""
+    from halfev_ros.model.plant.tire import peak  # compiled: loaded where it draws
     model = _tire_model(log)
     keep = np.ones(log.t.shape, dtype=bool)
     if window is not None:
@@ -110,6 +112,9 @@ def _curve_panel(ax: Axes, data: dict[str, dict[str, Any]], model: str) -> None:
     """Every operating point at its own normal load: the utilised friction Fx/Fz against
     the slip, over the road's curve Fx(s, Fz)/Fz drawn at the loads the points had (the
     band spans their 5-95 % range of Fz; the line is at the median)."""
+    # compiled code, imported where a figure is drawn (a forked worker of render_all):
+    # the report's own process loads no numba
+    from halfev_ros.model.plant.tire import tire_coefficients, tire_force
     lim = max(max(float(np.abs(d["slip"]).max()), 2.0 * d["peak_slip"]) for d in data.values())
     grid = np.linspace(-min(lim, 1.0), min(lim, 1.0), 801)
     for road, d in data.items():
