@@ -25,8 +25,6 @@ from halfev_ros.config.params import (
 )
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.contract import NodeSections
-from halfev_ros.model.control.speed import feedforward_gain
-from halfev_ros.model.plant.system import initial_conditions
 
 # The parameters each node derives when its start-up parameters do not give them
 # (``feedforward_gain`` also when given as 0, its documented "derive it"): start values, and
@@ -55,6 +53,10 @@ def derived_values(config: NodeSections,
                    scenario: Scenario) -> dict[str, dict[str, Any]]:
     """{node: {parameter: value}} of the :data:`DERIVED` parameters for ``config`` (validated
     node sections, ``config[node]``) and ``scenario``."""
+    # the model loads numba: imported by the nodes that derive values only (not the
+    # recorder's or the driver's process)
+    from halfev_ros.model.control.speed import feedforward_gain
+    from halfev_ros.model.plant.system import initial_conditions
     speed_pi, plant = config["speed_pi"], config["plant"]
     feedback = speed_pi["feedback"]
     traction = bool(config["traction"]["enabled"])
