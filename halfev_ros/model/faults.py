@@ -1,6 +1,6 @@
 # Copyright 2026 halfev_ros contributors
 # SPDX-License-Identifier: Apache-2.0
-"""Faults at run time: which are active, what the faulted sensors report, divergence checks.
+"""Faults at run time: which are active, what the faulted sensors report, the divergence error.
 
 The plant node and the offline runner (:func:`halfev_ros.sim.runner.run`) drive one
 :class:`FaultSchedule` per run and apply it the same way, so a lockstep graph run with
@@ -9,10 +9,7 @@ faults reproduces the offline runner bit for bit. Events come from a scenario's
 ``fault_*`` parameters; kinds, timing and effects: docs/robustness.md.
 """
 
-import math
 from dataclasses import dataclass, field
-
-from halfev_ros.model.plant.layout import N_PHASES, N_PHYSICAL, Y_IA, Y_V, Y_W
 
 _T_EPS = 1e-9   # s, tolerance of the time windows (tick times are whole nanoseconds)
 PHASES = {"a": (0,), "b": (1,), "c": (2,), "all": (0, 1, 2)}
@@ -196,34 +193,6 @@ class FaultSchedule:
             elif kind == "road":
                 self.road = s["road"]
         self.sensor = SensorFault(hall, gain, offset) if sensor else None
-
-
-def check_state(y, radius, max_current, max_speed):
-    """None if the physical state is sane, else a description of what diverged.
-
-    ``y`` is the kernel state (phase currents [A] from ``Y_IA``, wheel speed
-    [rad/s] at ``Y_W``, vehicle speed [m/s] at ``Y_V``); ``radius`` [m] turns the
-    wheel speed into a circumferential speed. The decision is the compiled one the offline
-    runner makes (:func:`.model.offline.state_in_bounds`); this adds the words.
-    """
-    # imported here: the schedule's readers (halfev-report) load no compiled code
-    from halfev_ros.model.offline import state_in_bounds
-    if state_in_bounds(y, radius, max_current, max_speed):
-        return None
-    for k in range(N_PHYSICAL):
-        v = y[k]
-        if not -math.inf < v < math.inf:
-            return f"non-finite state value y[{k}] = {v}"
-    for k in range(N_PHASES):
-        i = y[Y_IA + k]
-        if abs(i) > max_current:
-            return (f"phase current {'abc'[k]} = {i:.6g} A beyond divergence_current "
-                    f"({max_current:g} A)")
-    w = y[Y_W]
-    if abs(w) * radius > max_speed:
-        return (f"wheel speed {w:.6g} rad/s ({w * radius:.6g} m/s) beyond divergence_speed "
-                f"({max_speed:g} m/s)")
-    return f"vehicle speed {y[Y_V]:.6g} m/s beyond divergence_speed ({max_speed:g} m/s)"
 
 
 class DivergenceError(FloatingPointError):

@@ -51,5 +51,5 @@ njit = numba.njit
 # read and write the arrays they are given and return no array (numba refuses an allocation
 # in them when it compiles). The arrays are the caller's, alive for the whole call; with NRT
 # numba puts an atomic increment and decrement around the arrays of every inlined helper,
-# which took a third of the plant's integration time (measured with perf).
+# which took a fifth of the offline run's time (measured with perf).
 njit_borrowing = functools.partial(numba.njit, _nrt=False)

@@ -10,7 +10,8 @@ speed PI, per current-loop tick the Hall code, the current PI, the commutation d
 The ROS nodes run the same compiled functions (``sensor_hall``,
 ``current_pi_sample``, ``decode_gates`` / ``overlap_gates``, ``advance``,
 ``speed_pi_sample``, ``speed_tick_values``) on the values they receive, in the same
-order, so the graph in lockstep reproduces these loops bit for bit.
+order, so the graph in lockstep reproduces these loops bit for bit; both check the state
+with :func:`check_state` (the compiled test and the words of what diverged).
 """
 
 import math
@@ -24,7 +25,7 @@ from halfev_ros.model.control.speed import speed_pi_demand, speed_pi_sample, spe
 from halfev_ros.model.control.traction import traction_sample
 from halfev_ros.model.jit import njit
 from halfev_ros.model.plant.inverter import N_GATES
-from halfev_ros.model.plant.kernel import advance_averaged, advance_work, evaluate, sensor_hall
+from halfev_ros.model.plant.kernel import advance_work, evaluate, sensor_hall
 from halfev_ros.model.plant.layout import (
     AUX_DC_CURRENT,
     AUX_DC_POWER,
@@ -34,12 +35,10 @@ from halfev_ros.model.plant.layout import (
     AUX_TIRE_FORCE,
     E_DC,
     ENV_VDC,
-    INVERTER_AVERAGED,
     N_PHASES,
     N_PHYSICAL,
     N_WS_ROWS,
     NWORK,
-    P_INVERTER,
     Y_IA,
     Y_IB,
     Y_IC,
@@ -117,10 +116,7 @@ def _current_ticks(plant, cpi, current_ref, k0, n, period_ns, rec, rec_offset, w
             rec.duty[m] = u
             for i in range(N_GATES):
                 rec.gates[m, i] = gates[i]
-        if p[P_INVERTER] == INVERTER_AVERAGED:   # called directly: no reference counts
-            advance_averaged(y, p, env, gates, dt, up, lo, ws, conn)
-        else:
-            advance_work(y, p, env, gates, (k * period_ns) / 1e9, dt, up, lo, ws, conn)
+        advance_work(y, p, env, gates, (k * period_ns) / 1e9, dt, up, lo, ws, conn)
 
 
 @njit(cache=True, error_model="numpy")
@@ -149,7 +145,7 @@ def speed_tick_values(y, p, env, aux, t_ns, mark_t, mark_e):
 
 @njit(cache=True, error_model="numpy")
 def state_in_bounds(y, radius, max_current, max_speed):
-    """The test of ``model.faults.check_state``: finite state, currents and speeds in bounds."""
+    """The test of :func:`check_state`: finite state, currents and speeds in bounds."""
     for k in range(N_PHYSICAL):
         v = y[k]
         if not -math.inf < v < math.inf:
@@ -158,6 +154,32 @@ def state_in_bounds(y, radius, max_current, max_speed):
         if abs(y[Y_IA + k]) > max_current:
             return False
     return not (abs(y[Y_W]) * radius > max_speed or abs(y[Y_V]) > max_speed)
+
+
+def check_state(y, radius, max_current, max_speed):
+    """None if the physical state is sane, else a description of what diverged.
+
+    ``y`` is the kernel state (phase currents [A] from ``Y_IA``, wheel speed
+    [rad/s] at ``Y_W``, vehicle speed [m/s] at ``Y_V``); ``radius`` [m] turns the
+    wheel speed into a circumferential speed. The decision is the compiled one the offline
+    runner makes (:func:`state_in_bounds`); this adds the words.
+    """
+    if state_in_bounds(y, radius, max_current, max_speed):
+        return None
+    for k in range(N_PHYSICAL):
+        v = y[k]
+        if not -math.inf < v < math.inf:
+            return f"non-finite state value y[{k}] = {v}"
+    for k in range(N_PHASES):
+        i = y[Y_IA + k]
+        if abs(i) > max_current:
+            return (f"phase current {'abc'[k]} = {i:.6g} A beyond divergence_current "
+                    f"({max_current:g} A)")
+    w = y[Y_W]
+    if abs(w) * radius > max_speed:
+        return (f"wheel speed {w:.6g} rad/s ({w * radius:.6g} m/s) beyond divergence_speed "
+                f"({max_speed:g} m/s)")
+    return f"vehicle speed {y[Y_V]:.6g} m/s beyond divergence_speed ({max_speed:g} m/s)"
 
 
 @njit(cache=True, error_model="numpy")

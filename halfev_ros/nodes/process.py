@@ -59,31 +59,27 @@ def main_for(node_cls: NodeClass, args: Sequence[str] | None = None) -> int:
     times out)."""
     collect_once_at_exit()
     stopper = _NodeStopper()
-    with StopOnSignal(stopper):
-        return _main_for(node_cls, args, stopper)
+    with StopOnSignal(stopper) as signals:
+        return _main_for(node_cls, args, stopper, signals)
 
 
 class _NodeStopper:
     """The signal handler's action in a node process: once the node exists a signal only
     ends its run (``node.stop()``), so spinning returns between two callbacks and the node is
     destroyed cleanly (rclpy's own handler would shut the context down under a callback that
-    is publishing); before the node exists a signal interrupts its start-up, and it is
-    remembered (:attr:`early`): the interrupt can land in a finalizer (numba's compiler frees
-    objects while a node starts), where Python drops it, so the start checks the flag too."""
+    is publishing); before the node exists a signal interrupts its start-up."""
 
     def __init__(self) -> None:
         self.node: HalfevNode | None = None
-        self.early = False
 
     def __call__(self) -> None:
         if self.node is None:
-            self.early = True
             raise KeyboardInterrupt
         self.node.stop(self.node.exit_code)
 
 
 def _main_for(node_cls: NodeClass, args: Sequence[str] | None,
-              stopper: _NodeStopper) -> int:
+              stopper: _NodeStopper, signals: StopOnSignal) -> int:
     apply_safe_defaults()
     try:
         check_params_files(args)
@@ -105,7 +101,9 @@ def _main_for(node_cls: NodeClass, args: Sequence[str] | None,
         check_unknown_parameters(node)
         refuse_lockstep_qos_overrides(node)
         stopper.node = node
-        if stopper.early:   # a signal during the start that a finalizer swallowed
+        # a signal during the start whose interrupt Python dropped: it was raised in a
+        # finalizer (numba's compiler frees objects while a node starts)
+        if signals.requested is not None:
             raise KeyboardInterrupt
         if node.values["autostart"]:
             node.bring_up()

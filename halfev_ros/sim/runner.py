@@ -32,7 +32,7 @@ from halfev_ros.model.control.commutation import (
 from halfev_ros.model.control.pi import current_controller, current_pi_sample
 from halfev_ros.model.control.speed import SpeedLoop, feedforward_gain
 from halfev_ros.model.control.traction import TractionControl
-from halfev_ros.model.faults import DivergenceError, FaultSchedule, check_state
+from halfev_ros.model.faults import DivergenceError, FaultSchedule
 from halfev_ros.model.offline import (
     N_GATES,
     Bounds,
@@ -41,6 +41,7 @@ from halfev_ros.model.offline import (
     SpeedArrays,
     SpeedRecord,
     TractionArrays,
+    check_state,
     plant_arrays,
     run_current_ticks,
     run_speed_ticks,

@@ -21,7 +21,8 @@ from halfev_ros.graph.inprocess import InProcessGraph
 from halfev_ros.graph.params import node_parameters, recorder_parameters
 from halfev_ros.io import bag
 from halfev_ros.model.control.commutation import HIGH_PHASE, LOW_PHASE, pair_current
-from halfev_ros.model.faults import FaultSchedule, check_state
+from halfev_ros.model.faults import FaultSchedule
+from halfev_ros.model.offline import check_state
 from halfev_ros.sim import runner as sim
 from halfev_ros.tools.launch import rejected_notes
 

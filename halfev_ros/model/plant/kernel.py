@@ -141,9 +141,9 @@ from halfev_ros.model.plant.layout import (
 from halfev_ros.model.plant.motor import phase_shapes
 
 # The kernel's API: its functions and the state layout its callers index (see :mod:`.layout`).
-__all__ = ("advance", "advance_work", "advance_averaged", "advance_checked", "evaluate",
-           "sensor_hall", "E_DC", "ENERGY_NAMES", "ENV_VDC", "NY", "Y_IA", "Y_IB", "Y_IC",
-           "Y_THETA", "Y_V", "Y_W", "Y_X")
+__all__ = ("advance", "advance_work", "advance_checked", "evaluate", "sensor_hall",
+           "E_DC", "ENERGY_NAMES", "ENV_VDC", "NY", "Y_IA", "Y_IB", "Y_IC", "Y_THETA", "Y_V",
+           "Y_W", "Y_X")
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -443,11 +443,15 @@ def advance_work(y, p, env, gates, t0, duration, up, lo, ws, conn):
     """:func:`advance` with its work arrays given (loops allocate them once): ``up``, ``lo``
     (3 values), ``ws`` (N_WS_ROWS x NWORK) and ``conn`` (3 booleans); their contents do not
     matter."""
+    h_max = p[P_STEP]
     if p[P_INVERTER] == INVERTER_AVERAGED:
-        advance_averaged(y, p, env, gates, duration, up, lo, ws, conn)
+        for k in range(N_PHASES):
+            up[k] = gates[k]
+            lo[k] = gates[N_PHASES + k]
+        _advance_fixed(y, p, env, up, lo, duration, h_max, ws, conn)
         return
     tp = 1.0 / p[P_FPWM]
-    h_sw = min(p[P_STEP], tp / 20.0)
+    h_sw = min(h_max, tp / 20.0)
     t_end = t0 + duration
     times = pwm_events(gates, t0, t_end, tp)
     t = t0
@@ -462,18 +466,6 @@ def advance_work(y, p, env, gates, t0, duration, up, lo, ws, conn):
         t = te
         if t >= t_end:
             break
-
-
-@njit_borrowing(cache=True, error_model="numpy")
-def advance_averaged(y, p, env, gates, duration, up, lo, ws, conn):
-    """:func:`advance_work` with the averaged inverter (``p[P_INVERTER]`` is
-    INVERTER_AVERAGED): the duties act as averaged leg states over the whole ``duration``
-    [s]. Compiled without reference counting (it allocates nothing), so a loop that calls
-    it once per tick pays no atomic counts on its arrays."""
-    for k in range(N_PHASES):
-        up[k] = gates[k]
-        lo[k] = gates[N_PHASES + k]
-    _advance_fixed(y, p, env, up, lo, duration, p[P_STEP], ws, conn)
 
 
 @njit(cache=True, error_model="numpy")

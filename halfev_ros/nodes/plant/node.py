@@ -20,7 +20,8 @@ from std_msgs.msg import Float64, Float64MultiArray
 from halfev_ros.config.params import TIMEOUT_MAX, TIMEOUT_MIN, Spec, loop_ratio
 from halfev_ros.config.scenario import Scenario
 from halfev_ros.io.cdr.topics import gates_from_bytes
-from halfev_ros.model.faults import FaultSchedule, check_state
+from halfev_ros.model.faults import FaultSchedule
+from halfev_ros.model.offline import check_state
 from halfev_ros.model.plant import kernel as K
 from halfev_ros.model.plant.inverter import N_GATES, gates_problem
 from halfev_ros.model.plant.system import Plant, initial_conditions
